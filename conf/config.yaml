@@ -1,0 +1,37 @@
+# Defaults shared by every experiment. An experiment file, conf/exp/<name>.yaml, overrides
+# only what it changes; run one with `python -m replicate +exp=<name>`.
+defaults:
+  - node: body
+  - agent: body
+  - _self_
+  - override hydra/job_logging: none
+  - override hydra/hydra_logging: none
+
+# Which experiment runs (set by conf/exp/<name>.yaml).
+experiment: null
+# One integer seed; run i of stream k uses SeedSequence(seed, spawn_key=(i, k)).
+seed: 0
+# Independent runs per reward (the paper's experiments: 100).
+n_seeds: 100
+# If true, every run sees run 0's environment (activities, weather); only exploration varies.
+fix_environment: false
+# Rewards to compare: registry names (R1..R7) or path/to/file.py:function or module:function.
+rewards: [R1, R2, R3, R4, R5]
+# Parameters passed to every reward that names them (see replicate.rewards).
+reward_params:
+  beta: 0.3                        # paper: beta = 0.3 for Figure 3
+  delta_b_reading: max_step_drain  # scaling of B_r(t) - B_r(t-1); or capacity_fraction
+  r5_reading: consumption          # E in R5; or net_consumption, battery_difference
+# Experiment-specific options (see each conf/exp file).
+options: {}
+paths:
+  results: data/results   # data/results/<experiment>/ (relative to the working directory)
+  figures: paper/figures  # paper/figures/<experiment>.png
+  cache: data/cache       # computed inputs such as solar traces
+
+hydra:
+  run:
+    dir: .
+  output_subdir: null
+  job:
+    chdir: false

@@ -1,0 +1,197 @@
+"""The batched simulation: many runs of tabular Q-learning on one node, as arrays.
+
+The batch is ``arms x seeds``: an *arm* is one reward with its parameters, and every arm sees
+the same environment and exploration draws for a given run index (common random numbers), so
+rewards are compared on paired runs. Each run's draws come from its own streams (see
+:mod:`replicate.seeding`), so a run's result does not depend on the batch it shares.
+
+A node provides ``n_states``, ``n_actions``, ``n_steps``, ``battery``,
+``sample_environment(seed, runs)``, ``observe(env, t, charge, rows)`` and
+``step(env, t, action, charge, rows) -> (charge, quantities, log)``; see
+:class:`replicate.models.body_node.BodyNode`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from replicate import seeding
+from replicate.agent import BatchedQAgent, ExplorationDraws, QLearning
+from replicate.errors import ConfigError, RewardError, check_int
+from replicate.rewards import Reward, _check_value, get_reward
+
+
+@dataclass(frozen=True)
+class Arm:
+    """One reward configuration of an experiment.
+
+    Args:
+        label: name in tables and figures (e.g. ``R1`` or ``R1 beta=0.7``).
+        reward: the Reward.
+        params: the parameters passed to it (``beta``, ``rho``, readings ...).
+    """
+
+    label: str
+    reward: Reward
+    params: dict = field(default_factory=dict)
+
+    @classmethod
+    def make(cls, spec, params=None, label=None) -> "Arm":
+        reward = get_reward(spec)
+        params = dict(params or {})
+        if reward.validate is not None:
+            reward.validate(params)
+        return cls(label or reward.name, reward, params)
+
+
+@dataclass
+class Simulation:
+    """Result of :func:`simulate`. Batch axis first, ``arm * n_seeds + seed_row``.
+
+    Attributes:
+        arms, n_seeds, seed: what was run.
+        env: the sampled environment (one row per seed).
+        rows: environment row of each batch element, shape (B,).
+        state, action: shape (B, T) int.
+        reward: clipped rewards, shape (B, T).
+        epsilon: exploration probability used, shape (B, T).
+        charge: charge before each step and after the last, shape (B, T + 1).
+        log: the node's per-step logs, each of shape (B, T, ...).
+        policy: greedy action per state after each step, shape (B, T, S), if recorded.
+        q, visits: the agents' final tables, shape (B, S, A).
+    """
+
+    arms: list
+    n_seeds: int
+    seed: int
+    env: object
+    rows: np.ndarray
+    state: np.ndarray
+    action: np.ndarray
+    reward: np.ndarray
+    epsilon: np.ndarray
+    charge: np.ndarray
+    log: dict
+    policy: np.ndarray | None
+    q: np.ndarray
+    visits: np.ndarray
+
+    def arm_slice(self, i: int) -> slice:
+        return slice(i * self.n_seeds, (i + 1) * self.n_seeds)
+
+
+def simulate(node, arms, agent: QLearning, seed: int, n_seeds: int | None = None, *, runs=None,
+             fix_environment: bool = False, record_policy: bool = False) -> Simulation:
+    """Run every arm on ``n_seeds`` runs of ``node`` with batched Q-learning.
+
+    Args:
+        node: a node model (body node or buoy).
+        arms: list of :class:`Arm` (or reward specs, run with their default parameters).
+        agent: the agent's hyper-parameters.
+        seed: the experiment's seed, an integer >= 0.
+        n_seeds: number of independent runs per arm: runs 0 .. n_seeds - 1.
+        runs: alternatively, the run indices to simulate (run k gives the same numbers
+            whichever runs share its batch).
+        fix_environment: every run sees run 0's environment; only exploration varies.
+        record_policy: keep the greedy policy after every step (for learning times).
+
+    Raises:
+        RewardError: a reward asks for unknown arguments or returns NaN or a wrong shape.
+    """
+    seed = check_int("seed", seed, minimum=0)
+    if runs is None:
+        runs = np.arange(check_int("n_seeds", n_seeds, minimum=1))
+    runs = np.asarray(runs, dtype=np.int64)
+    if runs.ndim != 1 or runs.size == 0 or (runs < 0).any():
+        raise ConfigError("runs", runs.tolist(), "a non-empty list of run indices >= 0")
+    n_seeds = runs.size
+    arms = [a if isinstance(a, Arm) else Arm.make(a) for a in arms]
+    env_runs, explore_runs = seeding.run_indices(runs, fix_environment)
+    env = node.sample_environment(seed, env_runs)
+    T, S, A = node.n_steps, node.n_states, node.n_actions
+    draws = ExplorationDraws.draw(seed, explore_runs, T, A)
+    n_arms = len(arms)
+    B = n_arms * n_seeds
+    rows = np.tile(np.arange(n_seeds), n_arms)
+    learner = BatchedQAgent(agent, B, S, A)
+    charge = node.battery.initial_charge(B)
+
+    state_log = np.empty((B, T), dtype=np.int64)
+    action_log = np.empty((B, T), dtype=np.int64)
+    reward_log = np.empty((B, T))
+    eps_log = np.empty((B, T))
+    charge_log = np.empty((B, T + 1))
+    charge_log[:, 0] = charge
+    policy_log = np.empty((B, T, S), dtype=np.int8) if record_policy else None
+    logs: dict = {}
+    evaluators = None
+    slices = [slice(i * n_seeds, (i + 1) * n_seeds) for i in range(n_arms)]
+
+    state = node.observe(env, 0, charge, rows)
+    for t in range(T):
+        action, eps = learner.act(state, draws.explore_u[rows, t], draws.random_action[rows, t], draws.tie_u[rows, t])
+        charge, quantities, log = node.step(env, t, action, charge, rows)
+        if evaluators is None:
+            evaluators = [arm.reward.evaluator(quantities.keys(), arm.params) for arm in arms]
+            logs = {k: np.empty((B, T) + np.shape(v)[1:], dtype=np.asarray(v).dtype) for k, v in log.items()}
+        reward = np.empty(B)
+        for arm, sl, evaluate in zip(arms, slices, evaluators):
+            part = {k: (v[sl] if np.ndim(v) else v) for k, v in quantities.items()}
+            value = evaluate(part)
+            if t == 0 or not np.isfinite(value).all():
+                _check_value(arm.label, value, (sl.stop - sl.start,), strict_range=False)
+            reward[sl] = value
+        next_state = node.observe(env, t + 1, charge, rows)
+        learner.update(state, action, reward, next_state)
+        state_log[:, t], action_log[:, t], reward_log[:, t], eps_log[:, t] = state, action, reward, eps
+        charge_log[:, t + 1] = charge
+        for k, v in log.items():
+            logs[k][:, t] = v
+        if record_policy:
+            policy_log[:, t] = learner.greedy_policy()
+        state = next_state
+
+    return Simulation(arms, n_seeds, seed, env, rows, state_log, action_log, reward_log, eps_log, charge_log, logs,
+                      policy_log, learner.q, learner.visits)
+
+
+def sample_quantities(node, n: int = 64, seed: int = 0) -> dict:
+    """Realistic step quantities of ``node`` for ``n`` random (state, action, charge) draws.
+
+    Used by :func:`replicate.rewards.check_reward` to try a reward on arrays.
+    """
+    rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(2**31,)))
+    env = node.sample_environment(seed, np.arange(n))
+    rows = np.arange(n)
+    t = rng.integers(node.n_steps, size=n)
+    action = rng.integers(node.n_actions, size=n)
+    charge = rng.uniform(0.0, 1.0, size=n) * node.battery.capacity
+    _, quantities, _ = node.step(env, t, action, charge, rows)
+    return {k: np.broadcast_to(v, (n,)).copy() for k, v in quantities.items()}
+
+
+def counterfactual_rewards(node, sim: Simulation, arm_index: int) -> np.ndarray:
+    """The reward every action would have earned at every step of an arm's runs.
+
+    Each step is replayed from the charge the run actually had, so rewards that depend on the
+    battery level see the levels the learner saw.
+
+    Returns:
+        Rewards of shape (n_seeds, T, A), clipped to [-1, 1].
+    """
+    sl = sim.arm_slice(arm_index)
+    arm = sim.arms[arm_index]
+    T, A = node.n_steps, node.n_actions
+    rows = sim.rows[sl][:, None, None]
+    t = np.arange(T)[None, :, None]
+    action = np.arange(A)[None, None, :]
+    charge = sim.charge[sl, :T][:, :, None]
+    _, quantities, _ = node.step(sim.env, t, action, charge, rows)
+    evaluate = arm.reward.evaluator(quantities.keys(), arm.params)
+    shape = (sl.stop - sl.start, T, A)
+    value = np.broadcast_to(evaluate(quantities), shape)
+    if not np.isfinite(value).all():
+        raise RewardError(f"reward {arm.label} returned non-finite values")
+    return value

@@ -1,0 +1,244 @@
+"""Body sensor node experiments: the paper's Figure 3 and Table 5."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from replicate.agent import QLearning
+from replicate.engine import Arm, Simulation, simulate
+from replicate.errors import ConfigError, check_in_range
+from replicate.experiments import ExperimentResult
+from replicate.models.body_node import ACTIVITIES, BodyNode
+from replicate.oracle import expected_immediate_reward, oracle_policy
+from replicate.stats import mean_ci
+
+#: The paper's Table 5 ratings (paper, Table "Evaluation of the different reward functions").
+PAPER_TABLE5 = {
+    "R1": ("***", "**", "***"),
+    "R2": ("***", "**", "***"),
+    "R3": ("--", "***", "--"),
+    "R4": ("--", "*", "--"),
+    "R5": ("--", "**", "***"),
+}
+TABLE5_COLUMNS = ("configurable", "energy_consumption", "compliance")
+
+
+def make_arms(rewards, reward_params: dict) -> list[Arm]:
+    """One arm per reward spec, all with the same parameters."""
+    if not rewards:
+        raise ConfigError("rewards", list(rewards), "a non-empty list of reward names or file.py:function")
+    arms = [Arm.make(spec, reward_params) for spec in rewards]
+    labels = [a.label for a in arms]
+    if len(set(labels)) != len(labels):
+        raise ConfigError("rewards", list(rewards), "distinct rewards")
+    return arms
+
+
+def consumption_by_activity(node: BodyNode, sim: Simulation) -> pd.DataFrame:
+    """Tidy table, one row per run x arm x true activity of the wearer.
+
+    Columns: reward, run, activity, time_fraction, avg_current_ma, consumption_norm
+    (avg_current_ma over the largest action current), consumed_mah, harvested_mah,
+    final_soc, min_soc, alive (the battery never ran empty), greedy_action (the learned
+    greedy action, 1-5, in the state of that activity at the end), oracle_action.
+    """
+    n, T, k = sim.n_seeds, node.n_steps, node.substeps_per_decision
+    dt_h = node.substep_min / 60
+    activity = sim.env.activity[:, : T * k]
+    harvest = sim.env.harvest_mah[:, : T * k]
+    frames = []
+    for i, arm in enumerate(sim.arms):
+        sl = sim.arm_slice(i)
+        delivered = sim.log["delivered_mah"][sl].reshape(n, T * k)
+        act = activity[sim.rows[sl]]
+        unmet = sim.log["unmet_mah"][sl].sum(axis=(1, 2))
+        soc = sim.charge[sl] / node.capacity_mah
+        greedy = sim.q[sl].argmax(axis=2)
+        oracle = oracle_policy(expected_immediate_reward(node, sim, i))
+        for a, name in enumerate(ACTIVITIES):
+            mask = act == a
+            steps = mask.sum(axis=1)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                current = (delivered * mask).sum(axis=1) / (steps * dt_h)
+            frames.append(pd.DataFrame({
+                "reward": arm.label,
+                "run": np.arange(n),
+                "activity": name,
+                "time_fraction": steps / (T * k),
+                "avg_current_ma": current,
+                "consumption_norm": current / max(node.action_current_ma),
+                "consumed_mah": (delivered * mask).sum(axis=1),
+                "harvested_mah": (harvest[sim.rows[sl]] * mask).sum(axis=1),
+                "final_soc": soc[:, -1],
+                "min_soc": soc.min(axis=1),
+                "alive": unmet == 0,
+                "greedy_action": greedy[:, a] + 1,
+                "oracle_action": oracle[a] + 1,
+            }))
+    return pd.concat(frames, ignore_index=True)
+
+
+def oracle_table(node: BodyNode, sim: Simulation) -> pd.DataFrame:
+    """E[r | state, action] per arm, and which action the oracle picks."""
+    rows = []
+    for i, arm in enumerate(sim.arms):
+        expected = expected_immediate_reward(node, sim, i)
+        best = oracle_policy(expected)
+        for s, state in enumerate(ACTIVITIES):
+            for a in range(node.n_actions):
+                rows.append({"reward": arm.label, "state": state, "action": a + 1,
+                             "current_ma": node.action_current_ma[a], "expected_reward": expected[s, a],
+                             "oracle": a == best[s]})
+    return pd.DataFrame(rows)
+
+
+def summarise(per_seed: pd.DataFrame, node: BodyNode, seed: int) -> pd.DataFrame:
+    """Mean and 95 % bootstrap CI of the normalised consumption per reward and activity."""
+    rows = []
+    for (reward, activity), g in per_seed.groupby(["reward", "activity"], sort=False):
+        est = mean_ci(g["consumption_norm"], seed=seed)
+        oracle_action = int(g["oracle_action"].iloc[0])
+        rows.append({"reward": reward, "activity": activity, "consumption_norm": est.mean,
+                     "ci_low": est.low, "ci_high": est.high, "n_seeds": est.n,
+                     "oracle_consumption_norm": node.action_current_ma[oracle_action - 1] / max(node.action_current_ma),
+                     "final_soc": g["final_soc"].mean(), "alive_fraction": g["alive"].mean()})
+    return pd.DataFrame(rows)
+
+
+def run_fig3(node: BodyNode, agent: QLearning, rewards, reward_params: dict, seed: int, n_seeds: int,
+             fix_environment: bool = False) -> ExperimentResult:
+    """Figure 3: normalised average consumption per activity for each reward (beta = 0.3)."""
+    from replicate.plots import plot_consumption_by_activity
+
+    arms = make_arms(rewards, reward_params)
+    sim = simulate(node, arms, agent, seed, n_seeds, fix_environment=fix_environment)
+    per_seed = consumption_by_activity(node, sim)
+    summary = summarise(per_seed, node, seed)
+    fig = plot_consumption_by_activity(per_seed, summary).figure
+    headline = {
+        row.reward + "/" + row.activity: [round(row.consumption_norm, 4), round(row.ci_low, 4), round(row.ci_high, 4)]
+        for row in summary.itertuples()
+    }
+    return ExperimentResult(
+        tables={"consumption": per_seed, "summary": summary, "oracle": oracle_table(node, sim)},
+        figures={"fig3": fig},
+        summary={"consumption_norm_ci": headline},
+    )
+
+
+# --- Table 5 -------------------------------------------------------------------------------------
+def _weekly_consumption(per_seed: pd.DataFrame) -> pd.DataFrame:
+    """Time-weighted mean normalised consumption per reward and run."""
+    w = per_seed.assign(weighted=per_seed["consumption_norm"].fillna(0) * per_seed["time_fraction"])
+    return w.groupby(["reward", "run"], sort=False)["weighted"].sum().unstack("run")
+
+
+def rate_rewards(per_seed: pd.DataFrame, sweep: pd.DataFrame, balancing: dict, seed: int) -> pd.DataFrame:
+    """Table 5's three ratings from measurements.
+
+    * configurable: ``--`` if the reward has no balancing parameter; ``***`` if moving it
+      across the sweep changes the weekly consumption (paired 95 % CI of the difference
+      between the sweep's ends excludes 0); ``*`` if it has one but it changes nothing.
+    * energy consumption (weekly mean consumption, paired over runs): ``***`` if not
+      significantly above the lowest reward's, ``*`` if not significantly below the
+      highest's, ``**`` otherwise.
+    * compliance with the objective ("consume more when more is harvested"): ``***`` if the
+      consumption rises significantly from relax to run and never falls significantly from one
+      activity to the next (relax -> walk -> run), ``--`` otherwise.
+    """
+    weekly = _weekly_consumption(per_seed)
+    means = weekly.mean(axis=1)
+    lowest, highest = means.idxmin(), means.idxmax()
+    by_activity = per_seed.pivot_table(index=["reward", "run"], columns="activity", values="consumption_norm")
+    rows = []
+    for reward in weekly.index:
+        d_low = mean_ci(weekly.loc[reward] - weekly.loc[lowest], seed=seed)
+        d_high = mean_ci(weekly.loc[highest] - weekly.loc[reward], seed=seed)
+        if d_low.low <= 0 or reward == lowest:
+            energy = "***"
+        elif d_high.low <= 0 or reward == highest:
+            energy = "*"
+        else:
+            energy = "**"
+        act = by_activity.loc[reward]
+        rise = mean_ci(act["run"] - act["relax"], seed=seed)
+        step1 = mean_ci(act["walk"] - act["relax"], seed=seed)
+        step2 = mean_ci(act["run"] - act["walk"], seed=seed)
+        compliant = rise.low > 0 and step1.high >= 0 and step2.high >= 0
+        param = balancing.get(reward)
+        if not param:
+            configurable, effect = "--", None
+        else:
+            ends = sweep[sweep["reward"] == reward].sort_values("value")
+            lo_vals, hi_vals = ends.iloc[0]["weekly"], ends.iloc[-1]["weekly"]
+            effect = mean_ci(np.asarray(hi_vals) - np.asarray(lo_vals), seed=seed)
+            configurable = "***" if effect.excludes_zero() else "*"
+        paper = PAPER_TABLE5.get(reward, ("", "", ""))
+        rows.append({
+            "reward": reward,
+            "configurable": configurable, "paper_configurable": paper[0],
+            "energy_consumption": energy, "paper_energy_consumption": paper[1],
+            "compliance": "***" if compliant else "--", "paper_compliance": paper[2],
+            "weekly_consumption_norm": means[reward],
+            "run_minus_relax": rise.mean, "run_minus_relax_ci_low": rise.low, "run_minus_relax_ci_high": rise.high,
+            "walk_minus_relax": step1.mean, "run_minus_walk": step2.mean,
+            "sweep_effect": None if effect is None else effect.mean,
+            "sweep_effect_ci_low": None if effect is None else effect.low,
+            "sweep_effect_ci_high": None if effect is None else effect.high,
+        })
+    return pd.DataFrame(rows)
+
+
+def run_table5(node: BodyNode, agent: QLearning, rewards, reward_params: dict, seed: int, n_seeds: int,
+               beta_sweep=(0.1, 0.3, 0.5, 0.7, 0.9), fix_environment: bool = False) -> ExperimentResult:
+    """Table 5: the paper's three ratings of R1-R5, measured over ``n_seeds`` runs."""
+    if len(beta_sweep) < 2:
+        raise ConfigError("beta_sweep", list(beta_sweep), "at least two values of beta in [0, 1]")
+    for b in beta_sweep:
+        check_in_range("beta_sweep", b, 0.0, 1.0)
+    arms = make_arms(rewards, reward_params)
+    balancing = {a.label: a.reward.balancing for a in arms}
+    sweep_arms = [
+        (arm.label, value, Arm(f"{arm.label} beta={value}", arm.reward, {**arm.params, "beta": value}))
+        for arm in arms if "beta" in arm.reward.balancing for value in beta_sweep
+    ]
+    sim = simulate(node, arms + [s[2] for s in sweep_arms], agent, seed, n_seeds, fix_environment=fix_environment)
+    per_seed_all = consumption_by_activity(node, sim)
+    main = per_seed_all[per_seed_all["reward"].isin([a.label for a in arms])]
+    weekly = _weekly_consumption(per_seed_all)
+    sweep = pd.DataFrame(
+        [{"reward": base, "value": value, "weekly": weekly.loc[arm.label].to_numpy()} for base, value, arm in sweep_arms],
+        columns=["reward", "value", "weekly"],
+    )
+    table = rate_rewards(main, sweep, balancing, seed)
+    sweep_table = pd.DataFrame([
+        {"reward": r, "beta": v, "weekly_consumption_norm": float(np.mean(w)), **_ci_cols(mean_ci(w, seed=seed))}
+        for r, v, w in sweep.itertuples(index=False)
+    ])
+    return ExperimentResult(
+        tables={"table5": table, "beta_sweep": sweep_table, "consumption": per_seed_all},
+        texts={"table5.md": table5_markdown(table, n_seeds)},
+        summary={"ratings": {r.reward: [r.configurable, r.energy_consumption, r.compliance] for r in table.itertuples()}},
+    )
+
+
+def _ci_cols(est) -> dict:
+    return {"ci_low": est.low, "ci_high": est.high}
+
+
+def table5_markdown(table: pd.DataFrame, n_seeds: int) -> str:
+    """Table 5 as Markdown: our measured ratings beside the paper's."""
+    lines = [
+        f"Table 5, measured over {n_seeds} seeds (ours / paper's).",
+        "",
+        "| Reward | Configurable | Energy consumption | Compliance with the objective | weekly consumption (norm.) |",
+        "|---|---|---|---|---|",
+    ]
+    for r in table.itertuples():
+        lines.append(
+            f"| {r.reward} | {r.configurable} / {r.paper_configurable or '?'} | {r.energy_consumption} / "
+            f"{r.paper_energy_consumption or '?'} | {r.compliance} / {r.paper_compliance or '?'} | "
+            f"{r.weekly_consumption_norm:.3f} |"
+        )
+    return "\n".join(lines) + "\n"

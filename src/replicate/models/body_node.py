@@ -1,0 +1,227 @@
+"""The body sensor node of the paper's Section "Energy management of a body sensor node".
+
+A chest-worn heart-rate node with a kinetic harvester. Every ``activity_period_min`` (30 min)
+the wearer starts a new activity (relax, walk, run) drawn independently; each activity has a
+dominant motion frequency Fm (Hz), and the node classifies its state from Fm with the paper's
+thresholds (relax if Fm <= 1 Hz, walk if 1 < Fm <= 2 Hz, run if Fm > 2 Hz). Every
+``decision_period_min`` (20 min) the agent picks one of five actions (processor clock Fp,
+measurement period Ps, average current, the paper's Table "Set of actions").
+
+Time runs in sub-steps of gcd(30, 20) = 10 min so that activity changes inside a decision
+are accounted for exactly. Charge is in mAh; harvested power (uW) becomes current through
+the battery voltage ``voltage_v``, an assumption (the paper gives none): at 3.7 V the running
+harvest (0.183 mA) is below every action's current, so the battery can never recharge.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from replicate import seeding
+from replicate.errors import ConfigError, check_in_range, check_int, check_positive
+from replicate.models.battery import Battery
+
+ACTIVITIES = ("relax", "walk", "run")
+
+
+@dataclass(frozen=True)
+class BodyNode:
+    """Parameters of the body sensor node; every field has its source in the report.
+
+    Args:
+        capacity_mah: battery capacity (paper: 100 mAh).
+        voltage_v: battery voltage converting harvested uW to mA (assumption: 3.7 V LiPo).
+        initial_soc: state of charge at deployment (assumption: full).
+        action_current_ma: average current of actions 1-5 (paper, Table "Set of actions").
+        action_period_min: measurement period Ps of actions 1-5 (paper).
+        action_clock_mhz: processor clock Fp of actions 1-5 (paper; informative only).
+        harvest_power_uw: harvested power for relax, walk, run (paper, after Gorlatova 2014).
+        activity_probabilities: probability of relax, walk, run for each new activity
+            (assumption: uniform).
+        activity_period_min: a new activity every 30 min (paper).
+        decision_period_min: the agent acts every 20 min (paper).
+        days: deployment length (paper: one week).
+        fm_thresholds_hz: Fm thresholds between relax/walk and walk/run (paper: 1 and 2 Hz).
+        fm_relax_range_hz: Fm of relaxing, drawn uniformly in this range (assumption).
+        fm_walk_hz: mean and std of walking Fm (MacDougall & Moore 2005: 1.9 +/- 0.1 Hz at 1.4 m/s).
+        fm_run_hz: mean and std of running Fm (about 2.5 Hz; the std is an assumption).
+        fm_max_hz: Fm that normalises to 1 in N(Fm) = min(Fm / fm_max_hz, 1) (assumption).
+    """
+
+    capacity_mah: float = 100.0
+    voltage_v: float = 3.7
+    initial_soc: float = 1.0
+    action_current_ma: tuple = (0.6278, 0.4873, 0.2292, 0.2044, 0.1926)
+    action_period_min: tuple = (1.0, 1.0, 5.0, 20.0, 60.0)
+    action_clock_mhz: tuple = (32.0, 4.0, 4.0, 4.0, 1.0)
+    harvest_power_uw: tuple = (2.4, 180.3, 678.3)
+    activity_probabilities: tuple = (1 / 3, 1 / 3, 1 / 3)
+    activity_period_min: int = 30
+    decision_period_min: int = 20
+    days: float = 7.0
+    fm_thresholds_hz: tuple = (1.0, 2.0)
+    fm_relax_range_hz: tuple = (0.1, 1.0)
+    fm_walk_hz: tuple = (1.9, 0.1)
+    fm_run_hz: tuple = (2.5, 0.15)
+    fm_max_hz: float = 3.0
+    battery: Battery = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self):
+        object.__setattr__(self, "battery", Battery(self.capacity_mah, self.initial_soc, "node.capacity_mah"))
+        check_positive("node.voltage_v", self.voltage_v)
+        check_positive("node.days", self.days)
+        check_positive("node.fm_max_hz", self.fm_max_hz)
+        check_int("node.activity_period_min", self.activity_period_min, minimum=1)
+        check_int("node.decision_period_min", self.decision_period_min, minimum=1)
+        for key in ("action_current_ma", "action_period_min", "action_clock_mhz"):
+            values = getattr(self, key)
+            if len(values) != len(self.action_current_ma) or not all(v > 0 for v in values):
+                raise ConfigError(f"node.{key}", list(values), f"{len(self.action_current_ma)} positive numbers, one per action")
+        if len(self.harvest_power_uw) != 3 or any(p < 0 for p in self.harvest_power_uw):
+            raise ConfigError("node.harvest_power_uw", list(self.harvest_power_uw), "3 numbers >= 0 (relax, walk, run)")
+        p = np.asarray(self.activity_probabilities, dtype=float)
+        if p.shape != (3,) or (p < 0).any() or not math.isclose(p.sum(), 1.0, abs_tol=1e-9):
+            raise ConfigError("node.activity_probabilities", list(self.activity_probabilities), "3 numbers >= 0 summing to 1")
+        lo, hi = self.fm_thresholds_hz
+        if not 0 < lo < hi:
+            raise ConfigError("node.fm_thresholds_hz", list(self.fm_thresholds_hz), "two increasing numbers > 0")
+        for key in ("fm_walk_hz", "fm_run_hz"):
+            check_positive(f"node.{key}[1]", getattr(self, key)[1])
+        a, b = self.fm_relax_range_hz
+        check_in_range("node.fm_relax_range_hz[0]", a, 0.0, b)
+        if self.days * 24 * 60 % self.decision_period_min:
+            raise ConfigError("node.days", self.days, f"a whole number of {self.decision_period_min}-min decisions")
+
+    # --- sizes -----------------------------------------------------------------------------
+    @property
+    def n_states(self) -> int:
+        return 3
+
+    @property
+    def n_actions(self) -> int:
+        return len(self.action_current_ma)
+
+    @property
+    def substep_min(self) -> int:
+        return math.gcd(self.activity_period_min, self.decision_period_min)
+
+    @property
+    def substeps_per_decision(self) -> int:
+        return self.decision_period_min // self.substep_min
+
+    @property
+    def n_steps(self) -> int:
+        """Number of decisions over the deployment (504 for a week of 20-min decisions)."""
+        return int(round(self.days * 24 * 60 / self.decision_period_min))
+
+    @property
+    def capacity(self) -> float:
+        return self.capacity_mah
+
+    @property
+    def max_step_drain_mah(self) -> float:
+        """Charge drawn in one decision by the most consuming action (action 1: 0.209 mAh)."""
+        return max(self.action_current_ma) * self.decision_period_min / 60
+
+    def harvest_current_ma(self) -> np.ndarray:
+        """Harvested current for relax, walk, run in mA: P / V (0.00065, 0.0487, 0.183 at 3.7 V)."""
+        return np.asarray(self.harvest_power_uw) / 1000.0 / self.voltage_v
+
+    def classify(self, fm_hz) -> np.ndarray:
+        """State index from Fm: 0 relax (Fm <= 1 Hz), 1 walk (1 < Fm <= 2 Hz), 2 run (Fm > 2 Hz)."""
+        return np.digitize(fm_hz, self.fm_thresholds_hz, right=True)
+
+    # --- environment -----------------------------------------------------------------------
+    def sample_environment(self, seed: int, runs) -> "BodyEnvironment":
+        """Draw the activity schedule and Fm of each run from its environment stream.
+
+        Args:
+            seed: the experiment's seed.
+            runs: run indices, shape (R,); run ``i`` uses stream (seed, i, ENVIRONMENT).
+        """
+        n_sub = (self.n_steps + 1) * self.substeps_per_decision
+        per_period = self.activity_period_min // self.substep_min
+        n_periods = -(-n_sub // per_period)
+        activity = np.empty((len(runs), n_periods), dtype=np.int8)
+        fm = np.empty((len(runs), n_periods))
+        lo, hi = self.fm_relax_range_hz
+        mean = np.array([0.0, self.fm_walk_hz[0], self.fm_run_hz[0]])
+        std = np.array([0.0, self.fm_walk_hz[1], self.fm_run_hz[1]])
+        for row, run in enumerate(runs):
+            rng = seeding.stream(seed, int(run), seeding.ENVIRONMENT)
+            act = rng.choice(3, size=n_periods, p=self.activity_probabilities)
+            u, z = rng.random(n_periods), rng.standard_normal(n_periods)
+            activity[row] = act
+            fm[row] = np.where(act == 0, lo + (hi - lo) * u, np.maximum(mean[act] + std[act] * z, 0.0))
+        activity = np.repeat(activity, per_period, axis=1)[:, :n_sub]
+        fm = np.repeat(fm, per_period, axis=1)[:, :n_sub]
+        harvest = self.harvest_current_ma()[activity] * self.substep_min / 60
+        return BodyEnvironment(activity=activity, fm_hz=fm, harvest_mah=harvest)
+
+    # --- dynamics --------------------------------------------------------------------------
+    def observe(self, env: "BodyEnvironment", t, charge, rows):
+        """State at decision ``t``: the class of Fm at its start. ``charge`` is unused."""
+        return self.classify(env.fm_hz[rows, t * self.substeps_per_decision])
+
+    def step(self, env: "BodyEnvironment", t, action, charge, rows):
+        """Apply ``action`` during decision ``t``; everything broadcasts.
+
+        Args:
+            env: the sampled environment.
+            t: decision index (int or int array).
+            action: action index 0-4, broadcastable with ``charge``.
+            charge: charge in mAh before the decision.
+            rows: environment row of each batch element.
+
+        Returns:
+            (charge after, reward quantities, log) where log holds per-sub-step arrays with a
+            trailing sub-step axis: ``delivered_mah`` and ``wasted_mah``, ``unmet_mah``.
+        """
+        k = self.substeps_per_decision
+        dt_h = self.substep_min / 60
+        current = np.asarray(self.action_current_ma)[action]
+        period = np.asarray(self.action_period_min)[action]
+        before = np.asarray(charge, dtype=float)
+        c = before
+        delivered, wasted, unmet, harvested = [], [], [], 0.0
+        for j in range(k):
+            h = env.harvest_mah[rows, t * k + j]
+            out = self.battery.step(c, h, current * dt_h)
+            c = out.charge
+            delivered.append(out.delivered)
+            wasted.append(out.wasted)
+            unmet.append(out.unmet)
+            harvested = harvested + h
+        consumed = sum(delivered)
+        fm = env.fm_hz[rows, t * k]
+        cap = self.capacity_mah
+        quantities = {
+            "perf": min(self.action_period_min) / period,
+            "period_min": period,
+            "battery_before": before / cap,
+            "battery_after": c / cap,
+            "consumed_mah": consumed,
+            "harvested_mah": harvested,
+            "capacity_mah": cap,
+            "max_step_drain_mah": self.max_step_drain_mah,
+            "fm_hz": fm,
+            "fm_norm": np.minimum(fm / self.fm_max_hz, 1.0),
+        }
+        log = {
+            "delivered_mah": np.stack(np.broadcast_arrays(*delivered), axis=-1),
+            "wasted_mah": np.stack(np.broadcast_arrays(*wasted), axis=-1),
+            "unmet_mah": np.stack(np.broadcast_arrays(*unmet), axis=-1),
+        }
+        return c, quantities, log
+
+
+@dataclass(frozen=True)
+class BodyEnvironment:
+    """One sampled environment per row: arrays of shape (R, n_substeps), 10-min sub-steps."""
+
+    activity: np.ndarray  #: true activity index (0 relax, 1 walk, 2 run)
+    fm_hz: np.ndarray  #: dominant motion frequency Fm of the current activity period
+    harvest_mah: np.ndarray  #: harvested charge over the sub-step

@@ -1,0 +1,381 @@
+"""Reward functions R1-R7 of the paper, a registry, and tools for writing your own.
+
+A reward is a plain function of one decision step's quantities. It names what it needs as
+arguments and the engine passes exactly those, from two sources:
+
+* **step quantities** provided by the node (arrays of the batch's shape):
+  ``perf`` (the performance term: min(Ps)/Ps on the body node, the normalised measurement
+  frequency Fs on the buoy), ``battery_before`` and ``battery_after`` (state of charge
+  B_r(t-1)/B_max and B_r(t)/B_max, in [0, 1]), the step's consumed and harvested energy
+  (``consumed_mah``/``harvested_mah`` on the body node, ``consumed_wh``/``harvested_wh`` on
+  the buoy), and node features such as ``fm_hz`` and ``fm_norm`` (body node);
+* **parameters** from the config's ``reward_params`` (``beta``, ``rho``, readings), or the
+  function's own default.
+
+Every value is clipped to [-1, 1] by the engine, as the paper does "to avoid divergence in
+the Q-values". Functions must work elementwise on numpy arrays.
+
+Ambiguous places in the paper are parameters, so each reading stays selectable:
+
+* ``delta_b_reading``: how B_r(t) - B_r(t-1) in R1, R3 (and R5's literal reading) is scaled.
+  ``"max_step_drain"`` (default) divides the change of charge by the most a decision can
+  drain (action 1 for 20 min, 0.209 mAh), so the term spans about [-1, 0] like the
+  performance term it is balanced against with beta; ``"capacity_fraction"`` uses the change
+  of state of charge, about 1000 times smaller, which makes beta meaningless.
+* ``r5_reading``: what "energy consumption" means in R5. ``"consumption"`` (default, the
+  text's "difference between the normalized Fm and the energy consumption"): the step's
+  consumed charge over the maximum, in [0.31, 1]; ``"net_consumption"``: consumed minus
+  harvested, same scale; ``"battery_difference"``: the equation's literal B_r(t) - B_r(t-1)
+  scaled by ``delta_b_reading``.
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+import inspect
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from replicate.errors import ConfigError, RewardError, check_choice, check_in_range
+
+DELTA_B_READINGS = ("max_step_drain", "capacity_fraction")
+R5_READINGS = ("consumption", "net_consumption", "battery_difference")
+
+
+@dataclass(frozen=True)
+class Reward:
+    """A registered reward function.
+
+    Attributes:
+        name: display name (``R1`` ... ``R7`` for the paper's, the function name otherwise).
+        fn: the function.
+        equation: the paper's equation label, or None.
+        node: ``"body"`` or ``"buoy"`` if the reward belongs to one case study, else None.
+        balancing: names of the parameters that balance performance against energy
+            (Table 5's "configurable" column is measured by varying these).
+        validate: optional function checking a params dict, raising ConfigError.
+    """
+
+    name: str
+    fn: Callable
+    equation: str | None = None
+    node: str | None = None
+    balancing: tuple[str, ...] = ()
+    validate: Callable | None = field(default=None, repr=False)
+
+    @property
+    def arguments(self) -> list[inspect.Parameter]:
+        return list(inspect.signature(self.fn).parameters.values())
+
+    def bind(self, quantity_names, params: dict) -> tuple[list[str], dict]:
+        """Split the function's arguments into step quantities and fixed parameters.
+
+        Returns:
+            (names of the step quantities it takes, the parameter values it takes).
+
+        Raises:
+            RewardError: an argument is neither a step quantity, a parameter nor defaulted.
+        """
+        if self.validate is not None:
+            self.validate(params)
+        taken, fixed = [], {}
+        for arg in self.arguments:
+            if arg.kind in (arg.VAR_POSITIONAL, arg.VAR_KEYWORD):
+                continue
+            if arg.name in quantity_names:
+                taken.append(arg.name)
+            elif arg.name in params:
+                fixed[arg.name] = params[arg.name]
+            elif arg.default is inspect.Parameter.empty:
+                raise RewardError(
+                    f"reward {self.name} asks for {arg.name!r}, which is neither a step quantity "
+                    f"({', '.join(sorted(quantity_names))}) nor a parameter in reward_params "
+                    f"({', '.join(sorted(params)) or 'none'})"
+                )
+        return taken, fixed
+
+    def evaluator(self, quantity_names, params: dict) -> Callable[[dict], np.ndarray]:
+        """A function of a quantities dict returning the clipped reward, arguments bound once."""
+        taken, fixed = self.bind(quantity_names, params)
+
+        def evaluate(quantities: dict) -> np.ndarray:
+            return np.clip(self.fn(**{k: quantities[k] for k in taken}, **fixed), -1.0, 1.0)
+
+        return evaluate
+
+
+#: The registry: lower-case name -> Reward.
+REWARDS: dict[str, Reward] = {}
+
+
+def register_reward(name: str | None = None, *, equation=None, node=None, balancing=(), validate=None, overwrite=False):
+    """Decorator registering a reward function under ``name`` (default: the function's name).
+
+    Example (in your own file, no change to the library)::
+
+        from replicate import register_reward
+
+        @register_reward("r8")
+        def r8(perf, battery_after):
+            return perf * battery_after**2
+    """
+
+    def decorate(fn):
+        key = (name or fn.__name__).lower()
+        if key in REWARDS and not overwrite and REWARDS[key].fn is not fn:
+            raise RewardError(f"a reward named {key!r} is already registered; pass overwrite=True to replace it")
+        REWARDS[key] = Reward(name or fn.__name__, fn, equation, node, tuple(balancing), validate)
+        return fn
+
+    return decorate
+
+
+def get_reward(spec) -> Reward:
+    """Find a reward by registry name (case-insensitive), ``path/to/file.py:function``,
+    ``package.module:function``, or return ``spec`` itself if it is a Reward or a function.
+
+    Raises:
+        ConfigError: the name, file or function does not exist.
+    """
+    if isinstance(spec, Reward):
+        return spec
+    if callable(spec):
+        for reward in REWARDS.values():
+            if reward.fn is spec:
+                return reward
+        return Reward(spec.__name__, spec)
+    allowed = f"a registered reward ({', '.join(r.name for r in REWARDS.values())}) or path/to/file.py:function or module:function"
+    if not isinstance(spec, str):
+        raise ConfigError("rewards", spec, allowed)
+    if spec.lower() in REWARDS:
+        return REWARDS[spec.lower()]
+    if ":" not in spec:
+        raise ConfigError("rewards", spec, allowed)
+    where, _, attr = spec.rpartition(":")
+    module = _load_module(where, spec, allowed)
+    fn = getattr(module, attr, None)
+    if not callable(fn):
+        raise ConfigError("rewards", spec, f"{allowed}; {where!r} has no function {attr!r}")
+    return get_reward(fn)
+
+
+def _load_module(where: str, spec: str, allowed: str):
+    try:
+        if where.endswith(".py"):
+            path = Path(where).expanduser().resolve()
+            if not path.is_file():
+                raise ConfigError("rewards", spec, f"{allowed}; no file {str(path)!r}")
+            name = f"replicate_user_{path.stem}_{abs(hash(str(path)))}"
+            if name in sys.modules:
+                return sys.modules[name]
+            loader_spec = importlib.util.spec_from_file_location(name, path)
+            module = importlib.util.module_from_spec(loader_spec)
+            sys.modules[name] = module
+            try:
+                loader_spec.loader.exec_module(module)
+            except BaseException:
+                del sys.modules[name]
+                raise
+            return module
+        return importlib.import_module(where)
+    except ConfigError:
+        raise
+    except Exception as exc:  # the user's file failed to import: say why in one line
+        raise ConfigError("rewards", spec, f"{allowed}; importing it failed: {type(exc).__name__}: {exc}") from None
+
+
+# --- shared pieces of the paper's rewards ---------------------------------------------------
+def battery_difference(battery_before, battery_after, capacity_mah, max_step_drain_mah, reading="max_step_drain"):
+    """B_r(t) - B_r(t-1) under a reading (see the module docstring).
+
+    Args:
+        battery_before, battery_after: state of charge in [0, 1].
+        capacity_mah: B_max in mAh.
+        max_step_drain_mah: the charge the most consuming action draws in one decision.
+        reading: ``"max_step_drain"`` or ``"capacity_fraction"``.
+    """
+    delta = np.asarray(battery_after) - np.asarray(battery_before)
+    if reading == "capacity_fraction":
+        return delta
+    return delta * (capacity_mah / max_step_drain_mah)
+
+
+def _check_beta(params):
+    check_in_range("reward_params.beta", params.get("beta", 0.3), 0.0, 1.0)
+    check_choice("reward_params.delta_b_reading", params.get("delta_b_reading", "max_step_drain"), DELTA_B_READINGS)
+
+
+def _check_readings(params):
+    check_choice("reward_params.delta_b_reading", params.get("delta_b_reading", "max_step_drain"), DELTA_B_READINGS)
+    check_choice("reward_params.r5_reading", params.get("r5_reading", "consumption"), R5_READINGS)
+
+
+def _check_rho(params):
+    rho = params.get("rho", (1.0, 0.6, 0.3, 0.0))
+    ok = (
+        isinstance(rho, (list, tuple))
+        and len(rho) == 4
+        and all(isinstance(r, (int, float)) and not isinstance(r, bool) for r in rho)
+        and 1 >= rho[0] > rho[1] > rho[2] > rho[3] >= 0
+    )
+    if not ok:
+        raise ConfigError("reward_params.rho", list(rho) if isinstance(rho, tuple) else rho, "4 numbers with 1 >= rho1 > rho2 > rho3 > rho4 >= 0")
+
+
+# --- the paper's rewards ----------------------------------------------------------------------
+@register_reward("R1", equation="R1", node="body", balancing=("beta",), validate=_check_beta)
+def r1(perf, battery_before, battery_after, capacity_mah, max_step_drain_mah, beta=0.3, delta_b_reading="max_step_drain"):
+    """R1 = beta * min(Ps)/Ps + (1 - beta) * (B_r(t) - B_r(t-1))   (paper, Eq. R1).
+
+    Balances the sleep period Ps against the step's change of residual energy B_r.
+
+    Args:
+        perf: min(Ps)/Ps, in (0, 1].
+        battery_before, battery_after: B_r(t-1)/B_max and B_r(t)/B_max.
+        capacity_mah, max_step_drain_mah: scale of the battery difference.
+        beta: balancing parameter in [0, 1] (paper: 0.3).
+        delta_b_reading: scaling of B_r(t) - B_r(t-1), see :func:`battery_difference`.
+    """
+    delta = battery_difference(battery_before, battery_after, capacity_mah, max_step_drain_mah, delta_b_reading)
+    return beta * perf + (1 - beta) * delta
+
+
+@register_reward("R2", equation="R2", node="body", balancing=("beta",), validate=_check_beta)
+def r2(perf, battery_after, beta=0.3):
+    """R2 = beta * min(Ps)/Ps + (1 - beta) * B_r(t)/B_max   (paper, Eq. R2).
+
+    Args:
+        perf: min(Ps)/Ps, in (0, 1].
+        battery_after: B_r(t)/B_max, in [0, 1].
+        beta: balancing parameter in [0, 1] (paper: 0.3).
+    """
+    return beta * perf + (1 - beta) * battery_after
+
+
+@register_reward("R3", equation="R3", node="body", validate=_check_beta)
+def r3(battery_before, battery_after, capacity_mah, max_step_drain_mah, delta_b_reading="max_step_drain"):
+    """R3 = B_r(t) - B_r(t-1)   (paper, Eq. R3): the energy term alone, no performance.
+
+    Args: as :func:`r1`.
+    """
+    return battery_difference(battery_before, battery_after, capacity_mah, max_step_drain_mah, delta_b_reading)
+
+
+@register_reward("R4", equation="R4", node="body")
+def r4(perf, battery_after):
+    """R4 = min(Ps)/Ps * B_r(t)   (paper, Eq. R4), with B_r(t) as a fraction of B_max.
+
+    Read in mAh, B_r(t) would exceed 1 and every value would be clipped to 1.
+
+    Args:
+        perf: min(Ps)/Ps, in (0, 1].
+        battery_after: B_r(t)/B_max, in [0, 1].
+    """
+    return perf * battery_after
+
+
+@register_reward("R5", equation="R5", node="body", validate=_check_readings)
+def r5(fm_norm, consumed_mah, harvested_mah, battery_before, battery_after, capacity_mah, max_step_drain_mah,
+       r5_reading="consumption", delta_b_reading="max_step_drain"):
+    """R5 = cos((N(Fm) - E) / 2)   (paper, Eq. R5), E the step's energy consumption.
+
+    Largest when the normalised consumption matches the normalised dominant motion
+    frequency N(Fm) = min(Fm / fm_max, 1).
+
+    Args:
+        fm_norm: N(Fm), in [0, 1].
+        consumed_mah, harvested_mah: the step's consumed and harvested charge.
+        battery_before, battery_after, capacity_mah, max_step_drain_mah: as :func:`r1`.
+        r5_reading: what E is: ``"consumption"`` (consumed / max step drain, default),
+            ``"net_consumption"`` ((consumed - harvested) / max step drain) or
+            ``"battery_difference"`` (the literal B_r(t) - B_r(t-1)).
+        delta_b_reading: scaling for the literal reading.
+    """
+    if r5_reading == "consumption":
+        energy = np.asarray(consumed_mah) / max_step_drain_mah
+    elif r5_reading == "net_consumption":
+        energy = (np.asarray(consumed_mah) - harvested_mah) / max_step_drain_mah
+    else:
+        energy = battery_difference(battery_before, battery_after, capacity_mah, max_step_drain_mah, delta_b_reading)
+    return np.cos((np.asarray(fm_norm) - energy) / 2)
+
+
+@register_reward("R6", equation="R6", node="buoy", balancing=("rho",), validate=_check_rho)
+def r6(perf, battery_after, rho=(1.0, 0.6, 0.3, 0.0)):
+    """R6 = Fs * rho_i + B * (1 - rho_i), rho_i chosen by the band of B   (paper, Eq. R6).
+
+    Bands: rho1 for B >= 75 %, rho2 for 75 % > B >= 50 %, rho3 for 50 % > B >= 25 %,
+    rho4 otherwise; 1 >= rho1 > rho2 > rho3 > rho4 >= 0 (paper: 1, 0.6, 0.3, 0).
+
+    Args:
+        perf: Fs, the normalised measurement frequency, in (0, 1].
+        battery_after: B, the state of charge after the step, in [0, 1].
+        rho: (rho1, rho2, rho3, rho4).
+    """
+    b = np.asarray(battery_after)
+    weight = np.asarray(rho, dtype=float)[3 - np.digitize(b, (0.25, 0.5, 0.75))]
+    return perf * weight + b * (1 - weight)
+
+
+@register_reward("R7", equation="R7", node="buoy")
+def r7(perf, battery_after):
+    """R7 = Fs * B + B * (1 - B)   (paper, Eq. R7): R6 with rho replaced by B itself.
+
+    Args:
+        perf: Fs, the normalised measurement frequency, in (0, 1].
+        battery_after: B, the state of charge after the step, in [0, 1].
+    """
+    b = np.asarray(battery_after)
+    return perf * b + b * (1 - b)
+
+
+# --- checking a student's reward ---------------------------------------------------------------
+def check_reward(reward, quantities: dict, params: dict | None = None) -> Reward:
+    """Check that a reward is well formed on sample step quantities.
+
+    Checks that its arguments are known, that it returns a finite numeric array of the batch's
+    shape (or a scalar), and that its values lie in [-1, 1] (the engine would clip them).
+
+    Args:
+        reward: a registry name, ``file.py:function`` spec, Reward or function.
+        quantities: sample step quantities, e.g. from :func:`replicate.engine.sample_quantities`.
+        params: reward parameters (default: none, so the function's defaults apply).
+
+    Returns:
+        The Reward.
+
+    Raises:
+        RewardError: with a message that says what is wrong.
+    """
+    reward = get_reward(reward)
+    params = dict(params or {})
+    taken, fixed = reward.bind(quantities.keys(), params)
+    shape = np.broadcast_shapes(*(np.shape(v) for v in quantities.values()))
+    try:
+        value = reward.fn(**{k: quantities[k] for k in taken}, **fixed)
+    except Exception as exc:
+        raise RewardError(f"reward {reward.name} fails on arrays of shape {shape}: {type(exc).__name__}: {exc}") from None
+    _check_value(reward.name, value, shape, strict_range=True)
+    return reward
+
+
+def _check_value(name, value, shape, strict_range: bool):
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise RewardError(f"reward {name} returned {type(value).__name__}, not numbers") from None
+    if arr.shape not in ((), shape):
+        raise RewardError(f"reward {name} returned shape {arr.shape}; it must return shape {shape} (one value per run) or a scalar")
+    if not np.isfinite(arr).all():
+        raise RewardError(f"reward {name} returned {int((~np.isfinite(arr)).sum())} non-finite values (NaN or inf)")
+    if strict_range and (arr.min() < -1 or arr.max() > 1):
+        raise RewardError(
+            f"reward {name} returned values in [{arr.min():.3g}, {arr.max():.3g}]; rewards must lie in [-1, 1] "
+            "(the engine clips them, as the paper does, which would hide part of your signal)"
+        )
+    return arr

@@ -1,0 +1,117 @@
+"""Configs compose, the command line runs, and bad input gets a clear error with nothing written."""
+
+import os
+import subprocess
+import sys
+from importlib import resources
+from pathlib import Path
+
+import pandas as pd
+import pytest
+from hydra import compose, initialize_config_module
+
+from replicate import cli
+from replicate.errors import ConfigError, RewardError
+
+EXPERIMENTS = sorted(p.name[:-5] for p in resources.files("replicate.conf").joinpath("exp").iterdir()
+                     if p.name.endswith(".yaml"))
+
+
+def compose_exp(name, *overrides):
+    with initialize_config_module("replicate.conf", version_base="1.3"):
+        return compose("config", overrides=[f"+exp={name}", *overrides])
+
+
+def run_cli(*args, cwd):
+    env = {k: v for k, v in os.environ.items() if k != "HYDRA_FULL_ERROR"}
+    return subprocess.run([sys.executable, "-m", "replicate", *args], cwd=cwd, capture_output=True, text=True,
+                          env=env, timeout=300)
+
+
+def test_every_experiment_is_in_the_run_order():
+    assert set(EXPERIMENTS) == set(cli.ORDER)
+
+
+@pytest.mark.parametrize("name", EXPERIMENTS)
+def test_every_experiment_config_composes(name):
+    cfg = compose_exp(name)
+    assert cfg.experiment == name
+    assert isinstance(cfg.seed, int) and cfg.n_seeds == 100
+    cli.build_node(cfg)
+
+
+def test_cli_runs_fig3_in_a_temporary_directory(tmp_path):
+    proc = run_cli("+exp=fig3", "n_seeds=4", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    table = pd.read_csv(tmp_path / "data/results/fig3/consumption.csv")
+    assert len(table) == 4 * 5 * 3  # seeds x rewards x activities
+    assert (tmp_path / "paper/figures/fig3.png").stat().st_size > 10_000
+    assert (tmp_path / "data/results/fig3/metadata.json").exists()
+
+
+def test_a_students_reward_file_runs_from_the_command_line(tmp_path):
+    (tmp_path / "my_reward.py").write_text(
+        "import numpy as np\n\ndef r8(perf, battery_after, fm_norm):\n    return np.cos(perf - fm_norm) * battery_after\n")
+    proc = run_cli("+exp=fig3", "n_seeds=3", "rewards=[R1,my_reward.py:r8]", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    table = pd.read_csv(tmp_path / "data/results/fig3/summary.csv")
+    assert set(table["reward"]) == {"R1", "r8"}
+
+
+@pytest.mark.parametrize("args, key", [
+    (["+exp=fig3", "seed=abc"], "seed"),
+    (["+exp=fig3", "n_seeds=-3"], "n_seeds"),
+    (["+exp=fig3", "rewards=[R1,nofile.py:r8]"], "rewards"),
+])
+def test_bad_input_on_the_command_line_exits_cleanly(tmp_path, args, key):
+    proc = run_cli(*args, cwd=tmp_path)
+    assert proc.returncode != 0
+    assert "Traceback" not in proc.stderr
+    assert key in proc.stderr
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_unknown_experiment_lists_the_known_ones(tmp_path):
+    proc = run_cli("+exp=fig99", cwd=tmp_path)
+    assert proc.returncode != 0 and "Traceback" not in proc.stderr
+    assert "fig3" in proc.stderr and "table5" in proc.stderr
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("overrides, key", [
+    (["n_seeds=0"], "n_seeds"),
+    (["seed=1.5"], "seed"),
+    (["node.capacity_mah=-100"], "node.capacity_mah"),
+    (["reward_params.beta=1.5"], "reward_params.beta"),
+    (["reward_params.delta_b_reading=bogus"], "reward_params.delta_b_reading"),
+    (["rewards=[R1,R9]"], "rewards"),
+    (["agent.gamma=2"], "agent.gamma"),
+    (["+options.nonsense=1"], "options"),
+    (["fix_environment=maybe"], "fix_environment"),
+])
+def test_bad_config_values_name_the_key_and_write_nothing(tmp_path, monkeypatch, overrides, key):
+    monkeypatch.chdir(tmp_path)
+    cfg = compose_exp("fig3", *overrides)
+    with pytest.raises(ConfigError) as err:
+        cli.run(cfg)
+    assert str(err.value).startswith(key)
+    assert list(Path(tmp_path).iterdir()) == []
+
+
+def test_a_reward_returning_nan_stops_the_run_before_writing(tmp_path, monkeypatch):
+    (tmp_path / "bad.py").write_text("def nan_reward(perf):\n    return perf * float('nan')\n")
+    monkeypatch.chdir(tmp_path)
+    cfg = compose_exp("fig3", "n_seeds=2", "rewards=[bad.py:nan_reward]")
+    with pytest.raises(RewardError, match="non-finite"):
+        cli.run(cfg)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["__pycache__", "bad.py"] or \
+        sorted(p.name for p in tmp_path.iterdir()) == ["bad.py"]
+
+
+def test_a_reward_of_the_wrong_shape_stops_the_run(tmp_path, monkeypatch):
+    (tmp_path / "bad.py").write_text("def short(perf):\n    return perf[:1]\n")
+    monkeypatch.chdir(tmp_path)
+    cfg = compose_exp("fig3", "n_seeds=2", "rewards=[bad.py:short]")
+    with pytest.raises(RewardError, match="shape"):
+        cli.run(cfg)
+    assert not (tmp_path / "data").exists()

@@ -1,0 +1,140 @@
+"""Rewards R1-R7: hand-computed values, the registry, check_reward, and users' own rewards."""
+
+import math
+
+import numpy as np
+import pytest
+
+from replicate import REWARDS, check_reward, get_reward, register_reward
+from replicate.engine import sample_quantities
+from replicate.errors import ConfigError, RewardError
+from replicate.models.body_node import BodyNode
+from replicate.rewards import r1, r2, r3, r4, r5, r6, r7
+
+
+@pytest.fixture(scope="module")
+def body_quantities():
+    return sample_quantities(BodyNode(), n=64)
+
+
+def buoy_like_quantities(n=64):
+    rng = np.random.default_rng(0)
+    return {"perf": rng.uniform(0.05, 1, n), "battery_before": rng.uniform(0, 1, n), "battery_after": rng.uniform(0, 1, n)}
+
+
+@pytest.mark.parametrize("name", sorted(REWARDS))
+def test_every_registered_reward_passes_check_reward(name, body_quantities):
+    reward = REWARDS[name]
+    quantities = buoy_like_quantities() if reward.node == "buoy" else body_quantities
+    assert check_reward(name, quantities).name == reward.name
+
+
+DRAIN = 0.6278 / 3  # action 1 for 20 min, mAh
+
+
+def test_r1_by_hand():
+    # action 3 (Ps = 5 min) while relaxing: drains 0.2292/3 mAh, harvests 2.4 uW for 20 min
+    delta_mah = 2.4e-3 / 3.7 / 3 - 0.2292 / 3
+    after = 0.9 + delta_mah / 100
+    value = r1(perf=0.2, battery_before=0.9, battery_after=after, capacity_mah=100.0, max_step_drain_mah=DRAIN, beta=0.3)
+    assert value == pytest.approx(0.3 * 0.2 + 0.7 * delta_mah / DRAIN)
+    literal = r1(0.2, 0.9, after, 100.0, DRAIN, beta=0.3, delta_b_reading="capacity_fraction")
+    assert literal == pytest.approx(0.06 + 0.7 * delta_mah / 100)
+
+
+def test_r2_by_hand():
+    assert r2(perf=1.0, battery_after=0.8, beta=0.3) == pytest.approx(0.3 + 0.56)
+
+
+def test_r3_by_hand():
+    assert r3(0.5, 0.5 - DRAIN / 100, 100.0, DRAIN) == pytest.approx(-1.0)
+
+
+def test_r4_by_hand():
+    assert r4(perf=1 / 60, battery_after=0.9) == pytest.approx(0.015)
+
+
+def test_r5_by_hand():
+    # consumption reading: E = consumed / max step drain
+    value = r5(fm_norm=0.8, consumed_mah=0.4873 / 3, harvested_mah=0.05, battery_before=0.5, battery_after=0.5,
+               capacity_mah=100.0, max_step_drain_mah=DRAIN)
+    assert value == pytest.approx(math.cos((0.8 - 0.4873 / 0.6278) / 2))
+    net = r5(0.8, 0.4873 / 3, 0.05, 0.5, 0.5, 100.0, DRAIN, r5_reading="net_consumption")
+    assert net == pytest.approx(math.cos((0.8 - (0.4873 / 3 - 0.05) / DRAIN) / 2))
+    literal = r5(0.8, 0.4873 / 3, 0.05, 0.5, 0.5 - DRAIN / 100, 100.0, DRAIN, r5_reading="battery_difference")
+    assert literal == pytest.approx(math.cos((0.8 + 1.0) / 2))
+
+
+@pytest.mark.parametrize("b, rho", [(1.0, 1.0), (0.75, 1.0), (0.7499, 0.6), (0.5, 0.6), (0.4999, 0.3), (0.25, 0.3),
+                                    (0.2499, 0.0), (0.0, 0.0)])
+def test_r6_at_its_band_edges(b, rho):
+    assert r6(perf=0.4, battery_after=b) == pytest.approx(0.4 * rho + b * (1 - rho))
+
+
+def test_r7_by_hand():
+    assert r7(perf=0.5, battery_after=0.6) == pytest.approx(0.5 * 0.6 + 0.6 * 0.4)
+    np.testing.assert_allclose(r7(np.array([1.0, 0.0]), np.array([1.0, 0.5])), [1.0, 0.25])
+
+
+def test_rewards_are_found_case_insensitively():
+    assert get_reward("r3") is get_reward("R3")
+
+
+@pytest.mark.parametrize("rho", [(1, 0.6, 0.6, 0), (0.5, 0.6, 0.3, 0), (1, 0.6, 0.3), (1.2, 0.6, 0.3, 0)])
+def test_r6_rejects_unordered_rho(rho):
+    with pytest.raises(ConfigError, match="reward_params.rho"):
+        get_reward("R6").validate({"rho": rho})
+
+
+@pytest.mark.parametrize("beta", [-0.1, 1.5, "x"])
+def test_beta_outside_unit_interval_is_rejected(beta):
+    with pytest.raises(ConfigError, match="reward_params.beta"):
+        get_reward("R1").validate({"beta": beta})
+
+
+def test_check_reward_rejects_nan(body_quantities):
+    with pytest.raises(RewardError, match="non-finite"):
+        check_reward(lambda perf: perf * np.nan, body_quantities)
+
+
+def test_check_reward_rejects_the_wrong_shape(body_quantities):
+    with pytest.raises(RewardError, match="shape"):
+        check_reward(lambda perf: perf[:3], body_quantities)
+
+
+def test_check_reward_rejects_values_out_of_range(body_quantities):
+    with pytest.raises(RewardError, match=r"\[-1, 1\]"):
+        check_reward(lambda perf: 5 * perf, body_quantities)
+
+
+def test_check_reward_rejects_scalar_code_on_arrays(body_quantities):
+    with pytest.raises(RewardError, match="fails on arrays"):
+        check_reward(lambda perf: math.cos(perf), body_quantities)
+
+
+def test_check_reward_names_an_unknown_argument(body_quantities):
+    with pytest.raises(RewardError, match="batery"):
+        check_reward(lambda batery: batery, body_quantities)
+
+
+def test_a_users_reward_from_their_own_file(tmp_path, body_quantities):
+    path = tmp_path / "my_rewards.py"
+    path.write_text("def r8(perf, battery_after):\n    return perf * battery_after\n")
+    reward = get_reward(f"{path}:r8")
+    assert reward.name == "r8"
+    check_reward(reward, body_quantities)
+
+
+def test_unknown_reward_names_what_is_allowed():
+    with pytest.raises(ConfigError, match="R1, R2"):
+        get_reward("R9")
+
+
+def test_register_reward_refuses_to_overwrite_silently():
+    @register_reward("test_only_reward")
+    def mine(perf):
+        return perf
+
+    with pytest.raises(RewardError, match="already registered"):
+        register_reward("test_only_reward")(lambda perf: perf)
+    del REWARDS["test_only_reward"]
