@@ -2,7 +2,7 @@
 # only what it changes; run one with `python -m replicate +exp=<name>`.
 defaults:
   - node: body
-  - agent: body
+  - agent: qlearning
   - _self_
   - override hydra/job_logging: none
   - override hydra/hydra_logging: none

@@ -8,8 +8,8 @@ from replicate.agent import QLearning
 from replicate.experiments.body import run_fig3, run_table5
 from replicate.models.body_node import BodyNode
 
-#: Seeds behind every claim test (the paper's experiments use 100; cheap here).
-CLAIM_SEEDS = 100
+#: Seeds behind every body-node claim test: the experiments' own 1000 (conf/exp/fig3.yaml).
+CLAIM_SEEDS = 1000
 PAPER_REWARDS = ["R1", "R2", "R3", "R4", "R5"]
 
 

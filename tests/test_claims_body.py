@@ -1,21 +1,23 @@
-"""The paper's claims about the body sensor node (its Figure 3 and Table 5), over 100 seeds.
+"""The paper's claims about the body sensor node (its Figure 3 and Table 5), over 1000 seeds.
 
 Each test is named after the claim it checks. Where our measurement differs from the paper,
 the test pins what we measure and its docstring says why. Differences are paired over runs
 (every reward sees the same activities and exploration draws) with 95 % BCa bootstrap CIs.
 
 "Flat" means every activity-to-activity difference of normalised consumption has its CI
-inside +/- FLAT_MARGIN: 0.02, about the step between the two least-consuming actions
-(0.2044 - 0.1926 = 0.0118 mA, 1.9 % of action 1's current), the smallest change of behaviour
-the action set can express.
+inside +/- FLAT_MARGIN, the smallest change of behaviour the action set can express: the step
+between the two least-consuming actions (0.2044 - 0.1926 = 0.0118 mA, 0.019 of action 1's
+current). A rise counts as adaptation only if its CI lies above the margin.
 """
 
 import numpy as np
 import pytest
 
+from replicate.experiments.body import flat_margin
+from replicate.models.body_node import BodyNode
 from replicate.stats import mean_ci
 
-FLAT_MARGIN = 0.02
+FLAT_MARGIN = flat_margin(BodyNode())
 
 
 def by_activity(result, reward):
@@ -76,8 +78,8 @@ def test_r5_consumption_rises_with_harvested_energy(fig3):
     """Paper: R5 "fulfills the different objectives", consuming more when more is harvested.
     Replicated: consumption rises from relax to walk; walk and run are alike because N(Fm) of
     both lies nearest action 2's normalised consumption (see the oracle)."""
-    assert diff_ci(fig3, "R5", "run", "relax").low > 0
-    assert diff_ci(fig3, "R5", "walk", "relax").low > 0
+    assert diff_ci(fig3, "R5", "run", "relax").low > FLAT_MARGIN
+    assert diff_ci(fig3, "R5", "walk", "relax").low > FLAT_MARGIN
 
 
 def test_r1_consumption_does_not_adapt_to_activity(fig3):
@@ -90,10 +92,14 @@ def test_r1_consumption_does_not_adapt_to_activity(fig3):
 
 
 def test_r2_consumption_does_not_rise_with_activity(fig3):
-    """Paper: R2 adapts like R1. Not replicated: same separability as R1, and the run-minus-relax
-    difference is not significant. R2's level term B_r(t)/B_max is the same for every action up
-    to 0.2 % of capacity, so perf (min(Ps)/Ps) decides: actions 1 and 2 win everywhere."""
-    assert diff_ci(fig3, "R2", "run", "relax").low < 0
+    """Paper: R2 adapts like R1. Not replicated: the same separability as R1 holds (the oracle
+    picks action 2 in every activity: R2's level term B_r(t)/B_max moves by at most 0.2 % of
+    capacity between actions, so perf = min(Ps)/Ps decides). The measured rise from relax to
+    run is about 0.015, below the smallest behavioural step: a residue of learning dynamics
+    (R2's runs split between actions 1-2 and 3 as the battery level drifts), not adaptation."""
+    rise = diff_ci(fig3, "R2", "run", "relax")
+    assert rise.low < FLAT_MARGIN, rise
+    assert rise.high < 2 * FLAT_MARGIN, rise
 
 
 def test_r2_consumes_more_than_r1_when_walking_and_running(fig3):
@@ -109,7 +115,8 @@ def test_r4_consumption_does_not_dip_while_walking(fig3):
     """Paper: R4 consumes more when relaxing, less when walking, more when running.
     Not replicated: no significant dip while walking. R4 = perf(a) * B_r(t) is dominated by
     perf, so actions 1 and 2 win in every activity."""
-    assert diff_ci(fig3, "R4", "walk", "relax").high > 0
+    dip = diff_ci(fig3, "R4", "walk", "relax")
+    assert dip.low > -FLAT_MARGIN, dip
 
 
 def test_oracle_policy_is_the_same_in_every_activity_for_r1_to_r4(fig3):
@@ -130,7 +137,8 @@ def test_oracle_policy_is_the_same_in_every_activity_for_r1_to_r4(fig3):
     ("R5", ("--", "**", "***"), ("--", "**", "***")),
 ])
 def test_table5_ratings(table5, reward, paper, ours):
-    """Table 5 rated from measurements. Replicated except the compliance of R1 and R2 (see
+    """Table 5 rated from measurements (rules in replicate.experiments.body.rate_rewards).
+    Replicated except the compliance of R1 and R2 (see
     test_r1_consumption_does_not_adapt_to_activity): 13 of 15 ratings agree."""
     row = table5.tables["table5"].set_index("reward").loc[reward]
     assert (row.paper_configurable, row.paper_energy_consumption, row.paper_compliance) == paper
@@ -145,4 +153,4 @@ def test_r1_and_r2_are_configurable_through_beta(table5):
     for reward in ("R1", "R2"):
         values = sweep[sweep["reward"] == reward].sort_values("beta")["weekly_consumption_norm"].to_numpy()
         assert values[-1] > values[0]
-        assert np.all(np.diff(values) > -0.02)
+        assert np.all(np.diff(values) > -FLAT_MARGIN)

@@ -36,7 +36,7 @@ def test_every_experiment_is_in_the_run_order():
 def test_every_experiment_config_composes(name):
     cfg = compose_exp(name)
     assert cfg.experiment == name
-    assert isinstance(cfg.seed, int) and cfg.n_seeds == 100
+    assert isinstance(cfg.seed, int) and cfg.n_seeds >= 100
     cli.build_node(cfg)
 
 

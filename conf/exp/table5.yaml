@@ -2,6 +2,7 @@
 # The paper's Table 5, rated from measurements: R1-R5 at beta = 0.3, and the rewards with a
 # balancing parameter also across options.beta_sweep (for the "configurable" column).
 experiment: table5
+n_seeds: 1000  # as fig3
 rewards: [R1, R2, R3, R4, R5]
 reward_params:
   beta: 0.3

@@ -35,17 +35,21 @@ class QLearning:
         gamma: discount factor (paper, buoy: 0.8; body node: not given, same value taken).
         zeta: numerator of the learning rate alpha = zeta / visited(s, a), in (0, 1]
             (assumption: 1, so that Q(s, a) is the running mean of its targets).
-        epsilon_min: lower limit of the exploration probability (assumption: 0.1).
-        epsilon_max: upper limit of the exploration probability (assumption: 1.0).
-        k: slope of the heuristic in the fraction of unvisited states (assumption: 1.0).
+        epsilon_min: lower limit of the exploration probability (assumption: 0.1, the
+            textbook value of Sutton & Barto's examples).
+        epsilon_max: upper limit of the exploration probability (assumption: 0.5: even with
+            no state known, a deployed node acts on its estimates half of the time).
+        k: weight of the unvisited fraction (assumption: epsilon_max - epsilon_min = 0.4, the
+            one value for which epsilon spans exactly [epsilon_min, epsilon_max] as states
+            are discovered).
         q_init: initial Q-value of every pair ("initialise Q arbitrarily"; 0).
     """
 
     gamma: float = 0.8
     zeta: float = 1.0
     epsilon_min: float = 0.1
-    epsilon_max: float = 1.0
-    k: float = 1.0
+    epsilon_max: float = 0.5
+    k: float = 0.4
     q_init: float = 0.0
 
     def __post_init__(self):
@@ -128,10 +132,6 @@ class BatchedQAgent:
         target = reward + self.params.gamma * self.q[rows, next_state].max(axis=1)
         q = self.q[rows, state, action]
         self.q[rows, state, action] = q + alpha * (target - q)
-
-    def greedy_policy(self) -> np.ndarray:
-        """argmax_a Q(s, a) for every run and state, shape (B, S) (ties: lowest index)."""
-        return self.q.argmax(axis=2)
 
 
 def greedy_action(q_rows, tie_u):

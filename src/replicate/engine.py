@@ -59,7 +59,9 @@ class Simulation:
         epsilon: exploration probability used, shape (B, T).
         charge: charge before each step and after the last, shape (B, T + 1).
         log: the node's per-step logs, each of shape (B, T, ...).
-        policy: greedy action per state after each step, shape (B, T, S), if recorded.
+        policy: the greedy actions per state after each step as a bit set (bit a set when
+            action a maximises Q(s, .), so ties are kept), shape (B, T, S), if recorded;
+            decode with :func:`greedy_sets`.
         q, visits: the agents' final tables, shape (B, S, A).
     """
 
@@ -124,7 +126,10 @@ def simulate(node, arms, agent: QLearning, seed: int, n_seeds: int | None = None
     eps_log = np.empty((B, T))
     charge_log = np.empty((B, T + 1))
     charge_log[:, 0] = charge
-    policy_log = np.empty((B, T, S), dtype=np.int8) if record_policy else None
+    if record_policy and A > 32:
+        raise ConfigError("record_policy", True, "at most 32 actions")
+    policy_log = np.empty((B, T, S), dtype=np.uint32) if record_policy else None
+    bits = (1 << np.arange(A, dtype=np.uint32)).astype(np.uint32)
     logs: dict = {}
     evaluators = None
     slices = [slice(i * n_seeds, (i + 1) * n_seeds) for i in range(n_arms)]
@@ -150,11 +155,17 @@ def simulate(node, arms, agent: QLearning, seed: int, n_seeds: int | None = None
         for k, v in log.items():
             logs[k][:, t] = v
         if record_policy:
-            policy_log[:, t] = learner.greedy_policy()
+            q = learner.q
+            policy_log[:, t] = ((q == q.max(axis=2, keepdims=True)) * bits).sum(axis=2, dtype=np.uint32)
         state = next_state
 
     return Simulation(arms, n_seeds, seed, env, rows, state_log, action_log, reward_log, eps_log, charge_log, logs,
                       policy_log, learner.q, learner.visits)
+
+
+def greedy_sets(policy_bits, n_actions: int) -> np.ndarray:
+    """Decode recorded greedy sets: bool array of shape policy_bits.shape + (n_actions,)."""
+    return (np.asarray(policy_bits)[..., None] >> np.arange(n_actions, dtype=np.uint32)) & 1 == 1
 
 
 def sample_quantities(node, n: int = 64, seed: int = 0) -> dict:

@@ -35,7 +35,23 @@ def make_arms(rewards, reward_params: dict) -> list[Arm]:
     return arms
 
 
-def consumption_by_activity(node: BodyNode, sim: Simulation) -> pd.DataFrame:
+def flat_margin(node: BodyNode) -> float:
+    """The smallest change of behaviour the action set can express, normalised: the smallest
+    gap between two actions' currents over the largest current (0.0118 / 0.6278 = 0.019).
+
+    Differences of normalised consumption smaller than this are "flat"; a rise counts as
+    adaptation only if it is surely larger.
+    """
+    currents = np.sort(np.asarray(node.action_current_ma))
+    return float(np.diff(currents).min() / currents.max())
+
+
+def oracle_expectations(node: BodyNode, sim: Simulation) -> list[np.ndarray]:
+    """E[r | state, action] of every arm, shape (S, A) each (see :mod:`replicate.oracle`)."""
+    return [expected_immediate_reward(node, sim, i) for i in range(len(sim.arms))]
+
+
+def consumption_by_activity(node: BodyNode, sim: Simulation, expected: list[np.ndarray]) -> pd.DataFrame:
     """Tidy table, one row per run x arm x true activity of the wearer.
 
     Columns: reward, run, activity, time_fraction, avg_current_ma, consumption_norm
@@ -55,7 +71,7 @@ def consumption_by_activity(node: BodyNode, sim: Simulation) -> pd.DataFrame:
         unmet = sim.log["unmet_mah"][sl].sum(axis=(1, 2))
         soc = sim.charge[sl] / node.capacity_mah
         greedy = sim.q[sl].argmax(axis=2)
-        oracle = oracle_policy(expected_immediate_reward(node, sim, i))
+        oracle = oracle_policy(expected[i])
         for a, name in enumerate(ACTIVITIES):
             mask = act == a
             steps = mask.sum(axis=1)
@@ -79,11 +95,10 @@ def consumption_by_activity(node: BodyNode, sim: Simulation) -> pd.DataFrame:
     return pd.concat(frames, ignore_index=True)
 
 
-def oracle_table(node: BodyNode, sim: Simulation) -> pd.DataFrame:
+def oracle_table(node: BodyNode, sim: Simulation, expected_by_arm: list[np.ndarray]) -> pd.DataFrame:
     """E[r | state, action] per arm, and which action the oracle picks."""
     rows = []
-    for i, arm in enumerate(sim.arms):
-        expected = expected_immediate_reward(node, sim, i)
+    for arm, expected in zip(sim.arms, expected_by_arm):
         best = oracle_policy(expected)
         for s, state in enumerate(ACTIVITIES):
             for a in range(node.n_actions):
@@ -113,7 +128,8 @@ def run_fig3(node: BodyNode, agent: QLearning, rewards, reward_params: dict, see
 
     arms = make_arms(rewards, reward_params)
     sim = simulate(node, arms, agent, seed, n_seeds, fix_environment=fix_environment)
-    per_seed = consumption_by_activity(node, sim)
+    expected = oracle_expectations(node, sim)
+    per_seed = consumption_by_activity(node, sim, expected)
     summary = summarise(per_seed, node, seed)
     fig = plot_consumption_by_activity(per_seed, summary).figure
     headline = {
@@ -121,7 +137,7 @@ def run_fig3(node: BodyNode, agent: QLearning, rewards, reward_params: dict, see
         for row in summary.itertuples()
     }
     return ExperimentResult(
-        tables={"consumption": per_seed, "summary": summary, "oracle": oracle_table(node, sim)},
+        tables={"consumption": per_seed, "summary": summary, "oracle": oracle_table(node, sim, expected)},
         figures={"fig3": fig},
         summary={"consumption_norm_ci": headline},
     )
@@ -134,18 +150,23 @@ def _weekly_consumption(per_seed: pd.DataFrame) -> pd.DataFrame:
     return w.groupby(["reward", "run"], sort=False)["weighted"].sum().unstack("run")
 
 
-def rate_rewards(per_seed: pd.DataFrame, sweep: pd.DataFrame, balancing: dict, seed: int) -> pd.DataFrame:
+def rate_rewards(per_seed: pd.DataFrame, sweep: pd.DataFrame, balancing: dict, seed: int, margin: float) -> pd.DataFrame:
     """Table 5's three ratings from measurements.
 
+    Differences are of normalised consumption, paired over runs, with 95 % bootstrap CIs;
+    ``margin`` is :func:`flat_margin`, the smallest change the action set can express, so that
+    the ratings do not flip with the number of seeds on effects too small to be behaviour.
+
     * configurable: ``--`` if the reward has no balancing parameter; ``***`` if moving it
-      across the sweep changes the weekly consumption (paired 95 % CI of the difference
-      between the sweep's ends excludes 0); ``*`` if it has one but it changes nothing.
-    * energy consumption (weekly mean consumption, paired over runs): ``***`` if not
-      significantly above the lowest reward's, ``*`` if not significantly below the
-      highest's, ``**`` otherwise.
+      across the sweep surely changes the weekly consumption by more than the margin (CI of
+      the difference between the sweep's ends beyond +/- margin); ``*`` otherwise.
+    * energy consumption (weekly mean): ``***`` if not surely above the lowest reward's by
+      more than the margin, ``*`` if not surely below the highest's by more than the margin,
+      ``**`` otherwise.
     * compliance with the objective ("consume more when more is harvested"): ``***`` if the
-      consumption rises significantly from relax to run and never falls significantly from one
-      activity to the next (relax -> walk -> run), ``--`` otherwise.
+      consumption surely rises from relax to run by more than the margin and never surely falls
+      by more than the margin from one activity to the next (relax -> walk -> run); ``--``
+      otherwise.
     """
     weekly = _weekly_consumption(per_seed)
     means = weekly.mean(axis=1)
@@ -155,9 +176,9 @@ def rate_rewards(per_seed: pd.DataFrame, sweep: pd.DataFrame, balancing: dict, s
     for reward in weekly.index:
         d_low = mean_ci(weekly.loc[reward] - weekly.loc[lowest], seed=seed)
         d_high = mean_ci(weekly.loc[highest] - weekly.loc[reward], seed=seed)
-        if d_low.low <= 0 or reward == lowest:
+        if d_low.low <= margin or reward == lowest:
             energy = "***"
-        elif d_high.low <= 0 or reward == highest:
+        elif d_high.low <= margin or reward == highest:
             energy = "*"
         else:
             energy = "**"
@@ -165,7 +186,7 @@ def rate_rewards(per_seed: pd.DataFrame, sweep: pd.DataFrame, balancing: dict, s
         rise = mean_ci(act["run"] - act["relax"], seed=seed)
         step1 = mean_ci(act["walk"] - act["relax"], seed=seed)
         step2 = mean_ci(act["run"] - act["walk"], seed=seed)
-        compliant = rise.low > 0 and step1.high >= 0 and step2.high >= 0
+        compliant = rise.low > margin and step1.high >= -margin and step2.high >= -margin
         param = balancing.get(reward)
         if not param:
             configurable, effect = "--", None
@@ -173,7 +194,7 @@ def rate_rewards(per_seed: pd.DataFrame, sweep: pd.DataFrame, balancing: dict, s
             ends = sweep[sweep["reward"] == reward].sort_values("value")
             lo_vals, hi_vals = ends.iloc[0]["weekly"], ends.iloc[-1]["weekly"]
             effect = mean_ci(np.asarray(hi_vals) - np.asarray(lo_vals), seed=seed)
-            configurable = "***" if effect.excludes_zero() else "*"
+            configurable = "***" if (effect.low > margin or effect.high < -margin) else "*"
         paper = PAPER_TABLE5.get(reward, ("", "", ""))
         rows.append({
             "reward": reward,
@@ -204,14 +225,14 @@ def run_table5(node: BodyNode, agent: QLearning, rewards, reward_params: dict, s
         for arm in arms if "beta" in arm.reward.balancing for value in beta_sweep
     ]
     sim = simulate(node, arms + [s[2] for s in sweep_arms], agent, seed, n_seeds, fix_environment=fix_environment)
-    per_seed_all = consumption_by_activity(node, sim)
+    per_seed_all = consumption_by_activity(node, sim, oracle_expectations(node, sim))
     main = per_seed_all[per_seed_all["reward"].isin([a.label for a in arms])]
     weekly = _weekly_consumption(per_seed_all)
     sweep = pd.DataFrame(
         [{"reward": base, "value": value, "weekly": weekly.loc[arm.label].to_numpy()} for base, value, arm in sweep_arms],
         columns=["reward", "value", "weekly"],
     )
-    table = rate_rewards(main, sweep, balancing, seed)
+    table = rate_rewards(main, sweep, balancing, seed, flat_margin(node))
     sweep_table = pd.DataFrame([
         {"reward": r, "beta": v, "weekly_consumption_norm": float(np.mean(w)), **_ci_cols(mean_ci(w, seed=seed))}
         for r, v, w in sweep.itertuples(index=False)
