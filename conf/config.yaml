@@ -22,6 +22,7 @@ reward_params:
   beta: 0.3                        # paper: beta = 0.3 for Figure 3
   delta_b_reading: max_step_drain  # scaling of B_r(t) - B_r(t-1); or capacity_fraction
   r5_reading: consumption          # E in R5; or net_consumption, battery_difference
+  rho: [1.0, 0.6, 0.3, 0.0]        # R6, paper: rho1..rho4 over the bands 75/50/25 %
 # Experiment-specific options (see each conf/exp file).
 options: {}
 paths:

@@ -98,6 +98,33 @@ def test_bad_config_values_name_the_key_and_write_nothing(tmp_path, monkeypatch,
     assert list(Path(tmp_path).iterdir()) == []
 
 
+@pytest.mark.parametrize("overrides, key", [
+    (["node.capacity_ah=0"], "node.capacity_ah"),
+    (["node.days=400"], "node.days"),
+    (["node.start_date=2021-02-30"], "node.start_date"),
+    (["node.mounting=on_a_stick"], "node.mounting"),
+    (["node.latitude_deg=95"], "node.latitude_deg"),
+    (["reward_params.rho=[1,0.3,0.6,0]"], "reward_params.rho"),
+    (["rewards=[R6,R7]"], "rewards"),
+])
+def test_bad_buoy_config_values_name_the_key_and_write_nothing(tmp_path, monkeypatch, overrides, key):
+    monkeypatch.chdir(tmp_path)
+    cfg = compose_exp("fig4", *overrides)
+    with pytest.raises(ConfigError) as err:
+        cli.run(cfg)
+    assert str(err.value).startswith(key)
+    assert list(Path(tmp_path).iterdir()) == []
+
+
+def test_cli_runs_a_buoy_figure(tmp_path):
+    proc = run_cli("+exp=fig7", "n_seeds=3", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert (tmp_path / "paper/figures/fig7.png").exists()
+    per_seed = pd.read_csv(tmp_path / "data/results/fig7/per_seed.csv")
+    assert len(per_seed) == 3 and set(per_seed["reward"]) == {"R7"}
+    assert list((tmp_path / "data/cache/solar").glob("*.npz"))
+
+
 def test_a_reward_returning_nan_stops_the_run_before_writing(tmp_path, monkeypatch):
     (tmp_path / "bad.py").write_text("def nan_reward(perf):\n    return perf * float('nan')\n")
     monkeypatch.chdir(tmp_path)

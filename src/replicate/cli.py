@@ -19,19 +19,24 @@ from replicate import outputs
 from replicate.agent import QLearning
 from replicate.errors import ConfigError, RewardError, check_int
 from replicate.models.body_node import BodyNode
+from replicate.models.buoy import Buoy
 
 CONFIG_PATH = "pkg://replicate.conf"
-NODES = {"body": BodyNode}
+NODES = {"body": BodyNode, "buoy": Buoy}
 
 
 def _experiments() -> dict:
-    from replicate.experiments import body
+    from functools import partial
 
-    return {"fig3": body.run_fig3, "table5": body.run_table5}
+    from replicate.experiments import body, buoy
+
+    figures = {name: partial(buoy.run_buoy_figure, figure=name) for name in ("fig4", "fig5", "fig6", "fig7", "fig8")}
+    return {"fig3": body.run_fig3, "table5": body.run_table5, **figures,
+            "learning_time": buoy.run_learning_time, "learning_time_sensitivity": buoy.run_sensitivity}
 
 
 #: Experiments in the order ``python -m replicate.all`` runs them.
-ORDER = ("fig3", "table5")
+ORDER = ("fig3", "table5", "fig4", "fig5", "fig6", "fig7", "fig8", "learning_time", "learning_time_sensitivity")
 
 
 def build(cls, section, key: str, **extra):
@@ -88,7 +93,7 @@ def run(cfg: DictConfig) -> list[Path]:
     elapsed = time.perf_counter() - start
 
     results_dir = Path(cfg.paths.results) / name
-    files = {f"{stem}.csv": table.to_csv(index=False) for stem, table in result.tables.items()}
+    files = {f"{stem}.csv": table.to_csv(index=False, float_format="%.6g") for stem, table in result.tables.items()}
     files.update(result.texts)
     resolved = OmegaConf.to_container(cfg, resolve=True)
     files["metadata.json"] = outputs.dumps_json({

@@ -51,3 +51,97 @@ def plot_consumption_by_activity(per_seed, summary, ax=None):
     ax.set_title(f"Average consumption per activity of the wearer ({n} seeds, 95 % bootstrap CI)")
     ax.legend(ncol=4, fontsize=8, loc="upper left")
     return ax
+
+
+def plot_buoy_trajectory(band, rep, per_seed, title: str = "", axes=None):
+    """Figures 4-8 in form: battery level (top) and measurement frequency (bottom) over days.
+
+    Shaded bands are the 5-95 % and 25-75 % ranges over all seeds, the thick line the
+    representative seed (closest to the median battery trajectory), the grey background the
+    night. The bottom panel shows that seed's executed Fs (thin steps) and its trailing 24-h mean,
+    over the band of the 24-h mean of all seeds; the dotted line is its learning time.
+
+    Returns:
+        The Axes of the top panel (its ``.figure`` holds both).
+    """
+    if axes is None:
+        _, axes = plt.subplots(2, 1, figsize=(10, 5.6), sharex=True, constrained_layout=True)
+    top, bottom = axes
+    day = band["day"].to_numpy()
+    for ax in axes:
+        dark = rep["dark_fraction"].to_numpy() > 0.5
+        ax.fill_between(day, 0, 1, where=dark, step="post", color="0.92", lw=0, transform=ax.get_xaxis_transform())
+    for name, ax, line, colour in (("soc", top, rep["soc"], "#2a6f97"), ("fs_24h", bottom, rep["fs_24h"], "#c44e52")):
+        ax.fill_between(day, band[f"{name}_q05"], band[f"{name}_q95"], color=colour, alpha=0.15, lw=0, label="5-95 % of seeds")
+        ax.fill_between(day, band[f"{name}_q25"], band[f"{name}_q75"], color=colour, alpha=0.3, lw=0, label="25-75 %")
+        ax.plot(day, line, color=colour, lw=1.8, label=f"seed {int(rep['run'].iloc[0])} (representative)")
+    bottom.step(day, rep["fs"], where="post", color="#c44e52", lw=0.4, alpha=0.6, label="its executed Fs")
+    for level in (0.25, 0.5, 0.75):
+        top.axhline(level, color="0.5", lw=0.6, ls=":")
+    k = int(rep["run"].iloc[0])
+    lt = per_seed.loc[per_seed["run"] == k, "learning_time_days"].iloc[0]
+    for ax in axes:
+        ax.axvline(lt, color="k", lw=1, ls="--")
+    bottom.text(lt, 1.02, f" learnt at day {lt:.1f}", fontsize=8, va="bottom")
+    top.set_ylabel("battery level B")
+    top.set_ylim(0, 1.02)
+    bottom.set_ylabel("measurement frequency Fs\n(24-h mean; steps: executed)")
+    bottom.set_ylim(0, 1.1)
+    bottom.set_xlabel("day of deployment (grey: night, beacon on)")
+    top.set_title(title)
+    top.legend(fontsize=7, loc="lower left", ncol=3)
+    bottom.legend(fontsize=7, loc="upper left", ncol=4)
+    return top
+
+
+def plot_learning_times(per_seed, summary, ax=None):
+    """Learning time per seed for R6 and R7 on each battery, with the paper's values."""
+    ax = _axes(ax, (7.5, 4))
+    caps = sorted(per_seed["capacity_ah"].unique(), reverse=True)
+    colours = {"R6": "#4c72b0", "R7": "#dd8452"}
+    rng = np.random.default_rng(0)  # jitter only
+    ticks, labels = [], []
+    for i, cap in enumerate(caps):
+        for j, reward in enumerate(("R6", "R7")):
+            x = i * 3 + j
+            vals = per_seed[(per_seed["capacity_ah"] == cap) & (per_seed["reward"] == reward)]["learning_time_days"]
+            row = summary[(summary["capacity_ah"] == cap) & (summary["reward"] == reward)].iloc[0]
+            ax.scatter(x + rng.uniform(-0.25, 0.25, len(vals)), vals, s=6, color=colours[reward], alpha=0.4, lw=0)
+            ax.errorbar(x, row.learning_time_days, yerr=[[row.learning_time_days - row.ci_low], [row.ci_high - row.learning_time_days]],
+                        fmt="o", color="k", capsize=4)
+            ticks.append(x)
+            labels.append(f"{reward}\n{cap:g} Ah")
+        red = summary[(summary["capacity_ah"] == cap) & (summary["reward"] == "reduction R7 vs R6")].iloc[0]
+        ax.text(i * 3 + 0.5, 0.98, f"reduction {red.learning_time_days:+.0%}\n[{red.ci_low:+.0%}, {red.ci_high:+.0%}]",
+                transform=ax.get_xaxis_transform(), ha="center", va="top", fontsize=8)
+    ax.axhline(PAPER_R6_DAYS, color=colours["R6"], ls="--", lw=1, label="paper: R6 > 2 weeks")
+    ax.axhline(PAPER_R7_DAYS, color=colours["R7"], ls="--", lw=1, label="paper: R7 < 3 days (-81 %)")
+    ax.set_xticks(ticks, labels)
+    ax.set_ylabel("learning time (days)")
+    ax.set_title("Learning time: greedy policy within 10 % regret of value iteration, for good")
+    ax.legend(fontsize=8, loc="center right")
+    return ax
+
+
+PAPER_R6_DAYS, PAPER_R7_DAYS = 14.0, 3.0
+
+
+def plot_sensitivity(table, ax=None):
+    """R7-vs-R6 learning-time reduction across season, mounting and battery (95 % CIs)."""
+    red = table[table["reward"] == "reduction R7 vs R6"].reset_index(drop=True)
+    ax = _axes(ax, (10, 4.5))
+    labels = [f"{r.start_date[5:7]}/{r.mounting.replace('_', ' ')}" for r in red.itertuples()]
+    caps = sorted(red["capacity_ah"].unique(), reverse=True)
+    order = sorted(set(labels), key=labels.index)
+    for j, cap in enumerate(caps):
+        sub = red[red["capacity_ah"] == cap]
+        x = np.array([order.index(f"{r.start_date[5:7]}/{r.mounting.replace('_', ' ')}") for r in sub.itertuples()]) + (j - 0.5) * 0.3
+        ax.errorbar(x, sub["value"], yerr=[sub["value"] - sub["ci_low"], sub["ci_high"] - sub["value"]], fmt="o",
+                    capsize=2, label=f"{cap:g} Ah")
+    ax.axhline(0.81, color="k", ls="--", lw=1, label="paper: 81 %")
+    ax.axhline(0, color="0.5", lw=0.8)
+    ax.set_xticks(np.arange(len(order)), order, rotation=60, ha="right", fontsize=7)
+    ax.set_ylabel("learning-time reduction, R7 vs R6")
+    ax.set_title("Where the learning-time claim holds (month/mounting)")
+    ax.legend(fontsize=8)
+    return ax

@@ -238,7 +238,8 @@ def run_table5(node: BodyNode, agent: QLearning, rewards, reward_params: dict, s
         for r, v, w in sweep.itertuples(index=False)
     ])
     return ExperimentResult(
-        tables={"table5": table, "beta_sweep": sweep_table, "consumption": per_seed_all},
+        tables={"table5": table, "beta_sweep": sweep_table,
+                "weekly_consumption": weekly.stack().rename("consumption_norm").reset_index()},
         texts={"table5.md": table5_markdown(table, n_seeds)},
         summary={"ratings": {r.reward: [r.configurable, r.energy_consumption, r.compliance] for r in table.itertuples()}},
     )

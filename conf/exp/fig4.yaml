@@ -1,0 +1,10 @@
+# @package _global_
+# The paper's Figure 4: battery level and measurement frequency over the deployment,
+# R6, 5.2 Ah.
+defaults:
+  - override /node: buoy
+experiment: fig4
+rewards: [R6]
+node:
+  capacity_ah: 5.2
+  days: 21

@@ -1,0 +1,246 @@
+"""Buoy experiments: the paper's Figures 4-8, the learning-time comparison and its sensitivity."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pandas as pd
+from scipy import stats
+
+from replicate.agent import QLearning
+from replicate.engine import Arm, Simulation, greedy_sets, simulate
+from replicate.errors import ConfigError, check_in_range
+from replicate.experiments import ExperimentResult
+from replicate.experiments.body import make_arms
+from replicate.learning import learning_time_steps, normalised_regret, occupancy
+from replicate.models.buoy import Buoy
+from replicate.planning import estimate_model
+from replicate.stats import N_RESAMPLES, mean_ci
+
+#: Regret tolerance of the learning-time definition (see :mod:`replicate.learning`).
+TOLERANCE = 0.1
+#: The paper's learning times: R7 "in less than three days", R6 "more than two weeks".
+PAPER_LEARNING_DAYS = {"R6": 14.0, "R7": 3.0}
+PAPER_REDUCTION = 0.81
+
+
+@dataclasses.dataclass
+class BuoyRun:
+    """One reward's runs on one buoy, with everything derived from them."""
+
+    node: Buoy
+    arm: Arm
+    sim: Simulation
+    index: int
+    regret: np.ndarray  #: (n, T)
+    learning_days: np.ndarray  #: (n,)
+    learned: np.ndarray  #: (n,)
+    optimal_policy: np.ndarray  #: (S,)
+
+    @property
+    def sl(self):
+        return self.sim.arm_slice(self.index)
+
+    @property
+    def soc(self) -> np.ndarray:
+        return self.sim.charge[self.sl] / self.node.capacity_wh
+
+    @property
+    def fs(self) -> np.ndarray:
+        return self.node.fs(self.sim.action[self.sl])
+
+
+def run_buoy(node: Buoy, agent: QLearning, arms, seed: int, n_seeds: int, fix_environment=False,
+             tolerance: float = TOLERANCE) -> list[BuoyRun]:
+    """Simulate every arm on the buoy and measure learning times against value iteration."""
+    check_in_range("options.tolerance", tolerance, 0.0, 1.0)
+    sim = simulate(node, arms, agent, seed, n_seeds, fix_environment=fix_environment, record_policy=True)
+    out = []
+    for i, arm in enumerate(sim.arms):
+        model = estimate_model(node, arm, seed, gamma=agent.gamma)
+        sl = sim.arm_slice(i)
+        regret = normalised_regret(sim.policy[sl], occupancy(sim.state[sl], node.n_states), model.q)
+        steps, learned = learning_time_steps(regret, tolerance)
+        out.append(BuoyRun(node, arm, sim, i, regret, steps * node.step_h / 24, learned, model.policy))
+    return out
+
+
+def representative_run(soc: np.ndarray) -> int:
+    """The run whose battery trajectory is closest (L2) to the pointwise median of all runs."""
+    return int(np.argmin(((soc - np.median(soc, axis=0)) ** 2).sum(axis=1)))
+
+
+def frequency_by_battery(run: BuoyRun) -> pd.DataFrame:
+    """Executed and greedy frequency per battery bin, per seed (bins a seed visited)."""
+    node = run.node
+    states = run.sim.state[run.sl]
+    fs = run.fs[:, : states.shape[1]]
+    sets = greedy_sets(run.sim.policy[run.sl, -1], node.n_actions)  # (n, S, A)
+    greedy = (sets * node.fs(np.arange(node.n_actions))).sum(axis=2) / sets.sum(axis=2)  # mean Fs over ties
+    visits = np.stack([np.bincount(s, minlength=node.n_states) for s in states])
+    rows = []
+    for k in range(len(states)):
+        for s in range(node.n_states):
+            if visits[k, s]:
+                rows.append({"reward": run.arm.label, "run": k, "bin": s,
+                             "soc_low": s / node.n_states, "soc_high": (s + 1) / node.n_states,
+                             "visits": int(visits[k, s]), "executed_fs": float(fs[k][states[k] == s].mean()),
+                             "final_greedy_fs": float(greedy[k, s]),
+                             "optimal_fs": float(node.fs(run.optimal_policy[s]))})
+    return pd.DataFrame(rows)
+
+
+def frequency_battery_correlation(run: BuoyRun) -> np.ndarray:
+    """Spearman correlation, per seed, between the battery level and the executed Fs."""
+    soc, fs = run.soc[:, :-1], run.fs
+    return np.array([stats.spearmanr(a, b).statistic if np.ptp(b) > 0 and np.ptp(a) > 0 else 0.0
+                     for a, b in zip(soc, fs)])
+
+
+def per_seed_table(run: BuoyRun) -> pd.DataFrame:
+    soc = run.soc
+    unmet = run.sim.log["unmet_wh"][run.sl].sum(axis=1)
+    return pd.DataFrame({
+        "reward": run.arm.label, "capacity_ah": run.node.capacity_ah, "days": run.node.days,
+        "run": np.arange(len(soc)),
+        "learning_time_days": run.learning_days, "learned": run.learned,
+        "final_regret": run.regret[:, -1],
+        "min_soc": soc.min(axis=1), "final_soc": soc[:, -1],
+        "fraction_below_25": (soc[:, 1:] < 0.25).mean(axis=1),
+        "reached_critical_band": (soc < 0.25).any(axis=1),
+        "mean_fs": run.fs.mean(axis=1),
+        "fs_battery_spearman": frequency_battery_correlation(run),
+        "unmet_wh": unmet, "alive": unmet == 0,
+    })
+
+
+def trajectory_tables(run: BuoyRun) -> tuple[pd.DataFrame, pd.DataFrame, int]:
+    """Per-step bands over seeds and the representative seed's trajectory."""
+    node = run.node
+    soc, fs = run.soc, run.fs
+    T = fs.shape[1]
+    days = np.arange(T + 1) * node.step_h / 24
+    daily = max(1, int(round(24 / node.step_h)))
+    fs_daily = pd.DataFrame(fs.T).rolling(daily, min_periods=1).mean().to_numpy().T  # trailing 24 h mean
+    q = [0.05, 0.25, 0.5, 0.75, 0.95]
+    band = pd.DataFrame({"day": days[:T]})
+    for name, values in (("soc", soc[:, :T]), ("fs_24h", fs_daily)):
+        for p, row in zip(q, np.quantile(values, q, axis=0)):
+            band[f"{name}_q{int(p * 100):02d}"] = row
+    k = representative_run(soc)
+    rep = pd.DataFrame({"day": days[:T], "run": k, "soc": soc[k, :T], "fs": fs[k], "fs_24h": fs_daily[k],
+                        "harvest_w": run.sim.log["harvest_wh"][run.sl][k] / node.step_h,
+                        "dark_fraction": run.sim.env.dark_fraction[:T], "regret": run.regret[k]})
+    return band, rep, k
+
+
+def run_buoy_figure(node: Buoy, agent: QLearning, rewards, reward_params: dict, seed: int, n_seeds: int,
+                    fix_environment: bool = False, figure: str = "fig", tolerance: float = TOLERANCE) -> ExperimentResult:
+    """Figures 4-8: battery level and measurement frequency over the deployment, one reward."""
+    from replicate.plots import plot_buoy_trajectory
+
+    arms = make_arms(rewards, reward_params)
+    if len(arms) != 1:
+        raise ConfigError("rewards", list(rewards), "exactly one reward for a buoy trajectory figure")
+    run = run_buoy(node, agent, arms, seed, n_seeds, fix_environment, tolerance)[0]
+    band, rep, k = trajectory_tables(run)
+    per_seed = per_seed_table(run)
+    freq = frequency_by_battery(run)
+    fig = plot_buoy_trajectory(band, rep, per_seed, title=f"{run.arm.label}, {node.capacity_ah:g} Ah, "
+                               f"{node.days} days from {node.start_date} ({n_seeds} seeds)").figure
+    lt = mean_ci(run.learning_days, seed=seed)
+    return ExperimentResult(
+        tables={"per_seed": per_seed, "band": band, "representative": rep, "frequency_by_battery": freq},
+        figures={figure: fig},
+        summary={"representative_run": k, "learning_time_days": [lt.mean, lt.low, lt.high],
+                 "learned_fraction": float(run.learned.mean()),
+                 "reached_critical_band_fraction": float(per_seed["reached_critical_band"].mean()),
+                 "min_soc_mean": float(per_seed["min_soc"].mean()),
+                 "optimal_fs_per_bin": node.fs(run.optimal_policy).round(4).tolist()},
+    )
+
+
+def reduction_ci(l6: np.ndarray, l7: np.ndarray, seed: int):
+    """1 - mean(L7) / mean(L6), paired over runs, with a BCa bootstrap CI."""
+    def statistic(a, b, axis=-1):
+        return 1 - b.mean(axis=axis) / a.mean(axis=axis)
+
+    point = float(statistic(l6, l7))
+    if np.ptp(l6) == 0 and np.ptp(l7) == 0:
+        return point, point, point
+    res = stats.bootstrap((l6, l7), statistic, paired=True, vectorized=True, n_resamples=N_RESAMPLES,
+                          method="BCa", rng=np.random.default_rng(seed))
+    return point, float(res.confidence_interval.low), float(res.confidence_interval.high)
+
+
+def learning_time_comparison(node: Buoy, agent: QLearning, seed: int, n_seeds: int, capacities_ah, reward_params,
+                             fix_environment=False, tolerance=TOLERANCE) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Learning times of R6 and R7 per battery: the per-seed table and the summary table."""
+    per_seed, summary = [], []
+    for cap in capacities_ah:
+        buoy = dataclasses.replace(node, capacity_ah=cap)
+        runs = run_buoy(buoy, agent, make_arms(["R6", "R7"], reward_params), seed, n_seeds, fix_environment, tolerance)
+        by_reward = {r.arm.label: r for r in runs}
+        for r in runs:
+            per_seed.append(per_seed_table(r))
+            est = mean_ci(r.learning_days, seed=seed)
+            summary.append({"capacity_ah": cap, "reward": r.arm.label, "learning_time_days": est.mean,
+                            "ci_low": est.low, "ci_high": est.high,
+                            "median_days": float(np.median(r.learning_days)),
+                            "learned_fraction": float(r.learned.mean()), "n_seeds": est.n,
+                            "paper_days": PAPER_LEARNING_DAYS[r.arm.label]})
+        point, low, high = reduction_ci(by_reward["R6"].learning_days, by_reward["R7"].learning_days, seed)
+        summary.append({"capacity_ah": cap, "reward": "reduction R7 vs R6", "learning_time_days": point,
+                        "ci_low": low, "ci_high": high, "median_days": np.nan,
+                        "learned_fraction": np.nan, "n_seeds": n_seeds, "paper_days": PAPER_REDUCTION})
+    return pd.concat(per_seed, ignore_index=True), pd.DataFrame(summary)
+
+
+def run_learning_time(node: Buoy, agent: QLearning, rewards, reward_params: dict, seed: int, n_seeds: int,
+                      fix_environment: bool = False, capacities_ah=(5.2, 3.2), tolerance: float = TOLERANCE) -> ExperimentResult:
+    """R6 vs R7 learning time on both batteries, beside the paper's 81 % reduction."""
+    from replicate.plots import plot_learning_times
+
+    per_seed, summary = learning_time_comparison(node, agent, seed, n_seeds, capacities_ah, reward_params,
+                                                 fix_environment, tolerance)
+    fig = plot_learning_times(per_seed, summary).figure
+    red = summary[summary["reward"] == "reduction R7 vs R6"]
+    return ExperimentResult(
+        tables={"per_seed": per_seed, "summary": summary},
+        figures={"learning_time": fig},
+        summary={"reduction": {str(r.capacity_ah): [r.learning_time_days, r.ci_low, r.ci_high] for r in red.itertuples()}},
+    )
+
+
+def run_sensitivity(node: Buoy, agent: QLearning, rewards, reward_params: dict, seed: int, n_seeds: int,
+                    fix_environment: bool = False, start_dates=("2021-01-01", "2021-04-01", "2021-07-01", "2021-10-01"),
+                    mountings=("horizontal", "tilted_south", "vertical_south", "vertical_opposed"),
+                    capacities_ah=(5.2, 3.2), tolerance: float = TOLERANCE) -> ExperimentResult:
+    """The learning-time claim across season, panel mounting and battery size."""
+    from replicate.plots import plot_sensitivity
+
+    rows = []
+    for start in start_dates:
+        for mounting in mountings:
+            buoy = dataclasses.replace(node, start_date=start, mounting=mounting)
+            per_seed, summary = learning_time_comparison(buoy, agent, seed, n_seeds, capacities_ah, reward_params,
+                                                         fix_environment, tolerance)
+            harvest = buoy.sample_environment(seed, np.arange(min(n_seeds, 20))).harvest_wh[:, :-1]
+            for r in summary.itertuples():
+                g = per_seed[(per_seed["capacity_ah"] == r.capacity_ah) & (per_seed["reward"] == r.reward)]
+                rows.append({"start_date": start, "mounting": mounting, "capacity_ah": r.capacity_ah,
+                             "reward": r.reward, "value": r.learning_time_days, "ci_low": r.ci_low,
+                             "ci_high": r.ci_high,
+                             "min_soc_mean": g["min_soc"].mean() if len(g) else np.nan,
+                             "mean_harvest_wh_per_day": harvest.sum(axis=1).mean() / buoy.days,
+                             "max_load_wh_per_day": float(buoy.load_wh(buoy.n_actions - 1, buoy.clear_sky()["dark_fraction"]).sum() / buoy.days)})
+    table = pd.DataFrame(rows)
+    fig = plot_sensitivity(table).figure
+    red = table[table["reward"] == "reduction R7 vs R6"]
+    holds = red[red["ci_low"] > 0]
+    return ExperimentResult(
+        tables={"sensitivity": table}, figures={"learning_time_sensitivity": fig},
+        summary={"scenarios": int(len(red)), "r7_faster_significantly": int(len(holds)),
+                 "reduction_at_least_81_percent": int((red["value"] >= PAPER_REDUCTION).sum())},
+    )

@@ -1,0 +1,87 @@
+"""The optimal policy of the buoy's decision process, by value iteration on an estimated model.
+
+The agent sees only the battery bin, so its decision process is the bin-level MDP. Its
+transition probabilities p(s' | s, a) and expected rewards r(s, a) are estimated from the
+simulator: from charges drawn uniformly inside each bin, at every step of the window and under
+many sampled weathers, every action is applied for one step (:func:`estimate_model`). Value
+iteration then gives Q*(s, a) and the optimal policy for the paper's gamma (0.8).
+
+This is the reference against which learning time is measured (:mod:`replicate.learning`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from replicate.engine import Arm
+
+
+@dataclass(frozen=True)
+class BinModel:
+    """An estimated bin-level MDP and its solution.
+
+    Attributes:
+        p: transition probabilities p(s' | s, a), shape (S, A, S).
+        r: expected reward r(s, a), shape (S, A).
+        q: optimal action values Q*(s, a) for ``gamma``, shape (S, A).
+        gamma: the discount factor.
+    """
+
+    p: np.ndarray
+    r: np.ndarray
+    q: np.ndarray
+    gamma: float
+
+    @property
+    def v(self) -> np.ndarray:
+        return self.q.max(axis=1)
+
+    @property
+    def policy(self) -> np.ndarray:
+        return self.q.argmax(axis=1)
+
+
+def estimate_model(node, arm: Arm, seed: int, n_weathers: int = 20, n_charges: int = 4, gamma: float = 0.8) -> BinModel:
+    """Estimate p and r of ``node``'s bin-level MDP for one reward and solve it.
+
+    Args:
+        node: the buoy (any node whose state is a battery bin).
+        arm: the reward and its parameters.
+        seed: seed of the weather draws (runs 10**6 .. 10**6 + n_weathers - 1 of it, apart from
+            the runs of the experiments).
+        n_weathers: sampled weathers (cloudiness series).
+        n_charges: charges per bin, at fixed quantiles (stratified, so the estimate is smooth).
+        gamma: discount factor.
+    """
+    S, A, T = node.n_states, node.n_actions, node.n_steps
+    env = node.sample_environment(seed, np.arange(10**6, 10**6 + n_weathers))
+    quantiles = (np.arange(n_charges) + 0.5) / n_charges
+    soc = (np.arange(S)[:, None] + quantiles[None, :]) / S  # (S, C)
+    charge = (soc * node.capacity)[None, None, :, :, None]  # (1, 1, S, C, 1)
+    rows = np.arange(n_weathers)[:, None, None, None, None]  # (W, 1, 1, 1, 1)
+    t = np.arange(T)[None, :, None, None, None]  # (1, T, 1, 1, 1)
+    action = np.arange(A)[None, None, None, None, :]  # (1, 1, 1, 1, A)
+    after, quantities, _ = node.step(env, t, action, charge, rows)
+    evaluate = arm.reward.evaluator(quantities.keys(), arm.params)
+    shape = (n_weathers, T, S, n_charges, A)
+    reward = np.broadcast_to(evaluate(quantities), shape)
+    next_state = node.bin_of(np.broadcast_to(after, shape) / node.capacity)
+    r = reward.mean(axis=(0, 1, 3))  # (S, A)
+    p = np.zeros((S, A, S))
+    for s in range(S):
+        for a in range(A):
+            p[s, a] = np.bincount(next_state[:, :, s, :, a].ravel(), minlength=S) / (n_weathers * T * n_charges)
+    return BinModel(p, r, value_iteration(p, r, gamma), gamma)
+
+
+def value_iteration(p, r, gamma: float, tol: float = 1e-12, max_iter: int = 100_000) -> np.ndarray:
+    """Q* of a finite MDP: iterate Q <- r + gamma * p @ max_a Q until the change is below tol."""
+    q = np.zeros_like(r)
+    for _ in range(max_iter):
+        new = r + gamma * p @ q.max(axis=1)
+        if np.abs(new - q).max() < tol:
+            return new
+        q = new
+    return q
