@@ -6,23 +6,50 @@ import pytest
 
 from replicate.agent import QLearning
 from replicate.experiments.body import run_fig3, run_table5
+from replicate.experiments.buoy import run_buoy_figure, run_learning_time
 from replicate.models.body_node import BodyNode
+from replicate.models.buoy import Buoy
 
-#: Seeds behind every body-node claim test: the experiments' own 1000 (conf/exp/fig3.yaml).
-CLAIM_SEEDS = 1000
+#: Seeds of the body-node claims: the experiments' own 1000 (conf/exp/fig3.yaml).
+BODY_SEEDS = 1000
+#: Seeds of the buoy claims: the experiments' own 100.
+BUOY_SEEDS = 100
 PAPER_REWARDS = ["R1", "R2", "R3", "R4", "R5"]
+RHO = {"rho": [1.0, 0.6, 0.3, 0.0]}
+BUOY_FIGURES = {"fig4": ("R6", 5.2, 21), "fig5": ("R6", 3.2, 21), "fig6": ("R7", 5.2, 21), "fig7": ("R7", 3.2, 21),
+                "fig8": ("R7", 3.2, 24)}
 
 
 @pytest.fixture(scope="session")
-def body_node():
-    return BodyNode()
+def fig3():
+    return run_fig3(BodyNode(), QLearning(), PAPER_REWARDS, {"beta": 0.3}, seed=0, n_seeds=BODY_SEEDS)
 
 
 @pytest.fixture(scope="session")
-def fig3(body_node):
-    return run_fig3(body_node, QLearning(), PAPER_REWARDS, {"beta": 0.3}, seed=0, n_seeds=CLAIM_SEEDS)
+def table5():
+    return run_table5(BodyNode(), QLearning(), PAPER_REWARDS, {"beta": 0.3}, seed=0, n_seeds=BODY_SEEDS)
 
 
 @pytest.fixture(scope="session")
-def table5(body_node):
-    return run_table5(body_node, QLearning(), PAPER_REWARDS, {"beta": 0.3}, seed=0, n_seeds=CLAIM_SEEDS)
+def solar_cache(tmp_path_factory):
+    return str(tmp_path_factory.mktemp("solar"))
+
+
+@pytest.fixture(scope="session")
+def buoy_figures(solar_cache):
+    return {name: run_buoy_figure(Buoy(capacity_ah=cap, days=days, cache_dir=solar_cache), QLearning(), [reward], RHO,
+                                  seed=0, n_seeds=BUOY_SEEDS, figure=name)
+            for name, (reward, cap, days) in BUOY_FIGURES.items()}
+
+
+@pytest.fixture(scope="session")
+def learning(solar_cache):
+    return run_learning_time(Buoy(cache_dir=solar_cache), QLearning(), ["R6", "R7"], RHO, seed=0, n_seeds=BUOY_SEEDS)
+
+
+@pytest.fixture(scope="session")
+def results(fig3, table5, buoy_figures, learning):
+    """Every experiment's tables, as replicate.claims reads them from data/results."""
+    out = {"fig3": fig3.tables, "table5": table5.tables, "learning_time": learning.tables}
+    out.update({name: result.tables for name, result in buoy_figures.items()})
+    return out

@@ -142,3 +142,18 @@ def test_a_reward_of_the_wrong_shape_stops_the_run(tmp_path, monkeypatch):
     with pytest.raises(RewardError, match="shape"):
         cli.run(cfg)
     assert not (tmp_path / "data").exists()
+
+
+def test_body_sensitivity_records_a_status_for_every_claim_and_variation():
+    from replicate.agent import QLearning
+    from replicate.claims import CLAIMS
+    from replicate.experiments.body import run_body_sensitivity
+    from replicate.models.body_node import BodyNode
+
+    result = run_body_sensitivity(BodyNode(days=1), QLearning(), ["R1", "R2", "R3", "R4", "R5"], {"beta": 0.3},
+                                  seed=0, n_seeds=10, variations=(("agent", "gamma", (0.5,)), ("node", "voltage_v", (3.0,))))
+    table = result.tables["sensitivity"]
+    body_claims = {c.id for c in CLAIMS if set(c.experiments) <= {"fig3", "table5"}}
+    assert set(table["claim"]) == body_claims
+    assert set(table["variation"]) == {"default", "gamma=0.5", "voltage_v=3.0"}
+    assert table["status"].isin(["replicated", "partly", "not replicated"]).all()

@@ -17,7 +17,7 @@ decision_period_min: 30      # paper: a new action every 30 min
 days: 21                     # paper: 21 days (24 for Figure 8)
 n_battery_bins: 8            # assumption: 12.5 % bins, edges on R6's bands (25/50/75 %)
 latitude_deg: 47.75          # Lorient (paper: "near Lorient")
-longitude_deg: -3.37
+longitude_deg: -3.37         # Lorient
 start_date: "2021-10-01"     # assumption: autumn, when the highest load exceeds the harvest
 mounting: vertical_opposed   # assumption: two vertical panels back-to-back (east/west) on the mast
 panel_peak_w: 10.0           # paper: 2 x 10 W

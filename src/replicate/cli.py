@@ -31,12 +31,12 @@ def _experiments() -> dict:
     from replicate.experiments import body, buoy
 
     figures = {name: partial(buoy.run_buoy_figure, figure=name) for name in ("fig4", "fig5", "fig6", "fig7", "fig8")}
-    return {"fig3": body.run_fig3, "table5": body.run_table5, **figures,
+    return {"fig3": body.run_fig3, "table5": body.run_table5, "body_sensitivity": body.run_body_sensitivity, **figures,
             "learning_time": buoy.run_learning_time, "learning_time_sensitivity": buoy.run_sensitivity}
 
 
 #: Experiments in the order ``python -m replicate.all`` runs them.
-ORDER = ("fig3", "table5", "fig4", "fig5", "fig6", "fig7", "fig8", "learning_time", "learning_time_sensitivity")
+ORDER = ("fig3", "table5", "body_sensitivity", "fig4", "fig5", "fig6", "fig7", "fig8", "learning_time", "learning_time_sensitivity")
 
 
 def build(cls, section, key: str, **extra):
@@ -64,6 +64,10 @@ def build_node(cfg):
 
 def run(cfg: DictConfig) -> list[Path]:
     """Run the experiment named by ``cfg.experiment`` and write its artefacts."""
+    import matplotlib
+
+    if not _interactive():
+        matplotlib.use("Agg")  # figures are written to files, never shown
     experiments = _experiments()
     name = cfg.get("experiment")
     if name not in experiments:
@@ -113,6 +117,10 @@ def run(cfg: DictConfig) -> list[Path]:
     return written
 
 
+def _interactive() -> bool:
+    return "ipykernel" in sys.modules
+
+
 def report_errors(fn, *args):
     """Call ``fn``; turn a user mistake into one line on stderr and exit code 2."""
     try:
@@ -132,17 +140,27 @@ def main() -> None:
     _main()
 
 
+def compose_experiment(name: str, overrides=()) -> DictConfig:
+    """The composed config of ``+exp=name`` with ``overrides``, as the command line builds it.
+
+    For notebooks and scripts: ``run(compose_experiment("fig3", ["n_seeds=30"]))`` does what
+    ``python -m replicate +exp=fig3 n_seeds=30`` does.
+    """
+    from hydra import compose, initialize_config_module
+
+    with initialize_config_module("replicate.conf", version_base="1.3"):
+        return compose("config", overrides=[f"+exp={name}", *overrides])
+
+
 def main_all(argv=None) -> None:
     """Run every experiment (``python -m replicate.all [overrides ...]``)."""
-    from hydra import compose, initialize_config_module
     from hydra.errors import HydraException
     from omegaconf.errors import OmegaConfBaseException
 
     overrides = list(sys.argv[1:] if argv is None else argv)
     for name in ORDER:
         try:
-            with initialize_config_module("replicate.conf", version_base="1.3"):
-                cfg = compose("config", overrides=[f"+exp={name}", *overrides])
+            cfg = compose_experiment(name, overrides)
         except (HydraException, OmegaConfBaseException) as exc:
             print(f"error: {exc}", file=sys.stderr)
             sys.exit(2)

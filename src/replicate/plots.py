@@ -2,11 +2,8 @@
 
 from __future__ import annotations
 
-import matplotlib
-
-matplotlib.use("Agg", force=False)
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
 ACTIVITY_COLOURS = {"relax": "#4c72b0", "walk": "#dd8452", "run": "#c44e52"}
 
@@ -144,4 +141,33 @@ def plot_sensitivity(table, ax=None):
     ax.set_ylabel("learning-time reduction, R7 vs R6")
     ax.set_title("Where the learning-time claim holds (month/mounting)")
     ax.legend(fontsize=8)
+    return ax
+
+
+STATUS_COLOURS = {"replicated": "#55a868", "partly": "#ccb974", "not replicated": "#c44e52"}
+
+
+def plot_claim_statuses(table, ax=None):
+    """Claims (rows) x variations (columns), coloured by measured status; a dot marks a status
+    that differs from the one recorded at the defaults."""
+    from matplotlib.colors import ListedColormap
+
+    claims = list(dict.fromkeys(table["claim"]))
+    variations = list(dict.fromkeys(table["variation"]))
+    ax = _axes(ax, (0.45 * len(variations) + 3.5, 0.38 * len(claims) + 2))
+    order = list(STATUS_COLOURS)
+    grid = np.full((len(claims), len(variations)), np.nan)
+    for r in table.itertuples():
+        i, j = claims.index(r.claim), variations.index(r.variation)
+        grid[i, j] = order.index(r.status)
+        if r.status != r.recorded:
+            ax.plot(j, i, "k.", ms=5)
+    ax.imshow(grid, cmap=ListedColormap([STATUS_COLOURS[s] for s in order]), vmin=-0.5, vmax=2.5, aspect="auto")
+    ax.set_xticks(np.arange(len(variations)), variations, rotation=60, ha="right", fontsize=7)
+    ax.set_yticks(np.arange(len(claims)), claims, fontsize=7)
+    for status, colour in STATUS_COLOURS.items():
+        ax.plot([], [], "s", color=colour, label=status)
+    ax.plot([], [], "k.", label="differs from the default's")
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1))
+    ax.set_title("Body-node claims under one-at-a-time changes")
     return ax

@@ -51,13 +51,14 @@ def oracle_expectations(node: BodyNode, sim: Simulation) -> list[np.ndarray]:
     return [expected_immediate_reward(node, sim, i) for i in range(len(sim.arms))]
 
 
-def consumption_by_activity(node: BodyNode, sim: Simulation, expected: list[np.ndarray]) -> pd.DataFrame:
+def consumption_by_activity(node: BodyNode, sim: Simulation, expected: list[np.ndarray] | None) -> pd.DataFrame:
     """Tidy table, one row per run x arm x true activity of the wearer.
 
     Columns: reward, run, activity, time_fraction, avg_current_ma, consumption_norm
     (avg_current_ma over the largest action current), consumed_mah, harvested_mah,
     final_soc, min_soc, alive (the battery never ran empty), greedy_action (the learned
-    greedy action, 1-5, in the state of that activity at the end), oracle_action.
+    greedy action, 1-5, in the state of that activity at the end), oracle_action (from
+    ``expected``, the arms' E[r | s, a]; -1 when not given).
     """
     n, T, k = sim.n_seeds, node.n_steps, node.substeps_per_decision
     dt_h = node.substep_min / 60
@@ -71,7 +72,7 @@ def consumption_by_activity(node: BodyNode, sim: Simulation, expected: list[np.n
         unmet = sim.log["unmet_mah"][sl].sum(axis=(1, 2))
         soc = sim.charge[sl] / node.capacity_mah
         greedy = sim.q[sl].argmax(axis=2)
-        oracle = oracle_policy(expected[i])
+        oracle = oracle_policy(expected[i]) if expected is not None else np.full(node.n_states, -2)
         for a, name in enumerate(ACTIVITIES):
             mask = act == a
             steps = mask.sum(axis=1)
@@ -211,9 +212,10 @@ def rate_rewards(per_seed: pd.DataFrame, sweep: pd.DataFrame, balancing: dict, s
     return pd.DataFrame(rows)
 
 
-def run_table5(node: BodyNode, agent: QLearning, rewards, reward_params: dict, seed: int, n_seeds: int,
-               beta_sweep=(0.1, 0.3, 0.5, 0.7, 0.9), fix_environment: bool = False) -> ExperimentResult:
-    """Table 5: the paper's three ratings of R1-R5, measured over ``n_seeds`` runs."""
+def body_results(node: BodyNode, agent: QLearning, rewards, reward_params: dict, seed: int, n_seeds: int,
+                 beta_sweep=(0.1, 0.3, 0.5, 0.7, 0.9), fix_environment: bool = False, oracle: bool = True) -> dict:
+    """One simulation of R1-R5 and of the beta sweep; the tables Figure 3's and Table 5's
+    claims read, as ``{"fig3": {"consumption": ...}, "table5": {"table5": ..., ...}}``."""
     if len(beta_sweep) < 2:
         raise ConfigError("beta_sweep", list(beta_sweep), "at least two values of beta in [0, 1]")
     for b in beta_sweep:
@@ -225,7 +227,7 @@ def run_table5(node: BodyNode, agent: QLearning, rewards, reward_params: dict, s
         for arm in arms if "beta" in arm.reward.balancing for value in beta_sweep
     ]
     sim = simulate(node, arms + [s[2] for s in sweep_arms], agent, seed, n_seeds, fix_environment=fix_environment)
-    per_seed_all = consumption_by_activity(node, sim, oracle_expectations(node, sim))
+    per_seed_all = consumption_by_activity(node, sim, oracle_expectations(node, sim) if oracle else None)
     main = per_seed_all[per_seed_all["reward"].isin([a.label for a in arms])]
     weekly = _weekly_consumption(per_seed_all)
     sweep = pd.DataFrame(
@@ -237,9 +239,19 @@ def run_table5(node: BodyNode, agent: QLearning, rewards, reward_params: dict, s
         {"reward": r, "beta": v, "weekly_consumption_norm": float(np.mean(w)), **_ci_cols(mean_ci(w, seed=seed))}
         for r, v, w in sweep.itertuples(index=False)
     ])
+    return {"fig3": {"consumption": main},
+            "table5": {"table5": table, "beta_sweep": sweep_table,
+                       "weekly_consumption": weekly.stack().rename("consumption_norm").reset_index()}}
+
+
+def run_table5(node: BodyNode, agent: QLearning, rewards, reward_params: dict, seed: int, n_seeds: int,
+               beta_sweep=(0.1, 0.3, 0.5, 0.7, 0.9), fix_environment: bool = False) -> ExperimentResult:
+    """Table 5: the paper's three ratings of R1-R5, measured over ``n_seeds`` runs."""
+    tables = body_results(node, agent, rewards, reward_params, seed, n_seeds, beta_sweep, fix_environment,
+                          oracle=False)["table5"]
+    table = tables["table5"]
     return ExperimentResult(
-        tables={"table5": table, "beta_sweep": sweep_table,
-                "weekly_consumption": weekly.stack().rename("consumption_norm").reset_index()},
+        tables=tables,
         texts={"table5.md": table5_markdown(table, n_seeds)},
         summary={"ratings": {r.reward: [r.configurable, r.energy_consumption, r.compliance] for r in table.itertuples()}},
     )
@@ -264,3 +276,62 @@ def table5_markdown(table: pd.DataFrame, n_seeds: int) -> str:
             f"{r.weekly_consumption_norm:.3f} |"
         )
     return "\n".join(lines) + "\n"
+
+
+# --- sensitivity of the body-node claims -----------------------------------------------------------
+#: One-at-a-time variations around the defaults: (config section, key, values).
+SENSITIVITY = (
+    ("reward_params", "beta", (0.1, 0.5, 0.7)),
+    ("reward_params", "delta_b_reading", ("capacity_fraction",)),
+    ("reward_params", "r5_reading", ("net_consumption", "battery_difference")),
+    ("agent", "epsilon_min", (0.02, 0.2)),
+    ("agent", "epsilon_max", (0.2, 1.0)),
+    ("agent", "k", (0.1, 1.0)),
+    ("agent", "zeta", (0.5,)),
+    ("agent", "gamma", (0.0, 0.5, 0.95)),
+    ("node", "voltage_v", (3.0, 4.2)),
+)
+
+
+def run_body_sensitivity(node: BodyNode, agent: QLearning, rewards, reward_params: dict, seed: int, n_seeds: int,
+                         fix_environment: bool = False, variations=SENSITIVITY,
+                         beta_sweep=(0.1, 0.3, 0.5, 0.7, 0.9)) -> ExperimentResult:
+    """The status of every body-node claim under one-at-a-time changes of the unreported
+    parameters, the readings and beta (Figure 3 and Table 5 rerun for each)."""
+    import dataclasses
+
+    from replicate.claims import CLAIMS
+    from replicate.plots import plot_claim_statuses
+
+    body_claims = [c for c in CLAIMS if set(c.experiments) <= {"fig3", "table5"}]
+    cases = [("default", "", None)]
+    for section, key, values in variations:
+        if section not in ("reward_params", "agent", "node"):
+            raise ConfigError("options.variations", section, "reward_params, agent or node")
+        cases += [(section, key, v) for v in values]
+    rows = []
+    for section, key, value in cases:
+        n, a, p = node, agent, dict(reward_params)
+        if section == "agent":
+            changes = {key: value}
+            if key == "epsilon_max":  # keep k = epsilon_max - epsilon_min, as the default does
+                changes["k"] = max(value - agent.epsilon_min, 0.0)
+            a = dataclasses.replace(agent, **changes)
+        elif section == "node":
+            n = dataclasses.replace(node, **{key: value})
+        elif section == "reward_params":
+            p[key] = value
+        results = body_results(n, a, rewards, p, seed, n_seeds, beta_sweep, fix_environment, oracle=False)
+        label = "default" if section == "default" else f"{key}={value}"
+        for claim in body_claims:
+            measured = claim.check(results)
+            rows.append({"variation": label, "section": section, "key": key, "value": value, "claim": claim.id,
+                         "status": measured.status, "recorded": claim.expected, "evidence": measured.evidence})
+    table = pd.DataFrame(rows)
+    fig = plot_claim_statuses(table).figure
+    changed = table[table["status"] != table["recorded"]]
+    return ExperimentResult(
+        tables={"sensitivity": table}, figures={"body_sensitivity": fig},
+        summary={"cases": len(cases), "claims": len(body_claims),
+                 "flips": {c: sorted(set(g["variation"])) for c, g in changed.groupby("claim")}},
+    )

@@ -1,0 +1,265 @@
+"""The paper's claims, each with a check over our results and the status we expect.
+
+A claim's check reads the tables an experiment writes (``data/results/<experiment>/*.csv``,
+or the same tables in memory) and returns the status it measures with the numbers behind it.
+``tests/test_claims.py`` asserts that every measured status equals the recorded one, so a change
+that flips a claim fails until the record (and the report) is updated with its explanation.
+``python -m replicate.report`` writes the claims table of the report from the results.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import pandas as pd
+
+from replicate.experiments.body import flat_margin
+from replicate.models.body_node import BodyNode
+from replicate.stats import mean_ci
+
+REPLICATED, PARTLY, NOT_REPLICATED = "replicated", "partly", "not replicated"
+
+#: The smallest change of behaviour the body node's actions can express (0.019).
+BODY_MARGIN = flat_margin(BodyNode())
+
+
+@dataclass(frozen=True)
+class Measured:
+    status: str
+    evidence: str
+
+
+@dataclass(frozen=True)
+class Claim:
+    """One claim of the paper.
+
+    Attributes:
+        id: ``<experiment>.<name>``.
+        experiments: the experiments whose results the check reads.
+        statement: the paper's claim, in our words, with where it is made.
+        check: function of ``{experiment: {table: DataFrame}}`` returning a Measured.
+        expected: the status we record.
+        why: the explanation of the recorded status.
+    """
+
+    id: str
+    experiments: tuple[str, ...]
+    statement: str
+    check: Callable[[dict], Measured]
+    expected: str
+    why: str
+
+
+def _ci(est, digits=3) -> str:
+    return f"{est.mean:.{digits}f} [{est.low:.{digits}f}, {est.high:.{digits}f}]"
+
+
+# --- body node ------------------------------------------------------------------------------------
+def _by_activity(results, reward):
+    table = results["fig3"]["consumption"]
+    return table[table["reward"] == reward].pivot(index="run", columns="activity", values="consumption_norm")
+
+
+def _diff(results, reward, hi, lo):
+    act = _by_activity(results, reward)
+    return mean_ci(act[hi] - act[lo])
+
+
+def _flat(results, reward) -> tuple[bool, str]:
+    diffs = {f"{hi}-{lo}": _diff(results, reward, hi, lo) for hi, lo in (("walk", "relax"), ("run", "walk"), ("run", "relax"))}
+    flat = all(-BODY_MARGIN < d.low and d.high < BODY_MARGIN for d in diffs.values())
+    return flat, "; ".join(f"{k} {_ci(v)}" for k, v in diffs.items())
+
+
+def _adapts(results, reward) -> tuple[bool, str]:
+    rise, step1, step2 = (_diff(results, reward, *p) for p in (("run", "relax"), ("walk", "relax"), ("run", "walk")))
+    ok = rise.low > BODY_MARGIN and step1.high >= -BODY_MARGIN and step2.high >= -BODY_MARGIN
+    return ok, f"run-relax {_ci(rise)}, walk-relax {_ci(step1)}, run-walk {_ci(step2)} (margin {BODY_MARGIN:.3f})"
+
+
+def _n(results, exp="fig3") -> int:
+    table = results[exp]["consumption"] if exp == "fig3" else results[exp]["per_seed"]
+    return int(table["run"].nunique())
+
+
+def check_r3_flat(results):
+    flat, text = _flat(results, "R3")
+    return Measured(REPLICATED if flat else NOT_REPLICATED, f"R3, {_n(results)} seeds: {text}")
+
+
+def check_r3_battery(results):
+    table = results["fig3"]["consumption"]
+    soc = table[(table["reward"] == "R3") & (table["activity"] == "relax")]["final_soc"]
+    est = mean_ci(soc)
+    status = REPLICATED if est.low > 0.75 else (PARTLY if est.mean > 0.75 else NOT_REPLICATED)
+    return Measured(status, f"final state of charge {_ci(est)}; {np.mean(soc > 0.75):.0%} of runs end above 75 %")
+
+
+def check_all_alive(results):
+    table = results["fig3"]["consumption"]
+    alive = table.groupby("reward")["alive"].mean()
+    status = REPLICATED if alive.min() == 1.0 else NOT_REPLICATED
+    lowest = table.groupby("reward")["min_soc"].min()
+    return Measured(status, "runs alive all week: " + ", ".join(f"{r} {a:.0%}" for r, a in alive.items())
+                    + "; lowest charge " + ", ".join(f"{r} {v:.2f}" for r, v in lowest.items()))
+
+
+def _adapt_check(reward):
+    def check(results):
+        ok, text = _adapts(results, reward)
+        return Measured(REPLICATED if ok else NOT_REPLICATED, f"{reward}: {text}")
+    return check
+
+
+def check_r2_below_r1(results):
+    parts, below = [], []
+    for activity in ("walk", "run"):
+        d = mean_ci(_by_activity(results, "R2")[activity] - _by_activity(results, "R1")[activity])
+        parts.append(f"{activity}: R2-R1 {_ci(d)}")
+        below.append(d.high < -BODY_MARGIN)
+    return Measured(REPLICATED if all(below) else NOT_REPLICATED, "; ".join(parts))
+
+
+def check_r4_pattern(results):
+    dip, rise = _diff(results, "R4", "walk", "relax"), _diff(results, "R4", "run", "walk")
+    ok = dip.high < -BODY_MARGIN and rise.low > BODY_MARGIN
+    return Measured(REPLICATED if ok else NOT_REPLICATED,
+                    f"R4 walk-relax {_ci(dip)}, run-walk {_ci(rise)} (a pattern needs both beyond {BODY_MARGIN:.3f})")
+
+
+def _table5_column(column, rewards=("R1", "R2", "R3", "R4", "R5")):
+    def check(results):
+        table = results["table5"]["table5"].set_index("reward").loc[list(rewards)]
+        agree = table[column] == table[f"paper_{column}"]
+        status = REPLICATED if agree.all() else (PARTLY if agree.any() else NOT_REPLICATED)
+        return Measured(status, ", ".join(f"{r} {row[column]} (paper {row[f'paper_{column}']})" for r, row in table.iterrows()))
+    return check
+
+
+# --- buoy -------------------------------------------------------------------------------------------
+BUOY_FIGURES = ("fig4", "fig5", "fig6", "fig7", "fig8")
+
+
+def check_frequency_rises(results):
+    parts, ok = [], []
+    for name in BUOY_FIGURES:
+        est = mean_ci(results[name]["per_seed"]["fs_battery_spearman"])
+        by_bin = results[name]["frequency_by_battery"].groupby("bin")["final_greedy_fs"].mean()
+        rises = est.low > 0 and by_bin.iloc[-1] > by_bin[by_bin.index < 4].mean()
+        ok.append(rises)
+        parts.append(f"{name} Spearman(B, Fs) {_ci(est, 2)}")
+    return Measured(REPLICATED if all(ok) else (PARTLY if any(ok) else NOT_REPLICATED), "; ".join(parts))
+
+
+def check_r6_rarely_critical(results):
+    big, small = results["fig4"]["per_seed"], results["fig5"]["per_seed"]
+    est = mean_ci(big["fraction_below_25"])
+    ok = est.high < 0.05 and big["fraction_below_25"].mean() < small["fraction_below_25"].mean()
+    return Measured(REPLICATED if ok else NOT_REPLICATED,
+                    f"time below 25 %: 5.2 Ah {_ci(est)}, 3.2 Ah {small['fraction_below_25'].mean():.3f}; "
+                    f"runs ever below 25 %: 5.2 Ah {big['reached_critical_band'].mean():.0%}, "
+                    f"3.2 Ah {small['reached_critical_band'].mean():.0%}")
+
+
+def check_r7_under_three_days(results):
+    parts, ok = [], []
+    for name in ("fig6", "fig7"):
+        est = mean_ci(results[name]["per_seed"]["learning_time_days"])
+        ok.append(est.high < 3.0)
+        parts.append(f"{name} R7 learning time {_ci(est, 1)} days")
+    return Measured(REPLICATED if all(ok) else NOT_REPLICATED, "; ".join(parts))
+
+
+def check_r6_over_two_weeks(results):
+    parts, ok = [], []
+    for name in ("fig4", "fig5"):
+        est = mean_ci(results[name]["per_seed"]["learning_time_days"])
+        ok.append(est.low > 14.0)
+        parts.append(f"{name} R6 learning time {_ci(est, 1)} days")
+    return Measured(REPLICATED if all(ok) else NOT_REPLICATED, "; ".join(parts))
+
+
+def check_reduction(results):
+    table = results["learning_time"]["summary"]
+    red = table[table["reward"] == "reduction R7 vs R6"]
+    holds = [(r.ci_low <= 0.81 <= r.ci_high) or r.ci_low > 0.81 for r in red.itertuples()]
+    faster = [r.ci_low > 0 for r in red.itertuples()]
+    status = REPLICATED if all(holds) else (PARTLY if any(faster) else NOT_REPLICATED)
+    return Measured(status, "; ".join(f"{r.capacity_ah:g} Ah: {r.learning_time_days:+.0%} [{r.ci_low:+.0%}, {r.ci_high:+.0%}]"
+                                      for r in red.itertuples()) + " (paper: -81 %, i.e. a reduction of 0.81)")
+
+
+def check_24_days(results):
+    f7, f8 = results["fig7"]["per_seed"], results["fig8"]["per_seed"]
+    l7, l8 = f7["learned"].mean(), f8["learned"].mean()
+    r7, r8 = mean_ci(f7["final_regret"]), mean_ci(f8["final_regret"])
+    status = REPLICATED if l8 >= 0.95 else (PARTLY if l8 >= 0.5 else NOT_REPLICATED)
+    return Measured(status, f"runs learnt by the end: 21 days {l7:.0%}, 24 days {l8:.0%}; final regret 21 d {_ci(r7)}, 24 d {_ci(r8)}")
+
+
+CLAIMS: tuple[Claim, ...] = (
+    Claim("fig3.r3_flat", ("fig3",), "R3 makes no difference between the activities (Section on the body node, Fig. 3).",
+          check_r3_flat, REPLICATED, "R3 rewards the battery change alone; the least-consuming action wins in every activity."),
+    Claim("fig3.r3_battery_above_75", ("fig3",), "With R3 the battery still holds more than 75 % after the week.",
+          check_r3_battery, REPLICATED, "Action 5 most of the time plus 10 % exploration: about 76 % left on average."),
+    Claim("fig3.all_survive_a_week", ("fig3",), "Every reward keeps the node alive for the week.",
+          check_all_alive, REPLICATED, "Even action 1 throughout only just empties 100 mAh in a week."),
+    Claim("fig3.r1_adapts", ("fig3",), "R1 raises consumption when more energy is harvested.",
+          _adapt_check("R1"), NOT_REPLICATED,
+          "R1 is a sum of a term in the action and a term in the harvest: the harvest cannot change which action "
+          "is best, so its optimum (action 3) is the same in every activity."),
+    Claim("fig3.r2_adapts", ("fig3",), "R2 raises consumption when more energy is harvested, like R1.",
+          _adapt_check("R2"), NOT_REPLICATED,
+          "Same separability as R1; R2's level term barely depends on the action, so min(Ps)/Ps decides (actions 1-2)."),
+    Claim("fig3.r2_below_r1", ("fig3",), "R2 consumes less than R1 when walking and running.",
+          check_r2_below_r1, NOT_REPLICATED,
+          "Reversed: R1's battery-difference term (scaled by the largest step drain) is of order 1 and pulls it to "
+          "action 3, while R2's term is nearly constant across actions."),
+    Claim("fig3.r4_high_low_high", ("fig3",), "R4 consumes more when relaxing, less when walking, more when running.",
+          check_r4_pattern, NOT_REPLICATED,
+          "R4 = perf x B is dominated by perf: actions 1-2 in every activity; any dip is below the smallest step."),
+    Claim("fig3.r5_adapts", ("fig3",), "R5 adapts consumption to the activity (it meets the objectives).",
+          _adapt_check("R5"), REPLICATED,
+          "R5 couples the action to Fm: the best action's consumption is nearest N(Fm), lower when relaxing."),
+    Claim("table5.configurable", ("table5",), "Table 5: R1 and R2 are configurable through beta; R3-R5 are not.",
+          _table5_column("configurable"), REPLICATED, "Moving beta from 0.1 to 0.9 changes R1's and R2's consumption."),
+    Claim("table5.energy_consumption", ("table5",), "Table 5: R3 consumes least, R4 most, R1, R2, R5 in between.",
+          _table5_column("energy_consumption"), REPLICATED, "Ranking of measured weekly consumption."),
+    Claim("table5.compliance", ("table5",), "Table 5: R1, R2 and R5 comply with the objective; R3 and R4 do not.",
+          _table5_column("compliance"), PARTLY, "R5, R3 and R4 agree; R1 and R2 do not adapt (see fig3.r1_adapts)."),
+    Claim("buoy.frequency_follows_battery", BUOY_FIGURES,
+          "With R6 and R7 the agent adjusts the measurement frequency to the battery level (Figs. 4-8).",
+          check_frequency_rises, REPLICATED,
+          "In behaviour, yes. For R7 it is not what the optimum prescribes (the most measurements in every bin): "
+          "the advantage of measuring, Fs x B, shrinks with B, so low bins are learnt least."),
+    Claim("fig4.r6_rarely_critical", ("fig4", "fig5"),
+          "With 5.2 Ah and R6 the battery does not fall far enough to explore the critical band (< 25 %).",
+          check_r6_rarely_critical, REPLICATED, "Read as 'rarely': about 1 % of the time below 25 %."),
+    Claim("fig6.r7_learns_in_three_days", ("fig6", "fig7"), "R7 adapts the frequency in less than three days.",
+          check_r7_under_three_days, NOT_REPLICATED,
+          "The greedy policy keeps meeting battery bins it has not learnt as the battery drifts down over the weeks."),
+    Claim("fig4.r6_needs_two_weeks", ("fig4", "fig5"), "R6 needs more than two weeks to adapt.",
+          check_r6_over_two_weeks, NOT_REPLICATED, "R6 learns about as fast as R7: both optima measure the most above 25 %."),
+    Claim("learning_time.reduction_81", ("learning_time",), "R7 reduces the learning time by 81 % compared with R6.",
+          check_reduction, NOT_REPLICATED,
+          "R6 and R7 prescribe the same action wherever the battery usually is, so they learn equally fast."),
+    Claim("fig8.converges_in_24_days", ("fig7", "fig8"), "A 24-day run confirms that R7's Q-values converge.",
+          check_24_days, PARTLY, "Most runs end within the regret tolerance, but not all: low bins are reached late."),
+)
+
+
+def load_results(root: Path, experiments=None) -> dict:
+    """Read ``root/<experiment>/*.csv`` into ``{experiment: {table: DataFrame}}``."""
+    out = {}
+    for folder in sorted(Path(root).iterdir()):
+        if folder.is_dir() and not folder.name.startswith(".") and (experiments is None or folder.name in experiments):
+            out[folder.name] = {p.stem: pd.read_csv(p) for p in folder.glob("*.csv")}
+    return out
+
+
+def evaluate(results: dict) -> list[tuple[Claim, Measured | None]]:
+    """Every claim whose experiments are all in ``results``, with its measurement."""
+    return [(c, c.check(results) if all(e in results for e in c.experiments) else None) for c in CLAIMS]

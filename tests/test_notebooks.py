@@ -1,0 +1,91 @@
+"""The notebooks in notebooks/: each runs end to end on a few seeds, and is committed clean.
+
+Each notebook is executed with nbclient in this interpreter's ``python3`` kernel, from
+notebooks/, with ``REPLICATE_N_SEEDS`` small and ``REPLICATE_ROOT`` a temporary folder, so
+nothing is written into the repository.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import nbformat
+import pytest
+from nbclient import NotebookClient
+
+from replicate.cli import ORDER
+
+NOTEBOOKS = Path(__file__).resolve().parents[1] / "notebooks"
+#: Experiments allowed to have no notebook: the sensitivity sweeps (many reruns of others).
+WITHOUT_NOTEBOOK = {"learning_time_sensitivity", "body_sensitivity"}
+N_SEEDS = 5
+TIMEOUT_S = 300  # per cell
+
+#: notebook -> (figures it writes under paper/figures/, result folders under data/results/).
+EXPECTED = {
+    "fig3": (["fig3.png"], ["fig3"]),
+    "table5": ([], ["table5"]),  # Table 5 is tables only
+    **{f"fig{i}": ([f"fig{i}.png"], [f"fig{i}"]) for i in range(4, 9)},
+    "learning_time": (["learning_time.png"], ["learning_time"]),
+    # the tutorial writes beside the replication's own fig3, not over it
+    "new_reward": (["new_reward/fig3.png"], ["new_reward/fig3"]),
+}
+
+
+def committed_notebooks() -> list[Path]:
+    return sorted(NOTEBOOKS.glob("*.ipynb"))
+
+
+def test_a_notebook_per_experiment():
+    names = {p.stem for p in committed_notebooks()}
+    missing = [name for name in ORDER if name not in names and name not in WITHOUT_NOTEBOOK]
+    assert not missing, f"no notebooks/<name>.ipynb for experiments {missing}"
+
+
+def test_every_notebook_is_executed_here():
+    assert {p.stem for p in committed_notebooks()} == set(EXPECTED), "add new notebooks to EXPECTED"
+
+
+@pytest.mark.parametrize("path", committed_notebooks(), ids=lambda p: p.name)
+def test_committed_without_outputs_and_with_parameters(path):
+    nb = nbformat.read(path, as_version=4)
+    nbformat.validate(nb)
+    assert nb.metadata.kernelspec.name == "python3"
+    code = [cell for cell in nb.cells if cell.cell_type == "code"]
+    dirty = [i for i, cell in enumerate(code) if cell.outputs or cell.execution_count is not None]
+    assert not dirty, f"code cells {dirty} have outputs or execution counts: clear them before committing"
+    tagged = [cell for cell in nb.cells if "parameters" in cell.metadata.get("tags", [])]
+    assert len(tagged) == 1 and tagged[0] is code[0], "the first code cell, and only it, is tagged 'parameters'"
+    for name in ("n_seeds", "seed", "root", "REPLICATE_N_SEEDS", "REPLICATE_ROOT"):
+        assert name in code[0].source
+
+
+def test_python3_kernel_is_this_interpreter():
+    from jupyter_client.manager import KernelManager
+
+    assert KernelManager(kernel_name="python3").format_kernel_cmd()[0] == sys.executable
+
+
+@pytest.mark.parametrize("name", sorted(EXPECTED))
+def test_notebook_runs(name, tmp_path, monkeypatch):
+    monkeypatch.setenv("REPLICATE_N_SEEDS", str(N_SEEDS))
+    monkeypatch.setenv("REPLICATE_ROOT", str(tmp_path))
+    nb = nbformat.read(NOTEBOOKS / f"{name}.ipynb", as_version=4)
+    nb.cells.append(nbformat.v4.new_code_cell("import sys\nprint(sys.prefix)"))
+    client = NotebookClient(nb, timeout=TIMEOUT_S, kernel_name="python3",
+                            resources={"metadata": {"path": str(NOTEBOOKS)}})
+    client.execute()
+
+    kernel_prefix = "".join(o.get("text", "") for o in nb.cells[-1].outputs).strip()
+    assert kernel_prefix == sys.prefix, "the notebook ran in another Python than the tests"
+    figures, results = EXPECTED[name]
+    for figure in figures:
+        assert (tmp_path / "paper/figures" / figure).is_file(), figure
+    for folder in results:
+        metadata = tmp_path / "data/results" / folder / "metadata.json"
+        assert metadata.is_file(), folder
+        assert json.loads(metadata.read_text())["seeds"]["n_seeds"] == N_SEEDS
+    shown = [o for cell in nb.cells if cell.cell_type == "code" for o in cell.outputs if "image/png" in o.get("data", {})]
+    assert len(shown) >= len(figures), "the notebook does not display its figure"
