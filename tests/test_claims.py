@@ -144,6 +144,13 @@ def test_reduction_81(results):
     expect(results, "learning_time.reduction_81")
 
 
+def test_suitable_for_both_batteries(results):
+    """Paper: R6 and R7 are both suitable regardless of the battery capacity. Partly: with 3.2 Ah,
+    R7 lets the battery run empty in some runs (about one in twelve over 21 days, one in five
+    over 24), because its optimum never measures less; R6 protects the critical band."""
+    expect(results, "buoy.suitable_for_both_batteries")
+
+
 def test_converges_in_24_days(results):
     """Paper: 24 days confirm R7's convergence. Partly: about four runs in five have learnt by
     the end, no more than at 21 days."""

@@ -157,3 +157,23 @@ def test_body_sensitivity_records_a_status_for_every_claim_and_variation():
     assert set(table["claim"]) == body_claims
     assert set(table["variation"]) == {"default", "gamma=0.5", "voltage_v=3.0"}
     assert table["status"].isin(["replicated", "partly", "not replicated"]).all()
+
+
+def test_the_committed_report_matches_the_committed_results():
+    """The report's generated blocks cannot drift from data/results: regenerating them from the
+    committed results must change nothing (rerun python -m replicate.all after a model change)."""
+    from replicate import report
+    from replicate.claims import load_results
+
+    root = Path(__file__).resolve().parents[1]
+    text = (root / "paper/README.md").read_text()
+    results = load_results(root / "data/results")
+    blocks = {"claims": report.claims_block(results), "parameters": report.parameters_block(),
+              "table5": report.table5_block(root / "data/results")}
+    assert report.fill(text, blocks) == text
+
+
+def test_report_without_results_exits_cleanly(tmp_path):
+    from replicate import report
+
+    assert report.main([str(tmp_path / "README.md"), str(tmp_path / "results")]) == 2

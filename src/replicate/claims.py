@@ -200,6 +200,12 @@ def check_24_days(results):
     return Measured(status, f"runs learnt by the end: 21 days {l7:.0%}, 24 days {l8:.0%}; final regret 21 d {_ci(r7)}, 24 d {_ci(r8)}")
 
 
+def check_buoy_survives(results):
+    alive = {name: results[name]["per_seed"]["alive"].mean() for name in BUOY_FIGURES}
+    status = REPLICATED if min(alive.values()) >= 0.95 else (PARTLY if max(alive.values()) >= 0.95 else NOT_REPLICATED)
+    return Measured(status, "runs never empty: " + ", ".join(f"{k} {v:.0%}" for k, v in alive.items()))
+
+
 CLAIMS: tuple[Claim, ...] = (
     Claim("fig3.r3_flat", ("fig3",), "R3 makes no difference between the activities (Section on the body node, Fig. 3).",
           check_r3_flat, REPLICATED, "R3 rewards the battery change alone; the least-consuming action wins in every activity."),
@@ -246,6 +252,11 @@ CLAIMS: tuple[Claim, ...] = (
     Claim("learning_time.reduction_81", ("learning_time",), "R7 reduces the learning time by 81 % compared with R6.",
           check_reduction, NOT_REPLICATED,
           "R6 and R7 prescribe the same action wherever the battery usually is, so they learn equally fast."),
+    Claim("buoy.suitable_for_both_batteries", BUOY_FIGURES,
+          "R6 and R7 are both suitable whatever the battery capacity.",
+          check_buoy_survives, PARTLY,
+          "With 5.2 Ah almost no run empties the battery; with 3.2 Ah R7, which never prescribes measuring less "
+          "(its optimum is the most measurements in every bin), empties it in some runs, more over 24 days."),
     Claim("fig8.converges_in_24_days", ("fig7", "fig8"), "A 24-day run confirms that R7's Q-values converge.",
           check_24_days, PARTLY, "Most runs end within the regret tolerance, but not all: low bins are reached late."),
 )

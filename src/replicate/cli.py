@@ -136,6 +136,10 @@ def main() -> None:
     @hydra.main(config_path=CONFIG_PATH, config_name="config", version_base="1.3")
     def _main(cfg: DictConfig) -> None:
         report_errors(run, cfg)
+    from replicate import report
+
+    if Path("paper/README.md").exists() and Path(str(cfg.paths.results)).resolve() == Path("data/results").resolve():
+        report.main(["paper/README.md", "data/results"])
 
     _main()
 
@@ -165,3 +169,7 @@ def main_all(argv=None) -> None:
             print(f"error: {exc}", file=sys.stderr)
             sys.exit(2)
         report_errors(run, cfg)
+    from replicate import report
+
+    if Path("paper/README.md").exists() and Path(str(cfg.paths.results)).resolve() == Path("data/results").resolve():
+        report.main(["paper/README.md", "data/results"])

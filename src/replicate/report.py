@@ -66,10 +66,10 @@ def table5_block(results_root: Path) -> str:
 def fill(text: str, blocks: dict[str, str]) -> str:
     """Replace the content of each ``<!-- BEGIN name -->`` ... ``<!-- END name -->`` block."""
     for name, content in blocks.items():
-        pattern = re.compile(rf"(<!-- BEGIN {name} -->\n).*?(\n<!-- END {name} -->)", re.S)
+        pattern = re.compile(rf"(<!-- BEGIN {name} -->\n).*?(<!-- END {name} -->)", re.S)
         if not pattern.search(text):
             raise ValueError(f"the report has no block {name!r}")
-        text = pattern.sub(lambda m: m.group(1) + content + m.group(2), text)
+        text = pattern.sub(lambda m: m.group(1) + content + "\n" + m.group(2), text)
     return text
 
 
