@@ -25,6 +25,11 @@ reward_params:
   rho: [1.0, 0.6, 0.3, 0.0]        # R6, paper: rho1..rho4 over the bands 75/50/25 %
 # Experiment-specific options (see each conf/exp file).
 options: {}
+# Progress bars on standard error: null = when it is a terminal.
+progress: null
+# Skip a run whose folder already holds the same config's results by the same clean commit:
+# null = in multirun sweeps only (an interrupted sweep resumes where it stopped).
+skip_completed: null
 paths:
   results: data/results   # data/results/<experiment>/ (relative to the working directory)
   figures: paper/figures  # paper/figures/<experiment>.png
@@ -33,6 +38,13 @@ paths:
 hydra:
   run:
     dir: .
+  # python -m replicate -m ...: every job writes into its own folder, named by its overrides
+  sweep:
+    dir: data/sweeps/${experiment}
+    subdir: ${hydra:job.override_dirname}
   output_subdir: null
   job:
     chdir: false
+    config:
+      override_dirname:
+        exclude_keys: [exp, progress, skip_completed, hydra.launcher.n_jobs]

@@ -15,7 +15,7 @@ from pathlib import Path
 
 from omegaconf import DictConfig, OmegaConf
 
-from replicate import outputs
+from replicate import outputs, progress
 from replicate.agent import QLearning
 from replicate.errors import ConfigError, RewardError, check_int
 from replicate.models.body_node import BodyNode
@@ -82,24 +82,29 @@ def run(cfg: DictConfig) -> list[Path]:
     reward_params = OmegaConf.to_container(cfg.reward_params, resolve=True)
     options = cfg.get("options")
     options = OmegaConf.to_container(options, resolve=True) if options is not None else {}
-    fix_environment = cfg.get("fix_environment", False)
-    if not isinstance(fix_environment, bool):
-        raise ConfigError("fix_environment", fix_environment, "true or false")
+    fix_environment = _flag(cfg, "fix_environment", False)
+    show_progress = _flag(cfg, "progress", sys.stderr.isatty())
+    results_dir, figures_dir, sweep = output_dirs(cfg, name)
+    resolved = OmegaConf.to_container(cfg, resolve=True)
+    comparable = {k: v for k, v in resolved.items() if k not in VOLATILE_KEYS}
+    environment = outputs.environment_metadata()
+    if _flag(cfg, "skip_completed", sweep) and is_complete(results_dir, comparable, environment):
+        print(f"{name}: already complete in {results_dir}/ (same config and code), skipped; rerun with skip_completed=false")
+        return []
 
     start = time.perf_counter()
     try:
-        result = experiments[name](node, agent, rewards, reward_params, seed, n_seeds,
-                                   fix_environment=fix_environment, **options)
+        with progress.enabled(show_progress):
+            result = experiments[name](node, agent, rewards, reward_params, seed, n_seeds,
+                                       fix_environment=fix_environment, **options)
     except TypeError as exc:
         if "unexpected keyword" in str(exc):
             raise ConfigError("options", options, f"the options of {name} ({exc})") from None
         raise
     elapsed = time.perf_counter() - start
 
-    results_dir = Path(cfg.paths.results) / name
     files = {f"{stem}.csv": table.to_csv(index=False, float_format="%.6g") for stem, table in result.tables.items()}
     files.update(result.texts)
-    resolved = OmegaConf.to_container(cfg, resolve=True)
     files["metadata.json"] = outputs.dumps_json({
         "experiment": name,
         "config": resolved,
@@ -107,14 +112,64 @@ def run(cfg: DictConfig) -> list[Path]:
                   "scheme": "run i, stream k (0 environment, 1 exploration): SeedSequence(seed, spawn_key=(i, k))"},
         "command": outputs.argv(),
         "compute_seconds": round(elapsed, 3),
-        "environment": outputs.environment_metadata(),
+        "environment": environment,
+        "comparable_config": comparable,
         "summary": result.summary,
     })
-    figures = {Path(cfg.paths.figures) / f"{fig_name}.png": outputs.figure_png(fig) for fig_name, fig in result.figures.items()}
+    figures = {figures_dir / f"{fig_name}.png": outputs.figure_png(fig) for fig_name, fig in result.figures.items()}
     written = outputs.write_experiment(results_dir, files, figures)
     print(f"{name}: {n_seeds} seeds in {elapsed:.1f} s -> {results_dir}/" +
           "".join(f", {p}" for p in figures))
     return written
+
+
+#: Keys that do not change an experiment's numbers, ignored when recognising a completed run.
+VOLATILE_KEYS = ("progress", "skip_completed", "paths")
+
+
+def _flag(cfg, key: str, default: bool) -> bool:
+    value = cfg.get(key)
+    if value is None:
+        return default
+    if not isinstance(value, bool):
+        raise ConfigError(key, value, "true, false or null (automatic)")
+    return value
+
+
+def output_dirs(cfg, name: str) -> tuple[Path, Path, bool]:
+    """Where an experiment writes: ``data/results/<name>/`` and ``paper/figures/`` for a single
+    run; in a Hydra multirun, every job writes both into its own sweep folder
+    (``data/sweeps/<name>/<overrides>/``), so parallel jobs never share a file."""
+    from hydra.core.hydra_config import HydraConfig
+    from hydra.types import RunMode
+
+    if HydraConfig.initialized() and HydraConfig.get().mode == RunMode.MULTIRUN:
+        hc = HydraConfig.get()
+        job_dir = Path(hc.sweep.dir) / str(hc.sweep.subdir)
+        return job_dir, job_dir, True
+    return Path(cfg.paths.results) / name, Path(cfg.paths.figures), False
+
+
+def is_complete(results_dir: Path, comparable: dict, environment: dict) -> bool:
+    """Whether ``results_dir`` holds a finished run of the same config by the same code.
+
+    A run is finished once its folder exists (it is moved into place whole, so an interrupted
+    run leaves none); "same code" means the same package versions and the same source and
+    config files (:func:`replicate.outputs.code_fingerprint`).
+    """
+    import json
+
+    path = Path(results_dir) / "metadata.json"
+    if not path.exists():
+        return False
+    try:
+        meta = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return False
+    before = meta.get("environment", {})
+    same_code = (before.get("packages") == environment.get("packages")
+                 and before.get("code_sha256") == environment.get("code_sha256"))
+    return same_code and meta.get("comparable_config") == json.loads(outputs.dumps_json(comparable))
 
 
 def _interactive() -> bool:

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from replicate import seeding
+from replicate import progress, seeding
 from replicate.agent import BatchedQAgent, ExplorationDraws, QLearning
 from replicate.errors import ConfigError, RewardError, check_int
 from replicate.rewards import Reward, _check_value, get_reward
@@ -135,7 +135,7 @@ def simulate(node, arms, agent: QLearning, seed: int, n_seeds: int | None = None
     slices = [slice(i * n_seeds, (i + 1) * n_seeds) for i in range(n_arms)]
 
     state = node.observe(env, 0, charge, rows)
-    for t in range(T):
+    for t in progress.iterate(range(T), desc=f"{n_arms} x {n_seeds} runs", total=T):
         action, eps = learner.act(state, draws.explore_u[rows, t], draws.random_action[rows, t], draws.tie_u[rows, t])
         charge, quantities, log = node.step(env, t, action, charge, rows)
         if evaluators is None:

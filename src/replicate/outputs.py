@@ -33,7 +33,29 @@ def environment_metadata() -> dict:
         versions["rioual2021-replication"] = importlib_metadata.version("rioual2021-replication")
     except importlib_metadata.PackageNotFoundError:
         versions["rioual2021-replication"] = None
-    return {"python": platform.python_version(), "packages": versions, "git": _git_state()}
+    return {"python": platform.python_version(), "packages": versions, "git": _git_state(),
+            "code_sha256": code_fingerprint()}
+
+
+def code_fingerprint() -> str:
+    """SHA-256 of the package's own source and config files: equal only for the same code,
+    whether installed, edited in place or committed."""
+    import hashlib
+
+    root = Path(__file__).resolve().parent
+    digest = hashlib.sha256()
+    conf = Path(importlib_resources_conf())
+    for base in (root, conf):
+        for path in sorted(p for p in base.rglob("*") if p.suffix in (".py", ".yaml") and "__pycache__" not in p.parts):
+            digest.update(str(path.relative_to(base)).encode())
+            digest.update(path.read_bytes())
+    return digest.hexdigest()
+
+
+def importlib_resources_conf() -> str:
+    from importlib import resources
+
+    return str(resources.files("replicate.conf"))
 
 
 def _git_state() -> dict:
@@ -80,6 +102,10 @@ def write_experiment(results_dir: Path, files: dict[str, bytes | str], figures: 
             path.write_bytes(content.encode() if isinstance(content, str) else content)
         for dest, png in figures.items():
             dest = Path(dest)
+            if dest.parent.resolve() == results_dir.resolve():  # a sweep job keeps its figure with its tables
+                (tmp / dest.name).write_bytes(png)
+                written.append(dest)
+                continue
             dest.parent.mkdir(parents=True, exist_ok=True)
             fd, part = tempfile.mkstemp(prefix=f".{dest.stem}-", suffix=".png", dir=dest.parent)
             with os.fdopen(fd, "wb") as fh:

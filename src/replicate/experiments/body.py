@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from replicate import progress
 from replicate.agent import QLearning
 from replicate.engine import Arm, Simulation, simulate
 from replicate.errors import ConfigError, check_in_range
@@ -310,7 +311,7 @@ def run_body_sensitivity(node: BodyNode, agent: QLearning, rewards, reward_param
             raise ConfigError("options.variations", section, "reward_params, agent or node")
         cases += [(section, key, v) for v in values]
     rows = []
-    for section, key, value in cases:
+    for section, key, value in progress.iterate(cases, desc="body_sensitivity cases"):
         n, a, p = node, agent, dict(reward_params)
         if section == "agent":
             changes = {key: value}

@@ -8,6 +8,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
+from replicate import progress
 from replicate.agent import QLearning
 from replicate.engine import Arm, Simulation, greedy_sets, simulate
 from replicate.errors import ConfigError, check_in_range
@@ -221,20 +222,20 @@ def run_sensitivity(node: Buoy, agent: QLearning, rewards, reward_params: dict, 
     from replicate.plots import plot_sensitivity
 
     rows = []
-    for start in start_dates:
-        for mounting in mountings:
-            buoy = dataclasses.replace(node, start_date=start, mounting=mounting)
-            per_seed, summary = learning_time_comparison(buoy, agent, seed, n_seeds, capacities_ah, reward_params,
-                                                         fix_environment, tolerance)
-            harvest = buoy.sample_environment(seed, np.arange(min(n_seeds, 20))).harvest_wh[:, :-1]
-            for r in summary.itertuples():
-                g = per_seed[(per_seed["capacity_ah"] == r.capacity_ah) & (per_seed["reward"] == r.reward)]
-                rows.append({"start_date": start, "mounting": mounting, "capacity_ah": r.capacity_ah,
-                             "reward": r.reward, "value": r.learning_time_days, "ci_low": r.ci_low,
-                             "ci_high": r.ci_high,
-                             "min_soc_mean": g["min_soc"].mean() if len(g) else np.nan,
-                             "mean_harvest_wh_per_day": harvest.sum(axis=1).mean() / buoy.days,
-                             "max_load_wh_per_day": float(buoy.load_wh(buoy.n_actions - 1, buoy.clear_sky()["dark_fraction"]).sum() / buoy.days)})
+    scenarios = [(start, mounting) for start in start_dates for mounting in mountings]
+    for start, mounting in progress.iterate(scenarios, desc="scenarios"):
+        buoy = dataclasses.replace(node, start_date=start, mounting=mounting)
+        per_seed, summary = learning_time_comparison(buoy, agent, seed, n_seeds, capacities_ah, reward_params,
+                                                     fix_environment, tolerance)
+        harvest = buoy.sample_environment(seed, np.arange(min(n_seeds, 20))).harvest_wh[:, :-1]
+        for r in summary.itertuples():
+            g = per_seed[(per_seed["capacity_ah"] == r.capacity_ah) & (per_seed["reward"] == r.reward)]
+            rows.append({"start_date": start, "mounting": mounting, "capacity_ah": r.capacity_ah,
+                         "reward": r.reward, "value": r.learning_time_days, "ci_low": r.ci_low,
+                         "ci_high": r.ci_high,
+                         "min_soc_mean": g["min_soc"].mean() if len(g) else np.nan,
+                         "mean_harvest_wh_per_day": harvest.sum(axis=1).mean() / buoy.days,
+                         "max_load_wh_per_day": float(buoy.load_wh(buoy.n_actions - 1, buoy.clear_sky()["dark_fraction"]).sum() / buoy.days)})
     table = pd.DataFrame(rows)
     fig = plot_sensitivity(table).figure
     red = table[table["reward"] == "reduction R7 vs R6"]
