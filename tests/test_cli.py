@@ -36,7 +36,7 @@ def test_every_experiment_is_in_the_run_order():
 def test_every_experiment_config_composes(name):
     cfg = compose_exp(name)
     assert cfg.experiment == name
-    assert isinstance(cfg.seed, int) and cfg.n_seeds >= 100
+    assert isinstance(cfg.seed, int) and cfg.n_seeds >= (30 if name == "dqn" else 100)
     cli.build_node(cfg)
 
 
@@ -177,3 +177,34 @@ def test_report_without_results_exits_cleanly(tmp_path):
     from replicate import report
 
     assert report.main([str(tmp_path / "README.md"), str(tmp_path / "results")]) == 2
+
+
+def test_cli_runs_from_a_folder_that_holds_the_report(tmp_path):
+    """From the repository root (where paper/README.md exists) a single run works."""
+    (tmp_path / "paper").mkdir()
+    (tmp_path / "paper/README.md").write_text("report\n")
+    proc = run_cli("+exp=fig3", "n_seeds=2", "node.days=1", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+
+
+@pytest.mark.parametrize("args, key", [
+    (["+exp=fig3", "node.fm_walk_hz=[1.9]"], "node.fm_walk_hz"),
+    (["+exp=fig3", "node.fm_thresholds_hz=[1,2,3]"], "node.fm_thresholds_hz"),
+    (["+exp=fig3", "rewards=R1"], None),
+    (["+exp=fig3", "reward_params=null"], None),
+    (["+exp=table5", "options.beta_sweep=0.5"], "options.beta_sweep"),
+    (["+exp=table5", "options.beta_sweep=[0.5,0.5]"], "options.beta_sweep"),
+    (["+exp=learning_time", "options.capacities_ah=5.2"], "options.capacities_ah"),
+    (["+exp=learning_time", "rewards=[R7]"], "rewards"),
+    (["+exp=fig3", "rewards=[R6]"], "rewards"),
+    (["+exp=fig4", "node.frequencies_per_h=[1,2,3,4,5,6,7,8,9,10,11,12,13]"], "node.frequencies_per_h"),
+    (["+exp=fig3", "node.harvest_power_uw=[a,b,c]"], "node.harvest_power_uw"),
+])
+def test_more_bad_input_gives_one_line_and_no_traceback(tmp_path, args, key):
+    proc = run_cli(*args, "n_seeds=2", "node.days=1", cwd=tmp_path)
+    assert "Traceback" not in proc.stderr, proc.stderr
+    if key is None:  # accepted: a lone reward name, or no reward parameters
+        assert proc.returncode == 0, proc.stderr
+    else:
+        assert proc.returncode == 2 and key in proc.stderr, proc.stderr
+        assert not (tmp_path / "data/results").exists()

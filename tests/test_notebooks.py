@@ -19,7 +19,7 @@ from replicate.cli import ORDER
 
 NOTEBOOKS = Path(__file__).resolve().parents[1] / "notebooks"
 #: Experiments allowed to have no notebook: the sensitivity sweeps (many reruns of others).
-WITHOUT_NOTEBOOK = {"learning_time_sensitivity", "body_sensitivity"}
+WITHOUT_NOTEBOOK = {"learning_time_sensitivity", "body_sensitivity", "dqn"}  # sweeps, and the optional [rl] extra
 N_SEEDS = 5
 TIMEOUT_S = 300  # per cell
 

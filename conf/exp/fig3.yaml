@@ -3,7 +3,7 @@
 # a week on the body sensor node.
 experiment: fig3
 # 1000 runs: R2 and R4 spread widely over runs (sd about 0.2), and their CIs must be narrower
-# than the 0.019 flatness margin for a verdict (see tests/test_claims_body.py).
+# than the 0.019 flatness margin for a verdict (see tests/test_claims.py).
 n_seeds: 1000
 rewards: [R1, R2, R3, R4, R5]
 reward_params:

@@ -39,9 +39,10 @@ class QLearning:
             textbook value of Sutton & Barto's examples).
         epsilon_max: upper limit of the exploration probability (assumption: 0.5: even with
             no state known, a deployed node acts on its estimates half of the time).
-        k: weight of the unvisited fraction (assumption: epsilon_max - epsilon_min = 0.4, the
-            one value for which epsilon spans exactly [epsilon_min, epsilon_max] as states
-            are discovered).
+        k: weight of the unvisited fraction (assumption: epsilon_max - epsilon_min = 0.4, so
+            that epsilon falls linearly from epsilon_max, with no state known, to
+            epsilon_min, with all known; S counts the current state, so the first decision
+            already has S = 1 and epsilon = epsilon_min + k (S_max - 1) / S_max).
         q_init: initial Q-value of every pair ("initialise Q arbitrarily"; 0).
     """
 

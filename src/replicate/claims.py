@@ -16,13 +16,14 @@ from typing import Callable
 import numpy as np
 import pandas as pd
 
-from replicate.experiments.body import flat_margin
+from replicate.experiments.body import adaptation, flat_margin
 from replicate.models.body_node import BodyNode
 from replicate.stats import mean_ci
 
 REPLICATED, PARTLY, NOT_REPLICATED = "replicated", "partly", "not replicated"
 
-#: The smallest change of behaviour the body node's actions can express (0.019).
+#: The smallest change of behaviour the body node's actions can express (0.019), for the
+#: paper's action currents (the claims are about the paper's node).
 BODY_MARGIN = flat_margin(BodyNode())
 
 
@@ -75,9 +76,8 @@ def _flat(results, reward) -> tuple[bool, str]:
 
 
 def _adapts(results, reward) -> tuple[bool, str]:
-    rise, step1, step2 = (_diff(results, reward, *p) for p in (("run", "relax"), ("walk", "relax"), ("run", "walk")))
-    ok = rise.low > BODY_MARGIN and step1.high >= -BODY_MARGIN and step2.high >= -BODY_MARGIN
-    return ok, f"run-relax {_ci(rise)}, walk-relax {_ci(step1)}, run-walk {_ci(step2)} (margin {BODY_MARGIN:.3f})"
+    ok, diffs = adaptation(_by_activity(results, reward), BODY_MARGIN)
+    return ok, ", ".join(f"{k} {_ci(v)}" for k, v in diffs.items()) + f" (margin {BODY_MARGIN:.3f})"
 
 
 def _n(results, exp="fig3") -> int:
@@ -147,8 +147,10 @@ def check_frequency_rises(results):
     parts, ok = [], []
     for name in BUOY_FIGURES:
         est = mean_ci(results[name]["per_seed"]["fs_battery_spearman"])
-        by_bin = results[name]["frequency_by_battery"].groupby("bin")["final_greedy_fs"].mean()
-        rises = est.low > 0 and by_bin.iloc[-1] > by_bin[by_bin.index < 4].mean()
+        freq = results[name]["frequency_by_battery"]
+        by_bin = freq.groupby("bin")["final_greedy_fs"].mean()
+        lower_half = freq.groupby("bin")["soc_high"].first() <= 0.5
+        rises = est.low > 0 and by_bin.iloc[-1] > by_bin[lower_half].mean()
         ok.append(rises)
         parts.append(f"{name} Spearman(B, Fs) {_ci(est, 2)}")
     return Measured(REPLICATED if all(ok) else (PARTLY if any(ok) else NOT_REPLICATED), "; ".join(parts))
@@ -212,7 +214,7 @@ CLAIMS: tuple[Claim, ...] = (
     Claim("fig3.r3_battery_above_75", ("fig3",), "With R3 the battery still holds more than 75 % after the week.",
           check_r3_battery, REPLICATED, "Action 5 most of the time plus 10 % exploration: about 76 % left on average."),
     Claim("fig3.all_survive_a_week", ("fig3",), "Every reward keeps the node alive for the week.",
-          check_all_alive, REPLICATED, "Even action 1 throughout only just empties 100 mAh in a week."),
+          check_all_alive, REPLICATED, "Even action 1 throughout leaves about 7 % of the 100 mAh after a week."),
     Claim("fig3.r1_adapts", ("fig3",), "R1 raises consumption when more energy is harvested.",
           _adapt_check("R1"), NOT_REPLICATED,
           "R1 is a sum of a term in the action and a term in the harvest: the harvest cannot change which action "
@@ -251,7 +253,8 @@ CLAIMS: tuple[Claim, ...] = (
           check_r6_over_two_weeks, NOT_REPLICATED, "R6 learns about as fast as R7: both optima measure the most above 25 %."),
     Claim("learning_time.reduction_81", ("learning_time",), "R7 reduces the learning time by 81 % compared with R6.",
           check_reduction, NOT_REPLICATED,
-          "R6 and R7 prescribe the same action wherever the battery usually is, so they learn equally fast."),
+          "R6 and R7 prescribe the same action wherever the battery usually is: R7 is not faster, if anything "
+          "slightly slower, at every regret tolerance we tried (0.05-0.3)."),
     Claim("buoy.suitable_for_both_batteries", BUOY_FIGURES,
           "R6 and R7 are both suitable whatever the battery capacity.",
           check_buoy_survives, PARTLY,

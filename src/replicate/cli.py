@@ -28,19 +28,43 @@ NODES = {"body": BodyNode, "buoy": Buoy}
 def _experiments() -> dict:
     from functools import partial
 
-    from replicate.experiments import body, buoy
+    from replicate.experiments import body, buoy, dqn
 
     figures = {name: partial(buoy.run_buoy_figure, figure=name) for name in ("fig4", "fig5", "fig6", "fig7", "fig8")}
     return {"fig3": body.run_fig3, "table5": body.run_table5, "body_sensitivity": body.run_body_sensitivity, **figures,
-            "learning_time": buoy.run_learning_time, "learning_time_sensitivity": buoy.run_sensitivity}
+            "learning_time": buoy.run_learning_time, "learning_time_sensitivity": buoy.run_sensitivity,
+            "dqn": dqn.run_dqn}
 
 
 #: Experiments in the order ``python -m replicate.all`` runs them.
-ORDER = ("fig3", "table5", "body_sensitivity", "fig4", "fig5", "fig6", "fig7", "fig8", "learning_time", "learning_time_sensitivity")
+ORDER = ("fig3", "table5", "body_sensitivity", "fig4", "fig5", "fig6", "fig7", "fig8", "learning_time",
+         "learning_time_sensitivity", "dqn")
+#: Experiments that need an optional extra: name -> (module it needs, extra).
+NEEDS = {"dqn": ("stable_baselines3", "rl")}
+
+
+def _container(value, default):
+    """A config value as plain Python (lists and dicts), ``default`` for null."""
+    if value is None:
+        return default
+    return OmegaConf.to_container(value, resolve=True) if OmegaConf.is_config(value) else value
+
+
+def check_rewards_fit_node(rewards, kind) -> None:
+    """A paper reward made for one case study is refused on the other (R6 on the body node)."""
+    from replicate.rewards import get_reward
+
+    for spec in rewards:
+        reward = get_reward(spec)
+        if reward.node is not None and reward.node != kind:
+            raise ConfigError("rewards", spec, f"rewards for the {kind} node: the paper's "
+                              + ("R1-R5" if kind == "body" else "R6, R7") + " or your own")
 
 
 def build(cls, section, key: str, **extra):
     """``cls(**section)`` with the section's keys checked against the dataclass's fields."""
+    if section is None or (not OmegaConf.is_config(section) and not isinstance(section, dict)):
+        raise ConfigError(key, section, f"a mapping of {cls.__name__} parameters")
     values = OmegaConf.to_container(section, resolve=True) if isinstance(section, DictConfig) else dict(section)
     values.update(extra)
     names = {f.name for f in dataclasses.fields(cls) if f.init}
@@ -50,8 +74,10 @@ def build(cls, section, key: str, **extra):
     values = {k: tuple(v) if isinstance(v, list) else v for k, v in values.items()}
     try:
         return cls(**values)
-    except TypeError as exc:  # a value of the wrong type deep inside
-        raise ConfigError(key, values, f"valid {cls.__name__} arguments ({exc})") from None
+    except (TypeError, ValueError, IndexError) as exc:  # a value of the wrong type or length deep inside
+        if isinstance(exc, ConfigError):
+            raise
+        raise ConfigError(key, "...", f"valid {cls.__name__} arguments: {type(exc).__name__}: {exc}") from None
 
 
 def build_node(cfg):
@@ -76,12 +102,15 @@ def run(cfg: DictConfig) -> list[Path]:
     n_seeds = check_int("n_seeds", cfg.n_seeds, minimum=1)
     node = build_node(cfg)
     agent = build(QLearning, cfg.agent, "agent")
-    rewards = OmegaConf.to_container(cfg.rewards, resolve=True) if cfg.get("rewards") is not None else []
+    rewards = _container(cfg.get("rewards"), [])
     if not isinstance(rewards, list):
         rewards = [rewards]
-    reward_params = OmegaConf.to_container(cfg.reward_params, resolve=True)
-    options = cfg.get("options")
-    options = OmegaConf.to_container(options, resolve=True) if options is not None else {}
+    check_rewards_fit_node(rewards, cfg.node.kind)
+    reward_params = _container(cfg.get("reward_params"), {})
+    options = _container(cfg.get("options"), {})
+    if not isinstance(reward_params, dict) or not isinstance(options, dict):
+        raise ConfigError("reward_params" if not isinstance(reward_params, dict) else "options",
+                          reward_params if not isinstance(reward_params, dict) else options, "a mapping of keys to values")
     fix_environment = _flag(cfg, "fix_environment", False)
     show_progress = _flag(cfg, "progress", sys.stderr.isatty())
     results_dir, figures_dir, sweep = output_dirs(cfg, name)
@@ -191,10 +220,6 @@ def main() -> None:
     @hydra.main(config_path=CONFIG_PATH, config_name="config", version_base="1.3")
     def _main(cfg: DictConfig) -> None:
         report_errors(run, cfg)
-    from replicate import report
-
-    if Path("paper/README.md").exists() and Path(str(cfg.paths.results)).resolve() == Path("data/results").resolve():
-        report.main(["paper/README.md", "data/results"])
 
     _main()
 
@@ -216,8 +241,13 @@ def main_all(argv=None) -> None:
     from hydra.errors import HydraException
     from omegaconf.errors import OmegaConfBaseException
 
+    import importlib.util
+
     overrides = list(sys.argv[1:] if argv is None else argv)
     for name in ORDER:
+        if name in NEEDS and importlib.util.find_spec(NEEDS[name][0]) is None:
+            print(f"{name}: skipped, it needs the optional extra [{NEEDS[name][1]}] (see README)")
+            continue
         try:
             cfg = compose_experiment(name, overrides)
         except (HydraException, OmegaConfBaseException) as exc:

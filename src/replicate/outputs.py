@@ -18,7 +18,8 @@ import tempfile
 from importlib import metadata as importlib_metadata
 from pathlib import Path
 
-PACKAGES = ("numpy", "pandas", "scipy", "matplotlib", "hydra-core", "omegaconf", "pvlib", "gymnasium")
+PACKAGES = ("numpy", "pandas", "scipy", "matplotlib", "hydra-core", "omegaconf", "pvlib", "gymnasium", "torch",
+            "stable-baselines3")
 
 
 def environment_metadata() -> dict:

@@ -2,7 +2,7 @@
 
 The agent sees only the battery bin, so its decision process is the bin-level MDP. Its
 transition probabilities p(s' | s, a) and expected rewards r(s, a) are estimated from the
-simulator: from charges drawn uniformly inside each bin, at every step of the window and under
+simulator: from charges spread at fixed quantiles inside each bin, at every step of the window and under
 many sampled weathers, every action is applied for one step (:func:`estimate_model`). Value
 iteration then gives Q*(s, a) and the optimal policy for the paper's gamma (0.8).
 

@@ -91,8 +91,9 @@ def plot_buoy_trajectory(band, rep, per_seed, title: str = "", axes=None):
     return top
 
 
-def plot_learning_times(per_seed, summary, ax=None):
-    """Learning time per seed for R6 and R7 on each battery, with the paper's values."""
+def plot_learning_times(per_seed, summary, tolerance: float, ax=None):
+    """Learning time per seed for R6 and R7 on each battery, with the paper's values
+    (``summary["paper_days"]``)."""
     ax = _axes(ax, (7.5, 4))
     caps = sorted(per_seed["capacity_ah"].unique(), reverse=True)
     colours = {"R6": "#4c72b0", "R7": "#dd8452"}
@@ -111,16 +112,14 @@ def plot_learning_times(per_seed, summary, ax=None):
         red = summary[(summary["capacity_ah"] == cap) & (summary["reward"] == "reduction R7 vs R6")].iloc[0]
         ax.text(i * 3 + 0.5, 0.98, f"reduction {red.learning_time_days:+.0%}\n[{red.ci_low:+.0%}, {red.ci_high:+.0%}]",
                 transform=ax.get_xaxis_transform(), ha="center", va="top", fontsize=8)
-    ax.axhline(PAPER_R6_DAYS, color=colours["R6"], ls="--", lw=1, label="paper: R6 > 2 weeks")
-    ax.axhline(PAPER_R7_DAYS, color=colours["R7"], ls="--", lw=1, label="paper: R7 < 3 days (-81 %)")
+    paper = summary.groupby("reward")["paper_days"].first()
+    ax.axhline(paper["R6"], color=colours["R6"], ls="--", lw=1, label=f"paper: R6 > {paper['R6']:g} days")
+    ax.axhline(paper["R7"], color=colours["R7"], ls="--", lw=1, label=f"paper: R7 < {paper['R7']:g} days (-81 %)")
     ax.set_xticks(ticks, labels)
     ax.set_ylabel("learning time (days)")
-    ax.set_title("Learning time: greedy policy within 10 % regret of value iteration, for good")
+    ax.set_title(f"Learning time: greedy policy within {tolerance:.0%} regret of value iteration, for good")
     ax.legend(fontsize=8, loc="center right")
     return ax
-
-
-PAPER_R6_DAYS, PAPER_R7_DAYS = 14.0, 3.0
 
 
 def plot_sensitivity(table, ax=None):
@@ -167,7 +166,7 @@ def plot_claim_statuses(table, ax=None):
     ax.set_yticks(np.arange(len(claims)), claims, fontsize=7)
     for status, colour in STATUS_COLOURS.items():
         ax.plot([], [], "s", color=colour, label=status)
-    ax.plot([], [], "k.", label="differs from the default's")
+    ax.plot([], [], "k.", label="differs from the recorded status")
     ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1))
     ax.set_title("Body-node claims under one-at-a-time changes")
     return ax

@@ -5,7 +5,8 @@ arguments and the engine passes exactly those, from two sources:
 
 * **step quantities** provided by the node (arrays of the batch's shape):
   ``perf`` (the performance term: min(Ps)/Ps on the body node, the normalised measurement
-  frequency Fs on the buoy), ``battery_before`` and ``battery_after`` (state of charge
+  frequency Fs on the buoy, times the fraction of the step's load the battery could supply,
+  so that an empty node earns nothing for measurements it did not make), ``battery_before`` and ``battery_after`` (state of charge
   B_r(t-1)/B_max and B_r(t)/B_max, in [0, 1]), the step's consumed and harvested energy
   (``consumed_mah``/``harvested_mah`` on the body node, ``consumed_wh``/``harvested_wh`` on
   the buoy), and node features such as ``fm_hz`` and ``fm_norm`` (body node);
@@ -210,6 +211,10 @@ def _check_beta(params):
     check_choice("reward_params.delta_b_reading", params.get("delta_b_reading", "max_step_drain"), DELTA_B_READINGS)
 
 
+def _check_delta_reading(params):
+    check_choice("reward_params.delta_b_reading", params.get("delta_b_reading", "max_step_drain"), DELTA_B_READINGS)
+
+
 def _check_readings(params):
     check_choice("reward_params.delta_b_reading", params.get("delta_b_reading", "max_step_drain"), DELTA_B_READINGS)
     check_choice("reward_params.r5_reading", params.get("r5_reading", "consumption"), R5_READINGS)
@@ -257,7 +262,7 @@ def r2(perf, battery_after, beta=0.3):
     return beta * perf + (1 - beta) * battery_after
 
 
-@register_reward("R3", equation="R3", node="body", validate=_check_beta)
+@register_reward("R3", equation="R3", node="body", validate=_check_delta_reading)
 def r3(battery_before, battery_after, capacity_mah, max_step_drain_mah, delta_b_reading="max_step_drain"):
     """R3 = B_r(t) - B_r(t-1)   (paper, Eq. R3): the energy term alone, no performance.
 

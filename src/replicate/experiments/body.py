@@ -47,6 +47,25 @@ def flat_margin(node: BodyNode) -> float:
     return float(np.diff(currents).min() / currents.max())
 
 
+def adaptation(by_activity: pd.DataFrame, margin: float, seed: int = 0) -> tuple[bool, dict]:
+    """Whether consumption rises with the harvest, the rule of Table 5's compliance column.
+
+    Args:
+        by_activity: normalised consumption, one row per run, columns relax, walk, run.
+        margin: :func:`flat_margin`.
+
+    Returns:
+        (adapts, the three paired differences with their CIs): adapts when the rise from relax
+        to run surely exceeds the margin and neither step (relax -> walk -> run) surely falls
+        by more than the margin.
+    """
+    diffs = {"run-relax": mean_ci(by_activity["run"] - by_activity["relax"], seed=seed),
+             "walk-relax": mean_ci(by_activity["walk"] - by_activity["relax"], seed=seed),
+             "run-walk": mean_ci(by_activity["run"] - by_activity["walk"], seed=seed)}
+    ok = diffs["run-relax"].low > margin and diffs["walk-relax"].high >= -margin and diffs["run-walk"].high >= -margin
+    return ok, diffs
+
+
 def oracle_expectations(node: BodyNode, sim: Simulation) -> list[np.ndarray]:
     """E[r | state, action] of every arm, shape (S, A) each (see :mod:`replicate.oracle`)."""
     return [expected_immediate_reward(node, sim, i) for i in range(len(sim.arms))]
@@ -73,7 +92,9 @@ def consumption_by_activity(node: BodyNode, sim: Simulation, expected: list[np.n
         unmet = sim.log["unmet_mah"][sl].sum(axis=(1, 2))
         soc = sim.charge[sl] / node.capacity_mah
         greedy = sim.q[sl].argmax(axis=2)
-        oracle = oracle_policy(expected[i]) if expected is not None else np.full(node.n_states, -2)
+        # 1-based oracle action per state; NaN where not computed or the state was never seen
+        oracle = (oracle_policy(expected[i]) + 1.0) if expected is not None else np.full(node.n_states, np.nan)
+        oracle[oracle <= 0] = np.nan
         for a, name in enumerate(ACTIVITIES):
             mask = act == a
             steps = mask.sum(axis=1)
@@ -92,7 +113,7 @@ def consumption_by_activity(node: BodyNode, sim: Simulation, expected: list[np.n
                 "min_soc": soc.min(axis=1),
                 "alive": unmet == 0,
                 "greedy_action": greedy[:, a] + 1,
-                "oracle_action": oracle[a] + 1,
+                "oracle_action": oracle[a],
             }))
     return pd.concat(frames, ignore_index=True)
 
@@ -115,10 +136,11 @@ def summarise(per_seed: pd.DataFrame, node: BodyNode, seed: int) -> pd.DataFrame
     rows = []
     for (reward, activity), g in per_seed.groupby(["reward", "activity"], sort=False):
         est = mean_ci(g["consumption_norm"], seed=seed)
-        oracle_action = int(g["oracle_action"].iloc[0])
+        oracle_action = g["oracle_action"].iloc[0]
+        oracle_current = np.nan if np.isnan(oracle_action) else node.action_current_ma[int(oracle_action) - 1]
         rows.append({"reward": reward, "activity": activity, "consumption_norm": est.mean,
                      "ci_low": est.low, "ci_high": est.high, "n_seeds": est.n,
-                     "oracle_consumption_norm": node.action_current_ma[oracle_action - 1] / max(node.action_current_ma),
+                     "oracle_consumption_norm": oracle_current / max(node.action_current_ma),
                      "final_soc": g["final_soc"].mean(), "alive_fraction": g["alive"].mean()})
     return pd.DataFrame(rows)
 
@@ -184,11 +206,8 @@ def rate_rewards(per_seed: pd.DataFrame, sweep: pd.DataFrame, balancing: dict, s
             energy = "*"
         else:
             energy = "**"
-        act = by_activity.loc[reward]
-        rise = mean_ci(act["run"] - act["relax"], seed=seed)
-        step1 = mean_ci(act["walk"] - act["relax"], seed=seed)
-        step2 = mean_ci(act["run"] - act["walk"], seed=seed)
-        compliant = rise.low > margin and step1.high >= -margin and step2.high >= -margin
+        compliant, diffs = adaptation(by_activity.loc[reward], margin, seed)
+        rise, step1, step2 = diffs["run-relax"], diffs["walk-relax"], diffs["run-walk"]
         param = balancing.get(reward)
         if not param:
             configurable, effect = "--", None
@@ -217,10 +236,10 @@ def body_results(node: BodyNode, agent: QLearning, rewards, reward_params: dict,
                  beta_sweep=(0.1, 0.3, 0.5, 0.7, 0.9), fix_environment: bool = False, oracle: bool = True) -> dict:
     """One simulation of R1-R5 and of the beta sweep; the tables Figure 3's and Table 5's
     claims read, as ``{"fig3": {"consumption": ...}, "table5": {"table5": ..., ...}}``."""
-    if len(beta_sweep) < 2:
-        raise ConfigError("beta_sweep", list(beta_sweep), "at least two values of beta in [0, 1]")
+    if not isinstance(beta_sweep, (list, tuple)) or len(set(beta_sweep)) != len(beta_sweep) or len(beta_sweep) < 2:
+        raise ConfigError("options.beta_sweep", beta_sweep, "a list of at least two distinct values of beta in [0, 1]")
     for b in beta_sweep:
-        check_in_range("beta_sweep", b, 0.0, 1.0)
+        check_in_range("options.beta_sweep", b, 0.0, 1.0)
     arms = make_arms(rewards, reward_params)
     balancing = {a.label: a.reward.balancing for a in arms}
     sweep_arms = [

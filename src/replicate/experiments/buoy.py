@@ -76,7 +76,7 @@ def frequency_by_battery(run: BuoyRun) -> pd.DataFrame:
     """Executed and greedy frequency per battery bin, per seed (bins a seed visited)."""
     node = run.node
     states = run.sim.state[run.sl]
-    fs = run.fs[:, : states.shape[1]]
+    fs = run.fs
     sets = greedy_sets(run.sim.policy[run.sl, -1], node.n_actions)  # (n, S, A)
     greedy = (sets * node.fs(np.arange(node.n_actions))).sum(axis=2) / sets.sum(axis=2)  # mean Fs over ties
     visits = np.stack([np.bincount(s, minlength=node.n_states) for s in states])
@@ -175,40 +175,72 @@ def reduction_ci(l6: np.ndarray, l7: np.ndarray, seed: int):
     return point, float(res.confidence_interval.low), float(res.confidence_interval.high)
 
 
+def _check_r6_r7(rewards) -> None:
+    if rewards is not None and sorted(str(r).upper() for r in rewards) != ["R6", "R7"]:
+        raise ConfigError("rewards", list(rewards), "[R6, R7]: the learning-time experiments compare the paper's two")
+
+
+def _check_capacities(capacities_ah) -> None:
+    if not isinstance(capacities_ah, (list, tuple)) or not capacities_ah:
+        raise ConfigError("options.capacities_ah", capacities_ah, "a list of battery capacities in Ah, e.g. [5.2, 3.2]")
+
+
+def summarise_learning(runs_by_cap: dict, seed: int, tolerance: float) -> pd.DataFrame:
+    """Learning time of R6 and R7 per battery at one regret tolerance, with the reduction.
+
+    A run that has not learnt by the end counts as the window's length (censored): the
+    median and the learned fraction are given beside the mean for that reason.
+    """
+    rows = []
+    for cap, runs in runs_by_cap.items():
+        days = {}
+        for r in runs:
+            steps, learned = learning_time_steps(r.regret, tolerance)
+            days[r.arm.label] = steps * r.node.step_h / 24
+            est = mean_ci(days[r.arm.label], seed=seed)
+            rows.append({"tolerance": tolerance, "capacity_ah": cap, "reward": r.arm.label,
+                         "learning_time_days": est.mean, "ci_low": est.low, "ci_high": est.high,
+                         "median_days": float(np.median(days[r.arm.label])), "learned_fraction": float(learned.mean()),
+                         "n_seeds": est.n, "paper_days": PAPER_LEARNING_DAYS[r.arm.label]})
+        point, low, high = reduction_ci(days["R6"], days["R7"], seed)
+        rows.append({"tolerance": tolerance, "capacity_ah": cap, "reward": "reduction R7 vs R6",
+                     "learning_time_days": point, "ci_low": low, "ci_high": high, "median_days": np.nan,
+                     "learned_fraction": np.nan, "n_seeds": len(days["R6"]), "paper_days": PAPER_REDUCTION})
+    return pd.DataFrame(rows)
+
+
 def learning_time_comparison(node: Buoy, agent: QLearning, seed: int, n_seeds: int, capacities_ah, reward_params,
-                             fix_environment=False, tolerance=TOLERANCE) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """Learning times of R6 and R7 per battery: the per-seed table and the summary table."""
-    per_seed, summary = [], []
+                             fix_environment=False, tolerance=TOLERANCE) -> tuple[pd.DataFrame, pd.DataFrame, dict]:
+    """Learning times of R6 and R7 per battery: the per-seed table, the summary table and the runs."""
+    _check_capacities(capacities_ah)
+    runs_by_cap = {}
     for cap in capacities_ah:
         buoy = dataclasses.replace(node, capacity_ah=cap)
-        runs = run_buoy(buoy, agent, make_arms(["R6", "R7"], reward_params), seed, n_seeds, fix_environment, tolerance)
-        by_reward = {r.arm.label: r for r in runs}
-        for r in runs:
-            per_seed.append(per_seed_table(r))
-            est = mean_ci(r.learning_days, seed=seed)
-            summary.append({"capacity_ah": cap, "reward": r.arm.label, "learning_time_days": est.mean,
-                            "ci_low": est.low, "ci_high": est.high,
-                            "median_days": float(np.median(r.learning_days)),
-                            "learned_fraction": float(r.learned.mean()), "n_seeds": est.n,
-                            "paper_days": PAPER_LEARNING_DAYS[r.arm.label]})
-        point, low, high = reduction_ci(by_reward["R6"].learning_days, by_reward["R7"].learning_days, seed)
-        summary.append({"capacity_ah": cap, "reward": "reduction R7 vs R6", "learning_time_days": point,
-                        "ci_low": low, "ci_high": high, "median_days": np.nan,
-                        "learned_fraction": np.nan, "n_seeds": n_seeds, "paper_days": PAPER_REDUCTION})
-    return pd.concat(per_seed, ignore_index=True), pd.DataFrame(summary)
+        runs_by_cap[cap] = run_buoy(buoy, agent, make_arms(["R6", "R7"], reward_params), seed, n_seeds,
+                                    fix_environment, tolerance)
+    per_seed = pd.concat([per_seed_table(r) for runs in runs_by_cap.values() for r in runs], ignore_index=True)
+    return per_seed, summarise_learning(runs_by_cap, seed, tolerance), runs_by_cap
 
 
 def run_learning_time(node: Buoy, agent: QLearning, rewards, reward_params: dict, seed: int, n_seeds: int,
-                      fix_environment: bool = False, capacities_ah=(5.2, 3.2), tolerance: float = TOLERANCE) -> ExperimentResult:
-    """R6 vs R7 learning time on both batteries, beside the paper's 81 % reduction."""
+                      fix_environment: bool = False, capacities_ah=(5.2, 3.2), tolerance: float = TOLERANCE,
+                      tolerance_sweep=(0.05, 0.1, 0.2, 0.3)) -> ExperimentResult:
+    """R6 vs R7 learning time on both batteries, beside the paper's 81 % reduction, at the
+    chosen regret tolerance and, in ``tolerance_sweep.csv``, at others."""
     from replicate.plots import plot_learning_times
 
-    per_seed, summary = learning_time_comparison(node, agent, seed, n_seeds, capacities_ah, reward_params,
-                                                 fix_environment, tolerance)
-    fig = plot_learning_times(per_seed, summary).figure
+    _check_r6_r7(rewards)
+    if not isinstance(tolerance_sweep, (list, tuple)):
+        raise ConfigError("options.tolerance_sweep", tolerance_sweep, "a list of tolerances in [0, 1]")
+    for tol in tolerance_sweep:
+        check_in_range("options.tolerance_sweep", tol, 0.0, 1.0)
+    per_seed, summary, runs = learning_time_comparison(node, agent, seed, n_seeds, capacities_ah, reward_params,
+                                                       fix_environment, tolerance)
+    sweep = pd.concat([summarise_learning(runs, seed, tol) for tol in tolerance_sweep], ignore_index=True)
+    fig = plot_learning_times(per_seed, summary, tolerance).figure
     red = summary[summary["reward"] == "reduction R7 vs R6"]
     return ExperimentResult(
-        tables={"per_seed": per_seed, "summary": summary},
+        tables={"per_seed": per_seed, "summary": summary, "tolerance_sweep": sweep},
         figures={"learning_time": fig},
         summary={"reduction": {str(r.capacity_ah): [r.learning_time_days, r.ci_low, r.ci_high] for r in red.itertuples()}},
     )
@@ -221,12 +253,14 @@ def run_sensitivity(node: Buoy, agent: QLearning, rewards, reward_params: dict, 
     """The learning-time claim across season, panel mounting and battery size."""
     from replicate.plots import plot_sensitivity
 
+    _check_r6_r7(rewards)
+
     rows = []
     scenarios = [(start, mounting) for start in start_dates for mounting in mountings]
     for start, mounting in progress.iterate(scenarios, desc="scenarios"):
         buoy = dataclasses.replace(node, start_date=start, mounting=mounting)
-        per_seed, summary = learning_time_comparison(buoy, agent, seed, n_seeds, capacities_ah, reward_params,
-                                                     fix_environment, tolerance)
+        per_seed, summary, _ = learning_time_comparison(buoy, agent, seed, n_seeds, capacities_ah, reward_params,
+                                                        fix_environment, tolerance)
         harvest = buoy.sample_environment(seed, np.arange(min(n_seeds, 20))).harvest_wh[:, :-1]
         for r in summary.itertuples():
             g = per_seed[(per_seed["capacity_ah"] == r.capacity_ah) & (per_seed["reward"] == r.reward)]

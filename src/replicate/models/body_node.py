@@ -70,13 +70,24 @@ class BodyNode:
     battery: Battery = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
+        for key in ("fm_thresholds_hz", "fm_relax_range_hz", "fm_walk_hz", "fm_run_hz"):
+            value = getattr(self, key)
+            if not (isinstance(value, (list, tuple)) and len(value) == 2
+                    and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)):
+                raise ConfigError(f"node.{key}", value, "a pair of numbers [a, b]")
+        for key in ("action_current_ma", "action_period_min", "action_clock_mhz", "harvest_power_uw"):
+            value = getattr(self, key)
+            if not (isinstance(value, (list, tuple)) and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)):
+                raise ConfigError(f"node.{key}", value, "a list of numbers")
         object.__setattr__(self, "battery", Battery(self.capacity_mah, self.initial_soc, "node.capacity_mah"))
         check_positive("node.voltage_v", self.voltage_v)
         check_positive("node.days", self.days)
         check_positive("node.fm_max_hz", self.fm_max_hz)
         check_int("node.activity_period_min", self.activity_period_min, minimum=1)
         check_int("node.decision_period_min", self.decision_period_min, minimum=1)
-        for key in ("action_current_ma", "action_period_min", "action_clock_mhz"):
+        if len(self.action_current_ma) < 2 or not all(v > 0 for v in self.action_current_ma):
+            raise ConfigError("node.action_current_ma", list(self.action_current_ma), "at least two currents > 0")
+        for key in ("action_period_min", "action_clock_mhz"):
             values = getattr(self, key)
             if len(values) != len(self.action_current_ma) or not all(v > 0 for v in values):
                 raise ConfigError(f"node.{key}", list(values), f"{len(self.action_current_ma)} positive numbers, one per action")
@@ -198,8 +209,10 @@ class BodyNode:
         consumed = sum(delivered)
         fm = env.fm_hz[rows, t * k]
         cap = self.capacity_mah
+        load = current * dt_h * k
+        powered = consumed / load  # only the measurements the battery could power count
         quantities = {
-            "perf": min(self.action_period_min) / period,
+            "perf": min(self.action_period_min) / period * powered,
             "period_min": period,
             "battery_before": before / cap,
             "battery_after": c / cap,

@@ -93,8 +93,10 @@ class Buoy:
         check_positive("node.voltage_v", self.voltage_v)
         object.__setattr__(self, "battery", Battery(self.capacity_wh, self.initial_soc, "node.capacity_ah"))
         f = self.frequencies_per_h
-        if len(f) < 2 or any(not isinstance(x, (int, float)) or x <= 0 for x in f) or list(f) != sorted(set(f)):
-            raise ConfigError("node.frequencies_per_h", list(f), "at least two increasing frequencies > 0 per hour")
+        if (not isinstance(f, (list, tuple)) or not 2 <= len(f) <= 12
+                or any(not isinstance(x, (int, float)) or isinstance(x, bool) or x <= 0 for x in f)
+                or list(f) != sorted(set(f))):
+            raise ConfigError("node.frequencies_per_h", f, "2 to 12 increasing frequencies > 0 per hour")
         for key in ("measurement_s", "anemometer_w", "barometer_w", "mcu_w", "radio_w", "radio_tx_s", "sleep_w",
                     "beacon_w"):
             check_positive(f"node.{key}", getattr(self, key), strict=False)
@@ -179,15 +181,15 @@ class Buoy:
     def sample_environment(self, seed: int, runs) -> "BuoyEnvironment":
         """Sample each run's daily cloudiness from its environment stream.
 
-        The clear-sky trace is the same for every run; one more step is added at the end (a
-        copy of the first) so that the state after the last decision is defined.
+        The clear-sky trace is the same for every run; one more step is appended (a copy of the
+        first) so that every array has the batched engine's T + 1 columns.
         """
         trace = self.clear_sky()
         mean = solar.daily_mean_sunshine_fraction(self.latitude_deg, self.longitude_deg, self.start_date, self.days)
-        sunshine = np.empty((len(runs), self.days))
-        for row, run in enumerate(runs):
-            rng = seeding.stream(seed, int(run), seeding.ENVIRONMENT)
-            sunshine[row] = solar.sample_sunshine_fraction(rng, mean, self.days, self.cloud_concentration, self.cloud_ar1)
+        # Each run's normals from its own stream; the Beta transform once for all runs.
+        normals = np.stack([seeding.stream(seed, int(run), seeding.ENVIRONMENT).standard_normal(self.days)
+                            for run in runs])
+        sunshine, _ = solar.sunshine_from_normals(normals, mean, self.cloud_concentration, self.cloud_ar1)
         factor = solar.clear_sky_factor(sunshine)
         power = solar.harvest_power_w(trace, factor, self.derate)
         harvest = np.concatenate([power, power[:, :1]], axis=1) * self.step_h
@@ -212,8 +214,10 @@ class Buoy:
         before = np.asarray(charge, dtype=float)
         out = self.battery.step(before, harvest, load)
         cap = self.capacity_wh
+        # Only the measurements the battery could power count: an empty buoy measures nothing.
+        powered = np.where(load > 0, out.delivered / np.where(load > 0, load, 1.0), 1.0)
         quantities = {
-            "perf": self.fs(action),
+            "perf": self.fs(action) * powered,
             "frequency_per_h": np.asarray(self.frequencies_per_h)[action],
             "battery_before": before / cap,
             "battery_after": out.charge / cap,

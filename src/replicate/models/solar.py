@@ -469,15 +469,27 @@ def sample_sunshine_fraction(
     if not np.all((m > 0) & (m < 1)):
         raise ConfigError("sun.sunshine_mean", mean_fraction, "numbers in (0, 1)")
     shape = (days,) if runs is None else (check_int("sun.runs", runs, minimum=1), days)
-    e = rng.standard_normal(shape)
-    z = np.empty(shape)
+    sigma, z = sunshine_from_normals(rng.standard_normal(shape), m, kappa, ar1)
+    return (sigma, z) if return_latent else sigma
+
+
+def sunshine_from_normals(e, mean_fraction, concentration: float, ar1: float):
+    """The transform behind :func:`sample_sunshine_fraction`, from its standard normals ``e``
+    (shape (..., days)): latent AR(1) ``z``, then ``sigma = BetaPPF(Phi(z))``. Elementwise in
+    the runs, so many runs' normals, each drawn from its own stream, go through in one call.
+
+    Returns:
+        (sigma, z), both of the shape of ``e``.
+    """
+    e = np.asarray(e, dtype=float)
+    m = np.asarray(mean_fraction, dtype=float)
+    z = np.empty_like(e)
     innov = np.sqrt(1.0 - ar1**2)
     z[..., 0] = e[..., 0]
-    for d in range(1, days):  # days is small (a window); the loop is vectorised over runs
+    for d in range(1, e.shape[-1]):  # days is small (a window); the loop is vectorised over runs
         z[..., d] = ar1 * z[..., d - 1] + innov * e[..., d]
-    sigma = stats.beta.ppf(stats.norm.cdf(z), m * kappa, (1.0 - m) * kappa)
-    sigma = np.clip(sigma, 0.0, 1.0)
-    return (sigma, z) if return_latent else sigma
+    sigma = stats.beta.ppf(stats.norm.cdf(z), m * concentration, (1.0 - m) * concentration)
+    return np.clip(sigma, 0.0, 1.0), z
 
 
 def clear_sky_factor(sunshine_fraction, a: float = ANGSTROM_A, b: float = ANGSTROM_B) -> np.ndarray:

@@ -1,0 +1,102 @@
+"""The DQN baseline: its tables, its recorded policies, determinism, and the engine's weather."""
+
+import pytest
+
+pytest.importorskip("stable_baselines3")
+
+import numpy as np  # noqa: E402
+
+from replicate.agent import QLearning  # noqa: E402
+from replicate.engine import Arm, simulate  # noqa: E402
+from replicate.errors import ConfigError  # noqa: E402
+from replicate.experiments.dqn import dqn_settings, run_dqn, train_dqn, train_dqns  # noqa: E402
+from replicate.models.buoy import Buoy  # noqa: E402
+
+N_SEEDS = 2
+SEED = 3
+
+
+@pytest.fixture(scope="module")
+def node(tmp_path_factory):
+    # two days (96 decisions): the first day is SB3's warm-up, the second trains
+    return Buoy(capacity_ah=3.2, days=2, cache_dir=str(tmp_path_factory.mktemp("solar")))
+
+
+@pytest.fixture(scope="module")
+def arm():
+    return Arm.make("R7", {})
+
+
+@pytest.fixture(scope="module")
+def result(node):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    state = np.random.get_state()
+    out = run_dqn(node, QLearning(), ["R7"], {}, seed=SEED, n_seeds=N_SEEDS)
+    after = np.random.get_state()
+    assert after[0] == state[0] and np.array_equal(after[1], state[1]) and after[2:] == state[2:], \
+        "run_dqn left numpy's global random state changed"
+    yield out
+    import matplotlib.pyplot as plt
+
+    plt.close("all")
+
+
+def test_tables_have_one_row_per_method_and_run(result, node):
+    per_seed, summary, band = (result.tables[k] for k in ("per_seed", "summary", "band"))
+    assert len(per_seed) == 2 * N_SEEDS
+    assert set(per_seed.columns) >= {"method", "run", "learning_time_days", "learned", "min_soc", "final_soc",
+                                     "mean_fs", "final_regret"}
+    assert sorted(per_seed["method"].unique()) == ["dqn", "tabular"]
+    assert per_seed["learning_time_days"].between(0, node.days).all()
+    assert per_seed["final_regret"].between(0, 1).all()
+    assert list(summary["method"]) == ["dqn", "tabular", "dqn - tabular"]
+    assert (summary["ci_low"] <= summary["learning_time_days"] + 1e-12).all()
+    assert len(band) == 2 * node.n_steps
+    assert {f"soc_q{p:02d}" for p in (5, 25, 50, 75, 95)} <= set(band.columns)
+    assert (band["soc_q05"] <= band["soc_q95"]).all()
+    assert "dqn" in result.figures
+
+
+def test_the_greedy_policy_history_is_one_bit_per_bin(node, arm):
+    run = train_dqn(node, arm, SEED, 0, 0.8, dqn_settings(None, node.n_steps))
+    assert run.policy.shape == (node.n_steps, node.n_states) and run.policy.dtype == np.uint32
+    assert (run.policy != 0).all()
+    assert ((run.policy & (run.policy - 1)) == 0).all(), "exactly one greedy action (the argmax) per bin"
+    assert (run.policy < 2 ** node.n_actions).all()
+    np.testing.assert_array_equal(run.policy[-1], 1 << run.q.argmax(axis=1))
+    assert run.action.shape == run.state.shape == (node.n_steps,)
+
+
+def test_the_same_seed_gives_the_same_dqn_whatever_the_batch(node, arm):
+    settings = dqn_settings(None, node.n_steps)
+    alone = train_dqn(node, arm, SEED, 1, 0.8, settings)
+    batch = train_dqns(node, arm, SEED, 2, 0.8, settings)
+    for a, b in ((alone, batch[1]),):
+        np.testing.assert_array_equal(a.action, b.action)
+        np.testing.assert_array_equal(a.soc, b.soc)
+        np.testing.assert_array_equal(a.policy, b.policy)
+        np.testing.assert_array_equal(a.q, b.q)
+    assert not np.array_equal(batch[0].action, batch[1].action), "runs 0 and 1 explore differently"
+
+
+def test_a_dqn_run_sees_the_weather_of_the_engines_row(node, arm, result):
+    sim = simulate(node, [arm], QLearning(), SEED, N_SEEDS)
+    runs = train_dqns(node, arm, SEED, N_SEEDS, 0.8, dqn_settings(None, node.n_steps))
+    for k, run in enumerate(runs):
+        np.testing.assert_array_equal(run.harvest_wh, sim.log["harvest_wh"][k])
+    assert not np.array_equal(runs[0].harvest_wh, runs[1].harvest_wh)
+    dqn = result.tables["per_seed"].query("method == 'dqn'")
+    np.testing.assert_array_equal(dqn["min_soc"], [r.soc.min() for r in runs])  # run_dqn trained the same DQNs
+
+
+@pytest.mark.parametrize("kwargs, key", [({"rewards": ["R6", "R7"]}, "rewards"),
+                                         ({"dqn": {"lr": 0.1}}, "options.dqn.lr"),
+                                         ({"total_days": 0}, "options.total_days")])
+def test_bad_input_names_the_key(node, kwargs, key):
+    args = {"rewards": ["R7"], **kwargs}
+    rewards = args.pop("rewards")
+    with pytest.raises(ConfigError) as err:
+        run_dqn(node, QLearning(), rewards, {}, seed=0, n_seeds=1, **args)
+    assert err.value.key == key
