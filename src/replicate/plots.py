@@ -73,22 +73,28 @@ def plot_buoy_trajectory(band, rep, per_seed, title: str = "", axes=None):
         ax.fill_between(day, band[f"{name}_q25"], band[f"{name}_q75"], color=colour, alpha=0.3, lw=0, label="25-75 %")
         ax.plot(day, line, color=colour, lw=1.8, label=f"seed {int(rep['run'].iloc[0])} (representative)")
     bottom.step(day, rep["fs"], where="post", color="#c44e52", lw=0.4, alpha=0.6, label="its executed Fs")
-    for level in (0.25, 0.5, 0.75):
-        top.axhline(level, color="0.5", lw=0.6, ls=":")
     k = int(rep["run"].iloc[0])
     lt = per_seed.loc[per_seed["run"] == k, "learning_time_days"].iloc[0]
     for ax in axes:
         ax.axvline(lt, color="k", lw=1, ls="--")
     bottom.text(lt, 1.02, f" learnt at day {lt:.1f}", fontsize=8, va="bottom")
-    top.set_ylabel("battery level B")
-    top.set_ylim(0, 1.02)
-    bottom.set_ylabel("measurement frequency Fs\n(24-h mean; steps: executed)")
-    bottom.set_ylim(0, 1.1)
-    bottom.set_xlabel("day of deployment (grey: night, beacon on)")
-    top.set_title(title)
+    style_battery_frequency_axes(top, bottom, "measurement frequency Fs\n(24-h mean; steps: executed)",
+                                 "day of deployment (grey: night, beacon on)", title)
     top.legend(fontsize=7, loc="lower left", ncol=3)
     bottom.legend(fontsize=7, loc="upper left", ncol=4)
     return top
+
+
+def style_battery_frequency_axes(top, bottom, fs_label: str, xlabel: str, title: str) -> None:
+    """Labels and limits shared by the buoy's two-panel figures (battery over Fs)."""
+    for level in (0.25, 0.5, 0.75):
+        top.axhline(level, color="0.5", lw=0.6, ls=":")
+    top.set_ylabel("battery level B")
+    top.set_ylim(0, 1.02)
+    bottom.set_ylabel(fs_label)
+    bottom.set_ylim(0, 1.1)
+    bottom.set_xlabel(xlabel)
+    top.set_title(title)
 
 
 def plot_learning_times(per_seed, summary, tolerance: float, ax=None):

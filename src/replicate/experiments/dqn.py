@@ -322,6 +322,8 @@ def plot_dqn_comparison(band: pd.DataFrame, summary: pd.DataFrame, title: str = 
     """
     import matplotlib.pyplot as plt
 
+    from replicate.plots import style_battery_frequency_axes
+
     if axes is None:
         _, axes = plt.subplots(2, 1, figsize=(10, 5.6), sharex=True, constrained_layout=True)
     top, bottom = axes
@@ -345,13 +347,7 @@ def plot_dqn_comparison(band: pd.DataFrame, summary: pd.DataFrame, title: str = 
         lines.append(f"DQN - tabular: {r.learning_time_days:+.1f} d [{r.ci_low:+.1f}, {r.ci_high:+.1f}]")
     bottom.text(0.99, 0.03, "\n".join(lines), transform=bottom.transAxes, ha="right", va="bottom", fontsize=7.5,
              bbox={"facecolor": "white", "alpha": 0.85, "lw": 0.5})
-    for level in (0.25, 0.5, 0.75):
-        top.axhline(level, color="0.5", lw=0.6, ls=":")
-    top.set_ylabel("battery level B")
-    top.set_ylim(0, 1.02)
-    bottom.set_ylabel("measurement frequency Fs\n(24-h mean)")
-    bottom.set_ylim(0, 1.1)
-    bottom.set_xlabel("day of deployment (dashed: mean learning time)")
-    top.set_title(title)
+    style_battery_frequency_axes(top, bottom, "measurement frequency Fs\n(24-h mean)",
+                                 "day of deployment (dashed: mean learning time)", title)
     top.legend(fontsize=7, loc="lower left")
     return top
