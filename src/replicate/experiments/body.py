@@ -242,11 +242,14 @@ def body_results(node: BodyNode, agent: QLearning, rewards, reward_params: dict,
         check_in_range("options.beta_sweep", b, 0.0, 1.0)
     arms = make_arms(rewards, reward_params)
     balancing = {a.label: a.reward.balancing for a in arms}
+    # A sweep value equal to the arm's own beta is that arm: same parameters, same draws.
     sweep_arms = [
-        (arm.label, value, Arm(f"{arm.label} beta={value}", arm.reward, {**arm.params, "beta": value}))
+        (arm.label, value, arm if value == arm.params.get("beta", 0.3) else
+         Arm(f"{arm.label} beta={value}", arm.reward, {**arm.params, "beta": value}))
         for arm in arms if "beta" in arm.reward.balancing for value in beta_sweep
     ]
-    sim = simulate(node, arms + [s[2] for s in sweep_arms], agent, seed, n_seeds, fix_environment=fix_environment)
+    extra = [s[2] for s in sweep_arms if s[2] not in arms]
+    sim = simulate(node, arms + extra, agent, seed, n_seeds, fix_environment=fix_environment)
     per_seed_all = consumption_by_activity(node, sim, oracle_expectations(node, sim) if oracle else None)
     main = per_seed_all[per_seed_all["reward"].isin([a.label for a in arms])]
     weekly = _weekly_consumption(per_seed_all)
