@@ -1,8 +1,9 @@
 """The notebooks in notebooks/: each runs end to end on a few seeds, and is committed clean.
 
 Each notebook is executed with nbclient in this interpreter's ``python3`` kernel, from
-notebooks/, with ``REPLICATE_N_SEEDS`` small and ``REPLICATE_ROOT`` a temporary folder, so
-nothing is written into the repository.
+notebooks/, with ``REPLICATE_N_SEEDS`` small, ``REPLICATE_SMALL=1`` (the sensitivity notebooks
+run a one-case grid) and ``REPLICATE_ROOT`` a temporary folder, so nothing is written into the
+repository.
 """
 
 from __future__ import annotations
@@ -18,8 +19,8 @@ from nbclient import NotebookClient
 from replicate.cli import ORDER
 
 NOTEBOOKS = Path(__file__).resolve().parents[1] / "notebooks"
-#: Experiments allowed to have no notebook: the sensitivity sweeps (many reruns of others).
-WITHOUT_NOTEBOOK = {"learning_time_sensitivity", "body_sensitivity", "dqn"}  # sweeps, and the optional [rl] extra
+#: Experiments allowed to have no notebook: the optional [rl] extra.
+WITHOUT_NOTEBOOK = {"dqn"}
 N_SEEDS = 5
 TIMEOUT_S = 300  # per cell
 
@@ -29,6 +30,9 @@ EXPECTED = {
     "table5": ([], ["table5"]),  # Table 5 is tables only
     **{f"fig{i}": ([f"fig{i}.png"], [f"fig{i}"]) for i in range(4, 9)},
     "learning_time": (["learning_time.png"], ["learning_time"]),
+    # with REPLICATE_SMALL=1 the sweeps run one variation / one scenario
+    "body_sensitivity": (["body_sensitivity.png"], ["body_sensitivity"]),
+    "learning_time_sensitivity": (["learning_time_sensitivity.png"], ["learning_time_sensitivity"]),
     # the tutorial writes beside the replication's own fig3, not over it
     "new_reward": (["new_reward/fig3.png"], ["new_reward/fig3"]),
 }
@@ -72,6 +76,7 @@ def test_python3_kernel_is_this_interpreter():
 def test_notebook_runs(name, tmp_path, monkeypatch):
     monkeypatch.setenv("REPLICATE_N_SEEDS", str(N_SEEDS))
     monkeypatch.setenv("REPLICATE_ROOT", str(tmp_path))
+    monkeypatch.setenv("REPLICATE_SMALL", "1")
     nb = nbformat.read(NOTEBOOKS / f"{name}.ipynb", as_version=4)
     nb.cells.append(nbformat.v4.new_code_cell("import sys\nprint(sys.prefix)"))
     client = NotebookClient(nb, timeout=TIMEOUT_S, kernel_name="python3",
