@@ -12,7 +12,7 @@ action per bin (argmax of its Q-network on each of the 8 one-hot observations) i
 after every decision in the engine's bit-set format, and its normalised regret is measured
 against value iteration on the estimated bin-level MDP (:func:`replicate.planning.estimate_model`).
 
-Needs the optional extra ``dqn`` (``torch`` and ``stable-baselines3``).
+Needs the optional extra ``rl`` (``torch`` and ``stable-baselines3``; install ``torch==2.13.0`` first).
 
 Exploration of the DQN (SB3's own schedule, documented in ``conf/exp/dqn.yaml``): uniform
 actions for the first ``learning_starts`` steps (one day), then epsilon-greedy with epsilon
@@ -66,7 +66,7 @@ def _require_sb3():
         import stable_baselines3  # noqa: F401
         import torch  # noqa: F401
     except ImportError:  # pragma: no cover - depends on the installed extras
-        raise ConfigError("experiment", "dqn", "an install with the dqn extra: pip install -e '.[dqn]'") from None
+        raise ConfigError("experiment", "dqn", "an install with the rl extra: pip install torch==2.13.0, then pip install -e '.[rl]'") from None
 
 
 def dqn_settings(dqn: dict | None, n_steps: int) -> dict:
