@@ -78,38 +78,27 @@ def test_unknown_experiment_lists_the_known_ones(tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
-@pytest.mark.parametrize("overrides, key", [
-    (["n_seeds=0"], "n_seeds"),
-    (["seed=1.5"], "seed"),
-    (["node.capacity_mah=-100"], "node.capacity_mah"),
-    (["reward_params.beta=1.5"], "reward_params.beta"),
-    (["reward_params.delta_b_reading=bogus"], "reward_params.delta_b_reading"),
-    (["rewards=[R1,R9]"], "rewards"),
-    (["agent.gamma=2"], "agent.gamma"),
-    (["+options.nonsense=1"], "options"),
-    (["fix_environment=maybe"], "fix_environment"),
+@pytest.mark.parametrize("exp, overrides, key", [
+    ("fig3", ["n_seeds=0"], "n_seeds"),
+    ("fig3", ["seed=1.5"], "seed"),
+    ("fig3", ["node.capacity_mah=-100"], "node.capacity_mah"),
+    ("fig3", ["reward_params.beta=1.5"], "reward_params.beta"),
+    ("fig3", ["reward_params.delta_b_reading=bogus"], "reward_params.delta_b_reading"),
+    ("fig3", ["rewards=[R1,R9]"], "rewards"),
+    ("fig3", ["agent.gamma=2"], "agent.gamma"),
+    ("fig3", ["+options.nonsense=1"], "options"),
+    ("fig3", ["fix_environment=maybe"], "fix_environment"),
+    ("fig4", ["node.capacity_ah=0"], "node.capacity_ah"),
+    ("fig4", ["node.days=400"], "node.days"),
+    ("fig4", ["node.start_date=2021-02-30"], "node.start_date"),
+    ("fig4", ["node.mounting=on_a_stick"], "node.mounting"),
+    ("fig4", ["node.latitude_deg=95"], "node.latitude_deg"),
+    ("fig4", ["reward_params.rho=[1,0.3,0.6,0]"], "reward_params.rho"),
+    ("fig4", ["rewards=[R6,R7]"], "rewards"),
 ])
-def test_bad_config_values_name_the_key_and_write_nothing(tmp_path, monkeypatch, overrides, key):
+def test_bad_config_values_name_the_key_and_write_nothing(tmp_path, monkeypatch, exp, overrides, key):
     monkeypatch.chdir(tmp_path)
-    cfg = compose_exp("fig3", *overrides)
-    with pytest.raises(ConfigError) as err:
-        cli.run(cfg)
-    assert str(err.value).startswith(key)
-    assert list(Path(tmp_path).iterdir()) == []
-
-
-@pytest.mark.parametrize("overrides, key", [
-    (["node.capacity_ah=0"], "node.capacity_ah"),
-    (["node.days=400"], "node.days"),
-    (["node.start_date=2021-02-30"], "node.start_date"),
-    (["node.mounting=on_a_stick"], "node.mounting"),
-    (["node.latitude_deg=95"], "node.latitude_deg"),
-    (["reward_params.rho=[1,0.3,0.6,0]"], "reward_params.rho"),
-    (["rewards=[R6,R7]"], "rewards"),
-])
-def test_bad_buoy_config_values_name_the_key_and_write_nothing(tmp_path, monkeypatch, overrides, key):
-    monkeypatch.chdir(tmp_path)
-    cfg = compose_exp("fig4", *overrides)
+    cfg = compose_exp(exp, *overrides)
     with pytest.raises(ConfigError) as err:
         cli.run(cfg)
     assert str(err.value).startswith(key)

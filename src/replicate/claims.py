@@ -70,7 +70,7 @@ def _diff(results, reward, hi, lo):
 
 
 def _flat(results, reward) -> tuple[bool, str]:
-    diffs = {f"{hi}-{lo}": _diff(results, reward, hi, lo) for hi, lo in (("walk", "relax"), ("run", "walk"), ("run", "relax"))}
+    _, diffs = adaptation(_by_activity(results, reward), BODY_MARGIN)
     flat = all(-BODY_MARGIN < d.low and d.high < BODY_MARGIN for d in diffs.values())
     return flat, "; ".join(f"{k} {_ci(v)}" for k, v in diffs.items())
 
@@ -80,9 +80,8 @@ def _adapts(results, reward) -> tuple[bool, str]:
     return ok, ", ".join(f"{k} {_ci(v)}" for k, v in diffs.items()) + f" (margin {BODY_MARGIN:.3f})"
 
 
-def _n(results, exp="fig3") -> int:
-    table = results[exp]["consumption"] if exp == "fig3" else results[exp]["per_seed"]
-    return int(table["run"].nunique())
+def _n(results) -> int:
+    return int(results["fig3"]["consumption"]["run"].nunique())
 
 
 def check_r3_flat(results):

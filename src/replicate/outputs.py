@@ -45,18 +45,15 @@ def code_fingerprint() -> str:
 
     root = Path(__file__).resolve().parent
     digest = hashlib.sha256()
-    conf = Path(importlib_resources_conf())
+    from importlib import resources
+
+    conf = Path(str(resources.files("replicate.conf")))
     for base in (root, conf):
         for path in sorted(p for p in base.rglob("*") if p.suffix in (".py", ".yaml") and "__pycache__" not in p.parts):
             digest.update(str(path.relative_to(base)).encode())
             digest.update(path.read_bytes())
     return digest.hexdigest()
 
-
-def importlib_resources_conf() -> str:
-    from importlib import resources
-
-    return str(resources.files("replicate.conf"))
 
 
 def _git_state() -> dict:

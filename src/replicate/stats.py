@@ -19,9 +19,6 @@ class Estimate(NamedTuple):
     high: float
     n: int
 
-    def excludes_zero(self) -> bool:
-        return self.low > 0 or self.high < 0
-
     def __str__(self) -> str:
         return f"{self.mean:.4g} [{self.low:.4g}, {self.high:.4g}]"
 

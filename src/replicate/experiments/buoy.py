@@ -116,21 +116,36 @@ def per_seed_table(run: BuoyRun) -> pd.DataFrame:
     })
 
 
+#: Quantiles over runs drawn as bands in the buoy figures.
+QUANTILES = (0.05, 0.25, 0.5, 0.75, 0.95)
+
+
+def fs_24h(node: Buoy, fs: np.ndarray) -> np.ndarray:
+    """Trailing 24-h mean of Fs per run, shape as ``fs`` (B, T)."""
+    daily = max(1, int(round(24 / node.step_h)))
+    return pd.DataFrame(fs.T).rolling(daily, min_periods=1).mean().to_numpy().T
+
+
+def band_table(node: Buoy, soc: np.ndarray, fs: np.ndarray) -> pd.DataFrame:
+    """Quantiles over runs, per decision, of the battery level and the 24-h mean Fs."""
+    T = fs.shape[1]
+    band = pd.DataFrame({"day": np.arange(T) * node.step_h / 24})
+    for name, values in (("soc", soc[:, :T]), ("fs_24h", fs_24h(node, fs))):
+        for p, row in zip(QUANTILES, np.quantile(values, QUANTILES, axis=0)):
+            band[f"{name}_q{int(round(p * 100)):02d}"] = row
+    return band
+
+
 def trajectory_tables(run: BuoyRun) -> tuple[pd.DataFrame, pd.DataFrame, int]:
     """Per-step bands over seeds and the representative seed's trajectory."""
     node = run.node
     soc, fs = run.soc, run.fs
     T = fs.shape[1]
-    days = np.arange(T + 1) * node.step_h / 24
-    daily = max(1, int(round(24 / node.step_h)))
-    fs_daily = pd.DataFrame(fs.T).rolling(daily, min_periods=1).mean().to_numpy().T  # trailing 24 h mean
-    q = [0.05, 0.25, 0.5, 0.75, 0.95]
-    band = pd.DataFrame({"day": days[:T]})
-    for name, values in (("soc", soc[:, :T]), ("fs_24h", fs_daily)):
-        for p, row in zip(q, np.quantile(values, q, axis=0)):
-            band[f"{name}_q{int(p * 100):02d}"] = row
+    days = np.arange(T) * node.step_h / 24
+    fs_daily = fs_24h(node, fs)
+    band = band_table(node, soc, fs)
     k = representative_run(soc)
-    rep = pd.DataFrame({"day": days[:T], "run": k, "soc": soc[k, :T], "fs": fs[k], "fs_24h": fs_daily[k],
+    rep = pd.DataFrame({"day": days, "run": k, "soc": soc[k, :T], "fs": fs[k], "fs_24h": fs_daily[k],
                         "harvest_w": run.sim.log["harvest_wh"][run.sl][k] / node.step_h,
                         "dark_fraction": run.sim.env.dark_fraction[:T], "regret": run.regret[k]})
     return band, rep, k
@@ -259,9 +274,11 @@ def run_sensitivity(node: Buoy, agent: QLearning, rewards, reward_params: dict, 
     scenarios = [(start, mounting) for start in start_dates for mounting in mountings]
     for start, mounting in progress.iterate(scenarios, desc="scenarios"):
         buoy = dataclasses.replace(node, start_date=start, mounting=mounting)
-        per_seed, summary, _ = learning_time_comparison(buoy, agent, seed, n_seeds, capacities_ah, reward_params,
-                                                        fix_environment, tolerance)
-        harvest = buoy.sample_environment(seed, np.arange(min(n_seeds, 20))).harvest_wh[:, :-1]
+        per_seed, summary, runs = learning_time_comparison(buoy, agent, seed, n_seeds, capacities_ah, reward_params,
+                                                           fix_environment, tolerance)
+        sim = next(iter(runs.values()))[0].sim  # the weather is the same for every battery and reward
+        harvest = sim.log["harvest_wh"][: sim.n_seeds]
+        max_load = float(buoy.load_wh(buoy.n_actions - 1, sim.env.dark_fraction[: buoy.n_steps]).sum() / buoy.days)
         for r in summary.itertuples():
             g = per_seed[(per_seed["capacity_ah"] == r.capacity_ah) & (per_seed["reward"] == r.reward)]
             rows.append({"start_date": start, "mounting": mounting, "capacity_ah": r.capacity_ah,
@@ -269,7 +286,7 @@ def run_sensitivity(node: Buoy, agent: QLearning, rewards, reward_params: dict, 
                          "ci_high": r.ci_high,
                          "min_soc_mean": g["min_soc"].mean() if len(g) else np.nan,
                          "mean_harvest_wh_per_day": harvest.sum(axis=1).mean() / buoy.days,
-                         "max_load_wh_per_day": float(buoy.load_wh(buoy.n_actions - 1, buoy.clear_sky()["dark_fraction"]).sum() / buoy.days)})
+                         "max_load_wh_per_day": max_load})
     table = pd.DataFrame(rows)
     fig = plot_sensitivity(table).figure
     red = table[table["reward"] == "reduction R7 vs R6"]

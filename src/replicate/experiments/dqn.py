@@ -32,7 +32,7 @@ import pandas as pd
 from replicate.errors import ConfigError, check_int
 from replicate.experiments import ExperimentResult
 from replicate.experiments.body import make_arms
-from replicate.experiments.buoy import TOLERANCE, run_buoy
+from replicate.experiments.buoy import TOLERANCE, band_table, run_buoy
 from replicate.learning import learning_time_steps, normalised_regret, occupancy
 from replicate.models.buoy import Buoy
 from replicate.planning import estimate_model
@@ -58,7 +58,6 @@ DQN_DEFAULTS = {
 }
 
 METHODS = ("dqn", "tabular")
-QUANTILES = (0.05, 0.25, 0.5, 0.75, 0.95)
 
 
 def _require_sb3():
@@ -211,19 +210,11 @@ def train_dqns(node: Buoy, arm, seed: int, n_seeds: int, gamma: float, settings:
     return [train_dqn(node, arm, seed, k, gamma, settings, fix_environment) for k in range(n_seeds)]
 
 
-def fs_24h(node: Buoy, fs: np.ndarray) -> np.ndarray:
-    """Trailing 24-h mean of Fs per run, shape as ``fs`` (B, T)."""
-    daily = max(1, int(round(24 / node.step_h)))
-    return pd.DataFrame(fs.T).rolling(daily, min_periods=1).mean().to_numpy().T
-
-
-def band_table(node: Buoy, method: str, soc: np.ndarray, fs: np.ndarray) -> pd.DataFrame:
-    """Quantiles over runs, per decision, of the battery level and the 24-h mean Fs."""
-    T = fs.shape[1]
-    band = pd.DataFrame({"method": method, "step": np.arange(T), "day": np.arange(T) * node.step_h / 24})
-    for name, values in (("soc", soc[:, :T]), ("fs_24h", fs_24h(node, fs))):
-        for p, row in zip(QUANTILES, np.quantile(values, QUANTILES, axis=0)):
-            band[f"{name}_q{int(round(p * 100)):02d}"] = row
+def method_band(node: Buoy, method: str, soc: np.ndarray, fs: np.ndarray) -> pd.DataFrame:
+    """:func:`replicate.experiments.buoy.band_table`, labelled with the method and the step."""
+    band = band_table(node, soc, fs)
+    band.insert(0, "method", method)
+    band.insert(1, "step", np.arange(len(band)))
     return band
 
 
@@ -293,7 +284,7 @@ def run_dqn(node: Buoy, agent, rewards, reward_params: dict, seed: int, n_seeds:
         per_seed_rows(node, "tabular", tab.soc, tab.fs, tab.learning_days, tab.learned, tab.regret),
     ], ignore_index=True)
     summary = summarise(per_seed, seed)
-    band = pd.concat([band_table(node, "dqn", soc_d, fs_d), band_table(node, "tabular", tab.soc, tab.fs)],
+    band = pd.concat([method_band(node, "dqn", soc_d, fs_d), method_band(node, "tabular", tab.soc, tab.fs)],
                      ignore_index=True)
     fig = plot_dqn_comparison(band, summary, title=f"DQN vs tabular Q-learning, {arm.label}, {node.capacity_ah:g} Ah, "
                               f"{node.days} days from {node.start_date} ({n_seeds} seeds)").figure
