@@ -17,6 +17,9 @@ window's length).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from typing import Callable
+
 import numpy as np
 
 
@@ -74,3 +77,269 @@ def occupancy(states, n_states: int) -> np.ndarray:
     """Fraction of each run's decisions spent in each state, shape (B, S)."""
     counts = np.stack([np.bincount(row, minlength=n_states) for row in states])
     return counts / counts.sum(axis=1, keepdims=True)
+
+
+# --------------------------------------------------------------------------------------------
+# Other fair readings of "the agent has learnt" (issue: give the learning-time claim every
+# fair reading). The paper judged learning from its figures: when the executed measurement
+# frequency starts to follow the battery's daily swings. Each definition below returns
+# (time in days, learned) per run; a run that never meets the definition within the window is
+# censored: learned is False and its time is the window's length.
+# --------------------------------------------------------------------------------------------
+
+
+def first_time_holding(ok) -> tuple[np.ndarray, np.ndarray]:
+    """First index from which ``ok`` holds at every later index, per row.
+
+    Args:
+        ok: bool array (B, N).
+
+    Returns:
+        (index, learned): index in [0, N - 1] of the first element of the final run of True,
+        or N where the last element is False (censored); learned = ok[:, -1].
+    """
+    ok = np.asarray(ok, dtype=bool)
+    N = ok.shape[1]
+    bad = ~ok
+    last_bad = np.where(bad.any(axis=1), N - 1 - np.argmax(bad[:, ::-1], axis=1), -1)
+    learned = ok[:, -1]
+    return np.where(learned, last_bad + 1, N), learned
+
+
+def windowed_spearman(soc, fs, steps_per_day: int, window_days: int = 1) -> np.ndarray:
+    """rho_d: Spearman correlation between the battery level and the executed Fs within each
+    window of ``window_days`` days starting at day d (d = 0, 1, ..., sliding by one day).
+
+    Ranks are those of :func:`scipy.stats.rankdata` (ties averaged); a window in which the
+    battery level or Fs is constant has no correlation and gets NaN (it shows no tracking).
+
+    Args:
+        soc: state of charge before each decision, shape (B, T); T a whole number of days.
+        fs: executed normalised frequency Fs, shape (B, T).
+        steps_per_day: decisions per day (48 for 30-min decisions).
+        window_days: window length in days (1 or 2 in the report).
+
+    Returns:
+        rho, shape (B, D - window_days + 1) with D = T / steps_per_day.
+    """
+    from scipy import stats
+
+    soc, fs = np.asarray(soc, dtype=float), np.asarray(fs, dtype=float)
+    B, T = fs.shape
+    days = T // steps_per_day
+    if days * steps_per_day != T or soc.shape != fs.shape:
+        raise ValueError(f"soc and fs must have the same shape (B, days * {steps_per_day}), got {soc.shape}, {fs.shape}")
+    n = days - window_days + 1
+    width = window_days * steps_per_day
+    starts = np.arange(n) * steps_per_day
+    index = starts[:, None] + np.arange(width)[None, :]  # (n, width)
+    x = stats.rankdata(soc[:, index], axis=-1)
+    y = stats.rankdata(fs[:, index], axis=-1)
+    constant = (np.ptp(x, axis=-1) == 0) | (np.ptp(y, axis=-1) == 0)
+    x, y = x - x.mean(axis=-1, keepdims=True), y - y.mean(axis=-1, keepdims=True)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        # Pearson's r of the ranks is Spearman's rho
+        rho = (x * y).sum(axis=-1) / np.sqrt((x * x).sum(axis=-1) * (y * y).sum(axis=-1))
+    return np.where(constant, np.nan, rho)
+
+
+def tracking_from(rho, threshold: float = 0.0, share: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """First day d from which rho > ``threshold`` on at least ``share`` of the days d, d+1, ...
+
+    ``share = 1`` is "on every later day" (definitions a, b, c); ``share = 0.8`` is
+    definition e. NaN counts as not above the threshold.
+
+    Args:
+        rho: per-window correlations, shape (B, N), from :func:`windowed_spearman`.
+
+    Returns:
+        (day index in [0, N - 1], or N when censored; learned), shapes (B,).
+    """
+    above = np.nan_to_num(np.asarray(rho, dtype=float), nan=-np.inf) > threshold
+    if share >= 1.0:
+        return first_time_holding(above)
+    N = above.shape[1]
+    later = np.cumsum(above[:, ::-1], axis=1)[:, ::-1]  # days above from d to the end
+    frac = later / (N - np.arange(N))[None, :]
+    ok = frac >= share
+    learned = ok.any(axis=1)
+    return np.where(learned, np.argmax(ok, axis=1), N), learned
+
+
+def tracking_onset(rho, threshold: float = 0.2) -> tuple[np.ndarray, np.ndarray]:
+    """First day with rho > ``threshold`` (definition d: an onset, it need not last).
+
+    Returns:
+        (day index, or N when it never happens; learned), shapes (B,).
+    """
+    above = np.nan_to_num(np.asarray(rho, dtype=float), nan=-np.inf) > threshold
+    learned = above.any(axis=1)
+    return np.where(learned, np.argmax(above, axis=1), above.shape[1]), learned
+
+
+def greedy_fs(policy_bits, fs_of_action) -> np.ndarray:
+    """Mean Fs over each state's greedy set (the agent picks uniformly among ties).
+
+    Args:
+        policy_bits: greedy sets, shape (B, T, S) (see :func:`replicate.engine.greedy_sets`).
+        fs_of_action: Fs of each action, shape (A,).
+
+    Returns:
+        Greedy Fs per state after each decision, shape (B, T, S).
+    """
+    fs_of_action = np.asarray(fs_of_action, dtype=float)
+    A = fs_of_action.size
+    sets = (np.arange(2**A, dtype=np.uint32)[:, None] >> np.arange(A, dtype=np.uint32)) & 1  # (2^A, A)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        table = (sets * fs_of_action).sum(axis=1) / sets.sum(axis=1)  # mean Fs of every set
+    return table[np.asarray(policy_bits)]
+
+
+def monotone_policy(policy_bits, states, fs_of_action) -> np.ndarray:
+    """Whether the greedy Fs never decreases with the battery bin over the bins visited so far.
+
+    Args:
+        policy_bits: greedy sets after each decision, shape (B, T, S).
+        states: the state of each decision, shape (B, T) (bins are ordered by charge).
+        fs_of_action: Fs of each action, shape (A,).
+
+    Returns:
+        bool, shape (B, T): at decision t, over the bins visited at or before t, greedy Fs
+        is non-decreasing in the bin.
+    """
+    states = np.asarray(states)
+    B, T = states.shape
+    S = np.asarray(policy_bits).shape[2]
+    visited = np.zeros((B, T, S), dtype=bool)
+    visited[np.arange(B)[:, None], np.arange(T)[None, :], states] = True
+    visited = np.logical_or.accumulate(visited, axis=1)
+    g = np.where(visited, greedy_fs(policy_bits, fs_of_action), -np.inf)
+    prev_max = np.concatenate([np.full((B, T, 1), -np.inf), np.maximum.accumulate(g, axis=2)[:, :, :-1]], axis=2)
+    return ~(visited & (g < prev_max - 1e-12)).any(axis=2)
+
+
+def last_policy_change(policy_bits, stable_steps: int) -> tuple[np.ndarray, np.ndarray]:
+    """Decisions until the greedy policy's last change in any state (definition g).
+
+    A state's greedy set changes only when it is visited (its Q-values move), so this is the
+    last change in a visited bin. The first decision always changes it (from "all actions
+    tie"). The run counts as learnt if the policy then stays unchanged for at least
+    ``stable_steps`` decisions before the end (e.g. one day); otherwise it is censored.
+
+    Args:
+        policy_bits: greedy sets after each decision, shape (B, T, S).
+        stable_steps: decisions without a change required at the end.
+
+    Returns:
+        (steps in [1, T] until the last change, or T when censored; learned), shapes (B,).
+    """
+    bits = np.asarray(policy_bits)
+    B, T, _ = bits.shape
+    changed = np.ones((B, T), dtype=bool)
+    changed[:, 1:] = (bits[:, 1:] != bits[:, :-1]).any(axis=2)
+    last = T - 1 - np.argmax(changed[:, ::-1], axis=1)
+    learned = (T - 1 - last) >= stable_steps
+    return np.where(learned, last + 1, T), learned
+
+
+@dataclass(frozen=True)
+class History:
+    """What the learning-time definitions read from a batch of runs of one reward.
+
+    Attributes:
+        soc: state of charge before each decision, shape (B, T).
+        fs: executed normalised frequency Fs of each decision, shape (B, T).
+        states: the state (battery bin) of each decision, shape (B, T).
+        policy_bits: greedy sets after each decision, shape (B, T, S).
+        regret: normalised regret after each decision (:func:`normalised_regret`), (B, T).
+        steps_per_day: decisions per day.
+        fs_of_action: Fs of each action, shape (A,).
+    """
+
+    soc: np.ndarray
+    fs: np.ndarray
+    states: np.ndarray
+    policy_bits: np.ndarray
+    regret: np.ndarray
+    steps_per_day: int
+    fs_of_action: np.ndarray
+
+    @property
+    def days(self) -> int:
+        return self.fs.shape[1] // self.steps_per_day
+
+
+@dataclass(frozen=True)
+class Definition:
+    """One operational definition of the learning time.
+
+    Attributes:
+        name: short key (``regret``, ``a_daily_rho_pos`` ...), used in tables.
+        kind: ``policy value``, ``behaviour`` (read from what a figure shows) or ``policy``.
+        text: the definition in one sentence, for the report.
+        measure: function of (History, tolerance) returning (days, learned), shapes (B,);
+            censored runs get the window's length and learned False.
+    """
+
+    name: str
+    kind: str
+    text: str
+    measure: Callable
+
+
+def _days(index, learned, unit_per_day: float, window_days: int):
+    return np.where(learned, np.asarray(index) / unit_per_day, float(window_days)), learned
+
+
+def _regret_time(h: History, tolerance: float):
+    steps, learned = learning_time_steps(h.regret, tolerance)
+    return _days(steps, learned, h.steps_per_day, h.days)
+
+
+def _tracking(window_days: int, threshold: float, share: float):
+    def measure(h: History, tolerance: float):
+        rho = windowed_spearman(h.soc, h.fs, h.steps_per_day, window_days)
+        day, learned = tracking_from(rho, threshold, share)
+        return _days(day, learned, 1.0, h.days)
+    return measure
+
+
+def _onset(h: History, tolerance: float):
+    day, learned = tracking_onset(windowed_spearman(h.soc, h.fs, h.steps_per_day, 1), 0.2)
+    return _days(day, learned, 1.0, h.days)
+
+
+def _monotone(h: History, tolerance: float):
+    steps, learned = first_time_holding(monotone_policy(h.policy_bits, h.states, h.fs_of_action))
+    return _days(steps + 1, learned, h.steps_per_day, h.days)  # holds after decision index t: t + 1 decisions
+
+
+def _last_change(h: History, tolerance: float):
+    steps, learned = last_policy_change(h.policy_bits, h.steps_per_day)
+    return _days(steps, learned, h.steps_per_day, h.days)
+
+
+#: Every definition the learning-time experiment reports, in the report's order.
+DEFINITIONS: tuple[Definition, ...] = (
+    Definition("regret", "policy value",
+               "the greedy policy's normalised regret against value iteration stays at or below the tolerance", _regret_time),
+    Definition("a_daily_rho_pos", "behaviour",
+               "the first day from which the within-day Spearman rho(B, Fs) > 0 on every later day", _tracking(1, 0.0, 1.0)),
+    Definition("b_2day_rho_pos", "behaviour",
+               "as (a), on sliding 2-day windows", _tracking(2, 0.0, 1.0)),
+    Definition("c_daily_rho_0.2", "behaviour",
+               "as (a), with rho > 0.2", _tracking(1, 0.2, 1.0)),
+    Definition("d_onset_rho_0.2", "behaviour",
+               "the first day with rho > 0.2 (an onset; it need not last)", _onset),
+    Definition("e_daily_rho_pos_80", "behaviour",
+               "the first day from which rho > 0 on at least 80 % of the later days", _tracking(1, 0.0, 0.8)),
+    Definition("f_monotone_policy", "policy",
+               "from when the greedy Fs never decreases with the battery bin over the bins visited so far", _monotone),
+    Definition("g_last_policy_change", "policy",
+               "the greedy policy's last change in any visited bin (learnt if it then holds for a day)", _last_change),
+)
+
+
+def learning_times(history: History, tolerance: float) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Every definition of :data:`DEFINITIONS` on one reward's runs: name -> (days, learned)."""
+    return {d.name: d.measure(history, tolerance) for d in DEFINITIONS}
