@@ -1,0 +1,111 @@
+"""Statistics of censored learning times.
+
+A run that has not learnt by the end of its window has a learning time that is only known to
+exceed the window: it is right-censored at the window's length tau. Averaging tau in as if it
+were a time understates the time of the slow reward, so these statistics keep the censoring:
+
+* :func:`learned_by_day`: the fraction of runs that have learnt by day d (one minus the
+  Kaplan-Meier survival function, from :func:`scipy.stats.ecdf` on
+  :class:`scipy.stats.CensoredData`), with its pointwise confidence band;
+* :func:`median_days`: the median learning time and its confidence interval, read where the
+  survival function and its band cross one half (Brookmeyer and Crowley's construction);
+  "not reached" (inf) when fewer than half the runs learn within the window;
+* :func:`restricted_mean`: the restricted mean learning time up to tau, E[min(L, tau)]; with
+  every run censored at the same tau it is the plain mean of the recorded times, which is
+  what the mean of a censored table means;
+* :func:`single_run_odds`: how often one pair of runs (same weather, two rewards) shows a
+  pattern, with a Clopper-Pearson interval (:func:`scipy.stats.binomtest`).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+
+class Interval(NamedTuple):
+    value: float
+    low: float
+    high: float
+
+
+def censored_data(days, learned):
+    """:class:`scipy.stats.CensoredData` of learning times, right-censored where not learned."""
+    from scipy import stats
+
+    days, learned = np.asarray(days, dtype=float), np.asarray(learned, dtype=bool)
+    return stats.CensoredData(uncensored=days[learned], right=days[~learned])
+
+
+def _ecdf(days, learned):
+    from scipy import stats
+
+    return stats.ecdf(censored_data(days, learned))
+
+
+def learned_by_day(days, learned, grid, confidence: float = 0.95) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Fraction of runs learnt by each day of ``grid``, with a pointwise confidence band.
+
+    Args:
+        days: learning time of each run in days, shape (n,); censored runs carry tau.
+        learned: whether each run learnt within its window, shape (n,).
+        grid: days at which to evaluate, shape (G,).
+
+    Returns:
+        (fraction, low, high), each of shape (G,). With no run learnt the fraction is 0.
+    """
+    grid = np.asarray(grid, dtype=float)
+    learned = np.asarray(learned, dtype=bool)
+    if not learned.any():
+        zero = np.zeros_like(grid)
+        return zero, zero, zero
+    if learned.all() and np.ptp(np.asarray(days, dtype=float)) == 0:
+        step = (grid >= np.asarray(days, dtype=float)[0]).astype(float)
+        return step, step, step
+    res = _ecdf(days, learned)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ci = res.sf.confidence_interval(confidence)
+        frac = 1.0 - res.sf.evaluate(grid)
+        low, high = 1.0 - ci.high.evaluate(grid), 1.0 - ci.low.evaluate(grid)
+    return frac, np.nan_to_num(low, nan=0.0), np.nan_to_num(high, nan=1.0)
+
+
+def _first_at_or_below_half(times, sf) -> float:
+    below = np.flatnonzero(np.asarray(sf) <= 0.5)
+    return float(times[below[0]]) if below.size else np.inf
+
+
+def median_days(days, learned, confidence: float = 0.95) -> Interval:
+    """Median learning time with its confidence interval; inf where it is not reached.
+
+    The median is the first time the Kaplan-Meier survival function is at or below 1/2; the
+    interval's ends are the first times its lower and upper confidence bands are.
+    """
+    days, learned = np.asarray(days, dtype=float), np.asarray(learned, dtype=bool)
+    if not learned.any():
+        return Interval(np.inf, np.inf, np.inf)
+    if np.ptp(days[learned]) == 0 and learned.all():
+        return Interval(float(days[0]), float(days[0]), float(days[0]))
+    res = _ecdf(days, learned)
+    times = res.sf.quantiles
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ci = res.sf.confidence_interval(confidence)
+        sf, low, high = res.sf.probabilities, ci.low.evaluate(times), ci.high.evaluate(times)
+    return Interval(_first_at_or_below_half(times, sf), _first_at_or_below_half(times, np.nan_to_num(low, nan=0.0)),
+                    _first_at_or_below_half(times, np.nan_to_num(high, nan=1.0)))
+
+
+def restricted_mean(days, tau: float) -> float:
+    """E[min(L, tau)], the restricted mean learning time up to ``tau`` days."""
+    return float(np.minimum(np.asarray(days, dtype=float), tau).mean())
+
+
+def single_run_odds(pattern, confidence: float = 0.95) -> Interval:
+    """Fraction of paired runs showing ``pattern`` (bool, shape (n,)), Clopper-Pearson CI."""
+    from scipy import stats
+
+    pattern = np.asarray(pattern, dtype=bool)
+    k, n = int(pattern.sum()), int(pattern.size)
+    ci = stats.binomtest(k, n).proportion_ci(confidence, method="exact")
+    return Interval(k / n, float(ci.low), float(ci.high))
