@@ -44,6 +44,16 @@ def _ecdf(days, learned):
     return stats.ecdf(censored_data(days, learned))
 
 
+def _band(result, confidence: float):
+    """The survival function's pointwise band; where Greenwood's variance is undefined (no
+    run left at risk) scipy warns and gives NaN, which the callers read as uninformative."""
+    import warnings
+
+    with warnings.catch_warnings(), np.errstate(invalid="ignore", divide="ignore"):
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return result.sf.confidence_interval(confidence)
+
+
 def learned_by_day(days, learned, grid, confidence: float = 0.95) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Fraction of runs learnt by each day of ``grid``, with a pointwise confidence band.
 
@@ -64,8 +74,8 @@ def learned_by_day(days, learned, grid, confidence: float = 0.95) -> tuple[np.nd
         step = (grid >= np.asarray(days, dtype=float)[0]).astype(float)
         return step, step, step
     res = _ecdf(days, learned)
+    ci = _band(res, confidence)
     with np.errstate(invalid="ignore", divide="ignore"):
-        ci = res.sf.confidence_interval(confidence)
         frac = 1.0 - res.sf.evaluate(grid)
         low, high = 1.0 - ci.high.evaluate(grid), 1.0 - ci.low.evaluate(grid)
     return frac, np.nan_to_num(low, nan=0.0), np.nan_to_num(high, nan=1.0)
@@ -89,8 +99,8 @@ def median_days(days, learned, confidence: float = 0.95) -> Interval:
         return Interval(float(days[0]), float(days[0]), float(days[0]))
     res = _ecdf(days, learned)
     times = res.sf.quantiles
+    ci = _band(res, confidence)
     with np.errstate(invalid="ignore", divide="ignore"):
-        ci = res.sf.confidence_interval(confidence)
         sf, low, high = res.sf.probabilities, ci.low.evaluate(times), ci.high.evaluate(times)
     return Interval(_first_at_or_below_half(times, sf), _first_at_or_below_half(times, np.nan_to_num(low, nan=0.0)),
                     _first_at_or_below_half(times, np.nan_to_num(high, nan=1.0)))

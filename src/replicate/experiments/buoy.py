@@ -242,6 +242,7 @@ def run_learning_time(node: Buoy, agent: QLearning, rewards, reward_params: dict
                       tolerance_sweep=(0.05, 0.1, 0.2, 0.3)) -> ExperimentResult:
     """R6 vs R7 learning time on both batteries, beside the paper's 81 % reduction, at the
     chosen regret tolerance and, in ``tolerance_sweep.csv``, at others."""
+    from replicate.experiments.learning_readings import definition_tables
     from replicate.plots import plot_learning_times
 
     _check_r6_r7(rewards)
@@ -252,10 +253,14 @@ def run_learning_time(node: Buoy, agent: QLearning, rewards, reward_params: dict
     per_seed, summary, runs = learning_time_comparison(node, agent, seed, n_seeds, capacities_ah, reward_params,
                                                        fix_environment, tolerance)
     sweep = pd.concat([summarise_learning(runs, seed, tol) for tol in tolerance_sweep], ignore_index=True)
+    definitions_per_seed, definitions, reductions = definition_tables(runs, seed, tolerance, PAPER_LEARNING_DAYS,
+                                                                      PAPER_REDUCTION, reduction_ci)
     fig = plot_learning_times(per_seed, summary, tolerance).figure
     red = summary[summary["reward"] == "reduction R7 vs R6"]
     return ExperimentResult(
-        tables={"per_seed": per_seed, "summary": summary, "tolerance_sweep": sweep},
+        tables={"per_seed": per_seed, "summary": summary, "tolerance_sweep": sweep,
+                "definitions_per_seed": definitions_per_seed, "definitions": definitions,
+                "definition_reductions": reductions},
         figures={"learning_time": fig},
         summary={"reduction": {str(r.capacity_ah): [r.learning_time_days, r.ci_low, r.ci_high] for r in red.itertuples()}},
     )

@@ -1,0 +1,84 @@
+"""The learning-time claim under every definition of :data:`replicate.learning.DEFINITIONS`.
+
+For R6 and R7 on each battery: the learning time of each run under each definition; per
+definition the restricted mean (censored runs at the window's length), the median with its
+CI (``inf``: fewer than half the runs learn within the window), the learned fraction, the
+reduction of R7 against R6 with a paired CI, and the single-run odds: how often one pair of
+runs on the same weather shows the paper's pattern (R6 over 14 days and R7 under 3, or a
+reduction of 81 % or more), which says whether the paper's single pair of figures could be
+a lucky draw.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from replicate.censored import median_days, restricted_mean, single_run_odds
+from replicate.learning import DEFINITIONS, History, learning_times
+
+
+def history(run) -> History:
+    """The :class:`replicate.learning.History` of one reward's runs (a ``BuoyRun``)."""
+    node = run.node
+    return History(soc=run.soc[:, :-1], fs=run.fs, states=run.sim.state[run.sl], policy_bits=run.sim.policy[run.sl],
+                   regret=run.regret, steps_per_day=int(round(24 / node.step_h)),
+                   fs_of_action=node.fs(np.arange(node.n_actions)))
+
+
+def definition_tables(runs_by_cap: dict, seed: int, tolerance: float, paper_days: dict, paper_reduction: float,
+                      reduction_ci) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:
+    """Every definition on ``{capacity: [BuoyRun R6, BuoyRun R7]}``.
+
+    Args:
+        paper_days: the paper's times, ``{"R6": 14, "R7": 3}`` (R6 "more than two weeks",
+            R7 "less than three days").
+        paper_reduction: the paper's 0.81.
+        reduction_ci: function (l6, l7, seed) -> (point, low, high) of 1 - mean(L7)/mean(L6),
+            paired over runs.
+
+    Returns:
+        (per_seed, by_reward, reductions): the time of every run under every definition; per
+        battery, definition and reward the restricted mean, the median with its CI and the
+        learned fraction; per battery and definition the paired reduction of the restricted
+        mean with its CI, the reduction of the medians and the single-run odds with their
+        Clopper-Pearson CIs.
+    """
+    per_seed, rows, reductions = [], [], []
+    for cap, runs in runs_by_cap.items():
+        by_reward = {r.arm.label: (r, learning_times(history(r), tolerance)) for r in runs}
+        window = float(runs[0].node.days)
+        for definition in DEFINITIONS:
+            name = definition.name
+            for label, (r, times) in by_reward.items():
+                days, learned = times[name]
+                per_seed.append(pd.DataFrame({"capacity_ah": cap, "definition": name, "reward": label,
+                                              "run": np.arange(len(days)), "learning_time_days": days,
+                                              "learned": learned}))
+                med = median_days(days, learned)
+                rows.append({"capacity_ah": cap, "definition": name, "kind": definition.kind, "reward": label,
+                             "restricted_mean_days": restricted_mean(days, window), "median_days": med.value,
+                             "median_ci_low": med.low, "median_ci_high": med.high,
+                             "learned_fraction": float(np.mean(learned)), "window_days": window,
+                             "n_seeds": len(days)})
+            if not {"R6", "R7"} <= set(by_reward):
+                continue
+            (l6, k6), (l7, k7) = by_reward["R6"][1][name], by_reward["R7"][1][name]
+            with np.errstate(invalid="ignore", divide="ignore"):  # a resample of R6's times can be all 0 days
+                point, low, high = reduction_ci(l6, l7, seed)
+            # the paper's pattern in one pair of runs on the same weather: R6 over two weeks
+            # (or not within the window), R7 learnt in under three days
+            pattern = ((l6 > paper_days["R6"]) | ~k6) & k7 & (l7 < paper_days["R7"])
+            pair_reduction = np.where(l6 > 0, 1 - l7 / np.where(l6 > 0, l6, 1.0), 0.0)
+            times_odds = single_run_odds(pattern)
+            red_odds = single_run_odds(pair_reduction >= paper_reduction)
+            m6, m7 = median_days(l6, k6).value, median_days(l7, k7).value
+            reductions.append({
+                "capacity_ah": cap, "definition": name, "kind": definition.kind, "text": definition.text,
+                "reduction": point, "ci_low": low, "ci_high": high,
+                "median_reduction": (1 - m7 / m6) if np.isfinite(m6) and np.isfinite(m7) and m6 > 0 else np.nan,
+                "odds_paper_times": times_odds.value, "odds_paper_times_low": times_odds.low,
+                "odds_paper_times_high": times_odds.high, "odds_reduction_81": red_odds.value,
+                "odds_reduction_81_low": red_odds.low, "odds_reduction_81_high": red_odds.high,
+                "window_days": window, "n_seeds": len(l6)})
+    return pd.concat(per_seed, ignore_index=True), pd.DataFrame(rows), pd.DataFrame(reductions)
