@@ -28,8 +28,9 @@ def test_the_probe_covers_empty_and_full_batteries_no_harvest_every_action_and_s
         assert q["battery_after"].min() == 0.0
         harvest = q["harvested_mah"] if "harvested_mah" in q else q["harvested_wh"]
         assert harvest.min() == 0.0 and harvest.max() > 0
+        per_action = node.action_period_min if "period_min" in q else node.frequencies_per_h
         action_key = "period_min" if "period_min" in q else "frequency_per_h"
-        assert len(np.unique(q[action_key])) == node.n_actions  # every action
+        assert set(np.unique(q[action_key])) == set(per_action)  # every action
     fm = body_probe["fm_hz"]
     assert (fm <= 1).any() and ((fm > 1) & (fm <= 2)).any() and (fm > 2).any()  # every activity
 
