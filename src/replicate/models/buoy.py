@@ -5,7 +5,8 @@ Every ``decision_period_min`` (30 min, paper) the agent picks a measurement freq
 measurement powers the anemometer, the barometric sensor and the MCU for ``measurement_s``
 and the radio for ``radio_tx_s``; between measurements the node sleeps. The beacon flashes
 (500 ms every 4 s, paper) while the sun is down. Two 10 Wp panels (paper) harvest the
-clear-sky power of :mod:`replicate.models.solar` scaled by a sampled daily cloudiness.
+clear-sky power of :mod:`replicate.models.solar_trace` scaled by a sampled daily cloudiness
+(:mod:`replicate.models.solar_clouds`).
 
 Energy is in Wh; the battery's capacity is ``capacity_ah`` at ``voltage_v`` (3S Li-ion,
 11.1 V, an assumption). The state is the battery's state of charge in ``n_battery_bins``
@@ -21,7 +22,7 @@ import numpy as np
 
 from replicate import seeding
 from replicate.errors import ConfigError, check_in_range, check_int, check_positive
-from replicate.models import solar
+from replicate.models import solar_cache, solar_clouds, solar_trace
 from replicate.models.battery import Battery
 
 
@@ -49,13 +50,13 @@ class Buoy:
         n_battery_bins: state-of-charge bins of the state (assumption).
         latitude_deg, longitude_deg: Lorient (paper: "near Lorient").
         start_date: first day of the window (assumption: autumn, 1 October; see the report).
-        mounting: panel mounting, a key of :data:`replicate.models.solar.MOUNTINGS`
+        mounting: panel mounting, a key of :data:`replicate.models.solar_trace.MOUNTINGS`
             (assumption: ``vertical_opposed``, two vertical panels back-to-back on the mast).
         panel_peak_w: each panel's peak power (paper: 2 x 10 W).
-        derate: harvest derate (facts sheet: 0.75).
+        derate: harvest derate (assumption: 0.75, controller, temperature, soiling, mismatch).
         albedo: sea albedo (Payne 1972: about 0.08).
         cloud_concentration: kappa of the daily sunshine-fraction Beta law (assumption: 2).
-        cloud_ar1: day-to-day persistence of cloudiness (facts sheet: about 0.4).
+        cloud_ar1: day-to-day persistence of cloudiness (assumption: 0.4).
         beacon_elevation_deg: the beacon is on while the sun is below this elevation (0).
         cache_dir: where the clear-sky trace is cached (None: not cached).
     """
@@ -113,9 +114,7 @@ class Buoy:
         # Validate the sun's keys now (a bad date or mounting fails before anything runs),
         # naming them as the buoy's config does.
         try:
-            solar._validate_trace_args(self.latitude_deg, self.longitude_deg, self.start_date, self.days,
-                                       self.mounting, self.panel_peak_w, self.decision_period_min, 5, 0.0,
-                                       self.beacon_elevation_deg, self.albedo)
+            solar_trace.validate_trace_args(**self.trace_kwargs())
         except ConfigError as exc:
             name = exc.key.split(".", 1)[-1].replace("step_min", "decision_period_min")
             raise ConfigError(f"node.{name}", exc.value, exc.allowed) from None
@@ -175,8 +174,8 @@ class Buoy:
     def clear_sky(self) -> dict:
         """The clear-sky trace of the window, from the cache if one is configured."""
         if self.cache_dir is None:
-            return solar.clear_sky_trace(**self.trace_kwargs())
-        return solar.cached_clear_sky_trace(self.cache_dir, **self.trace_kwargs())
+            return solar_trace.clear_sky_trace(**self.trace_kwargs())
+        return solar_cache.cached_clear_sky_trace(self.cache_dir, **self.trace_kwargs())
 
     def sample_environment(self, seed: int, runs) -> "BuoyEnvironment":
         """Sample each run's daily cloudiness from its environment stream.
@@ -185,17 +184,16 @@ class Buoy:
         first) so that every array has the batched engine's T + 1 columns.
         """
         trace = self.clear_sky()
-        mean = solar.daily_mean_sunshine_fraction(self.latitude_deg, self.longitude_deg, self.start_date, self.days)
+        mean = solar_clouds.daily_mean_sunshine_fraction(self.latitude_deg, self.longitude_deg, self.start_date, self.days)
         # Each run's normals from its own stream; the Beta transform once for all runs.
         normals = np.stack([seeding.stream(seed, int(run), seeding.ENVIRONMENT).standard_normal(self.days)
                             for run in runs])
-        sunshine, _ = solar.sunshine_from_normals(normals, mean, self.cloud_concentration, self.cloud_ar1)
-        factor = solar.clear_sky_factor(sunshine)
-        power = solar.harvest_power_w(trace, factor, self.derate)
+        sunshine, _ = solar_clouds.sunshine_from_normals(normals, mean, self.cloud_concentration, self.cloud_ar1)
+        factor = solar_clouds.clear_sky_factor(sunshine)
+        power = solar_clouds.harvest_power_w(trace, factor, self.derate)
         harvest = np.concatenate([power, power[:, :1]], axis=1) * self.step_h
         dark = np.append(trace["dark_fraction"], trace["dark_fraction"][0])
-        return BuoyEnvironment(harvest_wh=harvest, dark_fraction=dark, sunshine_fraction=sunshine,
-                               clear_sky_power_w=np.asarray(trace["power_w"]), times=np.asarray(trace["times"]))
+        return BuoyEnvironment(harvest_wh=harvest, dark_fraction=dark)
 
     # --- dynamics ----------------------------------------------------------------------------
     def observe(self, env, t, charge, rows):
@@ -235,6 +233,3 @@ class BuoyEnvironment:
 
     harvest_wh: np.ndarray  #: harvested energy per step, shape (R, T + 1)
     dark_fraction: np.ndarray  #: beacon-on fraction per step, shape (T + 1,)
-    sunshine_fraction: np.ndarray  #: sampled daily relative sunshine duration, shape (R, days)
-    clear_sky_power_w: np.ndarray  #: clear-sky panel power per step, shape (T,)
-    times: np.ndarray  #: UTC start of each step, int64 ns, shape (T,)

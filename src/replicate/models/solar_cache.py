@@ -1,0 +1,124 @@
+"""The on-disk cache of clear-sky traces: each scenario computed once, checked on every read.
+
+:func:`cached_clear_sky_trace` stores :func:`replicate.models.solar_trace.clear_sky_trace`'s
+arrays under a key made from its (normalised) arguments, beside a sidecar naming them and
+pvlib's version, and reuses a stored trace only when both agree with the request.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import tempfile
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pvlib
+
+from replicate.errors import ConfigError
+from replicate.models import solar_trace
+
+#: Bump when the content of a cached trace changes for the same kwargs.
+CACHE_FORMAT = 1
+
+
+def _canonical_kwargs(kwargs: dict) -> dict:
+    """All arguments of :func:`~replicate.models.solar_trace.clear_sky_trace`, defaults filled in, validated and normalised."""
+    try:
+        bound = solar_trace.TRACE_SIGNATURE.bind(**kwargs)
+    except TypeError as exc:
+        raise ConfigError("sun", sorted(kwargs), f"the arguments of clear_sky_trace ({exc})") from None
+    bound.apply_defaults()
+    return solar_trace.validate_trace_args(**bound.arguments)
+
+
+def _cache_meta(canonical: dict) -> dict:
+    return {"kwargs": canonical, "pvlib_version": pvlib.__version__, "format": CACHE_FORMAT}
+
+
+def cache_key(**kwargs) -> str:
+    """First 16 hex digits of the SHA-256 of the canonical JSON of the (normalised) kwargs."""
+    return _key_of(_canonical_kwargs(kwargs))
+
+
+def _key_of(canonical: dict) -> str:
+    text = json.dumps(canonical, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def _atomic_write(path: Path, write) -> None:
+    """Write ``path`` through a temp file in the same directory and ``os.replace``.
+
+    ``os.replace`` is atomic on one file system, so readers see the old file or the new one,
+    never a half-written one; an interrupted write leaves only a ``*.tmp`` file behind.
+    """
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            write(fh)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+
+
+def _load_cached(npz_path: Path, json_path: Path, meta: dict, canonical: dict):
+    """The cached trace if both files exist, agree with ``meta`` and are well formed, else None."""
+    try:
+        with open(json_path, encoding="utf-8") as fh:
+            if json.load(fh) != meta:
+                return None
+        with np.load(npz_path, allow_pickle=False) as data:
+            # The npz carries its own copy of the metadata: it must match too, so an npz from
+            # another pvlib version paired with a fresh sidecar is not taken.
+            if json.loads(str(data["meta_json"])) != meta:
+                return None
+            trace = {k: np.array(data[k]) for k in solar_trace.TRACE_KEYS}
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
+        return None  # missing, truncated or corrupted: recompute
+    n = canonical["days"] * 1440 // canonical["step_min"]
+    if any(v.shape != (n,) for v in trace.values()):
+        return None
+    return trace
+
+
+def cached_clear_sky_trace(cache_dir, **kwargs) -> dict[str, np.ndarray]:
+    """:func:`~replicate.models.solar_trace.clear_sky_trace` computed once per scenario and stored under ``cache_dir``.
+
+    Files: ``<key>.npz`` (the arrays plus a copy of the metadata) and ``<key>.json`` (the
+    sidecar: the full, normalised kwargs, the pvlib version and a format number), where
+    ``key`` is :func:`cache_key`. A cached trace is reused only if the sidecar and the npz's
+    metadata both equal the request and the arrays have the right shape; otherwise it is
+    recomputed and rewritten atomically.
+
+    Args:
+        cache_dir: directory, created if missing (e.g. ``data/cache/solar``).
+        **kwargs: the arguments of :func:`~replicate.models.solar_trace.clear_sky_trace`.
+
+    Returns:
+        The trace dict, as :func:`~replicate.models.solar_trace.clear_sky_trace`.
+    """
+    canonical = _canonical_kwargs(kwargs)
+    meta = _cache_meta(canonical)
+    key = _key_of(canonical)
+    cache_dir = Path(cache_dir)
+    cache_dir.mkdir(parents=True, exist_ok=True)
+    npz_path, json_path = cache_dir / f"{key}.npz", cache_dir / f"{key}.json"
+
+    trace = _load_cached(npz_path, json_path, meta, canonical)
+    if trace is not None:
+        return trace
+    trace = solar_trace.clear_sky_trace(**canonical)
+    meta_json = json.dumps(meta, sort_keys=True)
+    # The npz first, then the sidecar: a crash in between leaves a sidecar that does not
+    # match the npz's own metadata (or none), which the next call treats as a miss.
+    _atomic_write(npz_path, lambda fh: np.savez(fh, meta_json=np.array(meta_json), **trace))
+    _atomic_write(json_path, lambda fh: fh.write(meta_json.encode("utf-8")))
+    return trace
