@@ -7,9 +7,10 @@ pytest.importorskip("stable_baselines3")
 import numpy as np  # noqa: E402
 
 from replicate.agent import QLearning  # noqa: E402
+from replicate.dqn_agent import dqn_settings, train_dqn, train_dqns  # noqa: E402
 from replicate.engine import Arm, simulate  # noqa: E402
 from replicate.errors import ConfigError  # noqa: E402
-from replicate.experiments.dqn import dqn_settings, run_dqn, train_dqn, train_dqns  # noqa: E402
+from replicate.experiments.dqn import run_dqn  # noqa: E402
 from replicate.models.buoy import Buoy  # noqa: E402
 
 N_SEEDS = 2

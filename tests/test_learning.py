@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from replicate.experiments.buoy import reduction_ci
+from replicate.analysis.buoy import reduction_ci
 from replicate.learning import learning_time_steps, normalised_regret, occupancy
 from replicate.planning import value_iteration
 from replicate.stats import mean_ci

@@ -16,7 +16,8 @@ from typing import Callable
 import numpy as np
 import pandas as pd
 
-from replicate.experiments.body import adaptation, flat_margin
+from replicate import paper
+from replicate.analysis.body import adaptation, flat_margin
 from replicate.models.body_node import BodyNode
 from replicate.stats import mean_ci
 
@@ -93,8 +94,9 @@ def check_r3_battery(results):
     table = results["fig3"]["consumption"]
     soc = table[(table["reward"] == "R3") & (table["activity"] == "relax")]["final_soc"]
     est = mean_ci(soc)
-    status = REPLICATED if est.low > 0.75 else (PARTLY if est.mean > 0.75 else NOT_REPLICATED)
-    return Measured(status, f"final state of charge {_ci(est)}; {np.mean(soc > 0.75):.0%} of runs end above 75 %")
+    above = paper.R3_FINAL_SOC
+    status = REPLICATED if est.low > above else (PARTLY if est.mean > above else NOT_REPLICATED)
+    return Measured(status, f"final state of charge {_ci(est)}; {np.mean(soc > above):.0%} of runs end above {above * 100:g} %")
 
 
 def check_all_alive(results):
@@ -158,7 +160,7 @@ def check_frequency_rises(results):
 def check_r6_rarely_critical(results):
     big, small = results["fig4"]["per_seed"], results["fig5"]["per_seed"]
     est = mean_ci(big["fraction_below_25"])
-    ok = est.high < 0.05 and big["fraction_below_25"].mean() < small["fraction_below_25"].mean()
+    ok = est.high < paper.RARELY_FRACTION and big["fraction_below_25"].mean() < small["fraction_below_25"].mean()
     return Measured(REPLICATED if ok else NOT_REPLICATED,
                     f"time below 25 %: 5.2 Ah {_ci(est)}, 3.2 Ah {small['fraction_below_25'].mean():.3f}; "
                     f"runs ever below 25 %: 5.2 Ah {big['reached_critical_band'].mean():.0%}, "
@@ -169,7 +171,7 @@ def check_r7_under_three_days(results):
     parts, ok = [], []
     for name in ("fig6", "fig7"):
         est = mean_ci(results[name]["per_seed"]["learning_time_days"])
-        ok.append(est.high < 3.0)
+        ok.append(est.high < paper.LEARNING_DAYS["R7"])
         parts.append(f"{name} R7 learning time {_ci(est, 1)} days")
     return Measured(REPLICATED if all(ok) else NOT_REPLICATED, "; ".join(parts))
 
@@ -178,7 +180,7 @@ def check_r6_over_two_weeks(results):
     parts, ok = [], []
     for name in ("fig4", "fig5"):
         est = mean_ci(results[name]["per_seed"]["learning_time_days"])
-        ok.append(est.low > 14.0)
+        ok.append(est.low > paper.LEARNING_DAYS["R6"])
         parts.append(f"{name} R6 learning time {_ci(est, 1)} days")
     return Measured(REPLICATED if all(ok) else NOT_REPLICATED, "; ".join(parts))
 
@@ -186,24 +188,26 @@ def check_r6_over_two_weeks(results):
 def check_reduction(results):
     table = results["learning_time"]["summary"]
     red = table[table["reward"] == "reduction R7 vs R6"]
-    holds = [(r.ci_low <= 0.81 <= r.ci_high) or r.ci_low > 0.81 for r in red.itertuples()]
+    claimed = paper.REDUCTION
+    holds = [(r.ci_low <= claimed <= r.ci_high) or r.ci_low > claimed for r in red.itertuples()]
     faster = [r.ci_low > 0 for r in red.itertuples()]
     status = REPLICATED if all(holds) else (PARTLY if any(faster) else NOT_REPLICATED)
     return Measured(status, "; ".join(f"{r.capacity_ah:g} Ah: {r.learning_time_days:+.0%} [{r.ci_low:+.0%}, {r.ci_high:+.0%}]"
-                                      for r in red.itertuples()) + " (paper: -81 %, i.e. a reduction of 0.81)")
+                                      for r in red.itertuples()) + f" (paper: -{claimed * 100:g} %, i.e. a reduction of {claimed:g})")
 
 
 def check_24_days(results):
     f7, f8 = results["fig7"]["per_seed"], results["fig8"]["per_seed"]
     l7, l8 = f7["learned"].mean(), f8["learned"].mean()
     r7, r8 = mean_ci(f7["final_regret"]), mean_ci(f8["final_regret"])
-    status = REPLICATED if l8 >= 0.95 else (PARTLY if l8 >= 0.5 else NOT_REPLICATED)
+    status = REPLICATED if l8 >= paper.MOST_RUNS_STRICT else (PARTLY if l8 >= paper.MOST_RUNS else NOT_REPLICATED)
     return Measured(status, f"runs learnt by the end: 21 days {l7:.0%}, 24 days {l8:.0%}; final regret 21 d {_ci(r7)}, 24 d {_ci(r8)}")
 
 
 def check_buoy_survives(results):
     alive = {name: results[name]["per_seed"]["alive"].mean() for name in BUOY_FIGURES}
-    status = REPLICATED if min(alive.values()) >= 0.95 else (PARTLY if max(alive.values()) >= 0.95 else NOT_REPLICATED)
+    most = paper.MOST_RUNS_STRICT
+    status = REPLICATED if min(alive.values()) >= most else (PARTLY if max(alive.values()) >= most else NOT_REPLICATED)
     return Measured(status, "runs never empty: " + ", ".join(f"{k} {v:.0%}" for k, v in alive.items()))
 
 

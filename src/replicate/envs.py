@@ -13,6 +13,7 @@ import numpy as np
 import gymnasium as gym
 from gymnasium import spaces
 
+from replicate import paper
 from replicate.models.body_node import BodyNode
 from replicate.models.buoy import Buoy
 from replicate.rewards import get_reward
@@ -93,7 +94,7 @@ class BodyNodeEnv(_NodeEnv):
     """
 
     def __init__(self, reward="R1", reward_params=None, experiment_seed: int = 0, **node_kwargs):
-        super().__init__(BodyNode(**node_kwargs), reward, reward_params or {"beta": 0.3}, experiment_seed)
+        super().__init__(BodyNode(**node_kwargs), reward, reward_params or {"beta": paper.BETA}, experiment_seed)
 
 
 class BuoyEnv(_NodeEnv):

@@ -5,6 +5,8 @@ from __future__ import annotations
 import matplotlib.pyplot as plt
 import numpy as np
 
+from replicate import paper
+
 ACTIVITY_COLOURS = {"relax": "#4c72b0", "walk": "#dd8452", "run": "#c44e52"}
 
 
@@ -14,7 +16,7 @@ def _axes(ax, figsize):
     return ax
 
 
-def plot_consumption_by_activity(per_seed, summary, ax=None):
+def plot_consumption_by_activity(per_seed, summary, ax=None, max_current_ma: float | None = None):
     """The paper's Figure 3 in form: normalised consumption per reward and activity.
 
     Bars are means over seeds with 95 % bootstrap intervals; dots are the seeds; a black
@@ -23,7 +25,11 @@ def plot_consumption_by_activity(per_seed, summary, ax=None):
     Args:
         per_seed: table from :func:`replicate.experiments.body.consumption_by_activity`.
         summary: table from :func:`replicate.experiments.body.summarise`.
+        max_current_ma: the current consumption is normalised by (the node's largest action
+            current, mA), named in the axis label; None: read from ``per_seed``.
     """
+    if max_current_ma is None:
+        max_current_ma = float((per_seed["avg_current_ma"] / per_seed["consumption_norm"]).dropna().median())
     ax = _axes(ax, (9, 4.2))
     rewards = list(dict.fromkeys(summary["reward"]))
     activities = list(dict.fromkeys(summary["activity"]))
@@ -42,7 +48,7 @@ def plot_consumption_by_activity(per_seed, summary, ax=None):
         ax.hlines(rows["oracle_consumption_norm"], x - width / 2.2, x + width / 2.2, color="k", lw=2,
                   label="oracle policy" if j == 0 else None)
     ax.set_xticks(np.arange(len(rewards)), rewards)
-    ax.set_ylabel("normalised average consumption\n(current / action 1's 0.6278 mA)")
+    ax.set_ylabel(f"normalised average consumption\n(current / action 1's {max_current_ma:.4g} mA)")
     ax.set_ylim(0, 1.05)
     n = int(summary["n_seeds"].max())
     ax.set_title(f"Average consumption per activity of the wearer ({n} seeds, 95 % bootstrap CI)")
@@ -87,7 +93,7 @@ def plot_buoy_trajectory(band, rep, per_seed, title: str = "", axes=None):
 
 def style_battery_frequency_axes(top, bottom, fs_label: str, xlabel: str, title: str) -> None:
     """Labels and limits shared by the buoy's two-panel figures (battery over Fs)."""
-    for level in (0.25, 0.5, 0.75):
+    for level in paper.R6_BANDS:
         top.axhline(level, color="0.5", lw=0.6, ls=":")
     top.set_ylabel("battery level B")
     top.set_ylim(0, 1.02)
@@ -118,9 +124,10 @@ def plot_learning_times(per_seed, summary, tolerance: float, ax=None):
         red = summary[(summary["capacity_ah"] == cap) & (summary["reward"] == "reduction R7 vs R6")].iloc[0]
         ax.text(i * 3 + 0.5, 0.98, f"reduction {red.learning_time_days:+.0%}\n[{red.ci_low:+.0%}, {red.ci_high:+.0%}]",
                 transform=ax.get_xaxis_transform(), ha="center", va="top", fontsize=8)
-    paper = summary.groupby("reward")["paper_days"].first()
-    ax.axhline(paper["R6"], color=colours["R6"], ls="--", lw=1, label=f"paper: R6 > {paper['R6']:g} days")
-    ax.axhline(paper["R7"], color=colours["R7"], ls="--", lw=1, label=f"paper: R7 < {paper['R7']:g} days (-81 %)")
+    days = summary.groupby("reward")["paper_days"].first()
+    ax.axhline(days["R6"], color=colours["R6"], ls="--", lw=1, label=f"paper: R6 > {days['R6']:g} days")
+    ax.axhline(days["R7"], color=colours["R7"], ls="--", lw=1,
+               label=f"paper: R7 < {days['R7']:g} days (-{paper.REDUCTION * 100:g} %)")
     ax.set_xticks(ticks, labels)
     ax.set_ylabel("learning time (days)")
     ax.set_title(f"Learning time: greedy policy within {tolerance:.0%} regret of value iteration, for good")
@@ -140,7 +147,7 @@ def plot_sensitivity(table, ax=None):
         x = np.array([order.index(f"{r.start_date[5:7]}/{r.mounting.replace('_', ' ')}") for r in sub.itertuples()]) + (j - 0.5) * 0.3
         ax.errorbar(x, sub["value"], yerr=[sub["value"] - sub["ci_low"], sub["ci_high"] - sub["value"]], fmt="o",
                     capsize=2, label=f"{cap:g} Ah")
-    ax.axhline(0.81, color="k", ls="--", lw=1, label="paper: 81 %")
+    ax.axhline(paper.REDUCTION, color="k", ls="--", lw=1, label=f"paper: {paper.REDUCTION * 100:g} %")
     ax.axhline(0, color="0.5", lw=0.8)
     ax.set_xticks(np.arange(len(order)), order, rotation=60, ha="right", fontsize=7)
     ax.set_ylabel("learning-time reduction, R7 vs R6")
@@ -176,3 +183,49 @@ def plot_claim_statuses(table, ax=None):
     ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1))
     ax.set_title("Body-node claims under one-at-a-time changes")
     return ax
+
+
+#: Colour of each method in :func:`plot_dqn_comparison`.
+METHOD_COLOURS = {"dqn": "#8c564b", "tabular": "#2a6f97"}
+
+
+def plot_dqn_comparison(band, summary, title: str = "", axes=None):
+    """Battery level (top) and 24-h mean Fs (bottom) over days, 25-75 % and 5-95 % bands and
+    median per method, with the mean learning times (95 % CI) marked and written in a box.
+
+    Args:
+        band: :func:`replicate.experiments.dqn.method_band` of each method, concatenated; the
+            methods are drawn in their order there.
+        summary: :func:`replicate.experiments.dqn.summarise`.
+
+    Returns:
+        The Axes of the top panel (its ``.figure`` holds both).
+    """
+    if axes is None:
+        _, axes = plt.subplots(2, 1, figsize=(10, 5.6), sharex=True, constrained_layout=True)
+    top, bottom = axes
+    by = summary.set_index("method")
+    methods = list(dict.fromkeys(band["method"]))
+    for method in methods:
+        b = band[band["method"] == method]
+        if b.empty:
+            continue
+        day, colour = b["day"].to_numpy(), METHOD_COLOURS[method]
+        for name, ax in (("soc", top), ("fs_24h", bottom)):
+            ax.fill_between(day, b[f"{name}_q05"], b[f"{name}_q95"], color=colour, alpha=0.12, lw=0)
+            ax.fill_between(day, b[f"{name}_q25"], b[f"{name}_q75"], color=colour, alpha=0.28, lw=0)
+            ax.plot(day, b[f"{name}_q50"], color=colour, lw=1.6, label=f"{method} (median, 25-75 %, 5-95 %)")
+        if method in by.index:
+            for ax in axes:
+                ax.axvline(by.loc[method, "learning_time_days"], color=colour, lw=1, ls="--")
+    lines = [f"{m}: learnt in {by.loc[m, 'learning_time_days']:.1f} d [{by.loc[m, 'ci_low']:.1f}, {by.loc[m, 'ci_high']:.1f}],"
+             f" {by.loc[m, 'learned_fraction']:.0%} learned" for m in methods if m in by.index]
+    if "dqn - tabular" in by.index:
+        r = by.loc["dqn - tabular"]
+        lines.append(f"DQN - tabular: {r.learning_time_days:+.1f} d [{r.ci_low:+.1f}, {r.ci_high:+.1f}]")
+    bottom.text(0.99, 0.03, "\n".join(lines), transform=bottom.transAxes, ha="right", va="bottom", fontsize=7.5,
+             bbox={"facecolor": "white", "alpha": 0.85, "lw": 0.5})
+    style_battery_frequency_axes(top, bottom, "measurement frequency Fs\n(24-h mean)",
+                                 "day of deployment (dashed: mean learning time)", title)
+    top.legend(fontsize=7, loc="lower left")
+    return top

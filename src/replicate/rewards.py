@@ -42,6 +42,7 @@ from typing import Callable
 
 import numpy as np
 
+from replicate import paper
 from replicate.errors import ConfigError, RewardError, check_choice, check_in_range
 
 DELTA_B_READINGS = ("max_step_drain", "capacity_fraction")
@@ -207,7 +208,7 @@ def battery_difference(battery_before, battery_after, capacity_mah, max_step_dra
 
 
 def _check_beta(params):
-    check_in_range("reward_params.beta", params.get("beta", 0.3), 0.0, 1.0)
+    check_in_range("reward_params.beta", params.get("beta", paper.BETA), 0.0, 1.0)
     check_choice("reward_params.delta_b_reading", params.get("delta_b_reading", "max_step_drain"), DELTA_B_READINGS)
 
 
@@ -221,7 +222,7 @@ def _check_readings(params):
 
 
 def _check_rho(params):
-    rho = params.get("rho", (1.0, 0.6, 0.3, 0.0))
+    rho = params.get("rho", paper.RHO)
     ok = (
         isinstance(rho, (list, tuple))
         and len(rho) == 4
@@ -234,7 +235,8 @@ def _check_rho(params):
 
 # --- the paper's rewards ----------------------------------------------------------------------
 @register_reward("R1", equation="R1", node="body", balancing=("beta",), validate=_check_beta)
-def r1(perf, battery_before, battery_after, capacity_mah, max_step_drain_mah, beta=0.3, delta_b_reading="max_step_drain"):
+def r1(perf, battery_before, battery_after, capacity_mah, max_step_drain_mah, beta=paper.BETA,
+       delta_b_reading="max_step_drain"):
     """R1 = beta * min(Ps)/Ps + (1 - beta) * (B_r(t) - B_r(t-1))   (paper, Eq. R1).
 
     Balances the sleep period Ps against the step's change of residual energy B_r.
@@ -251,7 +253,7 @@ def r1(perf, battery_before, battery_after, capacity_mah, max_step_drain_mah, be
 
 
 @register_reward("R2", equation="R2", node="body", balancing=("beta",), validate=_check_beta)
-def r2(perf, battery_after, beta=0.3):
+def r2(perf, battery_after, beta=paper.BETA):
     """R2 = beta * min(Ps)/Ps + (1 - beta) * B_r(t)/B_max   (paper, Eq. R2).
 
     Args:
@@ -311,7 +313,7 @@ def r5(fm_norm, consumed_mah, harvested_mah, battery_before, battery_after, capa
 
 
 @register_reward("R6", equation="R6", node="buoy", balancing=("rho",), validate=_check_rho)
-def r6(perf, battery_after, rho=(1.0, 0.6, 0.3, 0.0)):
+def r6(perf, battery_after, rho=paper.RHO):
     """R6 = Fs * rho_i + B * (1 - rho_i), rho_i chosen by the band of B   (paper, Eq. R6).
 
     Bands: rho1 for B >= 75 %, rho2 for 75 % > B >= 50 %, rho3 for 50 % > B >= 25 %,
@@ -323,7 +325,7 @@ def r6(perf, battery_after, rho=(1.0, 0.6, 0.3, 0.0)):
         rho: (rho1, rho2, rho3, rho4).
     """
     b = np.asarray(battery_after)
-    weight = np.asarray(rho, dtype=float)[3 - np.digitize(b, (0.25, 0.5, 0.75))]
+    weight = np.asarray(rho, dtype=float)[3 - np.digitize(b, paper.R6_BANDS)]
     return perf * weight + b * (1 - weight)
 
 

@@ -2,68 +2,22 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pandas as pd
 
-from replicate import progress
+from replicate import paper, progress
 from replicate.agent import QLearning
+from replicate.analysis.arms import make_arms
+from replicate.analysis.body import flat_margin, rate_rewards, weekly_consumption
+from replicate.claims import CLAIMS
 from replicate.engine import Arm, Simulation, simulate
 from replicate.errors import ConfigError, check_in_range
 from replicate.experiments import ExperimentResult
 from replicate.models.body_node import ACTIVITIES, BodyNode
 from replicate.oracle import expected_immediate_reward, oracle_policy
 from replicate.stats import mean_ci
-
-#: The paper's Table 5 ratings (paper, Table "Evaluation of the different reward functions").
-PAPER_TABLE5 = {
-    "R1": ("***", "**", "***"),
-    "R2": ("***", "**", "***"),
-    "R3": ("--", "***", "--"),
-    "R4": ("--", "*", "--"),
-    "R5": ("--", "**", "***"),
-}
-TABLE5_COLUMNS = ("configurable", "energy_consumption", "compliance")
-
-
-def make_arms(rewards, reward_params: dict) -> list[Arm]:
-    """One arm per reward spec, all with the same parameters."""
-    if not rewards:
-        raise ConfigError("rewards", list(rewards), "a non-empty list of reward names or file.py:function")
-    arms = [Arm.make(spec, reward_params) for spec in rewards]
-    labels = [a.label for a in arms]
-    if len(set(labels)) != len(labels):
-        raise ConfigError("rewards", list(rewards), "distinct rewards")
-    return arms
-
-
-def flat_margin(node: BodyNode) -> float:
-    """The smallest change of behaviour the action set can express, normalised: the smallest
-    gap between two actions' currents over the largest current (0.0118 / 0.6278 = 0.019).
-
-    Differences of normalised consumption smaller than this are "flat"; a rise counts as
-    adaptation only if it is surely larger.
-    """
-    currents = np.sort(np.asarray(node.action_current_ma))
-    return float(np.diff(currents).min() / currents.max())
-
-
-def adaptation(by_activity: pd.DataFrame, margin: float, seed: int = 0) -> tuple[bool, dict]:
-    """Whether consumption rises with the harvest, the rule of Table 5's compliance column.
-
-    Args:
-        by_activity: normalised consumption, one row per run, columns relax, walk, run.
-        margin: :func:`flat_margin`.
-
-    Returns:
-        (adapts, the three paired differences with their CIs): adapts when the rise from relax
-        to run surely exceeds the margin and neither step (relax -> walk -> run) surely falls
-        by more than the margin.
-    """
-    diffs = {"run-relax": mean_ci(by_activity["run"] - by_activity["relax"], seed=seed),
-             "walk-relax": mean_ci(by_activity["walk"] - by_activity["relax"], seed=seed),
-             "run-walk": mean_ci(by_activity["run"] - by_activity["walk"], seed=seed)}
-    ok = diffs["run-relax"].low > margin and diffs["walk-relax"].high >= -margin and diffs["run-walk"].high >= -margin
-    return ok, diffs
 
 
 def oracle_expectations(node: BodyNode, sim: Simulation) -> list[np.ndarray]:
@@ -147,7 +101,8 @@ def summarise(per_seed: pd.DataFrame, node: BodyNode, seed: int) -> pd.DataFrame
 
 def run_fig3(node: BodyNode, agent: QLearning, rewards, reward_params: dict, seed: int, n_seeds: int,
              fix_environment: bool = False) -> ExperimentResult:
-    """Figure 3: normalised average consumption per activity for each reward (beta = 0.3)."""
+    """Figure 3: normalised average consumption per activity for each reward (the paper's
+    beta = 0.3, :data:`replicate.paper.BETA`, comes in ``reward_params``)."""
     from replicate.plots import plot_consumption_by_activity
 
     arms = make_arms(rewards, reward_params)
@@ -155,7 +110,7 @@ def run_fig3(node: BodyNode, agent: QLearning, rewards, reward_params: dict, see
     expected = oracle_expectations(node, sim)
     per_seed = consumption_by_activity(node, sim, expected)
     summary = summarise(per_seed, node, seed)
-    fig = plot_consumption_by_activity(per_seed, summary).figure
+    fig = plot_consumption_by_activity(per_seed, summary, max_current_ma=max(node.action_current_ma)).figure
     headline = {
         row.reward + "/" + row.activity: [round(row.consumption_norm, 4), round(row.ci_low, 4), round(row.ci_high, 4)]
         for row in summary.itertuples()
@@ -168,72 +123,8 @@ def run_fig3(node: BodyNode, agent: QLearning, rewards, reward_params: dict, see
 
 
 # --- Table 5 -------------------------------------------------------------------------------------
-def _weekly_consumption(per_seed: pd.DataFrame) -> pd.DataFrame:
-    """Time-weighted mean normalised consumption per reward and run."""
-    w = per_seed.assign(weighted=per_seed["consumption_norm"].fillna(0) * per_seed["time_fraction"])
-    return w.groupby(["reward", "run"], sort=False)["weighted"].sum().unstack("run")
-
-
-def rate_rewards(per_seed: pd.DataFrame, sweep: pd.DataFrame, balancing: dict, seed: int, margin: float) -> pd.DataFrame:
-    """Table 5's three ratings from measurements.
-
-    Differences are of normalised consumption, paired over runs, with 95 % bootstrap CIs;
-    ``margin`` is :func:`flat_margin`, the smallest change the action set can express, so that
-    the ratings do not flip with the number of seeds on effects too small to be behaviour.
-
-    * configurable: ``--`` if the reward has no balancing parameter; ``***`` if moving it
-      across the sweep surely changes the weekly consumption by more than the margin (CI of
-      the difference between the sweep's ends beyond +/- margin); ``*`` otherwise.
-    * energy consumption (weekly mean): ``***`` if not surely above the lowest reward's by
-      more than the margin, ``*`` if not surely below the highest's by more than the margin,
-      ``**`` otherwise.
-    * compliance with the objective ("consume more when more is harvested"): ``***`` if the
-      consumption surely rises from relax to run by more than the margin and never surely falls
-      by more than the margin from one activity to the next (relax -> walk -> run); ``--``
-      otherwise.
-    """
-    weekly = _weekly_consumption(per_seed)
-    means = weekly.mean(axis=1)
-    lowest, highest = means.idxmin(), means.idxmax()
-    by_activity = per_seed.pivot_table(index=["reward", "run"], columns="activity", values="consumption_norm")
-    rows = []
-    for reward in weekly.index:
-        d_low = mean_ci(weekly.loc[reward] - weekly.loc[lowest], seed=seed)
-        d_high = mean_ci(weekly.loc[highest] - weekly.loc[reward], seed=seed)
-        if d_low.low <= margin or reward == lowest:
-            energy = "***"
-        elif d_high.low <= margin or reward == highest:
-            energy = "*"
-        else:
-            energy = "**"
-        compliant, diffs = adaptation(by_activity.loc[reward], margin, seed)
-        rise, step1, step2 = diffs["run-relax"], diffs["walk-relax"], diffs["run-walk"]
-        param = balancing.get(reward)
-        if not param:
-            configurable, effect = "--", None
-        else:
-            ends = sweep[sweep["reward"] == reward].sort_values("value")
-            lo_vals, hi_vals = ends.iloc[0]["weekly"], ends.iloc[-1]["weekly"]
-            effect = mean_ci(np.asarray(hi_vals) - np.asarray(lo_vals), seed=seed)
-            configurable = "***" if (effect.low > margin or effect.high < -margin) else "*"
-        paper = PAPER_TABLE5.get(reward, ("", "", ""))
-        rows.append({
-            "reward": reward,
-            "configurable": configurable, "paper_configurable": paper[0],
-            "energy_consumption": energy, "paper_energy_consumption": paper[1],
-            "compliance": "***" if compliant else "--", "paper_compliance": paper[2],
-            "weekly_consumption_norm": means[reward],
-            "run_minus_relax": rise.mean, "run_minus_relax_ci_low": rise.low, "run_minus_relax_ci_high": rise.high,
-            "walk_minus_relax": step1.mean, "run_minus_walk": step2.mean,
-            "sweep_effect": None if effect is None else effect.mean,
-            "sweep_effect_ci_low": None if effect is None else effect.low,
-            "sweep_effect_ci_high": None if effect is None else effect.high,
-        })
-    return pd.DataFrame(rows)
-
-
 def body_results(node: BodyNode, agent: QLearning, rewards, reward_params: dict, seed: int, n_seeds: int,
-                 beta_sweep=(0.1, 0.3, 0.5, 0.7, 0.9), fix_environment: bool = False, oracle: bool = True) -> dict:
+                 beta_sweep=paper.BETA_SWEEP, fix_environment: bool = False, oracle: bool = True) -> dict:
     """One simulation of R1-R5 and of the beta sweep; the tables Figure 3's and Table 5's
     claims read, as ``{"fig3": {"consumption": ...}, "table5": {"table5": ..., ...}}``."""
     if not isinstance(beta_sweep, (list, tuple)) or len(set(beta_sweep)) != len(beta_sweep) or len(beta_sweep) < 2:
@@ -244,7 +135,7 @@ def body_results(node: BodyNode, agent: QLearning, rewards, reward_params: dict,
     balancing = {a.label: a.reward.balancing for a in arms}
     # A sweep value equal to the arm's own beta is that arm: same parameters, same draws.
     sweep_arms = [
-        (arm.label, value, arm if value == arm.params.get("beta", 0.3) else
+        (arm.label, value, arm if value == arm.params.get("beta", paper.BETA) else
          Arm(f"{arm.label} beta={value}", arm.reward, {**arm.params, "beta": value}))
         for arm in arms if "beta" in arm.reward.balancing for value in beta_sweep
     ]
@@ -252,7 +143,7 @@ def body_results(node: BodyNode, agent: QLearning, rewards, reward_params: dict,
     sim = simulate(node, arms + extra, agent, seed, n_seeds, fix_environment=fix_environment)
     per_seed_all = consumption_by_activity(node, sim, oracle_expectations(node, sim) if oracle else None)
     main = per_seed_all[per_seed_all["reward"].isin([a.label for a in arms])]
-    weekly = _weekly_consumption(per_seed_all)
+    weekly = weekly_consumption(per_seed_all)
     sweep = pd.DataFrame(
         [{"reward": base, "value": value, "weekly": weekly.loc[arm.label].to_numpy()} for base, value, arm in sweep_arms],
         columns=["reward", "value", "weekly"],
@@ -268,7 +159,7 @@ def body_results(node: BodyNode, agent: QLearning, rewards, reward_params: dict,
 
 
 def run_table5(node: BodyNode, agent: QLearning, rewards, reward_params: dict, seed: int, n_seeds: int,
-               beta_sweep=(0.1, 0.3, 0.5, 0.7, 0.9), fix_environment: bool = False) -> ExperimentResult:
+               beta_sweep=paper.BETA_SWEEP, fix_environment: bool = False) -> ExperimentResult:
     """Table 5: the paper's three ratings of R1-R5, measured over ``n_seeds`` runs."""
     tables = body_results(node, agent, rewards, reward_params, seed, n_seeds, beta_sweep, fix_environment,
                           oracle=False)["table5"]
@@ -318,12 +209,9 @@ SENSITIVITY = (
 
 def run_body_sensitivity(node: BodyNode, agent: QLearning, rewards, reward_params: dict, seed: int, n_seeds: int,
                          fix_environment: bool = False, variations=SENSITIVITY,
-                         beta_sweep=(0.1, 0.3, 0.5, 0.7, 0.9)) -> ExperimentResult:
+                         beta_sweep=paper.BETA_SWEEP) -> ExperimentResult:
     """The status of every body-node claim under one-at-a-time changes of the unreported
     parameters, the readings and beta (Figure 3 and Table 5 rerun for each)."""
-    import dataclasses
-
-    from replicate.claims import CLAIMS
     from replicate.plots import plot_claim_statuses
 
     body_claims = [c for c in CLAIMS if set(c.experiments) <= {"fig3", "table5"}]

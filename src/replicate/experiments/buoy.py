@@ -8,22 +8,20 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from replicate import progress
+from replicate import paper, progress
 from replicate.agent import QLearning
+from replicate.analysis.arms import make_arms
+from replicate.analysis.buoy import band_table, fs_24h, reduction_ci, representative_run
 from replicate.engine import Arm, Simulation, greedy_sets, simulate
 from replicate.errors import ConfigError, check_in_range
 from replicate.experiments import ExperimentResult
-from replicate.experiments.body import make_arms
 from replicate.learning import learning_time_steps, normalised_regret, occupancy
 from replicate.models.buoy import Buoy
 from replicate.planning import estimate_model
-from replicate.stats import N_RESAMPLES, mean_ci
+from replicate.stats import mean_ci
 
 #: Regret tolerance of the learning-time definition (see :mod:`replicate.learning`).
-TOLERANCE = 0.1
-#: The paper's learning times: R7 "in less than three days", R6 "more than two weeks".
-PAPER_LEARNING_DAYS = {"R6": 14.0, "R7": 3.0}
-PAPER_REDUCTION = 0.81
+TOLERANCE = paper.LEARNING_TOLERANCE
 
 
 @dataclasses.dataclass
@@ -67,11 +65,6 @@ def run_buoy(node: Buoy, agent: QLearning, arms, seed: int, n_seeds: int, fix_en
     return out
 
 
-def representative_run(soc: np.ndarray) -> int:
-    """The run whose battery trajectory is closest (L2) to the pointwise median of all runs."""
-    return int(np.argmin(((soc - np.median(soc, axis=0)) ** 2).sum(axis=1)))
-
-
 def frequency_by_battery(run: BuoyRun) -> pd.DataFrame:
     """Executed and greedy frequency per battery bin, per seed (bins a seed visited)."""
     node = run.node
@@ -108,32 +101,12 @@ def per_seed_table(run: BuoyRun) -> pd.DataFrame:
         "learning_time_days": run.learning_days, "learned": run.learned,
         "final_regret": run.regret[:, -1],
         "min_soc": soc.min(axis=1), "final_soc": soc[:, -1],
-        "fraction_below_25": (soc[:, 1:] < 0.25).mean(axis=1),
-        "reached_critical_band": (soc < 0.25).any(axis=1),
+        "fraction_below_25": (soc[:, 1:] < paper.CRITICAL_SOC).mean(axis=1),
+        "reached_critical_band": (soc < paper.CRITICAL_SOC).any(axis=1),
         "mean_fs": run.fs.mean(axis=1),
         "fs_battery_spearman": frequency_battery_correlation(run),
         "unmet_wh": unmet, "alive": unmet == 0,
     })
-
-
-#: Quantiles over runs drawn as bands in the buoy figures.
-QUANTILES = (0.05, 0.25, 0.5, 0.75, 0.95)
-
-
-def fs_24h(node: Buoy, fs: np.ndarray) -> np.ndarray:
-    """Trailing 24-h mean of Fs per run, shape as ``fs`` (B, T)."""
-    daily = max(1, int(round(24 / node.step_h)))
-    return pd.DataFrame(fs.T).rolling(daily, min_periods=1).mean().to_numpy().T
-
-
-def band_table(node: Buoy, soc: np.ndarray, fs: np.ndarray) -> pd.DataFrame:
-    """Quantiles over runs, per decision, of the battery level and the 24-h mean Fs."""
-    T = fs.shape[1]
-    band = pd.DataFrame({"day": np.arange(T) * node.step_h / 24})
-    for name, values in (("soc", soc[:, :T]), ("fs_24h", fs_24h(node, fs))):
-        for p, row in zip(QUANTILES, np.quantile(values, QUANTILES, axis=0)):
-            band[f"{name}_q{int(round(p * 100)):02d}"] = row
-    return band
 
 
 def trajectory_tables(run: BuoyRun) -> tuple[pd.DataFrame, pd.DataFrame, int]:
@@ -177,19 +150,6 @@ def run_buoy_figure(node: Buoy, agent: QLearning, rewards, reward_params: dict, 
     )
 
 
-def reduction_ci(l6: np.ndarray, l7: np.ndarray, seed: int):
-    """1 - mean(L7) / mean(L6), paired over runs, with a BCa bootstrap CI."""
-    def statistic(a, b, axis=-1):
-        return 1 - b.mean(axis=axis) / a.mean(axis=axis)
-
-    point = float(statistic(l6, l7))
-    if np.ptp(l6) == 0 and np.ptp(l7) == 0:
-        return point, point, point
-    res = stats.bootstrap((l6, l7), statistic, paired=True, vectorized=True, n_resamples=N_RESAMPLES,
-                          method="BCa", rng=np.random.default_rng(seed))
-    return point, float(res.confidence_interval.low), float(res.confidence_interval.high)
-
-
 def _check_r6_r7(rewards) -> None:
     if rewards is not None and sorted(str(r).upper() for r in rewards) != ["R6", "R7"]:
         raise ConfigError("rewards", list(rewards), "[R6, R7]: the learning-time experiments compare the paper's two")
@@ -216,11 +176,11 @@ def summarise_learning(runs_by_cap: dict, seed: int, tolerance: float) -> pd.Dat
             rows.append({"tolerance": tolerance, "capacity_ah": cap, "reward": r.arm.label,
                          "learning_time_days": est.mean, "ci_low": est.low, "ci_high": est.high,
                          "median_days": float(np.median(days[r.arm.label])), "learned_fraction": float(learned.mean()),
-                         "n_seeds": est.n, "paper_days": PAPER_LEARNING_DAYS[r.arm.label]})
+                         "n_seeds": est.n, "paper_days": paper.LEARNING_DAYS[r.arm.label]})
         point, low, high = reduction_ci(days["R6"], days["R7"], seed)
         rows.append({"tolerance": tolerance, "capacity_ah": cap, "reward": "reduction R7 vs R6",
                      "learning_time_days": point, "ci_low": low, "ci_high": high, "median_days": np.nan,
-                     "learned_fraction": np.nan, "n_seeds": len(days["R6"]), "paper_days": PAPER_REDUCTION})
+                     "learned_fraction": np.nan, "n_seeds": len(days["R6"]), "paper_days": paper.REDUCTION})
     return pd.DataFrame(rows)
 
 
@@ -294,5 +254,5 @@ def run_sensitivity(node: Buoy, agent: QLearning, rewards, reward_params: dict, 
     return ExperimentResult(
         tables={"sensitivity": table}, figures={"learning_time_sensitivity": fig},
         summary={"scenarios": int(len(red)), "r7_faster_significantly": int(len(holds)),
-                 "reduction_at_least_81_percent": int((red["value"] >= PAPER_REDUCTION).sum())},
+                 "reduction_at_least_81_percent": int((red["value"] >= paper.REDUCTION).sum())},
     )

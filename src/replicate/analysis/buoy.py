@@ -1,0 +1,52 @@
+"""The buoy's tables over runs: quantile bands, the representative run, the learning-time reduction.
+
+Shared by the buoy figures (:mod:`replicate.experiments.buoy`), the DQN baseline
+(:mod:`replicate.experiments.dqn`) and their plots.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+from scipy import stats
+
+from replicate.models.buoy import Buoy
+from replicate.stats import N_RESAMPLES
+
+
+def representative_run(soc: np.ndarray) -> int:
+    """The run whose battery trajectory is closest (L2) to the pointwise median of all runs."""
+    return int(np.argmin(((soc - np.median(soc, axis=0)) ** 2).sum(axis=1)))
+
+
+#: Quantiles over runs drawn as bands in the buoy figures.
+QUANTILES = (0.05, 0.25, 0.5, 0.75, 0.95)
+
+
+def fs_24h(node: Buoy, fs: np.ndarray) -> np.ndarray:
+    """Trailing 24-h mean of Fs per run, shape as ``fs`` (B, T)."""
+    daily = max(1, int(round(24 / node.step_h)))
+    return pd.DataFrame(fs.T).rolling(daily, min_periods=1).mean().to_numpy().T
+
+
+def band_table(node: Buoy, soc: np.ndarray, fs: np.ndarray) -> pd.DataFrame:
+    """Quantiles over runs, per decision, of the battery level and the 24-h mean Fs."""
+    T = fs.shape[1]
+    band = pd.DataFrame({"day": np.arange(T) * node.step_h / 24})
+    for name, values in (("soc", soc[:, :T]), ("fs_24h", fs_24h(node, fs))):
+        for p, row in zip(QUANTILES, np.quantile(values, QUANTILES, axis=0)):
+            band[f"{name}_q{int(round(p * 100)):02d}"] = row
+    return band
+
+
+def reduction_ci(l6: np.ndarray, l7: np.ndarray, seed: int):
+    """1 - mean(L7) / mean(L6), paired over runs, with a BCa bootstrap CI."""
+    def statistic(a, b, axis=-1):
+        return 1 - b.mean(axis=axis) / a.mean(axis=axis)
+
+    point = float(statistic(l6, l7))
+    if np.ptp(l6) == 0 and np.ptp(l7) == 0:
+        return point, point, point
+    res = stats.bootstrap((l6, l7), statistic, paired=True, vectorized=True, n_resamples=N_RESAMPLES,
+                          method="BCa", rng=np.random.default_rng(seed))
+    return point, float(res.confidence_interval.low), float(res.confidence_interval.high)

@@ -1,0 +1,202 @@
+"""A deep Q-learning agent for the buoy: stable-baselines3's DQN, trained online on one deployment.
+
+The paper's conclusion names deep Q-learning as future work. :func:`train_dqn` trains a DQN
+(:class:`stable_baselines3.DQN`, a small MLP on the one-hot battery bin, CPU) online for ONE
+deployment, exactly as the tabular agent learns: ``node.n_steps`` environment steps, never a
+second pass over the same weather. Run ``k`` sees the weather of the environment stream of run
+``k`` (:class:`replicate.envs.BuoyEnv` reproduces row ``k`` of the batched engine), and its
+DQN is seeded by :func:`dqn_seed`, so its numbers do not depend on what else runs.
+
+The DQN's greedy action per bin (argmax of its Q-network on each of the one-hot observations)
+is recorded after every decision in the engine's bit-set format
+(:attr:`replicate.engine.Simulation.policy`), so that its learning time follows the tabular
+agent's definition (:mod:`replicate.learning`). The comparison with the tabular agent, its
+tables and its figure are :mod:`replicate.experiments.dqn`.
+
+Needs the optional extra ``rl`` (``torch`` and ``stable-baselines3``; install ``torch==2.13.0`` first).
+
+Exploration (SB3's own schedule, documented in ``conf/exp/dqn.yaml``): uniform actions for the
+first ``learning_starts`` steps (one day), then epsilon-greedy with epsilon falling linearly
+from ``exploration_initial_eps`` (0.5) to ``exploration_final_eps`` (0.1) over the first
+``exploration_fraction`` of the deployment, then constant: the same range as the tabular
+agent's heuristic (``epsilon_max`` = 0.5, ``epsilon_min`` = 0.1).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import random
+
+import numpy as np
+
+from replicate.errors import ConfigError, check_int
+from replicate.models.buoy import Buoy
+
+#: Seed stream of the DQN of run k: SeedSequence(seed, spawn_key=(k, DQN_STREAM)); streams 0 and
+#: 1 are the environment and the tabular agent's exploration (:mod:`replicate.seeding`).
+DQN_STREAM = 2
+
+#: DQN hyper-parameters (keys of ``options.dqn``); gamma is the agent's (0.8).
+DQN_DEFAULTS = {
+    "learning_rate": 1e-3,          # Adam step size (SB3's 1e-4 is too slow for one deployment)
+    "net_arch": [32, 32],           # hidden layers of the MLP on the one-hot bin
+    "batch_size": 32,               # transitions per gradient step
+    "buffer_size": None,            # replay capacity; None: the whole deployment
+    "learning_starts": 48,          # uniform random actions, no training, for one day (48 steps)
+    "train_freq": 1,                # a gradient step after every decision
+    "gradient_steps": 1,            # gradient steps per training call
+    "target_update_interval": 48,   # steps between hard target-network updates (one day)
+    "exploration_fraction": 0.15,   # part of the deployment over which epsilon falls (about 3 days of 21)
+    "exploration_initial_eps": 0.5,  # the tabular agent's epsilon_max
+    "exploration_final_eps": 0.1,   # the tabular agent's epsilon_min
+}
+
+
+def require_sb3():
+    try:
+        import stable_baselines3  # noqa: F401
+        import torch  # noqa: F401
+    except ImportError:  # pragma: no cover - depends on the installed extras
+        raise ConfigError("experiment", "dqn", "an install with the rl extra: pip install torch==2.13.0, then pip install -e '.[rl]'") from None
+
+
+def dqn_settings(dqn: dict | None, n_steps: int) -> dict:
+    """The DQN hyper-parameters: defaults updated by ``dqn``, checked."""
+    settings = dict(DQN_DEFAULTS)
+    for key, value in dict(dqn or {}).items():
+        if key not in DQN_DEFAULTS:
+            raise ConfigError(f"options.dqn.{key}", value, "a key of options.dqn: " + ", ".join(DQN_DEFAULTS))
+        settings[key] = value
+    for key in ("batch_size", "learning_starts", "train_freq", "gradient_steps", "target_update_interval"):
+        settings[key] = check_int(f"options.dqn.{key}", settings[key], minimum=1 if key != "learning_starts" else 0)
+    if settings["buffer_size"] is None:
+        settings["buffer_size"] = n_steps
+    settings["buffer_size"] = check_int("options.dqn.buffer_size", settings["buffer_size"], minimum=1)
+    arch = settings["net_arch"]
+    if not isinstance(arch, (list, tuple)) or not all(isinstance(h, int) and h > 0 for h in arch):
+        raise ConfigError("options.dqn.net_arch", arch, "a list of positive layer widths")
+    settings["net_arch"] = list(arch)
+    for key in ("exploration_fraction", "exploration_initial_eps", "exploration_final_eps"):
+        if not 0.0 <= float(settings[key]) <= 1.0:
+            raise ConfigError(f"options.dqn.{key}", settings[key], "a number in [0, 1]")
+    if not float(settings["learning_rate"]) > 0:
+        raise ConfigError("options.dqn.learning_rate", settings["learning_rate"], "a number > 0")
+    return settings
+
+
+def dqn_seed(seed: int, run: int) -> int:
+    """The DQN's seed for run ``run``: independent of the number of runs."""
+    return int(np.random.SeedSequence(seed, spawn_key=(int(run), DQN_STREAM)).generate_state(1)[0])
+
+
+def node_kwargs(node: Buoy) -> dict:
+    """The node's constructor arguments (every init field; ``battery`` is derived)."""
+    return {f.name: getattr(node, f.name) for f in dataclasses.fields(node) if f.init}
+
+
+@dataclasses.dataclass
+class DQNRun:
+    """One DQN deployment. Arrays over decisions t = 0 .. T-1 unless said."""
+
+    run: int
+    action: np.ndarray  #: (T,)
+    soc: np.ndarray  #: state of charge before each decision and after the last, (T + 1,)
+    state: np.ndarray  #: battery bin before each decision, (T,)
+    harvest_wh: np.ndarray  #: (T,)
+    reward: np.ndarray  #: (T,)
+    policy: np.ndarray  #: greedy action bit per bin after each decision, uint32 (T, S)
+    q: np.ndarray  #: final Q-network values per bin, (S, A)
+
+
+def _train_dqn(node: Buoy, arm, seed: int, run: int, gamma: float, settings: dict,
+               fix_environment: bool = False) -> DQNRun:
+    import gymnasium as gym
+    import torch as th
+    from stable_baselines3 import DQN
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    from replicate.envs import BuoyEnv
+
+    env_run = 0 if fix_environment else int(run)
+
+    class FixedRun(gym.Wrapper):
+        """SB3 seeds its VecEnv with the DQN's seed; BuoyEnv reads a reset seed as the run index."""
+
+        def reset(self, *, seed=None, options=None):
+            return self.env.reset(seed=env_run, options=options)
+
+    env = FixedRun(BuoyEnv(reward=arm.reward, reward_params=arm.params, experiment_seed=seed, **node_kwargs(node)))
+    S, A, T = node.n_states, node.n_actions, node.n_steps
+    bits = (1 << np.arange(A, dtype=np.uint32)).astype(np.uint32)
+
+    class Recorder(BaseCallback):
+        def __init__(self):
+            super().__init__()
+            self.actions, self.soc, self.harvest, self.rewards, self.greedy = [], [], [], [], []
+
+        def greedy_bits(self):
+            with th.no_grad():
+                q = self.model.q_net(th.arange(S, dtype=th.long)).cpu().numpy()
+            return bits[q.argmax(axis=1)], q
+
+        def _on_step(self) -> bool:
+            info = self.locals["infos"][0]
+            self.actions.append(int(self.locals["actions"][0]))
+            self.soc.append(info["battery"])
+            self.harvest.append(info["harvest_wh"])
+            self.rewards.append(float(self.locals["rewards"][0]))
+            # called before this step's gradient update: the policy after decision t-1
+            self.greedy.append(self.greedy_bits()[0])
+            return True
+
+    s = settings
+    model = DQN("MlpPolicy", env, learning_rate=s["learning_rate"], buffer_size=s["buffer_size"],
+                learning_starts=s["learning_starts"], batch_size=s["batch_size"], gamma=gamma,
+                train_freq=s["train_freq"], gradient_steps=s["gradient_steps"],
+                target_update_interval=s["target_update_interval"], exploration_fraction=s["exploration_fraction"],
+                exploration_initial_eps=s["exploration_initial_eps"], exploration_final_eps=s["exploration_final_eps"],
+                policy_kwargs={"net_arch": s["net_arch"]}, seed=dqn_seed(seed, run), device="cpu", verbose=0)
+    recorder = Recorder()
+    model.learn(total_timesteps=T, callback=recorder, progress_bar=False)
+    if len(recorder.actions) != T:
+        raise RuntimeError(f"DQN made {len(recorder.actions)} decisions, expected {T}")
+    final_bits, q = recorder.greedy_bits()
+    policy = np.stack(recorder.greedy[1:] + [final_bits]).astype(np.uint32)  # after each decision
+    soc = np.concatenate([[node.initial_soc], recorder.soc])
+    return DQNRun(int(run), np.array(recorder.actions), soc, node.bin_of(soc[:-1]), np.array(recorder.harvest),
+                  np.array(recorder.rewards), policy, q)
+
+
+class _Isolated:
+    """One torch thread (a 32-unit MLP gains nothing from more, and the float sums do not
+    depend on the thread count), and the caller's global random states (numpy, random, torch) kept:
+    SB3 seeds and draws from the global generators."""
+
+    def __enter__(self):
+        import torch as th
+
+        self.saved = np.random.get_state(), random.getstate(), th.get_rng_state(), th.get_num_threads()
+        th.set_num_threads(1)
+
+    def __exit__(self, *exc):
+        import torch as th
+
+        np_state, py_state, th_state, threads = self.saved
+        th.set_num_threads(threads)
+        np.random.set_state(np_state)
+        random.setstate(py_state)
+        th.set_rng_state(th_state)
+
+
+def train_dqn(node: Buoy, arm, seed: int, run: int, gamma: float, settings: dict,
+              fix_environment: bool = False) -> DQNRun:
+    """Train a DQN online on one deployment of the buoy (run ``run``'s weather, or run 0's
+    with ``fix_environment``), seeded by :func:`dqn_seed`: the same numbers whatever else runs."""
+    with _Isolated():
+        return _train_dqn(node, arm, seed, run, gamma, settings, fix_environment)
+
+
+def train_dqns(node: Buoy, arm, seed: int, n_seeds: int, gamma: float, settings: dict,
+               fix_environment: bool = False) -> list[DQNRun]:
+    """Runs 0 .. n_seeds-1 (see :func:`train_dqn`)."""
+    return [train_dqn(node, arm, seed, k, gamma, settings, fix_environment) for k in range(n_seeds)]
