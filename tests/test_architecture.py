@@ -1,0 +1,145 @@
+"""The package's shape: its import graph has no cycle, the library knows nothing of Hydra, and
+the paper's numbers are typed once (in replicate.paper).
+
+The graph is read from the source with ``ast``, function-local imports included, so a cycle
+hidden inside a function (``def f(): from replicate.x import y``) counts as a cycle.
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+from replicate import paper
+
+PACKAGE = Path(__file__).resolve().parents[1] / "src" / "replicate"
+
+#: The command line and its entry points: the only modules that may import Hydra (or OmegaConf).
+#: A config-store module on the command line's side belongs here too.
+CLI_SIDE = {"replicate.cli", "replicate.all", "replicate.__main__"}
+HYDRA = ("hydra", "hydra_plugins", "omegaconf")
+
+
+def module_name(path: Path) -> str:
+    parts = path.relative_to(PACKAGE.parent).with_suffix("").parts
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def modules() -> dict[str, Path]:
+    return {module_name(p): p for p in sorted(PACKAGE.rglob("*.py"))}
+
+
+def imported_names(path: Path, known=()) -> list[str]:
+    """Every module an ``import`` anywhere in the file names, relative imports resolved.
+
+    ``from a import b`` names ``a.b`` when that is one of the ``known`` modules, else ``a`` (b is
+    a name defined in a); importing a submodule also runs its packages' ``__init__``, which is
+    not counted (every submodule would otherwise form a cycle with its package).
+    """
+    name = module_name(path)
+    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    out = []
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, ast.Import):
+            out += [alias.name for alias in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                parts = package.split(".")
+                base = ".".join(parts[: len(parts) - node.level + 1] + ([node.module] if node.module else []))
+            else:
+                base = node.module
+            out += [f"{base}.{a.name}" if f"{base}.{a.name}" in known else base for a in node.names]
+    return out
+
+
+def import_graph() -> dict[str, set[str]]:
+    """Module -> the package's modules it imports."""
+    known = modules()
+    return {name: {t for t in imported_names(path, known) if t in known} - {name} for name, path in known.items()}
+
+
+def cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The strongly connected components with more than one module (Tarjan's algorithm)."""
+    index, low, on_stack, stack, found = {}, {}, set(), [], []
+
+    def visit(v):
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on_stack.add(v)
+        for w in sorted(graph.get(v, ())):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            component = []
+            while True:
+                w = stack.pop()
+                on_stack.discard(w)
+                component.append(w)
+                if w == v:
+                    break
+            if len(component) > 1:
+                found.append(sorted(component))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return found
+
+
+def test_the_graph_is_read_from_the_source():
+    graph = import_graph()
+    assert "replicate.analysis.body" in graph["replicate.claims"]
+    assert "replicate.paper" in graph["replicate.rewards"]
+    # a function-local import is an edge too
+    assert "replicate.plots" in graph["replicate.experiments.body"]
+
+
+def test_the_cycle_finder_finds_a_cycle():
+    assert cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+    assert cycles({"a": {"b"}, "b": set()}) == []
+
+
+def test_no_import_cycle():
+    found = cycles(import_graph())
+    assert not found, "import cycles (modules that import each other, directly or not): " + "; ".join(
+        " <-> ".join(c) for c in found)
+
+
+def test_claims_and_experiments_share_analysis_not_each_other():
+    graph = import_graph()
+    assert not {m for m in graph["replicate.claims"] if m.startswith("replicate.experiments")}
+    assert not {m for m in graph if m.startswith("replicate.analysis") and any(
+        t.startswith(("replicate.experiments", "replicate.claims")) for t in graph[m])}
+
+
+@pytest.mark.parametrize("name", sorted(modules()))
+def test_only_the_command_line_imports_hydra(name):
+    if name in CLI_SIDE:
+        return
+    hydra = sorted({t for t in imported_names(modules()[name]) if t.split(".")[0] in HYDRA})
+    assert not hydra, f"{name} imports {hydra}: the library must know nothing of Hydra (only {sorted(CLI_SIDE)})"
+
+
+def _constants(tree):
+    """Number constants and tuples of number constants in a module, docstrings aside."""
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Constant) and isinstance(node.value, float):
+            yield node.value
+        elif isinstance(node, ast.Tuple) and node.elts and all(
+                isinstance(e, ast.Constant) and isinstance(e.value, (int, float)) for e in node.elts):
+            yield tuple(float(e.value) for e in node.elts)
+
+
+@pytest.mark.parametrize("name", sorted(set(modules()) - {"replicate.paper"}))
+def test_the_papers_numbers_are_typed_once(name):
+    """The 81 %, rho, R6's bands and the beta sweep come from replicate.paper, never typed again."""
+    typed_once = {paper.REDUCTION: "paper.REDUCTION", tuple(paper.RHO): "paper.RHO",
+                  tuple(paper.R6_BANDS): "paper.R6_BANDS", tuple(paper.BETA_SWEEP): "paper.BETA_SWEEP"}
+    tree = ast.parse(modules()[name].read_text())
+    copies = sorted({typed_once[c] for c in _constants(tree) if c in typed_once})
+    assert not copies, f"{name} types {copies} again: import it from replicate.paper"
