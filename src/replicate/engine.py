@@ -20,6 +20,7 @@ import numpy as np
 from replicate import progress, seeding
 from replicate.agent import BatchedQAgent, ExplorationDraws, QLearning
 from replicate.errors import ConfigError, RewardError, check_int
+from replicate.models.quantities import sample_quantities  # noqa: F401  (public here: engine.sample_quantities)
 from replicate.rewards import Reward, _check_value, get_reward
 
 
@@ -166,21 +167,6 @@ def simulate(node, arms, agent: QLearning, seed: int, n_seeds: int | None = None
 def greedy_sets(policy_bits, n_actions: int) -> np.ndarray:
     """Decode recorded greedy sets: bool array of shape policy_bits.shape + (n_actions,)."""
     return (np.asarray(policy_bits)[..., None] >> np.arange(n_actions, dtype=np.uint32)) & 1 == 1
-
-
-def sample_quantities(node, n: int = 64, seed: int = 0) -> dict:
-    """Realistic step quantities of ``node`` for ``n`` random (state, action, charge) draws.
-
-    Used by :func:`replicate.rewards.check_reward` to try a reward on arrays.
-    """
-    rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(2**31,)))
-    env = node.sample_environment(seed, np.arange(n))
-    rows = np.arange(n)
-    t = rng.integers(node.n_steps, size=n)
-    action = rng.integers(node.n_actions, size=n)
-    charge = rng.uniform(0.0, 1.0, size=n) * node.battery.capacity
-    _, quantities, _ = node.step(env, t, action, charge, rows)
-    return {k: np.broadcast_to(v, (n,)).copy() for k, v in quantities.items()}
 
 
 def counterfactual_rewards(node, sim: Simulation, arm_index: int) -> np.ndarray:

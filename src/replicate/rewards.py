@@ -3,13 +3,14 @@
 A reward is a plain function of one decision step's quantities. It names what it needs as
 arguments and the engine passes exactly those, from two sources:
 
-* **step quantities** provided by the node (arrays of the batch's shape):
-  ``perf`` (the performance term: min(Ps)/Ps on the body node, the normalised measurement
-  frequency Fs on the buoy, times the fraction of the step's load the battery could supply,
-  so that an empty node earns nothing for measurements it did not make), ``battery_before`` and ``battery_after`` (state of charge
-  B_r(t-1)/B_max and B_r(t)/B_max, in [0, 1]), the step's consumed and harvested energy
-  (``consumed_mah``/``harvested_mah`` on the body node, ``consumed_wh``/``harvested_wh`` on
-  the buoy), and node features such as ``fm_hz`` and ``fm_norm`` (body node);
+* **step quantities** provided by the node (arrays of the batch's shape), declared with
+  their units in each node's ``STEP_QUANTITIES`` (:data:`replicate.models.body_node.STEP_QUANTITIES`,
+  :data:`replicate.models.buoy.STEP_QUANTITIES`; listed in the README): ``perf`` (the
+  performance term: min(Ps)/Ps on the body node, the normalised measurement frequency Fs on
+  the buoy, times the fraction of the step's load the battery could supply, so that an empty
+  node earns nothing for measurements it did not make), ``battery_before`` and
+  ``battery_after`` (state of charge B_r(t-1)/B_max and B_r(t)/B_max, in [0, 1]), the step's
+  consumed and harvested energy, and node features such as ``fm_norm`` (body node);
 * **parameters** from the config's ``reward_params`` (``beta``, ``rho``, readings), or the
   function's own default.
 
@@ -44,6 +45,7 @@ import numpy as np
 
 from replicate import paper
 from replicate.errors import ConfigError, RewardError, check_choice, check_in_range
+from replicate.models.quantities import sample_quantities
 
 DELTA_B_READINGS = ("max_step_drain", "capacity_fraction")
 R5_READINGS = ("consumption", "net_consumption", "battery_difference")
@@ -77,6 +79,11 @@ class Reward:
     def bind(self, quantity_names, params: dict) -> tuple[list[str], dict]:
         """Split the function's arguments into step quantities and fixed parameters.
 
+        Args:
+            quantity_names: the step quantities' names, or a node's
+                :class:`~replicate.models.quantities.StepQuantities` (errors then give units).
+            params: the reward parameters.
+
         Returns:
             (names of the step quantities it takes, the parameter values it takes).
 
@@ -96,7 +103,7 @@ class Reward:
             elif arg.default is inspect.Parameter.empty:
                 raise RewardError(
                     f"reward {self.name} asks for {arg.name!r}, which is neither a step quantity "
-                    f"({', '.join(sorted(quantity_names))}) nor a parameter in reward_params "
+                    f"({_describe(quantity_names)}) nor a parameter in reward_params "
                     f"({', '.join(sorted(params)) or 'none'})"
                 )
         return taken, fixed
@@ -109,6 +116,12 @@ class Reward:
             return np.clip(self.fn(**{k: quantities[k] for k in taken}, **fixed), -1.0, 1.0)
 
         return evaluate
+
+
+def _describe(quantity_names) -> str:
+    """The step quantities for a message: with units when they come from a node's record."""
+    describe = getattr(quantity_names, "describe", None)
+    return describe() if describe is not None else ", ".join(sorted(quantity_names))
 
 
 #: The registry: lower-case name -> Reward.
@@ -342,7 +355,7 @@ def r7(perf, battery_after):
 
 
 # --- checking a student's reward ---------------------------------------------------------------
-def check_reward(reward, quantities: dict, params: dict | None = None) -> Reward:
+def check_reward(reward, quantities, params: dict | None = None) -> Reward:
     """Check that a reward is well formed on sample step quantities.
 
     Checks that its arguments are known, that it returns a finite numeric array of the batch's
@@ -350,7 +363,9 @@ def check_reward(reward, quantities: dict, params: dict | None = None) -> Reward
 
     Args:
         reward: a registry name, ``file.py:function`` spec, Reward or function.
-        quantities: sample step quantities, e.g. from :func:`replicate.engine.sample_quantities`.
+        quantities: sample step quantities, e.g. from :func:`replicate.engine.sample_quantities`,
+            or a node (``BodyNode()``, ``Buoy()``), whose quantities are then sampled and named
+            with their units in the messages.
         params: reward parameters (default: none, so the function's defaults apply).
 
     Returns:
@@ -361,7 +376,10 @@ def check_reward(reward, quantities: dict, params: dict | None = None) -> Reward
     """
     reward = get_reward(reward)
     params = dict(params or {})
-    taken, fixed = reward.bind(quantities.keys(), params)
+    record = getattr(quantities, "step_quantities", None)
+    if record is not None:
+        quantities = sample_quantities(quantities)
+    taken, fixed = reward.bind(record if record is not None else quantities.keys(), params)
     shape = np.broadcast_shapes(*(np.shape(v) for v in quantities.values()))
     try:
         value = reward.fn(**{k: quantities[k] for k in taken}, **fixed)

@@ -23,8 +23,24 @@ import numpy as np
 from replicate import seeding
 from replicate.errors import ConfigError, check_in_range, check_int, check_positive
 from replicate.models.battery import Battery
+from replicate.models.quantities import Quantity, StepQuantities
 
 ACTIVITIES = ("relax", "walk", "run")
+
+#: What :meth:`BodyNode.step` gives a reward, per decision.
+STEP_QUANTITIES = StepQuantities("body node", (
+    Quantity("perf", "", "min(Ps)/Ps of the action (1 for a measurement every minute), times the fraction of "
+                         "the decision's load the battery supplied, in [0, 1]"),
+    Quantity("period_min", "min", "Ps, the action's measurement period"),
+    Quantity("battery_before", "", "B_r(t-1)/B_max, the state of charge before the decision, in [0, 1]"),
+    Quantity("battery_after", "", "B_r(t)/B_max, the state of charge after the decision, in [0, 1]"),
+    Quantity("consumed_mah", "mAh", "the charge the node drew during the decision"),
+    Quantity("harvested_mah", "mAh", "the charge the kinetic harvester delivered during the decision"),
+    Quantity("capacity_mah", "mAh", "B_max, the battery's capacity"),
+    Quantity("max_step_drain_mah", "mAh", "the charge the most consuming action draws in one decision"),
+    Quantity("fm_hz", "Hz", "Fm, the wearer's dominant motion frequency at the start of the decision"),
+    Quantity("fm_norm", "", "N(Fm) = min(Fm / fm_max_hz, 1), in [0, 1]"),
+))
 
 
 @dataclass(frozen=True)
@@ -133,6 +149,11 @@ class BodyNode:
         return self.capacity_mah
 
     @property
+    def step_quantities(self) -> StepQuantities:
+        """The quantities :meth:`step` gives a reward (:data:`STEP_QUANTITIES`)."""
+        return STEP_QUANTITIES
+
+    @property
     def max_step_drain_mah(self) -> float:
         """Charge drawn in one decision by the most consuming action (action 1: 0.209 mAh)."""
         return max(self.action_current_ma) * self.decision_period_min / 60
@@ -211,18 +232,18 @@ class BodyNode:
         cap = self.capacity_mah
         load = current * dt_h * k
         powered = consumed / load  # only the measurements the battery could power count
-        quantities = {
-            "perf": min(self.action_period_min) / period * powered,
-            "period_min": period,
-            "battery_before": before / cap,
-            "battery_after": c / cap,
-            "consumed_mah": consumed,
-            "harvested_mah": harvested,
-            "capacity_mah": cap,
-            "max_step_drain_mah": self.max_step_drain_mah,
-            "fm_hz": fm,
-            "fm_norm": np.minimum(fm / self.fm_max_hz, 1.0),
-        }
+        quantities = STEP_QUANTITIES.of(
+            perf=min(self.action_period_min) / period * powered,
+            period_min=period,
+            battery_before=before / cap,
+            battery_after=c / cap,
+            consumed_mah=consumed,
+            harvested_mah=harvested,
+            capacity_mah=cap,
+            max_step_drain_mah=self.max_step_drain_mah,
+            fm_hz=fm,
+            fm_norm=np.minimum(fm / self.fm_max_hz, 1.0),
+        )
         log = {
             "delivered_mah": np.stack(np.broadcast_arrays(*delivered), axis=-1),
             "wasted_mah": np.stack(np.broadcast_arrays(*wasted), axis=-1),

@@ -24,6 +24,19 @@ from replicate import seeding
 from replicate.errors import ConfigError, check_in_range, check_int, check_positive
 from replicate.models import solar_cache, solar_clouds, solar_trace
 from replicate.models.battery import Battery
+from replicate.models.quantities import Quantity, StepQuantities
+
+#: What :meth:`Buoy.step` gives a reward, per decision.
+STEP_QUANTITIES = StepQuantities("buoy", (
+    Quantity("perf", "", "Fs = f / max f, the action's normalised measurement frequency, times the fraction of "
+                         "the decision's load the battery supplied, in [0, 1]"),
+    Quantity("frequency_per_h", "1/h", "f, the action's measurements per hour"),
+    Quantity("battery_before", "", "B before the decision: the state of charge, in [0, 1]"),
+    Quantity("battery_after", "", "B after the decision (the B of R6 and R7), in [0, 1]"),
+    Quantity("consumed_wh", "Wh", "the energy the buoy drew during the decision (sensors, MCU, radio, beacon)"),
+    Quantity("harvested_wh", "Wh", "the energy the panels delivered during the decision"),
+    Quantity("capacity_wh", "Wh", "the battery's capacity"),
+))
 
 
 @dataclass(frozen=True)
@@ -129,6 +142,11 @@ class Buoy:
         return self.capacity_wh
 
     @property
+    def step_quantities(self) -> StepQuantities:
+        """The quantities :meth:`step` gives a reward (:data:`STEP_QUANTITIES`)."""
+        return STEP_QUANTITIES
+
+    @property
     def n_states(self) -> int:
         return self.n_battery_bins
 
@@ -214,15 +232,15 @@ class Buoy:
         cap = self.capacity_wh
         # Only the measurements the battery could power count: an empty buoy measures nothing.
         powered = np.where(load > 0, out.delivered / np.where(load > 0, load, 1.0), 1.0)
-        quantities = {
-            "perf": self.fs(action) * powered,
-            "frequency_per_h": np.asarray(self.frequencies_per_h)[action],
-            "battery_before": before / cap,
-            "battery_after": out.charge / cap,
-            "consumed_wh": out.delivered,
-            "harvested_wh": harvest,
-            "capacity_wh": cap,
-        }
+        quantities = STEP_QUANTITIES.of(
+            perf=self.fs(action) * powered,
+            frequency_per_h=np.asarray(self.frequencies_per_h)[action],
+            battery_before=before / cap,
+            battery_after=out.charge / cap,
+            consumed_wh=out.delivered,
+            harvested_wh=harvest,
+            capacity_wh=cap,
+        )
         log = {"delivered_wh": out.delivered, "wasted_wh": out.wasted, "unmet_wh": out.unmet, "harvest_wh": harvest}
         return out.charge, quantities, log
 
