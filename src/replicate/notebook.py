@@ -1,0 +1,138 @@
+"""What the notebooks share: run an experiment as the command line does, read back what it wrote,
+and show it. Every notebook in ``notebooks/`` calls these, so a fix lands in one place.
+
+    run = run_experiment("fig3", n_seeds=30, seed=0, root=Path(".."))
+    run.table("summary")          # data/results/fig3/summary.csv
+    run.figure()                  # paper/figures/fig3.png, displayed
+
+:func:`show_buoy_figure` is the whole of a buoy figure's notebook (Figures 4-8). IPython is
+imported only to display, so the rest works in any Python.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import pandas as pd
+
+from replicate import paper
+
+
+@dataclass
+class Run:
+    """An experiment's outputs under ``root``, as the command line wrote them.
+
+    Attributes:
+        name: the experiment (``fig3``, ...).
+        root: the folder holding ``data/results/`` and ``paper/figures/``.
+        metadata: ``metadata.json`` of the run (config, seeds, summary, environment).
+    """
+
+    name: str
+    root: Path
+    metadata: dict = field(repr=False)
+
+    @property
+    def results(self) -> Path:
+        """``root/data/results/<name>``."""
+        return self.root / "data" / "results" / self.name
+
+    @property
+    def files(self) -> list[str]:
+        """The names of the files the run wrote in :attr:`results`."""
+        return sorted(p.name for p in self.results.iterdir())
+
+    @property
+    def summary(self) -> dict:
+        """The headline numbers the experiment stored in its metadata."""
+        return self.metadata["summary"]
+
+    def table(self, stem: str) -> pd.DataFrame:
+        """``<stem>.csv`` of the run, as a DataFrame."""
+        return pd.read_csv(self.results / f"{stem}.csv")
+
+    def text(self, name: str) -> str:
+        """A text file of the run (``table5.md``)."""
+        return (self.results / name).read_text()
+
+    def figure(self, name: str | None = None):
+        """``paper/figures/<name>.png`` (default: the experiment's own) as an IPython Image."""
+        from IPython.display import Image
+
+        return Image(filename=str(self.root / "paper" / "figures" / f"{name or self.name}.png"))
+
+
+def run_experiment(name: str, n_seeds: int, seed: int, root, overrides=()) -> Run:
+    """Exactly what ``python -m replicate +exp=<name> n_seeds=... seed=... [overrides]`` does,
+    with every output (results, figures, cache) under ``root``.
+
+    Args:
+        name: the experiment, ``conf/exp/<name>.yaml``.
+        n_seeds: runs per reward.
+        seed: the experiment's seed.
+        root: where ``data/results/``, ``paper/figures/`` and ``data/cache/`` are (the
+            repository root for the replication's own results).
+        overrides: further command-line overrides (``"options.tolerance=0.2"``).
+    """
+    from replicate.cli import compose_experiment, run
+
+    root = Path(root)
+    run(compose_experiment(name, [f"n_seeds={n_seeds}", f"seed={seed}",
+                                  f"paths.results={root}/data/results",
+                                  f"paths.figures={root}/paper/figures",
+                                  f"paths.cache={root}/data/cache", *overrides]))
+    metadata = json.loads((root / "data" / "results" / name / "metadata.json").read_text())
+    return Run(name, root, metadata)
+
+
+#: Columns of the buoy figures' per-seed table, as shown.
+BUOY_PER_SEED = ["run", "learning_time_days", "learned", "final_regret", "min_soc", "final_soc",
+                 "fraction_below_25", "reached_critical_band", "mean_fs", "fs_battery_spearman", "alive"]
+
+
+def buoy_overview(per_seed: pd.DataFrame) -> pd.DataFrame:
+    """Mean, median, min and max over seeds of a buoy figure's per-seed numbers."""
+    columns = ["learning_time_days", "learned", "min_soc", "fraction_below_25", "reached_critical_band",
+               "mean_fs", "fs_battery_spearman", "alive"]
+    return per_seed[columns].astype(float).agg(["mean", "median", "min", "max"]).T
+
+
+def buoy_frequency(freq: pd.DataFrame) -> pd.DataFrame:
+    """Mean over seeds, per battery bin, of the visits and the executed, learned and optimal Fs."""
+    return freq.groupby(["soc_low", "soc_high"])[["visits", "executed_fs", "final_greedy_fs", "optimal_fs"]].mean()
+
+
+def show_buoy_figure(name: str, n_seeds: int, seed: int, root, overrides=()) -> Run:
+    """Run one of Figures 4-8 (:func:`run_experiment`) and show what it wrote: the per-seed
+    table, the means over seeds with the headline numbers, the learned frequency per battery
+    bin and the figure. Returns the :class:`Run`, for a closer look."""
+    from IPython.display import Markdown, display
+
+    run = run_experiment(name, n_seeds, seed, root, overrides)
+    per_seed = run.table("per_seed")
+    tolerance = (run.metadata["config"].get("options") or {}).get("tolerance", paper.LEARNING_TOLERANCE)
+    critical = f"{paper.CRITICAL_SOC * 100:g} %"
+    lt, low, high = run.summary["learning_time_days"]
+    with pd.option_context("display.precision", 3):
+        display(Markdown(
+            "## Per seed: learning time, minimum battery level, critical band\n\n"
+            f"`learning_time_days` is when the greedy policy comes within {tolerance * 100:g} % regret of value "
+            "iteration for good (the deployment length if never); `reached_critical_band` is whether the "
+            f"battery ever went below {critical}."))
+        display(per_seed[BUOY_PER_SEED])
+        display(Markdown("Over all seeds (means, and the headline numbers the run stored in `metadata.json`):"))
+        display(buoy_overview(per_seed))
+        display(Markdown(
+            f"Learning time {lt:.1f} days, 95 % CI [{low:.1f}, {high:.1f}], over {len(per_seed)} seeds; "
+            f"critical band (< {critical}) reached by {run.summary['reached_critical_band_fraction']:.0%} of seeds."))
+        display(Markdown(
+            "## Learned frequency per battery bin\n\n"
+            "The mean over seeds of the final greedy frequency Fs in each state-of-charge bin the seeds "
+            "visited, beside the optimal policy's (value iteration on the model). A reward that preserves "
+            "the battery should show Fs rising with the bin."))
+        display(buoy_frequency(run.table("frequency_by_battery")))
+        display(Markdown(f"## The saved figure (`paper/figures/{name}.png`)"))
+        display(run.figure())
+    return run
