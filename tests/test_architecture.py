@@ -137,9 +137,10 @@ def _constants(tree):
 
 @pytest.mark.parametrize("name", sorted(set(modules()) - {"replicate.paper"}))
 def test_the_papers_numbers_are_typed_once(name):
-    """The 81 %, rho, R6's bands and the beta sweep come from replicate.paper, never typed again."""
+    """The 81 %, rho, R6's bands, the batteries and the beta sweep come from replicate.paper, never typed again."""
     typed_once = {paper.REDUCTION: "paper.REDUCTION", tuple(paper.RHO): "paper.RHO",
-                  tuple(paper.R6_BANDS): "paper.R6_BANDS", tuple(paper.BETA_SWEEP): "paper.BETA_SWEEP"}
+                  tuple(paper.R6_BANDS): "paper.R6_BANDS", tuple(paper.BETA_SWEEP): "paper.BETA_SWEEP",
+                  tuple(paper.CAPACITIES_AH): "paper.CAPACITIES_AH"}
     tree = ast.parse(modules()[name].read_text())
     copies = sorted({typed_once[c] for c in _constants(tree) if c in typed_once})
     assert not copies, f"{name} types {copies} again: import it from replicate.paper"

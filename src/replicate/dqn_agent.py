@@ -57,7 +57,8 @@ def require_sb3():
         import stable_baselines3  # noqa: F401
         import torch  # noqa: F401
     except ImportError:  # pragma: no cover - depends on the installed extras
-        raise ConfigError("experiment", "dqn", "an install with the rl extra: pip install torch==2.13.0, then pip install -e '.[rl]'") from None
+        raise ConfigError("experiment", "dqn", "an install with the rl extra: pip install torch==2.13.0, "
+                          "then pip install -e '.[rl]'") from None
 
 
 def dqn_settings(dqn: dict | None, n_steps: int) -> dict:

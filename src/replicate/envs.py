@@ -9,14 +9,13 @@ experiment whose seed is ``experiment_seed``, the same draws as row ``k`` of
 
 from __future__ import annotations
 
-import numpy as np
 import gymnasium as gym
+import numpy as np
 from gymnasium import spaces
 
 from replicate import paper
 from replicate.models.body_node import BodyNode
 from replicate.models.buoy import Buoy
-from replicate.rewards import get_reward
 
 
 class _NodeEnv(gym.Env):

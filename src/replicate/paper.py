@@ -29,6 +29,11 @@ R6_BANDS = (0.25, 0.5, 0.75)
 #: alone (Eq. R6); Figure 4's text says the 5.2 Ah battery never gets there.
 CRITICAL_SOC = R6_BANDS[0]
 
+#: The buoy's two batteries in Ah: 5.2 Ah (Figures 4 and 6) and the smaller 3.2 Ah of the second
+#: experiment with each reward (Figures 5, 7 and 8) (Sections "Design of a piecewise reward
+#: function" and "Continuous reward function").
+CAPACITIES_AH = (5.2, 3.2)
+
 #: Discount factor of the buoy's Q-learning, "we set the value of the discount factor gamma to
 #: 0.8" (Section "Design of a piecewise reward function"; again for R7).
 GAMMA = 0.8

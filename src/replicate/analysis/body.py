@@ -50,7 +50,8 @@ def weekly_consumption(per_seed: pd.DataFrame) -> pd.DataFrame:
     return w.groupby(["reward", "run"], sort=False)["weighted"].sum().unstack("run")
 
 
-def rate_rewards(per_seed: pd.DataFrame, sweep: pd.DataFrame, balancing: dict, seed: int, margin: float) -> pd.DataFrame:
+def rate_rewards(per_seed: pd.DataFrame, sweep: pd.DataFrame, balancing: dict, seed: int,
+                 margin: float) -> pd.DataFrame:
     """Table 5's three ratings from measurements.
 
     Differences are of normalised consumption, paired over runs, with 95 % bootstrap CIs;

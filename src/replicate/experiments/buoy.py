@@ -198,7 +198,7 @@ def learning_time_comparison(node: Buoy, agent: QLearning, seed: int, n_seeds: i
 
 
 def run_learning_time(node: Buoy, agent: QLearning, rewards, reward_params: dict, seed: int, n_seeds: int,
-                      fix_environment: bool = False, capacities_ah=(5.2, 3.2), tolerance: float = TOLERANCE,
+                      fix_environment: bool = False, capacities_ah=paper.CAPACITIES_AH, tolerance: float = TOLERANCE,
                       tolerance_sweep=(0.05, 0.1, 0.2, 0.3)) -> ExperimentResult:
     """R6 vs R7 learning time on both batteries, beside the paper's 81 % reduction, at the
     chosen regret tolerance and, in ``tolerance_sweep.csv``, at others."""
@@ -224,7 +224,7 @@ def run_learning_time(node: Buoy, agent: QLearning, rewards, reward_params: dict
 def run_sensitivity(node: Buoy, agent: QLearning, rewards, reward_params: dict, seed: int, n_seeds: int,
                     fix_environment: bool = False, start_dates=("2021-01-01", "2021-04-01", "2021-07-01", "2021-10-01"),
                     mountings=("horizontal", "tilted_south", "vertical_south", "vertical_opposed"),
-                    capacities_ah=(5.2, 3.2), tolerance: float = TOLERANCE) -> ExperimentResult:
+                    capacities_ah=paper.CAPACITIES_AH, tolerance: float = TOLERANCE) -> ExperimentResult:
     """The learning-time claim across season, panel mounting and battery size."""
     from replicate.plots import plot_sensitivity
 

@@ -25,7 +25,8 @@ CACHE_FORMAT = 1
 
 
 def _canonical_kwargs(kwargs: dict) -> dict:
-    """All arguments of :func:`~replicate.models.solar_trace.clear_sky_trace`, defaults filled in, validated and normalised."""
+    """All arguments of :func:`~replicate.models.solar_trace.clear_sky_trace`, defaults filled in,
+    validated and normalised."""
     try:
         bound = solar_trace.TRACE_SIGNATURE.bind(**kwargs)
     except TypeError as exc:
