@@ -9,13 +9,13 @@ experiment whose seed is ``experiment_seed``, the same draws as row ``k`` of
 
 from __future__ import annotations
 
-import numpy as np
 import gymnasium as gym
+import numpy as np
 from gymnasium import spaces
 
+from replicate import paper
 from replicate.models.body_node import BodyNode
 from replicate.models.buoy import Buoy
-from replicate.rewards import get_reward
 
 
 class _NodeEnv(gym.Env):
@@ -93,7 +93,7 @@ class BodyNodeEnv(_NodeEnv):
     """
 
     def __init__(self, reward="R1", reward_params=None, experiment_seed: int = 0, **node_kwargs):
-        super().__init__(BodyNode(**node_kwargs), reward, reward_params or {"beta": 0.3}, experiment_seed)
+        super().__init__(BodyNode(**node_kwargs), reward, reward_params or {"beta": paper.BETA}, experiment_seed)
 
 
 class BuoyEnv(_NodeEnv):
