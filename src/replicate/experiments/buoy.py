@@ -213,8 +213,7 @@ def run_learning_time(node: Buoy, agent: QLearning, rewards, reward_params: dict
     per_seed, summary, runs = learning_time_comparison(node, agent, seed, n_seeds, capacities_ah, reward_params,
                                                        fix_environment, tolerance)
     sweep = pd.concat([summarise_learning(runs, seed, tol) for tol in tolerance_sweep], ignore_index=True)
-    definitions_per_seed, definitions, reductions = definition_tables(runs, seed, tolerance, PAPER_LEARNING_DAYS,
-                                                                      PAPER_REDUCTION, reduction_ci)
+    definitions_per_seed, definitions, reductions = definition_tables(runs, seed, tolerance)
     fig = plot_learning_times(per_seed, summary, tolerance).figure
     red = summary[summary["reward"] == "reduction R7 vs R6"]
     return ExperimentResult(

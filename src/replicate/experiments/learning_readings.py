@@ -14,6 +14,8 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from replicate import paper
+from replicate.analysis.buoy import reduction_ci
 from replicate.censored import median_days, restricted_mean, single_run_odds
 from replicate.learning import DEFINITIONS, History, learning_times
 
@@ -26,16 +28,9 @@ def history(run) -> History:
                    fs_of_action=node.fs(np.arange(node.n_actions)))
 
 
-def definition_tables(runs_by_cap: dict, seed: int, tolerance: float, paper_days: dict, paper_reduction: float,
-                      reduction_ci) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:
-    """Every definition on ``{capacity: [BuoyRun R6, BuoyRun R7]}``.
-
-    Args:
-        paper_days: the paper's times, ``{"R6": 14, "R7": 3}`` (R6 "more than two weeks",
-            R7 "less than three days").
-        paper_reduction: the paper's 0.81.
-        reduction_ci: function (l6, l7, seed) -> (point, low, high) of 1 - mean(L7)/mean(L6),
-            paired over runs.
+def definition_tables(runs_by_cap: dict, seed: int, tolerance: float) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:
+    """Every definition on ``{capacity: [BuoyRun R6, BuoyRun R7]}``, beside the paper's times
+    (:data:`replicate.paper.LEARNING_DAYS`) and reduction (:data:`replicate.paper.REDUCTION`).
 
     Returns:
         (per_seed, by_reward, reductions): the time of every run under every definition; per
@@ -68,10 +63,10 @@ def definition_tables(runs_by_cap: dict, seed: int, tolerance: float, paper_days
                 point, low, high = reduction_ci(l6, l7, seed)
             # the paper's pattern in one pair of runs on the same weather: R6 over two weeks
             # (or not within the window), R7 learnt in under three days
-            pattern = ((l6 > paper_days["R6"]) | ~k6) & k7 & (l7 < paper_days["R7"])
+            pattern = ((l6 > paper.LEARNING_DAYS["R6"]) | ~k6) & k7 & (l7 < paper.LEARNING_DAYS["R7"])
             pair_reduction = np.where(l6 > 0, 1 - l7 / np.where(l6 > 0, l6, 1.0), 0.0)
             times_odds = single_run_odds(pattern)
-            red_odds = single_run_odds(pair_reduction >= paper_reduction)
+            red_odds = single_run_odds(pair_reduction >= paper.REDUCTION)
             m6, m7 = median_days(l6, k6).value, median_days(l7, k7).value
             reductions.append({
                 "capacity_ah": cap, "definition": name, "kind": definition.kind, "text": definition.text,
