@@ -186,14 +186,33 @@ def check_r6_over_two_weeks(results):
 
 
 def check_reduction(results):
-    table = results["learning_time"]["summary"]
-    red = table[table["reward"] == "reduction R7 vs R6"]
+    """Judged over every definition of the learning time (replicate.learning.DEFINITIONS),
+    giving the claim every fair reading: replicated if under at least one definition the
+    reduction's CI reaches the paper's 81 % on both batteries; partly if under some definition
+    R7 is surely faster (CI above 0) on both batteries, but short of 81 %; not replicated
+    otherwise. Without the definitions table (older results) the regret definition alone."""
     claimed = paper.REDUCTION
-    holds = [(r.ci_low <= claimed <= r.ci_high) or r.ci_low > claimed for r in red.itertuples()]
-    faster = [r.ci_low > 0 for r in red.itertuples()]
-    status = REPLICATED if all(holds) else (PARTLY if any(faster) else NOT_REPLICATED)
-    return Measured(status, "; ".join(f"{r.capacity_ah:g} Ah: {r.learning_time_days:+.0%} [{r.ci_low:+.0%}, {r.ci_high:+.0%}]"
-                                      for r in red.itertuples()) + f" (paper: -{claimed * 100:g} %, i.e. a reduction of {claimed:g})")
+    implied = 1 - paper.LEARNING_DAYS["R7"] / paper.LEARNING_DAYS["R6"]
+    lt = results["learning_time"]
+    if "definition_reductions" in lt:
+        red = lt["definition_reductions"].rename(columns={"reduction": "value"})
+    else:
+        red = lt["summary"][lt["summary"]["reward"] == "reduction R7 vs R6"].assign(
+            definition="regret", value=lambda d: d["learning_time_days"])
+    by_def = {name: g for name, g in red.groupby("definition", sort=False)}
+    holds = [name for name, g in by_def.items() if ((g["ci_low"] <= claimed) & (g["ci_high"] >= claimed)
+                                                    | (g["ci_low"] > claimed)).all()]
+    faster = [name for name, g in by_def.items() if (g["ci_low"] > 0).all()]
+    status = REPLICATED if holds else (PARTLY if faster else NOT_REPLICATED)
+    best = red.loc[red["value"].idxmax()]
+    regret = by_def.get("regret", red.iloc[:0])
+    text = ("regret definition: " + "; ".join(f"{r.capacity_ah:g} Ah {r.value:+.0%} [{r.ci_low:+.0%}, {r.ci_high:+.0%}]"
+                                              for r in regret.itertuples()))
+    text += (f"; reaching 81 % under {len(holds)} of {len(by_def)} definitions, R7 surely faster on both batteries "
+             f"under {len(faster)} ({', '.join(faster) or 'none'}); R7's largest advantage {best['value']:+.0%} "
+             f"[{best['ci_low']:+.0%}, {best['ci_high']:+.0%}] ({best['definition']}, {best['capacity_ah']:g} Ah)"
+             f" (paper: a reduction of {claimed:.0%}; its own 3 and 14 days imply {implied:.0%})")
+    return Measured(status, text)
 
 
 def check_24_days(results):
