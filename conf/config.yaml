@@ -1,39 +1,16 @@
-# Defaults shared by every experiment. An experiment file, conf/exp/<name>.yaml, overrides
-# only what it changes; run one with `python -m replicate +exp=<name>`.
+# The schema of every run is replicate.schema.Config, registered by the command line with the
+# node, agent and options schemas; every default, unit and source is written once, in those
+# dataclasses (reference: docs/config.md). This file chooses the config groups and Hydra's
+# settings; an experiment file, conf/exp/<name>.yaml, overrides only what it changes. Run one
+# with `python -m replicate +exp=<name>`.
 defaults:
+  - replicate_schema
   - node: body
   - agent: qlearning
+  - options: none
   - _self_
   - override hydra/job_logging: none
   - override hydra/hydra_logging: none
-
-# Which experiment runs (set by conf/exp/<name>.yaml).
-experiment: null
-# One integer seed; run i of stream k uses SeedSequence(seed, spawn_key=(i, k)).
-seed: 0
-# Independent runs per reward (the paper's experiments: 100).
-n_seeds: 100
-# If true, every run sees run 0's environment (activities, weather); only exploration varies.
-fix_environment: false
-# Rewards to compare: registry names (R1..R7) or path/to/file.py:function or module:function.
-rewards: [R1, R2, R3, R4, R5]
-# Parameters passed to every reward that names them (see replicate.rewards).
-reward_params:
-  beta: 0.3                        # paper: beta = 0.3 for Figure 3
-  delta_b_reading: max_step_drain  # scaling of B_r(t) - B_r(t-1); or capacity_fraction
-  r5_reading: consumption          # E in R5; or net_consumption, battery_difference
-  rho: [1.0, 0.6, 0.3, 0.0]        # R6, paper: rho1..rho4 over the bands 75/50/25 %
-# Experiment-specific options (see each conf/exp file).
-options: {}
-# Progress bars on standard error: null = when it is a terminal.
-progress: null
-# Skip a run whose folder already holds the same config's results by the same clean commit:
-# null = in multirun sweeps only (an interrupted sweep resumes where it stopped).
-skip_completed: null
-paths:
-  results: data/results   # data/results/<experiment>/ (relative to the working directory)
-  figures: paper/figures  # paper/figures/<experiment>.png
-  cache: data/cache       # computed inputs such as solar traces
 
 hydra:
   run:

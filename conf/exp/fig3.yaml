@@ -5,6 +5,4 @@ experiment: fig3
 # 1000 runs: R2 and R4 spread widely over runs (sd about 0.2), and their CIs must be narrower
 # than the 0.019 flatness margin for a verdict (see tests/test_claims.py).
 n_seeds: 1000
-rewards: [R1, R2, R3, R4, R5]
-reward_params:
-  beta: 0.3
+rewards: [R1, R2, R3, R4, R5]  # beta: the rewards' default, the paper's 0.3

@@ -2,9 +2,9 @@
 # The paper's Figure 4: battery level and measurement frequency over the deployment,
 # R6, 5.2 Ah.
 defaults:
+  - override /options: fig4
   - override /node: buoy
 experiment: fig4
 rewards: [R6]
 node:
   capacity_ah: 5.2
-  days: 21

@@ -2,6 +2,7 @@
 # The paper's Figure 8: battery level and measurement frequency over the deployment,
 # R7, 3.2 Ah, 24 days.
 defaults:
+  - override /options: fig8
   - override /node: buoy
 experiment: fig8
 rewards: [R7]

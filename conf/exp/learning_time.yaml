@@ -2,9 +2,8 @@
 # The paper's learning-time claim (R7 under three days, R6 over two weeks, -81 %): learning
 # time of R6 and R7 on both batteries, by the definition in replicate.learning.
 defaults:
+  - override /options: learning_time
   - override /node: buoy
 experiment: learning_time
 rewards: [R6, R7]
-options:
-  capacities_ah: [5.2, 3.2]
-  tolerance: 0.1   # regret tolerance of the learning-time definition
+# options (capacities_ah, tolerance, tolerance_sweep): see docs/config.md

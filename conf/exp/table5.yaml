@@ -1,10 +1,9 @@
 # @package _global_
 # The paper's Table 5, rated from measurements: R1-R5 at beta = 0.3, and the rewards with a
 # balancing parameter also across options.beta_sweep (for the "configurable" column).
+defaults:
+  - override /options: table5
 experiment: table5
 n_seeds: 1000  # as fig3
 rewards: [R1, R2, R3, R4, R5]
-reward_params:
-  beta: 0.3
-options:
-  beta_sweep: [0.1, 0.3, 0.5, 0.7, 0.9]
+# beta: the rewards' default, the paper's 0.3; options.beta_sweep: see docs/config.md

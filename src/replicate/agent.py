@@ -25,33 +25,29 @@ import numpy as np
 
 from replicate import seeding
 from replicate.errors import check_in_range, check_positive
+from replicate.params import param
 
 
 @dataclass(frozen=True)
 class QLearning:
-    """Hyper-parameters of the agent.
+    """Hyper-parameters of the agent; each field's meaning and source is in its metadata
+    (:func:`replicate.params.parameters`, ``docs/config.md``)."""
 
-    Args:
-        gamma: discount factor (paper, buoy: 0.8; body node: not given, same value taken).
-        zeta: numerator of the learning rate alpha = zeta / visited(s, a), in (0, 1]
-            (assumption: 1, so that Q(s, a) is the running mean of its targets).
-        epsilon_min: lower limit of the exploration probability (assumption: 0.1, the
-            textbook value of Sutton & Barto's examples).
-        epsilon_max: upper limit of the exploration probability (assumption: 0.5: even with
-            no state known, a deployed node acts on its estimates half of the time).
-        k: weight of the unvisited fraction (assumption: epsilon_max - epsilon_min = 0.4, so
-            that epsilon falls linearly from epsilon_max, with no state known, to
-            epsilon_min, with all known; S counts the current state, so the first decision
-            already has S = 1 and epsilon = epsilon_min + k (S_max - 1) / S_max).
-        q_init: initial Q-value of every pair ("initialise Q arbitrarily"; 0).
-    """
-
-    gamma: float = 0.8
-    zeta: float = 1.0
-    epsilon_min: float = 0.1
-    epsilon_max: float = 0.5
-    k: float = 0.4
-    q_init: float = 0.0
+    gamma: float = param(0.8, unit="1", doc="discount factor",
+                         source="paper (buoy): 0.8; not given for the body node, the same value taken")
+    zeta: float = param(1.0, unit="1", doc="numerator of the learning rate alpha = zeta / visited(s, a), in (0, 1]",
+                        source="assumption: 1, so that Q(s, a) is the running mean of its targets")
+    epsilon_min: float = param(0.1, unit="1", doc="lower limit of the exploration probability",
+                               source="assumption: the textbook value of Sutton & Barto's examples")
+    epsilon_max: float = param(0.5, unit="1", doc="upper limit of the exploration probability",
+                               source="assumption: even with no state known, a deployed node acts on its "
+                                      "estimates half of the time")
+    k: float = param(0.4, unit="1", doc="weight of the unvisited fraction in the epsilon heuristic",
+                     source="assumption: epsilon_max - epsilon_min, so that epsilon falls linearly from "
+                            "epsilon_max (no state known) to epsilon_min (all known); S counts the current "
+                            "state, so the first decision has S = 1")
+    q_init: float = param(0.0, unit="", doc="initial Q-value of every pair",
+                          source="paper, Algorithm 1: \"initialise Q(s, a) arbitrarily\"")
 
     def __post_init__(self):
         check_in_range("agent.gamma", self.gamma, 0.0, 1.0)

@@ -1,14 +1,20 @@
 """The command line: the only module that knows Hydra.
 
-``python -m replicate +exp=fig3`` composes ``conf/config.yaml`` with ``conf/exp/fig3.yaml``,
-builds the node and agent from plain keyword arguments, calls the experiment's function and
-writes ``data/results/fig3/`` and ``paper/figures/fig3.png``. ``python -m replicate.all``
-runs every experiment in turn. A user mistake ends with a one-line message and exit code 2.
+``python -m replicate +exp=fig3`` composes ``conf/config.yaml`` with ``conf/exp/fig3.yaml``
+against the schemas of :mod:`replicate.schema` (registered here in Hydra's ConfigStore), then
+runs in five steps: compose (:func:`compose_overrides`), validate (:func:`validate` builds the
+node, agent, rewards and options), resume check (:func:`already_done`), run (:func:`execute`)
+and write (:func:`write`) ``data/results/fig3/`` and ``paper/figures/fig3.png``.
+``python -m replicate.all`` runs every experiment in turn. A user mistake, Hydra-level ones
+included (an unknown experiment, key or group option, a wrong type, a malformed override),
+ends with a one-line message and exit code 2.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import difflib
+import re
 import sys
 import time
 from pathlib import Path
@@ -18,11 +24,9 @@ from omegaconf import DictConfig, OmegaConf
 from replicate import outputs, progress
 from replicate.agent import QLearning
 from replicate.errors import ConfigError, RewardError, check_int
-from replicate.models.body_node import BodyNode
-from replicate.models.buoy import Buoy
 
 CONFIG_PATH = "pkg://replicate.conf"
-NODES = {"body": BodyNode, "buoy": Buoy}
+CONFIG_MODULE = "replicate.conf"
 
 
 def _experiments() -> dict:
@@ -43,11 +47,178 @@ ORDER = ("fig3", "table5", "body_sensitivity", "fig4", "fig5", "fig6", "fig7", "
 NEEDS = {"dqn": ("stable_baselines3", "rl")}
 
 
+class KeyMessageError(ConfigError):
+    """A ConfigError whose one-line message is written out (an unknown key and its nearest valid one)."""
+
+    def __init__(self, key: str, value, allowed: str, message: str):
+        super().__init__(key, value, allowed)
+        self.args = (message,)
+
+
+# --- compose ------------------------------------------------------------------------------------
+def register_configs() -> None:
+    """Register the schemas of :mod:`replicate.schema` in Hydra's ConfigStore (idempotent)."""
+    from hydra.core.config_store import ConfigStore
+
+    from replicate import schema
+
+    def editable(cls):
+        node = OmegaConf.structured(cls)
+        OmegaConf.set_readonly(node, False)  # the node classes are frozen; their configs are overridden
+        return node
+
+    cs = ConfigStore.instance()
+    cs.store(name="replicate_schema", node=editable(schema.Config))
+    for name, (config_cls, _) in schema.NODES.items():
+        cs.store(group="node", name=name, node=editable(config_cls))
+    for name, cls in schema.AGENTS.items():
+        cs.store(group="agent", name=name, node=editable(cls))
+    cs.store(group="options", name="none", node=editable(schema.NoOptions))
+    for name, cls in schema.OPTIONS.items():
+        if cls is not schema.NoOptions:
+            cs.store(group="options", name=name, node=editable(cls))
+
+
+def compose_overrides(overrides) -> DictConfig:
+    """The config that ``python -m replicate OVERRIDES`` runs, checked against the schemas.
+
+    Raises:
+        ConfigError: a Hydra-level failure (unknown experiment or group option, malformed
+            override, a second ``+exp``, a wrong type, an unknown key), in one line.
+    """
+    from hydra import compose, initialize_config_module
+    from hydra.errors import HydraException
+    from omegaconf.errors import OmegaConfBaseException
+
+    overrides = list(overrides)
+    register_configs()
+    try:
+        with initialize_config_module(CONFIG_MODULE, version_base="1.3"):
+            cfg = compose("config", overrides=overrides)
+    except (HydraException, OmegaConfBaseException) as exc:
+        raise explain(exc, overrides) from None
+    check_keys(cfg)
+    return cfg
+
+
+def compose_experiment(name: str, overrides=()) -> DictConfig:
+    """The composed config of ``+exp=name`` with ``overrides``, as the command line builds it.
+
+    For notebooks and scripts: ``run(compose_experiment("fig3", ["n_seeds=30"]))`` does what
+    ``python -m replicate +exp=fig3 n_seeds=30`` does.
+    """
+    return compose_overrides([f"+exp={name}", *overrides])
+
+
+def _override_value(overrides, key: str):
+    """The value the user gave ``key`` (``seed`` in ``seed=abc``), or None."""
+    for line in overrides:
+        k, eq, v = line.lstrip("+~").partition("=")
+        if eq and (k == key or key.startswith(k + ".") or key.startswith(k + "[")):
+            return v
+    return None
+
+
+_TYPE_WORDS = {"Integer": "an integer", "Float": "a number", "Boolean": "true or false", "String": "a string",
+               "bool": "true or false"}
+
+
+def _allowed_type(message: str, element: bool) -> str:
+    first = message.splitlines()[0]
+    if "is not Optional" in first:
+        return "a value, not null"
+    if "is not a ListConfig, list or tuple" in first:
+        return "a list [a, b, ...]"
+    m = re.search(r"converted to (\w+)|not a valid (bool)", first)
+    word = _TYPE_WORDS.get(m[1] or m[2], first) if m else first
+    if element and word.startswith("a"):
+        word = "a list of " + {"an integer": "integers", "a number": "numbers", "a string": "strings"}.get(word, word)
+    return word
+
+
+def unknown_key(key: str, value, valid) -> ConfigError:
+    """``n_seed: unknown key; did you mean n_seeds?``, with the valid keys."""
+    prefix, _, leaf = key.rpartition(".")
+    valid = list(valid)
+    near = difflib.get_close_matches(leaf, valid, n=1)
+    where = f"keys of {prefix}" if prefix else "top-level keys"
+    if not valid:
+        hint = "this experiment takes no options" if prefix == "options" else f"{prefix} takes no keys"
+    else:
+        hint = (f"did you mean {prefix + '.' if prefix else ''}{near[0]}? " if near else "") + \
+            f"({where}: {', '.join(valid)})"
+    return KeyMessageError(key, value, hint, f"{key}: unknown key; {hint}")
+
+
+def explain(exc, overrides) -> ConfigError:
+    """A Hydra or OmegaConf composition error as a one-line ConfigError naming the key and what
+    is allowed."""
+    from hydra.errors import MissingConfigException, OverrideParseException
+    from omegaconf.errors import ConfigAttributeError, ConfigKeyError, ValidationError
+
+    message = str(exc)
+    cause = exc.__cause__ if exc.__cause__ is not None else exc
+    if isinstance(exc, MissingConfigException):
+        m = re.search(r"Could not find '([^']+)'", message)
+        group, _, choice = (m[1] if m else "config").rpartition("/")
+        options = sorted(exc.options or [])
+        how = " (choose with +exp=NAME)" if group == "exp" else f" (choose with {group}=NAME)"
+        return ConfigError(group or "config", choice, ("one of " + ", ".join(options) if options else "an existing config") + how)
+    m = re.match(r"Multiple values for (\S+?)\.", message)
+    if m:
+        group = m[1]
+        given = [line.partition("=")[2] for line in overrides if line.lstrip("+~").partition("=")[0] == group]
+        return ConfigError(group, given[-1] if given else None,
+                           f"one {group} per run (given: {', '.join(given)}); run several with -m +{group}="
+                           + ",".join(given))
+    if isinstance(exc, OverrideParseException):
+        from hydra.core.override_parser.overrides_parser import OverridesParser
+
+        parser = OverridesParser.create()
+        for line in overrides:
+            try:
+                parser.parse_override(line)
+            except Exception:
+                return ConfigError("override", line, "key=value, +key=value or group=option in Hydra's override "
+                                   "grammar (quote values with special characters)")
+        return ConfigError("override", " ".join(overrides), "overrides in Hydra's override grammar")
+    if isinstance(cause, (ConfigAttributeError, ConfigKeyError)) and getattr(cause, "full_key", None):
+        key = cause.full_key
+        valid = [f.name for f in dataclasses.fields(cause.object_type)] \
+            if dataclasses.is_dataclass(cause.object_type) else []
+        return unknown_key(key, _override_value(overrides, key), valid)
+    if isinstance(cause, ValidationError) and getattr(cause, "full_key", None):
+        element = bool(re.search(r"\[\d+\]$", cause.full_key))
+        key = re.sub(r"\[\d+\]$", "", cause.full_key)
+        return ConfigError(key, _override_value(overrides, key), _allowed_type(str(cause), element))
+    return ConfigError("overrides", " ".join(overrides), message.splitlines()[0] if message else type(exc).__name__)
+
+
+def check_keys(cfg, prefix: str = "") -> None:
+    """Refuse a key that the schema of its section does not declare (``+n_seed=5``: Hydra adds
+    a ``+key`` even to a structured config)."""
+    schema_cls = OmegaConf.get_type(cfg)
+    if not dataclasses.is_dataclass(schema_cls):
+        return
+    names = [f.name for f in dataclasses.fields(schema_cls)]
+    for key in cfg.keys():
+        node = cfg._get_node(key)
+        if key not in names:
+            raise unknown_key(prefix + str(key), node._value(), names)
+        if isinstance(node, DictConfig) and not node._is_none() and not node._is_missing():
+            check_keys(node, f"{prefix}{key}.")
+
+
+# --- validate -----------------------------------------------------------------------------------
 def _container(value, default):
     """A config value as plain Python (lists and dicts), ``default`` for null."""
     if value is None:
         return default
     return OmegaConf.to_container(value, resolve=True) if OmegaConf.is_config(value) else value
+
+
+def _tuples(values: dict) -> dict:
+    return {k: tuple(v) if isinstance(v, list) else v for k, v in values.items()}
 
 
 def check_rewards_fit_node(rewards, kind) -> None:
@@ -61,39 +232,87 @@ def check_rewards_fit_node(rewards, kind) -> None:
                               + ("R1-R5" if kind == "body" else "R6, R7") + " or your own")
 
 
+def check_reward_params(rewards, params: dict) -> None:
+    """Refuse a ``reward_params`` key that no reward of the run takes.
+
+    Only keys that are new or differ from their default (:func:`replicate.schema.default_reward_params`,
+    the paper's values) are checked: a setting no reward reads cannot change a number.
+    """
+    import inspect
+
+    from replicate import schema
+    from replicate.rewards import get_reward
+
+    defaults = schema.default_reward_params()
+    rewards = [get_reward(spec) for spec in rewards]
+    takes = {}
+    for reward in rewards:
+        args = reward.arguments
+        if any(a.kind == a.VAR_KEYWORD for a in args):
+            return  # takes anything
+        takes[reward.name] = [a.name for a in args if a.kind != a.VAR_POSITIONAL]
+    for key, value in params.items():
+        if key in defaults and defaults[key] == value:
+            continue
+        if any(key in names for names in takes.values()):
+            continue
+        parameters = {r.name: [a.name for a in r.arguments if a.default is not inspect.Parameter.empty]
+                      for r in rewards}
+        said = "; ".join(f"{name} takes {', '.join(p) or 'none'}" for name, p in parameters.items())
+        near = difflib.get_close_matches(key, sorted({p for ps in parameters.values() for p in ps}), n=1)
+        hint = f"no reward of this run takes it{f' (did you mean {near[0]}?)' if near else ''}; {said}"
+        raise KeyMessageError(f"reward_params.{key}", value, hint, f"reward_params.{key}: {hint}")
+
+
 def build(cls, section, key: str, **extra):
-    """``cls(**section)`` with the section's keys checked against the dataclass's fields."""
-    if section is None or (not OmegaConf.is_config(section) and not isinstance(section, dict)):
-        raise ConfigError(key, section, f"a mapping of {cls.__name__} parameters")
-    values = OmegaConf.to_container(section, resolve=True) if isinstance(section, DictConfig) else dict(section)
+    """``cls(**section)``: the section's keys were checked against the schema when composing."""
+    values = OmegaConf.to_container(section, resolve=True) if OmegaConf.is_config(section) else dict(section)
     values.update(extra)
-    names = {f.name for f in dataclasses.fields(cls) if f.init}
-    for name in values:
-        if name not in names:
-            raise ConfigError(f"{key}.{name}", values[name], f"a key of {key}: {', '.join(sorted(names))}")
-    values = {k: tuple(v) if isinstance(v, list) else v for k, v in values.items()}
-    try:
-        return cls(**values)
-    except (TypeError, ValueError, IndexError) as exc:  # a value of the wrong type or length deep inside
-        if isinstance(exc, ConfigError):
-            raise
-        raise ConfigError(key, "...", f"valid {cls.__name__} arguments: {type(exc).__name__}: {exc}") from None
+    return cls(**_tuples(values))
 
 
 def build_node(cfg):
+    """The node of ``cfg.node``: the library class of its schema (``node=body`` or ``node=buoy``)."""
+    from replicate import schema
+
     section = OmegaConf.to_container(cfg.node, resolve=True)
     kind = section.pop("kind", None)
-    if kind not in NODES:
-        raise ConfigError("node.kind", kind, "one of " + ", ".join(NODES))
-    return build(NODES[kind], section, "node")
+    if kind not in schema.NODES:
+        raise ConfigError("node.kind", kind, "one of " + ", ".join(schema.NODES) + " (choose with node=NAME)")
+    config_cls, cls = schema.NODES[kind]
+    if OmegaConf.get_type(cfg.node) not in (config_cls, dict):
+        raise ConfigError("node.kind", kind, f"the kind of the chosen node (choose the node with node={kind})")
+    return build(cls, section, "node")
 
 
-def run(cfg: DictConfig) -> list[Path]:
-    """Run the experiment named by ``cfg.experiment`` and write its artefacts."""
-    import matplotlib
+@dataclasses.dataclass
+class Job:
+    """Everything a run needs, validated: what :func:`validate` builds from a config."""
 
-    if not _interactive():
-        matplotlib.use("Agg")  # figures are written to files, never shown
+    name: str
+    experiment: object
+    node: object
+    agent: object
+    rewards: list
+    reward_params: dict
+    options: dict
+    seed: int
+    n_seeds: int
+    fix_environment: bool
+    show_progress: bool
+    results_dir: Path
+    figures_dir: Path
+    sweep: bool
+    skip_completed: bool
+    resolved: dict
+    comparable: dict
+
+
+def validate(cfg: DictConfig) -> Job:
+    """Build the node, agent, rewards and options of ``cfg``; raise ConfigError on bad input."""
+    from replicate import schema
+
+    check_keys(cfg)
     experiments = _experiments()
     name = cfg.get("experiment")
     if name not in experiments:
@@ -107,49 +326,75 @@ def run(cfg: DictConfig) -> list[Path]:
         rewards = [rewards]
     check_rewards_fit_node(rewards, cfg.node.kind)
     reward_params = _container(cfg.get("reward_params"), {})
-    options = _container(cfg.get("options"), {})
-    if not isinstance(reward_params, dict) or not isinstance(options, dict):
-        raise ConfigError("reward_params" if not isinstance(reward_params, dict) else "options",
-                          reward_params if not isinstance(reward_params, dict) else options, "a mapping of keys to values")
-    fix_environment = _flag(cfg, "fix_environment", False)
-    show_progress = _flag(cfg, "progress", sys.stderr.isatty())
+    check_reward_params(rewards, reward_params)
+    options_type = OmegaConf.get_type(cfg, "options") if "options" in cfg else None
+    wanted = schema.OPTIONS.get(name, schema.NoOptions)
+    if options_type is not wanted and not (options_type in (dict, None) and not cfg.get("options")):
+        raise ConfigError("options", _container(cfg.get("options"), {}), f"the options of {name} "
+                          f"(conf/exp/{name}.yaml chooses them: override /options: {name})")
+    options = _tuples(_container(cfg.get("options"), {}))
     results_dir, figures_dir, sweep = output_dirs(cfg, name)
     resolved = OmegaConf.to_container(cfg, resolve=True)
-    comparable = {k: v for k, v in resolved.items() if k not in VOLATILE_KEYS}
-    environment = outputs.environment_metadata()
-    if _flag(cfg, "skip_completed", sweep) and is_complete(results_dir, comparable, environment):
-        print(f"{name}: already complete in {results_dir}/ (same config and code), skipped; rerun with skip_completed=false")
-        return []
+    return Job(name=name, experiment=experiments[name], node=node, agent=agent, rewards=rewards,
+               reward_params=reward_params, options=options, seed=seed, n_seeds=n_seeds,
+               fix_environment=_flag(cfg, "fix_environment", False),
+               show_progress=_flag(cfg, "progress", sys.stderr.isatty()), results_dir=results_dir,
+               figures_dir=figures_dir, sweep=sweep, skip_completed=_flag(cfg, "skip_completed", sweep),
+               resolved=resolved, comparable={k: v for k, v in resolved.items() if k not in VOLATILE_KEYS})
 
+
+# --- resume check, run, write -------------------------------------------------------------------
+def already_done(job: Job, environment: dict) -> bool:
+    """Whether the job may be skipped: asked to skip completed runs, and its folder holds one."""
+    return job.skip_completed and is_complete(job.results_dir, job.comparable, environment)
+
+
+def execute(job: Job):
+    """Run the job's experiment; returns (its ExperimentResult, compute seconds)."""
     start = time.perf_counter()
-    try:
-        with progress.enabled(show_progress):
-            result = experiments[name](node, agent, rewards, reward_params, seed, n_seeds,
-                                       fix_environment=fix_environment, **options)
-    except TypeError as exc:
-        if "unexpected keyword" in str(exc):
-            raise ConfigError("options", options, f"the options of {name} ({exc})") from None
-        raise
-    elapsed = time.perf_counter() - start
+    with progress.enabled(job.show_progress):
+        result = job.experiment(job.node, job.agent, job.rewards, job.reward_params, job.seed, job.n_seeds,
+                                fix_environment=job.fix_environment, **job.options)
+    return result, time.perf_counter() - start
 
+
+def write(job: Job, result, elapsed: float, environment: dict) -> list[Path]:
+    """Write the job's tables, texts, metadata and figures, each folder replaced whole."""
     files = {f"{stem}.csv": table.to_csv(index=False, float_format="%.6g") for stem, table in result.tables.items()}
     files.update(result.texts)
     files["metadata.json"] = outputs.dumps_json({
-        "experiment": name,
-        "config": resolved,
-        "seeds": {"seed": seed, "n_seeds": n_seeds, "fix_environment": fix_environment,
+        "experiment": job.name,
+        "config": job.resolved,
+        "seeds": {"seed": job.seed, "n_seeds": job.n_seeds, "fix_environment": job.fix_environment,
                   "scheme": "run i, stream k (0 environment, 1 exploration): SeedSequence(seed, spawn_key=(i, k))"},
         "command": outputs.argv(),
         "compute_seconds": round(elapsed, 3),
         "environment": environment,
-        "comparable_config": comparable,
+        "comparable_config": job.comparable,
         "summary": result.summary,
     })
-    figures = {figures_dir / f"{fig_name}.png": outputs.figure_png(fig) for fig_name, fig in result.figures.items()}
-    written = outputs.write_experiment(results_dir, files, figures)
-    print(f"{name}: {n_seeds} seeds in {elapsed:.1f} s -> {results_dir}/" +
+    figures = {job.figures_dir / f"{fig_name}.png": outputs.figure_png(fig) for fig_name, fig in result.figures.items()}
+    written = outputs.write_experiment(job.results_dir, files, figures)
+    print(f"{job.name}: {job.n_seeds} seeds in {elapsed:.1f} s -> {job.results_dir}/" +
           "".join(f", {p}" for p in figures))
     return written
+
+
+def run(cfg: DictConfig) -> list[Path]:
+    """Run the experiment named by ``cfg.experiment`` and write its artefacts: validate, check
+    whether it is already done, run, write."""
+    import matplotlib
+
+    if not _interactive():
+        matplotlib.use("Agg")  # figures are written to files, never shown
+    job = validate(cfg)
+    environment = outputs.environment_metadata()
+    if already_done(job, environment):
+        print(f"{job.name}: already complete in {job.results_dir}/ (same config and code), skipped; "
+              "rerun with skip_completed=false")
+        return []
+    result, elapsed = execute(job)
+    return write(job, result, elapsed, environment)
 
 
 #: Keys that do not change an experiment's numbers, ignored when recognising a completed run.
@@ -214,47 +459,66 @@ def report_errors(fn, *args):
         sys.exit(2)
 
 
-def main() -> None:
+def precheck(argv) -> None:
+    """Compose every job of the command line ``argv`` before Hydra runs it, so that a Hydra-level
+    failure ends in one line and exit code 2 (Hydra itself prints several lines and exits 1).
+
+    ``--help``, ``--cfg`` and multirun (``-m``, every job of the sweep) are checked the same way;
+    a run that names its own config (``--config-dir``, ``--config-name``) is left to Hydra.
+    """
+    from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
+    from hydra._internal.utils import get_args_parser
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+    from hydra.errors import HydraException
+
+    args = get_args_parser().parse_args(argv)
+    if args.shell_completion or args.config_path or args.config_dir or args.config_name or args.experimental_rerun:
+        return
+    jobs = [args.overrides]
+    if args.multirun:
+        try:
+            parsed = OverridesParser.create().parse_overrides(args.overrides)
+        except HydraException as exc:
+            raise explain(exc, args.overrides) from None
+        jobs = [job for batch in BasicSweeper.split_arguments(parsed, None) for job in batch]
+    for job in jobs:
+        compose_overrides(job)
+
+
+def main(argv=None) -> None:
+    """``python -m replicate [overrides]``: check the overrides, then let Hydra run them."""
     import hydra
+
+    argv = list(sys.argv[1:] if argv is None else argv)
+    report_errors(precheck, argv)
+    register_configs()
 
     @hydra.main(config_path=CONFIG_PATH, config_name="config", version_base="1.3")
     def _main(cfg: DictConfig) -> None:
         report_errors(run, cfg)
 
-    _main()
-
-
-def compose_experiment(name: str, overrides=()) -> DictConfig:
-    """The composed config of ``+exp=name`` with ``overrides``, as the command line builds it.
-
-    For notebooks and scripts: ``run(compose_experiment("fig3", ["n_seeds=30"]))`` does what
-    ``python -m replicate +exp=fig3 n_seeds=30`` does.
-    """
-    from hydra import compose, initialize_config_module
-
-    with initialize_config_module("replicate.conf", version_base="1.3"):
-        return compose("config", overrides=[f"+exp={name}", *overrides])
+    saved = sys.argv
+    sys.argv = [saved[0] if saved else "replicate", *argv]
+    try:
+        _main()
+    finally:
+        sys.argv = saved
 
 
 def main_all(argv=None) -> None:
     """Run every experiment (``python -m replicate.all [overrides ...]``)."""
-    from hydra.errors import HydraException
-    from omegaconf.errors import OmegaConfBaseException
-
     import importlib.util
 
     overrides = list(sys.argv[1:] if argv is None else argv)
+    cfg = None
     for name in ORDER:
         if name in NEEDS and importlib.util.find_spec(NEEDS[name][0]) is None:
             print(f"{name}: skipped, it needs the optional extra [{NEEDS[name][1]}] (see README)")
             continue
-        try:
-            cfg = compose_experiment(name, overrides)
-        except (HydraException, OmegaConfBaseException) as exc:
-            print(f"error: {exc}", file=sys.stderr)
-            sys.exit(2)
+        cfg = report_errors(compose_experiment, name, overrides)
         report_errors(run, cfg)
     from replicate import report
 
-    if Path("paper/README.md").exists() and Path(str(cfg.paths.results)).resolve() == Path("data/results").resolve():
+    if cfg is not None and Path("paper/README.md").exists() and \
+            Path(str(cfg.paths.results)).resolve() == Path("data/results").resolve():
         report.main(["paper/README.md", "data/results"])

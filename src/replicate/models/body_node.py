@@ -15,59 +15,80 @@ harvest (0.183 mA) is below every action's current, so the battery can never rec
 
 from __future__ import annotations
 
+import functools
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
+from typing import Tuple
 
 import numpy as np
 
 from replicate import seeding
 from replicate.errors import ConfigError, check_in_range, check_int, check_positive
 from replicate.models.battery import Battery
+from replicate.params import param
 
 ACTIVITIES = ("relax", "walk", "run")
 
 
 @dataclass(frozen=True)
 class BodyNode:
-    """Parameters of the body sensor node; every field has its source in the report.
+    """Parameters of the body sensor node.
 
-    Args:
-        capacity_mah: battery capacity (paper: 100 mAh).
-        voltage_v: battery voltage converting harvested uW to mA (assumption: 3.7 V LiPo).
-        initial_soc: state of charge at deployment (assumption: full).
-        action_current_ma: average current of actions 1-5 (paper, Table "Set of actions").
-        action_period_min: measurement period Ps of actions 1-5 (paper).
-        action_clock_mhz: processor clock Fp of actions 1-5 (paper; informative only).
-        harvest_power_uw: harvested power for relax, walk, run (paper, after Gorlatova 2014).
-        activity_probabilities: probability of relax, walk, run for each new activity
-            (assumption: uniform).
-        activity_period_min: a new activity every 30 min (paper).
-        decision_period_min: the agent acts every 20 min (paper).
-        days: deployment length (paper: one week).
-        fm_thresholds_hz: Fm thresholds between relax/walk and walk/run (paper: 1 and 2 Hz).
-        fm_relax_range_hz: Fm of relaxing, drawn uniformly in this range (assumption).
-        fm_walk_hz: mean and std of walking Fm (MacDougall & Moore 2005: 1.9 +/- 0.1 Hz at 1.4 m/s).
-        fm_run_hz: mean and std of running Fm (about 2.5 Hz; the std is an assumption).
-        fm_max_hz: Fm that normalises to 1 in N(Fm) = min(Fm / fm_max_hz, 1) (assumption).
+    Each field's meaning, unit and source (the paper, a primary source or an assumption and
+    its reason) is in its metadata, written once; ``docs/config.md`` and the report's
+    parameter table are generated from it (:func:`replicate.params.parameters`).
     """
 
-    capacity_mah: float = 100.0
-    voltage_v: float = 3.7
-    initial_soc: float = 1.0
-    action_current_ma: tuple = (0.6278, 0.4873, 0.2292, 0.2044, 0.1926)
-    action_period_min: tuple = (1.0, 1.0, 5.0, 20.0, 60.0)
-    action_clock_mhz: tuple = (32.0, 4.0, 4.0, 4.0, 1.0)
-    harvest_power_uw: tuple = (2.4, 180.3, 678.3)
-    activity_probabilities: tuple = (1 / 3, 1 / 3, 1 / 3)
-    activity_period_min: int = 30
-    decision_period_min: int = 20
-    days: float = 7.0
-    fm_thresholds_hz: tuple = (1.0, 2.0)
-    fm_relax_range_hz: tuple = (0.1, 1.0)
-    fm_walk_hz: tuple = (1.9, 0.1)
-    fm_run_hz: tuple = (2.5, 0.15)
-    fm_max_hz: float = 3.0
-    battery: Battery = field(init=False, repr=False, compare=False)
+    capacity_mah: float = param(100.0, unit="mAh", doc="battery capacity B_max",
+                                source="paper, Section \"Energy management of a body sensor node\" (100 mAh)")
+    voltage_v: float = param(3.7, unit="V", doc="battery voltage converting harvested power to current",
+                             source="assumption: a 100 mAh cell of this kind is a 3.7 V LiPo (the paper gives "
+                                    "none); at 3.7 V the running harvest (0.183 mA) is below every action's "
+                                    "current, so the battery never recharges")
+    initial_soc: float = param(1.0, unit="1", doc="state of charge at deployment",
+                               source="assumption: deployed full")
+    action_current_ma: Tuple[float, ...] = param((0.6278, 0.4873, 0.2292, 0.2044, 0.1926), unit="mA",
+                                                 doc="average current of actions 1-5",
+                                                 source="paper, Table \"Set of actions\"")
+    action_period_min: Tuple[float, ...] = param((1.0, 1.0, 5.0, 20.0, 60.0), unit="min",
+                                                 doc="measurement period Ps of actions 1-5",
+                                                 source="paper, Table \"Set of actions\"")
+    action_clock_mhz: Tuple[float, ...] = param((32.0, 4.0, 4.0, 4.0, 1.0), unit="MHz",
+                                                doc="processor clock Fp of actions 1-5 (informative only)",
+                                                source="paper, Table \"Set of actions\"")
+    harvest_power_uw: Tuple[float, ...] = param((2.4, 180.3, 678.3), unit="uW",
+                                                doc="harvested power while relaxing, walking, running",
+                                                source="paper, after Gorlatova et al. 2014 (\"Movers and Shakers\")")
+    activity_probabilities: Tuple[float, ...] = param((1 / 3, 1 / 3, 1 / 3), unit="1",
+                                                      doc="probability of relax, walk, run for each new activity",
+                                                      source="assumption: uniform (the paper gives no schedule)")
+    activity_period_min: int = param(30, unit="min", doc="a new activity every activity_period_min",
+                                     source="paper: a new activity every 30 min")
+    decision_period_min: int = param(20, unit="min", doc="the agent acts every decision_period_min",
+                                     source="paper: an action every 20 min")
+    days: float = param(7.0, unit="d", doc="deployment length", source="paper: a week-long deployment")
+    fm_thresholds_hz: Tuple[float, ...] = param((1.0, 2.0), unit="Hz",
+                                                doc="Fm thresholds relax/walk and walk/run",
+                                                source="paper: relax if Fm <= 1 Hz, walk if 1 < Fm <= 2 Hz, "
+                                                       "run if Fm > 2 Hz")
+    fm_relax_range_hz: Tuple[float, ...] = param((0.1, 1.0), unit="Hz",
+                                                 doc="Fm while relaxing, drawn uniformly in this range",
+                                                 source="assumption: uniform below the paper's 1 Hz threshold "
+                                                        "(no source gives a distribution)")
+    fm_walk_hz: Tuple[float, ...] = param((1.9, 0.1), unit="Hz", doc="mean and std of walking Fm",
+                                          source="MacDougall & Moore 2005, J Appl Physiol: 1.9 +/- 0.1 Hz "
+                                                 "at 1.4 m/s")
+    fm_run_hz: Tuple[float, ...] = param((2.5, 0.15), unit="Hz", doc="mean and std of running Fm",
+                                         source="assumption: running cadence close to 2.5 Hz, above the "
+                                                "walking range of MacDougall & Moore 2005; the std "
+                                                "(0.15 Hz) likewise")
+    fm_max_hz: float = param(3.0, unit="Hz", doc="Fm that normalises to 1 in N(Fm) = min(Fm / fm_max_hz, 1)",
+                             source="assumption: the top of human step frequency")
+
+    @functools.cached_property
+    def battery(self) -> Battery:
+        """The battery model (capacity in mAh); not a field, so configs can be built on this class."""
+        return Battery(self.capacity_mah, self.initial_soc, "node.capacity_mah")
 
     def __post_init__(self):
         for key in ("fm_thresholds_hz", "fm_relax_range_hz", "fm_walk_hz", "fm_run_hz"):
@@ -79,7 +100,7 @@ class BodyNode:
             value = getattr(self, key)
             if not (isinstance(value, (list, tuple)) and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)):
                 raise ConfigError(f"node.{key}", value, "a list of numbers")
-        object.__setattr__(self, "battery", Battery(self.capacity_mah, self.initial_soc, "node.capacity_mah"))
+        self.battery  # validates the capacity and initial state of charge
         check_positive("node.voltage_v", self.voltage_v)
         check_positive("node.days", self.days)
         check_positive("node.fm_max_hz", self.fm_max_hz)

@@ -15,7 +15,9 @@ the default 8 bins put bin edges on R6's bands at 25, 50 and 75 %.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import functools
+from dataclasses import dataclass
+from typing import Optional, Tuple
 
 import numpy as np
 
@@ -23,75 +25,87 @@ from replicate import seeding
 from replicate.errors import ConfigError, check_in_range, check_int, check_positive
 from replicate.models import solar
 from replicate.models.battery import Battery
+from replicate.params import param
 
 
 @dataclass(frozen=True)
 class Buoy:
-    """Parameters of the buoy; each has its source in the report's parameter table.
+    """Parameters of the buoy.
 
-    Args:
-        capacity_ah: battery capacity (paper: 5.2 Ah; 3.2 Ah in the second experiment).
-        voltage_v: nominal battery voltage (assumption: 3S Li-ion, 11.1 V).
-        initial_soc: state of charge at deployment (assumption: full).
-        frequencies_per_h: measurement frequency of each action, per hour (assumption: 2 to 55
-            in roughly geometric steps; 55/h at 65 s each keeps the sensors on 99 % of the time).
-        measurement_s: sensors and MCU on per measurement (assumption: 5 s barometer start-up,
-            61302V manual, plus a 60 s averaging window).
-        anemometer_w: Gill WindMaster, 55 mA at 12 V (manual 1561-PS-0001; HS: assumption).
-        barometer_w: R.M. Young 61302L, 7 mA at 12 V (manual).
-        mcu_w: Cortex-M4 running, 40 mA at 3.3 V (STM32F4-class datasheet, lower end).
-        radio_w: CC1000 transmitting, 26.7 mA at 3 V, +10 dBm (datasheet).
-        radio_tx_s: radio on per measurement (assumption: 1 s to wake, send and acknowledge).
-        sleep_w: everything asleep: MCU standby and radio sleep, a few uA (datasheets).
-        beacon_w: beacon power while dark: 1.7 W at 12.5 % duty (500 ms per 4 s, paper).
-        decision_period_min: an action every 30 min (paper).
-        days: deployment length (paper: 21 days; 24 for Figure 8).
-        n_battery_bins: state-of-charge bins of the state (assumption).
-        latitude_deg, longitude_deg: Lorient (paper: "near Lorient").
-        start_date: first day of the window (assumption: autumn, 1 October; see the report).
-        mounting: panel mounting, a key of :data:`replicate.models.solar.MOUNTINGS`
-            (assumption: ``vertical_opposed``, two vertical panels back-to-back on the mast).
-        panel_peak_w: each panel's peak power (paper: 2 x 10 W).
-        derate: harvest derate (facts sheet: 0.75).
-        albedo: sea albedo (Payne 1972: about 0.08).
-        cloud_concentration: kappa of the daily sunshine-fraction Beta law (assumption: 2).
-        cloud_ar1: day-to-day persistence of cloudiness (facts sheet: about 0.4).
-        beacon_elevation_deg: the beacon is on while the sun is below this elevation (0).
-        cache_dir: where the clear-sky trace is cached (None: not cached).
+    Each field's meaning, unit and source (the paper, a datasheet, climate normals or an
+    assumption and its reason) is in its metadata, written once; ``docs/config.md`` and the
+    report's parameter table are generated from it (:func:`replicate.params.parameters`).
     """
 
-    capacity_ah: float = 5.2
-    voltage_v: float = 11.1
-    initial_soc: float = 1.0
-    frequencies_per_h: tuple = (2.0, 5.0, 10.0, 24.0, 55.0)
-    measurement_s: float = 65.0
-    anemometer_w: float = 0.66
-    barometer_w: float = 0.084
-    mcu_w: float = 0.132
-    radio_w: float = 0.080
-    radio_tx_s: float = 1.0
-    sleep_w: float = 2.0e-5
-    beacon_w: float = 0.2125
-    decision_period_min: int = 30
-    days: int = 21
-    n_battery_bins: int = 8
-    latitude_deg: float = 47.75
-    longitude_deg: float = -3.37
-    start_date: str = "2021-10-01"
-    mounting: str = "vertical_opposed"
-    panel_peak_w: float = 10.0
-    derate: float = 0.75
-    albedo: float = 0.08
-    cloud_concentration: float = 2.0
-    cloud_ar1: float = 0.4
-    beacon_elevation_deg: float = 0.0
-    cache_dir: str | None = None
-    battery: Battery = field(init=False, repr=False, compare=False)
+    capacity_ah: float = param(5.2, unit="Ah", doc="battery capacity",
+                               source="paper: 5200 mAh; 3.2 Ah in the second experiment")
+    voltage_v: float = param(11.1, unit="V", doc="nominal battery voltage",
+                             source="assumption: 3S Li-ion (2 x 2600 mAh or 1 x 3200 mAh cells in series "
+                                    "give the paper's two capacities)")
+    initial_soc: float = param(1.0, unit="1", doc="state of charge at deployment",
+                               source="assumption: deployed full")
+    frequencies_per_h: Tuple[float, ...] = param((2.0, 5.0, 10.0, 24.0, 55.0), unit="1/h",
+                                                 doc="measurement frequency of each action",
+                                                 source="assumption: 2 to 55 per hour in roughly geometric "
+                                                        "steps (the paper gives none); 55/h at 65 s each keeps "
+                                                        "the sensors on 99 % of the time")
+    measurement_s: float = param(65.0, unit="s", doc="sensors and MCU on per measurement",
+                                 source="assumption: 5 s barometer start-up (R.M. Young 61302V manual, same "
+                                        "family as the 61302L) plus a 60 s averaging window")
+    anemometer_w: float = param(0.66, unit="W", doc="anemometer power while measuring",
+                                source="Gill WindMaster manual 1561-PS-0001: 55 mA at 12 V; the HS model's "
+                                       "power is not published (assumption: the same)")
+    barometer_w: float = param(0.084, unit="W", doc="barometric sensor power while measuring",
+                               source="R.M. Young 61302L manual: 7 mA at 12 V")
+    mcu_w: float = param(0.132, unit="W", doc="MCU power while measuring",
+                         source="STM32F4-class Cortex-M4 datasheet: about 40 mA running at 3.3 V (lower end)")
+    radio_w: float = param(0.080, unit="W", doc="radio power while transmitting",
+                           source="CC1000 datasheet: TX 26.7 mA at 3 V, +10 dBm")
+    radio_tx_s: float = param(1.0, unit="s", doc="radio on per measurement",
+                              source="assumption: 1 s to wake, send and acknowledge")
+    sleep_w: float = param(2.0e-5, unit="W", doc="power with everything asleep",
+                           source="STM32F4 and CC1000 datasheets: MCU standby and radio sleep, a few uA")
+    beacon_w: float = param(0.2125, unit="W", doc="mean beacon power while dark",
+                            source="paper: flashes 500 ms every 4 s (12.5 % duty); assumption: 1.7 W while "
+                                   "lit, the power of a typical small marine LED beacon at 12 V (the paper "
+                                   "names no model)")
+    decision_period_min: int = param(30, unit="min", doc="the agent acts every decision_period_min",
+                                     source="paper: a new action every 30 min")
+    days: int = param(21, unit="d", doc="deployment length", source="paper: 21 days (24 for Figure 8)")
+    n_battery_bins: int = param(8, unit="", doc="state-of-charge bins of the state",
+                                source="assumption: 12.5 % bins put edges on R6's bands (25/50/75 %); the "
+                                       "paper gives no discretisation")
+    latitude_deg: float = param(47.75, unit="deg", doc="latitude", source="paper: \"near Lorient\"")
+    longitude_deg: float = param(-3.37, unit="deg", doc="longitude", source="paper: \"near Lorient\"")
+    start_date: str = param("2021-10-01", doc="first day of the window (UTC)",
+                            source="assumption: autumn, when the highest load exceeds the harvest (the "
+                                   "paper gives no date)")
+    mounting: str = param("vertical_opposed", doc="panel mounting, a key of replicate.models.solar.MOUNTINGS",
+                          source="assumption: two vertical panels back-to-back (east/west) on the mast")
+    panel_peak_w: float = param(10.0, unit="W", doc="peak power of each of the two panels",
+                                source="paper: 2 x 10 W")
+    derate: float = param(0.75, unit="1", doc="harvest derate: charge controller, temperature, soiling, mismatch",
+                          source="assumption: a typical small-PV system derate")
+    albedo: float = param(0.08, unit="1", doc="sea-surface albedo", source="Payne 1972 (J Atmos Sci): about 0.08")
+    cloud_concentration: float = param(2.0, unit="", doc="kappa of the daily sunshine-fraction Beta law",
+                                       source="assumption: a broad spread of daily sunshine fractions")
+    cloud_ar1: float = param(0.4, unit="", doc="day-to-day AR(1) persistence of cloudiness",
+                             source="assumption: persistence of cloudiness from day to day is real; "
+                                    "an AR(1) coefficient near 0.4 is a fair guess")
+    beacon_elevation_deg: float = param(0.0, unit="deg", doc="the beacon is on while the sun is below this",
+                                        source="paper: the beacon flashes when brightness is low; "
+                                               "assumption: below the horizon")
+    cache_dir: Optional[str] = param(None, doc="where the clear-sky trace is cached (null: not cached)")
+
+    @functools.cached_property
+    def battery(self) -> Battery:
+        """The battery model (capacity in Wh); not a field, so configs can be built on this class."""
+        return Battery(self.capacity_wh, self.initial_soc, "node.capacity_ah")
 
     def __post_init__(self):
         check_positive("node.capacity_ah", self.capacity_ah)
         check_positive("node.voltage_v", self.voltage_v)
-        object.__setattr__(self, "battery", Battery(self.capacity_wh, self.initial_soc, "node.capacity_ah"))
+        self.battery  # validates the capacity and initial state of charge
         f = self.frequencies_per_h
         if (not isinstance(f, (list, tuple)) or not 2 <= len(f) <= 12
                 or any(not isinstance(x, (int, float)) or isinstance(x, bool) or x <= 0 for x in f)
