@@ -8,8 +8,6 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
-from hydra import compose, initialize_config_module
-
 from replicate import cli
 from replicate.errors import ConfigError, RewardError
 
@@ -18,8 +16,7 @@ EXPERIMENTS = sorted(p.name[:-5] for p in resources.files("replicate.conf").join
 
 
 def compose_exp(name, *overrides):
-    with initialize_config_module("replicate.conf", version_base="1.3"):
-        return compose("config", overrides=[f"+exp={name}", *overrides])
+    return cli.compose_experiment(name, overrides)
 
 
 def run_cli(*args, cwd):
@@ -98,9 +95,8 @@ def test_unknown_experiment_lists_the_known_ones(tmp_path):
 ])
 def test_bad_config_values_name_the_key_and_write_nothing(tmp_path, monkeypatch, exp, overrides, key):
     monkeypatch.chdir(tmp_path)
-    cfg = compose_exp(exp, *overrides)
-    with pytest.raises(ConfigError) as err:
-        cli.run(cfg)
+    with pytest.raises(ConfigError) as err:  # wrong types and unknown keys already when composing
+        cli.run(compose_exp(exp, *overrides))
     assert str(err.value).startswith(key)
     assert list(Path(tmp_path).iterdir()) == []
 
@@ -197,3 +193,146 @@ def test_more_bad_input_gives_one_line_and_no_traceback(tmp_path, args, key):
     else:
         assert proc.returncode == 2 and key in proc.stderr, proc.stderr
         assert not (tmp_path / "data/results").exists()
+
+
+# --- typed configs: every Hydra-level mistake is one line and exit code 2 ------------------------
+def run_main(argv, capsys):
+    """``python -m replicate ARGV`` in this process: (exit code, stdout, stderr lines)."""
+    with pytest.raises(SystemExit) as exit_:
+        cli.main(argv)
+    out, err = capsys.readouterr()
+    return exit_.value.code, out, err.splitlines()
+
+
+@pytest.mark.parametrize("args, says", [
+    (["+exp=fig3", "+n_seed=5"], "n_seed: unknown key; did you mean n_seeds?"),
+    (["+exp=fig3", "n_seed=5"], "n_seed: unknown key; did you mean n_seeds?"),
+    (["+exp=fig3", "+reward_params.bta=0.9"], "reward_params.bta: no reward of this run takes it"),
+    (["+exp=nope"], "exp='nope' is invalid: allowed one of body_sensitivity, dqn, fig3"),
+    (["+exp=fig3", "agent=nope"], "agent='nope' is invalid: allowed one of qlearning"),
+    (["+exp=fig3", "+exp=fig4"], "exp='fig4' is invalid: allowed one exp per run"),
+    (["+exp=fig3", "node.capacity_mha=50"], "node.capacity_mha: unknown key; did you mean node.capacity_mah?"),
+    (["+exp=fig3", "+options.nonsense=1"], "options.nonsense: unknown key; this experiment takes no options"),
+    (["+exp=table5", "+options.beta_swep=[0.5]"], "options.beta_swep: unknown key; did you mean options.beta_sweep?"),
+    (["+exp=dqn", "options.dqn.learning_rat=0.1"], "did you mean options.dqn.learning_rate?"),
+    (["+exp=fig3", "node=boat"], "node='boat' is invalid: allowed one of body, buoy"),
+    (["+exp=fig3", "seed=abc"], "seed='abc' is invalid: allowed an integer"),
+    (["+exp=fig3", "node.days=long"], "node.days='long' is invalid: allowed a number"),
+    (["+exp=fig4", "node.days=2.5"], "node.days='2.5' is invalid: allowed an integer"),
+    (["+exp=table5", "options.beta_sweep=[a]"], "options.beta_sweep='[a]' is invalid: allowed a list of numbers"),
+    (["+exp=fig3", "n_seeds=[1"], "override='n_seeds=[1' is invalid"),
+    (["-m", "+exp=fig3", "seed=0,x"], "seed='x' is invalid: allowed an integer"),
+    (["+exp=fig3", "+n_seed=5", "--cfg", "job"], "n_seed: unknown key"),
+    (["+exp=fig3", "--cfg", "job", "+n_seed=5"], "unrecognized arguments: +n_seed=5"),
+])
+def test_a_hydra_level_mistake_is_one_line_naming_the_key_and_what_is_allowed(tmp_path, monkeypatch, capsys, args,
+                                                                                says):
+    monkeypatch.chdir(tmp_path)
+    code, out, err = run_main(args, capsys)
+    assert code == 2
+    assert len(err) == 1 and says in err[0], err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_the_typo_cases_fail_the_same_through_a_real_command_line(tmp_path):
+    for args, says in ((["+exp=fig3", "+n_seed=5"], "did you mean n_seeds?"),
+                       (["+exp=fig3", "+reward_params.bta=0.9"], "R1 takes beta, delta_b_reading"),
+                       (["+exp=nope"], "table5")):
+        proc = run_cli(*args, cwd=tmp_path)
+        assert proc.returncode == 2, proc.stderr
+        assert proc.stderr.count("\n") == 1 and says in proc.stderr, proc.stderr
+        assert list(tmp_path.iterdir()) == []
+
+
+def test_the_unknown_reward_parameter_names_each_rewards_parameters(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(ConfigError) as err:
+        cli.run(compose_exp("fig3", "+reward_params.bta=0.9"))
+    assert str(err.value) == ("reward_params.bta: no reward of this run takes it (did you mean beta?); R1 takes "
+                              "beta, delta_b_reading; R2 takes beta; R3 takes delta_b_reading; R4 takes none; "
+                              "R5 takes r5_reading, delta_b_reading")
+
+
+def test_default_reward_params_are_never_refused_and_a_changed_one_must_be_taken():
+    for name in EXPERIMENTS:  # every run carries the paper's beta, readings and rho by default
+        cli.check_reward_params(compose_exp(name).rewards, dict(compose_exp(name).reward_params))
+    cli.check_reward_params(["R6"], {"beta": 0.3, "rho": [1, 0.6, 0.3, 0]})  # defaults, even unused
+    with pytest.raises(ConfigError, match="reward_params.beta: no reward of this run takes it; R6 takes rho"):
+        cli.check_reward_params(["R6"], {"beta": 0.5})
+
+
+def test_a_students_reward_parameter_is_accepted_when_the_reward_takes_it(tmp_path, monkeypatch):
+    (tmp_path / "mine.py").write_text("def r8(perf, battery_after, my_weight=0.5):\n"
+                                      "    return my_weight * perf + (1 - my_weight) * battery_after\n"
+                                      "def open_reward(perf, **params):\n    return perf\n")
+    monkeypatch.chdir(tmp_path)
+    cli.check_reward_params(["R1", "mine.py:r8"], {"my_weight": 0.2})
+    cli.check_reward_params(["mine.py:open_reward"], {"anything": 1})  # **params takes every key
+    with pytest.raises(ConfigError, match="r8 takes my_weight"):
+        cli.check_reward_params(["mine.py:r8"], {"my_wieght": 0.2})
+
+
+def test_cfg_job_help_and_a_multirun_still_work(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    cli.main(["+exp=fig4", "node.days=3", "--cfg", "job"])
+    printed = capsys.readouterr().out
+    assert "capacity_ah: 5.2" in printed and "days: 3" in printed and "tolerance: 0.1" in printed
+    with pytest.raises(SystemExit) as exit_:
+        cli.main(["--help"])
+    assert exit_.value.code == 0 and "exp: body_sensitivity" in capsys.readouterr().out
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_the_node_and_agent_classes_are_the_schemas():
+    from omegaconf import OmegaConf
+
+    from replicate import schema
+    from replicate.agent import QLearning
+    from replicate.models.body_node import BodyNode
+    from replicate.models.buoy import Buoy
+
+    cfg = compose_exp("fig4")
+    assert issubclass(OmegaConf.get_type(cfg.node), Buoy) and OmegaConf.get_type(cfg.agent) is QLearning
+    assert OmegaConf.get_type(cfg.options) is schema.BuoyFigureOptions
+    assert OmegaConf.get_type(compose_exp("fig3").node) is schema.BodyNodeConfig
+    assert cli.build_node(compose_exp("fig3")) == BodyNode()
+    for cls in (BodyNode, Buoy, QLearning):
+        OmegaConf.structured(cls)  # battery is a property, not a field
+
+
+def test_every_parameter_has_a_unit_slot_and_a_primary_source_written_once():
+    from replicate import schema
+    from replicate.params import parameters
+
+    for part, cls, skip in schema.REPORT_PARTS:
+        for p in parameters(cls):
+            if p.name in skip:
+                continue
+            assert p.doc and p.source, (part, p.name)
+            assert "facts sheet" not in p.source and "modeling-facts" not in p.source, (part, p.name)
+    assert "assumption" in {p.name: p.source for p in parameters(schema.Buoy)}["beacon_w"]
+
+
+def test_the_report_parameter_table_comes_from_the_schemas():
+    from replicate import report, schema
+    from replicate.models.body_node import BodyNode
+
+    block = report.parameters_block()
+    assert block == schema.parameter_table()
+    assert "| body node | `capacity_mah` | `100.0` | mAh |" in block
+    assert block.count("\n") + 1 == 2 + sum(len(parameters_of(cls, skip)) for _, cls, skip in schema.REPORT_PARTS)
+    assert len(parameters_of(BodyNode, ())) == 16
+
+
+def parameters_of(cls, skip):
+    from replicate.params import parameters
+
+    return [p for p in parameters(cls) if p.name not in skip]
+
+
+def test_the_committed_config_reference_is_what_the_schemas_generate():
+    """docs/config.md is generated: rerun python -m replicate.schema docs/config.md after a change."""
+    from replicate import schema
+
+    root = Path(__file__).resolve().parents[1]
+    assert (root / "docs/config.md").read_text() == schema.config_reference()

@@ -471,7 +471,13 @@ def precheck(argv) -> None:
     from hydra.core.override_parser.overrides_parser import OverridesParser
     from hydra.errors import HydraException
 
-    args = get_args_parser().parse_args(argv)
+    parser = get_args_parser()
+
+    def refuse(message):  # argparse would print its usage over several lines
+        raise ConfigError("arguments", " ".join(argv), f"Hydra's command line ({message}; see --help)")
+
+    parser.error = refuse
+    args = parser.parse_args(argv)
     if args.shell_completion or args.config_path or args.config_dir or args.config_name or args.experimental_rerun:
         return
     jobs = [args.overrides]

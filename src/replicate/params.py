@@ -60,6 +60,9 @@ def format_value(value) -> str:
         return "[" + ", ".join(format_value(v) for v in value) + "]"
     if isinstance(value, bool) or value is None:
         return {True: "true", False: "false", None: "null"}[value]
+    if isinstance(value, dict):
+        return "{" + ", ".join(f"{k}: {format_value(v)}" for k, v in value.items()) + "}"
     if isinstance(value, float):
-        return f"{value:.6g}" if value == value else "nan"
+        text = f"{value:.6g}"
+        return text if any(c in text for c in ".ein") else text + ".0"  # 100.0 stays a float
     return str(value)

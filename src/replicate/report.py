@@ -1,12 +1,12 @@
-"""``python -m replicate.report``: regenerate the report's tables from ``data/results`` and ``conf``.
+"""``python -m replicate.report``: regenerate the report's tables from ``data/results`` and the schemas.
 
 The report, ``paper/README.md``, is prose around generated blocks delimited by
 ``<!-- BEGIN name -->`` and ``<!-- END name -->``; this command rewrites every block:
 
 * ``claims``: every claim of :mod:`replicate.claims`, our measurement with its CI, the
   status measured and the status recorded;
-* ``parameters``: every model parameter and hyper-parameter with its value and, from the
-  comment beside it in ``conf/``, its source or the assumption behind it;
+* ``parameters``: every model parameter and hyper-parameter with its value, unit and source
+  or the assumption behind it, from the field metadata of the schemas (:mod:`replicate.schema`);
 * ``table5``: Table 5 as measured, from ``data/results/table5/table5.md``.
 
 So the report's numbers cannot drift from the results: rerun the experiments, then this.
@@ -16,14 +16,10 @@ from __future__ import annotations
 
 import re
 import sys
-from importlib import resources
 from pathlib import Path
 
 from replicate.claims import evaluate, load_results
 
-CONF_FILES = (("body node", "node/body.yaml"), ("buoy", "node/buoy.yaml"), ("agent", "agent/qlearning.yaml"),
-              ("rewards", "config.yaml"))
-_LINE = re.compile(r"^(?P<indent>\s*)(?P<key>[A-Za-z_]\w*):\s*(?P<value>[^#]*?)\s*(?:#\s*(?P<note>.*))?$")
 
 
 def claims_block(results: dict) -> str:
@@ -39,23 +35,11 @@ def claims_block(results: dict) -> str:
 
 
 def parameters_block() -> str:
-    conf = resources.files("replicate.conf")
-    rows = ["| part | key | value | source or assumption |", "|---|---|---|---|"]
-    for part, name in CONF_FILES:
-        section = None
-        for line in conf.joinpath(name).read_text().splitlines():
-            m = _LINE.match(line)
-            if not m or line.lstrip().startswith("#"):
-                continue
-            if not m["value"]:
-                section = m["key"]
-                continue
-            if part == "rewards" and (section != "reward_params" or not m["indent"]):
-                continue
-            if m["key"] in ("kind", "cache_dir"):
-                continue
-            rows.append(f"| {part} | `{m['key']}` | `{m['value']}` | {m['note'] or ''} |")
-    return "\n".join(rows)
+    """Every model parameter and hyper-parameter with its default, unit and source, from the
+    schemas' field metadata (:func:`replicate.schema.parameter_table`)."""
+    from replicate.schema import parameter_table
+
+    return parameter_table()
 
 
 def table5_block(results_root: Path) -> str:
