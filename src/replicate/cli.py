@@ -68,6 +68,8 @@ def register_configs() -> None:
         return node
 
     cs = ConfigStore.instance()
+    if "replicate_schema.yaml" in cs.repo:
+        return
     cs.store(name="replicate_schema", node=editable(schema.Config))
     for name, (config_cls, _) in schema.NODES.items():
         cs.store(group="node", name=name, node=editable(config_cls))
@@ -95,7 +97,9 @@ def compose_overrides(overrides) -> DictConfig:
     try:
         with initialize_config_module(CONFIG_MODULE, version_base="1.3"):
             cfg = compose("config", overrides=overrides)
-    except (HydraException, OmegaConfBaseException) as exc:
+    except (HydraException, OmegaConfBaseException, ValueError) as exc:  # ValueError: Hydra's for group=null
+        if isinstance(exc, ConfigError):
+            raise
         raise explain(exc, overrides) from None
     check_keys(cfg)
     return cfg
@@ -154,7 +158,8 @@ def explain(exc, overrides) -> ConfigError:
     """A Hydra or OmegaConf composition error as a one-line ConfigError naming the key and what
     is allowed."""
     from hydra.errors import MissingConfigException, OverrideParseException
-    from omegaconf.errors import ConfigAttributeError, ConfigKeyError, ValidationError
+    from omegaconf.errors import (ConfigAttributeError, ConfigKeyError, InterpolationResolutionError,
+                                  MissingMandatoryValue, ValidationError)
 
     message = str(exc)
     cause = exc.__cause__ if exc.__cause__ is not None else exc
@@ -186,11 +191,22 @@ def explain(exc, overrides) -> ConfigError:
         key = cause.full_key
         valid = [f.name for f in dataclasses.fields(cause.object_type)] \
             if dataclasses.is_dataclass(cause.object_type) else []
+        if key.rpartition(".")[2] in valid:  # ~key on a key of the schema
+            return ConfigError(key, None, "a value: a key of the schema cannot be deleted (set it instead)")
         return unknown_key(key, _override_value(overrides, key), valid)
     if isinstance(cause, ValidationError) and getattr(cause, "full_key", None):
         element = bool(re.search(r"\[\d+\]$", cause.full_key))
         key = re.sub(r"\[\d+\]$", "", cause.full_key)
         return ConfigError(key, _override_value(overrides, key), _allowed_type(str(cause), element))
+    if isinstance(cause, MissingMandatoryValue):
+        return ConfigError(cause.full_key or "config", "???", "a value (this key has none: it was deleted or never set)")
+    if isinstance(cause, InterpolationResolutionError):
+        key = cause.full_key or "config"
+        return ConfigError(key, _override_value(overrides, key), "an interpolation of an existing key ("
+                           + str(cause).splitlines()[0] + ")")
+    if message.startswith("Config group override must be"):  # group=null
+        group = next((line.partition("=")[0] for line in overrides if line.endswith("=null")), "group")
+        return ConfigError(group, None, f"an option of {group}, not null (choose with {group}=NAME; see --help)")
     return ConfigError("overrides", " ".join(overrides), message.splitlines()[0] if message else type(exc).__name__)
 
 
@@ -309,7 +325,17 @@ class Job:
 
 
 def validate(cfg: DictConfig) -> Job:
-    """Build the node, agent, rewards and options of ``cfg``; raise ConfigError on bad input."""
+    """Build the node, agent, rewards and options of ``cfg``; raise ConfigError on bad input
+    (a missing value or a broken interpolation too, which OmegaConf finds only when read)."""
+    from omegaconf.errors import OmegaConfBaseException
+
+    try:
+        return _validate(cfg)
+    except OmegaConfBaseException as exc:
+        raise explain(exc, []) from None
+
+
+def _validate(cfg: DictConfig) -> Job:
     from replicate import schema
 
     check_keys(cfg)
