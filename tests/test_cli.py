@@ -336,3 +336,27 @@ def test_the_committed_config_reference_is_what_the_schemas_generate():
 
     root = Path(__file__).resolve().parents[1]
     assert (root / "docs/config.md").read_text() == schema.config_reference()
+
+
+def test_python_m_replicate_all_refuses_a_typo_before_running_anything(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(SystemExit) as exit_:
+        cli.main_all(["+n_seed=5"])
+    err = capsys.readouterr().err.splitlines()
+    assert exit_.value.code == 2 and len(err) == 1 and "did you mean n_seeds?" in err[0]
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_run_is_compose_validate_resume_check_run_write(tmp_path, monkeypatch):
+    """The steps of cli.run, callable one by one (notebooks call run(compose_experiment(...)))."""
+    from replicate import outputs
+
+    monkeypatch.chdir(tmp_path)
+    job = cli.validate(cli.compose_experiment("fig3", ["n_seeds=2", "node.days=1", "rewards=[R1,R3]"]))
+    assert job.name == "fig3" and job.node.days == 1 and job.rewards == ["R1", "R3"] and job.options == {}
+    environment = outputs.environment_metadata()
+    assert not cli.already_done(job, environment)
+    result, elapsed = cli.execute(job)
+    written = cli.write(job, result, elapsed, environment)
+    assert (tmp_path / "data/results/fig3/consumption.csv").exists() and written
+    assert cli.is_complete(job.results_dir, job.comparable, environment)

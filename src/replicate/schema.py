@@ -100,8 +100,10 @@ def default_reward_params() -> dict:
 
 
 # --- experiments' options ---------------------------------------------------------------------
-_TOLERANCE = dict(unit="1", doc="regret tolerance of the learning-time definition (replicate.learning)",
-                  source="assumption: a greedy policy within 10 % of the optimum's value has learned")
+_TOLERANCE = dict(unit="1", doc="regret tolerance of the learning-time definition (replicate.learning): "
+                  "learned once the normalised regret stays at or below it",
+                  source="assumption: the paper's learning time is read from its figures; 10 % of the worst "
+                         "policy's regret, with other tolerances in tolerance_sweep")
 
 
 @dataclass
@@ -145,9 +147,11 @@ class LearningTimeOptions:
 @dataclass
 class LearningTimeSensitivityOptions:
     start_dates: List[str] = param(default_factory=lambda: _listed(_default(buoy.run_sensitivity, "start_dates")),
-                                   doc="first days of the windows compared (one per season)")
+                                   doc="first days of the windows compared",
+                                   source="assumption: one window per season")
     mountings: List[str] = param(default_factory=lambda: _listed(_default(buoy.run_sensitivity, "mountings")),
-                                 doc="panel mountings compared (keys of replicate.models.solar.MOUNTINGS)")
+                                 doc="panel mountings compared (keys of replicate.models.solar.MOUNTINGS)",
+                                 source="assumption: flat, tilted and vertical panels, the mast's options")
     capacities_ah: List[float] = param(default_factory=lambda: _listed(_default(buoy.run_sensitivity,
                                                                                 "capacities_ah")),
                                        unit="Ah", doc="battery capacities compared", source="paper: 5.2 Ah and 3.2 Ah")
