@@ -281,10 +281,16 @@ def check_reward_params(rewards, params: dict) -> None:
 
 
 def build(cls, section, key: str, **extra):
-    """``cls(**section)``: the section's keys were checked against the schema when composing."""
+    """``cls(**section)``: the section's keys and types were checked against the schema when
+    composing; the class checks the values (ranges, lengths) itself."""
     values = OmegaConf.to_container(section, resolve=True) if OmegaConf.is_config(section) else dict(section)
     values.update(extra)
-    return cls(**_tuples(values))
+    try:
+        return cls(**_tuples(values))
+    except ConfigError:
+        raise
+    except (TypeError, ValueError, IndexError) as exc:  # a check the class lacks: still one line
+        raise ConfigError(key, "...", f"valid {cls.__name__} arguments: {type(exc).__name__}: {exc}") from None
 
 
 def build_node(cfg):
