@@ -18,7 +18,8 @@ PACKAGE = Path(__file__).resolve().parents[1] / "src" / "replicate"
 
 #: The command line and its entry points: the only modules that may import Hydra (or OmegaConf).
 #: A config-store module on the command line's side belongs here too.
-CLI_SIDE = {"replicate.cli", "replicate.all", "replicate.__main__"}
+#: The command line and its config schemas (omegaconf types); the library below knows neither.
+CLI_SIDE = {"replicate.cli", "replicate.all", "replicate.__main__", "replicate.schema"}
 HYDRA = ("hydra", "hydra_plugins", "omegaconf")
 
 
