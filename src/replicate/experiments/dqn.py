@@ -30,7 +30,7 @@ from replicate.models.buoy import Buoy
 from replicate.planning import estimate_model
 from replicate.stats import mean_ci
 
-#: ``options.dqn``'s keys and defaults, from :mod:`replicate.dqn_agent`.
+# DQN_DEFAULTS (the keys and defaults of ``options.dqn``) is re-exported from replicate.dqn_agent.
 __all__ = ["DQN_DEFAULTS", "METHODS", "run_dqn"]
 
 METHODS = ("dqn", "tabular")
@@ -82,6 +82,8 @@ def run_dqn(node: Buoy, agent, rewards, reward_params: dict, seed: int, n_seeds:
         dqn: DQN hyper-parameters overriding :data:`DQN_DEFAULTS`.
         tolerance: regret tolerance of the learning-time definition.
     """
+    from replicate.plots import plot_dqn_comparison
+
     if not isinstance(node, Buoy):
         raise ConfigError("node.kind", type(node).__name__, "buoy (the DQN baseline runs on the buoy)")
     arms = make_arms(rewards, reward_params)
@@ -112,8 +114,6 @@ def run_dqn(node: Buoy, agent, rewards, reward_params: dict, seed: int, n_seeds:
     summary = summarise(per_seed, seed)
     band = pd.concat([method_band(node, "dqn", soc_d, fs_d), method_band(node, "tabular", tab.soc, tab.fs)],
                      ignore_index=True)
-    from replicate.plots import plot_dqn_comparison
-
     fig = plot_dqn_comparison(band, summary, title=f"DQN vs tabular Q-learning, {arm.label}, {node.capacity_ah:g} Ah, "
                               f"{node.days} days from {node.start_date} ({n_seeds} seeds)").figure
     by = summary.set_index("method")
