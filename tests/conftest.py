@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import pytest
 
+from replicate import paper
 from replicate.agent import QLearning
 from replicate.experiments.body import run_fig3, run_table5
 from replicate.experiments.buoy import run_buoy_figure, run_learning_time
@@ -15,19 +16,19 @@ BODY_SEEDS = 1000
 #: Seeds of the buoy claims: the experiments' own 100.
 BUOY_SEEDS = 100
 PAPER_REWARDS = ["R1", "R2", "R3", "R4", "R5"]
-RHO = {"rho": [1.0, 0.6, 0.3, 0.0]}
+RHO = {"rho": list(paper.RHO)}
 BUOY_FIGURES = {"fig4": ("R6", 5.2, 21), "fig5": ("R6", 3.2, 21), "fig6": ("R7", 5.2, 21), "fig7": ("R7", 3.2, 21),
                 "fig8": ("R7", 3.2, 24)}
 
 
 @pytest.fixture(scope="session")
 def fig3():
-    return run_fig3(BodyNode(), QLearning(), PAPER_REWARDS, {"beta": 0.3}, seed=0, n_seeds=BODY_SEEDS)
+    return run_fig3(BodyNode(), QLearning(), PAPER_REWARDS, {"beta": paper.BETA}, seed=0, n_seeds=BODY_SEEDS)
 
 
 @pytest.fixture(scope="session")
 def table5():
-    return run_table5(BodyNode(), QLearning(), PAPER_REWARDS, {"beta": 0.3}, seed=0, n_seeds=BODY_SEEDS)
+    return run_table5(BodyNode(), QLearning(), PAPER_REWARDS, {"beta": paper.BETA}, seed=0, n_seeds=BODY_SEEDS)
 
 
 @pytest.fixture(scope="session")
