@@ -153,9 +153,7 @@ def test_the_committed_report_matches_the_committed_results():
     root = Path(__file__).resolve().parents[1]
     text = (root / "paper/README.md").read_text()
     results = load_results(root / "data/results")
-    blocks = {"claims": report.claims_block(results), "parameters": report.parameters_block(),
-              "table5": report.table5_block(root / "data/results")}
-    assert report.fill(text, blocks) == text
+    assert report.fill(text, report.blocks(results, root / "data/results")) == text
 
 
 def test_report_without_results_exits_cleanly(tmp_path):

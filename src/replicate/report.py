@@ -7,7 +7,9 @@ The report, ``paper/README.md``, is prose around generated blocks delimited by
   status measured and the status recorded;
 * ``parameters``: every model parameter and hyper-parameter with its value, unit and source
   or the assumption behind it, from the field metadata of the schemas (:mod:`replicate.schema`);
-* ``table5``: Table 5 as measured, from ``data/results/table5/table5.md``.
+* ``table5``: Table 5 as measured, from ``data/results/table5/table5.md``;
+* ``learning_definitions``: the learning-time claim under every definition of
+  :data:`replicate.learning.DEFINITIONS`, with the single-run odds of the paper's pattern.
 
 So the report's numbers cannot drift from the results: rerun the experiments, then this.
 """
@@ -17,6 +19,8 @@ from __future__ import annotations
 import re
 import sys
 from pathlib import Path
+
+import numpy as np
 
 from replicate.claims import evaluate, load_results
 
@@ -47,9 +51,46 @@ def table5_block(results_root: Path) -> str:
     return path.read_text().strip() if path.exists() else "(run `python -m replicate +exp=table5`)"
 
 
-def fill(text: str, blocks: dict[str, str]) -> str:
+def _days(value: float) -> str:
+    return "not reached" if not np.isfinite(value) else f"{value:.1f}"
+
+
+def learning_definitions_block(results: dict) -> str:
+    """The learning-time claim under every definition (``learning_time/definitions.csv`` and
+    ``definition_reductions.csv``): per definition and battery, each reward's learned fraction
+    and median, the paired reduction of the restricted mean, and the single-run odds."""
+    lt = results.get("learning_time", {})
+    if "definition_reductions" not in lt:
+        return "(run `python -m replicate +exp=learning_time`)"
+    by_reward = lt["definitions"].set_index(["capacity_ah", "definition", "reward"])
+    rows = ["| definition | battery | R6 learnt, median days [95 % CI] | R7 learnt, median days [95 % CI] | "
+            "reduction R7 vs R6, restricted mean [95 % CI] | pairs showing R6 > 14 d and R7 < 3 d | "
+            "pairs showing a reduction >= 81 % |", "|---|---|---|---|---|---|---|"]
+    texts = {}
+    for r in lt["definition_reductions"].itertuples():
+        texts.setdefault(r.definition, r.text)
+        cells = []
+        for reward in ("R6", "R7"):
+            g = by_reward.loc[(r.capacity_ah, r.definition, reward)]
+            cells.append(f"{g.learned_fraction:.0%}, {_days(g.median_days)} [{_days(g.median_ci_low)}, "
+                         f"{_days(g.median_ci_high)}]")
+        rows.append(f"| {r.definition} | {r.capacity_ah:g} Ah | {cells[0]} | {cells[1]} | {r.reduction:+.0%} "
+                    f"[{r.ci_low:+.0%}, {r.ci_high:+.0%}] | {r.odds_paper_times:.0%} [{r.odds_paper_times_low:.0%}, "
+                    f"{r.odds_paper_times_high:.0%}] | {r.odds_reduction_81:.0%} [{r.odds_reduction_81_low:.0%}, "
+                    f"{r.odds_reduction_81_high:.0%}] |")
+    rows += ["", "Definitions:", ""] + [f"- **{name}**: {text}." for name, text in texts.items()]
+    return "\n".join(rows)
+
+
+def blocks(results: dict, results_root: Path) -> dict[str, str]:
+    """Every generated block of the report, from the results."""
+    return {"claims": claims_block(results), "parameters": parameters_block(), "table5": table5_block(results_root),
+            "learning_definitions": learning_definitions_block(results)}
+
+
+def fill(text: str, contents: dict[str, str]) -> str:
     """Replace the content of each ``<!-- BEGIN name -->`` ... ``<!-- END name -->`` block."""
-    for name, content in blocks.items():
+    for name, content in contents.items():
         pattern = re.compile(rf"(<!-- BEGIN {name} -->\n).*?(<!-- END {name} -->)", re.S)
         if not pattern.search(text):
             raise ValueError(f"the report has no block {name!r}")
@@ -66,8 +107,7 @@ def main(argv=None) -> int:
               "(run from the repository root, after python -m replicate.all)", file=sys.stderr)
         return 2
     results = load_results(results_root)
-    text = fill(report.read_text(), {"claims": claims_block(results), "parameters": parameters_block(),
-                                      "table5": table5_block(results_root)})
+    text = fill(report.read_text(), blocks(results, results_root))
     report.write_text(text)
     print(f"report: {report} regenerated from {results_root}")
     return 0
