@@ -19,6 +19,7 @@ were a time understates the time of the slow reward, so these statistics keep th
 
 from __future__ import annotations
 
+import warnings
 from typing import NamedTuple
 
 import numpy as np
@@ -64,7 +65,9 @@ def learned_by_day(days, learned, grid, confidence: float = 0.95) -> tuple[np.nd
         step = (grid >= np.asarray(days, dtype=float)[0]).astype(float)
         return step, step, step
     res = _ecdf(days, learned)
-    with np.errstate(invalid="ignore", divide="ignore"):
+    with np.errstate(invalid="ignore", divide="ignore"), warnings.catch_warnings():
+        # where the band is undefined (survival 0 or 1) it is NaN, mapped to 0 and 1 below
+        warnings.filterwarnings("ignore", "The confidence interval is undefined", RuntimeWarning)
         ci = res.sf.confidence_interval(confidence)
         frac = 1.0 - res.sf.evaluate(grid)
         low, high = 1.0 - ci.high.evaluate(grid), 1.0 - ci.low.evaluate(grid)
@@ -89,7 +92,9 @@ def median_days(days, learned, confidence: float = 0.95) -> Interval:
         return Interval(float(days[0]), float(days[0]), float(days[0]))
     res = _ecdf(days, learned)
     times = res.sf.quantiles
-    with np.errstate(invalid="ignore", divide="ignore"):
+    with np.errstate(invalid="ignore", divide="ignore"), warnings.catch_warnings():
+        # where the band is undefined (survival 0 or 1) it is NaN, mapped to 0 and 1 below
+        warnings.filterwarnings("ignore", "The confidence interval is undefined", RuntimeWarning)
         ci = res.sf.confidence_interval(confidence)
         sf, low, high = res.sf.probabilities, ci.low.evaluate(times), ci.high.evaluate(times)
     return Interval(_first_at_or_below_half(times, sf), _first_at_or_below_half(times, np.nan_to_num(low, nan=0.0)),

@@ -28,17 +28,17 @@ NODES = {"body": BodyNode, "buoy": Buoy}
 def _experiments() -> dict:
     from functools import partial
 
-    from replicate.experiments import body, buoy, dqn
+    from replicate.experiments import body, buoy, coursework, dqn
 
     figures = {name: partial(buoy.run_buoy_figure, figure=name) for name in ("fig4", "fig5", "fig6", "fig7", "fig8")}
     return {"fig3": body.run_fig3, "table5": body.run_table5, "body_sensitivity": body.run_body_sensitivity, **figures,
             "learning_time": buoy.run_learning_time, "learning_time_sensitivity": buoy.run_sensitivity,
-            "dqn": dqn.run_dqn}
+            "dqn": dqn.run_dqn, "diagnose": coursework.run_diagnose, "buoy_rewards": coursework.run_buoy_rewards}
 
 
 #: Experiments in the order ``python -m replicate.all`` runs them.
 ORDER = ("fig3", "table5", "body_sensitivity", "fig4", "fig5", "fig6", "fig7", "fig8", "learning_time",
-         "learning_time_sensitivity", "dqn")
+         "learning_time_sensitivity", "dqn", "diagnose", "buoy_rewards")
 #: Experiments that need an optional extra: name -> (module it needs, extra).
 NEEDS = {"dqn": ("stable_baselines3", "rl")}
 

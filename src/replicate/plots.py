@@ -56,7 +56,8 @@ def plot_buoy_trajectory(band, rep, per_seed, title: str = "", axes=None):
     Shaded bands are the 5-95 % and 25-75 % ranges over all seeds, the thick line the
     representative seed (closest to the median battery trajectory), the grey background the
     night. The bottom panel shows that seed's executed Fs (thin steps) and its trailing 24-h mean,
-    over the band of the 24-h mean of all seeds; the dotted line is its learning time.
+    over the band of the 24-h mean of all seeds; the dotted line is its learning time, or, for a
+    seed that has not learnt by the end (censored), no line and "not learnt within N days".
 
     Returns:
         The Axes of the top panel (its ``.figure`` holds both).
@@ -74,10 +75,17 @@ def plot_buoy_trajectory(band, rep, per_seed, title: str = "", axes=None):
         ax.plot(day, line, color=colour, lw=1.8, label=f"seed {int(rep['run'].iloc[0])} (representative)")
     bottom.step(day, rep["fs"], where="post", color="#c44e52", lw=0.4, alpha=0.6, label="its executed Fs")
     k = int(rep["run"].iloc[0])
-    lt = per_seed.loc[per_seed["run"] == k, "learning_time_days"].iloc[0]
-    for ax in axes:
-        ax.axvline(lt, color="k", lw=1, ls="--")
-    bottom.text(lt, 1.02, f" learnt at day {lt:.1f}", fontsize=8, va="bottom")
+    seed_row = per_seed.loc[per_seed["run"] == k].iloc[0]
+    lt = seed_row["learning_time_days"]
+    if "learned" in seed_row and not bool(seed_row["learned"]):
+        # censored: its recorded time is the window's end, not a learning time
+        window = seed_row["days"] if "days" in seed_row else day[-1]
+        bottom.text(0.99, 1.02, f"seed {k}: not learnt within {window:g} days", fontsize=8, va="bottom", ha="right",
+                    transform=bottom.transAxes)
+    else:
+        for ax in axes:
+            ax.axvline(lt, color="k", lw=1, ls="--")
+        bottom.text(lt, 1.02, f" learnt at day {lt:.1f}", fontsize=8, va="bottom")
     style_battery_frequency_axes(top, bottom, "measurement frequency Fs\n(24-h mean; steps: executed)",
                                  "day of deployment (grey: night, beacon on)", title)
     top.legend(fontsize=7, loc="lower left", ncol=3)
@@ -176,3 +184,129 @@ def plot_claim_statuses(table, ax=None):
     ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1))
     ax.set_title("Body-node claims under one-at-a-time changes")
     return ax
+
+
+REWARD_COLOURS = ("#4c72b0", "#dd8452", "#55a868", "#c44e52", "#8172b3", "#937860", "#da8bc3", "#8c8c8c")
+CAPACITY_STYLES = ("-", "--", ":", "-.")
+
+
+def _reward_colours(rewards) -> dict:
+    return {r: REWARD_COLOURS[i % len(REWARD_COLOURS)] for i, r in enumerate(rewards)}
+
+
+def plot_learned_by_day(table, window_days: float | None = None, ax=None):
+    """Learning-time curves: the fraction of runs that have learnt by day d, per reward (colour)
+    and battery (line style), with the 95 % pointwise band; the dotted line ends the window,
+    past which a run counts as "not learnt within N days".
+
+    Args:
+        table: columns reward, capacity_ah, day, fraction, low, high
+            (:func:`replicate.experiments.buoy.learned_by_day_table`).
+        window_days: the deployment's length (default: the last day of the table).
+    """
+    ax = _axes(ax, (7, 4.2))
+    rewards = list(dict.fromkeys(table["reward"]))
+    caps = sorted(table["capacity_ah"].unique(), reverse=True)
+    colours = _reward_colours(rewards)
+    for reward in rewards:
+        for j, cap in enumerate(caps):
+            g = table[(table["reward"] == reward) & (table["capacity_ah"] == cap)]
+            if g.empty:
+                continue
+            ax.step(g["day"], g["fraction"], where="post", color=colours[reward],
+                    ls=CAPACITY_STYLES[j % len(CAPACITY_STYLES)], lw=1.6, label=f"{reward}, {cap:g} Ah")
+            ax.fill_between(g["day"], g["low"], g["high"], step="post", color=colours[reward], alpha=0.08, lw=0)
+    window = float(table["day"].max()) if window_days is None else float(window_days)
+    ax.axvline(window, color="k", ls=":", lw=1)
+    ax.text(window, 0.02, f"end of the {window:g}-day window: later runs are\n\"not learnt within {window:g} days\" ",
+            ha="right", va="bottom", fontsize=7)
+    ax.set_xlim(0, window * 1.02)
+    ax.set_ylim(0, 1.02)
+    ax.set_xlabel("day of deployment d")
+    ax.set_ylabel("fraction of runs learnt by day d")
+    ax.set_title("Learning-time curves (Kaplan-Meier, 95 % band)")
+    ax.legend(fontsize=7, loc="upper left")
+    return ax
+
+
+#: The bar panels of :func:`plot_reward_comparison`: metric -> axis label.
+COMPARISON_BARS = {"learned_fraction": "runs learnt", "restricted_mean_learning_days": "restricted mean\nlearning time (days)",
+                   "fraction_below_25": "time below 25 %", "emptied_fraction": "runs emptying\nthe battery",
+                   "mean_fs": "mean Fs", "energy_wh_per_day": "energy used\n(Wh/day)"}
+
+
+def plot_reward_comparison(curves, comparison, window_days: float | None = None, axes=None):
+    """Rewards compared on the buoy: learning-time curves (left, :func:`plot_learned_by_day`)
+    beside bars of the other metrics per reward and battery with their 95 % CIs (right).
+
+    Args:
+        curves: the learned-by-day table.
+        comparison: the comparison table (:func:`replicate.experiments.coursework.compare_rewards`).
+        axes: (curve Axes, list of six bar Axes), or None for a new figure.
+
+    Returns:
+        The curves' Axes (its ``.figure`` holds all panels).
+    """
+    if axes is None:
+        fig = plt.figure(figsize=(15, 5.2), constrained_layout=True)
+        grid = fig.add_gridspec(2, 5, width_ratios=(2.6, 0.05, 1, 1, 1))
+        left = fig.add_subplot(grid[:, 0])
+        bars = [fig.add_subplot(grid[i, 2 + j]) for i in range(2) for j in range(3)]
+    else:
+        left, bars = axes
+    plot_learned_by_day(curves, window_days, ax=left)
+    rewards = list(dict.fromkeys(comparison["reward"]))
+    caps = sorted(comparison["capacity_ah"].unique(), reverse=True)
+    colours = _reward_colours(list(dict.fromkeys([*curves["reward"], *rewards])))
+    width = 0.8 / len(caps)
+    for ax, (metric, label) in zip(bars, COMPARISON_BARS.items()):
+        for j, cap in enumerate(caps):
+            g = comparison[(comparison["metric"] == metric) & (comparison["capacity_ah"] == cap)].set_index("reward")
+            g = g.reindex(rewards)
+            x = np.arange(len(rewards)) + (j - (len(caps) - 1) / 2) * width
+            err = np.vstack([g["value"] - g["ci_low"], g["ci_high"] - g["value"]]).clip(min=0)
+            ax.bar(x, g["value"], width * 0.9, yerr=err, capsize=2, error_kw={"lw": 0.8},
+                   color=[colours[r] for r in rewards], alpha=1.0 if j == 0 else 0.55,
+                   hatch=None if j == 0 else "//", edgecolor="k", lw=0.4, label=f"{cap:g} Ah")
+        ax.set_xticks(np.arange(len(rewards)), rewards, fontsize=7, rotation=30)
+        ax.set_title(label, fontsize=8)
+        ax.tick_params(axis="y", labelsize=7)
+    if bars:
+        bars[0].legend(fontsize=6, loc="upper right")
+    return left
+
+
+def plot_diagnosis(table, axes=None):
+    """Reward diagnosis: the value the optimum maximises (E[r | s, a] on the body node, Q* on the
+    buoy) per action (x) and state (one line each), one panel per reward; a star marks each
+    state's optimal action, and the title says whether the reward can adapt.
+
+    Args:
+        table: :func:`replicate.diagnosis.diagnosis_table`.
+
+    Returns:
+        The first panel's Axes (its ``.figure`` holds all).
+    """
+    rewards = list(dict.fromkeys(table["reward"]))
+    if axes is None:
+        n = len(rewards)
+        _, axes = plt.subplots(1, n, figsize=(3.2 * n + 0.8, 3.4), squeeze=False, constrained_layout=True)
+        axes = axes[0]
+    prefix = "q_star_a" if any(c.startswith("q_star_a") for c in table.columns) else "expected_reward_a"
+    columns = [c for c in table.columns if c.startswith(prefix)]
+    actions = np.arange(1, len(columns) + 1)
+    for ax, reward in zip(axes, rewards):
+        g = table[table["reward"] == reward]
+        colours = plt.cm.viridis(np.linspace(0, 0.9, len(g)))
+        for colour, r in zip(colours, g.itertuples()):
+            values = np.array([getattr(r, c) for c in columns], dtype=float)
+            ax.plot(actions, values, "o-", ms=3, lw=1, color=colour, label=r.state_label)
+            if np.isfinite(r.optimal_action):
+                ax.plot(r.optimal_action, values[int(r.optimal_action) - 1], "*", ms=11, color=colour, mec="k", mew=0.5)
+        adapts = bool(g["adapts"].iloc[0])
+        ax.set_title(f"{reward}: {'adapts' if adapts else 'cannot adapt'}", fontsize=9)
+        ax.set_xticks(actions)
+        ax.set_xlabel("action")
+    axes[0].set_ylabel(("Q*(s, a), value iteration" if prefix == "q_star_a" else "E[r | s, a], expected reward"))
+    axes[-1].legend(fontsize=6, title="state", title_fontsize=7, loc="best")
+    return axes[0]

@@ -14,6 +14,7 @@ from replicate.engine import Arm, Simulation, greedy_sets, simulate
 from replicate.errors import ConfigError, check_in_range
 from replicate.experiments import ExperimentResult
 from replicate.experiments.body import make_arms
+from replicate.censored import learned_by_day, median_days
 from replicate.learning import learning_time_steps, normalised_regret, occupancy
 from replicate.models.buoy import Buoy
 from replicate.planning import estimate_model
@@ -166,11 +167,15 @@ def run_buoy_figure(node: Buoy, agent: QLearning, rewards, reward_params: dict, 
     fig = plot_buoy_trajectory(band, rep, per_seed, title=f"{run.arm.label}, {node.capacity_ah:g} Ah, "
                                f"{node.days} days from {node.start_date} ({n_seeds} seeds)").figure
     lt = mean_ci(run.learning_days, seed=seed)
+    # the median keeps the censoring (runs not learnt count as "later than the window"); inf,
+    # written as null, when fewer than half the runs learnt
+    median = [float(v) if np.isfinite(v) else None for v in median_days(run.learning_days, run.learned)]
     return ExperimentResult(
         tables={"per_seed": per_seed, "band": band, "representative": rep, "frequency_by_battery": freq},
         figures={figure: fig},
         summary={"representative_run": k, "learning_time_days": [lt.mean, lt.low, lt.high],
                  "learned_fraction": float(run.learned.mean()),
+                 "median_learning_days": median,
                  "reached_critical_band_fraction": float(per_seed["reached_critical_band"].mean()),
                  "min_soc_mean": float(per_seed["min_soc"].mean()),
                  "optimal_fs_per_bin": node.fs(run.optimal_policy).round(4).tolist()},
@@ -224,6 +229,29 @@ def summarise_learning(runs_by_cap: dict, seed: int, tolerance: float) -> pd.Dat
     return pd.DataFrame(rows)
 
 
+def learned_by_day_table(runs_by_cap: dict) -> pd.DataFrame:
+    """Fraction of runs that have learnt by day d, per reward and battery, at every decision of
+    the window, with its 95 % pointwise band (Kaplan-Meier, :func:`replicate.censored.learned_by_day`).
+
+    Runs not learnt by the end are censored at the window's length: they lower the curve,
+    never add a learning time.
+
+    Args:
+        runs_by_cap: capacity in Ah -> list of :class:`BuoyRun`.
+
+    Returns:
+        Columns reward, capacity_ah, day, fraction, low, high.
+    """
+    frames = []
+    for cap, runs in runs_by_cap.items():
+        for r in runs:
+            grid = np.arange(r.node.n_steps + 1) * r.node.step_h / 24
+            frac, low, high = learned_by_day(r.learning_days, r.learned, grid)
+            frames.append(pd.DataFrame({"reward": r.arm.label, "capacity_ah": cap, "day": grid, "fraction": frac,
+                                        "low": low, "high": high}))
+    return pd.concat(frames, ignore_index=True)
+
+
 def learning_time_comparison(node: Buoy, agent: QLearning, seed: int, n_seeds: int, capacities_ah, reward_params,
                              fix_environment=False, tolerance=TOLERANCE) -> tuple[pd.DataFrame, pd.DataFrame, dict]:
     """Learning times of R6 and R7 per battery: the per-seed table, the summary table and the runs."""
@@ -242,7 +270,9 @@ def run_learning_time(node: Buoy, agent: QLearning, rewards, reward_params: dict
                       tolerance_sweep=(0.05, 0.1, 0.2, 0.3)) -> ExperimentResult:
     """R6 vs R7 learning time on both batteries, beside the paper's 81 % reduction, at the
     chosen regret tolerance and, in ``tolerance_sweep.csv``, at others."""
-    from replicate.plots import plot_learning_times
+    import matplotlib.pyplot as plt
+
+    from replicate.plots import plot_learned_by_day, plot_learning_times
 
     _check_r6_r7(rewards)
     if not isinstance(tolerance_sweep, (list, tuple)):
@@ -252,10 +282,13 @@ def run_learning_time(node: Buoy, agent: QLearning, rewards, reward_params: dict
     per_seed, summary, runs = learning_time_comparison(node, agent, seed, n_seeds, capacities_ah, reward_params,
                                                        fix_environment, tolerance)
     sweep = pd.concat([summarise_learning(runs, seed, tol) for tol in tolerance_sweep], ignore_index=True)
-    fig = plot_learning_times(per_seed, summary, tolerance).figure
+    curves = learned_by_day_table(runs)
+    _, (left, right) = plt.subplots(1, 2, figsize=(14, 4.2), constrained_layout=True)
+    fig = plot_learning_times(per_seed, summary, tolerance, ax=left).figure
+    plot_learned_by_day(curves, window_days=float(node.days), ax=right)
     red = summary[summary["reward"] == "reduction R7 vs R6"]
     return ExperimentResult(
-        tables={"per_seed": per_seed, "summary": summary, "tolerance_sweep": sweep},
+        tables={"per_seed": per_seed, "summary": summary, "tolerance_sweep": sweep, "learned_by_day": curves},
         figures={"learning_time": fig},
         summary={"reduction": {str(r.capacity_ah): [r.learning_time_days, r.ci_low, r.ci_high] for r in red.itertuples()}},
     )

@@ -1,0 +1,232 @@
+"""Coursework experiments: diagnose any reward before learning, and compare any rewards on the buoy.
+
+* ``diagnose``: per reward, the optimal policy from the model (oracle on the body node, value
+  iteration on the buoy), whether it depends on the state, and the learned policy beside it
+  (:mod:`replicate.diagnosis`).
+* ``buoy_rewards``: any list of rewards, the paper's and the user's, on both batteries and
+  paired weathers; learning time against each reward's own value-iteration optimum, with the
+  censoring kept (learned fraction, median, restricted mean), time below 25 %, runs that
+  emptied the battery, mean Fs, energy used, and paired differences against R6 and R7.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pandas as pd
+
+from replicate.agent import QLearning
+from replicate.censored import median_days, single_run_odds
+from replicate.diagnosis import TIE_TOLERANCE, diagnose, diagnosis_markdown, diagnosis_table, learned_agreement
+from replicate.engine import Arm, simulate
+from replicate.errors import ConfigError, check_in_range, check_int
+from replicate.experiments import ExperimentResult
+from replicate.experiments.body import make_arms
+from replicate.experiments.buoy import (TOLERANCE, _check_capacities, learned_by_day_table, per_seed_table,
+                                        run_buoy)
+from replicate.models.buoy import Buoy
+from replicate.stats import mean_ci
+
+#: The paper's buoy rewards, against which every reward of ``buoy_rewards`` is compared.
+REFERENCES = ("R6", "R7")
+
+
+# --- diagnose ----------------------------------------------------------------------------------
+def run_diagnose(node, agent: QLearning, rewards, reward_params: dict, seed: int, n_seeds: int,
+                 fix_environment: bool = False, n_runs: int | None = None, tie_tolerance: float = TIE_TOLERANCE,
+                 learned_policy: bool = True) -> ExperimentResult:
+    """Reward diagnosis on the config's node: can each reward adapt at all?
+
+    Args:
+        node, agent, rewards, reward_params, seed: as every experiment.
+        n_seeds: Q-learning runs per reward behind the learned policy (if ``learned_policy``).
+        n_runs: environments sampled for the model (random-policy deployments on the body
+            node, default 100; weathers of the estimated MDP on the buoy, default 20).
+        tie_tolerance: relative tolerance under which two actions tie.
+        learned_policy: also run Q-learning and put its final greedy policy beside the optimum.
+    """
+    from replicate.plots import plot_diagnosis
+
+    check_in_range("options.tie_tolerance", tie_tolerance, 0.0, 1.0)
+    if not isinstance(learned_policy, bool):
+        raise ConfigError("options.learned_policy", learned_policy, "true or false")
+    if n_runs is not None:
+        n_runs = check_int("options.n_runs", n_runs, minimum=1)
+    arms = make_arms(rewards, reward_params)
+    diagnoses = [diagnose(node, arm, seed, agent.gamma, n_runs, tie_tolerance) for arm in arms]
+    agreements = None
+    if learned_policy:
+        sim = simulate(node, arms, agent, seed, n_seeds, fix_environment=fix_environment)
+        agreements = [learned_agreement(d, sim, i) for i, d in enumerate(diagnoses)]
+    table = diagnosis_table(node, diagnoses, agreements)
+    fig = plot_diagnosis(table).figure
+    return ExperimentResult(
+        tables={"diagnosis": table},
+        texts={"diagnosis.md": diagnosis_markdown(node, table, diagnoses)},
+        figures={"diagnose": fig},
+        summary={"adapts": {d.label: d.adapts for d in diagnoses},
+                 "optimal_actions": {d.label: (d.policy + 1).tolist() for d in diagnoses},
+                 "smallest_gap": {d.label: float(np.nanmin(d.gap)) for d in diagnoses}},
+    )
+
+
+# --- buoy_rewards ------------------------------------------------------------------------------
+#: Per-run metrics compared between rewards: column of the per-seed table -> (metric, kind).
+#: ``proportion`` metrics get an exact binomial interval, ``mean`` ones a BCa bootstrap.
+METRICS = (
+    ("learned", "learned_fraction", "proportion"),
+    ("restricted_learning_days", "restricted_mean_learning_days", "mean"),
+    ("fraction_below_25", "fraction_below_25", "mean"),
+    ("emptied_battery", "emptied_fraction", "proportion"),
+    ("mean_fs", "mean_fs", "mean"),
+    ("energy_wh_per_day", "energy_wh_per_day", "mean"),
+)
+
+
+def with_references(arms: list[Arm], reward_params: dict) -> tuple[list[Arm], set]:
+    """The arms, plus R6 and R7 as reference arms where the list lacks them.
+
+    Returns:
+        (arms, labels of the arms added only as references).
+    """
+    labels = {a.label for a in arms}
+    added = [Arm.make(name, reward_params) for name in REFERENCES if name not in labels]
+    return arms + added, {a.label for a in added}
+
+
+def buoy_per_seed(run) -> pd.DataFrame:
+    """One row per run: the buoy's per-seed table, with censored learning times kept censored.
+
+    ``learning_time_days`` is empty (NaN) for a run that has not learnt within the window and
+    ``learning_status`` says so; ``restricted_learning_days`` is min(L, window), the quantity
+    whose mean is the restricted mean; ``emptied_battery`` is whether demand went unmet;
+    ``energy_wh_per_day`` the energy the node used.
+    """
+    node = run.node
+    table = per_seed_table(run)
+    window = float(node.days)
+    learned = table["learned"].to_numpy()
+    table["restricted_learning_days"] = np.minimum(table["learning_time_days"].to_numpy(), window)
+    table["learning_time_days"] = np.where(learned, table["learning_time_days"], np.nan)
+    table["learning_status"] = np.where(learned, "learnt", f"not learnt within {window:g} days")
+    table["emptied_battery"] = ~table["alive"].to_numpy()
+    table["energy_wh_per_day"] = run.sim.log["delivered_wh"][run.sl].sum(axis=1) / window
+    return table
+
+
+def _median_text(m, window: float) -> str:
+    if not np.isfinite(m.value):
+        return f"not reached: fewer than half learnt within {window:g} days"
+    high = f"{m.high:.2f}" if np.isfinite(m.high) else f"> {window:g}"
+    return f"{m.value:.2f} [{m.low:.2f}, {high}]"
+
+
+def compare_rewards(per_seed: pd.DataFrame, references: set, seed: int) -> pd.DataFrame:
+    """The comparison table: one row per battery x reward x metric, with its 95 % interval and
+    the paired difference (same runs, same weathers) against R6 and against R7.
+
+    The median learning time (Kaplan-Meier, censoring kept) has no paired difference; it is
+    NaN where fewer than half the runs learnt within the window (``text`` says so).
+    """
+    rows = []
+    for cap, by_cap in per_seed.groupby("capacity_ah", sort=False):
+        window = float(by_cap["days"].iloc[0])
+        arrays = {reward: g.sort_values("run") for reward, g in by_cap.groupby("reward", sort=False)}
+        for reward, g in arrays.items():
+            base = {"capacity_ah": cap, "reward": reward, "reference": reward in references, "n_seeds": len(g),
+                    "window_days": window}
+            m = median_days(np.where(g["learned"], g["learning_time_days"], window), g["learned"])
+            rows.append({**base, "metric": "median_learning_days",
+                         "value": m.value if np.isfinite(m.value) else np.nan,
+                         "ci_low": m.low if np.isfinite(m.low) else np.nan,
+                         "ci_high": m.high if np.isfinite(m.high) else np.nan, "text": _median_text(m, window)})
+            for column, metric, kind in METRICS:
+                x = g[column].to_numpy(dtype=float)
+                est = single_run_odds(x > 0.5) if kind == "proportion" else mean_ci(x, seed=seed)
+                row = {**base, "metric": metric, "value": est[0], "ci_low": est[1], "ci_high": est[2],
+                       "text": f"{est[0]:.3g} [{est[1]:.3g}, {est[2]:.3g}]"}
+                for ref in REFERENCES:
+                    d = mean_ci(x - arrays[ref][column].to_numpy(dtype=float), seed=seed)
+                    row.update({f"minus_{ref}": d.mean, f"minus_{ref}_ci_low": d.low, f"minus_{ref}_ci_high": d.high})
+                rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def comparison_markdown(table: pd.DataFrame, n_seeds: int, tolerance: float) -> str:
+    """The comparison as Markdown: the metrics per reward and battery, then the paired
+    differences against R6 and R7 (95 % CIs)."""
+    names = {"learned_fraction": "learnt", "median_learning_days": "median learning time (days)",
+             "restricted_mean_learning_days": "restricted mean (days)", "fraction_below_25": "time below 25 %",
+             "emptied_fraction": "runs emptying the battery", "mean_fs": "mean Fs",
+             "energy_wh_per_day": "energy used (Wh/day)"}
+    metrics = list(names)
+    window = table["window_days"].iloc[0]
+    lines = [f"Rewards on the buoy, {n_seeds} paired runs per reward and battery; learning time: the greedy policy "
+             f"within {tolerance:.0%} regret of the reward's own value-iteration optimum, for good, within the "
+             f"{window:g}-day window (runs that never get there are censored: \"not learnt within {window:g} days\"). "
+             "(ref.) marks R6 and R7 added as references.", "",
+             "| battery | reward | " + " | ".join(names[m] for m in metrics) + " |",
+             "|---|---|" + "---|" * len(metrics)]
+    for (cap, reward), g in table.groupby(["capacity_ah", "reward"], sort=False):
+        g = g.set_index("metric")
+        label = reward + (" (ref.)" if g["reference"].iloc[0] else "")
+        lines.append(f"| {cap:g} Ah | {label} | " + " | ".join(g.loc[m, "text"] for m in metrics) + " |")
+    paired = [m for m in metrics if m != "median_learning_days"]
+    for ref in REFERENCES:
+        lines += ["", f"Paired differences, reward minus {ref} (same weathers), mean [95 % CI]:", "",
+                  "| battery | reward | " + " | ".join(names[m] for m in paired) + " |",
+                  "|---|---|" + "---|" * len(paired)]
+        for (cap, reward), g in table.groupby(["capacity_ah", "reward"], sort=False):
+            if reward == ref:
+                continue
+            g = g.set_index("metric")
+            cells = [f"{g.loc[m, f'minus_{ref}']:+.3g} [{g.loc[m, f'minus_{ref}_ci_low']:+.3g}, "
+                     f"{g.loc[m, f'minus_{ref}_ci_high']:+.3g}]" for m in paired]
+            lines.append(f"| {cap:g} Ah | {reward} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def run_buoy_rewards(node: Buoy, agent: QLearning, rewards, reward_params: dict, seed: int, n_seeds: int,
+                     fix_environment: bool = False, capacities_ah=(5.2, 3.2), tolerance: float = TOLERANCE,
+                     n_runs: int = 20) -> ExperimentResult:
+    """Any rewards on the buoy, on each battery of ``capacities_ah``, on paired weathers.
+
+    Every reward's runs see the same weathers (common random numbers: run k has the same
+    weather for every reward and battery); R6 and R7 are added as reference arms when the list
+    lacks them. Writes the per-seed table, the comparison table (CSV and Markdown), the
+    learned-by-day curves, each reward's diagnosis with its learned policy beside it, and one
+    figure.
+
+    Args:
+        capacities_ah: battery capacities in Ah (paper: 5.2 and 3.2).
+        tolerance: regret tolerance of the learning time (:mod:`replicate.learning`).
+        n_runs: weathers of the estimated MDP behind each reward's diagnosis.
+    """
+    from replicate.plots import plot_reward_comparison
+
+    _check_capacities(capacities_ah)
+    check_in_range("options.tolerance", tolerance, 0.0, 1.0)
+    arms, references = with_references(make_arms(rewards, reward_params), reward_params)
+    runs_by_cap, diagnosis_tables = {}, []
+    for cap in capacities_ah:
+        buoy = dataclasses.replace(node, capacity_ah=cap)
+        runs = run_buoy(buoy, agent, arms, seed, n_seeds, fix_environment, tolerance)
+        runs_by_cap[cap] = runs
+        diagnoses = [diagnose(buoy, arm, seed, agent.gamma, n_runs) for arm in arms]
+        agreements = [learned_agreement(d, runs[0].sim, i) for i, d in enumerate(diagnoses)]
+        diagnosis_tables.append(diagnosis_table(buoy, diagnoses, agreements).assign(capacity_ah=cap))
+    per_seed = pd.concat([buoy_per_seed(r) for runs in runs_by_cap.values() for r in runs], ignore_index=True)
+    per_seed["reference"] = per_seed["reward"].isin(references)
+    table = compare_rewards(per_seed, references, seed)
+    curves = learned_by_day_table(runs_by_cap)
+    fig = plot_reward_comparison(curves, table, window_days=float(node.days)).figure
+    headline = table[table["metric"].isin(["learned_fraction", "median_learning_days"])]
+    return ExperimentResult(
+        tables={"per_seed": per_seed, "comparison": table, "learned_by_day": curves,
+                "diagnosis": pd.concat(diagnosis_tables, ignore_index=True)},
+        texts={"comparison.md": comparison_markdown(table, n_seeds, tolerance)},
+        figures={"buoy_rewards": fig},
+        summary={"references_added": sorted(references),
+                 "learning": {f"{r.reward}/{r.capacity_ah:g} Ah/{r.metric}": r.text for r in headline.itertuples()}},
+    )
