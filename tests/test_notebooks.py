@@ -33,6 +33,8 @@ EXPECTED = {
     # with REPLICATE_SMALL=1 the sweeps run one variation / one scenario
     "body_sensitivity": (["body_sensitivity.png"], ["body_sensitivity"]),
     "learning_time_sensitivity": (["learning_time_sensitivity.png"], ["learning_time_sensitivity"]),
+    "diagnose": (["diagnose.png"], ["diagnose"]),
+    "buoy_rewards": (["buoy_rewards.png"], ["buoy_rewards"]),
     # the tutorial writes beside the replication's own fig3, not over it
     "new_reward": (["new_reward/fig3.png"], ["new_reward/fig3"]),
 }
