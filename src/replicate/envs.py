@@ -65,31 +65,59 @@ class BodyNodeEnv(_NodeEnv):
     """The body sensor node of the paper, as a Gymnasium environment.
 
     ## Description
-    A chest-worn heart-rate node with a kinetic harvester and a 100 mAh battery, for a week.
-    The wearer starts a new activity (relax, walk, run) every 30 min; the node picks one of five
-    operating modes every 20 min (paper, Section "Energy management of a body sensor node").
+    A chest-worn heart-rate node with a kinetic harvester and a 100 mAh battery, worn for a
+    week. The wearer starts a new activity (relax, walk, run) every 30 min; every 20 min the
+    node picks one of five operating modes, trading how often it measures against how much
+    current it draws (paper, Section "Energy management of a body sensor node"; model in
+    :mod:`replicate.models.body_node`).
 
-    ## Action space
-    ``Discrete(5)``: actions 1-5 of the paper's Table "Set of actions" (index 0 is action 1,
-    32 MHz and a measurement every minute, 0.6278 mA; index 4 is action 5, 1 MHz, every 60 min,
-    0.1926 mA).
+    ## Action Space
+    ``Discrete(5)``. Index ``i`` is the paper's action ``i + 1`` (Table "Set of actions").
+    Index 0 draws the MOST energy and index 4 the LEAST: the opposite of the buoy's order,
+    where index 4 measures most.
 
-    ## Observation space
-    ``Discrete(3)``: the activity class from the dominant motion frequency Fm: 0 relax
-    (Fm <= 1 Hz), 1 walk (1 < Fm <= 2 Hz), 2 run (Fm > 2 Hz).
+    | index | paper's action | clock Fp | measurement period Ps | current | charge per 20-min decision |
+    |---|---|---|---|---|---|
+    | 0 | action 1 | 32 MHz | every minute | 0.6278 mA | 0.209 mAh (the most energy) |
+    | 1 | action 2 | 4 MHz | every minute | 0.4873 mA | 0.162 mAh |
+    | 2 | action 3 | 4 MHz | every 5 min | 0.2292 mA | 0.076 mAh |
+    | 3 | action 4 | 4 MHz | every 20 min | 0.2044 mA | 0.068 mAh |
+    | 4 | action 5 | 1 MHz | every 60 min | 0.1926 mA | 0.064 mAh (the least energy) |
+
+    ## Observation Space
+    ``Discrete(3)``: the activity class of the dominant motion frequency Fm at the start of the
+    decision:
+
+    | observation | activity | Fm | harvest (at 3.7 V) |
+    |---|---|---|---|
+    | 0 | relax | Fm <= 1 Hz | 2.4 uW (0.0006 mA) |
+    | 1 | walk | 1 < Fm <= 2 Hz | 180.3 uW (0.049 mA) |
+    | 2 | run | Fm > 2 Hz | 678.3 uW (0.183 mA) |
 
     ## Rewards
-    The chosen reward (``"R1"`` ... ``"R5"``, ``"file.py:function"`` or a function of step
-    quantities, see :mod:`replicate.rewards`), clipped to [-1, 1].
+    The chosen reward of the step's quantities (``"R1"`` ... ``"R5"``, ``"file.py:function"``
+    or a function, see :mod:`replicate.rewards`), as the batched engine computes it (the paper
+    clips to [-1, 1]). ``perf`` is min(Ps)/Ps: 1 for indices 0 and 1, 1/60 for index 4.
 
-    ## Episode end
-    Truncated after the deployment (504 decisions for a week); never terminated (an empty
-    battery leaves demand unmet, recorded in ``info["unmet_mah"]``).
+    ## Starting State
+    The battery full (``initial_soc`` 1.0); the activity schedule and Fm of run ``k`` of the
+    experiment whose seed is ``experiment_seed``, for ``reset(seed=k)``.
+
+    ## Episode End
+    Truncated after the deployment (504 decisions for a week); never terminated: an empty
+    battery leaves demand unmet (``info["unmet_mah"]``) and earns ``perf`` 0.
 
     ## Arguments
-    ``reward`` (default ``"R1"``), ``reward_params`` (e.g. ``{"beta": 0.3}``),
+    ``reward`` (default ``"R1"``), ``reward_params`` (default ``{"beta": 0.3}``),
     ``experiment_seed`` (the experiment whose run ``k`` ``reset(seed=k)`` reproduces), and any
-    :class:`replicate.models.body_node.BodyNode` field as a keyword (``voltage_v=3.0``).
+    :class:`replicate.models.body_node.BodyNode` field as a keyword (``voltage_v=3.0``,
+    ``days=1``).
+
+    ```python
+    env = gymnasium.make("replicate/BodyNode-v0", reward="R5")
+    state, info = env.reset(seed=0)          # run 0's week
+    state, reward, terminated, truncated, info = env.step(4)   # action 5: 1 MHz, every 60 min
+    ```
     """
 
     def __init__(self, reward="R1", reward_params=None, experiment_seed: int = 0, **node_kwargs):
@@ -102,26 +130,52 @@ class BuoyEnv(_NodeEnv):
     ## Description
     A buoy with an anemometer, a barometric sensor, a Cortex-M4 MCU, a CC1000 radio, a beacon
     at night, two 10 Wp panels and a 5.2 Ah battery (3.2 Ah in the paper's second experiment),
-    for 21 days; the agent picks a measurement frequency every 30 min (paper, Sections on the
-    piecewise and continuous rewards; model in :mod:`replicate.models.buoy`).
+    deployed for 21 days from 1 October; every 30 min the agent picks a measurement frequency
+    (paper, Sections on the piecewise and continuous rewards; model in
+    :mod:`replicate.models.buoy`).
 
-    ## Action space
-    ``Discrete(5)``: measurement frequencies 2, 5, 10, 24, 55 per hour (index 0 to 4).
+    ## Action Space
+    ``Discrete(5)``: the measurement frequency. Index 0 draws the LEAST energy and index 4 the
+    MOST: the opposite of the body node's order, where index 0 draws most. Each measurement
+    powers the sensors and MCU for 65 s and the radio for 1 s (0.0158 Wh); the beacon adds
+    0.2125 W while dark, whatever the action.
 
-    ## Observation space
-    ``Discrete(8)``: the battery's state of charge in 8 equal bins (bin edges on R6's bands).
+    | index | measurements per hour | Fs (= ``perf``) | mean power, beacon off | energy per 30-min decision |
+    |---|---|---|---|---|
+    | 0 | 2 | 0.036 | 0.032 W | 0.016 Wh (the least energy) |
+    | 1 | 5 | 0.091 | 0.079 W | 0.040 Wh |
+    | 2 | 10 | 0.182 | 0.158 W | 0.079 Wh |
+    | 3 | 24 | 0.436 | 0.380 W | 0.190 Wh |
+    | 4 | 55 | 1.0 | 0.871 W | 0.436 Wh (the most energy) |
+
+    ## Observation Space
+    ``Discrete(8)``: the battery's state of charge B in 8 equal bins, observation ``i`` for
+    ``i/8 <= B < (i+1)/8`` (the last bin closed): 0 is 0-12.5 %, 7 is 87.5-100 %; the bin edges
+    fall on R6's bands at 25, 50 and 75 %.
 
     ## Rewards
-    The chosen reward (``"R6"``, ``"R7"``, ``"file.py:function"`` or a function), clipped to
-    [-1, 1].
+    The chosen reward of the step's quantities (``"R6"``, ``"R7"``, ``"file.py:function"`` or a
+    function, see :mod:`replicate.rewards`), as the batched engine computes it (the paper clips
+    to [-1, 1]). ``perf`` is Fs times the share of the load the battery could supply.
 
-    ## Episode end
-    Truncated after the deployment (1008 decisions for 21 days); never terminated.
+    ## Starting State
+    The battery full (``initial_soc`` 1.0); the daily cloudiness of run ``k`` of the experiment
+    whose seed is ``experiment_seed``, for ``reset(seed=k)``.
+
+    ## Episode End
+    Truncated after the deployment (1008 decisions for 21 days); never terminated: an empty
+    battery leaves demand unmet (``info["unmet_wh"]``) and earns ``perf`` 0.
 
     ## Arguments
     ``reward`` (default ``"R7"``), ``reward_params`` (e.g. ``{"rho": [1, 0.6, 0.3, 0]}``),
     ``experiment_seed``, and any :class:`replicate.models.buoy.Buoy` field as a keyword
-    (``capacity_ah=3.2``, ``cache_dir="data/cache/solar"``).
+    (``capacity_ah=3.2``, ``days=24``, ``cache_dir="data/cache/solar"``).
+
+    ```python
+    env = gymnasium.make("replicate/Buoy-v0", reward="R7", capacity_ah=3.2)
+    state, info = env.reset(seed=0)          # run 0's weather
+    state, reward, terminated, truncated, info = env.step(4)   # 55 measurements per hour
+    ```
     """
 
     def __init__(self, reward="R7", reward_params=None, experiment_seed: int = 0, **node_kwargs):
