@@ -211,3 +211,16 @@ def test_the_tutorial_runs_through_the_readmes_nbconvert_command(tmp_path):
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert (tmp_path / "new_reward.executed.ipynb").is_file()
     assert not (ROOT / "notebooks/new_reward.executed.ipynb").exists()
+
+
+@pytest.mark.parametrize("args, key", [
+    (["+exp=diagnose", "options.tie_tolerance=2"], "options.tie_tolerance"),
+    (["+exp=diagnose", "options.n_runs=0"], "options.n_runs"),
+    (["+exp=diagnose", "options.learned_policy=maybe"], "options.learned_policy"),
+    (["+exp=buoy_rewards", "options.capacities_ah=5.2"], "options.capacities_ah"),
+    (["+exp=buoy_rewards", "options.tolerance=1.5"], "options.tolerance"),
+])
+def test_bad_options_of_the_coursework_experiments_give_one_line_and_write_nothing(tmp_path, args, key):
+    proc = run_cli(*args, "n_seeds=2", "node.days=1", cwd=tmp_path)
+    assert proc.returncode == 2 and key in proc.stderr and "Traceback" not in proc.stderr, proc.stderr
+    assert not (tmp_path / "data/results").exists()

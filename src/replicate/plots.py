@@ -277,9 +277,10 @@ def plot_reward_comparison(curves, comparison, window_days: float | None = None,
 
 
 def plot_diagnosis(table, axes=None):
-    """Reward diagnosis: the value the optimum maximises (E[r | s, a] on the body node, Q* on the
-    buoy) per action (x) and state (one line each), one panel per reward; a star marks each
-    state's optimal action, and the title says whether the reward can adapt.
+    """Reward diagnosis: the value the optimum maximises (E[r | s, a] on the body node; on the
+    buoy Q* less each state's best, so the gaps show) per action (x) and state (one line each),
+    one panel per reward; a star marks each state's optimal action, and the title says whether
+    the reward can adapt.
 
     Args:
         table: :func:`replicate.diagnosis.diagnosis_table`.
@@ -300,6 +301,8 @@ def plot_diagnosis(table, axes=None):
         colours = plt.cm.viridis(np.linspace(0, 0.9, len(g)))
         for colour, r in zip(colours, g.itertuples()):
             values = np.array([getattr(r, c) for c in columns], dtype=float)
+            if prefix == "q_star_a":  # Q* grows with the charge: show each state's loss against its best
+                values = values - np.nanmax(values)
             ax.plot(actions, values, "o-", ms=3, lw=1, color=colour, label=r.state_label)
             if np.isfinite(r.optimal_action):
                 ax.plot(r.optimal_action, values[int(r.optimal_action) - 1], "*", ms=11, color=colour, mec="k", mew=0.5)
@@ -307,6 +310,7 @@ def plot_diagnosis(table, axes=None):
         ax.set_title(f"{reward}: {'adapts' if adapts else 'cannot adapt'}", fontsize=9)
         ax.set_xticks(actions)
         ax.set_xlabel("action")
-    axes[0].set_ylabel(("Q*(s, a), value iteration" if prefix == "q_star_a" else "E[r | s, a], expected reward"))
-    axes[-1].legend(fontsize=6, title="state", title_fontsize=7, loc="best")
+    axes[0].set_ylabel(("Q*(s, a) - max_a Q*(s, a)\n(value iteration)" if prefix == "q_star_a"
+                        else "E[r | s, a], expected reward"))
+    axes[-1].legend(fontsize=6, title="state", title_fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1))
     return axes[0]
