@@ -116,9 +116,15 @@ def plot_learning_times(per_seed, summary, tolerance: float, ax=None):
     for i, cap in enumerate(caps):
         for j, reward in enumerate(("R6", "R7")):
             x = i * 3 + j
-            vals = per_seed[(per_seed["capacity_ah"] == cap) & (per_seed["reward"] == reward)]["learning_time_days"]
+            runs = per_seed[(per_seed["capacity_ah"] == cap) & (per_seed["reward"] == reward)]
+            vals = runs["learning_time_days"]
             row = summary[(summary["capacity_ah"] == cap) & (summary["reward"] == reward)].iloc[0]
-            ax.scatter(x + rng.uniform(-0.25, 0.25, len(vals)), vals, s=6, color=colours[reward], alpha=0.4, lw=0)
+            jitter = x + rng.uniform(-0.25, 0.25, len(vals))
+            learnt = runs["learned"].to_numpy(dtype=bool) if "learned" in runs else np.ones(len(vals), dtype=bool)
+            ax.scatter(jitter[learnt], vals[learnt], s=6, color=colours[reward], alpha=0.4, lw=0)
+            # censored runs sit at the window's end: drawn apart, they are "not learnt", not a time
+            ax.scatter(jitter[~learnt], vals[~learnt], s=10, marker="^", facecolor="none", edgecolor=colours[reward],
+                       alpha=0.6, lw=0.6, label="not learnt within the window" if (i, j) == (0, 0) else None)
             ax.errorbar(x, row.learning_time_days, yerr=[[row.learning_time_days - row.ci_low], [row.ci_high - row.learning_time_days]],
                         fmt="o", color="k", capsize=4)
             ticks.append(x)
