@@ -39,9 +39,15 @@ hydra:
   run:
     dir: .
   # python -m replicate -m ...: every job writes into its own folder, named by its overrides
+  # (portable: [A-Za-z0-9._=-] parts joined by "__", a short hash where a value needs more;
+  # the overrides themselves are kept in the job's overrides.json and the sweep's index.csv)
   sweep:
     dir: data/sweeps/${experiment}
-    subdir: ${hydra:job.override_dirname}
+    subdir: ${replicate_job_folder:${hydra:overrides.task},${hydra:job.config.override_dirname.exclude_keys}}
+  # failed jobs are recorded and the sweep goes on; at the end: index.csv and the exit code
+  callbacks:
+    replicate_sweep:
+      _target_: replicate.cli.SweepCallback
   output_subdir: null
   job:
     chdir: false

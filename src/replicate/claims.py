@@ -265,7 +265,14 @@ CLAIMS: tuple[Claim, ...] = (
 
 
 def load_results(root: Path, experiments=None) -> dict:
-    """Read ``root/<experiment>/*.csv`` into ``{experiment: {table: DataFrame}}``."""
+    """Read ``root/<experiment>/*.csv`` into ``{experiment: {table: DataFrame}}``.
+
+    An interrupted write is first finished or undone (:func:`replicate.outputs.recover_quietly`).
+    """
+    from replicate import outputs
+
+    for journal in Path(root).glob(".*.journal.json"):
+        outputs.recover_quietly(Path(root) / journal.name[1:-len(".journal.json")])
     out = {}
     for folder in sorted(Path(root).iterdir()):
         if folder.is_dir() and not folder.name.startswith(".") and (experiments is None or folder.name in experiments):

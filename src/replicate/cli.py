@@ -15,13 +15,17 @@ from pathlib import Path
 
 from omegaconf import DictConfig, OmegaConf
 
-from replicate import outputs, progress
+from replicate import outputs, preflight, progress, sweeps
 from replicate.agent import QLearning
 from replicate.errors import ConfigError, RewardError, check_int
 from replicate.models.body_node import BodyNode
 from replicate.models.buoy import Buoy
 
 CONFIG_PATH = "pkg://replicate.conf"
+# hydra.sweep.subdir: a portable job folder name from the job's overrides (replicate.sweeps).
+if not OmegaConf.has_resolver("replicate_job_folder"):
+    OmegaConf.register_new_resolver("replicate_job_folder",
+                                    lambda overrides, exclude=(): sweeps.job_folder_name(overrides, exclude))
 NODES = {"body": BodyNode, "buoy": Buoy}
 
 
@@ -120,6 +124,12 @@ def run(cfg: DictConfig) -> list[Path]:
     if _flag(cfg, "skip_completed", sweep) and is_complete(results_dir, comparable, environment):
         print(f"{name}: already complete in {results_dir}/ (same config and code), skipped; rerun with skip_completed=false")
         return []
+    # --- preflight (replicate.preflight): fail before any computation -----------------------
+    folders = [("hydra.sweep.dir" if sweep else "paths.results", results_dir, True),
+               ("hydra.sweep.dir" if sweep else "paths.figures", figures_dir, False)]
+    if getattr(node, "cache_dir", None) is not None:
+        folders.append(("paths.cache", Path(node.cache_dir), False))
+    preflight.check_run(name, node, rewards, reward_params, options, n_seeds, folders)
 
     start = time.perf_counter()
     try:
@@ -145,6 +155,8 @@ def run(cfg: DictConfig) -> list[Path]:
         "comparable_config": comparable,
         "summary": result.summary,
     })
+    if sweep:  # a job keeps the overrides it was run with (replicate.sweeps)
+        files.update(sweeps.job_files(_hydra_job()[2]))
     figures = {figures_dir / f"{fig_name}.png": outputs.figure_png(fig) for fig_name, fig in result.figures.items()}
     written = outputs.write_experiment(results_dir, files, figures)
     print(f"{name}: {n_seeds} seeds in {elapsed:.1f} s -> {results_dir}/" +
@@ -188,6 +200,8 @@ def is_complete(results_dir: Path, comparable: dict, environment: dict) -> bool:
     """
     import json
 
+    if not outputs.verify_manifest(results_dir):  # every file listed, with its SHA-256
+        return False
     path = Path(results_dir) / "metadata.json"
     if not path.exists():
         return False
@@ -219,9 +233,48 @@ def main() -> None:
 
     @hydra.main(config_path=CONFIG_PATH, config_name="config", version_base="1.3")
     def _main(cfg: DictConfig) -> None:
-        report_errors(run, cfg)
+        job = _hydra_job()
+        if job is None:
+            report_errors(run, cfg)
+        else:  # a sweep job: a failure is recorded and the sweep goes on (replicate.sweeps)
+            sweep_dir, folder, overrides = job
+            sweeps.run_job(run, cfg, sweep_dir=sweep_dir, folder=folder, overrides=overrides)
 
     _main()
+
+
+def _hydra_job():
+    """(sweep folder, job folder name, overrides) of the running multirun job, else None."""
+    from hydra.core.hydra_config import HydraConfig
+    from hydra.types import RunMode
+
+    if not (HydraConfig.initialized() and HydraConfig.get().mode == RunMode.MULTIRUN):
+        return None
+    hc = HydraConfig.get()
+    return Path(hc.sweep.dir), str(hc.sweep.subdir), list(hc.overrides.task)
+
+
+class SweepCallback:
+    """Hydra callback (conf/config.yaml, hydra.callbacks): marks the sweep's process, so its
+    workers end with it, and at the end writes the sweep's index and exits non-zero if a job
+    failed (replicate.sweeps)."""
+
+    def __init__(self):
+        self.since = time.time()
+
+    def on_multirun_start(self, config, **kwargs) -> None:
+        self.since = time.time()
+        sweeps.mark_parent()
+
+    def on_multirun_end(self, config, **kwargs) -> None:
+        code = sweeps.finish_sweep(Path(str(config.hydra.sweep.dir)), self.since)
+        if code:
+            sys.exit(code)
+
+    def __getattr__(self, name):  # every other hook of hydra.experimental.callback.Callback: nothing
+        if name.startswith("on_"):
+            return lambda *args, **kwargs: None
+        raise AttributeError(name)
 
 
 def compose_experiment(name: str, overrides=()) -> DictConfig:

@@ -298,6 +298,9 @@ def _atomic_write(path: Path, write) -> None:
     """
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
     try:
+        mask = os.umask(0)  # mkstemp gives 0600; the cache follows the umask like any file
+        os.umask(mask)
+        os.fchmod(fd, 0o666 & ~mask)
         with os.fdopen(fd, "wb") as fh:
             write(fh)
             fh.flush()

@@ -1,0 +1,227 @@
+"""Checks made before any computation, so a run that cannot finish stops at once.
+
+Each failure is one :class:`~replicate.errors.ConfigError` naming the key or path, the value
+and what is needed (the command line prints it on one line and exits with code 2):
+
+- :func:`check_writable`: the output folders (results, figures, cache) can be created and
+  written, and no path component is a file;
+- :func:`check_memory`: the arrays of the simulation fit in the available memory
+  (:func:`replicate.engine.estimate_memory_bytes` against ``psutil``'s available memory),
+  with a smaller ``n_seeds`` or a sweep over ``seed`` suggested otherwise;
+- :func:`check_disk`: a quick check of free disk space where results go;
+- :func:`check_node_physics`: the node's step quantities are finite on sample inputs, and the
+  rewards finite on them, blaming the node key that makes them non-finite (for example
+  ``node.capacity_mah=1e308``) rather than the reward.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import shutil
+from pathlib import Path
+
+import numpy as np
+
+from replicate.errors import ConfigError
+
+GIB = 1024**3
+#: Free disk space a run needs where it writes, at least (tables, metadata and a figure).
+MIN_FREE_BYTES = 64 * 1024**2
+
+
+def _nearest_existing(path: Path) -> Path:
+    path = Path(os.path.abspath(path))
+    while not path.exists() and path != path.parent:
+        path = path.parent
+    return path
+
+
+def check_writable(key: str, folder, value=None, beside: bool = False) -> None:
+    """``folder`` exists as a writable directory or can be created (nothing is left on disk).
+
+    Args:
+        key: the config key that sets it, e.g. ``paths.results``.
+        folder: the folder the run will write into.
+        value: the value to name in the message (default: ``folder``).
+        beside: the run also writes beside ``folder`` (its lock and journal), so its parent
+            must be writable too.
+
+    Raises:
+        ConfigError: a component of the path is a file, or the folder is not writable.
+    """
+    folder = Path(os.path.abspath(folder))
+    value = str(folder) if value is None else value
+    base = _nearest_existing(folder)
+    if not base.is_dir():
+        raise ConfigError(key, value, f"a folder, but {base} is a file")
+    probes = [base] + ([base.parent] if beside and base == folder else [])
+    for where in probes:
+        reason = _probe(where)
+        if reason:
+            raise ConfigError(key, value, f"a writable folder ({where}: {reason})")
+
+
+def _probe(folder: Path) -> str | None:
+    """None if a file can be created in ``folder``, else why not."""
+    name = folder / f".replicate-probe-{os.getpid()}.tmp"
+    try:
+        fd = os.open(name, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+    except OSError as exc:
+        return os.strerror(exc.errno) if exc.errno else str(exc)
+    os.close(fd)
+    os.unlink(name)
+    return None
+
+
+def check_disk(key: str, folder, need_bytes: int | None = None) -> None:
+    """At least ``need_bytes`` (default :data:`MIN_FREE_BYTES`, or ``REPLICATE_MIN_FREE_MB``)
+    free on the file system of ``folder``."""
+    if need_bytes is None:
+        need_bytes = int(float(os.environ.get("REPLICATE_MIN_FREE_MB", MIN_FREE_BYTES / 1024**2)) * 1024**2)
+    base = _nearest_existing(Path(folder))
+    try:
+        free = shutil.disk_usage(base).free
+    except OSError:
+        return
+    if free < need_bytes:
+        raise ConfigError(key, str(folder), f"a folder with at least {need_bytes / 1024**2:.0f} MiB free "
+                          f"({free / 1024**2:.0f} MiB free on {base})")
+
+
+def check_cache(key: str, cache_dir) -> None:
+    """The cache folder is usable: no path component is a file and it is writable."""
+    check_writable(key, cache_dir)
+
+
+def available_memory_bytes() -> int | None:
+    """Memory available to a new allocation (psutil), None if it cannot be told."""
+    try:
+        import psutil
+    except ImportError:
+        return None
+    return int(psutil.virtual_memory().available)
+
+
+def check_memory(node, n_arms: int, n_seeds: int, record_policy: bool = False, available: int | None = None) -> int:
+    """The simulation's arrays fit in memory, or one line suggesting what would fit.
+
+    Args:
+        node, n_arms, n_seeds, record_policy: as :func:`replicate.engine.simulate`.
+        available: bytes available (default: psutil's ``available``).
+
+    Returns:
+        The estimated bytes.
+
+    Raises:
+        ConfigError: on ``n_seeds``, e.g. "n_seeds=10000000 needs about 25 GiB, 21 GiB
+            available: use n_seeds<=8000000 or sweep over seed".
+    """
+    from replicate.engine import estimate_memory_bytes
+
+    need = estimate_memory_bytes(node, n_arms, n_seeds, record_policy=record_policy)
+    available = available_memory_bytes() if available is None else available
+    if available is None or need <= available:
+        return need
+    per_seed = need / n_seeds
+    fit = max(int(available // per_seed), 0)
+    hint = (f"use n_seeds<={fit} or sweep over seed (python -m replicate -m ... seed=0,1,2 n_seeds={max(fit, 1)})"
+            if fit >= 1 else "a machine with more memory or a shorter node.days")
+    raise ConfigError("n_seeds", n_seeds, f"a batch that fits in memory: n_seeds={n_seeds} needs about "
+                      f"{need / GIB:.1f} GiB, {available / GIB:.1f} GiB available; {hint}")
+
+
+# --------------------------------------------------------------------------------------------
+# Non-finite physics
+# --------------------------------------------------------------------------------------------
+
+def _sample_step(node, n: int = 64, seed: int = 0):
+    """The node's step on ``n`` random (time, action, charge) draws: charge, quantities, log."""
+    rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(2**31, 1)))
+    env = node.sample_environment(seed, np.arange(n))
+    rows = np.arange(n)
+    t = rng.integers(node.n_steps, size=n)
+    action = rng.integers(node.n_actions, size=n)
+    charge = np.concatenate([rng.uniform(0.0, 1.0, size=n - 2), [0.0, 1.0]]) * node.battery.capacity
+    return node.step(env, t, action, charge, rows)
+
+
+def _problem(node, rewards, reward_params) -> str | None:
+    """What is non-finite when ``node`` steps on sample inputs (and rewards see them), else None."""
+    from replicate.engine import Arm
+
+    with np.errstate(all="ignore"):
+        try:
+            charge, quantities, log = _sample_step(node)
+        except (FloatingPointError, OverflowError, ZeroDivisionError) as exc:
+            return f"its step fails ({type(exc).__name__})"
+        arrays = {"charge": charge, **quantities, **log}
+        bad = [k for k, v in arrays.items() if not np.isfinite(np.asarray(v, dtype=float)).all()]
+        if bad:
+            return "its step gives non-finite " + ", ".join(bad)
+        n = np.shape(charge)[0] if np.ndim(charge) else 1
+        part = {k: np.broadcast_to(v, (n,)) if np.ndim(v) else v for k, v in quantities.items()}
+        for spec in rewards:
+            try:
+                arm = Arm.make(spec, reward_params)
+                value = arm.reward.evaluator(quantities.keys(), arm.params)(part)
+            except Exception:  # noqa: BLE001 - a reward's own errors are reported by the engine
+                continue
+            if not np.isfinite(np.asarray(value, dtype=float)).all():
+                return f"reward {arm.label} gives non-finite values on its quantities"
+    return None
+
+
+def check_node_physics(node, rewards=(), reward_params=None, key: str = "node") -> None:
+    """The node's step quantities (and the rewards on them) are finite on sample inputs.
+
+    If they are not, but are with the node's default parameters, the parameter whose default
+    restores finiteness is named (``node.capacity_mah``, ``node.voltage_v``, a harvest key ...);
+    a reward that is non-finite with the default node too is left to the engine, which names
+    the reward.
+
+    Raises:
+        ConfigError: on the node key to blame.
+    """
+    reward_params = dict(reward_params or {})
+    problem = _problem(node, rewards, reward_params)
+    if problem is None:
+        return
+    defaults = {f.name: f.default for f in dataclasses.fields(node)
+                if f.init and f.default is not dataclasses.MISSING}
+    changed = [name for name, default in defaults.items() if getattr(node, name) != default]
+    try:
+        if _problem(dataclasses.replace(node, **{name: defaults[name] for name in changed}), rewards,
+                    reward_params) is not None:
+            return  # not the node's parameters: the engine will name the reward
+    except (ValueError, TypeError):
+        return
+    for name in changed:
+        try:
+            if _problem(dataclasses.replace(node, **{name: defaults[name]}), rewards, reward_params) is None:
+                raise ConfigError(f"{key}.{name}", getattr(node, name),
+                                  f"a value for which the node's physics stays finite ({problem}; "
+                                  f"the default is {defaults[name]!r})")
+        except (ValueError, TypeError) as exc:
+            if isinstance(exc, ConfigError):
+                raise
+    names = ", ".join(f"{key}.{n}" for n in changed)
+    raise ConfigError(names or key, [getattr(node, n) for n in changed],
+                      f"values for which the node's physics stays finite ({problem})")
+
+
+def check_run(experiment: str, node, rewards, reward_params, options, n_seeds: int, folders) -> None:
+    """Every preflight check of one run, before its computation.
+
+    Args:
+        experiment: the experiment's name (``learning_time*`` record the greedy policy).
+        node, rewards, reward_params, options, n_seeds: as the experiment receives them.
+        folders: ``(key, path, beside)`` of every output folder: results, figures, cache.
+    """
+    for key, folder, beside in folders:
+        check_writable(key, folder, beside=beside)
+    for key, folder, _ in folders[:1]:
+        check_disk(key, folder)
+    n_arms = max(len(rewards), 1) + len((options or {}).get("beta_sweep", ()) or ())
+    check_memory(node, n_arms, n_seeds, record_policy=experiment.startswith("learning_time"))
+    check_node_physics(node, rewards, reward_params)

@@ -1,0 +1,211 @@
+"""Sweeps (Hydra multirun), the command line's side: job folders, their index, failures.
+
+Hydra itself is imported only by :mod:`replicate.cli`; these functions take plain values.
+
+- :func:`job_folder_name`: a portable folder name for a job from its overrides: readable
+  ``key=value`` parts of ``[A-Za-z0-9._=-]`` joined by ``__``; a part with other characters
+  (brackets, colons, backslashes, commas, spaces ...) is cleaned and given a short hash of
+  the original, so names stay unique, need no shell quoting and are valid on Windows.
+- :func:`run_job`: runs one job; a failure is recorded (``.jobs/<folder>.json`` in the sweep
+  folder, with the job's overrides and one-line message), the job's empty folder removed, and
+  the sweep goes on with the next point.
+- :func:`finish_sweep`: at the end of a sweep, writes ``index.csv`` (folder, overrides,
+  status, message) and returns the exit code: 0, 2 if every failure was a user error, else 1.
+- :func:`watch_parent`: a worker process (joblib's loky, submitit's local jobs) ends when the
+  process that launched the sweep does.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import io
+import json
+import os
+import re
+import sys
+import threading
+import time
+import traceback
+from pathlib import Path
+
+from replicate import outputs
+from replicate.errors import ConfigError, RewardError
+
+SAFE = re.compile(r"^[A-Za-z0-9._=-]+$")
+UNSAFE_RUN = re.compile(r"[^A-Za-z0-9._=-]+")
+SEPARATOR = "__"
+#: Longest folder name kept readable; longer names are shortened and hashed.
+MAX_NAME = 120
+RECORDS = ".jobs"
+INDEX = "index.csv"
+#: Environment variable carrying the pid of the process that launched the sweep.
+PARENT_PID_ENV = "REPLICATE_SWEEP_PARENT_PID"
+
+
+def _hash(text: str, n: int = 8) -> str:
+    return hashlib.sha256(text.encode()).hexdigest()[:n]
+
+
+def job_folder_name(overrides, exclude=()) -> str:
+    """A portable folder name for a job from its override strings.
+
+    Example: ``["n_seeds=300", "+reward_params.steep=1", "rewards=[R5,my_rewards.py:r_harvest]"]``
+    gives ``n_seeds=300__reward_params.steep=1__rewards=R5_my_rewards.py_r_harvest-h1a2b3c4d``
+    (parts sorted by key, as Hydra's ``override_dirname``).
+
+    Args:
+        overrides: the job's override strings (``key=value``).
+        exclude: keys left out of the name (they do not change the numbers).
+    """
+    parts = []
+    for text in overrides:
+        text = str(text)
+        key, _, value = text.partition("=")
+        bare = key.lstrip("+")
+        if bare in exclude:
+            continue
+        parts.append((bare, value, text))
+    parts.sort(key=lambda p: (p[0], p[1]))
+    names = []
+    for bare, value, text in parts:
+        name = f"{bare}={value}"
+        if not SAFE.match(name):
+            name = UNSAFE_RUN.sub("_", name).strip("_") + f"-h{_hash(text)}"
+        names.append(name)
+    folder = SEPARATOR.join(names) or "default"
+    if len(folder) > MAX_NAME or folder.endswith("."):
+        folder = folder[:MAX_NAME - 10].rstrip("._-") + f"-h{_hash(folder)}"
+    return folder
+
+
+# --------------------------------------------------------------------------------------------
+# Jobs
+# --------------------------------------------------------------------------------------------
+
+def _record_path(sweep_dir: Path, folder: str) -> Path:
+    return Path(sweep_dir) / RECORDS / f"{folder}.json"
+
+
+def record_job(sweep_dir: Path, folder: str, overrides, status: str, message: str = "") -> None:
+    """Write the status record of one job (atomically; the folder's modes follow the umask)."""
+    path = _record_path(sweep_dir, folder)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    entry = {"folder": folder, "overrides": list(map(str, overrides)), "status": status, "message": message,
+             "time": time.time()}
+    outputs.atomic_write_bytes(path, outputs.dumps_json(entry).encode())
+
+
+def run_job(fn, cfg, *, sweep_dir: Path, folder: str, overrides) -> object:
+    """Run one sweep job ``fn(cfg)``, recording its outcome instead of stopping the sweep.
+
+    A user error (:class:`ConfigError`, :class:`RewardError`) is printed as one line; another
+    exception as one line too, with its traceback in the record. Either way the job's folder
+    is removed if it is empty (Hydra creates it before the job starts) and None is returned,
+    so the launcher goes on with the next point. ``KeyboardInterrupt`` stops the sweep.
+    """
+    watch_parent()
+    job_dir = Path(sweep_dir) / folder
+    label = " ".join(map(str, overrides)) or folder
+    try:
+        written = fn(cfg)
+    except (ConfigError, RewardError) as exc:
+        print(f"error: job {label}: {exc}", file=sys.stderr)
+        _remove_if_empty(job_dir)
+        record_job(sweep_dir, folder, overrides, "failed", str(exc))
+        return None
+    except Exception as exc:  # noqa: BLE001 - any failure of one point must not stop the others
+        print(f"error: job {label}: {type(exc).__name__}: {exc}", file=sys.stderr)
+        _remove_if_empty(job_dir)
+        record_job(sweep_dir, folder, overrides, "error", f"{type(exc).__name__}: {exc}\n{traceback.format_exc()}")
+        return None
+    record_job(sweep_dir, folder, overrides, "skipped" if written == [] else "complete")
+    return written
+
+
+def _remove_if_empty(folder: Path) -> None:
+    try:
+        folder.rmdir()
+    except OSError:
+        pass  # not empty (an older complete result) or already gone
+
+
+def job_files(overrides) -> dict[str, str]:
+    """The files a job adds to its folder: ``overrides.json``, the overrides it was run with."""
+    return {"overrides.json": outputs.dumps_json(list(map(str, overrides)))}
+
+
+# --------------------------------------------------------------------------------------------
+# The end of a sweep
+# --------------------------------------------------------------------------------------------
+
+def read_records(sweep_dir: Path) -> list[dict]:
+    out = []
+    for path in sorted((Path(sweep_dir) / RECORDS).glob("*.json")):
+        try:
+            out.append(json.loads(path.read_text()))
+        except (OSError, ValueError):
+            continue
+    return out
+
+
+def finish_sweep(sweep_dir: Path, since: float) -> int:
+    """Write the sweep's ``index.csv`` and report the failures of the jobs run since ``since``.
+
+    Returns:
+        The exit code: 0 if every job of this sweep completed (or was already complete), 2 if
+        every failure was a user error, 1 otherwise.
+    """
+    sweep_dir = Path(sweep_dir)
+    records = read_records(sweep_dir)
+    if not records:
+        return 0
+    buf = io.StringIO()
+    writer = csv.writer(buf, lineterminator="\n")
+    writer.writerow(["folder", "overrides", "status", "message"])
+    for r in records:
+        writer.writerow([r["folder"], " ".join(r["overrides"]), r["status"], r["message"].splitlines()[0]
+                         if r["message"] else ""])
+    outputs.atomic_write_bytes(sweep_dir / INDEX, buf.getvalue().encode())
+    failed = [r for r in records if r.get("time", 0) >= since and r["status"] in ("failed", "error")]
+    if not failed:
+        return 0
+    print(f"error: {len(failed)} job(s) of the sweep failed (see {sweep_dir / INDEX}):", file=sys.stderr)
+    for r in failed:
+        print(f"  {' '.join(r['overrides'])}: {r['message'].splitlines()[0]}", file=sys.stderr)
+    return 2 if all(r["status"] == "failed" for r in failed) else 1
+
+
+# --------------------------------------------------------------------------------------------
+# Workers end with their parent
+# --------------------------------------------------------------------------------------------
+
+_watching = False
+
+
+def mark_parent() -> None:
+    """Called in the process that launches a sweep: its workers will watch it."""
+    os.environ[PARENT_PID_ENV] = str(os.getpid())
+
+
+def watch_parent(period_s: float = 0.5) -> None:
+    """In a worker started by the sweep's process, end this process when that one ends.
+
+    Only a direct child of the launching process watches (a SLURM job, started elsewhere, does
+    not): a daemon thread polls the parent pid and exits at once if the worker was orphaned.
+    An interrupted write is recovered by the next start (see :mod:`replicate.outputs`).
+    """
+    global _watching
+    parent = os.environ.get(PARENT_PID_ENV)
+    if _watching or not parent or int(parent) == os.getpid() or os.getppid() != int(parent):
+        return
+    _watching = True
+    expected = int(parent)
+
+    def watch():
+        while True:
+            if os.getppid() != expected:
+                os._exit(1)
+            time.sleep(period_s)
+
+    threading.Thread(target=watch, name="replicate-watch-parent", daemon=True).start()
