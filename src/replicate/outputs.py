@@ -32,8 +32,9 @@ Files and folders are created with the modes the umask gives (0666 / 0777 & ~uma
 0600 / 0700 of ``mkstemp`` / ``mkdtemp``.
 
 Test hook: ``REPLICATE_FAULT_AT=<phase>[:<SIGNAL>]`` makes the writer send itself the signal
-(``KILL`` by default, ``INT``, or ``ENOSPC`` to simulate a full disk) at that phase of
-:data:`PHASES`.
+(``KILL`` by default, ``INT``, ``ENOSPC`` to simulate a full disk, or ``SLEEP`` to hold the
+lock 2 s) at that phase of :data:`PHASES`; ``REPLICATE_LOCK_TIMEOUT_S`` sets how long a second
+writer waits (default :data:`LOCK_TIMEOUT_S`).
 """
 
 from __future__ import annotations
@@ -164,6 +165,11 @@ def _fault(phase: str) -> None:
     if where != phase:
         return
     what = what or "KILL"
+    if what == "SLEEP":  # hold the lock a while, so a second writer surely overlaps
+        import time
+
+        time.sleep(2.0)
+        return
     if what == "ENOSPC":
         raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
     os.kill(os.getpid(), getattr(signal, f"SIG{what}"))  # SIGINT: KeyboardInterrupt at the next bytecode
@@ -372,14 +378,15 @@ def _has_tmp(results_dir: Path) -> bool:
 # --------------------------------------------------------------------------------------------
 
 def write_experiment(results_dir: Path, files: dict[str, bytes | str], figures: dict[Path, bytes],
-                     lock_timeout_s: float = LOCK_TIMEOUT_S) -> list[Path]:
+                     lock_timeout_s: float | None = None) -> list[Path]:
     """Replace ``results_dir`` with ``files`` and write each figure, as one transaction.
 
     Args:
         results_dir: e.g. ``data/results/fig3``; its old files not in ``files`` are removed.
         files: file name -> content (str is written as UTF-8).
         figures: destination path -> PNG bytes (in ``results_dir`` for a sweep job).
-        lock_timeout_s: how long to wait for another writer of the same folder.
+        lock_timeout_s: how long to wait for another writer of the same folder (default
+            ``REPLICATE_LOCK_TIMEOUT_S`` or :data:`LOCK_TIMEOUT_S`).
 
     Returns:
         The paths written (``manifest.json`` included).
@@ -388,6 +395,8 @@ def write_experiment(results_dir: Path, files: dict[str, bytes | str], figures: 
         OutputError: the lock was held too long, or the disk is full (old results intact).
     """
     results_dir = Path(results_dir)
+    if lock_timeout_s is None:
+        lock_timeout_s = float(os.environ.get("REPLICATE_LOCK_TIMEOUT_S", LOCK_TIMEOUT_S))
     try:
         results_dir.parent.mkdir(parents=True, exist_ok=True)
         with lock(results_dir, lock_timeout_s):

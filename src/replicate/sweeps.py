@@ -23,6 +23,7 @@ import io
 import json
 import os
 import re
+import socket
 import sys
 import threading
 import time
@@ -71,7 +72,8 @@ def job_folder_name(overrides, exclude=()) -> str:
     for bare, value, text in parts:
         name = f"{bare}={value}"
         if not SAFE.match(name):
-            name = UNSAFE_RUN.sub("_", name).strip("_") + f"-h{_hash(text)}"
+            clean = UNSAFE_RUN.sub("_", bare).strip("_") + "=" + UNSAFE_RUN.sub("_", value).strip("_")
+            name = clean + f"-h{_hash(text)}"
         names.append(name)
     folder = SEPARATOR.join(names) or "default"
     if len(folder) > MAX_NAME or folder.endswith("."):
@@ -184,28 +186,49 @@ _watching = False
 
 
 def mark_parent() -> None:
-    """Called in the process that launches a sweep: its workers will watch it."""
-    os.environ[PARENT_PID_ENV] = str(os.getpid())
+    """Called in the process that launches a sweep: its workers on this machine will watch it."""
+    os.environ[PARENT_PID_ENV] = f"{socket.gethostname()}:{os.getpid()}"
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    try:  # a killed parent not yet reaped is a zombie: dead for us
+        with open(f"/proc/{pid}/stat") as fh:
+            return fh.read().rpartition(")")[2].split()[0] != "Z"
+    except (OSError, IndexError):
+        return True
 
 
 def watch_parent(period_s: float = 0.5) -> None:
-    """In a worker started by the sweep's process, end this process when that one ends.
+    """In a worker of a sweep on this machine, end this process when the sweep's process ends.
 
-    Only a direct child of the launching process watches (a SLURM job, started elsewhere, does
-    not): a daemon thread polls the parent pid and exits at once if the worker was orphaned.
-    An interrupted write is recovered by the next start (see :mod:`replicate.outputs`).
+    The sweep's process is named by :data:`PARENT_PID_ENV` (host and pid); a job on another
+    machine (SLURM) does not watch. A daemon thread polls the parent and exits at once when it
+    has gone (or if it already had when the worker started). An interrupted write is recovered
+    by the next start (see :mod:`replicate.outputs`).
     """
     global _watching
-    parent = os.environ.get(PARENT_PID_ENV)
-    if _watching or not parent or int(parent) == os.getpid() or os.getppid() != int(parent):
+    host, _, pid = os.environ.get(PARENT_PID_ENV, "").rpartition(":")
+    if _watching or not pid.isdigit() or host != socket.gethostname() or int(pid) == os.getpid():
         return
     _watching = True
-    expected = int(parent)
+    parent = int(pid)
+    direct = os.getppid() == parent
+
+    def gone() -> bool:
+        return (direct and os.getppid() != parent) or not _alive(parent)
+
+    if gone():
+        os._exit(1)
 
     def watch():
-        while True:
-            if os.getppid() != expected:
-                os._exit(1)
+        while not gone():
             time.sleep(period_s)
+        os._exit(1)
 
     threading.Thread(target=watch, name="replicate-watch-parent", daemon=True).start()

@@ -1,0 +1,366 @@
+"""Runs never leave a half state (issue 11): a signal at any write phase leaves the complete old
+result or the complete new one; concurrent writers end with one consistent result; user-fixable
+faults (unwritable folders, a cache path that is a file, a full disk, too little memory,
+non-finite physics) stop before any computation with one line and exit code 2; sweeps survive
+a bad point; modes follow the umask.
+
+Faults are injected at named write phases (``REPLICATE_FAULT_AT``, see replicate.outputs),
+never by timing.
+"""
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+
+from replicate import outputs
+
+SMALL = ["n_seeds=2", "node.days=1"]
+
+
+def run_cli(*args, cwd, env=None, **kwargs):
+    full = {k: v for k, v in os.environ.items() if k not in ("HYDRA_FULL_ERROR", "REPLICATE_FAULT_AT")}
+    full.update(env or {})
+    return subprocess.run([sys.executable, "-m", "replicate", *args], cwd=cwd, capture_output=True, text=True,
+                          env=full, timeout=300, **kwargs)
+
+
+def snapshot(root: Path) -> dict:
+    """Every file under ``root`` (lock files aside) -> its bytes."""
+    return {p.relative_to(root).as_posix(): p.read_bytes() for p in sorted(root.rglob("*"))
+            if p.is_file() and not p.name.endswith(".lock")}
+
+
+def leftovers(root: Path) -> list:
+    return [p.relative_to(root).as_posix() for p in root.rglob("*")
+            if p.name.endswith(".tmp") or p.name.endswith(".journal.json") or "-old-" in p.name]
+
+
+# --- 1. every write phase, SIGKILL and SIGINT ------------------------------------------------
+
+WRITER = textwrap.dedent("""
+    import sys
+    from pathlib import Path
+    from replicate import outputs
+
+    root = Path(sys.argv[1])
+    version = sys.argv[2]
+    files = {"summary.csv": f"version,{version}\\n", "metadata.json": f'{{"version": "{version}"}}\\n'}
+    if version == "old":
+        files["only_old.csv"] = "a file the new version does not have\\n"
+    outputs.write_experiment(root / "data/results/fig3", files,
+                             {root / "paper/figures/fig3.png": f"png {version}".encode()})
+""")
+
+
+def write_version(root: Path, version: str, fault: str | None = None):
+    env = {k: v for k, v in os.environ.items() if k != "REPLICATE_FAULT_AT"}
+    if fault:
+        env["REPLICATE_FAULT_AT"] = fault
+    return subprocess.run([sys.executable, "-c", WRITER, str(root), version], env=env, capture_output=True,
+                          text=True, timeout=60)
+
+
+def expected(root: Path, version: str) -> dict:
+    """The snapshot of a clean write of ``version`` in a fresh folder."""
+    fresh = root.parent / f"expected-{version}"
+    if not fresh.exists():
+        fresh.mkdir()
+        assert write_version(fresh, version).returncode == 0
+    return snapshot(fresh)
+
+
+@pytest.mark.parametrize("signame", ["KILL", "INT"])
+@pytest.mark.parametrize("phase", outputs.PHASES)
+def test_a_signal_at_any_write_phase_leaves_the_old_or_the_new_result_whole(tmp_path, phase, signame):
+    root = tmp_path / "repo"
+    root.mkdir()
+    assert write_version(root, "old").returncode == 0
+    old, new = expected(tmp_path, "old"), expected(tmp_path, "new")
+    proc = write_version(root, "new", f"{phase}:{signame}")
+    assert proc.returncode != 0  # it was interrupted
+    # The next start (any reader) recovers: then exactly one whole version, no leftovers.
+    outputs.recover_quietly(root / "data/results/fig3")
+    after = snapshot(root)
+    assert after in (old, new), sorted(after)
+    assert outputs.verify_manifest(root / "data/results/fig3")
+    assert leftovers(root) == []
+    # Before the commit point the old version stays, from it on the new one wins.
+    committed = outputs.PHASES.index(phase) >= outputs.PHASES.index("committed")
+    assert after == (new if committed else old)
+
+
+def test_an_interrupted_first_write_leaves_nothing(tmp_path):
+    proc = write_version(tmp_path, "new", "staging:KILL")
+    assert proc.returncode == -signal.SIGKILL
+    outputs.recover_quietly(tmp_path / "data/results/fig3")
+    assert not (tmp_path / "data/results/fig3").exists()
+    assert leftovers(tmp_path) == [] and not list((tmp_path / "paper/figures").iterdir())
+
+
+def test_a_killed_cli_run_is_recovered_by_the_next_start(tmp_path):
+    from replicate.claims import load_results
+
+    assert run_cli("+exp=fig3", *SMALL, cwd=tmp_path).returncode == 0
+    killed = run_cli("+exp=fig3", *SMALL, "seed=1", cwd=tmp_path, env={"REPLICATE_FAULT_AT": "renaming:KILL"})
+    assert killed.returncode == -signal.SIGKILL
+    results = load_results(tmp_path / "data/results")  # a reader rolls the committed write forward
+    assert set(results) == {"fig3"} and leftovers(tmp_path) == []
+    assert outputs.verify_manifest(tmp_path / "data/results/fig3")
+    meta = json.loads((tmp_path / "data/results/fig3/metadata.json").read_text())
+    assert meta["seeds"]["seed"] == 1
+
+
+# --- 2. concurrent writers ---------------------------------------------------------------------
+
+def test_two_concurrent_runs_end_with_one_consistent_result(tmp_path):
+    env = {k: v for k, v in os.environ.items() if k != "HYDRA_FULL_ERROR"}
+    cmd = [sys.executable, "-m", "replicate", "+exp=fig3", *SMALL]
+    # The first holds the lock 2 s once it has it, so the second surely has to wait for it.
+    first = subprocess.Popen([*cmd, "seed=0"], cwd=tmp_path, env={**env, "REPLICATE_FAULT_AT": "locked:SLEEP"},
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    second = subprocess.Popen([*cmd, "seed=1"], cwd=tmp_path, env=env, stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True)
+    out1, out2 = first.communicate(timeout=300), second.communicate(timeout=300)
+    assert first.returncode == 0, out1[1]
+    assert second.returncode == 0, out2[1]
+    folder = tmp_path / "data/results/fig3"
+    assert outputs.verify_manifest(folder)  # tables, metadata and figure of one and the same run
+    manifest = json.loads((folder / "manifest.json").read_text())["files"]
+    assert "../../../paper/figures/fig3.png" in manifest and leftovers(tmp_path) == []
+
+
+def test_a_second_writer_that_waits_too_long_stops_with_one_line(tmp_path):
+    folder = tmp_path / "data/results/fig3"
+    folder.parent.mkdir(parents=True)
+    with outputs.lock(folder):
+        proc = run_cli("+exp=fig3", *SMALL, cwd=tmp_path, env={"REPLICATE_LOCK_TIMEOUT_S": "0.5"})
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1 and "another run" in proc.stderr
+    assert not folder.exists() and leftovers(tmp_path) == []
+
+
+# --- 3. unwritable folders, a cache path that is a file, a full disk ----------------------------
+
+def _nobody():
+    """preexec_fn running the child as the unprivileged user 65534 (when the tests run as root)."""
+    def drop():
+        os.setgid(65534)
+        os.setuid(65534)
+    return drop
+
+
+def _can_run_as_nobody(tmp_path) -> bool:
+    if os.geteuid() != 0:
+        return True
+    probe = subprocess.run([sys.executable, "-c", "import replicate.cli"], preexec_fn=_nobody(), cwd=tmp_path,
+                           capture_output=True, timeout=120)
+    return probe.returncode == 0
+
+
+@pytest.fixture
+def shared_dir(tmp_path):
+    """A world-writable folder, for a child that runs as an unprivileged user."""
+    d = tmp_path / "shared"
+    d.mkdir()
+    d.chmod(0o777)
+    tmp_path.chmod(0o755)
+    if not _can_run_as_nobody(d):
+        pytest.skip("the package cannot be imported as user 65534 (its virtual environment is not world-readable)")
+    return d
+
+
+def run_as_user(*args, cwd, env=None):
+    kwargs = {"preexec_fn": _nobody()} if os.geteuid() == 0 else {}
+    return run_cli(*args, cwd=cwd, env={"HOME": str(cwd), "MPLCONFIGDIR": str(cwd / ".mpl"), **(env or {})},
+                   **kwargs)
+
+
+def assert_one_line(proc, key):
+    assert proc.returncode == 2, proc.stderr
+    assert "Traceback" not in proc.stderr and key in proc.stderr, proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+
+
+@pytest.mark.parametrize("read_only, key", [("data/results", "paths.results"), ("paper/figures", "paths.figures"),
+                                            ("data/results/fig3", "paths.results"), (".", "paths.results")])
+def test_an_unwritable_folder_stops_before_the_computation(shared_dir, read_only, key):
+    (shared_dir / "data/results/fig3").mkdir(parents=True)
+    (shared_dir / "paper/figures").mkdir(parents=True)
+    (shared_dir / "data/results/fig3/summary.csv").write_text("old\n")
+    for d in (shared_dir / "data", shared_dir / "data/results", shared_dir / "data/results/fig3",
+              shared_dir / "paper", shared_dir / "paper/figures"):
+        d.chmod(0o777)
+    (shared_dir / ".mpl").mkdir(mode=0o777)
+    before = snapshot(shared_dir / "data")
+    (shared_dir / read_only).chmod(0o555)
+    try:
+        proc = run_as_user("+exp=fig3", *SMALL, cwd=shared_dir)
+    finally:
+        (shared_dir / read_only).chmod(0o777)
+    assert_one_line(proc, key)
+    assert "s ->" not in proc.stdout  # nothing was computed
+    assert snapshot(shared_dir / "data") == before and leftovers(shared_dir) == []
+
+
+def test_a_cache_path_that_is_a_file_names_paths_cache(tmp_path):
+    (tmp_path / "cachefile").write_text("not a folder\n")
+    proc = run_cli("+exp=fig4", *SMALL, "paths.cache=cachefile", cwd=tmp_path)
+    assert_one_line(proc, "paths.cache")
+    assert not (tmp_path / "data").exists()
+
+
+def test_a_full_disk_during_the_write_keeps_the_old_results(tmp_path):
+    assert run_cli("+exp=fig3", *SMALL, cwd=tmp_path).returncode == 0
+    before = snapshot(tmp_path / "data")
+    proc = run_cli("+exp=fig3", *SMALL, "seed=3", cwd=tmp_path, env={"REPLICATE_FAULT_AT": "staging:ENOSPC"})
+    assert_one_line(proc, "data/results/fig3")
+    assert "space" in proc.stderr
+    assert snapshot(tmp_path / "data") == before and leftovers(tmp_path) == []
+
+
+def test_too_little_free_disk_stops_before_the_computation(tmp_path):
+    proc = run_cli("+exp=fig3", *SMALL, cwd=tmp_path, env={"REPLICATE_MIN_FREE_MB": "1e12"})
+    assert_one_line(proc, "paths.results")
+    assert not (tmp_path / "data").exists()
+
+
+# --- 4. memory ---------------------------------------------------------------------------------
+
+def test_too_many_seeds_for_the_memory_stop_at_once_with_a_suggestion(tmp_path):
+    proc = run_cli("+exp=fig3", "n_seeds=10000000000", cwd=tmp_path)
+    assert_one_line(proc, "n_seeds")
+    assert "GiB available" in proc.stderr and "sweep over seed" in proc.stderr and "n_seeds<=" in proc.stderr
+    assert not (tmp_path / "data").exists()
+
+
+def test_the_memory_estimate_grows_with_seeds_arms_and_the_recorded_policy():
+    from replicate.engine import estimate_memory_bytes
+    from replicate.models.body_node import BodyNode
+
+    node = BodyNode(days=1)
+    one = estimate_memory_bytes(node, 5, 100)
+    assert estimate_memory_bytes(node, 5, 200) == pytest.approx(2 * one, rel=0.01)
+    assert estimate_memory_bytes(node, 10, 100) > one
+    assert estimate_memory_bytes(node, 5, 100, record_policy=True) > one
+    # at least the four (B, T) logs the simulation keeps
+    assert one >= 4 * 5 * 100 * node.n_steps * 8
+
+
+# --- 5. sweeps: a bad point, a deleted file, workers end with the parent ------------------------
+
+def test_a_sweep_with_one_bad_point_runs_the_others_and_exits_2(tmp_path):
+    proc = run_cli("-m", "+exp=fig3", *SMALL, "seed=0,-1,2", cwd=tmp_path)
+    assert proc.returncode == 2, proc.stderr
+    sweep = tmp_path / "data/sweeps/fig3"
+    jobs = sorted(p.name for p in sweep.iterdir() if p.is_dir() and not p.name.startswith("."))
+    assert jobs == ["n_seeds=2__node.days=1__seed=0", "n_seeds=2__node.days=1__seed=2"]  # no empty folder
+    import pandas as pd
+
+    index = pd.read_csv(sweep / "index.csv").set_index("folder")
+    bad = index.loc["n_seeds=2__node.days=1__seed=-1"]
+    assert bad["status"] == "failed" and "seed=-1" in bad["overrides"] and "seed" in bad["message"]
+    assert set(index["status"]) == {"failed", "complete"}
+    assert "seed=-1" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_a_deleted_file_makes_a_finished_job_run_again(tmp_path):
+    args = ["-m", "+exp=fig3", *SMALL, "seed=0,1"]
+    assert run_cli(*args, cwd=tmp_path).returncode == 0
+    job = tmp_path / "data/sweeps/fig3/n_seeds=2__node.days=1__seed=0"
+    (job / "summary.csv").unlink()
+    again = run_cli(*args, cwd=tmp_path)
+    assert again.returncode == 0, again.stderr
+    assert again.stdout.count("already complete") == 1  # seed=1 only
+    assert (job / "summary.csv").exists() and outputs.verify_manifest(job)
+
+
+@pytest.mark.skipif(sys.platform != "linux", reason="reads /proc")
+def test_killing_a_joblib_sweep_leaves_no_worker_running(tmp_path):
+    pytest.importorskip("hydra_plugins.hydra_joblib_launcher")
+    import time
+
+    env = {k: v for k, v in os.environ.items() if k != "HYDRA_FULL_ERROR"}
+    parent = subprocess.Popen([sys.executable, "-m", "replicate", "-m", "+exp=fig3", "n_seeds=300", "node.days=7",
+                               "seed=0,1,2,3", "hydra/launcher=joblib", "hydra.launcher.n_jobs=2"], cwd=tmp_path,
+                              env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+    def children():
+        out = subprocess.run(["pgrep", "-P", str(parent.pid)], capture_output=True, text=True).stdout
+        return [int(p) for p in out.split()]
+
+    def alive(pid):
+        try:
+            with open(f"/proc/{pid}/stat") as fh:
+                return fh.read().rpartition(")")[2].split()[0] != "Z"
+        except OSError:
+            return False
+
+    workers = []
+    for _ in range(600):  # wait (bounded) until loky has started its workers
+        workers = [p for p in children() if "loky" in Path(f"/proc/{p}/cmdline").read_text(errors="ignore")]
+        if len(workers) >= 2 or parent.poll() is not None:
+            break
+        time.sleep(0.1)
+    assert workers, "the sweep started no worker"
+    parent.kill()
+    parent.wait()
+    for _ in range(300):
+        if not any(alive(p) for p in workers):
+            break
+        time.sleep(0.1)
+    survivors = [p for p in workers if alive(p)]
+    for p in survivors:
+        os.kill(p, signal.SIGKILL)
+    assert survivors == []
+
+
+# --- 6. modes ------------------------------------------------------------------------------------
+
+def test_files_and_folders_follow_the_umask(tmp_path):
+    proc = run_cli("+exp=fig4", *SMALL, cwd=tmp_path, umask=0o022)
+    assert proc.returncode == 0, proc.stderr
+    paths = [tmp_path / "data/results/fig4", tmp_path / "paper/figures/fig4.png", tmp_path / "data/cache/solar",
+             *(tmp_path / "data/results/fig4").iterdir(), *(tmp_path / "data/cache/solar").iterdir()]
+    modes = {p.relative_to(tmp_path).as_posix(): oct(p.stat().st_mode & 0o777) for p in paths}
+    want = {k: oct(0o755 if (tmp_path / k).is_dir() else 0o644) for k in modes}
+    assert modes == want
+
+
+# --- 7. non-finite physics blames the node key --------------------------------------------------
+
+@pytest.mark.parametrize("override, key", [("node.capacity_mah=1e308", "node.capacity_mah"),
+                                           ("node.voltage_v=1e-320", "node.voltage_v")])
+def test_non_finite_physics_names_the_node_key_not_the_reward(tmp_path, override, key):
+    proc = run_cli("+exp=fig3", *SMALL, override, cwd=tmp_path)
+    assert_one_line(proc, key)
+    assert "reward R1 returned" not in proc.stderr
+    assert not (tmp_path / "data").exists()
+
+
+def test_a_reward_that_is_itself_non_finite_is_still_blamed(tmp_path):
+    (tmp_path / "bad.py").write_text("def nan_reward(perf):\n    return perf * float('nan')\n")
+    proc = run_cli("+exp=fig3", *SMALL, "rewards=[bad.py:nan_reward]", cwd=tmp_path)
+    assert proc.returncode == 2 and "nan_reward" in proc.stderr and "node." not in proc.stderr
+
+
+# --- provenance ----------------------------------------------------------------------------------
+
+def test_dirty_means_the_source_differs_not_the_results_written(tmp_path):
+    """``git.dirty`` looks at src/ and conf/ only: the result folders a run writes do not count."""
+    git = shutil.which("git")
+    if git is None:
+        pytest.skip("git is not installed")
+    root = Path(__file__).resolve().parents[1]
+    state = outputs._git_state()
+    if state["commit"] is None:
+        pytest.skip("not a git checkout")
+    listed = subprocess.run([git, "status", "--porcelain", "--untracked-files=all", "--", "src", "conf"], cwd=root,
+                            capture_output=True, text=True).stdout
+    assert state["dirty"] == bool(listed.strip())
