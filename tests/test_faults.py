@@ -8,6 +8,7 @@ Faults are injected at named write phases (``REPLICATE_FAULT_AT``, see replicate
 never by timing.
 """
 
+import contextlib
 import json
 import os
 import shutil
@@ -148,38 +149,27 @@ def test_a_second_writer_that_waits_too_long_stops_with_one_line(tmp_path):
 
 # --- 3. unwritable folders, a cache path that is a file, a full disk ----------------------------
 
-def _nobody():
-    """preexec_fn running the child as the unprivileged user 65534 (when the tests run as root)."""
-    def drop():
-        os.setgid(65534)
-        os.setuid(65534)
-    return drop
-
-
-def _can_run_as_nobody(tmp_path) -> bool:
+@contextlib.contextmanager
+def read_only(path: Path):
+    """Make ``path`` read-only for this user: chmod 0555, or, for root (who writes anyway), a
+    read-only bind mount of the folder onto itself; skip if neither is possible."""
     if os.geteuid() != 0:
-        return True
-    probe = subprocess.run([sys.executable, "-c", "import replicate.cli"], preexec_fn=_nobody(), cwd=tmp_path,
-                           capture_output=True, timeout=120)
-    return probe.returncode == 0
-
-
-@pytest.fixture
-def shared_dir(tmp_path):
-    """A world-writable folder, for a child that runs as an unprivileged user."""
-    d = tmp_path / "shared"
-    d.mkdir()
-    d.chmod(0o777)
-    tmp_path.chmod(0o755)
-    if not _can_run_as_nobody(d):
-        pytest.skip("the package cannot be imported as user 65534 (its virtual environment is not world-readable)")
-    return d
-
-
-def run_as_user(*args, cwd, env=None):
-    kwargs = {"preexec_fn": _nobody()} if os.geteuid() == 0 else {}
-    return run_cli(*args, cwd=cwd, env={"HOME": str(cwd), "MPLCONFIGDIR": str(cwd / ".mpl"), **(env or {})},
-                   **kwargs)
+        path.chmod(0o555)
+        try:
+            yield
+        finally:
+            path.chmod(0o755)
+        return
+    mount = shutil.which("mount")
+    ok = mount and subprocess.run([mount, "--bind", "-o", "ro", str(path), str(path)],
+                                  capture_output=True).returncode == 0
+    if not ok:
+        pytest.skip("running as root without permission to mount: a read-only folder cannot be made "
+                    "(root writes into a chmod 0555 folder)")
+    try:
+        yield
+    finally:
+        subprocess.run([shutil.which("umount"), str(path)], check=True)
 
 
 def assert_one_line(proc, key):
@@ -188,25 +178,19 @@ def assert_one_line(proc, key):
     assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
 
 
-@pytest.mark.parametrize("read_only, key", [("data/results", "paths.results"), ("paper/figures", "paths.figures"),
-                                            ("data/results/fig3", "paths.results"), (".", "paths.results")])
-def test_an_unwritable_folder_stops_before_the_computation(shared_dir, read_only, key):
-    (shared_dir / "data/results/fig3").mkdir(parents=True)
-    (shared_dir / "paper/figures").mkdir(parents=True)
-    (shared_dir / "data/results/fig3/summary.csv").write_text("old\n")
-    for d in (shared_dir / "data", shared_dir / "data/results", shared_dir / "data/results/fig3",
-              shared_dir / "paper", shared_dir / "paper/figures"):
-        d.chmod(0o777)
-    (shared_dir / ".mpl").mkdir(mode=0o777)
-    before = snapshot(shared_dir / "data")
-    (shared_dir / read_only).chmod(0o555)
-    try:
-        proc = run_as_user("+exp=fig3", *SMALL, cwd=shared_dir)
-    finally:
-        (shared_dir / read_only).chmod(0o777)
+@pytest.mark.parametrize("folder, key", [("data/results", "paths.results"), ("paper/figures", "paths.figures"),
+                                         ("data/results/fig3", "paths.results"), (".", "paths.results")])
+def test_an_unwritable_folder_stops_before_the_computation(tmp_path, folder, key):
+    work = tmp_path / "work"
+    (work / "data/results/fig3").mkdir(parents=True)
+    (work / "paper/figures").mkdir(parents=True)
+    (work / "data/results/fig3/summary.csv").write_text("old\n")
+    before = snapshot(work)
+    with read_only(work / folder):
+        proc = run_cli("+exp=fig3", *SMALL, cwd=work)
     assert_one_line(proc, key)
     assert "s ->" not in proc.stdout  # nothing was computed
-    assert snapshot(shared_dir / "data") == before and leftovers(shared_dir) == []
+    assert snapshot(work) == before and leftovers(work) == []
 
 
 def test_a_cache_path_that_is_a_file_names_paths_cache(tmp_path):
@@ -302,13 +286,14 @@ def test_killing_a_joblib_sweep_leaves_no_worker_running(tmp_path):
         except OSError:
             return False
 
-    workers = []
-    for _ in range(600):  # wait (bounded) until loky has started its workers
-        workers = [p for p in children() if "loky" in Path(f"/proc/{p}/cmdline").read_text(errors="ignore")]
-        if len(workers) >= 2 or parent.poll() is not None:
+    workers, sweep = [], tmp_path / "data/sweeps/fig3"
+    for _ in range(1200):  # wait (bounded) until two jobs run in loky's workers (Hydra made their folders)
+        workers = [p for p in children() if "popen_loky" in Path(f"/proc/{p}/cmdline").read_text(errors="ignore")]
+        started = [d for d in sweep.iterdir() if d.is_dir() and not d.name.startswith(".")] if sweep.exists() else []
+        if (len(workers) >= 2 and len(started) >= 2) or parent.poll() is not None:
             break
         time.sleep(0.1)
-    assert workers, "the sweep started no worker"
+    assert workers and parent.poll() is None, "the sweep started no worker"
     parent.kill()
     parent.wait()
     for _ in range(300):

@@ -1,12 +1,16 @@
-"""Sweeps: a parallel Hydra multirun gives exactly the serial numbers; finished runs are kept
-and skipped when a sweep is run again."""
+"""Sweeps: a parallel Hydra multirun (joblib, submitit) gives exactly the serial numbers; finished
+runs are kept and skipped when a sweep is run again; job folders have portable names and keep
+their overrides, and the sweep's index lists every job with its status."""
 
 import importlib.util
+import json
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
 
+import pandas as pd
 import pytest
 
 SWEEP = ["-m", "+exp=fig3", "n_seeds=6", "node.days=2", "reward_params.beta=0.1,0.7", "seed=0,1"]
@@ -19,7 +23,9 @@ def run_cli(*args, cwd):
 
 
 def job_files(root: Path) -> dict:
-    return {p.relative_to(root).as_posix(): p.read_bytes() for p in sorted((root / "data/sweeps").rglob("*.csv"))}
+    """The tables of every job (the sweep's own index.csv aside)."""
+    return {p.relative_to(root).as_posix(): p.read_bytes() for p in sorted((root / "data/sweeps").rglob("*.csv"))
+            if p.name != "index.csv"}
 
 
 @pytest.mark.skipif(importlib.util.find_spec("hydra_plugins.hydra_joblib_launcher") is None,
@@ -39,15 +45,15 @@ def test_joblib_multirun_gives_exactly_the_serial_numbers(tmp_path):
 def test_a_finished_sweep_is_skipped_and_an_interrupted_one_keeps_its_finished_runs(tmp_path):
     # The second job fails (beta outside [0, 1]): the first job's results stay.
     failed = run_cli("-m", "+exp=fig3", "n_seeds=4", "node.days=1", "reward_params.beta=0.3,1.5", cwd=tmp_path)
-    assert failed.returncode != 0 and "reward_params.beta" in failed.stderr
-    done = tmp_path / "data/sweeps/fig3/n_seeds=4,node.days=1,reward_params.beta=0.3"
+    assert failed.returncode == 2 and "reward_params.beta" in failed.stderr
+    done = tmp_path / "data/sweeps/fig3/n_seeds=4__node.days=1__reward_params.beta=0.3"
     assert (done / "metadata.json").exists()
     stamp = (done / "metadata.json").stat().st_mtime_ns
     again = run_cli("-m", "+exp=fig3", "n_seeds=4", "node.days=1", "reward_params.beta=0.3,0.6", cwd=tmp_path)
     assert again.returncode == 0, again.stderr
     assert "already complete" in again.stdout
     assert (done / "metadata.json").stat().st_mtime_ns == stamp
-    assert (tmp_path / "data/sweeps/fig3/n_seeds=4,node.days=1,reward_params.beta=0.6/metadata.json").exists()
+    assert (tmp_path / "data/sweeps/fig3/n_seeds=4__node.days=1__reward_params.beta=0.6/metadata.json").exists()
 
 
 def test_a_single_run_is_recomputed_unless_asked_to_skip(tmp_path):
@@ -59,3 +65,53 @@ def test_a_single_run_is_recomputed_unless_asked_to_skip(tmp_path):
     assert "already complete" in skipped.stdout
     changed = run_cli("+exp=fig3", "n_seeds=3", "node.days=1", "seed=5", "skip_completed=true", cwd=tmp_path)
     assert "already complete" not in changed.stdout
+
+
+def test_job_folder_names_are_portable_and_unique():
+    from replicate.sweeps import job_folder_name
+
+    name = job_folder_name(["+reward_params.steep=1", "n_seeds=300", r"rewards=[R5,my_rewards.py\:r_harvest]",
+                            "+exp=fig3"], exclude=["exp"])
+    assert name.startswith("n_seeds=300__reward_params.steep=1__rewards=R5_my_rewards.py_r_harvest-h")
+    assert re.fullmatch(r"[A-Za-z0-9._=-]+", name) and len(name) <= 120
+    assert job_folder_name(["rewards=[R1,R2]"]) != job_folder_name(["rewards=[R1_R2]"])  # the hash keeps them apart
+    assert job_folder_name(["seed=0", "n_seeds=3"]) == "n_seeds=3__seed=0"  # sorted by key, readable
+    long = job_folder_name([f"options.k{i}=" + "x" * 30 for i in range(10)])
+    assert len(long) <= 120 and re.fullmatch(r"[A-Za-z0-9._=-]+", long)
+
+
+def test_a_sweep_job_keeps_its_overrides_and_the_sweep_an_index(tmp_path):
+    proc = run_cli("-m", "+exp=fig3", "n_seeds=2", "node.days=1", "rewards=[R1,R2]", "seed=0,1", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    sweep = tmp_path / "data/sweeps/fig3"
+    jobs = sorted(p for p in sweep.iterdir() if p.is_dir() and not p.name.startswith("."))
+    assert len(jobs) == 2 and all(re.fullmatch(r"[A-Za-z0-9._=-]+", p.name) for p in jobs)
+    overrides = json.loads((jobs[0] / "overrides.json").read_text())
+    assert "rewards=[R1,R2]" in overrides and "seed=0" in overrides
+    index = pd.read_csv(sweep / "index.csv")
+    assert sorted(index["folder"]) == [p.name for p in jobs] and set(index["status"]) == {"complete"}
+    assert all("rewards=[R1,R2]" in o for o in index["overrides"])
+
+
+@pytest.mark.skipif(importlib.util.find_spec("hydra_plugins.hydra_submitit_launcher") is None,
+                    reason="the [sweeps] extra (hydra-submitit-launcher) is not installed")
+def test_the_submitit_launcher_gives_the_serial_numbers_resumes_and_reports_a_failed_job(tmp_path):
+    """submitit_local runs the code path of submitit_slurm (pickled jobs in their own processes)."""
+    small = ["-m", "+exp=fig3", "n_seeds=4", "node.days=1", "seed=0,1"]
+    serial, cluster = tmp_path / "serial", tmp_path / "cluster"
+    serial.mkdir(), cluster.mkdir()
+    a = run_cli(*small, cwd=serial)
+    b = run_cli(*small, "hydra/launcher=submitit_local", cwd=cluster)
+    assert a.returncode == 0, a.stderr
+    assert b.returncode == 0, b.stderr
+    assert job_files(serial) == job_files(cluster) and len(job_files(serial)) == 2 * 3
+    # resumes: the finished jobs are skipped; a bad point is reported by its overrides
+    again = run_cli("-m", "+exp=fig3", "n_seeds=4", "node.days=1", "seed=0,1,-1", "hydra/launcher=submitit_local",
+                    cwd=cluster)
+    assert again.returncode == 2
+    assert "seed=-1" in again.stderr and "Traceback" not in again.stderr
+    index = pd.read_csv(cluster / "data/sweeps/fig3/index.csv").set_index("folder")
+    assert index.loc["n_seeds=4__node.days=1__seed=-1", "status"] == "failed"
+    assert "seed=-1" in index.loc["n_seeds=4__node.days=1__seed=-1", "overrides"]
+    assert set(index.loc[["n_seeds=4__node.days=1__seed=0", "n_seeds=4__node.days=1__seed=1"], "status"]) == {"skipped"}
+    assert job_files(serial) == job_files(cluster)
