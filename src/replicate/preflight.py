@@ -184,11 +184,15 @@ def check_node_physics(node, rewards=(), reward_params=None, key: str = "node") 
         ConfigError: on the node key to blame.
     """
     reward_params = dict(reward_params or {})
+    fields = {f.name for f in dataclasses.fields(node) if f.init}
+    # One day, no cache: quick, and nothing is written (bad input elsewhere still writes nothing).
+    light = {k: v for k, v in (("days", 1), ("cache_dir", None)) if k in fields}
+    node = dataclasses.replace(node, **light)
     problem = _problem(node, rewards, reward_params)
     if problem is None:
         return
     defaults = {f.name: f.default for f in dataclasses.fields(node)
-                if f.init and f.default is not dataclasses.MISSING}
+                if f.init and f.default is not dataclasses.MISSING and f.name not in light}
     changed = [name for name, default in defaults.items() if getattr(node, name) != default]
     try:
         if _problem(dataclasses.replace(node, **{name: defaults[name] for name in changed}), rewards,
@@ -222,6 +226,7 @@ def check_run(experiment: str, node, rewards, reward_params, options, n_seeds: i
         check_writable(key, folder, beside=beside)
     for key, folder, _ in folders[:1]:
         check_disk(key, folder)
-    n_arms = max(len(rewards), 1) + len((options or {}).get("beta_sweep", ()) or ())
+    extra = (options or {}).get("beta_sweep") if isinstance(options, dict) else None
+    n_arms = max(len(rewards), 1) + (len(extra) if isinstance(extra, (list, tuple)) else 0)
     check_memory(node, n_arms, n_seeds, record_policy=experiment.startswith("learning_time"))
     check_node_physics(node, rewards, reward_params)
