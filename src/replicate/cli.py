@@ -22,8 +22,8 @@ from replicate.models.body_node import BodyNode
 from replicate.models.buoy import Buoy
 
 CONFIG_PATH = "pkg://replicate.conf"
-# hydra.sweep.subdir: a portable job folder name from the job's overrides (replicate.sweeps).
 sweeps.watch_parent()  # in a sweep's worker (loky, submitit local): end with the sweep's process
+# hydra.sweep.subdir: a portable job folder name from the job's overrides (replicate.sweeps).
 if not OmegaConf.has_resolver("replicate_job_folder"):
     OmegaConf.register_new_resolver("replicate_job_folder",
                                     lambda overrides, exclude=(): sweeps.job_folder_name(overrides, exclude))
