@@ -427,7 +427,8 @@ def _transaction(results_dir: Path, files: dict, figures: dict) -> list[Path]:
     base = journal.parent
     token = secrets.token_hex(4)
     plan = [(_tmp_name(dest, token), dest) for dest in contents]
-    keep = {dest.name for dest in contents if dest.parent == results_dir}
+    here = results_dir.resolve()
+    keep = {dest.name for dest in contents if dest.parent.resolve() == here}
     old = [p for p in results_dir.iterdir() if p.is_file() and not p.name.startswith(".") and p.name not in keep]
     dirs = sorted({_rel(d.parent, base) for _, d in plan} | {"."})
     entry = {"renames": [[_rel(t, base), _rel(d, base)] for t, d in plan],
