@@ -21,12 +21,17 @@ from pathlib import Path
 
 from omegaconf import DictConfig, OmegaConf
 
-from replicate import outputs, progress
+from replicate import outputs, preflight, progress, sweeps
 from replicate.agent import QLearning
 from replicate.errors import ConfigError, RewardError, check_int
 
 CONFIG_PATH = "pkg://replicate.conf"
 CONFIG_MODULE = "replicate.conf"
+sweeps.watch_parent()  # in a sweep's worker (loky, submitit local): end with the sweep's process
+# hydra.sweep.subdir: a portable job folder name from the job's overrides (replicate.sweeps).
+if not OmegaConf.has_resolver("replicate_job_folder"):
+    OmegaConf.register_new_resolver("replicate_job_folder",
+                                    lambda overrides, exclude=(): sweeps.job_folder_name(overrides, exclude))
 
 
 def _experiments() -> dict:
@@ -405,6 +410,8 @@ def write(job: Job, result, elapsed: float, environment: dict) -> list[Path]:
         "comparable_config": job.comparable,
         "summary": result.summary,
     })
+    if job.sweep:  # a job keeps the overrides it was run with (replicate.sweeps)
+        files.update(sweeps.job_files(_hydra_job()[2]))
     figures = {job.figures_dir / f"{fig_name}.png": outputs.figure_png(fig) for fig_name, fig in result.figures.items()}
     written = outputs.write_experiment(job.results_dir, files, figures)
     print(f"{job.name}: {job.n_seeds} seeds in {elapsed:.1f} s -> {job.results_dir}/" +
@@ -425,8 +432,19 @@ def run(cfg: DictConfig) -> list[Path]:
         print(f"{job.name}: already complete in {job.results_dir}/ (same config and code), skipped; "
               "rerun with skip_completed=false")
         return []
+    preflight_check(job)
     result, elapsed = execute(job)
     return write(job, result, elapsed, environment)
+
+
+def preflight_check(job: Job) -> None:
+    """Fail before any computation (:mod:`replicate.preflight`): folders writable, the cache
+    usable, the disk not full, the arrays within the available memory, the physics finite."""
+    folders = [("hydra.sweep.dir" if job.sweep else "paths.results", job.results_dir, True),
+               ("hydra.sweep.dir" if job.sweep else "paths.figures", job.figures_dir, False)]
+    if getattr(job.node, "cache_dir", None) is not None:
+        folders.append(("paths.cache", Path(job.node.cache_dir), False))
+    preflight.check_run(job.name, job.node, job.rewards, job.reward_params, job.options, job.n_seeds, folders)
 
 
 #: Keys that do not change an experiment's numbers, ignored when recognising a completed run.
@@ -465,6 +483,8 @@ def is_complete(results_dir: Path, comparable: dict, environment: dict) -> bool:
     """
     import json
 
+    if not outputs.verify_manifest(results_dir):  # every file listed, with its SHA-256
+        return False
     path = Path(results_dir) / "metadata.json"
     if not path.exists():
         return False
@@ -533,7 +553,12 @@ def main(argv=None) -> None:
 
     @hydra.main(config_path=CONFIG_PATH, config_name="config", version_base="1.3")
     def _main(cfg: DictConfig) -> None:
-        report_errors(run, cfg)
+        job = _hydra_job()
+        if job is None:
+            report_errors(run, cfg)
+        else:  # a sweep job: a failure is recorded and the sweep goes on (replicate.sweeps)
+            sweep_dir, folder, overrides = job
+            sweeps.run_job(run, cfg, sweep_dir=sweep_dir, folder=folder, overrides=overrides)
 
     saved = sys.argv
     sys.argv = [saved[0] if saved else "replicate", *argv]
@@ -541,6 +566,40 @@ def main(argv=None) -> None:
         _main()
     finally:
         sys.argv = saved
+
+
+def _hydra_job():
+    """(sweep folder, job folder name, overrides) of the running multirun job, else None."""
+    from hydra.core.hydra_config import HydraConfig
+    from hydra.types import RunMode
+
+    if not (HydraConfig.initialized() and HydraConfig.get().mode == RunMode.MULTIRUN):
+        return None
+    hc = HydraConfig.get()
+    return Path(hc.sweep.dir), str(hc.sweep.subdir), list(hc.overrides.task)
+
+
+class SweepCallback:
+    """Hydra callback (conf/config.yaml, hydra.callbacks): marks the sweep's process, so its
+    workers end with it, and at the end writes the sweep's index and exits non-zero if a job
+    failed (replicate.sweeps)."""
+
+    def __init__(self):
+        self.since = time.time()
+
+    def on_multirun_start(self, config, **kwargs) -> None:
+        self.since = time.time()
+        sweeps.mark_parent()
+
+    def on_multirun_end(self, config, **kwargs) -> None:
+        code = sweeps.finish_sweep(Path(str(config.hydra.sweep.dir)), self.since)
+        if code:
+            sys.exit(code)
+
+    def __getattr__(self, name):  # every other hook of hydra.experimental.callback.Callback: nothing
+        if name.startswith("on_"):
+            return lambda *args, **kwargs: None
+        raise AttributeError(name)
 
 
 def main_all(argv=None) -> None:
