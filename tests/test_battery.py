@@ -29,7 +29,7 @@ def test_battery_records_wasted_harvest_and_unmet_demand():
 
 def test_energy_balance_holds_at_every_step_of_a_simulation():
     node = BodyNode(voltage_v=3.0)  # at 3.0 V running recharges: the full-battery clamp is exercised
-    sim = simulate(node, ["R1", "R3"], QLearning(), seed=3, n_seeds=20)
+    sim = simulate(node, ["R1", "R3"], QLearning(), seed=3, n_seeds=20, record="all")
     harvest = node.sample_environment(3, np.arange(20)).harvest_mah
     k, T = node.substeps_per_decision, node.n_steps
     h = np.tile(harvest[:, : T * k].reshape(20, T, k).sum(axis=2), (2, 1))

@@ -17,7 +17,7 @@ def buoy(tmp_path_factory):
 
 
 def test_energy_balance_holds_at_every_step(buoy):
-    sim = simulate(buoy, ["R6", "R7"], QLearning(), seed=4, n_seeds=10)
+    sim = simulate(buoy, ["R6", "R7"], QLearning(), seed=4, n_seeds=10, record="all")
     log = sim.log
     change = np.diff(sim.charge, axis=1)
     np.testing.assert_allclose(change, log["harvest_wh"] - log["wasted_wh"] - log["delivered_wh"], atol=1e-12)

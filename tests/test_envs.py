@@ -30,7 +30,7 @@ def test_an_episode_reproduces_row_k_of_the_batched_engine(env_id, reward, k, ca
     env = make(env_id, cache)
     env.arm = type(env.arm).make(reward, {"beta": 0.3} if reward == "R5" else {})
     node, params = env.node, QLearning()
-    batch = simulate(node, [env.arm], params, seed=0, n_seeds=k + 2)
+    batch = simulate(node, [env.arm], params, seed=0, n_seeds=k + 2, record=("action", "charge", "reward"))
     agent = BatchedQAgent(params, 1, node.n_states, node.n_actions)
     draws = ExplorationDraws.draw(0, [k], node.n_steps, node.n_actions)
     state, _ = env.reset(seed=k)

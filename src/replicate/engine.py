@@ -54,15 +54,18 @@ class Simulation:
         arms, n_seeds, seed: what was run.
         env: the sampled environment (one row per seed).
         rows: environment row of each batch element, shape (B,).
-        state, action: shape (B, T) int.
-        reward: clipped rewards, shape (B, T).
-        epsilon: exploration probability used, shape (B, T).
+        state, action: shape (B, T), the smallest integer type that holds them.
+        reward: clipped rewards, shape (B, T) (only if recorded: ``record`` names it).
+        epsilon: exploration probability used, shape (B, T) (only if recorded).
         charge: charge before each step and after the last, shape (B, T + 1).
-        log: the node's per-step logs, each of shape (B, T, ...).
+        log: the node's per-step logs that were recorded, each of shape (B, T, ...); the body
+            node's sub-step logs are :class:`SparseLog` (arrays on indexing).
         policy: the greedy actions per state after each step as a bit set (bit a set when
             action a maximises Q(s, .), so ties are kept), shape (B, T, S), if recorded;
             decode with :func:`greedy_sets`.
         q, visits: the agents' final tables, shape (B, S, A).
+
+    A field that was not recorded is None.
     """
 
     arms: list
@@ -70,11 +73,11 @@ class Simulation:
     seed: int
     env: object
     rows: np.ndarray
-    state: np.ndarray
-    action: np.ndarray
-    reward: np.ndarray
-    epsilon: np.ndarray
-    charge: np.ndarray
+    state: np.ndarray | None
+    action: np.ndarray | None
+    reward: np.ndarray | None
+    epsilon: np.ndarray | None
+    charge: np.ndarray | None
     log: dict
     policy: np.ndarray | None
     q: np.ndarray
@@ -84,9 +87,103 @@ class Simulation:
         return slice(i * self.n_seeds, (i + 1) * self.n_seeds)
 
 
+#: The engine paths: numba-compiled act, node step and update, or the numpy reference.
+ENGINES = ("compiled", "numpy")
+#: What :func:`simulate` can record besides the node's logs; the first three by default.
+FIELDS = ("state", "action", "charge", "reward", "epsilon")
+#: Decisions buffered time-major before they are written into the (B, T) arrays.
+BLOCK_STEPS = 32
+
+
+class SparseLog:
+    """A per-sub-step log of shape (B, T, k) stored as what it is at almost every sub-step,
+    a value per action (the body node's ``sparse_logs``: delivered = the action's load,
+    unmet = 0), plus the sub-steps where it differs (the battery ran short).
+
+    Indexing (``log[sl]``) or :func:`numpy.asarray` gives the dense array, the same numbers
+    a dense log would hold; a slice of the batch axis builds only those rows.
+    """
+
+    def __init__(self, by_action, action, n_substeps: int, where, values):
+        self.by_action, self.action, self.k = by_action, action, n_substeps
+        self.where, self.values = where, values  #: flat indices into (B, T, k), their values
+        self.shape = action.shape + (n_substeps,)
+        self.dtype = np.dtype(float)
+        self.ndim = 3
+
+    def __len__(self) -> int:
+        return self.shape[0]
+
+    def _rows(self, start: int, stop: int) -> np.ndarray:
+        dense = np.repeat(self.by_action[self.action[start:stop]][:, :, None], self.k, axis=2)
+        per_row = self.shape[1] * self.k
+        lo, hi = np.searchsorted(self.where, (start * per_row, stop * per_row))
+        dense.reshape(-1)[self.where[lo:hi] - start * per_row] = self.values[lo:hi]
+        return dense
+
+    def __array__(self, dtype=None, copy=None):
+        dense = self._rows(0, self.shape[0])
+        return dense if dtype is None else dense.astype(dtype)
+
+    def __getitem__(self, key):
+        if isinstance(key, slice) and key.step in (None, 1):
+            start, stop, _ = key.indices(self.shape[0])
+            return self._rows(start, max(start, stop))
+        return np.asarray(self)[key]
+
+    def sum(self, *args, **kwargs):
+        return np.asarray(self).sum(*args, **kwargs)
+
+
+class _Columns:
+    """A (B, n_columns, ...) C-order array written one column per step through a time-major
+    block of BLOCK_STEPS columns: rows of the block are contiguous, so writing a step costs
+    what writing a vector costs, and the public array keeps its (B, T) layout (numpy's sums
+    depend on the layout, so the numbers stay those of a (B, T) array)."""
+
+    def __init__(self, batch: int, n_columns: int, tail: tuple, dtype):
+        self.out = np.empty((batch, n_columns) + tail, dtype=dtype)
+        self.block = np.empty((min(BLOCK_STEPS, n_columns), batch) + tail, dtype=dtype)
+        self.first = 0  # column of block[0]
+
+    def row(self, column: int) -> np.ndarray:
+        """The buffer of ``column`` (shape (B, ...)); columns are filled in order."""
+        if column - self.first == len(self.block):
+            self.flush(column)
+        return self.block[column - self.first]
+
+    def flush(self, end: int) -> None:
+        if end > self.first:
+            self.out[:, self.first:end] = np.swapaxes(self.block[: end - self.first], 0, 1)
+        self.first = end
+
+
+def _small_int(n: int):
+    return np.int8 if n <= 127 else np.int16 if n <= 32767 else np.int64
+
+
+def _what_to_record(node, record, record_policy: bool) -> tuple[set, list | None, bool]:
+    """(fields, log keys or None for all, record_policy) that simulate keeps; see its ``record``."""
+    default_log = tuple(getattr(node, "default_log", ()))
+    if record is None:
+        return set(FIELDS[:3]), list(default_log), record_policy
+    if record == "all":
+        return set(FIELDS), None, record_policy
+    if isinstance(record, str) or not isinstance(record, (list, tuple, set, frozenset)):
+        raise ConfigError("record", record, f"None, 'all' or a list of names among {', '.join(FIELDS)}, policy "
+                                            "and the node's logs")
+    names = [n for n in record if n != "policy"]
+    return ({n for n in names if n in FIELDS}, [n for n in names if n not in FIELDS],
+            record_policy or "policy" in record)
+
+
 def simulate(node, arms, agent: QLearning, seed: int, n_seeds: int | None = None, *, runs=None,
-             fix_environment: bool = False, record_policy: bool = False) -> Simulation:
+             fix_environment: bool = False, record_policy: bool = False, record=None,
+             engine: str = "compiled") -> Simulation:
     """Run every arm on ``n_seeds`` runs of ``node`` with batched Q-learning.
+
+    Per decision t: the agents act, the node steps, each arm's reward (a numpy function of
+    the step quantities) is evaluated on its part of the batch, the agents update.
 
     Args:
         node: a node model (body node or buoy).
@@ -98,11 +195,21 @@ def simulate(node, arms, agent: QLearning, seed: int, n_seeds: int | None = None
             whichever runs share its batch).
         fix_environment: every run sees run 0's environment; only exploration varies.
         record_policy: keep the greedy policy after every step (for learning times).
+        record: what to keep besides the final Q-tables: None (default) keeps state, action,
+            charge and the logs the experiments read (``node.default_log``); ``"all"`` keeps
+            every field and log; a list keeps exactly the names it gives, among
+            :data:`FIELDS` and the node's log keys (e.g. ``("charge", "reward", "wasted_mah")``).
+        engine: ``"compiled"`` (numba; the numpy path when numba is missing) or ``"numpy"``
+            (the reference); both give bit-identical numbers.
 
     Raises:
         RewardError: a reward asks for unknown arguments or returns NaN or a wrong shape.
     """
+    from replicate import compiled
+    from replicate.errors import check_choice
+
     seed = check_int("seed", seed, minimum=0)
+    check_choice("engine", engine, ENGINES)
     if runs is None:
         runs = np.arange(check_int("n_seeds", n_seeds, minimum=1))
     runs = np.asarray(runs, dtype=np.int64)
@@ -110,57 +217,184 @@ def simulate(node, arms, agent: QLearning, seed: int, n_seeds: int | None = None
         raise ConfigError("runs", runs.tolist(), "a non-empty list of run indices >= 0")
     n_seeds = runs.size
     arms = [a if isinstance(a, Arm) else Arm.make(a) for a in arms]
+    fields, log_keys, record_policy = _what_to_record(node, record, record_policy)
+    T, S, A = node.n_steps, node.n_states, node.n_actions
+    if record_policy and A > 32:
+        raise ConfigError("record_policy", True, "at most 32 actions")
+    fast = engine == "compiled" and compiled.AVAILABLE
+    step = node.step_compiled if fast and hasattr(node, "step_compiled") else node.step
     env_runs, explore_runs = seeding.run_indices(runs, fix_environment)
     env = node.sample_environment(seed, env_runs)
-    T, S, A = node.n_steps, node.n_states, node.n_actions
     draws = ExplorationDraws.draw(seed, explore_runs, T, A)
+    # time-major copies: a decision's draws are one contiguous row
+    explore_u, random_action, tie_u = (np.ascontiguousarray(x.T) for x in (draws.explore_u, draws.random_action,
+                                                                           draws.tie_u))
+    del draws
     n_arms = len(arms)
     B = n_arms * n_seeds
     rows = np.tile(np.arange(n_seeds), n_arms)
     learner = BatchedQAgent(agent, B, S, A)
     charge = node.battery.initial_charge(B)
 
-    state_log = np.empty((B, T), dtype=np.int64)
-    action_log = np.empty((B, T), dtype=np.int64)
-    reward_log = np.empty((B, T))
-    eps_log = np.empty((B, T))
-    charge_log = np.empty((B, T + 1))
-    charge_log[:, 0] = charge
-    if record_policy and A > 32:
-        raise ConfigError("record_policy", True, "at most 32 actions")
-    policy_log = np.empty((B, T, S), dtype=np.uint32) if record_policy else None
+    columns = {}
+    if "state" in fields:
+        columns["state"] = _Columns(B, T, (), _small_int(S))
+    if "action" in fields or log_keys is None or set(log_keys) & set(_sparse_logs(node)):
+        columns["action"] = _Columns(B, T, (), _small_int(A))
+    for name in ("reward", "epsilon"):
+        if name in fields:
+            columns[name] = _Columns(B, T, (), float)
+    if "charge" in fields:
+        columns["charge"] = _Columns(B, T + 1, (), float)
+        columns["charge"].row(0)[:] = charge
+    if record_policy:
+        columns["policy"] = _Columns(B, T, (S,), np.uint32)
     bits = (1 << np.arange(A, dtype=np.uint32)).astype(np.uint32)
-    logs: dict = {}
+    sparse = {}  # key -> (value per action, [flat indices], [values])
+    sparse_substeps = {}
     evaluators = None
     slices = [slice(i * n_seeds, (i + 1) * n_seeds) for i in range(n_arms)]
+    n_seen = np.zeros(B, dtype=np.int64)
+    action, eps = np.empty(B, dtype=np.int64), np.empty(B)
+    p = agent
 
     state = node.observe(env, 0, charge, rows)
     for t in progress.iterate(range(T), desc=f"{n_arms} x {n_seeds} runs", total=T):
-        action, eps = learner.act(state, draws.explore_u[rows, t], draws.random_action[rows, t], draws.tie_u[rows, t])
-        charge, quantities, log = node.step(env, t, action, charge, rows)
+        u_t, a_t, tie_t = explore_u[t][rows], random_action[t][rows], tie_u[t][rows]
+        if fast:
+            compiled.act(learner.q, learner.seen, n_seen, state, u_t, a_t, tie_t, float(p.epsilon_min),
+                         float(p.epsilon_max), float(p.k), action, eps)
+        else:
+            action, eps = learner.act(state, u_t, a_t, tie_t)
+        charge, quantities, log = step(env, t, action, charge, rows)
         if evaluators is None:
             evaluators = [arm.reward.evaluator(quantities.keys(), arm.params) for arm in arms]
-            logs = {k: np.empty((B, T) + np.shape(v)[1:], dtype=np.asarray(v).dtype) for k, v in log.items()}
-        reward = np.empty(B)
-        for arm, sl, evaluate in zip(arms, slices, evaluators):
-            part = {k: (v[sl] if np.ndim(v) else v) for k, v in quantities.items()}
+            # the quantities each reward takes (slicing only those is cheaper than all)
+            takes = [arm.reward.bind(quantities.keys(), arm.params)[0] for arm in arms]
+            log_keys = list(log) if log_keys is None else log_keys
+            unknown = [k for k in log_keys if k not in log]
+            if unknown:
+                raise ConfigError("record", unknown[0], f"one of {', '.join(FIELDS + tuple(log))}")
+            by_action = _sparse_logs(node)
+            for k in log_keys:
+                if k in by_action:
+                    sparse[k] = (np.asarray(by_action[k], dtype=float), [], [])
+                    sparse_substeps[k] = np.shape(log[k])[1]
+                else:
+                    v = np.asarray(log[k])
+                    columns["log:" + k] = _Columns(B, T, v.shape[1:], v.dtype)
+        reward = columns["reward"].row(t) if "reward" in columns else np.empty(B)
+        for arm, sl, evaluate, taken in zip(arms, slices, evaluators, takes):
+            part = {k: (quantities[k][sl] if np.ndim(quantities[k]) else quantities[k]) for k in taken}
             value = evaluate(part)
             if t == 0 or not np.isfinite(value).all():
                 _check_value(arm.label, value, (sl.stop - sl.start,), strict_range=False)
             reward[sl] = value
         next_state = node.observe(env, t + 1, charge, rows)
-        learner.update(state, action, reward, next_state)
-        state_log[:, t], action_log[:, t], reward_log[:, t], eps_log[:, t] = state, action, reward, eps
-        charge_log[:, t + 1] = charge
-        for k, v in log.items():
-            logs[k][:, t] = v
+        if fast:
+            compiled.update(learner.q, learner.visits, state, action, reward, next_state, float(p.zeta),
+                            float(p.gamma))
+        else:
+            learner.update(state, action, reward, next_state)
+        for name, value in (("state", state), ("action", action), ("epsilon", eps)):
+            if name in columns:
+                columns[name].row(t)[:] = value
+        if "charge" in columns:
+            columns["charge"].row(t + 1)[:] = charge
+        for k, (values, where, found) in sparse.items():
+            v = np.asarray(log[k])
+            differs = v != values[action][:, None]
+            if differs.any():
+                flat = np.flatnonzero(differs)  # (b, j) of this step, as b * k + j
+                n_sub = v.shape[1]
+                b, j = np.divmod(flat, n_sub)
+                where.append((b * T + t) * n_sub + j)
+                found.append(v.reshape(-1)[flat])
+        for k in log_keys:
+            if k not in sparse:
+                columns["log:" + k].row(t)[:] = log[k]
         if record_policy:
-            q = learner.q
-            policy_log[:, t] = ((q == q.max(axis=2, keepdims=True)) * bits).sum(axis=2, dtype=np.uint32)
+            out = columns["policy"].row(t)
+            if fast:
+                compiled.greedy_bits(learner.q, out)
+            else:
+                q = learner.q
+                out[:] = ((q == q.max(axis=2, keepdims=True)) * bits).sum(axis=2, dtype=np.uint32)
         state = next_state
 
-    return Simulation(arms, n_seeds, seed, env, rows, state_log, action_log, reward_log, eps_log, charge_log, logs,
-                      policy_log, learner.q, learner.visits)
+    for c in columns.values():
+        c.flush(len(c.out[0]))
+    got = {name: c.out for name, c in columns.items()}
+    logs = {}
+    for k in log_keys:
+        if k in sparse:
+            values, where, found = sparse[k]
+            order_where = np.concatenate(where) if where else np.empty(0, dtype=np.int64)
+            order = np.argsort(order_where, kind="stable")
+            logs[k] = SparseLog(values, got["action"], sparse_substeps[k], order_where[order],
+                                (np.concatenate(found) if found else np.empty(0))[order])
+        else:
+            logs[k] = got["log:" + k]
+    return Simulation(arms, n_seeds, seed, env, rows, got.get("state"), got["action"] if "action" in fields else None,
+                      got.get("reward"), got.get("epsilon"), got.get("charge"), logs, got.get("policy"),
+                      learner.q, learner.visits)
+
+
+def estimate_memory_bytes(node, n_arms: int, n_seeds: int, record_policy: bool = False, record=None) -> int:
+    """Bytes :func:`simulate` allocates at its peak for ``n_arms`` x ``n_seeds`` runs of ``node``,
+    from the same sizes it allocates: the sampled environment, the exploration draws, the
+    agents' tables, the recorded arrays with their time-major blocks and one decision's
+    temporaries. Sparse logs count as empty (they grow only where the battery runs short).
+
+    Args: as :func:`simulate`; ``record`` and ``record_policy`` change what is kept.
+    """
+    n_arms = check_int("n_arms", n_arms, minimum=1)
+    n_seeds = check_int("n_seeds", n_seeds, minimum=1)
+    fields, log_keys, record_policy = _what_to_record(node, record, record_policy)
+    T, S, A = node.n_steps, node.n_states, node.n_actions
+    B = n_arms * n_seeds
+    one, two = (_environment_nbytes(node.sample_environment(0, np.arange(n))) for n in (1, 2))
+    env = one + (n_seeds - 1) * (two - one)  # what every run adds, plus what runs share
+    draws = n_seeds * T * (8 + 8 + 8)  # explore_u, random_action, tie_u (time-major copies)
+    agent = B * S * A * (8 + 8) + B * S + B * 8 * 4  # q, visits, seen; n_seen, rows, charge, action
+    block = min(BLOCK_STEPS, T)
+
+    def columns(per_decision: int) -> int:  # a (B, T, ...) array and its time-major block
+        return (T + block) * B * per_decision
+
+    total = env + draws + agent
+    if "state" in fields:
+        total += columns(np.dtype(_small_int(S)).itemsize)
+    sparse = _sparse_logs(node)
+    env1 = node.sample_environment(0, np.arange(1))
+    _, quantities, log = node.step(env1, 0, np.zeros(1, dtype=np.int64), node.battery.initial_charge(1), np.zeros(1, dtype=np.int64))
+    keys = list(log) if log_keys is None else [k for k in log_keys if k in log]
+    if "action" in fields or set(keys) & set(sparse):
+        total += columns(np.dtype(_small_int(A)).itemsize)
+    total += columns(8) * sum(name in fields for name in ("reward", "epsilon"))
+    if "charge" in fields:
+        total += (T + 1 + block) * B * 8
+    if record_policy:
+        total += columns(4 * S)
+    for k in keys:
+        if k not in sparse:
+            v = np.asarray(log[k])
+            total += columns(v.dtype.itemsize * int(np.prod(v.shape[1:], dtype=np.int64)))
+    # one decision's arrays: quantities, logs, rewards and the numpy temporaries around them
+    per_run_step = sum(np.asarray(v).nbytes for v in quantities.values() if np.ndim(v)) + sum(
+        np.asarray(v).nbytes for v in log.values())
+    total += 4 * B * per_run_step + 16 * B * 8
+    return int(total)
+
+
+def _environment_nbytes(env) -> int:
+    arrays = [v for v in vars(env).values() if isinstance(v, np.ndarray)]
+    # a view (e.g. the body node's trimmed repeats) keeps its whole base alive
+    return sum((a.base if isinstance(a.base, np.ndarray) else a).nbytes for a in arrays)
+
+
+def _sparse_logs(node) -> dict:
+    return node.sparse_logs() if hasattr(node, "sparse_logs") else {}
 
 
 def greedy_sets(policy_bits, n_actions: int) -> np.ndarray:

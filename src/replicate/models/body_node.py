@@ -68,6 +68,9 @@ class BodyNode:
     fm_run_hz: tuple = (2.5, 0.15)
     fm_max_hz: float = 3.0
     battery: Battery = field(init=False, repr=False, compare=False)
+    #: The logs :func:`replicate.engine.simulate` records unless asked for others: the ones the
+    #: experiments read.
+    default_log = ("delivered_mah", "unmet_mah")
 
     def __post_init__(self):
         for key in ("fm_thresholds_hz", "fm_relax_range_hz", "fm_walk_hz", "fm_run_hz"):
@@ -194,7 +197,6 @@ class BodyNode:
         k = self.substeps_per_decision
         dt_h = self.substep_min / 60
         current = np.asarray(self.action_current_ma)[action]
-        period = np.asarray(self.action_period_min)[action]
         before = np.asarray(charge, dtype=float)
         c = before
         delivered, wasted, unmet, harvested = [], [], [], 0.0
@@ -207,11 +209,44 @@ class BodyNode:
             unmet.append(out.unmet)
             harvested = harvested + h
         consumed = sum(delivered)
+        log = {
+            "delivered_mah": np.stack(np.broadcast_arrays(*delivered), axis=-1),
+            "wasted_mah": np.stack(np.broadcast_arrays(*wasted), axis=-1),
+            "unmet_mah": np.stack(np.broadcast_arrays(*unmet), axis=-1),
+        }
+        return c, self._quantities(env, t, action, before, c, consumed, harvested, rows), log
+
+    def step_compiled(self, env: "BodyEnvironment", t: int, action, charge, rows):
+        """:meth:`step` for one decision ``t`` of a batch (action, charge, rows of shape (B,)),
+        its sub-steps compiled (:func:`replicate.compiled.battery_substeps`); same numbers."""
+        from replicate import compiled
+
+        k = self.substeps_per_decision
+        B = len(action)
+        load = np.asarray(self.action_current_ma) * (self.substep_min / 60)  # current * dt_h, as step
+        before = np.asarray(charge, dtype=float)
+        c, consumed, harvested = np.empty(B), np.empty(B), np.empty(B)
+        log = {"delivered_mah": np.empty((B, k)), "wasted_mah": np.empty((B, k)), "unmet_mah": np.empty((B, k))}
+        compiled.battery_substeps(env.harvest_mah, rows, t * k, load, action, before, self.capacity_mah, c,
+                                  log["delivered_mah"], log["wasted_mah"], log["unmet_mah"], consumed, harvested)
+        return c, self._quantities(env, t, action, before, c, consumed, harvested, rows), log
+
+    def sparse_logs(self) -> dict:
+        """Each sub-step log's value per action unless the battery runs short (delivered = the
+        action's load, unmet = 0), shape (A,): the engine stores only the sub-steps that differ."""
+        load = np.asarray(self.action_current_ma) * (self.substep_min / 60)
+        return {"delivered_mah": load, "unmet_mah": np.zeros_like(load)}
+
+    def _quantities(self, env, t, action, before, c, consumed, harvested, rows) -> dict:
+        k = self.substeps_per_decision
+        dt_h = self.substep_min / 60
+        current = np.asarray(self.action_current_ma)[action]
+        period = np.asarray(self.action_period_min)[action]
         fm = env.fm_hz[rows, t * k]
         cap = self.capacity_mah
         load = current * dt_h * k
         powered = consumed / load  # only the measurements the battery could power count
-        quantities = {
+        return {
             "perf": min(self.action_period_min) / period * powered,
             "period_min": period,
             "battery_before": before / cap,
@@ -223,12 +258,6 @@ class BodyNode:
             "fm_hz": fm,
             "fm_norm": np.minimum(fm / self.fm_max_hz, 1.0),
         }
-        log = {
-            "delivered_mah": np.stack(np.broadcast_arrays(*delivered), axis=-1),
-            "wasted_mah": np.stack(np.broadcast_arrays(*wasted), axis=-1),
-            "unmet_mah": np.stack(np.broadcast_arrays(*unmet), axis=-1),
-        }
-        return c, quantities, log
 
 
 @dataclass(frozen=True)

@@ -87,6 +87,9 @@ class Buoy:
     beacon_elevation_deg: float = 0.0
     cache_dir: str | None = None
     battery: Battery = field(init=False, repr=False, compare=False)
+    #: The logs :func:`replicate.engine.simulate` records unless asked for others: the ones the
+    #: experiments read.
+    default_log = ("unmet_wh", "harvest_wh")
 
     def __post_init__(self):
         check_positive("node.capacity_ah", self.capacity_ah)
@@ -213,20 +216,39 @@ class Buoy:
         load = self.load_wh(action, env.dark_fraction[t])
         before = np.asarray(charge, dtype=float)
         out = self.battery.step(before, harvest, load)
+        log = {"delivered_wh": out.delivered, "wasted_wh": out.wasted, "unmet_wh": out.unmet, "harvest_wh": harvest}
+        return out.charge, self._quantities(action, load, harvest, before, out.charge, out.delivered), log
+
+    def step_compiled(self, env: "BuoyEnvironment", t: int, action, charge, rows):
+        """:meth:`step` for one decision ``t`` of a batch (action, charge, rows of shape (B,)),
+        the battery step compiled (:func:`replicate.compiled.battery_substeps`); same numbers."""
+        from replicate import compiled
+
+        B = len(action)
+        load_by_action = self.load_wh(np.arange(self.n_actions), env.dark_fraction[t])
+        before = np.asarray(charge, dtype=float)
+        c, consumed, harvested = np.empty(B), np.empty(B), np.empty(B)
+        delivered, wasted, unmet = np.empty((B, 1)), np.empty((B, 1)), np.empty((B, 1))
+        compiled.battery_substeps(env.harvest_wh, rows, t, load_by_action, action, before, self.capacity_wh, c,
+                                  delivered, wasted, unmet, consumed, harvested)
+        harvest = env.harvest_wh[rows, t]
+        log = {"delivered_wh": delivered[:, 0], "wasted_wh": wasted[:, 0], "unmet_wh": unmet[:, 0],
+               "harvest_wh": harvest}
+        return c, self._quantities(action, load_by_action[action], harvest, before, c, delivered[:, 0]), log
+
+    def _quantities(self, action, load, harvest, before, after, delivered) -> dict:
         cap = self.capacity_wh
         # Only the measurements the battery could power count: an empty buoy measures nothing.
-        powered = np.where(load > 0, out.delivered / np.where(load > 0, load, 1.0), 1.0)
-        quantities = {
+        powered = np.where(load > 0, delivered / np.where(load > 0, load, 1.0), 1.0)
+        return {
             "perf": self.fs(action) * powered,
             "frequency_per_h": np.asarray(self.frequencies_per_h)[action],
             "battery_before": before / cap,
-            "battery_after": out.charge / cap,
-            "consumed_wh": out.delivered,
+            "battery_after": after / cap,
+            "consumed_wh": delivered,
             "harvested_wh": harvest,
             "capacity_wh": cap,
         }
-        log = {"delivered_wh": out.delivered, "wasted_wh": out.wasted, "unmet_wh": out.unmet, "harvest_wh": harvest}
-        return out.charge, quantities, log
 
 
 @dataclass(frozen=True)

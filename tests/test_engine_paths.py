@@ -1,0 +1,108 @@
+"""The compiled engine path gives the numpy reference's numbers bit for bit, and records
+only what is asked, in a memory its estimate bounds."""
+
+from __future__ import annotations
+
+import tracemalloc
+
+import numpy as np
+import pytest
+
+from replicate import compiled
+from replicate.agent import QLearning
+from replicate.engine import Arm, SparseLog, estimate_memory_bytes, simulate
+from replicate.models.body_node import BodyNode
+from replicate.models.buoy import Buoy
+
+pytestmark = pytest.mark.skipif(not compiled.AVAILABLE, reason="numba is not installed")
+
+N_SEEDS = 200
+FIELDS = ("state", "action", "reward", "epsilon", "charge", "policy", "q", "visits")
+
+
+def soc_squared(perf, battery_after):
+    """A student's reward, defined here: not in the registry."""
+    return perf * battery_after**2 - 0.1
+
+
+@pytest.fixture(scope="module")
+def buoy(tmp_path_factory):
+    return Buoy(cache_dir=str(tmp_path_factory.mktemp("solar")))
+
+
+def both_paths(node, arms, agent=QLearning(), **kwargs):
+    kwargs = {"seed": 3, "n_seeds": N_SEEDS, "record": "all", "record_policy": True, **kwargs}
+    return (simulate(node, arms, agent, engine="numpy", **kwargs),
+            simulate(node, arms, agent, engine="compiled", **kwargs))
+
+
+def assert_identical(a, b):
+    for name in FIELDS:
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name, strict=True)
+    assert a.log.keys() == b.log.keys()
+    for key in a.log:
+        np.testing.assert_array_equal(np.asarray(a.log[key]), np.asarray(b.log[key]), err_msg=key, strict=True)
+
+
+@pytest.mark.parametrize("fix_environment", [False, True])
+def test_both_paths_give_identical_numbers_on_the_body_node(fix_environment):
+    arms = ["R1", "R2", "R3", "R4", "R5", soc_squared, Arm.make("R1", {"beta": 0.9}, "R1 beta=0.9")]
+    assert_identical(*both_paths(BodyNode(), arms, fix_environment=fix_environment))
+
+
+def test_both_paths_give_identical_numbers_when_the_battery_runs_empty_or_full():
+    # 20 mAh runs empty within the week; at 3.0 V running recharges a full battery (waste)
+    for node in (BodyNode(capacity_mah=20.0), BodyNode(voltage_v=3.0)):
+        a, b = both_paths(node, ["R1", "R3", soc_squared])
+        assert_identical(a, b)
+    assert (np.asarray(a.log["wasted_mah"]) > 0).any()
+
+
+def test_both_paths_give_identical_numbers_under_other_agent_settings():
+    agent = QLearning(gamma=0.0, zeta=0.5, epsilon_min=0.02, epsilon_max=1.0, k=0.98, q_init=0.5)
+    assert_identical(*both_paths(BodyNode(), ["R2", "R5"], agent, seed=11))
+
+
+@pytest.mark.parametrize("fix_environment", [False, True])
+def test_both_paths_give_identical_numbers_on_the_buoy(buoy, fix_environment):
+    assert_identical(*both_paths(buoy, ["R6", "R7", soc_squared], fix_environment=fix_environment))
+    small = Buoy(capacity_ah=1.0, cache_dir=buoy.cache_dir)  # empties at night: unmet load
+    a, b = both_paths(small, ["R7"], n_seeds=50)
+    assert_identical(a, b)
+    assert a.log["unmet_wh"].sum() > 0
+
+
+def test_the_default_record_keeps_what_the_experiments_read():
+    node = BodyNode(capacity_mah=20.0)
+    full = simulate(node, ["R1", "R5"], QLearning(), seed=1, n_seeds=30, record="all")
+    lean = simulate(node, ["R1", "R5"], QLearning(), seed=1, n_seeds=30)
+    assert lean.reward is None and lean.epsilon is None and lean.policy is None
+    assert set(lean.log) == {"delivered_mah", "unmet_mah"}
+    assert isinstance(lean.log["delivered_mah"], SparseLog)
+    for key in lean.log:
+        np.testing.assert_array_equal(np.asarray(lean.log[key]), full.log[key])
+        np.testing.assert_array_equal(lean.log[key][30:60], full.log[key][30:60])
+    np.testing.assert_array_equal(lean.charge, full.charge)
+    only = simulate(node, ["R1"], QLearning(), seed=1, n_seeds=30, record=("reward", "wasted_mah"))
+    assert only.state is None and only.charge is None and set(only.log) == {"wasted_mah"}
+    np.testing.assert_array_equal(only.reward, full.reward[:30])
+
+
+def test_a_log_the_node_does_not_have_is_a_config_error():
+    from replicate.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="record"):
+        simulate(BodyNode(), ["R1"], QLearning(), seed=0, n_seeds=2, record=("delivered_wh",))
+
+
+def test_the_memory_estimate_bounds_the_traced_peak():
+    node = BodyNode()
+    simulate(node, ["R1"], QLearning(), seed=0, n_seeds=2)  # warm-up: compile, caches
+    tracemalloc.start()
+    try:
+        simulate(node, ["R1", "R2", "R3", "R4", "R5"], QLearning(), seed=0, n_seeds=400)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    estimate = estimate_memory_bytes(node, 5, 400)
+    assert 0.8 * estimate <= peak <= estimate, (peak, estimate)
