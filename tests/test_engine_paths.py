@@ -106,3 +106,34 @@ def test_the_memory_estimate_bounds_the_traced_peak():
         tracemalloc.stop()
     estimate = estimate_memory_bytes(node, 5, 400)
     assert 0.8 * estimate <= peak <= estimate, (peak, estimate)
+
+
+def test_an_arm_is_identified_by_the_parameters_its_reward_takes():
+    from replicate.engine import sample_quantities
+    from replicate.experiments.body import arm_identity
+
+    node, agent = BodyNode(), QLearning()
+    names = tuple(sample_quantities(node, n=1))
+
+    def key(spec, params):
+        return arm_identity(node, agent, Arm.make(spec, params), names)
+
+    assert key("R3", {"beta": 0.1}) == key("R3", {"beta": 0.7}) == key("R3", {})  # R3 takes no beta
+    assert key("R1", {"beta": 0.3}) == key("R1", {})  # the default, given or not
+    assert key("R1", {"beta": 0.1}) != key("R1", {"beta": 0.3})
+    assert key("R5", {"delta_b_reading": "capacity_fraction"}) != key("R5", {})  # R5 takes the argument
+    assert key("R2", {"r5_reading": "net_consumption"}) == key("R2", {})
+    assert key("R1", {}) != arm_identity(node, QLearning(gamma=0.5), Arm.make("R1"), names)
+
+
+def test_one_transition_model_serves_every_reward(buoy):
+    from replicate.planning import estimate_model, estimate_models
+
+    small = Buoy(days=3, cache_dir=buoy.cache_dir)
+    arms = [Arm.make("R6"), Arm.make("R7")]
+    together = estimate_models(small, arms, seed=2, n_weathers=3)
+    for arm, model in zip(arms, together):
+        alone = estimate_model(small, arm, seed=2, n_weathers=3)
+        for name in ("p", "r", "q"):
+            np.testing.assert_array_equal(getattr(model, name), getattr(alone, name))
+    assert together[0].p is together[1].p

@@ -55,6 +55,12 @@ def estimate_model(node, arm: Arm, seed: int, n_weathers: int = 20, n_charges: i
         n_charges: charges per bin, at fixed quantiles (stratified, so the estimate is smooth).
         gamma: discount factor.
     """
+    return estimate_models(node, [arm], seed, n_weathers, n_charges, gamma)[0]
+
+
+def estimate_models(node, arms, seed: int, n_weathers: int = 20, n_charges: int = 4, gamma: float = 0.8) -> list:
+    """:func:`estimate_model` of every arm: the transitions p(s' | s, a) do not depend on the
+    reward, so the node is stepped and p counted once, and only r(s, a) is per arm."""
     S, A, T = node.n_states, node.n_actions, node.n_steps
     env = node.sample_environment(seed, np.arange(10**6, 10**6 + n_weathers))
     quantiles = (np.arange(n_charges) + 0.5) / n_charges
@@ -64,16 +70,19 @@ def estimate_model(node, arm: Arm, seed: int, n_weathers: int = 20, n_charges: i
     t = np.arange(T)[None, :, None, None, None]  # (1, T, 1, 1, 1)
     action = np.arange(A)[None, None, None, None, :]  # (1, 1, 1, 1, A)
     after, quantities, _ = node.step(env, t, action, charge, rows)
-    evaluate = arm.reward.evaluator(quantities.keys(), arm.params)
     shape = (n_weathers, T, S, n_charges, A)
-    reward = np.broadcast_to(evaluate(quantities), shape)
     next_state = node.bin_of(np.broadcast_to(after, shape) / node.capacity)
-    r = reward.mean(axis=(0, 1, 3))  # (S, A)
     p = np.zeros((S, A, S))
     for s in range(S):
         for a in range(A):
             p[s, a] = np.bincount(next_state[:, :, s, :, a].ravel(), minlength=S) / (n_weathers * T * n_charges)
-    return BinModel(p, r, value_iteration(p, r, gamma), gamma)
+    models = []
+    for arm in arms:
+        evaluate = arm.reward.evaluator(quantities.keys(), arm.params)
+        reward = np.broadcast_to(evaluate(quantities), shape)
+        r = reward.mean(axis=(0, 1, 3))  # (S, A)
+        models.append(BinModel(p, r, value_iteration(p, r, gamma), gamma))
+    return models
 
 
 def value_iteration(p, r, gamma: float, tol: float = 1e-12, max_iter: int = 100_000) -> np.ndarray:

@@ -1,11 +1,23 @@
-"""Confidence intervals over seeds, from :func:`scipy.stats.bootstrap`."""
+"""Confidence intervals over seeds, from :func:`scipy.stats.bootstrap`.
+
+The numbers are those of one ``scipy.stats.bootstrap`` call per input, BCa, ``N_RESAMPLES``
+resamples, resampling seeded with ``numpy.random.default_rng(seed)``; three things make many
+intervals cheap without changing a bit of them:
+
+* the resample indices that a fresh ``default_rng(seed)`` draws for a sample of size n are
+  drawn once and reused (:class:`_ReplayGenerator`);
+* the samples of one :func:`mean_cis` call are sorted by size, so consecutive calls reuse
+  the same indices (a vectorised call over stacked rows would change the last bits of
+  scipy's BCa: its reductions then run over another memory layout);
+* an interval already computed for the same values, seed and confidence is reused.
+"""
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from typing import NamedTuple
 
 import numpy as np
-from scipy import stats
 
 #: Resamples per interval; 5 000 keeps the Monte Carlo error of a 95 % bound small.
 N_RESAMPLES = 5000
@@ -23,21 +35,102 @@ class Estimate(NamedTuple):
         return f"{self.mean:.4g} [{self.low:.4g}, {self.high:.4g}]"
 
 
+class _ReplayGenerator(np.random.Generator):
+    """``default_rng(seed)`` whose first ``integers`` draws of each shape come from a cache.
+
+    scipy's bootstrap draws its resample indices with one ``integers(0, n, (n_resamples, n))``
+    call on a fresh generator; replaying the array a fresh ``default_rng(seed)`` gives is the
+    same as drawing it again.
+    """
+
+    _indices: OrderedDict = OrderedDict()  # (seed, args) -> indices, the few latest shapes
+    _keep = 4
+
+    def __init__(self, seed: int):
+        super().__init__(np.random.PCG64(np.random.SeedSequence(seed)))
+        self._seed, self._fresh = seed, True
+
+    def integers(self, low, high=None, size=None, dtype=np.int64, endpoint=False):
+        if not self._fresh:
+            return super().integers(low, high, size=size, dtype=dtype, endpoint=endpoint)
+        self._fresh = False
+        key = (self._seed, low, high, tuple(np.atleast_1d(size)) if size is not None else None, np.dtype(dtype).str,
+               endpoint)
+        cache = _ReplayGenerator._indices
+        if key not in cache:
+            cache[key] = np.random.default_rng(self._seed).integers(low, high, size=size, dtype=dtype,
+                                                                    endpoint=endpoint)
+            cache[key].setflags(write=False)
+            while len(cache) > self._keep:
+                cache.popitem(last=False)
+        cache.move_to_end(key)
+        return cache[key]
+
+
+_RESULTS: OrderedDict = OrderedDict()  # (values bytes, seed, confidence) -> (low, high)
+_RESULTS_KEEP = 100_000
+
+
 def mean_ci(values, seed: int = 0, confidence: float = 0.95) -> Estimate:
     """Mean of per-seed ``values`` (1-D) with a BCa bootstrap interval.
 
     The bootstrap's resampling is seeded so the interval is reproducible. When every value is
     the same the interval is that value (BCa is undefined there).
     """
-    x = np.asarray(values, dtype=float).ravel()
-    if x.size == 0:
-        return Estimate(np.nan, np.nan, np.nan, 0)
-    m = float(x.mean())
-    if x.size == 1 or np.ptp(x) <= 1e-12 * max(1.0, abs(m)):
-        return Estimate(m, m, m, x.size)
-    res = stats.bootstrap(
-        (x,), np.mean, confidence_level=confidence, n_resamples=N_RESAMPLES, method="BCa",
-        rng=np.random.default_rng(seed),
-    )
+    return mean_cis([values], seed, confidence)[0]
+
+
+def mean_cis(samples, seed: int = 0, confidence: float = 0.95) -> list[Estimate]:
+    """:func:`mean_ci` of every sample in ``samples`` (a list of 1-D arrays), the same numbers,
+    computed together: one bootstrap call per size of sample, repeated samples once."""
+    xs = [np.asarray(v, dtype=float).ravel() for v in samples]
+    out: list = [None] * len(xs)
+    todo: dict = {}  # size -> {key: [positions]}
+    for i, x in enumerate(xs):
+        if x.size == 0:
+            out[i] = Estimate(np.nan, np.nan, np.nan, 0)
+            continue
+        m = float(x.mean())
+        if x.size == 1 or np.ptp(x) <= 1e-12 * max(1.0, abs(m)):
+            out[i] = Estimate(m, m, m, x.size)
+            continue
+        key = (x.tobytes(), int(seed), float(confidence))
+        if key in _RESULTS:
+            _RESULTS.move_to_end(key)
+            out[i] = Estimate(m, *_RESULTS[key], x.size)
+        else:
+            todo.setdefault(x.size, {}).setdefault(key, []).append(i)
+    for n in sorted(todo):
+        for key, positions in todo[n].items():
+            low, high = _bootstrap(xs[positions[0]], seed, confidence)
+            _RESULTS[key] = (low, high)
+            for i in positions:
+                out[i] = Estimate(float(xs[i].mean()), low, high, n)
+    while len(_RESULTS) > _RESULTS_KEEP:
+        _RESULTS.popitem(last=False)
+    return out
+
+
+def _bootstrap(x: np.ndarray, seed: int, confidence: float) -> tuple[float, float]:
+    from scipy import stats
+
+    res = stats.bootstrap((x,), np.mean, confidence_level=confidence, n_resamples=N_RESAMPLES, method="BCa",
+                          rng=_ReplayGenerator(seed))
     low, high = res.confidence_interval
-    return Estimate(m, float(low), float(high), x.size)
+    return float(low), float(high)
+
+
+def replay_rng(seed: int) -> np.random.Generator:
+    """A generator for a ``scipy.stats.bootstrap`` call that gives the numbers of
+    ``numpy.random.default_rng(seed)``, its resample indices drawn once per shape."""
+    return _ReplayGenerator(seed)
+
+
+def memoised(key, compute):
+    """``compute()``, or its value for the same ``key`` (hashable) computed before."""
+    key = ("memo", key)
+    if key not in _RESULTS:
+        _RESULTS[key] = compute()
+        while len(_RESULTS) > _RESULTS_KEEP:
+            _RESULTS.popitem(last=False)
+    return _RESULTS[key]

@@ -7,7 +7,7 @@ import pandas as pd
 
 from replicate import progress
 from replicate.agent import QLearning
-from replicate.engine import Arm, Simulation, simulate
+from replicate.engine import Arm, Simulation, sample_quantities, simulate
 from replicate.errors import ConfigError, check_in_range
 from replicate.experiments import ExperimentResult
 from replicate.models.body_node import ACTIVITIES, BodyNode
@@ -233,9 +233,14 @@ def rate_rewards(per_seed: pd.DataFrame, sweep: pd.DataFrame, balancing: dict, s
 
 
 def body_results(node: BodyNode, agent: QLearning, rewards, reward_params: dict, seed: int, n_seeds: int,
-                 beta_sweep=(0.1, 0.3, 0.5, 0.7, 0.9), fix_environment: bool = False, oracle: bool = True) -> dict:
+                 beta_sweep=(0.1, 0.3, 0.5, 0.7, 0.9), fix_environment: bool = False, oracle: bool = True,
+                 cache: dict | None = None) -> dict:
     """One simulation of R1-R5 and of the beta sweep; the tables Figure 3's and Table 5's
-    claims read, as ``{"fig3": {"consumption": ...}, "table5": {"table5": ..., ...}}``."""
+    claims read, as ``{"fig3": {"consumption": ...}, "table5": {"table5": ..., ...}}``.
+
+    ``cache`` (a dict, kept by the caller across calls) holds each simulated arm's rows of the
+    consumption table by what determines them (:func:`arm_identity`): an arm already there is
+    not simulated again."""
     if not isinstance(beta_sweep, (list, tuple)) or len(set(beta_sweep)) != len(beta_sweep) or len(beta_sweep) < 2:
         raise ConfigError("options.beta_sweep", beta_sweep, "a list of at least two distinct values of beta in [0, 1]")
     for b in beta_sweep:
@@ -249,8 +254,7 @@ def body_results(node: BodyNode, agent: QLearning, rewards, reward_params: dict,
         for arm in arms if "beta" in arm.reward.balancing for value in beta_sweep
     ]
     extra = [s[2] for s in sweep_arms if s[2] not in arms]
-    sim = simulate(node, arms + extra, agent, seed, n_seeds, fix_environment=fix_environment)
-    per_seed_all = consumption_by_activity(node, sim, oracle_expectations(node, sim) if oracle else None)
+    per_seed_all = _consumption_of_arms(node, agent, arms + extra, seed, n_seeds, fix_environment, oracle, cache)
     main = per_seed_all[per_seed_all["reward"].isin([a.label for a in arms])]
     weekly = _weekly_consumption(per_seed_all)
     sweep = pd.DataFrame(
@@ -265,6 +269,44 @@ def body_results(node: BodyNode, agent: QLearning, rewards, reward_params: dict,
     return {"fig3": {"consumption": main},
             "table5": {"table5": table, "beta_sweep": sweep_table,
                        "weekly_consumption": weekly.stack().rename("consumption_norm").reset_index()}}
+
+
+def arm_identity(node, agent: QLearning, arm: Arm, quantity_names) -> tuple:
+    """What an arm's runs depend on: the node, the agent and the reward with the values of the
+    parameters it takes (given or defaulted). R3 ignores beta, so R3 with any beta is one arm;
+    a reading equal to the default is the default. Seeds and the environment flag are the
+    caller's to add."""
+    import inspect
+
+    taken, fixed = arm.reward.bind(quantity_names, arm.params)
+    effective = {p.name: p.default for p in arm.reward.arguments
+                 if p.name not in taken and p.default is not inspect.Parameter.empty}
+    effective.update(fixed)
+    hashable = tuple(sorted((k, tuple(v) if isinstance(v, list) else v) for k, v in effective.items()))
+    fn = arm.reward.fn
+    return node, agent, arm.reward.name, fn.__module__, fn.__qualname__, id(fn), hashable
+
+
+def _consumption_of_arms(node, agent, arms, seed, n_seeds, fix_environment, oracle, cache) -> pd.DataFrame:
+    """:func:`consumption_by_activity` of ``arms``, simulating only the arms not in ``cache``."""
+    def simulate_table(some):
+        sim = simulate(node, some, agent, seed, n_seeds, fix_environment=fix_environment)
+        return consumption_by_activity(node, sim, oracle_expectations(node, sim) if oracle else None)
+
+    if cache is None:
+        return simulate_table(arms)
+    names = cache.setdefault(("quantity names", node), tuple(sample_quantities(node, n=1)))
+    keys = [(arm_identity(node, agent, arm, names), seed, n_seeds, fix_environment, oracle) for arm in arms]
+    missing = {}
+    for arm, key in zip(arms, keys):
+        if key not in cache and key not in missing:
+            missing[key] = arm
+    if missing:
+        table = simulate_table(list(missing.values()))
+        for key, arm in missing.items():  # an arm's runs do not depend on the arms beside it
+            cache[key] = table[table["reward"] == arm.label].reset_index(drop=True)
+    parts = [cache[key].assign(reward=arm.label) for arm, key in zip(arms, keys)]
+    return pd.concat(parts, ignore_index=True)
 
 
 def run_table5(node: BodyNode, agent: QLearning, rewards, reward_params: dict, seed: int, n_seeds: int,
@@ -333,6 +375,7 @@ def run_body_sensitivity(node: BodyNode, agent: QLearning, rewards, reward_param
             raise ConfigError("options.variations", section, "reward_params, agent or node")
         cases += [(section, key, v) for v in values]
     rows = []
+    cache: dict = {}  # each distinct arm is simulated once across the cases
     for section, key, value in progress.iterate(cases, desc="body_sensitivity cases"):
         n, a, p = node, agent, dict(reward_params)
         if section == "agent":
@@ -344,7 +387,8 @@ def run_body_sensitivity(node: BodyNode, agent: QLearning, rewards, reward_param
             n = dataclasses.replace(node, **{key: value})
         elif section == "reward_params":
             p[key] = value
-        results = body_results(n, a, rewards, p, seed, n_seeds, beta_sweep, fix_environment, oracle=False)
+        results = body_results(n, a, rewards, p, seed, n_seeds, beta_sweep, fix_environment, oracle=False,
+                               cache=cache)
         label = "default" if section == "default" else f"{key}={value}"
         for claim in body_claims:
             measured = claim.check(results)

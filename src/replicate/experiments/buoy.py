@@ -16,8 +16,8 @@ from replicate.experiments import ExperimentResult
 from replicate.experiments.body import make_arms
 from replicate.learning import learning_time_steps, normalised_regret, occupancy
 from replicate.models.buoy import Buoy
-from replicate.planning import estimate_model
-from replicate.stats import N_RESAMPLES, mean_ci
+from replicate.planning import estimate_models
+from replicate.stats import N_RESAMPLES, mean_ci, memoised, replay_rng
 
 #: Regret tolerance of the learning-time definition (see :mod:`replicate.learning`).
 TOLERANCE = 0.1
@@ -58,8 +58,8 @@ def run_buoy(node: Buoy, agent: QLearning, arms, seed: int, n_seeds: int, fix_en
     check_in_range("options.tolerance", tolerance, 0.0, 1.0)
     sim = simulate(node, arms, agent, seed, n_seeds, fix_environment=fix_environment, record_policy=True)
     out = []
-    for i, arm in enumerate(sim.arms):
-        model = estimate_model(node, arm, seed, gamma=agent.gamma)
+    models = estimate_models(node, sim.arms, seed, gamma=agent.gamma)  # one transition model for all rewards
+    for i, (arm, model) in enumerate(zip(sim.arms, models)):
         sl = sim.arm_slice(i)
         regret = normalised_regret(sim.policy[sl], occupancy(sim.state[sl], node.n_states), model.q)
         steps, learned = learning_time_steps(regret, tolerance)
@@ -185,9 +185,14 @@ def reduction_ci(l6: np.ndarray, l7: np.ndarray, seed: int):
     point = float(statistic(l6, l7))
     if np.ptp(l6) == 0 and np.ptp(l7) == 0:
         return point, point, point
-    res = stats.bootstrap((l6, l7), statistic, paired=True, vectorized=True, n_resamples=N_RESAMPLES,
-                          method="BCa", rng=np.random.default_rng(seed))
-    return point, float(res.confidence_interval.low), float(res.confidence_interval.high)
+
+    def interval():  # the same draws as default_rng(seed), the indices reused across calls
+        res = stats.bootstrap((l6, l7), statistic, paired=True, vectorized=True, n_resamples=N_RESAMPLES,
+                              method="BCa", rng=replay_rng(seed))
+        return point, float(res.confidence_interval.low), float(res.confidence_interval.high)
+
+    l6, l7 = np.asarray(l6, dtype=float), np.asarray(l7, dtype=float)
+    return memoised(("reduction_ci", l6.tobytes(), l7.tobytes(), int(seed)), interval)
 
 
 def _check_r6_r7(rewards) -> None:
