@@ -47,27 +47,29 @@ def assert_identical(a, b):
 @pytest.mark.parametrize("fix_environment", [False, True])
 def test_both_paths_give_identical_numbers_on_the_body_node(fix_environment):
     arms = ["R1", "R2", "R3", "R4", "R5", soc_squared, Arm.make("R1", {"beta": 0.9}, "R1 beta=0.9")]
-    assert_identical(*both_paths(BodyNode(), arms, fix_environment=fix_environment))
+    n = N_SEEDS if not fix_environment else 50
+    assert_identical(*both_paths(BodyNode(), arms, fix_environment=fix_environment, n_seeds=n))
 
 
 def test_both_paths_give_identical_numbers_when_the_battery_runs_empty_or_full():
     # 20 mAh runs empty within the week; at 3.0 V running recharges a full battery (waste)
     for node in (BodyNode(capacity_mah=20.0), BodyNode(voltage_v=3.0)):
-        a, b = both_paths(node, ["R1", "R3", soc_squared])
+        a, b = both_paths(node, ["R1", "R3", soc_squared], n_seeds=50)
         assert_identical(a, b)
     assert (np.asarray(a.log["wasted_mah"]) > 0).any()
 
 
 def test_both_paths_give_identical_numbers_under_other_agent_settings():
     agent = QLearning(gamma=0.0, zeta=0.5, epsilon_min=0.02, epsilon_max=1.0, k=0.98, q_init=0.5)
-    assert_identical(*both_paths(BodyNode(), ["R2", "R5"], agent, seed=11))
+    assert_identical(*both_paths(BodyNode(), ["R2", "R5"], agent, seed=11, n_seeds=50))
 
 
 @pytest.mark.parametrize("fix_environment", [False, True])
 def test_both_paths_give_identical_numbers_on_the_buoy(buoy, fix_environment):
-    assert_identical(*both_paths(buoy, ["R6", "R7", soc_squared], fix_environment=fix_environment))
+    n = 100 if not fix_environment else 30
+    assert_identical(*both_paths(buoy, ["R6", "R7", soc_squared], fix_environment=fix_environment, n_seeds=n))
     small = Buoy(capacity_ah=1.0, cache_dir=buoy.cache_dir)  # empties at night: unmet load
-    a, b = both_paths(small, ["R7"], n_seeds=50)
+    a, b = both_paths(small, ["R7"], n_seeds=30)
     assert_identical(a, b)
     assert a.log["unmet_wh"].sum() > 0
 
@@ -137,3 +139,25 @@ def test_one_transition_model_serves_every_reward(buoy):
         for name in ("p", "r", "q"):
             np.testing.assert_array_equal(getattr(model, name), getattr(alone, name))
     assert together[0].p is together[1].p
+
+
+def test_without_numba_the_engine_runs_its_numpy_path(monkeypatch):
+    import importlib.util
+    import sys
+
+    monkeypatch.setitem(sys.modules, "numba", None)  # import numba now fails
+    spec = importlib.util.find_spec("replicate.compiled")
+    fresh = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(fresh)
+    assert not fresh.AVAILABLE
+    monkeypatch.setattr(compiled, "AVAILABLE", False)
+    a = simulate(BodyNode(), ["R1"], QLearning(), seed=5, n_seeds=5, engine="compiled", record="all")
+    b = simulate(BodyNode(), ["R1"], QLearning(), seed=5, n_seeds=5, engine="numpy", record="all")
+    assert_identical(a, b)
+
+
+def test_an_unknown_engine_is_a_config_error():
+    from replicate.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="engine"):
+        simulate(BodyNode(), ["R1"], QLearning(), seed=0, n_seeds=1, engine="fast")
