@@ -15,7 +15,9 @@ Work: the body node (504 decisions), rewards R1-R5 with the paper's parameters (
   sub-steps, R1-R5 written out, update), on the environment and draws of ``setup``. Its
   actions are checked against the engine's for every run and reward.
 
-ns per (seed x reward x decision) = seconds / (n x 5 x 504). The engine's ``loop`` time is its
+ns per (seed x reward x decision) = seconds / (n x 5 x 504), seconds of CPU time
+(``time.process_time``: everything here runs on one thread, and on a shared machine CPU time
+is what stays comparable; on an idle machine it equals the wall time). The engine's ``loop`` time is its
 total minus ``setup``. Timings are the best of ``--repeat`` (one at 10000 seeds), interleaved.
 Peak memory is the ``tracemalloc`` peak of one ``simulate`` call at ``--memory-seeds`` (10000)
 seeds, beside :func:`replicate.engine.estimate_memory_bytes` where the package has it. The
@@ -159,9 +161,9 @@ def run_engine(node, n, path):
 
 def seconds(fn) -> float:
     gc.collect()
-    start = time.perf_counter()
+    start = time.process_time()
     fn()
-    return time.perf_counter() - start
+    return time.process_time() - start
 
 
 def main() -> None:
@@ -187,9 +189,9 @@ def main() -> None:
         repeat = args.repeat if n <= 2000 else 1
         best = {name: math.inf for name in ["setup", "reference"] + paths}
         for _ in range(repeat):  # interleaved, so a busy moment hits every contender
-            start = time.perf_counter()
+            start = time.process_time()
             env, draws = setup(node, n)
-            best["setup"] = min(best["setup"], time.perf_counter() - start)
+            best["setup"] = min(best["setup"], time.process_time() - start)
             best["reference"] = min(best["reference"], seconds(lambda: run_reference(node, env, draws)))
             for path in paths:
                 best[path] = min(best[path], seconds(lambda: run_engine(node, n, path)))

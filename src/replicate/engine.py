@@ -8,7 +8,15 @@ rewards are compared on paired runs. Each run's draws come from its own streams 
 A node provides ``n_states``, ``n_actions``, ``n_steps``, ``battery``,
 ``sample_environment(seed, runs)``, ``observe(env, t, charge, rows)`` and
 ``step(env, t, action, charge, rows) -> (charge, quantities, log)``; see
-:class:`replicate.models.body_node.BodyNode`.
+:class:`replicate.models.body_node.BodyNode`. Optionally ``step_compiled`` (the same step for
+one decision of a batch, compiled), ``default_log`` (the logs kept unless others are asked
+for) and ``sparse_logs()`` (logs stored only where they differ from a value per action).
+
+Two paths run the same loop: ``engine="compiled"`` (default) runs the agents' act and update
+and the node's step as numba kernels (:mod:`replicate.compiled`), ``engine="numpy"`` is the
+readable reference; they give bit-identical numbers. Rewards are numpy functions of the step
+quantities on both paths, evaluated once per decision on each arm's part of the batch.
+Results are written one decision at a time into time-major blocks and kept (B, T).
 """
 
 from __future__ import annotations
