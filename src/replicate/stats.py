@@ -44,7 +44,7 @@ class _ReplayGenerator(np.random.Generator):
     """
 
     _indices: OrderedDict = OrderedDict()  # (seed, args) -> indices, the few latest shapes
-    _keep = 4
+    _keep = 2  # 5000 x 1000 int64 indices are 40 MB
 
     def __init__(self, seed: int):
         super().__init__(np.random.PCG64(np.random.SeedSequence(seed)))
@@ -67,8 +67,16 @@ class _ReplayGenerator(np.random.Generator):
         return cache[key]
 
 
-_RESULTS: OrderedDict = OrderedDict()  # (values bytes, seed, confidence) -> (low, high)
+_RESULTS: OrderedDict = OrderedDict()  # (digest of the values, seed, confidence) -> (low, high)
 _RESULTS_KEEP = 100_000
+
+
+def digest(x: np.ndarray) -> tuple:
+    """A key for the values of ``x``: its size and a 128-bit hash of its bytes (the cache stays
+    small whatever the samples' sizes)."""
+    import hashlib
+
+    return x.size, x.dtype.str, hashlib.blake2b(x.tobytes(), digest_size=16).digest()
 
 
 def mean_ci(values, seed: int = 0, confidence: float = 0.95) -> Estimate:
@@ -94,7 +102,7 @@ def mean_cis(samples, seed: int = 0, confidence: float = 0.95) -> list[Estimate]
         if x.size == 1 or np.ptp(x) <= 1e-12 * max(1.0, abs(m)):
             out[i] = Estimate(m, m, m, x.size)
             continue
-        key = (x.tobytes(), int(seed), float(confidence))
+        key = (digest(x), int(seed), float(confidence))
         if key in _RESULTS:
             _RESULTS.move_to_end(key)
             out[i] = Estimate(m, *_RESULTS[key], x.size)
@@ -134,3 +142,9 @@ def memoised(key, compute):
         while len(_RESULTS) > _RESULTS_KEEP:
             _RESULTS.popitem(last=False)
     return _RESULTS[key]
+
+
+def clear_caches() -> None:
+    """Forget the cached resample indices and intervals (they are only a speed-up)."""
+    _ReplayGenerator._indices.clear()
+    _RESULTS.clear()

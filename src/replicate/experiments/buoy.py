@@ -17,7 +17,7 @@ from replicate.experiments.body import make_arms
 from replicate.learning import learning_time_steps, normalised_regret, occupancy
 from replicate.models.buoy import Buoy
 from replicate.planning import estimate_models
-from replicate.stats import N_RESAMPLES, mean_ci, memoised, replay_rng
+from replicate.stats import N_RESAMPLES, digest, mean_ci, memoised, replay_rng
 
 #: Regret tolerance of the learning-time definition (see :mod:`replicate.learning`).
 TOLERANCE = 0.1
@@ -191,8 +191,7 @@ def reduction_ci(l6: np.ndarray, l7: np.ndarray, seed: int):
                               method="BCa", rng=replay_rng(seed))
         return point, float(res.confidence_interval.low), float(res.confidence_interval.high)
 
-    l6, l7 = np.asarray(l6, dtype=float), np.asarray(l7, dtype=float)
-    return memoised(("reduction_ci", l6.tobytes(), l7.tobytes(), int(seed)), interval)
+    return memoised(("reduction_ci", digest(np.asarray(l6)), digest(np.asarray(l7)), int(seed)), interval)
 
 
 def _check_r6_r7(rewards) -> None:
