@@ -26,12 +26,14 @@ except ImportError:  # numba missing or broken: the engine falls back to numpy
 
 
 @njit(cache=True)
-def act(q, seen, n_seen, state, explore_u, random_action, tie_u, epsilon_min, epsilon_max, k, action_out, eps_out):
+def act(q, seen, n_seen, state, explore_u, random_action, tie_u, rows, epsilon_min, epsilon_max, k, action_out,
+        eps_out):
     """Epsilon-heuristic choice of every run, as ``BatchedQAgent.act``; fills action_out, eps_out.
 
     Args:
         q: Q-values (B, S, A); seen: visited states (B, S), updated; n_seen: their count (B,),
-        updated; state: (B,); explore_u, random_action, tie_u: this decision's draws (B,).
+        updated; state: (B,); explore_u, random_action, tie_u: this decision's draws of each
+        exploration stream (R,), run b taking row ``rows[b]``.
     """
     n_batch, n_states, n_actions = q.shape
     for b in range(n_batch):
@@ -44,8 +46,9 @@ def act(q, seen, n_seen, state, explore_u, random_action, tie_u, epsilon_min, ep
         if epsilon_max < e:
             e = epsilon_max
         eps_out[b] = e
-        if explore_u[b] <= e:
-            action_out[b] = random_action[b]
+        r = rows[b]
+        if explore_u[r] <= e:
+            action_out[b] = random_action[r]
             continue
         # greedy: the pick-th of the maximising actions, pick = min(floor(tie_u * count), count - 1)
         best = q[b, s, 0]
@@ -56,7 +59,7 @@ def act(q, seen, n_seen, state, explore_u, random_action, tie_u, epsilon_min, ep
         for a in range(n_actions):
             if q[b, s, a] == best:
                 count += 1
-        pick = int(tie_u[b] * count)
+        pick = int(tie_u[r] * count)
         if pick > count - 1:
             pick = count - 1
         rank = 0
@@ -135,3 +138,23 @@ def battery_substeps(harvest, rows, first_column, load_by_action, action, charge
         charge_out[b] = c
         consumed[b] = total_delivered
         harvested[b] = total_harvest
+
+
+
+@njit(cache=True)
+def body_step(harvest, fm, rows, t, k, load_by_action, action, charge, capacity, period, min_period, fm_max,
+              charge_out, delivered, wasted, unmet, consumed, harvested, perf, before_soc, after_soc, fm_out,
+              fm_norm):
+    """The body node's decision ``t`` of every run: :func:`battery_substeps` (sub-step load
+    ``load_by_action``) and the step quantities of ``BodyNode._quantities``, each with numpy's
+    operations in numpy's order (``period`` is each run's Ps as a float)."""
+    battery_substeps(harvest, rows, t * k, load_by_action, action, charge, capacity, charge_out, delivered, wasted,
+                     unmet, consumed, harvested)
+    for b in range(charge.shape[0]):
+        perf[b] = min_period / period[b] * (consumed[b] / (load_by_action[action[b]] * k))
+        before_soc[b] = charge[b] / capacity
+        after_soc[b] = charge_out[b] / capacity
+        f = fm[rows[b], t * k]
+        fm_out[b] = f
+        x = f / fm_max
+        fm_norm[b] = x if x < 1.0 else 1.0

@@ -268,12 +268,11 @@ def simulate(node, arms, agent: QLearning, seed: int, n_seeds: int | None = None
 
     state = node.observe(env, 0, charge, rows)
     for t in progress.iterate(range(T), desc=f"{n_arms} x {n_seeds} runs", total=T):
-        u_t, a_t, tie_t = explore_u[t][rows], random_action[t][rows], tie_u[t][rows]
         if fast:
-            compiled.act(learner.q, learner.seen, n_seen, state, u_t, a_t, tie_t, float(p.epsilon_min),
-                         float(p.epsilon_max), float(p.k), action, eps)
+            compiled.act(learner.q, learner.seen, n_seen, state, explore_u[t], random_action[t], tie_u[t], rows,
+                         float(p.epsilon_min), float(p.epsilon_max), float(p.k), action, eps)
         else:
-            action, eps = learner.act(state, u_t, a_t, tie_t)
+            action, eps = learner.act(state, explore_u[t][rows], random_action[t][rows], tie_u[t][rows])
         charge, quantities, log = step(env, t, action, charge, rows)
         if evaluators is None:
             evaluators = [arm.reward.evaluator(quantities.keys(), arm.params) for arm in arms]
@@ -295,9 +294,12 @@ def simulate(node, arms, agent: QLearning, seed: int, n_seeds: int | None = None
         for arm, sl, evaluate, taken in zip(arms, slices, evaluators, takes):
             part = {k: (quantities[k][sl] if np.ndim(quantities[k]) else quantities[k]) for k in taken}
             value = evaluate(part)
-            if t == 0 or not np.isfinite(value).all():
+            if t == 0:
                 _check_value(arm.label, value, (sl.stop - sl.start,), strict_range=False)
             reward[sl] = value
+        if not np.isfinite(reward).all():  # one check per decision; name the reward
+            for arm, sl in zip(arms, slices):
+                _check_value(arm.label, reward[sl], (sl.stop - sl.start,), strict_range=False)
         next_state = node.observe(env, t + 1, charge, rows)
         if fast:
             compiled.update(learner.q, learner.visits, state, action, reward, next_state, float(p.zeta),

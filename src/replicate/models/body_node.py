@@ -225,11 +225,17 @@ class BodyNode:
         B = len(action)
         load = np.asarray(self.action_current_ma) * (self.substep_min / 60)  # current * dt_h, as step
         before = np.asarray(charge, dtype=float)
-        c, consumed, harvested = np.empty(B), np.empty(B), np.empty(B)
+        period = np.asarray(self.action_period_min)[action]
+        c, consumed, harvested, perf, b0, b1, fm, fm_norm = (np.empty(B) for _ in range(8))
         log = {"delivered_mah": np.empty((B, k)), "wasted_mah": np.empty((B, k)), "unmet_mah": np.empty((B, k))}
-        compiled.battery_substeps(env.harvest_mah, rows, t * k, load, action, before, self.capacity_mah, c,
-                                  log["delivered_mah"], log["wasted_mah"], log["unmet_mah"], consumed, harvested)
-        return c, self._quantities(env, t, action, before, c, consumed, harvested, rows), log
+        compiled.body_step(env.harvest_mah, env.fm_hz, rows, t, k, load, action, before, float(self.capacity_mah),
+                           period.astype(float), float(min(self.action_period_min)), float(self.fm_max_hz), c,
+                           log["delivered_mah"], log["wasted_mah"], log["unmet_mah"], consumed, harvested, perf, b0,
+                           b1, fm, fm_norm)
+        quantities = {"perf": perf, "period_min": period, "battery_before": b0, "battery_after": b1,
+                      "consumed_mah": consumed, "harvested_mah": harvested, "capacity_mah": self.capacity_mah,
+                      "max_step_drain_mah": self.max_step_drain_mah, "fm_hz": fm, "fm_norm": fm_norm}
+        return c, quantities, log
 
     def sparse_logs(self) -> dict:
         """Each sub-step log's value per action unless the battery runs short (delivered = the
