@@ -112,7 +112,8 @@ def battery_substeps(harvest, rows, first_column, load_by_action, action, charge
                      charge_out, delivered, wasted, unmet, consumed, harvested):
     """``k`` battery steps of every run (:func:`replicate.models.battery.battery_step`).
 
-    Sub-step j of run b takes the harvest ``harvest[rows[b], first_column + j]`` and the load
+    Sub-step j of run b takes the harvest ``harvest[first_column + j, rows[b]]`` (a time-major
+    copy of the environment's, so that a sub-step's harvests are contiguous) and the load
     ``load_by_action[action[b]]``. Fills charge_out (B,), delivered, wasted, unmet (B, k), and
     consumed, harvested (B,): the sums over sub-steps from 0, left to right, as Python's
     ``sum`` over the sub-step arrays.
@@ -125,7 +126,7 @@ def battery_substeps(harvest, rows, first_column, load_by_action, action, charge
         total_delivered = 0.0
         total_harvest = 0.0
         for j in range(k):
-            h = harvest[r, first_column + j]
+            h = harvest[first_column + j, r]
             raw = c + h
             stored = raw if raw < capacity else capacity
             d = load if load < stored else stored
@@ -147,14 +148,15 @@ def body_step(harvest, fm, rows, t, k, load_by_action, action, charge, capacity,
               fm_norm):
     """The body node's decision ``t`` of every run: :func:`battery_substeps` (sub-step load
     ``load_by_action``) and the step quantities of ``BodyNode._quantities``, each with numpy's
-    operations in numpy's order (``period`` is each run's Ps as a float)."""
+    operations in numpy's order (``period`` is each run's Ps as a float; ``harvest`` and ``fm``
+    time-major, (n_substeps, R))."""
     battery_substeps(harvest, rows, t * k, load_by_action, action, charge, capacity, charge_out, delivered, wasted,
                      unmet, consumed, harvested)
     for b in range(charge.shape[0]):
         perf[b] = min_period / period[b] * (consumed[b] / (load_by_action[action[b]] * k))
         before_soc[b] = charge[b] / capacity
         after_soc[b] = charge_out[b] / capacity
-        f = fm[rows[b], t * k]
+        f = fm[t * k, rows[b]]
         fm_out[b] = f
         x = f / fm_max
         fm_norm[b] = x if x < 1.0 else 1.0

@@ -9,7 +9,7 @@ A node provides ``n_states``, ``n_actions``, ``n_steps``, ``battery``,
 ``sample_environment(seed, runs)``, ``observe(env, t, charge, rows)`` and
 ``step(env, t, action, charge, rows) -> (charge, quantities, log)``; see
 :class:`replicate.models.body_node.BodyNode`. Optionally ``step_compiled`` (the same step for
-one decision of a batch, compiled), ``default_log`` (the logs kept unless others are asked
+one decision of a batch, compiled, on what ``prepare_compiled(env)`` returns), ``default_log`` (the logs kept unless others are asked
 for) and ``sparse_logs()`` (logs stored only where they differ from a value per action).
 
 Two paths run the same loop: ``engine="compiled"`` (default) runs the agents' act and update
@@ -230,9 +230,12 @@ def simulate(node, arms, agent: QLearning, seed: int, n_seeds: int | None = None
     if record_policy and A > 32:
         raise ConfigError("record_policy", True, "at most 32 actions")
     fast = engine == "compiled" and compiled.AVAILABLE
-    step = node.step_compiled if fast and hasattr(node, "step_compiled") else node.step
     env_runs, explore_runs = seeding.run_indices(runs, fix_environment)
     env = node.sample_environment(seed, env_runs)
+    if fast and hasattr(node, "step_compiled"):
+        step, step_env = node.step_compiled, node.prepare_compiled(env)
+    else:
+        step, step_env = node.step, env
     draws = ExplorationDraws.draw(seed, explore_runs, T, A)
     # time-major copies: a decision's draws are one contiguous row
     explore_u, random_action, tie_u = (np.ascontiguousarray(x.T) for x in (draws.explore_u, draws.random_action,
@@ -273,7 +276,7 @@ def simulate(node, arms, agent: QLearning, seed: int, n_seeds: int | None = None
                          float(p.epsilon_min), float(p.epsilon_max), float(p.k), action, eps)
         else:
             action, eps = learner.act(state, explore_u[t][rows], random_action[t][rows], tie_u[t][rows])
-        charge, quantities, log = step(env, t, action, charge, rows)
+        charge, quantities, log = step(step_env, t, action, charge, rows)
         if evaluators is None:
             evaluators = [arm.reward.evaluator(quantities.keys(), arm.params) for arm in arms]
             # the quantities each reward takes (slicing only those is cheaper than all)
@@ -350,7 +353,8 @@ def simulate(node, arms, agent: QLearning, seed: int, n_seeds: int | None = None
                       learner.q, learner.visits)
 
 
-def estimate_memory_bytes(node, n_arms: int, n_seeds: int, record_policy: bool = False, record=None) -> int:
+def estimate_memory_bytes(node, n_arms: int, n_seeds: int, record_policy: bool = False, record=None,
+                          engine: str = "compiled") -> int:
     """Bytes :func:`simulate` allocates at its peak for ``n_arms`` x ``n_seeds`` runs of ``node``,
     from the same sizes it allocates: the sampled environment, the exploration draws, the
     agents' tables, the recorded arrays with their time-major blocks and one decision's
@@ -363,7 +367,12 @@ def estimate_memory_bytes(node, n_arms: int, n_seeds: int, record_policy: bool =
     fields, log_keys, record_policy = _what_to_record(node, record, record_policy)
     T, S, A = node.n_steps, node.n_states, node.n_actions
     B = n_arms * n_seeds
-    one, two = (_environment_nbytes(node.sample_environment(0, np.arange(n))) for n in (1, 2))
+    from replicate import compiled
+
+    envs = [node.sample_environment(0, np.arange(n)) for n in (1, 2)]
+    one, two = (_environment_nbytes(e) for e in envs)
+    if engine == "compiled" and compiled.AVAILABLE and hasattr(node, "prepare_compiled"):
+        one, two = (size + _environment_nbytes(node.prepare_compiled(e)) for size, e in zip((one, two), envs))
     env = one + (n_seeds - 1) * (two - one)  # what every run adds, plus what runs share
     draws = n_seeds * T * (8 + 8 + 8)  # explore_u, random_action, tie_u (time-major copies)
     agent = B * S * A * (8 + 8) + B * S + B * 8 * 4  # q, visits, seen; n_seen, rows, charge, action

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -216,9 +217,16 @@ class BodyNode:
         }
         return c, self._quantities(env, t, action, before, c, consumed, harvested, rows), log
 
-    def step_compiled(self, env: "BodyEnvironment", t: int, action, charge, rows):
+    def prepare_compiled(self, env: "BodyEnvironment") -> SimpleNamespace:
+        """What :meth:`step_compiled` reads: time-major copies of the harvest and Fm, so that one
+        sub-step of every run is contiguous."""
+        return SimpleNamespace(harvest_mah_by_time=np.ascontiguousarray(env.harvest_mah.T),
+                               fm_hz_by_time=np.ascontiguousarray(env.fm_hz.T))
+
+    def step_compiled(self, env: SimpleNamespace, t: int, action, charge, rows):
         """:meth:`step` for one decision ``t`` of a batch (action, charge, rows of shape (B,)),
-        its sub-steps compiled (:func:`replicate.compiled.battery_substeps`); same numbers."""
+        compiled (:func:`replicate.compiled.body_step`); same numbers. ``env`` is
+        :meth:`prepare_compiled`'s."""
         from replicate import compiled
 
         k = self.substeps_per_decision
@@ -228,7 +236,7 @@ class BodyNode:
         period = np.asarray(self.action_period_min)[action]
         c, consumed, harvested, perf, b0, b1, fm, fm_norm = (np.empty(B) for _ in range(8))
         log = {"delivered_mah": np.empty((B, k)), "wasted_mah": np.empty((B, k)), "unmet_mah": np.empty((B, k))}
-        compiled.body_step(env.harvest_mah, env.fm_hz, rows, t, k, load, action, before, float(self.capacity_mah),
+        compiled.body_step(env.harvest_mah_by_time, env.fm_hz_by_time, rows, t, k, load, action, before, float(self.capacity_mah),
                            period.astype(float), float(min(self.action_period_min)), float(self.fm_max_hz), c,
                            log["delivered_mah"], log["wasted_mah"], log["unmet_mah"], consumed, harvested, perf, b0,
                            b1, fm, fm_norm)

@@ -16,6 +16,7 @@ the default 8 bins put bin edges on R6's bands at 25, 50 and 75 %.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -219,19 +220,24 @@ class Buoy:
         log = {"delivered_wh": out.delivered, "wasted_wh": out.wasted, "unmet_wh": out.unmet, "harvest_wh": harvest}
         return out.charge, self._quantities(action, load, harvest, before, out.charge, out.delivered), log
 
-    def step_compiled(self, env: "BuoyEnvironment", t: int, action, charge, rows):
+    def prepare_compiled(self, env: "BuoyEnvironment") -> SimpleNamespace:
+        """What :meth:`step_compiled` reads: the environment with a time-major copy of the harvest."""
+        return SimpleNamespace(env=env, harvest_wh_by_time=np.ascontiguousarray(env.harvest_wh.T))
+
+    def step_compiled(self, env: SimpleNamespace, t: int, action, charge, rows):
         """:meth:`step` for one decision ``t`` of a batch (action, charge, rows of shape (B,)),
-        the battery step compiled (:func:`replicate.compiled.battery_substeps`); same numbers."""
+        the battery step compiled (:func:`replicate.compiled.battery_substeps`); same numbers.
+        ``env`` is :meth:`prepare_compiled`'s."""
         from replicate import compiled
 
         B = len(action)
-        load_by_action = self.load_wh(np.arange(self.n_actions), env.dark_fraction[t])
+        load_by_action = self.load_wh(np.arange(self.n_actions), env.env.dark_fraction[t])
         before = np.asarray(charge, dtype=float)
         c, consumed, harvested = np.empty(B), np.empty(B), np.empty(B)
         delivered, wasted, unmet = np.empty((B, 1)), np.empty((B, 1)), np.empty((B, 1))
-        compiled.battery_substeps(env.harvest_wh, rows, t, load_by_action, action, before, self.capacity_wh, c,
+        compiled.battery_substeps(env.harvest_wh_by_time, rows, t, load_by_action, action, before, self.capacity_wh, c,
                                   delivered, wasted, unmet, consumed, harvested)
-        harvest = env.harvest_wh[rows, t]
+        harvest = env.harvest_wh_by_time[t][rows]
         log = {"delivered_wh": delivered[:, 0], "wasted_wh": wasted[:, 0], "unmet_wh": unmet[:, 0],
                "harvest_wh": harvest}
         return c, self._quantities(action, load_by_action[action], harvest, before, c, delivered[:, 0]), log
