@@ -147,7 +147,11 @@ class BodyNode:
 
     def classify(self, fm_hz) -> np.ndarray:
         """State index from Fm: 0 relax (Fm <= 1 Hz), 1 walk (1 < Fm <= 2 Hz), 2 run (Fm > 2 Hz)."""
-        return np.digitize(fm_hz, self.fm_thresholds_hz, right=True)
+        # np.digitize(fm, thresholds, right=True) for Fm that is never NaN, in two comparisons
+        # (digitize's search costs several times more per decision)
+        lo, hi = self.fm_thresholds_hz
+        fm_hz = np.asarray(fm_hz)
+        return (fm_hz > lo).astype(np.int64) + (fm_hz > hi)
 
     # --- environment -----------------------------------------------------------------------
     def sample_environment(self, seed: int, runs) -> "BodyEnvironment":
