@@ -11,7 +11,7 @@ import pandas as pd
 from scipy import stats
 
 from replicate.models.buoy import Buoy
-from replicate.stats import N_RESAMPLES
+from replicate.stats import N_RESAMPLES, digest, memoised, replay_rng
 
 
 def representative_run(soc: np.ndarray) -> int:
@@ -40,13 +40,20 @@ def band_table(node: Buoy, soc: np.ndarray, fs: np.ndarray) -> pd.DataFrame:
 
 
 def reduction_ci(l6: np.ndarray, l7: np.ndarray, seed: int):
-    """1 - mean(L7) / mean(L6), paired over runs, with a BCa bootstrap CI."""
+    """1 - mean(L7) / mean(L6), paired over runs, with a BCa bootstrap CI; the resample indices
+    are those of ``default_rng(seed)``, drawn once per shape, and the result of the same inputs
+    is reused (:mod:`replicate.stats`)."""
     def statistic(a, b, axis=-1):
         return 1 - b.mean(axis=axis) / a.mean(axis=axis)
 
     point = float(statistic(l6, l7))
     if np.ptp(l6) == 0 and np.ptp(l7) == 0:
         return point, point, point
-    res = stats.bootstrap((l6, l7), statistic, paired=True, vectorized=True, n_resamples=N_RESAMPLES,
-                          method="BCa", rng=np.random.default_rng(seed))
-    return point, float(res.confidence_interval.low), float(res.confidence_interval.high)
+
+    def interval():
+        res = stats.bootstrap((l6, l7), statistic, paired=True, vectorized=True, n_resamples=N_RESAMPLES,
+                              method="BCa", rng=replay_rng(seed))
+        return point, float(res.confidence_interval.low), float(res.confidence_interval.high)
+
+    return memoised(("reduction_ci", digest(np.asarray(l6)), digest(np.asarray(l7)), int(seed)), interval)
+

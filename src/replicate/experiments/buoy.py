@@ -18,7 +18,7 @@ from replicate.experiments import ExperimentResult
 from replicate.censored import learned_by_day, median_days
 from replicate.learning import learning_time_steps, normalised_regret, occupancy
 from replicate.models.buoy import Buoy
-from replicate.planning import estimate_model
+from replicate.planning import estimate_models
 from replicate.stats import mean_ci
 
 #: Regret tolerance of the learning-time definition (see :mod:`replicate.learning`).
@@ -57,8 +57,8 @@ def run_buoy(node: Buoy, agent: QLearning, arms, seed: int, n_seeds: int, fix_en
     check_in_range("options.tolerance", tolerance, 0.0, 1.0)
     sim = simulate(node, arms, agent, seed, n_seeds, fix_environment=fix_environment, record_policy=True)
     out = []
-    for i, arm in enumerate(sim.arms):
-        model = estimate_model(node, arm, seed, gamma=agent.gamma)
+    models = estimate_models(node, sim.arms, seed, gamma=agent.gamma)  # one transition model for all rewards
+    for i, (arm, model) in enumerate(zip(sim.arms, models)):
         sl = sim.arm_slice(i)
         regret = normalised_regret(sim.policy[sl], occupancy(sim.state[sl], node.n_states), model.q)
         steps, learned = learning_time_steps(regret, tolerance)

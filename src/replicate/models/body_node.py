@@ -18,6 +18,7 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass
+from types import SimpleNamespace
 from typing import Tuple
 
 import numpy as np
@@ -105,6 +106,9 @@ class BodyNode:
     def battery(self) -> Battery:
         """The battery model (capacity in mAh); not a field, so configs can be built on this class."""
         return Battery(self.capacity_mah, self.initial_soc, "node.capacity_mah")
+    #: The logs :func:`replicate.engine.simulate` records unless asked for others: the ones the
+    #: experiments read.
+    default_log = ("delivered_mah", "unmet_mah")
 
     def __post_init__(self):
         for key in ("fm_thresholds_hz", "fm_relax_range_hz", "fm_walk_hz", "fm_run_hz"):
@@ -185,7 +189,11 @@ class BodyNode:
 
     def classify(self, fm_hz) -> np.ndarray:
         """State index from Fm: 0 relax (Fm <= 1 Hz), 1 walk (1 < Fm <= 2 Hz), 2 run (Fm > 2 Hz)."""
-        return np.digitize(fm_hz, self.fm_thresholds_hz, right=True)
+        # np.digitize(fm, thresholds, right=True) for Fm that is never NaN, in two comparisons
+        # (digitize's search costs several times more per decision)
+        lo, hi = self.fm_thresholds_hz
+        fm_hz = np.asarray(fm_hz)
+        return (fm_hz > lo).astype(np.int64) + (fm_hz > hi)
 
     # --- environment -----------------------------------------------------------------------
     def sample_environment(self, seed: int, runs) -> "BodyEnvironment":
@@ -236,7 +244,6 @@ class BodyNode:
         k = self.substeps_per_decision
         dt_h = self.substep_min / 60
         current = np.asarray(self.action_current_ma)[action]
-        period = np.asarray(self.action_period_min)[action]
         before = np.asarray(charge, dtype=float)
         c = before
         delivered, wasted, unmet, harvested = [], [], [], 0.0
@@ -249,11 +256,57 @@ class BodyNode:
             unmet.append(out.unmet)
             harvested = harvested + h
         consumed = sum(delivered)
+        log = {
+            "delivered_mah": np.stack(np.broadcast_arrays(*delivered), axis=-1),
+            "wasted_mah": np.stack(np.broadcast_arrays(*wasted), axis=-1),
+            "unmet_mah": np.stack(np.broadcast_arrays(*unmet), axis=-1),
+        }
+        return c, self._quantities(env, t, action, before, c, consumed, harvested, rows), log
+
+    def prepare_compiled(self, env: "BodyEnvironment") -> SimpleNamespace:
+        """What :meth:`step_compiled` reads: time-major copies of the harvest and Fm, so that one
+        sub-step of every run is contiguous."""
+        return SimpleNamespace(harvest_mah_by_time=np.ascontiguousarray(env.harvest_mah.T),
+                               fm_hz_by_time=np.ascontiguousarray(env.fm_hz.T))
+
+    def step_compiled(self, env: SimpleNamespace, t: int, action, charge, rows):
+        """:meth:`step` for one decision ``t`` of a batch (action, charge, rows of shape (B,)),
+        compiled (:func:`replicate.compiled.body_step`); same numbers. ``env`` is
+        :meth:`prepare_compiled`'s."""
+        from replicate import compiled
+
+        k = self.substeps_per_decision
+        B = len(action)
+        load = np.asarray(self.action_current_ma) * (self.substep_min / 60)  # current * dt_h, as step
+        before = np.asarray(charge, dtype=float)
+        period = np.asarray(self.action_period_min)[action]
+        c, consumed, harvested, perf, b0, b1, fm, fm_norm = (np.empty(B) for _ in range(8))
+        log = {"delivered_mah": np.empty((B, k)), "wasted_mah": np.empty((B, k)), "unmet_mah": np.empty((B, k))}
+        compiled.body_step(env.harvest_mah_by_time, env.fm_hz_by_time, rows, t, k, load, action, before, float(self.capacity_mah),
+                           period.astype(float), float(min(self.action_period_min)), float(self.fm_max_hz), c,
+                           log["delivered_mah"], log["wasted_mah"], log["unmet_mah"], consumed, harvested, perf, b0,
+                           b1, fm, fm_norm)
+        quantities = STEP_QUANTITIES.of(perf=perf, period_min=period, battery_before=b0, battery_after=b1,
+                                        consumed_mah=consumed, harvested_mah=harvested, capacity_mah=self.capacity_mah,
+                                        max_step_drain_mah=self.max_step_drain_mah, fm_hz=fm, fm_norm=fm_norm)
+        return c, quantities, log
+
+    def sparse_logs(self) -> dict:
+        """Each sub-step log's value per action unless the battery runs short (delivered = the
+        action's load, unmet = 0), shape (A,): the engine stores only the sub-steps that differ."""
+        load = np.asarray(self.action_current_ma) * (self.substep_min / 60)
+        return {"delivered_mah": load, "unmet_mah": np.zeros_like(load)}
+
+    def _quantities(self, env, t, action, before, c, consumed, harvested, rows) -> dict:
+        k = self.substeps_per_decision
+        dt_h = self.substep_min / 60
+        current = np.asarray(self.action_current_ma)[action]
+        period = np.asarray(self.action_period_min)[action]
         fm = env.fm_hz[rows, t * k]
         cap = self.capacity_mah
         load = current * dt_h * k
         powered = consumed / load  # only the measurements the battery could power count
-        quantities = STEP_QUANTITIES.of(
+        return STEP_QUANTITIES.of(
             perf=min(self.action_period_min) / period * powered,
             period_min=period,
             battery_before=before / cap,
@@ -265,12 +318,6 @@ class BodyNode:
             fm_hz=fm,
             fm_norm=np.minimum(fm / self.fm_max_hz, 1.0),
         )
-        log = {
-            "delivered_mah": np.stack(np.broadcast_arrays(*delivered), axis=-1),
-            "wasted_mah": np.stack(np.broadcast_arrays(*wasted), axis=-1),
-            "unmet_mah": np.stack(np.broadcast_arrays(*unmet), axis=-1),
-        }
-        return c, quantities, log
 
 
 @dataclass(frozen=True)

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass
+from types import SimpleNamespace
 from typing import Optional, Tuple
 
 import numpy as np
@@ -115,6 +116,9 @@ class Buoy:
     def battery(self) -> Battery:
         """The battery model (capacity in Wh); not a field, so configs can be built on this class."""
         return Battery(self.capacity_wh, self.initial_soc, "node.capacity_ah")
+    #: The logs :func:`replicate.engine.simulate` records unless asked for others: the ones the
+    #: experiments read.
+    default_log = ("unmet_wh", "harvest_wh")
 
     def __post_init__(self):
         check_positive("node.capacity_ah", self.capacity_ah)
@@ -243,20 +247,44 @@ class Buoy:
         load = self.load_wh(action, env.dark_fraction[t])
         before = np.asarray(charge, dtype=float)
         out = self.battery.step(before, harvest, load)
+        log = {"delivered_wh": out.delivered, "wasted_wh": out.wasted, "unmet_wh": out.unmet, "harvest_wh": harvest}
+        return out.charge, self._quantities(action, load, harvest, before, out.charge, out.delivered), log
+
+    def prepare_compiled(self, env: "BuoyEnvironment") -> SimpleNamespace:
+        """What :meth:`step_compiled` reads: the environment with a time-major copy of the harvest."""
+        return SimpleNamespace(env=env, harvest_wh_by_time=np.ascontiguousarray(env.harvest_wh.T))
+
+    def step_compiled(self, env: SimpleNamespace, t: int, action, charge, rows):
+        """:meth:`step` for one decision ``t`` of a batch (action, charge, rows of shape (B,)),
+        the battery step compiled (:func:`replicate.compiled.battery_substeps`); same numbers.
+        ``env`` is :meth:`prepare_compiled`'s."""
+        from replicate import compiled
+
+        B = len(action)
+        load_by_action = self.load_wh(np.arange(self.n_actions), env.env.dark_fraction[t])
+        before = np.asarray(charge, dtype=float)
+        c, consumed, harvested = np.empty(B), np.empty(B), np.empty(B)
+        delivered, wasted, unmet = np.empty((B, 1)), np.empty((B, 1)), np.empty((B, 1))
+        compiled.battery_substeps(env.harvest_wh_by_time, rows, t, load_by_action, action, before, self.capacity_wh, c,
+                                  delivered, wasted, unmet, consumed, harvested)
+        harvest = env.harvest_wh_by_time[t][rows]
+        log = {"delivered_wh": delivered[:, 0], "wasted_wh": wasted[:, 0], "unmet_wh": unmet[:, 0],
+               "harvest_wh": harvest}
+        return c, self._quantities(action, load_by_action[action], harvest, before, c, delivered[:, 0]), log
+
+    def _quantities(self, action, load, harvest, before, after, delivered) -> dict:
         cap = self.capacity_wh
         # Only the measurements the battery could power count: an empty buoy measures nothing.
-        powered = np.where(load > 0, out.delivered / np.where(load > 0, load, 1.0), 1.0)
-        quantities = STEP_QUANTITIES.of(
+        powered = np.where(load > 0, delivered / np.where(load > 0, load, 1.0), 1.0)
+        return STEP_QUANTITIES.of(
             perf=self.fs(action) * powered,
             frequency_per_h=np.asarray(self.frequencies_per_h)[action],
             battery_before=before / cap,
-            battery_after=out.charge / cap,
-            consumed_wh=out.delivered,
+            battery_after=after / cap,
+            consumed_wh=delivered,
             harvested_wh=harvest,
             capacity_wh=cap,
         )
-        log = {"delivered_wh": out.delivered, "wasted_wh": out.wasted, "unmet_wh": out.unmet, "harvest_wh": harvest}
-        return out.charge, quantities, log
 
 
 @dataclass(frozen=True)
