@@ -16,13 +16,14 @@ import dataclasses
 import numpy as np
 import pandas as pd
 
+from replicate import paper
 from replicate.agent import QLearning
 from replicate.censored import median_days, single_run_odds
 from replicate.diagnosis import TIE_TOLERANCE, diagnose, diagnosis_markdown, diagnosis_table, learned_agreement
 from replicate.engine import Arm, simulate
 from replicate.errors import ConfigError, check_in_range, check_int
 from replicate.experiments import ExperimentResult
-from replicate.experiments.body import make_arms
+from replicate.analysis.arms import make_arms
 from replicate.experiments.buoy import (TOLERANCE, _check_capacities, learned_by_day_table, per_seed_table,
                                         run_buoy)
 from replicate.models.buoy import Buoy
@@ -188,7 +189,7 @@ def comparison_markdown(table: pd.DataFrame, n_seeds: int, tolerance: float) -> 
 
 
 def run_buoy_rewards(node: Buoy, agent: QLearning, rewards, reward_params: dict, seed: int, n_seeds: int,
-                     fix_environment: bool = False, capacities_ah=(5.2, 3.2), tolerance: float = TOLERANCE,
+                     fix_environment: bool = False, capacities_ah=paper.CAPACITIES_AH, tolerance: float = TOLERANCE,
                      n_runs: int = 20) -> ExperimentResult:
     """Any rewards on the buoy, on each battery of ``capacities_ah``, on paired weathers.
 
