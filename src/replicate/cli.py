@@ -333,6 +333,7 @@ class Job:
     skip_completed: bool
     resolved: dict
     comparable: dict
+    clip_rewards: bool = False
 
 
 def validate(cfg: DictConfig) -> Job:
@@ -372,12 +373,39 @@ def _validate(cfg: DictConfig) -> Job:
     options = _tuples(_container(cfg.get("options"), {}))
     results_dir, figures_dir, sweep = output_dirs(cfg, name)
     resolved = OmegaConf.to_container(cfg, resolve=True)
+    comparable = {k: v for k, v in resolved.items() if k not in VOLATILE_KEYS}
+    code = reward_code(rewards)
+    if code:  # a student's reward file edited since the last run makes the run differ
+        comparable["reward_code_sha256"] = code
     return Job(name=name, experiment=experiments[name], node=node, agent=agent, rewards=rewards,
                reward_params=reward_params, options=options, seed=seed, n_seeds=n_seeds,
                fix_environment=_flag(cfg, "fix_environment", False),
                show_progress=_flag(cfg, "progress", sys.stderr.isatty()), results_dir=results_dir,
                figures_dir=figures_dir, sweep=sweep, skip_completed=_flag(cfg, "skip_completed", sweep),
-               resolved=resolved, comparable={k: v for k, v in resolved.items() if k not in VOLATILE_KEYS})
+               resolved=resolved, comparable=comparable, clip_rewards=_flag(cfg, "clip_rewards", False))
+
+
+def reward_code(rewards) -> dict:
+    """SHA-256 of the code of every user reward of a run (the paper's are in the package's own
+    fingerprint): the whole file of ``file.py:function``, the module's source of
+    ``module:function``. Part of the completeness key, so an edited reward reruns."""
+    import hashlib
+    import inspect
+
+    from replicate.rewards import get_reward
+
+    out = {}
+    for spec in rewards:
+        if not isinstance(spec, str) or ":" not in spec:
+            continue
+        where = spec.rpartition(":")[0]
+        if where.endswith(".py"):
+            text = Path(where).expanduser().resolve().read_bytes()
+        else:
+            fn = get_reward(spec).fn
+            text = inspect.getsource(inspect.getmodule(fn)).encode()
+        out[spec] = hashlib.sha256(text).hexdigest()
+    return out
 
 
 # --- resume check, run, write -------------------------------------------------------------------
@@ -389,7 +417,9 @@ def already_done(job: Job, environment: dict) -> bool:
 def execute(job: Job):
     """Run the job's experiment; returns (its ExperimentResult, compute seconds)."""
     start = time.perf_counter()
-    with progress.enabled(job.show_progress):
+    from replicate.rewards import clipping
+
+    with progress.enabled(job.show_progress), clipping(job.clip_rewards):
         result = job.experiment(job.node, job.agent, job.rewards, job.reward_params, job.seed, job.n_seeds,
                                 fix_environment=job.fix_environment, **job.options)
     return result, time.perf_counter() - start
@@ -416,6 +446,9 @@ def write(job: Job, result, elapsed: float, environment: dict) -> list[Path]:
     written = outputs.write_experiment(job.results_dir, files, figures)
     print(f"{job.name}: {job.n_seeds} seeds in {elapsed:.1f} s -> {job.results_dir}/" +
           "".join(f", {p}" for p in figures))
+    if not job.sweep and job.results_dir.name != job.name:
+        print(f"{job.name}: not the replication's own rewards or parameters, so written to {job.results_dir}/ "
+              f"(the replication's results in {job.results_dir.parent / job.name}/ are untouched)")
     return written
 
 
@@ -432,6 +465,9 @@ def run(cfg: DictConfig) -> list[Path]:
         print(f"{job.name}: already complete in {job.results_dir}/ (same config and code), skipped; "
               "rerun with skip_completed=false")
         return []
+    from replicate.validation import validate_rewards
+
+    validate_rewards(job.node, job.rewards, job.reward_params, allow_out_of_range=job.clip_rewards)
     preflight_check(job)
     result, elapsed = execute(job)
     return write(job, result, elapsed, environment)
@@ -471,7 +507,58 @@ def output_dirs(cfg, name: str) -> tuple[Path, Path, bool]:
         hc = HydraConfig.get()
         job_dir = Path(hc.sweep.dir) / str(hc.sweep.subdir)
         return job_dir, job_dir, True
+    label = own_label(cfg, name)
+    if label:  # not the replication's own run: its own folder, its figure inside it
+        own = Path(cfg.paths.results) / f"{name}-{label}"
+        return own, own, False
     return Path(cfg.paths.results) / name, Path(cfg.paths.figures), False
+
+
+def experiment_defaults(name: str) -> dict:
+    """The rewards and reward parameters of ``+exp=name`` as committed: the schema's defaults
+    with ``conf/exp/<name>.yaml``'s own values, read without composing (this runs inside
+    Hydra's app)."""
+    from importlib import resources
+
+    from replicate import schema
+
+    path = resources.files(CONFIG_MODULE).joinpath("exp", f"{name}.yaml")
+    exp = OmegaConf.to_container(OmegaConf.load(str(path)), resolve=False) if path.is_file() else {}
+    return {"rewards": exp.get("rewards", list(schema.Config().rewards)),
+            "reward_params": {**schema.default_reward_params(), **exp.get("reward_params", {})}}
+
+
+def own_label(cfg, name: str) -> str | None:
+    """A folder label for a run whose rewards or reward parameters differ from the
+    experiment's own (a student's run), so that it never overwrites the replication's
+    results; None for the experiment's own rewards. The label names the rewards, with a short
+    hash of the reward parameters where they differ. (Other keys, such as a node's voltage,
+    are the replication's own sensitivity questions and write the experiment's folder; set
+    ``paths.results`` to keep such a run apart.)"""
+    import hashlib
+    import json
+    import re
+
+    try:
+        own = experiment_defaults(name)
+    except (OSError, KeyError, ValueError):
+        return None
+    rewards = _container(cfg.get("rewards"), [])
+    rewards = rewards if isinstance(rewards, list) else [rewards]
+    params = _container(cfg.get("reward_params"), {})
+
+    def norm(value):
+        return json.loads(json.dumps(value, sort_keys=True, default=str))
+
+    same_rewards = [str(r).upper() for r in rewards] == [str(r).upper() for r in own["rewards"]]
+    same_params = norm(params) == norm(own["reward_params"])
+    if same_rewards and same_params:
+        return None
+    names = [re.sub(r"[^A-Za-z0-9._]+", "_", str(r).rpartition(":")[2] or str(r)) for r in rewards]
+    label = "-".join(names)[:60]
+    if not same_params:
+        label += "-" + hashlib.sha256(json.dumps(norm(params), sort_keys=True).encode()).hexdigest()[:6]
+    return label
 
 
 def is_complete(results_dir: Path, comparable: dict, environment: dict) -> bool:

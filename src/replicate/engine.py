@@ -297,7 +297,10 @@ def simulate(node, arms, agent: QLearning, seed: int, n_seeds: int | None = None
         reward = columns["reward"].row(t) if "reward" in columns else np.empty(B)
         for arm, sl, evaluate, taken in zip(arms, slices, evaluators, takes):
             part = {k: (quantities[k][sl] if np.ndim(quantities[k]) else quantities[k]) for k in taken}
-            value = evaluate(part)
+            try:
+                value = evaluate(part)
+            except RewardError as exc:  # raised inside the reward, or out of [-1, 1]: say when
+                raise RewardError(f"{exc}, at decision {t} of {T}") from None
             if t == 0:
                 _check_value(arm.label, value, (sl.stop - sl.start,), strict_range=False)
             reward[sl] = value

@@ -14,8 +14,12 @@ arguments and the engine passes exactly those, from two sources:
 * **parameters** from the config's ``reward_params`` (``beta``, ``rho``, readings), or the
   function's own default.
 
-Every value is clipped to [-1, 1] by the engine, as the paper does "to avoid divergence in
-the Q-values". Functions must work elementwise on numpy arrays.
+Values must lie in [-1, 1], the range the paper limits rewards to "to avoid divergence in the
+Q-values". A reward that leaves it stops the run with a one-line error giving the range seen
+(:func:`clipping` with ``True``, the command line's ``clip_rewards=true``, clips instead, as the
+paper does); values beyond the range by rounding only (:data:`RANGE_TOLERANCE`) are clipped
+silently. The paper's own rewards never leave it. Functions must work elementwise on numpy
+arrays.
 
 Ambiguous places in the paper are parameters, so each reading stays selectable:
 
@@ -37,6 +41,7 @@ import importlib
 import importlib.util
 import inspect
 import sys
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
@@ -109,11 +114,26 @@ class Reward:
         return taken, fixed
 
     def evaluator(self, quantity_names, params: dict) -> Callable[[dict], np.ndarray]:
-        """A function of a quantities dict returning the clipped reward, arguments bound once."""
+        """A function of a quantities dict returning the reward in [-1, 1], arguments bound once.
+
+        Raises (when called) a one-line :class:`RewardError` if the function raises or, unless
+        :func:`clipping` is on, returns values outside [-1, 1] by more than rounding.
+        """
         taken, fixed = self.bind(quantity_names, params)
 
         def evaluate(quantities: dict) -> np.ndarray:
-            return np.clip(self.fn(**{k: quantities[k] for k in taken}, **fixed), -1.0, 1.0)
+            inputs = {k: quantities[k] for k in taken}
+            try:
+                value = self.fn(**inputs, **fixed)
+            except Exception as exc:  # a student's mistake: one line with the inputs' ranges and a hint
+                raise RewardError(describe_failure(self.name, exc, inputs)) from None
+            if _CLIP["on"]:
+                return np.clip(value, -1.0, 1.0)
+            arr = np.asarray(value, dtype=float) if not isinstance(value, np.ndarray) else value
+            if arr.size and (arr.min() < -1 - RANGE_TOLERANCE or arr.max() > 1 + RANGE_TOLERANCE):
+                raise RewardError(f"reward {self.name} returned values in [{arr.min():.3g}, {arr.max():.3g}]; rewards "
+                                  "must lie in [-1, 1] (rescale it, or set clip_rewards=true to clip as the paper does)")
+            return np.clip(value, -1.0, 1.0)
 
         return evaluate
 
@@ -122,6 +142,42 @@ def _describe(quantity_names) -> str:
     """The step quantities for a message: with units when they come from a node's record."""
     describe = getattr(quantity_names, "describe", None)
     return describe() if describe is not None else ", ".join(sorted(quantity_names))
+
+
+#: Values beyond [-1, 1] by at most this are rounding (R3 at the largest drain computes
+#: -1 - 2e-16) and are clipped silently; anything further out is the reward's own range.
+RANGE_TOLERANCE = 1e-9
+
+_CLIP = {"on": False}
+
+
+@contextmanager
+def clipping(on: bool = True):
+    """Inside this block rewards outside [-1, 1] are clipped, as the paper does, instead of
+    stopping the run (the command line's ``clip_rewards=true``)."""
+    before, _CLIP["on"] = _CLIP["on"], bool(on)
+    try:
+        yield
+    finally:
+        _CLIP["on"] = before
+
+
+#: What a scalar-only reward raises when it receives arrays, and the hint that fixes it.
+SCALAR_ONLY_HINTS = (
+    ("truth value of an array", "use np.where(condition, a, b) instead of if/else: the function receives arrays"),
+    ("only length-1 arrays", "use numpy functions (np.cos, np.exp, ...) instead of math.*: the function receives arrays"),
+    ("only 0-dimensional arrays", "use numpy functions (np.cos, np.exp, ...) instead of math.*: the function receives arrays"),
+    ("only integer scalar arrays", "index with integer arrays or use np.where: the function receives arrays"),
+)
+
+
+def describe_failure(name: str, exc: Exception, inputs: dict) -> str:
+    """One line for an exception raised inside reward ``name`` on ``inputs``."""
+    text = f"{type(exc).__name__}: {exc}".replace("\n", " ")
+    hint = next((h for key, h in SCALAR_ONLY_HINTS if key in str(exc)), None)
+    n = max((np.size(v) for v in inputs.values()), default=0)
+    where = ", ".join(f"{k} in [{float(np.min(v)):.3g}, {float(np.max(v)):.3g}]" for k, v in inputs.items())
+    return f"reward {name} raised {text} on arrays of {n} steps ({where})" + (f"; hint: {hint}" if hint else "")
 
 
 #: The registry: lower-case name -> Reward.

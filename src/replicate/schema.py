@@ -230,6 +230,11 @@ class Config:
                                                     doc="parameters passed to every reward that takes them "
                                                         "(see Reward parameters)")
     options: Any = MISSING
+    clip_rewards: bool = param(False, doc="clip rewards to [-1, 1] instead of stopping a run whose reward leaves "
+                                          "that range",
+                               source="paper: rewards \"are limited to [-1, 1]\" to avoid divergence in the "
+                                      "Q-values; here out of range is an error by default, so a reward that does "
+                                      "not mean what its author thinks never runs silently clipped")
     progress: Optional[bool] = param(None, doc="progress bars on standard error (null: when it is a terminal)")
     skip_completed: Optional[bool] = param(None, doc="skip a run whose folder holds the same config's results "
                                                      "by the same code (null: in multirun sweeps only)")

@@ -15,19 +15,7 @@ import dataclasses
 import numpy as np
 
 from replicate.errors import RewardError
-
-#: Values beyond [-1, 1] by at most this are rounding (R3 at the largest drain computes
-#: -1 - 2e-16) and are clipped silently; anything further out is the reward's own range.
-RANGE_TOLERANCE = 1e-9
-
-#: What a scalar-only reward raises when it receives arrays, and the hint that fixes it.
-_SCALAR_ONLY = (
-    ("truth value of an array", "use np.where(condition, a, b) instead of if/else: the function receives arrays"),
-    ("only length-1 arrays", "use numpy functions (np.cos, np.exp, ...) instead of math.*: the function receives arrays"),
-    ("only 0-dimensional arrays", "use numpy functions (np.cos, np.exp, ...) instead of math.*: the function receives arrays"),
-    ("only integer scalar arrays", "index with integer arrays or use np.where: the function receives arrays"),
-)
-
+from replicate.rewards import RANGE_TOLERANCE, describe_failure
 
 def _harvest_field(env) -> str:
     names = [f.name for f in dataclasses.fields(env) if f.name.startswith("harvest")]
@@ -111,10 +99,7 @@ def validate_reward(reward, quantities: dict, params: dict | None = None, *, all
         with np.errstate(all="ignore"):  # a NaN or inf is reported below, with where it happens
             value = reward.fn(**{k: quantities[k] for k in taken}, **fixed)
     except Exception as exc:  # the student's code failed: say why, with a hint, in one line
-        text = f"{type(exc).__name__}: {exc}".replace("\n", " ")
-        hint = next((h for key, h in _SCALAR_ONLY if key in str(exc)), None)
-        where = ", ".join(f"{k} in [{float(np.min(quantities[k])):.3g}, {float(np.max(quantities[k])):.3g}]" for k in taken)
-        raise RewardError(f"{name} raised {text} on arrays of {n} steps ({where})" + (f"; hint: {hint}" if hint else "")) from None
+        raise RewardError(describe_failure(reward.name, exc, {k: quantities[k] for k in taken})) from None
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError):

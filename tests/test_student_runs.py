@@ -1,0 +1,120 @@
+"""A student's reward never turns into a silent wrong number: each mistake of the coursework
+path is one line and exit code 2 before anything runs; an edited reward reruns; a student's
+run never overwrites the replication's results. Through the command line, from a temporary
+folder with the student's own reward file."""
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from replicate import cli
+
+REWARDS = '''import math
+
+import numpy as np
+
+
+def good(perf, battery_after, fm_norm):
+    return np.cos(perf - fm_norm) * battery_after
+
+
+def too_big(perf):
+    return 0.1 + 2.8 * perf
+
+
+def scalar_cos(perf):
+    return math.cos(perf)
+
+
+def scalar_if(battery_after):
+    return 1.0 if battery_after < 0.5 else 0.0
+
+
+def divides(perf, capacity_mah):
+    return perf * (1 / (capacity_mah - capacity_mah))  # capacity_mah is a Python float
+
+
+def words(perf):
+    return "high"
+
+
+def log_of_empty(battery_after):
+    return np.log(battery_after) / 10
+'''
+SMALL = ["n_seeds=2", "node.days=1"]
+
+
+@pytest.fixture
+def student(tmp_path, monkeypatch):
+    (tmp_path / "my_rewards.py").write_text(REWARDS)
+    monkeypatch.chdir(tmp_path)
+    return tmp_path
+
+
+def run_main(argv, capsys):
+    with pytest.raises(SystemExit) as exit_:
+        cli.main(argv)
+    out, err = capsys.readouterr()
+    return exit_.value.code, out, err.splitlines()
+
+
+def written(root: Path) -> list:
+    return sorted(p.relative_to(root).as_posix() for p in root.rglob("*") if p.is_file() and p.name != "my_rewards.py"
+                  and "__pycache__" not in p.parts and "cache" not in p.parts)
+
+
+@pytest.mark.parametrize("reward, says", [
+    ("too_big", "reward too_big returned values in [0.1, 2.9]"),                    # (2) out of range
+    ("scalar_cos", "hint: use numpy functions (np.cos"),                             # (3) math on arrays
+    ("scalar_if", "hint: use np.where(condition, a, b) instead of if/else"),         # (3) if on arrays
+    ("divides", "reward divides raised ZeroDivisionError"),                          # (3) it raises
+    ("words", "reward words returned str, not numbers"),                             # (3) not a number
+    ("log_of_empty", "reward log_of_empty returned -inf at battery_after=0.0"),      # (4) NaN/inf when empty
+])
+def test_each_students_mistake_is_one_line_and_exit_2_before_anything_runs(student, capsys, reward, says):
+    code, out, err = run_main(["+exp=fig3", *SMALL, f"rewards=[R1,my_rewards.py:{reward}]"], capsys)
+    assert code == 2 and len(err) == 1 and says in err[0], err
+    assert written(student) == []
+
+
+def test_out_of_range_runs_clipped_only_when_asked(student, capsys):
+    cli.main(["+exp=fig3", *SMALL, "rewards=[my_rewards.py:too_big]", "clip_rewards=true"])
+    assert (student / "data/results/fig3-too_big/summary.csv").exists()
+
+
+def test_a_students_run_never_overwrites_the_replications_results(student, capsys):
+    cli.main(["+exp=fig3", *SMALL])
+    own = (student / "data/results/fig3/summary.csv").read_bytes()
+    cli.main(["+exp=fig3", *SMALL, "rewards=[R1,R5,my_rewards.py:good]"])
+    out = capsys.readouterr().out
+    assert (student / "data/results/fig3/summary.csv").read_bytes() == own
+    table = pd.read_csv(student / "data/results/fig3-R1-R5-good/summary.csv")
+    assert set(table["reward"]) == {"R1", "R5", "good"}
+    assert (student / "data/results/fig3-R1-R5-good/fig3.png").exists()  # the figure beside its tables
+    assert "data/results/fig3-R1-R5-good/" in out and "untouched" in out
+    cli.main(["+exp=fig3", *SMALL, "reward_params.beta=0.7"])  # the paper's rewards, another beta
+    assert (student / "data/results/fig3/summary.csv").read_bytes() == own
+    assert [p.name for p in (student / "data/results").iterdir() if p.name.startswith("fig3-R1-R2-R3-R4-R5-")]
+
+
+def test_an_edited_reward_reruns_in_a_resumed_sweep(student):
+    """(1) The completeness key holds the reward file's content: edit it, rerun, it reruns."""
+    args = [sys.executable, "-m", "replicate", "-m", "+exp=fig3", *SMALL, "rewards=[R5,my_rewards.py:good]",
+            "seed=0,1"]
+    env = {k: v for k, v in os.environ.items() if k != "HYDRA_FULL_ERROR"}
+
+    def sweep():
+        return subprocess.run(args, cwd=student, capture_output=True, text=True, env=env, timeout=300)
+
+    first = sweep()
+    assert first.returncode == 0, first.stderr
+    again = sweep()
+    assert again.stdout.count("already complete") == 2, again.stdout
+    (student / "my_rewards.py").write_text(REWARDS.replace("np.cos(perf - fm_norm)", "np.cos(perf - fm_norm) ** 2"))
+    edited = sweep()
+    assert edited.returncode == 0, edited.stderr
+    assert "already complete" not in edited.stdout, edited.stdout
