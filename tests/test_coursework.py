@@ -85,7 +85,7 @@ def test_diagnose_from_the_command_line_with_a_students_reward(tmp_path):
     proc = run_cli("+exp=diagnose", "rewards=[R1,R5,my_rewards.py:r8]", "n_seeds=3", "node.days=1",
                    "options.n_runs=5", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
-    out = tmp_path / "data/results/diagnose"
+    out = tmp_path / "data/results/diagnose-R1-R5-r8"  # a student's rewards: a folder of their own
     table = pd.read_csv(out / "diagnosis.csv")
     assert set(table["reward"]) == {"R1", "R5", "r8"} and len(table) == 3 * 3
     verdicts = table.groupby("reward")["adapts"].first()
@@ -95,7 +95,7 @@ def test_diagnose_from_the_command_line_with_a_students_reward(tmp_path):
         assert table[column].notna().all(), column
     text = (out / "diagnosis.md").read_text()
     assert "R1 cannot adapt" in text and "R5 can adapt" in text and "| r8 |" in text
-    assert (tmp_path / "paper/figures/diagnose.png").stat().st_size > 10_000
+    assert (out / "diagnose.png").stat().st_size > 10_000
 
 
 # --- buoy_rewards --------------------------------------------------------------------------------
@@ -104,7 +104,7 @@ def test_buoy_rewards_compares_a_students_reward_with_r6_and_r7(tmp_path):
     proc = run_cli("+exp=buoy_rewards", "rewards=[R6,my_rewards.py:r8b]", "n_seeds=5", "node.days=3",
                    "options.capacities_ah=[3.2]", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
-    out = tmp_path / "data/results/buoy_rewards"
+    out = tmp_path / "data/results/buoy_rewards-R6-r8b"  # a student's rewards: a folder of their own
     table = pd.read_csv(out / "comparison.csv")
     assert set(table["reward"]) == {"R6", "r8b", "R7"}
     # R7 was not asked for: it is there as a reference arm, and marked so
@@ -130,7 +130,7 @@ def test_buoy_rewards_compares_a_students_reward_with_r6_and_r7(tmp_path):
     curves = pd.read_csv(out / "learned_by_day.csv")
     assert set(curves["reward"]) == {"R6", "r8b", "R7"}
     assert set(pd.read_csv(out / "diagnosis.csv")["reward"]) == {"R6", "r8b", "R7"}
-    assert (tmp_path / "paper/figures/buoy_rewards.png").stat().st_size > 10_000
+    assert (out / "buoy_rewards.png").stat().st_size > 10_000
 
 
 def test_a_median_not_reached_is_said_so_not_given_a_day_count():

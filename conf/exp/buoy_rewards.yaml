@@ -5,10 +5,8 @@
 # learnt within N days"), time below 25 %, runs emptying the battery, mean Fs, energy used,
 # and paired differences against R6 and R7 (added as reference arms when not in the list).
 defaults:
+  - override /options: buoy_rewards
   - override /node: buoy
 experiment: buoy_rewards
 rewards: [R6, R7]
-options:
-  capacities_ah: [5.2, 3.2]
-  tolerance: 0.1   # regret tolerance of the learning-time definition (as learning_time)
-  n_runs: 20       # weathers of the estimated MDP behind each reward's diagnosis
+# options (capacities_ah, tolerance, n_runs): see docs/config.md

@@ -4,9 +4,8 @@
 # the state (can this reward adapt at all?), the gap to the second-best action, and the
 # policy Q-learning learns beside it. The node is the config's: add node=buoy for the buoy
 # (with buoy rewards: 'rewards=[R6,R7,my_rewards.py:r8b]').
+defaults:
+  - override /options: diagnose
 experiment: diagnose
 rewards: [R1, R2, R3, R4, R5]
-options:
-  n_runs: null          # sampled environments: null = 100 random-policy weeks (body), 20 weathers (buoy, as learning_time)
-  tie_tolerance: 1.0e-9 # actions within this fraction of max(1, |value|) of the best are tied
-  learned_policy: true  # also run n_seeds Q-learning runs and compare their final greedy policy
+# options (n_runs, tie_tolerance, learned_policy): see docs/config.md

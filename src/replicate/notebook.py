@@ -33,11 +33,13 @@ class Run:
     name: str
     root: Path
     metadata: dict = field(repr=False)
+    folder: str | None = None
 
     @property
     def results(self) -> Path:
-        """``root/data/results/<name>``."""
-        return self.root / "data" / "results" / self.name
+        """``root/data/results/<name>``, or the run's own folder (``<name>-<rewards>``) where its
+        rewards or reward parameters are not the experiment's own."""
+        return self.root / "data" / "results" / (self.folder or self.name)
 
     @property
     def files(self) -> list[str]:
@@ -61,6 +63,8 @@ class Run:
         """``paper/figures/<name>.png`` (default: the experiment's own) as an IPython Image."""
         from IPython.display import Image
 
+        if self.folder:  # a run of its own keeps its figure beside its tables
+            return Image(filename=str(self.results / f"{name or self.name}.png"))
         return Image(filename=str(self.root / "paper" / "figures" / f"{name or self.name}.png"))
 
 
@@ -79,12 +83,13 @@ def run_experiment(name: str, n_seeds: int, seed: int, root, overrides=()) -> Ru
     from replicate.cli import compose_experiment, run
 
     root = Path(root)
-    run(compose_experiment(name, [f"n_seeds={n_seeds}", f"seed={seed}",
-                                  f"paths.results={root}/data/results",
-                                  f"paths.figures={root}/paper/figures",
-                                  f"paths.cache={root}/data/cache", *overrides]))
-    metadata = json.loads((root / "data" / "results" / name / "metadata.json").read_text())
-    return Run(name, root, metadata)
+    written = run(compose_experiment(name, [f"n_seeds={n_seeds}", f"seed={seed}",
+                                            f"paths.results={root}/data/results",
+                                            f"paths.figures={root}/paper/figures",
+                                            f"paths.cache={root}/data/cache", *overrides]))
+    folder = next(Path(p).parent for p in written if Path(p).name == "metadata.json")
+    metadata = json.loads((folder / "metadata.json").read_text())
+    return Run(name, root, metadata, folder=None if folder.name == name else folder.name)
 
 
 #: Columns of the buoy figures' per-seed table, as shown.

@@ -27,7 +27,7 @@ from typing import Any, Dict, List, Optional, Tuple
 from omegaconf import MISSING
 
 from replicate.agent import QLearning
-from replicate.experiments import body, buoy, dqn
+from replicate.experiments import body, buoy, coursework, dqn
 from replicate.models.body_node import BodyNode
 from replicate.models.buoy import Buoy
 from replicate.params import format_value, param, parameters
@@ -199,9 +199,34 @@ class DQNOptions:
 
 
 #: Each experiment's options schema (config group ``options``, chosen by conf/exp/<name>.yaml).
+@dataclass
+class DiagnoseOptions:
+    n_runs: Optional[int] = param(_default(coursework.run_diagnose, "n_runs"), unit="1",
+                                  doc="sampled environments: random-policy deployments on the body node (null: "
+                                      "100), weathers of the bin-level model on the buoy (null: 20, as "
+                                      "learning_time)")
+    tie_tolerance: float = param(_default(coursework.run_diagnose, "tie_tolerance"), unit="1",
+                                 doc="actions within this fraction of max(1, |value|) of the best are tied",
+                                 source="assumption: floating-point rounding, not a behavioural difference")
+    learned_policy: bool = param(_default(coursework.run_diagnose, "learned_policy"),
+                                 doc="also run n_seeds Q-learning runs and put their final greedy policy beside "
+                                     "the optimum")
+
+
+@dataclass
+class BuoyRewardsOptions:
+    capacities_ah: List[float] = param(default_factory=lambda: _listed(_default(coursework.run_buoy_rewards,
+                                                                                "capacities_ah")),
+                                       unit="Ah", doc="battery capacities compared", source="paper: 5.2 Ah and 3.2 Ah")
+    tolerance: float = param(_default(coursework.run_buoy_rewards, "tolerance"), **_TOLERANCE)
+    n_runs: int = param(_default(coursework.run_buoy_rewards, "n_runs"), unit="1",
+                        doc="weathers of the estimated MDP behind each reward's optimum (as learning_time)")
+
+
 OPTIONS = {"fig3": NoOptions, "table5": Table5Options, "body_sensitivity": BodySensitivityOptions,
            **{f"fig{i}": BuoyFigureOptions for i in range(4, 9)}, "learning_time": LearningTimeOptions,
-           "learning_time_sensitivity": LearningTimeSensitivityOptions, "dqn": DQNOptions}
+           "learning_time_sensitivity": LearningTimeSensitivityOptions, "dqn": DQNOptions,
+           "diagnose": DiagnoseOptions, "buoy_rewards": BuoyRewardsOptions}
 
 
 # --- the top level ----------------------------------------------------------------------------

@@ -118,7 +118,7 @@ class Buoy:
         return Battery(self.capacity_wh, self.initial_soc, "node.capacity_ah")
     #: The logs :func:`replicate.engine.simulate` records unless asked for others: the ones the
     #: experiments read.
-    default_log = ("unmet_wh", "harvest_wh")
+    default_log = ("unmet_wh", "harvest_wh", "delivered_wh")
 
     def __post_init__(self):
         check_positive("node.capacity_ah", self.capacity_ah)
