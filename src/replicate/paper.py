@@ -83,6 +83,28 @@ LEARNING_TOLERANCE = 0.1
 #: steps, through the paper's 0.3.
 BETA_SWEEP = (0.1, 0.3, 0.5, 0.7, 0.9)
 
+#: Ours: the smallest Spearman rho(B, Fs) that counts as "the frequency follows the battery",
+#: the threshold of the learning-time definition (c) (:data:`replicate.learning.DEFINITIONS`),
+#: stated before the numbers; a random policy's rho is 0 (its Fs does not depend on B).
+TRACKING_RHO = 0.2
+
+#: Figure 4's story of one run (Section "Design of a piecewise reward function"): a behaviour
+#: that tracks the daily battery variation by "around day 6" (3), lost when the battery
+#: decreases again (4), relearnt "around the 16th day" (5). Ours: read on the daily rho_d as
+#: rho_d > 0 on some day of FIG4_LEARNT_DAYS, rho_d <= 0 (or undefined) on some day of
+#: FIG4_LOST_DAYS, and rho_d > 0 on every day from FIG4_RELEARNT_DAY to the end (days from 0).
+FIG4_LEARNT_DAYS = (4, 7)
+FIG4_LOST_DAYS = (8, 14)
+FIG4_RELEARNT_DAY = 16
+
+#: Ours: Figures 7 and 8 "converge to the same behaviour" when the final greedy Fs of run k
+#: at 21 and 24 days agree on at least this share of the bins both visited (nine bins in ten).
+POLICY_AGREEMENT = 0.9
+
+#: Ours: Q-values have "converged" when the mean |Q_T - Q*| over the visited (bin, action)
+#: pairs is within this share of Q*'s range, the same 10 % as the regret tolerance.
+Q_TOLERANCE = 0.1
+
 # The margin of the body-node verdicts is not a number but a rule, computed from the node:
 # the smallest change of behaviour its action set can express (the smallest gap between two
 # actions' currents over the largest current), :func:`replicate.analysis.body.flat_margin`.

@@ -56,23 +56,32 @@ def plot_consumption_by_activity(per_seed, summary, ax=None, max_current_ma: flo
     return ax
 
 
-def plot_buoy_trajectory(band, rep, per_seed, title: str = "", axes=None):
-    """Figures 4-8 in form: battery level (top) and measurement frequency (bottom) over days.
+def plot_buoy_trajectory(band, rep, per_seed, title: str = "", axes=None, greedy_by_day=None):
+    """Figures 4-8 in form: battery level (top), measurement frequency (middle) over days and,
+    given ``greedy_by_day``, the learnt greedy Fs per battery bin at the end of each day (bottom).
 
     Shaded bands are the 5-95 % and 25-75 % ranges over all seeds, the thick line the
     representative seed (closest to the median battery trajectory), the grey background the
-    night. The bottom panel shows that seed's executed Fs (thin steps) and its trailing 24-h mean,
-    over the band of the 24-h mean of all seeds; the dotted line is its learning time, or, for a
-    seed that has not learnt by the end (censored), no line and "not learnt within N days".
+    night. The middle panel shows that seed's executed Fs (thin steps) and its trailing 24-h mean,
+    over the band of the 24-h mean of all seeds; the dotted line is that seed's learning time, or,
+    for a seed that has not learnt by the end (censored), no line and "not learnt within N days".
+    The bottom heatmap (bins x days, mean over runs; blank where no run had visited the bin)
+    shows the daily tracking the 24-h mean hides: whether the agent measures less in low bins.
+
+    Args:
+        greedy_by_day: :func:`replicate.experiments.buoy.greedy_by_day_table`, or None for
+            the two upper panels only.
 
     Returns:
-        The Axes of the top panel (its ``.figure`` holds both).
+        The Axes of the top panel (its ``.figure`` holds all).
     """
     if axes is None:
-        _, axes = plt.subplots(2, 1, figsize=(10, 5.6), sharex=True, constrained_layout=True)
-    top, bottom = axes
+        n = 2 if greedy_by_day is None else 3
+        _, axes = plt.subplots(n, 1, figsize=(10, 2.8 * n), sharex=True, constrained_layout=True,
+                               gridspec_kw={"height_ratios": (1, 1, 0.9)[:n]})
+    top, bottom = axes[0], axes[1]
     day = band["day"].to_numpy()
-    for ax in axes:
+    for ax in axes[:2]:
         dark = rep["dark_fraction"].to_numpy() > 0.5
         ax.fill_between(day, 0, 1, where=dark, step="post", color="0.92", lw=0, transform=ax.get_xaxis_transform())
     for name, ax, line, colour in (("soc", top, rep["soc"], "#2a6f97"), ("fs_24h", bottom, rep["fs_24h"], "#c44e52")):
@@ -91,12 +100,39 @@ def plot_buoy_trajectory(band, rep, per_seed, title: str = "", axes=None):
     else:
         for ax in axes:
             ax.axvline(lt, color="k", lw=1, ls="--")
-        bottom.text(lt, 1.02, f" learnt at day {lt:.1f}", fontsize=8, va="bottom")
+        bottom.text(lt, 1.02, f" seed {k} learnt at day {lt:.1f}", fontsize=8, va="bottom")
     style_battery_frequency_axes(top, bottom, "measurement frequency Fs\n(24-h mean; steps: executed)",
-                                 "day of deployment (grey: night, beacon on)", title)
+                                 "" if greedy_by_day is not None else "day of deployment (grey: night, beacon on)", title)
     top.legend(fontsize=7, loc="lower left", ncol=3)
     bottom.legend(fontsize=7, loc="upper left", ncol=4)
+    if greedy_by_day is not None:
+        plot_greedy_by_day(greedy_by_day, ax=axes[2])
     return top
+
+
+def plot_greedy_by_day(table, ax=None):
+    """Heatmap of the learnt greedy Fs per battery bin (rows) at the end of each day (columns),
+    mean over runs; blank where no run had visited the bin by then.
+
+    Args:
+        table: :func:`replicate.experiments.buoy.greedy_by_day_table`.
+    """
+    ax = _axes(ax, (10, 2.6))
+    days = np.sort(table["day"].unique())
+    bins = np.sort(table["bin"].unique())
+    grid = table.pivot(index="bin", columns="day", values="greedy_fs").reindex(index=bins, columns=days).to_numpy()
+    visited = table.pivot(index="bin", columns="day", values="visited_fraction").reindex(index=bins, columns=days)
+    grid = np.where(visited.to_numpy() > 0, grid, np.nan)
+    lows = table.groupby("bin")["soc_low"].first().reindex(bins).to_numpy()
+    highs = table.groupby("bin")["soc_high"].first().reindex(bins).to_numpy()
+    # day j's column spans (j - 1, j]: the policy at the end of day j
+    mesh = ax.pcolormesh(np.concatenate([[days[0] - 1], days]), np.concatenate([lows[:1], highs]), grid,
+                         cmap="viridis", vmin=0, vmax=1, shading="flat")
+    ax.figure.colorbar(mesh, ax=ax, label="greedy Fs\n(mean over runs)", pad=0.01)
+    ax.set_ylabel("battery bin B")
+    ax.set_ylim(0, 1)
+    ax.set_xlabel("day of deployment (policy at the end of each day; blank: bin not yet visited)")
+    return ax
 
 
 def style_battery_frequency_axes(top, bottom, fs_label: str, xlabel: str, title: str) -> None:

@@ -16,7 +16,7 @@ from replicate.engine import Arm, Simulation, greedy_sets, simulate
 from replicate.errors import ConfigError, check_in_range
 from replicate.experiments import ExperimentResult
 from replicate.censored import learned_by_day, median_days
-from replicate.learning import learning_time_steps, normalised_regret, occupancy
+from replicate.learning import greedy_fs, learning_time_steps, normalised_regret, occupancy, windowed_spearman
 from replicate.models.buoy import Buoy
 from replicate.planning import estimate_models
 from replicate.stats import mean_ci
@@ -37,6 +37,7 @@ class BuoyRun:
     learning_days: np.ndarray  #: (n,)
     learned: np.ndarray  #: (n,)
     optimal_policy: np.ndarray  #: (S,)
+    q_star: np.ndarray | None = None  #: (S, A), value iteration's Q* for this reward (same gamma)
 
     @property
     def sl(self):
@@ -62,7 +63,7 @@ def run_buoy(node: Buoy, agent: QLearning, arms, seed: int, n_seeds: int, fix_en
         sl = sim.arm_slice(i)
         regret = normalised_regret(sim.policy[sl], occupancy(sim.state[sl], node.n_states), model.q)
         steps, learned = learning_time_steps(regret, tolerance)
-        out.append(BuoyRun(node, arm, sim, i, regret, steps * node.step_h / 24, learned, model.policy))
+        out.append(BuoyRun(node, arm, sim, i, regret, steps * node.step_h / 24, learned, model.policy, model.q))
     return out
 
 
@@ -88,14 +89,55 @@ def frequency_by_battery(run: BuoyRun) -> pd.DataFrame:
 
 def frequency_battery_correlation(run: BuoyRun) -> np.ndarray:
     """Spearman correlation, per seed, between the battery level and the executed Fs."""
-    soc, fs = run.soc[:, :-1], run.fs
-    return np.array([stats.spearmanr(a, b).statistic if np.ptp(b) > 0 and np.ptp(a) > 0 else 0.0
-                     for a, b in zip(soc, fs)])
+    return _spearman_rows(run.soc[:, :-1], run.fs)
+
+
+def _spearman_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Spearman correlation of each row pair; 0 where either row is constant (no association)."""
+    return np.array([stats.spearmanr(x, y).statistic if np.ptp(x) > 0 and np.ptp(y) > 0 else 0.0
+                     for x, y in zip(a, b)])
+
+
+def mean_fs_where(run: BuoyRun, low: float = 0.0, high: float = np.inf) -> np.ndarray:
+    """Mean executed Fs per run over the decisions taken with low <= B < high; NaN for a run
+    that never had its battery there. Shape (n,)."""
+    soc, fs = run.soc[:, : run.fs.shape[1]], run.fs
+    inside = (soc >= low) & (soc < high)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(inside.any(axis=1), (fs * inside).sum(axis=1) / inside.sum(axis=1), np.nan)
+
+
+def q_error(run: BuoyRun) -> np.ndarray:
+    """Distance of each run's final Q-table from value iteration's Q*: the mean |Q_T - Q*| over
+    the (bin, action) pairs the run visited, over the range of Q* (max - min), shape (n,).
+
+    0 when the run's Q-values equal the optimal ones where it has any; NaN without Q*.
+    """
+    n = run.sim.n_seeds
+    if run.q_star is None:
+        return np.full(n, np.nan)
+    q, visits = run.sim.q[run.sl], run.sim.visits[run.sl]
+    q_star = np.asarray(run.q_star, dtype=float)
+    seen = visits > 0
+    span = float(np.ptp(q_star)) or 1.0
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return (np.abs(q - q_star[None]) * seen).sum(axis=(1, 2)) / seen.sum(axis=(1, 2)) / span
 
 
 def per_seed_table(run: BuoyRun) -> pd.DataFrame:
+    """One row per run: learning time, battery, Fs and its association with the battery.
+
+    Besides the learning time (days, censored where ``learned`` is False) and the battery's
+    extremes: ``mean_fs_below_50`` and ``mean_fs_above_75`` (mean executed Fs while B < 50 % /
+    B >= 75 %; NaN if never there), ``fs_battery_spearman`` (Spearman rho of B and the executed
+    Fs over the deployment), ``optimal_fs_battery_spearman`` (the same for the Fs that value
+    iteration's policy prescribes in the bins the run visited, its baseline: 0 where the optimum
+    is one action in every bin) and ``q_error`` (:func:`q_error`).
+    """
     soc = run.soc
     unmet = run.sim.log["unmet_wh"][run.sl].sum(axis=1)
+    states = run.sim.state[run.sl]
+    optimal_fs = run.node.fs(run.optimal_policy)[states]
     return pd.DataFrame({
         "reward": run.arm.label, "capacity_ah": run.node.capacity_ah, "days": run.node.days,
         "run": np.arange(len(soc)),
@@ -107,7 +149,49 @@ def per_seed_table(run: BuoyRun) -> pd.DataFrame:
         "mean_fs": run.fs.mean(axis=1),
         "fs_battery_spearman": frequency_battery_correlation(run),
         "unmet_wh": unmet, "alive": unmet == 0,
+        "mean_fs_below_50": mean_fs_where(run, high=0.5),
+        "mean_fs_above_75": mean_fs_where(run, low=0.75),
+        "optimal_fs_battery_spearman": _spearman_rows(soc[:, : optimal_fs.shape[1]], optimal_fs),
+        "q_error": q_error(run),
     })
+
+
+def daily_rho_table(run: BuoyRun) -> pd.DataFrame:
+    """rho_d, the within-day Spearman correlation of B and the executed Fs, per run and day d
+    (:func:`replicate.learning.windowed_spearman`; NaN on a day where B or Fs is constant).
+
+    Columns: run, day, rho.
+    """
+    steps_per_day = int(round(24 / run.node.step_h))
+    fs = run.fs
+    T = fs.shape[1] // steps_per_day * steps_per_day
+    rho = windowed_spearman(run.soc[:, :T], fs[:, :T], steps_per_day, 1)
+    n, d = rho.shape
+    return pd.DataFrame({"run": np.repeat(np.arange(n), d), "day": np.tile(np.arange(d), n), "rho": rho.ravel()})
+
+
+def greedy_by_day_table(run: BuoyRun) -> pd.DataFrame:
+    """The learnt greedy Fs per battery bin at the end of each day, mean over runs (each state's
+    greedy set's mean Fs, :func:`replicate.learning.greedy_fs`): what the agent would do in each
+    bin, day by day, the daily tracking that a 24-h mean of the executed Fs hides.
+
+    Columns: day (1 = end of the first day), bin, soc_low, soc_high, greedy_fs (mean over
+    runs), visited_fraction (runs that had visited the bin by then).
+    """
+    node = run.node
+    steps_per_day = int(round(24 / node.step_h))
+    policy = run.sim.policy[run.sl]  # (n, T, S)
+    T = policy.shape[1]
+    ends = np.arange(steps_per_day, T + 1, steps_per_day) - 1
+    g = greedy_fs(policy[:, ends], node.fs(np.arange(node.n_actions)))  # (n, D, S)
+    states = run.sim.state[run.sl][:, :T]
+    rows = []
+    for j, t in enumerate(ends):
+        seen = np.stack([np.bincount(s[: t + 1], minlength=node.n_states) > 0 for s in states])  # (n, S)
+        for s in range(node.n_states):
+            rows.append({"day": j + 1, "bin": s, "soc_low": s / node.n_states, "soc_high": (s + 1) / node.n_states,
+                         "greedy_fs": float(np.nanmean(g[:, j, s])), "visited_fraction": float(seen[:, s].mean())})
+    return pd.DataFrame(rows)
 
 
 def trajectory_tables(run: BuoyRun) -> tuple[pd.DataFrame, pd.DataFrame, int]:
@@ -137,14 +221,16 @@ def run_buoy_figure(node: Buoy, agent: QLearning, rewards, reward_params: dict, 
     band, rep, k = trajectory_tables(run)
     per_seed = per_seed_table(run)
     freq = frequency_by_battery(run)
-    fig = plot_buoy_trajectory(band, rep, per_seed, title=f"{run.arm.label}, {node.capacity_ah:g} Ah, "
+    greedy_by_day = greedy_by_day_table(run)
+    fig = plot_buoy_trajectory(band, rep, per_seed, greedy_by_day=greedy_by_day, title=f"{run.arm.label}, {node.capacity_ah:g} Ah, "
                                f"{node.days} days from {node.start_date} ({n_seeds} seeds)").figure
     lt = mean_ci(run.learning_days, seed=seed)
     # the median keeps the censoring (runs not learnt count as "later than the window"); inf,
     # written as null, when fewer than half the runs learnt
     median = [float(v) if np.isfinite(v) else None for v in median_days(run.learning_days, run.learned)]
     return ExperimentResult(
-        tables={"per_seed": per_seed, "band": band, "representative": rep, "frequency_by_battery": freq},
+        tables={"per_seed": per_seed, "band": band, "representative": rep, "frequency_by_battery": freq,
+                "daily_rho": daily_rho_table(run), "greedy_by_day": greedy_by_day},
         figures={figure: fig},
         summary={"representative_run": k, "learning_time_days": [lt.mean, lt.low, lt.high],
                  "learned_fraction": float(run.learned.mean()),
