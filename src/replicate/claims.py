@@ -17,15 +17,28 @@ import numpy as np
 import pandas as pd
 
 from replicate import paper
-from replicate.analysis.body import adaptation, flat_margin
+from replicate.analysis.body import adaptation, flat_margin, policy_consumption
+from replicate.censored import single_run_odds
 from replicate.models.body_node import BodyNode
 from replicate.stats import mean_ci
 
 REPLICATED, PARTLY, NOT_REPLICATED = "replicated", "partly", "not replicated"
+#: A CI that straddles the rule's threshold: the data alone do not decide; the claim's ``why``
+#: says which argument (if any) carries the verdict.
+INCONCLUSIVE = "inconclusive"
+#: A claim no experiment of this model can test (its ``why`` says why).
+UNTESTABLE = "untestable"
+#: A claim that could be tested but is not by this package (its ``why`` says where it could be).
+NOT_TESTED = "not tested here"
+STATUSES = (REPLICATED, PARTLY, NOT_REPLICATED, INCONCLUSIVE, UNTESTABLE, NOT_TESTED)
 
 #: The smallest change of behaviour the body node's actions can express (0.019), for the
 #: paper's action currents (the claims are about the paper's node).
 BODY_MARGIN = flat_margin(BodyNode())
+
+#: Normalised consumption of the reference policies on the paper's node: a uniformly random
+#: policy (0.555), always action 1 (1.0), always action 5 (0.307).
+BODY_BASELINES = policy_consumption(BodyNode())
 
 
 @dataclass(frozen=True)
@@ -45,6 +58,11 @@ class Claim:
         check: function of ``{experiment: {table: DataFrame}}`` returning a Measured.
         expected: the status we record.
         why: the explanation of the recorded status.
+        robustness: how far the verdict can be leaned on: ``robust`` (it holds under the
+            sensitivity runs, or is far from its threshold), ``fragile: <why>`` (it flips under
+            a plausible change or sits at its threshold) or ``definitional: <why>`` (the rule
+            nearly decides the answer by construction); ``not assessed`` where no variation
+            was run.
     """
 
     id: str
@@ -53,10 +71,26 @@ class Claim:
     check: Callable[[dict], Measured]
     expected: str
     why: str
+    robustness: str = "not assessed"
 
 
 def _ci(est, digits=3) -> str:
     return f"{est.mean:.{digits}f} [{est.low:.{digits}f}, {est.high:.{digits}f}]"
+
+
+def _odds(pattern) -> str:
+    """"k of n single runs (fraction [Clopper-Pearson 95 % CI])"."""
+    pattern = np.asarray(pattern, dtype=bool)
+    if pattern.size == 0:
+        return "no runs"
+    odds = single_run_odds(pattern)
+    return f"{int(pattern.sum())} of {pattern.size} single runs ({odds.value:.0%} [{odds.low:.0%}, {odds.high:.0%}])"
+
+
+def _beyond(est, threshold) -> str:
+    """Where a CI lies against a threshold: ``above`` (low > threshold), ``below`` (high <
+    threshold) or ``straddles``."""
+    return "above" if est.low > threshold else ("below" if est.high < threshold else "straddles")
 
 
 # --- body node ------------------------------------------------------------------------------------
@@ -70,27 +104,24 @@ def _diff(results, reward, hi, lo):
     return mean_ci(act[hi] - act[lo])
 
 
-def _flat(results, reward) -> tuple[bool, str]:
-    _, diffs = adaptation(_by_activity(results, reward), BODY_MARGIN)
-    flat = all(-BODY_MARGIN < d.low and d.high < BODY_MARGIN for d in diffs.values())
-    return flat, "; ".join(f"{k} {_ci(v)}" for k, v in diffs.items())
-
-
-def _adapts(results, reward) -> tuple[bool, str]:
-    ok, diffs = adaptation(_by_activity(results, reward), BODY_MARGIN)
-    return ok, ", ".join(f"{k} {_ci(v)}" for k, v in diffs.items()) + f" (margin {BODY_MARGIN:.3f})"
-
-
 def _n(results) -> int:
     return int(results["fig3"]["consumption"]["run"].nunique())
 
 
 def check_r3_flat(results):
-    flat, text = _flat(results, "R3")
-    return Measured(REPLICATED if flat else NOT_REPLICATED, f"R3, {_n(results)} seeds: {text}")
+    """Rule: flat (replicated) if every paired activity difference's CI lies within +/- the
+    margin; not replicated if one lies surely beyond it; inconclusive otherwise."""
+    _, diffs = adaptation(_by_activity(results, "R3"), BODY_MARGIN)
+    inside = all(-BODY_MARGIN < d.low and d.high < BODY_MARGIN for d in diffs.values())
+    beyond = any(d.low > BODY_MARGIN or d.high < -BODY_MARGIN for d in diffs.values())
+    status = REPLICATED if inside else (NOT_REPLICATED if beyond else INCONCLUSIVE)
+    text = "; ".join(f"{k} {_ci(v)}" for k, v in diffs.items())
+    return Measured(status, f"R3, {_n(results)} seeds: {text} (margin {BODY_MARGIN:.3f})")
 
 
 def check_r3_battery(results):
+    """Rule: replicated if the mean final charge's CI is above 75 %, partly if only the mean
+    is, not replicated otherwise."""
     table = results["fig3"]["consumption"]
     soc = table[(table["reward"] == "R3") & (table["activity"] == "relax")]["final_soc"]
     est = mean_ci(soc)
@@ -100,6 +131,7 @@ def check_r3_battery(results):
 
 
 def check_all_alive(results):
+    """Rule: replicated if every run of every reward is alive all week."""
     table = results["fig3"]["consumption"]
     alive = table.groupby("reward")["alive"].mean()
     status = REPLICATED if alive.min() == 1.0 else NOT_REPLICATED
@@ -108,31 +140,102 @@ def check_all_alive(results):
                     + "; lowest charge " + ", ".join(f"{r} {v:.2f}" for r, v in lowest.items()))
 
 
+def _adaptation_status(diffs) -> str:
+    """Replicated if the relax-run rise's CI is above the margin and no step surely falls by
+    more than the margin (:func:`replicate.analysis.body.adaptation`); inconclusive if the rise's
+    CI straddles the margin (and no step surely falls); not replicated otherwise."""
+    rise = diffs["run-relax"]
+    falls = diffs["walk-relax"].high < -BODY_MARGIN or diffs["run-walk"].high < -BODY_MARGIN
+    where = _beyond(rise, BODY_MARGIN)
+    if falls or where == "below":
+        return NOT_REPLICATED
+    return REPLICATED if where == "above" else INCONCLUSIVE
+
+
 def _adapt_check(reward):
     def check(results):
-        ok, text = _adapts(results, reward)
-        return Measured(REPLICATED if ok else NOT_REPLICATED, f"{reward}: {text}")
+        """Rule: :func:`_adaptation_status` of the paired activity differences."""
+        _, diffs = adaptation(_by_activity(results, reward), BODY_MARGIN)
+        text = ", ".join(f"{k} {_ci(v)}" for k, v in diffs.items()) + f" (margin {BODY_MARGIN:.3f})"
+        return Measured(_adaptation_status(diffs), f"{reward}: {text}")
     return check
 
 
+def _oracle_consumption(results, reward) -> dict:
+    """Normalised consumption of the oracle's action per activity (NaN where not computed)."""
+    table = results["fig3"]["consumption"]
+    action = table[table["reward"] == reward].groupby("activity")["oracle_action"].first()
+    currents = np.asarray(BodyNode().action_current_ma)
+    return {a: (np.nan if not np.isfinite(v) else float(currents[int(v) - 1] / currents.max())) for a, v in action.items()}
+
+
+def check_r5_adapts(results):
+    """Rule, stated before the numbers: R5 adapts (replicated) if (1) the relax-run rise's CI
+    is above the margin with no step surely falling (:func:`_adaptation_status`) and (2) in
+    every activity the learnt consumption is surely more than the margin away from a uniformly
+    random policy's (0.555), on the oracle's side (the consumption of the oracle's action; where
+    the oracle was not computed, on either side). Partly if (1) holds but not (2): the agent
+    moves with the activity, but in some activity it has learnt no more than a random policy;
+    otherwise :func:`_adaptation_status` (not replicated or inconclusive)."""
+    by_act = _by_activity(results, "R5")
+    _, diffs = adaptation(by_act, BODY_MARGIN)
+    status = _adaptation_status(diffs)
+    random = BODY_BASELINES["random"]
+    oracle = _oracle_consumption(results, "R5")
+    parts, away = [], []
+    for activity in ("relax", "walk", "run"):
+        values = by_act[activity]
+        side = np.sign(oracle.get(activity, np.nan) - random)
+        if not np.isfinite(side) or side == 0:
+            side = np.sign(values.mean() - random) or 1.0
+        est = mean_ci(side * (values - random))
+        away.append(est.low > BODY_MARGIN)
+        parts.append(f"{activity} {values.mean():.3f} (oracle {oracle.get(activity, np.nan):.3f}; "
+                     f"beyond random towards it {_ci(est)})")
+    if status == REPLICATED and not all(away):
+        status = PARTLY
+    gap = oracle.get("run", np.nan) - oracle.get("relax", np.nan)
+    text = (", ".join(f"{k} {_ci(v)}" for k, v in diffs.items()) + f" (margin {BODY_MARGIN:.3f}; the oracle's "
+            f"run-relax {gap:+.3f}); against a random policy's {random:.3f}: " + "; ".join(parts))
+    return Measured(status, f"R5: {text}")
+
+
 def check_r2_below_r1(results):
-    parts, below = [], []
+    """Rule: replicated if, in walk and run, R2 - R1's CI is below minus the margin; not
+    replicated if in either it is surely above; inconclusive otherwise. Beside it, the
+    fraction of single runs (same seed, both rewards) in which R2 < R1 in both activities,
+    the pattern one run of the paper shows."""
+    parts, where, single = [], [], []
+    r1, r2 = _by_activity(results, "R1"), _by_activity(results, "R2")
     for activity in ("walk", "run"):
-        d = mean_ci(_by_activity(results, "R2")[activity] - _by_activity(results, "R1")[activity])
+        d = mean_ci(r2[activity] - r1[activity])
         parts.append(f"{activity}: R2-R1 {_ci(d)}")
-        below.append(d.high < -BODY_MARGIN)
-    return Measured(REPLICATED if all(below) else NOT_REPLICATED, "; ".join(parts))
+        where.append(_beyond(d, -BODY_MARGIN))
+        single.append((r2[activity] < r1[activity]).to_numpy())
+    status = (REPLICATED if all(w == "below" for w in where) else
+              NOT_REPLICATED if "above" in where else INCONCLUSIVE)
+    return Measured(status, "; ".join(parts) + f"; R2 < R1 in walk and run in {_odds(single[0] & single[1])}")
 
 
 def check_r4_pattern(results):
+    """Rule: replicated if the walk-relax dip's CI is below minus the margin and the run-walk
+    rise's above the margin; not replicated if either is surely within or against it;
+    inconclusive otherwise. Beside it, the fraction of single runs showing high-low-high
+    (walk < relax and run > walk)."""
     dip, rise = _diff(results, "R4", "walk", "relax"), _diff(results, "R4", "run", "walk")
-    ok = dip.high < -BODY_MARGIN and rise.low > BODY_MARGIN
-    return Measured(REPLICATED if ok else NOT_REPLICATED,
-                    f"R4 walk-relax {_ci(dip)}, run-walk {_ci(rise)} (a pattern needs both beyond {BODY_MARGIN:.3f})")
+    w_dip, w_rise = _beyond(dip, -BODY_MARGIN), _beyond(rise, BODY_MARGIN)
+    status = (REPLICATED if (w_dip, w_rise) == ("below", "above") else
+              NOT_REPLICATED if w_dip == "above" or w_rise == "below" else INCONCLUSIVE)
+    act = _by_activity(results, "R4")
+    single = ((act["walk"] < act["relax"]) & (act["run"] > act["walk"])).to_numpy()
+    return Measured(status, f"R4 walk-relax {_ci(dip)}, run-walk {_ci(rise)} (a pattern needs both beyond "
+                            f"{BODY_MARGIN:.3f}); high-low-high in {_odds(single)}")
 
 
 def _table5_column(column, rewards=("R1", "R2", "R3", "R4", "R5")):
     def check(results):
+        """Rule: replicated if every reward's measured rating equals the paper's, partly if
+        some do, not replicated if none does (the ratings' rules: :func:`replicate.analysis.body.rate_rewards`)."""
         table = results["table5"]["table5"].set_index("reward").loc[list(rewards)]
         agree = table[column] == table[f"paper_{column}"]
         status = REPLICATED if agree.all() else (PARTLY if agree.any() else NOT_REPLICATED)
@@ -145,19 +248,34 @@ BUOY_FIGURES = ("fig4", "fig5", "fig6", "fig7", "fig8")
 
 
 def check_frequency_rises(results):
-    parts, ok = [], []
+    """Rule, stated before the numbers: a figure's agent follows the battery if the CI of its
+    mean Spearman rho(B, executed Fs) is at or above :data:`replicate.paper.TRACKING_RHO` (0.2)
+    and its learnt Fs in the top bin exceeds its mean below 50 %; it shows an association if
+    that CI is above a uniformly random policy's rho (0: its Fs does not depend on B).
+    Replicated if every figure follows, partly if every figure shows an association, not
+    replicated otherwise. The optimal policy's rho (value iteration's Fs in the bins each run
+    visited; 0 for R7, whose optimum is one action in every bin) is given beside it: a learnt
+    rho above the optimum's is not what the reward prescribes."""
+    parts, follows, associated = [], [], []
     for name in BUOY_FIGURES:
-        est = mean_ci(results[name]["per_seed"]["fs_battery_spearman"])
+        per_seed = results[name]["per_seed"]
+        est = mean_ci(per_seed["fs_battery_spearman"])
         freq = results[name]["frequency_by_battery"]
         by_bin = freq.groupby("bin")["final_greedy_fs"].mean()
         lower_half = freq.groupby("bin")["soc_high"].first() <= 0.5
-        rises = est.low > 0 and by_bin.iloc[-1] > by_bin[lower_half].mean()
-        ok.append(rises)
-        parts.append(f"{name} Spearman(B, Fs) {_ci(est, 2)}")
-    return Measured(REPLICATED if all(ok) else (PARTLY if any(ok) else NOT_REPLICATED), "; ".join(parts))
+        top_higher = by_bin.iloc[-1] > by_bin[lower_half].mean()
+        follows.append(est.low >= paper.TRACKING_RHO and top_higher)
+        associated.append(est.low > 0)
+        optimum = (f"{per_seed['optimal_fs_battery_spearman'].mean():.2f}" if "optimal_fs_battery_spearman" in per_seed
+                   else "n/a")
+        parts.append(f"{name} {_ci(est, 2)} (optimum's {optimum})")
+    status = REPLICATED if all(follows) else (PARTLY if all(associated) else NOT_REPLICATED)
+    return Measured(status, f"Spearman rho(B, Fs), threshold {paper.TRACKING_RHO:g}, random policy 0: " + "; ".join(parts))
 
 
 def check_r6_rarely_critical(results):
+    """Rule: replicated if the time below 25 % with 5.2 Ah is surely under 5 %
+    (:data:`replicate.paper.RARELY_FRACTION`) and less than with 3.2 Ah."""
     big, small = results["fig4"]["per_seed"], results["fig5"]["per_seed"]
     est = mean_ci(big["fraction_below_25"])
     ok = est.high < paper.RARELY_FRACTION and big["fraction_below_25"].mean() < small["fraction_below_25"].mean()
@@ -168,6 +286,7 @@ def check_r6_rarely_critical(results):
 
 
 def check_r7_under_three_days(results):
+    """Rule: replicated if the mean learning time's CI is below 3 days in Figures 6 and 7."""
     parts, ok = [], []
     for name in ("fig6", "fig7"):
         est = mean_ci(results[name]["per_seed"]["learning_time_days"])
@@ -177,6 +296,7 @@ def check_r7_under_three_days(results):
 
 
 def check_r6_over_two_weeks(results):
+    """Rule: replicated if the mean learning time's CI is above 14 days in Figures 4 and 5."""
     parts, ok = [], []
     for name in ("fig4", "fig5"):
         est = mean_ci(results[name]["per_seed"]["learning_time_days"])
@@ -216,6 +336,8 @@ def check_reduction(results):
 
 
 def check_24_days(results):
+    """Rule: replicated if at least 95 % of the 24-day runs have learnt by the end, partly if
+    more than half have, not replicated otherwise."""
     f7, f8 = results["fig7"]["per_seed"], results["fig8"]["per_seed"]
     l7, l8 = f7["learned"].mean(), f8["learned"].mean()
     r7, r8 = mean_ci(f7["final_regret"]), mean_ci(f8["final_regret"])
@@ -224,50 +346,241 @@ def check_24_days(results):
 
 
 def check_buoy_survives(results):
+    """Rule: replicated if in every buoy figure at least 95 % of runs never empty the battery,
+    partly if in some figure they do, not replicated otherwise."""
     alive = {name: results[name]["per_seed"]["alive"].mean() for name in BUOY_FIGURES}
     most = paper.MOST_RUNS_STRICT
     status = REPLICATED if min(alive.values()) >= most else (PARTLY if max(alive.values()) >= most else NOT_REPLICATED)
     return Measured(status, "runs never empty: " + ", ".join(f"{k} {v:.0%}" for k, v in alive.items()))
 
 
+def _fraction_status(pattern) -> str:
+    """Rule of the single-run claims: replicated if at least half the runs show the pattern
+    (:data:`replicate.paper.MOST_RUNS`), partly if the Clopper-Pearson CI of the fraction is
+    above 0 (some runs surely do), not replicated otherwise."""
+    pattern = np.asarray(pattern, dtype=bool)
+    if pattern.size == 0:
+        return NOT_REPLICATED
+    odds = single_run_odds(pattern)
+    return REPLICATED if odds.value >= paper.MOST_RUNS else (PARTLY if odds.low > 0 else NOT_REPLICATED)
+
+
+def fig4_pattern(daily_rho: pd.DataFrame) -> pd.Series:
+    """Whether each run shows Figure 4's story on its daily rho_d (:data:`replicate.paper.FIG4_LEARNT_DAYS`
+    and the two after it): rho_d > 0 on some day of days 4-7, rho_d <= 0 or undefined on some
+    day of days 8-14, rho_d > 0 on every day from day 16 to the end. Indexed by run."""
+    rho = daily_rho.pivot(index="run", columns="day", values="rho")
+    days = rho.columns.to_numpy()
+    positive = (rho > 0).to_numpy()  # NaN (constant B or Fs that day) is no tracking
+
+    def window(lo, hi):
+        return (days >= lo) & (days <= hi)
+
+    learnt = positive[:, window(*paper.FIG4_LEARNT_DAYS)].any(axis=1)
+    lost = (~positive[:, window(*paper.FIG4_LOST_DAYS)]).any(axis=1)
+    late = days >= paper.FIG4_RELEARNT_DAY
+    relearnt = positive[:, late].all(axis=1) if late.any() else np.zeros(len(rho), dtype=bool)
+    return pd.Series(learnt & lost & relearnt, index=rho.index)
+
+
+def check_fig4_relearns(results):
+    """Rule, stated before the numbers: per run, :func:`fig4_pattern` on the daily rho_d
+    (``fig4/daily_rho.csv``); the claim is judged on the fraction of runs showing it by
+    :func:`_fraction_status` (replicated at half the runs or more)."""
+    pattern = fig4_pattern(results["fig4"]["daily_rho"])
+    return Measured(_fraction_status(pattern),
+                    f"learnt (rho_d > 0 on some day {paper.FIG4_LEARNT_DAYS[0]}-{paper.FIG4_LEARNT_DAYS[1]}), lost "
+                    f"(rho_d <= 0 on some day {paper.FIG4_LOST_DAYS[0]}-{paper.FIG4_LOST_DAYS[1]}) and relearnt "
+                    f"(rho_d > 0 every day from {paper.FIG4_RELEARNT_DAY}) in {_odds(pattern)}")
+
+
+def _paired(results, a: str, b: str, column: str):
+    """mean_ci of results[a] - results[b] in ``column`` of per_seed, paired by run (same seed,
+    same weather), over the runs where both are defined; and that count."""
+    x = results[a]["per_seed"].set_index("run")[column]
+    y = results[b]["per_seed"].set_index("run")[column]
+    d = (x - y).dropna()
+    return mean_ci(d), len(d)
+
+
+def _sign_status(est, positive_claim: bool) -> str:
+    """Rule of the paired-difference claims: replicated if the CI lies on the claimed side of 0,
+    not replicated if it lies surely on the other, inconclusive if it straddles 0."""
+    where = _beyond(est, 0.0)
+    if where == "straddles":
+        return INCONCLUSIVE
+    return REPLICATED if (where == "above") == positive_claim else NOT_REPLICATED
+
+
+def check_small_battery_lowers_fs(results):
+    """Rule, stated before the numbers: per run, the mean executed Fs while B < 50 %
+    (``mean_fs_below_50``) with 3.2 Ah (Figure 5) minus with 5.2 Ah (Figure 4), paired by seed
+    (same weather); :func:`_sign_status` with the claim that it is negative."""
+    est, n = _paired(results, "fig5", "fig4", "mean_fs_below_50")
+    f4, f5 = results["fig4"]["per_seed"], results["fig5"]["per_seed"]
+    return Measured(_sign_status(est, positive_claim=False),
+                    f"mean Fs while B < 50 %: 5.2 Ah {f4['mean_fs_below_50'].mean():.3f}, 3.2 Ah "
+                    f"{f5['mean_fs_below_50'].mean():.3f}; paired 3.2 - 5.2 Ah {_ci(est)} over the {n} runs below 50 % "
+                    "with both")
+
+
+def check_r7_better_when_high(results):
+    """Rule, stated before the numbers: per run, the mean executed Fs while B >= 75 %
+    (``mean_fs_above_75``) with R7 (Figure 6) minus with R6 (Figure 4), 5.2 Ah, paired by seed
+    (same weather); :func:`_sign_status` with the claim that it is positive."""
+    est, n = _paired(results, "fig6", "fig4", "mean_fs_above_75")
+    return Measured(_sign_status(est, positive_claim=True),
+                    f"mean Fs while B >= 75 %: R7 - R6 {_ci(est)} over {n} paired runs")
+
+
+def top_bin_highest(freq: pd.DataFrame) -> pd.Series:
+    """Whether each run's final greedy Fs in the top battery bin is the highest (ties count)
+    over the bins it visited; runs that never reached the top bin are left out. Indexed by run."""
+    top = freq["bin"].max()
+    out = {}
+    for run, g in freq.groupby("run"):
+        g = g.set_index("bin")["final_greedy_fs"]
+        if top in g.index:
+            out[run] = bool(g[top] >= g.max() - 1e-9)
+    return pd.Series(out, dtype=bool)
+
+
+def check_fs_highest_at_full(results):
+    """Rule, stated before the numbers: per run of Figure 6 (R7, 5.2 Ah), :func:`top_bin_highest`;
+    the fraction of runs judged by :func:`_fraction_status`."""
+    pattern = top_bin_highest(results["fig6"]["frequency_by_battery"])
+    return Measured(_fraction_status(pattern), f"learnt Fs highest in the top bin in {_odds(pattern)}")
+
+
+def policy_agreement(a: pd.DataFrame, b: pd.DataFrame) -> pd.Series:
+    """Per run, the share of the bins visited in both runs where the final greedy Fs agree
+    (``frequency_by_battery`` tables of two experiments over the same seeds). Indexed by run."""
+    m = a.merge(b, on=["run", "bin"], suffixes=("_a", "_b"))
+    same = (m["final_greedy_fs_a"] - m["final_greedy_fs_b"]).abs() < 1e-9
+    return same.groupby(m["run"]).mean()
+
+
+def check_same_policy(results):
+    """Rule, stated before the numbers: per seed, :func:`policy_agreement` of the 21-day
+    (Figure 7) and the 24-day run (Figure 8); replicated if the mean's CI is at or above
+    :data:`replicate.paper.POLICY_AGREEMENT` (0.9), not replicated if below, inconclusive if it
+    straddles it. The agreement of each with value iteration's policy is given beside it."""
+    f7, f8 = results["fig7"]["frequency_by_battery"], results["fig8"]["frequency_by_battery"]
+    agree = policy_agreement(f7, f8)
+    est = mean_ci(agree)
+    where = _beyond(est, paper.POLICY_AGREEMENT - 1e-12)
+    status = REPLICATED if where == "above" else (NOT_REPLICATED if where == "below" else INCONCLUSIVE)
+    optimal = [((f["final_greedy_fs"] - f["optimal_fs"]).abs() < 1e-9).groupby(f["run"]).mean().mean() for f in (f7, f8)]
+    return Measured(status, f"final greedy Fs agree on {_ci(est)} of the bins both runs visited (threshold "
+                            f"{paper.POLICY_AGREEMENT:.0%}); agreement with the optimum: 21 d {optimal[0]:.0%}, "
+                            f"24 d {optimal[1]:.0%}")
+
+
+def check_q_values_converge(results):
+    """Rule, stated before the numbers: ``q_error`` per run (mean |Q_T - Q*| over the visited
+    (bin, action) pairs over Q*'s range, :func:`replicate.experiments.buoy.q_error`): replicated
+    if the 24-day mean's CI is below :data:`replicate.paper.Q_TOLERANCE` (0.1); partly if not,
+    but the error at 24 days is surely smaller than at 21 days (paired by seed: converging, not
+    converged); not replicated otherwise."""
+    f7, f8 = results["fig7"]["per_seed"], results["fig8"]["per_seed"]
+    e7, e8 = mean_ci(f7["q_error"]), mean_ci(f8["q_error"])
+    d, _ = _paired(results, "fig8", "fig7", "q_error")
+    status = REPLICATED if e8.high < paper.Q_TOLERANCE else (PARTLY if d.high < 0 else NOT_REPLICATED)
+    return Measured(status, f"|Q_T - Q*| / range of Q*: 21 d {_ci(e7)}, 24 d {_ci(e8)}, paired 24 - 21 d {_ci(d)} "
+                            f"(tolerance {paper.Q_TOLERANCE:g})")
+
+
+def check_rho_best(results):
+    """Not tested here: no experiment of this package sweeps rho (see the claim's why)."""
+    return Measured(NOT_TESTED, f"rho = {paper.RHO} is the only setting the buoy figures run")
+
+
+def check_cross_case_conclusion(results):
+    """Untestable: the claim compares two case studies (see the claim's why)."""
+    return Measured(UNTESTABLE, "no common node, quantity or objective to measure both on")
+
+
 CLAIMS: tuple[Claim, ...] = (
     Claim("fig3.r3_flat", ("fig3",), "R3 makes no difference between the activities (Section on the body node, Fig. 3).",
-          check_r3_flat, REPLICATED, "R3 rewards the battery change alone; the least-consuming action wins in every activity."),
+          check_r3_flat, REPLICATED, "R3 rewards the battery change alone; the least-consuming action wins in every activity.",
+          "robust"),
     Claim("fig3.r3_battery_above_75", ("fig3",), "With R3 the battery still holds more than 75 % after the week.",
-          check_r3_battery, REPLICATED, "Action 5 most of the time plus 10 % exploration: about 76 % left on average."),
+          check_r3_battery, REPLICATED, "Action 5 most of the time plus 10 % exploration: about 76 % left on average.",
+          "fragile: the mean (0.762) is 0.012 above the threshold; with epsilon_min = 0.2 (more exploration) or a "
+          "4.2 V battery it ends below 75 %"),
     Claim("fig3.all_survive_a_week", ("fig3",), "Every reward keeps the node alive for the week.",
-          check_all_alive, REPLICATED, "Even action 1 throughout leaves about 7 % of the 100 mAh after a week."),
+          check_all_alive, REPLICATED, "Even action 1 throughout leaves about 7 % of the 100 mAh after a week.", "robust"),
     Claim("fig3.r1_adapts", ("fig3",), "R1 raises consumption when more energy is harvested.",
           _adapt_check("R1"), NOT_REPLICATED,
           "R1 is a sum of a term in the action and a term in the harvest: the harvest cannot change which action "
-          "is best, so its optimum (action 3) is the same in every activity."),
+          "is best, so its optimum (action 3) is the same in every activity.", "robust"),
     Claim("fig3.r2_adapts", ("fig3",), "R2 raises consumption when more energy is harvested, like R1.",
-          _adapt_check("R2"), NOT_REPLICATED,
-          "Same separability as R1; R2's level term barely depends on the action, so min(Ps)/Ps decides (actions 1-2)."),
+          _adapt_check("R2"), INCONCLUSIVE,
+          "The data alone do not decide: the relax-run rise's CI straddles the margin (the smallest step of "
+          "behaviour). The separability argument does: R2, like R1, is a term in the action plus a term in the "
+          "harvest, so its optimum (actions 1-2) is the same in every activity and it cannot adapt; the small rise "
+          "is a residue of learning as the battery drifts. Read with that argument, not replicated.", "robust"),
     Claim("fig3.r2_below_r1", ("fig3",), "R2 consumes less than R1 when walking and running.",
           check_r2_below_r1, NOT_REPLICATED,
           "Reversed: R1's battery-difference term (scaled by the largest step drain) is of order 1 and pulls it to "
-          "action 3, while R2's term is nearly constant across actions."),
+          "action 3, while R2's term is nearly constant across actions.",
+          "fragile: with B_r read as a fraction of the capacity (delta_b_reading = capacity_fraction) R2 is below R1"),
     Claim("fig3.r4_high_low_high", ("fig3",), "R4 consumes more when relaxing, less when walking, more when running.",
           check_r4_pattern, NOT_REPLICATED,
-          "R4 = perf x B is dominated by perf: actions 1-2 in every activity; any dip is below the smallest step."),
+          "R4 = perf x B is dominated by perf: actions 1-2 in every activity; any dip is below the smallest step.",
+          "robust"),
     Claim("fig3.r5_adapts", ("fig3",), "R5 adapts consumption to the activity (it meets the objectives).",
-          _adapt_check("R5"), REPLICATED,
-          "R5 couples the action to Fm: the best action's consumption is nearest N(Fm), lower when relaxing."),
+          check_r5_adapts, PARTLY,
+          "R5 couples the action to Fm, and its oracle adapts strongly (action 5 relaxing, action 2 otherwise: a "
+          "relax-run gap of 0.47). The learnt agent moves the right way, by about twice the margin, but walking "
+          "and running it consumes what a uniformly random policy does: in a week it has not learnt those states.",
+          "fragile: the relax-run rise vanishes under 4 of 18 one-at-a-time changes (r5_reading = "
+          "battery_difference, epsilon_min = 0.02, zeta = 0.5, gamma = 0.95)"),
     Claim("table5.configurable", ("table5",), "Table 5: R1 and R2 are configurable through beta; R3-R5 are not.",
-          _table5_column("configurable"), REPLICATED, "Moving beta from 0.1 to 0.9 changes R1's and R2's consumption."),
+          _table5_column("configurable"), REPLICATED, "Moving beta from 0.1 to 0.9 changes R1's and R2's consumption.",
+          "definitional: R3-R5 have no balancing parameter, so their '--' holds by construction; only R1's and "
+          "R2's '***' is measured"),
     Claim("table5.energy_consumption", ("table5",), "Table 5: R3 consumes least, R4 most, R1, R2, R5 in between.",
-          _table5_column("energy_consumption"), REPLICATED, "Ranking of measured weekly consumption."),
+          _table5_column("energy_consumption"), REPLICATED, "Ranking of measured weekly consumption.",
+          "definitional: the least and the most consuming reward get '***' and '*' by the rule's construction; "
+          "the middle ratings flip with beta, the B_r reading or gamma (5 of 18 changes)"),
     Claim("table5.compliance", ("table5",), "Table 5: R1, R2 and R5 comply with the objective; R3 and R4 do not.",
-          _table5_column("compliance"), PARTLY, "R5, R3 and R4 agree; R1 and R2 do not adapt (see fig3.r1_adapts)."),
+          _table5_column("compliance"), PARTLY, "R5, R3 and R4 agree; R1 and R2 do not adapt (see fig3.r1_adapts).",
+          "robust"),
     Claim("buoy.frequency_follows_battery", BUOY_FIGURES,
           "With R6 and R7 the agent adjusts the measurement frequency to the battery level (Figs. 4-8).",
-          check_frequency_rises, REPLICATED,
-          "In behaviour, yes. For R7 it is not what the optimum prescribes (the most measurements in every bin): "
-          "the advantage of measuring, Fs x B, shrinks with B, so low bins are learnt least."),
+          check_frequency_rises, PARTLY,
+          "Executed Fs and battery level are associated (rho above a random policy's 0) but under the 0.2 stated "
+          "in advance. For R7 the association is not the reward's mechanism: its optimum measures the most in "
+          "every bin (rho 0); the positive rho comes from low bins not yet learnt, where the greedy Fs is still "
+          "that of untried ties."),
     Claim("fig4.r6_rarely_critical", ("fig4", "fig5"),
           "With 5.2 Ah and R6 the battery does not fall far enough to explore the critical band (< 25 %).",
           check_r6_rarely_critical, REPLICATED, "Read as 'rarely': about 1 % of the time below 25 %."),
+    Claim("fig4.learns_loses_relearns", ("fig4",),
+          "Figure 4 (R6, 5.2 Ah): a tracking behaviour learnt by about day 6 is lost as the battery falls again, "
+          "then relearnt around day 16.",
+          check_fig4_relearns, PARTLY,
+          "Some runs tell the paper's story, but fewer than half: the daily rho_d of one run swings with the "
+          "weather, so a run of positive days from day 16 on is uncommon; the paper's single run is one of them."),
+    Claim("fig5.small_battery_lowers_fs", ("fig4", "fig5"),
+          "Figure 5: with 3.2 Ah, R6 lowers Fs below 50 % charge more than with 5.2 Ah.",
+          check_small_battery_lowers_fs, INCONCLUSIVE,
+          "The mean Fs below 50 % is lower with 3.2 Ah (0.45 against 0.51), but paired by seed over the runs "
+          "whose 5.2-Ah battery also fell below 50 % (about half) the CI includes 0: with 3.2 Ah the battery goes "
+          "lower and more often, but R6's band 50-25 % rewards rho_3 = 0.3 of Fs in both, so the learnt Fs there "
+          "differs little."),
+    Claim("fig6.r7_better_when_high", ("fig4", "fig6"),
+          "R7 improves performance (Fs) when the battery is high, compared with R6 (Section 'Continuous reward "
+          "function').",
+          check_r7_better_when_high, NOT_REPLICATED,
+          "Above 75 % both optima measure the most (R6's rho_1 = 1 rewards Fs alone, R7's Fs x B is nearly Fs), so "
+          "there is no reason for a difference; the measured one, paired by seed, is under 1 % of Fs and against "
+          "the claim (R7 slightly lower)."),
+    Claim("fig6.fs_highest_at_full", ("fig6",),
+          "Figure 6: the measurement frequency is maximum when the battery is fully charged.",
+          check_fs_highest_at_full, REPLICATED,
+          "The top bin is the most visited and its optimum is the most measurements: it is learnt first."),
     Claim("fig6.r7_learns_in_three_days", ("fig6", "fig7"), "R7 adapts the frequency in less than three days.",
           check_r7_under_three_days, NOT_REPLICATED,
           "The greedy policy keeps meeting battery bins it has not learnt as the battery drifts down over the weeks."),
@@ -277,6 +590,12 @@ CLAIMS: tuple[Claim, ...] = (
           check_reduction, NOT_REPLICATED,
           "R6 and R7 prescribe the same action wherever the battery usually is: R7 is not faster, if anything "
           "slightly slower, at every regret tolerance we tried (0.05-0.3)."),
+    Claim("fig4.rho_best", (),
+          "rho = (1, 0.6, 0.3, 0) are 'the best values' for R6 (Section 'Design of a piecewise reward function').",
+          check_rho_best, NOT_TESTED,
+          "Not tested here: the paper does not say best by which measure, and the buoy figures run its values "
+          "only. A sweep of rho (the buoy_rewards experiment, R6 with other rho) would test it against a stated "
+          "measure (learning time, time below 25 %, mean Fs)."),
     Claim("buoy.suitable_for_both_batteries", BUOY_FIGURES,
           "R6 and R7 are both suitable whatever the battery capacity.",
           check_buoy_survives, PARTLY,
@@ -284,6 +603,25 @@ CLAIMS: tuple[Claim, ...] = (
           "(its optimum is the most measurements in every bin), empties it in some runs, more over 24 days."),
     Claim("fig8.converges_in_24_days", ("fig7", "fig8"), "A 24-day run confirms that R7's Q-values converge.",
           check_24_days, PARTLY, "Most runs end within the regret tolerance, but not all: low bins are reached late."),
+    Claim("fig8.same_policy", ("fig7", "fig8"),
+          "Figures 7 and 8: the 21- and 24-day runs converge to the same behaviour ('the agent's policy converges "
+          "to the same behaviour').",
+          check_same_policy, NOT_REPLICATED,
+          "The greedy policies of the same seed agree on most bins but not on nine in ten: the bins visited late "
+          "(low charge) are still changing after three more days."),
+    Claim("fig8.q_values_converge", ("fig7", "fig8"),
+          "Figure 8 'confirms the convergence of the Q-values' (not only of the policy).",
+          check_q_values_converge, PARTLY,
+          "The greedy policy is near-optimal long before the Q-values are: Q_T is still about a third of Q*'s "
+          "range from value iteration's Q* (the learning rate zeta / visits keeps the early, exploratory returns "
+          "in the average, and the bin-level model behind Q* is itself an approximation), but slightly closer "
+          "after 24 days than after 21."),
+    Claim("conclusion.r6_r7_better_than_r1_r2", (),
+          "Conclusion: the buoy's rewards R6 and R7 do better than the body node's R1 and R2.",
+          check_cross_case_conclusion, UNTESTABLE,
+          "The claim compares two case studies: different nodes (body vs buoy), state and action spaces, "
+          "quantities (Ps, Fm vs Fs) and objectives; no measure is common to both. R2's battery-level idea "
+          "transfers to the buoy only as R6 with a single rho = beta, which is R6 itself, not a comparison."),
 )
 
 

@@ -25,6 +25,16 @@ def flat_margin(node: BodyNode) -> float:
     return float(np.diff(currents).min() / currents.max())
 
 
+def policy_consumption(node: BodyNode) -> dict[str, float]:
+    """Normalised consumption (current over the largest action current) of three reference
+    policies, the baselines of Figure 3: ``random`` (each action equally often: the mean action
+    current, 0.555 for the paper's node), ``always action 1`` (1.0) and ``always action 5``."""
+    currents = np.asarray(node.action_current_ma, dtype=float)
+    top = currents.max()
+    return {"random": float(currents.mean() / top), "always action 1": float(currents[0] / top),
+            f"always action {currents.size}": float(currents[-1] / top)}
+
+
 def adaptation(by_activity: pd.DataFrame, margin: float, seed: int = 0) -> tuple[bool, dict]:
     """Whether consumption rises with the harvest, the rule of Table 5's compliance column.
 
