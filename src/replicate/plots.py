@@ -16,43 +16,63 @@ def _axes(ax, figsize):
     return ax
 
 
-def plot_consumption_by_activity(per_seed, summary, ax=None, max_current_ma: float | None = None):
+#: Line style of each reference policy drawn across Figure 3 (:func:`replicate.analysis.body.policy_consumption`).
+BASELINE_STYLES = {"random": ("0.3", "--"), "always action 1": ("0.55", ":"), "always action 5": ("0.55", "-.")}
+
+
+def plot_consumption_by_activity(per_seed, summary, ax=None, max_current_ma: float | None = None,
+                                 baselines: dict | None = None, max_dots: int = 200, seed: int = 0):
     """The paper's Figure 3 in form: normalised consumption per reward and activity.
 
-    Bars are means over seeds with 95 % bootstrap intervals; dots are the seeds; a black
-    tick marks the consumption of the oracle policy (argmax of the expected reward).
+    Bars are means over seeds with 95 % bootstrap intervals; faint dots are up to ``max_dots``
+    seeds per bar (a fixed subsample, so the intervals stay visible); a black tick marks the
+    consumption of the oracle policy (argmax of the expected reward); horizontal lines mark
+    the reference policies of ``baselines``.
 
     Args:
         per_seed: table from :func:`replicate.experiments.body.consumption_by_activity`.
         summary: table from :func:`replicate.experiments.body.summarise`.
         max_current_ma: the current consumption is normalised by (the node's largest action
             current, mA), named in the axis label; None: read from ``per_seed``.
+        baselines: name -> normalised consumption of a reference policy (a uniformly random
+            policy, always action 1, always action 5:
+            :func:`replicate.analysis.body.policy_consumption`); None: none drawn.
+        max_dots: the most seeds drawn as dots per bar.
+        seed: seed of the generator that picks the dots and their jitter.
     """
     if max_current_ma is None:
         max_current_ma = float((per_seed["avg_current_ma"] / per_seed["consumption_norm"]).dropna().median())
-    ax = _axes(ax, (9, 4.2))
+    ax = _axes(ax, (9, 4.6))
     rewards = list(dict.fromkeys(summary["reward"]))
     activities = list(dict.fromkeys(summary["activity"]))
     width = 0.8 / len(activities)
-    rng = np.random.default_rng(0)  # jitter of the dots only
+    rng = np.random.default_rng(seed)  # which seeds are drawn as dots, and their jitter only
     for j, activity in enumerate(activities):
         rows = summary[summary["activity"] == activity].set_index("reward").loc[rewards]
         x = np.arange(len(rewards)) + (j - (len(activities) - 1) / 2) * width
         mean = rows["consumption_norm"].to_numpy()
         err = np.vstack([mean - rows["ci_low"], rows["ci_high"] - mean])
-        ax.bar(x, mean, width * 0.92, color=ACTIVITY_COLOURS.get(activity), alpha=0.75, label=activity,
-               yerr=err, capsize=3, error_kw={"lw": 1})
+        ax.bar(x, mean, width * 0.92, color=ACTIVITY_COLOURS.get(activity), alpha=0.75, label=activity)
         for xi, reward in zip(x, rewards):
             vals = per_seed[(per_seed["reward"] == reward) & (per_seed["activity"] == activity)]["consumption_norm"]
-            ax.scatter(xi + rng.uniform(-width / 4, width / 4, len(vals)), vals, s=4, color="k", alpha=0.25, lw=0)
+            vals = vals.to_numpy()
+            if len(vals) > max_dots:
+                vals = vals[np.sort(rng.choice(len(vals), max_dots, replace=False))]
+            ax.scatter(xi + rng.uniform(-width / 4, width / 4, len(vals)), vals, s=3, color="k", alpha=0.08, lw=0)
+        # drawn over the dots, so the intervals show
+        ax.errorbar(x, mean, yerr=err, fmt="none", ecolor="k", capsize=3, lw=1.2, zorder=3)
         ax.hlines(rows["oracle_consumption_norm"], x - width / 2.2, x + width / 2.2, color="k", lw=2,
-                  label="oracle policy" if j == 0 else None)
+                  label="oracle policy" if j == 0 else None, zorder=3)
+    for name, value in (baselines or {}).items():
+        colour, style = BASELINE_STYLES.get(name, ("0.4", "--"))
+        ax.axhline(value, color=colour, ls=style, lw=1, zorder=1, label=f"{name} ({value:.3f})")
     ax.set_xticks(np.arange(len(rewards)), rewards)
     ax.set_ylabel(f"normalised average consumption\n(current / action 1's {max_current_ma:.4g} mA)")
-    ax.set_ylim(0, 1.05)
+    ax.set_ylim(0, 1.18)
     n = int(summary["n_seeds"].max())
-    ax.set_title(f"Average consumption per activity of the wearer ({n} seeds, 95 % bootstrap CI)")
-    ax.legend(ncol=4, fontsize=8, loc="upper left")
+    shown = f"; dots: {max_dots} per bar" if n > max_dots else ""
+    ax.set_title(f"Consumption per activity of the wearer ({n} seeds, 95 % bootstrap CI{shown})")
+    ax.legend(ncol=4, fontsize=7, loc="upper left")
     return ax
 
 
@@ -185,28 +205,69 @@ def plot_learning_times(per_seed, summary, tolerance: float, ax=None):
     return ax
 
 
-def plot_sensitivity(table, ax=None):
-    """R7-vs-R6 learning-time reduction across season, mounting and battery (95 % CIs)."""
+def _scenario_label(start_date: str, mounting: str) -> str:
+    import calendar
+
+    return f"{calendar.month_abbr[int(start_date[5:7])]}, {mounting.replace('_', ' ')}"
+
+
+def plot_sensitivity(table, ax=None, default=("2021-10-01", "vertical_opposed")):
+    """R7-vs-R6 learning-time reduction (%) across season (start month), mounting and battery,
+    with 95 % CIs; the default scenario of the figures is shaded and its label bold.
+
+    Where the table has a ``learned_fraction`` column (on its R6 and R7 rows), each point's size
+    is the share of runs of the scenario that learnt within the window (the smaller of R6's and
+    R7's: a reduction computed over many unlearnt runs says less), written under the axis.
+
+    Args:
+        table: :func:`replicate.experiments.buoy.run_sensitivity`'s ``sensitivity`` table.
+        default: (start date, mounting) of the default scenario, marked.
+    """
+    from matplotlib.ticker import PercentFormatter
+
     red = table[table["reward"] == "reduction R7 vs R6"].reset_index(drop=True)
-    ax = _axes(ax, (10, 4.5))
-    labels = [f"{r.start_date[5:7]}/{r.mounting.replace('_', ' ')}" for r in red.itertuples()]
+    ax = _axes(ax, (10, 4.8))
+    order = list(dict.fromkeys((r.start_date, r.mounting) for r in red.itertuples()))
     caps = sorted(red["capacity_ah"].unique(), reverse=True)
-    order = sorted(set(labels), key=labels.index)
+    learned = None
+    if "learned_fraction" in table:
+        rows = table[table["reward"].isin(["R6", "R7"])]
+        learned = rows.groupby(["start_date", "mounting", "capacity_ah"])["learned_fraction"].min()
     for j, cap in enumerate(caps):
         sub = red[red["capacity_ah"] == cap]
-        x = np.array([order.index(f"{r.start_date[5:7]}/{r.mounting.replace('_', ' ')}") for r in sub.itertuples()]) + (j - 0.5) * 0.3
-        ax.errorbar(x, sub["value"], yerr=[sub["value"] - sub["ci_low"], sub["ci_high"] - sub["value"]], fmt="o",
-                    capsize=2, label=f"{cap:g} Ah")
-    ax.axhline(paper.REDUCTION, color="k", ls="--", lw=1, label=f"paper: {paper.REDUCTION * 100:g} %")
+        x = np.array([order.index((r.start_date, r.mounting)) for r in sub.itertuples()]) + (j - 0.5) * 0.3
+        value = sub["value"].to_numpy() * 100
+        err = [value - sub["ci_low"].to_numpy() * 100, sub["ci_high"].to_numpy() * 100 - value]
+        colour = f"C{j}"
+        ax.errorbar(x, value, yerr=err, fmt="none", capsize=2, lw=1, ecolor=colour)
+        sizes = 18.0
+        if learned is not None:
+            frac = np.array([learned.get((r.start_date, r.mounting, r.capacity_ah), np.nan) for r in sub.itertuples()])
+            sizes = 6 + 40 * np.nan_to_num(frac)
+        ax.scatter(x, value, s=sizes, color=colour, zorder=3, label=f"{cap:g} Ah")
+    if default in order:
+        i = order.index(default)
+        ax.axvspan(i - 0.45, i + 0.45, color="0.9", zorder=0, label="default scenario (the figures')")
+    ax.axhline(paper.REDUCTION * 100, color="k", ls="--", lw=1, label=f"paper: {paper.REDUCTION * 100:g} %")
     ax.axhline(0, color="0.5", lw=0.8)
-    ax.set_xticks(np.arange(len(order)), order, rotation=60, ha="right", fontsize=7)
+    labels = [_scenario_label(*o) for o in order]
+    if learned is not None:
+        labels = [f"{lab}\nlearnt {' / '.join(f'{learned.get((*o, c), np.nan):.0%}' for c in caps)}"
+                  for lab, o in zip(labels, order)]
+    ax.set_xticks(np.arange(len(order)), labels, rotation=60, ha="right", fontsize=7)
+    if default in order:
+        ax.get_xticklabels()[order.index(default)].set_fontweight("bold")
+    ax.yaxis.set_major_formatter(PercentFormatter())
     ax.set_ylabel("learning-time reduction, R7 vs R6")
-    ax.set_title("Where the learning-time claim holds (month/mounting)")
-    ax.legend(fontsize=8)
+    caption = "; point size: runs learnt (smaller of R6, R7)" if learned is not None else ""
+    ax.set_title(f"Where the learning-time claim holds (start month, mounting){caption}")
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1))
     return ax
 
 
-STATUS_COLOURS = {"replicated": "#55a868", "partly": "#ccb974", "not replicated": "#c44e52"}
+#: Colour of each claim status (:data:`replicate.claims.STATUSES`).
+STATUS_COLOURS = {"replicated": "#55a868", "partly": "#ccb974", "not replicated": "#c44e52",
+                  "inconclusive": "#8c8c8c", "untestable": "#d9d9d9", "not tested here": "#f0f0f0"}
 
 
 def plot_claim_statuses(table, ax=None):
@@ -224,11 +285,14 @@ def plot_claim_statuses(table, ax=None):
         grid[i, j] = order.index(r.status)
         if r.status != r.recorded:
             ax.plot(j, i, "k.", ms=5)
-    ax.imshow(grid, cmap=ListedColormap([STATUS_COLOURS[s] for s in order]), vmin=-0.5, vmax=2.5, aspect="auto")
+    ax.imshow(grid, cmap=ListedColormap([STATUS_COLOURS[s] for s in order]), vmin=-0.5, vmax=len(order) - 0.5,
+              aspect="auto")
     ax.set_xticks(np.arange(len(variations)), variations, rotation=60, ha="right", fontsize=7)
     ax.set_yticks(np.arange(len(claims)), claims, fontsize=7)
+    shown = set(table["status"])
     for status, colour in STATUS_COLOURS.items():
-        ax.plot([], [], "s", color=colour, label=status)
+        if status in shown:
+            ax.plot([], [], "s", color=colour, label=status)
     ax.plot([], [], "k.", label="differs from the recorded status")
     ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1))
     ax.set_title("Body-node claims under one-at-a-time changes")

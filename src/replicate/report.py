@@ -4,7 +4,7 @@ The report, ``paper/README.md``, is prose around generated blocks delimited by
 ``<!-- BEGIN name -->`` and ``<!-- END name -->``; this command rewrites every block:
 
 * ``claims``: every claim of :mod:`replicate.claims`, our measurement with its CI, the
-  status measured and the status recorded;
+  status measured (flagged where it differs from the one recorded), why, and its robustness;
 * ``parameters``: every model parameter and hyper-parameter with its value, unit and source
   or the assumption behind it, from the field metadata of the schemas (:mod:`replicate.schema`);
 * ``table5``: Table 5 as measured, from ``data/results/table5/table5.md``;
@@ -27,14 +27,19 @@ from replicate.claims import evaluate, load_results
 
 
 def claims_block(results: dict) -> str:
-    rows = ["| claim | the paper says | we measure (95 % CI) | status | recorded |", "|---|---|---|---|---|"]
+    """The claims table: claim, the paper's statement, our measurement, the status measured
+    (flagged where it differs from the one recorded), why, and how far the verdict can be
+    leaned on (:attr:`replicate.claims.Claim.robustness`)."""
+    rows = ["| claim | the paper says | we measure (95 % CI) | status | why | robustness |",
+            "|---|---|---|---|---|---|"]
     for claim, measured in evaluate(results):
         if measured is None:
-            rows.append(f"| `{claim.id}` | {claim.statement} | not run | | {claim.expected} |")
+            rows.append(f"| `{claim.id}` | {claim.statement} | not run | {claim.expected} (recorded) | {claim.why} | "
+                        f"{claim.robustness} |")
             continue
-        flag = "" if measured.status == claim.expected else " **(differs)**"
+        flag = "" if measured.status == claim.expected else f" **(differs from the recorded {claim.expected})**"
         rows.append(f"| `{claim.id}` | {claim.statement} | {measured.evidence} | **{measured.status}**{flag} | "
-                    f"{claim.expected}: {claim.why} |")
+                    f"{claim.why} | {claim.robustness} |")
     return "\n".join(rows)
 
 

@@ -10,7 +10,7 @@ import pandas as pd
 from replicate import paper, progress
 from replicate.agent import QLearning
 from replicate.analysis.arms import make_arms
-from replicate.analysis.body import flat_margin, rate_rewards, weekly_consumption
+from replicate.analysis.body import flat_margin, policy_consumption, rate_rewards, weekly_consumption
 from replicate.claims import CLAIMS
 from replicate.engine import Arm, Simulation, sample_quantities, simulate
 from replicate.errors import ConfigError, check_in_range
@@ -110,7 +110,8 @@ def run_fig3(node: BodyNode, agent: QLearning, rewards, reward_params: dict, see
     expected = oracle_expectations(node, sim)
     per_seed = consumption_by_activity(node, sim, expected)
     summary = summarise(per_seed, node, seed)
-    fig = plot_consumption_by_activity(per_seed, summary, max_current_ma=max(node.action_current_ma)).figure
+    fig = plot_consumption_by_activity(per_seed, summary, max_current_ma=max(node.action_current_ma),
+                                       baselines=policy_consumption(node)).figure
     headline = {
         row.reward + "/" + row.activity: [round(row.consumption_norm, 4), round(row.ci_low, 4), round(row.ci_high, 4)]
         for row in summary.itertuples()
