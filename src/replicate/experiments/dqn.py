@@ -114,8 +114,12 @@ def run_dqn(node: Buoy, agent, rewards, reward_params: dict, seed: int, n_seeds:
     summary = summarise(per_seed, seed)
     band = pd.concat([method_band(node, "dqn", soc_d, fs_d), method_band(node, "tabular", tab.soc, tab.fs)],
                      ignore_index=True)
+    # The tabular runs are the buoy figure's own first n_seeds runs (same seeds, same numbers):
+    # its bands look unlike Figure 7's only because they are quantiles over fewer runs.
     fig = plot_dqn_comparison(band, summary, title=f"DQN vs tabular Q-learning, {arm.label}, {node.capacity_ah:g} Ah, "
-                              f"{node.days} days from {node.start_date} ({n_seeds} seeds)").figure
+                              f"{node.days} days from {node.start_date} ({n_seeds} seeds)\ntabular: the same runs as "
+                              f"the buoy figure's seeds 0-{n_seeds - 1}; bands over {n_seeds} runs, not the figure's "
+                              "100, hence their different look").figure
     by = summary.set_index("method")
     return ExperimentResult(
         tables={"per_seed": per_seed, "summary": summary, "band": band},
