@@ -8,8 +8,11 @@ until the registry and the report are updated with the explanation.
 """
 
 import numpy as np
+import pandas as pd
+import pytest
 
-from replicate.claims import CLAIMS, evaluate
+from replicate import claims as C
+from replicate.claims import CLAIMS, STATUSES, evaluate
 
 BY_ID = {c.id: c for c in CLAIMS}
 
@@ -52,32 +55,38 @@ def test_r1_adapts(results):
 
 
 def test_r2_adapts(results):
-    """Paper: R2 adapts like R1. Not replicated: the same separability; the measured rise from
-    relax to run (about 0.015) is below the smallest behavioural step, a residue of learning
-    dynamics as the battery level drifts, not adaptation."""
+    """Paper: R2 adapts like R1. Inconclusive on the data: the rise from relax to run (about
+    0.015, CI 0.004-0.025) straddles the smallest behavioural step (0.019). The separability
+    argument (recorded in the claim's why) carries the verdict: R2 cannot adapt."""
     expect(results, "fig3.r2_adapts")
 
 
 def test_r2_below_r1(results):
     """Paper: R2 consumes less than R1 when walking and running. Not replicated, reversed (R2
-    about 0.33 above R1), because R1's energy term is of order 1 under our reading."""
+    about 0.33 above R1), because R1's energy term is of order 1 under our reading; no single
+    run of the 1000 shows the paper's ordering."""
     expect(results, "fig3.r2_below_r1")
+    assert "0 of 1000 single runs" in BY_ID["fig3.r2_below_r1"].check(results).evidence
 
 
 def test_r4_high_low_high(results):
     """Paper: R4 consumes more relaxing, less walking, more running. Not replicated: perf
-    dominates R4 = perf * B, actions 1-2 win everywhere; the walk dip is under the margin."""
+    dominates R4 = perf * B, actions 1-2 win everywhere; the walk dip is under the margin. About
+    a third of single runs show high-low-high by chance (no difference beyond the margin)."""
     expect(results, "fig3.r4_high_low_high")
+    assert "single runs" in BY_ID["fig3.r4_high_low_high"].check(results).evidence
 
 
 def test_r5_adapts(results):
-    """Paper: R5 fulfils the objectives. Replicated: consumption rises from relax to walk and
-    run by more than the margin; walk and run are alike, as N(Fm) of both lies nearest action 2."""
+    """Paper: R5 fulfils the objectives. Partly: consumption rises from relax to run by more
+    than the margin (about 0.04), but walking and running the agent consumes what a uniformly
+    random policy does (0.56 against 0.555), far from the oracle's 0.78: against the random
+    policy and the oracle it has learnt the relax state only."""
     expect(results, "fig3.r5_adapts")
 
 
 def test_configurable(results):
-    """Table 5, configurable column. Replicated."""
+    """Table 5, configurable column. Replicated, and flagged definitional: R3-R5 have no beta."""
     expect(results, "table5.configurable")
 
 
@@ -112,11 +121,11 @@ def test_r1_and_r2_consumption_rises_with_beta(table5):
 
 # --- buoy: Figures 4-8 and the learning time --------------------------------------------------------
 def test_frequency_follows_battery(results):
-    """Paper: the agent adjusts the measurement frequency to the battery level. Replicated in
-    behaviour (executed Fs and battery level correlate positively, and the learnt Fs is higher
-    in the top bin than below 50 %), for R7 not because its optimum prescribes it (see
-    test_optimal_policies_of_r6_and_r7): the advantage Fs * B shrinks with B, so low bins are
-    learnt least."""
+    """Paper: the agent adjusts the measurement frequency to the battery level. Partly: in every
+    figure executed Fs and battery level are associated beyond a random policy's rho of 0, but
+    under the threshold of 0.2 stated in advance; for R7 the optimum's own rho is 0 (one action
+    in every bin, see test_optimal_policies_of_r6_and_r7), so the association is unlearnt low
+    bins, not the reward's mechanism."""
     expect(results, "buoy.frequency_follows_battery")
 
 
@@ -151,6 +160,55 @@ def test_suitable_for_both_batteries(results):
     expect(results, "buoy.suitable_for_both_batteries")
 
 
+def test_learns_loses_relearns(results):
+    """Paper, Figure 4: a tracking behaviour learnt by about day 6, lost, relearnt around day 16.
+    Partly: about a quarter of the runs show it on their daily rho_d (CI above 0, below half)."""
+    expect(results, "fig4.learns_loses_relearns")
+
+
+def test_small_battery_lowers_fs(results):
+    """Paper, Figure 5: with 3.2 Ah R6 lowers Fs below 50 % more than with 5.2 Ah. Inconclusive:
+    the mean is lower, but the paired difference over the seeds below 50 % with both batteries
+    has a CI that includes 0."""
+    expect(results, "fig5.small_battery_lowers_fs")
+
+
+def test_r7_better_when_high(results):
+    """Paper: R7 improves performance when the battery is high. Not replicated: above 75 % R7
+    measures slightly less than R6 (paired by seed), as both optima measure the most there."""
+    expect(results, "fig6.r7_better_when_high")
+
+
+def test_fs_highest_at_full(results):
+    """Paper, Figure 6: Fs is maximum at full charge. Replicated: in (nearly) every run the learnt
+    greedy Fs of the top bin is the highest of the bins it visited."""
+    expect(results, "fig6.fs_highest_at_full")
+
+
+def test_same_policy(results):
+    """Paper, Figures 7 and 8: the policy converges to the same behaviour. Not replicated: the same
+    seed's final greedy policies at 21 and 24 days agree on about three bins in four, under the
+    nine in ten stated in advance."""
+    expect(results, "fig8.same_policy")
+
+
+def test_q_values_converge(results):
+    """Paper, Figure 8 confirms that the Q-values converge. Partly: closer to value iteration's Q*
+    after 24 days than after 21 (paired), but still about a third of Q*'s range away."""
+    expect(results, "fig8.q_values_converge")
+
+
+def test_rho_best(results):
+    """Paper: rho = (1, 0.6, 0.3, 0) are the best values. Not tested here (no sweep of rho)."""
+    expect(results, "fig4.rho_best")
+
+
+def test_r6_r7_better_than_r1_r2(results):
+    """Paper's conclusion: R6 and R7 do better than R1 and R2. Untestable: two case studies with
+    no common node, quantity or objective."""
+    expect(results, "conclusion.r6_r7_better_than_r1_r2")
+
+
 def test_converges_in_24_days(results):
     """Paper: 24 days confirm R7's convergence. Partly: about four runs in five have learnt by
     the end, no more than at 21 days."""
@@ -165,6 +223,52 @@ def test_optimal_policies_of_r6_and_r7(buoy_figures):
     r7 = np.array(buoy_figures["fig6"].summary["optimal_fs_per_bin"])
     assert (r6[:2] < 0.1).all() and (r6[2:] == 1.0).all()
     assert (r7 == 1.0).all()
+
+
+# --- the rules themselves, on hand-made tables ------------------------------------------------------
+def test_every_recorded_status_and_robustness_is_one_of_the_defined():
+    for claim in CLAIMS:
+        assert claim.expected in STATUSES, claim.id
+        assert claim.robustness.split(":")[0] in ("robust", "fragile", "definitional", "not assessed"), claim.id
+        assert claim.check.__doc__, f"{claim.id}: the rule must be stated in the check's docstring"
+
+
+def test_a_ci_straddling_the_margin_is_inconclusive_not_refuted():
+    from replicate.stats import Estimate
+
+    m = C.BODY_MARGIN
+    flat = Estimate(0.0, -0.001, 0.001, 10)
+    rise = {"walk-relax": flat, "run-walk": flat}
+    assert C._adaptation_status({**rise, "run-relax": Estimate(m, m / 2, 2 * m, 10)}) == C.INCONCLUSIVE
+    assert C._adaptation_status({**rise, "run-relax": Estimate(2 * m, 1.5 * m, 3 * m, 10)}) == C.REPLICATED
+    assert C._adaptation_status({**rise, "run-relax": Estimate(0.0, -m / 2, m / 2, 10)}) == C.NOT_REPLICATED
+
+
+def test_fig4_pattern_needs_learnt_lost_and_relearnt_days():
+    days = np.arange(21)
+    good = np.where((days >= 4) & (days <= 7) | (days >= 16), 0.5, -0.1)
+    never_lost = np.full(21, 0.5)
+    late_gap = good.copy()
+    late_gap[18] = np.nan  # a day without tracking after day 16
+    table = pd.DataFrame({"run": np.repeat([0, 1, 2], 21), "day": np.tile(days, 3),
+                          "rho": np.concatenate([good, never_lost, late_gap])})
+    assert C.fig4_pattern(table).tolist() == [True, False, False]
+
+
+def test_top_bin_highest_and_policy_agreement_on_hand_made_tables():
+    freq = pd.DataFrame({"run": [0, 0, 1, 1, 2], "bin": [6, 7, 6, 7, 5],
+                         "final_greedy_fs": [0.5, 1.0, 1.0, 0.5, 1.0], "optimal_fs": 1.0})
+    assert C.top_bin_highest(freq).to_dict() == {0: True, 1: False}  # run 2 never reached the top bin
+    other = freq.assign(final_greedy_fs=[0.5, 0.5, 1.0, 0.5, 0.0])
+    assert C.policy_agreement(freq, other).tolist() == pytest.approx([0.5, 1.0, 0.0])
+
+
+def test_random_policy_of_the_paper_node_consumes_the_mean_current():
+    """The baselines of Figure 3 and of fig3.r5_adapts: a uniformly random policy consumes the
+    mean action current (0.555 of action 1's), always action 5 the least (0.307)."""
+    assert C.BODY_BASELINES["random"] == pytest.approx(0.5547, abs=1e-4)
+    assert C.BODY_BASELINES["always action 1"] == 1.0
+    assert C.BODY_BASELINES["always action 5"] == pytest.approx(0.3068, abs=1e-4)
 
 
 TESTS = [v for k, v in dict(globals()).items() if k.startswith("test_") and callable(v)]
