@@ -583,13 +583,18 @@ CLAIMS: tuple[Claim, ...] = (
           "The top bin is the most visited and its optimum is the most measurements: it is learnt first."),
     Claim("fig6.r7_learns_in_three_days", ("fig6", "fig7"), "R7 adapts the frequency in less than three days.",
           check_r7_under_three_days, NOT_REPLICATED,
-          "The greedy policy keeps meeting battery bins it has not learnt as the battery drifts down over the weeks."),
+          "The greedy policy keeps meeting battery bins it has not learnt as the battery drifts down over the weeks.",
+          "fragile: over other start months and mountings (learning_time_sensitivity) R7's mean time is under 3 days "
+          "in 10 of 32 season x mounting x battery cases, where the battery stays high (R6's in 19)"),
     Claim("fig4.r6_needs_two_weeks", ("fig4", "fig5"), "R6 needs more than two weeks to adapt.",
-          check_r6_over_two_weeks, NOT_REPLICATED, "R6 learns about as fast as R7: both optima measure the most above 25 %."),
+          check_r6_over_two_weeks, NOT_REPLICATED, "R6 learns about as fast as R7: both optima measure the most above 25 %.",
+          "robust: R6's mean time exceeds 14 days in 2 of 32 season x mounting x battery cases only"),
     Claim("learning_time.reduction_81", ("learning_time",), "R7 reduces the learning time by 81 % compared with R6.",
           check_reduction, NOT_REPLICATED,
-          "R6 and R7 prescribe the same action wherever the battery usually is: R7 is not faster, if anything "
-          "slightly slower, at every regret tolerance we tried (0.05-0.3)."),
+          "R6 and R7 prescribe the same action wherever the battery usually is: R7 is not faster at any regret "
+          "tolerance we tried (0.05-0.3); it is surely slower at 0.1-0.3, and at 0.05 the CI includes 0.",
+          "robust: the reduction reaches 81 % in none of 32 season x mounting x battery cases; R7 is surely faster "
+          "in 2 of 32, what chance alone gives at the 5 % level (1.6 expected)"),
     Claim("fig4.rho_best", (),
           "rho = (1, 0.6, 0.3, 0) are 'the best values' for R6 (Section 'Design of a piecewise reward function').",
           check_rho_best, NOT_TESTED,
