@@ -190,13 +190,15 @@ def check_r5_adapts(results):
             side = np.sign(values.mean() - random) or 1.0
         est = mean_ci(side * (values - random))
         away.append(est.low > BODY_MARGIN)
-        parts.append(f"{activity} {values.mean():.3f} (oracle {oracle.get(activity, np.nan):.3f}; "
+        o = oracle.get(activity, np.nan)
+        parts.append(f"{activity} {values.mean():.3f} (oracle {'not computed' if np.isnan(o) else f'{o:.3f}'}; "
                      f"beyond random towards it {_ci(est)})")
     if status == REPLICATED and not all(away):
         status = PARTLY
     gap = oracle.get("run", np.nan) - oracle.get("relax", np.nan)
-    text = (", ".join(f"{k} {_ci(v)}" for k, v in diffs.items()) + f" (margin {BODY_MARGIN:.3f}; the oracle's "
-            f"run-relax {gap:+.3f}); against a random policy's {random:.3f}: " + "; ".join(parts))
+    gap_text = "" if np.isnan(gap) else f"; the oracle's run-relax {gap:+.3f}"
+    text = (", ".join(f"{k} {_ci(v)}" for k, v in diffs.items()) + f" (margin {BODY_MARGIN:.3f}{gap_text}); "
+            f"against a random policy's {random:.3f}: " + "; ".join(parts))
     return Measured(status, f"R5: {text}")
 
 
@@ -595,7 +597,7 @@ CLAIMS: tuple[Claim, ...] = (
           "tolerance we tried (0.05-0.3); it is surely slower at 0.1-0.3, and at 0.05 the CI includes 0.",
           "robust: the reduction reaches 81 % in none of 32 season x mounting x battery cases; R7 is surely faster "
           "in 2 of 32, what chance alone gives at the 5 % level (1.6 expected)"),
-    Claim("fig4.rho_best", (),
+    Claim("fig4.rho_best", ("fig4",),
           "rho = (1, 0.6, 0.3, 0) are 'the best values' for R6 (Section 'Design of a piecewise reward function').",
           check_rho_best, NOT_TESTED,
           "Not tested here: the paper does not say best by which measure, and the buoy figures run its values "
@@ -621,7 +623,7 @@ CLAIMS: tuple[Claim, ...] = (
           "range from value iteration's Q* (the learning rate zeta / visits keeps the early, exploratory returns "
           "in the average, and the bin-level model behind Q* is itself an approximation), but slightly closer "
           "after 24 days than after 21."),
-    Claim("conclusion.r6_r7_better_than_r1_r2", (),
+    Claim("conclusion.r6_r7_better_than_r1_r2", ("fig3", "fig4"),
           "Conclusion: the buoy's rewards R6 and R7 do better than the body node's R1 and R2.",
           check_cross_case_conclusion, UNTESTABLE,
           "The claim compares two case studies: different nodes (body vs buoy), state and action spaces, "
