@@ -85,7 +85,7 @@ def plot_buoy_trajectory(band, rep, per_seed, title: str = "", axes=None, greedy
     night. The middle panel shows that seed's executed Fs (thin steps) and its trailing 24-h mean,
     over the band of the 24-h mean of all seeds; the dotted line is that seed's learning time, or,
     for a seed that has not learnt by the end (censored), no line and "not learnt within N days".
-    The bottom heatmap (bins x days, mean over runs; blank where no run had visited the bin)
+    The bottom heatmap (bins x days, mean over the runs that had visited the bin; blank where none had)
     shows the daily tracking the 24-h mean hides: whether the agent measures less in low bins.
 
     Args:
@@ -132,7 +132,7 @@ def plot_buoy_trajectory(band, rep, per_seed, title: str = "", axes=None, greedy
 
 def plot_greedy_by_day(table, ax=None):
     """Heatmap of the learnt greedy Fs per battery bin (rows) at the end of each day (columns),
-    mean over runs; blank where no run had visited the bin by then.
+    mean over the runs that had visited the bin by then; blank where none had.
 
     Args:
         table: :func:`replicate.experiments.buoy.greedy_by_day_table`.
@@ -148,7 +148,7 @@ def plot_greedy_by_day(table, ax=None):
     # day j's column spans (j - 1, j]: the policy at the end of day j
     mesh = ax.pcolormesh(np.concatenate([[days[0] - 1], days]), np.concatenate([lows[:1], highs]), grid,
                          cmap="viridis", vmin=0, vmax=1, shading="flat")
-    ax.figure.colorbar(mesh, ax=ax, label="greedy Fs\n(mean over runs)", pad=0.01)
+    ax.figure.colorbar(mesh, ax=ax, label="greedy Fs (mean over\nruns that visited the bin)", pad=0.01)
     ax.set_ylabel("battery bin B")
     ax.set_ylim(0, 1)
     ax.set_xlabel("day of deployment (policy at the end of each day; blank: bin not yet visited)")

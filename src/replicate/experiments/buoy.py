@@ -176,7 +176,8 @@ def greedy_by_day_table(run: BuoyRun) -> pd.DataFrame:
     bin, day by day, the daily tracking that a 24-h mean of the executed Fs hides.
 
     Columns: day (1 = end of the first day), bin, soc_low, soc_high, greedy_fs (mean over
-    runs), visited_fraction (runs that had visited the bin by then).
+    the runs that had visited the bin by then; NaN if none had), visited_fraction (the share
+    of runs that had).
     """
     node = run.node
     steps_per_day = int(round(24 / node.step_h))
@@ -189,8 +190,11 @@ def greedy_by_day_table(run: BuoyRun) -> pd.DataFrame:
     for j, t in enumerate(ends):
         seen = np.stack([np.bincount(s[: t + 1], minlength=node.n_states) > 0 for s in states])  # (n, S)
         for s in range(node.n_states):
+            # over the runs that have been in the bin: elsewhere the greedy set is every action (untried)
+            fs_seen = g[seen[:, s], j, s]
             rows.append({"day": j + 1, "bin": s, "soc_low": s / node.n_states, "soc_high": (s + 1) / node.n_states,
-                         "greedy_fs": float(np.nanmean(g[:, j, s])), "visited_fraction": float(seen[:, s].mean())})
+                         "greedy_fs": float(fs_seen.mean()) if fs_seen.size else np.nan,
+                         "visited_fraction": float(seen[:, s].mean())})
     return pd.DataFrame(rows)
 
 
