@@ -5,6 +5,12 @@ or the same tables in memory) and returns the status it measures with the number
 ``tests/test_claims.py`` asserts that every measured status equals the recorded one, so a change
 that flips a claim fails until the record (and the report) is updated with its explanation.
 ``python -m replicate.report`` writes the claims table of the report from the results.
+
+Every check states its rule in its docstring before any number is read; the thresholds are
+named constants of :mod:`replicate.paper`, each with its reason. A status is one of
+:data:`STATUSES`: replicated, partly, not replicated, inconclusive (a CI straddles the rule's
+threshold: the claim's ``why`` says which argument carries the verdict), untestable, or not
+tested here; each claim's ``robustness`` says how far its verdict can be leaned on.
 """
 
 from __future__ import annotations

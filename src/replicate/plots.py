@@ -85,8 +85,8 @@ def plot_buoy_trajectory(band, rep, per_seed, title: str = "", axes=None, greedy
     night. The middle panel shows that seed's executed Fs (thin steps) and its trailing 24-h mean,
     over the band of the 24-h mean of all seeds; the dotted line is that seed's learning time, or,
     for a seed that has not learnt by the end (censored), no line and "not learnt within N days".
-    The bottom heatmap (bins x days, mean over the runs that had visited the bin; blank where none had)
-    shows the daily tracking the 24-h mean hides: whether the agent measures less in low bins.
+    The bottom heatmap (bins x days, mean over the runs that had visited the bin; blank where
+    none had) shows the daily tracking the 24-h mean hides: whether it measures less in low bins.
 
     Args:
         greedy_by_day: :func:`replicate.experiments.buoy.greedy_by_day_table`, or None for
