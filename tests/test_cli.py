@@ -141,7 +141,9 @@ def test_body_sensitivity_records_a_status_for_every_claim_and_variation():
     body_claims = {c.id for c in CLAIMS if set(c.experiments) <= {"fig3", "table5"}}
     assert set(table["claim"]) == body_claims
     assert set(table["variation"]) == {"default", "gamma=0.5", "voltage_v=3.0"}
-    assert table["status"].isin(["replicated", "partly", "not replicated"]).all()
+    from replicate.claims import STATUSES
+
+    assert table["status"].isin(STATUSES).all()
 
 
 def test_the_committed_report_matches_the_committed_results():

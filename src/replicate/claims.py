@@ -654,6 +654,17 @@ def load_results(root: Path, experiments=None) -> dict:
     return out
 
 
+def _measure(claim: Claim, results: dict) -> Measured | None:
+    if not all(e in results for e in claim.experiments):
+        return None
+    try:
+        return claim.check(results)
+    except KeyError:  # results written before the table or column the check reads existed
+        return None
+
+
 def evaluate(results: dict) -> list[tuple[Claim, Measured | None]]:
-    """Every claim whose experiments are all in ``results``, with its measurement."""
-    return [(c, c.check(results) if all(e in results for e in c.experiments) else None) for c in CLAIMS]
+    """Every claim with its measurement; None (not run) where its experiments are not all in
+    ``results``, or their tables lack what its check reads (results older than the check:
+    rerun the experiment)."""
+    return [(c, _measure(c, results)) for c in CLAIMS]
