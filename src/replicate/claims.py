@@ -575,9 +575,9 @@ CLAIMS: tuple[Claim, ...] = (
           "Figure 5: with 3.2 Ah, R6 lowers Fs below 50 % charge more than with 5.2 Ah.",
           check_small_battery_lowers_fs, INCONCLUSIVE,
           "The mean Fs below 50 % is lower with 3.2 Ah (0.45 against 0.51), but paired by seed over the runs "
-          "whose 5.2-Ah battery also fell below 50 % (about half) the CI includes 0: with 3.2 Ah the battery goes "
-          "lower and more often, but R6's band 50-25 % rewards rho_3 = 0.3 of Fs in both, so the learnt Fs there "
-          "differs little."),
+          "whose 5.2-Ah battery also fell below 50 % (about half) the CI includes 0. Between 25 % and 50 % R6's "
+          "optimum is the most measurements with either battery (rho_3 = 0.3 of Fs outweighs a step's effect on "
+          "B); only below 25 % does it measure least, and there the 3.2-Ah runs spend 3 % of their time."),
     Claim("fig6.r7_better_when_high", ("fig4", "fig6"),
           "R7 improves performance (Fs) when the battery is high, compared with R6 (Section 'Continuous reward "
           "function').",
