@@ -570,7 +570,8 @@ CLAIMS: tuple[Claim, ...] = (
           "then relearnt around day 16.",
           check_fig4_relearns, PARTLY,
           "Some runs tell the paper's story, but fewer than half: the daily rho_d of one run swings with the "
-          "weather, so a run of positive days from day 16 on is uncommon; the paper's single run is one of them."),
+          "weather, so an unbroken run of positive days from day 16 on is uncommon: a run like the paper's is about "
+          "one in four."),
     Claim("fig5.small_battery_lowers_fs", ("fig4", "fig5"),
           "Figure 5: with 3.2 Ah, R6 lowers Fs below 50 % charge more than with 5.2 Ah.",
           check_small_battery_lowers_fs, INCONCLUSIVE,
@@ -620,8 +621,9 @@ CLAIMS: tuple[Claim, ...] = (
           "Figures 7 and 8: the 21- and 24-day runs converge to the same behaviour ('the agent's policy converges "
           "to the same behaviour').",
           check_same_policy, NOT_REPLICATED,
-          "The greedy policies of the same seed agree on most bins but not on nine in ten: the bins visited late "
-          "(low charge) are still changing after three more days."),
+          "The greedy policies of the same seed agree on most bins but not on nine in ten: they agree in every run "
+          "on the top two bins (B >= 75 %) and rarely on the lowest, the least visited, which are still changing "
+          "after three more days."),
     Claim("fig8.q_values_converge", ("fig7", "fig8"),
           "Figure 8 'confirms the convergence of the Q-values' (not only of the policy).",
           check_q_values_converge, PARTLY,
