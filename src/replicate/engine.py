@@ -449,31 +449,3 @@ def counterfactual_rewards(node, sim: Simulation, arm_index: int) -> np.ndarray:
         raise RewardError(f"reward {arm.label} returned non-finite values")
     return value
 
-
-def estimate_memory_bytes(node, n_arms: int, n_seeds: int, record_policy: bool = False) -> int:
-    """Bytes :func:`simulate` allocates for ``n_arms x n_seeds`` runs of ``node`` (an estimate).
-
-    Counted, with B = n_arms * n_seeds runs, R = n_seeds environment rows, T steps, S states
-    and A actions: the state, action, reward and epsilon logs (B, T) and the charge (B, T + 1),
-    8 bytes each; the node's logs (the body node: 3 arrays (B, T, sub-steps); the buoy: 4
-    arrays (B, T)); the greedy policy (B, T, S) as uint32 if recorded; the exploration draws
-    3 x (R, T); the sampled environment (body: activity, Fm and harvest per sub-step; buoy:
-    harvest (R, T + 1) and the daily sunshine); the Q and visit tables (B, S, A); and a few
-    (B,) temporaries per step. What an experiment derives afterwards is not counted.
-    """
-    B, R = int(n_arms) * int(n_seeds), int(n_seeds)
-    T, S, A = int(node.n_steps), int(node.n_states), int(node.n_actions)
-    total = 4 * B * T * 8 + B * (T + 1) * 8
-    sub = getattr(node, "substeps_per_decision", None)
-    if sub is not None:  # body node: per-sub-step logs and environment
-        total += 3 * B * T * int(sub) * 8
-        total += R * (T + 1) * int(sub) * (1 + 8 + 8)
-    else:  # buoy: four (B, T) logs, harvest per step and sunshine per day
-        total += 4 * B * T * 8
-        total += R * (T + 1) * 8 + R * int(getattr(node, "days", 1)) * 8
-    if record_policy:
-        total += B * T * S * 4
-    total += 3 * R * T * 8
-    total += 2 * B * S * A * 8
-    total += 32 * B * 8
-    return int(total)
