@@ -195,13 +195,16 @@ def greedy_fs(policy_bits, fs_of_action) -> np.ndarray:
     return table[np.asarray(policy_bits)]
 
 
-def monotone_policy(policy_bits, states, fs_of_action) -> np.ndarray:
+def monotone_policy(policy_bits, states, fs_of_action, state_groups: int = 1) -> np.ndarray:
     """Whether the greedy Fs never decreases with the battery bin over the bins visited so far.
 
     Args:
         policy_bits: greedy sets after each decision, shape (B, T, S).
         states: the state of each decision, shape (B, T) (bins are ordered by charge).
         fs_of_action: Fs of each action, shape (A,).
+        state_groups: the states are this many consecutive blocks of S / state_groups bins,
+            each ordered by charge (2 for the buoy's day/night state: sun up, sun down); the
+            order is checked within each block, never across.
 
     Returns:
         bool, shape (B, T): at decision t, over the bins visited at or before t, greedy Fs
@@ -214,8 +217,13 @@ def monotone_policy(policy_bits, states, fs_of_action) -> np.ndarray:
     visited[np.arange(B)[:, None], np.arange(T)[None, :], states] = True
     visited = np.logical_or.accumulate(visited, axis=1)
     g = np.where(visited, greedy_fs(policy_bits, fs_of_action), -np.inf)
-    prev_max = np.concatenate([np.full((B, T, 1), -np.inf), np.maximum.accumulate(g, axis=2)[:, :, :-1]], axis=2)
-    return ~(visited & (g < prev_max - 1e-12)).any(axis=2)
+    if S % state_groups:
+        raise ValueError(f"{S} states do not split into {state_groups} blocks of bins")
+    g = g.reshape(B, T, state_groups, S // state_groups)
+    visited = visited.reshape(g.shape)
+    prev_max = np.concatenate([np.full((B, T, state_groups, 1), -np.inf),
+                               np.maximum.accumulate(g, axis=3)[..., :-1]], axis=3)
+    return ~(visited & (g < prev_max - 1e-12)).any(axis=(2, 3))
 
 
 def last_policy_change(policy_bits, stable_steps: int) -> tuple[np.ndarray, np.ndarray]:
@@ -254,6 +262,8 @@ class History:
         regret: normalised regret after each decision (:func:`normalised_regret`), (B, T).
         steps_per_day: decisions per day.
         fs_of_action: Fs of each action, shape (A,).
+        state_groups: blocks of consecutive states, each ordered by bin (2 for the buoy's
+            day/night state; see :func:`monotone_policy`).
     """
 
     soc: np.ndarray
@@ -263,6 +273,7 @@ class History:
     regret: np.ndarray
     steps_per_day: int
     fs_of_action: np.ndarray
+    state_groups: int = 1
 
     @property
     def days(self) -> int:
@@ -310,7 +321,7 @@ def _onset(h: History, tolerance: float):
 
 
 def _monotone(h: History, tolerance: float):
-    steps, learned = first_time_holding(monotone_policy(h.policy_bits, h.states, h.fs_of_action))
+    steps, learned = first_time_holding(monotone_policy(h.policy_bits, h.states, h.fs_of_action, h.state_groups))
     return _days(steps + 1, learned, h.steps_per_day, h.days)  # holds after decision index t: t + 1 decisions
 
 

@@ -1,10 +1,14 @@
 """The optimal policy of the buoy's decision process, by value iteration on an estimated model.
 
-The agent sees only the battery bin, so its decision process is the bin-level MDP. Its
+The agent sees only its state (the battery bin, and with the buoy's ``day_night_state``
+whether the sun is down), so its decision process is the MDP on those states. Its
 transition probabilities p(s' | s, a) and expected rewards r(s, a) are estimated from the
 simulator: from charges spread at fixed quantiles inside each bin, at every step of the window and under
-many sampled weathers, every action is applied for one step (:func:`estimate_model`). Value
-iteration then gives Q*(s, a) and the optimal policy for the paper's gamma (0.8).
+many sampled weathers, every action is applied for one step (:func:`estimate_model`). The
+state before and after is the node's own (``node.state_of(soc, dark_fraction)`` where the node
+has it, the matching model of the agent's state), so a day/night state is planned on a
+day/night model. Value iteration then gives Q*(s, a) and the optimal policy for the agent's
+gamma (the paper's 0.8).
 
 This is the reference against which learning time is measured (:mod:`replicate.learning`).
 """
@@ -47,7 +51,8 @@ def estimate_model(node, arm: Arm, seed: int, n_weathers: int = 20, n_charges: i
     """Estimate p and r of ``node``'s bin-level MDP for one reward and solve it.
 
     Args:
-        node: the buoy (any node whose state is a battery bin).
+        node: the buoy (any node whose state is a battery bin, or whose ``state_of(soc,
+            dark_fraction)`` gives it from the bin's charge and the decision's dark fraction).
         arm: the reward and its parameters.
         seed: seed of the weather draws (runs 10**6 .. 10**6 + n_weathers - 1 of it, apart from
             the runs of the experiments).
@@ -62,25 +67,44 @@ def estimate_models(node, arms, seed: int, n_weathers: int = 20, n_charges: int 
     """:func:`estimate_model` of every arm: the transitions p(s' | s, a) do not depend on the
     reward, so the node is stepped and p counted once, and only r(s, a) is per arm."""
     S, A, T = node.n_states, node.n_actions, node.n_steps
+    n_bins = getattr(node, "n_battery_bins", S)
     env = node.sample_environment(seed, np.arange(10**6, 10**6 + n_weathers))
     quantiles = (np.arange(n_charges) + 0.5) / n_charges
-    soc = (np.arange(S)[:, None] + quantiles[None, :]) / S  # (S, C)
-    charge = (soc * node.capacity)[None, None, :, :, None]  # (1, 1, S, C, 1)
+    soc = (np.arange(n_bins)[:, None] + quantiles[None, :]) / n_bins  # (bins, C)
+    charge = (soc * node.capacity)[None, None, :, :, None]  # (1, 1, bins, C, 1)
     rows = np.arange(n_weathers)[:, None, None, None, None]  # (W, 1, 1, 1, 1)
     t = np.arange(T)[None, :, None, None, None]  # (1, T, 1, 1, 1)
     action = np.arange(A)[None, None, None, None, :]  # (1, 1, 1, 1, A)
     after, quantities, _ = node.step(env, t, action, charge, rows)
-    shape = (n_weathers, T, S, n_charges, A)
-    next_state = node.bin_of(np.broadcast_to(after, shape) / node.capacity)
-    p = np.zeros((S, A, S))
-    for s in range(S):
-        for a in range(A):
-            p[s, a] = np.bincount(next_state[:, :, s, :, a].ravel(), minlength=S) / (n_weathers * T * n_charges)
+    shape = (n_weathers, T, n_bins, n_charges, A)
+    if n_bins == S:  # the state is the battery bin: each grid bin is one state at every step
+        next_state = node.bin_of(np.broadcast_to(after, shape) / node.capacity)
+        p = np.zeros((S, A, S))
+        for s in range(S):
+            for a in range(A):
+                p[s, a] = np.bincount(next_state[:, :, s, :, a].ravel(), minlength=S) / (n_weathers * T * n_charges)
+        state = None
+    else:  # the state depends on the decision too (day/night): count (s, a, s') where they occur
+        dark = np.asarray(env.dark_fraction)
+        state = np.broadcast_to(node.state_of(soc[None, None, :, :, None], dark[t]), shape)
+        next_state = np.broadcast_to(node.state_of(np.broadcast_to(after, shape) / node.capacity, dark[t + 1]), shape)
+        index = (state * A + action) * S + next_state
+        counts = np.bincount(index.ravel(), minlength=S * A * S).reshape(S, A, S).astype(float)
+        total = counts.sum(axis=2, keepdims=True)
+        # a (state, action) never met in the window (none, with the sun rising and setting
+        # every day) keeps p = 0: it adds nothing to the values of the states met
+        p = np.divide(counts, total, out=np.zeros_like(counts), where=total > 0)
+        sa_index = (state * A + action).ravel()
+        sa_counts = np.bincount(sa_index, minlength=S * A).reshape(S, A)
     models = []
     for arm in arms:
         evaluate = arm.reward.evaluator(quantities.keys(), arm.params)
         reward = np.broadcast_to(evaluate(quantities), shape)
-        r = reward.mean(axis=(0, 1, 3))  # (S, A)
+        if state is None:
+            r = reward.mean(axis=(0, 1, 3))  # (S, A)
+        else:
+            sums = np.bincount(sa_index, weights=reward.ravel(), minlength=S * A).reshape(S, A)
+            r = np.divide(sums, sa_counts, out=np.zeros((S, A)), where=sa_counts > 0)
         models.append(BinModel(p, r, value_iteration(p, r, gamma), gamma))
     return models
 

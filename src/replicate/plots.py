@@ -373,3 +373,37 @@ def plot_diagnosis(table, axes=None):
                         else "E[r | s, a], expected reward"))
     axes[-1].legend(fontsize=6, title="state", title_fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1))
     return axes[0]
+
+
+def plot_fidelity(table, ax=None):
+    """R7-vs-R6 learning-time reduction under each fidelity variation of the buoy model (state
+    space, gamma, a smaller battery), per battery: the regret definition with its paired 95 %
+    CI, the other definitions as small grey marks; a ring marks a case whose optimal policies
+    of R6 and R7 differ in some state.
+
+    Args:
+        table: ``fidelity.csv`` of :func:`replicate.experiments.buoy.run_sensitivity`.
+    """
+    ax = _axes(ax, (10, 4.5))
+    cases = list(dict.fromkeys(zip(table["variation"], table["capacity_ah"])))
+    for i, (variation, cap) in enumerate(cases):
+        sub = table[(table["variation"] == variation) & (table["capacity_ah"] == cap)]
+        other = sub[sub["definition"] != "regret"]
+        ax.plot(np.full(len(other), i + 0.15), other["reduction"], "_", color="0.55", ms=8,
+                label="other definitions" if i == 0 else None)
+        reg = sub[sub["definition"] == "regret"]
+        for r in reg.itertuples():
+            ax.errorbar(i, r.reduction, yerr=[[r.reduction - r.ci_low], [r.ci_high - r.reduction]], fmt="o",
+                        color="C0", capsize=2, label="regret definition (95 % CI)" if i == 0 else None)
+            if r.optimal_policies_differ:
+                ax.plot(i, r.reduction, "o", ms=11, mfc="none", color="C3",
+                        label="optimal policies of R6 and R7 differ" if "differ" not in
+                        " ".join(ax.get_legend_handles_labels()[1]) else None)
+    ax.axhline(paper.REDUCTION, color="k", ls="--", lw=1, label=f"paper: {paper.REDUCTION * 100:g} %")
+    ax.axhline(0, color="0.5", lw=0.8)
+    ax.set_xticks(np.arange(len(cases)), [f"{v}, {c:g} Ah" for v, c in cases], rotation=60, ha="right", fontsize=7)
+    ax.yaxis.set_major_formatter(plt.FuncFormatter(lambda y, _: f"{y:.0%}"))
+    ax.set_ylabel("learning-time reduction, R7 vs R6")
+    ax.set_title("The learning-time claim under other state spaces, discounts and batteries")
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    return ax

@@ -156,6 +156,21 @@ class LearningTimeSensitivityOptions:
                                                                                 "capacities_ah")),
                                        unit="Ah", doc="battery capacities compared", source="paper: 5.2 Ah and 3.2 Ah")
     tolerance: float = param(_default(buoy.run_sensitivity, "tolerance"), **_TOLERANCE)
+    state_spaces: List[Any] = param(default_factory=lambda: _listed(_default(buoy.run_sensitivity, "state_spaces")),
+                                    doc="fidelity.csv: other buoy states, each [n_battery_bins, day_night_state], "
+                                        "at the node's season and mounting on every battery ([]: none)",
+                                    source="assumption: the paper never defines the state; 4 bins on R6's bands, "
+                                           "8 bins with day/night, 16 bins")
+    gammas: List[float] = param(default_factory=lambda: _listed(_default(buoy.run_sensitivity, "gammas")),
+                                unit="1", doc="fidelity.csv: other discount factors of the agent and of value "
+                                              "iteration ([]: none)",
+                                source="assumption: gamma = 0.8's horizon of about 5 decisions is why R6 = R7; "
+                                       "longer horizons test it")
+    small_capacities_ah: List[float] = param(default_factory=lambda: _listed(_default(buoy.run_sensitivity,
+                                                                                      "small_capacities_ah")),
+                                             unit="Ah", doc="fidelity.csv: smaller batteries ([]: none)",
+                                             source="assumption: half of 3.2 Ah, so that one decision moves the "
+                                                    "charge twice as much")
 
 
 def _dqn(name: str):

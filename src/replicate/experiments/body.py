@@ -245,7 +245,19 @@ SENSITIVITY = (
     ("agent", "k", (0.1, 1.0)),
     ("agent", "zeta", (0.5,)),
     ("agent", "gamma", (0.0, 0.5, 0.95)),
-    ("node", "voltage_v", (3.0, 4.2)),
+    # 1.0 V: the one live coupling between action and harvest is a full battery that wastes
+    # harvest, which needs a harvest above consumption: at about 1.0 V the running harvest
+    # (0.678 mA) exceeds action 1's 0.6278 mA, so R3 ends near full charge (against the
+    # paper's "not sufficient to fully recharge"); this shows where the separability argument
+    # for R1 and R2 ends (issue 10, item 6).
+    ("node", "voltage_v", (3.0, 4.2, 1.0)),
+    # The activity mix is not given by the paper (uniform by assumption): mostly resting and
+    # mostly running change how often each state is met and the week's energy balance.
+    ("node", "activity_probabilities", ((0.6, 0.3, 0.1), (0.1, 0.3, 0.6))),
+    # R5 rewards N(Fm), so its adaptation depends on the Fm distributions, which the paper
+    # does not give: a slower walk with more spread, and a faster run.
+    ("node", "fm_walk_hz", ((1.6, 0.2),)),
+    ("node", "fm_run_hz", ((2.8, 0.2),)),
 )
 
 
@@ -272,6 +284,8 @@ def run_body_sensitivity(node: BodyNode, agent: QLearning, rewards, reward_param
                 changes["k"] = max(value - agent.epsilon_min, 0.0)
             a = dataclasses.replace(agent, **changes)
         elif section == "node":
+            if isinstance(value, list):  # a tuple field given as a list (from a config): hashable, as the node's own
+                value = tuple(value)
             n = dataclasses.replace(node, **{key: value})
         elif section == "reward_params":
             p[key] = value

@@ -67,7 +67,8 @@ def run_buoy(node: Buoy, agent: QLearning, arms, seed: int, n_seeds: int, fix_en
 
 
 def frequency_by_battery(run: BuoyRun) -> pd.DataFrame:
-    """Executed and greedy frequency per battery bin, per seed (bins a seed visited)."""
+    """Executed and greedy frequency per battery bin, per seed (bins a seed visited); with the
+    buoy's ``day_night_state`` one row per bin and sun up / down (column ``sun_down``)."""
     node = run.node
     states = run.sim.state[run.sl]
     fs = run.fs
@@ -75,11 +76,14 @@ def frequency_by_battery(run: BuoyRun) -> pd.DataFrame:
     greedy = (sets * node.fs(np.arange(node.n_actions))).sum(axis=2) / sets.sum(axis=2)  # mean Fs over ties
     visits = np.stack([np.bincount(s, minlength=node.n_states) for s in states])
     rows = []
+    n_bins = node.n_battery_bins  # with day_night_state a state is a bin and whether the sun is down
     for k in range(len(states)):
         for s in range(node.n_states):
             if visits[k, s]:
-                rows.append({"reward": run.arm.label, "run": k, "bin": s,
-                             "soc_low": s / node.n_states, "soc_high": (s + 1) / node.n_states,
+                b = s % n_bins
+                rows.append({"reward": run.arm.label, "run": k, "bin": b,
+                             **({"sun_down": s >= n_bins} if node.day_night_state else {}),
+                             "soc_low": b / n_bins, "soc_high": (b + 1) / n_bins,
                              "visits": int(visits[k, s]), "executed_fs": float(fs[k][states[k] == s].mean()),
                              "final_greedy_fs": float(greedy[k, s]),
                              "optimal_fs": float(node.fs(run.optimal_policy[s]))})
@@ -258,21 +262,118 @@ def run_learning_time(node: Buoy, agent: QLearning, rewards, reward_params: dict
     )
 
 
+#: The fidelity variations of the learning-time sensitivity (issues 10 and 13), at the node's own
+#: season and mounting. The paper never defines the buoy's state: 4 bins put the edges on R6's
+#: rho bands only (25 / 50 / 75 % need 4 equal bins), 8 bins with day/night let the agent see
+#: the coming night, 16 bins resolve the 1 % moves of one decision better. Each is
+#: [n_battery_bins, day_night_state].
+STATE_SPACES = ((4, False), (8, True), (16, False))
+#: The report explains R6 = R7 by gamma = 0.8's short horizon (about 5 decisions, while one
+#: decision moves the battery by about 1 %): longer horizons test that explanation.
+GAMMAS = (0.9, 0.95, 0.99)
+#: Half of the paper's smaller battery: a decision then moves the charge twice as much, the
+#: other half of the capacity-to-load ratio the explanation rests on.
+SMALL_CAPACITIES_AH = (1.6,)
+
+
+def _fidelity_cases(node: Buoy, agent: QLearning, capacities_ah, state_spaces, gammas, small_capacities_ah) -> list:
+    """(variation, node, agent, capacities) of every fidelity case, the default first."""
+    if not isinstance(state_spaces, (list, tuple)) or any(
+            not isinstance(v, (list, tuple)) or len(v) != 2 or not isinstance(v[1], bool) for v in state_spaces):
+        raise ConfigError("options.state_spaces", state_spaces, "a list of [n_battery_bins, day_night_state] pairs, "
+                                                                "e.g. [[4, false], [8, true]]")
+    for key, values in (("options.gammas", gammas), ("options.small_capacities_ah", small_capacities_ah)):
+        if not isinstance(values, (list, tuple)):
+            raise ConfigError(key, values, "a list of numbers (empty: none)")
+    for g in gammas:
+        check_in_range("options.gammas", g, 0.0, 1.0)
+    cases = [("default", node, agent, list(capacities_ah))]
+    for bins, day_night in state_spaces:
+        label = f"{bins} bins" + (" + day/night" if day_night else "")
+        cases.append((label, dataclasses.replace(node, n_battery_bins=bins, day_night_state=day_night), agent,
+                      list(capacities_ah)))
+    for g in gammas:  # the agent's gamma, and value iteration's with it (run_buoy)
+        cases.append((f"gamma={g:g}", node, dataclasses.replace(agent, gamma=g), list(capacities_ah)))
+    for cap in small_capacities_ah:
+        cases.append((f"battery {cap:g} Ah", node, agent, [cap]))
+    return cases
+
+
+def fidelity_tables(cases, seed: int, n_seeds: int, reward_params, fix_environment: bool, tolerance: float,
+                    default_runs: dict | None = None) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """The learning-time claim under every fidelity variation and every learning-time definition.
+
+    Args:
+        cases: from :func:`_fidelity_cases`.
+        default_runs: the default case's runs when already simulated (``{capacity: runs}``).
+
+    Returns:
+        (fidelity, optimal_policies): per variation, battery and definition the restricted mean,
+        median and learned fraction of R6 and R7, the paired reduction with its CI, and whether
+        value iteration's optimal policies of R6 and R7 differ in any state; and those optimal
+        policies, one row per variation, battery, reward and state.
+    """
+    from replicate.experiments.learning_readings import definition_tables
+
+    rows, policies = [], []
+    for variation, buoy, agent, caps in progress.iterate(cases, desc="fidelity cases"):
+        if variation == "default" and default_runs is not None and set(caps) <= set(default_runs):
+            runs_by_cap = {cap: default_runs[cap] for cap in caps}
+        else:
+            _, _, runs_by_cap = learning_time_comparison(buoy, agent, seed, n_seeds, caps, reward_params,
+                                                         fix_environment, tolerance)
+        _, by_reward, reductions = definition_tables(runs_by_cap, seed, tolerance)
+        for cap, runs in runs_by_cap.items():
+            optimal = {r.arm.label: r.optimal_policy for r in runs}
+            differ = [int(s) for s in np.flatnonzero(optimal["R6"] != optimal["R7"])]
+            node = runs[0].node
+            for r in runs:
+                for s, a in enumerate(r.optimal_policy):
+                    policies.append({"variation": variation, "capacity_ah": cap, "reward": r.arm.label,
+                                     "gamma": agent.gamma, "state": s,
+                                     "battery_bin": s % node.n_battery_bins,
+                                     "sun_down": bool(node.day_night_state and s >= node.n_battery_bins),
+                                     "optimal_action": int(a) + 1, "optimal_fs": float(node.fs(a))})
+            for red in reductions[reductions["capacity_ah"] == cap].itertuples():
+                g = by_reward[(by_reward["capacity_ah"] == cap) & (by_reward["definition"] == red.definition)]
+                per = {row.reward: row for row in g.itertuples()}
+                rows.append({
+                    "variation": variation, "capacity_ah": cap, "n_states": node.n_states, "gamma": agent.gamma,
+                    "definition": red.definition, "kind": red.kind,
+                    **{f"{k}_{lab}": getattr(per[lab], col) for lab in ("R6", "R7")
+                       for k, col in (("restricted_mean_days", "restricted_mean_days"), ("median_days", "median_days"),
+                                      ("learned_fraction", "learned_fraction"))},
+                    "reduction": red.reduction, "ci_low": red.ci_low, "ci_high": red.ci_high,
+                    "optimal_policies_differ": bool(differ), "states_differing": " ".join(map(str, differ)),
+                    "n_seeds": red.n_seeds, "window_days": red.window_days})
+    return pd.DataFrame(rows), pd.DataFrame(policies)
+
+
 def run_sensitivity(node: Buoy, agent: QLearning, rewards, reward_params: dict, seed: int, n_seeds: int,
                     fix_environment: bool = False, start_dates=("2021-01-01", "2021-04-01", "2021-07-01", "2021-10-01"),
                     mountings=("horizontal", "tilted_south", "vertical_south", "vertical_opposed"),
-                    capacities_ah=paper.CAPACITIES_AH, tolerance: float = TOLERANCE) -> ExperimentResult:
-    """The learning-time claim across season, panel mounting and battery size."""
-    from replicate.plots import plot_sensitivity
+                    capacities_ah=paper.CAPACITIES_AH, tolerance: float = TOLERANCE,
+                    state_spaces=STATE_SPACES, gammas=GAMMAS,
+                    small_capacities_ah=SMALL_CAPACITIES_AH) -> ExperimentResult:
+    """The learning-time claim across season, panel mounting and battery size
+    (``sensitivity.csv``) and, at the node's own season and mounting, across the fidelity
+    variations of the model: state spaces, gamma and a smaller battery, under every
+    learning-time definition (``fidelity.csv``, ``optimal_policies.csv``)."""
+    from replicate.plots import plot_fidelity, plot_sensitivity
 
     _check_r6_r7(rewards)
+    _check_capacities(capacities_ah)
+    cases = _fidelity_cases(node, agent, capacities_ah, state_spaces, gammas, small_capacities_ah)
 
     rows = []
+    default_runs = None
     scenarios = [(start, mounting) for start in start_dates for mounting in mountings]
     for start, mounting in progress.iterate(scenarios, desc="scenarios"):
         buoy = dataclasses.replace(node, start_date=start, mounting=mounting)
         per_seed, summary, runs = learning_time_comparison(buoy, agent, seed, n_seeds, capacities_ah, reward_params,
                                                            fix_environment, tolerance)
+        if buoy == node:  # the fidelity table's default case: the same runs
+            default_runs = runs
         sim = next(iter(runs.values()))[0].sim  # the weather is the same for every battery and reward
         harvest = sim.log["harvest_wh"][: sim.n_seeds]
         max_load = float(buoy.load_wh(buoy.n_actions - 1, sim.env.dark_fraction[: buoy.n_steps]).sum() / buoy.days)
@@ -288,8 +389,14 @@ def run_sensitivity(node: Buoy, agent: QLearning, rewards, reward_params: dict, 
     fig = plot_sensitivity(table).figure
     red = table[table["reward"] == "reduction R7 vs R6"]
     holds = red[red["ci_low"] > 0]
+    fidelity, policies = fidelity_tables(cases, seed, n_seeds, reward_params, fix_environment, tolerance, default_runs)
+    regret = fidelity[fidelity["definition"] == "regret"]
     return ExperimentResult(
-        tables={"sensitivity": table}, figures={"learning_time_sensitivity": fig},
+        tables={"sensitivity": table, "fidelity": fidelity, "optimal_policies": policies},
+        figures={"learning_time_sensitivity": fig, "learning_time_fidelity": plot_fidelity(fidelity).figure},
         summary={"scenarios": int(len(red)), "r7_faster_significantly": int(len(holds)),
-                 "reduction_at_least_81_percent": int((red["value"] >= paper.REDUCTION).sum())},
+                 "reduction_at_least_81_percent": int((red["value"] >= paper.REDUCTION).sum()),
+                 "fidelity": {f"{r.variation} / {r.capacity_ah:g} Ah": {
+                     "regret_reduction": [r.reduction, r.ci_low, r.ci_high],
+                     "optimal_policies_differ": r.optimal_policies_differ} for r in regret.itertuples()}},
     )

@@ -25,7 +25,8 @@ def history(run) -> History:
     node = run.node
     return History(soc=run.soc[:, :-1], fs=run.fs, states=run.sim.state[run.sl], policy_bits=run.sim.policy[run.sl],
                    regret=run.regret, steps_per_day=int(round(24 / node.step_h)),
-                   fs_of_action=node.fs(np.arange(node.n_actions)))
+                   fs_of_action=node.fs(np.arange(node.n_actions)),
+                   state_groups=getattr(node, "state_groups", 1))
 
 
 def definition_tables(runs_by_cap: dict, seed: int, tolerance: float) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:

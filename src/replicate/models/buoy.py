@@ -11,7 +11,9 @@ clear-sky power of :mod:`replicate.models.solar_trace` scaled by a sampled daily
 Energy is in Wh; the battery's capacity is ``capacity_ah`` at ``voltage_v`` (3S Li-ion,
 11.1 V, an assumption). The state is the battery's state of charge in ``n_battery_bins``
 equal bins (the paper implies the battery level is the state but gives no discretisation);
-the default 8 bins put bin edges on R6's bands at 25, 50 and 75 %.
+the default 8 bins put bin edges on R6's bands at 25, 50 and 75 %. With ``day_night_state``
+the state also says whether the sun is down at the decision (:meth:`Buoy.state_of`): the
+first ``n_battery_bins`` states are the bins with the sun up, the next ones with it down.
 """
 
 from __future__ import annotations
@@ -90,6 +92,12 @@ class Buoy:
     n_battery_bins: int = param(8, unit="", doc="state-of-charge bins of the state",
                                 source="assumption: 12.5 % bins put edges on R6's bands (25/50/75 %); the "
                                        "paper gives no discretisation")
+    day_night_state: bool = param(False, unit="", doc="the state is the battery bin and whether the sun is down "
+                                  "at the decision (dark for more than half of the decision's step): "
+                                  "2 x n_battery_bins states",
+                                  source="assumption: the paper never defines the buoy's state; the battery "
+                                         "bin alone is the default, this tests a state that sees the "
+                                         "coming night (issue 10, item 2)")
     latitude_deg: float = param(47.75, unit="deg", doc="latitude", source="paper: \"near Lorient\"")
     longitude_deg: float = param(-3.37, unit="deg", doc="longitude", source="paper: \"near Lorient\"")
     start_date: str = param("2021-10-01", doc="first day of the window (UTC)",
@@ -141,6 +149,8 @@ class Buoy:
         if self.days > 365:
             raise ConfigError("node.days", self.days, "an integer in [1, 365]")
         check_int("node.n_battery_bins", self.n_battery_bins, minimum=1)
+        if not isinstance(self.day_night_state, bool):
+            raise ConfigError("node.day_night_state", self.day_night_state, "true or false")
         check_in_range("node.derate", self.derate, 1e-9, 1.0)
         # Validate the sun's keys now (a bad date or mounting fails before anything runs),
         # naming them as the buoy's config does.
@@ -166,7 +176,7 @@ class Buoy:
 
     @property
     def n_states(self) -> int:
-        return self.n_battery_bins
+        return self.n_battery_bins * (2 if self.day_night_state else 1)
 
     @property
     def n_actions(self) -> int:
@@ -199,6 +209,25 @@ class Buoy:
     def bin_of(self, soc) -> np.ndarray:
         """State index of a state of charge in [0, 1]: equal bins, the last one closed."""
         return np.minimum((np.asarray(soc) * self.n_battery_bins).astype(np.int64), self.n_battery_bins - 1)
+
+    def state_of(self, soc, dark_fraction) -> np.ndarray:
+        """State index of a state of charge in [0, 1] at a decision whose step is dark for
+        ``dark_fraction`` of its length (both broadcast): the battery bin, plus
+        ``n_battery_bins`` when ``day_night_state`` and the sun is down (dark_fraction > 0.5).
+        :meth:`observe` and the planner's next state (:mod:`replicate.planning`) both use it."""
+        bins = self.bin_of(soc)
+        if not self.day_night_state:
+            return bins
+        return bins + self.n_battery_bins * (np.asarray(dark_fraction) > 0.5)
+
+    def battery_bin_of_state(self, state) -> np.ndarray:
+        """The battery bin of a state index (the state itself without ``day_night_state``)."""
+        return np.asarray(state) % self.n_battery_bins
+
+    @property
+    def state_groups(self) -> int:
+        """Blocks of consecutive states each ordered by battery bin: 2 with day/night, else 1."""
+        return self.n_states // self.n_battery_bins
 
     # --- environment -------------------------------------------------------------------------
     def trace_kwargs(self) -> dict:
@@ -233,8 +262,9 @@ class Buoy:
 
     # --- dynamics ----------------------------------------------------------------------------
     def observe(self, env, t, charge, rows):
-        """State at decision ``t``: the bin of the state of charge."""
-        return self.bin_of(np.asarray(charge) / self.capacity_wh)
+        """State at decision ``t``: the bin of the state of charge (and, with
+        ``day_night_state``, whether the sun is down): :meth:`state_of`."""
+        return self.state_of(np.asarray(charge) / self.capacity_wh, env.dark_fraction[t])
 
     def step(self, env: "BuoyEnvironment", t, action, charge, rows):
         """Apply measurement frequency ``action`` during decision ``t``; everything broadcasts.
