@@ -74,6 +74,13 @@ def test_both_paths_give_identical_numbers_on_the_buoy(buoy, fix_environment):
     assert a.log["unmet_wh"].sum() > 0
 
 
+def test_both_paths_give_identical_numbers_on_the_day_night_buoy(buoy):
+    node = Buoy(n_battery_bins=8, day_night_state=True, cache_dir=buoy.cache_dir)
+    a, b = both_paths(node, ["R6", "R7"], n_seeds=30)
+    assert_identical(a, b)
+    assert a.q.shape[1] == 16 and (a.state >= 8).any() and (a.state < 8).any()  # both halves are met
+
+
 def test_the_default_record_keeps_what_the_experiments_read():
     node = BodyNode(capacity_mah=20.0)
     full = simulate(node, ["R1", "R5"], QLearning(), seed=1, n_seeds=30, record="all")
