@@ -17,7 +17,7 @@ window's length).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
@@ -274,10 +274,18 @@ class History:
     steps_per_day: int
     fs_of_action: np.ndarray
     state_groups: int = 1
+    _rho: dict = field(default_factory=dict, repr=False, compare=False)  # window_days -> rho_d
 
     @property
     def days(self) -> int:
         return self.fs.shape[1] // self.steps_per_day
+
+    def rho(self, window_days: int) -> np.ndarray:
+        """:func:`windowed_spearman` of these runs, computed once per window length (four
+        definitions read the daily one)."""
+        if window_days not in self._rho:
+            self._rho[window_days] = windowed_spearman(self.soc, self.fs, self.steps_per_day, window_days)
+        return self._rho[window_days]
 
 
 @dataclass(frozen=True)
@@ -309,14 +317,14 @@ def _regret_time(h: History, tolerance: float):
 
 def _tracking(window_days: int, threshold: float, share: float):
     def measure(h: History, tolerance: float):
-        rho = windowed_spearman(h.soc, h.fs, h.steps_per_day, window_days)
+        rho = h.rho(window_days)
         day, learned = tracking_from(rho, threshold, share)
         return _days(day, learned, 1.0, h.days)
     return measure
 
 
 def _onset(h: History, tolerance: float):
-    day, learned = tracking_onset(windowed_spearman(h.soc, h.fs, h.steps_per_day, 1), 0.2)
+    day, learned = tracking_onset(h.rho(1), 0.2)
     return _days(day, learned, 1.0, h.days)
 
 

@@ -109,6 +109,13 @@ def estimate_models(node, arms, seed: int, n_weathers: int = 20, n_charges: int 
     return models
 
 
+def solve(model: BinModel, gamma: float) -> BinModel:
+    """The same estimated p and r solved for another discount factor (they do not depend on it)."""
+    if gamma == model.gamma:
+        return model
+    return BinModel(model.p, model.r, value_iteration(model.p, model.r, gamma), gamma)
+
+
 def value_iteration(p, r, gamma: float, tol: float = 1e-12, max_iter: int = 100_000) -> np.ndarray:
     """Q* of a finite MDP: iterate Q <- r + gamma * p @ max_a Q until the change is below tol."""
     q = np.zeros_like(r)

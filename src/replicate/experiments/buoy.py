@@ -18,7 +18,7 @@ from replicate.experiments import ExperimentResult
 from replicate.censored import learned_by_day, median_days
 from replicate.learning import learning_time_steps, normalised_regret, occupancy
 from replicate.models.buoy import Buoy
-from replicate.planning import estimate_models
+from replicate.planning import estimate_models, solve
 from replicate.stats import mean_ci
 
 #: Regret tolerance of the learning-time definition (see :mod:`replicate.learning`).
@@ -37,6 +37,7 @@ class BuoyRun:
     learning_days: np.ndarray  #: (n,)
     learned: np.ndarray  #: (n,)
     optimal_policy: np.ndarray  #: (S,)
+    model: object = None  #: the :class:`replicate.planning.BinModel` the regret is measured against
 
     @property
     def sl(self):
@@ -52,17 +53,20 @@ class BuoyRun:
 
 
 def run_buoy(node: Buoy, agent: QLearning, arms, seed: int, n_seeds: int, fix_environment=False,
-             tolerance: float = TOLERANCE) -> list[BuoyRun]:
-    """Simulate every arm on the buoy and measure learning times against value iteration."""
+             tolerance: float = TOLERANCE, models=None) -> list[BuoyRun]:
+    """Simulate every arm on the buoy and measure learning times against value iteration
+    (``models``: the arms' :class:`replicate.planning.BinModel` when already estimated for this
+    node and seed, solved for the agent's gamma)."""
     check_in_range("options.tolerance", tolerance, 0.0, 1.0)
     sim = simulate(node, arms, agent, seed, n_seeds, fix_environment=fix_environment, record_policy=True)
     out = []
-    models = estimate_models(node, sim.arms, seed, gamma=agent.gamma)  # one transition model for all rewards
+    if models is None:
+        models = estimate_models(node, sim.arms, seed, gamma=agent.gamma)  # one transition model for all rewards
     for i, (arm, model) in enumerate(zip(sim.arms, models)):
         sl = sim.arm_slice(i)
         regret = normalised_regret(sim.policy[sl], occupancy(sim.state[sl], node.n_states), model.q)
         steps, learned = learning_time_steps(regret, tolerance)
-        out.append(BuoyRun(node, arm, sim, i, regret, steps * node.step_h / 24, learned, model.policy))
+        out.append(BuoyRun(node, arm, sim, i, regret, steps * node.step_h / 24, learned, model.policy, model))
     return out
 
 
@@ -316,12 +320,21 @@ def fidelity_tables(cases, seed: int, n_seeds: int, reward_params, fix_environme
     from replicate.experiments.learning_readings import definition_tables
 
     rows, policies = [], []
+    estimated = {}  # (node, capacity) -> the R6 and R7 models (p, r) of the cases run so far
     for variation, buoy, agent, caps in progress.iterate(cases, desc="fidelity cases"):
         if variation == "default" and default_runs is not None and set(caps) <= set(default_runs):
             runs_by_cap = {cap: default_runs[cap] for cap in caps}
         else:
-            _, _, runs_by_cap = learning_time_comparison(buoy, agent, seed, n_seeds, caps, reward_params,
-                                                         fix_environment, tolerance)
+            runs_by_cap = {}
+            for cap in caps:
+                b = dataclasses.replace(buoy, capacity_ah=cap)
+                arms = make_arms(["R6", "R7"], reward_params)
+                # p and r do not depend on gamma: the default's model, solved again, when it is the same node
+                known = estimated.get((b, cap))
+                models = None if known is None else [solve(m, agent.gamma) for m in known]
+                runs_by_cap[cap] = run_buoy(b, agent, arms, seed, n_seeds, fix_environment, tolerance, models)
+        for cap, runs in runs_by_cap.items():
+            estimated.setdefault((runs[0].node, cap), [r.model for r in runs])
         _, by_reward, reductions = definition_tables(runs_by_cap, seed, tolerance)
         for cap, runs in runs_by_cap.items():
             optimal = {r.arm.label: r.optimal_policy for r in runs}
