@@ -32,7 +32,8 @@ EXPECTED = {
     "learning_time": (["learning_time.png"], ["learning_time"]),
     # with REPLICATE_SMALL=1 the sweeps run one variation / one scenario
     "body_sensitivity": (["body_sensitivity.png"], ["body_sensitivity"]),
-    "learning_time_sensitivity": (["learning_time_sensitivity.png"], ["learning_time_sensitivity"]),
+    "learning_time_sensitivity": (["learning_time_sensitivity.png", "learning_time_fidelity.png"],
+                                  ["learning_time_sensitivity"]),
     "diagnose": (["diagnose.png"], ["diagnose"]),
     "buoy_rewards": (["buoy_rewards.png"], ["buoy_rewards"]),
     # the tutorial writes beside the replication's own fig3, not over it
