@@ -147,3 +147,12 @@ def test_the_body_sensitivity_varies_the_live_coupling_the_activity_mix_and_the_
     # at 1.0 V the running harvest exceeds the largest action's current: a full battery wastes harvest
     node = BodyNode(voltage_v=1.0)
     assert node.harvest_current_ma()[2] > max(node.action_current_ma)
+
+
+def test_a_window_longer_than_the_run_leaves_every_run_censored():
+    from replicate.learning import tracking_from, tracking_onset
+
+    rho = np.empty((3, 0))  # a 2-day window in a 1-day run: no window
+    for index, learned in (tracking_from(rho), tracking_from(rho, share=0.8), tracking_onset(rho)):
+        np.testing.assert_array_equal(index, [0, 0, 0])
+        assert not learned.any()

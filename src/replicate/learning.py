@@ -100,6 +100,8 @@ def first_time_holding(ok) -> tuple[np.ndarray, np.ndarray]:
     """
     ok = np.asarray(ok, dtype=bool)
     N = ok.shape[1]
+    if N == 0:  # no window at all (a 2-day window in a 1-day run): censored
+        return np.zeros(ok.shape[0], dtype=np.int64), np.zeros(ok.shape[0], dtype=bool)
     bad = ~ok
     last_bad = np.where(bad.any(axis=1), N - 1 - np.argmax(bad[:, ::-1], axis=1), -1)
     learned = ok[:, -1]
@@ -159,6 +161,8 @@ def tracking_from(rho, threshold: float = 0.0, share: float = 1.0) -> tuple[np.n
     if share >= 1.0:
         return first_time_holding(above)
     N = above.shape[1]
+    if N == 0:
+        return first_time_holding(above)
     later = np.cumsum(above[:, ::-1], axis=1)[:, ::-1]  # days above from d to the end
     frac = later / (N - np.arange(N))[None, :]
     ok = frac >= share
@@ -173,6 +177,8 @@ def tracking_onset(rho, threshold: float = 0.2) -> tuple[np.ndarray, np.ndarray]
         (day index, or N when it never happens; learned), shapes (B,).
     """
     above = np.nan_to_num(np.asarray(rho, dtype=float), nan=-np.inf) > threshold
+    if above.shape[1] == 0:
+        return first_time_holding(above)
     learned = above.any(axis=1)
     return np.where(learned, np.argmax(above, axis=1), above.shape[1]), learned
 

@@ -280,11 +280,15 @@ GAMMAS = (0.9, 0.95, 0.99)
 SMALL_CAPACITIES_AH = (1.6,)
 
 
+def _listed(value):
+    return [_listed(v) for v in value] if isinstance(value, (list, tuple)) else value
+
+
 def _fidelity_cases(node: Buoy, agent: QLearning, capacities_ah, state_spaces, gammas, small_capacities_ah) -> list:
     """(variation, node, agent, capacities) of every fidelity case, the default first."""
     if not isinstance(state_spaces, (list, tuple)) or any(
             not isinstance(v, (list, tuple)) or len(v) != 2 or not isinstance(v[1], bool) for v in state_spaces):
-        raise ConfigError("options.state_spaces", state_spaces, "a list of [n_battery_bins, day_night_state] pairs, "
+        raise ConfigError("options.state_spaces", _listed(state_spaces), "a list of [n_battery_bins, day_night_state] pairs, "
                                                                 "e.g. [[4, false], [8, true]]")
     for key, values in (("options.gammas", gammas), ("options.small_capacities_ah", small_capacities_ah)):
         if not isinstance(values, (list, tuple)):
