@@ -388,9 +388,9 @@ def plot_fidelity(table, ax=None):
     cases = list(dict.fromkeys(zip(table["variation"], table["capacity_ah"])))
     for i, (variation, cap) in enumerate(cases):
         sub = table[(table["variation"] == variation) & (table["capacity_ah"] == cap)]
-        other = sub[sub["definition"] != "regret"]
-        ax.plot(np.full(len(other), i + 0.15), other["reduction"], "_", color="0.55", ms=8,
-                label="other definitions" if i == 0 else None)
+        other = sub[sub["definition"] != "regret"]["reduction"].to_numpy()
+        ax.plot(np.full(len(other), i + 0.15), np.clip(other, -1.0, 1.0), "_", color="0.55", ms=8,
+                label="other definitions (below -100 %: at the axis)" if i == 0 else None)
         reg = sub[sub["definition"] == "regret"]
         for r in reg.itertuples():
             ax.errorbar(i, r.reduction, yerr=[[r.reduction - r.ci_low], [r.ci_high - r.reduction]], fmt="o",
@@ -401,6 +401,7 @@ def plot_fidelity(table, ax=None):
                         " ".join(ax.get_legend_handles_labels()[1]) else None)
     ax.axhline(paper.REDUCTION, color="k", ls="--", lw=1, label=f"paper: {paper.REDUCTION * 100:g} %")
     ax.axhline(0, color="0.5", lw=0.8)
+    ax.set_ylim(-1.05, 1.05)  # a reduction is at most 100 %; R7 twice as slow is -100 %
     ax.set_xticks(np.arange(len(cases)), [f"{v}, {c:g} Ah" for v, c in cases], rotation=60, ha="right", fontsize=7)
     ax.yaxis.set_major_formatter(plt.FuncFormatter(lambda y, _: f"{y:.0%}"))
     ax.set_ylabel("learning-time reduction, R7 vs R6")
