@@ -1,6 +1,7 @@
 # @package _global_
 # How the body-node claims (Figure 3, Table 5) depend on beta, the readings of the ambiguous
-# rewards, the unreported agent hyper-parameters and the battery voltage: one change at a time.
+# rewards, the unreported agent hyper-parameters, the battery voltage (1.0 V: a harvest above consumption),
+# the activity mix and the Fm distributions: one change at a time.
 defaults:
   - override /options: body_sensitivity
 experiment: body_sensitivity

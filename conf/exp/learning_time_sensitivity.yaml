@@ -5,4 +5,5 @@ defaults:
   - override /node: buoy
 experiment: learning_time_sensitivity
 rewards: [R6, R7]
-# options (start_dates, mountings, capacities_ah, tolerance): see docs/config.md
+# options (start_dates, mountings, capacities_ah, tolerance; the fidelity variations state_spaces, gammas,
+# small_capacities_ah of fidelity.csv, at the node's own season and mounting): see docs/config.md
