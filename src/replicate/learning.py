@@ -17,7 +17,7 @@ window's length).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
@@ -100,6 +100,8 @@ def first_time_holding(ok) -> tuple[np.ndarray, np.ndarray]:
     """
     ok = np.asarray(ok, dtype=bool)
     N = ok.shape[1]
+    if N == 0:  # no window at all (a 2-day window in a 1-day run): censored
+        return np.zeros(ok.shape[0], dtype=np.int64), np.zeros(ok.shape[0], dtype=bool)
     bad = ~ok
     last_bad = np.where(bad.any(axis=1), N - 1 - np.argmax(bad[:, ::-1], axis=1), -1)
     learned = ok[:, -1]
@@ -159,6 +161,8 @@ def tracking_from(rho, threshold: float = 0.0, share: float = 1.0) -> tuple[np.n
     if share >= 1.0:
         return first_time_holding(above)
     N = above.shape[1]
+    if N == 0:
+        return first_time_holding(above)
     later = np.cumsum(above[:, ::-1], axis=1)[:, ::-1]  # days above from d to the end
     frac = later / (N - np.arange(N))[None, :]
     ok = frac >= share
@@ -173,6 +177,8 @@ def tracking_onset(rho, threshold: float = 0.2) -> tuple[np.ndarray, np.ndarray]
         (day index, or N when it never happens; learned), shapes (B,).
     """
     above = np.nan_to_num(np.asarray(rho, dtype=float), nan=-np.inf) > threshold
+    if above.shape[1] == 0:
+        return first_time_holding(above)
     learned = above.any(axis=1)
     return np.where(learned, np.argmax(above, axis=1), above.shape[1]), learned
 
@@ -195,13 +201,16 @@ def greedy_fs(policy_bits, fs_of_action) -> np.ndarray:
     return table[np.asarray(policy_bits)]
 
 
-def monotone_policy(policy_bits, states, fs_of_action) -> np.ndarray:
+def monotone_policy(policy_bits, states, fs_of_action, state_groups: int = 1) -> np.ndarray:
     """Whether the greedy Fs never decreases with the battery bin over the bins visited so far.
 
     Args:
         policy_bits: greedy sets after each decision, shape (B, T, S).
         states: the state of each decision, shape (B, T) (bins are ordered by charge).
         fs_of_action: Fs of each action, shape (A,).
+        state_groups: the states are this many consecutive blocks of S / state_groups bins,
+            each ordered by charge (2 for the buoy's day/night state: sun up, sun down); the
+            order is checked within each block, never across.
 
     Returns:
         bool, shape (B, T): at decision t, over the bins visited at or before t, greedy Fs
@@ -214,8 +223,13 @@ def monotone_policy(policy_bits, states, fs_of_action) -> np.ndarray:
     visited[np.arange(B)[:, None], np.arange(T)[None, :], states] = True
     visited = np.logical_or.accumulate(visited, axis=1)
     g = np.where(visited, greedy_fs(policy_bits, fs_of_action), -np.inf)
-    prev_max = np.concatenate([np.full((B, T, 1), -np.inf), np.maximum.accumulate(g, axis=2)[:, :, :-1]], axis=2)
-    return ~(visited & (g < prev_max - 1e-12)).any(axis=2)
+    if S % state_groups:
+        raise ValueError(f"{S} states do not split into {state_groups} blocks of bins")
+    g = g.reshape(B, T, state_groups, S // state_groups)
+    visited = visited.reshape(g.shape)
+    prev_max = np.concatenate([np.full((B, T, state_groups, 1), -np.inf),
+                               np.maximum.accumulate(g, axis=3)[..., :-1]], axis=3)
+    return ~(visited & (g < prev_max - 1e-12)).any(axis=(2, 3))
 
 
 def last_policy_change(policy_bits, stable_steps: int) -> tuple[np.ndarray, np.ndarray]:
@@ -254,6 +268,8 @@ class History:
         regret: normalised regret after each decision (:func:`normalised_regret`), (B, T).
         steps_per_day: decisions per day.
         fs_of_action: Fs of each action, shape (A,).
+        state_groups: blocks of consecutive states, each ordered by bin (2 for the buoy's
+            day/night state; see :func:`monotone_policy`).
     """
 
     soc: np.ndarray
@@ -263,10 +279,19 @@ class History:
     regret: np.ndarray
     steps_per_day: int
     fs_of_action: np.ndarray
+    state_groups: int = 1
+    _rho: dict = field(default_factory=dict, repr=False, compare=False)  # window_days -> rho_d
 
     @property
     def days(self) -> int:
         return self.fs.shape[1] // self.steps_per_day
+
+    def rho(self, window_days: int) -> np.ndarray:
+        """:func:`windowed_spearman` of these runs, computed once per window length (four
+        definitions read the daily one)."""
+        if window_days not in self._rho:
+            self._rho[window_days] = windowed_spearman(self.soc, self.fs, self.steps_per_day, window_days)
+        return self._rho[window_days]
 
 
 @dataclass(frozen=True)
@@ -298,19 +323,19 @@ def _regret_time(h: History, tolerance: float):
 
 def _tracking(window_days: int, threshold: float, share: float):
     def measure(h: History, tolerance: float):
-        rho = windowed_spearman(h.soc, h.fs, h.steps_per_day, window_days)
+        rho = h.rho(window_days)
         day, learned = tracking_from(rho, threshold, share)
         return _days(day, learned, 1.0, h.days)
     return measure
 
 
 def _onset(h: History, tolerance: float):
-    day, learned = tracking_onset(windowed_spearman(h.soc, h.fs, h.steps_per_day, 1), 0.2)
+    day, learned = tracking_onset(h.rho(1), 0.2)
     return _days(day, learned, 1.0, h.days)
 
 
 def _monotone(h: History, tolerance: float):
-    steps, learned = first_time_holding(monotone_policy(h.policy_bits, h.states, h.fs_of_action))
+    steps, learned = first_time_holding(monotone_policy(h.policy_bits, h.states, h.fs_of_action, h.state_groups))
     return _days(steps + 1, learned, h.steps_per_day, h.days)  # holds after decision index t: t + 1 decisions
 
 
