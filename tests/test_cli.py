@@ -51,7 +51,7 @@ def test_a_students_reward_file_runs_from_the_command_line(tmp_path):
         "import numpy as np\n\ndef r8(perf, battery_after, fm_norm):\n    return np.cos(perf - fm_norm) * battery_after\n")
     proc = run_cli("+exp=fig3", "n_seeds=3", "rewards=[R1,my_reward.py:r8]", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
-    table = pd.read_csv(tmp_path / "data/results/fig3/summary.csv")
+    table = pd.read_csv(tmp_path / "data/results/fig3-R1-r8/summary.csv")  # a student's run: its own folder
     assert set(table["reward"]) == {"R1", "r8"}
 
 
@@ -208,7 +208,7 @@ def run_main(argv, capsys):
     (["+exp=fig3", "+n_seed=5"], "n_seed: unknown key; did you mean n_seeds?"),
     (["+exp=fig3", "n_seed=5"], "n_seed: unknown key; did you mean n_seeds?"),
     (["+exp=fig3", "+reward_params.bta=0.9"], "reward_params.bta: no reward of this run takes it"),
-    (["+exp=nope"], "exp='nope' is invalid: allowed one of body_sensitivity, dqn, fig3"),
+    (["+exp=nope"], "exp='nope' is invalid: allowed one of body_sensitivity, buoy_rewards, diagnose, dqn, fig3"),
     (["+exp=fig3", "agent=nope"], "agent='nope' is invalid: allowed one of qlearning"),
     (["+exp=fig3", "+exp=fig4"], "exp='fig4' is invalid: allowed one exp per run"),
     (["+exp=fig3", "node.capacity_mha=50"], "node.capacity_mha: unknown key; did you mean node.capacity_mah?"),
@@ -358,5 +358,5 @@ def test_run_is_compose_validate_resume_check_run_write(tmp_path, monkeypatch):
     assert not cli.already_done(job, environment)
     result, elapsed = cli.execute(job)
     written = cli.write(job, result, elapsed, environment)
-    assert (tmp_path / "data/results/fig3/consumption.csv").exists() and written
+    assert (tmp_path / "data/results/fig3-R1-R3/consumption.csv").exists() and written
     assert cli.is_complete(job.results_dir, job.comparable, environment)

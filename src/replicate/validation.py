@@ -35,6 +35,9 @@ def probe_quantities(node, n_random: int = 64, seed: int = 0) -> dict[str, np.nd
     """
     from replicate.engine import sample_quantities
 
+    # one day is enough to meet every state, and without the cache nothing is written before
+    # the run has been checked
+    node = dataclasses.replace(node, days=1, **({"cache_dir": None} if hasattr(node, "cache_dir") else {}))
     runs = np.arange(8)
     env = node.sample_environment(seed, runs)
     dry = dataclasses.replace(env, **{_harvest_field(env): np.zeros_like(getattr(env, _harvest_field(env)))})
