@@ -8,6 +8,8 @@ hidden inside a function (``def f(): from replicate.x import y``) counts as a cy
 from __future__ import annotations
 
 import ast
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -21,6 +23,8 @@ PACKAGE = Path(__file__).resolve().parents[1] / "src" / "replicate"
 #: The command line and its config schemas (omegaconf types); the library below knows neither.
 CLI_SIDE = {"replicate.cli", "replicate.all", "replicate.__main__", "replicate.schema"}
 HYDRA = ("hydra", "hydra_plugins", "omegaconf")
+#: Libraries that take a noticeable part of a second to import: only the functions that use them do.
+HEAVY = ("scipy", "pandas", "matplotlib", "pvlib", "numba")
 
 
 def module_name(path: Path) -> str:
@@ -145,3 +149,15 @@ def test_the_papers_numbers_are_typed_once(name):
     tree = ast.parse(modules()[name].read_text())
     copies = sorted({typed_once[c] for c in _constants(tree) if c in typed_once})
     assert not copies, f"{name} types {copies} again: import it from replicate.paper"
+
+
+def test_a_mistake_on_the_command_line_exits_before_any_heavy_library_is_imported():
+    """The error path (compose, check, one line, exit 2) never imports scipy, pandas,
+    matplotlib, pvlib or numba: a mistake is answered in about a second."""
+    code = ("import sys\nfrom replicate.cli import main\n"
+            "try:\n    main(['+exp=fig3', 'n_seed=5'])\nexcept SystemExit as exc:\n    assert exc.code == 2, exc.code\n"
+            f"print(' '.join(m for m in {HEAVY!r} if m in sys.modules))")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert "n_seed" in done.stderr
+    assert done.stdout.split() == []

@@ -11,15 +11,17 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
-import pandas as pd
 
 from replicate import paper
 from replicate.analysis.body import adaptation, flat_margin
 from replicate.models.body_node import BodyNode
 from replicate.stats import mean_ci
+
+if TYPE_CHECKING:  # for annotations only; imported where used, for a fast start-up
+    import pandas as pd
 
 REPLICATED, PARTLY, NOT_REPLICATED = "replicated", "partly", "not replicated"
 
@@ -292,6 +294,8 @@ def load_results(root: Path, experiments=None) -> dict:
 
     An interrupted write is first finished or undone (:func:`replicate.outputs.recover_quietly`).
     """
+    import pandas as pd
+
     from replicate import outputs
 
     for journal in Path(root).glob(".*.journal.json"):

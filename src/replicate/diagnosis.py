@@ -28,15 +28,18 @@ best whatever the wearer does), as a check any reward can be put through.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pandas as pd
 
 from replicate import seeding
 from replicate.engine import Arm, Simulation, greedy_sets
 from replicate.errors import RewardError, check_int
 from replicate.models.body_node import ACTIVITIES, BodyNode
 from replicate.models.buoy import Buoy
+
+if TYPE_CHECKING:  # for annotations only; imported where used, for a fast start-up
+    import pandas as pd
 
 #: First run index of the diagnosis' sampled environments, apart from the experiments' runs
 #: (as :func:`replicate.planning.estimate_model` does).
@@ -218,6 +221,8 @@ def learned_agreement(diagnosis: Diagnosis, sim: Simulation, arm_index: int) -> 
         ``learned_action`` (1-based, the action the runs' greedy choices pick most often) and
         ``visited_fraction`` (runs that visited the state at least once).
     """
+    import pandas as pd
+
     sl = sim.arm_slice(arm_index)
     A = sim.q.shape[2]
     if sim.policy is not None:
@@ -242,6 +247,8 @@ def diagnosis_table(node, diagnoses, agreements=None) -> pd.DataFrame:
         diagnoses: list of :class:`Diagnosis`.
         agreements: optional list (one per diagnosis, or None) of :func:`learned_agreement` tables.
     """
+    import pandas as pd
+
     labels = state_labels(node)
     A = node.n_actions
     rows = []

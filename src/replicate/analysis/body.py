@@ -6,12 +6,16 @@ current), paired over runs, with a 95 % bootstrap CI (:func:`replicate.stats.mea
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-import pandas as pd
 
 from replicate import paper
 from replicate.models.body_node import BodyNode
 from replicate.stats import mean_ci
+
+if TYPE_CHECKING:  # for annotations only; imported where used, for a fast start-up
+    import pandas as pd
 
 
 def flat_margin(node: BodyNode) -> float:
@@ -69,6 +73,8 @@ def rate_rewards(per_seed: pd.DataFrame, sweep: pd.DataFrame, balancing: dict, s
       by more than the margin from one activity to the next (relax -> walk -> run); ``--``
       otherwise.
     """
+    import pandas as pd
+
     weekly = weekly_consumption(per_seed)
     means = weekly.mean(axis=1)
     lowest, highest = means.idxmin(), means.idxmax()

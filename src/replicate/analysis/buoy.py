@@ -6,12 +6,15 @@ Shared by the buoy figures (:mod:`replicate.experiments.buoy`), the DQN baseline
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-import pandas as pd
-from scipy import stats
 
 from replicate.models.buoy import Buoy
 from replicate.stats import N_RESAMPLES, digest, memoised, replay_rng
+
+if TYPE_CHECKING:  # for annotations only; imported where used, for a fast start-up
+    import pandas as pd
 
 
 def representative_run(soc: np.ndarray) -> int:
@@ -25,12 +28,16 @@ QUANTILES = (0.05, 0.25, 0.5, 0.75, 0.95)
 
 def fs_24h(node: Buoy, fs: np.ndarray) -> np.ndarray:
     """Trailing 24-h mean of Fs per run, shape as ``fs`` (B, T)."""
+    import pandas as pd
+
     daily = max(1, int(round(24 / node.step_h)))
     return pd.DataFrame(fs.T).rolling(daily, min_periods=1).mean().to_numpy().T
 
 
 def band_table(node: Buoy, soc: np.ndarray, fs: np.ndarray) -> pd.DataFrame:
     """Quantiles over runs, per decision, of the battery level and the 24-h mean Fs."""
+    import pandas as pd
+
     T = fs.shape[1]
     band = pd.DataFrame({"day": np.arange(T) * node.step_h / 24})
     for name, values in (("soc", soc[:, :T]), ("fs_24h", fs_24h(node, fs))):
@@ -43,6 +50,8 @@ def reduction_ci(l6: np.ndarray, l7: np.ndarray, seed: int):
     """1 - mean(L7) / mean(L6), paired over runs, with a BCa bootstrap CI; the resample indices
     are those of ``default_rng(seed)``, drawn once per shape, and the result of the same inputs
     is reused (:mod:`replicate.stats`)."""
+    from scipy import stats
+
     def statistic(a, b, axis=-1):
         return 1 - b.mean(axis=axis) / a.mean(axis=axis)
 

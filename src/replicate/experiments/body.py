@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import dataclasses
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pandas as pd
 
 from replicate import paper, progress
 from replicate.agent import QLearning
@@ -18,6 +18,9 @@ from replicate.experiments import ExperimentResult
 from replicate.models.body_node import ACTIVITIES, BodyNode
 from replicate.oracle import expected_immediate_reward, oracle_policy
 from replicate.stats import mean_ci
+
+if TYPE_CHECKING:  # for annotations only; imported where used, for a fast start-up
+    import pandas as pd
 
 
 def oracle_expectations(node: BodyNode, sim: Simulation) -> list[np.ndarray]:
@@ -34,6 +37,8 @@ def consumption_by_activity(node: BodyNode, sim: Simulation, expected: list[np.n
     greedy action, 1-5, in the state of that activity at the end), oracle_action (from
     ``expected``, the arms' E[r | s, a]; -1 when not given).
     """
+    import pandas as pd
+
     n, T, k = sim.n_seeds, node.n_steps, node.substeps_per_decision
     dt_h = node.substep_min / 60
     activity = sim.env.activity[:, : T * k]
@@ -74,6 +79,8 @@ def consumption_by_activity(node: BodyNode, sim: Simulation, expected: list[np.n
 
 def oracle_table(node: BodyNode, sim: Simulation, expected_by_arm: list[np.ndarray]) -> pd.DataFrame:
     """E[r | state, action] per arm, and which action the oracle picks."""
+    import pandas as pd
+
     rows = []
     for arm, expected in zip(sim.arms, expected_by_arm):
         best = oracle_policy(expected)
@@ -87,6 +94,8 @@ def oracle_table(node: BodyNode, sim: Simulation, expected_by_arm: list[np.ndarr
 
 def summarise(per_seed: pd.DataFrame, node: BodyNode, seed: int) -> pd.DataFrame:
     """Mean and 95 % bootstrap CI of the normalised consumption per reward and activity."""
+    import pandas as pd
+
     rows = []
     for (reward, activity), g in per_seed.groupby(["reward", "activity"], sort=False):
         est = mean_ci(g["consumption_norm"], seed=seed)
@@ -132,6 +141,8 @@ def body_results(node: BodyNode, agent: QLearning, rewards, reward_params: dict,
     ``cache`` (a dict, kept by the caller across calls) holds each simulated arm's rows of the
     consumption table by what determines them (:func:`arm_identity`): an arm already there is
     not simulated again."""
+    import pandas as pd
+
     if not isinstance(beta_sweep, (list, tuple)) or len(set(beta_sweep)) != len(beta_sweep) or len(beta_sweep) < 2:
         raise ConfigError("options.beta_sweep", beta_sweep, "a list of at least two distinct values of beta in [0, 1]")
     for b in beta_sweep:
@@ -180,6 +191,8 @@ def arm_identity(node, agent: QLearning, arm: Arm, quantity_names) -> tuple:
 
 def _consumption_of_arms(node, agent, arms, seed, n_seeds, fix_environment, oracle, cache) -> pd.DataFrame:
     """:func:`consumption_by_activity` of ``arms``, simulating only the arms not in ``cache``."""
+    import pandas as pd
+
     def simulate_table(some):
         sim = simulate(node, some, agent, seed, n_seeds, fix_environment=fix_environment)
         return consumption_by_activity(node, sim, oracle_expectations(node, sim) if oracle else None)
@@ -254,6 +267,8 @@ def run_body_sensitivity(node: BodyNode, agent: QLearning, rewards, reward_param
                          beta_sweep=paper.BETA_SWEEP) -> ExperimentResult:
     """The status of every body-node claim under one-at-a-time changes of the unreported
     parameters, the readings and beta (Figure 3 and Table 5 rerun for each)."""
+    import pandas as pd
+
     from replicate.plots import plot_claim_statuses
 
     body_claims = [c for c in CLAIMS if set(c.experiments) <= {"fig3", "table5"}]

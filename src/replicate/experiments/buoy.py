@@ -3,10 +3,9 @@
 from __future__ import annotations
 
 import dataclasses
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pandas as pd
-from scipy import stats
 
 from replicate import paper, progress
 from replicate.agent import QLearning
@@ -20,6 +19,9 @@ from replicate.learning import learning_time_steps, normalised_regret, occupancy
 from replicate.models.buoy import Buoy
 from replicate.planning import estimate_models
 from replicate.stats import mean_ci
+
+if TYPE_CHECKING:  # for annotations only; imported where used, for a fast start-up
+    import pandas as pd
 
 #: Regret tolerance of the learning-time definition (see :mod:`replicate.learning`).
 TOLERANCE = paper.LEARNING_TOLERANCE
@@ -68,6 +70,8 @@ def run_buoy(node: Buoy, agent: QLearning, arms, seed: int, n_seeds: int, fix_en
 
 def frequency_by_battery(run: BuoyRun) -> pd.DataFrame:
     """Executed and greedy frequency per battery bin, per seed (bins a seed visited)."""
+    import pandas as pd
+
     node = run.node
     states = run.sim.state[run.sl]
     fs = run.fs
@@ -88,12 +92,16 @@ def frequency_by_battery(run: BuoyRun) -> pd.DataFrame:
 
 def frequency_battery_correlation(run: BuoyRun) -> np.ndarray:
     """Spearman correlation, per seed, between the battery level and the executed Fs."""
+    from scipy import stats
+
     soc, fs = run.soc[:, :-1], run.fs
     return np.array([stats.spearmanr(a, b).statistic if np.ptp(b) > 0 and np.ptp(a) > 0 else 0.0
                      for a, b in zip(soc, fs)])
 
 
 def per_seed_table(run: BuoyRun) -> pd.DataFrame:
+    import pandas as pd
+
     soc = run.soc
     unmet = run.sim.log["unmet_wh"][run.sl].sum(axis=1)
     return pd.DataFrame({
@@ -112,6 +120,8 @@ def per_seed_table(run: BuoyRun) -> pd.DataFrame:
 
 def trajectory_tables(run: BuoyRun) -> tuple[pd.DataFrame, pd.DataFrame, int]:
     """Per-step bands over seeds and the representative seed's trajectory."""
+    import pandas as pd
+
     node = run.node
     soc, fs = run.soc, run.fs
     T = fs.shape[1]
@@ -171,6 +181,8 @@ def summarise_learning(runs_by_cap: dict, seed: int, tolerance: float) -> pd.Dat
     A run that has not learnt by the end counts as the window's length (censored): the
     median and the learned fraction are given beside the mean for that reason.
     """
+    import pandas as pd
+
     rows = []
     for cap, runs in runs_by_cap.items():
         days = {}
@@ -202,6 +214,8 @@ def learned_by_day_table(runs_by_cap: dict) -> pd.DataFrame:
     Returns:
         Columns reward, capacity_ah, day, fraction, low, high.
     """
+    import pandas as pd
+
     frames = []
     for cap, runs in runs_by_cap.items():
         for r in runs:
@@ -215,6 +229,8 @@ def learned_by_day_table(runs_by_cap: dict) -> pd.DataFrame:
 def learning_time_comparison(node: Buoy, agent: QLearning, seed: int, n_seeds: int, capacities_ah, reward_params,
                              fix_environment=False, tolerance=TOLERANCE) -> tuple[pd.DataFrame, pd.DataFrame, dict]:
     """Learning times of R6 and R7 per battery: the per-seed table, the summary table and the runs."""
+    import pandas as pd
+
     _check_capacities(capacities_ah)
     runs_by_cap = {}
     for cap in capacities_ah:
@@ -231,6 +247,7 @@ def run_learning_time(node: Buoy, agent: QLearning, rewards, reward_params: dict
     """R6 vs R7 learning time on both batteries, beside the paper's 81 % reduction, at the
     chosen regret tolerance and, in ``tolerance_sweep.csv``, at others."""
     import matplotlib.pyplot as plt
+    import pandas as pd
 
     from replicate.experiments.learning_readings import definition_tables
     from replicate.plots import plot_learned_by_day, plot_learning_times
@@ -263,6 +280,8 @@ def run_sensitivity(node: Buoy, agent: QLearning, rewards, reward_params: dict, 
                     mountings=("horizontal", "tilted_south", "vertical_south", "vertical_opposed"),
                     capacities_ah=paper.CAPACITIES_AH, tolerance: float = TOLERANCE) -> ExperimentResult:
     """The learning-time claim across season, panel mounting and battery size."""
+    import pandas as pd
+
     from replicate.plots import plot_sensitivity
 
     _check_r6_r7(rewards)

@@ -12,9 +12,9 @@
 from __future__ import annotations
 
 import dataclasses
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pandas as pd
 
 from replicate.agent import QLearning
 from replicate.censored import median_days, single_run_odds
@@ -27,6 +27,9 @@ from replicate.experiments.buoy import (TOLERANCE, _check_capacities, learned_by
                                         run_buoy)
 from replicate.models.buoy import Buoy
 from replicate.stats import mean_ci
+
+if TYPE_CHECKING:  # for annotations only; imported where used, for a fast start-up
+    import pandas as pd
 
 #: The paper's buoy rewards, against which every reward of ``buoy_rewards`` is compared.
 REFERENCES = ("R6", "R7")
@@ -129,6 +132,8 @@ def compare_rewards(per_seed: pd.DataFrame, references: set, seed: int) -> pd.Da
     The median learning time (Kaplan-Meier, censoring kept) has no paired difference; it is
     NaN where fewer than half the runs learnt within the window (``text`` says so).
     """
+    import pandas as pd
+
     rows = []
     for cap, by_cap in per_seed.groupby("capacity_ah", sort=False):
         window = float(by_cap["days"].iloc[0])
@@ -203,6 +208,8 @@ def run_buoy_rewards(node: Buoy, agent: QLearning, rewards, reward_params: dict,
         tolerance: regret tolerance of the learning time (:mod:`replicate.learning`).
         n_runs: weathers of the estimated MDP behind each reward's diagnosis.
     """
+    import pandas as pd
+
     from replicate.plots import plot_reward_comparison
 
     _check_capacities(capacities_ah)

@@ -15,9 +15,9 @@ Needs the optional extra ``rl`` (``torch`` and ``stable-baselines3``; install ``
 from __future__ import annotations
 
 import dataclasses
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pandas as pd
 
 from replicate.analysis.arms import make_arms
 from replicate.analysis.buoy import band_table
@@ -29,6 +29,9 @@ from replicate.learning import learning_time_steps, normalised_regret, occupancy
 from replicate.models.buoy import Buoy
 from replicate.planning import estimate_model
 from replicate.stats import mean_ci
+
+if TYPE_CHECKING:  # for annotations only; imported where used, for a fast start-up
+    import pandas as pd
 
 # DQN_DEFAULTS (the keys and defaults of ``options.dqn``) is re-exported from replicate.dqn_agent.
 __all__ = ["DQN_DEFAULTS", "METHODS", "run_dqn"]
@@ -45,6 +48,8 @@ def method_band(node: Buoy, method: str, soc: np.ndarray, fs: np.ndarray) -> pd.
 
 
 def per_seed_rows(node: Buoy, method: str, soc, fs, learning_days, learned, regret) -> pd.DataFrame:
+    import pandas as pd
+
     return pd.DataFrame({
         "method": method, "run": np.arange(len(soc)), "learning_time_days": learning_days,
         "learned": learned, "min_soc": soc.min(axis=1), "final_soc": soc[:, -1],
@@ -53,6 +58,8 @@ def per_seed_rows(node: Buoy, method: str, soc, fs, learning_days, learned, regr
 
 
 def summarise(per_seed: pd.DataFrame, seed: int) -> pd.DataFrame:
+    import pandas as pd
+
     rows = []
     for method in METHODS:
         g = per_seed[per_seed["method"] == method]
@@ -82,6 +89,8 @@ def run_dqn(node: Buoy, agent, rewards, reward_params: dict, seed: int, n_seeds:
         dqn: DQN hyper-parameters overriding :data:`DQN_DEFAULTS`.
         tolerance: regret tolerance of the learning-time definition.
     """
+    import pandas as pd
+
     from replicate.plots import plot_dqn_comparison
 
     if not isinstance(node, Buoy):

@@ -11,13 +11,17 @@ a lucky draw.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-import pandas as pd
 
 from replicate import paper
 from replicate.analysis.buoy import reduction_ci
 from replicate.censored import median_days, restricted_mean, single_run_odds
 from replicate.learning import DEFINITIONS, History, learning_times
+
+if TYPE_CHECKING:  # for annotations only; imported where used, for a fast start-up
+    import pandas as pd
 
 
 def history(run) -> History:
@@ -39,6 +43,8 @@ def definition_tables(runs_by_cap: dict, seed: int, tolerance: float) -> tuple[p
         mean with its CI, the reduction of the medians and the single-run odds with their
         Clopper-Pearson CIs.
     """
+    import pandas as pd
+
     per_seed, rows, reductions = [], [], []
     for cap, runs in runs_by_cap.items():
         by_reward = {r.arm.label: (r, learning_times(history(r), tolerance)) for r in runs}

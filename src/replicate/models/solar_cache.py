@@ -15,7 +15,6 @@ import zipfile
 from pathlib import Path
 
 import numpy as np
-import pvlib
 
 from replicate.errors import ConfigError
 from replicate.models import solar_trace
@@ -36,6 +35,8 @@ def _canonical_kwargs(kwargs: dict) -> dict:
 
 
 def _cache_meta(canonical: dict) -> dict:
+    import pvlib
+
     return {"kwargs": canonical, "pvlib_version": pvlib.__version__, "format": CACHE_FORMAT}
 
 

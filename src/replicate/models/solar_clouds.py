@@ -20,9 +20,6 @@ import datetime as _dt
 from functools import lru_cache
 
 import numpy as np
-import pandas as pd
-import pvlib
-from scipy import stats
 
 from replicate.errors import ConfigError, check_in_range, check_int, check_positive
 from replicate.models.solar_trace import validate_trace_args
@@ -51,6 +48,9 @@ def mean_day_length_h(latitude_deg: float, longitude_deg: float, month: int, yea
     above :data:`SUNRISE_ELEVATION_DEG`. ``year`` defaults to 2021 (the non-leap year of the
     default windows); the year changes the result by seconds.
     """
+    import pandas as pd
+    import pvlib
+
     start = pd.Timestamp(year=year, month=month, day=1, tz="UTC")
     n_days = calendar.monthrange(year, month)[1]
     times = pd.date_range(start, periods=n_days * 1440, freq="1min")
@@ -154,6 +154,8 @@ def sunshine_from_normals(e, mean_fraction, concentration: float, ar1: float):
     Returns:
         (sigma, z), both of the shape of ``e``.
     """
+    from scipy import stats
+
     e = np.asarray(e, dtype=float)
     m = np.asarray(mean_fraction, dtype=float)
     z = np.empty_like(e)

@@ -15,8 +15,6 @@ import datetime as _dt
 import inspect
 
 import numpy as np
-import pandas as pd
-import pvlib
 
 from replicate.errors import ConfigError, check_choice, check_in_range, check_int, check_positive
 
@@ -129,6 +127,8 @@ def _window_start_ns(start_date: str) -> int:
     Local midnight always exists in Europe/Paris (the DST changes happen at 02:00/03:00).
     ``as_unit("ns")`` because pandas 3 infers a coarser resolution from a date string.
     """
+    import pandas as pd
+
     ts = pd.Timestamp(start_date).tz_localize(TIMEZONE).tz_convert("UTC").as_unit("ns")
     return int(ts.value)
 
@@ -184,6 +184,8 @@ def clear_sky_trace(
     Raises:
         ConfigError: on any invalid argument (keys ``sun.latitude_deg``, ``sun.mounting``, ...).
     """
+    import pandas as pd
+
     a = validate_trace_args(
         latitude_deg=latitude_deg, longitude_deg=longitude_deg, start_date=start_date, days=days,
         mounting=mounting, panel_peak_w=panel_peak_w, step_min=step_min, substep_min=substep_min,
@@ -220,6 +222,8 @@ def poa_global_sum(times, latitude_deg, longitude_deg, altitude_m, panels, albed
     Also returns the apparent solar elevation (deg). Both are numpy arrays of len(times).
     Shared by :func:`clear_sky_trace` and the tests' independent fine-grid integral.
     """
+    import pvlib
+
     site = pvlib.location.Location(latitude_deg, longitude_deg, tz=TIMEZONE, altitude=altitude_m)
     solpos = site.get_solarposition(times)
     # The Linke turbidity comes from pvlib's bundled monthly climatology (lookup_linke_turbidity,
