@@ -54,3 +54,47 @@ def results(fig3, table5, buoy_figures, learning):
     out = {"fig3": fig3.tables, "table5": table5.tables, "learning_time": learning.tables}
     out.update({name: result.tables for name, result in buoy_figures.items()})
     return out
+
+
+class Ran:
+    """What ``python -m replicate ARGS`` gave: ``returncode``, ``stdout``, ``stderr`` (as
+    :class:`subprocess.CompletedProcess` has them)."""
+
+    def __init__(self, returncode, stdout, stderr):
+        self.returncode, self.stdout, self.stderr = returncode, stdout, stderr
+
+
+@pytest.fixture
+def main_in_process(monkeypatch):
+    """``python -m replicate ARGS`` run in this process, in folder ``cwd``, with ``env`` added to
+    the environment: the same ``replicate.cli.main``, without a second of imports per run (a
+    subprocess adds nothing to a test of what the command line answers). An exception escaping it is printed as its traceback
+    with exit code 1, as the interpreter would."""
+    import contextlib
+    import io
+    import os
+    import traceback
+
+    from replicate import cli
+
+    def run(*args, cwd, env=None):
+        for name in ("HYDRA_FULL_ERROR", "REPLICATE_FAULT_AT"):
+            monkeypatch.delenv(name, raising=False)
+        for name, value in (env or {}).items():
+            monkeypatch.setenv(name, value)
+        out, err = io.StringIO(), io.StringIO()
+        code, before = 0, os.getcwd()
+        os.chdir(cwd)  # and back at once: the folder may be unmounted next
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            try:
+                cli.main(list(args))
+            except SystemExit as exc:
+                code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
+            except Exception:  # noqa: BLE001 -- what the interpreter would print
+                traceback.print_exc()
+                code = 1
+            finally:
+                os.chdir(before)
+        return Ran(code, out.getvalue(), err.getvalue())
+
+    return run

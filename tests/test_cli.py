@@ -46,10 +46,10 @@ def test_cli_runs_fig3_in_a_temporary_directory(tmp_path):
     assert (tmp_path / "data/results/fig3/metadata.json").exists()
 
 
-def test_a_students_reward_file_runs_from_the_command_line(tmp_path):
+def test_a_students_reward_file_runs_from_the_command_line(tmp_path, main_in_process):
     (tmp_path / "my_reward.py").write_text(
         "import numpy as np\n\ndef r8(perf, battery_after, fm_norm):\n    return np.cos(perf - fm_norm) * battery_after\n")
-    proc = run_cli("+exp=fig3", "n_seeds=3", "rewards=[R1,my_reward.py:r8]", cwd=tmp_path)
+    proc = main_in_process("+exp=fig3", "n_seeds=3", "node.days=1", "rewards=[R1,my_reward.py:r8]", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     table = pd.read_csv(tmp_path / "data/results/fig3/summary.csv")
     assert set(table["reward"]) == {"R1", "r8"}
@@ -60,16 +60,16 @@ def test_a_students_reward_file_runs_from_the_command_line(tmp_path):
     (["+exp=fig3", "n_seeds=-3"], "n_seeds"),
     (["+exp=fig3", "rewards=[R1,nofile.py:r8]"], "rewards"),
 ])
-def test_bad_input_on_the_command_line_exits_cleanly(tmp_path, args, key):
-    proc = run_cli(*args, cwd=tmp_path)
+def test_bad_input_on_the_command_line_exits_cleanly(tmp_path, main_in_process, args, key):
+    proc = main_in_process(*args, cwd=tmp_path)
     assert proc.returncode != 0
     assert "Traceback" not in proc.stderr
     assert key in proc.stderr
     assert list(tmp_path.iterdir()) == []
 
 
-def test_unknown_experiment_lists_the_known_ones(tmp_path):
-    proc = run_cli("+exp=fig99", cwd=tmp_path)
+def test_unknown_experiment_lists_the_known_ones(tmp_path, main_in_process):
+    proc = main_in_process("+exp=fig99", cwd=tmp_path)
     assert proc.returncode != 0 and "Traceback" not in proc.stderr
     assert "fig3" in proc.stderr and "table5" in proc.stderr
     assert list(tmp_path.iterdir()) == []
@@ -101,8 +101,8 @@ def test_bad_config_values_name_the_key_and_write_nothing(tmp_path, monkeypatch,
     assert list(Path(tmp_path).iterdir()) == []
 
 
-def test_cli_runs_a_buoy_figure(tmp_path):
-    proc = run_cli("+exp=fig7", "n_seeds=3", cwd=tmp_path)
+def test_cli_runs_a_buoy_figure(tmp_path, main_in_process):
+    proc = main_in_process("+exp=fig7", "n_seeds=3", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     assert (tmp_path / "paper/figures/fig7.png").exists()
     per_seed = pd.read_csv(tmp_path / "data/results/fig7/per_seed.csv")
@@ -162,11 +162,11 @@ def test_report_without_results_exits_cleanly(tmp_path):
     assert report.main([str(tmp_path / "README.md"), str(tmp_path / "results")]) == 2
 
 
-def test_cli_runs_from_a_folder_that_holds_the_report(tmp_path):
+def test_cli_runs_from_a_folder_that_holds_the_report(tmp_path, main_in_process):
     """From the repository root (where paper/README.md exists) a single run works."""
     (tmp_path / "paper").mkdir()
     (tmp_path / "paper/README.md").write_text("report\n")
-    proc = run_cli("+exp=fig3", "n_seeds=2", "node.days=1", cwd=tmp_path)
+    proc = main_in_process("+exp=fig3", "n_seeds=2", "node.days=1", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
 
 
@@ -183,8 +183,8 @@ def test_cli_runs_from_a_folder_that_holds_the_report(tmp_path):
     (["+exp=fig4", "node.frequencies_per_h=[1,2,3,4,5,6,7,8,9,10,11,12,13]"], "node.frequencies_per_h"),
     (["+exp=fig3", "node.harvest_power_uw=[a,b,c]"], "node.harvest_power_uw"),
 ])
-def test_more_bad_input_gives_one_line_and_no_traceback(tmp_path, args, key):
-    proc = run_cli(*args, "n_seeds=2", "node.days=1", cwd=tmp_path)
+def test_more_bad_input_gives_one_line_and_no_traceback(tmp_path, main_in_process, args, key):
+    proc = main_in_process(*args, "n_seeds=2", "node.days=1", cwd=tmp_path)
     assert "Traceback" not in proc.stderr, proc.stderr
     if key is None:  # accepted: a lone reward name, or no reward parameters
         assert proc.returncode == 0, proc.stderr

@@ -180,45 +180,45 @@ def assert_one_line(proc, key):
 
 @pytest.mark.parametrize("folder, key", [("data/results", "paths.results"), ("paper/figures", "paths.figures"),
                                          ("data/results/fig3", "paths.results"), (".", "paths.results")])
-def test_an_unwritable_folder_stops_before_the_computation(tmp_path, folder, key):
+def test_an_unwritable_folder_stops_before_the_computation(tmp_path, main_in_process, folder, key):
     work = tmp_path / "work"
     (work / "data/results/fig3").mkdir(parents=True)
     (work / "paper/figures").mkdir(parents=True)
     (work / "data/results/fig3/summary.csv").write_text("old\n")
     before = snapshot(work)
     with read_only(work / folder):
-        proc = run_cli("+exp=fig3", *SMALL, cwd=work)
+        proc = main_in_process("+exp=fig3", *SMALL, cwd=work)
     assert_one_line(proc, key)
     assert "s ->" not in proc.stdout  # nothing was computed
     assert snapshot(work) == before and leftovers(work) == []
 
 
-def test_a_cache_path_that_is_a_file_names_paths_cache(tmp_path):
+def test_a_cache_path_that_is_a_file_names_paths_cache(tmp_path, main_in_process):
     (tmp_path / "cachefile").write_text("not a folder\n")
-    proc = run_cli("+exp=fig4", *SMALL, "paths.cache=cachefile", cwd=tmp_path)
+    proc = main_in_process("+exp=fig4", *SMALL, "paths.cache=cachefile", cwd=tmp_path)
     assert_one_line(proc, "paths.cache")
     assert not (tmp_path / "data").exists()
 
 
-def test_a_full_disk_during_the_write_keeps_the_old_results(tmp_path):
-    assert run_cli("+exp=fig3", *SMALL, cwd=tmp_path).returncode == 0
+def test_a_full_disk_during_the_write_keeps_the_old_results(tmp_path, main_in_process):
+    assert main_in_process("+exp=fig3", *SMALL, cwd=tmp_path).returncode == 0
     before = snapshot(tmp_path / "data")
-    proc = run_cli("+exp=fig3", *SMALL, "seed=3", cwd=tmp_path, env={"REPLICATE_FAULT_AT": "staging:ENOSPC"})
+    proc = main_in_process("+exp=fig3", *SMALL, "seed=3", cwd=tmp_path, env={"REPLICATE_FAULT_AT": "staging:ENOSPC"})
     assert_one_line(proc, "data/results/fig3")
     assert "space" in proc.stderr
     assert snapshot(tmp_path / "data") == before and leftovers(tmp_path) == []
 
 
-def test_too_little_free_disk_stops_before_the_computation(tmp_path):
-    proc = run_cli("+exp=fig3", *SMALL, cwd=tmp_path, env={"REPLICATE_MIN_FREE_MB": "1e12"})
+def test_too_little_free_disk_stops_before_the_computation(tmp_path, main_in_process):
+    proc = main_in_process("+exp=fig3", *SMALL, cwd=tmp_path, env={"REPLICATE_MIN_FREE_MB": "1e12"})
     assert_one_line(proc, "paths.results")
     assert not (tmp_path / "data").exists()
 
 
 # --- 4. memory ---------------------------------------------------------------------------------
 
-def test_too_many_seeds_for_the_memory_stop_at_once_with_a_suggestion(tmp_path):
-    proc = run_cli("+exp=fig3", "n_seeds=10000000000", cwd=tmp_path)
+def test_too_many_seeds_for_the_memory_stop_at_once_with_a_suggestion(tmp_path, main_in_process):
+    proc = main_in_process("+exp=fig3", "n_seeds=10000000000", cwd=tmp_path)
     assert_one_line(proc, "n_seeds")
     assert "GiB available" in proc.stderr and "sweep over seed" in proc.stderr and "n_seeds<=" in proc.stderr
     assert not (tmp_path / "data").exists()
@@ -322,16 +322,16 @@ def test_files_and_folders_follow_the_umask(tmp_path):
 
 @pytest.mark.parametrize("override, key", [("node.capacity_mah=1e308", "node.capacity_mah"),
                                            ("node.voltage_v=1e-320", "node.voltage_v")])
-def test_non_finite_physics_names_the_node_key_not_the_reward(tmp_path, override, key):
-    proc = run_cli("+exp=fig3", *SMALL, override, cwd=tmp_path)
+def test_non_finite_physics_names_the_node_key_not_the_reward(tmp_path, main_in_process, override, key):
+    proc = main_in_process("+exp=fig3", *SMALL, override, cwd=tmp_path)
     assert_one_line(proc, key)
     assert "reward R1 returned" not in proc.stderr
     assert not (tmp_path / "data").exists()
 
 
-def test_a_reward_that_is_itself_non_finite_is_still_blamed(tmp_path):
+def test_a_reward_that_is_itself_non_finite_is_still_blamed(tmp_path, main_in_process):
     (tmp_path / "bad.py").write_text("def nan_reward(perf):\n    return perf * float('nan')\n")
-    proc = run_cli("+exp=fig3", *SMALL, "rewards=[bad.py:nan_reward]", cwd=tmp_path)
+    proc = main_in_process("+exp=fig3", *SMALL, "rewards=[bad.py:nan_reward]", cwd=tmp_path)
     assert proc.returncode == 2 and "nan_reward" in proc.stderr and "node." not in proc.stderr
 
 
