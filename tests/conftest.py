@@ -6,7 +6,7 @@ import pytest
 
 from replicate import paper
 from replicate.agent import QLearning
-from replicate.experiments.body import run_fig3, run_table5
+from replicate.experiments.body import body_results
 from replicate.experiments.buoy import run_buoy_figure, run_learning_time
 from replicate.models.body_node import BodyNode
 from replicate.models.buoy import Buoy
@@ -22,13 +22,12 @@ BUOY_FIGURES = {"fig4": ("R6", 5.2, 21), "fig5": ("R6", 3.2, 21), "fig6": ("R7",
 
 
 @pytest.fixture(scope="session")
-def fig3():
-    return run_fig3(BodyNode(), QLearning(), PAPER_REWARDS, {"beta": paper.BETA}, seed=0, n_seeds=BODY_SEEDS)
-
-
-@pytest.fixture(scope="session")
-def table5():
-    return run_table5(BodyNode(), QLearning(), PAPER_REWARDS, {"beta": paper.BETA}, seed=0, n_seeds=BODY_SEEDS)
+def body():
+    """Figure 3's and Table 5's tables, ``{"fig3": {...}, "table5": {...}}``, from ONE simulation
+    of R1-R5 and the beta sweep over the claims' 1000 seeds (both experiments simulate R1-R5;
+    :func:`~replicate.experiments.body.body_results` runs each arm once, as body_sensitivity
+    does). That run_fig3 and run_table5 write these same tables is a test of test_claims."""
+    return body_results(BodyNode(), QLearning(), PAPER_REWARDS, {"beta": paper.BETA}, seed=0, n_seeds=BODY_SEEDS)
 
 
 @pytest.fixture(scope="session")
@@ -49,9 +48,9 @@ def learning(solar_cache):
 
 
 @pytest.fixture(scope="session")
-def results(fig3, table5, buoy_figures, learning):
+def results(body, buoy_figures, learning):
     """Every experiment's tables, as replicate.claims reads them from data/results."""
-    out = {"fig3": fig3.tables, "table5": table5.tables, "learning_time": learning.tables}
+    out = {"fig3": body["fig3"], "table5": body["table5"], "learning_time": learning.tables}
     out.update({name: result.tables for name, result in buoy_figures.items()})
     return out
 

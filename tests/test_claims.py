@@ -8,6 +8,7 @@ until the registry and the report are updated with the explanation.
 """
 
 import numpy as np
+import pandas as pd
 
 from replicate.claims import CLAIMS, evaluate
 
@@ -91,23 +92,40 @@ def test_compliance(results):
     expect(results, "table5.compliance")
 
 
-def test_oracle_policy_is_the_same_in_every_activity_for_r1_to_r4(fig3):
+def test_oracle_policy_is_the_same_in_every_activity_for_r1_to_r4(body):
     """Why R1-R4 cannot adapt: the best policy of each (argmax of the expected immediate reward)
     is one action in all three activities. R5's is not: action 5 relaxing, action 2 otherwise."""
-    table = fig3.tables["consumption"]
+    table = body["fig3"]["consumption"]
     oracle = table.groupby(["reward", "activity"])["oracle_action"].first().unstack()
     for reward in ("R1", "R2", "R3", "R4"):
         assert oracle.loc[reward].nunique() == 1, oracle.loc[reward]
     assert oracle.loc["R5", "relax"] == 5 and oracle.loc["R5", "walk"] == 2 and oracle.loc["R5", "run"] == 2
 
 
-def test_r1_and_r2_consumption_rises_with_beta(table5):
+def test_r1_and_r2_consumption_rises_with_beta(body):
     """Paper: beta regulates the importance of energy. From beta = 0.1 to 0.9 both R1's and
     R2's weekly consumption rise."""
-    sweep = table5.tables["beta_sweep"]
+    sweep = body["table5"]["beta_sweep"]
     for reward in ("R1", "R2"):
         values = sweep[sweep["reward"] == reward].sort_values("beta")["weekly_consumption_norm"].to_numpy()
         assert values[-1] > values[0]
+
+
+def test_figure_3_and_table_5_write_the_tables_the_claims_are_judged_on():
+    """The claims' fixture simulates R1-R5 once for both (conftest ``body``): run_fig3 and
+    run_table5 write exactly its tables, whatever arms share their batch (here on 20 seeds)."""
+    from replicate import paper
+    from replicate.agent import QLearning
+    from replicate.experiments.body import body_results, run_fig3, run_table5
+    from replicate.models.body_node import BodyNode
+
+    args = (BodyNode(days=2), QLearning(), ["R1", "R2", "R3", "R4", "R5"], {"beta": paper.BETA})
+    shared = body_results(*args, seed=0, n_seeds=20)
+    pd.testing.assert_frame_equal(run_fig3(*args, seed=0, n_seeds=20).tables["consumption"], shared["fig3"]["consumption"])
+    table5 = run_table5(*args, seed=0, n_seeds=20).tables
+    assert set(table5) == set(shared["table5"])
+    for name, table in table5.items():
+        pd.testing.assert_frame_equal(table.reset_index(drop=True), shared["table5"][name].reset_index(drop=True))
 
 
 # --- buoy: Figures 4-8 and the learning time --------------------------------------------------------

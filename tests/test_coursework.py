@@ -34,12 +34,6 @@ def r8b(perf, battery_after):
 '''
 
 
-def run_cli(*args, cwd):
-    env = {k: v for k, v in os.environ.items() if k != "HYDRA_FULL_ERROR"}
-    return subprocess.run([sys.executable, "-m", "replicate", *args], cwd=cwd, capture_output=True, text=True,
-                          env=env, timeout=600)
-
-
 # --- diagnosis -----------------------------------------------------------------------------------
 @pytest.mark.parametrize("reward", ["R1", "R2", "R3", "R4"])
 def test_r1_to_r4_cannot_adapt_on_the_body_node(reward):
@@ -80,10 +74,10 @@ def test_the_learned_policy_is_put_beside_the_optimal_one():
         assert table["learned_action"].between(1, node.n_actions).all()
 
 
-def test_diagnose_from_the_command_line_with_a_students_reward(tmp_path):
+def test_diagnose_from_the_command_line_with_a_students_reward(tmp_path, main_in_process):
     (tmp_path / "my_rewards.py").write_text(STUDENT_REWARDS)
-    proc = run_cli("+exp=diagnose", "rewards=[R1,R5,my_rewards.py:r8]", "n_seeds=3", "node.days=1",
-                   "options.n_runs=5", cwd=tmp_path)
+    proc = main_in_process("+exp=diagnose", "rewards=[R1,R5,my_rewards.py:r8]", "n_seeds=3", "node.days=1",
+                           "options.n_runs=5", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     out = tmp_path / "data/results/diagnose"
     table = pd.read_csv(out / "diagnosis.csv")
@@ -99,10 +93,10 @@ def test_diagnose_from_the_command_line_with_a_students_reward(tmp_path):
 
 
 # --- buoy_rewards --------------------------------------------------------------------------------
-def test_buoy_rewards_compares_a_students_reward_with_r6_and_r7(tmp_path):
+def test_buoy_rewards_compares_a_students_reward_with_r6_and_r7(tmp_path, main_in_process):
     (tmp_path / "my_rewards.py").write_text(STUDENT_REWARDS)
-    proc = run_cli("+exp=buoy_rewards", "rewards=[R6,my_rewards.py:r8b]", "n_seeds=5", "node.days=3",
-                   "options.capacities_ah=[3.2]", cwd=tmp_path)
+    proc = main_in_process("+exp=buoy_rewards", "rewards=[R6,my_rewards.py:r8b]", "n_seeds=5", "node.days=3",
+                           "options.capacities_ah=[3.2]", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     out = tmp_path / "data/results/buoy_rewards"
     table = pd.read_csv(out / "comparison.csv")
@@ -204,7 +198,7 @@ def test_the_buoy_figures_metadata_gives_the_censored_median(solar_cache):
                     reason="nbconvert is not installed: pip install -c constraints.txt -e '.[notebooks]'")
 def test_the_tutorial_runs_through_the_readmes_nbconvert_command(tmp_path):
     jupyter = Path(sys.executable).parent / "jupyter"
-    env = {**os.environ, "REPLICATE_N_SEEDS": "3", "REPLICATE_ROOT": str(tmp_path)}
+    env = {**os.environ, "REPLICATE_N_SEEDS": "2", "REPLICATE_ROOT": str(tmp_path)}
     proc = subprocess.run([str(jupyter), "nbconvert", "--to", "notebook", "--execute", "--output-dir", str(tmp_path),
                            "--output", "new_reward.executed.ipynb", "notebooks/new_reward.ipynb"],
                           cwd=ROOT, capture_output=True, text=True, env=env, timeout=900)
@@ -220,7 +214,8 @@ def test_the_tutorial_runs_through_the_readmes_nbconvert_command(tmp_path):
     (["+exp=buoy_rewards", "options.capacities_ah=5.2"], "options.capacities_ah"),
     (["+exp=buoy_rewards", "options.tolerance=1.5"], "options.tolerance"),
 ])
-def test_bad_options_of_the_coursework_experiments_give_one_line_and_write_nothing(tmp_path, args, key):
-    proc = run_cli(*args, "n_seeds=2", "node.days=1", cwd=tmp_path)
+def test_bad_options_of_the_coursework_experiments_give_one_line_and_write_nothing(tmp_path, main_in_process, args,
+                                                                                    key):
+    proc = main_in_process(*args, "n_seeds=2", "node.days=1", cwd=tmp_path)
     assert proc.returncode == 2 and key in proc.stderr and "Traceback" not in proc.stderr, proc.stderr
     assert not (tmp_path / "data/results").exists()

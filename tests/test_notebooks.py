@@ -21,7 +21,7 @@ from replicate.cli import ORDER
 NOTEBOOKS = Path(__file__).resolve().parents[1] / "notebooks"
 #: Experiments allowed to have no notebook: the optional [rl] extra.
 WITHOUT_NOTEBOOK = {"dqn"}
-N_SEEDS = 5
+N_SEEDS = 2  # the fewest a bootstrap CI takes: the notebooks' code paths, not their numbers
 TIMEOUT_S = 300  # per cell
 
 #: notebook -> (figures it writes under paper/figures/, result folders under data/results/).

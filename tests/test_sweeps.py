@@ -56,14 +56,14 @@ def test_a_finished_sweep_is_skipped_and_an_interrupted_one_keeps_its_finished_r
     assert (tmp_path / "data/sweeps/fig3/n_seeds=4__node.days=1__reward_params.beta=0.6/metadata.json").exists()
 
 
-def test_a_single_run_is_recomputed_unless_asked_to_skip(tmp_path):
-    first = run_cli("+exp=fig3", "n_seeds=3", "node.days=1", cwd=tmp_path)
+def test_a_single_run_is_recomputed_unless_asked_to_skip(tmp_path, main_in_process):
+    first = main_in_process("+exp=fig3", "n_seeds=3", "node.days=1", cwd=tmp_path)
     assert first.returncode == 0, first.stderr
-    again = run_cli("+exp=fig3", "n_seeds=3", "node.days=1", cwd=tmp_path)
+    again = main_in_process("+exp=fig3", "n_seeds=3", "node.days=1", cwd=tmp_path)
     assert "already complete" not in again.stdout
-    skipped = run_cli("+exp=fig3", "n_seeds=3", "node.days=1", "skip_completed=true", cwd=tmp_path)
+    skipped = main_in_process("+exp=fig3", "n_seeds=3", "node.days=1", "skip_completed=true", cwd=tmp_path)
     assert "already complete" in skipped.stdout
-    changed = run_cli("+exp=fig3", "n_seeds=3", "node.days=1", "seed=5", "skip_completed=true", cwd=tmp_path)
+    changed = main_in_process("+exp=fig3", "n_seeds=3", "node.days=1", "seed=5", "skip_completed=true", cwd=tmp_path)
     assert "already complete" not in changed.stdout
 
 
