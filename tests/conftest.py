@@ -74,10 +74,11 @@ def main_in_process(monkeypatch):
     import os
     import traceback
 
-    from replicate import cli
+    from replicate import cli, sweeps
 
     def run(*args, cwd, env=None):
-        for name in ("HYDRA_FULL_ERROR", "REPLICATE_FAULT_AT"):
+        # a multirun names its process in sweeps.PARENT_PID_ENV for its workers: not past this test
+        for name in ("HYDRA_FULL_ERROR", "REPLICATE_FAULT_AT", sweeps.PARENT_PID_ENV):
             monkeypatch.delenv(name, raising=False)
         for name, value in (env or {}).items():
             monkeypatch.setenv(name, value)

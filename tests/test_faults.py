@@ -239,8 +239,8 @@ def test_the_memory_estimate_grows_with_seeds_arms_and_the_recorded_policy():
 
 # --- 5. sweeps: a bad point, a deleted file, workers end with the parent ------------------------
 
-def test_a_sweep_with_one_bad_point_runs_the_others_and_exits_2(tmp_path):
-    proc = run_cli("-m", "+exp=fig3", *SMALL, "seed=0,-1,2", cwd=tmp_path)
+def test_a_sweep_with_one_bad_point_runs_the_others_and_exits_2(tmp_path, main_in_process):
+    proc = main_in_process("-m", "+exp=fig3", *SMALL, "seed=0,-1,2", cwd=tmp_path)
     assert proc.returncode == 2, proc.stderr
     sweep = tmp_path / "data/sweeps/fig3"
     jobs = sorted(p.name for p in sweep.iterdir() if p.is_dir() and not p.name.startswith("."))
@@ -254,12 +254,12 @@ def test_a_sweep_with_one_bad_point_runs_the_others_and_exits_2(tmp_path):
     assert "seed=-1" in proc.stderr and "Traceback" not in proc.stderr
 
 
-def test_a_deleted_file_makes_a_finished_job_run_again(tmp_path):
+def test_a_deleted_file_makes_a_finished_job_run_again(tmp_path, main_in_process):
     args = ["-m", "+exp=fig3", *SMALL, "seed=0,1"]
-    assert run_cli(*args, cwd=tmp_path).returncode == 0
+    assert main_in_process(*args, cwd=tmp_path).returncode == 0
     job = tmp_path / "data/sweeps/fig3/n_seeds=2__node.days=1__seed=0"
     (job / "summary.csv").unlink()
-    again = run_cli(*args, cwd=tmp_path)
+    again = main_in_process(*args, cwd=tmp_path)
     assert again.returncode == 0, again.stderr
     assert again.stdout.count("already complete") == 1  # seed=1 only
     assert (job / "summary.csv").exists() and outputs.verify_manifest(job)

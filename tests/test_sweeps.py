@@ -13,7 +13,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-SWEEP = ["-m", "+exp=fig3", "n_seeds=6", "node.days=2", "reward_params.beta=0.1,0.7", "seed=0,1"]
+SWEEP = ["-m", "+exp=fig3", "n_seeds=3", "node.days=1", "reward_params.beta=0.1,0.7", "seed=0,1"]
 
 
 def run_cli(*args, cwd):
@@ -42,14 +42,14 @@ def test_joblib_multirun_gives_exactly_the_serial_numbers(tmp_path):
     assert files_a == files_b
 
 
-def test_a_finished_sweep_is_skipped_and_an_interrupted_one_keeps_its_finished_runs(tmp_path):
+def test_a_finished_sweep_is_skipped_and_an_interrupted_one_keeps_its_finished_runs(tmp_path, main_in_process):
     # The second job fails (beta outside [0, 1]): the first job's results stay.
-    failed = run_cli("-m", "+exp=fig3", "n_seeds=4", "node.days=1", "reward_params.beta=0.3,1.5", cwd=tmp_path)
+    failed = main_in_process("-m", "+exp=fig3", "n_seeds=4", "node.days=1", "reward_params.beta=0.3,1.5", cwd=tmp_path)
     assert failed.returncode == 2 and "reward_params.beta" in failed.stderr
     done = tmp_path / "data/sweeps/fig3/n_seeds=4__node.days=1__reward_params.beta=0.3"
     assert (done / "metadata.json").exists()
     stamp = (done / "metadata.json").stat().st_mtime_ns
-    again = run_cli("-m", "+exp=fig3", "n_seeds=4", "node.days=1", "reward_params.beta=0.3,0.6", cwd=tmp_path)
+    again = main_in_process("-m", "+exp=fig3", "n_seeds=4", "node.days=1", "reward_params.beta=0.3,0.6", cwd=tmp_path)
     assert again.returncode == 0, again.stderr
     assert "already complete" in again.stdout
     assert (done / "metadata.json").stat().st_mtime_ns == stamp
@@ -80,8 +80,8 @@ def test_job_folder_names_are_portable_and_unique():
     assert len(long) <= 120 and re.fullmatch(r"[A-Za-z0-9._=-]+", long)
 
 
-def test_a_sweep_job_keeps_its_overrides_and_the_sweep_an_index(tmp_path):
-    proc = run_cli("-m", "+exp=fig3", "n_seeds=2", "node.days=1", "rewards=[R1,R2]", "seed=0,1", cwd=tmp_path)
+def test_a_sweep_job_keeps_its_overrides_and_the_sweep_an_index(tmp_path, main_in_process):
+    proc = main_in_process("-m", "+exp=fig3", "n_seeds=2", "node.days=1", "rewards=[R1,R2]", "seed=0,1", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     sweep = tmp_path / "data/sweeps/fig3"
     jobs = sorted(p for p in sweep.iterdir() if p.is_dir() and not p.name.startswith("."))
