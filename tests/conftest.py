@@ -6,7 +6,7 @@ import pytest
 
 from replicate import paper
 from replicate.agent import QLearning
-from replicate.experiments.body import run_fig3, run_table5
+from replicate.experiments.body import body_results
 from replicate.experiments.buoy import run_buoy_figure, run_learning_time
 from replicate.models.body_node import BodyNode
 from replicate.models.buoy import Buoy
@@ -22,13 +22,12 @@ BUOY_FIGURES = {"fig4": ("R6", 5.2, 21), "fig5": ("R6", 3.2, 21), "fig6": ("R7",
 
 
 @pytest.fixture(scope="session")
-def fig3():
-    return run_fig3(BodyNode(), QLearning(), PAPER_REWARDS, {"beta": paper.BETA}, seed=0, n_seeds=BODY_SEEDS)
-
-
-@pytest.fixture(scope="session")
-def table5():
-    return run_table5(BodyNode(), QLearning(), PAPER_REWARDS, {"beta": paper.BETA}, seed=0, n_seeds=BODY_SEEDS)
+def body():
+    """Figure 3's and Table 5's tables, ``{"fig3": {...}, "table5": {...}}``, from ONE simulation
+    of R1-R5 and the beta sweep over the claims' 1000 seeds (both experiments simulate R1-R5;
+    :func:`~replicate.experiments.body.body_results` runs each arm once, as body_sensitivity
+    does). That run_fig3 and run_table5 write these same tables is a test of test_claims."""
+    return body_results(BodyNode(), QLearning(), PAPER_REWARDS, {"beta": paper.BETA}, seed=0, n_seeds=BODY_SEEDS)
 
 
 @pytest.fixture(scope="session")
@@ -49,8 +48,53 @@ def learning(solar_cache):
 
 
 @pytest.fixture(scope="session")
-def results(fig3, table5, buoy_figures, learning):
+def results(body, buoy_figures, learning):
     """Every experiment's tables, as replicate.claims reads them from data/results."""
-    out = {"fig3": fig3.tables, "table5": table5.tables, "learning_time": learning.tables}
+    out = {"fig3": body["fig3"], "table5": body["table5"], "learning_time": learning.tables}
     out.update({name: result.tables for name, result in buoy_figures.items()})
     return out
+
+
+class Ran:
+    """What ``python -m replicate ARGS`` gave: ``returncode``, ``stdout``, ``stderr`` (as
+    :class:`subprocess.CompletedProcess` has them)."""
+
+    def __init__(self, returncode, stdout, stderr):
+        self.returncode, self.stdout, self.stderr = returncode, stdout, stderr
+
+
+@pytest.fixture
+def main_in_process(monkeypatch):
+    """``python -m replicate ARGS`` run in this process, in folder ``cwd``, with ``env`` added to
+    the environment: the same ``replicate.cli.main``, without a second of imports per run (a
+    subprocess adds nothing to a test of what the command line answers). An exception escaping it is printed as its traceback
+    with exit code 1, as the interpreter would."""
+    import contextlib
+    import io
+    import os
+    import traceback
+
+    from replicate import cli, sweeps
+
+    def run(*args, cwd, env=None):
+        # a multirun names its process in sweeps.PARENT_PID_ENV for its workers: not past this test
+        for name in ("HYDRA_FULL_ERROR", "REPLICATE_FAULT_AT", sweeps.PARENT_PID_ENV):
+            monkeypatch.delenv(name, raising=False)
+        for name, value in (env or {}).items():
+            monkeypatch.setenv(name, value)
+        out, err = io.StringIO(), io.StringIO()
+        code, before = 0, os.getcwd()
+        os.chdir(cwd)  # and back at once: the folder may be unmounted next
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            try:
+                cli.main(list(args))
+            except SystemExit as exc:
+                code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
+            except Exception:  # noqa: BLE001 -- what the interpreter would print
+                traceback.print_exc()
+                code = 1
+            finally:
+                os.chdir(before)
+        return Ran(code, out.getvalue(), err.getvalue())
+
+    return run

@@ -17,16 +17,18 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
-import pandas as pd
 
 from replicate import paper
 from replicate.analysis.body import adaptation, flat_margin, policy_consumption
 from replicate.censored import single_run_odds
 from replicate.models.body_node import BodyNode
 from replicate.stats import mean_ci
+
+if TYPE_CHECKING:  # for annotations only; imported where used, for a fast start-up
+    import pandas as pd
 
 REPLICATED, PARTLY, NOT_REPLICATED = "replicated", "partly", "not replicated"
 #: A CI that straddles the rule's threshold: the data alone do not decide; the claim's ``why``
@@ -377,6 +379,8 @@ def fig4_pattern(daily_rho: pd.DataFrame) -> pd.Series:
     """Whether each run shows Figure 4's story on its daily rho_d (:data:`replicate.paper.FIG4_LEARNT_DAYS`
     and the two after it): rho_d > 0 on some day of days 4-7, rho_d <= 0 or undefined on some
     day of days 8-14, rho_d > 0 on every day from day 16 to the end. Indexed by run."""
+    import pandas as pd
+
     rho = daily_rho.pivot(index="run", columns="day", values="rho")
     days = rho.columns.to_numpy()
     positive = (rho > 0).to_numpy()  # NaN (constant B or Fs that day) is no tracking
@@ -444,6 +448,8 @@ def check_r7_better_when_high(results):
 def top_bin_highest(freq: pd.DataFrame) -> pd.Series:
     """Whether each run's final greedy Fs in the top battery bin is the highest (ties count)
     over the bins it visited; runs that never reached the top bin are left out. Indexed by run."""
+    import pandas as pd
+
     top = freq["bin"].max()
     out = {}
     for run, g in freq.groupby("run"):
@@ -645,6 +651,8 @@ def load_results(root: Path, experiments=None) -> dict:
 
     An interrupted write is first finished or undone (:func:`replicate.outputs.recover_quietly`).
     """
+    import pandas as pd
+
     from replicate import outputs
 
     for journal in Path(root).glob(".*.journal.json"):

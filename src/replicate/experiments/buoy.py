@@ -3,10 +3,9 @@
 from __future__ import annotations
 
 import dataclasses
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pandas as pd
-from scipy import stats
 
 from replicate import paper, progress
 from replicate.agent import QLearning
@@ -20,6 +19,9 @@ from replicate.learning import greedy_fs, learning_time_steps, normalised_regret
 from replicate.models.buoy import Buoy
 from replicate.planning import estimate_models, solve
 from replicate.stats import mean_ci
+
+if TYPE_CHECKING:  # for annotations only; imported where used, for a fast start-up
+    import pandas as pd
 
 #: Regret tolerance of the learning-time definition (see :mod:`replicate.learning`).
 TOLERANCE = paper.LEARNING_TOLERANCE
@@ -75,6 +77,8 @@ def run_buoy(node: Buoy, agent: QLearning, arms, seed: int, n_seeds: int, fix_en
 def frequency_by_battery(run: BuoyRun) -> pd.DataFrame:
     """Executed and greedy frequency per battery bin, per seed (bins a seed visited); with the
     buoy's ``day_night_state`` one row per bin and sun up / down (column ``sun_down``)."""
+    import pandas as pd
+
     node = run.node
     states = run.sim.state[run.sl]
     fs = run.fs
@@ -103,6 +107,9 @@ def frequency_battery_correlation(run: BuoyRun) -> np.ndarray:
 
 def _spearman_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Spearman correlation of each row pair; 0 where either row is constant (no association)."""
+    from scipy import stats
+    import pandas as pd
+
     return np.array([stats.spearmanr(x, y).statistic if np.ptp(x) > 0 and np.ptp(y) > 0 else 0.0
                      for x, y in zip(a, b)])
 
@@ -143,6 +150,8 @@ def per_seed_table(run: BuoyRun) -> pd.DataFrame:
     iteration's policy prescribes in the bins the run visited, its baseline: 0 where the optimum
     is one action in every bin) and ``q_error`` (:func:`q_error`).
     """
+    import pandas as pd
+
     soc = run.soc
     unmet = run.sim.log["unmet_wh"][run.sl].sum(axis=1)
     states = run.sim.state[run.sl]
@@ -171,6 +180,8 @@ def daily_rho_table(run: BuoyRun) -> pd.DataFrame:
 
     Columns: run, day, rho.
     """
+    import pandas as pd
+
     steps_per_day = int(round(24 / run.node.step_h))
     fs = run.fs
     T = fs.shape[1] // steps_per_day * steps_per_day
@@ -188,6 +199,8 @@ def greedy_by_day_table(run: BuoyRun) -> pd.DataFrame:
     the runs that had visited the bin by then; NaN if none had), visited_fraction (the share
     of runs that had).
     """
+    import pandas as pd
+
     node = run.node
     steps_per_day = int(round(24 / node.step_h))
     policy = run.sim.policy[run.sl]  # (n, T, S)
@@ -209,6 +222,8 @@ def greedy_by_day_table(run: BuoyRun) -> pd.DataFrame:
 
 def trajectory_tables(run: BuoyRun) -> tuple[pd.DataFrame, pd.DataFrame, int]:
     """Per-step bands over seeds and the representative seed's trajectory."""
+    import pandas as pd
+
     node = run.node
     soc, fs = run.soc, run.fs
     T = fs.shape[1]
@@ -270,6 +285,8 @@ def summarise_learning(runs_by_cap: dict, seed: int, tolerance: float) -> pd.Dat
     A run that has not learnt by the end counts as the window's length (censored): the
     median and the learned fraction are given beside the mean for that reason.
     """
+    import pandas as pd
+
     rows = []
     for cap, runs in runs_by_cap.items():
         days = {}
@@ -301,6 +318,8 @@ def learned_by_day_table(runs_by_cap: dict) -> pd.DataFrame:
     Returns:
         Columns reward, capacity_ah, day, fraction, low, high.
     """
+    import pandas as pd
+
     frames = []
     for cap, runs in runs_by_cap.items():
         for r in runs:
@@ -314,6 +333,8 @@ def learned_by_day_table(runs_by_cap: dict) -> pd.DataFrame:
 def learning_time_comparison(node: Buoy, agent: QLearning, seed: int, n_seeds: int, capacities_ah, reward_params,
                              fix_environment=False, tolerance=TOLERANCE) -> tuple[pd.DataFrame, pd.DataFrame, dict]:
     """Learning times of R6 and R7 per battery: the per-seed table, the summary table and the runs."""
+    import pandas as pd
+
     _check_capacities(capacities_ah)
     runs_by_cap = {}
     for cap in capacities_ah:
@@ -330,6 +351,7 @@ def run_learning_time(node: Buoy, agent: QLearning, rewards, reward_params: dict
     """R6 vs R7 learning time on both batteries, beside the paper's 81 % reduction, at the
     chosen regret tolerance and, in ``tolerance_sweep.csv``, at others."""
     import matplotlib.pyplot as plt
+    import pandas as pd
 
     from replicate.experiments.learning_readings import definition_tables
     from replicate.plots import plot_learned_by_day, plot_learning_times
@@ -412,6 +434,8 @@ def fidelity_tables(cases, seed: int, n_seeds: int, reward_params, fix_environme
         value iteration's optimal policies of R6 and R7 differ in any state; and those optimal
         policies, one row per variation, battery, reward and state.
     """
+    import pandas as pd
+
     from replicate.experiments.learning_readings import definition_tables
 
     rows, policies = [], []
@@ -467,6 +491,8 @@ def run_sensitivity(node: Buoy, agent: QLearning, rewards, reward_params: dict, 
     (``sensitivity.csv``) and, at the node's own season and mounting, across the fidelity
     variations of the model: state spaces, gamma and a smaller battery, under every
     learning-time definition (``fidelity.csv``, ``optimal_policies.csv``)."""
+    import pandas as pd
+
     from replicate.plots import plot_fidelity, plot_sensitivity
 
     _check_r6_r7(rewards)
