@@ -45,11 +45,22 @@ MIB = 2.0**20
 SEED = 0  # the experiment seed of both front ends
 
 CASES = {
-    "body_node": dict(title="body node, R1 (beta 0.3)", env_id="replicate/BodyNode-v0",
-                      env_kwargs=dict(reward="R1", reward_params={"beta": 0.3}), days_full=(7, 14, 28),
-                      days_quick=(7, 14), node=lambda days, cache: BodyNode(days=days)),
-    "buoy": dict(title="buoy, R7", env_id="replicate/Buoy-v0", env_kwargs=dict(reward="R7"), days_full=(7, 21, 42),
-                 days_quick=(7, 21), node=lambda days, cache: Buoy(days=days, cache_dir=cache)),
+    "body_node": dict(
+        title="body node, R1 (beta 0.3)",
+        env_id="replicate/BodyNode-v0",
+        env_kwargs=dict(reward="R1", reward_params={"beta": 0.3}),
+        days_full=(7, 14, 28),
+        days_quick=(7, 14),
+        node=lambda days, cache: BodyNode(days=days),
+    ),
+    "buoy": dict(
+        title="buoy, R7",
+        env_id="replicate/Buoy-v0",
+        env_kwargs=dict(reward="R7"),
+        days_full=(7, 21, 42),
+        days_quick=(7, 21),
+        node=lambda days, cache: Buoy(days=days, cache_dir=cache),
+    ),
 }
 
 
@@ -70,7 +81,9 @@ def run_loop(env, seeds, on_seed=None) -> np.ndarray:
         state, _ = env.reset(seed=int(k))
         truncated, t = False, 0
         while not truncated:
-            action, _ = agent.act(np.array([state]), draws.explore_u[:, t], draws.random_action[:, t], draws.tie_u[:, t])
+            action, _ = agent.act(
+                np.array([state]), draws.explore_u[:, t], draws.random_action[:, t], draws.tie_u[:, t]
+            )
             next_state, reward, _, truncated, _ = env.step(int(action[0]))
             agent.update(np.array([state]), action, np.array([reward]), np.array([next_state]))
             actions[i, t] = action[0]
@@ -130,8 +143,10 @@ def bench_case(name: str, args, cache: str) -> float:
     env = gym.make(case["env_id"], **kwargs)
     node, arm = env.unwrapped.node, env.unwrapped.arm  # the engine gets the env's own model
     T = node.n_steps
-    print(f"\n== {case['title']}: {T} decisions per seed ({node.days:g} days), {node.n_states} states, "
-          f"{node.n_actions} actions ==")
+    print(
+        f"\n== {case['title']}: {T} decisions per seed ({node.days:g} days), {node.n_states} states, "
+        f"{node.n_actions} actions =="
+    )
 
     # warm-up (imports, first-call paths, the solar trace cache), not timed
     run_engine(node, arm, 2)
@@ -159,15 +174,21 @@ def bench_case(name: str, args, cache: str) -> float:
         rows.append((n, e_s, rate(n, T, e_s), e_mib, l_s, l_ext, rate(n, T, l_s), l_mib, mm < n, l_s / e_s))
 
     base = rows[0][1]
-    print(f"{'seeds':>6} | {'engine s':>9} {'decisions/s':>12} {'peak MiB':>9} {'x t(1)':>7} | "
-          f"{'loop s':>9} {'decisions/s':>12} {'peak MiB':>9} | {'speedup':>8}")
+    print(
+        f"{'seeds':>6} | {'engine s':>9} {'decisions/s':>12} {'peak MiB':>9} {'x t(1)':>7} | "
+        f"{'loop s':>9} {'decisions/s':>12} {'peak MiB':>9} | {'speedup':>8}"
+    )
     for n, e_s, e_r, e_mib, l_s, l_ext, l_r, l_mib, m_ext, sp in rows:
         star, mstar = ("*" if l_ext else " "), ("*" if m_ext else " ")
-        print(f"{n:>6} | {e_s:>9.3f} {e_r:>12} {e_mib:>9.1f} {e_s / base:>7.1f} | "
-              f"{l_s:>8.2f}{star} {l_r:>12} {l_mib:>8.1f}{mstar} | {sp:>8.1f}")
-    print(f"* loop time extrapolated linearly from the first {m} seeds (measured {cumulative[-1]:.2f} s, "
-          f"{cumulative[-1] / m * 1e3:.1f} ms per seed); loop peak memory measured on "
-          f"{min(max(args.seeds), args.mem_seeds)} seeds plus the kept action rows")
+        print(
+            f"{n:>6} | {e_s:>9.3f} {e_r:>12} {e_mib:>9.1f} {e_s / base:>7.1f} | "
+            f"{l_s:>8.2f}{star} {l_r:>12} {l_mib:>8.1f}{mstar} | {sp:>8.1f}"
+        )
+    print(
+        f"* loop time extrapolated linearly from the first {m} seeds (measured {cumulative[-1]:.2f} s, "
+        f"{cumulative[-1] / m * 1e3:.1f} ms per seed); loop peak memory measured on "
+        f"{min(max(args.seeds), args.mem_seeds)} seeds plus the kept action rows"
+    )
 
     days = case["days_quick"] if args.quick else case["days_full"]
     print(f"\nengine growth with deployment length ({args.days_seeds} seeds):")
@@ -179,8 +200,10 @@ def bench_case(name: str, args, cache: str) -> float:
         s = best_seconds(lambda: run_engine(dnode, arm, args.days_seeds), args.repeat)
         mib = peak_mib(lambda: run_engine(dnode, arm, args.days_seeds))
         first = first or s
-        print(f"{d:>5} {dnode.n_steps:>10} {s:>9.3f} {rate(args.days_seeds, dnode.n_steps, s):>12} {mib:>9.1f} "
-              f"{s / first:>10.2f}")
+        print(
+            f"{d:>5} {dnode.n_steps:>10} {s:>9.3f} {rate(args.days_seeds, dnode.n_steps, s):>12} {mib:>9.1f} "
+            f"{s / first:>10.2f}"
+        )
     env.close()
     return speedups[1000]
 
@@ -191,11 +214,15 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, nargs="+", help="seed counts (default 1 100 1000 10000; quick 1 100 1000)")
     parser.add_argument("--loop-max", type=int, help="seeds the loop really runs, L (default 1000; quick 20)")
     parser.add_argument("--mem-seeds", type=int, default=5, help="seeds of the loop's memory pass (default 5)")
-    parser.add_argument("--repeat", type=int, help="engine timings: best of this many (default 3; quick 2; "
-                                                   "1 above 2e6 decisions)")
+    parser.add_argument(
+        "--repeat", type=int, help="engine timings: best of this many (default 3; quick 2; 1 above 2e6 decisions)"
+    )
     parser.add_argument("--days-seeds", type=int, default=100, help="seeds of the days growth table (100)")
-    parser.add_argument("--cache-dir", default=str(REPO / "data" / "cache" / "solar"),
-                        help="solar trace cache (default data/cache/solar, gitignored); 'tmp' for a temp dir")
+    parser.add_argument(
+        "--cache-dir",
+        default=str(REPO / "data" / "cache" / "solar"),
+        help="solar trace cache (default data/cache/solar, gitignored); 'tmp' for a temp dir",
+    )
     parser.add_argument("--case", choices=list(CASES), nargs="+", default=list(CASES))
     args = parser.parse_args()
     args.seeds = sorted(set(args.seeds or ([1, 100, 1000] if args.quick else [1, 100, 1000, 10000])) | {1000})
@@ -203,8 +230,10 @@ def main() -> None:
     args.repeat = args.repeat or (2 if args.quick else 3)
 
     start = time.perf_counter()
-    print(f"bench_engine: {'quick' if args.quick else 'full'} run, {os.cpu_count()} cores, "
-          f"python {platform.python_version()}, numpy {np.__version__}, gymnasium {gym.__version__}")
+    print(
+        f"bench_engine: {'quick' if args.quick else 'full'} run, {os.cpu_count()} cores, "
+        f"python {platform.python_version()}, numpy {np.__version__}, gymnasium {gym.__version__}"
+    )
     print(f"seeds {args.seeds}, loop runs at most {args.loop_max} seeds, engine best of {args.repeat}")
     with tempfile.TemporaryDirectory() as tmp:
         cache = tmp if args.cache_dir == "tmp" else args.cache_dir

@@ -35,8 +35,13 @@ def cli_seconds(exp: str, repeat: int, cwd: str) -> float:
 
 STARTUP = {
     "a mistake, python -m replicate +exp=fig3 n_seed=5": ["-m", "replicate", "+exp=fig3", "n_seed=5"],
-    "a small run, python -m replicate +exp=fig3 n_seeds=2 node.days=1": ["-m", "replicate", "+exp=fig3", "n_seeds=2",
-                                                                          "node.days=1"],
+    "a small run, python -m replicate +exp=fig3 n_seeds=2 node.days=1": [
+        "-m",
+        "replicate",
+        "+exp=fig3",
+        "n_seeds=2",
+        "node.days=1",
+    ],
     "imports, python -c 'import replicate.cli, replicate.schema'": ["-c", "import replicate.cli, replicate.schema"],
 }
 
@@ -75,7 +80,9 @@ def main() -> None:
     args = parser.parse_args()
     if args.startup:
         with tempfile.TemporaryDirectory() as tmp:
-            child_seconds(["-m", "replicate", "+exp=fig3", "n_seeds=2", "node.days=1"], 1, tmp)  # numba cache, file cache
+            child_seconds(
+                ["-m", "replicate", "+exp=fig3", "n_seeds=2", "node.days=1"], 1, tmp
+            )  # numba cache, file cache
             for what, argv in STARTUP.items():
                 wall, cpu = child_seconds(argv, args.repeat, tmp)
                 print(f"{what}: {wall:.2f} s wall, {cpu:.2f} s CPU")

@@ -47,8 +47,26 @@ GIB = 2.0**30
 
 
 @njit(cache=True)
-def reference_loop(harvest, fm, explore_u, random_action, tie_u, currents, periods, capacity, max_drain,
-                   fm_max, thresholds, gamma, zeta, eps_min, eps_max, k_eps, beta, actions_out):
+def reference_loop(
+    harvest,
+    fm,
+    explore_u,
+    random_action,
+    tie_u,
+    currents,
+    periods,
+    capacity,
+    max_drain,
+    fm_max,
+    thresholds,
+    gamma,
+    zeta,
+    eps_min,
+    eps_max,
+    k_eps,
+    beta,
+    actions_out,
+):
     """Every run of every reward, one after the other: the engine's work written as loops."""
     n_runs, n_steps = explore_u.shape
     n_actions = currents.shape[0]
@@ -141,10 +159,26 @@ def setup(node, n):
 def run_reference(node, env, draws):
     p = QLearning()
     out = np.empty((5, len(draws.explore_u), node.n_steps), dtype=np.int64)
-    reference_loop(env.harvest_mah, env.fm_hz, draws.explore_u, draws.random_action, draws.tie_u,
-                   np.asarray(node.action_current_ma), np.asarray(node.action_period_min), node.capacity_mah,
-                   node.max_step_drain_mah, node.fm_max_hz, np.asarray(node.fm_thresholds_hz), p.gamma, p.zeta,
-                   p.epsilon_min, p.epsilon_max, p.k, 0.3, out)
+    reference_loop(
+        env.harvest_mah,
+        env.fm_hz,
+        draws.explore_u,
+        draws.random_action,
+        draws.tie_u,
+        np.asarray(node.action_current_ma),
+        np.asarray(node.action_period_min),
+        node.capacity_mah,
+        node.max_step_drain_mah,
+        node.fm_max_hz,
+        np.asarray(node.fm_thresholds_hz),
+        p.gamma,
+        p.zeta,
+        p.epsilon_min,
+        p.epsilon_max,
+        p.k,
+        0.3,
+        out,
+    )
     return out
 
 
@@ -176,8 +210,10 @@ def main() -> None:
     args = parser.parse_args()
     node = BodyNode()
     paths = args.paths or engine_paths()
-    print(f"bench_speed: {os.cpu_count()} cores, numpy {np.__version__}, engine paths {paths}, "
-          f"package at {os.path.dirname(engine_module.__file__)}")
+    print(
+        f"bench_speed: {os.cpu_count()} cores, numpy {np.__version__}, engine paths {paths}, "
+        f"package at {os.path.dirname(engine_module.__file__)}"
+    )
     env, draws = setup(node, 2)  # warm-up: compile (or load the cache), first calls
     run_reference(node, env, draws)
     for path in paths:
@@ -192,7 +228,9 @@ def main() -> None:
             start = time.process_time()
             env, draws = setup(node, n)
             best["setup"] = min(best["setup"], time.process_time() - start)
-            best["reference"] = min(best["reference"], seconds(lambda: run_reference(node, env, draws)))
+            best["reference"] = min(
+                best["reference"], seconds(lambda env=env, draws=draws: run_reference(node, env, draws))
+            )
             for path in paths:
                 best[path] = min(best[path], seconds(lambda: run_engine(node, n, path)))
         actions = run_reference(node, env, draws)
@@ -202,12 +240,16 @@ def main() -> None:
         ns = {name: s / work * 1e9 for name, s in best.items()}
         print(f"\n{n} seeds x {len(REWARDS)} rewards x {node.n_steps} decisions ({work:,}), best of {repeat}:")
         print(f"  setup (environment + draws, shared):    {best['setup']:8.3f} s  {ns['setup']:7.1f} ns")
-        print(f"  reference compiled loop:                {best['reference']:8.3f} s  {ns['reference']:7.1f} ns"
-              f"   actions equal to the engine's per reward: {same}")
+        print(
+            f"  reference compiled loop:                {best['reference']:8.3f} s  {ns['reference']:7.1f} ns"
+            f"   actions equal to the engine's per reward: {same}"
+        )
         for path in paths:
             loop = best[path] - best["setup"]
-            print(f"  engine {path:>9} (whole simulate):      {best[path]:8.3f} s  {ns[path]:7.1f} ns   "
-                  f"loop {loop / work * 1e9:7.1f} ns = {loop / best['reference']:5.2f} x reference")
+            print(
+                f"  engine {path:>9} (whole simulate):      {best[path]:8.3f} s  {ns[path]:7.1f} ns   "
+                f"loop {loop / work * 1e9:7.1f} ns = {loop / best['reference']:5.2f} x reference"
+            )
         ratio[n] = (best[paths[0]] - best["setup"]) / best["reference"]
 
     if not args.no_memory:

@@ -17,8 +17,13 @@ BODY_SEEDS = 1000
 BUOY_SEEDS = 100
 PAPER_REWARDS = ["R1", "R2", "R3", "R4", "R5"]
 RHO = {"rho": list(paper.RHO)}
-BUOY_FIGURES = {"fig4": ("R6", 5.2, 21), "fig5": ("R6", 3.2, 21), "fig6": ("R7", 5.2, 21), "fig7": ("R7", 3.2, 21),
-                "fig8": ("R7", 3.2, 24)}
+BUOY_FIGURES = {
+    "fig4": ("R6", 5.2, 21),
+    "fig5": ("R6", 3.2, 21),
+    "fig6": ("R7", 5.2, 21),
+    "fig7": ("R7", 3.2, 21),
+    "fig8": ("R7", 3.2, 24),
+}
 
 
 @pytest.fixture(scope="session")
@@ -37,9 +42,18 @@ def solar_cache(tmp_path_factory):
 
 @pytest.fixture(scope="session")
 def buoy_figures(solar_cache):
-    return {name: run_buoy_figure(Buoy(capacity_ah=cap, days=days, cache_dir=solar_cache), QLearning(), [reward], RHO,
-                                  seed=0, n_seeds=BUOY_SEEDS, figure=name)
-            for name, (reward, cap, days) in BUOY_FIGURES.items()}
+    return {
+        name: run_buoy_figure(
+            Buoy(capacity_ah=cap, days=days, cache_dir=solar_cache),
+            QLearning(),
+            [reward],
+            RHO,
+            seed=0,
+            n_seeds=BUOY_SEEDS,
+            figure=name,
+        )
+        for name, (reward, cap, days) in BUOY_FIGURES.items()
+    }
 
 
 @pytest.fixture(scope="session")

@@ -76,10 +76,14 @@ def test_fixed_environment_varies_only_exploration():
     assert not (sim.action == sim.action[0]).all()
 
 
-@pytest.mark.parametrize("kwargs, key", [
-    ({"gamma": 1.5}, "agent.gamma"), ({"zeta": 0.0}, "agent.zeta"),
-    ({"epsilon_min": 0.5, "epsilon_max": 0.2}, "agent.epsilon_max"),
-])
+@pytest.mark.parametrize(
+    "kwargs, key",
+    [
+        ({"gamma": 1.5}, "agent.gamma"),
+        ({"zeta": 0.0}, "agent.zeta"),
+        ({"epsilon_min": 0.5, "epsilon_max": 0.2}, "agent.epsilon_max"),
+    ],
+)
 def test_bad_agent_parameters_name_their_key(kwargs, key):
     with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
         QLearning(**kwargs)

@@ -112,14 +112,19 @@ def test_the_cycle_finder_finds_a_cycle():
 def test_no_import_cycle():
     found = cycles(import_graph())
     assert not found, "import cycles (modules that import each other, directly or not): " + "; ".join(
-        " <-> ".join(c) for c in found)
+        " <-> ".join(c) for c in found
+    )
 
 
 def test_claims_and_experiments_share_analysis_not_each_other():
     graph = import_graph()
     assert not {m for m in graph["replicate.claims"] if m.startswith("replicate.experiments")}
-    assert not {m for m in graph if m.startswith("replicate.analysis") and any(
-        t.startswith(("replicate.experiments", "replicate.claims")) for t in graph[m])}
+    assert not {
+        m
+        for m in graph
+        if m.startswith("replicate.analysis")
+        and any(t.startswith(("replicate.experiments", "replicate.claims")) for t in graph[m])
+    }
 
 
 @pytest.mark.parametrize("name", sorted(modules()))
@@ -135,17 +140,24 @@ def _constants(tree):
     for node in ast.walk(tree):
         if isinstance(node, ast.Constant) and isinstance(node.value, float):
             yield node.value
-        elif isinstance(node, ast.Tuple) and node.elts and all(
-                isinstance(e, ast.Constant) and isinstance(e.value, (int, float)) for e in node.elts):
+        elif (
+            isinstance(node, ast.Tuple)
+            and node.elts
+            and all(isinstance(e, ast.Constant) and isinstance(e.value, (int, float)) for e in node.elts)
+        ):
             yield tuple(float(e.value) for e in node.elts)
 
 
 @pytest.mark.parametrize("name", sorted(set(modules()) - {"replicate.paper"}))
 def test_the_papers_numbers_are_typed_once(name):
     """The 81 %, rho, R6's bands, the batteries and the beta sweep come from replicate.paper, never typed again."""
-    typed_once = {paper.REDUCTION: "paper.REDUCTION", tuple(paper.RHO): "paper.RHO",
-                  tuple(paper.R6_BANDS): "paper.R6_BANDS", tuple(paper.BETA_SWEEP): "paper.BETA_SWEEP",
-                  tuple(paper.CAPACITIES_AH): "paper.CAPACITIES_AH"}
+    typed_once = {
+        paper.REDUCTION: "paper.REDUCTION",
+        tuple(paper.RHO): "paper.RHO",
+        tuple(paper.R6_BANDS): "paper.R6_BANDS",
+        tuple(paper.BETA_SWEEP): "paper.BETA_SWEEP",
+        tuple(paper.CAPACITIES_AH): "paper.CAPACITIES_AH",
+    }
     tree = ast.parse(modules()[name].read_text())
     copies = sorted({typed_once[c] for c in _constants(tree) if c in typed_once})
     assert not copies, f"{name} types {copies} again: import it from replicate.paper"
@@ -154,9 +166,11 @@ def test_the_papers_numbers_are_typed_once(name):
 def test_a_mistake_on_the_command_line_exits_before_any_heavy_library_is_imported():
     """The error path (compose, check, one line, exit 2) never imports scipy, pandas,
     matplotlib, pvlib or numba: a mistake is answered in about a second."""
-    code = ("import sys\nfrom replicate.cli import main\n"
-            "try:\n    main(['+exp=fig3', 'n_seed=5'])\nexcept SystemExit as exc:\n    assert exc.code == 2, exc.code\n"
-            f"print(' '.join(m for m in {HEAVY!r} if m in sys.modules))")
+    code = (
+        "import sys\nfrom replicate.cli import main\n"
+        "try:\n    main(['+exp=fig3', 'n_seed=5'])\nexcept SystemExit as exc:\n    assert exc.code == 2, exc.code\n"
+        f"print(' '.join(m for m in {HEAVY!r} if m in sys.modules))"
+    )
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
     assert "n_seed" in done.stderr

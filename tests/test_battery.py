@@ -6,7 +6,7 @@ import pytest
 from replicate.agent import QLearning
 from replicate.engine import simulate
 from replicate.errors import ConfigError
-from replicate.models.battery import Battery, battery_step
+from replicate.models.battery import battery_step
 from replicate.models.body_node import BodyNode
 
 
@@ -75,12 +75,15 @@ def test_state_follows_the_papers_fm_thresholds():
     np.testing.assert_array_equal(node.classify(np.array([0.5, 1.0, 1.01, 2.0, 2.01])), [0, 0, 1, 1, 2])
 
 
-@pytest.mark.parametrize("kwargs, key", [
-    ({"capacity_mah": -1.0}, "node.capacity_mah"),
-    ({"voltage_v": 0.0}, "node.voltage_v"),
-    ({"activity_probabilities": (0.5, 0.5, 0.5)}, "node.activity_probabilities"),
-    ({"initial_soc": 1.5}, "node.initial_soc"),
-])
+@pytest.mark.parametrize(
+    "kwargs, key",
+    [
+        ({"capacity_mah": -1.0}, "node.capacity_mah"),
+        ({"voltage_v": 0.0}, "node.voltage_v"),
+        ({"activity_probabilities": (0.5, 0.5, 0.5)}, "node.activity_probabilities"),
+        ({"initial_soc": 1.5}, "node.initial_soc"),
+    ],
+)
 def test_bad_node_parameters_name_their_key(kwargs, key):
     with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
         BodyNode(**kwargs)

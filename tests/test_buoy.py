@@ -69,15 +69,18 @@ def test_state_bins_put_edges_on_r6s_bands(buoy):
     np.testing.assert_array_equal(buoy.bin_of(np.array([0.0, 0.2499, 0.25, 0.5, 0.75, 1.0])), [0, 1, 2, 4, 6, 7])
 
 
-@pytest.mark.parametrize("kwargs, key", [
-    ({"capacity_ah": 0.0}, "node.capacity_ah"),
-    ({"capacity_ah": -3.2}, "node.capacity_ah"),
-    ({"days": 400}, "days"),
-    ({"start_date": "2021-13-01"}, "start_date"),
-    ({"mounting": "on_a_stick"}, "mounting"),
-    ({"latitude_deg": 95.0}, "latitude_deg"),
-    ({"frequencies_per_h": (5.0, 2.0)}, "node.frequencies_per_h"),
-])
+@pytest.mark.parametrize(
+    "kwargs, key",
+    [
+        ({"capacity_ah": 0.0}, "node.capacity_ah"),
+        ({"capacity_ah": -3.2}, "node.capacity_ah"),
+        ({"days": 400}, "days"),
+        ({"start_date": "2021-13-01"}, "start_date"),
+        ({"mounting": "on_a_stick"}, "mounting"),
+        ({"latitude_deg": 95.0}, "latitude_deg"),
+        ({"frequencies_per_h": (5.0, 2.0)}, "node.frequencies_per_h"),
+    ],
+)
 def test_bad_buoy_parameters_name_their_key(kwargs, key):
     with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
         Buoy(**kwargs)

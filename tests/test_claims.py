@@ -25,7 +25,7 @@ def expect(results, claim_id):
 
 def test_every_claim_is_checked(results):
     assert all(m is not None for _, m in evaluate(results))
-    assert {f.__name__[len("test_"):] for f in TESTS} >= {c.id.split(".", 1)[1] for c in CLAIMS}
+    assert {f.__name__[len("test_") :] for f in TESTS} >= {c.id.split(".", 1)[1] for c in CLAIMS}
 
 
 # --- body node: Figure 3 and Table 5 ---------------------------------------------------------------
@@ -129,7 +129,9 @@ def test_figure_3_and_table_5_write_the_tables_the_claims_are_judged_on():
 
     args = (BodyNode(days=2), QLearning(), ["R1", "R2", "R3", "R4", "R5"], {"beta": paper.BETA})
     shared = body_results(*args, seed=0, n_seeds=20)
-    pd.testing.assert_frame_equal(run_fig3(*args, seed=0, n_seeds=20).tables["consumption"], shared["fig3"]["consumption"])
+    pd.testing.assert_frame_equal(
+        run_fig3(*args, seed=0, n_seeds=20).tables["consumption"], shared["fig3"]["consumption"]
+    )
     table5 = run_table5(*args, seed=0, n_seeds=20).tables
     assert set(table5) == set(shared["table5"])
     for name, table in table5.items():
@@ -267,14 +269,21 @@ def test_fig4_pattern_needs_learnt_lost_and_relearnt_days():
     never_lost = np.full(21, 0.5)
     late_gap = good.copy()
     late_gap[18] = np.nan  # a day without tracking after day 16
-    table = pd.DataFrame({"run": np.repeat([0, 1, 2], 21), "day": np.tile(days, 3),
-                          "rho": np.concatenate([good, never_lost, late_gap])})
+    table = pd.DataFrame(
+        {"run": np.repeat([0, 1, 2], 21), "day": np.tile(days, 3), "rho": np.concatenate([good, never_lost, late_gap])}
+    )
     assert C.fig4_pattern(table).tolist() == [True, False, False]
 
 
 def test_top_bin_highest_and_policy_agreement_on_hand_made_tables():
-    freq = pd.DataFrame({"run": [0, 0, 1, 1, 2], "bin": [6, 7, 6, 7, 5],
-                         "final_greedy_fs": [0.5, 1.0, 1.0, 0.5, 1.0], "optimal_fs": 1.0})
+    freq = pd.DataFrame(
+        {
+            "run": [0, 0, 1, 1, 2],
+            "bin": [6, 7, 6, 7, 5],
+            "final_greedy_fs": [0.5, 1.0, 1.0, 0.5, 1.0],
+            "optimal_fs": 1.0,
+        }
+    )
     assert C.top_bin_highest(freq).to_dict() == {0: True, 1: False}  # run 2 never reached the top bin
     other = freq.assign(final_greedy_fs=[0.5, 0.5, 1.0, 0.5, 0.0])
     assert C.policy_agreement(freq, other).tolist() == pytest.approx([0.5, 1.0, 0.0])
@@ -289,4 +298,3 @@ def test_random_policy_of_the_paper_node_consumes_the_mean_current():
 
 
 TESTS = [v for k, v in dict(globals()).items() if k.startswith("test_") and callable(v)]
-

@@ -8,11 +8,13 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
+
 from replicate import cli
 from replicate.errors import ConfigError, RewardError
 
-EXPERIMENTS = sorted(p.name[:-5] for p in resources.files("replicate.conf").joinpath("exp").iterdir()
-                     if p.name.endswith(".yaml"))
+EXPERIMENTS = sorted(
+    p.name[:-5] for p in resources.files("replicate.conf").joinpath("exp").iterdir() if p.name.endswith(".yaml")
+)
 
 
 def compose_exp(name, *overrides):
@@ -21,8 +23,9 @@ def compose_exp(name, *overrides):
 
 def run_cli(*args, cwd):
     env = {k: v for k, v in os.environ.items() if k != "HYDRA_FULL_ERROR"}
-    return subprocess.run([sys.executable, "-m", "replicate", *args], cwd=cwd, capture_output=True, text=True,
-                          env=env, timeout=300)
+    return subprocess.run(
+        [sys.executable, "-m", "replicate", *args], cwd=cwd, capture_output=True, text=True, env=env, timeout=300
+    )
 
 
 def test_every_experiment_is_in_the_run_order():
@@ -48,18 +51,22 @@ def test_cli_runs_fig3_in_a_temporary_directory(tmp_path):
 
 def test_a_students_reward_file_runs_from_the_command_line(tmp_path, main_in_process):
     (tmp_path / "my_reward.py").write_text(
-        "import numpy as np\n\ndef r8(perf, battery_after, fm_norm):\n    return np.cos(perf - fm_norm) * battery_after\n")
+        "import numpy as np\n\ndef r8(perf, battery_after, fm_norm):\n    return np.cos(perf - fm_norm) * battery_after\n"
+    )
     proc = main_in_process("+exp=fig3", "n_seeds=3", "node.days=1", "rewards=[R1,my_reward.py:r8]", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     table = pd.read_csv(tmp_path / "data/results/fig3-R1-r8/summary.csv")  # a student's run: its own folder
     assert set(table["reward"]) == {"R1", "r8"}
 
 
-@pytest.mark.parametrize("args, key", [
-    (["+exp=fig3", "seed=abc"], "seed"),
-    (["+exp=fig3", "n_seeds=-3"], "n_seeds"),
-    (["+exp=fig3", "rewards=[R1,nofile.py:r8]"], "rewards"),
-])
+@pytest.mark.parametrize(
+    "args, key",
+    [
+        (["+exp=fig3", "seed=abc"], "seed"),
+        (["+exp=fig3", "n_seeds=-3"], "n_seeds"),
+        (["+exp=fig3", "rewards=[R1,nofile.py:r8]"], "rewards"),
+    ],
+)
 def test_bad_input_on_the_command_line_exits_cleanly(tmp_path, main_in_process, args, key):
     proc = main_in_process(*args, cwd=tmp_path)
     assert proc.returncode != 0
@@ -75,24 +82,27 @@ def test_unknown_experiment_lists_the_known_ones(tmp_path, main_in_process):
     assert list(tmp_path.iterdir()) == []
 
 
-@pytest.mark.parametrize("exp, overrides, key", [
-    ("fig3", ["n_seeds=0"], "n_seeds"),
-    ("fig3", ["seed=1.5"], "seed"),
-    ("fig3", ["node.capacity_mah=-100"], "node.capacity_mah"),
-    ("fig3", ["reward_params.beta=1.5"], "reward_params.beta"),
-    ("fig3", ["reward_params.delta_b_reading=bogus"], "reward_params.delta_b_reading"),
-    ("fig3", ["rewards=[R1,R9]"], "rewards"),
-    ("fig3", ["agent.gamma=2"], "agent.gamma"),
-    ("fig3", ["+options.nonsense=1"], "options"),
-    ("fig3", ["fix_environment=maybe"], "fix_environment"),
-    ("fig4", ["node.capacity_ah=0"], "node.capacity_ah"),
-    ("fig4", ["node.days=400"], "node.days"),
-    ("fig4", ["node.start_date=2021-02-30"], "node.start_date"),
-    ("fig4", ["node.mounting=on_a_stick"], "node.mounting"),
-    ("fig4", ["node.latitude_deg=95"], "node.latitude_deg"),
-    ("fig4", ["reward_params.rho=[1,0.3,0.6,0]"], "reward_params.rho"),
-    ("fig4", ["rewards=[R6,R7]"], "rewards"),
-])
+@pytest.mark.parametrize(
+    "exp, overrides, key",
+    [
+        ("fig3", ["n_seeds=0"], "n_seeds"),
+        ("fig3", ["seed=1.5"], "seed"),
+        ("fig3", ["node.capacity_mah=-100"], "node.capacity_mah"),
+        ("fig3", ["reward_params.beta=1.5"], "reward_params.beta"),
+        ("fig3", ["reward_params.delta_b_reading=bogus"], "reward_params.delta_b_reading"),
+        ("fig3", ["rewards=[R1,R9]"], "rewards"),
+        ("fig3", ["agent.gamma=2"], "agent.gamma"),
+        ("fig3", ["+options.nonsense=1"], "options"),
+        ("fig3", ["fix_environment=maybe"], "fix_environment"),
+        ("fig4", ["node.capacity_ah=0"], "node.capacity_ah"),
+        ("fig4", ["node.days=400"], "node.days"),
+        ("fig4", ["node.start_date=2021-02-30"], "node.start_date"),
+        ("fig4", ["node.mounting=on_a_stick"], "node.mounting"),
+        ("fig4", ["node.latitude_deg=95"], "node.latitude_deg"),
+        ("fig4", ["reward_params.rho=[1,0.3,0.6,0]"], "reward_params.rho"),
+        ("fig4", ["rewards=[R6,R7]"], "rewards"),
+    ],
+)
 def test_bad_config_values_name_the_key_and_write_nothing(tmp_path, monkeypatch, exp, overrides, key):
     monkeypatch.chdir(tmp_path)
     with pytest.raises(ConfigError) as err:  # wrong types and unknown keys already when composing
@@ -116,8 +126,9 @@ def test_a_reward_returning_nan_stops_the_run_before_writing(tmp_path, monkeypat
     cfg = compose_exp("fig3", "n_seeds=2", "rewards=[bad.py:nan_reward]")
     with pytest.raises(RewardError, match="non-finite"):
         cli.run(cfg)
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["__pycache__", "bad.py"] or \
-        sorted(p.name for p in tmp_path.iterdir()) == ["bad.py"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["__pycache__", "bad.py"] or sorted(
+        p.name for p in tmp_path.iterdir()
+    ) == ["bad.py"]
 
 
 def test_a_reward_of_the_wrong_shape_stops_the_run(tmp_path, monkeypatch):
@@ -135,8 +146,15 @@ def test_body_sensitivity_records_a_status_for_every_claim_and_variation():
     from replicate.experiments.body import run_body_sensitivity
     from replicate.models.body_node import BodyNode
 
-    result = run_body_sensitivity(BodyNode(days=1), QLearning(), ["R1", "R2", "R3", "R4", "R5"], {"beta": 0.3},
-                                  seed=0, n_seeds=10, variations=(("agent", "gamma", (0.5,)), ("node", "voltage_v", (3.0,))))
+    result = run_body_sensitivity(
+        BodyNode(days=1),
+        QLearning(),
+        ["R1", "R2", "R3", "R4", "R5"],
+        {"beta": 0.3},
+        seed=0,
+        n_seeds=10,
+        variations=(("agent", "gamma", (0.5,)), ("node", "voltage_v", (3.0,))),
+    )
     table = result.tables["sensitivity"]
     body_claims = {c.id for c in CLAIMS if set(c.experiments) <= {"fig3", "table5"}}
     assert set(table["claim"]) == body_claims
@@ -172,19 +190,22 @@ def test_cli_runs_from_a_folder_that_holds_the_report(tmp_path, main_in_process)
     assert proc.returncode == 0, proc.stderr
 
 
-@pytest.mark.parametrize("args, key", [
-    (["+exp=fig3", "node.fm_walk_hz=[1.9]"], "node.fm_walk_hz"),
-    (["+exp=fig3", "node.fm_thresholds_hz=[1,2,3]"], "node.fm_thresholds_hz"),
-    (["+exp=fig3", "rewards=R1"], None),
-    (["+exp=fig3", "reward_params=null"], None),
-    (["+exp=table5", "options.beta_sweep=0.5"], "options.beta_sweep"),
-    (["+exp=table5", "options.beta_sweep=[0.5,0.5]"], "options.beta_sweep"),
-    (["+exp=learning_time", "options.capacities_ah=5.2"], "options.capacities_ah"),
-    (["+exp=learning_time", "rewards=[R7]"], "rewards"),
-    (["+exp=fig3", "rewards=[R6]"], "rewards"),
-    (["+exp=fig4", "node.frequencies_per_h=[1,2,3,4,5,6,7,8,9,10,11,12,13]"], "node.frequencies_per_h"),
-    (["+exp=fig3", "node.harvest_power_uw=[a,b,c]"], "node.harvest_power_uw"),
-])
+@pytest.mark.parametrize(
+    "args, key",
+    [
+        (["+exp=fig3", "node.fm_walk_hz=[1.9]"], "node.fm_walk_hz"),
+        (["+exp=fig3", "node.fm_thresholds_hz=[1,2,3]"], "node.fm_thresholds_hz"),
+        (["+exp=fig3", "rewards=R1"], None),
+        (["+exp=fig3", "reward_params=null"], None),
+        (["+exp=table5", "options.beta_sweep=0.5"], "options.beta_sweep"),
+        (["+exp=table5", "options.beta_sweep=[0.5,0.5]"], "options.beta_sweep"),
+        (["+exp=learning_time", "options.capacities_ah=5.2"], "options.capacities_ah"),
+        (["+exp=learning_time", "rewards=[R7]"], "rewards"),
+        (["+exp=fig3", "rewards=[R6]"], "rewards"),
+        (["+exp=fig4", "node.frequencies_per_h=[1,2,3,4,5,6,7,8,9,10,11,12,13]"], "node.frequencies_per_h"),
+        (["+exp=fig3", "node.harvest_power_uw=[a,b,c]"], "node.harvest_power_uw"),
+    ],
+)
 def test_more_bad_input_gives_one_line_and_no_traceback(tmp_path, main_in_process, args, key):
     proc = main_in_process(*args, "n_seeds=2", "node.days=1", cwd=tmp_path)
     assert "Traceback" not in proc.stderr, proc.stderr
@@ -204,29 +225,36 @@ def run_main(argv, capsys):
     return exit_.value.code, out, err.splitlines()
 
 
-@pytest.mark.parametrize("args, says", [
-    (["+exp=fig3", "+n_seed=5"], "n_seed: unknown key; did you mean n_seeds?"),
-    (["+exp=fig3", "n_seed=5"], "n_seed: unknown key; did you mean n_seeds?"),
-    (["+exp=fig3", "+reward_params.bta=0.9"], "reward_params.bta: no reward of this run takes it"),
-    (["+exp=nope"], "exp='nope' is invalid: allowed one of body_sensitivity, buoy_rewards, diagnose, dqn, fig3"),
-    (["+exp=fig3", "agent=nope"], "agent='nope' is invalid: allowed one of qlearning"),
-    (["+exp=fig3", "+exp=fig4"], "exp='fig4' is invalid: allowed one exp per run"),
-    (["+exp=fig3", "node.capacity_mha=50"], "node.capacity_mha: unknown key; did you mean node.capacity_mah?"),
-    (["+exp=fig3", "+options.nonsense=1"], "options.nonsense: unknown key; this experiment takes no options"),
-    (["+exp=table5", "+options.beta_swep=[0.5]"], "options.beta_swep: unknown key; did you mean options.beta_sweep?"),
-    (["+exp=dqn", "options.dqn.learning_rat=0.1"], "did you mean options.dqn.learning_rate?"),
-    (["+exp=fig3", "node=boat"], "node='boat' is invalid: allowed one of body, buoy"),
-    (["+exp=fig3", "seed=abc"], "seed='abc' is invalid: allowed an integer"),
-    (["+exp=fig3", "node.days=long"], "node.days='long' is invalid: allowed a number"),
-    (["+exp=fig4", "node.days=2.5"], "node.days='2.5' is invalid: allowed an integer"),
-    (["+exp=table5", "options.beta_sweep=[a]"], "options.beta_sweep='[a]' is invalid: allowed a list of numbers"),
-    (["+exp=fig3", "n_seeds=[1"], "override='n_seeds=[1' is invalid"),
-    (["-m", "+exp=fig3", "seed=0,x"], "seed='x' is invalid: allowed an integer"),
-    (["+exp=fig3", "+n_seed=5", "--cfg", "job"], "n_seed: unknown key"),
-    (["+exp=fig3", "--cfg", "job", "+n_seed=5"], "unrecognized arguments: +n_seed=5"),
-])
-def test_a_hydra_level_mistake_is_one_line_naming_the_key_and_what_is_allowed(tmp_path, monkeypatch, capsys, args,
-                                                                                says):
+@pytest.mark.parametrize(
+    "args, says",
+    [
+        (["+exp=fig3", "+n_seed=5"], "n_seed: unknown key; did you mean n_seeds?"),
+        (["+exp=fig3", "n_seed=5"], "n_seed: unknown key; did you mean n_seeds?"),
+        (["+exp=fig3", "+reward_params.bta=0.9"], "reward_params.bta: no reward of this run takes it"),
+        (["+exp=nope"], "exp='nope' is invalid: allowed one of body_sensitivity, buoy_rewards, diagnose, dqn, fig3"),
+        (["+exp=fig3", "agent=nope"], "agent='nope' is invalid: allowed one of qlearning"),
+        (["+exp=fig3", "+exp=fig4"], "exp='fig4' is invalid: allowed one exp per run"),
+        (["+exp=fig3", "node.capacity_mha=50"], "node.capacity_mha: unknown key; did you mean node.capacity_mah?"),
+        (["+exp=fig3", "+options.nonsense=1"], "options.nonsense: unknown key; this experiment takes no options"),
+        (
+            ["+exp=table5", "+options.beta_swep=[0.5]"],
+            "options.beta_swep: unknown key; did you mean options.beta_sweep?",
+        ),
+        (["+exp=dqn", "options.dqn.learning_rat=0.1"], "did you mean options.dqn.learning_rate?"),
+        (["+exp=fig3", "node=boat"], "node='boat' is invalid: allowed one of body, buoy"),
+        (["+exp=fig3", "seed=abc"], "seed='abc' is invalid: allowed an integer"),
+        (["+exp=fig3", "node.days=long"], "node.days='long' is invalid: allowed a number"),
+        (["+exp=fig4", "node.days=2.5"], "node.days='2.5' is invalid: allowed an integer"),
+        (["+exp=table5", "options.beta_sweep=[a]"], "options.beta_sweep='[a]' is invalid: allowed a list of numbers"),
+        (["+exp=fig3", "n_seeds=[1"], "override='n_seeds=[1' is invalid"),
+        (["-m", "+exp=fig3", "seed=0,x"], "seed='x' is invalid: allowed an integer"),
+        (["+exp=fig3", "+n_seed=5", "--cfg", "job"], "n_seed: unknown key"),
+        (["+exp=fig3", "--cfg", "job", "+n_seed=5"], "unrecognized arguments: +n_seed=5"),
+    ],
+)
+def test_a_hydra_level_mistake_is_one_line_naming_the_key_and_what_is_allowed(
+    tmp_path, monkeypatch, capsys, args, says
+):
     monkeypatch.chdir(tmp_path)
     code, out, err = run_main(args, capsys)
     assert code == 2
@@ -235,9 +263,11 @@ def test_a_hydra_level_mistake_is_one_line_naming_the_key_and_what_is_allowed(tm
 
 
 def test_the_typo_cases_fail_the_same_through_a_real_command_line(tmp_path):
-    for args, says in ((["+exp=fig3", "+n_seed=5"], "did you mean n_seeds?"),
-                       (["+exp=fig3", "+reward_params.bta=0.9"], "R1 takes beta, delta_b_reading"),
-                       (["+exp=nope"], "table5")):
+    for args, says in (
+        (["+exp=fig3", "+n_seed=5"], "did you mean n_seeds?"),
+        (["+exp=fig3", "+reward_params.bta=0.9"], "R1 takes beta, delta_b_reading"),
+        (["+exp=nope"], "table5"),
+    ):
         proc = run_cli(*args, cwd=tmp_path)
         assert proc.returncode == 2, proc.stderr
         assert proc.stderr.count("\n") == 1 and says in proc.stderr, proc.stderr
@@ -248,9 +278,11 @@ def test_the_unknown_reward_parameter_names_each_rewards_parameters(tmp_path, mo
     monkeypatch.chdir(tmp_path)
     with pytest.raises(ConfigError) as err:
         cli.run(compose_exp("fig3", "+reward_params.bta=0.9"))
-    assert str(err.value) == ("reward_params.bta: no reward of this run takes it (did you mean beta?); R1 takes "
-                              "beta, delta_b_reading; R2 takes beta; R3 takes delta_b_reading; R4 takes none; "
-                              "R5 takes r5_reading, delta_b_reading")
+    assert str(err.value) == (
+        "reward_params.bta: no reward of this run takes it (did you mean beta?); R1 takes "
+        "beta, delta_b_reading; R2 takes beta; R3 takes delta_b_reading; R4 takes none; "
+        "R5 takes r5_reading, delta_b_reading"
+    )
 
 
 def test_default_reward_params_are_never_refused_and_a_changed_one_must_be_taken():
@@ -262,9 +294,11 @@ def test_default_reward_params_are_never_refused_and_a_changed_one_must_be_taken
 
 
 def test_a_students_reward_parameter_is_accepted_when_the_reward_takes_it(tmp_path, monkeypatch):
-    (tmp_path / "mine.py").write_text("def r8(perf, battery_after, my_weight=0.5):\n"
-                                      "    return my_weight * perf + (1 - my_weight) * battery_after\n"
-                                      "def open_reward(perf, **params):\n    return perf\n")
+    (tmp_path / "mine.py").write_text(
+        "def r8(perf, battery_after, my_weight=0.5):\n"
+        "    return my_weight * perf + (1 - my_weight) * battery_after\n"
+        "def open_reward(perf, **params):\n    return perf\n"
+    )
     monkeypatch.chdir(tmp_path)
     cli.check_reward_params(["R1", "mine.py:r8"], {"my_weight": 0.2})
     cli.check_reward_params(["mine.py:open_reward"], {"anything": 1})  # **params takes every key

@@ -1,7 +1,6 @@
 """Coursework: any reward diagnosed before learning, compared on the buoy in one table and one
 figure, learning-time curves, and censored runs never shown as learnt."""
 
-import dataclasses
 import importlib.util
 import os
 import subprocess
@@ -76,16 +75,27 @@ def test_the_learned_policy_is_put_beside_the_optimal_one():
 
 def test_diagnose_from_the_command_line_with_a_students_reward(tmp_path, main_in_process):
     (tmp_path / "my_rewards.py").write_text(STUDENT_REWARDS)
-    proc = main_in_process("+exp=diagnose", "rewards=[R1,R5,my_rewards.py:r8]", "n_seeds=3", "node.days=1",
-                           "options.n_runs=5", cwd=tmp_path)
+    proc = main_in_process(
+        "+exp=diagnose",
+        "rewards=[R1,R5,my_rewards.py:r8]",
+        "n_seeds=3",
+        "node.days=1",
+        "options.n_runs=5",
+        cwd=tmp_path,
+    )
     assert proc.returncode == 0, proc.stderr
     out = tmp_path / "data/results/diagnose-R1-R5-r8"  # a student's rewards: a folder of their own
     table = pd.read_csv(out / "diagnosis.csv")
     assert set(table["reward"]) == {"R1", "R5", "r8"} and len(table) == 3 * 3
     verdicts = table.groupby("reward")["adapts"].first()
     assert not verdicts["R1"] and verdicts["R5"]
-    for column in ("optimal_action", "optimal_current_ma", "gap", "learned_agreement",
-                   *(f"expected_reward_a{a}" for a in range(1, 6))):
+    for column in (
+        "optimal_action",
+        "optimal_current_ma",
+        "gap",
+        "learned_agreement",
+        *(f"expected_reward_a{a}" for a in range(1, 6)),
+    ):
         assert table[column].notna().all(), column
     text = (out / "diagnosis.md").read_text()
     assert "R1 cannot adapt" in text and "R5 can adapt" in text and "| r8 |" in text
@@ -95,16 +105,29 @@ def test_diagnose_from_the_command_line_with_a_students_reward(tmp_path, main_in
 # --- buoy_rewards --------------------------------------------------------------------------------
 def test_buoy_rewards_compares_a_students_reward_with_r6_and_r7(tmp_path, main_in_process):
     (tmp_path / "my_rewards.py").write_text(STUDENT_REWARDS)
-    proc = main_in_process("+exp=buoy_rewards", "rewards=[R6,my_rewards.py:r8b]", "n_seeds=5", "node.days=3",
-                           "options.capacities_ah=[3.2]", cwd=tmp_path)
+    proc = main_in_process(
+        "+exp=buoy_rewards",
+        "rewards=[R6,my_rewards.py:r8b]",
+        "n_seeds=5",
+        "node.days=3",
+        "options.capacities_ah=[3.2]",
+        cwd=tmp_path,
+    )
     assert proc.returncode == 0, proc.stderr
     out = tmp_path / "data/results/buoy_rewards-R6-r8b"  # a student's rewards: a folder of their own
     table = pd.read_csv(out / "comparison.csv")
     assert set(table["reward"]) == {"R6", "r8b", "R7"}
     # R7 was not asked for: it is there as a reference arm, and marked so
     assert table.groupby("reward")["reference"].first().to_dict() == {"R6": False, "R7": True, "r8b": False}
-    metrics = {"learned_fraction", "median_learning_days", "restricted_mean_learning_days", "fraction_below_25",
-               "emptied_fraction", "mean_fs", "energy_wh_per_day"}
+    metrics = {
+        "learned_fraction",
+        "median_learning_days",
+        "restricted_mean_learning_days",
+        "fraction_below_25",
+        "emptied_fraction",
+        "mean_fs",
+        "energy_wh_per_day",
+    }
     assert set(table["metric"]) == metrics
     student = table[(table["reward"] == "r8b") & (table["metric"] != "median_learning_days")]
     for ref in ("R6", "R7"):
@@ -131,13 +154,21 @@ def test_a_median_not_reached_is_said_so_not_given_a_day_count():
     from replicate.experiments.coursework import compare_rewards
 
     n = 4
-    per_seed = pd.DataFrame({"capacity_ah": 3.2, "days": 21, "run": np.tile(np.arange(n), 2),
-                             "reward": ["R6"] * n + ["R7"] * n,
-                             "learned": [False] * n + [True, True, True, False],
-                             "learning_time_days": [np.nan] * n + [2.0, 3.0, 4.0, np.nan],
-                             "restricted_learning_days": [21.0] * n + [2.0, 3.0, 4.0, 21.0],
-                             "fraction_below_25": 0.0, "emptied_battery": False, "mean_fs": 0.5,
-                             "energy_wh_per_day": 10.0})
+    per_seed = pd.DataFrame(
+        {
+            "capacity_ah": 3.2,
+            "days": 21,
+            "run": np.tile(np.arange(n), 2),
+            "reward": ["R6"] * n + ["R7"] * n,
+            "learned": [False] * n + [True, True, True, False],
+            "learning_time_days": [np.nan] * n + [2.0, 3.0, 4.0, np.nan],
+            "restricted_learning_days": [21.0] * n + [2.0, 3.0, 4.0, 21.0],
+            "fraction_below_25": 0.0,
+            "emptied_battery": False,
+            "mean_fs": 0.5,
+            "energy_wh_per_day": 10.0,
+        }
+    )
     table = compare_rewards(per_seed, set(), seed=0).set_index(["reward", "metric"])
     assert np.isnan(table.loc[("R6", "median_learning_days"), "value"])
     assert "not reached" in table.loc[("R6", "median_learning_days"), "text"]
@@ -150,8 +181,16 @@ def test_a_median_not_reached_is_said_so_not_given_a_day_count():
 def test_learning_time_writes_the_fraction_learnt_by_day(solar_cache):
     from replicate.experiments.buoy import run_learning_time
 
-    result = run_learning_time(Buoy(days=3, cache_dir=solar_cache), QLearning(), ["R6", "R7"], {}, seed=0, n_seeds=5,
-                               capacities_ah=[5.2, 3.2], tolerance_sweep=[0.1])
+    result = run_learning_time(
+        Buoy(days=3, cache_dir=solar_cache),
+        QLearning(),
+        ["R6", "R7"],
+        {},
+        seed=0,
+        n_seeds=5,
+        capacities_ah=[5.2, 3.2],
+        tolerance_sweep=[0.1],
+    )
     curves = result.tables["learned_by_day"]
     assert list(curves.columns) == ["reward", "capacity_ah", "day", "fraction", "low", "high"]
     per_seed = result.tables["per_seed"]
@@ -194,28 +233,50 @@ def test_the_buoy_figures_metadata_gives_the_censored_median(solar_cache):
 
 
 # --- the tutorial through the README's command ---------------------------------------------------
-@pytest.mark.skipif(importlib.util.find_spec("nbconvert") is None,
-                    reason="nbconvert is not installed: pip install -c constraints.txt -e '.[notebooks]'")
+@pytest.mark.skipif(
+    importlib.util.find_spec("nbconvert") is None,
+    reason="nbconvert is not installed: pip install -c constraints.txt -e '.[notebooks]'",
+)
 def test_the_tutorial_runs_through_the_readmes_nbconvert_command(tmp_path):
     jupyter = Path(sys.executable).parent / "jupyter"
     env = {**os.environ, "REPLICATE_N_SEEDS": "2", "REPLICATE_ROOT": str(tmp_path)}
-    proc = subprocess.run([str(jupyter), "nbconvert", "--to", "notebook", "--execute", "--output-dir", str(tmp_path),
-                           "--output", "new_reward.executed.ipynb", "notebooks/new_reward.ipynb"],
-                          cwd=ROOT, capture_output=True, text=True, env=env, timeout=900)
+    proc = subprocess.run(
+        [
+            str(jupyter),
+            "nbconvert",
+            "--to",
+            "notebook",
+            "--execute",
+            "--output-dir",
+            str(tmp_path),
+            "--output",
+            "new_reward.executed.ipynb",
+            "notebooks/new_reward.ipynb",
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=900,
+    )
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert (tmp_path / "new_reward.executed.ipynb").is_file()
     assert not (ROOT / "notebooks/new_reward.executed.ipynb").exists()
 
 
-@pytest.mark.parametrize("args, key", [
-    (["+exp=diagnose", "options.tie_tolerance=2"], "options.tie_tolerance"),
-    (["+exp=diagnose", "options.n_runs=0"], "options.n_runs"),
-    (["+exp=diagnose", "options.learned_policy=maybe"], "options.learned_policy"),
-    (["+exp=buoy_rewards", "options.capacities_ah=5.2"], "options.capacities_ah"),
-    (["+exp=buoy_rewards", "options.tolerance=1.5"], "options.tolerance"),
-])
-def test_bad_options_of_the_coursework_experiments_give_one_line_and_write_nothing(tmp_path, main_in_process, args,
-                                                                                    key):
+@pytest.mark.parametrize(
+    "args, key",
+    [
+        (["+exp=diagnose", "options.tie_tolerance=2"], "options.tie_tolerance"),
+        (["+exp=diagnose", "options.n_runs=0"], "options.n_runs"),
+        (["+exp=diagnose", "options.learned_policy=maybe"], "options.learned_policy"),
+        (["+exp=buoy_rewards", "options.capacities_ah=5.2"], "options.capacities_ah"),
+        (["+exp=buoy_rewards", "options.tolerance=1.5"], "options.tolerance"),
+    ],
+)
+def test_bad_options_of_the_coursework_experiments_give_one_line_and_write_nothing(
+    tmp_path, main_in_process, args, key
+):
     proc = main_in_process(*args, "n_seeds=2", "node.days=1", cwd=tmp_path)
     assert proc.returncode == 2 and key in proc.stderr and "Traceback" not in proc.stderr, proc.stderr
     assert not (tmp_path / "data/results").exists()

@@ -36,8 +36,9 @@ def result(node):
     state = np.random.get_state()
     out = run_dqn(node, QLearning(), ["R7"], {}, seed=SEED, n_seeds=N_SEEDS)
     after = np.random.get_state()
-    assert after[0] == state[0] and np.array_equal(after[1], state[1]) and after[2:] == state[2:], \
+    assert after[0] == state[0] and np.array_equal(after[1], state[1]) and after[2:] == state[2:], (
         "run_dqn left numpy's global random state changed"
+    )
     yield out
     import matplotlib.pyplot as plt
 
@@ -47,8 +48,16 @@ def result(node):
 def test_tables_have_one_row_per_method_and_run(result, node):
     per_seed, summary, band = (result.tables[k] for k in ("per_seed", "summary", "band"))
     assert len(per_seed) == 2 * N_SEEDS
-    assert set(per_seed.columns) >= {"method", "run", "learning_time_days", "learned", "min_soc", "final_soc",
-                                     "mean_fs", "final_regret"}
+    assert set(per_seed.columns) >= {
+        "method",
+        "run",
+        "learning_time_days",
+        "learned",
+        "min_soc",
+        "final_soc",
+        "mean_fs",
+        "final_regret",
+    }
     assert sorted(per_seed["method"].unique()) == ["dqn", "tabular"]
     assert per_seed["learning_time_days"].between(0, node.days).all()
     assert per_seed["final_regret"].between(0, 1).all()
@@ -65,7 +74,7 @@ def test_the_greedy_policy_history_is_one_bit_per_bin(node, arm):
     assert run.policy.shape == (node.n_steps, node.n_states) and run.policy.dtype == np.uint32
     assert (run.policy != 0).all()
     assert ((run.policy & (run.policy - 1)) == 0).all(), "exactly one greedy action (the argmax) per bin"
-    assert (run.policy < 2 ** node.n_actions).all()
+    assert (run.policy < 2**node.n_actions).all()
     np.testing.assert_array_equal(run.policy[-1], 1 << run.q.argmax(axis=1))
     assert run.action.shape == run.state.shape == (node.n_steps,)
 
@@ -92,9 +101,14 @@ def test_a_dqn_run_sees_the_weather_of_the_engines_row(node, arm, result):
     np.testing.assert_array_equal(dqn["min_soc"], [r.soc.min() for r in runs])  # run_dqn trained the same DQNs
 
 
-@pytest.mark.parametrize("kwargs, key", [({"rewards": ["R6", "R7"]}, "rewards"),
-                                         ({"dqn": {"lr": 0.1}}, "options.dqn.lr"),
-                                         ({"total_days": 0}, "options.total_days")])
+@pytest.mark.parametrize(
+    "kwargs, key",
+    [
+        ({"rewards": ["R6", "R7"]}, "rewards"),
+        ({"dqn": {"lr": 0.1}}, "options.dqn.lr"),
+        ({"total_days": 0}, "options.total_days"),
+    ],
+)
 def test_bad_input_names_the_key(node, kwargs, key):
     args = {"rewards": ["R7"], **kwargs}
     rewards = args.pop("rewards")

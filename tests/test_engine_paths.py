@@ -30,10 +30,13 @@ def buoy(tmp_path_factory):
     return Buoy(cache_dir=str(tmp_path_factory.mktemp("solar")))
 
 
-def both_paths(node, arms, agent=QLearning(), **kwargs):
+def both_paths(node, arms, agent=None, **kwargs):
+    agent = QLearning() if agent is None else agent
     kwargs = {"seed": 3, "n_seeds": N_SEEDS, "record": "all", "record_policy": True, **kwargs}
-    return (simulate(node, arms, agent, engine="numpy", **kwargs),
-            simulate(node, arms, agent, engine="compiled", **kwargs))
+    return (
+        simulate(node, arms, agent, engine="numpy", **kwargs),
+        simulate(node, arms, agent, engine="compiled", **kwargs),
+    )
 
 
 def assert_identical(a, b):

@@ -28,19 +28,32 @@ SMALL = ["n_seeds=2", "node.days=1"]
 def run_cli(*args, cwd, env=None, **kwargs):
     full = {k: v for k, v in os.environ.items() if k not in ("HYDRA_FULL_ERROR", "REPLICATE_FAULT_AT")}
     full.update(env or {})
-    return subprocess.run([sys.executable, "-m", "replicate", *args], cwd=cwd, capture_output=True, text=True,
-                          env=full, timeout=300, **kwargs)
+    return subprocess.run(
+        [sys.executable, "-m", "replicate", *args],
+        cwd=cwd,
+        capture_output=True,
+        text=True,
+        env=full,
+        timeout=300,
+        **kwargs,
+    )
 
 
 def snapshot(root: Path) -> dict:
     """Every file under ``root`` (lock files aside) -> its bytes."""
-    return {p.relative_to(root).as_posix(): p.read_bytes() for p in sorted(root.rglob("*"))
-            if p.is_file() and not p.name.endswith(".lock")}
+    return {
+        p.relative_to(root).as_posix(): p.read_bytes()
+        for p in sorted(root.rglob("*"))
+        if p.is_file() and not p.name.endswith(".lock")
+    }
 
 
 def leftovers(root: Path) -> list:
-    return [p.relative_to(root).as_posix() for p in root.rglob("*")
-            if p.name.endswith(".tmp") or p.name.endswith(".journal.json") or "-old-" in p.name]
+    return [
+        p.relative_to(root).as_posix()
+        for p in root.rglob("*")
+        if p.name.endswith(".tmp") or p.name.endswith(".journal.json") or "-old-" in p.name
+    ]
 
 
 # --- 1. every write phase, SIGKILL and SIGINT ------------------------------------------------
@@ -64,8 +77,9 @@ def write_version(root: Path, version: str, fault: str | None = None):
     env = {k: v for k, v in os.environ.items() if k != "REPLICATE_FAULT_AT"}
     if fault:
         env["REPLICATE_FAULT_AT"] = fault
-    return subprocess.run([sys.executable, "-c", WRITER, str(root), version], env=env, capture_output=True,
-                          text=True, timeout=60)
+    return subprocess.run(
+        [sys.executable, "-c", WRITER, str(root), version], env=env, capture_output=True, text=True, timeout=60
+    )
 
 
 def expected(root: Path, version: str) -> dict:
@@ -120,14 +134,22 @@ def test_a_killed_cli_run_is_recovered_by_the_next_start(tmp_path):
 
 # --- 2. concurrent writers ---------------------------------------------------------------------
 
+
 def test_two_concurrent_runs_end_with_one_consistent_result(tmp_path):
     env = {k: v for k, v in os.environ.items() if k != "HYDRA_FULL_ERROR"}
     cmd = [sys.executable, "-m", "replicate", "+exp=fig3", *SMALL]
     # The first holds the lock 2 s once it has it, so the second surely has to wait for it.
-    first = subprocess.Popen([*cmd, "seed=0"], cwd=tmp_path, env={**env, "REPLICATE_FAULT_AT": "locked:SLEEP"},
-                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    second = subprocess.Popen([*cmd, "seed=1"], cwd=tmp_path, env=env, stdout=subprocess.PIPE,
-                              stderr=subprocess.PIPE, text=True)
+    first = subprocess.Popen(
+        [*cmd, "seed=0"],
+        cwd=tmp_path,
+        env={**env, "REPLICATE_FAULT_AT": "locked:SLEEP"},
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    second = subprocess.Popen(
+        [*cmd, "seed=1"], cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
     out1, out2 = first.communicate(timeout=300), second.communicate(timeout=300)
     assert first.returncode == 0, out1[1]
     assert second.returncode == 0, out2[1]
@@ -149,6 +171,7 @@ def test_a_second_writer_that_waits_too_long_stops_with_one_line(tmp_path):
 
 # --- 3. unwritable folders, a cache path that is a file, a full disk ----------------------------
 
+
 @contextlib.contextmanager
 def read_only(path: Path):
     """Make ``path`` read-only for this user: chmod 0555, or, for root (who writes anyway), a
@@ -161,11 +184,15 @@ def read_only(path: Path):
             path.chmod(0o755)
         return
     mount = shutil.which("mount")
-    ok = mount and subprocess.run([mount, "--bind", "-o", "ro", str(path), str(path)],
-                                  capture_output=True).returncode == 0
+    ok = (
+        mount
+        and subprocess.run([mount, "--bind", "-o", "ro", str(path), str(path)], capture_output=True).returncode == 0
+    )
     if not ok:
-        pytest.skip("running as root without permission to mount: a read-only folder cannot be made "
-                    "(root writes into a chmod 0555 folder)")
+        pytest.skip(
+            "running as root without permission to mount: a read-only folder cannot be made "
+            "(root writes into a chmod 0555 folder)"
+        )
     try:
         yield
     finally:
@@ -178,8 +205,15 @@ def assert_one_line(proc, key):
     assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
 
 
-@pytest.mark.parametrize("folder, key", [("data/results", "paths.results"), ("paper/figures", "paths.figures"),
-                                         ("data/results/fig3", "paths.results"), (".", "paths.results")])
+@pytest.mark.parametrize(
+    "folder, key",
+    [
+        ("data/results", "paths.results"),
+        ("paper/figures", "paths.figures"),
+        ("data/results/fig3", "paths.results"),
+        (".", "paths.results"),
+    ],
+)
 def test_an_unwritable_folder_stops_before_the_computation(tmp_path, main_in_process, folder, key):
     work = tmp_path / "work"
     (work / "data/results/fig3").mkdir(parents=True)
@@ -217,6 +251,7 @@ def test_too_little_free_disk_stops_before_the_computation(tmp_path, main_in_pro
 
 # --- 4. memory ---------------------------------------------------------------------------------
 
+
 def test_too_many_seeds_for_the_memory_stop_at_once_with_a_suggestion(tmp_path, main_in_process):
     proc = main_in_process("+exp=fig3", "n_seeds=10000000000", cwd=tmp_path)
     assert_one_line(proc, "n_seeds")
@@ -238,6 +273,7 @@ def test_the_memory_estimate_grows_with_seeds_arms_and_the_recorded_policy():
 
 
 # --- 5. sweeps: a bad point, a deleted file, workers end with the parent ------------------------
+
 
 def test_a_sweep_with_one_bad_point_runs_the_others_and_exits_2(tmp_path, main_in_process):
     proc = main_in_process("-m", "+exp=fig3", *SMALL, "seed=0,-1,2", cwd=tmp_path)
@@ -271,9 +307,24 @@ def test_killing_a_joblib_sweep_leaves_no_worker_running(tmp_path):
     import time
 
     env = {k: v for k, v in os.environ.items() if k != "HYDRA_FULL_ERROR"}
-    parent = subprocess.Popen([sys.executable, "-m", "replicate", "-m", "+exp=fig3", "n_seeds=300", "node.days=7",
-                               "seed=0,1,2,3", "hydra/launcher=joblib", "hydra.launcher.n_jobs=2"], cwd=tmp_path,
-                              env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    parent = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "replicate",
+            "-m",
+            "+exp=fig3",
+            "n_seeds=300",
+            "node.days=7",
+            "seed=0,1,2,3",
+            "hydra/launcher=joblib",
+            "hydra.launcher.n_jobs=2",
+        ],
+        cwd=tmp_path,
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
 
     def children():
         out = subprocess.run(["pgrep", "-P", str(parent.pid)], capture_output=True, text=True).stdout
@@ -308,11 +359,17 @@ def test_killing_a_joblib_sweep_leaves_no_worker_running(tmp_path):
 
 # --- 6. modes ------------------------------------------------------------------------------------
 
+
 def test_files_and_folders_follow_the_umask(tmp_path):
     proc = run_cli("+exp=fig4", *SMALL, cwd=tmp_path, umask=0o022)
     assert proc.returncode == 0, proc.stderr
-    paths = [tmp_path / "data/results/fig4", tmp_path / "paper/figures/fig4.png", tmp_path / "data/cache/solar",
-             *(tmp_path / "data/results/fig4").iterdir(), *(tmp_path / "data/cache/solar").iterdir()]
+    paths = [
+        tmp_path / "data/results/fig4",
+        tmp_path / "paper/figures/fig4.png",
+        tmp_path / "data/cache/solar",
+        *(tmp_path / "data/results/fig4").iterdir(),
+        *(tmp_path / "data/cache/solar").iterdir(),
+    ]
     modes = {p.relative_to(tmp_path).as_posix(): oct(p.stat().st_mode & 0o777) for p in paths}
     want = {k: oct(0o755 if (tmp_path / k).is_dir() else 0o644) for k in modes}
     assert modes == want
@@ -320,8 +377,10 @@ def test_files_and_folders_follow_the_umask(tmp_path):
 
 # --- 7. non-finite physics blames the node key --------------------------------------------------
 
-@pytest.mark.parametrize("override, key", [("node.capacity_mah=1e308", "node.capacity_mah"),
-                                           ("node.voltage_v=1e-320", "node.voltage_v")])
+
+@pytest.mark.parametrize(
+    "override, key", [("node.capacity_mah=1e308", "node.capacity_mah"), ("node.voltage_v=1e-320", "node.voltage_v")]
+)
 def test_non_finite_physics_names_the_node_key_not_the_reward(tmp_path, main_in_process, override, key):
     proc = main_in_process("+exp=fig3", *SMALL, override, cwd=tmp_path)
     assert_one_line(proc, key)
@@ -337,6 +396,7 @@ def test_a_reward_that_is_itself_non_finite_is_still_blamed(tmp_path, main_in_pr
 
 # --- provenance ----------------------------------------------------------------------------------
 
+
 def test_dirty_means_the_source_differs_not_the_results_written(tmp_path):
     """``git.dirty`` looks at src/ and conf/ only: the result folders a run writes do not count."""
     git = shutil.which("git")
@@ -346,6 +406,10 @@ def test_dirty_means_the_source_differs_not_the_results_written(tmp_path):
     state = outputs._git_state()
     if state["commit"] is None:
         pytest.skip("not a git checkout")
-    listed = subprocess.run([git, "status", "--porcelain", "--untracked-files=all", "--", "src", "conf"], cwd=root,
-                            capture_output=True, text=True).stdout
+    listed = subprocess.run(
+        [git, "status", "--porcelain", "--untracked-files=all", "--", "src", "conf"],
+        cwd=root,
+        capture_output=True,
+        text=True,
+    ).stdout
     assert state["dirty"] == bool(listed.strip())

@@ -88,21 +88,33 @@ def test_monotone_policy_is_checked_within_each_half_of_a_day_night_state():
 @pytest.fixture(scope="module")
 def sensitivity(tmp_path_factory):
     node = Buoy(days=3, cache_dir=str(tmp_path_factory.mktemp("solar")))
-    return node, run_sensitivity(node, QLearning(), ["R6", "R7"], {}, seed=0, n_seeds=4,
-                                 start_dates=[node.start_date], mountings=[node.mounting])
+    return node, run_sensitivity(
+        node, QLearning(), ["R6", "R7"], {}, seed=0, n_seeds=4, start_dates=[node.start_date], mountings=[node.mounting]
+    )
 
 
 def test_the_fidelity_table_has_every_variation_on_its_batteries_under_every_definition(sensitivity):
     _, result = sensitivity
     table = result.tables["fidelity"]
     cases = set(zip(table["variation"], table["capacity_ah"]))
-    expected = {(v, c) for v in ("default", "4 bins", "8 bins + day/night", "16 bins", "gamma=0.9", "gamma=0.95",
-                                 "gamma=0.99") for c in (5.2, 3.2)} | {("battery 1.6 Ah", 1.6)}
+    expected = {
+        (v, c)
+        for v in ("default", "4 bins", "8 bins + day/night", "16 bins", "gamma=0.9", "gamma=0.95", "gamma=0.99")
+        for c in (5.2, 3.2)
+    } | {("battery 1.6 Ah", 1.6)}
     assert cases == expected
     for _, g in table.groupby(["variation", "capacity_ah"]):
         assert list(g["definition"]) == [d.name for d in DEFINITIONS]
-    for column in ("restricted_mean_days_R6", "restricted_mean_days_R7", "median_days_R6", "learned_fraction_R7",
-                   "reduction", "ci_low", "ci_high", "optimal_policies_differ"):
+    for column in (
+        "restricted_mean_days_R6",
+        "restricted_mean_days_R7",
+        "median_days_R6",
+        "learned_fraction_R7",
+        "reduction",
+        "ci_low",
+        "ci_high",
+        "optimal_policies_differ",
+    ):
         assert column in table
     assert set(table.loc[table["variation"] == "8 bins + day/night", "n_states"]) == {16}
     assert set(table.loc[table["variation"] == "gamma=0.99", "gamma"]) == {0.99}
@@ -113,13 +125,17 @@ def test_the_fidelity_table_has_every_variation_on_its_batteries_under_every_def
 def test_the_optimal_policies_are_value_iteration_on_the_matching_model(sensitivity):
     node, result = sensitivity
     policies = result.tables["optimal_policies"]
-    for variation, changed, gamma in (("8 bins + day/night", {"day_night_state": True}, 0.8),
-                                      ("16 bins", {"n_battery_bins": 16}, 0.8), ("gamma=0.99", {}, 0.99)):
+    for variation, changed, gamma in (
+        ("8 bins + day/night", {"day_night_state": True}, 0.8),
+        ("16 bins", {"n_battery_bins": 16}, 0.8),
+        ("gamma=0.99", {}, 0.99),
+    ):
         buoy = dataclasses.replace(node, capacity_ah=3.2, **changed)
         models = estimate_models(buoy, make_arms(["R6", "R7"], {}), seed=0, gamma=gamma)
         for reward, model in zip(("R6", "R7"), models):
-            got = policies[(policies["variation"] == variation) & (policies["capacity_ah"] == 3.2)
-                           & (policies["reward"] == reward)]
+            got = policies[
+                (policies["variation"] == variation) & (policies["capacity_ah"] == 3.2) & (policies["reward"] == reward)
+            ]
             assert len(got) == buoy.n_states
             np.testing.assert_array_equal(got["optimal_action"].to_numpy() - 1, model.policy)
         differ = result.tables["fidelity"]
@@ -129,8 +145,19 @@ def test_the_optimal_policies_are_value_iteration_on_the_matching_model(sensitiv
 
 def test_the_sensitivity_table_is_unchanged_by_the_fidelity_variations(sensitivity, tmp_path):
     node, result = sensitivity
-    alone = run_sensitivity(node, QLearning(), ["R6", "R7"], {}, seed=0, n_seeds=4, start_dates=[node.start_date],
-                            mountings=[node.mounting], state_spaces=[], gammas=[], small_capacities_ah=[])
+    alone = run_sensitivity(
+        node,
+        QLearning(),
+        ["R6", "R7"],
+        {},
+        seed=0,
+        n_seeds=4,
+        start_dates=[node.start_date],
+        mountings=[node.mounting],
+        state_spaces=[],
+        gammas=[],
+        small_capacities_ah=[],
+    )
     assert alone.tables["sensitivity"].equals(result.tables["sensitivity"])
     assert set(alone.tables["fidelity"]["variation"]) == {"default"}
 

@@ -10,9 +10,13 @@ from replicate.stats import mean_ci
 
 
 def test_learning_time_is_the_first_step_after_which_regret_stays_low():
-    regret = np.array([[0.5, 0.05, 0.3, 0.05, 0.0],    # last above at index 2: learnt after 4 decisions
-                       [0.0, 0.0, 0.0, 0.0, 0.0],      # never above: after the first decision
-                       [0.0, 0.0, 0.0, 0.0, 0.2]])     # above at the end: not learnt, censored at T
+    regret = np.array(
+        [
+            [0.5, 0.05, 0.3, 0.05, 0.0],  # last above at index 2: learnt after 4 decisions
+            [0.0, 0.0, 0.0, 0.0, 0.0],  # never above: after the first decision
+            [0.0, 0.0, 0.0, 0.0, 0.2],
+        ]
+    )  # above at the end: not learnt, censored at T
     steps, learned = learning_time_steps(regret, 0.1)
     np.testing.assert_array_equal(steps, [4, 1, 5])
     np.testing.assert_array_equal(learned, [True, True, False])
@@ -92,9 +96,9 @@ def test_windowed_spearman_by_hand():
 
 
 def test_tracking_definitions_by_hand():
-    rho = np.array([[-0.5, 0.3, -0.1, 0.1, 0.3, 0.25],
-                    [0.5, 0.5, np.nan, 0.5, 0.5, 0.5],
-                    [0.1, 0.1, 0.1, 0.1, 0.1, -0.2]])
+    rho = np.array(
+        [[-0.5, 0.3, -0.1, 0.1, 0.3, 0.25], [0.5, 0.5, np.nan, 0.5, 0.5, 0.5], [0.1, 0.1, 0.1, 0.1, 0.1, -0.2]]
+    )
     day, learned = tracking_from(rho, 0.0)  # (a): rho > 0 on every later day
     np.testing.assert_array_equal(day, [3, 3, 6])
     np.testing.assert_array_equal(learned, [True, True, False])
@@ -125,9 +129,13 @@ def test_monotone_policy_over_the_bins_visited_so_far():
 
 
 def test_last_policy_change_and_its_stability_window():
-    bits = np.array([[[1], [1], [2], [2], [2], [2]],    # last change at decision 2: 3 decisions
-                     [[1], [1], [1], [1], [1], [2]]],   # changes at the last decision: censored
-                    dtype=np.uint32)
+    bits = np.array(
+        [
+            [[1], [1], [2], [2], [2], [2]],  # last change at decision 2: 3 decisions
+            [[1], [1], [1], [1], [1], [2]],
+        ],  # changes at the last decision: censored
+        dtype=np.uint32,
+    )
     steps, learned = last_policy_change(bits, stable_steps=3)
     np.testing.assert_array_equal(steps, [3, 6])
     np.testing.assert_array_equal(learned, [True, False])
@@ -137,9 +145,15 @@ def test_every_definition_returns_days_within_the_window_and_censors_at_its_end(
     rng = np.random.default_rng(0)
     B, days, per_day, S, A = 6, 4, 8, 3, 3
     T = days * per_day
-    h = History(soc=rng.random((B, T)), fs=rng.choice([0.1, 0.5, 1.0], (B, T)), states=rng.integers(S, size=(B, T)),
-                policy_bits=rng.integers(1, 2**A, size=(B, T, S)).astype(np.uint32), regret=rng.random((B, T)),
-                steps_per_day=per_day, fs_of_action=np.array([0.1, 0.5, 1.0]))
+    h = History(
+        soc=rng.random((B, T)),
+        fs=rng.choice([0.1, 0.5, 1.0], (B, T)),
+        states=rng.integers(S, size=(B, T)),
+        policy_bits=rng.integers(1, 2**A, size=(B, T, S)).astype(np.uint32),
+        regret=rng.random((B, T)),
+        steps_per_day=per_day,
+        fs_of_action=np.array([0.1, 0.5, 1.0]),
+    )
     out = learning_times(h, 0.5)
     assert list(out) == [d.name for d in DEFINITIONS] and len(out) == 8
     for name, (t, learned) in out.items():

@@ -32,8 +32,10 @@ EXPECTED = {
     "learning_time": (["learning_time.png"], ["learning_time"]),
     # with REPLICATE_SMALL=1 the sweeps run one variation / one scenario
     "body_sensitivity": (["body_sensitivity.png"], ["body_sensitivity"]),
-    "learning_time_sensitivity": (["learning_time_sensitivity.png", "learning_time_fidelity.png"],
-                                  ["learning_time_sensitivity"]),
+    "learning_time_sensitivity": (
+        ["learning_time_sensitivity.png", "learning_time_fidelity.png"],
+        ["learning_time_sensitivity"],
+    ),
     "diagnose": (["diagnose.png"], ["diagnose"]),
     "buoy_rewards": (["buoy_rewards.png"], ["buoy_rewards"]),
     # the tutorial writes beside the replication's own fig3, not over it
@@ -82,8 +84,9 @@ def test_notebook_runs(name, tmp_path, monkeypatch):
     monkeypatch.setenv("REPLICATE_SMALL", "1")
     nb = nbformat.read(NOTEBOOKS / f"{name}.ipynb", as_version=4)
     nb.cells.append(nbformat.v4.new_code_cell("import sys\nprint(sys.prefix)"))
-    client = NotebookClient(nb, timeout=TIMEOUT_S, kernel_name="python3",
-                            resources={"metadata": {"path": str(NOTEBOOKS)}})
+    client = NotebookClient(
+        nb, timeout=TIMEOUT_S, kernel_name="python3", resources={"metadata": {"path": str(NOTEBOOKS)}}
+    )
     client.execute()
 
     kernel_prefix = "".join(o.get("text", "") for o in nb.cells[-1].outputs).strip()
@@ -95,5 +98,7 @@ def test_notebook_runs(name, tmp_path, monkeypatch):
         metadata = tmp_path / "data/results" / folder / "metadata.json"
         assert metadata.is_file(), folder
         assert json.loads(metadata.read_text())["seeds"]["n_seeds"] == N_SEEDS
-    shown = [o for cell in nb.cells if cell.cell_type == "code" for o in cell.outputs if "image/png" in o.get("data", {})]
+    shown = [
+        o for cell in nb.cells if cell.cell_type == "code" for o in cell.outputs if "image/png" in o.get("data", {})
+    ]
     assert len(shown) >= len(figures), "the notebook does not display its figure"

@@ -35,9 +35,15 @@ def test_dqn_figure_draws_each_method_of_its_table_without_stable_baselines3():
     rng = np.random.default_rng(0)
     soc, fs = rng.uniform(size=(4, 97)), rng.uniform(size=(4, 96))
     band = pd.concat([method_band(_Node(), m, soc, fs) for m in METHODS], ignore_index=True)
-    summary = pd.DataFrame({"method": [*METHODS, "dqn - tabular"], "learning_time_days": [1.0, 2.0, -1.0],
-                            "ci_low": [0.5, 1.5, -1.5], "ci_high": [1.5, 2.5, -0.5],
-                            "learned_fraction": [1.0, 0.5, np.nan]})
+    summary = pd.DataFrame(
+        {
+            "method": [*METHODS, "dqn - tabular"],
+            "learning_time_days": [1.0, 2.0, -1.0],
+            "ci_low": [0.5, 1.5, -1.5],
+            "ci_high": [1.5, 2.5, -0.5],
+            "learned_fraction": [1.0, 0.5, np.nan],
+        }
+    )
     top = plots.plot_dqn_comparison(band, summary, title="t")
     labels = top.get_legend_handles_labels()[1]
     assert [label.split()[0] for label in labels] == list(METHODS)
@@ -51,8 +57,9 @@ def test_figure3_draws_the_reference_policies_and_at_most_max_dots_per_bar():
 
     node = BodyNode()
     result = run_fig3(node, QLearning(), ["R3"], {}, seed=0, n_seeds=5)
-    ax = plots.plot_consumption_by_activity(result.tables["consumption"], result.tables["summary"],
-                                            baselines=policy_consumption(node), max_dots=3)
+    ax = plots.plot_consumption_by_activity(
+        result.tables["consumption"], result.tables["summary"], baselines=policy_consumption(node), max_dots=3
+    )
     labels = ax.get_legend_handles_labels()[1]
     assert any(label.startswith("random (0.555)") for label in labels)
     assert any(label.startswith("always action 1") for label in labels)
@@ -61,9 +68,16 @@ def test_figure3_draws_the_reference_policies_and_at_most_max_dots_per_bar():
 
 
 def test_greedy_by_day_heatmap_leaves_unvisited_bins_blank():
-    table = pd.DataFrame({"day": [1, 1, 2, 2], "bin": [0, 1, 0, 1], "soc_low": [0, 0.5, 0, 0.5],
-                          "soc_high": [0.5, 1, 0.5, 1], "greedy_fs": [0.2, 1.0, 0.3, 1.0],
-                          "visited_fraction": [0.0, 1.0, 0.5, 1.0]})
+    table = pd.DataFrame(
+        {
+            "day": [1, 1, 2, 2],
+            "bin": [0, 1, 0, 1],
+            "soc_low": [0, 0.5, 0, 0.5],
+            "soc_high": [0.5, 1, 0.5, 1],
+            "greedy_fs": [0.2, 1.0, 0.3, 1.0],
+            "visited_fraction": [0.0, 1.0, 0.5, 1.0],
+        }
+    )
     ax = plots.plot_greedy_by_day(table)
     grid = np.ma.filled(np.ma.masked_invalid(ax.collections[0].get_array()), np.nan).reshape(2, 2)  # (bin, day)
     assert np.isnan(grid[0, 0])  # bin 0 on day 1: no run had been there
@@ -74,8 +88,18 @@ def test_sensitivity_figure_is_in_percent_with_month_names_and_the_default_marke
     rows = []
     for start in ("2021-01-01", "2021-10-01"):
         for reward, value in (("R6", 10.0), ("R7", 9.0), ("reduction R7 vs R6", 0.1)):
-            rows.append({"start_date": start, "mounting": "vertical_opposed", "capacity_ah": 5.2, "reward": reward,
-                         "value": value, "ci_low": value - 0.05, "ci_high": value + 0.05, "learned_fraction": 0.8})
+            rows.append(
+                {
+                    "start_date": start,
+                    "mounting": "vertical_opposed",
+                    "capacity_ah": 5.2,
+                    "reward": reward,
+                    "value": value,
+                    "ci_low": value - 0.05,
+                    "ci_high": value + 0.05,
+                    "learned_fraction": 0.8,
+                }
+            )
     ax = plots.plot_sensitivity(pd.DataFrame(rows))
     ticks = [t.get_text() for t in ax.get_xticklabels()]
     assert ticks[0].startswith("Jan, vertical opposed") and "learnt 80%" in ticks[0]

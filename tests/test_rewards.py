@@ -19,7 +19,11 @@ def body_quantities():
 
 def buoy_like_quantities(n=64):
     rng = np.random.default_rng(0)
-    return {"perf": rng.uniform(0.05, 1, n), "battery_before": rng.uniform(0, 1, n), "battery_after": rng.uniform(0, 1, n)}
+    return {
+        "perf": rng.uniform(0.05, 1, n),
+        "battery_before": rng.uniform(0, 1, n),
+        "battery_after": rng.uniform(0, 1, n),
+    }
 
 
 @pytest.mark.parametrize("name", sorted(REWARDS))
@@ -36,7 +40,9 @@ def test_r1_by_hand():
     # action 3 (Ps = 5 min) while relaxing: drains 0.2292/3 mAh, harvests 2.4 uW for 20 min
     delta_mah = 2.4e-3 / 3.7 / 3 - 0.2292 / 3
     after = 0.9 + delta_mah / 100
-    value = r1(perf=0.2, battery_before=0.9, battery_after=after, capacity_mah=100.0, max_step_drain_mah=DRAIN, beta=0.3)
+    value = r1(
+        perf=0.2, battery_before=0.9, battery_after=after, capacity_mah=100.0, max_step_drain_mah=DRAIN, beta=0.3
+    )
     assert value == pytest.approx(0.3 * 0.2 + 0.7 * delta_mah / DRAIN)
     literal = r1(0.2, 0.9, after, 100.0, DRAIN, beta=0.3, delta_b_reading="capacity_fraction")
     assert literal == pytest.approx(0.06 + 0.7 * delta_mah / 100)
@@ -56,8 +62,15 @@ def test_r4_by_hand():
 
 def test_r5_by_hand():
     # consumption reading: E = consumed / max step drain
-    value = r5(fm_norm=0.8, consumed_mah=0.4873 / 3, harvested_mah=0.05, battery_before=0.5, battery_after=0.5,
-               capacity_mah=100.0, max_step_drain_mah=DRAIN)
+    value = r5(
+        fm_norm=0.8,
+        consumed_mah=0.4873 / 3,
+        harvested_mah=0.05,
+        battery_before=0.5,
+        battery_after=0.5,
+        capacity_mah=100.0,
+        max_step_drain_mah=DRAIN,
+    )
     assert value == pytest.approx(math.cos((0.8 - 0.4873 / 0.6278) / 2))
     net = r5(0.8, 0.4873 / 3, 0.05, 0.5, 0.5, 100.0, DRAIN, r5_reading="net_consumption")
     assert net == pytest.approx(math.cos((0.8 - (0.4873 / 3 - 0.05) / DRAIN) / 2))
@@ -65,8 +78,10 @@ def test_r5_by_hand():
     assert literal == pytest.approx(math.cos((0.8 + 1.0) / 2))
 
 
-@pytest.mark.parametrize("b, rho", [(1.0, 1.0), (0.75, 1.0), (0.7499, 0.6), (0.5, 0.6), (0.4999, 0.3), (0.25, 0.3),
-                                    (0.2499, 0.0), (0.0, 0.0)])
+@pytest.mark.parametrize(
+    "b, rho",
+    [(1.0, 1.0), (0.75, 1.0), (0.7499, 0.6), (0.5, 0.6), (0.4999, 0.3), (0.25, 0.3), (0.2499, 0.0), (0.0, 0.0)],
+)
 def test_r6_at_its_band_edges(b, rho):
     assert r6(perf=0.4, battery_after=b) == pytest.approx(0.4 * rho + b * (1 - rho))
 

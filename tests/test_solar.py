@@ -63,9 +63,18 @@ def test_daily_energy_matches_fine_integral(mounting):
     cs = site.get_clearsky(times, model="ineichen", solar_position=sp)
     poa = sum(
         pvlib.irradiance.get_total_irradiance(
-            tilt, az, sp["apparent_zenith"], sp["azimuth"], cs["dni"], cs["ghi"], cs["dhi"],
-            albedo=solar_trace.SEA_ALBEDO, model="isotropic",
-        )["poa_global"].fillna(0.0).clip(lower=0.0)
+            tilt,
+            az,
+            sp["apparent_zenith"],
+            sp["azimuth"],
+            cs["dni"],
+            cs["ghi"],
+            cs["dhi"],
+            albedo=solar_trace.SEA_ALBEDO,
+            model="isotropic",
+        )["poa_global"]
+        .fillna(0.0)
+        .clip(lower=0.0)
         for tilt, az in solar_trace.MOUNTINGS[mounting]
     )
     fine_wh = float((poa / 1000.0 * 10.0).sum() / 60.0)

@@ -18,16 +18,29 @@ def one_scipy_call(values, seed=0, confidence=0.95):
     m = float(x.mean())
     if x.size == 1 or np.ptp(x) <= 1e-12 * max(1.0, abs(m)):
         return (m, m, m, x.size)
-    res = scipy_stats.bootstrap((x,), np.mean, confidence_level=confidence, n_resamples=N_RESAMPLES,
-                                method="BCa", rng=np.random.default_rng(seed))
+    res = scipy_stats.bootstrap(
+        (x,),
+        np.mean,
+        confidence_level=confidence,
+        n_resamples=N_RESAMPLES,
+        method="BCa",
+        rng=np.random.default_rng(seed),
+    )
     return (m, float(res.confidence_interval.low), float(res.confidence_interval.high), x.size)
 
 
 def samples():
     rng = np.random.default_rng(12)
     out = [rng.normal(size=n) * scale for n in (2, 3, 7, 20, 20, 100, 1000) for scale in (1e-3, 1.0, 50.0)]
-    out += [np.full(9, 0.25), np.zeros(4), np.array([3.5]), np.array([]), rng.integers(0, 3, 30).astype(float),
-            np.r_[np.zeros(29), 1.0], out[4].copy()]
+    out += [
+        np.full(9, 0.25),
+        np.zeros(4),
+        np.array([3.5]),
+        np.array([]),
+        rng.integers(0, 3, 30).astype(float),
+        np.r_[np.zeros(29), 1.0],
+        out[4].copy(),
+    ]
     return out
 
 

@@ -13,7 +13,7 @@ import pytest
 
 from replicate import cli
 
-REWARDS = '''import math
+REWARDS = """import math
 
 import numpy as np
 
@@ -44,7 +44,7 @@ def words(perf):
 
 def log_of_empty(battery_after):
     return np.log(battery_after) / 10
-'''
+"""
 SMALL = ["n_seeds=2", "node.days=1"]
 
 
@@ -63,18 +63,24 @@ def run_main(argv, capsys):
 
 
 def written(root: Path) -> list:
-    return sorted(p.relative_to(root).as_posix() for p in root.rglob("*") if p.is_file() and p.name != "my_rewards.py"
-                  and "__pycache__" not in p.parts and "cache" not in p.parts)
+    return sorted(
+        p.relative_to(root).as_posix()
+        for p in root.rglob("*")
+        if p.is_file() and p.name != "my_rewards.py" and "__pycache__" not in p.parts and "cache" not in p.parts
+    )
 
 
-@pytest.mark.parametrize("reward, says", [
-    ("too_big", "reward too_big returned values in [0.1, 2.9]"),                    # (2) out of range
-    ("scalar_cos", "hint: use numpy functions (np.cos"),                             # (3) math on arrays
-    ("scalar_if", "hint: use np.where(condition, a, b) instead of if/else"),         # (3) if on arrays
-    ("divides", "reward divides raised ZeroDivisionError"),                          # (3) it raises
-    ("words", "reward words returned str, not numbers"),                             # (3) not a number
-    ("log_of_empty", "reward log_of_empty returned -inf at battery_after=0.0"),      # (4) NaN/inf when empty
-])
+@pytest.mark.parametrize(
+    "reward, says",
+    [
+        ("too_big", "reward too_big returned values in [0.1, 2.9]"),  # (2) out of range
+        ("scalar_cos", "hint: use numpy functions (np.cos"),  # (3) math on arrays
+        ("scalar_if", "hint: use np.where(condition, a, b) instead of if/else"),  # (3) if on arrays
+        ("divides", "reward divides raised ZeroDivisionError"),  # (3) it raises
+        ("words", "reward words returned str, not numbers"),  # (3) not a number
+        ("log_of_empty", "reward log_of_empty returned -inf at battery_after=0.0"),  # (4) NaN/inf when empty
+    ],
+)
 def test_each_students_mistake_is_one_line_and_exit_2_before_anything_runs(student, capsys, reward, says):
     code, out, err = run_main(["+exp=fig3", *SMALL, f"rewards=[R1,my_rewards.py:{reward}]"], capsys)
     assert code == 2 and len(err) == 1 and says in err[0], err
@@ -103,8 +109,7 @@ def test_a_students_run_never_overwrites_the_replications_results(student, capsy
 
 def test_an_edited_reward_reruns_in_a_resumed_sweep(student):
     """(1) The completeness key holds the reward file's content: edit it, rerun, it reruns."""
-    args = [sys.executable, "-m", "replicate", "-m", "+exp=fig3", *SMALL, "rewards=[R5,my_rewards.py:good]",
-            "seed=0,1"]
+    args = [sys.executable, "-m", "replicate", "-m", "+exp=fig3", *SMALL, "rewards=[R5,my_rewards.py:good]", "seed=0,1"]
     env = {k: v for k, v in os.environ.items() if k != "HYDRA_FULL_ERROR"}
 
     def sweep():

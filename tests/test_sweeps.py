@@ -18,18 +18,24 @@ SWEEP = ["-m", "+exp=fig3", "n_seeds=3", "node.days=1", "reward_params.beta=0.1,
 
 def run_cli(*args, cwd):
     env = {k: v for k, v in os.environ.items() if k != "HYDRA_FULL_ERROR"}
-    return subprocess.run([sys.executable, "-m", "replicate", *args], cwd=cwd, capture_output=True, text=True,
-                          env=env, timeout=300)
+    return subprocess.run(
+        [sys.executable, "-m", "replicate", *args], cwd=cwd, capture_output=True, text=True, env=env, timeout=300
+    )
 
 
 def job_files(root: Path) -> dict:
     """The tables of every job (the sweep's own index.csv aside)."""
-    return {p.relative_to(root).as_posix(): p.read_bytes() for p in sorted((root / "data/sweeps").rglob("*.csv"))
-            if p.name != "index.csv"}
+    return {
+        p.relative_to(root).as_posix(): p.read_bytes()
+        for p in sorted((root / "data/sweeps").rglob("*.csv"))
+        if p.name != "index.csv"
+    }
 
 
-@pytest.mark.skipif(importlib.util.find_spec("hydra_plugins.hydra_joblib_launcher") is None,
-                    reason="the [sweeps] extra (hydra-joblib-launcher) is not installed")
+@pytest.mark.skipif(
+    importlib.util.find_spec("hydra_plugins.hydra_joblib_launcher") is None,
+    reason="the [sweeps] extra (hydra-joblib-launcher) is not installed",
+)
 def test_joblib_multirun_gives_exactly_the_serial_numbers(tmp_path):
     serial, parallel = tmp_path / "serial", tmp_path / "parallel"
     serial.mkdir(), parallel.mkdir()
@@ -70,8 +76,10 @@ def test_a_single_run_is_recomputed_unless_asked_to_skip(tmp_path, main_in_proce
 def test_job_folder_names_are_portable_and_unique():
     from replicate.sweeps import job_folder_name
 
-    name = job_folder_name(["+reward_params.steep=1", "n_seeds=300", r"rewards=[R5,my_rewards.py\:r_harvest]",
-                            "+exp=fig3"], exclude=["exp"])
+    name = job_folder_name(
+        ["+reward_params.steep=1", "n_seeds=300", r"rewards=[R5,my_rewards.py\:r_harvest]", "+exp=fig3"],
+        exclude=["exp"],
+    )
     assert name.startswith("n_seeds=300__reward_params.steep=1__rewards=R5_my_rewards.py_r_harvest-h")
     assert re.fullmatch(r"[A-Za-z0-9._=-]+", name) and len(name) <= 120
     assert job_folder_name(["rewards=[R1,R2]"]) != job_folder_name(["rewards=[R1_R2]"])  # the hash keeps them apart
@@ -93,8 +101,10 @@ def test_a_sweep_job_keeps_its_overrides_and_the_sweep_an_index(tmp_path, main_i
     assert all("rewards=[R1,R2]" in o for o in index["overrides"])
 
 
-@pytest.mark.skipif(importlib.util.find_spec("hydra_plugins.hydra_submitit_launcher") is None,
-                    reason="the [sweeps] extra (hydra-submitit-launcher) is not installed")
+@pytest.mark.skipif(
+    importlib.util.find_spec("hydra_plugins.hydra_submitit_launcher") is None,
+    reason="the [sweeps] extra (hydra-submitit-launcher) is not installed",
+)
 def test_the_submitit_launcher_gives_the_serial_numbers_resumes_and_reports_a_failed_job(tmp_path):
     """submitit_local runs the code path of submitit_slurm (pickled jobs in their own processes)."""
     small = ["-m", "+exp=fig3", "n_seeds=4", "node.days=1", "seed=0,1"]
@@ -106,8 +116,9 @@ def test_the_submitit_launcher_gives_the_serial_numbers_resumes_and_reports_a_fa
     assert b.returncode == 0, b.stderr
     assert job_files(serial) == job_files(cluster) and len(job_files(serial)) == 2 * 3
     # resumes: the finished jobs are skipped; a bad point is reported by its overrides
-    again = run_cli("-m", "+exp=fig3", "n_seeds=4", "node.days=1", "seed=0,1,-1", "hydra/launcher=submitit_local",
-                    cwd=cluster)
+    again = run_cli(
+        "-m", "+exp=fig3", "n_seeds=4", "node.days=1", "seed=0,1,-1", "hydra/launcher=submitit_local", cwd=cluster
+    )
     assert again.returncode == 2
     assert "seed=-1" in again.stderr and "Traceback" not in again.stderr
     index = pd.read_csv(cluster / "data/sweeps/fig3/index.csv").set_index("folder")

@@ -52,16 +52,19 @@ def divides_by_zero(perf, capacity_mah):
     return perf * (1 / (capacity_mah - capacity_mah))  # capacity_mah is a Python float, as in the engine
 
 
-@pytest.mark.parametrize("fn, message", [
-    (lambda battery_after: np.log(battery_after), "returned -inf at battery_after=0.0"),
-    (lambda battery_after: battery_after / battery_after, "returned NaN at battery_after=0.0"),
-    (scalar_cos, "hint: use numpy functions (np.cos"),
-    (scalar_if, "hint: use np.where"),
-    (divides_by_zero, "raised ZeroDivisionError"),
-    (lambda perf: "high", "returned str, not numbers"),
-    (lambda perf: perf[:3], "returned shape (3,)"),
-    (lambda perf: 0.1 + 2.8 * perf, "returned values in [0.1, 2.9]"),
-])
+@pytest.mark.parametrize(
+    "fn, message",
+    [
+        (lambda battery_after: np.log(battery_after), "returned -inf at battery_after=0.0"),
+        (lambda battery_after: battery_after / battery_after, "returned NaN at battery_after=0.0"),
+        (scalar_cos, "hint: use numpy functions (np.cos"),
+        (scalar_if, "hint: use np.where"),
+        (divides_by_zero, "raised ZeroDivisionError"),
+        (lambda perf: "high", "returned str, not numbers"),
+        (lambda perf: perf[:3], "returned shape (3,)"),
+        (lambda perf: 0.1 + 2.8 * perf, "returned values in [0.1, 2.9]"),
+    ],
+)
 def test_each_mistake_is_one_line_naming_the_reward_and_where(body_probe, fn, message):
     with pytest.raises(RewardError) as err:
         validate_reward(fn, body_probe)

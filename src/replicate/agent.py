@@ -33,21 +33,41 @@ class QLearning:
     """Hyper-parameters of the agent; each field's meaning and source is in its metadata
     (:func:`replicate.params.parameters`, ``docs/config.md``)."""
 
-    gamma: float = param(0.8, unit="1", doc="discount factor",
-                         source="paper (buoy): 0.8; not given for the body node, the same value taken")
-    zeta: float = param(1.0, unit="1", doc="numerator of the learning rate alpha = zeta / visited(s, a), in (0, 1]",
-                        source="assumption: 1, so that Q(s, a) is the running mean of its targets")
-    epsilon_min: float = param(0.1, unit="1", doc="lower limit of the exploration probability",
-                               source="assumption: the textbook value of Sutton & Barto's examples")
-    epsilon_max: float = param(0.5, unit="1", doc="upper limit of the exploration probability",
-                               source="assumption: even with no state known, a deployed node acts on its "
-                                      "estimates half of the time")
-    k: float = param(0.4, unit="1", doc="weight of the unvisited fraction in the epsilon heuristic",
-                     source="assumption: epsilon_max - epsilon_min, so that epsilon falls linearly from "
-                            "epsilon_max (no state known) to epsilon_min (all known); S counts the current "
-                            "state, so the first decision has S = 1")
-    q_init: float = param(0.0, unit="", doc="initial Q-value of every pair",
-                          source="paper, Algorithm 1: \"initialise Q(s, a) arbitrarily\"")
+    gamma: float = param(
+        0.8,
+        unit="1",
+        doc="discount factor",
+        source="paper (buoy): 0.8; not given for the body node, the same value taken",
+    )
+    zeta: float = param(
+        1.0,
+        unit="1",
+        doc="numerator of the learning rate alpha = zeta / visited(s, a), in (0, 1]",
+        source="assumption: 1, so that Q(s, a) is the running mean of its targets",
+    )
+    epsilon_min: float = param(
+        0.1,
+        unit="1",
+        doc="lower limit of the exploration probability",
+        source="assumption: the textbook value of Sutton & Barto's examples",
+    )
+    epsilon_max: float = param(
+        0.5,
+        unit="1",
+        doc="upper limit of the exploration probability",
+        source="assumption: even with no state known, a deployed node acts on its estimates half of the time",
+    )
+    k: float = param(
+        0.4,
+        unit="1",
+        doc="weight of the unvisited fraction in the epsilon heuristic",
+        source="assumption: epsilon_max - epsilon_min, so that epsilon falls linearly from "
+        "epsilon_max (no state known) to epsilon_min (all known); S counts the current "
+        "state, so the first decision has S = 1",
+    )
+    q_init: float = param(
+        0.0, unit="", doc="initial Q-value of every pair", source='paper, Algorithm 1: "initialise Q(s, a) arbitrarily"'
+    )
 
     def __post_init__(self):
         check_in_range("agent.gamma", self.gamma, 0.0, 1.0)
@@ -83,7 +103,7 @@ class ExplorationDraws:
     tie_u: np.ndarray  #: uniform in [0, 1): which of several greedy actions to take
 
     @classmethod
-    def draw(cls, seed: int, runs, n_steps: int, n_actions: int) -> "ExplorationDraws":
+    def draw(cls, seed: int, runs, n_steps: int, n_actions: int) -> ExplorationDraws:
         u = np.empty((len(runs), n_steps))
         a = np.empty((len(runs), n_steps), dtype=np.int64)
         tie = np.empty((len(runs), n_steps))

@@ -97,8 +97,11 @@ def median_days(days, learned, confidence: float = 0.95) -> Interval:
         warnings.filterwarnings("ignore", "The confidence interval is undefined", RuntimeWarning)
         ci = res.sf.confidence_interval(confidence)
         sf, low, high = res.sf.probabilities, ci.low.evaluate(times), ci.high.evaluate(times)
-    return Interval(_first_at_or_below_half(times, sf), _first_at_or_below_half(times, np.nan_to_num(low, nan=0.0)),
-                    _first_at_or_below_half(times, np.nan_to_num(high, nan=1.0)))
+    return Interval(
+        _first_at_or_below_half(times, sf),
+        _first_at_or_below_half(times, np.nan_to_num(low, nan=0.0)),
+        _first_at_or_below_half(times, np.nan_to_num(high, nan=1.0)),
+    )
 
 
 def restricted_mean(days, tau: float) -> float:

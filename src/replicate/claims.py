@@ -15,9 +15,10 @@ tested here; each claim's ``robustness`` says how far its verdict can be leaned 
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Callable
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -87,7 +88,7 @@ def _ci(est, digits=3) -> str:
 
 
 def _odds(pattern) -> str:
-    """"k of n single runs (fraction [Clopper-Pearson 95 % CI])"."""
+    """ "k of n single runs (fraction [Clopper-Pearson 95 % CI])"."""
     pattern = np.asarray(pattern, dtype=bool)
     if pattern.size == 0:
         return "no runs"
@@ -135,7 +136,9 @@ def check_r3_battery(results):
     est = mean_ci(soc)
     above = paper.R3_FINAL_SOC
     status = REPLICATED if est.low > above else (PARTLY if est.mean > above else NOT_REPLICATED)
-    return Measured(status, f"final state of charge {_ci(est)}; {np.mean(soc > above):.0%} of runs end above {above * 100:g} %")
+    return Measured(
+        status, f"final state of charge {_ci(est)}; {np.mean(soc > above):.0%} of runs end above {above * 100:g} %"
+    )
 
 
 def check_all_alive(results):
@@ -144,8 +147,13 @@ def check_all_alive(results):
     alive = table.groupby("reward")["alive"].mean()
     status = REPLICATED if alive.min() == 1.0 else NOT_REPLICATED
     lowest = table.groupby("reward")["min_soc"].min()
-    return Measured(status, "runs alive all week: " + ", ".join(f"{r} {a:.0%}" for r, a in alive.items())
-                    + "; lowest charge " + ", ".join(f"{r} {v:.2f}" for r, v in lowest.items()))
+    return Measured(
+        status,
+        "runs alive all week: "
+        + ", ".join(f"{r} {a:.0%}" for r, a in alive.items())
+        + "; lowest charge "
+        + ", ".join(f"{r} {v:.2f}" for r, v in lowest.items()),
+    )
 
 
 def _adaptation_status(diffs) -> str:
@@ -166,6 +174,7 @@ def _adapt_check(reward):
         _, diffs = adaptation(_by_activity(results, reward), BODY_MARGIN)
         text = ", ".join(f"{k} {_ci(v)}" for k, v in diffs.items()) + f" (margin {BODY_MARGIN:.3f})"
         return Measured(_adaptation_status(diffs), f"{reward}: {text}")
+
     return check
 
 
@@ -174,7 +183,9 @@ def _oracle_consumption(results, reward) -> dict:
     table = results["fig3"]["consumption"]
     action = table[table["reward"] == reward].groupby("activity")["oracle_action"].first()
     currents = np.asarray(BodyNode().action_current_ma)
-    return {a: (np.nan if not np.isfinite(v) else float(currents[int(v) - 1] / currents.max())) for a, v in action.items()}
+    return {
+        a: (np.nan if not np.isfinite(v) else float(currents[int(v) - 1] / currents.max())) for a, v in action.items()
+    }
 
 
 def check_r5_adapts(results):
@@ -199,14 +210,18 @@ def check_r5_adapts(results):
         est = mean_ci(side * (values - random))
         away.append(est.low > BODY_MARGIN)
         o = oracle.get(activity, np.nan)
-        parts.append(f"{activity} {values.mean():.3f} (oracle {'not computed' if np.isnan(o) else f'{o:.3f}'}; "
-                     f"beyond random towards it {_ci(est)})")
+        parts.append(
+            f"{activity} {values.mean():.3f} (oracle {'not computed' if np.isnan(o) else f'{o:.3f}'}; "
+            f"beyond random towards it {_ci(est)})"
+        )
     if status == REPLICATED and not all(away):
         status = PARTLY
     gap = oracle.get("run", np.nan) - oracle.get("relax", np.nan)
     gap_text = "" if np.isnan(gap) else f"; the oracle's run-relax {gap:+.3f}"
-    text = (", ".join(f"{k} {_ci(v)}" for k, v in diffs.items()) + f" (margin {BODY_MARGIN:.3f}{gap_text}); "
-            f"against a random policy's {random:.3f}: " + "; ".join(parts))
+    text = (
+        ", ".join(f"{k} {_ci(v)}" for k, v in diffs.items()) + f" (margin {BODY_MARGIN:.3f}{gap_text}); "
+        f"against a random policy's {random:.3f}: " + "; ".join(parts)
+    )
     return Measured(status, f"R5: {text}")
 
 
@@ -222,8 +237,7 @@ def check_r2_below_r1(results):
         parts.append(f"{activity}: R2-R1 {_ci(d)}")
         where.append(_beyond(d, -BODY_MARGIN))
         single.append((r2[activity] < r1[activity]).to_numpy())
-    status = (REPLICATED if all(w == "below" for w in where) else
-              NOT_REPLICATED if "above" in where else INCONCLUSIVE)
+    status = REPLICATED if all(w == "below" for w in where) else NOT_REPLICATED if "above" in where else INCONCLUSIVE
     return Measured(status, "; ".join(parts) + f"; R2 < R1 in walk and run in {_odds(single[0] & single[1])}")
 
 
@@ -234,12 +248,20 @@ def check_r4_pattern(results):
     (walk < relax and run > walk)."""
     dip, rise = _diff(results, "R4", "walk", "relax"), _diff(results, "R4", "run", "walk")
     w_dip, w_rise = _beyond(dip, -BODY_MARGIN), _beyond(rise, BODY_MARGIN)
-    status = (REPLICATED if (w_dip, w_rise) == ("below", "above") else
-              NOT_REPLICATED if w_dip == "above" or w_rise == "below" else INCONCLUSIVE)
+    status = (
+        REPLICATED
+        if (w_dip, w_rise) == ("below", "above")
+        else NOT_REPLICATED
+        if w_dip == "above" or w_rise == "below"
+        else INCONCLUSIVE
+    )
     act = _by_activity(results, "R4")
     single = ((act["walk"] < act["relax"]) & (act["run"] > act["walk"])).to_numpy()
-    return Measured(status, f"R4 walk-relax {_ci(dip)}, run-walk {_ci(rise)} (a pattern needs both beyond "
-                            f"{BODY_MARGIN:.3f}); high-low-high in {_odds(single)}")
+    return Measured(
+        status,
+        f"R4 walk-relax {_ci(dip)}, run-walk {_ci(rise)} (a pattern needs both beyond "
+        f"{BODY_MARGIN:.3f}); high-low-high in {_odds(single)}",
+    )
 
 
 def _table5_column(column, rewards=("R1", "R2", "R3", "R4", "R5")):
@@ -249,7 +271,10 @@ def _table5_column(column, rewards=("R1", "R2", "R3", "R4", "R5")):
         table = results["table5"]["table5"].set_index("reward").loc[list(rewards)]
         agree = table[column] == table[f"paper_{column}"]
         status = REPLICATED if agree.all() else (PARTLY if agree.any() else NOT_REPLICATED)
-        return Measured(status, ", ".join(f"{r} {row[column]} (paper {row[f'paper_{column}']})" for r, row in table.iterrows()))
+        return Measured(
+            status, ", ".join(f"{r} {row[column]} (paper {row[f'paper_{column}']})" for r, row in table.iterrows())
+        )
+
     return check
 
 
@@ -276,11 +301,16 @@ def check_frequency_rises(results):
         top_higher = by_bin.iloc[-1] > by_bin[lower_half].mean()
         follows.append(est.low >= paper.TRACKING_RHO and top_higher)
         associated.append(est.low > 0)
-        optimum = (f"{per_seed['optimal_fs_battery_spearman'].mean():.2f}" if "optimal_fs_battery_spearman" in per_seed
-                   else "n/a")
+        optimum = (
+            f"{per_seed['optimal_fs_battery_spearman'].mean():.2f}"
+            if "optimal_fs_battery_spearman" in per_seed
+            else "n/a"
+        )
         parts.append(f"{name} {_ci(est, 2)} (optimum's {optimum})")
     status = REPLICATED if all(follows) else (PARTLY if all(associated) else NOT_REPLICATED)
-    return Measured(status, f"Spearman rho(B, Fs), threshold {paper.TRACKING_RHO:g}, random policy 0: " + "; ".join(parts))
+    return Measured(
+        status, f"Spearman rho(B, Fs), threshold {paper.TRACKING_RHO:g}, random policy 0: " + "; ".join(parts)
+    )
 
 
 def check_r6_rarely_critical(results):
@@ -289,10 +319,12 @@ def check_r6_rarely_critical(results):
     big, small = results["fig4"]["per_seed"], results["fig5"]["per_seed"]
     est = mean_ci(big["fraction_below_25"])
     ok = est.high < paper.RARELY_FRACTION and big["fraction_below_25"].mean() < small["fraction_below_25"].mean()
-    return Measured(REPLICATED if ok else NOT_REPLICATED,
-                    f"time below 25 %: 5.2 Ah {_ci(est)}, 3.2 Ah {small['fraction_below_25'].mean():.3f}; "
-                    f"runs ever below 25 %: 5.2 Ah {big['reached_critical_band'].mean():.0%}, "
-                    f"3.2 Ah {small['reached_critical_band'].mean():.0%}")
+    return Measured(
+        REPLICATED if ok else NOT_REPLICATED,
+        f"time below 25 %: 5.2 Ah {_ci(est)}, 3.2 Ah {small['fraction_below_25'].mean():.3f}; "
+        f"runs ever below 25 %: 5.2 Ah {big['reached_critical_band'].mean():.0%}, "
+        f"3.2 Ah {small['reached_critical_band'].mean():.0%}",
+    )
 
 
 def check_r7_under_three_days(results):
@@ -328,20 +360,27 @@ def check_reduction(results):
         red = lt["definition_reductions"].rename(columns={"reduction": "value"})
     else:
         red = lt["summary"][lt["summary"]["reward"] == "reduction R7 vs R6"].assign(
-            definition="regret", value=lambda d: d["learning_time_days"])
+            definition="regret", value=lambda d: d["learning_time_days"]
+        )
     by_def = {name: g for name, g in red.groupby("definition", sort=False)}
-    holds = [name for name, g in by_def.items() if ((g["ci_low"] <= claimed) & (g["ci_high"] >= claimed)
-                                                    | (g["ci_low"] > claimed)).all()]
+    holds = [
+        name
+        for name, g in by_def.items()
+        if ((g["ci_low"] <= claimed) & (g["ci_high"] >= claimed) | (g["ci_low"] > claimed)).all()
+    ]
     faster = [name for name, g in by_def.items() if (g["ci_low"] > 0).all()]
     status = REPLICATED if holds else (PARTLY if faster else NOT_REPLICATED)
     best = red.loc[red["value"].idxmax()]
     regret = by_def.get("regret", red.iloc[:0])
-    text = ("regret definition: " + "; ".join(f"{r.capacity_ah:g} Ah {r.value:+.0%} [{r.ci_low:+.0%}, {r.ci_high:+.0%}]"
-                                              for r in regret.itertuples()))
-    text += (f"; reaching 81 % under {len(holds)} of {len(by_def)} definitions, R7 surely faster on both batteries "
-             f"under {len(faster)} ({', '.join(faster) or 'none'}); R7's largest advantage {best['value']:+.0%} "
-             f"[{best['ci_low']:+.0%}, {best['ci_high']:+.0%}] ({best['definition']}, {best['capacity_ah']:g} Ah)"
-             f" (paper: a reduction of {claimed:.0%}; its own 3 and 14 days imply {implied:.0%})")
+    text = "regret definition: " + "; ".join(
+        f"{r.capacity_ah:g} Ah {r.value:+.0%} [{r.ci_low:+.0%}, {r.ci_high:+.0%}]" for r in regret.itertuples()
+    )
+    text += (
+        f"; reaching 81 % under {len(holds)} of {len(by_def)} definitions, R7 surely faster on both batteries "
+        f"under {len(faster)} ({', '.join(faster) or 'none'}); R7's largest advantage {best['value']:+.0%} "
+        f"[{best['ci_low']:+.0%}, {best['ci_high']:+.0%}] ({best['definition']}, {best['capacity_ah']:g} Ah)"
+        f" (paper: a reduction of {claimed:.0%}; its own 3 and 14 days imply {implied:.0%})"
+    )
     return Measured(status, text)
 
 
@@ -352,7 +391,10 @@ def check_24_days(results):
     l7, l8 = f7["learned"].mean(), f8["learned"].mean()
     r7, r8 = mean_ci(f7["final_regret"]), mean_ci(f8["final_regret"])
     status = REPLICATED if l8 >= paper.MOST_RUNS_STRICT else (PARTLY if l8 >= paper.MOST_RUNS else NOT_REPLICATED)
-    return Measured(status, f"runs learnt by the end: 21 days {l7:.0%}, 24 days {l8:.0%}; final regret 21 d {_ci(r7)}, 24 d {_ci(r8)}")
+    return Measured(
+        status,
+        f"runs learnt by the end: 21 days {l7:.0%}, 24 days {l8:.0%}; final regret 21 d {_ci(r7)}, 24 d {_ci(r8)}",
+    )
 
 
 def check_buoy_survives(results):
@@ -400,10 +442,12 @@ def check_fig4_relearns(results):
     (``fig4/daily_rho.csv``); the claim is judged on the fraction of runs showing it by
     :func:`_fraction_status` (replicated at half the runs or more)."""
     pattern = fig4_pattern(results["fig4"]["daily_rho"])
-    return Measured(_fraction_status(pattern),
-                    f"learnt (rho_d > 0 on some day {paper.FIG4_LEARNT_DAYS[0]}-{paper.FIG4_LEARNT_DAYS[1]}), lost "
-                    f"(rho_d <= 0 on some day {paper.FIG4_LOST_DAYS[0]}-{paper.FIG4_LOST_DAYS[1]}) and relearnt "
-                    f"(rho_d > 0 every day from {paper.FIG4_RELEARNT_DAY}) in {_odds(pattern)}")
+    return Measured(
+        _fraction_status(pattern),
+        f"learnt (rho_d > 0 on some day {paper.FIG4_LEARNT_DAYS[0]}-{paper.FIG4_LEARNT_DAYS[1]}), lost "
+        f"(rho_d <= 0 on some day {paper.FIG4_LOST_DAYS[0]}-{paper.FIG4_LOST_DAYS[1]}) and relearnt "
+        f"(rho_d > 0 every day from {paper.FIG4_RELEARNT_DAY}) in {_odds(pattern)}",
+    )
 
 
 def _paired(results, a: str, b: str, column: str):
@@ -430,10 +474,12 @@ def check_small_battery_lowers_fs(results):
     (same weather); :func:`_sign_status` with the claim that it is negative."""
     est, n = _paired(results, "fig5", "fig4", "mean_fs_below_50")
     f4, f5 = results["fig4"]["per_seed"], results["fig5"]["per_seed"]
-    return Measured(_sign_status(est, positive_claim=False),
-                    f"mean Fs while B < 50 %: 5.2 Ah {f4['mean_fs_below_50'].mean():.3f}, 3.2 Ah "
-                    f"{f5['mean_fs_below_50'].mean():.3f}; paired 3.2 - 5.2 Ah {_ci(est)} over the {n} runs below 50 % "
-                    "with both")
+    return Measured(
+        _sign_status(est, positive_claim=False),
+        f"mean Fs while B < 50 %: 5.2 Ah {f4['mean_fs_below_50'].mean():.3f}, 3.2 Ah "
+        f"{f5['mean_fs_below_50'].mean():.3f}; paired 3.2 - 5.2 Ah {_ci(est)} over the {n} runs below 50 % "
+        "with both",
+    )
 
 
 def check_r7_better_when_high(results):
@@ -441,8 +487,9 @@ def check_r7_better_when_high(results):
     (``mean_fs_above_75``) with R7 (Figure 6) minus with R6 (Figure 4), 5.2 Ah, paired by seed
     (same weather); :func:`_sign_status` with the claim that it is positive."""
     est, n = _paired(results, "fig6", "fig4", "mean_fs_above_75")
-    return Measured(_sign_status(est, positive_claim=True),
-                    f"mean Fs while B >= 75 %: R7 - R6 {_ci(est)} over {n} paired runs")
+    return Measured(
+        _sign_status(est, positive_claim=True), f"mean Fs while B >= 75 %: R7 - R6 {_ci(est)} over {n} paired runs"
+    )
 
 
 def top_bin_highest(freq: pd.DataFrame) -> pd.Series:
@@ -484,10 +531,15 @@ def check_same_policy(results):
     est = mean_ci(agree)
     where = _beyond(est, paper.POLICY_AGREEMENT - 1e-12)
     status = REPLICATED if where == "above" else (NOT_REPLICATED if where == "below" else INCONCLUSIVE)
-    optimal = [((f["final_greedy_fs"] - f["optimal_fs"]).abs() < 1e-9).groupby(f["run"]).mean().mean() for f in (f7, f8)]
-    return Measured(status, f"final greedy Fs agree on {_ci(est)} of the bins both runs visited (threshold "
-                            f"{paper.POLICY_AGREEMENT:.0%}); agreement with the optimum: 21 d {optimal[0]:.0%}, "
-                            f"24 d {optimal[1]:.0%}")
+    optimal = [
+        ((f["final_greedy_fs"] - f["optimal_fs"]).abs() < 1e-9).groupby(f["run"]).mean().mean() for f in (f7, f8)
+    ]
+    return Measured(
+        status,
+        f"final greedy Fs agree on {_ci(est)} of the bins both runs visited (threshold "
+        f"{paper.POLICY_AGREEMENT:.0%}); agreement with the optimum: 21 d {optimal[0]:.0%}, "
+        f"24 d {optimal[1]:.0%}",
+    )
 
 
 def check_q_values_converge(results):
@@ -500,8 +552,11 @@ def check_q_values_converge(results):
     e7, e8 = mean_ci(f7["q_error"]), mean_ci(f8["q_error"])
     d, _ = _paired(results, "fig8", "fig7", "q_error")
     status = REPLICATED if e8.high < paper.Q_TOLERANCE else (PARTLY if d.high < 0 else NOT_REPLICATED)
-    return Measured(status, f"|Q_T - Q*| / range of Q*: 21 d {_ci(e7)}, 24 d {_ci(e8)}, paired 24 - 21 d {_ci(d)} "
-                            f"(tolerance {paper.Q_TOLERANCE:g})")
+    return Measured(
+        status,
+        f"|Q_T - Q*| / range of Q*: 21 d {_ci(e7)}, 24 d {_ci(e8)}, paired 24 - 21 d {_ci(d)} "
+        f"(tolerance {paper.Q_TOLERANCE:g})",
+    )
 
 
 def check_rho_best(results):
@@ -515,134 +570,265 @@ def check_cross_case_conclusion(results):
 
 
 CLAIMS: tuple[Claim, ...] = (
-    Claim("fig3.r3_flat", ("fig3",), "R3 makes no difference between the activities (Section on the body node, Fig. 3).",
-          check_r3_flat, REPLICATED, "R3 rewards the battery change alone; the least-consuming action wins in every activity.",
-          "robust"),
-    Claim("fig3.r3_battery_above_75", ("fig3",), "With R3 the battery still holds more than 75 % after the week.",
-          check_r3_battery, REPLICATED, "Action 5 most of the time plus 10 % exploration: about 76 % left on average.",
-          "fragile: the mean (0.762) is 0.012 above the threshold; with epsilon_min = 0.2 (more exploration) or a "
-          "4.2 V battery it ends below 75 %"),
-    Claim("fig3.all_survive_a_week", ("fig3",), "Every reward keeps the node alive for the week.",
-          check_all_alive, REPLICATED, "Even action 1 throughout leaves about 7 % of the 100 mAh after a week.", "robust"),
-    Claim("fig3.r1_adapts", ("fig3",), "R1 raises consumption when more energy is harvested.",
-          _adapt_check("R1"), NOT_REPLICATED,
-          "R1 is a sum of a term in the action and a term in the harvest: the harvest cannot change which action "
-          "is best, so its optimum (action 3) is the same in every activity.", "robust"),
-    Claim("fig3.r2_adapts", ("fig3",), "R2 raises consumption when more energy is harvested, like R1.",
-          _adapt_check("R2"), INCONCLUSIVE,
-          "The data alone do not decide: the relax-run rise's CI straddles the margin (the smallest step of "
-          "behaviour). The separability argument does: R2, like R1, is a term in the action plus a term in the "
-          "harvest, so its optimum (actions 1-2) is the same in every activity and it cannot adapt; the small rise "
-          "is a residue of learning as the battery drifts. Read with that argument, not replicated.", "robust"),
-    Claim("fig3.r2_below_r1", ("fig3",), "R2 consumes less than R1 when walking and running.",
-          check_r2_below_r1, NOT_REPLICATED,
-          "Reversed: R1's battery-difference term (scaled by the largest step drain) is of order 1 and pulls it to "
-          "action 3, while R2's term is nearly constant across actions.",
-          "fragile: with B_r read as a fraction of the capacity (delta_b_reading = capacity_fraction) R2 is below R1"),
-    Claim("fig3.r4_high_low_high", ("fig3",), "R4 consumes more when relaxing, less when walking, more when running.",
-          check_r4_pattern, NOT_REPLICATED,
-          "R4 = perf x B is dominated by perf: actions 1-2 in every activity; any dip is below the smallest step.",
-          "robust"),
-    Claim("fig3.r5_adapts", ("fig3",), "R5 adapts consumption to the activity (it meets the objectives).",
-          check_r5_adapts, PARTLY,
-          "R5 couples the action to Fm, and its oracle adapts strongly (action 5 relaxing, action 2 otherwise: a "
-          "relax-run gap of 0.47). The learnt agent moves the right way, by about twice the margin, but walking "
-          "and running it consumes what a uniformly random policy does: in a week it has not learnt those states.",
-          "fragile: the relax-run rise vanishes under 4 of 18 one-at-a-time changes (r5_reading = "
-          "battery_difference, epsilon_min = 0.02, zeta = 0.5, gamma = 0.95)"),
-    Claim("table5.configurable", ("table5",), "Table 5: R1 and R2 are configurable through beta; R3-R5 are not.",
-          _table5_column("configurable"), REPLICATED, "Moving beta from 0.1 to 0.9 changes R1's and R2's consumption.",
-          "definitional: R3-R5 have no balancing parameter, so their '--' holds by construction; only R1's and "
-          "R2's '***' is measured"),
-    Claim("table5.energy_consumption", ("table5",), "Table 5: R3 consumes least, R4 most, R1, R2, R5 in between.",
-          _table5_column("energy_consumption"), REPLICATED, "Ranking of measured weekly consumption.",
-          "definitional: the least and the most consuming reward get '***' and '*' by the rule's construction; "
-          "the middle ratings flip with beta, the B_r reading or gamma (5 of 18 changes)"),
-    Claim("table5.compliance", ("table5",), "Table 5: R1, R2 and R5 comply with the objective; R3 and R4 do not.",
-          _table5_column("compliance"), PARTLY, "R5, R3 and R4 agree; R1 and R2 do not adapt (see fig3.r1_adapts).",
-          "robust"),
-    Claim("buoy.frequency_follows_battery", BUOY_FIGURES,
-          "With R6 and R7 the agent adjusts the measurement frequency to the battery level (Figs. 4-8).",
-          check_frequency_rises, PARTLY,
-          "Executed Fs and battery level are associated (rho above a random policy's 0) but under the 0.2 stated "
-          "in advance. For R7 the association is not the reward's mechanism: its optimum measures the most in "
-          "every bin (rho 0); the positive rho comes from low bins not yet learnt, where the greedy Fs is still "
-          "that of untried ties."),
-    Claim("fig4.r6_rarely_critical", ("fig4", "fig5"),
-          "With 5.2 Ah and R6 the battery does not fall far enough to explore the critical band (< 25 %).",
-          check_r6_rarely_critical, REPLICATED, "Read as 'rarely': about 1 % of the time below 25 %."),
-    Claim("fig4.learns_loses_relearns", ("fig4",),
-          "Figure 4 (R6, 5.2 Ah): a tracking behaviour learnt by about day 6 is lost as the battery falls again, "
-          "then relearnt around day 16.",
-          check_fig4_relearns, PARTLY,
-          "Some runs tell the paper's story, but fewer than half: the daily rho_d of one run swings with the "
-          "weather, so an unbroken run of positive days from day 16 on is uncommon: a run like the paper's is about "
-          "one in four."),
-    Claim("fig5.small_battery_lowers_fs", ("fig4", "fig5"),
-          "Figure 5: with 3.2 Ah, R6 lowers Fs below 50 % charge more than with 5.2 Ah.",
-          check_small_battery_lowers_fs, INCONCLUSIVE,
-          "The mean Fs below 50 % is lower with 3.2 Ah (0.45 against 0.51), but paired by seed over the runs "
-          "whose 5.2-Ah battery also fell below 50 % (about half) the CI includes 0. Between 25 % and 50 % R6's "
-          "optimum is the most measurements with either battery (rho_3 = 0.3 of Fs outweighs a step's effect on "
-          "B); only below 25 % does it measure least, and there the 3.2-Ah runs spend 3 % of their time."),
-    Claim("fig6.r7_better_when_high", ("fig4", "fig6"),
-          "R7 improves performance (Fs) when the battery is high, compared with R6 (Section 'Continuous reward "
-          "function').",
-          check_r7_better_when_high, NOT_REPLICATED,
-          "Above 75 % both optima measure the most (R6's rho_1 = 1 rewards Fs alone, R7's Fs x B is nearly Fs), so "
-          "there is no reason for a difference; the measured one, paired by seed, is under 1 % of Fs and against "
-          "the claim (R7 slightly lower)."),
-    Claim("fig6.fs_highest_at_full", ("fig6",),
-          "Figure 6: the measurement frequency is maximum when the battery is fully charged.",
-          check_fs_highest_at_full, REPLICATED,
-          "The top bin is the most visited and its optimum is the most measurements: it is learnt first."),
-    Claim("fig6.r7_learns_in_three_days", ("fig6", "fig7"), "R7 adapts the frequency in less than three days.",
-          check_r7_under_three_days, NOT_REPLICATED,
-          "The greedy policy keeps meeting battery bins it has not learnt as the battery drifts down over the weeks.",
-          "fragile: over other start months and mountings (learning_time_sensitivity) R7's mean time is under 3 days "
-          "in 10 of 32 season x mounting x battery cases, where the battery stays high (R6's in 19)"),
-    Claim("fig4.r6_needs_two_weeks", ("fig4", "fig5"), "R6 needs more than two weeks to adapt.",
-          check_r6_over_two_weeks, NOT_REPLICATED, "R6 learns about as fast as R7: both optima measure the most above 25 %.",
-          "robust: R6's mean time exceeds 14 days in 2 of 32 season x mounting x battery cases only"),
-    Claim("learning_time.reduction_81", ("learning_time",), "R7 reduces the learning time by 81 % compared with R6.",
-          check_reduction, NOT_REPLICATED,
-          "R6 and R7 prescribe the same action wherever the battery usually is: R7 is not faster at any regret "
-          "tolerance we tried (0.05-0.3); it is surely slower at 0.1-0.3, and at 0.05 the CI includes 0.",
-          "robust: the reduction reaches 81 % in none of 32 season x mounting x battery cases; R7 is surely faster "
-          "in 2 of 32, what chance alone gives at the 5 % level (1.6 expected)"),
-    Claim("fig4.rho_best", ("fig4",),
-          "rho = (1, 0.6, 0.3, 0) are 'the best values' for R6 (Section 'Design of a piecewise reward function').",
-          check_rho_best, NOT_TESTED,
-          "Not tested here: the paper does not say best by which measure, and the buoy figures run its values "
-          "only. A sweep of rho (the buoy_rewards experiment, R6 with other rho) would test it against a stated "
-          "measure (learning time, time below 25 %, mean Fs)."),
-    Claim("buoy.suitable_for_both_batteries", BUOY_FIGURES,
-          "R6 and R7 are both suitable whatever the battery capacity.",
-          check_buoy_survives, PARTLY,
-          "With 5.2 Ah almost no run empties the battery; with 3.2 Ah R7, which never prescribes measuring less "
-          "(its optimum is the most measurements in every bin), empties it in some runs, more over 24 days."),
-    Claim("fig8.converges_in_24_days", ("fig7", "fig8"), "A 24-day run confirms that R7's Q-values converge.",
-          check_24_days, PARTLY, "Most runs end within the regret tolerance, but not all: low bins are reached late."),
-    Claim("fig8.same_policy", ("fig7", "fig8"),
-          "Figures 7 and 8: the 21- and 24-day runs converge to the same behaviour ('the agent's policy converges "
-          "to the same behaviour').",
-          check_same_policy, NOT_REPLICATED,
-          "The greedy policies of the same seed agree on most bins but not on nine in ten: they agree in every run "
-          "on the top two bins (B >= 75 %) and rarely on the lowest, the least visited, which are still changing "
-          "after three more days."),
-    Claim("fig8.q_values_converge", ("fig7", "fig8"),
-          "Figure 8 'confirms the convergence of the Q-values' (not only of the policy).",
-          check_q_values_converge, PARTLY,
-          "The greedy policy is near-optimal long before the Q-values are: Q_T is still about a third of Q*'s "
-          "range from value iteration's Q* (the learning rate zeta / visits keeps the early, exploratory returns "
-          "in the average, and the bin-level model behind Q* is itself an approximation), but slightly closer "
-          "after 24 days than after 21."),
-    Claim("conclusion.r6_r7_better_than_r1_r2", ("fig3", "fig4"),
-          "Conclusion: the buoy's rewards R6 and R7 do better than the body node's R1 and R2.",
-          check_cross_case_conclusion, UNTESTABLE,
-          "The claim compares two case studies: different nodes (body vs buoy), state and action spaces, "
-          "quantities (Ps, Fm vs Fs) and objectives; no measure is common to both. R2's battery-level idea "
-          "transfers to the buoy only as R6 with a single rho = beta, which is R6 itself, not a comparison."),
+    Claim(
+        "fig3.r3_flat",
+        ("fig3",),
+        "R3 makes no difference between the activities (Section on the body node, Fig. 3).",
+        check_r3_flat,
+        REPLICATED,
+        "R3 rewards the battery change alone; the least-consuming action wins in every activity.",
+        "robust",
+    ),
+    Claim(
+        "fig3.r3_battery_above_75",
+        ("fig3",),
+        "With R3 the battery still holds more than 75 % after the week.",
+        check_r3_battery,
+        REPLICATED,
+        "Action 5 most of the time plus 10 % exploration: about 76 % left on average.",
+        "fragile: the mean (0.762) is 0.012 above the threshold; with epsilon_min = 0.2 (more exploration) or a "
+        "4.2 V battery it ends below 75 %",
+    ),
+    Claim(
+        "fig3.all_survive_a_week",
+        ("fig3",),
+        "Every reward keeps the node alive for the week.",
+        check_all_alive,
+        REPLICATED,
+        "Even action 1 throughout leaves about 7 % of the 100 mAh after a week.",
+        "robust",
+    ),
+    Claim(
+        "fig3.r1_adapts",
+        ("fig3",),
+        "R1 raises consumption when more energy is harvested.",
+        _adapt_check("R1"),
+        NOT_REPLICATED,
+        "R1 is a sum of a term in the action and a term in the harvest: the harvest cannot change which action "
+        "is best, so its optimum (action 3) is the same in every activity.",
+        "robust",
+    ),
+    Claim(
+        "fig3.r2_adapts",
+        ("fig3",),
+        "R2 raises consumption when more energy is harvested, like R1.",
+        _adapt_check("R2"),
+        INCONCLUSIVE,
+        "The data alone do not decide: the relax-run rise's CI straddles the margin (the smallest step of "
+        "behaviour). The separability argument does: R2, like R1, is a term in the action plus a term in the "
+        "harvest, so its optimum (actions 1-2) is the same in every activity and it cannot adapt; the small rise "
+        "is a residue of learning as the battery drifts. Read with that argument, not replicated.",
+        "robust",
+    ),
+    Claim(
+        "fig3.r2_below_r1",
+        ("fig3",),
+        "R2 consumes less than R1 when walking and running.",
+        check_r2_below_r1,
+        NOT_REPLICATED,
+        "Reversed: R1's battery-difference term (scaled by the largest step drain) is of order 1 and pulls it to "
+        "action 3, while R2's term is nearly constant across actions.",
+        "fragile: with B_r read as a fraction of the capacity (delta_b_reading = capacity_fraction) R2 is below R1",
+    ),
+    Claim(
+        "fig3.r4_high_low_high",
+        ("fig3",),
+        "R4 consumes more when relaxing, less when walking, more when running.",
+        check_r4_pattern,
+        NOT_REPLICATED,
+        "R4 = perf x B is dominated by perf: actions 1-2 in every activity; any dip is below the smallest step.",
+        "robust",
+    ),
+    Claim(
+        "fig3.r5_adapts",
+        ("fig3",),
+        "R5 adapts consumption to the activity (it meets the objectives).",
+        check_r5_adapts,
+        PARTLY,
+        "R5 couples the action to Fm, and its oracle adapts strongly (action 5 relaxing, action 2 otherwise: a "
+        "relax-run gap of 0.47). The learnt agent moves the right way, by about twice the margin, but walking "
+        "and running it consumes what a uniformly random policy does: in a week it has not learnt those states.",
+        "fragile: the relax-run rise vanishes under 4 of 18 one-at-a-time changes (r5_reading = "
+        "battery_difference, epsilon_min = 0.02, zeta = 0.5, gamma = 0.95)",
+    ),
+    Claim(
+        "table5.configurable",
+        ("table5",),
+        "Table 5: R1 and R2 are configurable through beta; R3-R5 are not.",
+        _table5_column("configurable"),
+        REPLICATED,
+        "Moving beta from 0.1 to 0.9 changes R1's and R2's consumption.",
+        "definitional: R3-R5 have no balancing parameter, so their '--' holds by construction; only R1's and "
+        "R2's '***' is measured",
+    ),
+    Claim(
+        "table5.energy_consumption",
+        ("table5",),
+        "Table 5: R3 consumes least, R4 most, R1, R2, R5 in between.",
+        _table5_column("energy_consumption"),
+        REPLICATED,
+        "Ranking of measured weekly consumption.",
+        "definitional: the least and the most consuming reward get '***' and '*' by the rule's construction; "
+        "the middle ratings flip with beta, the B_r reading or gamma (5 of 18 changes)",
+    ),
+    Claim(
+        "table5.compliance",
+        ("table5",),
+        "Table 5: R1, R2 and R5 comply with the objective; R3 and R4 do not.",
+        _table5_column("compliance"),
+        PARTLY,
+        "R5, R3 and R4 agree; R1 and R2 do not adapt (see fig3.r1_adapts).",
+        "robust",
+    ),
+    Claim(
+        "buoy.frequency_follows_battery",
+        BUOY_FIGURES,
+        "With R6 and R7 the agent adjusts the measurement frequency to the battery level (Figs. 4-8).",
+        check_frequency_rises,
+        PARTLY,
+        "Executed Fs and battery level are associated (rho above a random policy's 0) but under the 0.2 stated "
+        "in advance. For R7 the association is not the reward's mechanism: its optimum measures the most in "
+        "every bin (rho 0); the positive rho comes from low bins not yet learnt, where the greedy Fs is still "
+        "that of untried ties.",
+    ),
+    Claim(
+        "fig4.r6_rarely_critical",
+        ("fig4", "fig5"),
+        "With 5.2 Ah and R6 the battery does not fall far enough to explore the critical band (< 25 %).",
+        check_r6_rarely_critical,
+        REPLICATED,
+        "Read as 'rarely': about 1 % of the time below 25 %.",
+    ),
+    Claim(
+        "fig4.learns_loses_relearns",
+        ("fig4",),
+        "Figure 4 (R6, 5.2 Ah): a tracking behaviour learnt by about day 6 is lost as the battery falls again, "
+        "then relearnt around day 16.",
+        check_fig4_relearns,
+        PARTLY,
+        "Some runs tell the paper's story, but fewer than half: the daily rho_d of one run swings with the "
+        "weather, so an unbroken run of positive days from day 16 on is uncommon: a run like the paper's is about "
+        "one in four.",
+    ),
+    Claim(
+        "fig5.small_battery_lowers_fs",
+        ("fig4", "fig5"),
+        "Figure 5: with 3.2 Ah, R6 lowers Fs below 50 % charge more than with 5.2 Ah.",
+        check_small_battery_lowers_fs,
+        INCONCLUSIVE,
+        "The mean Fs below 50 % is lower with 3.2 Ah (0.45 against 0.51), but paired by seed over the runs "
+        "whose 5.2-Ah battery also fell below 50 % (about half) the CI includes 0. Between 25 % and 50 % R6's "
+        "optimum is the most measurements with either battery (rho_3 = 0.3 of Fs outweighs a step's effect on "
+        "B); only below 25 % does it measure least, and there the 3.2-Ah runs spend 3 % of their time.",
+    ),
+    Claim(
+        "fig6.r7_better_when_high",
+        ("fig4", "fig6"),
+        "R7 improves performance (Fs) when the battery is high, compared with R6 (Section 'Continuous reward "
+        "function').",
+        check_r7_better_when_high,
+        NOT_REPLICATED,
+        "Above 75 % both optima measure the most (R6's rho_1 = 1 rewards Fs alone, R7's Fs x B is nearly Fs), so "
+        "there is no reason for a difference; the measured one, paired by seed, is under 1 % of Fs and against "
+        "the claim (R7 slightly lower).",
+    ),
+    Claim(
+        "fig6.fs_highest_at_full",
+        ("fig6",),
+        "Figure 6: the measurement frequency is maximum when the battery is fully charged.",
+        check_fs_highest_at_full,
+        REPLICATED,
+        "The top bin is the most visited and its optimum is the most measurements: it is learnt first.",
+    ),
+    Claim(
+        "fig6.r7_learns_in_three_days",
+        ("fig6", "fig7"),
+        "R7 adapts the frequency in less than three days.",
+        check_r7_under_three_days,
+        NOT_REPLICATED,
+        "The greedy policy keeps meeting battery bins it has not learnt as the battery drifts down over the weeks.",
+        "fragile: over other start months and mountings (learning_time_sensitivity) R7's mean time is under 3 days "
+        "in 10 of 32 season x mounting x battery cases, where the battery stays high (R6's in 19)",
+    ),
+    Claim(
+        "fig4.r6_needs_two_weeks",
+        ("fig4", "fig5"),
+        "R6 needs more than two weeks to adapt.",
+        check_r6_over_two_weeks,
+        NOT_REPLICATED,
+        "R6 learns about as fast as R7: both optima measure the most above 25 %.",
+        "robust: R6's mean time exceeds 14 days in 2 of 32 season x mounting x battery cases only",
+    ),
+    Claim(
+        "learning_time.reduction_81",
+        ("learning_time",),
+        "R7 reduces the learning time by 81 % compared with R6.",
+        check_reduction,
+        NOT_REPLICATED,
+        "R6 and R7 prescribe the same action wherever the battery usually is: R7 is not faster at any regret "
+        "tolerance we tried (0.05-0.3); it is surely slower at 0.1-0.3, and at 0.05 the CI includes 0.",
+        "robust: the reduction reaches 81 % in none of 32 season x mounting x battery cases; R7 is surely faster "
+        "in 2 of 32, what chance alone gives at the 5 % level (1.6 expected)",
+    ),
+    Claim(
+        "fig4.rho_best",
+        ("fig4",),
+        "rho = (1, 0.6, 0.3, 0) are 'the best values' for R6 (Section 'Design of a piecewise reward function').",
+        check_rho_best,
+        NOT_TESTED,
+        "Not tested here: the paper does not say best by which measure, and the buoy figures run its values "
+        "only. A sweep of rho (the buoy_rewards experiment, R6 with other rho) would test it against a stated "
+        "measure (learning time, time below 25 %, mean Fs).",
+    ),
+    Claim(
+        "buoy.suitable_for_both_batteries",
+        BUOY_FIGURES,
+        "R6 and R7 are both suitable whatever the battery capacity.",
+        check_buoy_survives,
+        PARTLY,
+        "With 5.2 Ah almost no run empties the battery; with 3.2 Ah R7, which never prescribes measuring less "
+        "(its optimum is the most measurements in every bin), empties it in some runs, more over 24 days.",
+    ),
+    Claim(
+        "fig8.converges_in_24_days",
+        ("fig7", "fig8"),
+        "A 24-day run confirms that R7's Q-values converge.",
+        check_24_days,
+        PARTLY,
+        "Most runs end within the regret tolerance, but not all: low bins are reached late.",
+    ),
+    Claim(
+        "fig8.same_policy",
+        ("fig7", "fig8"),
+        "Figures 7 and 8: the 21- and 24-day runs converge to the same behaviour ('the agent's policy converges "
+        "to the same behaviour').",
+        check_same_policy,
+        NOT_REPLICATED,
+        "The greedy policies of the same seed agree on most bins but not on nine in ten: they agree in every run "
+        "on the top two bins (B >= 75 %) and rarely on the lowest, the least visited, which are still changing "
+        "after three more days.",
+    ),
+    Claim(
+        "fig8.q_values_converge",
+        ("fig7", "fig8"),
+        "Figure 8 'confirms the convergence of the Q-values' (not only of the policy).",
+        check_q_values_converge,
+        PARTLY,
+        "The greedy policy is near-optimal long before the Q-values are: Q_T is still about a third of Q*'s "
+        "range from value iteration's Q* (the learning rate zeta / visits keeps the early, exploratory returns "
+        "in the average, and the bin-level model behind Q* is itself an approximation), but slightly closer "
+        "after 24 days than after 21.",
+    ),
+    Claim(
+        "conclusion.r6_r7_better_than_r1_r2",
+        ("fig3", "fig4"),
+        "Conclusion: the buoy's rewards R6 and R7 do better than the body node's R1 and R2.",
+        check_cross_case_conclusion,
+        UNTESTABLE,
+        "The claim compares two case studies: different nodes (body vs buoy), state and action spaces, "
+        "quantities (Ps, Fm vs Fs) and objectives; no measure is common to both. R2's battery-level idea "
+        "transfers to the buoy only as R6 with a single rho = beta, which is R6 itself, not a comparison.",
+    ),
 )
 
 
@@ -656,7 +842,7 @@ def load_results(root: Path, experiments=None) -> dict:
     from replicate import outputs
 
     for journal in Path(root).glob(".*.journal.json"):
-        outputs.recover_quietly(Path(root) / journal.name[1:-len(".journal.json")])
+        outputs.recover_quietly(Path(root) / journal.name[1 : -len(".journal.json")])
     out = {}
     for folder in sorted(Path(root).iterdir()):
         if folder.is_dir() and not folder.name.startswith(".") and (experiments is None or folder.name in experiments):

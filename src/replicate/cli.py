@@ -30,8 +30,9 @@ CONFIG_MODULE = "replicate.conf"
 sweeps.watch_parent()  # in a sweep's worker (loky, submitit local): end with the sweep's process
 # hydra.sweep.subdir: a portable job folder name from the job's overrides (replicate.sweeps).
 if not OmegaConf.has_resolver("replicate_job_folder"):
-    OmegaConf.register_new_resolver("replicate_job_folder",
-                                    lambda overrides, exclude=(): sweeps.job_folder_name(overrides, exclude))
+    OmegaConf.register_new_resolver(
+        "replicate_job_folder", lambda overrides, exclude=(): sweeps.job_folder_name(overrides, exclude)
+    )
 
 
 def _experiments() -> dict:
@@ -40,14 +41,35 @@ def _experiments() -> dict:
     from replicate.experiments import body, buoy, coursework, dqn
 
     figures = {name: partial(buoy.run_buoy_figure, figure=name) for name in ("fig4", "fig5", "fig6", "fig7", "fig8")}
-    return {"fig3": body.run_fig3, "table5": body.run_table5, "body_sensitivity": body.run_body_sensitivity, **figures,
-            "learning_time": buoy.run_learning_time, "learning_time_sensitivity": buoy.run_sensitivity,
-            "dqn": dqn.run_dqn, "diagnose": coursework.run_diagnose, "buoy_rewards": coursework.run_buoy_rewards}
+    return {
+        "fig3": body.run_fig3,
+        "table5": body.run_table5,
+        "body_sensitivity": body.run_body_sensitivity,
+        **figures,
+        "learning_time": buoy.run_learning_time,
+        "learning_time_sensitivity": buoy.run_sensitivity,
+        "dqn": dqn.run_dqn,
+        "diagnose": coursework.run_diagnose,
+        "buoy_rewards": coursework.run_buoy_rewards,
+    }
 
 
 #: Experiments in the order ``python -m replicate.all`` runs them.
-ORDER = ("fig3", "table5", "body_sensitivity", "fig4", "fig5", "fig6", "fig7", "fig8", "learning_time",
-         "learning_time_sensitivity", "dqn", "diagnose", "buoy_rewards")
+ORDER = (
+    "fig3",
+    "table5",
+    "body_sensitivity",
+    "fig4",
+    "fig5",
+    "fig6",
+    "fig7",
+    "fig8",
+    "learning_time",
+    "learning_time_sensitivity",
+    "dqn",
+    "diagnose",
+    "buoy_rewards",
+)
 #: Experiments that need an optional extra: name -> (module it needs, extra).
 NEEDS = {"dqn": ("stable_baselines3", "rl")}
 
@@ -128,8 +150,13 @@ def _override_value(overrides, key: str):
     return None
 
 
-_TYPE_WORDS = {"Integer": "an integer", "Float": "a number", "Boolean": "true or false", "String": "a string",
-               "bool": "true or false"}
+_TYPE_WORDS = {
+    "Integer": "an integer",
+    "Float": "a number",
+    "Boolean": "true or false",
+    "String": "a string",
+    "bool": "true or false",
+}
 
 
 def _allowed_type(message: str, element: bool) -> str:
@@ -154,8 +181,9 @@ def unknown_key(key: str, value, valid) -> ConfigError:
     if not valid:
         hint = "this experiment takes no options" if prefix == "options" else f"{prefix} takes no keys"
     else:
-        hint = (f"did you mean {prefix + '.' if prefix else ''}{near[0]}? " if near else "") + \
-            f"({where}: {', '.join(valid)})"
+        hint = (
+            f"did you mean {prefix + '.' if prefix else ''}{near[0]}? " if near else ""
+        ) + f"({where}: {', '.join(valid)})"
     return KeyMessageError(key, value, hint, f"{key}: unknown key; {hint}")
 
 
@@ -163,8 +191,13 @@ def explain(exc, overrides) -> ConfigError:
     """A Hydra or OmegaConf composition error as a one-line ConfigError naming the key and what
     is allowed."""
     from hydra.errors import MissingConfigException, OverrideParseException
-    from omegaconf.errors import (ConfigAttributeError, ConfigKeyError, InterpolationResolutionError,
-                                  MissingMandatoryValue, ValidationError)
+    from omegaconf.errors import (
+        ConfigAttributeError,
+        ConfigKeyError,
+        InterpolationResolutionError,
+        MissingMandatoryValue,
+        ValidationError,
+    )
 
     message = str(exc)
     cause = exc.__cause__ if exc.__cause__ is not None else exc
@@ -173,14 +206,18 @@ def explain(exc, overrides) -> ConfigError:
         group, _, choice = (m[1] if m else "config").rpartition("/")
         options = sorted(exc.options or [])
         how = " (choose with +exp=NAME)" if group == "exp" else f" (choose with {group}=NAME)"
-        return ConfigError(group or "config", choice, ("one of " + ", ".join(options) if options else "an existing config") + how)
+        return ConfigError(
+            group or "config", choice, ("one of " + ", ".join(options) if options else "an existing config") + how
+        )
     m = re.match(r"Multiple values for (\S+?)\.", message)
     if m:
         group = m[1]
         given = [line.partition("=")[2] for line in overrides if line.lstrip("+~").partition("=")[0] == group]
-        return ConfigError(group, given[-1] if given else None,
-                           f"one {group} per run (given: {', '.join(given)}); run several with -m +{group}="
-                           + ",".join(given))
+        return ConfigError(
+            group,
+            given[-1] if given else None,
+            f"one {group} per run (given: {', '.join(given)}); run several with -m +{group}=" + ",".join(given),
+        )
     if isinstance(exc, OverrideParseException):
         from hydra.core.override_parser.overrides_parser import OverridesParser
 
@@ -189,13 +226,20 @@ def explain(exc, overrides) -> ConfigError:
             try:
                 parser.parse_override(line)
             except Exception:
-                return ConfigError("override", line, "key=value, +key=value or group=option in Hydra's override "
-                                   "grammar (quote values with special characters)")
+                return ConfigError(
+                    "override",
+                    line,
+                    "key=value, +key=value or group=option in Hydra's override "
+                    "grammar (quote values with special characters)",
+                )
         return ConfigError("override", " ".join(overrides), "overrides in Hydra's override grammar")
     if isinstance(cause, (ConfigAttributeError, ConfigKeyError)) and getattr(cause, "full_key", None):
         key = cause.full_key
-        valid = [f.name for f in dataclasses.fields(cause.object_type)] \
-            if dataclasses.is_dataclass(cause.object_type) else []
+        valid = (
+            [f.name for f in dataclasses.fields(cause.object_type)]
+            if dataclasses.is_dataclass(cause.object_type)
+            else []
+        )
         if key.rpartition(".")[2] in valid:  # ~key on a key of the schema
             return ConfigError(key, None, "a value: a key of the schema cannot be deleted (set it instead)")
         return unknown_key(key, _override_value(overrides, key), valid)
@@ -204,11 +248,16 @@ def explain(exc, overrides) -> ConfigError:
         key = re.sub(r"\[\d+\]$", "", cause.full_key)
         return ConfigError(key, _override_value(overrides, key), _allowed_type(str(cause), element))
     if isinstance(cause, MissingMandatoryValue):
-        return ConfigError(cause.full_key or "config", "???", "a value (this key has none: it was deleted or never set)")
+        return ConfigError(
+            cause.full_key or "config", "???", "a value (this key has none: it was deleted or never set)"
+        )
     if isinstance(cause, InterpolationResolutionError):
         key = cause.full_key or "config"
-        return ConfigError(key, _override_value(overrides, key), "an interpolation of an existing key ("
-                           + str(cause).splitlines()[0] + ")")
+        return ConfigError(
+            key,
+            _override_value(overrides, key),
+            "an interpolation of an existing key (" + str(cause).splitlines()[0] + ")",
+        )
     if message.startswith("Config group override must be"):  # group=null
         group = next((line.partition("=")[0] for line in overrides if line.endswith("=null")), "group")
         return ConfigError(group, None, f"an option of {group}, not null (choose with {group}=NAME; see --help)")
@@ -249,8 +298,13 @@ def check_rewards_fit_node(rewards, kind) -> None:
     for spec in rewards:
         reward = get_reward(spec)
         if reward.node is not None and reward.node != kind:
-            raise ConfigError("rewards", spec, f"rewards for the {kind} node: the paper's "
-                              + ("R1-R5" if kind == "body" else "R6, R7") + " or your own")
+            raise ConfigError(
+                "rewards",
+                spec,
+                f"rewards for the {kind} node: the paper's "
+                + ("R1-R5" if kind == "body" else "R6, R7")
+                + " or your own",
+            )
 
 
 def check_reward_params(rewards, params: dict) -> None:
@@ -277,8 +331,9 @@ def check_reward_params(rewards, params: dict) -> None:
             continue
         if any(key in names for names in takes.values()):
             continue
-        parameters = {r.name: [a.name for a in r.arguments if a.default is not inspect.Parameter.empty]
-                      for r in rewards}
+        parameters = {
+            r.name: [a.name for a in r.arguments if a.default is not inspect.Parameter.empty] for r in rewards
+        }
         said = "; ".join(f"{name} takes {', '.join(p) or 'none'}" for name, p in parameters.items())
         near = difflib.get_close_matches(key, sorted({p for ps in parameters.values() for p in ps}), n=1)
         hint = f"no reward of this run takes it{f' (did you mean {near[0]}?)' if near else ''}; {said}"
@@ -368,8 +423,11 @@ def _validate(cfg: DictConfig) -> Job:
     options_type = OmegaConf.get_type(cfg, "options") if "options" in cfg else None
     wanted = schema.OPTIONS.get(name, schema.NoOptions)
     if options_type is not wanted and not (options_type in (dict, None) and not cfg.get("options")):
-        raise ConfigError("options", _container(cfg.get("options"), {}), f"the options of {name} "
-                          f"(conf/exp/{name}.yaml chooses them: override /options: {name})")
+        raise ConfigError(
+            "options",
+            _container(cfg.get("options"), {}),
+            f"the options of {name} (conf/exp/{name}.yaml chooses them: override /options: {name})",
+        )
     options = _tuples(_container(cfg.get("options"), {}))
     results_dir, figures_dir, sweep = output_dirs(cfg, name)
     resolved = OmegaConf.to_container(cfg, resolve=True)
@@ -377,12 +435,26 @@ def _validate(cfg: DictConfig) -> Job:
     code = reward_code(rewards)
     if code:  # a student's reward file edited since the last run makes the run differ
         comparable["reward_code_sha256"] = code
-    return Job(name=name, experiment=experiments[name], node=node, agent=agent, rewards=rewards,
-               reward_params=reward_params, options=options, seed=seed, n_seeds=n_seeds,
-               fix_environment=_flag(cfg, "fix_environment", False),
-               show_progress=_flag(cfg, "progress", sys.stderr.isatty()), results_dir=results_dir,
-               figures_dir=figures_dir, sweep=sweep, skip_completed=_flag(cfg, "skip_completed", sweep),
-               resolved=resolved, comparable=comparable, clip_rewards=_flag(cfg, "clip_rewards", False))
+    return Job(
+        name=name,
+        experiment=experiments[name],
+        node=node,
+        agent=agent,
+        rewards=rewards,
+        reward_params=reward_params,
+        options=options,
+        seed=seed,
+        n_seeds=n_seeds,
+        fix_environment=_flag(cfg, "fix_environment", False),
+        show_progress=_flag(cfg, "progress", sys.stderr.isatty()),
+        results_dir=results_dir,
+        figures_dir=figures_dir,
+        sweep=sweep,
+        skip_completed=_flag(cfg, "skip_completed", sweep),
+        resolved=resolved,
+        comparable=comparable,
+        clip_rewards=_flag(cfg, "clip_rewards", False),
+    )
 
 
 def reward_code(rewards) -> dict:
@@ -420,8 +492,16 @@ def execute(job: Job):
     from replicate.rewards import clipping
 
     with progress.enabled(job.show_progress), clipping(job.clip_rewards):
-        result = job.experiment(job.node, job.agent, job.rewards, job.reward_params, job.seed, job.n_seeds,
-                                fix_environment=job.fix_environment, **job.options)
+        result = job.experiment(
+            job.node,
+            job.agent,
+            job.rewards,
+            job.reward_params,
+            job.seed,
+            job.n_seeds,
+            fix_environment=job.fix_environment,
+            **job.options,
+        )
     return result, time.perf_counter() - start
 
 
@@ -429,26 +509,35 @@ def write(job: Job, result, elapsed: float, environment: dict) -> list[Path]:
     """Write the job's tables, texts, metadata and figures, each folder replaced whole."""
     files = {f"{stem}.csv": table.to_csv(index=False, float_format="%.6g") for stem, table in result.tables.items()}
     files.update(result.texts)
-    files["metadata.json"] = outputs.dumps_json({
-        "experiment": job.name,
-        "config": job.resolved,
-        "seeds": {"seed": job.seed, "n_seeds": job.n_seeds, "fix_environment": job.fix_environment,
-                  "scheme": "run i, stream k (0 environment, 1 exploration): SeedSequence(seed, spawn_key=(i, k))"},
-        "command": outputs.argv(),
-        "compute_seconds": round(elapsed, 3),
-        "environment": environment,
-        "comparable_config": job.comparable,
-        "summary": result.summary,
-    })
+    files["metadata.json"] = outputs.dumps_json(
+        {
+            "experiment": job.name,
+            "config": job.resolved,
+            "seeds": {
+                "seed": job.seed,
+                "n_seeds": job.n_seeds,
+                "fix_environment": job.fix_environment,
+                "scheme": "run i, stream k (0 environment, 1 exploration): SeedSequence(seed, spawn_key=(i, k))",
+            },
+            "command": outputs.argv(),
+            "compute_seconds": round(elapsed, 3),
+            "environment": environment,
+            "comparable_config": job.comparable,
+            "summary": result.summary,
+        }
+    )
     if job.sweep:  # a job keeps the overrides it was run with (replicate.sweeps)
         files.update(sweeps.job_files(_hydra_job()[2]))
     figures = {job.figures_dir / f"{fig_name}.png": outputs.figure_png(fig) for fig_name, fig in result.figures.items()}
     written = outputs.write_experiment(job.results_dir, files, figures)
-    print(f"{job.name}: {job.n_seeds} seeds in {elapsed:.1f} s -> {job.results_dir}/" +
-          "".join(f", {p}" for p in figures))
+    print(
+        f"{job.name}: {job.n_seeds} seeds in {elapsed:.1f} s -> {job.results_dir}/" + "".join(f", {p}" for p in figures)
+    )
     if not job.sweep and job.results_dir.name != job.name:
-        print(f"{job.name}: not the replication's own rewards or parameters, so written to {job.results_dir}/ "
-              f"(the replication's results in {job.results_dir.parent / job.name}/ are untouched)")
+        print(
+            f"{job.name}: not the replication's own rewards or parameters, so written to {job.results_dir}/ "
+            f"(the replication's results in {job.results_dir.parent / job.name}/ are untouched)"
+        )
     return written
 
 
@@ -462,8 +551,10 @@ def run(cfg: DictConfig) -> list[Path]:
     job = validate(cfg)
     environment = outputs.environment_metadata()
     if already_done(job, environment):
-        print(f"{job.name}: already complete in {job.results_dir}/ (same config and code), skipped; "
-              "rerun with skip_completed=false")
+        print(
+            f"{job.name}: already complete in {job.results_dir}/ (same config and code), skipped; "
+            "rerun with skip_completed=false"
+        )
         return []
     from replicate.validation import validate_rewards
 
@@ -476,8 +567,10 @@ def run(cfg: DictConfig) -> list[Path]:
 def preflight_check(job: Job) -> None:
     """Fail before any computation (:mod:`replicate.preflight`): folders writable, the cache
     usable, the disk not full, the arrays within the available memory, the physics finite."""
-    folders = [("hydra.sweep.dir" if job.sweep else "paths.results", job.results_dir, True),
-               ("hydra.sweep.dir" if job.sweep else "paths.figures", job.figures_dir, False)]
+    folders = [
+        ("hydra.sweep.dir" if job.sweep else "paths.results", job.results_dir, True),
+        ("hydra.sweep.dir" if job.sweep else "paths.figures", job.figures_dir, False),
+    ]
     if getattr(job.node, "cache_dir", None) is not None:
         folders.append(("paths.cache", Path(job.node.cache_dir), False))
     preflight.check_run(job.name, job.node, job.rewards, job.reward_params, job.options, job.n_seeds, folders)
@@ -524,8 +617,10 @@ def experiment_defaults(name: str) -> dict:
 
     path = resources.files(CONFIG_MODULE).joinpath("exp", f"{name}.yaml")
     exp = OmegaConf.to_container(OmegaConf.load(str(path)), resolve=False) if path.is_file() else {}
-    return {"rewards": exp.get("rewards", list(schema.Config().rewards)),
-            "reward_params": {**schema.default_reward_params(), **exp.get("reward_params", {})}}
+    return {
+        "rewards": exp.get("rewards", list(schema.Config().rewards)),
+        "reward_params": {**schema.default_reward_params(), **exp.get("reward_params", {})},
+    }
 
 
 def own_label(cfg, name: str) -> str | None:
@@ -580,8 +675,9 @@ def is_complete(results_dir: Path, comparable: dict, environment: dict) -> bool:
     except (OSError, ValueError):
         return False
     before = meta.get("environment", {})
-    same_code = (before.get("packages") == environment.get("packages")
-                 and before.get("code_sha256") == environment.get("code_sha256"))
+    same_code = before.get("packages") == environment.get("packages") and before.get("code_sha256") == environment.get(
+        "code_sha256"
+    )
     return same_code and meta.get("comparable_config") == json.loads(outputs.dumps_json(comparable))
 
 
@@ -703,6 +799,9 @@ def main_all(argv=None) -> None:
         report_errors(run, cfg)
     from replicate import report
 
-    if cfg is not None and Path("paper/README.md").exists() and \
-            Path(str(cfg.paths.results)).resolve() == Path("data/results").resolve():
+    if (
+        cfg is not None
+        and Path("paper/README.md").exists()
+        and Path(str(cfg.paths.results)).resolve() == Path("data/results").resolve()
+    ):
         report.main(["paper/README.md", "data/results"])

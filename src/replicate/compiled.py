@@ -26,8 +26,9 @@ except ImportError:  # numba missing or broken: the engine falls back to numpy
 
 
 @njit(cache=True)
-def act(q, seen, n_seen, state, explore_u, random_action, tie_u, rows, epsilon_min, epsilon_max, k, action_out,
-        eps_out):
+def act(
+    q, seen, n_seen, state, explore_u, random_action, tie_u, rows, epsilon_min, epsilon_max, k, action_out, eps_out
+):
     """Epsilon-heuristic choice of every run, as ``BatchedQAgent.act``; fills action_out, eps_out.
 
     Args:
@@ -108,8 +109,21 @@ def greedy_bits(q, out):
 
 
 @njit(cache=True)
-def battery_substeps(harvest, rows, first_column, load_by_action, action, charge, capacity,
-                     charge_out, delivered, wasted, unmet, consumed, harvested):
+def battery_substeps(
+    harvest,
+    rows,
+    first_column,
+    load_by_action,
+    action,
+    charge,
+    capacity,
+    charge_out,
+    delivered,
+    wasted,
+    unmet,
+    consumed,
+    harvested,
+):
     """``k`` battery steps of every run (:func:`replicate.models.battery.battery_step`).
 
     Sub-step j of run b takes the harvest ``harvest[first_column + j, rows[b]]`` (a time-major
@@ -141,17 +155,51 @@ def battery_substeps(harvest, rows, first_column, load_by_action, action, charge
         harvested[b] = total_harvest
 
 
-
 @njit(cache=True)
-def body_step(harvest, fm, rows, t, k, load_by_action, action, charge, capacity, period, min_period, fm_max,
-              charge_out, delivered, wasted, unmet, consumed, harvested, perf, before_soc, after_soc, fm_out,
-              fm_norm):
+def body_step(
+    harvest,
+    fm,
+    rows,
+    t,
+    k,
+    load_by_action,
+    action,
+    charge,
+    capacity,
+    period,
+    min_period,
+    fm_max,
+    charge_out,
+    delivered,
+    wasted,
+    unmet,
+    consumed,
+    harvested,
+    perf,
+    before_soc,
+    after_soc,
+    fm_out,
+    fm_norm,
+):
     """The body node's decision ``t`` of every run: :func:`battery_substeps` (sub-step load
     ``load_by_action``) and the step quantities of ``BodyNode._quantities``, each with numpy's
     operations in numpy's order (``period`` is each run's Ps as a float; ``harvest`` and ``fm``
     time-major, (n_substeps, R))."""
-    battery_substeps(harvest, rows, t * k, load_by_action, action, charge, capacity, charge_out, delivered, wasted,
-                     unmet, consumed, harvested)
+    battery_substeps(
+        harvest,
+        rows,
+        t * k,
+        load_by_action,
+        action,
+        charge,
+        capacity,
+        charge_out,
+        delivered,
+        wasted,
+        unmet,
+        consumed,
+        harvested,
+    )
     for b in range(charge.shape[0]):
         perf[b] = min_period / period[b] * (consumed[b] / (load_by_action[action[b]] * k))
         before_soc[b] = charge[b] / capacity

@@ -148,8 +148,13 @@ def counterfactual_rewards(node, arm: Arm, env, rows, charge) -> np.ndarray:
     """
     T, A = node.n_steps, node.n_actions
     n = len(rows)
-    _, quantities, _ = node.step(env, np.arange(T)[None, :, None], np.arange(A)[None, None, :],
-                                 np.asarray(charge)[:, :T, None], np.asarray(rows)[:, None, None])
+    _, quantities, _ = node.step(
+        env,
+        np.arange(T)[None, :, None],
+        np.arange(A)[None, None, :],
+        np.asarray(charge)[:, :T, None],
+        np.asarray(rows)[:, None, None],
+    )
     evaluate = arm.reward.evaluator(quantities.keys(), arm.params)
     value = np.broadcast_to(evaluate(quantities), (n, T, A))
     if not np.isfinite(value).all():
@@ -175,8 +180,9 @@ def expected_by_state(rewards, states, n_states: int) -> tuple[np.ndarray, np.nd
         return np.where(counts[:, None] > 0, sums / counts[:, None], np.nan), counts
 
 
-def diagnose(node, arm, seed: int = 0, gamma: float = 0.8, n_runs: int | None = None,
-             tie_tolerance: float = TIE_TOLERANCE) -> Diagnosis:
+def diagnose(
+    node, arm, seed: int = 0, gamma: float = 0.8, n_runs: int | None = None, tie_tolerance: float = TIE_TOLERANCE
+) -> Diagnosis:
     """The optimal policy of one reward on ``node`` from the model, before any learning.
 
     Args:
@@ -197,7 +203,9 @@ def diagnose(node, arm, seed: int = 0, gamma: float = 0.8, n_runs: int | None = 
         return Diagnosis(arm.label, "buoy", "Q*(s, a)", model.r, model.q, np.full(node.n_states, n_runs), tie_tolerance)
     if isinstance(node, BodyNode):
         env, rows, states, charge = random_policy_rollout(node, seed, 100 if n_runs is None else n_runs)
-        expected, counts = expected_by_state(counterfactual_rewards(node, arm, env, rows, charge), states, node.n_states)
+        expected, counts = expected_by_state(
+            counterfactual_rewards(node, arm, env, rows, charge), states, node.n_states
+        )
         return Diagnosis(arm.label, "body", "E[r | s, a]", expected, expected, counts, tie_tolerance)
     raise TypeError(f"diagnose needs a BodyNode or a Buoy, not {type(node).__name__}")
 
@@ -234,8 +242,14 @@ def learned_agreement(diagnosis: Diagnosis, sim: Simulation, arm_index: int) -> 
     agreement = (share * diagnosis.optimal_sets[None]).sum(axis=2).mean(axis=0)
     S = sets.shape[1]
     visited = np.stack([np.bincount(s, minlength=S) > 0 for s in sim.state[sl]]).mean(axis=0)
-    return pd.DataFrame({"state": np.arange(S), "learned_agreement": agreement,
-                         "learned_action": share.sum(axis=0).argmax(axis=1) + 1, "visited_fraction": visited})
+    return pd.DataFrame(
+        {
+            "state": np.arange(S),
+            "learned_agreement": agreement,
+            "learned_action": share.sum(axis=0).argmax(axis=1) + 1,
+            "visited_fraction": visited,
+        }
+    )
 
 
 def diagnosis_table(node, diagnoses, agreements=None) -> pd.DataFrame:
@@ -257,10 +271,16 @@ def diagnosis_table(node, diagnoses, agreements=None) -> pd.DataFrame:
         sets, policy, gap = d.optimal_sets, d.policy, d.gap
         for s in range(node.n_states):
             a = int(policy[s])
-            row = {"node": d.node, "reward": d.label, "state": s, "state_label": labels[s],
-                   "samples": int(d.samples[s]), "criterion": d.criterion,
-                   "optimal_action": a + 1 if a >= 0 else np.nan,
-                   "optimal_actions": " ".join(str(k + 1) for k in np.flatnonzero(sets[s]))}
+            row = {
+                "node": d.node,
+                "reward": d.label,
+                "state": s,
+                "state_label": labels[s],
+                "samples": int(d.samples[s]),
+                "criterion": d.criterion,
+                "optimal_action": a + 1 if a >= 0 else np.nan,
+                "optimal_actions": " ".join(str(k + 1) for k in np.flatnonzero(sets[s])),
+            }
             if isinstance(node, BodyNode):
                 row["optimal_current_ma"] = node.action_current_ma[a] if a >= 0 else np.nan
             else:
@@ -284,8 +304,10 @@ def verdict(d: Diagnosis, node) -> str:
         best = ", ".join(f"{lab}: {int(a) + 1}" for lab, a, ok in zip(state_labels(node), d.policy, d.sampled) if ok)
         return f"{d.label} can adapt: its optimal action depends on the state ({best})."
     if common.size:
-        return (f"{d.label} cannot adapt: action {' or '.join(str(a + 1) for a in common)} is optimal in every state "
-                f"(smallest gap to the second best: {np.nanmin(d.gap):.3g}).")
+        return (
+            f"{d.label} cannot adapt: action {' or '.join(str(a + 1) for a in common)} is optimal in every state "
+            f"(smallest gap to the second best: {np.nanmin(d.gap):.3g})."
+        )
     return f"{d.label} cannot adapt: fewer than two states were sampled."
 
 
@@ -295,13 +317,23 @@ def diagnosis_markdown(node, table: pd.DataFrame, diagnoses) -> str:
     unit = "current (mA)" if isinstance(node, BodyNode) else "measurements/h"
     learned = "learned_agreement" in table
     criterion = diagnoses[0].criterion if diagnoses else ""
-    lines = [f"Reward diagnosis on the {diagnoses[0].node if diagnoses else ''} node, from the model "
-             f"(optimum: argmax of {criterion}).", ""]
+    lines = [
+        f"Reward diagnosis on the {diagnoses[0].node if diagnoses else ''} node, from the model "
+        f"(optimum: argmax of {criterion}).",
+        "",
+    ]
     lines += [f"- {verdict(d, node)}" for d in diagnoses]
-    lines += ["", "| reward | state | optimal action | " + unit + " | gap to 2nd best | adapts |"
-              + (" learned agreement |" if learned else ""),
-              "|---|---|---|---|---|---|" + ("---|" if learned else "")]
+    lines += [
+        "",
+        "| reward | state | optimal action | "
+        + unit
+        + " | gap to 2nd best | adapts |"
+        + (" learned agreement |" if learned else ""),
+        "|---|---|---|---|---|---|" + ("---|" if learned else ""),
+    ]
     for r in table.itertuples():
-        lines.append(f"| {r.reward} | {r.state_label} | {r.optimal_actions} | {getattr(r, physical):g} | {r.gap:.3g} | "
-                     f"{'yes' if r.adapts else 'no'} |" + (f" {r.learned_agreement:.0%} |" if learned else ""))
+        lines.append(
+            f"| {r.reward} | {r.state_label} | {r.optimal_actions} | {getattr(r, physical):g} | {r.gap:.3g} | "
+            f"{'yes' if r.adapts else 'no'} |" + (f" {r.learned_agreement:.0%} |" if learned else "")
+        )
     return "\n".join(lines) + "\n"

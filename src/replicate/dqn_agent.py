@@ -38,17 +38,17 @@ DQN_STREAM = 2
 
 #: DQN hyper-parameters (keys of ``options.dqn``); gamma is the agent's (0.8).
 DQN_DEFAULTS = {
-    "learning_rate": 1e-3,          # Adam step size (SB3's 1e-4 is too slow for one deployment)
-    "net_arch": [32, 32],           # hidden layers of the MLP on the one-hot bin
-    "batch_size": 32,               # transitions per gradient step
-    "buffer_size": None,            # replay capacity; None: the whole deployment
-    "learning_starts": 48,          # uniform random actions, no training, for one day (48 steps)
-    "train_freq": 1,                # a gradient step after every decision
-    "gradient_steps": 1,            # gradient steps per training call
-    "target_update_interval": 48,   # steps between hard target-network updates (one day)
-    "exploration_fraction": 0.15,   # part of the deployment over which epsilon falls (about 3 days of 21)
+    "learning_rate": 1e-3,  # Adam step size (SB3's 1e-4 is too slow for one deployment)
+    "net_arch": [32, 32],  # hidden layers of the MLP on the one-hot bin
+    "batch_size": 32,  # transitions per gradient step
+    "buffer_size": None,  # replay capacity; None: the whole deployment
+    "learning_starts": 48,  # uniform random actions, no training, for one day (48 steps)
+    "train_freq": 1,  # a gradient step after every decision
+    "gradient_steps": 1,  # gradient steps per training call
+    "target_update_interval": 48,  # steps between hard target-network updates (one day)
+    "exploration_fraction": 0.15,  # part of the deployment over which epsilon falls (about 3 days of 21)
     "exploration_initial_eps": 0.5,  # the tabular agent's epsilon_max
-    "exploration_final_eps": 0.1,   # the tabular agent's epsilon_min
+    "exploration_final_eps": 0.1,  # the tabular agent's epsilon_min
 }
 
 
@@ -57,8 +57,9 @@ def require_sb3():
         import stable_baselines3  # noqa: F401
         import torch  # noqa: F401
     except ImportError:  # pragma: no cover - depends on the installed extras
-        raise ConfigError("experiment", "dqn", "an install with the rl extra: pip install torch==2.13.0, "
-                          "then pip install -e '.[rl]'") from None
+        raise ConfigError(
+            "experiment", "dqn", "an install with the rl extra: pip install torch==2.13.0, then pip install -e '.[rl]'"
+        ) from None
 
 
 def dqn_settings(dqn: dict | None, n_steps: int) -> dict:
@@ -109,8 +110,9 @@ class DQNRun:
     q: np.ndarray  #: final Q-network values per bin, (S, A)
 
 
-def _train_dqn(node: Buoy, arm, seed: int, run: int, gamma: float, settings: dict,
-               fix_environment: bool = False) -> DQNRun:
+def _train_dqn(
+    node: Buoy, arm, seed: int, run: int, gamma: float, settings: dict, fix_environment: bool = False
+) -> DQNRun:
     import gymnasium as gym
     import torch as th
     from stable_baselines3 import DQN
@@ -151,12 +153,25 @@ def _train_dqn(node: Buoy, arm, seed: int, run: int, gamma: float, settings: dic
             return True
 
     s = settings
-    model = DQN("MlpPolicy", env, learning_rate=s["learning_rate"], buffer_size=s["buffer_size"],
-                learning_starts=s["learning_starts"], batch_size=s["batch_size"], gamma=gamma,
-                train_freq=s["train_freq"], gradient_steps=s["gradient_steps"],
-                target_update_interval=s["target_update_interval"], exploration_fraction=s["exploration_fraction"],
-                exploration_initial_eps=s["exploration_initial_eps"], exploration_final_eps=s["exploration_final_eps"],
-                policy_kwargs={"net_arch": s["net_arch"]}, seed=dqn_seed(seed, run), device="cpu", verbose=0)
+    model = DQN(
+        "MlpPolicy",
+        env,
+        learning_rate=s["learning_rate"],
+        buffer_size=s["buffer_size"],
+        learning_starts=s["learning_starts"],
+        batch_size=s["batch_size"],
+        gamma=gamma,
+        train_freq=s["train_freq"],
+        gradient_steps=s["gradient_steps"],
+        target_update_interval=s["target_update_interval"],
+        exploration_fraction=s["exploration_fraction"],
+        exploration_initial_eps=s["exploration_initial_eps"],
+        exploration_final_eps=s["exploration_final_eps"],
+        policy_kwargs={"net_arch": s["net_arch"]},
+        seed=dqn_seed(seed, run),
+        device="cpu",
+        verbose=0,
+    )
     recorder = Recorder()
     model.learn(total_timesteps=T, callback=recorder, progress_bar=False)
     if len(recorder.actions) != T:
@@ -164,8 +179,16 @@ def _train_dqn(node: Buoy, arm, seed: int, run: int, gamma: float, settings: dic
     final_bits, q = recorder.greedy_bits()
     policy = np.stack(recorder.greedy[1:] + [final_bits]).astype(np.uint32)  # after each decision
     soc = np.concatenate([[node.initial_soc], recorder.soc])
-    return DQNRun(int(run), np.array(recorder.actions), soc, node.bin_of(soc[:-1]), np.array(recorder.harvest),
-                  np.array(recorder.rewards), policy, q)
+    return DQNRun(
+        int(run),
+        np.array(recorder.actions),
+        soc,
+        node.bin_of(soc[:-1]),
+        np.array(recorder.harvest),
+        np.array(recorder.rewards),
+        policy,
+        q,
+    )
 
 
 class _Isolated:
@@ -189,15 +212,17 @@ class _Isolated:
         th.set_rng_state(th_state)
 
 
-def train_dqn(node: Buoy, arm, seed: int, run: int, gamma: float, settings: dict,
-              fix_environment: bool = False) -> DQNRun:
+def train_dqn(
+    node: Buoy, arm, seed: int, run: int, gamma: float, settings: dict, fix_environment: bool = False
+) -> DQNRun:
     """Train a DQN online on one deployment of the buoy (run ``run``'s weather, or run 0's
     with ``fix_environment``), seeded by :func:`dqn_seed`: the same numbers whatever else runs."""
     with _Isolated():
         return _train_dqn(node, arm, seed, run, gamma, settings, fix_environment)
 
 
-def train_dqns(node: Buoy, arm, seed: int, n_seeds: int, gamma: float, settings: dict,
-               fix_environment: bool = False) -> list[DQNRun]:
+def train_dqns(
+    node: Buoy, arm, seed: int, n_seeds: int, gamma: float, settings: dict, fix_environment: bool = False
+) -> list[DQNRun]:
     """Runs 0 .. n_seeds-1 (see :func:`train_dqn`)."""
     return [train_dqn(node, arm, seed, k, gamma, settings, fix_environment) for k in range(n_seeds)]

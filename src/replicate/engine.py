@@ -47,7 +47,7 @@ class Arm:
     params: dict = field(default_factory=dict)
 
     @classmethod
-    def make(cls, spec, params=None, label=None) -> "Arm":
+    def make(cls, spec, params=None, label=None) -> Arm:
         reward = get_reward(spec)
         params = dict(params or {})
         if reward.validate is not None:
@@ -163,7 +163,7 @@ class _Columns:
 
     def flush(self, end: int) -> None:
         if end > self.first:
-            self.out[:, self.first:end] = np.swapaxes(self.block[: end - self.first], 0, 1)
+            self.out[:, self.first : end] = np.swapaxes(self.block[: end - self.first], 0, 1)
         self.first = end
 
 
@@ -179,16 +179,30 @@ def _what_to_record(node, record, record_policy: bool) -> tuple[set, list | None
     if record == "all":
         return set(FIELDS), None, record_policy
     if isinstance(record, str) or not isinstance(record, (list, tuple, set, frozenset)):
-        raise ConfigError("record", record, f"None, 'all' or a list of names among {', '.join(FIELDS)}, policy "
-                                            "and the node's logs")
+        raise ConfigError(
+            "record", record, f"None, 'all' or a list of names among {', '.join(FIELDS)}, policy and the node's logs"
+        )
     names = [n for n in record if n != "policy"]
-    return ({n for n in names if n in FIELDS}, [n for n in names if n not in FIELDS],
-            record_policy or "policy" in record)
+    return (
+        {n for n in names if n in FIELDS},
+        [n for n in names if n not in FIELDS],
+        record_policy or "policy" in record,
+    )
 
 
-def simulate(node, arms, agent: QLearning, seed: int, n_seeds: int | None = None, *, runs=None,
-             fix_environment: bool = False, record_policy: bool = False, record=None,
-             engine: str = "compiled") -> Simulation:
+def simulate(
+    node,
+    arms,
+    agent: QLearning,
+    seed: int,
+    n_seeds: int | None = None,
+    *,
+    runs=None,
+    fix_environment: bool = False,
+    record_policy: bool = False,
+    record=None,
+    engine: str = "compiled",
+) -> Simulation:
     """Run every arm on ``n_seeds`` runs of ``node`` with batched Q-learning.
 
     Per decision t: the agents act, the node steps, each arm's reward (a numpy function of
@@ -239,8 +253,9 @@ def simulate(node, arms, agent: QLearning, seed: int, n_seeds: int | None = None
         step, step_env = node.step, env
     draws = ExplorationDraws.draw(seed, explore_runs, T, A)
     # time-major copies: a decision's draws are one contiguous row
-    explore_u, random_action, tie_u = (np.ascontiguousarray(x.T) for x in (draws.explore_u, draws.random_action,
-                                                                           draws.tie_u))
+    explore_u, random_action, tie_u = (
+        np.ascontiguousarray(x.T) for x in (draws.explore_u, draws.random_action, draws.tie_u)
+    )
     del draws
     n_arms = len(arms)
     B = n_arms * n_seeds
@@ -273,8 +288,21 @@ def simulate(node, arms, agent: QLearning, seed: int, n_seeds: int | None = None
     state = node.observe(env, 0, charge, rows)
     for t in progress.iterate(range(T), desc=f"{n_arms} x {n_seeds} runs", total=T):
         if fast:
-            compiled.act(learner.q, learner.seen, n_seen, state, explore_u[t], random_action[t], tie_u[t], rows,
-                         float(p.epsilon_min), float(p.epsilon_max), float(p.k), action, eps)
+            compiled.act(
+                learner.q,
+                learner.seen,
+                n_seen,
+                state,
+                explore_u[t],
+                random_action[t],
+                tie_u[t],
+                rows,
+                float(p.epsilon_min),
+                float(p.epsilon_max),
+                float(p.k),
+                action,
+                eps,
+            )
         else:
             action, eps = learner.act(state, explore_u[t][rows], random_action[t][rows], tie_u[t][rows])
         charge, quantities, log = step(step_env, t, action, charge, rows)
@@ -309,8 +337,7 @@ def simulate(node, arms, agent: QLearning, seed: int, n_seeds: int | None = None
                 _check_value(arm.label, reward[sl], (sl.stop - sl.start,), strict_range=False)
         next_state = node.observe(env, t + 1, charge, rows)
         if fast:
-            compiled.update(learner.q, learner.visits, state, action, reward, next_state, float(p.zeta),
-                            float(p.gamma))
+            compiled.update(learner.q, learner.visits, state, action, reward, next_state, float(p.zeta), float(p.gamma))
         else:
             learner.update(state, action, reward, next_state)
         for name, value in (("state", state), ("action", action), ("epsilon", eps)):
@@ -348,17 +375,36 @@ def simulate(node, arms, agent: QLearning, seed: int, n_seeds: int | None = None
             values, where, found = sparse[k]
             order_where = np.concatenate(where) if where else np.empty(0, dtype=np.int64)
             order = np.argsort(order_where, kind="stable")
-            logs[k] = SparseLog(values, got["action"], sparse_substeps[k], order_where[order],
-                                (np.concatenate(found) if found else np.empty(0))[order])
+            logs[k] = SparseLog(
+                values,
+                got["action"],
+                sparse_substeps[k],
+                order_where[order],
+                (np.concatenate(found) if found else np.empty(0))[order],
+            )
         else:
             logs[k] = got["log:" + k]
-    return Simulation(arms, n_seeds, seed, env, rows, got.get("state"), got["action"] if "action" in fields else None,
-                      got.get("reward"), got.get("epsilon"), got.get("charge"), logs, got.get("policy"),
-                      learner.q, learner.visits)
+    return Simulation(
+        arms,
+        n_seeds,
+        seed,
+        env,
+        rows,
+        got.get("state"),
+        got["action"] if "action" in fields else None,
+        got.get("reward"),
+        got.get("epsilon"),
+        got.get("charge"),
+        logs,
+        got.get("policy"),
+        learner.q,
+        learner.visits,
+    )
 
 
-def estimate_memory_bytes(node, n_arms: int, n_seeds: int, record_policy: bool = False, record=None,
-                          engine: str = "compiled") -> int:
+def estimate_memory_bytes(
+    node, n_arms: int, n_seeds: int, record_policy: bool = False, record=None, engine: str = "compiled"
+) -> int:
     """Bytes :func:`simulate` allocates at its peak for ``n_arms`` x ``n_seeds`` runs of ``node``,
     from the same sizes it allocates: the sampled environment, the exploration draws, the
     agents' tables, the recorded arrays with their time-major blocks and one decision's
@@ -390,7 +436,9 @@ def estimate_memory_bytes(node, n_arms: int, n_seeds: int, record_policy: bool =
         total += columns(np.dtype(_small_int(S)).itemsize)
     sparse = _sparse_logs(node)
     env1 = node.sample_environment(0, np.arange(1))
-    _, quantities, log = node.step(env1, 0, np.zeros(1, dtype=np.int64), node.battery.initial_charge(1), np.zeros(1, dtype=np.int64))
+    _, quantities, log = node.step(
+        env1, 0, np.zeros(1, dtype=np.int64), node.battery.initial_charge(1), np.zeros(1, dtype=np.int64)
+    )
     keys = list(log) if log_keys is None else [k for k in log_keys if k in log]
     if "action" in fields or set(keys) & set(sparse):
         total += columns(np.dtype(_small_int(A)).itemsize)
@@ -405,7 +453,8 @@ def estimate_memory_bytes(node, n_arms: int, n_seeds: int, record_policy: bool =
             total += columns(v.dtype.itemsize * int(np.prod(v.shape[1:], dtype=np.int64)))
     # one decision's arrays: quantities, logs, rewards and the numpy temporaries around them
     per_run_step = sum(np.asarray(v).nbytes for v in quantities.values() if np.ndim(v)) + sum(
-        np.asarray(v).nbytes for v in log.values())
+        np.asarray(v).nbytes for v in log.values()
+    )
     total += 4 * B * per_run_step + 16 * B * 8
     return int(total)
 
@@ -448,4 +497,3 @@ def counterfactual_rewards(node, sim: Simulation, arm_index: int) -> np.ndarray:
     if not np.isfinite(value).all():
         raise RewardError(f"reward {arm.label} returned non-finite values")
     return value
-

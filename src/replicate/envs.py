@@ -184,7 +184,10 @@ class BuoyEnv(_NodeEnv):
 
 def register_envs() -> None:
     """Register the environments with Gymnasium (done on import of this module)."""
-    for env_id, entry in (("replicate/BodyNode-v0", "replicate.envs:BodyNodeEnv"), ("replicate/Buoy-v0", "replicate.envs:BuoyEnv")):
+    for env_id, entry in (
+        ("replicate/BodyNode-v0", "replicate.envs:BodyNodeEnv"),
+        ("replicate/Buoy-v0", "replicate.envs:BuoyEnv"),
+    ):
         if env_id not in gym.registry:
             gym.register(id=env_id, entry_point=entry)
 

@@ -57,8 +57,4 @@ def check_choice(key: str, value, choices) -> str:
 def _is_number(value) -> bool:
     import math
 
-    return (
-        not isinstance(value, bool)
-        and isinstance(value, (int, float))
-        and math.isfinite(value)
-    )
+    return not isinstance(value, bool) and isinstance(value, (int, float)) and math.isfinite(value)

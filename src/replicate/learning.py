@@ -17,8 +17,8 @@ window's length).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 import numpy as np
 
@@ -130,7 +130,9 @@ def windowed_spearman(soc, fs, steps_per_day: int, window_days: int = 1) -> np.n
     B, T = fs.shape
     days = T // steps_per_day
     if days * steps_per_day != T or soc.shape != fs.shape:
-        raise ValueError(f"soc and fs must have the same shape (B, days * {steps_per_day}), got {soc.shape}, {fs.shape}")
+        raise ValueError(
+            f"soc and fs must have the same shape (B, days * {steps_per_day}), got {soc.shape}, {fs.shape}"
+        )
     n = days - window_days + 1
     width = window_days * steps_per_day
     starts = np.arange(n) * steps_per_day
@@ -227,8 +229,9 @@ def monotone_policy(policy_bits, states, fs_of_action, state_groups: int = 1) ->
         raise ValueError(f"{S} states do not split into {state_groups} blocks of bins")
     g = g.reshape(B, T, state_groups, S // state_groups)
     visited = visited.reshape(g.shape)
-    prev_max = np.concatenate([np.full((B, T, state_groups, 1), -np.inf),
-                               np.maximum.accumulate(g, axis=3)[..., :-1]], axis=3)
+    prev_max = np.concatenate(
+        [np.full((B, T, state_groups, 1), -np.inf), np.maximum.accumulate(g, axis=3)[..., :-1]], axis=3
+    )
     return ~(visited & (g < prev_max - 1e-12)).any(axis=(2, 3))
 
 
@@ -326,6 +329,7 @@ def _tracking(window_days: int, threshold: float, share: float):
         rho = h.rho(window_days)
         day, learned = tracking_from(rho, threshold, share)
         return _days(day, learned, 1.0, h.days)
+
     return measure
 
 
@@ -346,22 +350,39 @@ def _last_change(h: History, tolerance: float):
 
 #: Every definition the learning-time experiment reports, in the report's order.
 DEFINITIONS: tuple[Definition, ...] = (
-    Definition("regret", "policy value",
-               "the greedy policy's normalised regret against value iteration stays at or below the tolerance", _regret_time),
-    Definition("a_daily_rho_pos", "behaviour",
-               "the first day from which the within-day Spearman rho(B, Fs) > 0 on every later day", _tracking(1, 0.0, 1.0)),
-    Definition("b_2day_rho_pos", "behaviour",
-               "as (a), on sliding 2-day windows", _tracking(2, 0.0, 1.0)),
-    Definition("c_daily_rho_0.2", "behaviour",
-               "as (a), with rho > 0.2", _tracking(1, 0.2, 1.0)),
-    Definition("d_onset_rho_0.2", "behaviour",
-               "the first day with rho > 0.2 (an onset; it need not last)", _onset),
-    Definition("e_daily_rho_pos_80", "behaviour",
-               "the first day from which rho > 0 on at least 80 % of the later days", _tracking(1, 0.0, 0.8)),
-    Definition("f_monotone_policy", "policy",
-               "from when the greedy Fs never decreases with the battery bin over the bins visited so far", _monotone),
-    Definition("g_last_policy_change", "policy",
-               "the greedy policy's last change in any visited bin (learnt if it then holds for a day)", _last_change),
+    Definition(
+        "regret",
+        "policy value",
+        "the greedy policy's normalised regret against value iteration stays at or below the tolerance",
+        _regret_time,
+    ),
+    Definition(
+        "a_daily_rho_pos",
+        "behaviour",
+        "the first day from which the within-day Spearman rho(B, Fs) > 0 on every later day",
+        _tracking(1, 0.0, 1.0),
+    ),
+    Definition("b_2day_rho_pos", "behaviour", "as (a), on sliding 2-day windows", _tracking(2, 0.0, 1.0)),
+    Definition("c_daily_rho_0.2", "behaviour", "as (a), with rho > 0.2", _tracking(1, 0.2, 1.0)),
+    Definition("d_onset_rho_0.2", "behaviour", "the first day with rho > 0.2 (an onset; it need not last)", _onset),
+    Definition(
+        "e_daily_rho_pos_80",
+        "behaviour",
+        "the first day from which rho > 0 on at least 80 % of the later days",
+        _tracking(1, 0.0, 0.8),
+    ),
+    Definition(
+        "f_monotone_policy",
+        "policy",
+        "from when the greedy Fs never decreases with the battery bin over the bins visited so far",
+        _monotone,
+    ),
+    Definition(
+        "g_last_policy_change",
+        "policy",
+        "the greedy policy's last change in any visited bin (learnt if it then holds for a day)",
+        _last_change,
+    ),
 )
 
 

@@ -83,24 +83,52 @@ def run_experiment(name: str, n_seeds: int, seed: int, root, overrides=()) -> Ru
     from replicate.cli import compose_experiment, run
 
     root = Path(root)
-    written = run(compose_experiment(name, [f"n_seeds={n_seeds}", f"seed={seed}",
-                                            f"paths.results={root}/data/results",
-                                            f"paths.figures={root}/paper/figures",
-                                            f"paths.cache={root}/data/cache", *overrides]))
+    written = run(
+        compose_experiment(
+            name,
+            [
+                f"n_seeds={n_seeds}",
+                f"seed={seed}",
+                f"paths.results={root}/data/results",
+                f"paths.figures={root}/paper/figures",
+                f"paths.cache={root}/data/cache",
+                *overrides,
+            ],
+        )
+    )
     folder = next(Path(p).parent for p in written if Path(p).name == "metadata.json")
     metadata = json.loads((folder / "metadata.json").read_text())
     return Run(name, root, metadata, folder=None if folder.name == name else folder.name)
 
 
 #: Columns of the buoy figures' per-seed table, as shown.
-BUOY_PER_SEED = ["run", "learning_time_days", "learned", "final_regret", "min_soc", "final_soc",
-                 "fraction_below_25", "reached_critical_band", "mean_fs", "fs_battery_spearman", "alive"]
+BUOY_PER_SEED = [
+    "run",
+    "learning_time_days",
+    "learned",
+    "final_regret",
+    "min_soc",
+    "final_soc",
+    "fraction_below_25",
+    "reached_critical_band",
+    "mean_fs",
+    "fs_battery_spearman",
+    "alive",
+]
 
 
 def buoy_overview(per_seed: pd.DataFrame) -> pd.DataFrame:
     """Mean, median, min and max over seeds of a buoy figure's per-seed numbers."""
-    columns = ["learning_time_days", "learned", "min_soc", "fraction_below_25", "reached_critical_band",
-               "mean_fs", "fs_battery_spearman", "alive"]
+    columns = [
+        "learning_time_days",
+        "learned",
+        "min_soc",
+        "fraction_below_25",
+        "reached_critical_band",
+        "mean_fs",
+        "fs_battery_spearman",
+        "alive",
+    ]
     return per_seed[columns].astype(float).agg(["mean", "median", "min", "max"]).T
 
 
@@ -121,22 +149,31 @@ def show_buoy_figure(name: str, n_seeds: int, seed: int, root, overrides=()) -> 
     critical = f"{paper.CRITICAL_SOC * 100:g} %"
     lt, low, high = run.summary["learning_time_days"]
     with pd.option_context("display.precision", 3):
-        display(Markdown(
-            "## Per seed: learning time, minimum battery level, critical band\n\n"
-            f"`learning_time_days` is when the greedy policy comes within {tolerance * 100:g} % regret of value "
-            "iteration for good (the deployment length if never); `reached_critical_band` is whether the "
-            f"battery ever went below {critical}."))
+        display(
+            Markdown(
+                "## Per seed: learning time, minimum battery level, critical band\n\n"
+                f"`learning_time_days` is when the greedy policy comes within {tolerance * 100:g} % regret of value "
+                "iteration for good (the deployment length if never); `reached_critical_band` is whether the "
+                f"battery ever went below {critical}."
+            )
+        )
         display(per_seed[BUOY_PER_SEED])
         display(Markdown("Over all seeds (means, and the headline numbers the run stored in `metadata.json`):"))
         display(buoy_overview(per_seed))
-        display(Markdown(
-            f"Learning time {lt:.1f} days, 95 % CI [{low:.1f}, {high:.1f}], over {len(per_seed)} seeds; "
-            f"critical band (< {critical}) reached by {run.summary['reached_critical_band_fraction']:.0%} of seeds."))
-        display(Markdown(
-            "## Learned frequency per battery bin\n\n"
-            "The mean over seeds of the final greedy frequency Fs in each state-of-charge bin the seeds "
-            "visited, beside the optimal policy's (value iteration on the model). A reward that preserves "
-            "the battery should show Fs rising with the bin."))
+        display(
+            Markdown(
+                f"Learning time {lt:.1f} days, 95 % CI [{low:.1f}, {high:.1f}], over {len(per_seed)} seeds; "
+                f"critical band (< {critical}) reached by {run.summary['reached_critical_band_fraction']:.0%} of seeds."
+            )
+        )
+        display(
+            Markdown(
+                "## Learned frequency per battery bin\n\n"
+                "The mean over seeds of the final greedy frequency Fs in each state-of-charge bin the seeds "
+                "visited, beside the optimal policy's (value iteration on the model). A reward that preserves "
+                "the battery should show Fs rising with the bin."
+            )
+        )
         display(buoy_frequency(run.table("frequency_by_battery")))
         display(Markdown(f"## The saved figure (`paper/figures/{name}.png`)"))
         display(run.figure())

@@ -54,8 +54,18 @@ from pathlib import Path
 
 from replicate.errors import ConfigError
 
-PACKAGES = ("numpy", "pandas", "scipy", "matplotlib", "hydra-core", "omegaconf", "pvlib", "gymnasium", "torch",
-            "stable-baselines3")
+PACKAGES = (
+    "numpy",
+    "pandas",
+    "scipy",
+    "matplotlib",
+    "hydra-core",
+    "omegaconf",
+    "pvlib",
+    "gymnasium",
+    "torch",
+    "stable-baselines3",
+)
 
 #: Write phases, in order, at which :envvar:`REPLICATE_FAULT_AT` can inject a fault.
 PHASES = ("locked", "journal_staging", "staging", "staged", "committed", "renaming", "renamed", "deleted")
@@ -91,8 +101,12 @@ def environment_metadata() -> dict:
         versions["rioual2021-replication"] = importlib_metadata.version("rioual2021-replication")
     except importlib_metadata.PackageNotFoundError:
         versions["rioual2021-replication"] = None
-    return {"python": platform.python_version(), "packages": versions, "git": _git_state(),
-            "code_sha256": code_fingerprint()}
+    return {
+        "python": platform.python_version(),
+        "packages": versions,
+        "git": _git_state(),
+        "code_sha256": code_fingerprint(),
+    }
 
 
 def code_fingerprint() -> str:
@@ -121,13 +135,19 @@ def _git_state() -> dict:
     not ignored files)."""
     here = Path(__file__).resolve().parent
     try:
-        top = subprocess.run(["git", "rev-parse", "--show-toplevel"], cwd=here, capture_output=True, text=True,
-                             timeout=5)
+        top = subprocess.run(
+            ["git", "rev-parse", "--show-toplevel"], cwd=here, capture_output=True, text=True, timeout=5
+        )
         commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=here, capture_output=True, text=True, timeout=5)
         if top.returncode or commit.returncode:
             return {"commit": None, "dirty": None}
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=all", "--", *SOURCE_PATHS],
-                               cwd=top.stdout.strip(), capture_output=True, text=True, timeout=5)
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=all", "--", *SOURCE_PATHS],
+            cwd=top.stdout.strip(),
+            capture_output=True,
+            text=True,
+            timeout=5,
+        )
     except (OSError, subprocess.SubprocessError):
         return {"commit": None, "dirty": None}
     if dirty.returncode:
@@ -148,6 +168,7 @@ def figure_png(fig, dpi: int = 150) -> bytes:
 # --------------------------------------------------------------------------------------------
 # Modes, temporaries, fault hook
 # --------------------------------------------------------------------------------------------
+
 
 def file_mode() -> int:
     """0666 & ~umask: the mode a plain ``open()`` would give a new file."""
@@ -184,7 +205,7 @@ def _is_tmp_of(path: Path, names) -> bool:
     n = path.name
     if not (n.startswith(".") and n.endswith(TMP_SUFFIX)):
         return False
-    stem = n[1:-len(TMP_SUFFIX)].rpartition(".")[0]
+    stem = n[1 : -len(TMP_SUFFIX)].rpartition(".")[0]
     return stem in names
 
 
@@ -194,7 +215,7 @@ def _write_file(path: Path, data: bytes) -> None:
     try:
         view = memoryview(data)
         while view:
-            view = view[os.write(fd, view):]
+            view = view[os.write(fd, view) :]
         os.fsync(fd)
     finally:
         os.close(fd)
@@ -241,6 +262,7 @@ def sha256_file(path: Path) -> str:
 # Journal, lock and recovery
 # --------------------------------------------------------------------------------------------
 
+
 def journal_path(results_dir: Path) -> Path:
     results_dir = Path(results_dir)
     return results_dir.parent / f".{results_dir.name}.journal.json"
@@ -268,8 +290,10 @@ def lock(results_dir: Path, timeout_s: float = LOCK_TIMEOUT_S):
             try:
                 self._lock.acquire(timeout=timeout_s)
             except Timeout:
-                raise OutputError(str(results_dir), f"another run has been writing it for {timeout_s:.0f} s "
-                                  f"(lock {path}); wait for it to finish") from None
+                raise OutputError(
+                    str(results_dir),
+                    f"another run has been writing it for {timeout_s:.0f} s (lock {path}); wait for it to finish",
+                ) from None
             return self
 
         def __exit__(self, *exc):
@@ -369,16 +393,19 @@ def recover_quietly(results_dir: Path) -> None:
 
 
 def _has_tmp(results_dir: Path) -> bool:
-    return results_dir.is_dir() and any(p.name.startswith(".") and p.name.endswith(TMP_SUFFIX)
-                                        for p in results_dir.iterdir())
+    return results_dir.is_dir() and any(
+        p.name.startswith(".") and p.name.endswith(TMP_SUFFIX) for p in results_dir.iterdir()
+    )
 
 
 # --------------------------------------------------------------------------------------------
 # The transaction
 # --------------------------------------------------------------------------------------------
 
-def write_experiment(results_dir: Path, files: dict[str, bytes | str], figures: dict[Path, bytes],
-                     lock_timeout_s: float | None = None) -> list[Path]:
+
+def write_experiment(
+    results_dir: Path, files: dict[str, bytes | str], figures: dict[Path, bytes], lock_timeout_s: float | None = None
+) -> list[Path]:
     """Replace ``results_dir`` with ``files`` and write each figure, as one transaction.
 
     Args:
@@ -404,8 +431,10 @@ def write_experiment(results_dir: Path, files: dict[str, bytes | str], figures: 
             return _transaction(results_dir, files, figures)
     except OSError as exc:
         if exc.errno in (errno.ENOSPC, errno.EDQUOT):
-            raise OutputError(str(results_dir), "no space left on the device; the previous results are kept "
-                              "(free some space and run again)") from None
+            raise OutputError(
+                str(results_dir),
+                "no space left on the device; the previous results are kept (free some space and run again)",
+            ) from None
         raise
 
 
@@ -416,11 +445,16 @@ def _transaction(results_dir: Path, files: dict, figures: dict) -> list[Path]:
     for dest in figures:
         dest.parent.mkdir(parents=True, exist_ok=True)
 
-    contents: dict[Path, bytes] = {results_dir / name: (c.encode() if isinstance(c, str) else c)
-                                   for name, c in files.items()}
+    contents: dict[Path, bytes] = {
+        results_dir / name: (c.encode() if isinstance(c, str) else c) for name, c in files.items()
+    }
     contents.update(figures)
-    manifest = {"files": {_rel(dest, results_dir).replace(os.sep, "/"): sha256_bytes(data)
-                          for dest, data in sorted(contents.items(), key=lambda kv: str(kv[0]))}}
+    manifest = {
+        "files": {
+            _rel(dest, results_dir).replace(os.sep, "/"): sha256_bytes(data)
+            for dest, data in sorted(contents.items(), key=lambda kv: str(kv[0]))
+        }
+    }
     contents[results_dir / MANIFEST] = dumps_json(manifest).encode()
 
     journal = journal_path(results_dir)
@@ -431,8 +465,11 @@ def _transaction(results_dir: Path, files: dict, figures: dict) -> list[Path]:
     keep = {dest.name for dest in contents if dest.parent.resolve() == here}
     old = [p for p in results_dir.iterdir() if p.is_file() and not p.name.startswith(".") and p.name not in keep]
     dirs = sorted({_rel(d.parent, base) for _, d in plan} | {"."})
-    entry = {"renames": [[_rel(t, base), _rel(d, base)] for t, d in plan],
-             "deletes": [_rel(p, base) for p in old], "dirs": dirs}
+    entry = {
+        "renames": [[_rel(t, base), _rel(d, base)] for t, d in plan],
+        "deletes": [_rel(p, base) for p in old],
+        "dirs": dirs,
+    }
 
     atomic_write_bytes(journal, json.dumps({"state": "staging", **entry}).encode())
     _fault("journal_staging")

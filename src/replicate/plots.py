@@ -20,8 +20,15 @@ def _axes(ax, figsize):
 BASELINE_STYLES = {"random": ("0.3", "--"), "always action 1": ("0.55", ":"), "always action 5": ("0.55", "-.")}
 
 
-def plot_consumption_by_activity(per_seed, summary, ax=None, max_current_ma: float | None = None,
-                                 baselines: dict | None = None, max_dots: int = 200, seed: int = 0):
+def plot_consumption_by_activity(
+    per_seed,
+    summary,
+    ax=None,
+    max_current_ma: float | None = None,
+    baselines: dict | None = None,
+    max_dots: int = 200,
+    seed: int = 0,
+):
     """The paper's Figure 3 in form: normalised consumption per reward and activity.
 
     Bars are means over seeds with 95 % bootstrap intervals; faint dots are up to ``max_dots``
@@ -61,8 +68,15 @@ def plot_consumption_by_activity(per_seed, summary, ax=None, max_current_ma: flo
             ax.scatter(xi + rng.uniform(-width / 4, width / 4, len(vals)), vals, s=3, color="k", alpha=0.08, lw=0)
         # drawn over the dots, so the intervals show
         ax.errorbar(x, mean, yerr=err, fmt="none", ecolor="k", capsize=3, lw=1.2, zorder=3)
-        ax.hlines(rows["oracle_consumption_norm"], x - width / 2.2, x + width / 2.2, color="k", lw=2,
-                  label="oracle policy" if j == 0 else None, zorder=3)
+        ax.hlines(
+            rows["oracle_consumption_norm"],
+            x - width / 2.2,
+            x + width / 2.2,
+            color="k",
+            lw=2,
+            label="oracle policy" if j == 0 else None,
+            zorder=3,
+        )
     for name, value in (baselines or {}).items():
         colour, style = BASELINE_STYLES.get(name, ("0.4", "--"))
         ax.axhline(value, color=colour, ls=style, lw=1, zorder=1, label=f"{name} ({value:.3f})")
@@ -97,15 +111,23 @@ def plot_buoy_trajectory(band, rep, per_seed, title: str = "", axes=None, greedy
     """
     if axes is None:
         n = 2 if greedy_by_day is None else 3
-        _, axes = plt.subplots(n, 1, figsize=(10, 2.8 * n), sharex=True, constrained_layout=True,
-                               gridspec_kw={"height_ratios": (1, 1, 0.9)[:n]})
+        _, axes = plt.subplots(
+            n,
+            1,
+            figsize=(10, 2.8 * n),
+            sharex=True,
+            constrained_layout=True,
+            gridspec_kw={"height_ratios": (1, 1, 0.9)[:n]},
+        )
     top, bottom = axes[0], axes[1]
     day = band["day"].to_numpy()
     for ax in axes[:2]:
         dark = rep["dark_fraction"].to_numpy() > 0.5
         ax.fill_between(day, 0, 1, where=dark, step="post", color="0.92", lw=0, transform=ax.get_xaxis_transform())
     for name, ax, line, colour in (("soc", top, rep["soc"], "#2a6f97"), ("fs_24h", bottom, rep["fs_24h"], "#c44e52")):
-        ax.fill_between(day, band[f"{name}_q05"], band[f"{name}_q95"], color=colour, alpha=0.15, lw=0, label="5-95 % of seeds")
+        ax.fill_between(
+            day, band[f"{name}_q05"], band[f"{name}_q95"], color=colour, alpha=0.15, lw=0, label="5-95 % of seeds"
+        )
         ax.fill_between(day, band[f"{name}_q25"], band[f"{name}_q75"], color=colour, alpha=0.3, lw=0, label="25-75 %")
         ax.plot(day, line, color=colour, lw=1.8, label=f"seed {int(rep['run'].iloc[0])} (representative)")
     bottom.step(day, rep["fs"], where="post", color="#c44e52", lw=0.4, alpha=0.6, label="its executed Fs")
@@ -115,14 +137,26 @@ def plot_buoy_trajectory(band, rep, per_seed, title: str = "", axes=None, greedy
     if "learned" in seed_row and not bool(seed_row["learned"]):
         # censored: its recorded time is the window's end, not a learning time
         window = seed_row["days"] if "days" in seed_row else day[-1]
-        bottom.text(0.99, 1.02, f"seed {k}: not learnt within {window:g} days", fontsize=8, va="bottom", ha="right",
-                    transform=bottom.transAxes)
+        bottom.text(
+            0.99,
+            1.02,
+            f"seed {k}: not learnt within {window:g} days",
+            fontsize=8,
+            va="bottom",
+            ha="right",
+            transform=bottom.transAxes,
+        )
     else:
         for ax in axes:
             ax.axvline(lt, color="k", lw=1, ls="--")
         bottom.text(lt, 1.02, f" seed {k} learnt at day {lt:.1f}", fontsize=8, va="bottom")
-    style_battery_frequency_axes(top, bottom, "measurement frequency Fs\n(24-h mean; steps: executed)",
-                                 "" if greedy_by_day is not None else "day of deployment (grey: night, beacon on)", title)
+    style_battery_frequency_axes(
+        top,
+        bottom,
+        "measurement frequency Fs\n(24-h mean; steps: executed)",
+        "" if greedy_by_day is not None else "day of deployment (grey: night, beacon on)",
+        title,
+    )
     top.legend(fontsize=7, loc="lower left", ncol=3)
     bottom.legend(fontsize=7, loc="upper left", ncol=4)
     if greedy_by_day is not None:
@@ -146,8 +180,15 @@ def plot_greedy_by_day(table, ax=None):
     lows = table.groupby("bin")["soc_low"].first().reindex(bins).to_numpy()
     highs = table.groupby("bin")["soc_high"].first().reindex(bins).to_numpy()
     # day j's column spans (j - 1, j]: the policy at the end of day j
-    mesh = ax.pcolormesh(np.concatenate([[days[0] - 1], days]), np.concatenate([lows[:1], highs]), grid,
-                         cmap="viridis", vmin=0, vmax=1, shading="flat")
+    mesh = ax.pcolormesh(
+        np.concatenate([[days[0] - 1], days]),
+        np.concatenate([lows[:1], highs]),
+        grid,
+        cmap="viridis",
+        vmin=0,
+        vmax=1,
+        shading="flat",
+    )
     ax.figure.colorbar(mesh, ax=ax, label="greedy Fs (mean over\nruns that visited the bin)", pad=0.01)
     ax.set_ylabel("battery bin B")
     ax.set_ylim(0, 1)
@@ -185,19 +226,46 @@ def plot_learning_times(per_seed, summary, tolerance: float, ax=None):
             learnt = runs["learned"].to_numpy(dtype=bool) if "learned" in runs else np.ones(len(vals), dtype=bool)
             ax.scatter(jitter[learnt], vals[learnt], s=6, color=colours[reward], alpha=0.4, lw=0)
             # censored runs sit at the window's end: drawn apart, they are "not learnt", not a time
-            ax.scatter(jitter[~learnt], vals[~learnt], s=10, marker="^", facecolor="none", edgecolor=colours[reward],
-                       alpha=0.6, lw=0.6, label="not learnt within the window" if (i, j) == (0, 0) else None)
-            ax.errorbar(x, row.learning_time_days, yerr=[[row.learning_time_days - row.ci_low], [row.ci_high - row.learning_time_days]],
-                        fmt="o", color="k", capsize=4)
+            ax.scatter(
+                jitter[~learnt],
+                vals[~learnt],
+                s=10,
+                marker="^",
+                facecolor="none",
+                edgecolor=colours[reward],
+                alpha=0.6,
+                lw=0.6,
+                label="not learnt within the window" if (i, j) == (0, 0) else None,
+            )
+            ax.errorbar(
+                x,
+                row.learning_time_days,
+                yerr=[[row.learning_time_days - row.ci_low], [row.ci_high - row.learning_time_days]],
+                fmt="o",
+                color="k",
+                capsize=4,
+            )
             ticks.append(x)
             labels.append(f"{reward}\n{cap:g} Ah")
         red = summary[(summary["capacity_ah"] == cap) & (summary["reward"] == "reduction R7 vs R6")].iloc[0]
-        ax.text(i * 3 + 0.5, 0.98, f"reduction {red.learning_time_days:+.0%}\n[{red.ci_low:+.0%}, {red.ci_high:+.0%}]",
-                transform=ax.get_xaxis_transform(), ha="center", va="top", fontsize=8)
+        ax.text(
+            i * 3 + 0.5,
+            0.98,
+            f"reduction {red.learning_time_days:+.0%}\n[{red.ci_low:+.0%}, {red.ci_high:+.0%}]",
+            transform=ax.get_xaxis_transform(),
+            ha="center",
+            va="top",
+            fontsize=8,
+        )
     days = summary.groupby("reward")["paper_days"].first()
     ax.axhline(days["R6"], color=colours["R6"], ls="--", lw=1, label=f"paper: R6 > {days['R6']:g} days")
-    ax.axhline(days["R7"], color=colours["R7"], ls="--", lw=1,
-               label=f"paper: R7 < {days['R7']:g} days (-{paper.REDUCTION * 100:g} %)")
+    ax.axhline(
+        days["R7"],
+        color=colours["R7"],
+        ls="--",
+        lw=1,
+        label=f"paper: R7 < {days['R7']:g} days (-{paper.REDUCTION * 100:g} %)",
+    )
     ax.set_xticks(ticks, labels)
     ax.set_ylabel("learning time (days)")
     ax.set_title(f"Learning time: greedy policy within {tolerance:.0%} regret of value iteration, for good")
@@ -252,8 +320,10 @@ def plot_sensitivity(table, ax=None, default=("2021-10-01", "vertical_opposed"))
     ax.axhline(0, color="0.5", lw=0.8)
     labels = [_scenario_label(*o) for o in order]
     if learned is not None:
-        labels = [f"{lab}\nlearnt {' / '.join(f'{learned.get((*o, c), np.nan):.0%}' for c in caps)}"
-                  for lab, o in zip(labels, order)]
+        labels = [
+            f"{lab}\nlearnt {' / '.join(f'{learned.get((*o, c), np.nan):.0%}' for c in caps)}"
+            for lab, o in zip(labels, order)
+        ]
     ax.set_xticks(np.arange(len(order)), labels, rotation=60, ha="right", fontsize=7)
     if default in order:
         ax.get_xticklabels()[order.index(default)].set_fontweight("bold")
@@ -266,8 +336,14 @@ def plot_sensitivity(table, ax=None, default=("2021-10-01", "vertical_opposed"))
 
 
 #: Colour of each claim status (:data:`replicate.claims.STATUSES`).
-STATUS_COLOURS = {"replicated": "#55a868", "partly": "#ccb974", "not replicated": "#c44e52",
-                  "inconclusive": "#8c8c8c", "untestable": "#d9d9d9", "not tested here": "#f0f0f0"}
+STATUS_COLOURS = {
+    "replicated": "#55a868",
+    "partly": "#ccb974",
+    "not replicated": "#c44e52",
+    "inconclusive": "#8c8c8c",
+    "untestable": "#d9d9d9",
+    "not tested here": "#f0f0f0",
+}
 
 
 def plot_claim_statuses(table, ax=None):
@@ -285,8 +361,9 @@ def plot_claim_statuses(table, ax=None):
         grid[i, j] = order.index(r.status)
         if r.status != r.recorded:
             ax.plot(j, i, "k.", ms=5)
-    ax.imshow(grid, cmap=ListedColormap([STATUS_COLOURS[s] for s in order]), vmin=-0.5, vmax=len(order) - 0.5,
-              aspect="auto")
+    ax.imshow(
+        grid, cmap=ListedColormap([STATUS_COLOURS[s] for s in order]), vmin=-0.5, vmax=len(order) - 0.5, aspect="auto"
+    )
     ax.set_xticks(np.arange(len(variations)), variations, rotation=60, ha="right", fontsize=7)
     ax.set_yticks(np.arange(len(claims)), claims, fontsize=7)
     shown = set(table["status"])
@@ -332,15 +409,28 @@ def plot_dqn_comparison(band, summary, title: str = "", axes=None):
         if method in by.index:
             for ax in axes:
                 ax.axvline(by.loc[method, "learning_time_days"], color=colour, lw=1, ls="--")
-    lines = [f"{m}: learnt in {by.loc[m, 'learning_time_days']:.1f} d [{by.loc[m, 'ci_low']:.1f}, {by.loc[m, 'ci_high']:.1f}],"
-             f" {by.loc[m, 'learned_fraction']:.0%} learned" for m in methods if m in by.index]
+    lines = [
+        f"{m}: learnt in {by.loc[m, 'learning_time_days']:.1f} d [{by.loc[m, 'ci_low']:.1f}, {by.loc[m, 'ci_high']:.1f}],"
+        f" {by.loc[m, 'learned_fraction']:.0%} learned"
+        for m in methods
+        if m in by.index
+    ]
     if "dqn - tabular" in by.index:
         r = by.loc["dqn - tabular"]
         lines.append(f"DQN - tabular: {r.learning_time_days:+.1f} d [{r.ci_low:+.1f}, {r.ci_high:+.1f}]")
-    bottom.text(0.99, 0.03, "\n".join(lines), transform=bottom.transAxes, ha="right", va="bottom", fontsize=7.5,
-             bbox={"facecolor": "white", "alpha": 0.85, "lw": 0.5})
-    style_battery_frequency_axes(top, bottom, "measurement frequency Fs\n(24-h mean)",
-                                 "day of deployment (dashed: mean learning time)", title)
+    bottom.text(
+        0.99,
+        0.03,
+        "\n".join(lines),
+        transform=bottom.transAxes,
+        ha="right",
+        va="bottom",
+        fontsize=7.5,
+        bbox={"facecolor": "white", "alpha": 0.85, "lw": 0.5},
+    )
+    style_battery_frequency_axes(
+        top, bottom, "measurement frequency Fs\n(24-h mean)", "day of deployment (dashed: mean learning time)", title
+    )
     top.legend(fontsize=7, loc="lower left")
     return top
 
@@ -372,13 +462,26 @@ def plot_learned_by_day(table, window_days: float | None = None, ax=None):
             g = table[(table["reward"] == reward) & (table["capacity_ah"] == cap)]
             if g.empty:
                 continue
-            ax.step(g["day"], g["fraction"], where="post", color=colours[reward],
-                    ls=CAPACITY_STYLES[j % len(CAPACITY_STYLES)], lw=1.6, label=f"{reward}, {cap:g} Ah")
+            ax.step(
+                g["day"],
+                g["fraction"],
+                where="post",
+                color=colours[reward],
+                ls=CAPACITY_STYLES[j % len(CAPACITY_STYLES)],
+                lw=1.6,
+                label=f"{reward}, {cap:g} Ah",
+            )
             ax.fill_between(g["day"], g["low"], g["high"], step="post", color=colours[reward], alpha=0.08, lw=0)
     window = float(table["day"].max()) if window_days is None else float(window_days)
     ax.axvline(window, color="k", ls=":", lw=1)
-    ax.text(window, 0.02, f"end of the {window:g}-day window: later runs are\n\"not learnt within {window:g} days\" ",
-            ha="right", va="bottom", fontsize=7)
+    ax.text(
+        window,
+        0.02,
+        f'end of the {window:g}-day window: later runs are\n"not learnt within {window:g} days" ',
+        ha="right",
+        va="bottom",
+        fontsize=7,
+    )
     ax.set_xlim(0, window * 1.02)
     ax.set_ylim(0, 1.02)
     ax.set_xlabel("day of deployment d")
@@ -389,9 +492,14 @@ def plot_learned_by_day(table, window_days: float | None = None, ax=None):
 
 
 #: The bar panels of :func:`plot_reward_comparison`: metric -> axis label.
-COMPARISON_BARS = {"learned_fraction": "runs learnt", "restricted_mean_learning_days": "restricted mean\nlearning time (days)",
-                   "fraction_below_25": "time below 25 %", "emptied_fraction": "runs emptying\nthe battery",
-                   "mean_fs": "mean Fs", "energy_wh_per_day": "energy used\n(Wh/day)"}
+COMPARISON_BARS = {
+    "learned_fraction": "runs learnt",
+    "restricted_mean_learning_days": "restricted mean\nlearning time (days)",
+    "fraction_below_25": "time below 25 %",
+    "emptied_fraction": "runs emptying\nthe battery",
+    "mean_fs": "mean Fs",
+    "energy_wh_per_day": "energy used\n(Wh/day)",
+}
 
 
 def plot_reward_comparison(curves, comparison, window_days: float | None = None, axes=None):
@@ -424,9 +532,20 @@ def plot_reward_comparison(curves, comparison, window_days: float | None = None,
             g = g.reindex(rewards)
             x = np.arange(len(rewards)) + (j - (len(caps) - 1) / 2) * width
             err = np.vstack([g["value"] - g["ci_low"], g["ci_high"] - g["value"]]).clip(min=0)
-            ax.bar(x, g["value"], width * 0.9, yerr=err, capsize=2, error_kw={"lw": 0.8},
-                   color=[colours[r] for r in rewards], alpha=1.0 if j == 0 else 0.55,
-                   hatch=None if j == 0 else "//", edgecolor="k", lw=0.4, label=f"{cap:g} Ah")
+            ax.bar(
+                x,
+                g["value"],
+                width * 0.9,
+                yerr=err,
+                capsize=2,
+                error_kw={"lw": 0.8},
+                color=[colours[r] for r in rewards],
+                alpha=1.0 if j == 0 else 0.55,
+                hatch=None if j == 0 else "//",
+                edgecolor="k",
+                lw=0.4,
+                label=f"{cap:g} Ah",
+            )
         ax.set_xticks(np.arange(len(rewards)), rewards, fontsize=7, rotation=30)
         ax.set_title(label, fontsize=8)
         ax.tick_params(axis="y", labelsize=7)
@@ -469,8 +588,9 @@ def plot_diagnosis(table, axes=None):
         ax.set_title(f"{reward}: {'adapts' if adapts else 'cannot adapt'}", fontsize=9)
         ax.set_xticks(actions)
         ax.set_xlabel("action")
-    axes[0].set_ylabel(("Q*(s, a) - max_a Q*(s, a)\n(value iteration)" if prefix == "q_star_a"
-                        else "E[r | s, a], expected reward"))
+    axes[0].set_ylabel(
+        "Q*(s, a) - max_a Q*(s, a)\n(value iteration)" if prefix == "q_star_a" else "E[r | s, a], expected reward"
+    )
     axes[-1].legend(fontsize=6, title="state", title_fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1))
     return axes[0]
 
@@ -489,16 +609,37 @@ def plot_fidelity(table, ax=None):
     for i, (variation, cap) in enumerate(cases):
         sub = table[(table["variation"] == variation) & (table["capacity_ah"] == cap)]
         other = sub[sub["definition"] != "regret"]["reduction"].to_numpy()
-        ax.plot(np.full(len(other), i + 0.15), np.clip(other, -1.0, 1.0), "_", color="0.55", ms=8,
-                label="other definitions (below -100 %: at the axis)" if i == 0 else None)
+        ax.plot(
+            np.full(len(other), i + 0.15),
+            np.clip(other, -1.0, 1.0),
+            "_",
+            color="0.55",
+            ms=8,
+            label="other definitions (below -100 %: at the axis)" if i == 0 else None,
+        )
         reg = sub[sub["definition"] == "regret"]
         for r in reg.itertuples():
-            ax.errorbar(i, r.reduction, yerr=[[r.reduction - r.ci_low], [r.ci_high - r.reduction]], fmt="o",
-                        color="C0", capsize=2, label="regret definition (95 % CI)" if i == 0 else None)
+            ax.errorbar(
+                i,
+                r.reduction,
+                yerr=[[r.reduction - r.ci_low], [r.ci_high - r.reduction]],
+                fmt="o",
+                color="C0",
+                capsize=2,
+                label="regret definition (95 % CI)" if i == 0 else None,
+            )
             if r.optimal_policies_differ:
-                ax.plot(i, r.reduction, "o", ms=11, mfc="none", color="C3",
-                        label="optimal policies of R6 and R7 differ" if "differ" not in
-                        " ".join(ax.get_legend_handles_labels()[1]) else None)
+                ax.plot(
+                    i,
+                    r.reduction,
+                    "o",
+                    ms=11,
+                    mfc="none",
+                    color="C3",
+                    label="optimal policies of R6 and R7 differ"
+                    if "differ" not in " ".join(ax.get_legend_handles_labels()[1])
+                    else None,
+                )
     ax.axhline(paper.REDUCTION, color="k", ls="--", lw=1, label=f"paper: {paper.REDUCTION * 100:g} %")
     ax.axhline(0, color="0.5", lw=0.8)
     ax.set_ylim(-1.05, 1.05)  # a reduction is at most 100 %; R7 twice as slow is -100 %

@@ -85,8 +85,11 @@ def check_disk(key: str, folder, need_bytes: int | None = None) -> None:
     except OSError:
         return
     if free < need_bytes:
-        raise ConfigError(key, str(folder), f"a folder with at least {need_bytes / 1024**2:.0f} MiB free "
-                          f"({free / 1024**2:.0f} MiB free on {base})")
+        raise ConfigError(
+            key,
+            str(folder),
+            f"a folder with at least {need_bytes / 1024**2:.0f} MiB free ({free / 1024**2:.0f} MiB free on {base})",
+        )
 
 
 def check_cache(key: str, cache_dir) -> None:
@@ -129,15 +132,23 @@ def check_memory(node, n_arms: int, n_seeds: int, record_policy: bool = False, a
         return need
     per_seed = need / n_seeds
     fit = max(int(available // per_seed), 0)
-    hint = (f"use n_seeds<={fit} or sweep over seed (python -m replicate -m ... seed=0,1,2 n_seeds={max(fit, 1)})"
-            if fit >= 1 else "a machine with more memory or a shorter node.days")
-    raise ConfigError("n_seeds", n_seeds, f"a batch that fits in memory: n_seeds={n_seeds} needs about "
-                      f"{need / GIB:.1f} GiB, {available / GIB:.1f} GiB available; {hint}")
+    hint = (
+        f"use n_seeds<={fit} or sweep over seed (python -m replicate -m ... seed=0,1,2 n_seeds={max(fit, 1)})"
+        if fit >= 1
+        else "a machine with more memory or a shorter node.days"
+    )
+    raise ConfigError(
+        "n_seeds",
+        n_seeds,
+        f"a batch that fits in memory: n_seeds={n_seeds} needs about "
+        f"{need / GIB:.1f} GiB, {available / GIB:.1f} GiB available; {hint}",
+    )
 
 
 # --------------------------------------------------------------------------------------------
 # Non-finite physics
 # --------------------------------------------------------------------------------------------
+
 
 def _sample_step(node, n: int = 64, seed: int = 0):
     """The node's step on ``n`` random (time, action, charge) draws: charge, quantities, log."""
@@ -195,27 +206,37 @@ def check_node_physics(node, rewards=(), reward_params=None, key: str = "node") 
     problem = _problem(node, rewards, reward_params)
     if problem is None:
         return
-    defaults = {f.name: f.default for f in dataclasses.fields(node)
-                if f.init and f.default is not dataclasses.MISSING and f.name not in light}
+    defaults = {
+        f.name: f.default
+        for f in dataclasses.fields(node)
+        if f.init and f.default is not dataclasses.MISSING and f.name not in light
+    }
     changed = [name for name, default in defaults.items() if getattr(node, name) != default]
     try:
-        if _problem(dataclasses.replace(node, **{name: defaults[name] for name in changed}), rewards,
-                    reward_params) is not None:
+        if (
+            _problem(dataclasses.replace(node, **{name: defaults[name] for name in changed}), rewards, reward_params)
+            is not None
+        ):
             return  # not the node's parameters: the engine will name the reward
     except (ValueError, TypeError):
         return
     for name in changed:
         try:
             if _problem(dataclasses.replace(node, **{name: defaults[name]}), rewards, reward_params) is None:
-                raise ConfigError(f"{key}.{name}", getattr(node, name),
-                                  f"a value for which the node's physics stays finite ({problem}; "
-                                  f"the default is {defaults[name]!r})")
+                raise ConfigError(
+                    f"{key}.{name}",
+                    getattr(node, name),
+                    f"a value for which the node's physics stays finite ({problem}; the default is {defaults[name]!r})",
+                )
         except (ValueError, TypeError) as exc:
             if isinstance(exc, ConfigError):
                 raise
     names = ", ".join(f"{key}.{n}" for n in changed)
-    raise ConfigError(names or key, [getattr(node, n) for n in changed],
-                      f"values for which the node's physics stays finite ({problem})")
+    raise ConfigError(
+        names or key,
+        [getattr(node, n) for n in changed],
+        f"values for which the node's physics stays finite ({problem})",
+    )
 
 
 def check_run(experiment: str, node, rewards, reward_params, options, n_seeds: int, folders) -> None:

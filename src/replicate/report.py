@@ -25,21 +25,26 @@ import numpy as np
 from replicate.claims import evaluate, load_results
 
 
-
 def claims_block(results: dict) -> str:
     """The claims table: claim, the paper's statement, our measurement, the status measured
     (flagged where it differs from the one recorded), why, and how far the verdict can be
     leaned on (:attr:`replicate.claims.Claim.robustness`)."""
-    rows = ["| claim | the paper says | we measure (95 % CI) | status | why | robustness |",
-            "|---|---|---|---|---|---|"]
+    rows = [
+        "| claim | the paper says | we measure (95 % CI) | status | why | robustness |",
+        "|---|---|---|---|---|---|",
+    ]
     for claim, measured in evaluate(results):
         if measured is None:
-            rows.append(f"| `{claim.id}` | {claim.statement} | not run | {claim.expected} (recorded) | {claim.why} | "
-                        f"{claim.robustness} |")
+            rows.append(
+                f"| `{claim.id}` | {claim.statement} | not run | {claim.expected} (recorded) | {claim.why} | "
+                f"{claim.robustness} |"
+            )
             continue
         flag = "" if measured.status == claim.expected else f" **(differs from the recorded {claim.expected})**"
-        rows.append(f"| `{claim.id}` | {claim.statement} | {measured.evidence} | **{measured.status}**{flag} | "
-                    f"{claim.why} | {claim.robustness} |")
+        rows.append(
+            f"| `{claim.id}` | {claim.statement} | {measured.evidence} | **{measured.status}**{flag} | "
+            f"{claim.why} | {claim.robustness} |"
+        )
     return "\n".join(rows)
 
 
@@ -68,29 +73,40 @@ def learning_definitions_block(results: dict) -> str:
     if "definition_reductions" not in lt:
         return "(run `python -m replicate +exp=learning_time`)"
     by_reward = lt["definitions"].set_index(["capacity_ah", "definition", "reward"])
-    rows = ["| definition | battery | R6 learnt, median days [95 % CI] | R7 learnt, median days [95 % CI] | "
-            "reduction R7 vs R6, restricted mean [95 % CI] | pairs showing R6 > 14 d and R7 < 3 d | "
-            "pairs showing a reduction >= 81 % |", "|---|---|---|---|---|---|---|"]
+    rows = [
+        "| definition | battery | R6 learnt, median days [95 % CI] | R7 learnt, median days [95 % CI] | "
+        "reduction R7 vs R6, restricted mean [95 % CI] | pairs showing R6 > 14 d and R7 < 3 d | "
+        "pairs showing a reduction >= 81 % |",
+        "|---|---|---|---|---|---|---|",
+    ]
     texts = {}
     for r in lt["definition_reductions"].itertuples():
         texts.setdefault(r.definition, r.text)
         cells = []
         for reward in ("R6", "R7"):
             g = by_reward.loc[(r.capacity_ah, r.definition, reward)]
-            cells.append(f"{g.learned_fraction:.0%}, {_days(g.median_days)} [{_days(g.median_ci_low)}, "
-                         f"{_days(g.median_ci_high)}]")
-        rows.append(f"| {r.definition} | {r.capacity_ah:g} Ah | {cells[0]} | {cells[1]} | {r.reduction:+.0%} "
-                    f"[{r.ci_low:+.0%}, {r.ci_high:+.0%}] | {r.odds_paper_times:.0%} [{r.odds_paper_times_low:.0%}, "
-                    f"{r.odds_paper_times_high:.0%}] | {r.odds_reduction_81:.0%} [{r.odds_reduction_81_low:.0%}, "
-                    f"{r.odds_reduction_81_high:.0%}] |")
+            cells.append(
+                f"{g.learned_fraction:.0%}, {_days(g.median_days)} [{_days(g.median_ci_low)}, "
+                f"{_days(g.median_ci_high)}]"
+            )
+        rows.append(
+            f"| {r.definition} | {r.capacity_ah:g} Ah | {cells[0]} | {cells[1]} | {r.reduction:+.0%} "
+            f"[{r.ci_low:+.0%}, {r.ci_high:+.0%}] | {r.odds_paper_times:.0%} [{r.odds_paper_times_low:.0%}, "
+            f"{r.odds_paper_times_high:.0%}] | {r.odds_reduction_81:.0%} [{r.odds_reduction_81_low:.0%}, "
+            f"{r.odds_reduction_81_high:.0%}] |"
+        )
     rows += ["", "Definitions:", ""] + [f"- **{name}**: {text}." for name, text in texts.items()]
     return "\n".join(rows)
 
 
 def blocks(results: dict, results_root: Path) -> dict[str, str]:
     """Every generated block of the report, from the results."""
-    return {"claims": claims_block(results), "parameters": parameters_block(), "table5": table5_block(results_root),
-            "learning_definitions": learning_definitions_block(results)}
+    return {
+        "claims": claims_block(results),
+        "parameters": parameters_block(),
+        "table5": table5_block(results_root),
+        "learning_definitions": learning_definitions_block(results),
+    }
 
 
 def fill(text: str, contents: dict[str, str]) -> str:
@@ -108,8 +124,11 @@ def main(argv=None) -> int:
     report = Path(argv[0] if argv else "paper/README.md")
     results_root = Path(argv[1] if len(argv) > 1 else "data/results")
     if not report.exists() or not results_root.is_dir():
-        print(f"error: needs the report {report} and the results folder {results_root} "
-              "(run from the repository root, after python -m replicate.all)", file=sys.stderr)
+        print(
+            f"error: needs the report {report} and the results folder {results_root} "
+            "(run from the repository root, after python -m replicate.all)",
+            file=sys.stderr,
+        )
         return 2
     results = load_results(results_root)
     text = fill(report.read_text(), blocks(results, results_root))

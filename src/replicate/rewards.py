@@ -41,10 +41,10 @@ import importlib
 import importlib.util
 import inspect
 import sys
+from collections.abc import Callable
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
@@ -131,8 +131,10 @@ class Reward:
                 return np.clip(value, -1.0, 1.0)
             arr = np.asarray(value, dtype=float) if not isinstance(value, np.ndarray) else value
             if arr.size and (arr.min() < -1 - RANGE_TOLERANCE or arr.max() > 1 + RANGE_TOLERANCE):
-                raise RewardError(f"reward {self.name} returned values in [{arr.min():.3g}, {arr.max():.3g}]; rewards "
-                                  "must lie in [-1, 1] (rescale it, or set clip_rewards=true to clip as the paper does)")
+                raise RewardError(
+                    f"reward {self.name} returned values in [{arr.min():.3g}, {arr.max():.3g}]; rewards "
+                    "must lie in [-1, 1] (rescale it, or set clip_rewards=true to clip as the paper does)"
+                )
             return np.clip(value, -1.0, 1.0)
 
         return evaluate
@@ -165,8 +167,14 @@ def clipping(on: bool = True):
 #: What a scalar-only reward raises when it receives arrays, and the hint that fixes it.
 SCALAR_ONLY_HINTS = (
     ("truth value of an array", "use np.where(condition, a, b) instead of if/else: the function receives arrays"),
-    ("only length-1 arrays", "use numpy functions (np.cos, np.exp, ...) instead of math.*: the function receives arrays"),
-    ("only 0-dimensional arrays", "use numpy functions (np.cos, np.exp, ...) instead of math.*: the function receives arrays"),
+    (
+        "only length-1 arrays",
+        "use numpy functions (np.cos, np.exp, ...) instead of math.*: the function receives arrays",
+    ),
+    (
+        "only 0-dimensional arrays",
+        "use numpy functions (np.cos, np.exp, ...) instead of math.*: the function receives arrays",
+    ),
     ("only integer scalar arrays", "index with integer arrays or use np.where: the function receives arrays"),
 )
 
@@ -299,13 +307,24 @@ def _check_rho(params):
         and 1 >= rho[0] > rho[1] > rho[2] > rho[3] >= 0
     )
     if not ok:
-        raise ConfigError("reward_params.rho", list(rho) if isinstance(rho, tuple) else rho, "4 numbers with 1 >= rho1 > rho2 > rho3 > rho4 >= 0")
+        raise ConfigError(
+            "reward_params.rho",
+            list(rho) if isinstance(rho, tuple) else rho,
+            "4 numbers with 1 >= rho1 > rho2 > rho3 > rho4 >= 0",
+        )
 
 
 # --- the paper's rewards ----------------------------------------------------------------------
 @register_reward("R1", equation="R1", node="body", balancing=("beta",), validate=_check_beta)
-def r1(perf, battery_before, battery_after, capacity_mah, max_step_drain_mah, beta=paper.BETA,
-       delta_b_reading="max_step_drain"):
+def r1(
+    perf,
+    battery_before,
+    battery_after,
+    capacity_mah,
+    max_step_drain_mah,
+    beta=paper.BETA,
+    delta_b_reading="max_step_drain",
+):
     """R1 = beta * min(Ps)/Ps + (1 - beta) * (B_r(t) - B_r(t-1))   (paper, Eq. R1).
 
     Balances the sleep period Ps against the step's change of residual energy B_r.
@@ -356,8 +375,17 @@ def r4(perf, battery_after):
 
 
 @register_reward("R5", equation="R5", node="body", validate=_check_readings)
-def r5(fm_norm, consumed_mah, harvested_mah, battery_before, battery_after, capacity_mah, max_step_drain_mah,
-       r5_reading="consumption", delta_b_reading="max_step_drain"):
+def r5(
+    fm_norm,
+    consumed_mah,
+    harvested_mah,
+    battery_before,
+    battery_after,
+    capacity_mah,
+    max_step_drain_mah,
+    r5_reading="consumption",
+    delta_b_reading="max_step_drain",
+):
     """R5 = cos((N(Fm) - E) / 2)   (paper, Eq. R5), E the step's energy consumption.
 
     Largest when the normalised consumption matches the normalised dominant motion
@@ -440,7 +468,9 @@ def check_reward(reward, quantities, params: dict | None = None) -> Reward:
     try:
         value = reward.fn(**{k: quantities[k] for k in taken}, **fixed)
     except Exception as exc:
-        raise RewardError(f"reward {reward.name} fails on arrays of shape {shape}: {type(exc).__name__}: {exc}") from None
+        raise RewardError(
+            f"reward {reward.name} fails on arrays of shape {shape}: {type(exc).__name__}: {exc}"
+        ) from None
     _check_value(reward.name, value, shape, strict_range=True)
     return reward
 
@@ -451,7 +481,9 @@ def _check_value(name, value, shape, strict_range: bool):
     except (TypeError, ValueError):
         raise RewardError(f"reward {name} returned {type(value).__name__}, not numbers") from None
     if arr.shape not in ((), shape):
-        raise RewardError(f"reward {name} returned shape {arr.shape}; it must return shape {shape} (one value per run) or a scalar")
+        raise RewardError(
+            f"reward {name} returned shape {arr.shape}; it must return shape {shape} (one value per run) or a scalar"
+        )
     if not np.isfinite(arr).all():
         raise RewardError(f"reward {name} returned {int((~np.isfinite(arr)).sum())} non-finite values (NaN or inf)")
     if strict_range and (arr.min() < -1 or arr.max() > 1):

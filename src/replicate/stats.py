@@ -54,12 +54,19 @@ class _ReplayGenerator(np.random.Generator):
         if not self._fresh:
             return super().integers(low, high, size=size, dtype=dtype, endpoint=endpoint)
         self._fresh = False
-        key = (self._seed, low, high, tuple(np.atleast_1d(size)) if size is not None else None, np.dtype(dtype).str,
-               endpoint)
+        key = (
+            self._seed,
+            low,
+            high,
+            tuple(np.atleast_1d(size)) if size is not None else None,
+            np.dtype(dtype).str,
+            endpoint,
+        )
         cache = _ReplayGenerator._indices
         if key not in cache:
-            cache[key] = np.random.default_rng(self._seed).integers(low, high, size=size, dtype=dtype,
-                                                                    endpoint=endpoint)
+            cache[key] = np.random.default_rng(self._seed).integers(
+                low, high, size=size, dtype=dtype, endpoint=endpoint
+            )
             cache[key].setflags(write=False)
             while len(cache) > self._keep:
                 cache.popitem(last=False)
@@ -122,8 +129,9 @@ def mean_cis(samples, seed: int = 0, confidence: float = 0.95) -> list[Estimate]
 def _bootstrap(x: np.ndarray, seed: int, confidence: float) -> tuple[float, float]:
     from scipy import stats
 
-    res = stats.bootstrap((x,), np.mean, confidence_level=confidence, n_resamples=N_RESAMPLES, method="BCa",
-                          rng=_ReplayGenerator(seed))
+    res = stats.bootstrap(
+        (x,), np.mean, confidence_level=confidence, n_resamples=N_RESAMPLES, method="BCa", rng=_ReplayGenerator(seed)
+    )
     low, high = res.confidence_interval
     return float(low), float(high)
 

@@ -77,13 +77,14 @@ def job_folder_name(overrides, exclude=()) -> str:
         names.append(name)
     folder = SEPARATOR.join(names) or "default"
     if len(folder) > MAX_NAME or folder.endswith("."):
-        folder = folder[:MAX_NAME - 10].rstrip("._-") + f"-h{_hash(folder)}"
+        folder = folder[: MAX_NAME - 10].rstrip("._-") + f"-h{_hash(folder)}"
     return folder
 
 
 # --------------------------------------------------------------------------------------------
 # Jobs
 # --------------------------------------------------------------------------------------------
+
 
 def _record_path(sweep_dir: Path, folder: str) -> Path:
     return Path(sweep_dir) / RECORDS / f"{folder}.json"
@@ -93,8 +94,13 @@ def record_job(sweep_dir: Path, folder: str, overrides, status: str, message: st
     """Write the status record of one job (atomically; the folder's modes follow the umask)."""
     path = _record_path(sweep_dir, folder)
     path.parent.mkdir(parents=True, exist_ok=True)
-    entry = {"folder": folder, "overrides": list(map(str, overrides)), "status": status, "message": message,
-             "time": time.time()}
+    entry = {
+        "folder": folder,
+        "overrides": list(map(str, overrides)),
+        "status": status,
+        "message": message,
+        "time": time.time(),
+    }
     outputs.atomic_write_bytes(path, outputs.dumps_json(entry).encode())
 
 
@@ -141,6 +147,7 @@ def job_files(overrides) -> dict[str, str]:
 # The end of a sweep
 # --------------------------------------------------------------------------------------------
 
+
 def read_records(sweep_dir: Path) -> list[dict]:
     out = []
     for path in sorted((Path(sweep_dir) / RECORDS).glob("*.json")):
@@ -166,8 +173,9 @@ def finish_sweep(sweep_dir: Path, since: float) -> int:
     writer = csv.writer(buf, lineterminator="\n")
     writer.writerow(["folder", "overrides", "status", "message"])
     for r in records:
-        writer.writerow([r["folder"], " ".join(r["overrides"]), r["status"], r["message"].splitlines()[0]
-                         if r["message"] else ""])
+        writer.writerow(
+            [r["folder"], " ".join(r["overrides"]), r["status"], r["message"].splitlines()[0] if r["message"] else ""]
+        )
     outputs.atomic_write_bytes(sweep_dir / INDEX, buf.getvalue().encode())
     failed = [r for r in records if r.get("time", 0) >= since and r["status"] in ("failed", "error")]
     if not failed:

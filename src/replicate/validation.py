@@ -17,6 +17,7 @@ import numpy as np
 from replicate.errors import RewardError
 from replicate.rewards import RANGE_TOLERANCE, describe_failure
 
+
 def _harvest_field(env) -> str:
     names = [f.name for f in dataclasses.fields(env) if f.name.startswith("harvest")]
     if not names:
@@ -63,8 +64,13 @@ def probe_quantities(node, n_random: int = 64, seed: int = 0) -> dict[str, np.nd
         if np.ndim(v) == 0:  # a constant of the node (capacity ...): a scalar, as the engine passes it
             out[k] = v
         else:
-            out[k] = np.concatenate([np.broadcast_to(parts[0][k], rows.shape), np.broadcast_to(parts[1][k], rows.shape),
-                                     np.broadcast_to(random[k], (n_random,))])
+            out[k] = np.concatenate(
+                [
+                    np.broadcast_to(parts[0][k], rows.shape),
+                    np.broadcast_to(parts[1][k], rows.shape),
+                    np.broadcast_to(random[k], (n_random,)),
+                ]
+            )
     return out
 
 
@@ -74,8 +80,9 @@ def _number(x: float) -> str:
 
 
 def _inputs_at(quantities: dict, names, index: int) -> str:
-    return ", ".join(f"{k}={_number(float(np.ravel(quantities[k])[index if np.ndim(quantities[k]) else 0]))}"
-                     for k in names)
+    return ", ".join(
+        f"{k}={_number(float(np.ravel(quantities[k])[index if np.ndim(quantities[k]) else 0]))}" for k in names
+    )
 
 
 def validate_reward(reward, quantities: dict, params: dict | None = None, *, allow_out_of_range: bool = False):
@@ -106,22 +113,30 @@ def validate_reward(reward, quantities: dict, params: dict | None = None, *, all
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
-        raise RewardError(f"{name} returned {type(value).__name__}, not numbers: it must return one number per step") from None
+        raise RewardError(
+            f"{name} returned {type(value).__name__}, not numbers: it must return one number per step"
+        ) from None
     if arr.shape not in ((), (n,)):
-        raise RewardError(f"{name} returned shape {arr.shape}; it must return shape ({n},) (one value per step) or a scalar")
+        raise RewardError(
+            f"{name} returned shape {arr.shape}; it must return shape ({n},) (one value per step) or a scalar"
+        )
     arr = np.broadcast_to(arr, (n,))
     bad = ~np.isfinite(arr)
     if bad.any():
         i = int(np.argmax(bad))
         kind = "NaN" if np.isnan(arr[i]) else ("inf" if arr[i] > 0 else "-inf")
-        raise RewardError(f"{name} returned {kind} at {_inputs_at(quantities, taken, i)} "
-                          f"({int(bad.sum())} of {n} probe steps non-finite)")
+        raise RewardError(
+            f"{name} returned {kind} at {_inputs_at(quantities, taken, i)} "
+            f"({int(bad.sum())} of {n} probe steps non-finite)"
+        )
     outside = (arr < -1 - RANGE_TOLERANCE) | (arr > 1 + RANGE_TOLERANCE)
     if not allow_out_of_range and outside.any():
         i = int(np.argmax(outside))
-        raise RewardError(f"{name} returned values in [{arr.min():.3g}, {arr.max():.3g}], e.g. {arr[i]:.3g} at "
-                          f"{_inputs_at(quantities, taken, i)}; rewards must lie in [-1, 1] "
-                          "(rescale it, or set clip_rewards=true to clip as the paper does)")
+        raise RewardError(
+            f"{name} returned values in [{arr.min():.3g}, {arr.max():.3g}], e.g. {arr[i]:.3g} at "
+            f"{_inputs_at(quantities, taken, i)}; rewards must lie in [-1, 1] "
+            "(rescale it, or set clip_rewards=true to clip as the paper does)"
+        )
     return reward
 
 

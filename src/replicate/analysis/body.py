@@ -35,8 +35,11 @@ def policy_consumption(node: BodyNode) -> dict[str, float]:
     current, 0.555 for the paper's node), ``always action 1`` (1.0) and ``always action 5``."""
     currents = np.asarray(node.action_current_ma, dtype=float)
     top = currents.max()
-    return {"random": float(currents.mean() / top), "always action 1": float(currents[0] / top),
-            f"always action {currents.size}": float(currents[-1] / top)}
+    return {
+        "random": float(currents.mean() / top),
+        "always action 1": float(currents[0] / top),
+        f"always action {currents.size}": float(currents[-1] / top),
+    }
 
 
 def adaptation(by_activity: pd.DataFrame, margin: float, seed: int = 0) -> tuple[bool, dict]:
@@ -51,9 +54,11 @@ def adaptation(by_activity: pd.DataFrame, margin: float, seed: int = 0) -> tuple
         to run surely exceeds the margin and neither step (relax -> walk -> run) surely falls
         by more than the margin.
     """
-    diffs = {"run-relax": mean_ci(by_activity["run"] - by_activity["relax"], seed=seed),
-             "walk-relax": mean_ci(by_activity["walk"] - by_activity["relax"], seed=seed),
-             "run-walk": mean_ci(by_activity["run"] - by_activity["walk"], seed=seed)}
+    diffs = {
+        "run-relax": mean_ci(by_activity["run"] - by_activity["relax"], seed=seed),
+        "walk-relax": mean_ci(by_activity["walk"] - by_activity["relax"], seed=seed),
+        "run-walk": mean_ci(by_activity["run"] - by_activity["walk"], seed=seed),
+    }
     ok = diffs["run-relax"].low > margin and diffs["walk-relax"].high >= -margin and diffs["run-walk"].high >= -margin
     return ok, diffs
 
@@ -64,8 +69,9 @@ def weekly_consumption(per_seed: pd.DataFrame) -> pd.DataFrame:
     return w.groupby(["reward", "run"], sort=False)["weighted"].sum().unstack("run")
 
 
-def rate_rewards(per_seed: pd.DataFrame, sweep: pd.DataFrame, balancing: dict, seed: int,
-                 margin: float) -> pd.DataFrame:
+def rate_rewards(
+    per_seed: pd.DataFrame, sweep: pd.DataFrame, balancing: dict, seed: int, margin: float
+) -> pd.DataFrame:
     """Table 5's three ratings from measurements.
 
     Differences are of normalised consumption, paired over runs, with 95 % bootstrap CIs;
@@ -110,16 +116,24 @@ def rate_rewards(per_seed: pd.DataFrame, sweep: pd.DataFrame, balancing: dict, s
             effect = mean_ci(np.asarray(hi_vals) - np.asarray(lo_vals), seed=seed)
             configurable = "***" if (effect.low > margin or effect.high < -margin) else "*"
         stars = paper.TABLE5.get(reward, ("", "", ""))
-        rows.append({
-            "reward": reward,
-            "configurable": configurable, "paper_configurable": stars[0],
-            "energy_consumption": energy, "paper_energy_consumption": stars[1],
-            "compliance": "***" if compliant else "--", "paper_compliance": stars[2],
-            "weekly_consumption_norm": means[reward],
-            "run_minus_relax": rise.mean, "run_minus_relax_ci_low": rise.low, "run_minus_relax_ci_high": rise.high,
-            "walk_minus_relax": step1.mean, "run_minus_walk": step2.mean,
-            "sweep_effect": None if effect is None else effect.mean,
-            "sweep_effect_ci_low": None if effect is None else effect.low,
-            "sweep_effect_ci_high": None if effect is None else effect.high,
-        })
+        rows.append(
+            {
+                "reward": reward,
+                "configurable": configurable,
+                "paper_configurable": stars[0],
+                "energy_consumption": energy,
+                "paper_energy_consumption": stars[1],
+                "compliance": "***" if compliant else "--",
+                "paper_compliance": stars[2],
+                "weekly_consumption_norm": means[reward],
+                "run_minus_relax": rise.mean,
+                "run_minus_relax_ci_low": rise.low,
+                "run_minus_relax_ci_high": rise.high,
+                "walk_minus_relax": step1.mean,
+                "run_minus_walk": step2.mean,
+                "sweep_effect": None if effect is None else effect.mean,
+                "sweep_effect_ci_low": None if effect is None else effect.low,
+                "sweep_effect_ci_high": None if effect is None else effect.high,
+            }
+        )
     return pd.DataFrame(rows)

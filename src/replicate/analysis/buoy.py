@@ -60,11 +60,16 @@ def reduction_ci(l6: np.ndarray, l7: np.ndarray, seed: int):
         return point, point, point
 
     def interval():
-        from scipy import stats
 
-        res = stats.bootstrap((l6, l7), statistic, paired=True, vectorized=True, n_resamples=N_RESAMPLES,
-                              method="BCa", rng=replay_rng(seed))
+        res = stats.bootstrap(
+            (l6, l7),
+            statistic,
+            paired=True,
+            vectorized=True,
+            n_resamples=N_RESAMPLES,
+            method="BCa",
+            rng=replay_rng(seed),
+        )
         return point, float(res.confidence_interval.low), float(res.confidence_interval.high)
 
     return memoised(("reduction_ci", digest(np.asarray(l6)), digest(np.asarray(l7)), int(seed)), interval)
-

@@ -59,21 +59,25 @@ def consumption_by_activity(node: BodyNode, sim: Simulation, expected: list[np.n
             steps = mask.sum(axis=1)
             with np.errstate(invalid="ignore", divide="ignore"):
                 current = (delivered * mask).sum(axis=1) / (steps * dt_h)
-            frames.append(pd.DataFrame({
-                "reward": arm.label,
-                "run": np.arange(n),
-                "activity": name,
-                "time_fraction": steps / (T * k),
-                "avg_current_ma": current,
-                "consumption_norm": current / max(node.action_current_ma),
-                "consumed_mah": (delivered * mask).sum(axis=1),
-                "harvested_mah": (harvest[sim.rows[sl]] * mask).sum(axis=1),
-                "final_soc": soc[:, -1],
-                "min_soc": soc.min(axis=1),
-                "alive": unmet == 0,
-                "greedy_action": greedy[:, a] + 1,
-                "oracle_action": oracle[a],
-            }))
+            frames.append(
+                pd.DataFrame(
+                    {
+                        "reward": arm.label,
+                        "run": np.arange(n),
+                        "activity": name,
+                        "time_fraction": steps / (T * k),
+                        "avg_current_ma": current,
+                        "consumption_norm": current / max(node.action_current_ma),
+                        "consumed_mah": (delivered * mask).sum(axis=1),
+                        "harvested_mah": (harvest[sim.rows[sl]] * mask).sum(axis=1),
+                        "final_soc": soc[:, -1],
+                        "min_soc": soc.min(axis=1),
+                        "alive": unmet == 0,
+                        "greedy_action": greedy[:, a] + 1,
+                        "oracle_action": oracle[a],
+                    }
+                )
+            )
     return pd.concat(frames, ignore_index=True)
 
 
@@ -86,9 +90,16 @@ def oracle_table(node: BodyNode, sim: Simulation, expected_by_arm: list[np.ndarr
         best = oracle_policy(expected)
         for s, state in enumerate(ACTIVITIES):
             for a in range(node.n_actions):
-                rows.append({"reward": arm.label, "state": state, "action": a + 1,
-                             "current_ma": node.action_current_ma[a], "expected_reward": expected[s, a],
-                             "oracle": a == best[s]})
+                rows.append(
+                    {
+                        "reward": arm.label,
+                        "state": state,
+                        "action": a + 1,
+                        "current_ma": node.action_current_ma[a],
+                        "expected_reward": expected[s, a],
+                        "oracle": a == best[s],
+                    }
+                )
     return pd.DataFrame(rows)
 
 
@@ -101,15 +112,31 @@ def summarise(per_seed: pd.DataFrame, node: BodyNode, seed: int) -> pd.DataFrame
         est = mean_ci(g["consumption_norm"], seed=seed)
         oracle_action = g["oracle_action"].iloc[0]
         oracle_current = np.nan if np.isnan(oracle_action) else node.action_current_ma[int(oracle_action) - 1]
-        rows.append({"reward": reward, "activity": activity, "consumption_norm": est.mean,
-                     "ci_low": est.low, "ci_high": est.high, "n_seeds": est.n,
-                     "oracle_consumption_norm": oracle_current / max(node.action_current_ma),
-                     "final_soc": g["final_soc"].mean(), "alive_fraction": g["alive"].mean()})
+        rows.append(
+            {
+                "reward": reward,
+                "activity": activity,
+                "consumption_norm": est.mean,
+                "ci_low": est.low,
+                "ci_high": est.high,
+                "n_seeds": est.n,
+                "oracle_consumption_norm": oracle_current / max(node.action_current_ma),
+                "final_soc": g["final_soc"].mean(),
+                "alive_fraction": g["alive"].mean(),
+            }
+        )
     return pd.DataFrame(rows)
 
 
-def run_fig3(node: BodyNode, agent: QLearning, rewards, reward_params: dict, seed: int, n_seeds: int,
-             fix_environment: bool = False) -> ExperimentResult:
+def run_fig3(
+    node: BodyNode,
+    agent: QLearning,
+    rewards,
+    reward_params: dict,
+    seed: int,
+    n_seeds: int,
+    fix_environment: bool = False,
+) -> ExperimentResult:
     """Figure 3: normalised average consumption per activity for each reward (the paper's
     beta = 0.3, :data:`replicate.paper.BETA`, comes in ``reward_params``)."""
     from replicate.plots import plot_consumption_by_activity
@@ -119,8 +146,9 @@ def run_fig3(node: BodyNode, agent: QLearning, rewards, reward_params: dict, see
     expected = oracle_expectations(node, sim)
     per_seed = consumption_by_activity(node, sim, expected)
     summary = summarise(per_seed, node, seed)
-    fig = plot_consumption_by_activity(per_seed, summary, max_current_ma=max(node.action_current_ma),
-                                       baselines=policy_consumption(node)).figure
+    fig = plot_consumption_by_activity(
+        per_seed, summary, max_current_ma=max(node.action_current_ma), baselines=policy_consumption(node)
+    ).figure
     headline = {
         row.reward + "/" + row.activity: [round(row.consumption_norm, 4), round(row.ci_low, 4), round(row.ci_high, 4)]
         for row in summary.itertuples()
@@ -133,9 +161,18 @@ def run_fig3(node: BodyNode, agent: QLearning, rewards, reward_params: dict, see
 
 
 # --- Table 5 -------------------------------------------------------------------------------------
-def body_results(node: BodyNode, agent: QLearning, rewards, reward_params: dict, seed: int, n_seeds: int,
-                 beta_sweep=paper.BETA_SWEEP, fix_environment: bool = False, oracle: bool = True,
-                 cache: dict | None = None) -> dict:
+def body_results(
+    node: BodyNode,
+    agent: QLearning,
+    rewards,
+    reward_params: dict,
+    seed: int,
+    n_seeds: int,
+    beta_sweep=paper.BETA_SWEEP,
+    fix_environment: bool = False,
+    oracle: bool = True,
+    cache: dict | None = None,
+) -> dict:
     """One simulation of R1-R5 and of the beta sweep; the tables Figure 3's and Table 5's
     claims read, as ``{"fig3": {"consumption": ...}, "table5": {"table5": ..., ...}}``.
 
@@ -152,26 +189,43 @@ def body_results(node: BodyNode, agent: QLearning, rewards, reward_params: dict,
     balancing = {a.label: a.reward.balancing for a in arms}
     # A sweep value equal to the arm's own beta is that arm: same parameters, same draws.
     sweep_arms = [
-        (arm.label, value, arm if value == arm.params.get("beta", paper.BETA) else
-         Arm(f"{arm.label} beta={value}", arm.reward, {**arm.params, "beta": value}))
-        for arm in arms if "beta" in arm.reward.balancing for value in beta_sweep
+        (
+            arm.label,
+            value,
+            arm
+            if value == arm.params.get("beta", paper.BETA)
+            else Arm(f"{arm.label} beta={value}", arm.reward, {**arm.params, "beta": value}),
+        )
+        for arm in arms
+        if "beta" in arm.reward.balancing
+        for value in beta_sweep
     ]
     extra = [s[2] for s in sweep_arms if s[2] not in arms]
     per_seed_all = _consumption_of_arms(node, agent, arms + extra, seed, n_seeds, fix_environment, oracle, cache)
     main = per_seed_all[per_seed_all["reward"].isin([a.label for a in arms])]
     weekly = weekly_consumption(per_seed_all)
     sweep = pd.DataFrame(
-        [{"reward": base, "value": value, "weekly": weekly.loc[arm.label].to_numpy()} for base, value, arm in sweep_arms],
+        [
+            {"reward": base, "value": value, "weekly": weekly.loc[arm.label].to_numpy()}
+            for base, value, arm in sweep_arms
+        ],
         columns=["reward", "value", "weekly"],
     )
     table = rate_rewards(main, sweep, balancing, seed, flat_margin(node))
-    sweep_table = pd.DataFrame([
-        {"reward": r, "beta": v, "weekly_consumption_norm": float(np.mean(w)), **_ci_cols(mean_ci(w, seed=seed))}
-        for r, v, w in sweep.itertuples(index=False)
-    ])
-    return {"fig3": {"consumption": main},
-            "table5": {"table5": table, "beta_sweep": sweep_table,
-                       "weekly_consumption": weekly.stack().rename("consumption_norm").reset_index()}}
+    sweep_table = pd.DataFrame(
+        [
+            {"reward": r, "beta": v, "weekly_consumption_norm": float(np.mean(w)), **_ci_cols(mean_ci(w, seed=seed))}
+            for r, v, w in sweep.itertuples(index=False)
+        ]
+    )
+    return {
+        "fig3": {"consumption": main},
+        "table5": {
+            "table5": table,
+            "beta_sweep": sweep_table,
+            "weekly_consumption": weekly.stack().rename("consumption_norm").reset_index(),
+        },
+    }
 
 
 def arm_identity(node, agent: QLearning, arm: Arm, quantity_names) -> tuple:
@@ -182,8 +236,11 @@ def arm_identity(node, agent: QLearning, arm: Arm, quantity_names) -> tuple:
     import inspect
 
     taken, fixed = arm.reward.bind(quantity_names, arm.params)
-    effective = {p.name: p.default for p in arm.reward.arguments
-                 if p.name not in taken and p.default is not inspect.Parameter.empty}
+    effective = {
+        p.name: p.default
+        for p in arm.reward.arguments
+        if p.name not in taken and p.default is not inspect.Parameter.empty
+    }
     effective.update(fixed)
     hashable = tuple(sorted((k, tuple(v) if isinstance(v, list) else v) for k, v in effective.items()))
     fn = arm.reward.fn
@@ -214,16 +271,27 @@ def _consumption_of_arms(node, agent, arms, seed, n_seeds, fix_environment, orac
     return pd.concat(parts, ignore_index=True)
 
 
-def run_table5(node: BodyNode, agent: QLearning, rewards, reward_params: dict, seed: int, n_seeds: int,
-               beta_sweep=paper.BETA_SWEEP, fix_environment: bool = False) -> ExperimentResult:
+def run_table5(
+    node: BodyNode,
+    agent: QLearning,
+    rewards,
+    reward_params: dict,
+    seed: int,
+    n_seeds: int,
+    beta_sweep=paper.BETA_SWEEP,
+    fix_environment: bool = False,
+) -> ExperimentResult:
     """Table 5: the paper's three ratings of R1-R5, measured over ``n_seeds`` runs."""
-    tables = body_results(node, agent, rewards, reward_params, seed, n_seeds, beta_sweep, fix_environment,
-                          oracle=False)["table5"]
+    tables = body_results(
+        node, agent, rewards, reward_params, seed, n_seeds, beta_sweep, fix_environment, oracle=False
+    )["table5"]
     table = tables["table5"]
     return ExperimentResult(
         tables=tables,
         texts={"table5.md": table5_markdown(table, n_seeds)},
-        summary={"ratings": {r.reward: [r.configurable, r.energy_consumption, r.compliance] for r in table.itertuples()}},
+        summary={
+            "ratings": {r.reward: [r.configurable, r.energy_consumption, r.compliance] for r in table.itertuples()}
+        },
     )
 
 
@@ -275,9 +343,17 @@ SENSITIVITY = (
 )
 
 
-def run_body_sensitivity(node: BodyNode, agent: QLearning, rewards, reward_params: dict, seed: int, n_seeds: int,
-                         fix_environment: bool = False, variations=SENSITIVITY,
-                         beta_sweep=paper.BETA_SWEEP) -> ExperimentResult:
+def run_body_sensitivity(
+    node: BodyNode,
+    agent: QLearning,
+    rewards,
+    reward_params: dict,
+    seed: int,
+    n_seeds: int,
+    fix_environment: bool = False,
+    variations=SENSITIVITY,
+    beta_sweep=paper.BETA_SWEEP,
+) -> ExperimentResult:
     """The status of every body-node claim under one-at-a-time changes of the unreported
     parameters, the readings and beta (Figure 3 and Table 5 rerun for each)."""
     import pandas as pd
@@ -305,18 +381,31 @@ def run_body_sensitivity(node: BodyNode, agent: QLearning, rewards, reward_param
             n = dataclasses.replace(node, **{key: value})
         elif section == "reward_params":
             p[key] = value
-        results = body_results(n, a, rewards, p, seed, n_seeds, beta_sweep, fix_environment, oracle=False,
-                               cache=cache)
+        results = body_results(n, a, rewards, p, seed, n_seeds, beta_sweep, fix_environment, oracle=False, cache=cache)
         label = "default" if section == "default" else f"{key}={value}"
         for claim in body_claims:
             measured = claim.check(results)
-            rows.append({"variation": label, "section": section, "key": key, "value": value, "claim": claim.id,
-                         "status": measured.status, "recorded": claim.expected, "evidence": measured.evidence})
+            rows.append(
+                {
+                    "variation": label,
+                    "section": section,
+                    "key": key,
+                    "value": value,
+                    "claim": claim.id,
+                    "status": measured.status,
+                    "recorded": claim.expected,
+                    "evidence": measured.evidence,
+                }
+            )
     table = pd.DataFrame(rows)
     fig = plot_claim_statuses(table).figure
     changed = table[table["status"] != table["recorded"]]
     return ExperimentResult(
-        tables={"sensitivity": table}, figures={"body_sensitivity": fig},
-        summary={"cases": len(cases), "claims": len(body_claims),
-                 "flips": {c: sorted(set(g["variation"])) for c, g in changed.groupby("claim")}},
+        tables={"sensitivity": table},
+        figures={"body_sensitivity": fig},
+        summary={
+            "cases": len(cases),
+            "claims": len(body_claims),
+            "flips": {c: sorted(set(g["variation"])) for c, g in changed.groupby("claim")},
+        },
     )

@@ -11,10 +11,10 @@ from replicate import paper, progress
 from replicate.agent import QLearning
 from replicate.analysis.arms import make_arms
 from replicate.analysis.buoy import band_table, fs_24h, reduction_ci, representative_run
+from replicate.censored import learned_by_day, median_days
 from replicate.engine import Arm, Simulation, greedy_sets, simulate
 from replicate.errors import ConfigError, check_in_range
 from replicate.experiments import ExperimentResult
-from replicate.censored import learned_by_day, median_days
 from replicate.learning import greedy_fs, learning_time_steps, normalised_regret, occupancy, windowed_spearman
 from replicate.models.buoy import Buoy
 from replicate.planning import estimate_models, solve
@@ -55,8 +55,16 @@ class BuoyRun:
         return self.node.fs(self.sim.action[self.sl])
 
 
-def run_buoy(node: Buoy, agent: QLearning, arms, seed: int, n_seeds: int, fix_environment=False,
-             tolerance: float = TOLERANCE, models=None) -> list[BuoyRun]:
+def run_buoy(
+    node: Buoy,
+    agent: QLearning,
+    arms,
+    seed: int,
+    n_seeds: int,
+    fix_environment=False,
+    tolerance: float = TOLERANCE,
+    models=None,
+) -> list[BuoyRun]:
     """Simulate every arm on the buoy and measure learning times against value iteration
     (``models``: the arms' :class:`replicate.planning.BinModel` when already estimated for this
     node and seed, solved for the agent's gamma)."""
@@ -69,8 +77,7 @@ def run_buoy(node: Buoy, agent: QLearning, arms, seed: int, n_seeds: int, fix_en
         sl = sim.arm_slice(i)
         regret = normalised_regret(sim.policy[sl], occupancy(sim.state[sl], node.n_states), model.q)
         steps, learned = learning_time_steps(regret, tolerance)
-        out.append(BuoyRun(node, arm, sim, i, regret, steps * node.step_h / 24, learned, model.policy, model.q,
-                           model))
+        out.append(BuoyRun(node, arm, sim, i, regret, steps * node.step_h / 24, learned, model.policy, model.q, model))
     return out
 
 
@@ -91,12 +98,20 @@ def frequency_by_battery(run: BuoyRun) -> pd.DataFrame:
         for s in range(node.n_states):
             if visits[k, s]:
                 b = s % n_bins
-                rows.append({"reward": run.arm.label, "run": k, "bin": b,
-                             **({"sun_down": s >= n_bins} if node.day_night_state else {}),
-                             "soc_low": b / n_bins, "soc_high": (b + 1) / n_bins,
-                             "visits": int(visits[k, s]), "executed_fs": float(fs[k][states[k] == s].mean()),
-                             "final_greedy_fs": float(greedy[k, s]),
-                             "optimal_fs": float(node.fs(run.optimal_policy[s]))})
+                rows.append(
+                    {
+                        "reward": run.arm.label,
+                        "run": k,
+                        "bin": b,
+                        **({"sun_down": s >= n_bins} if node.day_night_state else {}),
+                        "soc_low": b / n_bins,
+                        "soc_high": (b + 1) / n_bins,
+                        "visits": int(visits[k, s]),
+                        "executed_fs": float(fs[k][states[k] == s].mean()),
+                        "final_greedy_fs": float(greedy[k, s]),
+                        "optimal_fs": float(node.fs(run.optimal_policy[s])),
+                    }
+                )
     return pd.DataFrame(rows)
 
 
@@ -108,10 +123,8 @@ def frequency_battery_correlation(run: BuoyRun) -> np.ndarray:
 def _spearman_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Spearman correlation of each row pair; 0 where either row is constant (no association)."""
     from scipy import stats
-    import pandas as pd
 
-    return np.array([stats.spearmanr(x, y).statistic if np.ptp(x) > 0 and np.ptp(y) > 0 else 0.0
-                     for x, y in zip(a, b)])
+    return np.array([stats.spearmanr(x, y).statistic if np.ptp(x) > 0 and np.ptp(y) > 0 else 0.0 for x, y in zip(a, b)])
 
 
 def mean_fs_where(run: BuoyRun, low: float = 0.0, high: float = np.inf) -> np.ndarray:
@@ -156,22 +169,29 @@ def per_seed_table(run: BuoyRun) -> pd.DataFrame:
     unmet = run.sim.log["unmet_wh"][run.sl].sum(axis=1)
     states = run.sim.state[run.sl]
     optimal_fs = run.node.fs(run.optimal_policy)[states]
-    return pd.DataFrame({
-        "reward": run.arm.label, "capacity_ah": run.node.capacity_ah, "days": run.node.days,
-        "run": np.arange(len(soc)),
-        "learning_time_days": run.learning_days, "learned": run.learned,
-        "final_regret": run.regret[:, -1],
-        "min_soc": soc.min(axis=1), "final_soc": soc[:, -1],
-        "fraction_below_25": (soc[:, 1:] < paper.CRITICAL_SOC).mean(axis=1),
-        "reached_critical_band": (soc < paper.CRITICAL_SOC).any(axis=1),
-        "mean_fs": run.fs.mean(axis=1),
-        "fs_battery_spearman": frequency_battery_correlation(run),
-        "unmet_wh": unmet, "alive": unmet == 0,
-        "mean_fs_below_50": mean_fs_where(run, high=0.5),
-        "mean_fs_above_75": mean_fs_where(run, low=0.75),
-        "optimal_fs_battery_spearman": _spearman_rows(soc[:, : optimal_fs.shape[1]], optimal_fs),
-        "q_error": q_error(run),
-    })
+    return pd.DataFrame(
+        {
+            "reward": run.arm.label,
+            "capacity_ah": run.node.capacity_ah,
+            "days": run.node.days,
+            "run": np.arange(len(soc)),
+            "learning_time_days": run.learning_days,
+            "learned": run.learned,
+            "final_regret": run.regret[:, -1],
+            "min_soc": soc.min(axis=1),
+            "final_soc": soc[:, -1],
+            "fraction_below_25": (soc[:, 1:] < paper.CRITICAL_SOC).mean(axis=1),
+            "reached_critical_band": (soc < paper.CRITICAL_SOC).any(axis=1),
+            "mean_fs": run.fs.mean(axis=1),
+            "fs_battery_spearman": frequency_battery_correlation(run),
+            "unmet_wh": unmet,
+            "alive": unmet == 0,
+            "mean_fs_below_50": mean_fs_where(run, high=0.5),
+            "mean_fs_above_75": mean_fs_where(run, low=0.75),
+            "optimal_fs_battery_spearman": _spearman_rows(soc[:, : optimal_fs.shape[1]], optimal_fs),
+            "q_error": q_error(run),
+        }
+    )
 
 
 def daily_rho_table(run: BuoyRun) -> pd.DataFrame:
@@ -214,9 +234,16 @@ def greedy_by_day_table(run: BuoyRun) -> pd.DataFrame:
         for s in range(node.n_states):
             # over the runs that have been in the bin: elsewhere the greedy set is every action (untried)
             fs_seen = g[seen[:, s], j, s]
-            rows.append({"day": j + 1, "bin": s, "soc_low": s / node.n_states, "soc_high": (s + 1) / node.n_states,
-                         "greedy_fs": float(fs_seen.mean()) if fs_seen.size else np.nan,
-                         "visited_fraction": float(seen[:, s].mean())})
+            rows.append(
+                {
+                    "day": j + 1,
+                    "bin": s,
+                    "soc_low": s / node.n_states,
+                    "soc_high": (s + 1) / node.n_states,
+                    "greedy_fs": float(fs_seen.mean()) if fs_seen.size else np.nan,
+                    "visited_fraction": float(seen[:, s].mean()),
+                }
+            )
     return pd.DataFrame(rows)
 
 
@@ -231,14 +258,32 @@ def trajectory_tables(run: BuoyRun) -> tuple[pd.DataFrame, pd.DataFrame, int]:
     fs_daily = fs_24h(node, fs)
     band = band_table(node, soc, fs)
     k = representative_run(soc)
-    rep = pd.DataFrame({"day": days, "run": k, "soc": soc[k, :T], "fs": fs[k], "fs_24h": fs_daily[k],
-                        "harvest_w": run.sim.log["harvest_wh"][run.sl][k] / node.step_h,
-                        "dark_fraction": run.sim.env.dark_fraction[:T], "regret": run.regret[k]})
+    rep = pd.DataFrame(
+        {
+            "day": days,
+            "run": k,
+            "soc": soc[k, :T],
+            "fs": fs[k],
+            "fs_24h": fs_daily[k],
+            "harvest_w": run.sim.log["harvest_wh"][run.sl][k] / node.step_h,
+            "dark_fraction": run.sim.env.dark_fraction[:T],
+            "regret": run.regret[k],
+        }
+    )
     return band, rep, k
 
 
-def run_buoy_figure(node: Buoy, agent: QLearning, rewards, reward_params: dict, seed: int, n_seeds: int,
-                    fix_environment: bool = False, figure: str = "fig", tolerance: float = TOLERANCE) -> ExperimentResult:
+def run_buoy_figure(
+    node: Buoy,
+    agent: QLearning,
+    rewards,
+    reward_params: dict,
+    seed: int,
+    n_seeds: int,
+    fix_environment: bool = False,
+    figure: str = "fig",
+    tolerance: float = TOLERANCE,
+) -> ExperimentResult:
     """Figures 4-8: battery level and measurement frequency over the deployment, one reward."""
     from replicate.plots import plot_buoy_trajectory
 
@@ -250,22 +295,36 @@ def run_buoy_figure(node: Buoy, agent: QLearning, rewards, reward_params: dict, 
     per_seed = per_seed_table(run)
     freq = frequency_by_battery(run)
     greedy_by_day = greedy_by_day_table(run)
-    fig = plot_buoy_trajectory(band, rep, per_seed, greedy_by_day=greedy_by_day, title=f"{run.arm.label}, {node.capacity_ah:g} Ah, "
-                               f"{node.days} days from {node.start_date} ({n_seeds} seeds)").figure
+    fig = plot_buoy_trajectory(
+        band,
+        rep,
+        per_seed,
+        greedy_by_day=greedy_by_day,
+        title=f"{run.arm.label}, {node.capacity_ah:g} Ah, {node.days} days from {node.start_date} ({n_seeds} seeds)",
+    ).figure
     lt = mean_ci(run.learning_days, seed=seed)
     # the median keeps the censoring (runs not learnt count as "later than the window"); inf,
     # written as null, when fewer than half the runs learnt
     median = [float(v) if np.isfinite(v) else None for v in median_days(run.learning_days, run.learned)]
     return ExperimentResult(
-        tables={"per_seed": per_seed, "band": band, "representative": rep, "frequency_by_battery": freq,
-                "daily_rho": daily_rho_table(run), "greedy_by_day": greedy_by_day},
+        tables={
+            "per_seed": per_seed,
+            "band": band,
+            "representative": rep,
+            "frequency_by_battery": freq,
+            "daily_rho": daily_rho_table(run),
+            "greedy_by_day": greedy_by_day,
+        },
         figures={figure: fig},
-        summary={"representative_run": k, "learning_time_days": [lt.mean, lt.low, lt.high],
-                 "learned_fraction": float(run.learned.mean()),
-                 "median_learning_days": median,
-                 "reached_critical_band_fraction": float(per_seed["reached_critical_band"].mean()),
-                 "min_soc_mean": float(per_seed["min_soc"].mean()),
-                 "optimal_fs_per_bin": node.fs(run.optimal_policy).round(4).tolist()},
+        summary={
+            "representative_run": k,
+            "learning_time_days": [lt.mean, lt.low, lt.high],
+            "learned_fraction": float(run.learned.mean()),
+            "median_learning_days": median,
+            "reached_critical_band_fraction": float(per_seed["reached_critical_band"].mean()),
+            "min_soc_mean": float(per_seed["min_soc"].mean()),
+            "optimal_fs_per_bin": node.fs(run.optimal_policy).round(4).tolist(),
+        },
     )
 
 
@@ -294,14 +353,35 @@ def summarise_learning(runs_by_cap: dict, seed: int, tolerance: float) -> pd.Dat
             steps, learned = learning_time_steps(r.regret, tolerance)
             days[r.arm.label] = steps * r.node.step_h / 24
             est = mean_ci(days[r.arm.label], seed=seed)
-            rows.append({"tolerance": tolerance, "capacity_ah": cap, "reward": r.arm.label,
-                         "learning_time_days": est.mean, "ci_low": est.low, "ci_high": est.high,
-                         "median_days": float(np.median(days[r.arm.label])), "learned_fraction": float(learned.mean()),
-                         "n_seeds": est.n, "paper_days": paper.LEARNING_DAYS[r.arm.label]})
+            rows.append(
+                {
+                    "tolerance": tolerance,
+                    "capacity_ah": cap,
+                    "reward": r.arm.label,
+                    "learning_time_days": est.mean,
+                    "ci_low": est.low,
+                    "ci_high": est.high,
+                    "median_days": float(np.median(days[r.arm.label])),
+                    "learned_fraction": float(learned.mean()),
+                    "n_seeds": est.n,
+                    "paper_days": paper.LEARNING_DAYS[r.arm.label],
+                }
+            )
         point, low, high = reduction_ci(days["R6"], days["R7"], seed)
-        rows.append({"tolerance": tolerance, "capacity_ah": cap, "reward": "reduction R7 vs R6",
-                     "learning_time_days": point, "ci_low": low, "ci_high": high, "median_days": np.nan,
-                     "learned_fraction": np.nan, "n_seeds": len(days["R6"]), "paper_days": paper.REDUCTION})
+        rows.append(
+            {
+                "tolerance": tolerance,
+                "capacity_ah": cap,
+                "reward": "reduction R7 vs R6",
+                "learning_time_days": point,
+                "ci_low": low,
+                "ci_high": high,
+                "median_days": np.nan,
+                "learned_fraction": np.nan,
+                "n_seeds": len(days["R6"]),
+                "paper_days": paper.REDUCTION,
+            }
+        )
     return pd.DataFrame(rows)
 
 
@@ -325,13 +405,24 @@ def learned_by_day_table(runs_by_cap: dict) -> pd.DataFrame:
         for r in runs:
             grid = np.arange(r.node.n_steps + 1) * r.node.step_h / 24
             frac, low, high = learned_by_day(r.learning_days, r.learned, grid)
-            frames.append(pd.DataFrame({"reward": r.arm.label, "capacity_ah": cap, "day": grid, "fraction": frac,
-                                        "low": low, "high": high}))
+            frames.append(
+                pd.DataFrame(
+                    {"reward": r.arm.label, "capacity_ah": cap, "day": grid, "fraction": frac, "low": low, "high": high}
+                )
+            )
     return pd.concat(frames, ignore_index=True)
 
 
-def learning_time_comparison(node: Buoy, agent: QLearning, seed: int, n_seeds: int, capacities_ah, reward_params,
-                             fix_environment=False, tolerance=TOLERANCE) -> tuple[pd.DataFrame, pd.DataFrame, dict]:
+def learning_time_comparison(
+    node: Buoy,
+    agent: QLearning,
+    seed: int,
+    n_seeds: int,
+    capacities_ah,
+    reward_params,
+    fix_environment=False,
+    tolerance=TOLERANCE,
+) -> tuple[pd.DataFrame, pd.DataFrame, dict]:
     """Learning times of R6 and R7 per battery: the per-seed table, the summary table and the runs."""
     import pandas as pd
 
@@ -339,15 +430,25 @@ def learning_time_comparison(node: Buoy, agent: QLearning, seed: int, n_seeds: i
     runs_by_cap = {}
     for cap in capacities_ah:
         buoy = dataclasses.replace(node, capacity_ah=cap)
-        runs_by_cap[cap] = run_buoy(buoy, agent, make_arms(["R6", "R7"], reward_params), seed, n_seeds,
-                                    fix_environment, tolerance)
+        runs_by_cap[cap] = run_buoy(
+            buoy, agent, make_arms(["R6", "R7"], reward_params), seed, n_seeds, fix_environment, tolerance
+        )
     per_seed = pd.concat([per_seed_table(r) for runs in runs_by_cap.values() for r in runs], ignore_index=True)
     return per_seed, summarise_learning(runs_by_cap, seed, tolerance), runs_by_cap
 
 
-def run_learning_time(node: Buoy, agent: QLearning, rewards, reward_params: dict, seed: int, n_seeds: int,
-                      fix_environment: bool = False, capacities_ah=paper.CAPACITIES_AH, tolerance: float = TOLERANCE,
-                      tolerance_sweep=(0.05, 0.1, 0.2, 0.3)) -> ExperimentResult:
+def run_learning_time(
+    node: Buoy,
+    agent: QLearning,
+    rewards,
+    reward_params: dict,
+    seed: int,
+    n_seeds: int,
+    fix_environment: bool = False,
+    capacities_ah=paper.CAPACITIES_AH,
+    tolerance: float = TOLERANCE,
+    tolerance_sweep=(0.05, 0.1, 0.2, 0.3),
+) -> ExperimentResult:
     """R6 vs R7 learning time on both batteries, beside the paper's 81 % reduction, at the
     chosen regret tolerance and, in ``tolerance_sweep.csv``, at others."""
     import matplotlib.pyplot as plt
@@ -361,8 +462,9 @@ def run_learning_time(node: Buoy, agent: QLearning, rewards, reward_params: dict
         raise ConfigError("options.tolerance_sweep", tolerance_sweep, "a list of tolerances in [0, 1]")
     for tol in tolerance_sweep:
         check_in_range("options.tolerance_sweep", tol, 0.0, 1.0)
-    per_seed, summary, runs = learning_time_comparison(node, agent, seed, n_seeds, capacities_ah, reward_params,
-                                                       fix_environment, tolerance)
+    per_seed, summary, runs = learning_time_comparison(
+        node, agent, seed, n_seeds, capacities_ah, reward_params, fix_environment, tolerance
+    )
     sweep = pd.concat([summarise_learning(runs, seed, tol) for tol in tolerance_sweep], ignore_index=True)
     definitions_per_seed, definitions, reductions = definition_tables(runs, seed, tolerance)
     curves = learned_by_day_table(runs)
@@ -371,11 +473,19 @@ def run_learning_time(node: Buoy, agent: QLearning, rewards, reward_params: dict
     plot_learned_by_day(curves, window_days=float(node.days), ax=right)
     red = summary[summary["reward"] == "reduction R7 vs R6"]
     return ExperimentResult(
-        tables={"per_seed": per_seed, "summary": summary, "tolerance_sweep": sweep, "learned_by_day": curves,
-                "definitions_per_seed": definitions_per_seed, "definitions": definitions,
-                "definition_reductions": reductions},
+        tables={
+            "per_seed": per_seed,
+            "summary": summary,
+            "tolerance_sweep": sweep,
+            "learned_by_day": curves,
+            "definitions_per_seed": definitions_per_seed,
+            "definitions": definitions,
+            "definition_reductions": reductions,
+        },
         figures={"learning_time": fig},
-        summary={"reduction": {str(r.capacity_ah): [r.learning_time_days, r.ci_low, r.ci_high] for r in red.itertuples()}},
+        summary={
+            "reduction": {str(r.capacity_ah): [r.learning_time_days, r.ci_low, r.ci_high] for r in red.itertuples()}
+        },
     )
 
 
@@ -400,9 +510,13 @@ def _listed(value):
 def _fidelity_cases(node: Buoy, agent: QLearning, capacities_ah, state_spaces, gammas, small_capacities_ah) -> list:
     """(variation, node, agent, capacities) of every fidelity case, the default first."""
     if not isinstance(state_spaces, (list, tuple)) or any(
-            not isinstance(v, (list, tuple)) or len(v) != 2 or not isinstance(v[1], bool) for v in state_spaces):
-        raise ConfigError("options.state_spaces", _listed(state_spaces), "a list of [n_battery_bins, day_night_state] pairs, "
-                                                                "e.g. [[4, false], [8, true]]")
+        not isinstance(v, (list, tuple)) or len(v) != 2 or not isinstance(v[1], bool) for v in state_spaces
+    ):
+        raise ConfigError(
+            "options.state_spaces",
+            _listed(state_spaces),
+            "a list of [n_battery_bins, day_night_state] pairs, e.g. [[4, false], [8, true]]",
+        )
     for key, values in (("options.gammas", gammas), ("options.small_capacities_ah", small_capacities_ah)):
         if not isinstance(values, (list, tuple)):
             raise ConfigError(key, values, "a list of numbers (empty: none)")
@@ -411,8 +525,14 @@ def _fidelity_cases(node: Buoy, agent: QLearning, capacities_ah, state_spaces, g
     cases = [("default", node, agent, list(capacities_ah))]
     for bins, day_night in state_spaces:
         label = f"{bins} bins" + (" + day/night" if day_night else "")
-        cases.append((label, dataclasses.replace(node, n_battery_bins=bins, day_night_state=day_night), agent,
-                      list(capacities_ah)))
+        cases.append(
+            (
+                label,
+                dataclasses.replace(node, n_battery_bins=bins, day_night_state=day_night),
+                agent,
+                list(capacities_ah),
+            )
+        )
     for g in gammas:  # the agent's gamma, and value iteration's with it (run_buoy)
         cases.append((f"gamma={g:g}", node, dataclasses.replace(agent, gamma=g), list(capacities_ah)))
     for cap in small_capacities_ah:
@@ -420,8 +540,15 @@ def _fidelity_cases(node: Buoy, agent: QLearning, capacities_ah, state_spaces, g
     return cases
 
 
-def fidelity_tables(cases, seed: int, n_seeds: int, reward_params, fix_environment: bool, tolerance: float,
-                    default_runs: dict | None = None) -> tuple[pd.DataFrame, pd.DataFrame]:
+def fidelity_tables(
+    cases,
+    seed: int,
+    n_seeds: int,
+    reward_params,
+    fix_environment: bool,
+    tolerance: float,
+    default_runs: dict | None = None,
+) -> tuple[pd.DataFrame, pd.DataFrame]:
     """The learning-time claim under every fidelity variation and every learning-time definition.
 
     Args:
@@ -461,32 +588,67 @@ def fidelity_tables(cases, seed: int, n_seeds: int, reward_params, fix_environme
             node = runs[0].node
             for r in runs:
                 for s, a in enumerate(r.optimal_policy):
-                    policies.append({"variation": variation, "capacity_ah": cap, "reward": r.arm.label,
-                                     "gamma": agent.gamma, "state": s,
-                                     "battery_bin": s % node.n_battery_bins,
-                                     "sun_down": bool(node.day_night_state and s >= node.n_battery_bins),
-                                     "optimal_action": int(a) + 1, "optimal_fs": float(node.fs(a))})
+                    policies.append(
+                        {
+                            "variation": variation,
+                            "capacity_ah": cap,
+                            "reward": r.arm.label,
+                            "gamma": agent.gamma,
+                            "state": s,
+                            "battery_bin": s % node.n_battery_bins,
+                            "sun_down": bool(node.day_night_state and s >= node.n_battery_bins),
+                            "optimal_action": int(a) + 1,
+                            "optimal_fs": float(node.fs(a)),
+                        }
+                    )
             for red in reductions[reductions["capacity_ah"] == cap].itertuples():
                 g = by_reward[(by_reward["capacity_ah"] == cap) & (by_reward["definition"] == red.definition)]
                 per = {row.reward: row for row in g.itertuples()}
-                rows.append({
-                    "variation": variation, "capacity_ah": cap, "n_states": node.n_states, "gamma": agent.gamma,
-                    "definition": red.definition, "kind": red.kind,
-                    **{f"{k}_{lab}": getattr(per[lab], col) for lab in ("R6", "R7")
-                       for k, col in (("restricted_mean_days", "restricted_mean_days"), ("median_days", "median_days"),
-                                      ("learned_fraction", "learned_fraction"))},
-                    "reduction": red.reduction, "ci_low": red.ci_low, "ci_high": red.ci_high,
-                    "optimal_policies_differ": bool(differ), "states_differing": " ".join(map(str, differ)),
-                    "n_seeds": red.n_seeds, "window_days": red.window_days})
+                rows.append(
+                    {
+                        "variation": variation,
+                        "capacity_ah": cap,
+                        "n_states": node.n_states,
+                        "gamma": agent.gamma,
+                        "definition": red.definition,
+                        "kind": red.kind,
+                        **{
+                            f"{k}_{lab}": getattr(per[lab], col)
+                            for lab in ("R6", "R7")
+                            for k, col in (
+                                ("restricted_mean_days", "restricted_mean_days"),
+                                ("median_days", "median_days"),
+                                ("learned_fraction", "learned_fraction"),
+                            )
+                        },
+                        "reduction": red.reduction,
+                        "ci_low": red.ci_low,
+                        "ci_high": red.ci_high,
+                        "optimal_policies_differ": bool(differ),
+                        "states_differing": " ".join(map(str, differ)),
+                        "n_seeds": red.n_seeds,
+                        "window_days": red.window_days,
+                    }
+                )
     return pd.DataFrame(rows), pd.DataFrame(policies)
 
 
-def run_sensitivity(node: Buoy, agent: QLearning, rewards, reward_params: dict, seed: int, n_seeds: int,
-                    fix_environment: bool = False, start_dates=("2021-01-01", "2021-04-01", "2021-07-01", "2021-10-01"),
-                    mountings=("horizontal", "tilted_south", "vertical_south", "vertical_opposed"),
-                    capacities_ah=paper.CAPACITIES_AH, tolerance: float = TOLERANCE,
-                    state_spaces=STATE_SPACES, gammas=GAMMAS,
-                    small_capacities_ah=SMALL_CAPACITIES_AH) -> ExperimentResult:
+def run_sensitivity(
+    node: Buoy,
+    agent: QLearning,
+    rewards,
+    reward_params: dict,
+    seed: int,
+    n_seeds: int,
+    fix_environment: bool = False,
+    start_dates=("2021-01-01", "2021-04-01", "2021-07-01", "2021-10-01"),
+    mountings=("horizontal", "tilted_south", "vertical_south", "vertical_opposed"),
+    capacities_ah=paper.CAPACITIES_AH,
+    tolerance: float = TOLERANCE,
+    state_spaces=STATE_SPACES,
+    gammas=GAMMAS,
+    small_capacities_ah=SMALL_CAPACITIES_AH,
+) -> ExperimentResult:
     """The learning-time claim across season, panel mounting and battery size
     (``sensitivity.csv``) and, at the node's own season and mounting, across the fidelity
     variations of the model: state spaces, gamma and a smaller battery, under every
@@ -504,8 +666,9 @@ def run_sensitivity(node: Buoy, agent: QLearning, rewards, reward_params: dict, 
     scenarios = [(start, mounting) for start in start_dates for mounting in mountings]
     for start, mounting in progress.iterate(scenarios, desc="scenarios"):
         buoy = dataclasses.replace(node, start_date=start, mounting=mounting)
-        per_seed, summary, runs = learning_time_comparison(buoy, agent, seed, n_seeds, capacities_ah, reward_params,
-                                                           fix_environment, tolerance)
+        per_seed, summary, runs = learning_time_comparison(
+            buoy, agent, seed, n_seeds, capacities_ah, reward_params, fix_environment, tolerance
+        )
         if buoy == node:  # the fidelity table's default case: the same runs
             default_runs = runs
         sim = next(iter(runs.values()))[0].sim  # the weather is the same for every battery and reward
@@ -513,12 +676,20 @@ def run_sensitivity(node: Buoy, agent: QLearning, rewards, reward_params: dict, 
         max_load = float(buoy.load_wh(buoy.n_actions - 1, sim.env.dark_fraction[: buoy.n_steps]).sum() / buoy.days)
         for r in summary.itertuples():
             g = per_seed[(per_seed["capacity_ah"] == r.capacity_ah) & (per_seed["reward"] == r.reward)]
-            rows.append({"start_date": start, "mounting": mounting, "capacity_ah": r.capacity_ah,
-                         "reward": r.reward, "value": r.learning_time_days, "ci_low": r.ci_low,
-                         "ci_high": r.ci_high,
-                         "min_soc_mean": g["min_soc"].mean() if len(g) else np.nan,
-                         "mean_harvest_wh_per_day": harvest.sum(axis=1).mean() / buoy.days,
-                         "max_load_wh_per_day": max_load})
+            rows.append(
+                {
+                    "start_date": start,
+                    "mounting": mounting,
+                    "capacity_ah": r.capacity_ah,
+                    "reward": r.reward,
+                    "value": r.learning_time_days,
+                    "ci_low": r.ci_low,
+                    "ci_high": r.ci_high,
+                    "min_soc_mean": g["min_soc"].mean() if len(g) else np.nan,
+                    "mean_harvest_wh_per_day": harvest.sum(axis=1).mean() / buoy.days,
+                    "max_load_wh_per_day": max_load,
+                }
+            )
     table = pd.DataFrame(rows)
     fig = plot_sensitivity(table).figure
     red = table[table["reward"] == "reduction R7 vs R6"]
@@ -528,9 +699,16 @@ def run_sensitivity(node: Buoy, agent: QLearning, rewards, reward_params: dict, 
     return ExperimentResult(
         tables={"sensitivity": table, "fidelity": fidelity, "optimal_policies": policies},
         figures={"learning_time_sensitivity": fig, "learning_time_fidelity": plot_fidelity(fidelity).figure},
-        summary={"scenarios": int(len(red)), "r7_faster_significantly": int(len(holds)),
-                 "reduction_at_least_81_percent": int((red["value"] >= paper.REDUCTION).sum()),
-                 "fidelity": {f"{r.variation} / {r.capacity_ah:g} Ah": {
-                     "regret_reduction": [r.reduction, r.ci_low, r.ci_high],
-                     "optimal_policies_differ": r.optimal_policies_differ} for r in regret.itertuples()}},
+        summary={
+            "scenarios": int(len(red)),
+            "r7_faster_significantly": int(len(holds)),
+            "reduction_at_least_81_percent": int((red["value"] >= paper.REDUCTION).sum()),
+            "fidelity": {
+                f"{r.variation} / {r.capacity_ah:g} Ah": {
+                    "regret_reduction": [r.reduction, r.ci_low, r.ci_high],
+                    "optimal_policies_differ": r.optimal_policies_differ,
+                }
+                for r in regret.itertuples()
+            },
+        },
     )

@@ -18,14 +18,13 @@ import numpy as np
 
 from replicate import paper
 from replicate.agent import QLearning
+from replicate.analysis.arms import make_arms
 from replicate.censored import median_days, single_run_odds
 from replicate.diagnosis import TIE_TOLERANCE, diagnose, diagnosis_markdown, diagnosis_table, learned_agreement
 from replicate.engine import Arm, simulate
 from replicate.errors import ConfigError, check_in_range, check_int
 from replicate.experiments import ExperimentResult
-from replicate.analysis.arms import make_arms
-from replicate.experiments.buoy import (TOLERANCE, _check_capacities, learned_by_day_table, per_seed_table,
-                                        run_buoy)
+from replicate.experiments.buoy import TOLERANCE, _check_capacities, learned_by_day_table, per_seed_table, run_buoy
 from replicate.models.buoy import Buoy
 from replicate.stats import mean_ci
 
@@ -37,9 +36,18 @@ REFERENCES = ("R6", "R7")
 
 
 # --- diagnose ----------------------------------------------------------------------------------
-def run_diagnose(node, agent: QLearning, rewards, reward_params: dict, seed: int, n_seeds: int,
-                 fix_environment: bool = False, n_runs: int | None = None, tie_tolerance: float = TIE_TOLERANCE,
-                 learned_policy: bool = True) -> ExperimentResult:
+def run_diagnose(
+    node,
+    agent: QLearning,
+    rewards,
+    reward_params: dict,
+    seed: int,
+    n_seeds: int,
+    fix_environment: bool = False,
+    n_runs: int | None = None,
+    tie_tolerance: float = TIE_TOLERANCE,
+    learned_policy: bool = True,
+) -> ExperimentResult:
     """Reward diagnosis on the config's node: can each reward adapt at all?
 
     Args:
@@ -69,9 +77,11 @@ def run_diagnose(node, agent: QLearning, rewards, reward_params: dict, seed: int
         tables={"diagnosis": table},
         texts={"diagnosis.md": diagnosis_markdown(node, table, diagnoses)},
         figures={"diagnose": fig},
-        summary={"adapts": {d.label: d.adapts for d in diagnoses},
-                 "optimal_actions": {d.label: (d.policy + 1).tolist() for d in diagnoses},
-                 "smallest_gap": {d.label: float(np.nanmin(d.gap)) for d in diagnoses}},
+        summary={
+            "adapts": {d.label: d.adapts for d in diagnoses},
+            "optimal_actions": {d.label: (d.policy + 1).tolist() for d in diagnoses},
+            "smallest_gap": {d.label: float(np.nanmin(d.gap)) for d in diagnoses},
+        },
     )
 
 
@@ -140,18 +150,35 @@ def compare_rewards(per_seed: pd.DataFrame, references: set, seed: int) -> pd.Da
         window = float(by_cap["days"].iloc[0])
         arrays = {reward: g.sort_values("run") for reward, g in by_cap.groupby("reward", sort=False)}
         for reward, g in arrays.items():
-            base = {"capacity_ah": cap, "reward": reward, "reference": reward in references, "n_seeds": len(g),
-                    "window_days": window}
+            base = {
+                "capacity_ah": cap,
+                "reward": reward,
+                "reference": reward in references,
+                "n_seeds": len(g),
+                "window_days": window,
+            }
             m = median_days(np.where(g["learned"], g["learning_time_days"], window), g["learned"])
-            rows.append({**base, "metric": "median_learning_days",
-                         "value": m.value if np.isfinite(m.value) else np.nan,
-                         "ci_low": m.low if np.isfinite(m.low) else np.nan,
-                         "ci_high": m.high if np.isfinite(m.high) else np.nan, "text": _median_text(m, window)})
+            rows.append(
+                {
+                    **base,
+                    "metric": "median_learning_days",
+                    "value": m.value if np.isfinite(m.value) else np.nan,
+                    "ci_low": m.low if np.isfinite(m.low) else np.nan,
+                    "ci_high": m.high if np.isfinite(m.high) else np.nan,
+                    "text": _median_text(m, window),
+                }
+            )
             for column, metric, kind in METRICS:
                 x = g[column].to_numpy(dtype=float)
                 est = single_run_odds(x > 0.5) if kind == "proportion" else mean_ci(x, seed=seed)
-                row = {**base, "metric": metric, "value": est[0], "ci_low": est[1], "ci_high": est[2],
-                       "text": f"{est[0]:.3g} [{est[1]:.3g}, {est[2]:.3g}]"}
+                row = {
+                    **base,
+                    "metric": metric,
+                    "value": est[0],
+                    "ci_low": est[1],
+                    "ci_high": est[2],
+                    "text": f"{est[0]:.3g} [{est[1]:.3g}, {est[2]:.3g}]",
+                }
                 for ref in REFERENCES:
                     d = mean_ci(x - arrays[ref][column].to_numpy(dtype=float), seed=seed)
                     row.update({f"minus_{ref}": d.mean, f"minus_{ref}_ci_low": d.low, f"minus_{ref}_ci_high": d.high})
@@ -162,40 +189,64 @@ def compare_rewards(per_seed: pd.DataFrame, references: set, seed: int) -> pd.Da
 def comparison_markdown(table: pd.DataFrame, n_seeds: int, tolerance: float) -> str:
     """The comparison as Markdown: the metrics per reward and battery, then the paired
     differences against R6 and R7 (95 % CIs)."""
-    names = {"learned_fraction": "learnt", "median_learning_days": "median learning time (days)",
-             "restricted_mean_learning_days": "restricted mean (days)", "fraction_below_25": "time below 25 %",
-             "emptied_fraction": "runs emptying the battery", "mean_fs": "mean Fs",
-             "energy_wh_per_day": "energy used (Wh/day)"}
+    names = {
+        "learned_fraction": "learnt",
+        "median_learning_days": "median learning time (days)",
+        "restricted_mean_learning_days": "restricted mean (days)",
+        "fraction_below_25": "time below 25 %",
+        "emptied_fraction": "runs emptying the battery",
+        "mean_fs": "mean Fs",
+        "energy_wh_per_day": "energy used (Wh/day)",
+    }
     metrics = list(names)
     window = table["window_days"].iloc[0]
-    lines = [f"Rewards on the buoy, {n_seeds} paired runs per reward and battery; learning time: the greedy policy "
-             f"within {tolerance:.0%} regret of the reward's own value-iteration optimum, for good, within the "
-             f"{window:g}-day window (runs that never get there are censored: \"not learnt within {window:g} days\"). "
-             "(ref.) marks R6 and R7 added as references.", "",
-             "| battery | reward | " + " | ".join(names[m] for m in metrics) + " |",
-             "|---|---|" + "---|" * len(metrics)]
+    lines = [
+        f"Rewards on the buoy, {n_seeds} paired runs per reward and battery; learning time: the greedy policy "
+        f"within {tolerance:.0%} regret of the reward's own value-iteration optimum, for good, within the "
+        f'{window:g}-day window (runs that never get there are censored: "not learnt within {window:g} days"). '
+        "(ref.) marks R6 and R7 added as references.",
+        "",
+        "| battery | reward | " + " | ".join(names[m] for m in metrics) + " |",
+        "|---|---|" + "---|" * len(metrics),
+    ]
     for (cap, reward), g in table.groupby(["capacity_ah", "reward"], sort=False):
         g = g.set_index("metric")
         label = reward + (" (ref.)" if g["reference"].iloc[0] else "")
         lines.append(f"| {cap:g} Ah | {label} | " + " | ".join(g.loc[m, "text"] for m in metrics) + " |")
     paired = [m for m in metrics if m != "median_learning_days"]
     for ref in REFERENCES:
-        lines += ["", f"Paired differences, reward minus {ref} (same weathers), mean [95 % CI]:", "",
-                  "| battery | reward | " + " | ".join(names[m] for m in paired) + " |",
-                  "|---|---|" + "---|" * len(paired)]
+        lines += [
+            "",
+            f"Paired differences, reward minus {ref} (same weathers), mean [95 % CI]:",
+            "",
+            "| battery | reward | " + " | ".join(names[m] for m in paired) + " |",
+            "|---|---|" + "---|" * len(paired),
+        ]
         for (cap, reward), g in table.groupby(["capacity_ah", "reward"], sort=False):
             if reward == ref:
                 continue
             g = g.set_index("metric")
-            cells = [f"{g.loc[m, f'minus_{ref}']:+.3g} [{g.loc[m, f'minus_{ref}_ci_low']:+.3g}, "
-                     f"{g.loc[m, f'minus_{ref}_ci_high']:+.3g}]" for m in paired]
+            cells = [
+                f"{g.loc[m, f'minus_{ref}']:+.3g} [{g.loc[m, f'minus_{ref}_ci_low']:+.3g}, "
+                f"{g.loc[m, f'minus_{ref}_ci_high']:+.3g}]"
+                for m in paired
+            ]
             lines.append(f"| {cap:g} Ah | {reward} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
 
-def run_buoy_rewards(node: Buoy, agent: QLearning, rewards, reward_params: dict, seed: int, n_seeds: int,
-                     fix_environment: bool = False, capacities_ah=paper.CAPACITIES_AH, tolerance: float = TOLERANCE,
-                     n_runs: int = 20) -> ExperimentResult:
+def run_buoy_rewards(
+    node: Buoy,
+    agent: QLearning,
+    rewards,
+    reward_params: dict,
+    seed: int,
+    n_seeds: int,
+    fix_environment: bool = False,
+    capacities_ah=paper.CAPACITIES_AH,
+    tolerance: float = TOLERANCE,
+    n_runs: int = 20,
+) -> ExperimentResult:
     """Any rewards on the buoy, on each battery of ``capacities_ah``, on paired weathers.
 
     Every reward's runs see the same weathers (common random numbers: run k has the same
@@ -231,10 +282,16 @@ def run_buoy_rewards(node: Buoy, agent: QLearning, rewards, reward_params: dict,
     fig = plot_reward_comparison(curves, table, window_days=float(node.days)).figure
     headline = table[table["metric"].isin(["learned_fraction", "median_learning_days"])]
     return ExperimentResult(
-        tables={"per_seed": per_seed, "comparison": table, "learned_by_day": curves,
-                "diagnosis": pd.concat(diagnosis_tables, ignore_index=True)},
+        tables={
+            "per_seed": per_seed,
+            "comparison": table,
+            "learned_by_day": curves,
+            "diagnosis": pd.concat(diagnosis_tables, ignore_index=True),
+        },
         texts={"comparison.md": comparison_markdown(table, n_seeds, tolerance)},
         figures={"buoy_rewards": fig},
-        summary={"references_added": sorted(references),
-                 "learning": {f"{r.reward}/{r.capacity_ah:g} Ah/{r.metric}": r.text for r in headline.itertuples()}},
+        summary={
+            "references_added": sorted(references),
+            "learning": {f"{r.reward}/{r.capacity_ah:g} Ah/{r.metric}": r.text for r in headline.itertuples()},
+        },
     )

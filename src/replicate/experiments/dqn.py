@@ -50,11 +50,18 @@ def method_band(node: Buoy, method: str, soc: np.ndarray, fs: np.ndarray) -> pd.
 def per_seed_rows(node: Buoy, method: str, soc, fs, learning_days, learned, regret) -> pd.DataFrame:
     import pandas as pd
 
-    return pd.DataFrame({
-        "method": method, "run": np.arange(len(soc)), "learning_time_days": learning_days,
-        "learned": learned, "min_soc": soc.min(axis=1), "final_soc": soc[:, -1],
-        "mean_fs": fs.mean(axis=1), "final_regret": regret[:, -1],
-    })
+    return pd.DataFrame(
+        {
+            "method": method,
+            "run": np.arange(len(soc)),
+            "learning_time_days": learning_days,
+            "learned": learned,
+            "min_soc": soc.min(axis=1),
+            "final_soc": soc[:, -1],
+            "mean_fs": fs.mean(axis=1),
+            "final_regret": regret[:, -1],
+        }
+    )
 
 
 def summarise(per_seed: pd.DataFrame, seed: int) -> pd.DataFrame:
@@ -64,21 +71,52 @@ def summarise(per_seed: pd.DataFrame, seed: int) -> pd.DataFrame:
     for method in METHODS:
         g = per_seed[per_seed["method"] == method]
         est = mean_ci(g["learning_time_days"], seed=seed)
-        rows.append({"method": method, "learning_time_days": est.mean, "ci_low": est.low, "ci_high": est.high,
-                     "median_days": float(g["learning_time_days"].median()),
-                     "learned_fraction": float(g["learned"].mean()), "min_soc_mean": float(g["min_soc"].mean()),
-                     "mean_fs": float(g["mean_fs"].mean()), "n_seeds": est.n})
-    d = (per_seed[per_seed["method"] == "dqn"]["learning_time_days"].to_numpy()
-         - per_seed[per_seed["method"] == "tabular"]["learning_time_days"].to_numpy())
+        rows.append(
+            {
+                "method": method,
+                "learning_time_days": est.mean,
+                "ci_low": est.low,
+                "ci_high": est.high,
+                "median_days": float(g["learning_time_days"].median()),
+                "learned_fraction": float(g["learned"].mean()),
+                "min_soc_mean": float(g["min_soc"].mean()),
+                "mean_fs": float(g["mean_fs"].mean()),
+                "n_seeds": est.n,
+            }
+        )
+    d = (
+        per_seed[per_seed["method"] == "dqn"]["learning_time_days"].to_numpy()
+        - per_seed[per_seed["method"] == "tabular"]["learning_time_days"].to_numpy()
+    )
     est = mean_ci(d, seed=seed)
-    rows.append({"method": "dqn - tabular", "learning_time_days": est.mean, "ci_low": est.low, "ci_high": est.high,
-                 "median_days": float(np.median(d)), "learned_fraction": np.nan, "min_soc_mean": np.nan,
-                 "mean_fs": np.nan, "n_seeds": est.n})
+    rows.append(
+        {
+            "method": "dqn - tabular",
+            "learning_time_days": est.mean,
+            "ci_low": est.low,
+            "ci_high": est.high,
+            "median_days": float(np.median(d)),
+            "learned_fraction": np.nan,
+            "min_soc_mean": np.nan,
+            "mean_fs": np.nan,
+            "n_seeds": est.n,
+        }
+    )
     return pd.DataFrame(rows)
 
 
-def run_dqn(node: Buoy, agent, rewards, reward_params: dict, seed: int, n_seeds: int, fix_environment: bool = False,
-            total_days: int | None = None, dqn: dict | None = None, tolerance: float = TOLERANCE) -> ExperimentResult:
+def run_dqn(
+    node: Buoy,
+    agent,
+    rewards,
+    reward_params: dict,
+    seed: int,
+    n_seeds: int,
+    fix_environment: bool = False,
+    total_days: int | None = None,
+    dqn: dict | None = None,
+    tolerance: float = TOLERANCE,
+) -> ExperimentResult:
     """DQN (stable-baselines3) vs tabular Q-learning on the buoy, one deployment each, paired runs.
 
     Args:
@@ -116,27 +154,39 @@ def run_dqn(node: Buoy, agent, rewards, reward_params: dict, seed: int, n_seeds:
     soc_d = np.stack([r.soc for r in runs])
     fs_d = node.fs(np.stack([r.action for r in runs]))
 
-    per_seed = pd.concat([
-        per_seed_rows(node, "dqn", soc_d, fs_d, steps * node.step_h / 24, learned, regret),
-        per_seed_rows(node, "tabular", tab.soc, tab.fs, tab.learning_days, tab.learned, tab.regret),
-    ], ignore_index=True)
+    per_seed = pd.concat(
+        [
+            per_seed_rows(node, "dqn", soc_d, fs_d, steps * node.step_h / 24, learned, regret),
+            per_seed_rows(node, "tabular", tab.soc, tab.fs, tab.learning_days, tab.learned, tab.regret),
+        ],
+        ignore_index=True,
+    )
     summary = summarise(per_seed, seed)
-    band = pd.concat([method_band(node, "dqn", soc_d, fs_d), method_band(node, "tabular", tab.soc, tab.fs)],
-                     ignore_index=True)
+    band = pd.concat(
+        [method_band(node, "dqn", soc_d, fs_d), method_band(node, "tabular", tab.soc, tab.fs)], ignore_index=True
+    )
     # The tabular runs are the buoy figure's own first n_seeds runs (same seeds, same numbers):
     # its bands look unlike Figure 7's only because they are quantiles over fewer runs.
-    fig = plot_dqn_comparison(band, summary, title=f"DQN vs tabular Q-learning, {arm.label}, {node.capacity_ah:g} Ah, "
-                              f"{node.days} days from {node.start_date} ({n_seeds} seeds)\ntabular: the same runs as "
-                              f"the buoy figure's seeds 0-{n_seeds - 1}; bands over {n_seeds} runs, not the figure's "
-                              "100, hence their different look").figure
+    fig = plot_dqn_comparison(
+        band,
+        summary,
+        title=f"DQN vs tabular Q-learning, {arm.label}, {node.capacity_ah:g} Ah, "
+        f"{node.days} days from {node.start_date} ({n_seeds} seeds)\ntabular: the same runs as "
+        f"the buoy figure's seeds 0-{n_seeds - 1}; bands over {n_seeds} runs, not the figure's "
+        "100, hence their different look",
+    ).figure
     by = summary.set_index("method")
     return ExperimentResult(
         tables={"per_seed": per_seed, "summary": summary, "band": band},
         figures={"dqn": fig},
-        summary={**{f"{m}_learning_time_days": [by.loc[m, "learning_time_days"], by.loc[m, "ci_low"], by.loc[m, "ci_high"]]
-                    for m in (*METHODS, "dqn - tabular")},
-                 **{f"{m}_learned_fraction": by.loc[m, "learned_fraction"] for m in METHODS},
-                 **{f"{m}_min_soc_mean": by.loc[m, "min_soc_mean"] for m in METHODS},
-                 "dqn_settings": dict(settings),
-                 "optimal_fs_per_bin": node.fs(model.policy).round(4).tolist()},
+        summary={
+            **{
+                f"{m}_learning_time_days": [by.loc[m, "learning_time_days"], by.loc[m, "ci_low"], by.loc[m, "ci_high"]]
+                for m in (*METHODS, "dqn - tabular")
+            },
+            **{f"{m}_learned_fraction": by.loc[m, "learned_fraction"] for m in METHODS},
+            **{f"{m}_min_soc_mean": by.loc[m, "min_soc_mean"] for m in METHODS},
+            "dqn_settings": dict(settings),
+            "optimal_fs_per_bin": node.fs(model.policy).round(4).tolist(),
+        },
     )

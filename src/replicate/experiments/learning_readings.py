@@ -27,13 +27,21 @@ if TYPE_CHECKING:  # for annotations only; imported where used, for a fast start
 def history(run) -> History:
     """The :class:`replicate.learning.History` of one reward's runs (a ``BuoyRun``)."""
     node = run.node
-    return History(soc=run.soc[:, :-1], fs=run.fs, states=run.sim.state[run.sl], policy_bits=run.sim.policy[run.sl],
-                   regret=run.regret, steps_per_day=int(round(24 / node.step_h)),
-                   fs_of_action=node.fs(np.arange(node.n_actions)),
-                   state_groups=getattr(node, "state_groups", 1))
+    return History(
+        soc=run.soc[:, :-1],
+        fs=run.fs,
+        states=run.sim.state[run.sl],
+        policy_bits=run.sim.policy[run.sl],
+        regret=run.regret,
+        steps_per_day=int(round(24 / node.step_h)),
+        fs_of_action=node.fs(np.arange(node.n_actions)),
+        state_groups=getattr(node, "state_groups", 1),
+    )
 
 
-def definition_tables(runs_by_cap: dict, seed: int, tolerance: float) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:
+def definition_tables(
+    runs_by_cap: dict, seed: int, tolerance: float
+) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:
     """Every definition on ``{capacity: [BuoyRun R6, BuoyRun R7]}``, beside the paper's times
     (:data:`replicate.paper.LEARNING_DAYS`) and reduction (:data:`replicate.paper.REDUCTION`).
 
@@ -52,17 +60,36 @@ def definition_tables(runs_by_cap: dict, seed: int, tolerance: float) -> tuple[p
         window = float(runs[0].node.days)
         for definition in DEFINITIONS:
             name = definition.name
-            for label, (r, times) in by_reward.items():
+            for label, (_, times) in by_reward.items():
                 days, learned = times[name]
-                per_seed.append(pd.DataFrame({"capacity_ah": cap, "definition": name, "reward": label,
-                                              "run": np.arange(len(days)), "learning_time_days": days,
-                                              "learned": learned}))
+                per_seed.append(
+                    pd.DataFrame(
+                        {
+                            "capacity_ah": cap,
+                            "definition": name,
+                            "reward": label,
+                            "run": np.arange(len(days)),
+                            "learning_time_days": days,
+                            "learned": learned,
+                        }
+                    )
+                )
                 med = median_days(days, learned)
-                rows.append({"capacity_ah": cap, "definition": name, "kind": definition.kind, "reward": label,
-                             "restricted_mean_days": restricted_mean(days, window), "median_days": med.value,
-                             "median_ci_low": med.low, "median_ci_high": med.high,
-                             "learned_fraction": float(np.mean(learned)), "window_days": window,
-                             "n_seeds": len(days)})
+                rows.append(
+                    {
+                        "capacity_ah": cap,
+                        "definition": name,
+                        "kind": definition.kind,
+                        "reward": label,
+                        "restricted_mean_days": restricted_mean(days, window),
+                        "median_days": med.value,
+                        "median_ci_low": med.low,
+                        "median_ci_high": med.high,
+                        "learned_fraction": float(np.mean(learned)),
+                        "window_days": window,
+                        "n_seeds": len(days),
+                    }
+                )
             if not {"R6", "R7"} <= set(by_reward):
                 continue
             (l6, k6), (l7, k7) = by_reward["R6"][1][name], by_reward["R7"][1][name]
@@ -75,12 +102,24 @@ def definition_tables(runs_by_cap: dict, seed: int, tolerance: float) -> tuple[p
             times_odds = single_run_odds(pattern)
             red_odds = single_run_odds(pair_reduction >= paper.REDUCTION)
             m6, m7 = median_days(l6, k6).value, median_days(l7, k7).value
-            reductions.append({
-                "capacity_ah": cap, "definition": name, "kind": definition.kind, "text": definition.text,
-                "reduction": point, "ci_low": low, "ci_high": high,
-                "median_reduction": (1 - m7 / m6) if np.isfinite(m6) and np.isfinite(m7) and m6 > 0 else np.nan,
-                "odds_paper_times": times_odds.value, "odds_paper_times_low": times_odds.low,
-                "odds_paper_times_high": times_odds.high, "odds_reduction_81": red_odds.value,
-                "odds_reduction_81_low": red_odds.low, "odds_reduction_81_high": red_odds.high,
-                "window_days": window, "n_seeds": len(l6)})
+            reductions.append(
+                {
+                    "capacity_ah": cap,
+                    "definition": name,
+                    "kind": definition.kind,
+                    "text": definition.text,
+                    "reduction": point,
+                    "ci_low": low,
+                    "ci_high": high,
+                    "median_reduction": (1 - m7 / m6) if np.isfinite(m6) and np.isfinite(m7) and m6 > 0 else np.nan,
+                    "odds_paper_times": times_odds.value,
+                    "odds_paper_times_low": times_odds.low,
+                    "odds_paper_times_high": times_odds.high,
+                    "odds_reduction_81": red_odds.value,
+                    "odds_reduction_81_low": red_odds.low,
+                    "odds_reduction_81_high": red_odds.high,
+                    "window_days": window,
+                    "n_seeds": len(l6),
+                }
+            )
     return pd.concat(per_seed, ignore_index=True), pd.DataFrame(rows), pd.DataFrame(reductions)

@@ -32,19 +32,26 @@ from replicate.params import param
 ACTIVITIES = ("relax", "walk", "run")
 
 #: What :meth:`BodyNode.step` gives a reward, per decision.
-STEP_QUANTITIES = StepQuantities("body node", (
-    Quantity("perf", "", "min(Ps)/Ps of the action (1 for a measurement every minute), times the fraction of "
-                         "the decision's load the battery supplied, in [0, 1]"),
-    Quantity("period_min", "min", "Ps, the action's measurement period"),
-    Quantity("battery_before", "", "B_r(t-1)/B_max, the state of charge before the decision, in [0, 1]"),
-    Quantity("battery_after", "", "B_r(t)/B_max, the state of charge after the decision, in [0, 1]"),
-    Quantity("consumed_mah", "mAh", "the charge the node drew during the decision"),
-    Quantity("harvested_mah", "mAh", "the charge the kinetic harvester delivered during the decision"),
-    Quantity("capacity_mah", "mAh", "B_max, the battery's capacity"),
-    Quantity("max_step_drain_mah", "mAh", "the charge the most consuming action draws in one decision"),
-    Quantity("fm_hz", "Hz", "Fm, the wearer's dominant motion frequency at the start of the decision"),
-    Quantity("fm_norm", "", "N(Fm) = min(Fm / fm_max_hz, 1), in [0, 1]"),
-))
+STEP_QUANTITIES = StepQuantities(
+    "body node",
+    (
+        Quantity(
+            "perf",
+            "",
+            "min(Ps)/Ps of the action (1 for a measurement every minute), times the fraction of "
+            "the decision's load the battery supplied, in [0, 1]",
+        ),
+        Quantity("period_min", "min", "Ps, the action's measurement period"),
+        Quantity("battery_before", "", "B_r(t-1)/B_max, the state of charge before the decision, in [0, 1]"),
+        Quantity("battery_after", "", "B_r(t)/B_max, the state of charge after the decision, in [0, 1]"),
+        Quantity("consumed_mah", "mAh", "the charge the node drew during the decision"),
+        Quantity("harvested_mah", "mAh", "the charge the kinetic harvester delivered during the decision"),
+        Quantity("capacity_mah", "mAh", "B_max, the battery's capacity"),
+        Quantity("max_step_drain_mah", "mAh", "the charge the most consuming action draws in one decision"),
+        Quantity("fm_hz", "Hz", "Fm, the wearer's dominant motion frequency at the start of the decision"),
+        Quantity("fm_norm", "", "N(Fm) = min(Fm / fm_max_hz, 1), in [0, 1]"),
+    ),
+)
 
 
 @dataclass(frozen=True)
@@ -56,56 +63,96 @@ class BodyNode:
     parameter table are generated from it (:func:`replicate.params.parameters`).
     """
 
-    capacity_mah: float = param(100.0, unit="mAh", doc="battery capacity B_max",
-                                source="paper, Section \"Energy management of a body sensor node\" (100 mAh)")
-    voltage_v: float = param(3.7, unit="V", doc="battery voltage converting harvested power to current",
-                             source="assumption: a 100 mAh cell of this kind is a 3.7 V LiPo (the paper gives "
-                                    "none); at 3.7 V the running harvest (0.183 mA) is below every action's "
-                                    "current, so the battery never recharges")
-    initial_soc: float = param(1.0, unit="1", doc="state of charge at deployment",
-                               source="assumption: deployed full")
-    action_current_ma: Tuple[float, ...] = param((0.6278, 0.4873, 0.2292, 0.2044, 0.1926), unit="mA",
-                                                 doc="average current of actions 1-5",
-                                                 source="paper, Table \"Set of actions\"")
-    action_period_min: Tuple[float, ...] = param((1.0, 1.0, 5.0, 20.0, 60.0), unit="min",
-                                                 doc="measurement period Ps of actions 1-5",
-                                                 source="paper, Table \"Set of actions\"")
-    action_clock_mhz: Tuple[float, ...] = param((32.0, 4.0, 4.0, 4.0, 1.0), unit="MHz",
-                                                doc="processor clock Fp of actions 1-5 (informative only)",
-                                                source="paper, Table \"Set of actions\"")
-    harvest_power_uw: Tuple[float, ...] = param((2.4, 180.3, 678.3), unit="uW",
-                                                doc="harvested power while relaxing, walking, running",
-                                                source="paper, after Gorlatova et al. 2014 (\"Movers and Shakers\")")
-    activity_probabilities: Tuple[float, ...] = param((1 / 3, 1 / 3, 1 / 3), unit="1",
-                                                      doc="probability of relax, walk, run for each new activity",
-                                                      source="assumption: uniform (the paper gives no schedule)")
-    activity_period_min: int = param(30, unit="min", doc="a new activity every activity_period_min",
-                                     source="paper: a new activity every 30 min")
-    decision_period_min: int = param(20, unit="min", doc="the agent acts every decision_period_min",
-                                     source="paper: an action every 20 min")
+    capacity_mah: float = param(
+        100.0,
+        unit="mAh",
+        doc="battery capacity B_max",
+        source='paper, Section "Energy management of a body sensor node" (100 mAh)',
+    )
+    voltage_v: float = param(
+        3.7,
+        unit="V",
+        doc="battery voltage converting harvested power to current",
+        source="assumption: a 100 mAh cell of this kind is a 3.7 V LiPo (the paper gives "
+        "none); at 3.7 V the running harvest (0.183 mA) is below every action's "
+        "current, so the battery never recharges",
+    )
+    initial_soc: float = param(1.0, unit="1", doc="state of charge at deployment", source="assumption: deployed full")
+    action_current_ma: Tuple[float, ...] = param(
+        (0.6278, 0.4873, 0.2292, 0.2044, 0.1926),
+        unit="mA",
+        doc="average current of actions 1-5",
+        source='paper, Table "Set of actions"',
+    )
+    action_period_min: Tuple[float, ...] = param(
+        (1.0, 1.0, 5.0, 20.0, 60.0),
+        unit="min",
+        doc="measurement period Ps of actions 1-5",
+        source='paper, Table "Set of actions"',
+    )
+    action_clock_mhz: Tuple[float, ...] = param(
+        (32.0, 4.0, 4.0, 4.0, 1.0),
+        unit="MHz",
+        doc="processor clock Fp of actions 1-5 (informative only)",
+        source='paper, Table "Set of actions"',
+    )
+    harvest_power_uw: Tuple[float, ...] = param(
+        (2.4, 180.3, 678.3),
+        unit="uW",
+        doc="harvested power while relaxing, walking, running",
+        source='paper, after Gorlatova et al. 2014 ("Movers and Shakers")',
+    )
+    activity_probabilities: Tuple[float, ...] = param(
+        (1 / 3, 1 / 3, 1 / 3),
+        unit="1",
+        doc="probability of relax, walk, run for each new activity",
+        source="assumption: uniform (the paper gives no schedule)",
+    )
+    activity_period_min: int = param(
+        30, unit="min", doc="a new activity every activity_period_min", source="paper: a new activity every 30 min"
+    )
+    decision_period_min: int = param(
+        20, unit="min", doc="the agent acts every decision_period_min", source="paper: an action every 20 min"
+    )
     days: float = param(7.0, unit="d", doc="deployment length", source="paper: a week-long deployment")
-    fm_thresholds_hz: Tuple[float, ...] = param((1.0, 2.0), unit="Hz",
-                                                doc="Fm thresholds relax/walk and walk/run",
-                                                source="paper: relax if Fm <= 1 Hz, walk if 1 < Fm <= 2 Hz, "
-                                                       "run if Fm > 2 Hz")
-    fm_relax_range_hz: Tuple[float, ...] = param((0.1, 1.0), unit="Hz",
-                                                 doc="Fm while relaxing, drawn uniformly in this range",
-                                                 source="assumption: uniform below the paper's 1 Hz threshold "
-                                                        "(no source gives a distribution)")
-    fm_walk_hz: Tuple[float, ...] = param((1.9, 0.1), unit="Hz", doc="mean and std of walking Fm",
-                                          source="MacDougall & Moore 2005, J Appl Physiol: 1.9 +/- 0.1 Hz "
-                                                 "at 1.4 m/s")
-    fm_run_hz: Tuple[float, ...] = param((2.5, 0.15), unit="Hz", doc="mean and std of running Fm",
-                                         source="assumption: running cadence close to 2.5 Hz, above the "
-                                                "walking range of MacDougall & Moore 2005; the std "
-                                                "(0.15 Hz) likewise")
-    fm_max_hz: float = param(3.0, unit="Hz", doc="Fm that normalises to 1 in N(Fm) = min(Fm / fm_max_hz, 1)",
-                             source="assumption: the top of human step frequency")
+    fm_thresholds_hz: Tuple[float, ...] = param(
+        (1.0, 2.0),
+        unit="Hz",
+        doc="Fm thresholds relax/walk and walk/run",
+        source="paper: relax if Fm <= 1 Hz, walk if 1 < Fm <= 2 Hz, run if Fm > 2 Hz",
+    )
+    fm_relax_range_hz: Tuple[float, ...] = param(
+        (0.1, 1.0),
+        unit="Hz",
+        doc="Fm while relaxing, drawn uniformly in this range",
+        source="assumption: uniform below the paper's 1 Hz threshold (no source gives a distribution)",
+    )
+    fm_walk_hz: Tuple[float, ...] = param(
+        (1.9, 0.1),
+        unit="Hz",
+        doc="mean and std of walking Fm",
+        source="MacDougall & Moore 2005, J Appl Physiol: 1.9 +/- 0.1 Hz at 1.4 m/s",
+    )
+    fm_run_hz: Tuple[float, ...] = param(
+        (2.5, 0.15),
+        unit="Hz",
+        doc="mean and std of running Fm",
+        source="assumption: running cadence close to 2.5 Hz, above the "
+        "walking range of MacDougall & Moore 2005; the std "
+        "(0.15 Hz) likewise",
+    )
+    fm_max_hz: float = param(
+        3.0,
+        unit="Hz",
+        doc="Fm that normalises to 1 in N(Fm) = min(Fm / fm_max_hz, 1)",
+        source="assumption: the top of human step frequency",
+    )
 
     @functools.cached_property
     def battery(self) -> Battery:
         """The battery model (capacity in mAh); not a field, so configs can be built on this class."""
         return Battery(self.capacity_mah, self.initial_soc, "node.capacity_mah")
+
     #: The logs :func:`replicate.engine.simulate` records unless asked for others: the ones the
     #: experiments read.
     default_log = ("delivered_mah", "unmet_mah")
@@ -113,14 +160,20 @@ class BodyNode:
     def __post_init__(self):
         for key in ("fm_thresholds_hz", "fm_relax_range_hz", "fm_walk_hz", "fm_run_hz"):
             value = getattr(self, key)
-            if not (isinstance(value, (list, tuple)) and len(value) == 2
-                    and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)):
+            if not (
+                isinstance(value, (list, tuple))
+                and len(value) == 2
+                and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)
+            ):
                 raise ConfigError(f"node.{key}", value, "a pair of numbers [a, b]")
         for key in ("action_current_ma", "action_period_min", "action_clock_mhz", "harvest_power_uw"):
             value = getattr(self, key)
-            if not (isinstance(value, (list, tuple)) and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)):
+            if not (
+                isinstance(value, (list, tuple))
+                and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)
+            ):
                 raise ConfigError(f"node.{key}", value, "a list of numbers")
-        self.battery  # validates the capacity and initial state of charge
+        self.battery  # noqa: B018 (a cached property: building it) validates the capacity and initial state of charge
         check_positive("node.voltage_v", self.voltage_v)
         check_positive("node.days", self.days)
         check_positive("node.fm_max_hz", self.fm_max_hz)
@@ -131,12 +184,16 @@ class BodyNode:
         for key in ("action_period_min", "action_clock_mhz"):
             values = getattr(self, key)
             if len(values) != len(self.action_current_ma) or not all(v > 0 for v in values):
-                raise ConfigError(f"node.{key}", list(values), f"{len(self.action_current_ma)} positive numbers, one per action")
+                raise ConfigError(
+                    f"node.{key}", list(values), f"{len(self.action_current_ma)} positive numbers, one per action"
+                )
         if len(self.harvest_power_uw) != 3 or any(p < 0 for p in self.harvest_power_uw):
             raise ConfigError("node.harvest_power_uw", list(self.harvest_power_uw), "3 numbers >= 0 (relax, walk, run)")
         p = np.asarray(self.activity_probabilities, dtype=float)
         if p.shape != (3,) or (p < 0).any() or not math.isclose(p.sum(), 1.0, abs_tol=1e-9):
-            raise ConfigError("node.activity_probabilities", list(self.activity_probabilities), "3 numbers >= 0 summing to 1")
+            raise ConfigError(
+                "node.activity_probabilities", list(self.activity_probabilities), "3 numbers >= 0 summing to 1"
+            )
         lo, hi = self.fm_thresholds_hz
         if not 0 < lo < hi:
             raise ConfigError("node.fm_thresholds_hz", list(self.fm_thresholds_hz), "two increasing numbers > 0")
@@ -196,7 +253,7 @@ class BodyNode:
         return (fm_hz > lo).astype(np.int64) + (fm_hz > hi)
 
     # --- environment -----------------------------------------------------------------------
-    def sample_environment(self, seed: int, runs) -> "BodyEnvironment":
+    def sample_environment(self, seed: int, runs) -> BodyEnvironment:
         """Draw the activity schedule and Fm of each run from its environment stream.
 
         Args:
@@ -223,11 +280,11 @@ class BodyNode:
         return BodyEnvironment(activity=activity, fm_hz=fm, harvest_mah=harvest)
 
     # --- dynamics --------------------------------------------------------------------------
-    def observe(self, env: "BodyEnvironment", t, charge, rows):
+    def observe(self, env: BodyEnvironment, t, charge, rows):
         """State at decision ``t``: the class of Fm at its start. ``charge`` is unused."""
         return self.classify(env.fm_hz[rows, t * self.substeps_per_decision])
 
-    def step(self, env: "BodyEnvironment", t, action, charge, rows):
+    def step(self, env: BodyEnvironment, t, action, charge, rows):
         """Apply ``action`` during decision ``t``; everything broadcasts.
 
         Args:
@@ -263,11 +320,12 @@ class BodyNode:
         }
         return c, self._quantities(env, t, action, before, c, consumed, harvested, rows), log
 
-    def prepare_compiled(self, env: "BodyEnvironment") -> SimpleNamespace:
+    def prepare_compiled(self, env: BodyEnvironment) -> SimpleNamespace:
         """What :meth:`step_compiled` reads: time-major copies of the harvest and Fm, so that one
         sub-step of every run is contiguous."""
-        return SimpleNamespace(harvest_mah_by_time=np.ascontiguousarray(env.harvest_mah.T),
-                               fm_hz_by_time=np.ascontiguousarray(env.fm_hz.T))
+        return SimpleNamespace(
+            harvest_mah_by_time=np.ascontiguousarray(env.harvest_mah.T), fm_hz_by_time=np.ascontiguousarray(env.fm_hz.T)
+        )
 
     def step_compiled(self, env: SimpleNamespace, t: int, action, charge, rows):
         """:meth:`step` for one decision ``t`` of a batch (action, charge, rows of shape (B,)),
@@ -282,13 +340,43 @@ class BodyNode:
         period = np.asarray(self.action_period_min)[action]
         c, consumed, harvested, perf, b0, b1, fm, fm_norm = (np.empty(B) for _ in range(8))
         log = {"delivered_mah": np.empty((B, k)), "wasted_mah": np.empty((B, k)), "unmet_mah": np.empty((B, k))}
-        compiled.body_step(env.harvest_mah_by_time, env.fm_hz_by_time, rows, t, k, load, action, before, float(self.capacity_mah),
-                           period.astype(float), float(min(self.action_period_min)), float(self.fm_max_hz), c,
-                           log["delivered_mah"], log["wasted_mah"], log["unmet_mah"], consumed, harvested, perf, b0,
-                           b1, fm, fm_norm)
-        quantities = STEP_QUANTITIES.of(perf=perf, period_min=period, battery_before=b0, battery_after=b1,
-                                        consumed_mah=consumed, harvested_mah=harvested, capacity_mah=self.capacity_mah,
-                                        max_step_drain_mah=self.max_step_drain_mah, fm_hz=fm, fm_norm=fm_norm)
+        compiled.body_step(
+            env.harvest_mah_by_time,
+            env.fm_hz_by_time,
+            rows,
+            t,
+            k,
+            load,
+            action,
+            before,
+            float(self.capacity_mah),
+            period.astype(float),
+            float(min(self.action_period_min)),
+            float(self.fm_max_hz),
+            c,
+            log["delivered_mah"],
+            log["wasted_mah"],
+            log["unmet_mah"],
+            consumed,
+            harvested,
+            perf,
+            b0,
+            b1,
+            fm,
+            fm_norm,
+        )
+        quantities = STEP_QUANTITIES.of(
+            perf=perf,
+            period_min=period,
+            battery_before=b0,
+            battery_after=b1,
+            consumed_mah=consumed,
+            harvested_mah=harvested,
+            capacity_mah=self.capacity_mah,
+            max_step_drain_mah=self.max_step_drain_mah,
+            fm_hz=fm,
+            fm_norm=fm_norm,
+        )
         return c, quantities, log
 
     def sparse_logs(self) -> dict:

@@ -29,20 +29,27 @@ from replicate import seeding
 from replicate.errors import ConfigError, check_in_range, check_int, check_positive
 from replicate.models import solar_cache, solar_clouds, solar_trace
 from replicate.models.battery import Battery
-from replicate.params import param
 from replicate.models.quantities import Quantity, StepQuantities
+from replicate.params import param
 
 #: What :meth:`Buoy.step` gives a reward, per decision.
-STEP_QUANTITIES = StepQuantities("buoy", (
-    Quantity("perf", "", "Fs = f / max f, the action's normalised measurement frequency, times the fraction of "
-                         "the decision's load the battery supplied, in [0, 1]"),
-    Quantity("frequency_per_h", "1/h", "f, the action's measurements per hour"),
-    Quantity("battery_before", "", "B before the decision: the state of charge, in [0, 1]"),
-    Quantity("battery_after", "", "B after the decision (the B of R6 and R7), in [0, 1]"),
-    Quantity("consumed_wh", "Wh", "the energy the buoy drew during the decision (sensors, MCU, radio, beacon)"),
-    Quantity("harvested_wh", "Wh", "the energy the panels delivered during the decision"),
-    Quantity("capacity_wh", "Wh", "the battery's capacity"),
-))
+STEP_QUANTITIES = StepQuantities(
+    "buoy",
+    (
+        Quantity(
+            "perf",
+            "",
+            "Fs = f / max f, the action's normalised measurement frequency, times the fraction of "
+            "the decision's load the battery supplied, in [0, 1]",
+        ),
+        Quantity("frequency_per_h", "1/h", "f, the action's measurements per hour"),
+        Quantity("battery_before", "", "B before the decision: the state of charge, in [0, 1]"),
+        Quantity("battery_after", "", "B after the decision (the B of R6 and R7), in [0, 1]"),
+        Quantity("consumed_wh", "Wh", "the energy the buoy drew during the decision (sensors, MCU, radio, beacon)"),
+        Quantity("harvested_wh", "Wh", "the energy the panels delivered during the decision"),
+        Quantity("capacity_wh", "Wh", "the battery's capacity"),
+    ),
+)
 
 
 @dataclass(frozen=True)
@@ -54,76 +61,133 @@ class Buoy:
     report's parameter table are generated from it (:func:`replicate.params.parameters`).
     """
 
-    capacity_ah: float = param(5.2, unit="Ah", doc="battery capacity",
-                               source="paper: 5200 mAh; 3.2 Ah in the second experiment")
-    voltage_v: float = param(11.1, unit="V", doc="nominal battery voltage",
-                             source="assumption: 3S Li-ion (2 x 2600 mAh or 1 x 3200 mAh cells in series "
-                                    "give the paper's two capacities)")
-    initial_soc: float = param(1.0, unit="1", doc="state of charge at deployment",
-                               source="assumption: deployed full")
-    frequencies_per_h: Tuple[float, ...] = param((2.0, 5.0, 10.0, 24.0, 55.0), unit="1/h",
-                                                 doc="measurement frequency of each action",
-                                                 source="assumption: 2 to 55 per hour in roughly geometric "
-                                                        "steps (the paper gives none); 55/h at 65 s each keeps "
-                                                        "the sensors on 99 % of the time")
-    measurement_s: float = param(65.0, unit="s", doc="sensors and MCU on per measurement",
-                                 source="assumption: 5 s barometer start-up (R.M. Young 61302V manual, same "
-                                        "family as the 61302L) plus a 60 s averaging window")
-    anemometer_w: float = param(0.66, unit="W", doc="anemometer power while measuring",
-                                source="Gill WindMaster manual 1561-PS-0001: 55 mA at 12 V; the HS model's "
-                                       "power is not published (assumption: the same)")
-    barometer_w: float = param(0.084, unit="W", doc="barometric sensor power while measuring",
-                               source="R.M. Young 61302L manual: 7 mA at 12 V")
-    mcu_w: float = param(0.132, unit="W", doc="MCU power while measuring",
-                         source="STM32F4-class Cortex-M4 datasheet: about 40 mA running at 3.3 V (lower end)")
-    radio_w: float = param(0.080, unit="W", doc="radio power while transmitting",
-                           source="CC1000 datasheet: TX 26.7 mA at 3 V, +10 dBm")
-    radio_tx_s: float = param(1.0, unit="s", doc="radio on per measurement",
-                              source="assumption: 1 s to wake, send and acknowledge")
-    sleep_w: float = param(2.0e-5, unit="W", doc="power with everything asleep",
-                           source="STM32F4 and CC1000 datasheets: MCU standby and radio sleep, a few uA")
-    beacon_w: float = param(0.2125, unit="W", doc="mean beacon power while dark",
-                            source="paper: flashes 500 ms every 4 s (12.5 % duty); assumption: 1.7 W while "
-                                   "lit, the power of a typical small marine LED beacon at 12 V (the paper "
-                                   "names no model)")
-    decision_period_min: int = param(30, unit="min", doc="the agent acts every decision_period_min",
-                                     source="paper: a new action every 30 min")
+    capacity_ah: float = param(
+        5.2, unit="Ah", doc="battery capacity", source="paper: 5200 mAh; 3.2 Ah in the second experiment"
+    )
+    voltage_v: float = param(
+        11.1,
+        unit="V",
+        doc="nominal battery voltage",
+        source="assumption: 3S Li-ion (2 x 2600 mAh or 1 x 3200 mAh cells in series give the paper's two capacities)",
+    )
+    initial_soc: float = param(1.0, unit="1", doc="state of charge at deployment", source="assumption: deployed full")
+    frequencies_per_h: Tuple[float, ...] = param(
+        (2.0, 5.0, 10.0, 24.0, 55.0),
+        unit="1/h",
+        doc="measurement frequency of each action",
+        source="assumption: 2 to 55 per hour in roughly geometric "
+        "steps (the paper gives none); 55/h at 65 s each keeps "
+        "the sensors on 99 % of the time",
+    )
+    measurement_s: float = param(
+        65.0,
+        unit="s",
+        doc="sensors and MCU on per measurement",
+        source="assumption: 5 s barometer start-up (R.M. Young 61302V manual, same "
+        "family as the 61302L) plus a 60 s averaging window",
+    )
+    anemometer_w: float = param(
+        0.66,
+        unit="W",
+        doc="anemometer power while measuring",
+        source="Gill WindMaster manual 1561-PS-0001: 55 mA at 12 V; the HS model's "
+        "power is not published (assumption: the same)",
+    )
+    barometer_w: float = param(
+        0.084, unit="W", doc="barometric sensor power while measuring", source="R.M. Young 61302L manual: 7 mA at 12 V"
+    )
+    mcu_w: float = param(
+        0.132,
+        unit="W",
+        doc="MCU power while measuring",
+        source="STM32F4-class Cortex-M4 datasheet: about 40 mA running at 3.3 V (lower end)",
+    )
+    radio_w: float = param(
+        0.080, unit="W", doc="radio power while transmitting", source="CC1000 datasheet: TX 26.7 mA at 3 V, +10 dBm"
+    )
+    radio_tx_s: float = param(
+        1.0, unit="s", doc="radio on per measurement", source="assumption: 1 s to wake, send and acknowledge"
+    )
+    sleep_w: float = param(
+        2.0e-5,
+        unit="W",
+        doc="power with everything asleep",
+        source="STM32F4 and CC1000 datasheets: MCU standby and radio sleep, a few uA",
+    )
+    beacon_w: float = param(
+        0.2125,
+        unit="W",
+        doc="mean beacon power while dark",
+        source="paper: flashes 500 ms every 4 s (12.5 % duty); assumption: 1.7 W while "
+        "lit, the power of a typical small marine LED beacon at 12 V (the paper "
+        "names no model)",
+    )
+    decision_period_min: int = param(
+        30, unit="min", doc="the agent acts every decision_period_min", source="paper: a new action every 30 min"
+    )
     days: int = param(21, unit="d", doc="deployment length", source="paper: 21 days (24 for Figure 8)")
-    n_battery_bins: int = param(8, unit="", doc="state-of-charge bins of the state",
-                                source="assumption: 12.5 % bins put edges on R6's bands (25/50/75 %); the "
-                                       "paper gives no discretisation")
-    day_night_state: bool = param(False, unit="", doc="the state is the battery bin and whether the sun is down "
-                                  "at the decision (dark for more than half of the decision's step): "
-                                  "2 x n_battery_bins states",
-                                  source="assumption: the paper never defines the buoy's state; the battery "
-                                         "bin alone is the default, this tests a state that sees the "
-                                         "coming night (issue 10, item 2)")
-    latitude_deg: float = param(47.75, unit="deg", doc="latitude", source="paper: \"near Lorient\"")
-    longitude_deg: float = param(-3.37, unit="deg", doc="longitude", source="paper: \"near Lorient\"")
-    start_date: str = param("2021-10-01", doc="first day of the window (UTC)",
-                            source="assumption: autumn, when the highest load exceeds the harvest (the "
-                                   "paper gives no date)")
-    mounting: str = param("vertical_opposed", doc="panel mounting, a key of replicate.models.solar_trace.MOUNTINGS",
-                          source="assumption: two vertical panels back-to-back (east/west) on the mast")
-    panel_peak_w: float = param(10.0, unit="W", doc="peak power of each of the two panels",
-                                source="paper: 2 x 10 W")
-    derate: float = param(0.75, unit="1", doc="harvest derate: charge controller, temperature, soiling, mismatch",
-                          source="assumption: a typical small-PV system derate")
+    n_battery_bins: int = param(
+        8,
+        unit="",
+        doc="state-of-charge bins of the state",
+        source="assumption: 12.5 % bins put edges on R6's bands (25/50/75 %); the paper gives no discretisation",
+    )
+    day_night_state: bool = param(
+        False,
+        unit="",
+        doc="the state is the battery bin and whether the sun is down "
+        "at the decision (dark for more than half of the decision's step): "
+        "2 x n_battery_bins states",
+        source="assumption: the paper never defines the buoy's state; the battery "
+        "bin alone is the default, this tests a state that sees the "
+        "coming night (issue 10, item 2)",
+    )
+    latitude_deg: float = param(47.75, unit="deg", doc="latitude", source='paper: "near Lorient"')
+    longitude_deg: float = param(-3.37, unit="deg", doc="longitude", source='paper: "near Lorient"')
+    start_date: str = param(
+        "2021-10-01",
+        doc="first day of the window (UTC)",
+        source="assumption: autumn, when the highest load exceeds the harvest (the paper gives no date)",
+    )
+    mounting: str = param(
+        "vertical_opposed",
+        doc="panel mounting, a key of replicate.models.solar_trace.MOUNTINGS",
+        source="assumption: two vertical panels back-to-back (east/west) on the mast",
+    )
+    panel_peak_w: float = param(10.0, unit="W", doc="peak power of each of the two panels", source="paper: 2 x 10 W")
+    derate: float = param(
+        0.75,
+        unit="1",
+        doc="harvest derate: charge controller, temperature, soiling, mismatch",
+        source="assumption: a typical small-PV system derate",
+    )
     albedo: float = param(0.08, unit="1", doc="sea-surface albedo", source="Payne 1972 (J Atmos Sci): about 0.08")
-    cloud_concentration: float = param(2.0, unit="", doc="kappa of the daily sunshine-fraction Beta law",
-                                       source="assumption: a broad spread of daily sunshine fractions")
-    cloud_ar1: float = param(0.4, unit="", doc="day-to-day AR(1) persistence of cloudiness",
-                             source="assumption: persistence of cloudiness from day to day is real; "
-                                    "an AR(1) coefficient near 0.4 is a fair guess")
-    beacon_elevation_deg: float = param(0.0, unit="deg", doc="the beacon is on while the sun is below this",
-                                        source="paper: the beacon flashes when brightness is low; "
-                                               "assumption: below the horizon")
+    cloud_concentration: float = param(
+        2.0,
+        unit="",
+        doc="kappa of the daily sunshine-fraction Beta law",
+        source="assumption: a broad spread of daily sunshine fractions",
+    )
+    cloud_ar1: float = param(
+        0.4,
+        unit="",
+        doc="day-to-day AR(1) persistence of cloudiness",
+        source="assumption: persistence of cloudiness from day to day is real; "
+        "an AR(1) coefficient near 0.4 is a fair guess",
+    )
+    beacon_elevation_deg: float = param(
+        0.0,
+        unit="deg",
+        doc="the beacon is on while the sun is below this",
+        source="paper: the beacon flashes when brightness is low; assumption: below the horizon",
+    )
     cache_dir: Optional[str] = param(None, doc="where the clear-sky trace is cached (null: not cached)")
 
     @functools.cached_property
     def battery(self) -> Battery:
         """The battery model (capacity in Wh); not a field, so configs can be built on this class."""
         return Battery(self.capacity_wh, self.initial_soc, "node.capacity_ah")
+
     #: The logs :func:`replicate.engine.simulate` records unless asked for others: the ones the
     #: experiments read.
     default_log = ("unmet_wh", "harvest_wh", "delivered_wh")
@@ -131,14 +195,25 @@ class Buoy:
     def __post_init__(self):
         check_positive("node.capacity_ah", self.capacity_ah)
         check_positive("node.voltage_v", self.voltage_v)
-        self.battery  # validates the capacity and initial state of charge
+        self.battery  # noqa: B018 (a cached property: building it) validates the capacity and initial state of charge
         f = self.frequencies_per_h
-        if (not isinstance(f, (list, tuple)) or not 2 <= len(f) <= 12
-                or any(not isinstance(x, (int, float)) or isinstance(x, bool) or x <= 0 for x in f)
-                or list(f) != sorted(set(f))):
+        if (
+            not isinstance(f, (list, tuple))
+            or not 2 <= len(f) <= 12
+            or any(not isinstance(x, (int, float)) or isinstance(x, bool) or x <= 0 for x in f)
+            or list(f) != sorted(set(f))
+        ):
             raise ConfigError("node.frequencies_per_h", f, "2 to 12 increasing frequencies > 0 per hour")
-        for key in ("measurement_s", "anemometer_w", "barometer_w", "mcu_w", "radio_w", "radio_tx_s", "sleep_w",
-                    "beacon_w"):
+        for key in (
+            "measurement_s",
+            "anemometer_w",
+            "barometer_w",
+            "mcu_w",
+            "radio_w",
+            "radio_tx_s",
+            "sleep_w",
+            "beacon_w",
+        ):
             check_positive(f"node.{key}", getattr(self, key), strict=False)
         if max(f) * self.measurement_s > 3600:  # the radio sends while the next sample runs
             raise ConfigError("node.frequencies_per_h", list(f), "frequencies whose measurements fit in an hour")
@@ -193,14 +268,20 @@ class Buoy:
     @property
     def measurement_wh(self) -> float:
         """Energy of one measurement: sensors and MCU for measurement_s, radio for radio_tx_s."""
-        active = (self.anemometer_w + self.barometer_w + self.mcu_w) * self.measurement_s + self.radio_w * self.radio_tx_s
+        active = (
+            self.anemometer_w + self.barometer_w + self.mcu_w
+        ) * self.measurement_s + self.radio_w * self.radio_tx_s
         asleep = self.sleep_w * (self.measurement_s + self.radio_tx_s)
         return (active - asleep) / 3600
 
     def load_wh(self, action, dark_fraction):
         """Energy drawn over one decision by ``action`` with the beacon on ``dark_fraction``."""
         f = np.asarray(self.frequencies_per_h)[action]
-        return f * self.step_h * self.measurement_wh + self.sleep_w * self.step_h + self.beacon_w * self.step_h * dark_fraction
+        return (
+            f * self.step_h * self.measurement_wh
+            + self.sleep_w * self.step_h
+            + self.beacon_w * self.step_h * dark_fraction
+        )
 
     def fs(self, action):
         """Fs, the normalised measurement frequency of ``action``: f / max f, in (0, 1]."""
@@ -231,10 +312,17 @@ class Buoy:
 
     # --- environment -------------------------------------------------------------------------
     def trace_kwargs(self) -> dict:
-        return dict(latitude_deg=self.latitude_deg, longitude_deg=self.longitude_deg, start_date=self.start_date,
-                    days=self.days, mounting=self.mounting, panel_peak_w=self.panel_peak_w,
-                    step_min=self.decision_period_min, beacon_elevation_deg=self.beacon_elevation_deg,
-                    albedo=self.albedo)
+        return dict(
+            latitude_deg=self.latitude_deg,
+            longitude_deg=self.longitude_deg,
+            start_date=self.start_date,
+            days=self.days,
+            mounting=self.mounting,
+            panel_peak_w=self.panel_peak_w,
+            step_min=self.decision_period_min,
+            beacon_elevation_deg=self.beacon_elevation_deg,
+            albedo=self.albedo,
+        )
 
     def clear_sky(self) -> dict:
         """The clear-sky trace of the window, from the cache if one is configured."""
@@ -242,17 +330,20 @@ class Buoy:
             return solar_trace.clear_sky_trace(**self.trace_kwargs())
         return solar_cache.cached_clear_sky_trace(self.cache_dir, **self.trace_kwargs())
 
-    def sample_environment(self, seed: int, runs) -> "BuoyEnvironment":
+    def sample_environment(self, seed: int, runs) -> BuoyEnvironment:
         """Sample each run's daily cloudiness from its environment stream.
 
         The clear-sky trace is the same for every run; one more step is appended (a copy of the
         first) so that every array has the batched engine's T + 1 columns.
         """
         trace = self.clear_sky()
-        mean = solar_clouds.daily_mean_sunshine_fraction(self.latitude_deg, self.longitude_deg, self.start_date, self.days)
+        mean = solar_clouds.daily_mean_sunshine_fraction(
+            self.latitude_deg, self.longitude_deg, self.start_date, self.days
+        )
         # Each run's normals from its own stream; the Beta transform once for all runs.
-        normals = np.stack([seeding.stream(seed, int(run), seeding.ENVIRONMENT).standard_normal(self.days)
-                            for run in runs])
+        normals = np.stack(
+            [seeding.stream(seed, int(run), seeding.ENVIRONMENT).standard_normal(self.days) for run in runs]
+        )
         sunshine, _ = solar_clouds.sunshine_from_normals(normals, mean, self.cloud_concentration, self.cloud_ar1)
         factor = solar_clouds.clear_sky_factor(sunshine)
         power = solar_clouds.harvest_power_w(trace, factor, self.derate)
@@ -266,7 +357,7 @@ class Buoy:
         ``day_night_state``, whether the sun is down): :meth:`state_of`."""
         return self.state_of(np.asarray(charge) / self.capacity_wh, env.dark_fraction[t])
 
-    def step(self, env: "BuoyEnvironment", t, action, charge, rows):
+    def step(self, env: BuoyEnvironment, t, action, charge, rows):
         """Apply measurement frequency ``action`` during decision ``t``; everything broadcasts.
 
         Returns:
@@ -280,7 +371,7 @@ class Buoy:
         log = {"delivered_wh": out.delivered, "wasted_wh": out.wasted, "unmet_wh": out.unmet, "harvest_wh": harvest}
         return out.charge, self._quantities(action, load, harvest, before, out.charge, out.delivered), log
 
-    def prepare_compiled(self, env: "BuoyEnvironment") -> SimpleNamespace:
+    def prepare_compiled(self, env: BuoyEnvironment) -> SimpleNamespace:
         """What :meth:`step_compiled` reads: the environment with a time-major copy of the harvest."""
         return SimpleNamespace(env=env, harvest_wh_by_time=np.ascontiguousarray(env.harvest_wh.T))
 
@@ -295,11 +386,28 @@ class Buoy:
         before = np.asarray(charge, dtype=float)
         c, consumed, harvested = np.empty(B), np.empty(B), np.empty(B)
         delivered, wasted, unmet = np.empty((B, 1)), np.empty((B, 1)), np.empty((B, 1))
-        compiled.battery_substeps(env.harvest_wh_by_time, rows, t, load_by_action, action, before, self.capacity_wh, c,
-                                  delivered, wasted, unmet, consumed, harvested)
+        compiled.battery_substeps(
+            env.harvest_wh_by_time,
+            rows,
+            t,
+            load_by_action,
+            action,
+            before,
+            self.capacity_wh,
+            c,
+            delivered,
+            wasted,
+            unmet,
+            consumed,
+            harvested,
+        )
         harvest = env.harvest_wh_by_time[t][rows]
-        log = {"delivered_wh": delivered[:, 0], "wasted_wh": wasted[:, 0], "unmet_wh": unmet[:, 0],
-               "harvest_wh": harvest}
+        log = {
+            "delivered_wh": delivered[:, 0],
+            "wasted_wh": wasted[:, 0],
+            "unmet_wh": unmet[:, 0],
+            "harvest_wh": harvest,
+        }
         return c, self._quantities(action, load_by_action[action], harvest, before, c, delivered[:, 0]), log
 
     def _quantities(self, action, load, harvest, before, after, delivered) -> dict:

@@ -83,8 +83,9 @@ class StepQuantities:
 
     def markdown(self) -> str:
         """A Markdown list: name, unit and description of each quantity."""
-        return "\n".join(f"- `{q.name}`" + (f" ({q.unit})" if q.unit else "") + f": {q.description}"
-                         for q in self.quantities)
+        return "\n".join(
+            f"- `{q.name}`" + (f" ({q.unit})" if q.unit else "") + f": {q.description}" for q in self.quantities
+        )
 
 
 def sample_quantities(node, n: int = 64, seed: int = 0) -> dict:

@@ -94,8 +94,9 @@ def daily_mean_sunshine_fraction(latitude_deg: float, longitude_deg: float, star
 
     For a window spanning two months. Returns shape (days,).
     """
-    start = validate_trace_args(latitude_deg=latitude_deg, longitude_deg=longitude_deg, start_date=start_date,
-                                days=days)
+    start = validate_trace_args(
+        latitude_deg=latitude_deg, longitude_deg=longitude_deg, start_date=start_date, days=days
+    )
     first = _dt.date.fromisoformat(start["start_date"])
     months = [(first + _dt.timedelta(days=d)).month for d in range(start["days"])]
     by_month = {m: mean_sunshine_fraction(latitude_deg, longitude_deg, m) for m in set(months)}

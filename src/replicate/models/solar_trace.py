@@ -111,8 +111,9 @@ def validate_trace_args(**kwargs) -> dict:
         if name == "step_min" and "step_min" in out:
             sub = out.get("substep_min", _DEFAULT_SUBSTEP_MIN)
             if 1440 % out["step_min"] != 0 or out["step_min"] % sub != 0:
-                raise ConfigError("sun.step_min", kwargs["step_min"],
-                                  f"a divisor of 1440 that is a multiple of sun.substep_min={sub}")
+                raise ConfigError(
+                    "sun.step_min", kwargs["step_min"], f"a divisor of 1440 that is a multiple of sun.substep_min={sub}"
+                )
     return out
 
 
@@ -187,9 +188,17 @@ def clear_sky_trace(
     import pandas as pd
 
     a = validate_trace_args(
-        latitude_deg=latitude_deg, longitude_deg=longitude_deg, start_date=start_date, days=days,
-        mounting=mounting, panel_peak_w=panel_peak_w, step_min=step_min, substep_min=substep_min,
-        altitude_m=altitude_m, beacon_elevation_deg=beacon_elevation_deg, albedo=albedo,
+        latitude_deg=latitude_deg,
+        longitude_deg=longitude_deg,
+        start_date=start_date,
+        days=days,
+        mounting=mounting,
+        panel_peak_w=panel_peak_w,
+        step_min=step_min,
+        substep_min=substep_min,
+        altitude_m=altitude_m,
+        beacon_elevation_deg=beacon_elevation_deg,
+        albedo=albedo,
     )
     steps_per_day = 1440 // a["step_min"]
     n_steps = a["days"] * steps_per_day
