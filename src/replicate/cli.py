@@ -558,8 +558,8 @@ def run(cfg: DictConfig) -> list[Path]:
         return []
     from replicate.validation import validate_rewards
 
+    preflight_check(job)  # first: non-finite physics is the node's key, not the reward's fault
     validate_rewards(job.node, job.rewards, job.reward_params, allow_out_of_range=job.clip_rewards)
-    preflight_check(job)
     result, elapsed = execute(job)
     return write(job, result, elapsed, environment)
 
