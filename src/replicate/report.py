@@ -33,17 +33,21 @@ def claims_block(results: dict) -> str:
         "| claim | the paper says | we measure (95 % CI) | status | why | robustness |",
         "|---|---|---|---|---|---|",
     ]
+
+    def cell(text) -> str:  # a "|" inside a cell (|Q_T - Q*|) would end it
+        return str(text).replace("|", "\\|")
+
     for claim, measured in evaluate(results):
+        statement, why, robustness = cell(claim.statement), cell(claim.why), cell(claim.robustness)
         if measured is None:
             rows.append(
-                f"| `{claim.id}` | {claim.statement} | not run | {claim.expected} (recorded) | {claim.why} | "
-                f"{claim.robustness} |"
+                f"| `{claim.id}` | {statement} | not run | {claim.expected} (recorded) | {why} | {robustness} |"
             )
             continue
         flag = "" if measured.status == claim.expected else f" **(differs from the recorded {claim.expected})**"
         rows.append(
-            f"| `{claim.id}` | {claim.statement} | {measured.evidence} | **{measured.status}**{flag} | "
-            f"{claim.why} | {claim.robustness} |"
+            f"| `{claim.id}` | {statement} | {cell(measured.evidence)} | **{measured.status}**{flag} | {why} | "
+            f"{robustness} |"
         )
     return "\n".join(rows)
 
