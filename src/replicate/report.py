@@ -9,7 +9,8 @@ The report, ``paper/README.md``, is prose around generated blocks delimited by
   or the assumption behind it, from the field metadata of the schemas (:mod:`replicate.schema`);
 * ``table5``: Table 5 as measured, from ``data/results/table5/table5.md``;
 * ``learning_definitions``: the learning-time claim under every definition of
-  :data:`replicate.learning.DEFINITIONS`, with the single-run odds of the paper's pattern.
+  :data:`replicate.learning.DEFINITIONS`, with the single-run odds of the paper's pattern;
+* ``fidelity``: the same claim across the model's state spaces, discount factors and batteries.
 
 So the report's numbers cannot drift from the results: rerun the experiments, then this.
 """
@@ -103,6 +104,30 @@ def learning_definitions_block(results: dict) -> str:
     return "\n".join(rows)
 
 
+def fidelity_block(results: dict) -> str:
+    """The learning-time claim across the model's fidelity variations (state space, gamma,
+    battery), from ``learning_time_sensitivity/fidelity.csv``: per variation and battery the
+    paired reduction under the regret definition, the largest under any definition, and
+    whether the optimal policies of R6 and R7 differ anywhere."""
+    table = results.get("learning_time_sensitivity", {}).get("fidelity")
+    if table is None:
+        return "(run `python -m replicate +exp=learning_time_sensitivity`)"
+    rows = [
+        "| variation | battery | states | gamma | reduction R7 vs R6, regret [95 % CI] | largest under any definition "
+        "[95 % CI] | optimal policies of R6 and R7 differ |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for (variation, cap), g in table.groupby(["variation", "capacity_ah"], sort=False):
+        regret = g[g["definition"] == "regret"].iloc[0]
+        best = g.loc[g["reduction"].idxmax()]
+        rows.append(
+            f"| {variation} | {cap:g} Ah | {int(regret.n_states)} | {regret.gamma:g} | {regret.reduction:+.0%} "
+            f"[{regret.ci_low:+.0%}, {regret.ci_high:+.0%}] | {best.reduction:+.0%} [{best.ci_low:+.0%}, "
+            f"{best.ci_high:+.0%}] ({best.definition}) | {'yes' if regret.optimal_policies_differ else 'no'} |"
+        )
+    return "\n".join(rows)
+
+
 def blocks(results: dict, results_root: Path) -> dict[str, str]:
     """Every generated block of the report, from the results."""
     return {
@@ -110,6 +135,7 @@ def blocks(results: dict, results_root: Path) -> dict[str, str]:
         "parameters": parameters_block(),
         "table5": table5_block(results_root),
         "learning_definitions": learning_definitions_block(results),
+        "fidelity": fidelity_block(results),
     }
 
 
