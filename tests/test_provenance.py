@@ -29,7 +29,8 @@ def test_committed_results_come_from_todays_source(path):
     meta = json.loads(path.read_text())
     env = meta["environment"]
     assert env["code_sha256"] == code_fingerprint(), (
-        f"{path.parent.name}: produced by other source code; rerun python -m replicate.all from a clean commit")
+        f"{path.parent.name}: produced by other source code; rerun python -m replicate.all from a clean commit"
+    )
     git = env["git"]
     assert git["dirty"] is False, f"{path.parent.name}: produced from a source tree with uncommitted changes"
     if shutil.which("git") is None or _git("rev-parse", "HEAD").returncode:
@@ -39,4 +40,5 @@ def test_committed_results_come_from_todays_source(path):
         pytest.skip(f"commit {commit[:8]} is not in this clone (shallow?); the source fingerprint is the check")
     diff = _git("diff", "--stat", commit, "--", "src", "conf")
     assert diff.returncode == 0 and diff.stdout == "", (
-        f"{path.parent.name}: src/ or conf/ changed since commit {commit[:8]}:\n{diff.stdout}")
+        f"{path.parent.name}: src/ or conf/ changed since commit {commit[:8]}:\n{diff.stdout}"
+    )
