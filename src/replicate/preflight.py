@@ -92,11 +92,6 @@ def check_disk(key: str, folder, need_bytes: int | None = None) -> None:
         )
 
 
-def check_cache(key: str, cache_dir) -> None:
-    """The cache folder is usable: no path component is a file and it is writable."""
-    check_writable(key, cache_dir)
-
-
 def available_memory_bytes() -> int | None:
     """Memory available to a new allocation (psutil), None if it cannot be told."""
     try:

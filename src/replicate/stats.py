@@ -150,9 +150,3 @@ def memoised(key, compute):
         while len(_RESULTS) > _RESULTS_KEEP:
             _RESULTS.popitem(last=False)
     return _RESULTS[key]
-
-
-def clear_caches() -> None:
-    """Forget the cached resample indices and intervals (they are only a speed-up)."""
-    _ReplayGenerator._indices.clear()
-    _RESULTS.clear()
