@@ -394,3 +394,39 @@ def test_run_is_compose_validate_resume_check_run_write(tmp_path, monkeypatch):
     written = cli.write(job, result, elapsed, environment)
     assert (tmp_path / "data/results/fig3-R1-R3/consumption.csv").exists() and written
     assert cli.is_complete(job.results_dir, job.comparable, environment)
+
+
+@pytest.mark.parametrize("args", [["--jobs", "0"], ["--jobs=two"], ["--jobs"]])
+def test_python_m_replicate_all_refuses_a_bad_number_of_jobs_in_one_line(tmp_path, monkeypatch, capsys, args):
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(SystemExit) as exit_:
+        cli.main_all(args)
+    err = capsys.readouterr().err.splitlines()
+    assert exit_.value.code == 2 and len(err) == 1 and err[0].startswith("error: --jobs=")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_the_main_jobs_workers_write_the_same_tables_as_one_process(tmp_path, monkeypatch):
+    """python -m replicate.all runs its experiments in worker processes: each is seeded on its
+    own, so the tables are byte-identical to those of the experiments run one after another."""
+    monkeypatch.chdir(tmp_path)
+    small = ["n_seeds=3", "node.days=1"]
+    cli._run_parallel(["fig4", "fig3"], [*small, "paths.results=parallel", "paths.figures=parallel/figures"], 2)
+    for name in ("fig3", "fig4"):
+        cli.run(cli.compose_experiment(name, [*small, "paths.results=serial", "paths.figures=serial/figures"]))
+    tables = sorted(p.relative_to(tmp_path / "serial") for p in (tmp_path / "serial").rglob("*.csv"))
+    assert len(tables) >= 6
+    for table in tables:
+        assert (tmp_path / "parallel" / table).read_bytes() == (tmp_path / "serial" / table).read_bytes(), table
+
+
+def test_a_mistake_found_inside_a_worker_stops_the_main_job_with_one_line(tmp_path, monkeypatch, capsys):
+    """A student's reward is checked when its run starts, in the worker: the parent prints its
+    one line, stops the other workers and exits with 2."""
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "bad.py").write_text("import numpy as np\n\ndef r8(perf):\n    return np.full_like(perf, np.nan)\n")
+    with pytest.raises(SystemExit) as exit_:
+        cli._run_parallel(["fig3", "table5"], ["n_seeds=3", "node.days=1", "rewards=[R1,bad.py:r8]"], 2)
+    err = capsys.readouterr().err.splitlines()
+    assert exit_.value.code == 2 and len(err) == 1 and "r8" in err[0] and err[0].startswith("error: fig3:")
+    assert not (tmp_path / "data/results").exists() or not any((tmp_path / "data/results").rglob("*.csv"))

@@ -413,3 +413,59 @@ def test_dirty_means_the_source_differs_not_the_results_written(tmp_path):
         text=True,
     ).stdout
     assert state["dirty"] == bool(listed.strip())
+
+
+@pytest.mark.skipif(sys.platform != "linux", reason="reads /proc")
+@pytest.mark.parametrize("how", ["TERM", "KILL"])
+def test_stopping_the_main_job_stops_its_workers_and_leaves_no_half_written_result(tmp_path, how):
+    """python -m replicate.all runs experiments in worker processes: SIGTERM stops them and exits
+    with one line; SIGKILL leaves them to notice that their parent has gone. Whatever was being
+    written is whole or absent for the next reader."""
+    import time
+
+    from replicate.claims import load_results
+
+    parent = subprocess.Popen(
+        [sys.executable, "-m", "replicate.all", "--jobs", "2", "n_seeds=200"],
+        cwd=tmp_path,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+
+    def workers():
+        out = subprocess.run(["pgrep", "-P", str(parent.pid)], capture_output=True, text=True).stdout
+        return [
+            int(p) for p in out.split() if "multiprocessing" in Path(f"/proc/{p}/cmdline").read_text(errors="ignore")
+        ]
+
+    def alive(pid):
+        try:
+            with open(f"/proc/{pid}/stat") as fh:
+                return fh.read().rpartition(")")[2].split()[0] != "Z"
+        except OSError:
+            return False
+
+    found = []
+    for _ in range(600):  # wait (bounded) until both workers run
+        found = workers()
+        if len(found) >= 2 or parent.poll() is not None:
+            break
+        time.sleep(0.1)
+    assert len(found) >= 2 and parent.poll() is None, "the main job started no workers"
+    time.sleep(2)  # into the experiments
+    parent.send_signal(getattr(signal, f"SIG{how}"))
+    err = parent.communicate(timeout=60)[1]
+    for _ in range(300):
+        if not any(alive(p) for p in found):
+            break
+        time.sleep(0.1)
+    survivors = [p for p in found if alive(p)]
+    for p in survivors:
+        os.kill(p, signal.SIGKILL)
+    assert survivors == []
+    if how == "TERM":
+        assert parent.returncode == 128 + signal.SIGTERM and "Traceback" not in err and len(err.splitlines()) == 1, err
+    if (tmp_path / "data/results").exists():
+        for name, tables in load_results(tmp_path / "data/results").items():
+            assert tables, name  # a folder that exists is a whole result

@@ -5,7 +5,7 @@ against the schemas of :mod:`replicate.schema` (registered here in Hydra's Confi
 runs in five steps: compose (:func:`compose_overrides`), validate (:func:`validate` builds the
 node, agent, rewards and options), resume check (:func:`already_done`), run (:func:`execute`)
 and write (:func:`write`) ``data/results/fig3/`` and ``paper/figures/fig3.png``.
-``python -m replicate.all`` runs every experiment in turn. A user mistake, Hydra-level ones
+``python -m replicate.all`` runs every experiment, in parallel worker processes. A user mistake, Hydra-level ones
 included (an unknown experiment, key or group option, a wrong type, a malformed override),
 ends with a one-line message and exit code 2.
 """
@@ -785,23 +785,137 @@ class SweepCallback:
         raise AttributeError(name)
 
 
+def _parse_jobs(argv: list[str]) -> tuple[int | None, list[str]]:
+    """``--jobs N`` (or ``--jobs=N``) taken out of ``argv``: (N or None, the other arguments)."""
+    jobs, rest, i = None, [], 0
+    while i < len(argv):
+        arg = argv[i]
+        if arg == "--jobs" or arg.startswith("--jobs="):
+            value = arg.partition("=")[2] if "=" in arg else (argv[i + 1] if i + 1 < len(argv) else "")
+            i += 1 if "=" in arg else 2
+            try:
+                jobs = int(value)
+            except ValueError:
+                jobs = None
+            if jobs is None or jobs < 1 or str(jobs) != value.strip():
+                raise ConfigError("--jobs", value, "a positive integer (the worker processes; default: the cores)")
+            continue
+        rest.append(arg)
+        i += 1
+    return jobs, rest
+
+
+def _default_jobs() -> int:
+    import os
+
+    try:
+        return max(len(os.sched_getaffinity(0)), 1)  # the cores this process may use
+    except AttributeError:  # pragma: no cover - not on Linux
+        return max(os.cpu_count() or 1, 1)
+
+
+def _longest_first(names: list[str], results: Path) -> list[str]:
+    """``names`` ordered by the compute time their last run recorded (``metadata.json`` under
+    ``results``, else the committed one under ``data/results``), the longest first, so that the
+    workers end together; unknown ones keep their place after."""
+    import json
+
+    def last_seconds(name: str) -> float:
+        for folder in (results, Path("data/results")):
+            try:
+                return float(json.loads((folder / name / "metadata.json").read_text())["compute_seconds"])
+            except (OSError, ValueError, KeyError, TypeError):
+                continue
+        return -1.0
+
+    return sorted(names, key=lambda name: (-last_seconds(name), names.index(name)))
+
+
+def _worker_init() -> None:
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle: it stops the workers
+
+
+def _run_in_worker(name: str, overrides: list[str]) -> str | None:
+    """Run experiment ``name`` in a worker process; a user mistake comes back as its one line."""
+    try:
+        run(compose_experiment(name, overrides))
+    except (ConfigError, RewardError) as exc:
+        return str(exc)
+    return None
+
+
 def main_all(argv=None) -> None:
-    """Run every experiment (``python -m replicate.all [overrides ...]``)."""
+    """Run every experiment, then the report (``python -m replicate.all [--jobs N] [overrides ...]``).
+
+    Every experiment's config is composed and validated first, so that a mistake stops the
+    command before anything runs. The experiments then run in ``--jobs`` worker processes
+    (default: the cores this process may use), the longest first. Each experiment draws from its
+    own seeds and writes its own folder, so the numbers do not depend on the number of workers
+    or on the order. On Ctrl-C or SIGTERM the workers are stopped; an interrupted write is
+    finished or undone at the next start (:mod:`replicate.outputs`).
+    """
     import importlib.util
 
-    overrides = list(sys.argv[1:] if argv is None else argv)
-    cfg = None
+    argv = list(sys.argv[1:] if argv is None else argv)
+    jobs, overrides = report_errors(_parse_jobs, argv)
+    jobs = _default_jobs() if jobs is None else jobs
+    names, cfg = [], None
     for name in ORDER:
         if name in NEEDS and importlib.util.find_spec(NEEDS[name][0]) is None:
             print(f"{name}: skipped, it needs the optional extra [{NEEDS[name][1]}] (see README)")
             continue
         cfg = report_errors(compose_experiment, name, overrides)
-        report_errors(run, cfg)
+        report_errors(validate, cfg)
+        names.append(name)
+    if cfg is None:
+        return
+    results = Path(str(cfg.paths.results))
+    started = time.perf_counter()
+    if jobs == 1 or len(names) == 1:
+        for name in names:
+            report_errors(run, compose_experiment(name, overrides))
+    else:
+        _run_parallel(_longest_first(names, results), overrides, min(jobs, len(names)))
+    print(f"all {len(names)} experiments in {time.perf_counter() - started:.0f} s ({jobs} worker(s))")
     from replicate import report
 
-    if (
-        cfg is not None
-        and Path("paper/README.md").exists()
-        and Path(str(cfg.paths.results)).resolve() == Path("data/results").resolve()
-    ):
+    if Path("paper/README.md").exists() and results.resolve() == Path("data/results").resolve():
         report.main(["paper/README.md", "data/results"])
+
+
+def _run_parallel(names: list[str], overrides: list[str], jobs: int) -> None:
+    """Run ``names`` in ``jobs`` fresh worker processes; the first user mistake stops them all."""
+    import multiprocessing
+    import signal
+
+    def stop(signum, frame):
+        print(
+            "stopped (SIGTERM): the workers were stopped; an interrupted write is undone at the next start",
+            file=sys.stderr,
+        )
+        raise SystemExit(128 + signum)
+
+    previous = signal.signal(signal.SIGTERM, stop)
+    sweeps.mark_parent()  # the workers end with this process, even if it is killed (sweeps.watch_parent)
+    # spawn: fresh interpreters, whatever threads this one has (numba, BLAS) and whatever the OS
+    pool = multiprocessing.get_context("spawn").Pool(jobs, initializer=_worker_init)
+    try:
+        pending = [pool.apply_async(_run_in_worker, (name, overrides)) for name in names]
+        pool.close()
+        for name, result in zip(names, pending):
+            message = result.get()
+            if message is not None:
+                print(f"error: {name}: {message}", file=sys.stderr)
+                sys.exit(2)
+        pool.join()
+    except KeyboardInterrupt:
+        print(
+            "interrupted: the workers were stopped; an interrupted write is undone at the next start", file=sys.stderr
+        )
+        sys.exit(130)
+    finally:
+        pool.terminate()
+        pool.join()
+        signal.signal(signal.SIGTERM, previous)

@@ -115,13 +115,11 @@ def check_memory(node, n_arms: int, n_seeds: int, record_policy: bool = False, a
         ConfigError: on ``n_seeds``, e.g. "n_seeds=10000000 needs about 25 GiB, 21 GiB
             available: use n_seeds<=8000000 or sweep over seed".
     """
-    import dataclasses
-
     from replicate.engine import estimate_memory_bytes
+    from replicate.models import solar_cache
 
-    if getattr(node, "cache_dir", None) is not None:  # the estimate samples an environment: write no cache yet
-        node = dataclasses.replace(node, cache_dir=None)
-    need = estimate_memory_bytes(node, n_arms, n_seeds, record_policy=record_policy)
+    with solar_cache.read_only():  # the estimate samples an environment: a stored trace is read, none written
+        need = estimate_memory_bytes(node, n_arms, n_seeds, record_policy=record_policy)
     available = available_memory_bytes() if available is None else available
     if available is None or need <= available:
         return need

@@ -172,13 +172,15 @@ def body_results(
     fix_environment: bool = False,
     oracle: bool = True,
     cache: dict | None = None,
+    sweep_table: bool = True,
 ) -> dict:
     """One simulation of R1-R5 and of the beta sweep; the tables Figure 3's and Table 5's
     claims read, as ``{"fig3": {"consumption": ...}, "table5": {"table5": ..., ...}}``.
 
     ``cache`` (a dict, kept by the caller across calls) holds each simulated arm's rows of the
     consumption table by what determines them (:func:`arm_identity`): an arm already there is
-    not simulated again."""
+    not simulated again. ``sweep_table=False`` leaves out the ``beta_sweep`` table (a CI per
+    reward and beta, which no claim reads)."""
     import pandas as pd
 
     if not isinstance(beta_sweep, (list, tuple)) or len(set(beta_sweep)) != len(beta_sweep) or len(beta_sweep) < 2:
@@ -212,20 +214,21 @@ def body_results(
         columns=["reward", "value", "weekly"],
     )
     table = rate_rewards(main, sweep, balancing, seed, flat_margin(node))
-    sweep_table = pd.DataFrame(
-        [
-            {"reward": r, "beta": v, "weekly_consumption_norm": float(np.mean(w)), **_ci_cols(mean_ci(w, seed=seed))}
-            for r, v, w in sweep.itertuples(index=False)
-        ]
-    )
-    return {
-        "fig3": {"consumption": main},
-        "table5": {
-            "table5": table,
-            "beta_sweep": sweep_table,
-            "weekly_consumption": weekly.stack().rename("consumption_norm").reset_index(),
-        },
-    }
+    tables = {"table5": table}
+    if sweep_table:
+        tables["beta_sweep"] = pd.DataFrame(
+            [
+                {
+                    "reward": r,
+                    "beta": v,
+                    "weekly_consumption_norm": float(np.mean(w)),
+                    **_ci_cols(mean_ci(w, seed=seed)),
+                }
+                for r, v, w in sweep.itertuples(index=False)
+            ]
+        )
+    tables["weekly_consumption"] = weekly.stack().rename("consumption_norm").reset_index()
+    return {"fig3": {"consumption": main}, "table5": tables}
 
 
 def arm_identity(node, agent: QLearning, arm: Arm, quantity_names) -> tuple:
@@ -381,7 +384,9 @@ def run_body_sensitivity(
             n = dataclasses.replace(node, **{key: value})
         elif section == "reward_params":
             p[key] = value
-        results = body_results(n, a, rewards, p, seed, n_seeds, beta_sweep, fix_environment, oracle=False, cache=cache)
+        results = body_results(
+            n, a, rewards, p, seed, n_seeds, beta_sweep, fix_environment, oracle=False, cache=cache, sweep_table=False
+        )
         label = "default" if section == "default" else f"{key}={value}"
         for claim in body_claims:
             measured = claim.check(results)

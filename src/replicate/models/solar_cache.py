@@ -7,6 +7,8 @@ pvlib's version, and reuses a stored trace only when both agree with the request
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import hashlib
 import json
 import os
@@ -35,9 +37,24 @@ def _canonical_kwargs(kwargs: dict) -> dict:
 
 
 def _cache_meta(canonical: dict) -> dict:
-    import pvlib
+    from importlib.metadata import version  # the installed version, without importing pvlib (1-2 s)
 
-    return {"kwargs": canonical, "pvlib_version": pvlib.__version__, "format": CACHE_FORMAT}
+    return {"kwargs": canonical, "pvlib_version": version("pvlib"), "format": CACHE_FORMAT}
+
+
+_READ_ONLY = contextvars.ContextVar("solar_cache_read_only", default=False)
+
+
+@contextlib.contextmanager
+def read_only():
+    """Within this context :func:`cached_clear_sky_trace` reads a stored trace but writes
+    nothing: a missing one is computed and not stored (the preflight checks of a run estimate
+    its memory from the trace before anything may be written)."""
+    token = _READ_ONLY.set(True)
+    try:
+        yield
+    finally:
+        _READ_ONLY.reset(token)
 
 
 def cache_key(**kwargs) -> str:
@@ -114,13 +131,15 @@ def cached_clear_sky_trace(cache_dir, **kwargs) -> dict[str, np.ndarray]:
     meta = _cache_meta(canonical)
     key = _key_of(canonical)
     cache_dir = Path(cache_dir)
-    cache_dir.mkdir(parents=True, exist_ok=True)
     npz_path, json_path = cache_dir / f"{key}.npz", cache_dir / f"{key}.json"
 
     trace = _load_cached(npz_path, json_path, meta, canonical)
     if trace is not None:
         return trace
     trace = solar_trace.clear_sky_trace(**canonical)
+    if _READ_ONLY.get():
+        return trace
+    cache_dir.mkdir(parents=True, exist_ok=True)
     meta_json = json.dumps(meta, sort_keys=True)
     # The npz first, then the sidecar: a crash in between leaves a sidecar that does not
     # match the npz's own metadata (or none), which the next call treats as a miss.

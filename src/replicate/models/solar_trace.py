@@ -185,8 +185,6 @@ def clear_sky_trace(
     Raises:
         ConfigError: on any invalid argument (keys ``sun.latitude_deg``, ``sun.mounting``, ...).
     """
-    import pandas as pd
-
     a = validate_trace_args(
         latitude_deg=latitude_deg,
         longitude_deg=longitude_deg,
@@ -200,6 +198,23 @@ def clear_sky_trace(
         beacon_elevation_deg=beacon_elevation_deg,
         albedo=albedo,
     )
+    key = tuple(sorted(a.items()))
+    if key not in _TRACES:  # a pure function of its arguments: computed once per process
+        _TRACES[key] = _compute_trace(a)
+        while len(_TRACES) > _TRACES_KEEP:
+            _TRACES.pop(next(iter(_TRACES)))
+    return {name: values.copy() for name, values in _TRACES[key].items()}
+
+
+#: Traces computed in this process, by their normalised arguments (a few kB each).
+_TRACES: dict = {}
+_TRACES_KEEP = 64
+
+
+def _compute_trace(a: dict) -> dict[str, np.ndarray]:
+    """:func:`clear_sky_trace` of its normalised arguments ``a``, computed with pvlib."""
+    import pandas as pd
+
     steps_per_day = 1440 // a["step_min"]
     n_steps = a["days"] * steps_per_day
     n_sub = a["step_min"] // a["substep_min"]
