@@ -84,3 +84,18 @@ def test_state_bins_put_edges_on_r6s_bands(buoy):
 def test_bad_buoy_parameters_name_their_key(kwargs, key):
     with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
         Buoy(**kwargs)
+
+
+def test_the_per_seed_spearman_is_scipys_spearmanr_to_the_bit():
+    """Figures 4-8's per-seed correlation of Fs with the battery ranks all runs at once; each
+    row's number is exactly scipy.stats.spearmanr's, ties and constant rows (0) included."""
+    from scipy import stats
+
+    from replicate.experiments.buoy import _spearman_rows
+
+    rng = np.random.default_rng(7)
+    soc = rng.random((60, 300)).round(2)  # ties, as binned charges have
+    fs = rng.integers(0, 5, (60, 300)) * 0.25
+    soc[0], fs[1] = 0.5, 1.0  # constant rows: no association
+    expected = [stats.spearmanr(x, y).statistic if np.ptp(x) > 0 and np.ptp(y) > 0 else 0.0 for x, y in zip(soc, fs)]
+    assert _spearman_rows(soc, fs).tolist() == expected

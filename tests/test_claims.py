@@ -15,6 +15,8 @@ from replicate import claims as C
 from replicate.claims import CLAIMS, STATUSES, evaluate
 
 BY_ID = {c.id: c for c in CLAIMS}
+#: With ``pytest -n``, these tests share one worker, so the 1000-seed session fixtures run once.
+pytestmark = pytest.mark.xdist_group("claims")
 
 
 def expect(results, claim_id):

@@ -2,6 +2,7 @@
 figure, learning-time curves, and censored runs never shown as learnt."""
 
 import importlib.util
+import json
 import os
 import subprocess
 import sys
@@ -262,6 +263,12 @@ def test_the_tutorial_runs_through_the_readmes_nbconvert_command(tmp_path):
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert (tmp_path / "new_reward.executed.ipynb").is_file()
     assert not (ROOT / "notebooks/new_reward.executed.ipynb").exists()
+    # what tests/test_notebooks.py checks of the other notebooks (it leaves this one to this test)
+    from test_notebooks import EXPECTED
+
+    for folder in EXPECTED["new_reward"][1]:
+        metadata = tmp_path / "data/results" / folder / "metadata.json"
+        assert json.loads(metadata.read_text())["seeds"]["n_seeds"] == 2, folder
 
 
 @pytest.mark.parametrize(

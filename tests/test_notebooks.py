@@ -8,6 +8,7 @@ repository.
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import sys
 from pathlib import Path
@@ -79,6 +80,8 @@ def test_python3_kernel_is_this_interpreter():
 
 @pytest.mark.parametrize("name", sorted(EXPECTED))
 def test_notebook_runs(name, tmp_path, monkeypatch):
+    if name == "new_reward" and importlib.util.find_spec("nbconvert") is not None:
+        pytest.skip("run once, through the README's nbconvert command, by tests/test_coursework.py")
     monkeypatch.setenv("REPLICATE_N_SEEDS", str(N_SEEDS))
     monkeypatch.setenv("REPLICATE_ROOT", str(tmp_path))
     monkeypatch.setenv("REPLICATE_SMALL", "1")

@@ -121,10 +121,21 @@ def frequency_battery_correlation(run: BuoyRun) -> np.ndarray:
 
 
 def _spearman_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Spearman correlation of each row pair; 0 where either row is constant (no association)."""
+    """Spearman correlation of each row pair; 0 where either row is constant (no association).
+
+    The numbers of ``scipy.stats.spearmanr(x, y).statistic`` row by row, computed as it does
+    (average ranks, then ``np.corrcoef`` of the ranks as the two columns of one array, in the
+    same memory layout), with the ranks of all rows from one ``rankdata`` call.
+    """
     from scipy import stats
 
-    return np.array([stats.spearmanr(x, y).statistic if np.ptp(x) > 0 and np.ptp(y) > 0 else 0.0 for x, y in zip(a, b)])
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    out = np.zeros(a.shape[0])
+    varies = (np.ptp(a, axis=1) > 0) & (np.ptp(b, axis=1) > 0)
+    if varies.any():
+        ranks_a, ranks_b = stats.rankdata(a[varies], axis=1), stats.rankdata(b[varies], axis=1)
+        out[varies] = [np.corrcoef(np.stack([x, y]).T, rowvar=False)[1, 0] for x, y in zip(ranks_a, ranks_b)]
+    return out
 
 
 def mean_fs_where(run: BuoyRun, low: float = 0.0, high: float = np.inf) -> np.ndarray:

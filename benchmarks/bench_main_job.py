@@ -1,0 +1,87 @@
+"""Wall time of the main job and of the test suite, as a fresh clone runs them.
+
+    .venv/bin/python benchmarks/bench_main_job.py                 # the main job, --jobs 1 and the default
+    .venv/bin/python benchmarks/bench_main_job.py --jobs 2        # the main job with 2 workers only
+    .venv/bin/python benchmarks/bench_main_job.py --tests         # and the test suite (README's command)
+
+**Main job.** ``python -m replicate.all [--jobs N]`` in a temporary folder holding a copy of
+``paper/README.md`` and of the committed ``data/results/*/metadata.json`` (their compute times
+order the workers' queue, as in the repository), with an empty ``data/cache/``: every
+experiment, every figure and the report, the solar traces computed from scratch, as on a
+fresh clone. Experiments that need an extra which is not installed (``dqn`` without ``[rl]``)
+are skipped by the main job itself and named in its output.
+
+**Test suite.** The README's test command's pytest part, ``python -m pytest -n auto --dist
+loadgroup -q -p no:cacheprovider``, from the repository root.
+
+Prints ``main_job_wall_s[jobs=N]: X`` per setting and ``test_suite_wall_s: X``, one per line,
+plus the CPU seconds (user + system of the children). On a machine shared with other work, wall
+time is an upper bound.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import resource
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def children_cpu_s() -> float:
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
+def timed(args: list[str], cwd: Path) -> tuple[float, float, str]:
+    """Wall and CPU seconds of ``python ARGS`` in ``cwd``, and its output's last lines."""
+    cpu, start = children_cpu_s(), time.perf_counter()
+    proc = subprocess.run([sys.executable, *args], cwd=cwd, capture_output=True, text=True)
+    wall = time.perf_counter() - start
+    if proc.returncode != 0:
+        sys.exit(f"python {' '.join(args)} failed ({proc.returncode}):\n{proc.stderr[-3000:]}")
+    return wall, children_cpu_s() - cpu, "\n".join(proc.stdout.splitlines()[-3:])
+
+
+def main_job(jobs: int | None) -> tuple[float, float, str]:
+    with tempfile.TemporaryDirectory(prefix="bench-main-job-") as tmp:
+        tmp = Path(tmp)
+        (tmp / "paper").mkdir()
+        shutil.copy(ROOT / "paper/README.md", tmp / "paper/README.md")
+        for metadata in (ROOT / "data/results").glob("*/metadata.json"):
+            (tmp / "data/results" / metadata.parent.name).mkdir(parents=True)
+            shutil.copy(metadata, tmp / "data/results" / metadata.parent.name / "metadata.json")
+        args = ["-m", "replicate.all", *(["--jobs", str(jobs)] if jobs else []), "skip_completed=false"]
+        return timed(args, tmp)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument(
+        "--jobs", type=int, action="append", help="worker processes (repeatable; default: 1 and all cores)"
+    )
+    parser.add_argument("--tests", action="store_true", help="also time the test suite")
+    args = parser.parse_args()
+    print(
+        f"python {sys.version.split()[0]}, dqn {'included' if importlib.util.find_spec('stable_baselines3') else 'skipped (no [rl])'}"
+    )
+    for jobs in args.jobs or [1, None]:
+        wall, cpu, tail = main_job(jobs)
+        print(tail)
+        print(f"main_job_wall_s[jobs={jobs or 'default'}]: {wall:.1f}  (CPU {cpu:.1f} s)")
+    if args.tests:
+        wall, cpu, tail = timed(
+            ["-m", "pytest", "-n", "auto", "--dist", "loadgroup", "-q", "-p", "no:cacheprovider"], ROOT
+        )
+        print(tail)
+        print(f"test_suite_wall_s: {wall:.1f}  (CPU {cpu:.1f} s)")
+
+
+if __name__ == "__main__":
+    main()
