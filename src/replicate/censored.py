@@ -117,3 +117,79 @@ def single_run_odds(pattern, confidence: float = 0.95) -> Interval:
     k, n = int(pattern.sum()), int(pattern.size)
     ci = stats.binomtest(k, n).proportion_ci(confidence, method="exact")
     return Interval(k / n, float(ci.low), float(ci.high))
+
+
+class MedianReduction(NamedTuple):
+    """1 - median(L7) / median(L6) with its bootstrap CI; see :func:`median_reduction`."""
+
+    value: float
+    low: float
+    high: float
+    median_a: float
+    median_b: float
+    not_reached_fraction: float
+
+
+def _km_median_window(days, learned, axis=-1):
+    """Kaplan-Meier median of runs all censored at the same window, along ``axis``: the
+    ceil(n/2)-th smallest learnt time (inf where fewer than half learnt). With every censoring
+    at the window's end the survival function is the empirical one before it, so this is
+    :func:`median_days`'s value (up to its rounding at a survival of exactly 1/2), vectorised
+    for the bootstrap."""
+    times = np.sort(np.where(learned, days, np.inf), axis=axis)
+    n = times.shape[axis]
+    return np.take(times, -(-n // 2) - 1, axis=axis)
+
+
+def median_reduction(days_a, learned_a, days_b, learned_b, seed: int = 0, confidence: float = 0.95) -> MedianReduction:
+    """Reduction of the median learning time from reward a to reward b, 1 - median(L_b) /
+    median(L_a) (the paper's 81 % is R7's against R6's: a = R6, b = R7), with a BCa bootstrap
+    CI paired by run (:func:`scipy.stats.bootstrap`, resamples of ``default_rng(seed)``).
+
+    Each median is the Kaplan-Meier median with the censoring kept (runs not learnt by the
+    window's end are censored there, all at the same window). Where a median is not reached
+    (fewer than half the runs learnt) there is no number: the point is NaN if it is not reached
+    in the data, and the CI is NaN if it is not reached in any resample; ``not_reached_fraction``
+    says in how many resamples one of the two medians was not reached.
+
+    Args:
+        days_a, learned_a, days_b, learned_b: per run, shape (n,), paired (run k of a and of b
+            see the same weather); censored runs carry the window's length.
+    """
+    from scipy import stats
+
+    from replicate.stats import N_RESAMPLES, replay_rng
+
+    arrays = [np.asarray(x, dtype=float) for x in (days_a, learned_a, days_b, learned_b)]
+
+    def ratio(da, la, db, lb, axis=-1):
+        ma, mb = _km_median_window(da, la > 0.5, axis), _km_median_window(db, lb > 0.5, axis)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.where(np.isfinite(ma) & np.isfinite(mb), 1 - mb / ma, np.nan)
+
+    # the same (exact) median in the data as in the resamples; median_days's product-limit
+    # estimate can miss a survival of exactly 1/2 by rounding (n = 24, say)
+    ma = float(_km_median_window(arrays[0], arrays[1] > 0.5))
+    mb = float(_km_median_window(arrays[2], arrays[3] > 0.5))
+    point = float(ratio(*arrays))
+    if not np.isfinite(point):
+        return MedianReduction(np.nan, np.nan, np.nan, ma, mb, 1.0)
+    with warnings.catch_warnings():
+        # BCa's NaN warnings where resamples have no median, or the distribution is degenerate
+        warnings.simplefilter("ignore", RuntimeWarning)
+        warnings.filterwarnings("ignore", category=getattr(stats, "DegenerateDataWarning", RuntimeWarning))
+        res = stats.bootstrap(
+            arrays,
+            ratio,
+            paired=True,
+            vectorized=True,
+            n_resamples=N_RESAMPLES,
+            confidence_level=confidence,
+            method="BCa",
+            rng=replay_rng(seed),
+        )
+    missing = float(np.mean(~np.isfinite(res.bootstrap_distribution)))
+    low, high = float(res.confidence_interval.low), float(res.confidence_interval.high)
+    if missing > 0 or not (np.isfinite(low) and np.isfinite(high)):
+        low = high = np.nan
+    return MedianReduction(point, low, high, ma, mb, missing)

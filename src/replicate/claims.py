@@ -559,14 +559,87 @@ def check_q_values_converge(results):
     )
 
 
+def _sweep(results):
+    """(comparison table, arms table, dominance function) of the rho_sweep experiment."""
+    from replicate.experiments.rho_sweep import dominance
+
+    sweep = results["rho_sweep"]
+    return sweep["comparison"], sweep["arms"], dominance
+
+
+def _surely_no_more_below_25(comparison, cap, arm) -> bool:
+    """The stricter reading of 'no worse on energy': the CI of arm - R6's time below 25 % is at or
+    under 0 (not merely not above 0)."""
+    row = comparison[
+        (comparison["capacity_ah"] == cap) & (comparison["reward"] == arm) & (comparison["metric"] == "fraction_below_25")
+    ].iloc[0]
+    return row["minus_R6_ci_high"] <= 0
+
+
 def check_rho_best(results):
-    """Not tested here: no experiment of this package sweeps rho (see the claim's why)."""
-    return Measured(NOT_TESTED, f"rho = {paper.RHO} is the only setting the buoy figures run")
+    """Rule, stated before the numbers: the paper names no measure, so its own trade-off is read
+    as the measure: performance (mean executed Fs) against energy (time below 25 % of charge).
+    Another rho of the sweep (rho_sweep: RHOS) beats the paper's if it dominates it
+    (:func:`replicate.experiments.rho_sweep.dominance`: paired 95 % CI surely better on one of
+    the two measures and surely worse on neither). "The paper's rho is best" is read in the weak
+    sense, not dominated (no rho of the grid is surely better), since the paper gives no weights
+    to rank the measures. Replicated if on both batteries no other rho dominates the paper's,
+    partly if on one battery only, not replicated if on both. The evidence gives the stricter
+    reading of "no worse on energy" beside it (the CI of the difference in time below 25 % at or
+    under 0, not merely not above 0), which rho the paper's dominates (the strong sense of
+    "best") and R7 (rho = B) as a reference."""
+    comparison, arms, dominance = _sweep(results)
+    others = list(arms.loc[arms["family"] == "other rho", "reward"])
+    dominated_on, parts = [], []
+    for cap in sorted(comparison["capacity_ah"].unique(), reverse=True):
+        beats = [a for a in others if dominance(comparison, cap, a, "R6") == "a"]
+        strict = [a for a in beats if _surely_no_more_below_25(comparison, cap, a)]
+        beaten = [a for a in others if dominance(comparison, cap, a, "R6") == "b"]
+        r7 = {"a": "R7 dominates it", "b": "it dominates R7", "neither": "neither it nor R7 dominates"}[
+            dominance(comparison, cap, "R7", "R6")
+        ]
+        dominated_on.append(bool(beats))
+        parts.append(
+            f"{cap:g} Ah: dominated by {', '.join(beats) or 'no other rho'} "
+            f"(under the stricter energy reading by {', '.join(strict) or 'none'}); it dominates "
+            f"{len(beaten)} of {len(others)} ({', '.join(beaten) or 'none'}); {r7}"
+        )
+    n = sum(dominated_on)
+    status = NOT_REPLICATED if n == len(dominated_on) else (PARTLY if n else REPLICATED)
+    n_seeds = int(comparison["n_seeds"].iloc[0])
+    return Measured(status, f"rho = {paper.RHO} against {len(others)} other rho, {n_seeds} paired runs; " + "; ".join(parts))
 
 
 def check_cross_case_conclusion(results):
-    """Untestable: the claim compares two case studies (see the claim's why)."""
-    return Measured(UNTESTABLE, "no common node, quantity or objective to measure both on")
+    """Rule, stated before the numbers: the claim compares two case studies, and no measure is
+    common to both; its fairest reading on one node is R2's idea (one balance beta between
+    performance and battery) on the buoy, where R2 = beta Fs + (1 - beta) B is R6 with a
+    constant rho = beta (rho_sweep: BETAS 0.3, 0.5, 0.7; R1 does not transfer, its battery
+    difference needs a scale the paper gives for the body node only). Per battery, constant
+    arm C and P in {R6, R7}, P does better than C if P dominates C on the trade-off (mean Fs
+    against time below 25 %, :func:`replicate.experiments.rho_sweep.dominance`). Replicated if
+    P dominates C in every comparison, not replicated if in none, partly otherwise."""
+    comparison, arms, dominance = _sweep(results)
+    constants = list(arms.loc[arms["family"] == "constant rho (R2)", "reward"])
+    wins, losses, parts = [], [], []
+    for cap in sorted(comparison["capacity_ah"].unique(), reverse=True):
+        for p in ("R6", "R7"):
+            verdicts = {c: dominance(comparison, cap, c, p) for c in constants}
+            won = [c for c, v in verdicts.items() if v == "b"]
+            lost = [c for c, v in verdicts.items() if v == "a"]
+            wins += [len(won)]
+            losses += [len(lost)]
+            parts.append(
+                f"{cap:g} Ah {p} dominates {', '.join(c.split(' ', 1)[1] for c in won) or 'none'}"
+                + (f", dominated by {', '.join(c.split(' ', 1)[1] for c in lost)}" if lost else "")
+            )
+    total = len(constants) * len(wins)
+    status = REPLICATED if sum(wins) == total else (NOT_REPLICATED if sum(wins) == 0 else PARTLY)
+    return Measured(
+        status,
+        f"on the buoy, R6 or R7 against R2 (constant rho = beta): {sum(wins)} of {total} comparisons won, "
+        f"{sum(losses)} lost; " + "; ".join(parts),
+    )
 
 
 CLAIMS: tuple[Claim, ...] = (

@@ -38,7 +38,7 @@ if not OmegaConf.has_resolver("replicate_job_folder"):
 def _experiments() -> dict:
     from functools import partial
 
-    from replicate.experiments import body, buoy, coursework, dqn
+    from replicate.experiments import body, buoy, coursework, dqn, rho_sweep
 
     figures = {name: partial(buoy.run_buoy_figure, figure=name) for name in ("fig4", "fig5", "fig6", "fig7", "fig8")}
     return {
@@ -51,6 +51,7 @@ def _experiments() -> dict:
         "dqn": dqn.run_dqn,
         "diagnose": coursework.run_diagnose,
         "buoy_rewards": coursework.run_buoy_rewards,
+        "rho_sweep": rho_sweep.run_rho_sweep,
     }
 
 
@@ -69,6 +70,7 @@ ORDER = (
     "dqn",
     "diagnose",
     "buoy_rewards",
+    "rho_sweep",
 )
 #: Experiments that need an optional extra: name -> (module it needs, extra).
 NEEDS = {"dqn": ("stable_baselines3", "rl")}

@@ -554,6 +554,62 @@ def plot_reward_comparison(curves, comparison, window_days: float | None = None,
     return left
 
 
+#: Marker of each arm family of :func:`plot_rho_sweep` (:func:`replicate.experiments.rho_sweep.sweep_arms`).
+RHO_SWEEP_MARKERS = {"paper's rho": "*", "other rho": "o", "R7 (rho = B)": "D", "constant rho (R2)": "s"}
+
+
+def plot_rho_sweep(comparison, arms, axes=None):
+    """The rho sweep on the paper's trade-off: mean executed Fs (y) against the time below 25 %
+    (x), one point per arm with both 95 % CIs, one panel per battery. The paper's rho is the
+    star, R7 the diamond, the constant-rho arms (R2 on the buoy) squares; up and to the left is
+    better on both measures. Each panel's legend gives the share of the arm's runs that learnt
+    within the window.
+
+    Args:
+        comparison: the comparison table (:func:`replicate.experiments.coursework.compare_rewards`).
+        arms: the arms table (:func:`replicate.experiments.rho_sweep.sweep_arms`).
+        axes: one Axes per battery, or None for a new figure.
+
+    Returns:
+        The first Axes (its ``.figure`` holds all panels).
+    """
+    from matplotlib.ticker import PercentFormatter
+
+    caps = sorted(comparison["capacity_ah"].unique(), reverse=True)
+    if axes is None:
+        _, axes = plt.subplots(1, len(caps), figsize=(6.4 * len(caps), 6.4), constrained_layout=True, squeeze=False)
+        axes = axes[0]
+    family = dict(zip(arms["reward"], arms["family"]))
+    cycle = plt.get_cmap("tab10").colors  # ten distinct colours: the sweep has nine arms by default
+    colours = {r: cycle[i % len(cycle)] for i, r in enumerate(arms["reward"])}
+    for ax, cap in zip(axes, caps):
+        by_cap = comparison[comparison["capacity_ah"] == cap]
+        for reward in arms["reward"]:
+            g = by_cap[by_cap["reward"] == reward].set_index("metric")
+            if g.empty:
+                continue
+            fs, below, learnt = g.loc["mean_fs"], g.loc["fraction_below_25"], g.loc["learned_fraction"]
+            x, y = below["value"] * 100, fs["value"]
+            ax.errorbar(
+                x,
+                y,
+                xerr=[[x - below["ci_low"] * 100], [below["ci_high"] * 100 - x]],
+                yerr=[[y - fs["ci_low"]], [fs["ci_high"] - y]],
+                fmt=RHO_SWEEP_MARKERS.get(family.get(reward), "o"),
+                ms=14 if family.get(reward) == "paper's rho" else 7,
+                color=colours[reward],
+                capsize=2,
+                lw=0.8,
+                label=f"{reward} (learnt {learnt['value']:.0%})",
+            )
+        ax.xaxis.set_major_formatter(PercentFormatter(decimals=0))
+        ax.set_xlabel("time below 25 % of charge (lower is better)")
+        ax.set_ylabel("mean executed Fs (higher is better)")
+        ax.set_title(f"{cap:g} Ah: performance against energy (95 % CIs; the verdicts pair runs by weather)", fontsize=10)
+        ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=2, frameon=False)
+    return axes[0]
+
+
 def plot_diagnosis(table, axes=None):
     """Reward diagnosis: the value the optimum maximises (E[r | s, a] on the body node; on the
     buoy Q* less each state's best, so the gaps show) per action (x) and state (one line each),

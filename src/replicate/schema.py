@@ -27,7 +27,7 @@ from typing import Any, Dict, List, Optional, Tuple
 from omegaconf import MISSING
 
 from replicate.agent import QLearning
-from replicate.experiments import body, buoy, coursework, dqn
+from replicate.experiments import body, buoy, coursework, dqn, rho_sweep
 from replicate.models.body_node import BodyNode
 from replicate.models.buoy import Buoy
 from replicate.params import format_value, param, parameters
@@ -302,6 +302,34 @@ class BuoyRewardsOptions:
     )
 
 
+@dataclass
+class RhoSweepOptions:
+    rhos: List[List[float]] = param(
+        default_factory=lambda: _listed(_default(rho_sweep.run_rho_sweep, "rhos")),
+        unit="1",
+        doc="R6's other rho vectors, each 1 >= rho1 > rho2 > rho3 > rho4 >= 0 (reward_params.rho is R6's own)",
+        source="assumption: flatter, steeper, evenly spaced and shifted-up neighbours of the paper's (1, 0.6, 0.3, 0)",
+    )
+    betas: List[float] = param(
+        default_factory=lambda: _listed(_default(rho_sweep.run_rho_sweep, "betas")),
+        unit="1",
+        doc="balances of the constant-rho arms: R2 on the buoy, R6 with every rho_i = beta",
+        source="assumption: the body node's beta (0.3), an even balance and a performance-heavy one",
+    )
+    capacities_ah: List[float] = param(
+        default_factory=lambda: _listed(_default(rho_sweep.run_rho_sweep, "capacities_ah")),
+        unit="Ah",
+        doc="battery capacities compared",
+        source="paper: 5.2 Ah and 3.2 Ah",
+    )
+    tolerance: float = param(_default(rho_sweep.run_rho_sweep, "tolerance"), **_TOLERANCE)
+    n_runs: int = param(
+        _default(rho_sweep.run_rho_sweep, "n_runs"),
+        unit="1",
+        doc="weathers of the estimated MDP behind each arm's optimum (as learning_time)",
+    )
+
+
 OPTIONS = {
     "fig3": NoOptions,
     "table5": Table5Options,
@@ -312,6 +340,7 @@ OPTIONS = {
     "dqn": DQNOptions,
     "diagnose": DiagnoseOptions,
     "buoy_rewards": BuoyRewardsOptions,
+    "rho_sweep": RhoSweepOptions,
 }
 
 

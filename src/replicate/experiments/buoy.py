@@ -688,6 +688,10 @@ def run_sensitivity(
                     "min_soc_mean": g["min_soc"].mean() if len(g) else np.nan,
                     "mean_harvest_wh_per_day": harvest.sum(axis=1).mean() / buoy.days,
                     "max_load_wh_per_day": max_load,
+                    # appended last, so the columns before it stay as they were: the share of runs
+                    # learnt within the window (the Kaplan-Meier fraction at its end; NaN on the
+                    # reduction's row)
+                    "learned_fraction": r.learned_fraction,
                 }
             )
     table = pd.DataFrame(rows)

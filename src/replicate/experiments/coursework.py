@@ -267,6 +267,49 @@ def run_buoy_rewards(
     _check_capacities(capacities_ah)
     check_in_range("options.tolerance", tolerance, 0.0, 1.0)
     arms, references = with_references(make_arms(rewards, reward_params), reward_params)
+    per_seed, table, curves, diagnosis = compare_arms_on_buoy(
+        node, agent, arms, references, seed, n_seeds, fix_environment, capacities_ah, tolerance, n_runs
+    )
+    fig = plot_reward_comparison(curves, table, window_days=float(node.days)).figure
+    headline = table[table["metric"].isin(["learned_fraction", "median_learning_days"])]
+    return ExperimentResult(
+        tables={
+            "per_seed": per_seed,
+            "comparison": table,
+            "learned_by_day": curves,
+            "diagnosis": diagnosis,
+        },
+        texts={"comparison.md": comparison_markdown(table, n_seeds, tolerance)},
+        figures={"buoy_rewards": fig},
+        summary={
+            "references_added": sorted(references),
+            "learning": {f"{r.reward}/{r.capacity_ah:g} Ah/{r.metric}": r.text for r in headline.itertuples()},
+        },
+    )
+
+
+def compare_arms_on_buoy(
+    node: Buoy,
+    agent: QLearning,
+    arms: list[Arm],
+    references: set,
+    seed: int,
+    n_seeds: int,
+    fix_environment: bool,
+    capacities_ah,
+    tolerance: float,
+    n_runs: int,
+) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame, pd.DataFrame]:
+    """Every arm (R6 and R7 among them) on each battery, on paired weathers: the per-seed
+    table, the comparison table (:func:`compare_rewards`), the learned-by-day curves and each
+    arm's diagnosis with its learned policy beside it.
+
+    Args:
+        references: labels of the arms added only as references (marked in the tables).
+        Others: as :func:`run_buoy_rewards`.
+    """
+    import pandas as pd
+
     runs_by_cap, diagnosis_tables = {}, []
     for cap in capacities_ah:
         buoy = dataclasses.replace(node, capacity_ah=cap)
@@ -279,19 +322,4 @@ def run_buoy_rewards(
     per_seed["reference"] = per_seed["reward"].isin(references)
     table = compare_rewards(per_seed, references, seed)
     curves = learned_by_day_table(runs_by_cap)
-    fig = plot_reward_comparison(curves, table, window_days=float(node.days)).figure
-    headline = table[table["metric"].isin(["learned_fraction", "median_learning_days"])]
-    return ExperimentResult(
-        tables={
-            "per_seed": per_seed,
-            "comparison": table,
-            "learned_by_day": curves,
-            "diagnosis": pd.concat(diagnosis_tables, ignore_index=True),
-        },
-        texts={"comparison.md": comparison_markdown(table, n_seeds, tolerance)},
-        figures={"buoy_rewards": fig},
-        summary={
-            "references_added": sorted(references),
-            "learning": {f"{r.reward}/{r.capacity_ah:g} Ah/{r.metric}": r.text for r in headline.itertuples()},
-        },
-    )
+    return per_seed, table, curves, pd.concat(diagnosis_tables, ignore_index=True)

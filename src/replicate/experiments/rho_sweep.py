@@ -1,0 +1,236 @@
+"""rho_sweep: R6's rho, and a constant balance (R2 on the buoy), against the paper's R6 and R7.
+
+The paper chose rho = (1, 0.6, 0.3, 0) as "the best values" after "several experiments"
+(Section 'Design of a piecewise reward function'), without naming a measure; its conclusion
+says R6 and R7 do better than the body node's R1 and R2. This experiment runs, on both
+batteries and paired weathers (run k has the same weather for every arm and battery):
+
+* ``R6``: the paper's rho (``reward_params.rho``), the reference every other arm is paired with;
+* ``R6 rho=...``: R6 with each rho of :data:`RHOS` (chosen before any run, reasons there);
+* ``R7``: rho replaced by B itself (the paper's continuous reward), a reference arm;
+* ``R2 beta=...``: R2 = beta Fs + (1 - beta) B on the buoy, for each beta of :data:`BETAS`.
+  R2's idea, one balance parameter between performance and battery, transfers to the buoy
+  unchanged: its performance term is the buoy's Fs and its battery term B, so R2 is R6 with
+  rho1 = rho2 = rho3 = rho4 = beta (a constant balance). It is run as R2 itself, so R6's own
+  check of 1 >= rho1 > rho2 > rho3 > rho4 >= 0 stays as it is. R1 does not transfer: its
+  B_r(t) - B_r(t-1) term needs a scale per decision (the body node's largest step drain)
+  that the paper gives for the body node only.
+
+Measures (each arm, each battery; :func:`replicate.experiments.coursework.compare_rewards`):
+time below 25 % of charge, runs that emptied the battery, mean executed Fs, energy used, and
+the learning time against each arm's own value-iteration optimum, censored (learned fraction,
+Kaplan-Meier median, restricted mean); paired differences against R6 and R7. The trade-off
+the paper names is performance (mean Fs) against energy (time below 25 %):
+:func:`dominance` judges it.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from replicate import paper
+from replicate.agent import QLearning
+from replicate.engine import Arm
+from replicate.errors import ConfigError, check_in_range
+from replicate.experiments import ExperimentResult
+from replicate.experiments.buoy import TOLERANCE, _check_capacities, _check_r6_r7
+from replicate.experiments.coursework import comparison_markdown, compare_arms_on_buoy
+from replicate.models.buoy import Buoy
+
+if TYPE_CHECKING:  # for annotations only; imported where used, for a fast start-up
+    import pandas as pd
+
+#: The other rho vectors of the sweep, each 1 >= rho1 > rho2 > rho3 > rho4 >= 0, chosen before
+#: any run: (rho, why).
+RHOS = (
+    ((1.0, 0.8, 0.5, 0.2), "flatter: more weight on Fs in every band below 75 %, some Fs even when critical"),
+    ((1.0, 0.4, 0.1, 0.0), "steeper: the battery's weight rises sooner as the charge falls"),
+    ((0.8, 0.6, 0.4, 0.2), "evenly spaced and never all-Fs nor all-battery: a compromise at both ends"),
+    ((1.0, 0.9, 0.6, 0.3), "shifted up: Fs dominant down to 25 %, a third of Fs even below 25 %"),
+)
+#: Balances of the constant-rho arms (R2 on the buoy): the body node's beta (0.3), an even
+#: balance and a performance-heavy one.
+BETAS = (0.3, 0.5, 0.7)
+
+#: The two measures of the paper's trade-off: (metric, sign of "better": +1 higher is better).
+TRADE_OFF = (("mean_fs", +1), ("fraction_below_25", -1))
+
+
+def rho_label(rho) -> str:
+    """``R6 rho=1/0.8/0.5/0.2``: an arm's label (no commas, so CSV cells need no quotes)."""
+    return "R6 rho=" + "/".join(f"{r:g}" for r in rho)
+
+
+def beta_label(beta) -> str:
+    return f"R2 beta={beta:g}"
+
+
+def _check_rhos(rhos) -> list[tuple[float, ...]]:
+    allowed = "a list of rho vectors, each 4 numbers with 1 >= rho1 > rho2 > rho3 > rho4 >= 0"
+    if not isinstance(rhos, (list, tuple)):
+        raise ConfigError("options.rhos", rhos, allowed)
+    out = []
+    for rho in rhos:
+        ok = (
+            isinstance(rho, (list, tuple))
+            and len(rho) == 4
+            and all(isinstance(r, (int, float)) and not isinstance(r, bool) for r in rho)
+            and 1 >= rho[0] > rho[1] > rho[2] > rho[3] >= 0
+        )
+        if not ok:
+            raise ConfigError("options.rhos", list(rho) if isinstance(rho, (list, tuple)) else rho, allowed)
+        out.append(tuple(float(r) for r in rho))
+    return out
+
+
+def sweep_arms(reward_params: dict, rhos=tuple(r for r, _ in RHOS), betas=BETAS) -> tuple[list[Arm], pd.DataFrame]:
+    """The arms of the sweep and a table describing them.
+
+    Args:
+        reward_params: the run's reward parameters; its ``rho`` (default the paper's) is R6's.
+        rhos: the other rho vectors (a rho equal to R6's own is skipped).
+        betas: balances of the constant-rho arms (R2 on the buoy).
+
+    Returns:
+        (arms, table with columns reward, family, rho1-rho4 (NaN for R7), why).
+    """
+    import pandas as pd
+
+    rhos = _check_rhos(rhos)
+    if not isinstance(betas, (list, tuple)):
+        raise ConfigError("options.betas", betas, "a list of balances in [0, 1]")
+    for beta in betas:
+        check_in_range("options.betas", beta, 0.0, 1.0)
+    why = {tuple(r): w for r, w in RHOS}
+    own = tuple(float(r) for r in reward_params.get("rho", paper.RHO))
+    arms = [Arm.make("R6", reward_params)]
+    rows = [("R6", "paper's rho", own, "the paper's choice")]
+    for rho in dict.fromkeys(rhos):
+        if rho != own:
+            arms.append(Arm.make("R6", {**reward_params, "rho": list(rho)}, label=rho_label(rho)))
+            rows.append((rho_label(rho), "other rho", rho, why.get(rho, "given in options.rhos")))
+    arms.append(Arm.make("R7", reward_params))
+    rows.append(("R7", "R7 (rho = B)", (np.nan,) * 4, "the paper's continuous reward: rho replaced by B"))
+    for beta in dict.fromkeys(float(b) for b in betas):
+        arms.append(Arm.make("R2", {"beta": beta}, label=beta_label(beta)))
+        rows.append((beta_label(beta), "constant rho (R2)", (beta,) * 4, "R2 on the buoy: R6 with every rho_i = beta"))
+    table = pd.DataFrame(
+        [{"reward": r, "family": f, **{f"rho{i + 1}": v for i, v in enumerate(rho)}, "why": w} for r, f, rho, w in rows]
+    )
+    return arms, table
+
+
+def dominance(comparison: pd.DataFrame, capacity_ah: float, a: str, b: str) -> str:
+    """Whether arm ``a`` is surely better than arm ``b`` on the paper's trade-off, with ``b``
+    R6 or R7 (the references the comparison table pairs every arm with).
+
+    Rule, stated before the numbers: on each measure of :data:`TRADE_OFF` (mean Fs, higher is
+    better; time below 25 %, lower is better) ``a`` is surely better when the 95 % CI of the
+    paired difference a - b (same runs, same weathers) lies wholly on the better side of 0,
+    surely worse when it lies wholly on the worse side. ``a`` dominates ``b`` when it is surely
+    better on at least one measure and surely worse on none.
+
+    Returns:
+        ``"a"`` (a dominates b), ``"b"`` (b dominates a) or ``"neither"``.
+    """
+    rows = comparison[(comparison["capacity_ah"] == capacity_ah) & (comparison["reward"] == a)].set_index("metric")
+    better = worse = 0
+    for metric, sign in TRADE_OFF:
+        low, high = rows.loc[metric, f"minus_{b}_ci_low"], rows.loc[metric, f"minus_{b}_ci_high"]
+        low, high = (low, high) if sign > 0 else (-high, -low)
+        better += low > 0
+        worse += high < 0
+    return "a" if better and not worse else ("b" if worse and not better else "neither")
+
+
+def dominance_table(comparison: pd.DataFrame, arms: pd.DataFrame) -> pd.DataFrame:
+    """Per battery, every arm against R6 and against R7 by :func:`dominance`."""
+    import pandas as pd
+
+    rows = []
+    for cap in comparison["capacity_ah"].unique():
+        for arm in arms["reward"]:
+            for ref in ("R6", "R7"):
+                if arm == ref:
+                    continue
+                verdict = dominance(comparison, cap, arm, ref)
+                winner = {"a": arm, "b": ref, "neither": "neither"}[verdict]
+                rows.append({"capacity_ah": cap, "reward": arm, "against": ref, "dominates": winner})
+    return pd.DataFrame(rows)
+
+
+def run_rho_sweep(
+    node: Buoy,
+    agent: QLearning,
+    rewards,
+    reward_params: dict,
+    seed: int,
+    n_seeds: int,
+    fix_environment: bool = False,
+    rhos=tuple(r for r, _ in RHOS),
+    betas=BETAS,
+    capacities_ah=paper.CAPACITIES_AH,
+    tolerance: float = TOLERANCE,
+    n_runs: int = 20,
+) -> ExperimentResult:
+    """R6 with other rho, R2 on the buoy (a constant rho) and R7, against the paper's R6, on
+    each battery of ``capacities_ah``, on paired weathers.
+
+    Writes the arms (``arms.csv``), the per-seed table, the comparison table (CSV and
+    Markdown), who dominates whom on the trade-off (``dominance.csv``), the learned-by-day
+    curves, each arm's diagnosis, and one figure: mean Fs against time below 25 % per arm.
+
+    Args:
+        rewards: [R6, R7] (the sweep builds its arms from ``rhos`` and ``betas``).
+        rhos: R6's other rho vectors, each 1 >= rho1 > rho2 > rho3 > rho4 >= 0.
+        betas: balances of the constant-rho arms (R2 on the buoy), each in [0, 1].
+        capacities_ah: battery capacities in Ah (paper: 5.2 and 3.2).
+        tolerance: regret tolerance of the learning time (:mod:`replicate.learning`).
+        n_runs: weathers of the estimated MDP behind each arm's diagnosis.
+    """
+    from replicate.plots import plot_rho_sweep
+
+    _check_r6_r7(rewards)
+    _check_capacities(capacities_ah)
+    check_in_range("options.tolerance", tolerance, 0.0, 1.0)
+    arms, arm_table = sweep_arms(reward_params, rhos, betas)
+    per_seed, table, curves, diagnosis = compare_arms_on_buoy(
+        node, agent, arms, set(), seed, n_seeds, fix_environment, capacities_ah, tolerance, n_runs
+    )
+    dominated = dominance_table(table, arm_table)
+    fig = plot_rho_sweep(table, arm_table).figure
+    text = comparison_markdown(table, n_seeds, tolerance) + "\n" + dominance_markdown(dominated)
+    return ExperimentResult(
+        tables={
+            "arms": arm_table,
+            "per_seed": per_seed,
+            "comparison": table,
+            "dominance": dominated,
+            "learned_by_day": curves,
+            "diagnosis": diagnosis,
+        },
+        texts={"rho_sweep.md": text},
+        figures={"rho_sweep": fig},
+        summary={
+            "dominates": {
+                f"{r.reward} vs {r.against}/{r.capacity_ah:g} Ah": r.dominates for r in dominated.itertuples()
+            }
+        },
+    )
+
+
+def dominance_markdown(table: pd.DataFrame) -> str:
+    """Who dominates whom on the trade-off (mean Fs, time below 25 %), per battery."""
+    lines = [
+        "Trade-off (mean Fs higher, time below 25 % lower): an arm dominates another when the paired 95 % CI "
+        "shows it surely better on one measure and surely worse on neither.",
+        "",
+        "| battery | arm | against R6 | against R7 |",
+        "|---|---|---|---|",
+    ]
+    for (cap, reward), g in table.groupby(["capacity_ah", "reward"], sort=False):
+        cells = {r.against: r.dominates for r in g.itertuples()}
+        lines.append(f"| {cap:g} Ah | {reward} | {cells.get('R6', '')} | {cells.get('R7', '')} |")
+    return "\n".join(lines) + "\n"
