@@ -8,6 +8,7 @@ from replicate import paper
 from replicate.agent import QLearning
 from replicate.experiments.body import body_results
 from replicate.experiments.buoy import run_buoy_figure, run_learning_time
+from replicate.experiments.rho_sweep import run_rho_sweep
 from replicate.models.body_node import BodyNode
 from replicate.models.buoy import Buoy
 
@@ -62,9 +63,15 @@ def learning(solar_cache):
 
 
 @pytest.fixture(scope="session")
-def results(body, buoy_figures, learning):
+def rho_sweep(solar_cache):
+    return run_rho_sweep(Buoy(cache_dir=solar_cache), QLearning(), ["R6", "R7"], RHO, seed=0, n_seeds=BUOY_SEEDS)
+
+
+@pytest.fixture(scope="session")
+def results(body, buoy_figures, learning, rho_sweep):
     """Every experiment's tables, as replicate.claims reads them from data/results."""
     out = {"fig3": body["fig3"], "table5": body["table5"], "learning_time": learning.tables}
+    out["rho_sweep"] = rho_sweep.tables
     out.update({name: result.tables for name, result in buoy_figures.items()})
     return out
 

@@ -218,14 +218,43 @@ def test_q_values_converge(results):
 
 
 def test_rho_best(results):
-    """Paper: rho = (1, 0.6, 0.3, 0) are the best values. Not tested here (no sweep of rho)."""
+    """Paper: rho = (1, 0.6, 0.3, 0) are the best values. Replicated in the weak sense only: on
+    the paper's trade-off (mean Fs against time below 25 %, paired by weather) no other rho of the
+    sweep dominates it on either battery; it dominates one of the four (the evenly spaced), and
+    the others trade Fs against time below 25 % (flatter: more of both; steeper: less of both)."""
     expect(results, "fig4.rho_best")
+    evidence = BY_ID["fig4.rho_best"].check(results).evidence
+    assert evidence.count("dominated by no other rho") == 2
+    assert "it dominates 1 of 4 (R6 rho=0.8/0.6/0.4/0.2)" in evidence
 
 
 def test_r6_r7_better_than_r1_r2(results):
-    """Paper's conclusion: R6 and R7 do better than R1 and R2. Untestable: two case studies with
-    no common node, quantity or objective."""
+    """Paper's conclusion: R6 and R7 do better than R1 and R2. As stated, two case studies; read on
+    the buoy, R2 is R6 with a constant rho = beta. Partly: R6 and R7 dominate the constant balance
+    in half the comparisons (beta = 0.5 everywhere, beta = 0.7 with 5.2 Ah) and lose none; beta =
+    0.3 measures far less but spends less time below 25 %."""
     expect(results, "conclusion.r6_r7_better_than_r1_r2")
+    assert "6 of 12 comparisons won, 0 lost" in BY_ID["conclusion.r6_r7_better_than_r1_r2"].check(results).evidence
+
+
+def test_dominance_needs_a_sure_gain_and_no_sure_loss():
+    """The rule of the rho sweep on hand-made CIs: surely better on one measure (CI of the
+    paired difference wholly on the better side of 0) and surely worse on neither."""
+    from replicate.experiments.rho_sweep import dominance
+
+    def table(fs, below):
+        return pd.DataFrame(
+            [
+                {"capacity_ah": 5.2, "reward": "A", "metric": m, "minus_R6_ci_low": lo, "minus_R6_ci_high": hi}
+                for m, (lo, hi) in (("mean_fs", fs), ("fraction_below_25", below))
+            ]
+        )
+
+    assert dominance(table((0.01, 0.02), (0.0, 0.01)), 5.2, "A", "R6") == "a"  # more Fs, energy not surely worse
+    assert dominance(table((0.01, 0.02), (0.001, 0.01)), 5.2, "A", "R6") == "neither"  # a trade-off
+    assert dominance(table((-0.01, 0.02), (-0.02, -0.01)), 5.2, "A", "R6") == "a"  # less time below 25 %
+    assert dominance(table((-0.02, -0.01), (-0.01, 0.01)), 5.2, "A", "R6") == "b"
+    assert dominance(table((-0.01, 0.01), (-0.01, 0.01)), 5.2, "A", "R6") == "neither"
 
 
 def test_converges_in_24_days(results):

@@ -162,6 +162,16 @@ def test_the_sensitivity_table_is_unchanged_by_the_fidelity_variations(sensitivi
     assert set(alone.tables["fidelity"]["variation"]) == {"default"}
 
 
+def test_the_sensitivity_table_gives_each_rewards_learned_fraction_in_its_last_column(sensitivity):
+    """Appended last, so the columns before it are what they were; NaN on the reduction's rows."""
+    _, result = sensitivity
+    table = result.tables["sensitivity"]
+    assert table.columns[-1] == "learned_fraction"
+    rewards = table[table["reward"].isin(["R6", "R7"])]
+    assert rewards["learned_fraction"].between(0, 1).all()
+    assert table.loc[table["reward"] == "reduction R7 vs R6", "learned_fraction"].isna().all()
+
+
 def test_the_body_sensitivity_varies_the_live_coupling_the_activity_mix_and_the_fm_distribution():
     cases = {(section, key): values for section, key, values in body.SENSITIVITY}
     assert 1.0 in cases[("node", "voltage_v")]

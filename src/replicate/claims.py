@@ -352,7 +352,9 @@ def check_reduction(results):
     giving the claim every fair reading: replicated if under at least one definition the
     reduction's CI reaches the paper's 81 % on both batteries; partly if under some definition
     R7 is surely faster (CI above 0) on both batteries, but short of 81 %; not replicated
-    otherwise. Without the definitions table (older results) the regret definition alone."""
+    otherwise. Without the definitions table (older results) the regret definition alone. The
+    reduction of the censored medians, with its paired bootstrap CI (learning_time's
+    median_reduction table), is given beside the verdict; it does not enter the rule."""
     claimed = paper.REDUCTION
     implied = 1 - paper.LEARNING_DAYS["R7"] / paper.LEARNING_DAYS["R6"]
     lt = results["learning_time"]
@@ -381,6 +383,11 @@ def check_reduction(results):
         f"[{best['ci_low']:+.0%}, {best['ci_high']:+.0%}] ({best['definition']}, {best['capacity_ah']:g} Ah)"
         f" (paper: a reduction of {claimed:.0%}; its own 3 and 14 days imply {implied:.0%})"
     )
+    if "median_reduction" in lt:  # reported beside the rule, which reads the definitions above
+        text += "; reduction of the censored medians (Kaplan-Meier, paired bootstrap): " + "; ".join(
+            f"{r.capacity_ah:g} Ah {r.text} (R6 {r.r6_median_days:.1f}, R7 {r.r7_median_days:.1f} days)"
+            for r in lt["median_reduction"].itertuples()
+        )
     return Measured(status, text)
 
 
@@ -845,13 +852,19 @@ CLAIMS: tuple[Claim, ...] = (
     ),
     Claim(
         "fig4.rho_best",
-        ("fig4",),
+        ("rho_sweep",),
         "rho = (1, 0.6, 0.3, 0) are 'the best values' for R6 (Section 'Design of a piecewise reward function').",
         check_rho_best,
-        NOT_TESTED,
-        "Not tested here: the paper does not say best by which measure, and the buoy figures run its values "
-        "only. A sweep of rho (the buoy_rewards experiment, R6 with other rho) would test it against a stated "
-        "measure (learning time, time below 25 %, mean Fs).",
+        REPLICATED,
+        "Read in the weak sense (the paper names no measure; its own trade-off, mean Fs against time below 25 %, "
+        "has no weights to rank them): no rho of the sweep is surely better on one measure and no worse on the "
+        "other, on either battery. It is not the best in the strong sense: it dominates only the evenly spaced "
+        "(0.8, 0.6, 0.4, 0.2); the flatter and shifted-up vectors measure 2-8 % more for 3-4 times the time below "
+        "25 % (and a third of the 3.2-Ah runs emptying the battery), the steeper (1, 0.4, 0.1, 0) measures 1-3 % "
+        "less for less time below 25 % and learns its own optimum faster (median 7-8 days against 11-12). The "
+        "paper's rho sits on the trade-off's frontier, not above it.",
+        "fragile: the weak reading only (on the frontier among five vectors); in a 20-seed development run the "
+        "flatter (1, 0.8, 0.5, 0.2) dominated it with 5.2 Ah, its extra time below 25 % not yet surely above 0",
     ),
     Claim(
         "buoy.suitable_for_both_batteries",
@@ -894,13 +907,21 @@ CLAIMS: tuple[Claim, ...] = (
     ),
     Claim(
         "conclusion.r6_r7_better_than_r1_r2",
-        ("fig3", "fig4"),
+        ("rho_sweep",),
         "Conclusion: the buoy's rewards R6 and R7 do better than the body node's R1 and R2.",
         check_cross_case_conclusion,
-        UNTESTABLE,
-        "The claim compares two case studies: different nodes (body vs buoy), state and action spaces, "
-        "quantities (Ps, Fm vs Fs) and objectives; no measure is common to both. R2's battery-level idea "
-        "transfers to the buoy only as R6 with a single rho = beta, which is R6 itself, not a comparison.",
+        PARTLY,
+        "As stated, the claim compares two case studies with no measure in common (different nodes, states, "
+        "actions and objectives). Its fairest reading on one node: R2's idea, one balance beta between "
+        "performance and battery, is R2 itself on the buoy, R6 with a constant rho = beta. There R6 and R7 "
+        "dominate the constant balance at beta = 0.5 on both batteries (surely more Fs) and at beta = 0.7 with "
+        "5.2 Ah (surely less time below 25 %), with no sure loss on the other measure, and are never dominated; beta = 0.3 measures far less (mean Fs 0.59 "
+        "against 0.71) but spends less time below 25 %, and beta = 0.7 with 3.2 Ah more Fs for more time below "
+        "25 %: trade-offs, not losses. The piecewise rewards also learn their optimum faster (R2's constant "
+        "balances learn in 47-99 % of runs). R1 does not transfer (its battery difference has no scale on the "
+        "buoy).",
+        "fragile: 6 of 12 comparisons won; the verdict holds for a balance beta the paper never proposes for the "
+        "buoy, and says nothing of the body node",
     ),
 )
 

@@ -208,9 +208,11 @@ def style_battery_frequency_axes(top, bottom, fs_label: str, xlabel: str, title:
     top.set_title(title)
 
 
-def plot_learning_times(per_seed, summary, tolerance: float, ax=None):
+def plot_learning_times(per_seed, summary, tolerance: float, ax=None, medians=None):
     """Learning time per seed for R6 and R7 on each battery, with the paper's values
-    (``summary["paper_days"]``)."""
+    (``summary["paper_days"]``); above each battery the mean-based reduction and, given
+    ``medians`` (:func:`replicate.experiments.buoy.median_reduction_table`), the reduction of the
+    censored medians. The legend sits under the axes, off the data."""
     ax = _axes(ax, (7.5, 4))
     caps = sorted(per_seed["capacity_ah"].unique(), reverse=True)
     colours = {"R6": "#4c72b0", "R7": "#dd8452"}
@@ -248,10 +250,15 @@ def plot_learning_times(per_seed, summary, tolerance: float, ax=None):
             ticks.append(x)
             labels.append(f"{reward}\n{cap:g} Ah")
         red = summary[(summary["capacity_ah"] == cap) & (summary["reward"] == "reduction R7 vs R6")].iloc[0]
+        text = f"reduction of means {red.learning_time_days:+.0%} [{red.ci_low:+.0%}, {red.ci_high:+.0%}]"
+        if medians is not None:
+            med = medians[medians["capacity_ah"] == cap]
+            if len(med):
+                text += f"\nof medians {med['text'].iloc[0]}"
         ax.text(
             i * 3 + 0.5,
             0.98,
-            f"reduction {red.learning_time_days:+.0%}\n[{red.ci_low:+.0%}, {red.ci_high:+.0%}]",
+            text,
             transform=ax.get_xaxis_transform(),
             ha="center",
             va="top",
@@ -268,8 +275,10 @@ def plot_learning_times(per_seed, summary, tolerance: float, ax=None):
     )
     ax.set_xticks(ticks, labels)
     ax.set_ylabel("learning time (days)")
+    # head-room above the censored runs (at the window's end) for the reductions' text
+    ax.set_ylim(0, float(per_seed["learning_time_days"].max()) * 1.3)
     ax.set_title(f"Learning time: greedy policy within {tolerance:.0%} regret of value iteration, for good")
-    ax.legend(fontsize=8, loc="center right")
+    ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=3, frameon=False)
     return ax
 
 
@@ -324,7 +333,8 @@ def plot_sensitivity(table, ax=None, default=("2021-10-01", "vertical_opposed"))
             f"{lab}\nlearnt {' / '.join(f'{learned.get((*o, c), np.nan):.0%}' for c in caps)}"
             for lab, o in zip(labels, order)
         ]
-    ax.set_xticks(np.arange(len(order)), labels, rotation=60, ha="right", fontsize=7)
+    # anchored at its end, each rotated label ends under its own tick
+    ax.set_xticks(np.arange(len(order)), labels, rotation=60, ha="right", rotation_mode="anchor", fontsize=7)
     if default in order:
         ax.get_xticklabels()[order.index(default)].set_fontweight("bold")
     ax.yaxis.set_major_formatter(PercentFormatter())

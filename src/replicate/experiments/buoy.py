@@ -11,7 +11,7 @@ from replicate import paper, progress
 from replicate.agent import QLearning
 from replicate.analysis.arms import make_arms
 from replicate.analysis.buoy import band_table, fs_24h, reduction_ci, representative_run
-from replicate.censored import learned_by_day, median_days
+from replicate.censored import learned_by_day, median_days, median_reduction
 from replicate.engine import Arm, Simulation, greedy_sets, simulate
 from replicate.errors import ConfigError, check_in_range
 from replicate.experiments import ExperimentResult
@@ -413,6 +413,46 @@ def learned_by_day_table(runs_by_cap: dict) -> pd.DataFrame:
     return pd.concat(frames, ignore_index=True)
 
 
+def median_reduction_table(runs_by_cap: dict, seed: int, tolerance: float) -> pd.DataFrame:
+    """The reduction of the median learning time, 1 - median(L7) / median(L6), per battery, with
+    its bootstrap CI paired by seed (:func:`replicate.censored.median_reduction`): medians of
+    Kaplan-Meier with the censoring kept, not means that count an unlearnt run as the window.
+
+    Returns:
+        Columns tolerance, capacity_ah, r6_median_days, r7_median_days (inf: not reached),
+        reduction, ci_low, ci_high (NaN where a median is not reached in some resample),
+        not_reached_fraction (of the resamples), n_seeds, paper_reduction, text.
+    """
+    import pandas as pd
+
+    rows = []
+    for cap, runs in runs_by_cap.items():
+        by = {r.arm.label: r for r in runs}
+        m = median_reduction(by["R6"].learning_days, by["R6"].learned, by["R7"].learning_days, by["R7"].learned, seed)
+        if not np.isfinite(m.value):
+            text = "no number: a median is not reached (fewer than half the runs learnt)"
+        elif not np.isfinite(m.low):
+            text = f"{m.value:+.0%}, no CI: a median is not reached in {m.not_reached_fraction:.1%} of the resamples"
+        else:
+            text = f"{m.value:+.0%} [{m.low:+.0%}, {m.high:+.0%}]"
+        rows.append(
+            {
+                "tolerance": tolerance,
+                "capacity_ah": cap,
+                "r6_median_days": m.median_a,
+                "r7_median_days": m.median_b,
+                "reduction": m.value,
+                "ci_low": m.low,
+                "ci_high": m.high,
+                "not_reached_fraction": m.not_reached_fraction,
+                "n_seeds": len(by["R6"].learned),
+                "paper_reduction": paper.REDUCTION,
+                "text": text,
+            }
+        )
+    return pd.DataFrame(rows)
+
+
 def learning_time_comparison(
     node: Buoy,
     agent: QLearning,
@@ -450,7 +490,8 @@ def run_learning_time(
     tolerance_sweep=(0.05, 0.1, 0.2, 0.3),
 ) -> ExperimentResult:
     """R6 vs R7 learning time on both batteries, beside the paper's 81 % reduction, at the
-    chosen regret tolerance and, in ``tolerance_sweep.csv``, at others."""
+    chosen regret tolerance and, in ``tolerance_sweep.csv``, at others; ``median_reduction.csv``
+    gives the reduction of the censored (Kaplan-Meier) medians with its paired bootstrap CI."""
     import matplotlib.pyplot as plt
     import pandas as pd
 
@@ -468,8 +509,9 @@ def run_learning_time(
     sweep = pd.concat([summarise_learning(runs, seed, tol) for tol in tolerance_sweep], ignore_index=True)
     definitions_per_seed, definitions, reductions = definition_tables(runs, seed, tolerance)
     curves = learned_by_day_table(runs)
+    medians = median_reduction_table(runs, seed, tolerance)
     _, (left, right) = plt.subplots(1, 2, figsize=(14, 4.2), constrained_layout=True)
-    fig = plot_learning_times(per_seed, summary, tolerance, ax=left).figure
+    fig = plot_learning_times(per_seed, summary, tolerance, ax=left, medians=medians).figure
     plot_learned_by_day(curves, window_days=float(node.days), ax=right)
     red = summary[summary["reward"] == "reduction R7 vs R6"]
     return ExperimentResult(
@@ -481,10 +523,12 @@ def run_learning_time(
             "definitions_per_seed": definitions_per_seed,
             "definitions": definitions,
             "definition_reductions": reductions,
+            "median_reduction": medians,
         },
         figures={"learning_time": fig},
         summary={
-            "reduction": {str(r.capacity_ah): [r.learning_time_days, r.ci_low, r.ci_high] for r in red.itertuples()}
+            "reduction": {str(r.capacity_ah): [r.learning_time_days, r.ci_low, r.ci_high] for r in red.itertuples()},
+            "median_reduction": {str(r.capacity_ah): r.text for r in medians.itertuples()},
         },
     )
 
