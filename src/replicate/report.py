@@ -128,6 +128,30 @@ def fidelity_block(results: dict) -> str:
     return "\n".join(rows)
 
 
+def rho_sweep_block(results: dict) -> str:
+    """The rho sweep (``rho_sweep/comparison.csv``, ``arms.csv``, ``dominance.csv``): per battery
+    and arm, the trade-off's two measures, the learning time against the arm's own optimum, and
+    who dominates whom against R6 and R7 (paired by weather)."""
+    sweep = results.get("rho_sweep", {})
+    if not {"comparison", "arms", "dominance"} <= set(sweep):
+        return "(run `python -m replicate +exp=rho_sweep`)"
+    table = sweep["comparison"].set_index(["capacity_ah", "reward", "metric"])
+    dominance = sweep["dominance"].set_index(["capacity_ah", "reward", "against"])["dominates"]
+    metrics = ("mean_fs", "fraction_below_25", "emptied_fraction", "learned_fraction", "median_learning_days")
+    rows = [
+        "| battery | arm | rho | mean Fs | time below 25 % | runs emptying the battery | learnt | median learning "
+        "time (days) | dominance vs R6 | vs R7 |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for cap in sorted(sweep["comparison"]["capacity_ah"].unique(), reverse=True):
+        for arm in sweep["arms"].itertuples():
+            rho = "B" if arm.reward == "R7" else ", ".join(f"{getattr(arm, f'rho{i}'):g}" for i in range(1, 5))
+            cells = [table.loc[(cap, arm.reward, m), "text"] for m in metrics]
+            against = [dominance.get((cap, arm.reward, ref), "") for ref in ("R6", "R7")]
+            rows.append(f"| {cap:g} Ah | {arm.reward} | {rho} | " + " | ".join([*cells, *against]) + " |")
+    return "\n".join(rows)
+
+
 def blocks(results: dict, results_root: Path) -> dict[str, str]:
     """Every generated block of the report, from the results."""
     return {
@@ -136,6 +160,7 @@ def blocks(results: dict, results_root: Path) -> dict[str, str]:
         "table5": table5_block(results_root),
         "learning_definitions": learning_definitions_block(results),
         "fidelity": fidelity_block(results),
+        "rho_sweep": rho_sweep_block(results),
     }
 
 
