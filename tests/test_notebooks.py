@@ -38,6 +38,7 @@ EXPECTED = {
     ),
     "diagnose": (["diagnose.png"], ["diagnose"]),
     "buoy_rewards": (["buoy_rewards.png"], ["buoy_rewards"]),
+    "rho_sweep": (["rho_sweep.png"], ["rho_sweep"]),
     # the tutorial writes beside the replication's own fig3, not over it
     "new_reward": ([], ["new_reward/fig3-R1-R3-R5-r8", "buoy_rewards-R6-R7-R8b"]),
 }
