@@ -240,7 +240,7 @@ def test_r6_r7_better_than_r1_r2(results):
 def test_dominance_needs_a_sure_gain_and_no_sure_loss():
     """The rule of the rho sweep on hand-made CIs: surely better on one measure (CI of the
     paired difference wholly on the better side of 0) and surely worse on neither."""
-    from replicate.experiments.rho_sweep import dominance
+    from replicate.analysis.trade_off import dominance
 
     def table(fs, below):
         return pd.DataFrame(

@@ -24,6 +24,7 @@ import numpy as np
 
 from replicate import paper
 from replicate.analysis.body import adaptation, flat_margin, policy_consumption
+from replicate.analysis.trade_off import dominance
 from replicate.censored import single_run_odds
 from replicate.models.body_node import BodyNode
 from replicate.stats import mean_ci
@@ -567,18 +568,18 @@ def check_q_values_converge(results):
 
 
 def _sweep(results):
-    """(comparison table, arms table, dominance function) of the rho_sweep experiment."""
-    from replicate.experiments.rho_sweep import dominance
-
+    """(comparison table, arms table) of the rho_sweep experiment."""
     sweep = results["rho_sweep"]
-    return sweep["comparison"], sweep["arms"], dominance
+    return sweep["comparison"], sweep["arms"]
 
 
 def _surely_no_more_below_25(comparison, cap, arm) -> bool:
     """The stricter reading of 'no worse on energy': the CI of arm - R6's time below 25 % is at or
     under 0 (not merely not above 0)."""
     row = comparison[
-        (comparison["capacity_ah"] == cap) & (comparison["reward"] == arm) & (comparison["metric"] == "fraction_below_25")
+        (comparison["capacity_ah"] == cap)
+        & (comparison["reward"] == arm)
+        & (comparison["metric"] == "fraction_below_25")
     ].iloc[0]
     return row["minus_R6_ci_high"] <= 0
 
@@ -587,7 +588,7 @@ def check_rho_best(results):
     """Rule, stated before the numbers: the paper names no measure, so its own trade-off is read
     as the measure: performance (mean executed Fs) against energy (time below 25 % of charge).
     Another rho of the sweep (rho_sweep: RHOS) beats the paper's if it dominates it
-    (:func:`replicate.experiments.rho_sweep.dominance`: paired 95 % CI surely better on one of
+    (:func:`replicate.analysis.trade_off.dominance`: paired 95 % CI surely better on one of
     the two measures and surely worse on neither). "The paper's rho is best" is read in the weak
     sense, not dominated (no rho of the grid is surely better), since the paper gives no weights
     to rank the measures. Replicated if on both batteries no other rho dominates the paper's,
@@ -595,7 +596,7 @@ def check_rho_best(results):
     reading of "no worse on energy" beside it (the CI of the difference in time below 25 % at or
     under 0, not merely not above 0), which rho the paper's dominates (the strong sense of
     "best") and R7 (rho = B) as a reference."""
-    comparison, arms, dominance = _sweep(results)
+    comparison, arms = _sweep(results)
     others = list(arms.loc[arms["family"] == "other rho", "reward"])
     dominated_on, parts = [], []
     for cap in sorted(comparison["capacity_ah"].unique(), reverse=True):
@@ -614,7 +615,9 @@ def check_rho_best(results):
     n = sum(dominated_on)
     status = NOT_REPLICATED if n == len(dominated_on) else (PARTLY if n else REPLICATED)
     n_seeds = int(comparison["n_seeds"].iloc[0])
-    return Measured(status, f"rho = {paper.RHO} against {len(others)} other rho, {n_seeds} paired runs; " + "; ".join(parts))
+    return Measured(
+        status, f"rho = {paper.RHO} against {len(others)} other rho, {n_seeds} paired runs; " + "; ".join(parts)
+    )
 
 
 def check_cross_case_conclusion(results):
@@ -624,9 +627,9 @@ def check_cross_case_conclusion(results):
     constant rho = beta (rho_sweep: BETAS 0.3, 0.5, 0.7; R1 does not transfer, its battery
     difference needs a scale the paper gives for the body node only). Per battery, constant
     arm C and P in {R6, R7}, P does better than C if P dominates C on the trade-off (mean Fs
-    against time below 25 %, :func:`replicate.experiments.rho_sweep.dominance`). Replicated if
+    against time below 25 %, :func:`replicate.analysis.trade_off.dominance`). Replicated if
     P dominates C in every comparison, not replicated if in none, partly otherwise."""
-    comparison, arms, dominance = _sweep(results)
+    comparison, arms = _sweep(results)
     constants = list(arms.loc[arms["family"] == "constant rho (R2)", "reward"])
     wins, losses, parts = [], [], []
     for cap in sorted(comparison["capacity_ah"].unique(), reverse=True):

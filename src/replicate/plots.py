@@ -615,7 +615,9 @@ def plot_rho_sweep(comparison, arms, axes=None):
         ax.xaxis.set_major_formatter(PercentFormatter(decimals=0))
         ax.set_xlabel("time below 25 % of charge (lower is better)")
         ax.set_ylabel("mean executed Fs (higher is better)")
-        ax.set_title(f"{cap:g} Ah: performance against energy (95 % CIs; the verdicts pair runs by weather)", fontsize=10)
+        ax.set_title(
+            f"{cap:g} Ah: performance against energy (95 % CIs; the verdicts pair runs by weather)", fontsize=10
+        )
         ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=2, frameon=False)
     return axes[0]
 

@@ -260,7 +260,6 @@ def run_buoy_rewards(
         tolerance: regret tolerance of the learning time (:mod:`replicate.learning`).
         n_runs: weathers of the estimated MDP behind each reward's diagnosis.
     """
-    import pandas as pd
 
     from replicate.plots import plot_reward_comparison
 

@@ -21,7 +21,7 @@ time below 25 % of charge, runs that emptied the battery, mean executed Fs, ener
 the learning time against each arm's own value-iteration optimum, censored (learned fraction,
 Kaplan-Meier median, restricted mean); paired differences against R6 and R7. The trade-off
 the paper names is performance (mean Fs) against energy (time below 25 %):
-:func:`dominance` judges it.
+:func:`replicate.analysis.trade_off.dominance` judges it.
 """
 
 from __future__ import annotations
@@ -32,11 +32,12 @@ import numpy as np
 
 from replicate import paper
 from replicate.agent import QLearning
+from replicate.analysis.trade_off import dominance
 from replicate.engine import Arm
 from replicate.errors import ConfigError, check_in_range
 from replicate.experiments import ExperimentResult
 from replicate.experiments.buoy import TOLERANCE, _check_capacities, _check_r6_r7
-from replicate.experiments.coursework import comparison_markdown, compare_arms_on_buoy
+from replicate.experiments.coursework import compare_arms_on_buoy, comparison_markdown
 from replicate.models.buoy import Buoy
 
 if TYPE_CHECKING:  # for annotations only; imported where used, for a fast start-up
@@ -53,9 +54,6 @@ RHOS = (
 #: Balances of the constant-rho arms (R2 on the buoy): the body node's beta (0.3), an even
 #: balance and a performance-heavy one.
 BETAS = (0.3, 0.5, 0.7)
-
-#: The two measures of the paper's trade-off: (metric, sign of "better": +1 higher is better).
-TRADE_OFF = (("mean_fs", +1), ("fraction_below_25", -1))
 
 
 def rho_label(rho) -> str:
@@ -120,29 +118,6 @@ def sweep_arms(reward_params: dict, rhos=tuple(r for r, _ in RHOS), betas=BETAS)
         [{"reward": r, "family": f, **{f"rho{i + 1}": v for i, v in enumerate(rho)}, "why": w} for r, f, rho, w in rows]
     )
     return arms, table
-
-
-def dominance(comparison: pd.DataFrame, capacity_ah: float, a: str, b: str) -> str:
-    """Whether arm ``a`` is surely better than arm ``b`` on the paper's trade-off, with ``b``
-    R6 or R7 (the references the comparison table pairs every arm with).
-
-    Rule, stated before the numbers: on each measure of :data:`TRADE_OFF` (mean Fs, higher is
-    better; time below 25 %, lower is better) ``a`` is surely better when the 95 % CI of the
-    paired difference a - b (same runs, same weathers) lies wholly on the better side of 0,
-    surely worse when it lies wholly on the worse side. ``a`` dominates ``b`` when it is surely
-    better on at least one measure and surely worse on none.
-
-    Returns:
-        ``"a"`` (a dominates b), ``"b"`` (b dominates a) or ``"neither"``.
-    """
-    rows = comparison[(comparison["capacity_ah"] == capacity_ah) & (comparison["reward"] == a)].set_index("metric")
-    better = worse = 0
-    for metric, sign in TRADE_OFF:
-        low, high = rows.loc[metric, f"minus_{b}_ci_low"], rows.loc[metric, f"minus_{b}_ci_high"]
-        low, high = (low, high) if sign > 0 else (-high, -low)
-        better += low > 0
-        worse += high < 0
-    return "a" if better and not worse else ("b" if worse and not better else "neither")
 
 
 def dominance_table(comparison: pd.DataFrame, arms: pd.DataFrame) -> pd.DataFrame:
