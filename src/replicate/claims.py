@@ -24,6 +24,7 @@ import numpy as np
 
 from replicate import paper
 from replicate.analysis.body import adaptation, flat_margin, policy_consumption
+from replicate.analysis.trade_off import dominance
 from replicate.censored import single_run_odds
 from replicate.models.body_node import BodyNode
 from replicate.stats import mean_ci
@@ -352,7 +353,9 @@ def check_reduction(results):
     giving the claim every fair reading: replicated if under at least one definition the
     reduction's CI reaches the paper's 81 % on both batteries; partly if under some definition
     R7 is surely faster (CI above 0) on both batteries, but short of 81 %; not replicated
-    otherwise. Without the definitions table (older results) the regret definition alone."""
+    otherwise. Without the definitions table (older results) the regret definition alone. The
+    reduction of the censored medians, with its paired bootstrap CI (learning_time's
+    median_reduction table), is given beside the verdict; it does not enter the rule."""
     claimed = paper.REDUCTION
     implied = 1 - paper.LEARNING_DAYS["R7"] / paper.LEARNING_DAYS["R6"]
     lt = results["learning_time"]
@@ -381,6 +384,11 @@ def check_reduction(results):
         f"[{best['ci_low']:+.0%}, {best['ci_high']:+.0%}] ({best['definition']}, {best['capacity_ah']:g} Ah)"
         f" (paper: a reduction of {claimed:.0%}; its own 3 and 14 days imply {implied:.0%})"
     )
+    if "median_reduction" in lt:  # reported beside the rule, which reads the definitions above
+        text += "; reduction of the censored medians (Kaplan-Meier, paired bootstrap): " + "; ".join(
+            f"{r.capacity_ah:g} Ah {r.text} (R6 {r.r6_median_days:.1f}, R7 {r.r7_median_days:.1f} days)"
+            for r in lt["median_reduction"].itertuples()
+        )
     return Measured(status, text)
 
 
@@ -559,14 +567,89 @@ def check_q_values_converge(results):
     )
 
 
+def _sweep(results):
+    """(comparison table, arms table) of the rho_sweep experiment."""
+    sweep = results["rho_sweep"]
+    return sweep["comparison"], sweep["arms"]
+
+
+def _surely_no_more_below_25(comparison, cap, arm) -> bool:
+    """The stricter reading of 'no worse on energy': the CI of arm - R6's time below 25 % is at or
+    under 0 (not merely not above 0)."""
+    row = comparison[
+        (comparison["capacity_ah"] == cap)
+        & (comparison["reward"] == arm)
+        & (comparison["metric"] == "fraction_below_25")
+    ].iloc[0]
+    return row["minus_R6_ci_high"] <= 0
+
+
 def check_rho_best(results):
-    """Not tested here: no experiment of this package sweeps rho (see the claim's why)."""
-    return Measured(NOT_TESTED, f"rho = {paper.RHO} is the only setting the buoy figures run")
+    """Rule, stated before the numbers: the paper names no measure, so its own trade-off is read
+    as the measure: performance (mean executed Fs) against energy (time below 25 % of charge).
+    Another rho of the sweep (rho_sweep: RHOS) beats the paper's if it dominates it
+    (:func:`replicate.analysis.trade_off.dominance`: paired 95 % CI surely better on one of
+    the two measures and surely worse on neither). "The paper's rho is best" is read in the weak
+    sense, not dominated (no rho of the grid is surely better), since the paper gives no weights
+    to rank the measures. Replicated if on both batteries no other rho dominates the paper's,
+    partly if on one battery only, not replicated if on both. The evidence gives the stricter
+    reading of "no worse on energy" beside it (the CI of the difference in time below 25 % at or
+    under 0, not merely not above 0), which rho the paper's dominates (the strong sense of
+    "best") and R7 (rho = B) as a reference."""
+    comparison, arms = _sweep(results)
+    others = list(arms.loc[arms["family"] == "other rho", "reward"])
+    dominated_on, parts = [], []
+    for cap in sorted(comparison["capacity_ah"].unique(), reverse=True):
+        beats = [a for a in others if dominance(comparison, cap, a, "R6") == "a"]
+        strict = [a for a in beats if _surely_no_more_below_25(comparison, cap, a)]
+        beaten = [a for a in others if dominance(comparison, cap, a, "R6") == "b"]
+        r7 = {"a": "R7 dominates it", "b": "it dominates R7", "neither": "neither it nor R7 dominates"}[
+            dominance(comparison, cap, "R7", "R6")
+        ]
+        dominated_on.append(bool(beats))
+        parts.append(
+            f"{cap:g} Ah: dominated by {', '.join(beats) or 'no other rho'} "
+            f"(under the stricter energy reading by {', '.join(strict) or 'none'}); it dominates "
+            f"{len(beaten)} of {len(others)} ({', '.join(beaten) or 'none'}); {r7}"
+        )
+    n = sum(dominated_on)
+    status = NOT_REPLICATED if n == len(dominated_on) else (PARTLY if n else REPLICATED)
+    n_seeds = int(comparison["n_seeds"].iloc[0])
+    return Measured(
+        status, f"rho = {paper.RHO} against {len(others)} other rho, {n_seeds} paired runs; " + "; ".join(parts)
+    )
 
 
 def check_cross_case_conclusion(results):
-    """Untestable: the claim compares two case studies (see the claim's why)."""
-    return Measured(UNTESTABLE, "no common node, quantity or objective to measure both on")
+    """Rule, stated before the numbers: the claim compares two case studies, and no measure is
+    common to both; its fairest reading on one node is R2's idea (one balance beta between
+    performance and battery) on the buoy, where R2 = beta Fs + (1 - beta) B is R6 with a
+    constant rho = beta (rho_sweep: BETAS 0.3, 0.5, 0.7; R1 does not transfer, its battery
+    difference needs a scale the paper gives for the body node only). Per battery, constant
+    arm C and P in {R6, R7}, P does better than C if P dominates C on the trade-off (mean Fs
+    against time below 25 %, :func:`replicate.analysis.trade_off.dominance`). Replicated if
+    P dominates C in every comparison, not replicated if in none, partly otherwise."""
+    comparison, arms = _sweep(results)
+    constants = list(arms.loc[arms["family"] == "constant rho (R2)", "reward"])
+    wins, losses, parts = [], [], []
+    for cap in sorted(comparison["capacity_ah"].unique(), reverse=True):
+        for p in ("R6", "R7"):
+            verdicts = {c: dominance(comparison, cap, c, p) for c in constants}
+            won = [c for c, v in verdicts.items() if v == "b"]
+            lost = [c for c, v in verdicts.items() if v == "a"]
+            wins += [len(won)]
+            losses += [len(lost)]
+            parts.append(
+                f"{cap:g} Ah {p} dominates {', '.join(c.split(' ', 1)[1] for c in won) or 'none'}"
+                + (f", dominated by {', '.join(c.split(' ', 1)[1] for c in lost)}" if lost else "")
+            )
+    total = len(constants) * len(wins)
+    status = REPLICATED if sum(wins) == total else (NOT_REPLICATED if sum(wins) == 0 else PARTLY)
+    return Measured(
+        status,
+        f"on the buoy, R6 or R7 against R2 (constant rho = beta): {sum(wins)} of {total} comparisons won, "
+        f"{sum(losses)} lost; " + "; ".join(parts),
+    )
 
 
 CLAIMS: tuple[Claim, ...] = (
@@ -772,13 +855,19 @@ CLAIMS: tuple[Claim, ...] = (
     ),
     Claim(
         "fig4.rho_best",
-        ("fig4",),
+        ("rho_sweep",),
         "rho = (1, 0.6, 0.3, 0) are 'the best values' for R6 (Section 'Design of a piecewise reward function').",
         check_rho_best,
-        NOT_TESTED,
-        "Not tested here: the paper does not say best by which measure, and the buoy figures run its values "
-        "only. A sweep of rho (the buoy_rewards experiment, R6 with other rho) would test it against a stated "
-        "measure (learning time, time below 25 %, mean Fs).",
+        REPLICATED,
+        "Read in the weak sense (the paper names no measure; its own trade-off, mean Fs against time below 25 %, "
+        "has no weights to rank them): no rho of the sweep is surely better on one measure and no worse on the "
+        "other, on either battery. It is not the best in the strong sense: it dominates only the evenly spaced "
+        "(0.8, 0.6, 0.4, 0.2); the flatter and shifted-up vectors measure 2-8 % more for 3-4 times the time below "
+        "25 % (and a third of the 3.2-Ah runs emptying the battery), the steeper (1, 0.4, 0.1, 0) measures 1-3 % "
+        "less for less time below 25 % and learns its own optimum faster (median 7-8 days against 11-12). The "
+        "paper's rho sits on the trade-off's frontier, not above it.",
+        "fragile: the weak reading only (on the frontier among five vectors); in a 20-seed development run the "
+        "flatter (1, 0.8, 0.5, 0.2) dominated it with 5.2 Ah, its extra time below 25 % not yet surely above 0",
     ),
     Claim(
         "buoy.suitable_for_both_batteries",
@@ -821,13 +910,21 @@ CLAIMS: tuple[Claim, ...] = (
     ),
     Claim(
         "conclusion.r6_r7_better_than_r1_r2",
-        ("fig3", "fig4"),
+        ("rho_sweep",),
         "Conclusion: the buoy's rewards R6 and R7 do better than the body node's R1 and R2.",
         check_cross_case_conclusion,
-        UNTESTABLE,
-        "The claim compares two case studies: different nodes (body vs buoy), state and action spaces, "
-        "quantities (Ps, Fm vs Fs) and objectives; no measure is common to both. R2's battery-level idea "
-        "transfers to the buoy only as R6 with a single rho = beta, which is R6 itself, not a comparison.",
+        PARTLY,
+        "As stated, the claim compares two case studies with no measure in common (different nodes, states, "
+        "actions and objectives). Its fairest reading on one node: R2's idea, one balance beta between "
+        "performance and battery, is R2 itself on the buoy, R6 with a constant rho = beta. There R6 and R7 "
+        "dominate the constant balance at beta = 0.5 on both batteries (surely more Fs) and at beta = 0.7 with "
+        "5.2 Ah (surely less time below 25 %), with no sure loss on the other measure, and are never dominated; beta = 0.3 measures far less (mean Fs 0.59 "
+        "against 0.71) but spends less time below 25 %, and beta = 0.7 with 3.2 Ah more Fs for more time below "
+        "25 %: trade-offs, not losses. The piecewise rewards also learn their optimum faster (R2's constant "
+        "balances learn in 47-99 % of runs). R1 does not transfer (its battery difference has no scale on the "
+        "buoy).",
+        "fragile: 6 of 12 comparisons won; the verdict holds for a balance beta the paper never proposes for the "
+        "buoy, and says nothing of the body node",
     ),
 )
 

@@ -208,9 +208,11 @@ def style_battery_frequency_axes(top, bottom, fs_label: str, xlabel: str, title:
     top.set_title(title)
 
 
-def plot_learning_times(per_seed, summary, tolerance: float, ax=None):
+def plot_learning_times(per_seed, summary, tolerance: float, ax=None, medians=None):
     """Learning time per seed for R6 and R7 on each battery, with the paper's values
-    (``summary["paper_days"]``)."""
+    (``summary["paper_days"]``); above each battery the mean-based reduction and, given
+    ``medians`` (:func:`replicate.experiments.buoy.median_reduction_table`), the reduction of the
+    censored medians. The legend sits under the axes, off the data."""
     ax = _axes(ax, (7.5, 4))
     caps = sorted(per_seed["capacity_ah"].unique(), reverse=True)
     colours = {"R6": "#4c72b0", "R7": "#dd8452"}
@@ -248,10 +250,15 @@ def plot_learning_times(per_seed, summary, tolerance: float, ax=None):
             ticks.append(x)
             labels.append(f"{reward}\n{cap:g} Ah")
         red = summary[(summary["capacity_ah"] == cap) & (summary["reward"] == "reduction R7 vs R6")].iloc[0]
+        text = f"reduction of means {red.learning_time_days:+.0%} [{red.ci_low:+.0%}, {red.ci_high:+.0%}]"
+        if medians is not None:
+            med = medians[medians["capacity_ah"] == cap]
+            if len(med):
+                text += f"\nof medians {med['text'].iloc[0]}"
         ax.text(
             i * 3 + 0.5,
             0.98,
-            f"reduction {red.learning_time_days:+.0%}\n[{red.ci_low:+.0%}, {red.ci_high:+.0%}]",
+            text,
             transform=ax.get_xaxis_transform(),
             ha="center",
             va="top",
@@ -268,8 +275,10 @@ def plot_learning_times(per_seed, summary, tolerance: float, ax=None):
     )
     ax.set_xticks(ticks, labels)
     ax.set_ylabel("learning time (days)")
+    # head-room above the censored runs (at the window's end) for the reductions' text
+    ax.set_ylim(0, float(per_seed["learning_time_days"].max()) * 1.3)
     ax.set_title(f"Learning time: greedy policy within {tolerance:.0%} regret of value iteration, for good")
-    ax.legend(fontsize=8, loc="center right")
+    ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=3, frameon=False)
     return ax
 
 
@@ -324,7 +333,8 @@ def plot_sensitivity(table, ax=None, default=("2021-10-01", "vertical_opposed"))
             f"{lab}\nlearnt {' / '.join(f'{learned.get((*o, c), np.nan):.0%}' for c in caps)}"
             for lab, o in zip(labels, order)
         ]
-    ax.set_xticks(np.arange(len(order)), labels, rotation=60, ha="right", fontsize=7)
+    # anchored at its end, each rotated label ends under its own tick
+    ax.set_xticks(np.arange(len(order)), labels, rotation=60, ha="right", rotation_mode="anchor", fontsize=7)
     if default in order:
         ax.get_xticklabels()[order.index(default)].set_fontweight("bold")
     ax.yaxis.set_major_formatter(PercentFormatter())
@@ -552,6 +562,64 @@ def plot_reward_comparison(curves, comparison, window_days: float | None = None,
     if bars:
         bars[0].legend(fontsize=6, loc="upper right")
     return left
+
+
+#: Marker of each arm family of :func:`plot_rho_sweep` (:func:`replicate.experiments.rho_sweep.sweep_arms`).
+RHO_SWEEP_MARKERS = {"paper's rho": "*", "other rho": "o", "R7 (rho = B)": "D", "constant rho (R2)": "s"}
+
+
+def plot_rho_sweep(comparison, arms, axes=None):
+    """The rho sweep on the paper's trade-off: mean executed Fs (y) against the time below 25 %
+    (x), one point per arm with both 95 % CIs, one panel per battery. The paper's rho is the
+    star, R7 the diamond, the constant-rho arms (R2 on the buoy) squares; up and to the left is
+    better on both measures. Each panel's legend gives the share of the arm's runs that learnt
+    within the window.
+
+    Args:
+        comparison: the comparison table (:func:`replicate.experiments.coursework.compare_rewards`).
+        arms: the arms table (:func:`replicate.experiments.rho_sweep.sweep_arms`).
+        axes: one Axes per battery, or None for a new figure.
+
+    Returns:
+        The first Axes (its ``.figure`` holds all panels).
+    """
+    from matplotlib.ticker import PercentFormatter
+
+    caps = sorted(comparison["capacity_ah"].unique(), reverse=True)
+    if axes is None:
+        _, axes = plt.subplots(1, len(caps), figsize=(6.4 * len(caps), 6.4), constrained_layout=True, squeeze=False)
+        axes = axes[0]
+    family = dict(zip(arms["reward"], arms["family"]))
+    cycle = plt.get_cmap("tab10").colors  # ten distinct colours: the sweep has nine arms by default
+    colours = {r: cycle[i % len(cycle)] for i, r in enumerate(arms["reward"])}
+    for ax, cap in zip(axes, caps):
+        by_cap = comparison[comparison["capacity_ah"] == cap]
+        for reward in arms["reward"]:
+            g = by_cap[by_cap["reward"] == reward].set_index("metric")
+            if g.empty:
+                continue
+            fs, below, learnt = g.loc["mean_fs"], g.loc["fraction_below_25"], g.loc["learned_fraction"]
+            x, y = below["value"] * 100, fs["value"]
+            ax.errorbar(
+                x,
+                y,
+                xerr=[[x - below["ci_low"] * 100], [below["ci_high"] * 100 - x]],
+                yerr=[[y - fs["ci_low"]], [fs["ci_high"] - y]],
+                fmt=RHO_SWEEP_MARKERS.get(family.get(reward), "o"),
+                ms=14 if family.get(reward) == "paper's rho" else 7,
+                color=colours[reward],
+                capsize=2,
+                lw=0.8,
+                label=f"{reward} (learnt {learnt['value']:.0%})",
+            )
+        ax.xaxis.set_major_formatter(PercentFormatter(decimals=0))
+        ax.set_xlabel("time below 25 % of charge (lower is better)")
+        ax.set_ylabel("mean executed Fs (higher is better)")
+        ax.set_title(
+            f"{cap:g} Ah: performance against energy (95 % CIs; the verdicts pair runs by weather)", fontsize=10
+        )
+        ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=2, frameon=False)
+    return axes[0]
 
 
 def plot_diagnosis(table, axes=None):
