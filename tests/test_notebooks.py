@@ -3,7 +3,7 @@
 Each notebook is executed with nbclient in this interpreter's ``python3`` kernel, from
 notebooks/, with ``REPLICATE_N_SEEDS`` small, ``REPLICATE_SMALL=1`` (the sensitivity notebooks
 run a one-case grid) and ``REPLICATE_ROOT`` a temporary folder, so nothing is written into the
-repository.
+repository. The notebooks of one test process share a kernel, each from an empty namespace.
 """
 
 from __future__ import annotations
@@ -79,18 +79,29 @@ def test_python3_kernel_is_this_interpreter():
     assert KernelManager(kernel_name="python3").format_kernel_cmd()[0] == sys.executable
 
 
+@pytest.fixture(scope="module")
+def kernel():
+    """One python3 kernel, started in notebooks/, for the notebooks this test process runs: each
+    notebook starts from an empty namespace (``%reset -f``) and imports what it uses, but the
+    libraries it imports are loaded once (a fresh kernel per notebook costs 3-5 s of start-up)."""
+    from jupyter_client.manager import KernelManager
+
+    manager = KernelManager(kernel_name="python3")
+    manager.start_kernel(cwd=str(NOTEBOOKS))
+    yield manager
+    manager.shutdown_kernel(now=True)
+
+
 @pytest.mark.parametrize("name", sorted(EXPECTED))
-def test_notebook_runs(name, tmp_path, monkeypatch):
+def test_notebook_runs(name, tmp_path, kernel):
     if name == "new_reward" and importlib.util.find_spec("nbconvert") is not None:
         pytest.skip("run once, through the README's nbconvert command, by tests/test_coursework.py")
-    monkeypatch.setenv("REPLICATE_N_SEEDS", str(N_SEEDS))
-    monkeypatch.setenv("REPLICATE_ROOT", str(tmp_path))
-    monkeypatch.setenv("REPLICATE_SMALL", "1")
+    environment = {"REPLICATE_N_SEEDS": str(N_SEEDS), "REPLICATE_ROOT": str(tmp_path), "REPLICATE_SMALL": "1"}
     nb = nbformat.read(NOTEBOOKS / f"{name}.ipynb", as_version=4)
+    # what the kernel keeps from the notebook before: nothing of its namespace
+    nb.cells.insert(0, nbformat.v4.new_code_cell(f"%reset -f\nimport os\nos.environ.update({environment!r})\ndel os"))
     nb.cells.append(nbformat.v4.new_code_cell("import sys\nprint(sys.prefix)"))
-    client = NotebookClient(
-        nb, timeout=TIMEOUT_S, kernel_name="python3", resources={"metadata": {"path": str(NOTEBOOKS)}}
-    )
+    client = NotebookClient(nb, km=kernel, timeout=TIMEOUT_S, kernel_name="python3")
     client.execute()
 
     kernel_prefix = "".join(o.get("text", "") for o in nb.cells[-1].outputs).strip()

@@ -36,10 +36,10 @@ def job_files(root: Path) -> dict:
     importlib.util.find_spec("hydra_plugins.hydra_joblib_launcher") is None,
     reason="the [sweeps] extra (hydra-joblib-launcher) is not installed",
 )
-def test_joblib_multirun_gives_exactly_the_serial_numbers(tmp_path):
+def test_joblib_multirun_gives_exactly_the_serial_numbers(tmp_path, main_in_process):
     serial, parallel = tmp_path / "serial", tmp_path / "parallel"
     serial.mkdir(), parallel.mkdir()
-    a = run_cli(*SWEEP, cwd=serial)
+    a = main_in_process(*SWEEP, cwd=serial)  # the basic launcher, in this process
     b = run_cli(*SWEEP, "hydra/launcher=joblib", "hydra.launcher.n_jobs=2", cwd=parallel)
     assert a.returncode == 0, a.stderr
     assert b.returncode == 0, b.stderr
@@ -105,12 +105,12 @@ def test_a_sweep_job_keeps_its_overrides_and_the_sweep_an_index(tmp_path, main_i
     importlib.util.find_spec("hydra_plugins.hydra_submitit_launcher") is None,
     reason="the [sweeps] extra (hydra-submitit-launcher) is not installed",
 )
-def test_the_submitit_launcher_gives_the_serial_numbers_resumes_and_reports_a_failed_job(tmp_path):
+def test_the_submitit_launcher_gives_the_serial_numbers_resumes_and_reports_a_failed_job(tmp_path, main_in_process):
     """submitit_local runs the code path of submitit_slurm (pickled jobs in their own processes)."""
     small = ["-m", "+exp=fig3", "n_seeds=4", "node.days=1", "seed=0,1"]
     serial, cluster = tmp_path / "serial", tmp_path / "cluster"
     serial.mkdir(), cluster.mkdir()
-    a = run_cli(*small, cwd=serial)
+    a = main_in_process(*small, cwd=serial)  # the basic launcher, in this process
     b = run_cli(*small, "hydra/launcher=submitit_local", cwd=cluster)
     assert a.returncode == 0, a.stderr
     assert b.returncode == 0, b.stderr
