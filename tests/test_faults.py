@@ -301,6 +301,28 @@ def test_a_deleted_file_makes_a_finished_job_run_again(tmp_path, main_in_process
     assert (job / "summary.csv").exists() and outputs.verify_manifest(job)
 
 
+def assert_all_end(pids, within_s: float = 30.0) -> None:
+    """Every process of ``pids`` ends within ``within_s``; any survivor is killed, and fails the test."""
+    import time
+
+    deadline = time.monotonic() + within_s
+    while any(alive(p) for p in pids) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    survivors = [p for p in pids if alive(p)]
+    for p in survivors:
+        os.kill(p, signal.SIGKILL)
+    assert survivors == []
+
+
+def alive(pid: int) -> bool:
+    """Whether process ``pid`` runs (a zombie, killed but not yet reaped, does not)."""
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            return fh.read().rpartition(")")[2].split()[0] != "Z"
+    except OSError:
+        return False
+
+
 @pytest.mark.skipif(sys.platform != "linux", reason="reads /proc")
 def test_killing_a_joblib_sweep_leaves_no_worker_running(tmp_path):
     pytest.importorskip("hydra_plugins.hydra_joblib_launcher")
@@ -330,13 +352,6 @@ def test_killing_a_joblib_sweep_leaves_no_worker_running(tmp_path):
         out = subprocess.run(["pgrep", "-P", str(parent.pid)], capture_output=True, text=True).stdout
         return [int(p) for p in out.split()]
 
-    def alive(pid):
-        try:
-            with open(f"/proc/{pid}/stat") as fh:
-                return fh.read().rpartition(")")[2].split()[0] != "Z"
-        except OSError:
-            return False
-
     workers, sweep = [], tmp_path / "data/sweeps/fig3"
     for _ in range(1200):  # wait (bounded) until two jobs run in loky's workers (Hydra made their folders)
         workers = [p for p in children() if "popen_loky" in Path(f"/proc/{p}/cmdline").read_text(errors="ignore")]
@@ -347,14 +362,7 @@ def test_killing_a_joblib_sweep_leaves_no_worker_running(tmp_path):
     assert workers and parent.poll() is None, "the sweep started no worker"
     parent.kill()
     parent.wait()
-    for _ in range(300):
-        if not any(alive(p) for p in workers):
-            break
-        time.sleep(0.1)
-    survivors = [p for p in workers if alive(p)]
-    for p in survivors:
-        os.kill(p, signal.SIGKILL)
-    assert survivors == []
+    assert_all_end(workers)
 
 
 # --- 6. modes ------------------------------------------------------------------------------------
@@ -439,13 +447,6 @@ def test_stopping_the_main_job_stops_its_workers_and_leaves_no_half_written_resu
             int(p) for p in out.split() if "multiprocessing" in Path(f"/proc/{p}/cmdline").read_text(errors="ignore")
         ]
 
-    def alive(pid):
-        try:
-            with open(f"/proc/{pid}/stat") as fh:
-                return fh.read().rpartition(")")[2].split()[0] != "Z"
-        except OSError:
-            return False
-
     found = []
     for _ in range(600):  # wait (bounded) until both workers run
         found = workers()
@@ -456,14 +457,7 @@ def test_stopping_the_main_job_stops_its_workers_and_leaves_no_half_written_resu
     time.sleep(2)  # into the experiments
     parent.send_signal(getattr(signal, f"SIG{how}"))
     err = parent.communicate(timeout=60)[1]
-    for _ in range(300):
-        if not any(alive(p) for p in found):
-            break
-        time.sleep(0.1)
-    survivors = [p for p in found if alive(p)]
-    for p in survivors:
-        os.kill(p, signal.SIGKILL)
-    assert survivors == []
+    assert_all_end(found)
     if how == "TERM":
         assert parent.returncode == 128 + signal.SIGTERM and "Traceback" not in err and len(err.splitlines()) == 1, err
     if (tmp_path / "data/results").exists():

@@ -298,15 +298,19 @@ def _check_readings(params):
     check_choice("reward_params.r5_reading", params.get("r5_reading", "consumption"), R5_READINGS)
 
 
-def _check_rho(params):
-    rho = params.get("rho", paper.RHO)
-    ok = (
+def is_rho(rho) -> bool:
+    """Whether ``rho`` is R6's balance vector (Eq. R6): 4 numbers, 1 >= rho1 > rho2 > rho3 > rho4 >= 0."""
+    return (
         isinstance(rho, (list, tuple))
         and len(rho) == 4
         and all(isinstance(r, (int, float)) and not isinstance(r, bool) for r in rho)
         and 1 >= rho[0] > rho[1] > rho[2] > rho[3] >= 0
     )
-    if not ok:
+
+
+def _check_rho(params):
+    rho = params.get("rho", paper.RHO)
+    if not is_rho(rho):
         raise ConfigError(
             "reward_params.rho",
             list(rho) if isinstance(rho, tuple) else rho,

@@ -39,6 +39,7 @@ from replicate.experiments import ExperimentResult
 from replicate.experiments.buoy import TOLERANCE, _check_capacities, _check_r6_r7
 from replicate.experiments.coursework import compare_arms_on_buoy, comparison_markdown
 from replicate.models.buoy import Buoy
+from replicate.rewards import is_rho
 
 if TYPE_CHECKING:  # for annotations only; imported where used, for a fast start-up
     import pandas as pd
@@ -71,13 +72,7 @@ def _check_rhos(rhos) -> list[tuple[float, ...]]:
         raise ConfigError("options.rhos", rhos, allowed)
     out = []
     for rho in rhos:
-        ok = (
-            isinstance(rho, (list, tuple))
-            and len(rho) == 4
-            and all(isinstance(r, (int, float)) and not isinstance(r, bool) for r in rho)
-            and 1 >= rho[0] > rho[1] > rho[2] > rho[3] >= 0
-        )
-        if not ok:
+        if not is_rho(rho):
             raise ConfigError("options.rhos", list(rho) if isinstance(rho, (list, tuple)) else rho, allowed)
         out.append(tuple(float(r) for r in rho))
     return out
