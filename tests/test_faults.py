@@ -424,10 +424,10 @@ def test_dirty_means_the_source_differs_not_the_results_written(tmp_path):
 
 
 @pytest.mark.skipif(sys.platform != "linux", reason="reads /proc")
-@pytest.mark.parametrize("how", ["TERM", "KILL"])
+@pytest.mark.parametrize("how", ["TERM", "INT", "KILL"])
 def test_stopping_the_main_job_stops_its_workers_and_leaves_no_half_written_result(tmp_path, how):
-    """python -m replicate.all runs experiments in worker processes: SIGTERM stops them and exits
-    with one line; SIGKILL leaves them to notice that their parent has gone. Whatever was being
+    """python -m replicate.all runs experiments in worker processes: SIGTERM or Ctrl-C stops them
+    and exits with one line; SIGKILL leaves them to notice that their parent has gone. Whatever was being
     written is whole or absent for the next reader."""
     import time
 
@@ -458,8 +458,9 @@ def test_stopping_the_main_job_stops_its_workers_and_leaves_no_half_written_resu
     parent.send_signal(getattr(signal, f"SIG{how}"))
     err = parent.communicate(timeout=60)[1]
     assert_all_end(found)
-    if how == "TERM":
-        assert parent.returncode == 128 + signal.SIGTERM and "Traceback" not in err and len(err.splitlines()) == 1, err
+    if how != "KILL":  # Ctrl-C (SIGINT) or SIGTERM: one line, exit 130 or 143
+        code = 130 if how == "INT" else 128 + signal.SIGTERM
+        assert parent.returncode == code and "Traceback" not in err and len(err.splitlines()) == 1, err
     if (tmp_path / "data/results").exists():
         for name, tables in load_results(tmp_path / "data/results").items():
             assert tables, name  # a folder that exists is a whole result
