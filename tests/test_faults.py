@@ -25,6 +25,12 @@ from replicate import outputs
 SMALL = ["n_seeds=2", "node.days=1"]
 
 
+def sigint_as_a_terminal_gives_it() -> None:
+    """Run in a child before exec: SIGINT raises KeyboardInterrupt there, whatever this process
+    inherited (a shell's background job starts with SIGINT ignored, and Python keeps it so)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def run_cli(*args, cwd, env=None, **kwargs):
     full = {k: v for k, v in os.environ.items() if k not in ("HYDRA_FULL_ERROR", "REPLICATE_FAULT_AT")}
     full.update(env or {})
@@ -35,6 +41,7 @@ def run_cli(*args, cwd, env=None, **kwargs):
         text=True,
         env=full,
         timeout=300,
+        preexec_fn=sigint_as_a_terminal_gives_it,
         **kwargs,
     )
 
@@ -78,7 +85,12 @@ def write_version(root: Path, version: str, fault: str | None = None):
     if fault:
         env["REPLICATE_FAULT_AT"] = fault
     return subprocess.run(
-        [sys.executable, "-c", WRITER, str(root), version], env=env, capture_output=True, text=True, timeout=60
+        [sys.executable, "-c", WRITER, str(root), version],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=60,
+        preexec_fn=sigint_as_a_terminal_gives_it,
     )
 
 
@@ -439,6 +451,7 @@ def test_stopping_the_main_job_stops_its_workers_and_leaves_no_half_written_resu
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,
         text=True,
+        preexec_fn=sigint_as_a_terminal_gives_it,
     )
 
     def workers():
