@@ -54,11 +54,13 @@ def consumption_by_activity(node: BodyNode, sim: Simulation, expected: list[np.n
         # 1-based oracle action per state; NaN where not computed or the state was never seen
         oracle = (oracle_policy(expected[i]) + 1.0) if expected is not None else np.full(node.n_states, np.nan)
         oracle[oracle <= 0] = np.nan
+        harvested = harvest[sim.rows[sl]]
         for a, name in enumerate(ACTIVITIES):
             mask = act == a
             steps = mask.sum(axis=1)
+            consumed = (delivered * mask).sum(axis=1)
             with np.errstate(invalid="ignore", divide="ignore"):
-                current = (delivered * mask).sum(axis=1) / (steps * dt_h)
+                current = consumed / (steps * dt_h)
             frames.append(
                 pd.DataFrame(
                     {
@@ -68,8 +70,8 @@ def consumption_by_activity(node: BodyNode, sim: Simulation, expected: list[np.n
                         "time_fraction": steps / (T * k),
                         "avg_current_ma": current,
                         "consumption_norm": current / max(node.action_current_ma),
-                        "consumed_mah": (delivered * mask).sum(axis=1),
-                        "harvested_mah": (harvest[sim.rows[sl]] * mask).sum(axis=1),
+                        "consumed_mah": consumed,
+                        "harvested_mah": (harvested * mask).sum(axis=1),
                         "final_soc": soc[:, -1],
                         "min_soc": soc.min(axis=1),
                         "alive": unmet == 0,
