@@ -435,9 +435,8 @@ def estimate_memory_bytes(
     if "state" in fields:
         total += columns(np.dtype(_small_int(S)).itemsize)
     sparse = _sparse_logs(node)
-    env1 = node.sample_environment(0, np.arange(1))
-    _, quantities, log = node.step(
-        env1, 0, np.zeros(1, dtype=np.int64), node.battery.initial_charge(1), np.zeros(1, dtype=np.int64)
+    _, quantities, log = node.step(  # one run's step: the sizes of its quantities and logs
+        envs[0], 0, np.zeros(1, dtype=np.int64), node.battery.initial_charge(1), np.zeros(1, dtype=np.int64)
     )
     keys = list(log) if log_keys is None else [k for k in log_keys if k in log]
     if "action" in fields or set(keys) & set(sparse):
