@@ -84,6 +84,56 @@ def test_both_paths_give_identical_numbers_on_the_day_night_buoy(buoy):
     assert a.q.shape[1] == 16 and (a.state >= 8).any() and (a.state < 8).any()  # both halves are met
 
 
+def runs_whole(monkeypatch):
+    """Count the fused path's batches (replicate.fused.simulate_runs calls)."""
+    from replicate import fused
+
+    calls = []
+    real = fused.simulate_runs
+    monkeypatch.setattr(fused, "simulate_runs", lambda *a, **k: calls.append(len(a[1])) or real(*a, **k))
+    return calls
+
+
+def test_the_paper_rewards_run_whole_with_the_reference_numbers_under_every_reading(monkeypatch):
+    calls = runs_whole(monkeypatch)
+    readings = [
+        Arm.make("R1", {"delta_b_reading": "capacity_fraction"}, "R1 fraction"),
+        Arm.make("R3", {"delta_b_reading": "capacity_fraction"}, "R3 fraction"),
+        Arm.make("R5", {"r5_reading": "net_consumption"}, "R5 net"),
+        Arm.make("R5", {"r5_reading": "battery_difference"}, "R5 delta"),
+        Arm.make("R5", {"r5_reading": "battery_difference", "delta_b_reading": "capacity_fraction"}, "R5 both"),
+        Arm.make("R2", {"beta": 1}, "R2 beta=1"),
+    ]
+    arms = ["R1", "R2", "R3", "R4", "R5", "R6", "R7", *readings]
+    for node in (BodyNode(), BodyNode(capacity_mah=20.0)):
+        assert_identical(*both_paths(node, arms, n_seeds=40))
+    assert calls == [len(arms)] * 2  # one whole-run batch each: no arm went decision by decision
+
+
+def test_the_buoy_rewards_run_whole_with_the_reference_numbers(buoy, monkeypatch):
+    calls = runs_whole(monkeypatch)
+    arms = ["R6", "R7", Arm.make("R6", {"rho": [0.9, 0.5, 0.2, 0.1]}, "R6 flat"), "R2", "R4"]
+    for node in (buoy, Buoy(n_battery_bins=8, day_night_state=True, cache_dir=buoy.cache_dir)):
+        assert_identical(*both_paths(node, arms, n_seeds=40))
+    assert calls == [len(arms)] * 2
+
+
+def test_a_paper_reward_out_of_range_stops_both_paths_with_the_same_line(monkeypatch):
+    from replicate.errors import RewardError
+    from replicate.rewards import clipping
+
+    calls = runs_whole(monkeypatch)
+    node = BodyNode(harvest_power_uw=(2.4, 180.2, 5000.0))  # running recharges faster than any drain: R3 > 1
+    messages = []
+    for engine in ("numpy", "compiled"):
+        with pytest.raises(RewardError) as caught:
+            simulate(node, ["R3"], QLearning(), seed=0, n_seeds=20, engine=engine)
+        messages.append(str(caught.value))
+    assert messages[0] == messages[1] and "R3" in messages[0] and calls == [1]
+    with clipping():  # clipped as the paper does: the whole runs stand, equal to the reference
+        assert_identical(*both_paths(node, ["R3"], n_seeds=20))
+
+
 def test_the_default_record_keeps_what_the_experiments_read():
     node = BodyNode(capacity_mah=20.0)
     full = simulate(node, ["R1", "R5"], QLearning(), seed=1, n_seeds=30, record="all")
@@ -149,6 +199,26 @@ def test_one_transition_model_serves_every_reward(buoy):
         for name in ("p", "r", "q"):
             np.testing.assert_array_equal(getattr(model, name), getattr(alone, name))
     assert together[0].p is together[1].p
+
+
+def test_the_compiled_transition_model_is_the_numpy_one_bit_for_bit(buoy):
+    from replicate import planning
+
+    arms = [Arm.make("R6"), Arm.make("R7"), Arm.make("R2"), Arm.make("R6", {"rho": [0.9, 0.5, 0.2, 0.1]})]
+    nodes = [
+        Buoy(days=4, cache_dir=buoy.cache_dir),
+        Buoy(days=4, n_battery_bins=5, capacity_ah=3.2, cache_dir=buoy.cache_dir),
+        Buoy(days=4, n_battery_bins=6, day_night_state=True, cache_dir=buoy.cache_dir),
+    ]
+    for node in nodes:
+        env = node.sample_environment(4, np.arange(10**6, 10**6 + 5))
+        soc = (np.arange(node.n_battery_bins)[:, None] + (np.arange(3) + 0.5)[None, :] / 3) / node.n_battery_bins
+        p, rewards = planning._estimate_compiled(node, arms, env, soc, 5)
+        p_ref, rewards_ref = planning._estimate_numpy(node, arms, env, soc, 5)
+        np.testing.assert_array_equal(p, p_ref, strict=True)
+        for r, r_ref in zip(rewards, rewards_ref):
+            np.testing.assert_array_equal(r, r_ref, strict=True)
+    assert planning._estimate_compiled(nodes[0], [Arm.make(soc_squared)], env, soc, 5) is None  # a student's: numpy
 
 
 def test_without_numba_the_engine_runs_its_numpy_path(monkeypatch):

@@ -15,8 +15,14 @@ for) and ``sparse_logs()`` (logs stored only where they differ from a value per 
 Two paths run the same loop: ``engine="compiled"`` (default) runs the agents' act and update
 and the node's step as numba kernels (:mod:`replicate.compiled`), ``engine="numpy"`` is the
 readable reference; they give bit-identical numbers. Rewards are numpy functions of the step
-quantities on both paths, evaluated once per decision on each arm's part of the batch.
-Results are written one decision at a time into time-major blocks and kept (B, T).
+quantities on both paths, evaluated once per decision on each arm's part of the batch, so a
+student's reward runs unchanged. Results are written one decision at a time into time-major
+blocks and kept (B, T).
+
+On the compiled path the paper's own rewards R1-R7 go further: their runs are compiled whole,
+every decision of a run in one call (:mod:`replicate.fused`), with the same numbers again. A
+batch that mixes them with a student's reward is split, each part on its path, and put back in
+the order of the arms.
 """
 
 from __future__ import annotations
@@ -228,7 +234,7 @@ def simulate(
     Raises:
         RewardError: a reward asks for unknown arguments or returns NaN or a wrong shape.
     """
-    from replicate import compiled
+    from replicate import compiled, fused
     from replicate.errors import check_choice
 
     seed = check_int("seed", seed, minimum=0)
@@ -245,6 +251,22 @@ def simulate(
     if record_policy and A > 32:
         raise ConfigError("record_policy", True, "at most 32 actions")
     fast = engine == "compiled" and compiled.AVAILABLE
+    if fast and fused.available(node):
+        codes = [fused.reward_code(node, arm) for arm in arms]
+        if all(c is not None for c in codes):
+            sim = _simulate_whole_runs(
+                node, arms, codes, agent, seed, runs, fix_environment, fields, log_keys, record_policy
+            )
+            if sim is not None:
+                return sim
+        elif any(c is not None for c in codes):  # whole runs for the paper's rewards, decisions for the rest
+            again = dict(runs=runs, fix_environment=fix_environment, record_policy=record_policy, record=record)
+            parts = [
+                [i for i, c in enumerate(codes) if c is not None],
+                [i for i, c in enumerate(codes) if c is None],
+            ]
+            sims = [simulate(node, [arms[i] for i in part], agent, seed, **again) for part in parts]
+            return _merge(sims, parts)
     env_runs, explore_runs = seeding.run_indices(runs, fix_environment)
     env = node.sample_environment(seed, env_runs)
     if fast and hasattr(node, "step_compiled"):
@@ -402,60 +424,159 @@ def simulate(
     )
 
 
+def _simulate_whole_runs(node, arms, codes, agent, seed, runs, fix_environment, fields, log_keys, record_policy):
+    """:func:`simulate` on the fused path (:func:`replicate.fused.simulate_runs`), or None when
+    the per-decision path must run instead."""
+    from replicate import fused
+
+    known = node.compiled_logs()
+    log_keys = list(known) if log_keys is None else log_keys
+    unknown = [k for k in log_keys if k not in known]
+    if unknown:
+        raise ConfigError("record", unknown[0], f"one of {', '.join(FIELDS + tuple(known))}")
+    got = fused.simulate_runs(
+        node, arms, codes, agent, seed, runs, fix_environment, fields, log_keys, record_policy, _small_int
+    )
+    if got is None:
+        return None
+    env, rows, recorded, logs, q, visits = got
+    action = recorded.get("action")
+    for key, log in logs.items():
+        if isinstance(log, tuple):  # (value per action, where, values)
+            by_action, where, values = log
+            logs[key] = SparseLog(by_action, action, known[key][0], where, values)
+    return Simulation(
+        arms,
+        runs.size,
+        seed,
+        env,
+        rows,
+        recorded.get("state"),
+        action if "action" in fields else None,
+        recorded.get("reward"),
+        recorded.get("epsilon"),
+        recorded.get("charge"),
+        logs,
+        recorded.get("policy"),
+        q,
+        visits,
+    )
+
+
+def _merge(sims: list, parts: list) -> Simulation:
+    """One Simulation of the arms that ``sims[j]`` ran as ``parts[j]`` (their positions in the
+    caller's list): a run's numbers do not depend on the arms beside it, so the batch is the
+    arms' blocks put back in order."""
+    where = {i: (sim, j) for sim, part in zip(sims, parts) for j, i in enumerate(part)}
+    blocks = [where[i] for i in range(len(where))]
+    first = sims[0]
+    n = first.n_seeds
+
+    def joined(get):
+        if get(first) is None:
+            return None
+        return np.concatenate([get(sim)[sim.arm_slice(j)] for sim, j in blocks])
+
+    logs = {}
+    for key, log in first.log.items():
+        if not isinstance(log, SparseLog):
+            logs[key] = joined(lambda sim: sim.log[key])
+            continue
+        per_arm = n * log.shape[1] * log.k
+        indices, values = [], []
+        for new, (sim, j) in enumerate(blocks):
+            part = sim.log[key]
+            lo, hi = np.searchsorted(part.where, (j * per_arm, (j + 1) * per_arm))
+            indices.append(part.where[lo:hi] - j * per_arm + new * per_arm)
+            values.append(part.values[lo:hi])
+        action = joined(lambda sim: sim.log[key].action)
+        logs[key] = SparseLog(log.by_action, action, log.k, np.concatenate(indices), np.concatenate(values))
+    return Simulation(
+        [sim.arms[j] for sim, j in blocks],
+        n,
+        first.seed,
+        first.env,
+        np.tile(np.arange(n), len(blocks)),
+        joined(lambda sim: sim.state),
+        joined(lambda sim: sim.action),
+        joined(lambda sim: sim.reward),
+        joined(lambda sim: sim.epsilon),
+        joined(lambda sim: sim.charge),
+        logs,
+        joined(lambda sim: sim.policy),
+        joined(lambda sim: sim.q),
+        joined(lambda sim: sim.visits),
+    )
+
+
 def estimate_memory_bytes(
     node, n_arms: int, n_seeds: int, record_policy: bool = False, record=None, engine: str = "compiled"
 ) -> int:
     """Bytes :func:`simulate` allocates at its peak for ``n_arms`` x ``n_seeds`` runs of ``node``,
     from the same sizes it allocates: the sampled environment, the exploration draws, the
-    agents' tables, the recorded arrays with their time-major blocks and one decision's
-    temporaries. Sparse logs count as empty (they grow only where the battery runs short).
+    agents' tables and the recorded arrays, with what each path adds: the per-decision path's
+    time-major blocks and one decision's temporaries, the fused path's buffers of one call's
+    logs (:mod:`replicate.fused`). The larger of the two paths' peaks, when both may run.
+    Sparse logs count as empty (they grow only where the battery runs short).
 
     Args: as :func:`simulate`; ``record`` and ``record_policy`` change what is kept.
     """
+    from replicate import compiled, fused
+
     n_arms = check_int("n_arms", n_arms, minimum=1)
     n_seeds = check_int("n_seeds", n_seeds, minimum=1)
     fields, log_keys, record_policy = _what_to_record(node, record, record_policy)
     T, S, A = node.n_steps, node.n_states, node.n_actions
     B = n_arms * n_seeds
-    from replicate import compiled
+    fast = engine == "compiled" and compiled.AVAILABLE
 
     envs = [node.sample_environment(0, np.arange(n)) for n in (1, 2)]
     one, two = (_environment_nbytes(e) for e in envs)
-    if engine == "compiled" and compiled.AVAILABLE and hasattr(node, "prepare_compiled"):
-        one, two = (size + _environment_nbytes(node.prepare_compiled(e)) for size, e in zip((one, two), envs))
     env = one + (n_seeds - 1) * (two - one)  # what every run adds, plus what runs share
-    draws = n_seeds * T * (8 + 8 + 8)  # explore_u, random_action, tie_u (time-major copies)
+    if fast and hasattr(node, "prepare_compiled"):
+        one, two = (_environment_nbytes(node.prepare_compiled(e)) for e in envs)
+        prepared = one + (n_seeds - 1) * (two - one)
+    else:
+        prepared = 0
+    draws = n_seeds * T * (8 + 8 + 8)  # explore_u, random_action, tie_u
     agent = B * S * A * (8 + 8) + B * S + B * 8 * 4  # q, visits, seen; n_seen, rows, charge, action
-    block = min(BLOCK_STEPS, T)
-
-    def columns(per_decision: int) -> int:  # a (B, T, ...) array and its time-major block
-        return (T + block) * B * per_decision
-
-    total = env + draws + agent
-    if "state" in fields:
-        total += columns(np.dtype(_small_int(S)).itemsize)
     sparse = _sparse_logs(node)
     _, quantities, log = node.step(  # one run's step: the sizes of its quantities and logs
         envs[0], 0, np.zeros(1, dtype=np.int64), node.battery.initial_charge(1), np.zeros(1, dtype=np.int64)
     )
     keys = list(log) if log_keys is None else [k for k in log_keys if k in log]
-    if "action" in fields or set(keys) & set(sparse):
-        total += columns(np.dtype(_small_int(A)).itemsize)
-    total += columns(8) * sum(name in fields for name in ("reward", "epsilon"))
-    if "charge" in fields:
-        total += (T + 1 + block) * B * 8
-    if record_policy:
-        total += columns(4 * S)
-    for k in keys:
-        if k not in sparse:
-            v = np.asarray(log[k])
-            total += columns(v.dtype.itemsize * int(np.prod(v.shape[1:], dtype=np.int64)))
-    # one decision's arrays: quantities, logs, rewards and the numpy temporaries around them
+    per_decision = {
+        k: np.asarray(log[k]).dtype.itemsize * int(np.prod(np.shape(log[k])[1:], dtype=np.int64)) for k in keys
+    }
+
+    def kept(extra_columns: int) -> int:  # the (B, T, ...) arrays, with extra_columns more each
+        total = 0
+        if "state" in fields:
+            total += (T + extra_columns) * B * np.dtype(_small_int(S)).itemsize
+        if "action" in fields or set(keys) & set(sparse):
+            total += (T + extra_columns) * B * np.dtype(_small_int(A)).itemsize
+        total += (T + extra_columns) * B * 8 * sum(name in fields for name in ("reward", "epsilon"))
+        if "charge" in fields:
+            total += (T + 1 + extra_columns) * B * 8
+        if record_policy:
+            total += (T + extra_columns) * B * 4 * S
+        return total + sum((T + extra_columns) * B * size for k, size in per_decision.items() if k not in sparse)
+
+    # per decision: time-major copies of the draws (the originals are freed), blocks of
+    # BLOCK_STEPS columns, and one decision's quantities, logs, rewards and their temporaries
     per_run_step = sum(np.asarray(v).nbytes for v in quantities.values() if np.ndim(v)) + sum(
         np.asarray(v).nbytes for v in log.values()
     )
-    total += 4 * B * per_run_step + 16 * B * 8
-    return int(total)
+    stepwise = env + prepared + draws + agent + kept(min(BLOCK_STEPS, T)) + 4 * B * per_run_step + 16 * B * 8
+    if not (fast and fused.available(node)):
+        return int(stepwise)
+    # whole runs: one call's logs (CHUNK_RUNS runs) and, for a sparse log, the comparison with
+    # its value per action (the actions as indices, the values, a bool per sub-step)
+    chunk = min(fused.CHUNK_RUNS, n_seeds) * T
+    buffers = sum(chunk * size for size in per_decision.values())
+    compare = max((chunk * (8 + 8 + size // 8) for k, size in per_decision.items() if k in sparse), default=0)
+    whole_runs = env + draws + agent + kept(0) + buffers + compare
+    return int(max(stepwise, whole_runs))
 
 
 def _environment_nbytes(env) -> int:

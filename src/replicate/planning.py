@@ -65,12 +65,27 @@ def estimate_model(node, arm: Arm, seed: int, n_weathers: int = 20, n_charges: i
 
 def estimate_models(node, arms, seed: int, n_weathers: int = 20, n_charges: int = 4, gamma: float = 0.8) -> list:
     """:func:`estimate_model` of every arm: the transitions p(s' | s, a) do not depend on the
-    reward, so the node is stepped and p counted once, and only r(s, a) is per arm."""
-    S, A, T = node.n_states, node.n_actions, node.n_steps
+    reward, so the node is stepped and p counted once, and only r(s, a) is per arm.
+
+    The buoy with the paper's rewards counts on its grid in one compiled call
+    (:meth:`replicate.models.buoy.Buoy.model_compiled`); the numbers are those of the numpy
+    reference below, bit for bit (``tests/test_engine_paths.py``)."""
+    S = node.n_states
     n_bins = getattr(node, "n_battery_bins", S)
     env = node.sample_environment(seed, np.arange(10**6, 10**6 + n_weathers))
     quantiles = (np.arange(n_charges) + 0.5) / n_charges
     soc = (np.arange(n_bins)[:, None] + quantiles[None, :]) / n_bins  # (bins, C)
+    estimated = _estimate_compiled(node, arms, env, soc, n_weathers)
+    if estimated is None:
+        estimated = _estimate_numpy(node, arms, env, soc, n_weathers)
+    p, rewards = estimated
+    return [BinModel(p, r, value_iteration(p, r, gamma), gamma) for r in rewards]
+
+
+def _estimate_numpy(node, arms, env, soc, n_weathers: int) -> tuple[np.ndarray, list]:
+    """(p, [r of each arm]) from the node's numpy step on the whole grid at once."""
+    S, A, T = node.n_states, node.n_actions, node.n_steps
+    n_bins, n_charges = soc.shape
     charge = (soc * node.capacity)[None, None, :, :, None]  # (1, 1, bins, C, 1)
     rows = np.arange(n_weathers)[:, None, None, None, None]  # (W, 1, 1, 1, 1)
     t = np.arange(T)[None, :, None, None, None]  # (1, T, 1, 1, 1)
@@ -79,10 +94,10 @@ def estimate_models(node, arms, seed: int, n_weathers: int = 20, n_charges: int 
     shape = (n_weathers, T, n_bins, n_charges, A)
     if n_bins == S:  # the state is the battery bin: each grid bin is one state at every step
         next_state = node.bin_of(np.broadcast_to(after, shape) / node.capacity)
-        p = np.zeros((S, A, S))
-        for s in range(S):
-            for a in range(A):
-                p[s, a] = np.bincount(next_state[:, :, s, :, a].ravel(), minlength=S) / (n_weathers * T * n_charges)
+        # one count of every (s, a, s'): s is the grid's bin axis, a its action axis
+        index = (np.arange(S)[:, None, None] * A + np.arange(A)[None, None, :]) * S + next_state
+        counts = np.bincount(index.ravel(), minlength=S * A * S).reshape(S, A, S)
+        p = counts / (n_weathers * T * n_charges)
         state = None
     else:  # the state depends on the decision too (day/night): count (s, a, s') where they occur
         dark = np.asarray(env.dark_fraction)
@@ -96,7 +111,7 @@ def estimate_models(node, arms, seed: int, n_weathers: int = 20, n_charges: int 
         p = np.divide(counts, total, out=np.zeros_like(counts), where=total > 0)
         sa_index = (state * A + action).ravel()
         sa_counts = np.bincount(sa_index, minlength=S * A).reshape(S, A)
-    models = []
+    rewards = []
     for arm in arms:
         evaluate = arm.reward.evaluator(quantities.keys(), arm.params)
         reward = np.broadcast_to(evaluate(quantities), shape)
@@ -105,8 +120,39 @@ def estimate_models(node, arms, seed: int, n_weathers: int = 20, n_charges: int 
         else:
             sums = np.bincount(sa_index, weights=reward.ravel(), minlength=S * A).reshape(S, A)
             r = np.divide(sums, sa_counts, out=np.zeros((S, A)), where=sa_counts > 0)
-        models.append(BinModel(p, r, value_iteration(p, r, gamma), gamma))
-    return models
+        rewards.append(r)
+    return p, rewards
+
+
+def _estimate_compiled(node, arms, env, soc, n_weathers: int) -> tuple[np.ndarray, list] | None:
+    """:func:`_estimate_numpy`'s numbers counted in one compiled pass over the grid, for a node
+    that has it (the buoy) and the paper's rewards; None otherwise, or when a reward leaves
+    [-1, 1] (the numpy path then says so in its words)."""
+    from replicate import fused
+
+    if not (fused.available(node) and hasattr(node, "model_compiled")):
+        return None
+    codes = [fused.reward_code(node, arm) for arm in arms]
+    if any(c is None for c in codes):
+        return None
+    S, A, T = node.n_states, node.n_actions, node.n_steps
+    n_bins, n_charges = soc.shape
+    counts = np.zeros((S, A, S), dtype=np.int64)
+    sums = np.zeros((len(arms), S, A))
+    checks = np.array([np.inf, -np.inf, 0.0])
+    node.model_compiled(
+        env, soc, np.array([c for c, _ in codes]), np.stack([rp for _, rp in codes]), counts, sums, checks
+    )
+    if fused.needs_reference(checks):
+        return None
+    if n_bins == S:  # as _estimate_numpy: counts over the grid, means over weathers, steps and charges
+        n = n_weathers * T * n_charges
+        return counts / n, [sums[i] / n for i in range(len(arms))]
+    counts_f = counts.astype(float)
+    total = counts_f.sum(axis=2, keepdims=True)
+    p = np.divide(counts_f, total, out=np.zeros_like(counts_f), where=total > 0)
+    sa_counts = counts.sum(axis=2)
+    return p, [np.divide(sums[i], sa_counts, out=np.zeros((S, A)), where=sa_counts > 0) for i in range(len(arms))]
 
 
 def solve(model: BinModel, gamma: float) -> BinModel:

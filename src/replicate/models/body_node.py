@@ -385,6 +385,58 @@ class BodyNode:
         load = np.asarray(self.action_current_ma) * (self.substep_min / 60)
         return {"delivered_mah": load, "unmet_mah": np.zeros_like(load)}
 
+    def compiled_logs(self) -> dict:
+        """The logs :meth:`runs_compiled` fills, in :meth:`step`'s order, with their shape per
+        decision: (k,) sub-steps each."""
+        k = (self.substeps_per_decision,)
+        return {"delivered_mah": k, "wasted_mah": k, "unmet_mah": k}
+
+    def prepare_runs(self, env: BodyEnvironment) -> BodyEnvironment:
+        """What :meth:`runs_compiled` reads: the environment itself (run-major, as a run reads it)."""
+        return env
+
+    def runs_compiled(self, env, rows, b0, b1, draws, agent, code, rp, learner, charge0, record, outputs, logs, checks):
+        """Runs ``b0 .. b1 - 1`` whole, compiled (:func:`replicate.compiled.body_runs`), for the
+        engine's fused path (:mod:`replicate.fused`); the numbers of :meth:`step` decision by decision."""
+        from replicate import compiled
+
+        compiled.body_runs(
+            env.harvest_mah,
+            env.fm_hz,
+            rows,
+            b0,
+            b1,
+            self.n_steps,
+            self.substeps_per_decision,
+            np.asarray(self.action_current_ma) * (self.substep_min / 60),  # current * dt_h, as step
+            np.asarray(self.action_period_min).astype(float),
+            float(min(self.action_period_min)),
+            float(self.fm_max_hz),
+            float(self.fm_thresholds_hz[0]),
+            float(self.fm_thresholds_hz[1]),
+            float(self.capacity_mah),
+            draws.explore_u,
+            draws.random_action,
+            draws.tie_u,
+            float(agent.epsilon_min),
+            float(agent.epsilon_max),
+            float(agent.k),
+            float(agent.zeta),
+            float(agent.gamma),
+            code,
+            rp,
+            learner.q,
+            learner.visits,
+            learner.seen,
+            charge0,
+            record,
+            *outputs,
+            logs["delivered_mah"],
+            logs["wasted_mah"],
+            logs["unmet_mah"],
+            checks,
+        )
+
     def _quantities(self, env, t, action, before, c, consumed, harvested, rows) -> dict:
         k = self.substeps_per_decision
         dt_h = self.substep_min / 60

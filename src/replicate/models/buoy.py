@@ -410,6 +410,87 @@ class Buoy:
         }
         return c, self._quantities(action, load_by_action[action], harvest, before, c, delivered[:, 0]), log
 
+    def compiled_logs(self) -> dict:
+        """The logs :meth:`runs_compiled` fills, in :meth:`step`'s order, with their shape per
+        decision: () each."""
+        return {"delivered_wh": (), "wasted_wh": (), "unmet_wh": (), "harvest_wh": ()}
+
+    def prepare_runs(self, env: BuoyEnvironment) -> SimpleNamespace:
+        """What :meth:`runs_compiled` reads: the environment, each decision's load per action
+        (:meth:`load_wh`, as :meth:`step_compiled` computes it) and Fs per action."""
+        actions = np.arange(self.n_actions)
+        dark = env.dark_fraction
+        return SimpleNamespace(
+            env=env,
+            load_wh=np.stack([self.load_wh(actions, dark[t]) for t in range(self.n_steps)]),
+            fs=np.asarray(self.fs(actions), dtype=float),
+        )
+
+    def runs_compiled(
+        self, prepared, rows, b0, b1, draws, agent, code, rp, learner, charge0, record, outputs, logs, checks
+    ):
+        """Runs ``b0 .. b1 - 1`` whole, compiled (:func:`replicate.compiled.buoy_runs`), for the
+        engine's fused path (:mod:`replicate.fused`); the numbers of :meth:`step` decision by decision."""
+        from replicate import compiled
+
+        compiled.buoy_runs(
+            prepared.env.harvest_wh,
+            np.asarray(prepared.env.dark_fraction, dtype=float),
+            prepared.load_wh,
+            prepared.fs,
+            self.n_battery_bins,
+            self.day_night_state,
+            rows,
+            b0,
+            b1,
+            self.n_steps,
+            float(self.capacity_wh),
+            draws.explore_u,
+            draws.random_action,
+            draws.tie_u,
+            float(agent.epsilon_min),
+            float(agent.epsilon_max),
+            float(agent.k),
+            float(agent.zeta),
+            float(agent.gamma),
+            code,
+            rp,
+            learner.q,
+            learner.visits,
+            learner.seen,
+            charge0,
+            record,
+            *outputs,
+            logs["delivered_wh"],
+            logs["wasted_wh"],
+            logs["unmet_wh"],
+            logs["harvest_wh"],
+            checks,
+        )
+
+    def model_compiled(self, env: BuoyEnvironment, soc, codes, rps, counts, sums, checks) -> None:
+        """The planner's counts and reward sums on its grid of states of charge ``soc`` (bins,
+        C), compiled (:func:`replicate.compiled.buoy_model`); the numbers of :meth:`step` on
+        the grid (:func:`replicate.planning.estimate_models`)."""
+        from replicate import compiled
+
+        prepared = self.prepare_runs(env)
+        compiled.buoy_model(
+            env.harvest_wh,
+            np.asarray(env.dark_fraction, dtype=float),
+            prepared.load_wh,
+            prepared.fs,
+            self.n_battery_bins,
+            self.day_night_state,
+            float(self.capacity_wh),
+            soc,
+            codes,
+            rps,
+            counts,
+            sums,
+            checks,
+        )
+
     def _quantities(self, action, load, harvest, before, after, delivered) -> dict:
         cap = self.capacity_wh
         # Only the measurements the battery could power count: an empty buoy measures nothing.
