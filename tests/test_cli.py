@@ -406,12 +406,22 @@ def test_python_m_replicate_all_refuses_a_bad_number_of_jobs_in_one_line(tmp_pat
     assert list(tmp_path.iterdir()) == []
 
 
+def run_parallel(names, overrides, jobs=2):
+    """The main job's parallel part: its pool, the configs composed here, the experiments in the workers."""
+    pool = cli._start_pool(jobs)
+    try:
+        cli._run_parallel(pool, names, {name: cli.compose_experiment(name, overrides) for name in names})
+    finally:
+        pool.terminate()
+        pool.join()
+
+
 def test_the_main_jobs_workers_write_the_same_tables_as_one_process(tmp_path, monkeypatch):
     """python -m replicate.all runs its experiments in worker processes: each is seeded on its
     own, so the tables are byte-identical to those of the experiments run one after another."""
     monkeypatch.chdir(tmp_path)
     small = ["n_seeds=3", "node.days=1"]
-    cli._run_parallel(["fig4", "fig3"], [*small, "paths.results=parallel", "paths.figures=parallel/figures"], 2)
+    run_parallel(["fig4", "fig3"], [*small, "paths.results=parallel", "paths.figures=parallel/figures"])
     for name in ("fig3", "fig4"):
         cli.run(cli.compose_experiment(name, [*small, "paths.results=serial", "paths.figures=serial/figures"]))
     tables = sorted(p.relative_to(tmp_path / "serial") for p in (tmp_path / "serial").rglob("*.csv"))
@@ -426,7 +436,7 @@ def test_a_mistake_found_inside_a_worker_stops_the_main_job_with_one_line(tmp_pa
     monkeypatch.chdir(tmp_path)
     (tmp_path / "bad.py").write_text("import numpy as np\n\ndef r8(perf):\n    return np.full_like(perf, np.nan)\n")
     with pytest.raises(SystemExit) as exit_:
-        cli._run_parallel(["fig3", "table5"], ["n_seeds=3", "node.days=1", "rewards=[R1,bad.py:r8]"], 2)
+        run_parallel(["fig3", "table5"], ["n_seeds=3", "node.days=1", "rewards=[R1,bad.py:r8]"])
     err = capsys.readouterr().err.splitlines()
     assert exit_.value.code == 2 and len(err) == 1 and "r8" in err[0] and err[0].startswith("error: fig3:")
     assert not (tmp_path / "data/results").exists() or not any((tmp_path / "data/results").rglob("*.csv"))

@@ -834,15 +834,26 @@ def _longest_first(names: list[str], results: Path) -> list[str]:
 
 
 def _worker_init() -> None:
+    """A worker's start: Ctrl-C left to the parent, and the libraries every experiment uses
+    imported while the parent composes the configs."""
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle: it stops the workers
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot  # noqa: F401
+    import pandas  # noqa: F401
+    import scipy.stats  # noqa: F401
+
+    from replicate import compiled, experiments  # noqa: F401
 
 
-def _run_in_worker(name: str, overrides: list[str]) -> str | None:
-    """Run experiment ``name`` in a worker process; a user mistake comes back as its one line."""
+def _run_in_worker(name: str, cfg: DictConfig) -> str | None:
+    """Run experiment ``name`` from its config, composed and checked by the parent, in a worker
+    process; a user mistake comes back as its one line."""
     try:
-        run(compose_experiment(name, overrides))
+        run(cfg)
     except (ConfigError, RewardError) as exc:
         return str(exc)
     return None
@@ -863,33 +874,11 @@ def main_all(argv=None) -> None:
     argv = list(sys.argv[1:] if argv is None else argv)
     jobs, overrides = report_errors(_parse_jobs, argv)
     jobs = _default_jobs() if jobs is None else jobs
-    names, cfg = [], None
-    for name in ORDER:
-        if name in NEEDS and importlib.util.find_spec(NEEDS[name][0]) is None:
-            print(f"{name}: skipped, it needs the optional extra [{NEEDS[name][1]}] (see README)")
-            continue
-        cfg = report_errors(compose_experiment, name, overrides)
-        report_errors(validate, cfg)
-        names.append(name)
-    if cfg is None:
-        return
-    results = Path(str(cfg.paths.results))
     started = time.perf_counter()
-    if jobs == 1 or len(names) == 1:
-        for name in names:
-            report_errors(run, compose_experiment(name, overrides))
-    else:
-        _run_parallel(_longest_first(names, results), overrides, min(jobs, len(names)))
-    print(f"all {len(names)} experiments in {time.perf_counter() - started:.0f} s ({jobs} worker(s))")
-    from replicate import report
-
-    if Path("paper/README.md").exists() and results.resolve() == Path("data/results").resolve():
-        report.main(["paper/README.md", "data/results"])
-
-
-def _run_parallel(names: list[str], overrides: list[str], jobs: int) -> None:
-    """Run ``names`` in ``jobs`` fresh worker processes; the first user mistake stops them all."""
-    import multiprocessing
+    wanted = [name for name in ORDER if name not in NEEDS or importlib.util.find_spec(NEEDS[name][0]) is not None]
+    for name in ORDER:
+        if name not in wanted:
+            print(f"{name}: skipped, it needs the optional extra [{NEEDS[name][1]}] (see README)")
     import signal
 
     def stop(signum, frame):
@@ -900,24 +889,56 @@ def _run_parallel(names: list[str], overrides: list[str], jobs: int) -> None:
         raise SystemExit(128 + signum)
 
     previous = signal.signal(signal.SIGTERM, stop)
-    sweeps.mark_parent()  # the workers end with this process, even if it is killed (sweeps.watch_parent)
-    # spawn: fresh interpreters, whatever threads this one has (numba, BLAS) and whatever the OS
-    pool = multiprocessing.get_context("spawn").Pool(jobs, initializer=_worker_init)
+    # the workers start (and import) while the configs are composed and checked here
+    pool = _start_pool(min(jobs, len(wanted))) if jobs > 1 and len(wanted) > 1 else None
+    configs = {}
     try:
-        pending = [pool.apply_async(_run_in_worker, (name, overrides)) for name in names]
-        pool.close()
-        for name, result in zip(names, pending):
-            message = result.get()
-            if message is not None:
-                print(f"error: {name}: {message}", file=sys.stderr)
-                sys.exit(2)
-        pool.join()
+        for name in wanted:
+            configs[name] = report_errors(compose_experiment, name, overrides)
+            report_errors(validate, configs[name])
+        if not configs:
+            return
+        results = Path(str(next(iter(configs.values())).paths.results))
+        if pool is None:
+            for cfg in configs.values():
+                report_errors(run, cfg)
+        else:
+            _run_parallel(pool, _longest_first(list(configs), results), configs)
     except KeyboardInterrupt:
         print(
             "interrupted: the workers were stopped; an interrupted write is undone at the next start", file=sys.stderr
         )
         sys.exit(130)
     finally:
-        pool.terminate()
-        pool.join()
+        if pool is not None:
+            pool.terminate()
+            pool.join()
         signal.signal(signal.SIGTERM, previous)
+    print(f"all {len(configs)} experiments in {time.perf_counter() - started:.0f} s ({jobs} worker(s))")
+    from replicate import report
+
+    if Path("paper/README.md").exists() and results.resolve() == Path("data/results").resolve():
+        report.main(["paper/README.md", "data/results"])
+
+
+def _start_pool(jobs: int):
+    """``jobs`` fresh worker processes (spawned: fresh interpreters, whatever threads this one
+    has, numba's or BLAS's, and whatever the OS), which end with this process even if it is
+    killed (:func:`replicate.sweeps.watch_parent`)."""
+    import multiprocessing
+
+    sweeps.mark_parent()
+    return multiprocessing.get_context("spawn").Pool(jobs, initializer=_worker_init)
+
+
+def _run_parallel(pool, names: list[str], configs: dict) -> None:
+    """Run ``names`` (their ``configs``) in the ``pool``'s workers; the first user mistake stops
+    them all (the caller stops the workers, as on SIGTERM or Ctrl-C)."""
+    pending = [pool.apply_async(_run_in_worker, (name, configs[name])) for name in names]
+    pool.close()
+    for name, result in zip(names, pending):
+        message = result.get()
+        if message is not None:
+            print(f"error: {name}: {message}", file=sys.stderr)
+            sys.exit(2)
+    pool.join()
