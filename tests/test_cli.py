@@ -410,7 +410,7 @@ def run_parallel(names, overrides, jobs=2):
     """The main job's parallel part: its pool, the configs composed here, the experiments in the workers."""
     pool = cli._start_pool(jobs)
     try:
-        cli._run_parallel(pool, names, {name: cli.compose_experiment(name, overrides) for name in names})
+        cli._run_parallel(pool, names, {name: cli.compose_experiment(name, overrides) for name in names}, jobs)
     finally:
         pool.terminate()
         pool.join()
@@ -418,11 +418,14 @@ def run_parallel(names, overrides, jobs=2):
 
 def test_the_main_jobs_workers_write_the_same_tables_as_one_process(tmp_path, monkeypatch):
     """python -m replicate.all runs its experiments in worker processes: each is seeded on its
-    own, so the tables are byte-identical to those of the experiments run one after another."""
+    own, so the tables are byte-identical to those of the experiments run one after another;
+    body_sensitivity's cases are shared among the workers and its table is the same too."""
     monkeypatch.chdir(tmp_path)
     small = ["n_seeds=3", "node.days=1"]
-    run_parallel(["fig4", "fig3"], [*small, "paths.results=parallel", "paths.figures=parallel/figures"])
-    for name in ("fig3", "fig4"):
+    run_parallel(
+        ["fig4", "body_sensitivity", "fig3"], [*small, "paths.results=parallel", "paths.figures=parallel/figures"]
+    )
+    for name in ("fig3", "fig4", "body_sensitivity"):
         cli.run(cli.compose_experiment(name, [*small, "paths.results=serial", "paths.figures=serial/figures"]))
     tables = sorted(p.relative_to(tmp_path / "serial") for p in (tmp_path / "serial").rglob("*.csv"))
     assert len(tables) >= 6

@@ -55,6 +55,14 @@ def _experiments() -> dict:
     }
 
 
+def _combiners() -> dict:
+    """Experiments whose cases the main job shares among its workers: name -> the function
+    that makes the experiment's result from its parts (``part=(k, m)``)."""
+    from replicate.experiments import body
+
+    return {"body_sensitivity": body.combine_body_sensitivity}
+
+
 #: Experiments in the order ``python -m replicate.all`` runs them.
 ORDER = (
     "fig3",
@@ -488,8 +496,9 @@ def already_done(job: Job, environment: dict) -> bool:
     return job.skip_completed and is_complete(job.results_dir, job.comparable, environment)
 
 
-def execute(job: Job):
-    """Run the job's experiment; returns (its ExperimentResult, compute seconds)."""
+def execute(job: Job, **extra):
+    """Run the job's experiment (with ``extra`` keyword arguments, e.g. ``part``); returns (its
+    ExperimentResult, compute seconds)."""
     start = time.perf_counter()
     from replicate.rewards import clipping
 
@@ -503,6 +512,7 @@ def execute(job: Job):
             job.n_seeds,
             fix_environment=job.fix_environment,
             **job.options,
+            **extra,
         )
     return result, time.perf_counter() - start
 
@@ -849,14 +859,32 @@ def _worker_init() -> None:
     from replicate import compiled, experiments  # noqa: F401
 
 
-def _run_in_worker(name: str, cfg: DictConfig) -> str | None:
+def _run_in_worker(name: str, cfg: DictConfig, part: tuple[int, int] | None = None):
     """Run experiment ``name`` from its config, composed and checked by the parent, in a worker
-    process; a user mistake comes back as its one line."""
+    process: the whole of it (returns None), or its part ``(k, m)`` (returns (the part's rows,
+    compute seconds)); a user mistake comes back as its one line (a str)."""
     try:
-        run(cfg)
+        if part is None:
+            run(cfg)
+            return None
+        from replicate.validation import validate_rewards
+
+        job = validate(cfg)
+        preflight_check(job)
+        validate_rewards(job.node, job.rewards, job.reward_params, allow_out_of_range=job.clip_rewards)
+        return execute(job, part=part)
     except (ConfigError, RewardError) as exc:
         return str(exc)
-    return None
+
+
+def _combine(name: str, cfg: DictConfig, parts: list) -> None:
+    """Write experiment ``name`` from its parts' (rows, seconds): its compute seconds are the
+    parts' added, with the combining's."""
+    job = validate(cfg)
+    environment = outputs.environment_metadata()
+    start = time.perf_counter()
+    result = _combiners()[name]([rows for rows, _ in parts], **job.options)
+    write(job, result, sum(seconds for _, seconds in parts) + time.perf_counter() - start, environment)
 
 
 def main_all(argv=None) -> None:
@@ -890,7 +918,8 @@ def main_all(argv=None) -> None:
 
     previous = signal.signal(signal.SIGTERM, stop)
     # the workers start (and import) while the configs are composed and checked here
-    pool = _start_pool(min(jobs, len(wanted))) if jobs > 1 and len(wanted) > 1 else None
+    workers = min(jobs, len(wanted))
+    pool = _start_pool(workers) if workers > 1 else None
     configs = {}
     try:
         for name in wanted:
@@ -903,7 +932,7 @@ def main_all(argv=None) -> None:
             for cfg in configs.values():
                 report_errors(run, cfg)
         else:
-            _run_parallel(pool, _longest_first(list(configs), results), configs)
+            _run_parallel(pool, _longest_first(list(configs), results), configs, workers)
     except KeyboardInterrupt:
         print(
             "interrupted: the workers were stopped; an interrupted write is undone at the next start", file=sys.stderr
@@ -931,14 +960,30 @@ def _start_pool(jobs: int):
     return multiprocessing.get_context("spawn").Pool(jobs, initializer=_worker_init)
 
 
-def _run_parallel(pool, names: list[str], configs: dict) -> None:
-    """Run ``names`` (their ``configs``) in the ``pool``'s workers; the first user mistake stops
-    them all (the caller stops the workers, as on SIGTERM or Ctrl-C)."""
-    pending = [pool.apply_async(_run_in_worker, (name, configs[name])) for name in names]
+def _run_parallel(pool, names: list[str], configs: dict, workers: int) -> None:
+    """Run ``names`` (their ``configs``) in the ``pool``'s ``workers``, the cases of an experiment
+    that can share them (:func:`_combiners`) split into one part per worker and written here
+    when its parts are back; the first user mistake stops them all (the caller stops the
+    workers, as on SIGTERM or Ctrl-C)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    n_parts = workers
+    combiners = _combiners()
+    tasks = []  # (name, part or None)
+    for name in names:
+        split = name in combiners and not already_done(validate(configs[name]), outputs.environment_metadata())
+        tasks += [(name, (k, n_parts)) for k in range(n_parts)] if split else [(name, None)]
+    pending = [pool.apply_async(_run_in_worker, (name, configs[name], part)) for name, part in tasks]
     pool.close()
-    for name, result in zip(names, pending):
-        message = result.get()
-        if message is not None:
-            print(f"error: {name}: {message}", file=sys.stderr)
+    parts: dict = {}
+    for (name, part), result in zip(tasks, pending):
+        got = result.get()
+        if isinstance(got, str):
+            print(f"error: {name}: {got}", file=sys.stderr)
             sys.exit(2)
+        if part is not None:
+            parts.setdefault(name, []).append(got)
+            if len(parts[name]) == part[1]:
+                _combine(name, configs[name], parts.pop(name))
     pool.join()

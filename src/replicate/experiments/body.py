@@ -348,29 +348,26 @@ SENSITIVITY = (
 )
 
 
-def run_body_sensitivity(
-    node: BodyNode,
-    agent: QLearning,
-    rewards,
-    reward_params: dict,
-    seed: int,
-    n_seeds: int,
-    fix_environment: bool = False,
-    variations=SENSITIVITY,
-    beta_sweep=paper.BETA_SWEEP,
-) -> ExperimentResult:
-    """The status of every body-node claim under one-at-a-time changes of the unreported
-    parameters, the readings and beta (Figure 3 and Table 5 rerun for each)."""
-    import pandas as pd
-
-    from replicate.plots import plot_claim_statuses
-
-    body_claims = [c for c in CLAIMS if set(c.experiments) <= {"fig3", "table5"}]
+def sensitivity_cases(variations=SENSITIVITY) -> list[tuple]:
+    """The cases of :func:`run_body_sensitivity`: the default, then (section, key, value) of
+    each one-at-a-time variation."""
     cases = [("default", "", None)]
     for section, key, values in variations:
         if section not in ("reward_params", "agent", "node"):
             raise ConfigError("options.variations", section, "reward_params, agent or node")
         cases += [(section, key, v) for v in values]
+    return cases
+
+
+def _body_claims() -> list:
+    """The claims Figure 3's and Table 5's tables decide."""
+    return [c for c in CLAIMS if set(c.experiments) <= {"fig3", "table5"}]
+
+
+def sensitivity_rows(node, agent, rewards, reward_params, seed, n_seeds, fix_environment, cases, beta_sweep) -> list:
+    """The rows of the sensitivity table for ``cases``: every body-node claim measured on
+    Figure 3's and Table 5's tables rerun under each case."""
+    body_claims = _body_claims()
     rows = []
     cache: dict = {}  # each distinct arm is simulated once across the cases
     for section, key, value in progress.iterate(cases, desc="body_sensitivity cases"):
@@ -404,6 +401,16 @@ def run_body_sensitivity(
                     "evidence": measured.evidence,
                 }
             )
+    return rows
+
+
+def sensitivity_result(rows: list, n_cases: int) -> ExperimentResult:
+    """The sensitivity table, its figure and its summary from the rows of every case, in the
+    cases' order."""
+    import pandas as pd
+
+    from replicate.plots import plot_claim_statuses
+
     table = pd.DataFrame(rows)
     fig = plot_claim_statuses(table).figure
     changed = table[table["status"] != table["recorded"]]
@@ -411,8 +418,47 @@ def run_body_sensitivity(
         tables={"sensitivity": table},
         figures={"body_sensitivity": fig},
         summary={
-            "cases": len(cases),
-            "claims": len(body_claims),
+            "cases": n_cases,
+            "claims": len(_body_claims()),
             "flips": {c: sorted(set(g["variation"])) for c, g in changed.groupby("claim")},
         },
     )
+
+
+def run_body_sensitivity(
+    node: BodyNode,
+    agent: QLearning,
+    rewards,
+    reward_params: dict,
+    seed: int,
+    n_seeds: int,
+    fix_environment: bool = False,
+    variations=SENSITIVITY,
+    beta_sweep=paper.BETA_SWEEP,
+    part: tuple[int, int] | None = None,
+):
+    """The status of every body-node claim under one-at-a-time changes of the unreported
+    parameters, the readings and beta (Figure 3 and Table 5 rerun for each).
+
+    ``part=(k, m)`` computes only cases k, k + m, k + 2m ... and returns their rows with their
+    positions, for :func:`combine_body_sensitivity` (the main job's workers share the cases
+    this way); the rows of a case do not depend on which cases share its part."""
+    cases = sensitivity_cases(variations)
+    if part is None:
+        rows = sensitivity_rows(node, agent, rewards, reward_params, seed, n_seeds, fix_environment, cases, beta_sweep)
+        return sensitivity_result(rows, len(cases))
+    k, m = part
+    mine = list(range(len(cases)))[k::m]
+    rows = sensitivity_rows(
+        node, agent, rewards, reward_params, seed, n_seeds, fix_environment, [cases[i] for i in mine], beta_sweep
+    )
+    per_case = len(_body_claims())  # rows per case
+    return [(mine[j // per_case], row) for j, row in enumerate(rows)]
+
+
+def combine_body_sensitivity(parts: list, variations=SENSITIVITY, beta_sweep=paper.BETA_SWEEP) -> ExperimentResult:
+    """:func:`run_body_sensitivity`'s result from the rows of its parts (``part=(k, m)``, k = 0 .. m-1)."""
+    ordered = sorted(
+        (row for p in parts for row in p), key=lambda item: item[0]
+    )  # stable: a case's rows keep their order
+    return sensitivity_result([row for _, row in ordered], len(sensitivity_cases(variations)))
