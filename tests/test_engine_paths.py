@@ -241,3 +241,18 @@ def test_an_unknown_engine_is_a_config_error():
 
     with pytest.raises(ConfigError, match="engine"):
         simulate(BodyNode(), ["R1"], QLearning(), seed=0, n_seeds=1, engine="fast")
+
+
+def test_the_last_environment_is_reused_only_for_the_same_node_seed_and_runs():
+    from replicate import seeding
+
+    node, runs = BodyNode(), np.arange(5)
+    env = seeding.sampled_environment(node, 3, runs)
+    assert seeding.sampled_environment(node, 3, runs.copy()) is env
+    other = seeding.sampled_environment(node, 4, runs)
+    assert other is not env and not np.array_equal(other.fm_hz, env.fm_hz)
+    again = seeding.sampled_environment(BodyNode(voltage_v=3.0), 4, runs)
+    assert again is not other and np.array_equal(again.fm_hz, other.fm_hz)  # same draws, another harvest
+    np.testing.assert_array_equal(
+        seeding.sampled_environment(node, 3, runs).fm_hz, node.sample_environment(3, runs).fm_hz
+    )

@@ -390,6 +390,7 @@ def body_runs(
     delivered_out,
     wasted_out,
     unmet_out,
+    short_out,
     checks,
 ):
     """Runs ``b0 .. b1 - 1`` of the body node with a paper reward, whole: per decision the
@@ -398,7 +399,9 @@ def body_runs(
 
     ``harvest`` and ``fm`` are the environment's (R, n_substeps) arrays, the draws (R, T), run
     ``b`` taking row ``rows[b]``; the (B, T) outputs are written where ``record`` says, the
-    sub-step logs ``(b1 - b0, T, k)`` from row 0 when their first dimension is not 0.
+    sub-step logs ``(b1 - b0, T, k)`` from row 0 when their first dimension is not 0, and
+    ``short_out[b - b0]`` is set to 1 when run b's battery ran short (a sub-step delivered less
+    than its load: where the sparse logs differ from their value per action).
     """
     n_states, n_actions = q.shape[1], q.shape[2]
     low, high, bad = checks[0], checks[1], checks[2]
@@ -431,6 +434,8 @@ def body_runs(
                 raw = c + h
                 stored = raw if raw < capacity else capacity
                 d = load if load < stored else stored
+                if d != load:
+                    short_out[i] = 1
                 if delivered_out.shape[0] > 0:
                     delivered_out[i, t, j] = d
                 if wasted_out.shape[0] > 0:

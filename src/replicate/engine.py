@@ -268,7 +268,7 @@ def simulate(
             sims = [simulate(node, [arms[i] for i in part], agent, seed, **again) for part in parts]
             return _merge(sims, parts)
     env_runs, explore_runs = seeding.run_indices(runs, fix_environment)
-    env = node.sample_environment(seed, env_runs)
+    env = seeding.sampled_environment(node, seed, env_runs)
     if fast and hasattr(node, "step_compiled"):
         step, step_env = node.step_compiled, node.prepare_compiled(env)
     else:
@@ -531,10 +531,10 @@ def estimate_memory_bytes(
     fast = engine == "compiled" and compiled.AVAILABLE
 
     envs = [node.sample_environment(0, np.arange(n)) for n in (1, 2)]
-    one, two = (_environment_nbytes(e) for e in envs)
+    one, two = (seeding.environment_nbytes(e) for e in envs)
     env = one + (n_seeds - 1) * (two - one)  # what every run adds, plus what runs share
     if fast and hasattr(node, "prepare_compiled"):
-        one, two = (_environment_nbytes(node.prepare_compiled(e)) for e in envs)
+        one, two = (seeding.environment_nbytes(node.prepare_compiled(e)) for e in envs)
         prepared = one + (n_seeds - 1) * (two - one)
     else:
         prepared = 0
@@ -577,12 +577,6 @@ def estimate_memory_bytes(
     compare = max((chunk * (8 + 8 + size // 8) for k, size in per_decision.items() if k in sparse), default=0)
     whole_runs = env + draws + agent + kept(0) + buffers + compare
     return int(max(stepwise, whole_runs))
-
-
-def _environment_nbytes(env) -> int:
-    arrays = [v for v in vars(env).values() if isinstance(v, np.ndarray)]
-    # a view (e.g. the body node's trimmed repeats) keeps its whole base alive
-    return sum((a.base if isinstance(a.base, np.ndarray) else a).nbytes for a in arrays)
 
 
 def _sparse_logs(node) -> dict:

@@ -117,7 +117,7 @@ def simulate_runs(node, arms, codes, agent, seed, runs, fix_environment, fields,
     T, S, A = node.n_steps, node.n_states, node.n_actions
     n_seeds = runs.size
     env_runs, explore_runs = seeding.run_indices(runs, fix_environment)
-    env = node.sample_environment(seed, env_runs)
+    env = seeding.sampled_environment(node, seed, env_runs)
     draws = ExplorationDraws.draw(seed, explore_runs, T, A)
     n_arms = len(arms)
     B = n_arms * n_seeds
@@ -161,21 +161,40 @@ def simulate_runs(node, arms, codes, agent, seed, runs, fix_environment, fields,
     chunk = min(CHUNK_RUNS, n_seeds)
     buffers = {k: out((chunk, T) + tail, float, k in log_keys) for k, tail in log_tails.items()}
     outputs = (state, action, charge, reward, eps, policy)
+    short = np.zeros(chunk, dtype=np.int8)
     for i, b0, b1 in progress.iterate(spans, desc=f"{n_arms} x {n_seeds} runs (compiled runs)"):
         logs = {k: v[: b1 - b0] for k, v in buffers.items()}
         code, rp = codes[i]
+        short[:] = 0
         node.runs_compiled(
-            prepared, rows, b0, b1, draws, agent, code, rp, learner, charge0, np.array(wanted), outputs, logs, checks
+            prepared,
+            rows,
+            b0,
+            b1,
+            draws,
+            agent,
+            code,
+            rp,
+            learner,
+            charge0,
+            np.array(wanted),
+            outputs,
+            logs,
+            short[: b1 - b0],
+            checks,
         )
         for k in log_keys:
             if k in dense:
                 dense[k][b0:b1] = logs[k]
                 continue
-            per_run = int(np.prod(logs[k].shape[1:]))
-            differs = logs[k] != np.asarray(by_action[k], dtype=float)[action[b0:b1]][..., None]
-            flat = np.flatnonzero(differs)
-            found[k][0].append(flat + b0 * per_run)
-            found[k][1].append(logs[k].reshape(-1)[flat])
+            # a sparse log differs from its value per action only in the runs that ran short
+            ran_short = np.flatnonzero(short[: b1 - b0])
+            some = logs[k][ran_short]
+            per_run = int(np.prod(some.shape[1:]))
+            flat = np.flatnonzero(some != np.asarray(by_action[k], dtype=float)[action[b0 + ran_short]][..., None])
+            run, within = np.divmod(flat, per_run)
+            found[k][0].append((b0 + ran_short[run]) * per_run + within)
+            found[k][1].append(some.reshape(-1)[flat])
     if needs_reference(checks):
         return None
     logs = {}

@@ -28,3 +28,34 @@ def run_indices(runs, fix_environment: bool) -> tuple[np.ndarray, np.ndarray]:
     """
     runs = np.asarray(runs, dtype=np.int64)
     return (np.zeros_like(runs) if fix_environment else runs), runs
+
+
+_LAST_ENVIRONMENT: dict = {}  # (node, seed, env_runs) -> the environment sampled last
+_KEEP_BYTES = 64 * 2**20
+
+
+def sampled_environment(node, seed: int, env_runs):
+    """``node.sample_environment(seed, env_runs)``, the same object again when asked twice in a
+    row (the cases of a sensitivity study rerun one node with other rewards or agents). Only
+    an environment of at most 64 MiB is kept, and only for a hashable node; nothing writes
+    into an environment."""
+    env_runs = np.asarray(env_runs, dtype=np.int64)
+    key = (node, int(seed), env_runs.tobytes())
+    try:
+        found = _LAST_ENVIRONMENT.get(key)
+    except TypeError:  # a node that is not hashable: sampled each time
+        return node.sample_environment(seed, env_runs)
+    if found is not None:
+        return found
+    env = node.sample_environment(seed, env_runs)
+    _LAST_ENVIRONMENT.clear()
+    if environment_nbytes(env) <= _KEEP_BYTES:
+        _LAST_ENVIRONMENT[key] = env
+    return env
+
+
+def environment_nbytes(env) -> int:
+    """Bytes of an environment's arrays; a view (e.g. the body node's trimmed repeats) keeps
+    its whole base alive."""
+    arrays = [v for v in vars(env).values() if isinstance(v, np.ndarray)]
+    return sum((a.base if isinstance(a.base, np.ndarray) else a).nbytes for a in arrays)

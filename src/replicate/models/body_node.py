@@ -395,9 +395,13 @@ class BodyNode:
         """What :meth:`runs_compiled` reads: the environment itself (run-major, as a run reads it)."""
         return env
 
-    def runs_compiled(self, env, rows, b0, b1, draws, agent, code, rp, learner, charge0, record, outputs, logs, checks):
+    def runs_compiled(
+        self, env, rows, b0, b1, draws, agent, code, rp, learner, charge0, record, outputs, logs, short, checks
+    ):
         """Runs ``b0 .. b1 - 1`` whole, compiled (:func:`replicate.compiled.body_runs`), for the
-        engine's fused path (:mod:`replicate.fused`); the numbers of :meth:`step` decision by decision."""
+        engine's fused path (:mod:`replicate.fused`); the numbers of :meth:`step` decision by
+        decision. ``short`` (b1 - b0,) is set to 1 for the runs whose sparse logs differ from
+        their value per action somewhere (the battery ran short)."""
         from replicate import compiled
 
         compiled.body_runs(
@@ -434,6 +438,7 @@ class BodyNode:
             logs["delivered_mah"],
             logs["wasted_mah"],
             logs["unmet_mah"],
+            short,
             checks,
         )
 

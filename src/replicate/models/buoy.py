@@ -419,18 +419,19 @@ class Buoy:
         """What :meth:`runs_compiled` reads: the environment, each decision's load per action
         (:meth:`load_wh`, as :meth:`step_compiled` computes it) and Fs per action."""
         actions = np.arange(self.n_actions)
-        dark = env.dark_fraction
+        dark = np.asarray(env.dark_fraction)
         return SimpleNamespace(
             env=env,
-            load_wh=np.stack([self.load_wh(actions, dark[t]) for t in range(self.n_steps)]),
+            load_wh=self.load_wh(actions[None, :], dark[: self.n_steps, None]),  # (T, A), elementwise as step's
             fs=np.asarray(self.fs(actions), dtype=float),
         )
 
     def runs_compiled(
-        self, prepared, rows, b0, b1, draws, agent, code, rp, learner, charge0, record, outputs, logs, checks
+        self, prepared, rows, b0, b1, draws, agent, code, rp, learner, charge0, record, outputs, logs, short, checks
     ):
         """Runs ``b0 .. b1 - 1`` whole, compiled (:func:`replicate.compiled.buoy_runs`), for the
-        engine's fused path (:mod:`replicate.fused`); the numbers of :meth:`step` decision by decision."""
+        engine's fused path (:mod:`replicate.fused`); the numbers of :meth:`step` decision by
+        decision. ``short`` is not used: the buoy has no sparse logs."""
         from replicate import compiled
 
         compiled.buoy_runs(
