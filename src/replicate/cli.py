@@ -970,10 +970,17 @@ def _run_parallel(pool, names: list[str], configs: dict, workers: int) -> None:
     matplotlib.use("Agg")
     n_parts = workers
     combiners = _combiners()
-    tasks = []  # (name, part or None)
+    whole, parts_of = [], []  # (name, part or None)
     for name in names:
         split = name in combiners and not already_done(validate(configs[name]), outputs.environment_metadata())
-        tasks += [(name, (k, n_parts)) for k in range(n_parts)] if split else [(name, None)]
+        if split:
+            parts_of += [(name, (k, n_parts)) for k in range(n_parts)]
+        else:
+            whole.append((name, None))
+    # the parts alternate with the longest other experiments: the workers start on different
+    # experiments, so that on a fresh clone they do not compile the same kernels side by side
+    tasks = [task for pair in zip(parts_of, whole) for task in pair]
+    tasks += parts_of[len(tasks) // 2 :] + whole[len(tasks) // 2 :]
     pending = [pool.apply_async(_run_in_worker, (name, configs[name], part)) for name, part in tasks]
     pool.close()
     parts: dict = {}
