@@ -600,36 +600,36 @@ def buoy_model(
     n_weathers = harvest.shape[0]
     n_steps, n_actions = load_table.shape
     n_charges = soc.shape[1]
-    n_arms = codes.shape[0]
     low, high, bad = checks[0], checks[1], checks[2]
-    for w in range(n_weathers):
-        for t in range(n_steps):
-            h = harvest[w, t]
-            night_after = day_night and dark[t + 1] > 0.5
-            for b in range(n_bins):
-                for c in range(n_charges):
-                    before = soc[b, c] * capacity
-                    before_soc = before / capacity
-                    s = b
-                    if day_night:
-                        s = min(int(soc[b, c] * n_bins), n_bins - 1)
-                        if dark[t] > 0.5:
-                            s += n_bins
-                    raw = before + h  # the same for every action
-                    stored = raw if raw < capacity else capacity
-                    for a in range(n_actions):
-                        load = load_table[t, a]
-                        d = load if load < stored else stored
-                        after = stored - d
-                        after_soc = after / capacity
-                        s2 = min(int(after_soc * n_bins), n_bins - 1)
-                        if night_after:
-                            s2 += n_bins
-                        counts[s, a, s2] += 1
-                        powered = d / load if load > 0 else 1.0
-                        perf = fs_by_action[a] * powered
-                        for i in range(n_arms):
-                            v = paper_reward(codes[i], rps[i], perf, before_soc, after_soc, d, h, 0.0)
+    for i in range(codes.shape[0]):  # one pass per arm: its reward's branch is the same all pass long
+        code, rp = codes[i], rps[i]
+        for w in range(n_weathers):
+            for t in range(n_steps):
+                h = harvest[w, t]
+                night_after = day_night and dark[t + 1] > 0.5
+                for b in range(n_bins):
+                    for c in range(n_charges):
+                        before = soc[b, c] * capacity
+                        before_soc = before / capacity
+                        s = b
+                        if day_night:
+                            s = min(int(soc[b, c] * n_bins), n_bins - 1)
+                            if dark[t] > 0.5:
+                                s += n_bins
+                        raw = before + h  # the same for every action
+                        stored = raw if raw < capacity else capacity
+                        for a in range(n_actions):
+                            load = load_table[t, a]
+                            d = load if load < stored else stored
+                            after = stored - d
+                            after_soc = after / capacity
+                            if i == 0:
+                                s2 = min(int(after_soc * n_bins), n_bins - 1)
+                                if night_after:
+                                    s2 += n_bins
+                                counts[s, a, s2] += 1
+                            powered = d / load if load > 0 else 1.0
+                            v = paper_reward(code, rp, fs_by_action[a] * powered, before_soc, after_soc, d, h, 0.0)
                             low, high, bad = _checked(v, low, high, bad)
                             sums[i, s, a] += _clipped(v)
     checks[0], checks[1], checks[2] = low, high, bad
