@@ -406,11 +406,14 @@ def test_python_m_replicate_all_refuses_a_bad_number_of_jobs_in_one_line(tmp_pat
     assert list(tmp_path.iterdir()) == []
 
 
-def run_parallel(names, overrides, jobs=2):
-    """The main job's parallel part: its pool, the configs composed here, the experiments in the workers."""
+def run_parallel(names, overrides, jobs=2, extra=None):
+    """The main job's parallel part: its pool, the configs composed here (with ``extra[name]``
+    overrides for some), the experiments in the workers."""
+    extra = extra or {}
     pool = cli._start_pool(jobs)
     try:
-        cli._run_parallel(pool, names, {name: cli.compose_experiment(name, overrides) for name in names}, jobs)
+        configs = {name: cli.compose_experiment(name, [*overrides, *extra.get(name, [])]) for name in names}
+        cli._run_parallel(pool, names, configs, jobs)
     finally:
         pool.terminate()
         pool.join()
@@ -422,11 +425,15 @@ def test_the_main_jobs_workers_write_the_same_tables_as_one_process(tmp_path, mo
     body_sensitivity's cases are shared among the workers and its table is the same too."""
     monkeypatch.chdir(tmp_path)
     small = ["n_seeds=3", "node.days=1"]
+    five_cases = "options.variations=[[reward_params,beta,[0.1]],[agent,gamma,[0.0,0.5]],[node,voltage_v,[3.0]]]"
     run_parallel(
-        ["fig4", "body_sensitivity", "fig3"], [*small, "paths.results=parallel", "paths.figures=parallel/figures"]
+        ["fig4", "body_sensitivity", "fig3"],
+        [*small, "paths.results=parallel", "paths.figures=parallel/figures"],
+        extra={"body_sensitivity": [five_cases]},
     )
     for name in ("fig3", "fig4", "body_sensitivity"):
-        cli.run(cli.compose_experiment(name, [*small, "paths.results=serial", "paths.figures=serial/figures"]))
+        cases = [five_cases] if name == "body_sensitivity" else []
+        cli.run(cli.compose_experiment(name, [*small, *cases, "paths.results=serial", "paths.figures=serial/figures"]))
     tables = sorted(p.relative_to(tmp_path / "serial") for p in (tmp_path / "serial").rglob("*.csv"))
     assert len(tables) >= 6
     for table in tables:
