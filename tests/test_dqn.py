@@ -115,3 +115,13 @@ def test_bad_input_names_the_key(node, kwargs, key):
     with pytest.raises(ConfigError) as err:
         run_dqn(node, QLearning(), rewards, {}, seed=0, n_seeds=1, **args)
     assert err.value.key == key
+
+
+def test_the_runs_shared_among_the_main_jobs_workers_give_the_same_tables(result, node):
+    """python -m replicate.all trains the DQNs in parts, run k in part k mod m, and makes the
+    result from them: every table as one call's."""
+    parts = [run_dqn(node, QLearning(), ["R7"], {}, seed=SEED, n_seeds=N_SEEDS, part=(k, 2)) for k in (1, 0)]
+    assert [[run for run, _ in p] for p in parts] == [[1], [0]]
+    combined = run_dqn(node, QLearning(), ["R7"], {}, seed=SEED, n_seeds=N_SEEDS, parts=parts)
+    for name, table in result.tables.items():
+        assert combined.tables[name].to_csv() == table.to_csv(), name

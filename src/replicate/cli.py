@@ -55,12 +55,9 @@ def _experiments() -> dict:
     }
 
 
-def _combiners() -> dict:
-    """Experiments whose cases the main job shares among its workers: name -> the function
-    that makes the experiment's result from its parts (``part=(k, m)``)."""
-    from replicate.experiments import body
-
-    return {"body_sensitivity": body.combine_body_sensitivity}
+#: Experiments whose work the main job shares among its workers: each takes ``part=(k, m)``
+#: (returns part k of m) and ``parts=[...]`` (makes its result from the m parts).
+SPLIT = ("body_sensitivity", "dqn")
 
 
 #: Experiments in the order ``python -m replicate.all`` runs them.
@@ -878,13 +875,12 @@ def _run_in_worker(name: str, cfg: DictConfig, part: tuple[int, int] | None = No
 
 
 def _combine(name: str, cfg: DictConfig, parts: list) -> None:
-    """Write experiment ``name`` from its parts' (rows, seconds): its compute seconds are the
-    parts' added, with the combining's."""
+    """Write experiment ``name`` from its parts' (partial result, seconds); its compute seconds
+    are the parts' added, with the combining's."""
     job = validate(cfg)
     environment = outputs.environment_metadata()
-    start = time.perf_counter()
-    result = _combiners()[name]([rows for rows, _ in parts], **job.options)
-    write(job, result, sum(seconds for _, seconds in parts) + time.perf_counter() - start, environment)
+    result, elapsed = execute(job, parts=[partial for partial, _ in parts])
+    write(job, result, sum(seconds for _, seconds in parts) + elapsed, environment)
 
 
 def main_all(argv=None) -> None:
@@ -961,18 +957,17 @@ def _start_pool(jobs: int):
 
 
 def _run_parallel(pool, names: list[str], configs: dict, workers: int) -> None:
-    """Run ``names`` (their ``configs``) in the ``pool``'s ``workers``, the cases of an experiment
-    that can share them (:func:`_combiners`) split into one part per worker and written here
+    """Run ``names`` (their ``configs``) in the ``pool``'s ``workers``, the work of an experiment
+    that can share it (:data:`SPLIT`) split into one part per worker and written here
     when its parts are back; the first user mistake stops them all (the caller stops the
     workers, as on SIGTERM or Ctrl-C)."""
     import matplotlib
 
     matplotlib.use("Agg")
     n_parts = workers
-    combiners = _combiners()
     whole, parts_of = [], []  # (name, part or None)
     for name in names:
-        split = name in combiners and not already_done(validate(configs[name]), outputs.environment_metadata())
+        split = name in SPLIT and not already_done(validate(configs[name]), outputs.environment_metadata())
         if split:
             parts_of += [(name, (k, n_parts)) for k in range(n_parts)]
         else:

@@ -436,29 +436,23 @@ def run_body_sensitivity(
     variations=SENSITIVITY,
     beta_sweep=paper.BETA_SWEEP,
     part: tuple[int, int] | None = None,
+    parts: list | None = None,
 ):
     """The status of every body-node claim under one-at-a-time changes of the unreported
     parameters, the readings and beta (Figure 3 and Table 5 rerun for each).
 
-    ``part=(k, m)`` computes only cases k, k + m, k + 2m ... and returns their rows with their
-    positions, for :func:`combine_body_sensitivity` (the main job's workers share the cases
-    this way); the rows of a case do not depend on which cases share its part."""
+    The main job's workers share the cases: ``part=(k, m)`` computes only cases k, k + m,
+    k + 2m ... and returns their rows with their positions; ``parts`` (the m parts' returns)
+    makes the result from them. The rows of a case do not depend on which cases share its part."""
     cases = sensitivity_cases(variations)
-    if part is None:
-        rows = sensitivity_rows(node, agent, rewards, reward_params, seed, n_seeds, fix_environment, cases, beta_sweep)
-        return sensitivity_result(rows, len(cases))
-    k, m = part
-    mine = list(range(len(cases)))[k::m]
+    if parts is not None:
+        ordered = sorted((item for p in parts for item in p), key=lambda item: item[0])  # stable: rows keep their order
+        return sensitivity_result([row for _, row in ordered], len(cases))
+    mine = list(range(len(cases))) if part is None else list(range(len(cases)))[part[0] :: part[1]]
     rows = sensitivity_rows(
         node, agent, rewards, reward_params, seed, n_seeds, fix_environment, [cases[i] for i in mine], beta_sweep
     )
+    if part is None:
+        return sensitivity_result(rows, len(cases))
     per_case = len(_body_claims())  # rows per case
     return [(mine[j // per_case], row) for j, row in enumerate(rows)]
-
-
-def combine_body_sensitivity(parts: list, variations=SENSITIVITY, beta_sweep=paper.BETA_SWEEP) -> ExperimentResult:
-    """:func:`run_body_sensitivity`'s result from the rows of its parts (``part=(k, m)``, k = 0 .. m-1)."""
-    ordered = sorted(
-        (row for p in parts for row in p), key=lambda item: item[0]
-    )  # stable: a case's rows keep their order
-    return sensitivity_result([row for _, row in ordered], len(sensitivity_cases(variations)))

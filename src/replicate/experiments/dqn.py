@@ -21,7 +21,7 @@ import numpy as np
 
 from replicate.analysis.arms import make_arms
 from replicate.analysis.buoy import band_table
-from replicate.dqn_agent import DQN_DEFAULTS, dqn_settings, require_sb3, train_dqns
+from replicate.dqn_agent import DQN_DEFAULTS, dqn_settings, require_sb3, train_dqn, train_dqns
 from replicate.errors import ConfigError, check_int
 from replicate.experiments import ExperimentResult
 from replicate.experiments.buoy import TOLERANCE, run_buoy
@@ -116,7 +116,9 @@ def run_dqn(
     total_days: int | None = None,
     dqn: dict | None = None,
     tolerance: float = TOLERANCE,
-) -> ExperimentResult:
+    part: tuple[int, int] | None = None,
+    parts: list | None = None,
+):
     """DQN (stable-baselines3) vs tabular Q-learning on the buoy, one deployment each, paired runs.
 
     Args:
@@ -126,6 +128,10 @@ def run_dqn(
         total_days: deployment length in days (None: ``node.days``).
         dqn: DQN hyper-parameters overriding :data:`DQN_DEFAULTS`.
         tolerance: regret tolerance of the learning-time definition.
+        part: ``(k, m)``: train only the DQNs of runs k, k + m, k + 2m ... and return them
+            with their run indices (the main job's workers share the runs this way); each run
+            is seeded on its own (:func:`replicate.dqn_agent.dqn_seed`).
+        parts: the m parts' returns: the result made from their DQNs, trained elsewhere.
     """
     import pandas as pd
 
@@ -140,12 +146,20 @@ def run_dqn(
         node = dataclasses.replace(node, days=check_int("options.total_days", total_days, minimum=1))
     seed = check_int("seed", seed, minimum=0)
     n_seeds = check_int("n_seeds", n_seeds, minimum=1)
-    require_sb3()
     arm = arms[0]
     settings = dqn_settings(dqn, node.n_steps)
-
+    if parts is None:
+        require_sb3()
+    if part is not None:
+        return [
+            (k, train_dqn(node, arm, seed, k, agent.gamma, settings, fix_environment))
+            for k in range(n_seeds)[part[0] :: part[1]]
+        ]
+    if parts is None:
+        runs = train_dqns(node, arm, seed, n_seeds, agent.gamma, settings, fix_environment)
+    else:
+        runs = [run for _, run in sorted((item for p in parts for item in p), key=lambda item: item[0])]
     tab = run_buoy(node, agent, [arm], seed, n_seeds, fix_environment, tolerance)[0]
-    runs = train_dqns(node, arm, seed, n_seeds, agent.gamma, settings, fix_environment)
     model = estimate_model(node, arm, seed, gamma=agent.gamma)
     policy = np.stack([r.policy for r in runs])  # (B, T, S)
     states = np.stack([r.state for r in runs])
