@@ -66,6 +66,9 @@ CASES = {
 
 # --- the two front ends ---------------------------------------------------------------------
 def run_engine(node, arm, n: int):
+    import replicate.seeding as seeding
+
+    getattr(seeding, "_LAST_ENVIRONMENT", {}).clear()  # every timed call samples its environment
     return simulate(node, [arm], QLearning(), seed=SEED, n_seeds=n)
 
 

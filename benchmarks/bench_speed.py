@@ -189,8 +189,17 @@ def engine_paths() -> list[str]:
 
 
 def run_engine(node, n, path):
+    forget_environment()
     kwargs = {} if path == "default" else {"engine": path}
     return simulate(node, REWARDS, QLearning(), seed=0, n_seeds=n, **kwargs)
+
+
+def forget_environment():
+    """Every timed call samples its environment: the engine keeps the last one it sampled
+    (``replicate.seeding.sampled_environment``), which a repeated call would otherwise reuse."""
+    import replicate.seeding as seeding
+
+    getattr(seeding, "_LAST_ENVIRONMENT", {}).clear()
 
 
 def seconds(fn) -> float:
