@@ -162,27 +162,15 @@ def simulate_runs(node, arms, codes, agent, seed, runs, fix_environment, fields,
     buffers = {k: out((chunk, T) + tail, float, k in log_keys) for k, tail in log_tails.items()}
     outputs = (state, action, charge, reward, eps, policy)
     short = np.zeros(chunk, dtype=np.int8)
+    # what every run kernel takes, in its order, from the exploration draws to the record flags
+    agent_args = (draws.explore_u, draws.random_action, draws.tie_u)
+    agent_args += tuple(float(getattr(agent, k)) for k in ("epsilon_min", "epsilon_max", "k", "zeta", "gamma"))
     for i, b0, b1 in progress.iterate(spans, desc=f"{n_arms} x {n_seeds} runs (compiled runs)"):
         logs = {k: v[: b1 - b0] for k, v in buffers.items()}
         code, rp = codes[i]
         short[:] = 0
-        node.runs_compiled(
-            prepared,
-            rows,
-            b0,
-            b1,
-            draws,
-            agent,
-            code,
-            rp,
-            learner,
-            charge0,
-            np.array(wanted),
-            outputs,
-            logs,
-            short[: b1 - b0],
-            checks,
-        )
+        learning = (*agent_args, code, rp, learner.q, learner.visits, learner.seen, charge0, np.array(wanted))
+        node.runs_compiled(prepared, rows, b0, b1, learning, outputs, logs, short[: b1 - b0], checks)
         for k in log_keys:
             if k in dense:
                 dense[k][b0:b1] = logs[k]

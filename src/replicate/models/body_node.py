@@ -395,12 +395,12 @@ class BodyNode:
         """What :meth:`runs_compiled` reads: the environment itself (run-major, as a run reads it)."""
         return env
 
-    def runs_compiled(
-        self, env, rows, b0, b1, draws, agent, code, rp, learner, charge0, record, outputs, logs, short, checks
-    ):
+    def runs_compiled(self, env, rows, b0, b1, learning, outputs, logs, short, checks):
         """Runs ``b0 .. b1 - 1`` whole, compiled (:func:`replicate.compiled.body_runs`), for the
         engine's fused path (:mod:`replicate.fused`); the numbers of :meth:`step` decision by
-        decision. ``short`` (b1 - b0,) is set to 1 for the runs whose sparse logs differ from
+        decision. ``learning`` holds the kernels' agent and reward arguments in their order (the
+        exploration draws, epsilon_min ... gamma, the reward's code and parameters, the
+        tables, the initial charges, the record flags), ``outputs`` the recorded arrays. ``short`` (b1 - b0,) is set to 1 for the runs whose sparse logs differ from
         their value per action somewhere (the battery ran short)."""
         from replicate import compiled
 
@@ -419,21 +419,7 @@ class BodyNode:
             float(self.fm_thresholds_hz[0]),
             float(self.fm_thresholds_hz[1]),
             float(self.capacity_mah),
-            draws.explore_u,
-            draws.random_action,
-            draws.tie_u,
-            float(agent.epsilon_min),
-            float(agent.epsilon_max),
-            float(agent.k),
-            float(agent.zeta),
-            float(agent.gamma),
-            code,
-            rp,
-            learner.q,
-            learner.visits,
-            learner.seen,
-            charge0,
-            record,
+            *learning,
             *outputs,
             logs["delivered_mah"],
             logs["wasted_mah"],

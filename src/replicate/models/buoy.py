@@ -426,12 +426,12 @@ class Buoy:
             fs=np.asarray(self.fs(actions), dtype=float),
         )
 
-    def runs_compiled(
-        self, prepared, rows, b0, b1, draws, agent, code, rp, learner, charge0, record, outputs, logs, short, checks
-    ):
+    def runs_compiled(self, prepared, rows, b0, b1, learning, outputs, logs, short, checks):
         """Runs ``b0 .. b1 - 1`` whole, compiled (:func:`replicate.compiled.buoy_runs`), for the
         engine's fused path (:mod:`replicate.fused`); the numbers of :meth:`step` decision by
-        decision. ``short`` is not used: the buoy has no sparse logs."""
+        decision. ``learning`` holds the kernels' agent and reward arguments in their order (the
+        exploration draws, epsilon_min ... gamma, the reward's code and parameters, the
+        tables, the initial charges, the record flags), ``outputs`` the recorded arrays. ``short`` is not used: the buoy has no sparse logs."""
         from replicate import compiled
 
         compiled.buoy_runs(
@@ -446,21 +446,7 @@ class Buoy:
             b1,
             self.n_steps,
             float(self.capacity_wh),
-            draws.explore_u,
-            draws.random_action,
-            draws.tie_u,
-            float(agent.epsilon_min),
-            float(agent.epsilon_max),
-            float(agent.k),
-            float(agent.zeta),
-            float(agent.gamma),
-            code,
-            rp,
-            learner.q,
-            learner.visits,
-            learner.seen,
-            charge0,
-            record,
+            *learning,
             *outputs,
             logs["delivered_wh"],
             logs["wasted_wh"],
