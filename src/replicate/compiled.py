@@ -350,48 +350,6 @@ def _checked(v, low, high, bad):
     return low, high, bad
 
 
-@njit(cache=True, inline="always", error_model="numpy")
-def _run_tables(q, visits, seen, b):
-    """Run ``b``'s tables as fresh local arrays (nothing else can alias them, so they stay in
-    cache and registers) and its number of states seen: (q, visits, seen, n_seen)."""
-    n_states, n_actions = q.shape[1], q.shape[2]
-    qb = np.empty((n_states, n_actions))
-    vb = np.empty((n_states, n_actions), dtype=np.int64)
-    sb = np.empty(n_states, dtype=np.bool_)
-    qb[:] = q[b]
-    vb[:] = visits[b]
-    sb[:] = seen[b]
-    n_seen = 0
-    for j in range(n_states):
-        n_seen += sb[j]
-    return qb, vb, sb, n_seen
-
-
-@njit(cache=True, inline="always", error_model="numpy")
-def _keep_run_tables(q, visits, seen, b, qb, vb, sb):
-    """Run ``b``'s local tables back into the batch's."""
-    q[b] = qb
-    visits[b] = vb
-    seen[b] = sb
-
-
-@njit(cache=True, inline="always", error_model="numpy")
-def _record(record, b, t, s, a, c, reward, e, qb, state_out, action_out, charge_out, reward_out, eps_out, policy_out):
-    """Decision ``t`` of run ``b`` into the outputs ``record`` asks for (its RECORD_* flags)."""
-    if record[RECORD_STATE]:
-        state_out[b, t] = s
-    if record[RECORD_ACTION]:
-        action_out[b, t] = a
-    if record[RECORD_CHARGE]:
-        charge_out[b, t + 1] = c
-    if record[RECORD_REWARD]:
-        reward_out[b, t] = reward
-    if record[RECORD_EPSILON]:
-        eps_out[b, t] = e
-    if record[RECORD_POLICY]:
-        _policy_one(qb, policy_out[b, t])
-
-
 @njit(cache=True, error_model="numpy")
 def body_runs(
     harvest,
@@ -445,9 +403,19 @@ def body_runs(
     ``short_out[b - b0]`` is set to 1 when run b's battery ran short (a sub-step delivered less
     than its load: where the sparse logs differ from their value per action).
     """
+    n_states, n_actions = q.shape[1], q.shape[2]
     low, high, bad = checks[0], checks[1], checks[2]
     for b in range(b0, b1):
-        qb, vb, sb, n_seen = _run_tables(q, visits, seen, b)
+        # the run's tables as fresh local arrays: nothing else can alias them, so they stay in cache and registers
+        qb = np.empty((n_states, n_actions))
+        vb = np.empty((n_states, n_actions), dtype=np.int64)
+        sb = np.empty(n_states, dtype=np.bool_)
+        qb[:] = q[b]
+        vb[:] = visits[b]
+        sb[:] = seen[b]
+        n_seen = 0
+        for j in range(n_states):
+            n_seen += sb[j]
         r = rows[b]
         c = charge0[b]
         f0 = fm[r, 0]
@@ -486,11 +454,22 @@ def body_runs(
             f = fm[r, (t + 1) * k]
             s2 = (1 if f > fm_low else 0) + (1 if f > fm_high else 0)
             _update_one(qb, vb, s, a, reward, s2, zeta, gamma)
-            _record(
-                record, b, t, s, a, c, reward, e, qb, state_out, action_out, charge_out, reward_out, eps_out, policy_out
-            )
+            if record[RECORD_STATE]:
+                state_out[b, t] = s
+            if record[RECORD_ACTION]:
+                action_out[b, t] = a
+            if record[RECORD_CHARGE]:
+                charge_out[b, t + 1] = c
+            if record[RECORD_REWARD]:
+                reward_out[b, t] = reward
+            if record[RECORD_EPSILON]:
+                eps_out[b, t] = e
+            if record[RECORD_POLICY]:
+                _policy_one(qb, policy_out[b, t])
             s = s2
-        _keep_run_tables(q, visits, seen, b, qb, vb, sb)
+        q[b] = qb
+        visits[b] = vb
+        seen[b] = sb
     checks[0], checks[1], checks[2] = low, high, bad
 
 
@@ -539,9 +518,21 @@ def buoy_runs(
     quantities of ``Buoy._quantities``, the reward, the update; the same operations in the
     same order as the per-decision path, run by run. The logs are ``(b1 - b0, T)``, from row 0,
     written when their first dimension is not 0."""
+    n_states, n_actions = q.shape[1], q.shape[2]
     low, high, bad = checks[0], checks[1], checks[2]
     for b in range(b0, b1):
-        qb, vb, sb, n_seen = _run_tables(q, visits, seen, b)
+        # the run's tables as fresh local arrays (see body_runs); this and the records below are
+        # written out in both kernels on purpose: as helpers taking the arrays they made the
+        # kernels 2.3 times slower (numba's inlining then loses that nothing aliases them)
+        qb = np.empty((n_states, n_actions))
+        vb = np.empty((n_states, n_actions), dtype=np.int64)
+        sb = np.empty(n_states, dtype=np.bool_)
+        qb[:] = q[b]
+        vb[:] = visits[b]
+        sb[:] = seen[b]
+        n_seen = 0
+        for j in range(n_states):
+            n_seen += sb[j]
         r = rows[b]
         c = charge0[b]
         s = min(int(c / capacity * n_bins), n_bins - 1)
@@ -567,9 +558,18 @@ def buoy_runs(
             if day_night and dark[t + 1] > 0.5:
                 s2 += n_bins
             _update_one(qb, vb, s, a, reward, s2, zeta, gamma)
-            _record(
-                record, b, t, s, a, c, reward, e, qb, state_out, action_out, charge_out, reward_out, eps_out, policy_out
-            )
+            if record[RECORD_STATE]:
+                state_out[b, t] = s
+            if record[RECORD_ACTION]:
+                action_out[b, t] = a
+            if record[RECORD_CHARGE]:
+                charge_out[b, t + 1] = c
+            if record[RECORD_REWARD]:
+                reward_out[b, t] = reward
+            if record[RECORD_EPSILON]:
+                eps_out[b, t] = e
+            if record[RECORD_POLICY]:
+                _policy_one(qb, policy_out[b, t])
             if delivered_out.shape[0] > 0:
                 delivered_out[b - b0, t] = d
             if wasted_out.shape[0] > 0:
@@ -579,7 +579,9 @@ def buoy_runs(
             if harvest_out.shape[0] > 0:
                 harvest_out[b - b0, t] = h
             s = s2
-        _keep_run_tables(q, visits, seen, b, qb, vb, sb)
+        q[b] = qb
+        visits[b] = vb
+        seen[b] = sb
     checks[0], checks[1], checks[2] = low, high, bad
 
 
