@@ -582,7 +582,8 @@ def preflight_check(job: Job) -> None:
     ]
     if getattr(job.node, "cache_dir", None) is not None:
         folders.append(("paths.cache", Path(job.node.cache_dir), False))
-    preflight.check_run(job.name, job.node, job.rewards, job.reward_params, job.options, job.n_seeds, folders)
+    n_arms = preflight.batch_arms(job.experiment, job.rewards, job.reward_params, job.options)
+    preflight.check_run(job.name, job.node, job.rewards, job.reward_params, n_arms, job.n_seeds, folders)
 
 
 #: Keys that do not change an experiment's numbers, ignored when recognising a completed run.

@@ -232,19 +232,27 @@ def check_node_physics(node, rewards=(), reward_params=None, key: str = "node") 
     )
 
 
-def check_run(experiment: str, node, rewards, reward_params, options, n_seeds: int, folders) -> None:
+def check_run(experiment: str, node, rewards, reward_params, n_arms: int, n_seeds: int, folders) -> None:
     """Every preflight check of one run, before its computation.
 
     Args:
         experiment: the experiment's name (``learning_time*`` record the greedy policy).
-        node, rewards, reward_params, options, n_seeds: as the experiment receives them.
+        node, rewards, reward_params, n_seeds: as the experiment receives them.
+        n_arms: the most arms the experiment simulates in one batch (:func:`batch_arms`).
         folders: ``(key, path, beside)`` of every output folder: results, figures, cache.
     """
     for key, folder, beside in folders:
         check_writable(key, folder, beside=beside)
     for key, folder, _ in folders[:1]:
         check_disk(key, folder)
-    extra = (options or {}).get("beta_sweep") if isinstance(options, dict) else None
-    n_arms = max(len(rewards), 1) + (len(extra) if isinstance(extra, (list, tuple)) else 0)
-    check_memory(node, n_arms, n_seeds, record_policy=experiment.startswith("learning_time"))
+    check_memory(node, max(int(n_arms), 1), n_seeds, record_policy=experiment.startswith("learning_time"))
     check_node_physics(node, rewards, reward_params)
+
+
+def batch_arms(experiment, rewards, reward_params, options) -> int:
+    """The most arms ``experiment`` (its function) simulates in one batch: what its
+    ``batch_arms(rewards, reward_params, **options)`` says, else one per reward."""
+    count = getattr(experiment, "batch_arms", None)
+    if count is None:
+        return max(len(rewards), 1)
+    return int(count(rewards, reward_params, **dict(options or {})))

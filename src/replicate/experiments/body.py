@@ -300,6 +300,18 @@ def run_table5(
     )
 
 
+def beta_sweep_arms(rewards, reward_params, beta_sweep=paper.BETA_SWEEP, **_) -> int:
+    """The arms :func:`body_results` simulates in its one batch: every reward, and each beta of
+    the sweep for the rewards balanced by beta (the preflight's memory estimate)."""
+    from replicate.rewards import get_reward
+
+    with_beta = sum("beta" in get_reward(spec).balancing for spec in rewards)
+    return max(len(rewards), 1) + with_beta * len(beta_sweep)
+
+
+run_table5.batch_arms = beta_sweep_arms
+
+
 def _ci_cols(est) -> dict:
     return {"ci_low": est.low, "ci_high": est.high}
 
@@ -456,3 +468,6 @@ def run_body_sensitivity(
         return sensitivity_result(rows, len(cases))
     per_case = len(_body_claims())  # rows per case
     return [(mine[j // per_case], row) for j, row in enumerate(rows)]
+
+
+run_body_sensitivity.batch_arms = beta_sweep_arms

@@ -204,3 +204,11 @@ def dominance_markdown(table: pd.DataFrame) -> str:
         cells = {r.against: r.dominates for r in g.itertuples()}
         lines.append(f"| {cap:g} Ah | {reward} | {cells.get('R6', '')} | {cells.get('R7', '')} |")
     return "\n".join(lines) + "\n"
+
+
+def _batch_arms(rewards, reward_params, rhos=tuple(r for r, _ in RHOS), betas=BETAS, **_) -> int:
+    """The arms :func:`run_rho_sweep` simulates in one batch (the preflight's memory estimate)."""
+    return len(sweep_arms(reward_params, rhos, betas)[0])
+
+
+run_rho_sweep.batch_arms = _batch_arms
