@@ -414,9 +414,9 @@ def run_parallel(names, overrides, jobs=2, extra=None):
     try:
         configs = {name: cli.compose_experiment(name, [*overrides, *extra.get(name, [])]) for name in names}
         cli._run_parallel(pool, names, configs, jobs)
+        pool.shutdown(wait=True)
     finally:
-        pool.terminate()
-        pool.join()
+        cli._stop_pool(pool)
 
 
 def test_the_main_jobs_workers_write_the_same_tables_as_one_process(tmp_path, monkeypatch):

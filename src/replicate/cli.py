@@ -930,15 +930,17 @@ def main_all(argv=None) -> None:
                 report_errors(run, cfg)
         else:
             _run_parallel(pool, _longest_first(list(configs), results), configs, workers)
+        if pool is not None:
+            pool.shutdown(wait=True)
+            pool = None
     except KeyboardInterrupt:
         print(
             "interrupted: the workers were stopped; an interrupted write is undone at the next start", file=sys.stderr
         )
         sys.exit(130)
     finally:
-        if pool is not None:
-            pool.terminate()
-            pool.join()
+        if pool is not None:  # a mistake, Ctrl-C, SIGTERM or a worker that died: stop the others now
+            _stop_pool(pool)
         signal.signal(signal.SIGTERM, previous)
     print(f"all {len(configs)} experiments in {time.perf_counter() - started:.0f} s ({jobs} worker(s))")
     from replicate import report
@@ -949,12 +951,33 @@ def main_all(argv=None) -> None:
 
 def _start_pool(jobs: int):
     """``jobs`` fresh worker processes (spawned: fresh interpreters, whatever threads this one
-    has, numba's or BLAS's, and whatever the OS), which end with this process even if it is
-    killed (:func:`replicate.sweeps.watch_parent`)."""
+    has, numba's or BLAS's, and whatever the OS), started at once so that they import while the
+    caller composes the configs, and ending with this process even if it is killed
+    (:func:`replicate.sweeps.watch_parent`). A worker that dies makes the pending results
+    raise ``BrokenProcessPool`` instead of never arriving."""
     import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
 
     sweeps.mark_parent()
-    return multiprocessing.get_context("spawn").Pool(jobs, initializer=_worker_init)
+    pool = ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn"), initializer=_worker_init)
+    for _ in range(jobs):
+        pool.submit(int)  # one task each: every worker starts (and runs its initializer) now
+    return pool
+
+
+def _stop_pool(pool) -> None:
+    """Stop the workers now, whatever they do: queued experiments are dropped, running ones
+    terminated (an interrupted write is undone at the next start)."""
+    processes = list((getattr(pool, "_processes", None) or {}).values())  # None once the pool is shut down
+    pool.shutdown(wait=False, cancel_futures=True)
+    for process in processes:
+        if process.is_alive():
+            process.terminate()
+    for process in processes:
+        process.join(timeout=10)
+        if process.is_alive():
+            process.kill()
+            process.join()
 
 
 def _run_parallel(pool, names: list[str], configs: dict, workers: int) -> None:
@@ -962,6 +985,8 @@ def _run_parallel(pool, names: list[str], configs: dict, workers: int) -> None:
     that can share it (:data:`SPLIT`) split into one part per worker and written here
     when its parts are back; the first user mistake stops them all (the caller stops the
     workers, as on SIGTERM or Ctrl-C)."""
+    from concurrent.futures.process import BrokenProcessPool
+
     import matplotlib
 
     matplotlib.use("Agg")
@@ -977,11 +1002,16 @@ def _run_parallel(pool, names: list[str], configs: dict, workers: int) -> None:
     # experiments, so that on a fresh clone they do not compile the same kernels side by side
     tasks = [task for pair in zip(parts_of, whole) for task in pair]
     tasks += parts_of[len(tasks) // 2 :] + whole[len(tasks) // 2 :]
-    pending = [pool.apply_async(_run_in_worker, (name, configs[name], part)) for name, part in tasks]
-    pool.close()
+    pending = [pool.submit(_run_in_worker, name, configs[name], part) for name, part in tasks]
     parts: dict = {}
     for (name, part), result in zip(tasks, pending):
-        got = result.get()
+        try:
+            got = result.result()
+        except BrokenProcessPool:
+            print(
+                f"error: {name}: a worker process of the main job ended abruptly (killed?); rerun it", file=sys.stderr
+            )
+            sys.exit(1)
         if isinstance(got, str):
             print(f"error: {name}: {got}", file=sys.stderr)
             sys.exit(2)
@@ -989,4 +1019,3 @@ def _run_parallel(pool, names: list[str], configs: dict, workers: int) -> None:
             parts.setdefault(name, []).append(got)
             if len(parts[name]) == part[1]:
                 _combine(name, configs[name], parts.pop(name))
-    pool.join()
