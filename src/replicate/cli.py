@@ -565,12 +565,18 @@ def run(cfg: DictConfig) -> list[Path]:
             "rerun with skip_completed=false"
         )
         return []
+    check_before_running(job)
+    result, elapsed = execute(job)
+    return write(job, result, elapsed, environment)
+
+
+def check_before_running(job: Job) -> None:
+    """The preflight (:func:`preflight_check`), then every reward tried on the node's states
+    (:func:`replicate.validation.validate_rewards`): the checks of a run before its computation."""
     from replicate.validation import validate_rewards
 
     preflight_check(job)  # first: non-finite physics is the node's key, not the reward's fault
     validate_rewards(job.node, job.rewards, job.reward_params, allow_out_of_range=job.clip_rewards)
-    result, elapsed = execute(job)
-    return write(job, result, elapsed, environment)
 
 
 def preflight_check(job: Job) -> None:
@@ -865,11 +871,8 @@ def _run_in_worker(name: str, cfg: DictConfig, part: tuple[int, int] | None = No
         if part is None:
             run(cfg)
             return None
-        from replicate.validation import validate_rewards
-
         job = validate(cfg)
-        preflight_check(job)
-        validate_rewards(job.node, job.rewards, job.reward_params, allow_out_of_range=job.clip_rewards)
+        check_before_running(job)
         return execute(job, part=part)
     except (ConfigError, RewardError) as exc:
         return str(exc)
@@ -878,6 +881,10 @@ def _run_in_worker(name: str, cfg: DictConfig, part: tuple[int, int] | None = No
 def _combine(name: str, cfg: DictConfig, parts: list) -> None:
     """Write experiment ``name`` from its parts' (partial result, seconds); its compute seconds
     are the parts' added, with the combining's."""
+    import matplotlib
+
+    if not _interactive():
+        matplotlib.use("Agg")  # as run: the figure is written to a file
     job = validate(cfg)
     environment = outputs.environment_metadata()
     result, elapsed = execute(job, parts=[partial for partial, _ in parts])
@@ -987,15 +994,13 @@ def _run_parallel(pool, names: list[str], configs: dict, workers: int) -> None:
     workers, as on SIGTERM or Ctrl-C)."""
     from concurrent.futures.process import BrokenProcessPool
 
-    import matplotlib
-
-    matplotlib.use("Agg")
-    n_parts = workers
+    environment = outputs.environment_metadata()
     whole, parts_of = [], []  # (name, part or None)
     for name in names:
-        split = name in SPLIT and not already_done(validate(configs[name]), outputs.environment_metadata())
+        # an experiment that would be skipped as complete runs whole (run says so)
+        split = name in SPLIT and not already_done(validate(configs[name]), environment)
         if split:
-            parts_of += [(name, (k, n_parts)) for k in range(n_parts)]
+            parts_of += [(name, (k, workers)) for k in range(workers)]
         else:
             whole.append((name, None))
     # the parts alternate with the longest other experiments: the workers start on different

@@ -23,8 +23,6 @@ path, which stops with its one-line error naming the reward and the decision.
 
 from __future__ import annotations
 
-import inspect
-
 import numpy as np
 
 from replicate import compiled, paper, progress, rewards, seeding
@@ -41,16 +39,6 @@ def available(node) -> bool:
     return compiled.AVAILABLE and hasattr(node, "runs_compiled")
 
 
-def _parameters(reward, params: dict, quantity_names) -> dict:
-    """The values of the parameters ``reward`` takes: given in ``params`` or defaulted."""
-    taken, fixed = reward.bind(quantity_names, params)
-    values = {
-        p.name: p.default for p in reward.arguments if p.name not in taken and p.default is not inspect.Parameter.empty
-    }
-    values.update(fixed)
-    return values
-
-
 def _scaled(node, reading) -> tuple[float, float]:
     """(1 if B_r(t) - B_r(t-1) is scaled else 0, the scale), as :func:`rewards.battery_difference`."""
     return (0.0 if reading == "capacity_fraction" else 1.0), node.capacity_mah / node.max_step_drain_mah
@@ -58,13 +46,13 @@ def _scaled(node, reading) -> tuple[float, float]:
 
 def reward_code(node, arm) -> tuple[int, np.ndarray] | None:
     """(code, parameters) of :func:`replicate.compiled.paper_reward` for ``arm`` on ``node``, or
-    None when the arm takes the per-decision path (R5, a student's reward, a reward the node
+    None when the arm takes the per-decision path (a student's reward, or a reward the node
     cannot give its quantities)."""
     fn = arm.reward.fn
     if fn not in (rewards.r1, rewards.r2, rewards.r3, rewards.r4, rewards.r5, rewards.r6, rewards.r7):
         return None
     try:
-        p = _parameters(arm.reward, arm.params, node.step_quantities)
+        p = arm.reward.parameter_values(node.step_quantities, arm.params)
     except RewardError:  # the per-decision path says what is missing, in its words
         return None
     rp = np.zeros(8)
@@ -97,7 +85,7 @@ def needs_reference(checks) -> bool:
     low, high, bad = checks
     if bad > 0:
         return True
-    return not rewards._CLIP["on"] and (low < -1 - rewards.RANGE_TOLERANCE or high > 1 + rewards.RANGE_TOLERANCE)
+    return rewards.leaves_range(low, high)
 
 
 def simulate_runs(node, arms, codes, agent, seed, runs, fix_environment, fields, log_keys, record_policy, small_int):
@@ -165,18 +153,18 @@ def simulate_runs(node, arms, codes, agent, seed, runs, fix_environment, fields,
     # what every run kernel takes, in its order, from the exploration draws to the record flags
     agent_args = (draws.explore_u, draws.random_action, draws.tie_u)
     agent_args += tuple(float(getattr(agent, k)) for k in ("epsilon_min", "epsilon_max", "k", "zeta", "gamma"))
+    record = np.array(wanted)
     for i, b0, b1 in progress.iterate(spans, desc=f"{n_arms} x {n_seeds} runs (compiled runs)"):
         logs = {k: v[: b1 - b0] for k, v in buffers.items()}
         code, rp = codes[i]
         short[:] = 0
-        learning = (*agent_args, code, rp, learner.q, learner.visits, learner.seen, charge0, np.array(wanted))
+        learning = (*agent_args, code, rp, learner.q, learner.visits, learner.seen, charge0, record)
         node.runs_compiled(prepared, rows, b0, b1, learning, outputs, logs, short[: b1 - b0], checks)
+        ran_short = np.flatnonzero(short[: b1 - b0])  # a sparse log differs only in the runs that ran short
         for k in log_keys:
             if k in dense:
                 dense[k][b0:b1] = logs[k]
                 continue
-            # a sparse log differs from its value per action only in the runs that ran short
-            ran_short = np.flatnonzero(short[: b1 - b0])
             some = logs[k][ran_short]
             per_run = int(np.prod(some.shape[1:]))
             flat = np.flatnonzero(some != np.asarray(by_action[k], dtype=float)[action[b0 + ran_short]][..., None])

@@ -104,24 +104,29 @@ def _estimate_numpy(node, arms, env, soc, n_weathers: int) -> tuple[np.ndarray, 
         state = np.broadcast_to(node.state_of(soc[None, None, :, :, None], dark[t]), shape)
         next_state = np.broadcast_to(node.state_of(np.broadcast_to(after, shape) / node.capacity, dark[t + 1]), shape)
         index = (state * A + action) * S + next_state
-        counts = np.bincount(index.ravel(), minlength=S * A * S).reshape(S, A, S).astype(float)
-        total = counts.sum(axis=2, keepdims=True)
-        # a (state, action) never met in the window (none, with the sun rising and setting
-        # every day) keeps p = 0: it adds nothing to the values of the states met
-        p = np.divide(counts, total, out=np.zeros_like(counts), where=total > 0)
+        counts = np.bincount(index.ravel(), minlength=S * A * S).reshape(S, A, S)
         sa_index = (state * A + action).ravel()
-        sa_counts = np.bincount(sa_index, minlength=S * A).reshape(S, A)
     rewards = []
     for arm in arms:
         evaluate = arm.reward.evaluator(quantities.keys(), arm.params)
         reward = np.broadcast_to(evaluate(quantities), shape)
         if state is None:
-            r = reward.mean(axis=(0, 1, 3))  # (S, A)
-        else:
-            sums = np.bincount(sa_index, weights=reward.ravel(), minlength=S * A).reshape(S, A)
-            r = np.divide(sums, sa_counts, out=np.zeros((S, A)), where=sa_counts > 0)
-        rewards.append(r)
-    return p, rewards
+            rewards.append(reward.mean(axis=(0, 1, 3)))  # (S, A)
+        else:  # the sums per (s, a); the means are _met_pairs'
+            rewards.append(np.bincount(sa_index, weights=reward.ravel(), minlength=S * A).reshape(S, A))
+    return (p, rewards) if state is None else _met_pairs(counts, rewards)
+
+
+def _met_pairs(counts, sums) -> tuple[np.ndarray, list]:
+    """(p, [r of each arm]) where the state depends on the decision (day/night), from the
+    counts of (s, a, s') where they occur (integers, S x A x S) and each arm's reward sums per
+    (s, a). A (state, action) never met in the window (none, with the sun rising and setting
+    every day) keeps p = 0 and r = 0: it adds nothing to the values of the states met."""
+    met = counts.astype(float)
+    total = met.sum(axis=2, keepdims=True)
+    p = np.divide(met, total, out=np.zeros_like(met), where=total > 0)
+    per_pair = counts.sum(axis=2)
+    return p, [np.divide(s, per_pair, out=np.zeros(per_pair.shape), where=per_pair > 0) for s in sums]
 
 
 def _estimate_compiled(node, arms, env, soc, n_weathers: int) -> tuple[np.ndarray, list] | None:
@@ -148,11 +153,7 @@ def _estimate_compiled(node, arms, env, soc, n_weathers: int) -> tuple[np.ndarra
     if n_bins == S:  # as _estimate_numpy: counts over the grid, means over weathers, steps and charges
         n = n_weathers * T * n_charges
         return counts / n, [sums[i] / n for i in range(len(arms))]
-    counts_f = counts.astype(float)
-    total = counts_f.sum(axis=2, keepdims=True)
-    p = np.divide(counts_f, total, out=np.zeros_like(counts_f), where=total > 0)
-    sa_counts = counts.sum(axis=2)
-    return p, [np.divide(sums[i], sa_counts, out=np.zeros((S, A)), where=sa_counts > 0) for i in range(len(arms))]
+    return _met_pairs(counts, list(sums))
 
 
 def solve(model: BinModel, gamma: float) -> BinModel:

@@ -113,6 +113,22 @@ class Reward:
                 )
         return taken, fixed
 
+    def parameter_values(self, quantity_names, params: dict) -> dict:
+        """The values of the parameters the function takes: given in ``params`` or defaulted
+        (what its numbers depend on besides the step quantities).
+
+        Raises:
+            RewardError: as :meth:`bind`.
+        """
+        taken, fixed = self.bind(quantity_names, params)
+        values = {
+            p.name: p.default
+            for p in self.arguments
+            if p.name not in taken and p.default is not inspect.Parameter.empty
+        }
+        values.update(fixed)
+        return values
+
     def evaluator(self, quantity_names, params: dict) -> Callable[[dict], np.ndarray]:
         """A function of a quantities dict returning the reward in [-1, 1], arguments bound once.
 
@@ -130,7 +146,7 @@ class Reward:
             if _CLIP["on"]:
                 return np.clip(value, -1.0, 1.0)
             arr = np.asarray(value, dtype=float) if not isinstance(value, np.ndarray) else value
-            if arr.size and (arr.min() < -1 - RANGE_TOLERANCE or arr.max() > 1 + RANGE_TOLERANCE):
+            if arr.size and leaves_range(arr.min(), arr.max()):
                 raise RewardError(
                     f"reward {self.name} returned values in [{arr.min():.3g}, {arr.max():.3g}]; rewards "
                     "must lie in [-1, 1] (rescale it, or set clip_rewards=true to clip as the paper does)"
@@ -151,6 +167,12 @@ def _describe(quantity_names) -> str:
 RANGE_TOLERANCE = 1e-9
 
 _CLIP = {"on": False}
+
+
+def leaves_range(low, high) -> bool:
+    """Whether reward values spanning [low, high] stop a run: outside [-1, 1] beyond rounding
+    while clipping is off."""
+    return not _CLIP["on"] and (low < -1 - RANGE_TOLERANCE or high > 1 + RANGE_TOLERANCE)
 
 
 @contextmanager

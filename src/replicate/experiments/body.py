@@ -14,7 +14,7 @@ from replicate.analysis.body import flat_margin, policy_consumption, rate_reward
 from replicate.claims import CLAIMS
 from replicate.engine import Arm, Simulation, sample_quantities, simulate
 from replicate.errors import ConfigError, check_in_range
-from replicate.experiments import ExperimentResult
+from replicate.experiments import ExperimentResult, joined, part_of
 from replicate.models.body_node import ACTIVITIES, BodyNode
 from replicate.oracle import expected_immediate_reward, oracle_policy
 from replicate.stats import mean_ci
@@ -238,15 +238,7 @@ def arm_identity(node, agent: QLearning, arm: Arm, quantity_names) -> tuple:
     parameters it takes (given or defaulted). R3 ignores beta, so R3 with any beta is one arm;
     a reading equal to the default is the default. Seeds and the environment flag are the
     caller's to add."""
-    import inspect
-
-    taken, fixed = arm.reward.bind(quantity_names, arm.params)
-    effective = {
-        p.name: p.default
-        for p in arm.reward.arguments
-        if p.name not in taken and p.default is not inspect.Parameter.empty
-    }
-    effective.update(fixed)
+    effective = arm.reward.parameter_values(quantity_names, arm.params)
     hashable = tuple(sorted((k, tuple(v) if isinstance(v, list) else v) for k, v in effective.items()))
     fn = arm.reward.fn
     return node, agent, arm.reward.name, fn.__module__, fn.__qualname__, id(fn), hashable
@@ -377,10 +369,10 @@ def _body_claims() -> list:
 
 
 def sensitivity_rows(node, agent, rewards, reward_params, seed, n_seeds, fix_environment, cases, beta_sweep) -> list:
-    """The rows of the sensitivity table for ``cases``: every body-node claim measured on
-    Figure 3's and Table 5's tables rerun under each case."""
+    """The rows of the sensitivity table, a list per case of ``cases``: every body-node claim
+    measured on Figure 3's and Table 5's tables rerun under the case."""
     body_claims = _body_claims()
-    rows = []
+    per_case = []
     cache: dict = {}  # each distinct arm is simulated once across the cases
     for section, key, value in progress.iterate(cases, desc="body_sensitivity cases"):
         n, a, p = node, agent, dict(reward_params)
@@ -399,6 +391,7 @@ def sensitivity_rows(node, agent, rewards, reward_params, seed, n_seeds, fix_env
             n, a, rewards, p, seed, n_seeds, beta_sweep, fix_environment, oracle=False, cache=cache, sweep_table=False
         )
         label = "default" if section == "default" else f"{key}={value}"
+        rows = []
         for claim in body_claims:
             measured = claim.check(results)
             rows.append(
@@ -413,7 +406,8 @@ def sensitivity_rows(node, agent, rewards, reward_params, seed, n_seeds, fix_env
                     "evidence": measured.evidence,
                 }
             )
-    return rows
+        per_case.append(rows)
+    return per_case
 
 
 def sensitivity_result(rows: list, n_cases: int) -> ExperimentResult:
@@ -457,17 +451,16 @@ def run_body_sensitivity(
     k + 2m ... and returns their rows with their positions; ``parts`` (the m parts' returns)
     makes the result from them. The rows of a case do not depend on which cases share its part."""
     cases = sensitivity_cases(variations)
-    if parts is not None:
-        ordered = sorted((item for p in parts for item in p), key=lambda item: item[0])  # stable: rows keep their order
-        return sensitivity_result([row for _, row in ordered], len(cases))
-    mine = list(range(len(cases))) if part is None else list(range(len(cases)))[part[0] :: part[1]]
-    rows = sensitivity_rows(
-        node, agent, rewards, reward_params, seed, n_seeds, fix_environment, [cases[i] for i in mine], beta_sweep
-    )
-    if part is None:
-        return sensitivity_result(rows, len(cases))
-    per_case = len(_body_claims())  # rows per case
-    return [(mine[j // per_case], row) for j, row in enumerate(rows)]
+    if parts is None:  # compute here: every case, or those of this part
+        pairs = part_of(cases, part)
+        rows = sensitivity_rows(
+            node, agent, rewards, reward_params, seed, n_seeds, fix_environment, [c for _, c in pairs], beta_sweep
+        )
+        mine = [(i, case_rows) for (i, _), case_rows in zip(pairs, rows)]
+        if part is not None:
+            return mine
+        parts = [mine]
+    return sensitivity_result([row for case in joined(parts) for row in case], len(cases))
 
 
 run_body_sensitivity.batch_arms = beta_sweep_arms

@@ -21,9 +21,9 @@ import numpy as np
 
 from replicate.analysis.arms import make_arms
 from replicate.analysis.buoy import band_table
-from replicate.dqn_agent import DQN_DEFAULTS, dqn_settings, require_sb3, train_dqn, train_dqns
+from replicate.dqn_agent import DQN_DEFAULTS, dqn_settings, require_sb3, train_dqn
 from replicate.errors import ConfigError, check_int
-from replicate.experiments import ExperimentResult
+from replicate.experiments import ExperimentResult, joined, part_of
 from replicate.experiments.buoy import TOLERANCE, run_buoy
 from replicate.learning import learning_time_steps, normalised_regret, occupancy
 from replicate.models.buoy import Buoy
@@ -148,17 +148,16 @@ def run_dqn(
     n_seeds = check_int("n_seeds", n_seeds, minimum=1)
     arm = arms[0]
     settings = dqn_settings(dqn, node.n_steps)
-    if parts is None:
+    if parts is None:  # train here: every run, or those of this part
         require_sb3()
-    if part is not None:
-        return [
+        mine = [
             (k, train_dqn(node, arm, seed, k, agent.gamma, settings, fix_environment))
-            for k in range(n_seeds)[part[0] :: part[1]]
+            for k, _ in part_of(range(n_seeds), part)
         ]
-    if parts is None:
-        runs = train_dqns(node, arm, seed, n_seeds, agent.gamma, settings, fix_environment)
-    else:
-        runs = [run for _, run in sorted((item for p in parts for item in p), key=lambda item: item[0])]
+        if part is not None:
+            return mine
+        parts = [mine]
+    runs = joined(parts)
     tab = run_buoy(node, agent, [arm], seed, n_seeds, fix_environment, tolerance)[0]
     model = estimate_model(node, arm, seed, gamma=agent.gamma)
     policy = np.stack([r.policy for r in runs])  # (B, T, S)
