@@ -79,6 +79,15 @@ def test_the_greedy_policy_history_is_one_bit_per_bin(node, arm):
     assert run.action.shape == run.state.shape == (node.n_steps,)
 
 
+def test_a_dqn_run_leaves_nothing_in_the_temporary_directory(node, arm, tmp_path, monkeypatch):
+    """SB3's default logger makes a folder in the temporary directory at every learn()."""
+    import tempfile
+
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    train_dqn(node, arm, SEED, 0, 0.8, dqn_settings(None, node.n_steps))
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_the_same_seed_gives_the_same_dqn_whatever_the_batch(node, arm):
     settings = dqn_settings(None, node.n_steps)
     alone = train_dqn(node, arm, SEED, 1, 0.8, settings)

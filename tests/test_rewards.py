@@ -140,6 +140,30 @@ def test_a_users_reward_from_their_own_file(tmp_path, body_quantities):
     check_reward(reward, body_quantities)
 
 
+def test_an_edited_reward_file_is_loaded_again_in_the_same_process(tmp_path):
+    """A notebook's kernel keeps running: after an edit, the file's reward is the edited one."""
+    path = tmp_path / "edited_rewards.py"
+    path.write_text("def r8(perf):\n    return perf\n")
+    first = get_reward(f"{path}:r8")
+    assert get_reward(f"{path}:r8").fn is first.fn, "an unchanged file is not executed again"
+    path.write_text("def r8(perf):\n    return -perf\n")
+    edited = get_reward(f"{path}:r8")
+    assert edited.fn(np.array([0.5])) == -0.5
+
+
+def test_an_edited_file_that_registers_its_reward_replaces_its_own_registration(tmp_path):
+    path = tmp_path / "registering_rewards.py"
+    source = "from replicate import register_reward\n\n@register_reward('test_only_reloaded')\ndef r9(perf):\n    return {}\n"
+    try:
+        path.write_text(source.format("perf"))
+        get_reward(f"{path}:r9")
+        path.write_text(source.format("-perf"))
+        get_reward(f"{path}:r9")
+        assert get_reward("test_only_reloaded").fn(np.array([0.5])) == -0.5
+    finally:
+        REWARDS.pop("test_only_reloaded", None)
+
+
 def test_unknown_reward_names_what_is_allowed():
     with pytest.raises(ConfigError, match="R1, R2"):
         get_reward("R9")

@@ -117,6 +117,7 @@ def _train_dqn(
     import torch as th
     from stable_baselines3 import DQN
     from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.logger import Logger
 
     from replicate.envs import BuoyEnv
 
@@ -172,6 +173,9 @@ def _train_dqn(
         device="cpu",
         verbose=0,
     )
+    # a logger that writes nowhere: SB3's default makes an empty SB3-<time> folder in the
+    # temporary directory on every learn(), 30 left behind per main job
+    model.set_logger(Logger(folder=None, output_formats=[]))
     recorder = Recorder()
     model.learn(total_timesteps=T, callback=recorder, progress_bar=False)
     if len(recorder.actions) != T:

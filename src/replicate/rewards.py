@@ -37,6 +37,7 @@ Ambiguous places in the paper are parameters, so each reading stays selectable:
 
 from __future__ import annotations
 
+import hashlib
 import importlib
 import importlib.util
 import inspect
@@ -228,7 +229,10 @@ def register_reward(name: str | None = None, *, equation=None, node=None, balanc
 
     def decorate(fn):
         key = (name or fn.__name__).lower()
-        if key in REWARDS and not overwrite and REWARDS[key].fn is not fn:
+        old = REWARDS[key].fn if key in REWARDS else fn
+        # the same function of a file loaded again (edited) replaces its own registration
+        reloaded = (old.__module__, old.__qualname__) == (fn.__module__, fn.__qualname__)
+        if not (overwrite or old is fn or reloaded):
             raise RewardError(f"a reward named {key!r} is already registered; pass overwrite=True to replace it")
         REWARDS[key] = Reward(name or fn.__name__, fn, equation, node, tuple(balancing), validate)
         return fn
@@ -272,10 +276,15 @@ def _load_module(where: str, spec: str, allowed: str):
             if not path.is_file():
                 raise ConfigError("rewards", spec, f"{allowed}; no file {str(path)!r}")
             name = f"replicate_user_{path.stem}_{abs(hash(str(path)))}"
-            if name in sys.modules:
-                return sys.modules[name]
+            # loaded again when its content changed: an edited file in a notebook's kernel is
+            # the edited reward, never the one loaded before under the new file's key
+            digest = hashlib.blake2b(path.read_bytes(), digest_size=16).hexdigest()
+            loaded = sys.modules.get(name)
+            if loaded is not None and getattr(loaded, "__replicate_digest__", None) == digest:
+                return loaded
             loader_spec = importlib.util.spec_from_file_location(name, path)
             module = importlib.util.module_from_spec(loader_spec)
+            module.__replicate_digest__ = digest
             sys.modules[name] = module
             try:
                 loader_spec.loader.exec_module(module)

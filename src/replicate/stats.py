@@ -1,11 +1,14 @@
 """Confidence intervals over seeds, from :func:`scipy.stats.bootstrap`.
 
 The numbers are those of one ``scipy.stats.bootstrap`` call per input, BCa, ``N_RESAMPLES``
-resamples, resampling seeded with ``numpy.random.default_rng(seed)``; three things make many
+resamples, resampling seeded with ``numpy.random.default_rng(seed)``; four things make many
 intervals cheap without changing a bit of them:
 
 * the resample indices that a fresh ``default_rng(seed)`` draws for a sample of size n are
-  drawn once and reused (:class:`_ReplayGenerator`);
+  drawn once and reused (:class:`_ReplayGenerator`, and :func:`_resample_indices` for means);
+* the bootstrap distribution of a mean is summed by :func:`replicate.resample.resample_means`
+  in numpy's own order instead of gathered, and handed to scipy (``bootstrap_result=``,
+  ``n_resamples=0``), which computes the BCa interval from it as from its own draws;
 * the samples of one :func:`mean_cis` call are sorted by size, so consecutive calls reuse
   the same indices (a vectorised call over stacked rows would change the last bits of
   scipy's BCa: its reductions then run over another memory layout);
@@ -127,13 +130,52 @@ def mean_cis(samples, seed: int = 0, confidence: float = 0.95) -> list[Estimate]
 
 
 def _bootstrap(x: np.ndarray, seed: int, confidence: float) -> tuple[float, float]:
+    from types import SimpleNamespace
+
     from scipy import stats
 
-    res = stats.bootstrap(
-        (x,), np.mean, confidence_level=confidence, n_resamples=N_RESAMPLES, method="BCa", rng=_ReplayGenerator(seed)
-    )
+    from replicate import resample
+
+    if resample.AVAILABLE:  # scipy's own BCa, from the distribution of its own resamples
+        distribution = resample.resample_means(x, _resample_indices(seed, x.size))
+        res = stats.bootstrap(
+            (x,),
+            np.mean,
+            confidence_level=confidence,
+            n_resamples=0,
+            method="BCa",
+            bootstrap_result=SimpleNamespace(bootstrap_distribution=distribution),
+        )
+    else:
+        res = stats.bootstrap(
+            (x,),
+            np.mean,
+            confidence_level=confidence,
+            n_resamples=N_RESAMPLES,
+            method="BCa",
+            rng=_ReplayGenerator(seed),
+        )
     low, high = res.confidence_interval
     return float(low), float(high)
+
+
+_INDICES: OrderedDict = OrderedDict()  # (seed, n) -> resample indices as uint32, the few latest
+
+
+def _resample_indices(seed: int, n: int) -> np.ndarray:
+    """The indices scipy's bootstrap draws for a sample of size n from a fresh
+    ``default_rng(seed)`` (one ``integers(0, n, (N_RESAMPLES, n))``), kept as uint32: the
+    values are below n, half the memory to stream, and unsigned indices spare the compiled
+    sum numba's negative-index check (a third faster)."""
+    key = (int(seed), int(n))
+    if key not in _INDICES:
+        drawn = np.random.default_rng(seed).integers(0, n, (N_RESAMPLES, n))
+        _INDICES[key] = drawn.astype(np.uint32)
+        _INDICES[key].setflags(write=False)
+        while len(_INDICES) > _ReplayGenerator._keep:
+            _INDICES.popitem(last=False)
+    _INDICES.move_to_end(key)
+    return _INDICES[key]
 
 
 def replay_rng(seed: int) -> np.random.Generator:
