@@ -710,12 +710,17 @@ def report_errors(fn, *args):
         sys.exit(2)
 
 
-def precheck(argv) -> None:
+def precheck(argv) -> DictConfig | None:
     """Compose every job of the command line ``argv`` before Hydra runs it, so that a Hydra-level
     failure ends in one line and exit code 2 (Hydra itself prints several lines and exits 1).
 
     ``--help``, ``--cfg`` and multirun (``-m``, every job of the sweep) are checked the same way;
     a run that names its own config (``--config-dir``, ``--config-name``) is left to Hydra.
+
+    Returns the composed config of a plain run (overrides only, none of Hydra's own keys or
+    flags), which :func:`main` runs without composing it twice more through Hydra (about 0.5 s:
+    with ``hydra.run.dir: .``, no output subdirectory and no logging set up, Hydra adds nothing
+    to such a run); None for everything else.
     """
     from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
     from hydra._internal.utils import get_args_parser
@@ -738,16 +743,22 @@ def precheck(argv) -> None:
         except HydraException as exc:
             raise explain(exc, args.overrides) from None
         jobs = [job for batch in BasicSweeper.split_arguments(parsed, None) for job in batch]
-    for job in jobs:
-        compose_overrides(job)
+    composed = [compose_overrides(job) for job in jobs]
+    flags = ("help", "hydra_help", "cfg", "resolve", "package", "run", "multirun", "info")
+    hydras = [o for o in args.overrides if o.lstrip("+~").split("=")[0].split(".")[0].split("/")[0] == "hydra"]
+    return composed[0] if not (hydras or any(getattr(args, flag) for flag in flags)) else None
 
 
 def main(argv=None) -> None:
-    """``python -m replicate [overrides]``: check the overrides, then let Hydra run them."""
+    """``python -m replicate [overrides]``: check the overrides, then let Hydra run them (a plain
+    run, checked and composed, runs at once: :func:`precheck`)."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    plain = report_errors(precheck, argv)
+    if plain is not None:
+        report_errors(run, plain)
+        return
     import hydra
 
-    argv = list(sys.argv[1:] if argv is None else argv)
-    report_errors(precheck, argv)
     register_configs()
 
     @hydra.main(config_path=CONFIG_PATH, config_name="config", version_base="1.3")
@@ -862,6 +873,8 @@ def _worker_init() -> None:
 
     from replicate import compiled, experiments  # noqa: F401
 
+    compiled.warm_up()  # a worker runs whole experiments: the compiled paths pay from the first
+
 
 def _run_in_worker(name: str, cfg: DictConfig, part: tuple[int, int] | None = None):
     """Run experiment ``name`` from its config, composed and checked by the parent, in a worker
@@ -933,6 +946,9 @@ def main_all(argv=None) -> None:
             return
         results = Path(str(next(iter(configs.values())).paths.results))
         if pool is None:
+            from replicate import compiled
+
+            compiled.warm_up()  # every experiment: the compiled paths pay from the first
             for cfg in configs.values():
                 report_errors(run, cfg)
         else:

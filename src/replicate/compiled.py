@@ -11,7 +11,8 @@ whole runs with the paper's own rewards (:func:`paper_reward`), run by run.
 
 ``cache=True`` keeps the compiled code on disk (in ``__pycache__``), so only the first run on
 a machine pays the compile time (a few seconds). Without numba, :data:`AVAILABLE` is False
-and the engine takes its numpy path.
+and the engine takes its numpy path. A process's first small computation takes the numpy path
+too (:func:`pays`): loading numba would cost it more than the kernels save.
 """
 
 from __future__ import annotations
@@ -29,6 +30,30 @@ except ImportError:  # numba missing or broken: the engine falls back to numpy
 
     def njit(*args, **kwargs):
         return (lambda fn: fn) if not args or not callable(args[0]) else args[0]
+
+
+#: Whether a kernel has run in this process. numba's one-time cost in a process (starting its
+#: compiler's target and loading the first kernels from the on-disk cache) is about 1.5 s on
+#: the 2-core machine of environment.md; a kernel loaded, the next ones cost little.
+_warm = False
+
+
+def pays(work: float, worth: float) -> bool:
+    """Whether to run a kernel on ``work`` (the caller's units), ``worth`` of which save more
+    than numba's one-time cost over the numpy code: always once a kernel has run in this
+    process, never without numba. The two give the same numbers, so only the time differs."""
+    global _warm
+    if AVAILABLE and (_warm or work >= worth):
+        _warm = True
+        return True
+    return False
+
+
+def warm_up() -> None:
+    """Take the compiled paths from now on in this process, whatever the work (the main job's
+    workers, which run every experiment)."""
+    global _warm
+    _warm = AVAILABLE
 
 
 @njit(cache=True)

@@ -12,9 +12,11 @@ A node provides ``n_states``, ``n_actions``, ``n_steps``, ``battery``,
 one decision of a batch, compiled, on what ``prepare_compiled(env)`` returns), ``default_log`` (the logs kept unless others are asked
 for) and ``sparse_logs()`` (logs stored only where they differ from a value per action).
 
-Two paths run the same loop: ``engine="compiled"`` (default) runs the agents' act and update
-and the node's step as numba kernels (:mod:`replicate.compiled`), ``engine="numpy"`` is the
-readable reference; they give bit-identical numbers. Rewards are numpy functions of the step
+Two paths run the same loop: ``engine="compiled"`` runs the agents' act and update and the
+node's step as numba kernels (:mod:`replicate.compiled`), ``engine="numpy"`` is the readable
+reference; they give bit-identical numbers. The default, ``engine="auto"``, is the compiled
+path except for a process's first small batch (under :data:`AUTO_MIN_DECISIONS` decisions
+x runs), which numpy runs sooner than numba loads (:func:`replicate.compiled.pays`). Rewards are numpy functions of the step
 quantities on both paths, evaluated once per decision on each arm's part of the batch, so a
 student's reward runs unchanged. Results are written one decision at a time into time-major
 blocks and kept (B, T).
@@ -102,8 +104,13 @@ class Simulation:
         return slice(i * self.n_seeds, (i + 1) * self.n_seeds)
 
 
-#: The engine paths: numba-compiled act, node step and update, or the numpy reference.
-ENGINES = ("compiled", "numpy")
+#: The engine paths: numba-compiled act, node step and update, or the numpy reference; "auto"
+#: is the compiled path where it pays.
+ENGINES = ("auto", "compiled", "numpy")
+#: Decisions x runs from which the compiled path is faster even counting numba's one-time load
+#: (about 1.5 s); measured on the body node in a fresh process: 250 000 take 1.0 s on the numpy
+#: path and 1.7 s compiled, 2.5 million 3.6 s and 2.3 s (benchmarks/README.md).
+AUTO_MIN_DECISIONS = 500_000
 #: What :func:`simulate` can record besides the node's logs; the first three by default.
 FIELDS = ("state", "action", "charge", "reward", "epsilon")
 #: Decisions buffered time-major before they are written into the (B, T) arrays.
@@ -207,7 +214,7 @@ def simulate(
     fix_environment: bool = False,
     record_policy: bool = False,
     record=None,
-    engine: str = "compiled",
+    engine: str = "auto",
 ) -> Simulation:
     """Run every arm on ``n_seeds`` runs of ``node`` with batched Q-learning.
 
@@ -228,8 +235,10 @@ def simulate(
             charge and the logs the experiments read (``node.default_log``); ``"all"`` keeps
             every field and log; a list keeps exactly the names it gives, among
             :data:`FIELDS` and the node's log keys (e.g. ``("charge", "reward", "wasted_mah")``).
-        engine: ``"compiled"`` (numba; the numpy path when numba is missing) or ``"numpy"``
-            (the reference); both give bit-identical numbers.
+        engine: ``"compiled"`` (numba; the numpy path when numba is missing), ``"numpy"``
+            (the reference) or ``"auto"`` (compiled, but a process's first batch of under
+            :data:`AUTO_MIN_DECISIONS` decisions x runs on numpy); all give bit-identical
+            numbers.
 
     Raises:
         RewardError: a reward asks for unknown arguments or returns NaN or a wrong shape.
@@ -250,7 +259,10 @@ def simulate(
     T, S, A = node.n_steps, node.n_states, node.n_actions
     if record_policy and A > 32:
         raise ConfigError("record_policy", True, "at most 32 actions")
-    fast = engine == "compiled" and compiled.AVAILABLE
+    if engine == "auto":
+        fast = compiled.pays(len(arms) * n_seeds * T, AUTO_MIN_DECISIONS)
+    else:
+        fast = engine == "compiled" and compiled.AVAILABLE
     if fast and fused.available(node):
         codes = [fused.reward_code(node, arm) for arm in arms]
         if all(c is not None for c in codes):
@@ -260,7 +272,13 @@ def simulate(
             if sim is not None:
                 return sim
         elif any(c is not None for c in codes):  # whole runs for the paper's rewards, decisions for the rest
-            again = dict(runs=runs, fix_environment=fix_environment, record_policy=record_policy, record=record)
+            again = dict(
+                runs=runs,
+                fix_environment=fix_environment,
+                record_policy=record_policy,
+                record=record,
+                engine="compiled",
+            )
             parts = [
                 [i for i, c in enumerate(codes) if c is not None],
                 [i for i, c in enumerate(codes) if c is None],
@@ -510,7 +528,7 @@ def _merge(sims: list, parts: list) -> Simulation:
 
 
 def estimate_memory_bytes(
-    node, n_arms: int, n_seeds: int, record_policy: bool = False, record=None, engine: str = "compiled"
+    node, n_arms: int, n_seeds: int, record_policy: bool = False, record=None, engine: str = "auto"
 ) -> int:
     """Bytes :func:`simulate` allocates at its peak for ``n_arms`` x ``n_seeds`` runs of ``node``,
     from the same sizes it allocates: the sampled environment, the exploration draws, the
@@ -528,7 +546,7 @@ def estimate_memory_bytes(
     fields, log_keys, record_policy = _what_to_record(node, record, record_policy)
     T, S, A = node.n_steps, node.n_states, node.n_actions
     B = n_arms * n_seeds
-    fast = engine == "compiled" and compiled.AVAILABLE
+    fast = engine in ("auto", "compiled") and compiled.AVAILABLE  # auto: either path may run
 
     envs = [node.sample_environment(0, np.arange(n)) for n in (1, 2)]
     one, two = (seeding.environment_nbytes(e) for e in envs)

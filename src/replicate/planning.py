@@ -63,19 +63,29 @@ def estimate_model(node, arm: Arm, seed: int, n_weathers: int = 20, n_charges: i
     return estimate_models(node, [arm], seed, n_weathers, n_charges, gamma)[0]
 
 
+#: Grid points x actions x arms from which one compiled model saves numba's one-time load (about
+#: 1.5 s): the buoy's model (20 weathers x 1008 steps x 8 bins x 4 charges x 5 actions, 3.2
+#: million per arm) takes 0.31 s on the numpy path, 0.14 s compiled; so ten of them.
+PLANNER_MIN_WORK = 30_000_000
+
+
 def estimate_models(node, arms, seed: int, n_weathers: int = 20, n_charges: int = 4, gamma: float = 0.8) -> list:
     """:func:`estimate_model` of every arm: the transitions p(s' | s, a) do not depend on the
     reward, so the node is stepped and p counted once, and only r(s, a) is per arm.
 
     The buoy with the paper's rewards counts on its grid in one compiled call
-    (:meth:`replicate.models.buoy.Buoy.model_compiled`); the numbers are those of the numpy
-    reference below, bit for bit (``tests/test_engine_paths.py``)."""
+    (:meth:`replicate.models.buoy.Buoy.model_compiled`) once numba is loaded in the process or
+    the grid is large enough to pay for loading it (:data:`PLANNER_MIN_WORK`); the numbers are
+    those of the numpy reference below, bit for bit (``tests/test_engine_paths.py``)."""
     S = node.n_states
     n_bins = getattr(node, "n_battery_bins", S)
     env = node.sample_environment(seed, np.arange(10**6, 10**6 + n_weathers))
     quantiles = (np.arange(n_charges) + 0.5) / n_charges
     soc = (np.arange(n_bins)[:, None] + quantiles[None, :]) / n_bins  # (bins, C)
-    estimated = _estimate_compiled(node, arms, env, soc, n_weathers)
+    from replicate import compiled
+
+    grid = n_weathers * node.n_steps * soc.size * node.n_actions * len(arms)
+    estimated = _estimate_compiled(node, arms, env, soc, n_weathers) if compiled.pays(grid, PLANNER_MIN_WORK) else None
     if estimated is None:
         estimated = _estimate_numpy(node, arms, env, soc, n_weathers)
     p, rewards = estimated

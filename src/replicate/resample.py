@@ -10,17 +10,17 @@ n as ``np.mean`` does. The sums are therefore np.mean's to the bit, which
 ``tests/test_stats.py`` checks against numpy and against whole ``scipy.stats.bootstrap`` calls
 on samples of many sizes.
 
-Without numba (:data:`replicate.compiled.AVAILABLE` False) :mod:`replicate.stats` lets scipy
-draw and gather the resamples itself.
+Without numba, or for a process's first small samples (:func:`replicate.compiled.pays`),
+:mod:`replicate.stats` lets scipy draw and gather the resamples itself: the same numbers.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from replicate.compiled import AVAILABLE, njit
+from replicate.compiled import njit
 
-__all__ = ["AVAILABLE", "resample_means"]
+__all__ = ["resample_means"]
 
 #: numpy's PW_BLOCKSIZE: the longest run summed without splitting.
 _BLOCK = 128

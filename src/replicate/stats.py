@@ -129,14 +129,20 @@ def mean_cis(samples, seed: int = 0, confidence: float = 0.95) -> list[Estimate]
     return out
 
 
+#: Resampled values (n x N_RESAMPLES) from which an interval is summed compiled when numba is
+#: not loaded yet in the process: samples of 1000 (body node) are, buoy samples of 100 are
+#: gathered by scipy until a kernel has run (a fraction of a second less than loading numba).
+COMPILED_MIN_VALUES = 5_000_000
+
+
 def _bootstrap(x: np.ndarray, seed: int, confidence: float) -> tuple[float, float]:
     from types import SimpleNamespace
 
     from scipy import stats
 
-    from replicate import resample
+    from replicate import compiled, resample
 
-    if resample.AVAILABLE:  # scipy's own BCa, from the distribution of its own resamples
+    if compiled.pays(x.size * N_RESAMPLES, COMPILED_MIN_VALUES):  # scipy's BCa, from its own resamples
         distribution = resample.resample_means(x, _resample_indices(seed, x.size))
         res = stats.bootstrap(
             (x,),
