@@ -1,5 +1,5 @@
 """The bootstrap intervals: reusing resample indices and results, and summing the resample means
-in numpy's order instead of gathering them, changes no bit of them."""
+in numpy's order instead of gathering them (tests/test_pairwise.py), changes no bit of them."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from scipy import stats as scipy_stats
 
-from replicate import resample, stats
+from replicate import stats
 from replicate.stats import N_RESAMPLES, mean_ci, mean_cis
 
 
@@ -81,30 +81,3 @@ def test_a_repeated_sample_is_bootstrapped_once():
     mean_cis([x, x.copy(), x], seed=3)
     assert len(stats._RESULTS) == 1
     assert mean_ci(x, seed=4) != mean_ci(x, seed=3), "another seed is another interval"
-
-
-SIZES = [*range(1, 40), 63, 64, 65, 120, 127, 128, 129, 130, 136, 255, 256, 257, 263, 511, 513, 999, 1000, 1001, 4097]
-
-
-@pytest.mark.parametrize("n", SIZES)
-def test_resample_means_are_numpys_means_to_the_bit(n):
-    """Every size exercises another split of numpy's pairwise summation (runs under 8, blocks up
-    to 128, halves at a multiple of 8); values over twelve orders of magnitude make any other
-    order of the additions show in the last bits."""
-    rng = np.random.default_rng(n)
-    x = rng.normal(size=n) * 10.0 ** rng.uniform(-6, 6, size=n)
-    idx = rng.integers(0, n, (300, n))
-    expected = np.mean(x[idx], axis=-1)
-    for indices in (idx, idx.astype(np.uint32)):
-        got = resample.resample_means(x, indices)
-        assert np.array_equal(got.view(np.int64), expected.view(np.int64))
-
-
-def test_resample_means_carry_non_finite_values_as_numpy_does():
-    x = np.array([1.0, np.inf, -np.inf, np.nan, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0])
-    idx = np.random.default_rng(0).integers(0, x.size, (200, x.size))
-    with np.errstate(invalid="ignore"):
-        expected = np.mean(x[idx], axis=-1)
-    got = resample.resample_means(x, idx)
-    assert np.array_equal(np.isnan(got), np.isnan(expected))
-    assert np.array_equal(got[~np.isnan(got)], expected[~np.isnan(expected)])

@@ -6,7 +6,7 @@ intervals cheap without changing a bit of them:
 
 * the resample indices that a fresh ``default_rng(seed)`` draws for a sample of size n are
   drawn once and reused (:class:`_ReplayGenerator`, and :func:`_resample_indices` for means);
-* the bootstrap distribution of a mean is summed by :func:`replicate.resample.resample_means`
+* the bootstrap distribution of a mean is summed by :func:`replicate.pairwise.resample_means`
   in numpy's own order instead of gathered, and handed to scipy (``bootstrap_result=``,
   ``n_resamples=0``), which computes the BCa interval from it as from its own draws;
 * the samples of one :func:`mean_cis` call are sorted by size, so consecutive calls reuse
@@ -140,10 +140,10 @@ def _bootstrap(x: np.ndarray, seed: int, confidence: float) -> tuple[float, floa
 
     from scipy import stats
 
-    from replicate import compiled, resample
+    from replicate import compiled, pairwise
 
     if compiled.pays(x.size * N_RESAMPLES, COMPILED_MIN_VALUES):  # scipy's BCa, from its own resamples
-        distribution = resample.resample_means(x, _resample_indices(seed, x.size))
+        distribution = pairwise.resample_means(x, _resample_indices(seed, x.size))
         res = stats.bootstrap(
             (x,),
             np.mean,

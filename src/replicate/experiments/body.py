@@ -39,26 +39,32 @@ def consumption_by_activity(node: BodyNode, sim: Simulation, expected: list[np.n
     """
     import pandas as pd
 
+    from replicate.pairwise import masked_row_sums
+
     n, T, k = sim.n_seeds, node.n_steps, node.substeps_per_decision
     dt_h = node.substep_min / 60
     activity = sim.env.activity[:, : T * k]
     harvest = sim.env.harvest_mah[:, : T * k]
+    harvested_by_rows: dict = {}  # the arms' runs share their environment rows
     frames = []
     for i, arm in enumerate(sim.arms):
         sl = sim.arm_slice(i)
-        delivered = sim.log["delivered_mah"][sl].reshape(n, T * k)
-        act = activity[sim.rows[sl]]
+        rows = sim.rows[sl]
+        act = activity[rows]
+        # per run and activity: (delivered * (act == a)).sum(axis=1) and the sub-steps of a
+        consumed_by, steps_by = masked_row_sums(sim.log["delivered_mah"][sl].reshape(n, T * k), act, len(ACTIVITIES))
+        key = rows.tobytes()
+        if key not in harvested_by_rows:
+            harvested_by_rows[key] = masked_row_sums(harvest[rows], act, len(ACTIVITIES))[0]
+        harvested_by = harvested_by_rows[key]
         unmet = sim.log["unmet_mah"][sl].sum(axis=(1, 2))
         soc = sim.charge[sl] / node.capacity_mah
         greedy = sim.q[sl].argmax(axis=2)
         # 1-based oracle action per state; NaN where not computed or the state was never seen
         oracle = (oracle_policy(expected[i]) + 1.0) if expected is not None else np.full(node.n_states, np.nan)
         oracle[oracle <= 0] = np.nan
-        harvested = harvest[sim.rows[sl]]
         for a, name in enumerate(ACTIVITIES):
-            mask = act == a
-            steps = mask.sum(axis=1)
-            consumed = (delivered * mask).sum(axis=1)
+            steps, consumed = steps_by[:, a], consumed_by[:, a]
             with np.errstate(invalid="ignore", divide="ignore"):
                 current = consumed / (steps * dt_h)
             frames.append(
@@ -71,7 +77,7 @@ def consumption_by_activity(node: BodyNode, sim: Simulation, expected: list[np.n
                         "avg_current_ma": current,
                         "consumption_norm": current / max(node.action_current_ma),
                         "consumed_mah": consumed,
-                        "harvested_mah": (harvested * mask).sum(axis=1),
+                        "harvested_mah": harvested_by[:, a],
                         "final_soc": soc[:, -1],
                         "min_soc": soc.min(axis=1),
                         "alive": unmet == 0,

@@ -1,17 +1,21 @@
-"""Means of bootstrap resamples, compiled, to the bit of numpy's.
+"""Sums in numpy's order, compiled: bootstrap resample means and per-label row sums, to the bit.
 
-``scipy.stats.bootstrap`` with ``statistic=np.mean`` gathers ``x[idx]`` (``n_resamples`` x n
-values, 40 MB at 5000 x 1000) and takes ``np.mean(..., axis=-1)``; most of a BCa interval's
-time is that gather. :func:`resample_means` sums the same values without gathering them, in
-the order numpy's pairwise summation adds them (``pairwise_sum`` in numpy's
+numpy adds the values of a reduction by pairwise summation (``pairwise_sum`` in numpy's
 ``_core/src/umath/loops_utils.h.src``: runs of fewer than 8 added in turn, blocks of up to 128
-in eight interleaved partial sums, longer runs split in two at a multiple of 8), then divides by
-n as ``np.mean`` does. The sums are therefore np.mean's to the bit, which
-``tests/test_stats.py`` checks against numpy and against whole ``scipy.stats.bootstrap`` calls
-on samples of many sizes.
+in eight interleaved partial sums, longer runs split in two at a multiple of 8), and a
+reduction starts from the identity 0.0. The kernels here add the same values in that order,
+so their sums are numpy's to the bit (``tests/test_stats.py``), without the arrays numpy would
+build first:
 
-Without numba, or for a process's first small samples (:func:`replicate.compiled.pays`),
-:mod:`replicate.stats` lets scipy draw and gather the resamples itself: the same numbers.
+* :func:`resample_means` is ``np.mean(x[idx], axis=-1)``: ``scipy.stats.bootstrap`` with
+  ``statistic=np.mean`` gathers ``x[idx]`` (``n_resamples`` x n values, 40 MB at 5000 x 1000),
+  most of a BCa interval's time;
+* :func:`masked_row_sums` is ``(values * (labels == k)).sum(axis=1)`` for every label k: the
+  body node's consumption per activity of the wearer (:mod:`replicate.experiments.body`).
+
+Without numba, or for a process's first small work (:func:`replicate.compiled.pays`), the
+callers compute the same numbers with numpy (and :mod:`replicate.stats` lets scipy draw and
+gather the resamples itself).
 """
 
 from __future__ import annotations
@@ -20,7 +24,7 @@ import numpy as np
 
 from replicate.compiled import njit
 
-__all__ = ["resample_means"]
+__all__ = ["masked_row_sums", "resample_means"]
 
 #: numpy's PW_BLOCKSIZE: the longest run summed without splitting.
 _BLOCK = 128
@@ -117,3 +121,52 @@ def resample_means(x: np.ndarray, idx: np.ndarray) -> np.ndarray:
     out = np.empty(idx.shape[0])
     _means(x, np.ascontiguousarray(idx), out)
     return out
+
+
+@njit(cache=True)
+def _masked(values, labels, n_labels, sums, counts):
+    n_rows, m = values.shape
+    identity = np.arange(m).astype(np.uint32)
+    row = np.empty(m)
+    f_start = np.empty(64, np.int64)
+    f_n = np.empty(64, np.int64)
+    f_stage = np.empty(64, np.int64)
+    f_left = np.empty(64)
+    for r in range(n_rows):
+        for k in range(n_labels):
+            count = 0
+            for j in range(m):
+                # numpy's values * mask: the bool as 1.0 or 0.0, so -x * 0.0 is -0.0, nan * 0.0 nan
+                hit = labels[r, j] == k
+                row[j] = values[r, j] * (1.0 if hit else 0.0)
+                count += hit
+            sums[r, k] = 0.0 + _pairwise(row, identity, m, f_start, f_n, f_stage, f_left)
+            counts[r, k] = count
+
+
+#: values x labels from which :func:`masked_row_sums` is worth loading numba for (about 1.5 s;
+#: numpy takes about 4.6 ns a value and label, the kernel 1.5 ns).
+MASKED_MIN_WORK = 500_000_000
+
+
+def masked_row_sums(values: np.ndarray, labels: np.ndarray, n_labels: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(values * (labels == k)).sum(axis=1)`` and ``(labels == k).sum(axis=1)`` for k = 0 ..
+    n_labels - 1, as (rows, n_labels) arrays, for float64 ``values`` and integer ``labels`` of
+    one shape (rows, m): compiled where it pays (:func:`replicate.compiled.pays`), else that
+    numpy expression; the same numbers bit for bit."""
+    from replicate import compiled
+
+    values = np.ascontiguousarray(values, dtype=np.float64)
+    labels = np.ascontiguousarray(labels)
+    if values.ndim != 2 or labels.shape != values.shape or labels.dtype.kind not in "iu":
+        raise ValueError(
+            f"masked_row_sums: values {values.shape} and integer labels {labels.shape} ({labels.dtype}) must match"
+        )
+    if not compiled.pays(values.size * n_labels, MASKED_MIN_WORK):
+        masks = [labels == k for k in range(n_labels)]
+        sums = np.stack([(values * mask).sum(axis=1) for mask in masks], axis=1)
+        return sums.reshape(values.shape[0], n_labels), np.stack([m.sum(axis=1) for m in masks], axis=1)
+    sums = np.empty((values.shape[0], n_labels))
+    counts = np.empty((values.shape[0], n_labels), dtype=np.int64)
+    _masked(values, labels, n_labels, sums, counts)
+    return sums, counts
