@@ -70,17 +70,34 @@ WRITER = textwrap.dedent("""
     from pathlib import Path
     from replicate import outputs
 
-    root = Path(sys.argv[1])
-    version = sys.argv[2]
-    files = {"summary.csv": f"version,{version}\\n", "metadata.json": f'{{"version": "{version}"}}\\n'}
-    if version == "old":
-        files["only_old.csv"] = "a file the new version does not have\\n"
-    outputs.write_experiment(root / "data/results/fig3", files,
-                             {root / "paper/figures/fig3.png": f"png {version}".encode()})
+
+    def write(root, version):
+        files = {"summary.csv": f"version,{version}\\n", "metadata.json": f'{{"version": "{version}"}}\\n'}
+        if version == "old":
+            files["only_old.csv"] = "a file the new version does not have\\n"
+        outputs.write_experiment(root / "data/results/fig3", files,
+                                 {root / "paper/figures/fig3.png": f"png {version}".encode()})
+
+
+    if __name__ == "__main__":
+        write(Path(sys.argv[1]), sys.argv[2])
 """)
 
 
+def write_clean(root: Path, version: str) -> None:
+    """WRITER's write of ``version``, in this process: no fault, nothing to interrupt."""
+    namespace = {"__name__": "writer"}
+    exec(WRITER, namespace)
+    fault = os.environ.pop("REPLICATE_FAULT_AT", None)
+    try:
+        namespace["write"](root, version)
+    finally:
+        if fault is not None:
+            os.environ["REPLICATE_FAULT_AT"] = fault
+
+
 def write_version(root: Path, version: str, fault: str | None = None):
+    """WRITER's write of ``version`` in a new process, interrupted at ``fault`` if given."""
     env = {k: v for k, v in os.environ.items() if k != "REPLICATE_FAULT_AT"}
     if fault:
         env["REPLICATE_FAULT_AT"] = fault
@@ -99,7 +116,7 @@ def expected(root: Path, version: str) -> dict:
     fresh = root.parent / f"expected-{version}"
     if not fresh.exists():
         fresh.mkdir()
-        assert write_version(fresh, version).returncode == 0
+        write_clean(fresh, version)
     return snapshot(fresh)
 
 
@@ -108,7 +125,7 @@ def expected(root: Path, version: str) -> dict:
 def test_a_signal_at_any_write_phase_leaves_the_old_or_the_new_result_whole(tmp_path, phase, signame):
     root = tmp_path / "repo"
     root.mkdir()
-    assert write_version(root, "old").returncode == 0
+    write_clean(root, "old")  # the result there before: only the new write is interrupted
     old, new = expected(tmp_path, "old"), expected(tmp_path, "new")
     proc = write_version(root, "new", f"{phase}:{signame}")
     assert proc.returncode != 0  # it was interrupted
@@ -131,10 +148,10 @@ def test_an_interrupted_first_write_leaves_nothing(tmp_path):
     assert leftovers(tmp_path) == [] and not list((tmp_path / "paper/figures").iterdir())
 
 
-def test_a_killed_cli_run_is_recovered_by_the_next_start(tmp_path):
+def test_a_killed_cli_run_is_recovered_by_the_next_start(tmp_path, main_in_process):
     from replicate.claims import load_results
 
-    assert run_cli("+exp=fig3", *SMALL, cwd=tmp_path).returncode == 0
+    assert main_in_process("+exp=fig3", *SMALL, cwd=tmp_path).returncode == 0  # the result there before
     killed = run_cli("+exp=fig3", *SMALL, "seed=1", cwd=tmp_path, env={"REPLICATE_FAULT_AT": "renaming:KILL"})
     assert killed.returncode == -signal.SIGKILL
     results = load_results(tmp_path / "data/results")  # a reader rolls the committed write forward
@@ -393,8 +410,12 @@ def test_killing_a_joblib_sweep_leaves_no_worker_running(tmp_path):
 # --- 6. modes ------------------------------------------------------------------------------------
 
 
-def test_files_and_folders_follow_the_umask(tmp_path):
-    proc = run_cli("+exp=fig4", *SMALL, cwd=tmp_path, umask=0o022)
+def test_files_and_folders_follow_the_umask(tmp_path, main_in_process):
+    mask = os.umask(0o022)  # this process's umask for the run (the writers read it as they write)
+    try:
+        proc = main_in_process("+exp=fig4", *SMALL, cwd=tmp_path)
+    finally:
+        os.umask(mask)
     assert proc.returncode == 0, proc.stderr
     paths = [
         tmp_path / "data/results/fig4",

@@ -107,19 +107,20 @@ def test_a_students_run_never_overwrites_the_replications_results(student, capsy
     assert [p.name for p in (student / "data/results").iterdir() if p.name.startswith("fig3-R1-R2-R3-R4-R5-")]
 
 
-def test_an_edited_reward_reruns_in_a_resumed_sweep(student):
-    """(1) The completeness key holds the reward file's content: edit it, rerun, it reruns."""
-    args = [sys.executable, "-m", "replicate", "-m", "+exp=fig3", *SMALL, "rewards=[R5,my_rewards.py:good]", "seed=0,1"]
-    env = {k: v for k, v in os.environ.items() if k != "HYDRA_FULL_ERROR"}
+def test_an_edited_reward_reruns_in_a_resumed_sweep(student, main_in_process):
+    """(1) The completeness key holds the reward file's content: edit it, rerun, it reruns.
 
-    def sweep():
-        return subprocess.run(args, cwd=student, capture_output=True, text=True, env=env, timeout=300)
-
-    first = sweep()
+    The sweep and its resumption run in this process; the run after the edit is a new process,
+    as a student's next command is (this process keeps the reward module it imported)."""
+    args = ["-m", "+exp=fig3", *SMALL, "rewards=[R5,my_rewards.py:good]", "seed=0,1"]
+    first = main_in_process(*args, cwd=student)
     assert first.returncode == 0, first.stderr
-    again = sweep()
+    again = main_in_process(*args, cwd=student)
     assert again.stdout.count("already complete") == 2, again.stdout
     (student / "my_rewards.py").write_text(REWARDS.replace("np.cos(perf - fm_norm)", "np.cos(perf - fm_norm) ** 2"))
-    edited = sweep()
+    env = {k: v for k, v in os.environ.items() if k != "HYDRA_FULL_ERROR"}
+    edited = subprocess.run(
+        [sys.executable, "-m", "replicate", *args], cwd=student, capture_output=True, text=True, env=env, timeout=300
+    )
     assert edited.returncode == 0, edited.stderr
     assert "already complete" not in edited.stdout, edited.stdout
