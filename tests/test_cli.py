@@ -1,5 +1,6 @@
 """Configs compose, the command line runs, and bad input gets a clear error with nothing written."""
 
+import functools
 import os
 import subprocess
 import sys
@@ -8,6 +9,7 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
+from omegaconf import OmegaConf
 
 from replicate import cli
 from replicate.errors import ConfigError, RewardError
@@ -19,6 +21,15 @@ EXPERIMENTS = sorted(
 
 def compose_exp(name, *overrides):
     return cli.compose_experiment(name, overrides)
+
+
+@functools.cache
+def composed(name):
+    """``compose_exp(name)``, composed once per test process and read-only: the tests that
+    only read an experiment's default config share it."""
+    cfg = compose_exp(name)
+    OmegaConf.set_readonly(cfg, True)
+    return cfg
 
 
 def run_cli(*args, cwd):
@@ -34,14 +45,14 @@ def test_every_experiment_is_in_the_run_order():
 
 @pytest.mark.parametrize("name", EXPERIMENTS)
 def test_every_experiment_config_composes(name):
-    cfg = compose_exp(name)
+    cfg = composed(name)
     assert cfg.experiment == name
     assert isinstance(cfg.seed, int) and cfg.n_seeds >= (30 if name == "dqn" else 100)
     cli.build_node(cfg)
 
 
-def test_cli_runs_fig3_in_a_temporary_directory(tmp_path):
-    proc = run_cli("+exp=fig3", "n_seeds=4", cwd=tmp_path)
+def test_cli_runs_fig3_in_a_temporary_directory(tmp_path, main_in_process):
+    proc = main_in_process("+exp=fig3", "n_seeds=4", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     table = pd.read_csv(tmp_path / "data/results/fig3/consumption.csv")
     assert len(table) == 4 * 5 * 3  # seeds x rewards x activities
@@ -287,7 +298,7 @@ def test_the_unknown_reward_parameter_names_each_rewards_parameters(tmp_path, mo
 
 def test_default_reward_params_are_never_refused_and_a_changed_one_must_be_taken():
     for name in EXPERIMENTS:  # every run carries the paper's beta, readings and rho by default
-        cli.check_reward_params(compose_exp(name).rewards, dict(compose_exp(name).reward_params))
+        cli.check_reward_params(composed(name).rewards, dict(composed(name).reward_params))
     cli.check_reward_params(["R6"], {"beta": 0.3, "rho": [1, 0.6, 0.3, 0]})  # defaults, even unused
     with pytest.raises(ConfigError, match="reward_params.beta: no reward of this run takes it; R6 takes rho"):
         cli.check_reward_params(["R6"], {"beta": 0.5})
@@ -318,18 +329,16 @@ def test_cfg_job_help_and_a_multirun_still_work(tmp_path, monkeypatch, capsys):
 
 
 def test_the_node_and_agent_classes_are_the_schemas():
-    from omegaconf import OmegaConf
-
     from replicate import schema
     from replicate.agent import QLearning
     from replicate.models.body_node import BodyNode
     from replicate.models.buoy import Buoy
 
-    cfg = compose_exp("fig4")
+    cfg = composed("fig4")
     assert issubclass(OmegaConf.get_type(cfg.node), Buoy) and OmegaConf.get_type(cfg.agent) is QLearning
     assert OmegaConf.get_type(cfg.options) is schema.BuoyFigureOptions
-    assert OmegaConf.get_type(compose_exp("fig3").node) is schema.BodyNodeConfig
-    assert cli.build_node(compose_exp("fig3")) == BodyNode()
+    assert OmegaConf.get_type(composed("fig3").node) is schema.BodyNodeConfig
+    assert cli.build_node(composed("fig3")) == BodyNode()
     for cls in (BodyNode, Buoy, QLearning):
         OmegaConf.structured(cls)  # battery is a property, not a field
 
