@@ -1,17 +1,26 @@
 """The DQN baseline: its tables, its recorded policies, determinism, and the engine's weather."""
 
+import importlib.util
+
+import numpy as np
 import pytest
 
-pytest.importorskip("stable_baselines3")
+from replicate.agent import QLearning
+from replicate.dqn_agent import dqn_settings, train_dqn, train_dqns
+from replicate.engine import Arm, simulate
+from replicate.errors import ConfigError
+from replicate.experiments.dqn import run_dqn
+from replicate.models.buoy import Buoy
 
-import numpy as np  # noqa: E402
-
-from replicate.agent import QLearning  # noqa: E402
-from replicate.dqn_agent import dqn_settings, train_dqn, train_dqns  # noqa: E402
-from replicate.engine import Arm, simulate  # noqa: E402
-from replicate.errors import ConfigError  # noqa: E402
-from replicate.experiments.dqn import run_dqn  # noqa: E402
-from replicate.models.buoy import Buoy  # noqa: E402
+pytestmark = [
+    # looked up, not imported: torch is imported by the tests that train, not by every worker's collection
+    pytest.mark.skipif(
+        importlib.util.find_spec("stable_baselines3") is None,
+        reason="the [rl] extra (stable-baselines3, torch) is not installed",
+    ),
+    # with pytest -n, one worker: the module fixtures (and torch's import) once
+    pytest.mark.xdist_group("dqn"),
+]
 
 N_SEEDS = 2
 SEED = 3

@@ -19,6 +19,9 @@ from replicate.models.body_node import BodyNode
 from replicate.models.buoy import Buoy
 from replicate.planning import estimate_models, value_iteration
 
+#: With ``pytest -n``, these tests share one worker, so the module fixture ``sensitivity`` runs once.
+pytestmark = pytest.mark.xdist_group("fidelity")
+
 
 def test_the_day_night_state_is_the_bin_plus_the_bins_when_the_sun_is_down():
     node = Buoy(n_battery_bins=4, day_night_state=True)

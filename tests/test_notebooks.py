@@ -13,11 +13,13 @@ import json
 import sys
 from pathlib import Path
 
-import nbformat
 import pytest
-from nbclient import NotebookClient
 
 from replicate.cli import ORDER
+
+#: With ``pytest -n``, these tests share one worker: one kernel (see ``kernel``), and nbformat
+#: (seconds of import, for its JSON schema) imported by that worker only, when a test runs.
+pytestmark = pytest.mark.xdist_group("notebooks")
 
 NOTEBOOKS = Path(__file__).resolve().parents[1] / "notebooks"
 #: Experiments allowed to have no notebook: the optional [rl] extra.
@@ -61,6 +63,8 @@ def test_every_notebook_is_executed_here():
 
 @pytest.mark.parametrize("path", committed_notebooks(), ids=lambda p: p.name)
 def test_committed_without_outputs_and_with_parameters(path):
+    import nbformat
+
     nb = nbformat.read(path, as_version=4)
     nbformat.validate(nb)
     assert nb.metadata.kernelspec.name == "python3"
@@ -96,6 +100,9 @@ def kernel():
 def test_notebook_runs(name, tmp_path, kernel):
     if name == "new_reward" and importlib.util.find_spec("nbconvert") is not None:
         pytest.skip("run once, through the README's nbconvert command, by tests/test_coursework.py")
+    import nbformat
+    from nbclient import NotebookClient
+
     environment = {"REPLICATE_N_SEEDS": str(N_SEEDS), "REPLICATE_ROOT": str(tmp_path), "REPLICATE_SMALL": "1"}
     nb = nbformat.read(NOTEBOOKS / f"{name}.ipynb", as_version=4)
     # what the kernel keeps from the notebook before: nothing of its namespace
