@@ -27,6 +27,28 @@ BUOY_FIGURES = {
 }
 
 
+def pytest_configure(config):
+    config.addinivalue_line(
+        "markers",
+        "schedule_first(seconds): a long test (about SECONDS on a 2-core machine), started before the others "
+        "(longest first) so that the workers of pytest -n end together; it leaves no test out",
+    )
+
+
+def pytest_collection_modifyitems(items):
+    """The ``schedule_first`` tests first, longest first, the others after them in their order.
+
+    With ``pytest -n auto --dist loadgroup`` a worker takes the next test (or group) as it
+    finishes one, in this order, after the groups of many tests (xdist puts those first): a
+    long test started last would leave the other worker idle."""
+
+    def seconds(item):
+        mark = item.get_closest_marker("schedule_first")
+        return mark.args[0] if mark else 0
+
+    items.sort(key=lambda item: -seconds(item))  # stable: ties keep their order
+
+
 @pytest.fixture(scope="session")
 def body():
     """Figure 3's and Table 5's tables, ``{"fig3": {...}, "table5": {...}}``, from ONE simulation

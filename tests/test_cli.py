@@ -428,6 +428,7 @@ def run_parallel(names, overrides, jobs=2, extra=None):
         cli._stop_pool(pool)
 
 
+@pytest.mark.schedule_first(15)
 def test_the_main_jobs_workers_write_the_same_tables_as_one_process(tmp_path, monkeypatch):
     """python -m replicate.all runs its experiments in worker processes: each is seeded on its
     own, so the tables are byte-identical to those of the experiments run one after another;

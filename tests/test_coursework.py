@@ -234,6 +234,7 @@ def test_the_buoy_figures_metadata_gives_the_censored_median(solar_cache):
 
 
 # --- the tutorial through the README's command ---------------------------------------------------
+@pytest.mark.schedule_first(20)
 @pytest.mark.skipif(
     importlib.util.find_spec("nbconvert") is None,
     reason="nbconvert is not installed: pip install -c constraints.txt -e '.[notebooks]'",

@@ -164,6 +164,7 @@ def test_a_killed_cli_run_is_recovered_by_the_next_start(tmp_path, main_in_proce
 # --- 2. concurrent writers ---------------------------------------------------------------------
 
 
+@pytest.mark.schedule_first(10)
 def test_two_concurrent_runs_end_with_one_consistent_result(tmp_path):
     env = {k: v for k, v in os.environ.items() if k != "HYDRA_FULL_ERROR"}
     cmd = [sys.executable, "-m", "replicate", "+exp=fig3", *SMALL]
@@ -365,6 +366,7 @@ def alive(pid: int) -> bool:
         return False
 
 
+@pytest.mark.schedule_first(10)
 @pytest.mark.skipif(sys.platform != "linux", reason="reads /proc")
 def test_killing_a_joblib_sweep_leaves_no_worker_running(tmp_path):
     pytest.importorskip("hydra_plugins.hydra_joblib_launcher")

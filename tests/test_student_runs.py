@@ -107,6 +107,7 @@ def test_a_students_run_never_overwrites_the_replications_results(student, capsy
     assert [p.name for p in (student / "data/results").iterdir() if p.name.startswith("fig3-R1-R2-R3-R4-R5-")]
 
 
+@pytest.mark.schedule_first(10)
 def test_an_edited_reward_reruns_in_a_resumed_sweep(student, main_in_process):
     """(1) The completeness key holds the reward file's content: edit it, rerun, it reruns.
 

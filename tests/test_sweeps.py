@@ -32,6 +32,7 @@ def job_files(root: Path) -> dict:
     }
 
 
+@pytest.mark.schedule_first(25)
 @pytest.mark.skipif(
     importlib.util.find_spec("hydra_plugins.hydra_joblib_launcher") is None,
     reason="the [sweeps] extra (hydra-joblib-launcher) is not installed",
@@ -101,6 +102,7 @@ def test_a_sweep_job_keeps_its_overrides_and_the_sweep_an_index(tmp_path, main_i
     assert all("rewards=[R1,R2]" in o for o in index["overrides"])
 
 
+@pytest.mark.schedule_first(22)
 @pytest.mark.skipif(
     importlib.util.find_spec("hydra_plugins.hydra_submitit_launcher") is None,
     reason="the [sweeps] extra (hydra-submitit-launcher) is not installed",
