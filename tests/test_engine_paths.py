@@ -97,19 +97,29 @@ def runs_whole(monkeypatch):
 def test_auto_runs_a_first_small_batch_on_numpy_and_compiled_from_then_on(monkeypatch):
     """engine="auto": numba's one-time load (about 1.5 s) is not worth a small batch, unless a
     kernel has already run in the process; a large batch takes the kernels at once."""
-    from replicate.engine import AUTO_MIN_DECISIONS
+    from replicate import engine
 
+    monkeypatch.setattr(engine, "AUTO_MIN_DECISIONS", 20_000)  # the rule, on batches of seconds' work
     calls = runs_whole(monkeypatch)
     monkeypatch.setattr(compiled, "_warm", False)
+    monkeypatch.setattr(compiled, "_rented", 0.0)
     node = BodyNode(days=1)
     small = simulate(node, ["R1"], QLearning(), seed=0, n_seeds=3)
     assert calls == [] and not compiled._warm
-    large = -(-AUTO_MIN_DECISIONS // node.n_steps)  # decisions x runs >= AUTO_MIN_DECISIONS
+    large = -(-engine.AUTO_MIN_DECISIONS // node.n_steps)  # decisions x runs >= AUTO_MIN_DECISIONS
     simulate(node, ["R1"], QLearning(), seed=0, n_seeds=large)
     assert calls == [1] and compiled._warm
     again = simulate(node, ["R1"], QLearning(), seed=0, n_seeds=3)
     assert calls == [1, 1]
     assert_identical(small, again)
+    # many small batches: on numpy until their work adds up to a large one's, then compiled
+    monkeypatch.setattr(compiled, "_warm", False)
+    monkeypatch.setattr(compiled, "_rented", 0.0)
+    calls.clear()
+    quarter = -(-large // 4)
+    for _ in range(5):
+        simulate(node, ["R1"], QLearning(), seed=0, n_seeds=quarter)
+    assert calls == [1, 1], "the fourth batch pays for numba's load, the fifth runs compiled"
 
 
 def test_the_paper_rewards_run_whole_with_the_reference_numbers_under_every_reading(monkeypatch):

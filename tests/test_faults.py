@@ -472,11 +472,12 @@ def test_dirty_means_the_source_differs_not_the_results_written(tmp_path):
 
 
 @pytest.mark.skipif(sys.platform != "linux", reason="reads /proc")
-@pytest.mark.parametrize("how", ["TERM", "INT", "KILL"])
-def test_stopping_the_main_job_stops_its_workers_and_leaves_no_half_written_result(tmp_path, how):
+@pytest.mark.parametrize("how, after_s", [("TERM", 2), ("INT", 2), ("KILL", 2), ("INT", 0)])
+def test_stopping_the_main_job_stops_its_workers_and_leaves_no_half_written_result(tmp_path, how, after_s):
     """python -m replicate.all runs experiments in worker processes: SIGTERM or Ctrl-C stops them
     and exits with one line; SIGKILL leaves them to notice that their parent has gone. Whatever was being
-    written is whole or absent for the next reader."""
+    written is whole or absent for the next reader. ``after_s`` 0: as soon as the workers exist,
+    while the parent composes the configs (a signal there waits for the step it arrives in)."""
     import time
 
     from replicate.claims import load_results
@@ -503,7 +504,7 @@ def test_stopping_the_main_job_stops_its_workers_and_leaves_no_half_written_resu
             break
         time.sleep(0.1)
     assert len(found) >= 2 and parent.poll() is None, "the main job started no workers"
-    time.sleep(2)  # into the experiments
+    time.sleep(after_s)  # into the experiments, or still composing them
     parent.send_signal(getattr(signal, f"SIG{how}"))
     err = parent.communicate(timeout=60)[1]
     assert_all_end(found)

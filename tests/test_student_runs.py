@@ -3,9 +3,6 @@ path is one line and exit code 2 before anything runs; an edited reward reruns; 
 run never overwrites the replication's results. Through the command line, from a temporary
 folder with the student's own reward file."""
 
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import pandas as pd
@@ -109,19 +106,22 @@ def test_a_students_run_never_overwrites_the_replications_results(student, capsy
 
 @pytest.mark.schedule_first(10)
 def test_an_edited_reward_reruns_in_a_resumed_sweep(student, main_in_process):
-    """(1) The completeness key holds the reward file's content: edit it, rerun, it reruns.
-
-    The sweep and its resumption run in this process; the run after the edit is a new process,
-    as a student's next command is (this process keeps the reward module it imported)."""
+    """(1) The completeness key holds the reward file's content: edit it, rerun, it reruns, with
+    the edited reward even in the same process (a notebook's kernel: the file is loaded again)."""
     args = ["-m", "+exp=fig3", *SMALL, "rewards=[R5,my_rewards.py:good]", "seed=0,1"]
     first = main_in_process(*args, cwd=student)
     assert first.returncode == 0, first.stderr
     again = main_in_process(*args, cwd=student)
     assert again.stdout.count("already complete") == 2, again.stdout
+
+    def summaries():
+        return {p.parent.name: p.read_bytes() for p in (student / "data/sweeps/fig3").glob("*/oracle.csv")}
+
+    before = summaries()
     (student / "my_rewards.py").write_text(REWARDS.replace("np.cos(perf - fm_norm)", "np.cos(perf - fm_norm) ** 2"))
-    env = {k: v for k, v in os.environ.items() if k != "HYDRA_FULL_ERROR"}
-    edited = subprocess.run(
-        [sys.executable, "-m", "replicate", *args], cwd=student, capture_output=True, text=True, env=env, timeout=300
-    )
+    edited = main_in_process(*args, cwd=student)
     assert edited.returncode == 0, edited.stderr
     assert "already complete" not in edited.stdout, edited.stdout
+    after = summaries()
+    assert len(before) == 2 and after.keys() == before.keys()
+    assert all(after[k] != before[k] for k in before), "the edited reward ran, not the one imported before"

@@ -933,15 +933,34 @@ def main_all(argv=None) -> None:
         )
         raise SystemExit(128 + signum)
 
-    previous = signal.signal(signal.SIGTERM, stop)
-    # the workers start (and import) while the configs are composed and checked here
+    # While the workers start and the configs are composed, Ctrl-C and SIGTERM wait for the end
+    # of the step they arrive in (a fraction of a second): a signal inside Hydra's composition or
+    # a worker's start-up would leave either half done (a wrong one-line error, a worker's
+    # traceback) instead of the interrupted run's one line.
+    pending = []
+    previous = signal.signal(signal.SIGTERM, lambda signum, frame: pending.append(signum))
+    previous_int = signal.signal(signal.SIGINT, lambda signum, frame: pending.append(signum))
+
+    def deliver():
+        if pending and pending[0] == signal.SIGINT:
+            raise KeyboardInterrupt
+        if pending:
+            stop(pending[0], None)
+
     workers = min(jobs, len(wanted))
-    pool = _start_pool(workers) if workers > 1 else None
+    pool = None
     configs = {}
     try:
+        # the workers start (and import) while the configs are composed and checked here
+        pool = _start_pool(workers) if workers > 1 else None
         for name in wanted:
+            deliver()
             configs[name] = report_errors(compose_experiment, name, overrides)
             report_errors(validate, configs[name])
+        deliver()
+        signal.signal(signal.SIGTERM, stop)
+        signal.signal(signal.SIGINT, previous_int)
+        deliver()
         if not configs:
             return
         results = Path(str(next(iter(configs.values())).paths.results))
@@ -965,6 +984,7 @@ def main_all(argv=None) -> None:
         if pool is not None:  # a mistake, Ctrl-C, SIGTERM or a worker that died: stop the others now
             _stop_pool(pool)
         signal.signal(signal.SIGTERM, previous)
+        signal.signal(signal.SIGINT, previous_int)
     print(f"all {len(configs)} experiments in {time.perf_counter() - started:.0f} s ({jobs} worker(s))")
     from replicate import report
 

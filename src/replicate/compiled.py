@@ -11,8 +11,8 @@ whole runs with the paper's own rewards (:func:`paper_reward`), run by run.
 
 ``cache=True`` keeps the compiled code on disk (in ``__pycache__``), so only the first run on
 a machine pays the compile time (a few seconds). Without numba, :data:`AVAILABLE` is False
-and the engine takes its numpy path. A process's first small computation takes the numpy path
-too (:func:`pays`): loading numba would cost it more than the kernels save.
+and the engine takes its numpy path. Small computations take the numpy path too until they add
+up to what pays for loading numba (:func:`pays`).
 """
 
 from __future__ import annotations
@@ -36,17 +36,24 @@ except ImportError:  # numba missing or broken: the engine falls back to numpy
 #: compiler's target and loading the first kernels from the on-disk cache) is about 1.5 s on
 #: the 2-core machine of environment.md; a kernel loaded, the next ones cost little.
 _warm = False
+#: The work done on numpy instead so far in this process, in units of what pays for that cost.
+_rented = 0.0
 
 
 def pays(work: float, worth: float) -> bool:
     """Whether to run a kernel on ``work`` (the caller's units), ``worth`` of which save more
-    than numba's one-time cost over the numpy code: always once a kernel has run in this
-    process, never without numba. The two give the same numbers, so only the time differs."""
-    global _warm
-    if AVAILABLE and (_warm or work >= worth):
-        _warm = True
-        return True
-    return False
+    than numba's one-time cost over the numpy code. Small work goes to numpy until the work
+    sent there adds up to that cost, then everything is compiled (as renting until the rent
+    paid equals the price: never more than twice the best choice made knowing the future);
+    always compiled once a kernel has run, never without numba. Both give the same numbers,
+    so only the time differs."""
+    global _warm, _rented
+    if not AVAILABLE:
+        return False
+    if not _warm:
+        _rented += work / worth
+        _warm = _rented >= 1.0
+    return _warm
 
 
 def warm_up() -> None:

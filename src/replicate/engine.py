@@ -15,8 +15,9 @@ for) and ``sparse_logs()`` (logs stored only where they differ from a value per 
 Two paths run the same loop: ``engine="compiled"`` runs the agents' act and update and the
 node's step as numba kernels (:mod:`replicate.compiled`), ``engine="numpy"`` is the readable
 reference; they give bit-identical numbers. The default, ``engine="auto"``, is the compiled
-path except for a process's first small batch (under :data:`AUTO_MIN_DECISIONS` decisions
-x runs), which numpy runs sooner than numba loads (:func:`replicate.compiled.pays`). Rewards are numpy functions of the step
+path except for small batches, which run on numpy until a process's batches add up to
+:data:`AUTO_MIN_DECISIONS` decisions x runs: numpy runs them sooner than numba loads
+(:func:`replicate.compiled.pays`). Rewards are numpy functions of the step
 quantities on both paths, evaluated once per decision on each arm's part of the batch, so a
 student's reward runs unchanged. Results are written one decision at a time into time-major
 blocks and kept (B, T).
@@ -236,9 +237,9 @@ def simulate(
             every field and log; a list keeps exactly the names it gives, among
             :data:`FIELDS` and the node's log keys (e.g. ``("charge", "reward", "wasted_mah")``).
         engine: ``"compiled"`` (numba; the numpy path when numba is missing), ``"numpy"``
-            (the reference) or ``"auto"`` (compiled, but a process's first batch of under
-            :data:`AUTO_MIN_DECISIONS` decisions x runs on numpy); all give bit-identical
-            numbers.
+            (the reference) or ``"auto"`` (compiled, but small batches on numpy until the
+            process's add up to :data:`AUTO_MIN_DECISIONS` decisions x runs); all give
+            bit-identical numbers.
 
     Raises:
         RewardError: a reward asks for unknown arguments or returns NaN or a wrong shape.

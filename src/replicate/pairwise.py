@@ -13,7 +13,7 @@ build first:
 * :func:`masked_row_sums` is ``(values * (labels == k)).sum(axis=1)`` for every label k: the
   body node's consumption per activity of the wearer (:mod:`replicate.experiments.body`).
 
-Without numba, or for a process's first small work (:func:`replicate.compiled.pays`), the
+Without numba, or for small work until it adds up (:func:`replicate.compiled.pays`), the
 callers compute the same numbers with numpy (and :mod:`replicate.stats` lets scipy draw and
 gather the resamples itself).
 """

@@ -129,10 +129,10 @@ def mean_cis(samples, seed: int = 0, confidence: float = 0.95) -> list[Estimate]
     return out
 
 
-#: Resampled values (n x N_RESAMPLES) from which an interval is summed compiled when numba is
-#: not loaded yet in the process: samples of 1000 (body node) are, buoy samples of 100 are
-#: gathered by scipy until a kernel has run (a fraction of a second less than loading numba).
-COMPILED_MIN_VALUES = 5_000_000
+#: Resampled values (n x N_RESAMPLES) whose compiled sum saves numba's load (the rule of
+#: :func:`replicate.compiled.pays`): scipy gathers 5000 x 1000 values in about 30 ms more than
+#: the kernel sums them, so about fifty intervals of the body node's 1000 seeds.
+COMPILED_MIN_VALUES = 250_000_000
 
 
 def _bootstrap(x: np.ndarray, seed: int, confidence: float) -> tuple[float, float]:
