@@ -511,6 +511,7 @@ def test_stopping_the_main_job_stops_its_workers_and_leaves_no_half_written_resu
     if how != "KILL":  # Ctrl-C (SIGINT) or SIGTERM: one line, exit 130 or 143
         code = 130 if how == "INT" else 128 + signal.SIGTERM
         assert parent.returncode == code and "Traceback" not in err and len(err.splitlines()) == 1, err
+        assert err.startswith("interrupted: the workers were stopped" if how == "INT" else "stopped (SIGTERM)"), err
     if (tmp_path / "data/results").exists():
         for name, tables in load_results(tmp_path / "data/results").items():
             assert tables, name  # a folder that exists is a whole result

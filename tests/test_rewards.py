@@ -1,6 +1,7 @@
 """Rewards R1-R7: hand-computed values, the registry, check_reward, and users' own rewards."""
 
 import math
+import sys
 
 import numpy as np
 import pytest
@@ -162,6 +163,29 @@ def test_an_edited_file_that_registers_its_reward_replaces_its_own_registration(
         assert get_reward("test_only_reloaded").fn(np.array([0.5])) == -0.5
     finally:
         REWARDS.pop("test_only_reloaded", None)
+
+
+def test_an_edit_of_the_same_size_within_a_second_is_still_the_edited_reward(tmp_path, monkeypatch):
+    """Python's bytecode cache trusts a file whose size and mtime (whole seconds) are unchanged;
+    the reward file is compiled from the bytes read, so no cached bytecode stands in for them."""
+    monkeypatch.setattr(sys, "dont_write_bytecode", False)
+    path = tmp_path / "quick_edit.py"
+    path.write_text("def r8(perf):\n    return perf * 0.5\n")
+    assert get_reward(f"{path}:r8").fn(np.array([1.0])) == 0.5
+    path.write_text("def r8(perf):\n    return perf * 0.7\n")  # same size, same second
+    assert get_reward(f"{path}:r8").fn(np.array([1.0])) == 0.7
+
+
+def test_a_file_that_fails_after_an_edit_takes_its_registrations_with_it(tmp_path):
+    path = tmp_path / "failing_rewards.py"
+    body = "from replicate import register_reward\n\n@register_reward('test_only_failing')\ndef r9(perf):\n    return perf\n"
+    try:
+        path.write_text(body + "raise ValueError('broken')\n")
+        with pytest.raises(ConfigError, match="importing it failed"):
+            get_reward(f"{path}:r9")
+        assert "test_only_failing" not in REWARDS, "a half-imported file's reward stays unregistered"
+    finally:
+        REWARDS.pop("test_only_failing", None)
 
 
 def test_unknown_reward_names_what_is_allowed():

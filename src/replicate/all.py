@@ -17,4 +17,6 @@ if __name__ == "__main__":
 from replicate.cli import main_all  # noqa: E402  (after the handlers: its imports take a while)
 
 if __name__ == "__main__":
+    signal.signal(signal.SIGINT, signal.default_int_handler)  # main_all handles them from here
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
     main_all()

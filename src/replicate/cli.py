@@ -717,8 +717,8 @@ def precheck(argv) -> DictConfig | None:
     ``--help``, ``--cfg`` and multirun (``-m``, every job of the sweep) are checked the same way;
     a run that names its own config (``--config-dir``, ``--config-name``) is left to Hydra.
 
-    Returns the composed config of a plain run (overrides only, none of Hydra's own keys or
-    flags), which :func:`main` runs without composing it twice more through Hydra (about 0.5 s:
+    Returns the composed config of a plain run (overrides only: none of Hydra's own keys, flags
+    or ``${hydra:...}`` interpolations), which :func:`main` runs without composing it twice more through Hydra (about 0.5 s:
     with ``hydra.run.dir: .``, no output subdirectory and no logging set up, Hydra adds nothing
     to such a run); None for everything else.
     """
@@ -745,7 +745,11 @@ def precheck(argv) -> DictConfig | None:
         jobs = [job for batch in BasicSweeper.split_arguments(parsed, None) for job in batch]
     composed = [compose_overrides(job) for job in jobs]
     flags = ("help", "hydra_help", "cfg", "resolve", "package", "run", "multirun", "info")
-    hydras = [o for o in args.overrides if o.lstrip("+~").split("=")[0].split(".")[0].split("/")[0] == "hydra"]
+    hydras = [
+        o
+        for o in args.overrides
+        if o.lstrip("+~").split("=")[0].split(".")[0].split("/")[0] == "hydra" or "${hydra:" in o
+    ]
     return composed[0] if not (hydras or any(getattr(args, flag) for flag in flags)) else None
 
 
@@ -755,7 +759,12 @@ def main(argv=None) -> None:
     argv = list(sys.argv[1:] if argv is None else argv)
     plain = report_errors(precheck, argv)
     if plain is not None:
-        report_errors(run, plain)
+        saved = sys.argv
+        sys.argv = [saved[0] if saved else "replicate", *argv]  # as Hydra's run: the recorded command
+        try:
+            report_errors(run, plain)
+        finally:
+            sys.argv = saved
         return
     import hydra
 
@@ -959,7 +968,7 @@ def main_all(argv=None) -> None:
             report_errors(validate, configs[name])
         deliver()
         signal.signal(signal.SIGTERM, stop)
-        signal.signal(signal.SIGINT, previous_int)
+        signal.signal(signal.SIGINT, signal.default_int_handler)  # Ctrl-C: KeyboardInterrupt, below
         deliver()
         if not configs:
             return

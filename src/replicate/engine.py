@@ -264,6 +264,8 @@ def simulate(
         fast = compiled.pays(len(arms) * n_seeds * T, AUTO_MIN_DECISIONS)
     else:
         fast = engine == "compiled" and compiled.AVAILABLE
+        if fast:  # numba is loaded now: "auto" takes the compiled paths from here
+            compiled.warm_up()
     if fast and fused.available(node):
         codes = [fused.reward_code(node, arm) for arm in arms]
         if all(c is not None for c in codes):

@@ -114,7 +114,8 @@ def _means(x, idx, out):
 
 def resample_means(x: np.ndarray, idx: np.ndarray) -> np.ndarray:
     """``np.mean(x[idx], axis=-1)`` for a 1-D float64 ``x`` and resample indices ``idx``
-    (n_resamples, n), bit for bit, without the (n_resamples, n) gather."""
+    (n_resamples, n), bit for bit, without the (n_resamples, n) gather (other dtypes of ``x``
+    are summed as float64, which numpy would not do)."""
     x = np.ascontiguousarray(x, dtype=np.float64)
     if x.ndim != 1 or idx.ndim != 2 or idx.shape[1] != x.size:
         raise ValueError(f"resample_means: x of shape {x.shape} and idx of shape {idx.shape} do not match")
@@ -153,11 +154,14 @@ def masked_row_sums(values: np.ndarray, labels: np.ndarray, n_labels: int) -> tu
     """``(values * (labels == k)).sum(axis=1)`` and ``(labels == k).sum(axis=1)`` for k = 0 ..
     n_labels - 1, as (rows, n_labels) arrays, for float64 ``values`` and integer ``labels`` of
     one shape (rows, m): compiled where it pays (:func:`replicate.compiled.pays`), else that
-    numpy expression; the same numbers bit for bit."""
+    numpy expression; the same numbers bit for bit for C-ordered (row-major) float64 values, as
+    the callers pass (numpy sums a Fortran-ordered array's rows in another order)."""
     from replicate import compiled
 
     values = np.ascontiguousarray(values, dtype=np.float64)
     labels = np.ascontiguousarray(labels)
+    if n_labels < 1:
+        raise ValueError(f"masked_row_sums: n_labels={n_labels}, at least 1")
     if values.ndim != 2 or labels.shape != values.shape or labels.dtype.kind not in "iu":
         raise ValueError(
             f"masked_row_sums: values {values.shape} and integer labels {labels.shape} ({labels.dtype}) must match"

@@ -213,6 +213,9 @@ def describe_failure(name: str, exc: Exception, inputs: dict) -> str:
 
 #: The registry: lower-case name -> Reward.
 REWARDS: dict[str, Reward] = {}
+#: The module name of a reward file being loaded again after an edit (its registrations replace
+#: those of its earlier version), else None.
+_RELOADING: str | None = None
 
 
 def register_reward(name: str | None = None, *, equation=None, node=None, balancing=(), validate=None, overwrite=False):
@@ -230,8 +233,8 @@ def register_reward(name: str | None = None, *, equation=None, node=None, balanc
     def decorate(fn):
         key = (name or fn.__name__).lower()
         old = REWARDS[key].fn if key in REWARDS else fn
-        # the same function of a file loaded again (edited) replaces its own registration
-        reloaded = (old.__module__, old.__qualname__) == (fn.__module__, fn.__qualname__)
+        # a reward file loaded again (edited) replaces its own registrations
+        reloaded = _RELOADING is not None and old.__module__ == fn.__module__ == _RELOADING
         if not (overwrite or old is fn or reloaded):
             raise RewardError(f"a reward named {key!r} is already registered; pass overwrite=True to replace it")
         REWARDS[key] = Reward(name or fn.__name__, fn, equation, node, tuple(balancing), validate)
@@ -278,19 +281,29 @@ def _load_module(where: str, spec: str, allowed: str):
             name = f"replicate_user_{path.stem}_{abs(hash(str(path)))}"
             # loaded again when its content changed: an edited file in a notebook's kernel is
             # the edited reward, never the one loaded before under the new file's key
-            digest = hashlib.blake2b(path.read_bytes(), digest_size=16).hexdigest()
+            source = path.read_bytes()
+            digest = hashlib.blake2b(source, digest_size=16).hexdigest()
             loaded = sys.modules.get(name)
             if loaded is not None and getattr(loaded, "__replicate_digest__", None) == digest:
                 return loaded
             loader_spec = importlib.util.spec_from_file_location(name, path)
             module = importlib.util.module_from_spec(loader_spec)
             module.__replicate_digest__ = digest
+            registered = dict(REWARDS)
             sys.modules[name] = module
+            global _RELOADING
+            _RELOADING = name if loaded is not None else None
             try:
-                loader_spec.loader.exec_module(module)
+                # the bytes read for the digest, compiled: never a __pycache__ of the file that
+                # an edit within the same second and of the same size would leave looking current
+                exec(compile(source, str(path), "exec"), module.__dict__)
             except BaseException:
                 del sys.modules[name]
+                REWARDS.clear()  # what the failed file registered goes with it
+                REWARDS.update(registered)
                 raise
+            finally:
+                _RELOADING = None
             return module
         return importlib.import_module(where)
     except ConfigError:

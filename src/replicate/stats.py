@@ -165,7 +165,7 @@ def _bootstrap(x: np.ndarray, seed: int, confidence: float) -> tuple[float, floa
     return float(low), float(high)
 
 
-_INDICES: OrderedDict = OrderedDict()  # (seed, n) -> resample indices as uint32, the few latest
+_INDICES: OrderedDict = OrderedDict()  # (seed, n, resamples) -> indices as uint32, the few latest
 
 
 def _resample_indices(seed: int, n: int) -> np.ndarray:
@@ -173,7 +173,7 @@ def _resample_indices(seed: int, n: int) -> np.ndarray:
     ``default_rng(seed)`` (one ``integers(0, n, (N_RESAMPLES, n))``), kept as uint32: the
     values are below n, half the memory to stream, and unsigned indices spare the compiled
     sum numba's negative-index check (a third faster)."""
-    key = (int(seed), int(n))
+    key = (int(seed), int(n), N_RESAMPLES)
     if key not in _INDICES:
         drawn = np.random.default_rng(seed).integers(0, n, (N_RESAMPLES, n))
         _INDICES[key] = drawn.astype(np.uint32)
