@@ -24,6 +24,8 @@ import numpy as np
 
 #: Resamples per interval; 5 000 keeps the Monte Carlo error of a 95 % bound small.
 N_RESAMPLES = 5000
+#: Shapes of resample indices kept drawn (5000 x 1000 int64 indices are 40 MB).
+_KEEP_SHAPES = 2
 
 
 class Estimate(NamedTuple):
@@ -47,7 +49,7 @@ class _ReplayGenerator(np.random.Generator):
     """
 
     _indices: OrderedDict = OrderedDict()  # (seed, args) -> indices, the few latest shapes
-    _keep = 2  # 5000 x 1000 int64 indices are 40 MB
+    _keep = _KEEP_SHAPES
 
     def __init__(self, seed: int):
         super().__init__(np.random.PCG64(np.random.SeedSequence(seed)))
@@ -144,23 +146,10 @@ def _bootstrap(x: np.ndarray, seed: int, confidence: float) -> tuple[float, floa
 
     if compiled.pays(x.size * N_RESAMPLES, COMPILED_MIN_VALUES):  # scipy's BCa, from its own resamples
         distribution = pairwise.resample_means(x, _resample_indices(seed, x.size))
-        res = stats.bootstrap(
-            (x,),
-            np.mean,
-            confidence_level=confidence,
-            n_resamples=0,
-            method="BCa",
-            bootstrap_result=SimpleNamespace(bootstrap_distribution=distribution),
-        )
+        draws = dict(n_resamples=0, bootstrap_result=SimpleNamespace(bootstrap_distribution=distribution))
     else:
-        res = stats.bootstrap(
-            (x,),
-            np.mean,
-            confidence_level=confidence,
-            n_resamples=N_RESAMPLES,
-            method="BCa",
-            rng=_ReplayGenerator(seed),
-        )
+        draws = dict(n_resamples=N_RESAMPLES, rng=_ReplayGenerator(seed))
+    res = stats.bootstrap((x,), np.mean, confidence_level=confidence, method="BCa", **draws)
     low, high = res.confidence_interval
     return float(low), float(high)
 
@@ -178,7 +167,7 @@ def _resample_indices(seed: int, n: int) -> np.ndarray:
         drawn = np.random.default_rng(seed).integers(0, n, (N_RESAMPLES, n))
         _INDICES[key] = drawn.astype(np.uint32)
         _INDICES[key].setflags(write=False)
-        while len(_INDICES) > _ReplayGenerator._keep:
+        while len(_INDICES) > _KEEP_SHAPES:
             _INDICES.popitem(last=False)
     _INDICES.move_to_end(key)
     return _INDICES[key]
