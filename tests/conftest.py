@@ -112,6 +112,12 @@ def main_in_process(monkeypatch):
     the environment: the same ``replicate.cli.main``, without a second of imports per run (a
     subprocess adds nothing to a test of what the command line answers). An exception escaping it is printed as its traceback
     with exit code 1, as the interpreter would."""
+    return in_process_runner(monkeypatch)
+
+
+def in_process_runner(monkeypatch):
+    """:func:`main_in_process`'s runner, its environment changes undone by ``monkeypatch`` (for
+    a fixture of a wider scope: ``with pytest.MonkeyPatch.context() as mp``)."""
     import contextlib
     import io
     import os

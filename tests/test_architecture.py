@@ -165,13 +165,21 @@ def test_the_papers_numbers_are_typed_once(name):
 
 def test_a_mistake_on_the_command_line_exits_before_any_heavy_library_is_imported():
     """The error path (compose, check, one line, exit 2) never imports scipy, pandas,
-    matplotlib, pvlib or numba: a mistake is answered in about a second."""
+    matplotlib, pvlib or numba: a mistake is answered in about a second. A small simulation
+    after it runs on numpy and does not import numba either (replicate.compile_cost)."""
     code = (
         "import sys\nfrom replicate.cli import main\n"
         "try:\n    main(['+exp=fig3', 'n_seed=5'])\nexcept SystemExit as exc:\n    assert exc.code == 2, exc.code\n"
-        f"print(' '.join(m for m in {HEAVY!r} if m in sys.modules))"
+        f"print(' '.join(m for m in {HEAVY!r} if m in sys.modules))\n"
+        "from replicate.agent import QLearning\nfrom replicate.engine import estimate_memory_bytes, simulate\n"
+        "from replicate.models.body_node import BodyNode\n"
+        "estimate_memory_bytes(BodyNode(days=1), 1, 3)\n"
+        "simulate(BodyNode(days=1), ['R1', 'R5'], QLearning(), seed=0, n_seeds=3)\n"
+        "print('numba' in sys.modules)"
     )
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
     assert "n_seed" in done.stderr
-    assert done.stdout.split() == []
+    heavy, small_run_numba = done.stdout.splitlines()
+    assert heavy.split() == []
+    assert small_run_numba == "False"

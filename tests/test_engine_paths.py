@@ -8,7 +8,7 @@ import tracemalloc
 import numpy as np
 import pytest
 
-from replicate import compiled
+from replicate import compile_cost, compiled
 from replicate.agent import QLearning
 from replicate.engine import Arm, SparseLog, estimate_memory_bytes, simulate
 from replicate.models.body_node import BodyNode
@@ -101,20 +101,20 @@ def test_auto_runs_a_first_small_batch_on_numpy_and_compiled_from_then_on(monkey
 
     monkeypatch.setattr(engine, "AUTO_MIN_DECISIONS", 20_000)  # the rule, on batches of seconds' work
     calls = runs_whole(monkeypatch)
-    monkeypatch.setattr(compiled, "_warm", False)
-    monkeypatch.setattr(compiled, "_rented", 0.0)
+    monkeypatch.setattr(compile_cost, "_warm", False)
+    monkeypatch.setattr(compile_cost, "_rented", 0.0)
     node = BodyNode(days=1)
     small = simulate(node, ["R1"], QLearning(), seed=0, n_seeds=3)
-    assert calls == [] and not compiled._warm
+    assert calls == [] and not compile_cost._warm
     large = -(-engine.AUTO_MIN_DECISIONS // node.n_steps)  # decisions x runs >= AUTO_MIN_DECISIONS
     simulate(node, ["R1"], QLearning(), seed=0, n_seeds=large)
-    assert calls == [1] and compiled._warm
+    assert calls == [1] and compile_cost._warm
     again = simulate(node, ["R1"], QLearning(), seed=0, n_seeds=3)
     assert calls == [1, 1]
     assert_identical(small, again)
     # many small batches: on numpy until their work adds up to a large one's, then compiled
-    monkeypatch.setattr(compiled, "_warm", False)
-    monkeypatch.setattr(compiled, "_rented", 0.0)
+    monkeypatch.setattr(compile_cost, "_warm", False)
+    monkeypatch.setattr(compile_cost, "_rented", 0.0)
     calls.clear()
     quarter = -(-large // 4)
     for _ in range(5):

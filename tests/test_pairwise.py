@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from replicate import compiled, pairwise
+from replicate import compile_cost, compiled, pairwise
 
 SIZES = [*range(1, 40), 63, 64, 65, 120, 127, 128, 129, 130, 136, 255, 256, 257, 263, 511, 513, 999, 1000, 1001, 4097]
 
@@ -45,7 +45,7 @@ def test_masked_row_sums_are_numpys_to_the_bit(m, monkeypatch):
     expected = [(values * (labels == k)).sum(axis=1) for k in range(n_labels)]
     counts = [(labels == k).sum(axis=1) for k in range(n_labels)]
     for warm, available in ((True, True), (False, False)):  # compiled; as without numba
-        monkeypatch.setattr(compiled, "_warm", warm)
+        monkeypatch.setattr(compile_cost, "_warm", warm)
         monkeypatch.setattr(compiled, "AVAILABLE", available)
         sums, got_counts = pairwise.masked_row_sums(values, labels, n_labels)
         for k in range(n_labels):
@@ -63,7 +63,7 @@ def test_the_consumption_table_is_the_same_on_both_paths(monkeypatch):
     sim = simulate(node, ["R1", "R3", "R5"], QLearning(), seed=2, n_seeds=30, engine="compiled")
     tables = []
     for warm, available in ((True, True), (False, False)):
-        monkeypatch.setattr(compiled, "_warm", warm)
+        monkeypatch.setattr(compile_cost, "_warm", warm)
         monkeypatch.setattr(compiled, "AVAILABLE", available)
         tables.append(consumption_by_activity(node, sim, None).to_csv())
     assert tables[0] == tables[1]

@@ -57,10 +57,11 @@ def same(a, b):
 @pytest.mark.parametrize("compiled", [True, False], ids=["summed", "scipy-gathers"])
 @pytest.mark.parametrize("seed, confidence", [(0, 0.95), (7, 0.9)])
 def test_intervals_are_bit_identical_to_one_scipy_call_each(seed, confidence, compiled, monkeypatch):
+    from replicate import compile_cost
     from replicate import compiled as kernels
 
     if compiled:  # as once a kernel has run in the process: the means summed compiled
-        monkeypatch.setattr(kernels, "_warm", True)
+        monkeypatch.setattr(compile_cost, "_warm", True)
     else:  # as without numba: scipy draws and gathers the resamples itself
         monkeypatch.setattr(kernels, "AVAILABLE", False)
     stats._RESULTS.clear()

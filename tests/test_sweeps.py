@@ -4,23 +4,13 @@ their overrides, and the sweep's index lists every job with its status."""
 
 import importlib.util
 import json
-import os
 import re
-import subprocess
-import sys
 from pathlib import Path
 
 import pandas as pd
 import pytest
 
 SWEEP = ["-m", "+exp=fig3", "n_seeds=3", "node.days=1", "reward_params.beta=0.1,0.7", "seed=0,1"]
-
-
-def run_cli(*args, cwd):
-    env = {k: v for k, v in os.environ.items() if k != "HYDRA_FULL_ERROR"}
-    return subprocess.run(
-        [sys.executable, "-m", "replicate", *args], cwd=cwd, capture_output=True, text=True, env=env, timeout=300
-    )
 
 
 def job_files(root: Path) -> dict:
@@ -32,21 +22,36 @@ def job_files(root: Path) -> dict:
     }
 
 
+@pytest.fixture(scope="module")
+def serial_sweep(tmp_path_factory):
+    """The tables of :data:`SWEEP` run by Hydra's basic launcher, in this process: what the
+    parallel launchers must give, job by job."""
+    from conftest import in_process_runner
+
+    folder = tmp_path_factory.mktemp("serial")
+    with pytest.MonkeyPatch.context() as mp:
+        ran = in_process_runner(mp)(*SWEEP, cwd=folder)
+    assert ran.returncode == 0, ran.stderr
+    files = job_files(folder)
+    assert len(files) == 4 * 3  # 4 jobs x (consumption, summary, oracle)
+    return files
+
+
 @pytest.mark.schedule_first(25)
 @pytest.mark.skipif(
     importlib.util.find_spec("hydra_plugins.hydra_joblib_launcher") is None,
     reason="the [sweeps] extra (hydra-joblib-launcher) is not installed",
 )
-def test_joblib_multirun_gives_exactly_the_serial_numbers(tmp_path, main_in_process):
-    serial, parallel = tmp_path / "serial", tmp_path / "parallel"
-    serial.mkdir(), parallel.mkdir()
-    a = main_in_process(*SWEEP, cwd=serial)  # the basic launcher, in this process
-    b = run_cli(*SWEEP, "hydra/launcher=joblib", "hydra.launcher.n_jobs=2", cwd=parallel)
-    assert a.returncode == 0, a.stderr
+def test_joblib_multirun_gives_exactly_the_serial_numbers(tmp_path, main_in_process, serial_sweep):
+    from joblib.externals.loky import get_reusable_executor
+
+    # the jobs run in loky's worker processes; the sweep's parent is this process
+    try:
+        b = main_in_process(*SWEEP, "hydra/launcher=joblib", "hydra.launcher.n_jobs=2", cwd=tmp_path)
+    finally:
+        get_reusable_executor().shutdown(wait=True)  # its workers end with the test, not idle for minutes
     assert b.returncode == 0, b.stderr
-    files_a, files_b = job_files(serial), job_files(parallel)
-    assert len(files_a) == 4 * 3  # 4 jobs x (consumption, summary, oracle)
-    assert files_a == files_b
+    assert job_files(tmp_path) == serial_sweep
 
 
 def test_a_finished_sweep_is_skipped_and_an_interrupted_one_keeps_its_finished_runs(tmp_path, main_in_process):
@@ -107,24 +112,23 @@ def test_a_sweep_job_keeps_its_overrides_and_the_sweep_an_index(tmp_path, main_i
     importlib.util.find_spec("hydra_plugins.hydra_submitit_launcher") is None,
     reason="the [sweeps] extra (hydra-submitit-launcher) is not installed",
 )
-def test_the_submitit_launcher_gives_the_serial_numbers_resumes_and_reports_a_failed_job(tmp_path, main_in_process):
-    """submitit_local runs the code path of submitit_slurm (pickled jobs in their own processes)."""
-    small = ["-m", "+exp=fig3", "n_seeds=4", "node.days=1", "seed=0,1"]
-    serial, cluster = tmp_path / "serial", tmp_path / "cluster"
-    serial.mkdir(), cluster.mkdir()
-    a = main_in_process(*small, cwd=serial)  # the basic launcher, in this process
-    b = run_cli(*small, "hydra/launcher=submitit_local", cwd=cluster)
-    assert a.returncode == 0, a.stderr
+def test_the_submitit_launcher_gives_the_serial_numbers_resumes_and_reports_a_failed_job(
+    tmp_path, main_in_process, serial_sweep
+):
+    """submitit_local runs the code path of submitit_slurm (pickled jobs in their own processes,
+    the sweep's parent here); two of :data:`SWEEP`'s jobs, which must give the serial tables."""
+    small = ["-m", "+exp=fig3", "n_seeds=3", "node.days=1", "reward_params.beta=0.1"]
+    b = main_in_process(*small, "seed=0,1", "hydra/launcher=submitit_local", cwd=tmp_path)
     assert b.returncode == 0, b.stderr
-    assert job_files(serial) == job_files(cluster) and len(job_files(serial)) == 2 * 3
+    expected = {k: v for k, v in serial_sweep.items() if "reward_params.beta=0.1__" in k}
+    assert len(expected) == 2 * 3 and job_files(tmp_path) == expected
     # resumes: the finished jobs are skipped; a bad point is reported by its overrides
-    again = run_cli(
-        "-m", "+exp=fig3", "n_seeds=4", "node.days=1", "seed=0,1,-1", "hydra/launcher=submitit_local", cwd=cluster
-    )
+    again = main_in_process(*small, "seed=0,1,-1", "hydra/launcher=submitit_local", cwd=tmp_path)
     assert again.returncode == 2
     assert "seed=-1" in again.stderr and "Traceback" not in again.stderr
-    index = pd.read_csv(cluster / "data/sweeps/fig3/index.csv").set_index("folder")
-    assert index.loc["n_seeds=4__node.days=1__seed=-1", "status"] == "failed"
-    assert "seed=-1" in index.loc["n_seeds=4__node.days=1__seed=-1", "overrides"]
-    assert set(index.loc[["n_seeds=4__node.days=1__seed=0", "n_seeds=4__node.days=1__seed=1"], "status"]) == {"skipped"}
-    assert job_files(serial) == job_files(cluster)
+    index = pd.read_csv(tmp_path / "data/sweeps/fig3/index.csv").set_index("folder")
+    job = "n_seeds=3__node.days=1__reward_params.beta=0.1__seed="
+    assert index.loc[job + "-1", "status"] == "failed"
+    assert "seed=-1" in index.loc[job + "-1", "overrides"]
+    assert set(index.loc[[job + "0", job + "1"], "status"]) == {"skipped"}
+    assert job_files(tmp_path) == expected

@@ -880,9 +880,9 @@ def _worker_init() -> None:
     import pandas  # noqa: F401
     import scipy.stats  # noqa: F401
 
-    from replicate import compiled, experiments  # noqa: F401
+    from replicate import compile_cost, compiled, experiments  # noqa: F401
 
-    compiled.warm_up()  # a worker runs whole experiments: the compiled paths pay from the first
+    compile_cost.warm_up()  # a worker runs whole experiments: the compiled paths pay from the first
 
 
 def _run_in_worker(name: str, cfg: DictConfig, part: tuple[int, int] | None = None):
@@ -974,9 +974,9 @@ def main_all(argv=None) -> None:
             return
         results = Path(str(next(iter(configs.values())).paths.results))
         if pool is None:
-            from replicate import compiled
+            from replicate import compile_cost
 
-            compiled.warm_up()  # every experiment: the compiled paths pay from the first
+            compile_cost.warm_up()  # every experiment: the compiled paths pay from the first
             for cfg in configs.values():
                 report_errors(run, cfg)
         else:

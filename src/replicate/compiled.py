@@ -7,12 +7,13 @@ and the nodes' ``step``), so both engine paths give bit-identical numbers
 (``tests/test_engine_paths.py``). Rewards are not compiled on this per-decision path: they stay
 numpy functions of the step quantities, evaluated once per decision over the batch. The run
 kernels (:func:`body_runs`, :func:`buoy_runs`) are the fused path of :mod:`replicate.fused`:
-whole runs with the paper's own rewards (:func:`paper_reward`), run by run.
+whole runs with the paper's own rewards (:func:`paper_reward`), run by run. The ``pairwise_*``
+kernels add values in numpy's pairwise order (:mod:`replicate.pairwise`).
 
 ``cache=True`` keeps the compiled code on disk (in ``__pycache__``), so only the first run on
 a machine pays the compile time (a few seconds). Without numba, :data:`AVAILABLE` is False
 and the engine takes its numpy path. Small computations take the numpy path too until they add
-up to what pays for loading numba (:func:`pays`).
+up to what pays for loading numba (:func:`replicate.compile_cost.pays`).
 """
 
 from __future__ import annotations
@@ -30,37 +31,6 @@ except ImportError:  # numba missing or broken: the engine falls back to numpy
 
     def njit(*args, **kwargs):
         return (lambda fn: fn) if not args or not callable(args[0]) else args[0]
-
-
-#: Whether a kernel has run in this process. numba's one-time cost in a process (starting its
-#: compiler's target and loading the first kernels from the on-disk cache) is about 1.5 s on
-#: the 2-core machine of environment.md; a kernel loaded, the next ones cost little.
-_warm = False
-#: The work done on numpy instead so far in this process, in units of what pays for that cost.
-_rented = 0.0
-
-
-def pays(work: float, worth: float) -> bool:
-    """Whether to run a kernel on ``work`` (the caller's units), ``worth`` of which save more
-    than numba's one-time cost over the numpy code. Small work goes to numpy until the work
-    sent there adds up to that cost, then everything is compiled (as renting until the rent
-    paid equals the price: never more than twice the best choice made knowing the future);
-    always compiled once a kernel has run, never without numba. Both give the same numbers,
-    so only the time differs."""
-    global _warm, _rented
-    if not AVAILABLE:
-        return False
-    if not _warm:
-        _rented += work / worth
-        _warm = _rented >= 1.0
-    return _warm
-
-
-def warm_up() -> None:
-    """Take the compiled paths from now on in this process, whatever the work (the main job's
-    workers, which run every experiment)."""
-    global _warm
-    _warm = AVAILABLE
 
 
 @njit(cache=True)
@@ -667,3 +637,114 @@ def buoy_model(
                             low, high, bad = _checked(v, low, high, bad)
                             sums[i, s, a] += _clipped(v)
     checks[0], checks[1], checks[2] = low, high, bad
+
+
+# --------------------------------------------------------------------------------------------
+# numpy's pairwise summation, to the bit (replicate.pairwise: the order, the callers)
+# --------------------------------------------------------------------------------------------
+
+#: numpy's PW_BLOCKSIZE: the longest run summed without splitting.
+PAIRWISE_BLOCK = 128
+
+
+@njit(cache=True)
+def _pairwise_block(x, row, start, n):
+    """sum(x[row[start:start + n]]) for n <= 128, as numpy's pairwise summation adds it."""
+    if n < 8:
+        res = 0.0
+        for i in range(start, start + n):
+            res += x[row[i]]
+        return res
+    r0 = x[row[start]]
+    r1 = x[row[start + 1]]
+    r2 = x[row[start + 2]]
+    r3 = x[row[start + 3]]
+    r4 = x[row[start + 4]]
+    r5 = x[row[start + 5]]
+    r6 = x[row[start + 6]]
+    r7 = x[row[start + 7]]
+    i = start + 8
+    end = start + n - n % 8
+    while i < end:
+        r0 += x[row[i]]
+        r1 += x[row[i + 1]]
+        r2 += x[row[i + 2]]
+        r3 += x[row[i + 3]]
+        r4 += x[row[i + 4]]
+        r5 += x[row[i + 5]]
+        r6 += x[row[i + 6]]
+        r7 += x[row[i + 7]]
+        i += 8
+    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < start + n:
+        res += x[row[i]]
+        i += 1
+    return res
+
+
+@njit(cache=True)
+def _pairwise_sum(x, row, n, f_start, f_n, f_stage, f_left):
+    """sum(x[row[:n]]) as numpy's pairwise summation adds it: a run longer than 128 is the sum
+    of its two halves, split at a multiple of 8. The recursion is walked with an explicit stack
+    (``f_*``, frames of (start, length, stage, left half's sum)): numba's cache does not keep
+    recursive functions (numba issue 6061)."""
+    depth = 0
+    f_start[0], f_n[0], f_stage[0] = 0, n, 0
+    value = 0.0
+    while depth >= 0:
+        if f_n[depth] <= PAIRWISE_BLOCK:  # a leaf: its sum goes to the frame below
+            value = _pairwise_block(x, row, f_start[depth], f_n[depth])
+            depth -= 1
+        elif f_stage[depth] == 0:  # sum the first half
+            f_stage[depth] = 1
+            half = f_n[depth] // 2
+            half -= half % 8
+            f_start[depth + 1], f_n[depth + 1], f_stage[depth + 1] = f_start[depth], half, 0
+            depth += 1
+            continue
+        elif f_stage[depth] == 1:  # first half summed (in value): sum the second
+            f_left[depth] = value
+            f_stage[depth] = 2
+            half = f_n[depth] // 2
+            half -= half % 8
+            f_start[depth + 1], f_n[depth + 1], f_stage[depth + 1] = f_start[depth] + half, f_n[depth] - half, 0
+            depth += 1
+            continue
+        else:  # both halves summed
+            value = f_left[depth] + value
+            depth -= 1
+    return value
+
+
+@njit(cache=True)
+def pairwise_means(x, idx, out):
+    n_resamples, n = idx.shape
+    # frames of the pairwise walk: the depth is at most log2(n / 128) + 2
+    f_start = np.empty(64, np.int64)
+    f_n = np.empty(64, np.int64)
+    f_stage = np.empty(64, np.int64)
+    f_left = np.empty(64)
+    for b in range(n_resamples):
+        # np.add.reduce starts from the identity 0.0; np.mean then divides by n
+        out[b] = (0.0 + _pairwise_sum(x, idx[b], n, f_start, f_n, f_stage, f_left)) / n
+
+
+@njit(cache=True)
+def pairwise_masked_sums(values, labels, n_labels, sums, counts):
+    n_rows, m = values.shape
+    identity = np.arange(m).astype(np.uint32)
+    row = np.empty(m)
+    f_start = np.empty(64, np.int64)
+    f_n = np.empty(64, np.int64)
+    f_stage = np.empty(64, np.int64)
+    f_left = np.empty(64)
+    for r in range(n_rows):
+        for k in range(n_labels):
+            count = 0
+            for j in range(m):
+                # numpy's values * mask: the bool as 1.0 or 0.0, so -x * 0.0 is -0.0, nan * 0.0 nan
+                hit = labels[r, j] == k
+                row[j] = values[r, j] * (1.0 if hit else 0.0)
+                count += hit
+            sums[r, k] = 0.0 + _pairwise_sum(row, identity, m, f_start, f_n, f_stage, f_left)
+            counts[r, k] = count

@@ -17,7 +17,7 @@ node's step as numba kernels (:mod:`replicate.compiled`), ``engine="numpy"`` is 
 reference; they give bit-identical numbers. The default, ``engine="auto"``, is the compiled
 path except for small batches, which run on numpy until a process's batches add up to
 :data:`AUTO_MIN_DECISIONS` decisions x runs: numpy runs them sooner than numba loads
-(:func:`replicate.compiled.pays`). Rewards are numpy functions of the step
+(:func:`replicate.compile_cost.pays`). Rewards are numpy functions of the step
 quantities on both paths, evaluated once per decision on each arm's part of the batch, so a
 student's reward runs unchanged. Results are written one decision at a time into time-major
 blocks and kept (B, T).
@@ -244,7 +244,7 @@ def simulate(
     Raises:
         RewardError: a reward asks for unknown arguments or returns NaN or a wrong shape.
     """
-    from replicate import compiled, fused
+    from replicate import compile_cost
     from replicate.errors import check_choice
 
     seed = check_int("seed", seed, minimum=0)
@@ -261,11 +261,13 @@ def simulate(
     if record_policy and A > 32:
         raise ConfigError("record_policy", True, "at most 32 actions")
     if engine == "auto":
-        fast = compiled.pays(len(arms) * n_seeds * T, AUTO_MIN_DECISIONS)
+        fast = compile_cost.pays(len(arms) * n_seeds * T, AUTO_MIN_DECISIONS)
     else:
-        fast = engine == "compiled" and compiled.AVAILABLE
+        fast = engine == "compiled" and compile_cost.available()
         if fast:  # numba is loaded now: "auto" takes the compiled paths from here
-            compiled.warm_up()
+            compile_cost.warm_up()
+    if fast:  # numba is imported only here: a small run on numpy never pays its import
+        from replicate import compiled, fused
     if fast and fused.available(node):
         codes = [fused.reward_code(node, arm) for arm in arms]
         if all(c is not None for c in codes):
@@ -542,14 +544,18 @@ def estimate_memory_bytes(
 
     Args: as :func:`simulate`; ``record`` and ``record_policy`` change what is kept.
     """
-    from replicate import compiled, fused
+    import importlib.util
+
+    from replicate import fused
 
     n_arms = check_int("n_arms", n_arms, minimum=1)
     n_seeds = check_int("n_seeds", n_seeds, minimum=1)
     fields, log_keys, record_policy = _what_to_record(node, record, record_policy)
     T, S, A = node.n_steps, node.n_states, node.n_actions
     B = n_arms * n_seeds
-    fast = engine in ("auto", "compiled") and compiled.AVAILABLE  # auto: either path may run
+    # auto: either path may run. Whether numba is installed, not whether it imports: a size
+    # is estimated without numba's import (the larger peak if it turns out broken)
+    fast = engine in ("auto", "compiled") and importlib.util.find_spec("numba") is not None
 
     envs = [node.sample_environment(0, np.arange(n)) for n in (1, 2)]
     one, two = (seeding.environment_nbytes(e) for e in envs)
@@ -589,7 +595,7 @@ def estimate_memory_bytes(
         np.asarray(v).nbytes for v in log.values()
     )
     stepwise = env + prepared + draws + agent + kept(min(BLOCK_STEPS, T)) + 4 * B * per_run_step + 16 * B * 8
-    if not (fast and fused.available(node)):
+    if not (fast and hasattr(node, "runs_compiled")):  # fused.available, without importing numba
         return int(stepwise)
     # whole runs: one call's logs (CHUNK_RUNS runs) and, for a sparse log, the comparison with
     # its value per action (the actions as indices, the values, a bool per sub-step)

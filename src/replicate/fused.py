@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from replicate import compiled, paper, progress, rewards, seeding
+from replicate import paper, progress, rewards, seeding
 from replicate.agent import BatchedQAgent, ExplorationDraws
 from replicate.errors import RewardError
 
@@ -36,7 +36,9 @@ CHUNK_RUNS = 1024
 
 def available(node) -> bool:
     """Whether ``node`` has whole-run kernels (the body node and the buoy) and numba is there."""
-    return compiled.AVAILABLE and hasattr(node, "runs_compiled")
+    from replicate import compile_cost
+
+    return hasattr(node, "runs_compiled") and compile_cost.available()
 
 
 def _scaled(node, reading) -> tuple[float, float]:
@@ -48,6 +50,8 @@ def reward_code(node, arm) -> tuple[int, np.ndarray] | None:
     """(code, parameters) of :func:`replicate.compiled.paper_reward` for ``arm`` on ``node``, or
     None when the arm takes the per-decision path (a student's reward, or a reward the node
     cannot give its quantities)."""
+    from replicate import compiled
+
     fn = arm.reward.fn
     if fn not in (rewards.r1, rewards.r2, rewards.r3, rewards.r4, rewards.r5, rewards.r6, rewards.r7):
         return None

@@ -82,10 +82,12 @@ def estimate_models(node, arms, seed: int, n_weathers: int = 20, n_charges: int 
     env = node.sample_environment(seed, np.arange(10**6, 10**6 + n_weathers))
     quantiles = (np.arange(n_charges) + 0.5) / n_charges
     soc = (np.arange(n_bins)[:, None] + quantiles[None, :]) / n_bins  # (bins, C)
-    from replicate import compiled
+    from replicate import compile_cost
 
     grid = n_weathers * node.n_steps * soc.size * node.n_actions * len(arms)
-    estimated = _estimate_compiled(node, arms, env, soc, n_weathers) if compiled.pays(grid, PLANNER_MIN_WORK) else None
+    estimated = (
+        _estimate_compiled(node, arms, env, soc, n_weathers) if compile_cost.pays(grid, PLANNER_MIN_WORK) else None
+    )
     if estimated is None:
         estimated = _estimate_numpy(node, arms, env, soc, n_weathers)
     p, rewards = estimated

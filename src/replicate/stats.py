@@ -132,7 +132,7 @@ def mean_cis(samples, seed: int = 0, confidence: float = 0.95) -> list[Estimate]
 
 
 #: Resampled values (n x N_RESAMPLES) whose compiled sum saves numba's load (the rule of
-#: :func:`replicate.compiled.pays`): scipy gathers 5000 x 1000 values in about 30 ms more than
+#: :func:`replicate.compile_cost.pays`): scipy gathers 5000 x 1000 values in about 30 ms more than
 #: the kernel sums them, so about fifty intervals of the body node's 1000 seeds.
 COMPILED_MIN_VALUES = 250_000_000
 
@@ -142,9 +142,9 @@ def _bootstrap(x: np.ndarray, seed: int, confidence: float) -> tuple[float, floa
 
     from scipy import stats
 
-    from replicate import compiled, pairwise
+    from replicate import compile_cost, pairwise
 
-    if compiled.pays(x.size * N_RESAMPLES, COMPILED_MIN_VALUES):  # scipy's BCa, from its own resamples
+    if compile_cost.pays(x.size * N_RESAMPLES, COMPILED_MIN_VALUES):  # scipy's BCa, from its own resamples
         distribution = pairwise.resample_means(x, _resample_indices(seed, x.size))
         draws = dict(n_resamples=0, bootstrap_result=SimpleNamespace(bootstrap_distribution=distribution))
     else:
