@@ -241,7 +241,9 @@ def test_the_buoy_figures_metadata_gives_the_censored_median(solar_cache):
 )
 def test_the_tutorial_runs_through_the_readmes_nbconvert_command(tmp_path):
     jupyter = Path(sys.executable).parent / "jupyter"
-    env = {**os.environ, "REPLICATE_N_SEEDS": "2", "REPLICATE_ROOT": str(tmp_path)}
+    from test_notebooks import SHORT
+
+    env = {**os.environ, "REPLICATE_N_SEEDS": "2", "REPLICATE_ROOT": str(tmp_path), **SHORT}
     proc = subprocess.run(
         [
             str(jupyter),

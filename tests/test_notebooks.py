@@ -2,8 +2,8 @@
 
 Each notebook is executed with nbclient in this interpreter's ``python3`` kernel, from
 notebooks/, with ``REPLICATE_N_SEEDS`` small, ``REPLICATE_SMALL=1`` (the sensitivity notebooks
-run a one-case grid) and ``REPLICATE_ROOT`` a temporary folder, so nothing is written into the
-repository. The notebooks of one test process share a kernel, each from an empty namespace.
+run a one-case grid), ``REPLICATE_OVERRIDES`` for 3-day runs and ``REPLICATE_ROOT`` a temporary
+folder, so nothing is written into the repository. The notebooks of one test process share a kernel, each from an empty namespace.
 """
 
 from __future__ import annotations
@@ -25,6 +25,10 @@ NOTEBOOKS = Path(__file__).resolve().parents[1] / "notebooks"
 #: Experiments allowed to have no notebook: the optional [rl] extra.
 WITHOUT_NOTEBOOK = {"dqn"}
 N_SEEDS = 2  # the fewest a bootstrap CI takes: the notebooks' code paths, not their numbers
+#: Every experiment a notebook runs (replicate.notebook.run_experiment), over 3 days: the
+#: planner's grid and the runs scale with the days, and 3 cover a night and the learning-time
+#: code (a day learnt, or censored).
+SHORT = {"REPLICATE_OVERRIDES": "node.days=3"}
 TIMEOUT_S = 300  # per cell
 
 #: notebook -> (figures it writes under paper/figures/, result folders under data/results/).
@@ -103,7 +107,7 @@ def test_notebook_runs(name, tmp_path, kernel):
     import nbformat
     from nbclient import NotebookClient
 
-    environment = {"REPLICATE_N_SEEDS": str(N_SEEDS), "REPLICATE_ROOT": str(tmp_path), "REPLICATE_SMALL": "1"}
+    environment = {"REPLICATE_N_SEEDS": str(N_SEEDS), "REPLICATE_ROOT": str(tmp_path), "REPLICATE_SMALL": "1", **SHORT}
     nb = nbformat.read(NOTEBOOKS / f"{name}.ipynb", as_version=4)
     # what the kernel keeps from the notebook before: nothing of its namespace
     nb.cells.insert(0, nbformat.v4.new_code_cell(f"%reset -f\nimport os\nos.environ.update({environment!r})\ndel os"))
@@ -124,3 +128,19 @@ def test_notebook_runs(name, tmp_path, kernel):
         o for cell in nb.cells if cell.cell_type == "code" for o in cell.outputs if "image/png" in o.get("data", {})
     ]
     assert len(shown) >= len(figures), "the notebook does not display its figure"
+
+
+def test_overrides_from_the_environment_reach_every_run_and_a_wrong_one_is_named(tmp_path, monkeypatch):
+    from replicate.errors import ConfigError
+    from replicate.notebook import OVERRIDES_ENV, run_experiment
+
+    monkeypatch.setenv(OVERRIDES_ENV, "node.days=1 'rewards=[R1,R5]'")
+    run = run_experiment("fig3", n_seeds=2, seed=0, root=tmp_path)
+    assert run.metadata["config"]["node"]["days"] == 1
+    assert sorted(run.table("summary")["reward"].unique()) == ["R1", "R5"]
+    for value, words in (("node.dayz=1", "did you mean node.days"), ("node.days='1", "shell words")):
+        monkeypatch.setenv(OVERRIDES_ENV, value)
+        with pytest.raises(ConfigError, match=words) as raised:
+            run_experiment("fig3", n_seeds=2, seed=0, root=tmp_path / "wrong")
+        assert OVERRIDES_ENV in str(raised.value)
+    assert not (tmp_path / "wrong").exists()

@@ -68,6 +68,12 @@ class Run:
         return Image(filename=str(self.root / "paper" / "figures" / f"{name or self.name}.png"))
 
 
+#: Environment variable of overrides added to every :func:`run_experiment` of a process, as
+#: shell words after the notebook's own: ``REPLICATE_OVERRIDES='node.days=3'`` runs any notebook
+#: quickly (the tests run every notebook so), without editing it.
+OVERRIDES_ENV = "REPLICATE_OVERRIDES"
+
+
 def run_experiment(name: str, n_seeds: int, seed: int, root, overrides=()) -> Run:
     """Exactly what ``python -m replicate +exp=<name> n_seeds=... seed=... [overrides]`` does,
     with every output (results, figures, cache) under ``root``.
@@ -78,24 +84,38 @@ def run_experiment(name: str, n_seeds: int, seed: int, root, overrides=()) -> Ru
         seed: the experiment's seed.
         root: where ``data/results/``, ``paper/figures/`` and ``data/cache/`` are (the
             repository root for the replication's own results).
-        overrides: further command-line overrides (``"options.tolerance=0.2"``).
-    """
-    from replicate.cli import compose_experiment, run
+        overrides: further command-line overrides (``"options.tolerance=0.2"``); those of
+            :data:`OVERRIDES_ENV` come after them.
 
+    Raises:
+        ConfigError: a wrong override, named; one from :data:`OVERRIDES_ENV` says so.
+    """
+    import os
+    import shlex
+
+    from replicate.cli import compose_experiment, run
+    from replicate.errors import ConfigError
+
+    from_env = os.environ.get(OVERRIDES_ENV, "")
+    try:
+        extra = shlex.split(from_env)
+    except ValueError as exc:
+        raise ConfigError(OVERRIDES_ENV, from_env, f"overrides as shell words ({exc})") from None
     root = Path(root)
-    written = run(
-        compose_experiment(
-            name,
-            [
-                f"n_seeds={n_seeds}",
-                f"seed={seed}",
-                f"paths.results={root}/data/results",
-                f"paths.figures={root}/paper/figures",
-                f"paths.cache={root}/data/cache",
-                *overrides,
-            ],
-        )
-    )
+    paths = [
+        f"paths.results={root}/data/results",
+        f"paths.figures={root}/paper/figures",
+        f"paths.cache={root}/data/cache",
+    ]
+    try:
+        cfg = compose_experiment(name, [f"n_seeds={n_seeds}", f"seed={seed}", *paths, *overrides, *extra])
+    except ConfigError as exc:
+        if not extra:
+            raise
+        raise ConfigError(
+            exc.key, exc.value, f"{exc.allowed} (overrides {OVERRIDES_ENV}={from_env!r} included)"
+        ) from None
+    written = run(cfg)
     folder = next(Path(p).parent for p in written if Path(p).name == "metadata.json")
     metadata = json.loads((folder / "metadata.json").read_text())
     return Run(name, root, metadata, folder=None if folder.name == name else folder.name)
