@@ -471,6 +471,43 @@ def test_dirty_means_the_source_differs_not_the_results_written(tmp_path):
     assert state["dirty"] == bool(listed.strip())
 
 
+def own_group_as_a_terminal() -> None:
+    """Run in a child before exec: its own process group (as a shell's foreground job), with
+    SIGINT raising KeyboardInterrupt (:func:`sigint_as_a_terminal_gives_it`)."""
+    os.setpgid(0, 0)
+    sigint_as_a_terminal_gives_it()
+
+
+@pytest.mark.skipif(sys.platform != "linux", reason="reads /proc")
+def test_ctrl_c_at_a_terminal_while_the_workers_start_gives_one_line(tmp_path):
+    """A terminal's Ctrl-C goes to the whole foreground process group: the main job and its
+    workers, even a worker that is still starting (importing, before its initializer). The
+    parent prints its one line and exits 130; no worker prints a traceback."""
+    import time
+
+    parent = subprocess.Popen(
+        [sys.executable, "-m", "replicate.all", "--jobs", "2", "n_seeds=200"],
+        cwd=tmp_path,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=own_group_as_a_terminal,
+    )
+    found = []
+    for _ in range(3000):  # the first worker (not multiprocessing's resource tracker), as soon as it exists
+        out = subprocess.run(["pgrep", "-P", str(parent.pid)], capture_output=True, text=True).stdout
+        found = [int(p) for p in out.split() if "spawn_main" in Path(f"/proc/{p}/cmdline").read_text(errors="ignore")]
+        if found or parent.poll() is not None:
+            break
+        time.sleep(0.01)
+    assert found and parent.poll() is None, "the main job started no workers"
+    os.killpg(parent.pid, signal.SIGINT)
+    err = parent.communicate(timeout=60)[1]
+    assert_all_end(found)
+    assert parent.returncode == 130 and "Traceback" not in err and len(err.splitlines()) == 1, err
+    assert err.startswith("interrupted"), err
+
+
 @pytest.mark.skipif(sys.platform != "linux", reason="reads /proc")
 @pytest.mark.parametrize("how, after_s", [("TERM", 2), ("INT", 2), ("KILL", 2), ("INT", 0)])
 def test_stopping_the_main_job_stops_its_workers_and_leaves_no_half_written_result(tmp_path, how, after_s):

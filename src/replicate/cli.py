@@ -873,6 +873,8 @@ def _worker_init() -> None:
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle: it stops the workers
+    if hasattr(signal, "pthread_sigmask"):  # spawned with SIGINT blocked (_start_pool); one pending is dropped
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
     import matplotlib
 
     matplotlib.use("Agg")
@@ -1008,12 +1010,25 @@ def _start_pool(jobs: int):
     (:func:`replicate.sweeps.watch_parent`). A worker that dies makes the pending results
     raise ``BrokenProcessPool`` instead of never arriving."""
     import multiprocessing
+    import signal
     from concurrent.futures import ProcessPoolExecutor
 
     sweeps.mark_parent()
     pool = ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn"), initializer=_worker_init)
-    for _ in range(jobs):
-        pool.submit(int)  # one task each: every worker starts (and runs its initializer) now
+    # A terminal's Ctrl-C reaches the whole process group: a worker still starting (the
+    # interpreter, its imports) would die of it with a traceback. The workers are spawned with
+    # SIGINT blocked, which they inherit; each ignores it, then unblocks it (_worker_init). Here
+    # a Ctrl-C waits for the spawns (a fraction of a second), then is handled as before. (The
+    # pool is made first: making it starts multiprocessing's resource tracker, which unblocks
+    # SIGINT once it is started.)
+    masking = hasattr(signal, "pthread_sigmask")
+    before = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT}) if masking else None
+    try:
+        for _ in range(jobs):
+            pool.submit(int)  # one task each: every worker starts (and runs its initializer) now
+    finally:
+        if masking:
+            signal.pthread_sigmask(signal.SIG_SETMASK, before)
     return pool
 
 
