@@ -144,6 +144,7 @@ def in_process_runner(monkeypatch):
                 code = 1
             finally:
                 os.chdir(before)
+                os.environ.pop(sweeps.PARENT_PID_ENV, None)  # set by this run's multirun, if any
         return Ran(code, out.getvalue(), err.getvalue())
 
     return run

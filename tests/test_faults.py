@@ -471,6 +471,14 @@ def test_dirty_means_the_source_differs_not_the_results_written(tmp_path):
     assert state["dirty"] == bool(listed.strip())
 
 
+def cmdline(pid: int) -> str:
+    """The command line of process ``pid``; empty if it has ended."""
+    try:
+        return Path(f"/proc/{pid}/cmdline").read_text(errors="ignore")
+    except OSError:
+        return ""
+
+
 def own_group_as_a_terminal() -> None:
     """Run in a child before exec: its own process group (as a shell's foreground job), with
     SIGINT raising KeyboardInterrupt (:func:`sigint_as_a_terminal_gives_it`)."""
@@ -478,7 +486,7 @@ def own_group_as_a_terminal() -> None:
     sigint_as_a_terminal_gives_it()
 
 
-@pytest.mark.skipif(sys.platform != "linux", reason="reads /proc")
+@pytest.mark.skipif(sys.platform != "linux" or shutil.which("pgrep") is None, reason="reads /proc, uses pgrep")
 def test_ctrl_c_at_a_terminal_while_the_workers_start_gives_one_line(tmp_path):
     """A terminal's Ctrl-C goes to the whole foreground process group: the main job and its
     workers, even a worker that is still starting (importing, before its initializer). The
@@ -496,7 +504,7 @@ def test_ctrl_c_at_a_terminal_while_the_workers_start_gives_one_line(tmp_path):
     found = []
     for _ in range(3000):  # the first worker (not multiprocessing's resource tracker), as soon as it exists
         out = subprocess.run(["pgrep", "-P", str(parent.pid)], capture_output=True, text=True).stdout
-        found = [int(p) for p in out.split() if "spawn_main" in Path(f"/proc/{p}/cmdline").read_text(errors="ignore")]
+        found = [int(p) for p in out.split() if "spawn_main" in cmdline(int(p))]
         if found or parent.poll() is not None:
             break
         time.sleep(0.01)

@@ -138,9 +138,19 @@ def test_overrides_from_the_environment_reach_every_run_and_a_wrong_one_is_named
     run = run_experiment("fig3", n_seeds=2, seed=0, root=tmp_path)
     assert run.metadata["config"]["node"]["days"] == 1
     assert sorted(run.table("summary")["reward"].unique()) == ["R1", "R5"]
-    for value, words in (("node.dayz=1", "did you mean node.days"), ("node.days='1", "shell words")):
+    for value, words in (
+        ("node.dayz=1", "did you mean node.days"),  # found by the composition
+        ("node.days=0", "node.days"),  # found by the checks of the values
+        ("node.days='1", "shell words"),
+        ("paths.results=elsewhere", "without n_seeds, seed or paths"),
+    ):
         monkeypatch.setenv(OVERRIDES_ENV, value)
         with pytest.raises(ConfigError, match=words) as raised:
             run_experiment("fig3", n_seeds=2, seed=0, root=tmp_path / "wrong")
         assert OVERRIDES_ENV in str(raised.value)
+    # the notebook's own mistake is not blamed on the variable
+    monkeypatch.setenv(OVERRIDES_ENV, "node.days=1")
+    with pytest.raises(ConfigError, match="n_seeds") as raised:
+        run_experiment("fig3", n_seeds=0, seed=0, root=tmp_path / "wrong")
+    assert OVERRIDES_ENV not in str(raised.value)
     assert not (tmp_path / "wrong").exists()

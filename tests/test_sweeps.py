@@ -49,7 +49,7 @@ def test_joblib_multirun_gives_exactly_the_serial_numbers(tmp_path, main_in_proc
     try:
         b = main_in_process(*SWEEP, "hydra/launcher=joblib", "hydra.launcher.n_jobs=2", cwd=tmp_path)
     finally:
-        get_reusable_executor().shutdown(wait=True)  # its workers end with the test, not idle for minutes
+        get_reusable_executor(reuse=True).shutdown(wait=True)  # its workers end with the test, not idle for minutes
     assert b.returncode == 0, b.stderr
     assert job_files(tmp_path) == serial_sweep
 

@@ -1014,13 +1014,16 @@ def _start_pool(jobs: int):
     from concurrent.futures import ProcessPoolExecutor
 
     sweeps.mark_parent()
+    from multiprocessing import resource_tracker
+
     pool = ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn"), initializer=_worker_init)
     # A terminal's Ctrl-C reaches the whole process group: a worker still starting (the
     # interpreter, its imports) would die of it with a traceback. The workers are spawned with
     # SIGINT blocked, which they inherit; each ignores it, then unblocks it (_worker_init). Here
-    # a Ctrl-C waits for the spawns (a fraction of a second), then is handled as before. (The
-    # pool is made first: making it starts multiprocessing's resource tracker, which unblocks
-    # SIGINT once it is started.)
+    # a Ctrl-C arriving meanwhile waits for the spawns (a fraction of a second), then reaches
+    # main_all's handler, which defers it to the end of the step. multiprocessing's resource
+    # tracker unblocks SIGINT when it starts, so it is started first.
+    resource_tracker.ensure_running()
     masking = hasattr(signal, "pthread_sigmask")
     before = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT}) if masking else None
     try:

@@ -10,8 +10,8 @@ notebook's few seeds) never pays numba's import either.
 
 from __future__ import annotations
 
-#: Whether this process takes the compiled paths from now on (a kernel has run, the work sent to
-#: numpy has paid for numba's load, or :func:`warm_up`).
+#: Whether this process takes the compiled paths from now on (:func:`pays` has said so once:
+#: the work sent to numpy has paid for numba's load; or :func:`warm_up`).
 _warm = False
 #: The work done on numpy instead so far in this process, in units of what pays for that cost.
 _rented = 0.0

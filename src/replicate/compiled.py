@@ -26,8 +26,16 @@ try:
     from numba import njit
 
     AVAILABLE = True
-except ImportError:  # numba missing or broken: the engine falls back to numpy
+except Exception as exc:  # numba missing (ImportError) or broken (any error): the engine falls back to numpy
     AVAILABLE = False
+    if not isinstance(exc, ImportError):
+        import warnings
+
+        warnings.warn(
+            f"numba failed to import ({type(exc).__name__}: {exc}): the engine takes its numpy path (same numbers)",
+            RuntimeWarning,
+            stacklevel=2,
+        )
 
     def njit(*args, **kwargs):
         return (lambda fn: fn) if not args or not callable(args[0]) else args[0]

@@ -69,9 +69,12 @@ class Run:
 
 
 #: Environment variable of overrides added to every :func:`run_experiment` of a process, as
-#: shell words after the notebook's own: ``REPLICATE_OVERRIDES='node.days=3'`` runs any notebook
-#: quickly (the tests run every notebook so), without editing it.
+#: shell words after the notebook's own: ``REPLICATE_OVERRIDES='node.days=3'`` runs a notebook's
+#: experiments quickly (the tests run every notebook so), without editing it. The runs' seeds and
+#: folders stay the notebook's (``REPLICATE_N_SEEDS``, ``REPLICATE_ROOT``): it may not set them.
 OVERRIDES_ENV = "REPLICATE_OVERRIDES"
+#: Top-level keys :data:`OVERRIDES_ENV` may not set.
+_SET_BY_THE_NOTEBOOK = ("n_seeds", "seed", "paths")
 
 
 def run_experiment(name: str, n_seeds: int, seed: int, root, overrides=()) -> Run:
@@ -88,12 +91,13 @@ def run_experiment(name: str, n_seeds: int, seed: int, root, overrides=()) -> Ru
             :data:`OVERRIDES_ENV` come after them.
 
     Raises:
-        ConfigError: a wrong override, named; one from :data:`OVERRIDES_ENV` says so.
+        ConfigError: a wrong override, named; one from :data:`OVERRIDES_ENV` says so (and the
+            variable may not set ``n_seeds``, ``seed`` or ``paths``).
     """
     import os
     import shlex
 
-    from replicate.cli import compose_experiment, run
+    from replicate.cli import _override_value, compose_experiment, run, validate
     from replicate.errors import ConfigError
 
     from_env = os.environ.get(OVERRIDES_ENV, "")
@@ -101,6 +105,13 @@ def run_experiment(name: str, n_seeds: int, seed: int, root, overrides=()) -> Ru
         extra = shlex.split(from_env)
     except ValueError as exc:
         raise ConfigError(OVERRIDES_ENV, from_env, f"overrides as shell words ({exc})") from None
+    if any(word.lstrip("+~").split("=")[0].split(".")[0] in _SET_BY_THE_NOTEBOOK for word in extra):
+        raise ConfigError(
+            OVERRIDES_ENV,
+            from_env,
+            "overrides of the experiment, without n_seeds, seed or paths (the notebook sets them: "
+            "REPLICATE_N_SEEDS, its parameters cell, REPLICATE_ROOT)",
+        )
     root = Path(root)
     paths = [
         f"paths.results={root}/data/results",
@@ -109,12 +120,12 @@ def run_experiment(name: str, n_seeds: int, seed: int, root, overrides=()) -> Ru
     ]
     try:
         cfg = compose_experiment(name, [f"n_seeds={n_seeds}", f"seed={seed}", *paths, *overrides, *extra])
+        validate(cfg)  # a wrong value from the variable is named with it, before anything runs
     except ConfigError as exc:
-        if not extra:
-            raise
-        raise ConfigError(
-            exc.key, exc.value, f"{exc.allowed} (overrides {OVERRIDES_ENV}={from_env!r} included)"
-        ) from None
+        key = getattr(exc, "key", None)
+        if isinstance(key, str) and _override_value(extra, key) is not None:
+            exc.args = (f"{exc} (from {OVERRIDES_ENV}={from_env!r})",)
+        raise
     written = run(cfg)
     folder = next(Path(p).parent for p in written if Path(p).name == "metadata.json")
     metadata = json.loads((folder / "metadata.json").read_text())
