@@ -479,6 +479,18 @@ def cmdline(pid: int) -> str:
         return ""
 
 
+def start_main_job(folder: Path, preexec_fn) -> subprocess.Popen:
+    """``python -m replicate.all --jobs 2 n_seeds=200`` started in ``folder``, its stderr piped."""
+    return subprocess.Popen(
+        [sys.executable, "-m", "replicate.all", "--jobs", "2", "n_seeds=200"],
+        cwd=folder,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=preexec_fn,
+    )
+
+
 def own_group_as_a_terminal() -> None:
     """Run in a child before exec: its own process group (as a shell's foreground job), with
     SIGINT raising KeyboardInterrupt (:func:`sigint_as_a_terminal_gives_it`)."""
@@ -493,14 +505,7 @@ def test_ctrl_c_at_a_terminal_while_the_workers_start_gives_one_line(tmp_path):
     parent prints its one line and exits 130; no worker prints a traceback."""
     import time
 
-    parent = subprocess.Popen(
-        [sys.executable, "-m", "replicate.all", "--jobs", "2", "n_seeds=200"],
-        cwd=tmp_path,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
-        text=True,
-        preexec_fn=own_group_as_a_terminal,
-    )
+    parent = start_main_job(tmp_path, preexec_fn=own_group_as_a_terminal)
     found = []
     for _ in range(3000):  # the first worker (not multiprocessing's resource tracker), as soon as it exists
         out = subprocess.run(["pgrep", "-P", str(parent.pid)], capture_output=True, text=True).stdout
@@ -527,14 +532,7 @@ def test_stopping_the_main_job_stops_its_workers_and_leaves_no_half_written_resu
 
     from replicate.claims import load_results
 
-    parent = subprocess.Popen(
-        [sys.executable, "-m", "replicate.all", "--jobs", "2", "n_seeds=200"],
-        cwd=tmp_path,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
-        text=True,
-        preexec_fn=sigint_as_a_terminal_gives_it,
-    )
+    parent = start_main_job(tmp_path, preexec_fn=sigint_as_a_terminal_gives_it)
 
     def workers():
         out = subprocess.run(["pgrep", "-P", str(parent.pid)], capture_output=True, text=True).stdout
