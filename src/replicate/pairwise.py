@@ -64,7 +64,7 @@ def masked_row_sums(values: np.ndarray, labels: np.ndarray, n_labels: int) -> tu
     if not compile_cost.pays(values.size * n_labels, MASKED_MIN_WORK):
         masks = [labels == k for k in range(n_labels)]
         sums = np.stack([(values * mask).sum(axis=1) for mask in masks], axis=1)
-        return sums.reshape(values.shape[0], n_labels), np.stack([m.sum(axis=1) for m in masks], axis=1)
+        return sums, np.stack([m.sum(axis=1) for m in masks], axis=1)
     from replicate import compiled
 
     sums = np.empty((values.shape[0], n_labels))

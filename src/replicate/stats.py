@@ -17,6 +17,7 @@ intervals cheap without changing a bit of them:
 
 from __future__ import annotations
 
+import functools
 from collections import OrderedDict
 from typing import NamedTuple
 
@@ -48,9 +49,6 @@ class _ReplayGenerator(np.random.Generator):
     same as drawing it again.
     """
 
-    _indices: OrderedDict = OrderedDict()  # (seed, args) -> indices, the few latest shapes
-    _keep = _KEEP_SHAPES
-
     def __init__(self, seed: int):
         super().__init__(np.random.PCG64(np.random.SeedSequence(seed)))
         self._seed, self._fresh = seed, True
@@ -59,24 +57,17 @@ class _ReplayGenerator(np.random.Generator):
         if not self._fresh:
             return super().integers(low, high, size=size, dtype=dtype, endpoint=endpoint)
         self._fresh = False
-        key = (
-            self._seed,
-            low,
-            high,
-            tuple(np.atleast_1d(size)) if size is not None else None,
-            np.dtype(dtype).str,
-            endpoint,
-        )
-        cache = _ReplayGenerator._indices
-        if key not in cache:
-            cache[key] = np.random.default_rng(self._seed).integers(
-                low, high, size=size, dtype=dtype, endpoint=endpoint
-            )
-            cache[key].setflags(write=False)
-            while len(cache) > self._keep:
-                cache.popitem(last=False)
-        cache.move_to_end(key)
-        return cache[key]
+        shape = tuple(np.atleast_1d(size)) if size is not None else None
+        return _first_integers(self._seed, low, high, shape, np.dtype(dtype).str, endpoint)
+
+
+@functools.lru_cache(maxsize=_KEEP_SHAPES)
+def _first_integers(seed, low, high, size, dtype, endpoint) -> np.ndarray:
+    """The first ``integers(low, high, size, dtype, endpoint)`` of a fresh ``default_rng(seed)``,
+    read-only; the few latest shapes are kept."""
+    drawn = np.random.default_rng(seed).integers(low, high, size=size, dtype=dtype, endpoint=endpoint)
+    drawn.setflags(write=False)
+    return drawn
 
 
 _RESULTS: OrderedDict = OrderedDict()  # (digest of the values, seed, confidence) -> (low, high)
@@ -154,23 +145,19 @@ def _bootstrap(x: np.ndarray, seed: int, confidence: float) -> tuple[float, floa
     return float(low), float(high)
 
 
-_INDICES: OrderedDict = OrderedDict()  # (seed, n, resamples) -> indices as uint32, the few latest
-
-
 def _resample_indices(seed: int, n: int) -> np.ndarray:
     """The indices scipy's bootstrap draws for a sample of size n from a fresh
     ``default_rng(seed)`` (one ``integers(0, n, (N_RESAMPLES, n))``), kept as uint32: the
     values are below n, half the memory to stream, and unsigned indices spare the compiled
     sum numba's negative-index check (a third faster)."""
-    key = (int(seed), int(n), N_RESAMPLES)
-    if key not in _INDICES:
-        drawn = np.random.default_rng(seed).integers(0, n, (N_RESAMPLES, n))
-        _INDICES[key] = drawn.astype(np.uint32)
-        _INDICES[key].setflags(write=False)
-        while len(_INDICES) > _KEEP_SHAPES:
-            _INDICES.popitem(last=False)
-    _INDICES.move_to_end(key)
-    return _INDICES[key]
+    return _uint32_indices(int(seed), int(n), N_RESAMPLES)
+
+
+@functools.lru_cache(maxsize=_KEEP_SHAPES)
+def _uint32_indices(seed: int, n: int, n_resamples: int) -> np.ndarray:
+    drawn = np.random.default_rng(seed).integers(0, n, (n_resamples, n)).astype(np.uint32)
+    drawn.setflags(write=False)
+    return drawn
 
 
 def replay_rng(seed: int) -> np.random.Generator:
