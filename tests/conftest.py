@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import sys
+
 import pytest
 
 from replicate import paper
@@ -33,6 +35,32 @@ def pytest_configure(config):
         "schedule_first(seconds): a long test (about SECONDS on a 2-core machine), started before the others "
         "(longest first) so that the workers of pytest -n end together; it leaves no test out",
     )
+
+
+@pytest.hookimpl(tryfirst=True)  # before pytest-xdist's, which starts the workers
+def pytest_sessionstart(session):
+    """With ``pytest -n``, numba's cache is filled once before the workers start
+    (:mod:`replicate.precompile`, two processes, about 20 s on 2 cores) when it holds nothing
+    for the kernels as they are (a fresh clone, CI, an edited ``compiled.py``). Otherwise each
+    worker, and each main-job worker the tests start, compiles the kernels it calls, the same
+    ones at the same time: the suite took 254 s instead of 157 s from a cold cache. A failure
+    here only leaves the kernels to be compiled where they are called, as without it."""
+    import subprocess
+    import warnings
+
+    from replicate import precompile
+
+    config = session.config
+    if hasattr(config, "workerinput") or not getattr(config.option, "numprocesses", None):
+        return  # a worker, or a run without workers: each kernel compiles once where it is called
+    if config.option.collectonly or precompile.done() or precompile.stamp(precompile.PARTS[0]) is None:
+        return
+    reporter = config.pluginmanager.get_plugin("terminalreporter")
+    if reporter is not None:
+        reporter.write_line("compiling numba's kernels into its cache once (python -m replicate.precompile)")
+    ran = subprocess.run([sys.executable, "-m", "replicate.precompile"], capture_output=True, text=True)
+    if ran.returncode:
+        warnings.warn(f"python -m replicate.precompile failed ({ran.returncode}): {ran.stderr[-2000:]}")
 
 
 def pytest_collection_modifyitems(items):

@@ -1,0 +1,153 @@
+"""Fill numba's on-disk cache with the package's kernels once, before parallel work.
+
+Each kernel of :mod:`replicate.compiled` is compiled the first time a process calls it with
+new argument types, then kept on disk (``cache=True``), so that later processes load it in
+milliseconds. On a fresh clone nothing is on disk yet: every process that takes a compiled path
+compiles the kernels it calls, and processes started together (the test suite's workers, the
+jobs of a sweep on a cluster) compile the same ones at the same time. All of them take about
+40 s of CPU on the 2-core machine of environment.md. ``python -m replicate.precompile``
+compiles them once, in two processes at once (:data:`PARTS`, about 20 s); the test suite does
+it itself when the cache is cold (``tests/conftest.py``). The main job does not: its workers
+run the paper's rewards only, so they call fewer kernels, and compiling each where it is first
+called was quicker there (72-74 s against 82-89 s from a cold cache, with the workers
+compiling the parts first).
+
+The kernels are compiled by running the package's own compiled paths on tiny inputs (a few
+runs of one day), so they get exactly the argument types the experiments give them; one that
+another call needs later (another array layout, say) is compiled where it is first called, as
+without this module. What the runs compute is thrown away.
+
+A stamp file in ``__pycache__`` beside ``compiled.py`` (where numba keeps its cache unless
+``NUMBA_CACHE_DIR`` says otherwise) records that a part was compiled for this ``compiled.py``
+(its size and modification time, which numba's own index checks), this numba, this Python and
+this ``NUMBA_CACHE_DIR``, so that :func:`done` answers without importing numba.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib.util
+import os
+import sys
+from pathlib import Path
+
+
+def _soc_squared(perf, battery_after):
+    """A reward outside the registry: runs take the per-decision compiled path."""
+    return perf * battery_after**2 - 0.1
+
+
+def _part_body() -> None:
+    """The body node's whole-run kernel (many runs), its per-decision path, and the kernels of
+    the statistics Figure 3 and Table 5 compute (bootstrap means, sums per activity)."""
+    from replicate.agent import QLearning
+    from replicate.engine import simulate
+    from replicate.experiments.body import body_results
+    from replicate.models.body_node import BodyNode
+
+    node, agent = BodyNode(days=1), QLearning()
+    body_results(node, agent, ["R1"], {}, seed=0, n_seeds=4, beta_sweep=[0.1, 0.9])
+    simulate(node, ["R1", _soc_squared], agent, seed=0, n_seeds=2, record_policy=True)
+
+
+def _part_buoy(cache_dir: str | None) -> None:
+    """The buoy's kernels, the planner's, and the body node's whole-run kernel for one run (its
+    environment is then a contiguous row: another argument type, as long to compile)."""
+    from replicate.agent import QLearning
+    from replicate.engine import simulate
+    from replicate.experiments.buoy import run_buoy
+    from replicate.models.body_node import BodyNode
+    from replicate.models.buoy import Buoy
+
+    node, agent = Buoy(days=1, cache_dir=cache_dir), QLearning()
+    run_buoy(node, agent, ["R7"], seed=0, n_seeds=2)  # whole-run kernel and the planner's model
+    simulate(node, ["R7", _soc_squared], agent, seed=0, n_seeds=2, record_policy=True)
+    simulate(BodyNode(days=1), ["R1"], agent, seed=0, n_seeds=1)
+
+
+#: The parts, compiled in one process each, of about equal compile time (10-15 s each on the
+#: 2-core machine of environment.md); a kernel that two parts call is compiled by both.
+PARTS = ("body", "buoy")
+
+
+def _source() -> Path | None:
+    spec = importlib.util.find_spec("replicate.compiled")
+    return Path(spec.origin) if spec is not None and spec.origin else None
+
+
+def stamp(part: str) -> Path | None:
+    """The stamp file of ``part`` for the kernels as they are now, or None where there is none to
+    keep (numba not installed, or no writable ``__pycache__`` beside ``compiled.py``)."""
+    source = _source()
+    if source is None or importlib.util.find_spec("numba") is None:
+        return None
+    from importlib.metadata import version
+
+    st = source.stat()
+    key = f"{st.st_size} {st.st_mtime_ns} {version('numba')} {sys.version} {os.environ.get('NUMBA_CACHE_DIR', '')}"
+    folder = source.parent / "__pycache__"
+    if not os.access(folder if folder.exists() else source.parent, os.W_OK):
+        return None
+    return folder / f"replicate-precompiled-{part}-{hashlib.sha256(key.encode()).hexdigest()[:16]}"
+
+
+def done(parts=PARTS) -> bool:
+    """Whether every part in ``parts`` has been compiled for the kernels as they are now (False
+    where nothing can be recorded: then the kernels compile where they are first called)."""
+    stamps = [stamp(part) for part in parts]
+    return all(s is not None and s.exists() for s in stamps)
+
+
+def compile_part(part: str, cache_dir: str | None = None) -> None:
+    """Compile (or load) the kernels of ``part`` in this process and record it.
+
+    Args:
+        part: one of :data:`PARTS`.
+        cache_dir: the buoy's clear-sky trace cache (None: computed, not kept).
+    """
+    if part not in PARTS:
+        raise ValueError(f"part {part!r}: allowed {', '.join(PARTS)}")
+    from replicate import compile_cost
+
+    if not compile_cost.available():
+        return
+    compile_cost.warm_up()  # the compiled paths, however small the work
+    _part_body() if part == "body" else _part_buoy(cache_dir)
+    path = stamp(part)
+    if path is not None:
+        path.parent.mkdir(exist_ok=True)
+        for old in path.parent.glob(f"replicate-precompiled-{part}-*"):
+            old.unlink(missing_ok=True)  # of the kernels as they were
+        path.touch()
+
+
+def main(argv=None) -> int:
+    """``python -m replicate.precompile [PART ...]``: compile the parts given (default: all, each
+    in its own process, at once). A part that does not exist: one line, exit code 2; Ctrl-C: one
+    line, exit code 130 (numba replaces each cache file whole: what was compiled is kept)."""
+    import subprocess
+
+    parts = list(sys.argv[1:] if argv is None else argv) or list(PARTS)
+    wrong = [p for p in parts if p not in PARTS]
+    if wrong:
+        print(f"error: part {wrong[0]!r}: allowed {', '.join(PARTS)} (none: all)", file=sys.stderr)
+        return 2
+    children = []
+    try:
+        if len(parts) == 1:
+            compile_part(parts[0])
+            return 0
+        # each part in its own process group: a terminal's Ctrl-C reaches this process only
+        command = [sys.executable, "-m", "replicate.precompile"]
+        children = [subprocess.Popen([*command, part], start_new_session=True) for part in parts]
+        return max(child.wait() for child in children)
+    except KeyboardInterrupt:
+        for child in children:
+            child.terminate()
+            child.wait()
+        print("interrupted: the kernels compiled so far are kept", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
