@@ -81,10 +81,14 @@ def stamp(part: str) -> Path | None:
     source = _source()
     if source is None or importlib.util.find_spec("numba") is None:
         return None
-    from importlib.metadata import version
+    from importlib.metadata import PackageNotFoundError, version
 
+    try:
+        numba_version = version("numba")
+    except PackageNotFoundError:  # importable but without metadata: nothing to key the stamp on
+        return None
     st = source.stat()
-    key = f"{st.st_size} {st.st_mtime_ns} {version('numba')} {sys.version} {os.environ.get('NUMBA_CACHE_DIR', '')}"
+    key = f"{st.st_size} {st.st_mtime_ns} {numba_version} {sys.version} {os.environ.get('NUMBA_CACHE_DIR', '')}"
     folder = source.parent / "__pycache__"
     if not os.access(folder if folder.exists() else source.parent, os.W_OK):
         return None
@@ -109,10 +113,9 @@ def compile_part(part: str, cache_dir: str | None = None) -> None:
         raise ValueError(f"part {part!r}: allowed {', '.join(PARTS)}")
     from replicate import compile_cost
 
-    if not compile_cost.available():
-        return
-    compile_cost.warm_up()  # the compiled paths, however small the work
-    _part_body() if part == "body" else _part_buoy(cache_dir)
+    if compile_cost.available():  # else (numba broken) there is nothing to compile: recorded too
+        compile_cost.warm_up()  # the compiled paths, however small the work
+        _part_body() if part == "body" else _part_buoy(cache_dir)
     path = stamp(part)
     if path is not None:
         path.parent.mkdir(exist_ok=True)
