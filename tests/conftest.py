@@ -53,7 +53,8 @@ def pytest_sessionstart(session):
     config = session.config
     if hasattr(config, "workerinput") or not getattr(config.option, "numprocesses", None):
         return  # a worker, or a run without workers: each kernel compiles once where it is called
-    if config.option.collectonly or precompile.done() or precompile.stamp(precompile.PARTS[0]) is None:
+    nowhere = any(precompile.stamp(part) is None for part in precompile.PARTS)  # nothing can be recorded
+    if config.option.collectonly or nowhere or precompile.done():
         return
     reporter = config.pluginmanager.get_plugin("terminalreporter")
     if reporter is not None:

@@ -148,6 +148,12 @@ def compose_experiment(name: str, overrides=()) -> DictConfig:
     return compose_overrides([f"+exp={name}", *overrides])
 
 
+def override_section(line: str) -> str:
+    """The top-level key or group an override sets: ``paths`` in ``paths.results=x``, ``hydra``
+    in ``hydra/launcher=joblib`` or ``+hydra.job.chdir=true``."""
+    return re.split(r"[./\[]", line.lstrip("+~").partition("=")[0], maxsplit=1)[0]
+
+
 def _override_value(overrides, key: str):
     """The value the user gave ``key`` (``seed`` in ``seed=abc``), or None."""
     for line in overrides:
@@ -745,11 +751,7 @@ def precheck(argv) -> DictConfig | None:
         jobs = [job for batch in BasicSweeper.split_arguments(parsed, None) for job in batch]
     composed = [compose_overrides(job) for job in jobs]
     flags = ("help", "hydra_help", "cfg", "resolve", "package", "run", "multirun", "info")
-    hydras = [
-        o
-        for o in args.overrides
-        if o.lstrip("+~").split("=")[0].split(".")[0].split("/")[0] == "hydra" or "${hydra:" in o
-    ]
+    hydras = [o for o in args.overrides if override_section(o) == "hydra" or "${hydra:" in o]
     return composed[0] if not (hydras or any(getattr(args, flag) for flag in flags)) else None
 
 

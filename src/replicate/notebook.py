@@ -97,7 +97,7 @@ def run_experiment(name: str, n_seeds: int, seed: int, root, overrides=()) -> Ru
     import os
     import shlex
 
-    from replicate.cli import _override_value, compose_experiment, run, validate
+    from replicate.cli import _override_value, compose_experiment, override_section, run, validate
     from replicate.errors import ConfigError
 
     from_env = os.environ.get(OVERRIDES_ENV, "")
@@ -105,7 +105,7 @@ def run_experiment(name: str, n_seeds: int, seed: int, root, overrides=()) -> Ru
         extra = shlex.split(from_env)
     except ValueError as exc:
         raise ConfigError(OVERRIDES_ENV, from_env, f"overrides as shell words ({exc})") from None
-    if any(word.lstrip("+~").split("=")[0].split(".")[0] in _SET_BY_THE_NOTEBOOK for word in extra):
+    if any(override_section(word) in _SET_BY_THE_NOTEBOOK for word in extra):
         raise ConfigError(
             OVERRIDES_ENV,
             from_env,

@@ -37,9 +37,10 @@ def _soc_squared(perf, battery_after):
     return perf * battery_after**2 - 0.1
 
 
-def _part_body() -> None:
+def _part_body(cache_dir: str | None) -> None:
     """The body node's whole-run kernel (many runs), its per-decision path, and the kernels of
-    the statistics Figure 3 and Table 5 compute (bootstrap means, sums per activity)."""
+    the statistics Figure 3 and Table 5 compute (bootstrap means, sums per activity); the body
+    node needs no trace (``cache_dir`` unused)."""
     from replicate.agent import QLearning
     from replicate.engine import simulate
     from replicate.experiments.body import body_results
@@ -65,9 +66,10 @@ def _part_buoy(cache_dir: str | None) -> None:
     simulate(BodyNode(days=1), ["R1"], agent, seed=0, n_seeds=1)
 
 
-#: The parts, compiled in one process each, of about equal compile time (10-15 s each on the
-#: 2-core machine of environment.md); a kernel that two parts call is compiled by both.
-PARTS = ("body", "buoy")
+#: The parts by name, each a function of the buoy's trace cache folder; compiled in one process
+#: each, at once, they take about 20 s on the 2-core machine of environment.md from a cold
+#: cache. A kernel that two parts call is compiled by both.
+PARTS = {"body": _part_body, "buoy": _part_buoy}
 
 
 def _source() -> Path | None:
@@ -115,7 +117,7 @@ def compile_part(part: str, cache_dir: str | None = None) -> None:
 
     if compile_cost.available():  # else (numba broken) there is nothing to compile: recorded too
         compile_cost.warm_up()  # the compiled paths, however small the work
-        _part_body() if part == "body" else _part_buoy(cache_dir)
+        PARTS[part](cache_dir)
     path = stamp(part)
     if path is not None:
         path.parent.mkdir(exist_ok=True)
