@@ -98,7 +98,7 @@ def cycles(graph: dict[str, set[str]]) -> list[list[str]]:
 
 def test_the_graph_is_read_from_the_source():
     graph = import_graph()
-    assert "replicate.analysis.body" in graph["replicate.claims"]
+    assert "replicate.analysis.body" in graph["replicate.claims.body"]
     assert "replicate.paper" in graph["replicate.rewards"]
     # a function-local import is an edge too
     assert "replicate.plots" in graph["replicate.experiments.body"]
@@ -118,7 +118,8 @@ def test_no_import_cycle():
 
 def test_claims_and_experiments_share_analysis_not_each_other():
     graph = import_graph()
-    assert not {m for m in graph["replicate.claims"] if m.startswith("replicate.experiments")}
+    claims = set().union(*(graph[m] for m in graph if m.startswith("replicate.claims")))
+    assert not {m for m in claims if m.startswith("replicate.experiments")}
     assert not {
         m
         for m in graph

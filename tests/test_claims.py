@@ -11,8 +11,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from replicate import claims as C
 from replicate.claims import CLAIMS, STATUSES, evaluate
+from replicate.claims.body import BODY_BASELINES, BODY_MARGIN, _adaptation_status
+from replicate.claims.buoy import fig4_pattern, policy_agreement, top_bin_highest
+from replicate.claims.registry import INCONCLUSIVE, NOT_REPLICATED, REPLICATED
 
 BY_ID = {c.id: c for c in CLAIMS}
 #: With ``pytest -n``, these tests share one worker, so the 1000-seed session fixtures run once.
@@ -286,12 +288,12 @@ def test_every_recorded_status_and_robustness_is_one_of_the_defined():
 def test_a_ci_straddling_the_margin_is_inconclusive_not_refuted():
     from replicate.stats import Estimate
 
-    m = C.BODY_MARGIN
+    m = BODY_MARGIN
     flat = Estimate(0.0, -0.001, 0.001, 10)
     rise = {"walk-relax": flat, "run-walk": flat}
-    assert C._adaptation_status({**rise, "run-relax": Estimate(m, m / 2, 2 * m, 10)}) == C.INCONCLUSIVE
-    assert C._adaptation_status({**rise, "run-relax": Estimate(2 * m, 1.5 * m, 3 * m, 10)}) == C.REPLICATED
-    assert C._adaptation_status({**rise, "run-relax": Estimate(0.0, -m / 2, m / 2, 10)}) == C.NOT_REPLICATED
+    assert _adaptation_status({**rise, "run-relax": Estimate(m, m / 2, 2 * m, 10)}) == INCONCLUSIVE
+    assert _adaptation_status({**rise, "run-relax": Estimate(2 * m, 1.5 * m, 3 * m, 10)}) == REPLICATED
+    assert _adaptation_status({**rise, "run-relax": Estimate(0.0, -m / 2, m / 2, 10)}) == NOT_REPLICATED
 
 
 def test_fig4_pattern_needs_learnt_lost_and_relearnt_days():
@@ -303,7 +305,7 @@ def test_fig4_pattern_needs_learnt_lost_and_relearnt_days():
     table = pd.DataFrame(
         {"run": np.repeat([0, 1, 2], 21), "day": np.tile(days, 3), "rho": np.concatenate([good, never_lost, late_gap])}
     )
-    assert C.fig4_pattern(table).tolist() == [True, False, False]
+    assert fig4_pattern(table).tolist() == [True, False, False]
 
 
 def test_top_bin_highest_and_policy_agreement_on_hand_made_tables():
@@ -315,17 +317,17 @@ def test_top_bin_highest_and_policy_agreement_on_hand_made_tables():
             "optimal_fs": 1.0,
         }
     )
-    assert C.top_bin_highest(freq).to_dict() == {0: True, 1: False}  # run 2 never reached the top bin
+    assert top_bin_highest(freq).to_dict() == {0: True, 1: False}  # run 2 never reached the top bin
     other = freq.assign(final_greedy_fs=[0.5, 0.5, 1.0, 0.5, 0.0])
-    assert C.policy_agreement(freq, other).tolist() == pytest.approx([0.5, 1.0, 0.0])
+    assert policy_agreement(freq, other).tolist() == pytest.approx([0.5, 1.0, 0.0])
 
 
 def test_random_policy_of_the_paper_node_consumes_the_mean_current():
     """The baselines of Figure 3 and of fig3.r5_adapts: a uniformly random policy consumes the
     mean action current (0.555 of action 1's), always action 5 the least (0.307)."""
-    assert C.BODY_BASELINES["random"] == pytest.approx(0.5547, abs=1e-4)
-    assert C.BODY_BASELINES["always action 1"] == 1.0
-    assert C.BODY_BASELINES["always action 5"] == pytest.approx(0.3068, abs=1e-4)
+    assert BODY_BASELINES["random"] == pytest.approx(0.5547, abs=1e-4)
+    assert BODY_BASELINES["always action 1"] == 1.0
+    assert BODY_BASELINES["always action 5"] == pytest.approx(0.3068, abs=1e-4)
 
 
 TESTS = [v for k, v in dict(globals()).items() if k.startswith("test_") and callable(v)]

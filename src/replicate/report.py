@@ -39,16 +39,14 @@ def claims_block(results: dict) -> str:
         return str(text).replace("|", "\\|")
 
     for claim, measured in evaluate(results):
-        statement, why, robustness = cell(claim.statement), cell(claim.why), cell(claim.robustness)
         if measured is None:
-            rows.append(
-                f"| `{claim.id}` | {statement} | not run | {claim.expected} (recorded) | {why} | {robustness} |"
-            )
-            continue
-        flag = "" if measured.status == claim.expected else f" **(differs from the recorded {claim.expected})**"
+            found, status = "not run", f"{claim.expected} (recorded)"
+        else:
+            flag = "" if measured.status == claim.expected else f" **(differs from the recorded {claim.expected})**"
+            found, status = cell(measured.evidence), f"**{measured.status}**{flag}"
         rows.append(
-            f"| `{claim.id}` | {statement} | {cell(measured.evidence)} | **{measured.status}**{flag} | {why} | "
-            f"{robustness} |"
+            f"| `{claim.id}` | {cell(claim.statement)} | {found} | {status} | {cell(claim.why)} | "
+            f"{cell(claim.robustness)} |"
         )
     return "\n".join(rows)
 

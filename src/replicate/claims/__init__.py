@@ -1,0 +1,24 @@
+"""The paper's claims, each check registered with its record by :func:`registry.claim`.
+
+A claim's check reads the tables an experiment writes (``data/results/<experiment>/*.csv``,
+or the same tables in memory) and returns the status it measures with the numbers behind it.
+``tests/test_claims.py`` asserts that every measured status equals the recorded one, so a change
+that flips a claim fails until the record (and the report) is updated with its explanation.
+``python -m replicate.report`` writes the claims table of the report from the results.
+
+Every check states its rule in its docstring before any number is read; the thresholds are
+named constants of :mod:`replicate.paper`, each with its reason. A status is one of
+:data:`STATUSES`: replicated, partly, not replicated, inconclusive (a CI straddles the rule's
+threshold: the claim's ``why`` says which argument carries the verdict), untestable, or not
+tested here; each claim's ``robustness`` says how far its verdict can be leaned on.
+
+To add a claim, write its check in :mod:`replicate.claims.body` or :mod:`replicate.claims.buoy`
+and decorate it with ``@claim(id, statement=..., expected=..., why=...)``; the report lists the
+claims in the order they are registered (body, then buoy, each in file order).
+"""
+
+# importing body, then buoy, registers their claims, in the report's order
+from replicate.claims import body, buoy  # noqa: F401
+from replicate.claims.registry import CLAIMS, STATUSES, Claim, Measured, evaluate, load_results
+
+__all__ = ["CLAIMS", "STATUSES", "Claim", "Measured", "evaluate", "load_results"]

@@ -1,0 +1,487 @@
+"""The buoy's claims (Figures 4-8, the learning time, the rho sweep and the conclusion), each
+check with its record.
+
+The data are each figure's ``per_seed.csv`` (one row per run), ``frequency_by_battery.csv``
+(one row per run and battery bin) and ``daily_rho.csv``, the ``learning_time`` tables and the
+``rho_sweep`` comparison; runs of the same seed see the same weather, so differences are paired.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from replicate import paper
+from replicate.analysis.trade_off import dominance
+from replicate.censored import single_run_odds
+from replicate.claims.registry import (
+    INCONCLUSIVE,
+    NOT_REPLICATED,
+    PARTLY,
+    REPLICATED,
+    Measured,
+    beyond,
+    ci_text,
+    claim,
+    graded,
+    odds_text,
+    sided,
+)
+from replicate.stats import mean_ci
+
+if TYPE_CHECKING:  # for annotations only; imported where used, for a fast start-up
+    import pandas as pd
+
+BUOY_FIGURES = ("fig4", "fig5", "fig6", "fig7", "fig8")
+
+
+def _fraction_status(pattern) -> str:
+    """Rule of the single-run claims: replicated if at least half the runs show the pattern
+    (:data:`replicate.paper.MOST_RUNS`), partly if the Clopper-Pearson CI of the fraction is
+    above 0 (some runs surely do), not replicated otherwise."""
+    pattern = np.asarray(pattern, dtype=bool)
+    if pattern.size == 0:
+        return NOT_REPLICATED
+    odds = single_run_odds(pattern)
+    return graded(odds.value >= paper.MOST_RUNS, odds.low > 0)
+
+
+def _paired(results, a: str, b: str, column: str):
+    """mean_ci of results[a] - results[b] in ``column`` of per_seed, paired by run (same seed,
+    same weather), over the runs where both are defined; and that count."""
+    x = results[a]["per_seed"].set_index("run")[column]
+    y = results[b]["per_seed"].set_index("run")[column]
+    d = (x - y).dropna()
+    return mean_ci(d), len(d)
+
+
+def _learning_days(results, reward: str, figures, side: str) -> Measured:
+    """Replicated if in each of ``figures`` the CI of the mean learning time lies wholly ``side``
+    (``above`` or ``below``) of the paper's days for ``reward`` (:data:`replicate.paper.LEARNING_DAYS`)."""
+    parts, ok = [], []
+    for name in figures:
+        est = mean_ci(results[name]["per_seed"]["learning_time_days"])
+        ok.append(beyond(est, paper.LEARNING_DAYS[reward]) == side)
+        parts.append(f"{name} {reward} learning time {ci_text(est, 1)} days")
+    return Measured(REPLICATED if all(ok) else NOT_REPLICATED, "; ".join(parts))
+
+
+@claim(
+    "buoy.frequency_follows_battery",
+    experiments=BUOY_FIGURES,
+    statement="With R6 and R7 the agent adjusts the measurement frequency to the battery level (Figs. 4-8).",
+    expected=PARTLY,
+    why="Executed Fs and battery level are associated (rho above a random policy's 0) but under the 0.2 stated in "
+    "advance. For R7 the association is not the reward's mechanism: its optimum measures the most in every bin (rho "
+    "0); the positive rho comes from low bins not yet learnt, where the greedy Fs is still that of untried ties.",
+)
+def check_frequency_rises(results):
+    """Rule, stated before the numbers: a figure's agent follows the battery if the CI of its
+    mean Spearman rho(B, executed Fs) is at or above :data:`replicate.paper.TRACKING_RHO`
+    and its learnt Fs in the top bin exceeds its mean below 50 %; it shows an association if
+    that CI is above a uniformly random policy's rho (0: its Fs does not depend on B).
+    Replicated if every figure follows, partly if every figure shows an association, not
+    replicated otherwise. The optimal policy's rho (value iteration's Fs in the bins each run
+    visited; 0 for R7, whose optimum is one action in every bin) is given beside it: a learnt
+    rho above the optimum's is not what the reward prescribes."""
+    parts, follows, associated = [], [], []
+    for name in BUOY_FIGURES:
+        per_seed, freq = results[name]["per_seed"], results[name]["frequency_by_battery"]
+        est = mean_ci(per_seed["fs_battery_spearman"])
+        by_bin = freq.groupby("bin")["final_greedy_fs"].mean()
+        lower_half = freq.groupby("bin")["soc_high"].first() <= 0.5
+        follows.append(est.low >= paper.TRACKING_RHO and by_bin.iloc[-1] > by_bin[lower_half].mean())
+        associated.append(est.low > 0)
+        parts.append(f"{name} {ci_text(est, 2)} (optimum's {per_seed['optimal_fs_battery_spearman'].mean():.2f})")
+    return Measured(
+        graded(all(follows), all(associated)),
+        f"Spearman rho(B, Fs), threshold {paper.TRACKING_RHO:g}, random policy 0: " + "; ".join(parts),
+    )
+
+
+@claim(
+    "fig4.r6_rarely_critical",
+    experiments=("fig4", "fig5"),
+    statement="With 5.2 Ah and R6 the battery does not fall far enough to explore the critical band (< 25 %).",
+    expected=REPLICATED,
+    why="Read as 'rarely': about 1 % of the time below 25 %.",
+)
+def check_r6_rarely_critical(results):
+    """Rule: replicated if the time below 25 % with 5.2 Ah is surely under
+    :data:`replicate.paper.RARELY_FRACTION` and less than with 3.2 Ah."""
+    big, small = results["fig4"]["per_seed"], results["fig5"]["per_seed"]
+    est = mean_ci(big["fraction_below_25"])
+    ok = est.high < paper.RARELY_FRACTION and big["fraction_below_25"].mean() < small["fraction_below_25"].mean()
+    return Measured(
+        REPLICATED if ok else NOT_REPLICATED,
+        f"time below 25 %: 5.2 Ah {ci_text(est)}, 3.2 Ah {small['fraction_below_25'].mean():.3f}; "
+        f"runs ever below 25 %: 5.2 Ah {big['reached_critical_band'].mean():.0%}, "
+        f"3.2 Ah {small['reached_critical_band'].mean():.0%}",
+    )
+
+
+def fig4_pattern(daily_rho: pd.DataFrame) -> pd.Series:
+    """Whether each run shows Figure 4's story on its daily rho_d (days from 0): rho_d > 0 on some
+    day of :data:`replicate.paper.FIG4_LEARNT_DAYS`, rho_d <= 0 or undefined on some day of
+    ``FIG4_LOST_DAYS``, and rho_d > 0 on every day from ``FIG4_RELEARNT_DAY`` to the end. Indexed by run."""
+    import pandas as pd
+
+    rho = daily_rho.pivot(index="run", columns="day", values="rho")
+    days = rho.columns.to_numpy()
+    positive = (rho > 0).to_numpy()  # NaN (constant B or Fs that day) is no tracking
+    (l0, l1), (o0, o1), late = paper.FIG4_LEARNT_DAYS, paper.FIG4_LOST_DAYS, days >= paper.FIG4_RELEARNT_DAY
+    learnt = positive[:, (days >= l0) & (days <= l1)].any(axis=1)
+    lost = (~positive[:, (days >= o0) & (days <= o1)]).any(axis=1)
+    relearnt = positive[:, late].all(axis=1) & late.any()  # no day from FIG4_RELEARNT_DAY on: not relearnt
+    return pd.Series(learnt & lost & relearnt, index=rho.index)
+
+
+@claim(
+    "fig4.learns_loses_relearns",
+    statement="Figure 4 (R6, 5.2 Ah): a tracking behaviour learnt by about day 6 is lost as the battery falls again, "
+    "then relearnt around day 16.",
+    expected=PARTLY,
+    why="Some runs tell the paper's story, but fewer than half: the daily rho_d of one run swings with the weather, "
+    "so an unbroken run of positive days from day 16 on is uncommon: a run like the paper's is about one in four.",
+)
+def check_fig4_relearns(results):
+    """Rule, stated before the numbers: per run, :func:`fig4_pattern` on the daily rho_d
+    (``fig4/daily_rho.csv``); the claim is judged on the fraction of runs showing it by
+    :func:`_fraction_status` (replicated at half the runs or more)."""
+    pattern = fig4_pattern(results["fig4"]["daily_rho"])
+    (l0, l1), (o0, o1) = paper.FIG4_LEARNT_DAYS, paper.FIG4_LOST_DAYS
+    return Measured(
+        _fraction_status(pattern),
+        f"learnt (rho_d > 0 on some day {l0}-{l1}), lost (rho_d <= 0 on some day {o0}-{o1}) and relearnt "
+        f"(rho_d > 0 every day from {paper.FIG4_RELEARNT_DAY}) in {odds_text(pattern)}",
+    )
+
+
+@claim(
+    "fig5.small_battery_lowers_fs",
+    experiments=("fig4", "fig5"),
+    statement="Figure 5: with 3.2 Ah, R6 lowers Fs below 50 % charge more than with 5.2 Ah.",
+    expected=INCONCLUSIVE,
+    why="The mean Fs below 50 % is lower with 3.2 Ah (0.45 against 0.51), but paired by seed over the runs whose "
+    "5.2-Ah battery also fell below 50 % (about half) the CI includes 0. Between 25 % and 50 % R6's optimum is the "
+    "most measurements with either battery (rho_3 = 0.3 of Fs outweighs a step's effect on B); only below 25 % does "
+    "it measure least, and there the 3.2-Ah runs spend 3 % of their time.",
+)
+def check_small_battery_lowers_fs(results):
+    """Rule, stated before the numbers: per run, the mean executed Fs while B < 50 %
+    (``mean_fs_below_50``) with 3.2 Ah (Figure 5) minus with 5.2 Ah (Figure 4), paired by seed
+    (same weather); :func:`replicate.claims.registry.sided` with the claim that it is below 0."""
+    est, n = _paired(results, "fig5", "fig4", "mean_fs_below_50")
+    f4, f5 = results["fig4"]["per_seed"], results["fig5"]["per_seed"]
+    return Measured(
+        sided([(est, 0.0, "below")]),
+        f"mean Fs while B < 50 %: 5.2 Ah {f4['mean_fs_below_50'].mean():.3f}, 3.2 Ah "
+        f"{f5['mean_fs_below_50'].mean():.3f}; paired 3.2 - 5.2 Ah {ci_text(est)} over the {n} runs below 50 % "
+        "with both",
+    )
+
+
+@claim(
+    "fig6.r7_better_when_high",
+    experiments=("fig4", "fig6"),
+    statement="R7 improves performance (Fs) when the battery is high, compared with R6 (Section 'Continuous reward "
+    "function').",
+    expected=NOT_REPLICATED,
+    why="Above 75 % both optima measure the most (R6's rho_1 = 1 rewards Fs alone, R7's Fs x B is nearly Fs), so "
+    "there is no reason for a difference; the measured one, paired by seed, is under 1 % of Fs and against the claim "
+    "(R7 slightly lower).",
+)
+def check_r7_better_when_high(results):
+    """Rule, stated before the numbers: per run, the mean executed Fs while B >= 75 %
+    (``mean_fs_above_75``) with R7 (Figure 6) minus with R6 (Figure 4), 5.2 Ah, paired by seed
+    (same weather); :func:`replicate.claims.registry.sided` with the claim that it is above 0."""
+    est, n = _paired(results, "fig6", "fig4", "mean_fs_above_75")
+    return Measured(
+        sided([(est, 0.0, "above")]), f"mean Fs while B >= 75 %: R7 - R6 {ci_text(est)} over {n} paired runs"
+    )
+
+
+def top_bin_highest(freq: pd.DataFrame) -> pd.Series:
+    """Whether each run's final greedy Fs in the top battery bin is the highest (ties count)
+    over the bins it visited; runs that never reached the top bin are left out. Indexed by run."""
+    highest = freq.groupby("run")["final_greedy_fs"].max()
+    at_top = freq[freq["bin"] == freq["bin"].max()].set_index("run")["final_greedy_fs"].sort_index()
+    return at_top >= highest[at_top.index] - 1e-9
+
+
+@claim(
+    "fig6.fs_highest_at_full",
+    statement="Figure 6: the measurement frequency is maximum when the battery is fully charged.",
+    expected=REPLICATED,
+    why="The top bin is the most visited and its optimum is the most measurements: it is learnt first.",
+)
+def check_fs_highest_at_full(results):
+    """Rule, stated before the numbers: per run of Figure 6 (R7, 5.2 Ah), :func:`top_bin_highest`;
+    the fraction of runs judged by :func:`_fraction_status`."""
+    pattern = top_bin_highest(results["fig6"]["frequency_by_battery"])
+    return Measured(_fraction_status(pattern), f"learnt Fs highest in the top bin in {odds_text(pattern)}")
+
+
+@claim(
+    "fig6.r7_learns_in_three_days",
+    experiments=("fig6", "fig7"),
+    statement="R7 adapts the frequency in less than three days.",
+    expected=NOT_REPLICATED,
+    why="The greedy policy keeps meeting battery bins it has not learnt as the battery drifts down over the weeks.",
+    robustness="fragile: over other start months and mountings (learning_time_sensitivity) R7's mean time is under 3 "
+    "days in 10 of 32 season x mounting x battery cases, where the battery stays high (R6's in 19)",
+)
+def check_r7_under_three_days(results):
+    """Rule: :func:`_learning_days`, below the paper's 3 days in Figures 6 and 7."""
+    return _learning_days(results, "R7", ("fig6", "fig7"), "below")
+
+
+@claim(
+    "fig4.r6_needs_two_weeks",
+    experiments=("fig4", "fig5"),
+    statement="R6 needs more than two weeks to adapt.",
+    expected=NOT_REPLICATED,
+    why="R6 learns about as fast as R7: both optima measure the most above 25 %.",
+    robustness="robust: R6's mean time exceeds 14 days in 2 of 32 season x mounting x battery cases only",
+)
+def check_r6_over_two_weeks(results):
+    """Rule: :func:`_learning_days`, above the paper's 14 days in Figures 4 and 5."""
+    return _learning_days(results, "R6", ("fig4", "fig5"), "above")
+
+
+@claim(
+    "learning_time.reduction_81",
+    statement="R7 reduces the learning time by 81 % compared with R6.",
+    expected=NOT_REPLICATED,
+    why="R6 and R7 prescribe the same action wherever the battery usually is: R7 is not faster at any regret "
+    "tolerance we tried (0.05-0.3); it is surely slower at 0.1-0.3, and at 0.05 the CI includes 0.",
+    robustness="robust: the reduction reaches 81 % in none of 32 season x mounting x battery cases; R7 is surely "
+    "faster in 2 of 32, what chance alone gives at the 5 % level (1.6 expected)",
+)
+def check_reduction(results):
+    """Judged over every definition of the learning time (replicate.learning.DEFINITIONS),
+    giving the claim every fair reading: replicated if under at least one definition the
+    reduction's CI reaches the paper's 81 % on both batteries; partly if under some definition
+    R7 is surely faster (CI above 0) on both batteries, but short of 81 %; not replicated
+    otherwise. The reduction of the censored medians, with its paired bootstrap CI
+    (learning_time's median_reduction table), is given beside the verdict; it does not enter
+    the rule."""
+    claimed = paper.REDUCTION
+    implied = 1 - paper.LEARNING_DAYS["R7"] / paper.LEARNING_DAYS["R6"]
+    lt = results["learning_time"]
+    red = lt["definition_reductions"].rename(columns={"reduction": "value"})
+    by_def = {name: g for name, g in red.groupby("definition", sort=False)}
+    holds = [name for name, g in by_def.items() if (g["ci_high"] >= claimed).all()]
+    faster = [name for name, g in by_def.items() if (g["ci_low"] > 0).all()]
+    best = red.loc[red["value"].idxmax()]
+    regret = by_def.get("regret", red.iloc[:0])
+    text = "regret definition: " + "; ".join(
+        f"{r.capacity_ah:g} Ah {r.value:+.0%} [{r.ci_low:+.0%}, {r.ci_high:+.0%}]" for r in regret.itertuples()
+    )
+    text += (
+        f"; reaching 81 % under {len(holds)} of {len(by_def)} definitions, R7 surely faster on both batteries "
+        f"under {len(faster)} ({', '.join(faster) or 'none'}); R7's largest advantage {best['value']:+.0%} "
+        f"[{best['ci_low']:+.0%}, {best['ci_high']:+.0%}] ({best['definition']}, {best['capacity_ah']:g} Ah)"
+        f" (paper: a reduction of {claimed:.0%}; its own 3 and 14 days imply {implied:.0%})"
+    )
+    text += "; reduction of the censored medians (Kaplan-Meier, paired bootstrap): " + "; ".join(
+        f"{r.capacity_ah:g} Ah {r.text} (R6 {r.r6_median_days:.1f}, R7 {r.r7_median_days:.1f} days)"
+        for r in lt["median_reduction"].itertuples()
+    )
+    return Measured(graded(bool(holds), bool(faster)), text)
+
+
+@claim(
+    "fig4.rho_best",
+    experiments=("rho_sweep",),
+    statement="rho = (1, 0.6, 0.3, 0) are 'the best values' for R6 (Section 'Design of a piecewise reward function').",
+    expected=REPLICATED,
+    why="Read in the weak sense (the paper names no measure; its own trade-off, mean Fs against time below 25 %, has "
+    "no weights to rank them): no rho of the sweep is surely better on one measure and no worse on the other, on "
+    "either battery. It is not the best in the strong sense: it dominates only the evenly spaced (0.8, 0.6, 0.4, "
+    "0.2); the flatter and shifted-up vectors measure 2-8 % more for 3-4 times the time below 25 % (and a third of "
+    "the 3.2-Ah runs emptying the battery), the steeper (1, 0.4, 0.1, 0) measures 1-3 % less for less time below 25 % "
+    "and learns its own optimum faster (median 7-8 days against 11-12). The paper's rho sits on the trade-off's "
+    "frontier, not above it.",
+    robustness="fragile: the weak reading only (on the frontier among five vectors); in a 20-seed development run the "
+    "flatter (1, 0.8, 0.5, 0.2) dominated it with 5.2 Ah, its extra time below 25 % not yet surely above 0",
+)
+def check_rho_best(results):
+    """Rule, stated before the numbers: the paper names no measure, so its own trade-off is read
+    as the measure: performance (mean executed Fs) against energy (time below 25 % of charge).
+    Another rho of the sweep (rho_sweep: RHOS) beats the paper's if it dominates it
+    (:func:`replicate.analysis.trade_off.dominance`: paired 95 % CI surely better on one of
+    the two measures and surely worse on neither). "The paper's rho is best" is read in the weak
+    sense, not dominated (no rho of the grid is surely better), since the paper gives no weights
+    to rank the measures. Replicated if on both batteries no other rho dominates the paper's,
+    partly if on one battery only, not replicated if on both. The evidence gives the stricter
+    reading of "no worse on energy" beside it (the CI of the difference in time below 25 % at or
+    under 0, not merely not above 0), which rho the paper's dominates (the strong sense of
+    "best") and R7 (rho = B) as a reference."""
+    comparison, arms = results["rho_sweep"]["comparison"], results["rho_sweep"]["arms"]
+    others = list(arms.loc[arms["family"] == "other rho", "reward"])
+    below_25 = comparison[comparison["metric"] == "fraction_below_25"].set_index(["capacity_ah", "reward"])
+    dominated_on, parts = [], []
+    for cap in sorted(comparison["capacity_ah"].unique(), reverse=True):
+        beats = [a for a in others if dominance(comparison, cap, a, "R6") == "a"]
+        strict = [a for a in beats if below_25.loc[(cap, a), "minus_R6_ci_high"] <= 0]  # surely no more time
+        beaten = [a for a in others if dominance(comparison, cap, a, "R6") == "b"]
+        r7 = {"a": "R7 dominates it", "b": "it dominates R7", "neither": "neither it nor R7 dominates"}[
+            dominance(comparison, cap, "R7", "R6")
+        ]
+        dominated_on.append(bool(beats))
+        parts.append(
+            f"{cap:g} Ah: dominated by {', '.join(beats) or 'no other rho'} "
+            f"(under the stricter energy reading by {', '.join(strict) or 'none'}); it dominates "
+            f"{len(beaten)} of {len(others)} ({', '.join(beaten) or 'none'}); {r7}"
+        )
+    return Measured(
+        graded(not any(dominated_on), not all(dominated_on)),
+        f"rho = {paper.RHO} against {len(others)} other rho, {int(comparison['n_seeds'].iloc[0])} paired runs; "
+        + "; ".join(parts),
+    )
+
+
+@claim(
+    "buoy.suitable_for_both_batteries",
+    experiments=BUOY_FIGURES,
+    statement="R6 and R7 are both suitable whatever the battery capacity.",
+    expected=PARTLY,
+    why="With 5.2 Ah almost no run empties the battery; with 3.2 Ah R7, which never prescribes measuring less (its "
+    "optimum is the most measurements in every bin), empties it in some runs, more over 24 days.",
+)
+def check_buoy_survives(results):
+    """Rule: replicated if in every buoy figure at least :data:`replicate.paper.MOST_RUNS_STRICT`
+    of runs never empty the battery, partly if in some figure they do, not replicated otherwise."""
+    alive = {name: results[name]["per_seed"]["alive"].mean() for name in BUOY_FIGURES}
+    most = paper.MOST_RUNS_STRICT
+    return Measured(
+        graded(min(alive.values()) >= most, max(alive.values()) >= most),
+        "runs never empty: " + ", ".join(f"{k} {v:.0%}" for k, v in alive.items()),
+    )
+
+
+@claim(
+    "fig8.converges_in_24_days",
+    experiments=("fig7", "fig8"),
+    statement="A 24-day run confirms that R7's Q-values converge.",
+    expected=PARTLY,
+    why="Most runs end within the regret tolerance, but not all: low bins are reached late.",
+)
+def check_24_days(results):
+    """Rule: replicated if at least :data:`replicate.paper.MOST_RUNS_STRICT` of the 24-day runs
+    have learnt by the end, partly if more than half have, not replicated otherwise."""
+    f7, f8 = results["fig7"]["per_seed"], results["fig8"]["per_seed"]
+    l7, l8 = f7["learned"].mean(), f8["learned"].mean()
+    return Measured(
+        graded(l8 >= paper.MOST_RUNS_STRICT, l8 >= paper.MOST_RUNS),
+        f"runs learnt by the end: 21 days {l7:.0%}, 24 days {l8:.0%}; final regret 21 d "
+        f"{ci_text(mean_ci(f7['final_regret']))}, 24 d {ci_text(mean_ci(f8['final_regret']))}",
+    )
+
+
+def policy_agreement(a: pd.DataFrame, b: pd.DataFrame) -> pd.Series:
+    """Per run, the share of the bins visited in both runs where the final greedy Fs agree
+    (``frequency_by_battery`` tables of two experiments over the same seeds). Indexed by run."""
+    m = a.merge(b, on=["run", "bin"], suffixes=("_a", "_b"))
+    same = (m["final_greedy_fs_a"] - m["final_greedy_fs_b"]).abs() < 1e-9
+    return same.groupby(m["run"]).mean()
+
+
+@claim(
+    "fig8.same_policy",
+    experiments=("fig7", "fig8"),
+    statement="Figures 7 and 8: the 21- and 24-day runs converge to the same behaviour ('the agent's policy converges "
+    "to the same behaviour').",
+    expected=NOT_REPLICATED,
+    why="The greedy policies of the same seed agree on most bins but not on nine in ten: they agree in every run on "
+    "the top two bins (B >= 75 %) and rarely on the lowest, the least visited, which are still changing after three "
+    "more days.",
+)
+def check_same_policy(results):
+    """Rule, stated before the numbers: per seed, :func:`policy_agreement` of the 21-day
+    (Figure 7) and the 24-day run (Figure 8); replicated if the mean's CI is at or above
+    :data:`replicate.paper.POLICY_AGREEMENT`, not replicated if below, inconclusive if it
+    straddles it. The agreement of each with value iteration's policy is given beside it."""
+    f7, f8 = results["fig7"]["frequency_by_battery"], results["fig8"]["frequency_by_battery"]
+    est = mean_ci(policy_agreement(f7, f8))
+    optimal = [
+        ((f["final_greedy_fs"] - f["optimal_fs"]).abs() < 1e-9).groupby(f["run"]).mean().mean() for f in (f7, f8)
+    ]
+    return Measured(
+        sided([(est, paper.POLICY_AGREEMENT - 1e-12, "above")]),
+        f"final greedy Fs agree on {ci_text(est)} of the bins both runs visited (threshold "
+        f"{paper.POLICY_AGREEMENT:.0%}); agreement with the optimum: 21 d {optimal[0]:.0%}, "
+        f"24 d {optimal[1]:.0%}",
+    )
+
+
+@claim(
+    "fig8.q_values_converge",
+    experiments=("fig7", "fig8"),
+    statement="Figure 8 'confirms the convergence of the Q-values' (not only of the policy).",
+    expected=PARTLY,
+    why="The greedy policy is near-optimal long before the Q-values are: Q_T is still about a third of Q*'s range "
+    "from value iteration's Q* (the learning rate zeta / visits keeps the early, exploratory returns in the average, "
+    "and the bin-level model behind Q* is itself an approximation), but slightly closer after 24 days than after 21.",
+)
+def check_q_values_converge(results):
+    """Rule, stated before the numbers: ``q_error`` per run (mean |Q_T - Q*| over the visited
+    (bin, action) pairs over Q*'s range, :func:`replicate.experiments.buoy.q_error`): replicated
+    if the 24-day mean's CI is below :data:`replicate.paper.Q_TOLERANCE`; partly if not,
+    but the error at 24 days is surely smaller than at 21 days (paired by seed: converging, not
+    converged); not replicated otherwise."""
+    e7, e8 = mean_ci(results["fig7"]["per_seed"]["q_error"]), mean_ci(results["fig8"]["per_seed"]["q_error"])
+    d, _ = _paired(results, "fig8", "fig7", "q_error")
+    return Measured(
+        graded(e8.high < paper.Q_TOLERANCE, d.high < 0),
+        f"|Q_T - Q*| / range of Q*: 21 d {ci_text(e7)}, 24 d {ci_text(e8)}, paired 24 - 21 d {ci_text(d)} "
+        f"(tolerance {paper.Q_TOLERANCE:g})",
+    )
+
+
+@claim(
+    "conclusion.r6_r7_better_than_r1_r2",
+    experiments=("rho_sweep",),
+    statement="Conclusion: the buoy's rewards R6 and R7 do better than the body node's R1 and R2.",
+    expected=PARTLY,
+    why="As stated, the claim compares two case studies with no measure in common (different nodes, states, actions "
+    "and objectives). Its fairest reading on one node: R2's idea, one balance beta between performance and battery, "
+    "is R2 itself on the buoy, R6 with a constant rho = beta. There R6 and R7 dominate the constant balance at beta = "
+    "0.5 on both batteries (surely more Fs) and at beta = 0.7 with 5.2 Ah (surely less time below 25 %), with no sure "
+    "loss on the other measure, and are never dominated; beta = 0.3 measures far less (mean Fs 0.59 against 0.71) but "
+    "spends less time below 25 %, and beta = 0.7 with 3.2 Ah more Fs for more time below 25 %: trade-offs, not "
+    "losses. The piecewise rewards also learn their optimum faster (R2's constant balances learn in 47-99 % of runs). "
+    "R1 does not transfer (its battery difference has no scale on the buoy).",
+    robustness="fragile: 6 of 12 comparisons won; the verdict holds for a balance beta the paper never proposes for "
+    "the buoy, and says nothing of the body node",
+)
+def check_cross_case_conclusion(results):
+    """Rule, stated before the numbers: the claim compares two case studies, and no measure is
+    common to both; its fairest reading on one node is R2's idea (one balance beta between
+    performance and battery) on the buoy, where R2 = beta Fs + (1 - beta) B is R6 with a
+    constant rho = beta (rho_sweep: BETAS; R1 does not transfer, its battery difference needs a
+    scale the paper gives for the body node only). Per battery, constant arm C and P in {R6, R7},
+    P does better than C if P dominates C on the trade-off (mean Fs against time below 25 %,
+    :func:`replicate.analysis.trade_off.dominance`). Replicated if P dominates C in every
+    comparison, not replicated if in none, partly otherwise."""
+    comparison, arms = results["rho_sweep"]["comparison"], results["rho_sweep"]["arms"]
+    constants = list(arms.loc[arms["family"] == "constant rho (R2)", "reward"])
+    won, lost, parts = 0, 0, []
+    for cap in sorted(comparison["capacity_ah"].unique(), reverse=True):
+        for p in ("R6", "R7"):
+            verdicts = {c.split(" ", 1)[1]: dominance(comparison, cap, c, p) for c in constants}
+            wins = [c for c, v in verdicts.items() if v == "b"]
+            losses = [c for c, v in verdicts.items() if v == "a"]
+            won, lost = won + len(wins), lost + len(losses)
+            parts.append(
+                f"{cap:g} Ah {p} dominates {', '.join(wins) or 'none'}"
+                + (f", dominated by {', '.join(losses)}" if losses else "")
+            )
+    total = len(constants) * len(parts)
+    return Measured(
+        graded(won == total, won > 0),
+        f"on the buoy, R6 or R7 against R2 (constant rho = beta): {won} of {total} comparisons won, "
+        f"{lost} lost; " + "; ".join(parts),
+    )

@@ -1,0 +1,149 @@
+"""What a claim is, the registry its decorator fills, and the verdict rules the checks share.
+
+A check is a function of ``{experiment: {table: DataFrame}}`` (:func:`load_results`) that
+returns a :class:`Measured`; :func:`claim` records it with the paper's statement, the status
+we expect and why. :data:`CLAIMS` keeps the order of registration, the order of the report.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from replicate.censored import single_run_odds
+
+REPLICATED, PARTLY, NOT_REPLICATED = "replicated", "partly", "not replicated"
+#: A CI that straddles the rule's threshold: the data alone do not decide; the claim's ``why``
+#: says which argument (if any) carries the verdict.
+INCONCLUSIVE = "inconclusive"
+#: A claim no experiment of this model can test (its ``why`` says why).
+UNTESTABLE = "untestable"
+#: A claim that could be tested but is not by this package (its ``why`` says where it could be).
+NOT_TESTED = "not tested here"
+STATUSES = (REPLICATED, PARTLY, NOT_REPLICATED, INCONCLUSIVE, UNTESTABLE, NOT_TESTED)
+
+
+@dataclass(frozen=True)
+class Measured:
+    """A check's verdict: one of :data:`STATUSES` and the numbers behind it (the report's cell)."""
+
+    status: str
+    evidence: str
+
+
+@dataclass(frozen=True)
+class Claim:
+    """One claim of the paper.
+
+    Attributes:
+        id: ``<experiment>.<name>``.
+        experiments: the experiments whose results the check reads.
+        statement: the paper's claim, in our words, with where it is made.
+        check: function of ``{experiment: {table: DataFrame}}`` returning a Measured.
+        expected: the status we record.
+        why: the explanation of the recorded status.
+        robustness: how far the verdict can be leaned on: ``robust`` (it holds under the
+            sensitivity runs, or is far from its threshold), ``fragile: <why>`` (it flips under
+            a plausible change or sits at its threshold) or ``definitional: <why>`` (the rule
+            nearly decides the answer by construction); ``not assessed`` where no variation
+            was run.
+    """
+
+    id: str
+    experiments: tuple[str, ...]
+    statement: str
+    check: Callable[[dict], Measured]
+    expected: str
+    why: str
+    robustness: str = "not assessed"
+
+
+#: Every registered claim, in the order of registration (the report's order).
+CLAIMS: list[Claim] = []
+
+
+def claim(id: str, *, statement: str, expected: str, why: str, robustness="not assessed", experiments=()):
+    """Register the decorated check as claim ``id`` (the fields of :class:`Claim`); its
+    ``experiments`` are the id's ``<experiment>`` unless given."""
+
+    def register(check: Callable[[dict], Measured]):
+        if any(c.id == id for c in CLAIMS):
+            raise ValueError(f"claim {id!r} is registered twice")
+        used = tuple(experiments) or (id.split(".")[0],)
+        CLAIMS.append(Claim(id, used, statement, check, expected, why, robustness))
+        return check
+
+    return register
+
+
+def load_results(root: Path, experiments=None) -> dict:
+    """Read ``root/<experiment>/*.csv`` into ``{experiment: {table: DataFrame}}``.
+
+    An interrupted write is first finished or undone (:func:`replicate.outputs.recover_quietly`).
+    """
+    import pandas as pd
+
+    from replicate import outputs
+
+    for journal in Path(root).glob(".*.journal.json"):
+        outputs.recover_quietly(Path(root) / journal.name[1 : -len(".journal.json")])
+    out = {}
+    for folder in sorted(Path(root).iterdir()):
+        if folder.is_dir() and not folder.name.startswith(".") and (experiments is None or folder.name in experiments):
+            out[folder.name] = {p.stem: pd.read_csv(p) for p in folder.glob("*.csv")}
+    return out
+
+
+def _measure(claim: Claim, results: dict) -> Measured | None:
+    if not all(e in results for e in claim.experiments):
+        return None
+    try:
+        return claim.check(results)
+    except KeyError:  # results written before the table or column the check reads existed
+        return None
+
+
+def evaluate(results: dict) -> list[tuple[Claim, Measured | None]]:
+    """Every claim with its measurement; None (not run) where its experiments are not all in
+    ``results``, or their tables lack what its check reads (results older than the check:
+    rerun the experiment)."""
+    return [(c, _measure(c, results)) for c in CLAIMS]
+
+
+# --- the rules and the evidence's formats the checks share ----------------------------------------
+def ci_text(est, digits=3) -> str:
+    """``mean [low, high]`` of a :class:`replicate.stats.Estimate`."""
+    return f"{est.mean:.{digits}f} [{est.low:.{digits}f}, {est.high:.{digits}f}]"
+
+
+def odds_text(pattern) -> str:
+    """``k of n single runs (fraction [Clopper-Pearson 95 % CI])`` of a bool array."""
+    pattern = np.asarray(pattern, dtype=bool)
+    if pattern.size == 0:
+        return "no runs"
+    odds = single_run_odds(pattern)
+    return f"{int(pattern.sum())} of {pattern.size} single runs ({odds.value:.0%} [{odds.low:.0%}, {odds.high:.0%}])"
+
+
+def beyond(est, threshold) -> str:
+    """Where a CI lies against a threshold: ``above`` (low > threshold), ``below`` (high <
+    threshold) or ``straddles``."""
+    return "above" if est.low > threshold else ("below" if est.high < threshold else "straddles")
+
+
+def graded(full: bool, part: bool) -> str:
+    """Replicated if ``full`` holds, partly if ``part`` does, not replicated otherwise."""
+    return REPLICATED if full else (PARTLY if part else NOT_REPLICATED)
+
+
+def sided(claimed) -> str:
+    """The rule of the claims on CIs: ``claimed`` is a list of (CI, threshold, ``above`` or
+    ``below``, the side the claim puts it on). Replicated if every CI lies wholly on its claimed
+    side, not replicated if one lies wholly on the other, inconclusive otherwise (a CI straddles)."""
+    where = [(beyond(est, threshold), side) for est, threshold, side in claimed]
+    if all(w == side for w, side in where):
+        return REPLICATED
+    return NOT_REPLICATED if any(w not in (side, "straddles") for w, side in where) else INCONCLUSIVE
