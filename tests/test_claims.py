@@ -11,7 +11,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from replicate.claims import CLAIMS, STATUSES, evaluate
+from replicate.claims import CLAIMS, STATUSES, evaluate, registry
 from replicate.claims.body import BODY_BASELINES, BODY_MARGIN, _adaptation_status
 from replicate.claims.buoy import fig4_pattern, policy_agreement, top_bin_highest
 from replicate.claims.registry import INCONCLUSIVE, NOT_REPLICATED, REPLICATED
@@ -285,6 +285,12 @@ def test_every_recorded_status_and_robustness_is_one_of_the_defined():
         assert claim.check.__doc__, f"{claim.id}: the rule must be stated in the check's docstring"
 
 
+def test_a_claim_id_is_registered_once():
+    with pytest.raises(ValueError, match="registered twice"):
+        registry.claim(CLAIMS[0].id, statement="", expected=REPLICATED, why="")(lambda results: None)
+    assert len({c.id for c in CLAIMS}) == len(CLAIMS)
+
+
 def test_a_ci_straddling_the_margin_is_inconclusive_not_refuted():
     from replicate.stats import Estimate
 
@@ -294,6 +300,16 @@ def test_a_ci_straddling_the_margin_is_inconclusive_not_refuted():
     assert _adaptation_status({**rise, "run-relax": Estimate(m, m / 2, 2 * m, 10)}) == INCONCLUSIVE
     assert _adaptation_status({**rise, "run-relax": Estimate(2 * m, 1.5 * m, 3 * m, 10)}) == REPLICATED
     assert _adaptation_status({**rise, "run-relax": Estimate(0.0, -m / 2, m / 2, 10)}) == NOT_REPLICATED
+
+
+def test_a_claim_on_several_cis_needs_every_one_on_its_side():
+    """registry.sided, the rule of R2 < R1, R4's pattern and the paired differences."""
+    from replicate.stats import Estimate
+
+    up, across, down = Estimate(2, 1, 3, 10), Estimate(0, -1, 1, 10), Estimate(-2, -3, -1, 10)
+    assert registry.sided([(up, 0, "above"), (down, 0, "below")]) == REPLICATED
+    assert registry.sided([(up, 0, "above"), (across, 0, "below")]) == INCONCLUSIVE
+    assert registry.sided([(across, 0, "above"), (up, 0, "below")]) == NOT_REPLICATED
 
 
 def test_fig4_pattern_needs_learnt_lost_and_relearnt_days():
