@@ -39,8 +39,8 @@ class Claim:
     """One claim of the paper.
 
     Attributes:
-        id: ``<experiment>.<name>``.
-        experiments: the experiments whose results the check reads.
+        id: ``<figure, table or topic>.<name>``.
+        experiments: the experiments whose results the check reads (by default the id's first part).
         statement: the paper's claim, in our words, with where it is made.
         check: function of ``{experiment: {table: DataFrame}}`` returning a Measured.
         expected: the status we record.
@@ -66,8 +66,7 @@ CLAIMS: list[Claim] = []
 
 
 def claim(id: str, *, statement: str, expected: str, why: str, robustness="not assessed", experiments=()):
-    """Register the decorated check as claim ``id`` (the fields of :class:`Claim`); its
-    ``experiments`` are the id's ``<experiment>`` unless given."""
+    """Register the decorated check as claim ``id`` (the fields of :class:`Claim`)."""
 
     def register(check: Callable[[dict], Measured]):
         if any(c.id == id for c in CLAIMS):
