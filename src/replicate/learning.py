@@ -23,6 +23,18 @@ from dataclasses import dataclass, field
 import numpy as np
 
 
+def _mean_over_sets(values) -> np.ndarray:
+    """Mean of ``values`` (..., A) over every set of actions, indexed by its bit set: (..., 2^A).
+
+    The agent picks uniformly among tied greedy actions, so a greedy set is worth the mean over
+    it; a table over all 2^A sets keeps memory at the size of the history. NaN for the empty set.
+    """
+    A = values.shape[-1]
+    sets = (np.arange(2**A, dtype=np.uint32)[:, None] >> np.arange(A, dtype=np.uint32)) & 1  # (2^A, A)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return (sets * values[..., None, :]).sum(axis=-1) / sets.sum(axis=1)
+
+
 def normalised_regret(policy_bits, occupancy, q_star) -> np.ndarray:
     """d_t for every run and decision.
 
@@ -39,15 +51,8 @@ def normalised_regret(policy_bits, occupancy, q_star) -> np.ndarray:
         raise ValueError("normalised_regret tabulates every set of greedy actions: at most 12 actions")
     v = q_star.max(axis=1)
     worst = (occupancy * (v - q_star.min(axis=1))).sum(axis=1)  # (B,)
-    gap = v[:, None] - q_star  # (S, A)
-    bits = (1 << np.arange(q_star.shape[1], dtype=np.uint32)).astype(np.uint32)
-    # expected loss of a uniform choice within each greedy set, per (S, set): a lookup table
-    # over all 2^A sets keeps memory at the size of the history
-    sets = (np.arange(2 ** q_star.shape[1], dtype=np.uint32)[:, None] & bits) > 0  # (2^A, A)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        table = (sets[None, :, :] * gap[:, None, :]).sum(axis=2) / sets.sum(axis=1)[None, :]  # (S, 2^A)
-    s_index = np.arange(q_star.shape[0])
-    loss = table[s_index[None, None, :], policy_bits]  # (B, T, S)
+    table = _mean_over_sets(v[:, None] - q_star)  # expected loss of each greedy set, (S, 2^A)
+    loss = table[np.arange(q_star.shape[0])[None, None, :], policy_bits]  # (B, T, S)
     with np.errstate(invalid="ignore", divide="ignore"):
         d = (loss * occupancy[:, None, :]).sum(axis=2) / worst[:, None]
     return np.where(worst[:, None] > 0, d, 0.0)
@@ -64,13 +69,8 @@ def learning_time_steps(regret, tolerance: float) -> tuple[np.ndarray, np.ndarra
         (steps, learned): steps in [1, T] (the number of decisions until it holds; T when it
         never holds, censored), and whether it holds at the end, shapes (B,).
     """
-    above = regret > tolerance
-    T = regret.shape[1]
-    # index of the last decision above tolerance; learned from the one after it
-    last_above = np.where(above.any(axis=1), T - 1 - np.argmax(above[:, ::-1], axis=1), -1)
-    learned = ~above[:, -1]
-    steps = np.where(learned, last_above + 2, T)
-    return steps, learned
+    index, learned = first_time_holding(~(regret > tolerance))
+    return np.where(learned, index + 1, regret.shape[1]), learned
 
 
 def occupancy(states, n_states: int) -> np.ndarray:
@@ -79,13 +79,16 @@ def occupancy(states, n_states: int) -> np.ndarray:
     return counts / counts.sum(axis=1, keepdims=True)
 
 
-# --------------------------------------------------------------------------------------------
-# Other fair readings of "the agent has learnt" (issue: give the learning-time claim every
-# fair reading). The paper judged learning from its figures: when the executed measurement
-# frequency starts to follow the battery's daily swings. Each definition below returns
-# (time in days, learned) per run; a run that never meets the definition within the window is
-# censored: learned is False and its time is the window's length.
-# --------------------------------------------------------------------------------------------
+# Other fair readings of "the agent has learnt": the paper judged learning from its figures,
+# when the executed measurement frequency starts to follow the battery's daily swings. Each
+# gives (time, learned) per run; a run that never meets it is censored at the window's length.
+
+
+def _first_true(ok) -> tuple[np.ndarray, np.ndarray]:
+    """First index where ``ok`` (B, N) holds, N where it never does; and whether it does."""
+    learned = ok.any(axis=1)
+    first = np.argmax(ok, axis=1) if ok.shape[1] else np.zeros(len(ok), dtype=np.int64)
+    return np.where(learned, first, ok.shape[1]), learned
 
 
 def first_time_holding(ok) -> tuple[np.ndarray, np.ndarray]:
@@ -99,13 +102,8 @@ def first_time_holding(ok) -> tuple[np.ndarray, np.ndarray]:
         or N where the last element is False (censored); learned = ok[:, -1].
     """
     ok = np.asarray(ok, dtype=bool)
-    N = ok.shape[1]
-    if N == 0:  # no window at all (a 2-day window in a 1-day run): censored
-        return np.zeros(ok.shape[0], dtype=np.int64), np.zeros(ok.shape[0], dtype=bool)
-    bad = ~ok
-    last_bad = np.where(bad.any(axis=1), N - 1 - np.argmax(bad[:, ::-1], axis=1), -1)
-    learned = ok[:, -1]
-    return np.where(learned, last_bad + 1, N), learned
+    trailing, _ = _first_true(~ok[:, ::-1])  # the length of the final run of True
+    return ok.shape[1] - trailing, trailing > 0
 
 
 def windowed_spearman(soc, fs, steps_per_day: int, window_days: int = 1) -> np.ndarray:
@@ -127,16 +125,13 @@ def windowed_spearman(soc, fs, steps_per_day: int, window_days: int = 1) -> np.n
     from scipy import stats
 
     soc, fs = np.asarray(soc, dtype=float), np.asarray(fs, dtype=float)
-    B, T = fs.shape
-    days = T // steps_per_day
-    if days * steps_per_day != T or soc.shape != fs.shape:
+    days = fs.shape[1] // steps_per_day
+    if days * steps_per_day != fs.shape[1] or soc.shape != fs.shape:
         raise ValueError(
             f"soc and fs must have the same shape (B, days * {steps_per_day}), got {soc.shape}, {fs.shape}"
         )
-    n = days - window_days + 1
-    width = window_days * steps_per_day
-    starts = np.arange(n) * steps_per_day
-    index = starts[:, None] + np.arange(width)[None, :]  # (n, width)
+    starts = np.arange(days - window_days + 1) * steps_per_day
+    index = starts[:, None] + np.arange(window_days * steps_per_day)[None, :]  # (windows, width)
     x = stats.rankdata(soc[:, index], axis=-1)
     y = stats.rankdata(fs[:, index], axis=-1)
     constant = (np.ptp(x, axis=-1) == 0) | (np.ptp(y, axis=-1) == 0)
@@ -159,17 +154,10 @@ def tracking_from(rho, threshold: float = 0.0, share: float = 1.0) -> tuple[np.n
     Returns:
         (day index in [0, N - 1], or N when censored; learned), shapes (B,).
     """
-    above = np.nan_to_num(np.asarray(rho, dtype=float), nan=-np.inf) > threshold
-    if share >= 1.0:
-        return first_time_holding(above)
+    above = np.asarray(rho, dtype=float) > threshold
     N = above.shape[1]
-    if N == 0:
-        return first_time_holding(above)
     later = np.cumsum(above[:, ::-1], axis=1)[:, ::-1]  # days above from d to the end
-    frac = later / (N - np.arange(N))[None, :]
-    ok = frac >= share
-    learned = ok.any(axis=1)
-    return np.where(learned, np.argmax(ok, axis=1), N), learned
+    return _first_true(later / (N - np.arange(N))[None, :] >= min(share, 1.0))
 
 
 def tracking_onset(rho, threshold: float = 0.2) -> tuple[np.ndarray, np.ndarray]:
@@ -178,11 +166,7 @@ def tracking_onset(rho, threshold: float = 0.2) -> tuple[np.ndarray, np.ndarray]
     Returns:
         (day index, or N when it never happens; learned), shapes (B,).
     """
-    above = np.nan_to_num(np.asarray(rho, dtype=float), nan=-np.inf) > threshold
-    if above.shape[1] == 0:
-        return first_time_holding(above)
-    learned = above.any(axis=1)
-    return np.where(learned, np.argmax(above, axis=1), above.shape[1]), learned
+    return _first_true(np.asarray(rho, dtype=float) > threshold)
 
 
 def greedy_fs(policy_bits, fs_of_action) -> np.ndarray:
@@ -195,12 +179,7 @@ def greedy_fs(policy_bits, fs_of_action) -> np.ndarray:
     Returns:
         Greedy Fs per state after each decision, shape (B, T, S).
     """
-    fs_of_action = np.asarray(fs_of_action, dtype=float)
-    A = fs_of_action.size
-    sets = (np.arange(2**A, dtype=np.uint32)[:, None] >> np.arange(A, dtype=np.uint32)) & 1  # (2^A, A)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        table = (sets * fs_of_action).sum(axis=1) / sets.sum(axis=1)  # mean Fs of every set
-    return table[np.asarray(policy_bits)]
+    return _mean_over_sets(np.asarray(fs_of_action, dtype=float))[np.asarray(policy_bits)]
 
 
 def monotone_policy(policy_bits, states, fs_of_action, state_groups: int = 1) -> np.ndarray:
@@ -221,12 +200,12 @@ def monotone_policy(policy_bits, states, fs_of_action, state_groups: int = 1) ->
     states = np.asarray(states)
     B, T = states.shape
     S = np.asarray(policy_bits).shape[2]
+    if S % state_groups:
+        raise ValueError(f"{S} states do not split into {state_groups} blocks of bins")
     visited = np.zeros((B, T, S), dtype=bool)
     visited[np.arange(B)[:, None], np.arange(T)[None, :], states] = True
     visited = np.logical_or.accumulate(visited, axis=1)
     g = np.where(visited, greedy_fs(policy_bits, fs_of_action), -np.inf)
-    if S % state_groups:
-        raise ValueError(f"{S} states do not split into {state_groups} blocks of bins")
     g = g.reshape(B, T, state_groups, S // state_groups)
     visited = visited.reshape(g.shape)
     prev_max = np.concatenate(
@@ -251,12 +230,11 @@ def last_policy_change(policy_bits, stable_steps: int) -> tuple[np.ndarray, np.n
         (steps in [1, T] until the last change, or T when censored; learned), shapes (B,).
     """
     bits = np.asarray(policy_bits)
-    B, T, _ = bits.shape
-    changed = np.ones((B, T), dtype=bool)
+    changed = np.ones(bits.shape[:2], dtype=bool)
     changed[:, 1:] = (bits[:, 1:] != bits[:, :-1]).any(axis=2)
-    last = T - 1 - np.argmax(changed[:, ::-1], axis=1)
-    learned = (T - 1 - last) >= stable_steps
-    return np.where(learned, last + 1, T), learned
+    since = np.argmax(changed[:, ::-1], axis=1)  # decisions after the last change
+    learned = since >= stable_steps
+    return np.where(learned, bits.shape[1] - since, bits.shape[1]), learned
 
 
 @dataclass(frozen=True)
@@ -290,8 +268,7 @@ class History:
         return self.fs.shape[1] // self.steps_per_day
 
     def rho(self, window_days: int) -> np.ndarray:
-        """:func:`windowed_spearman` of these runs, computed once per window length (four
-        definitions read the daily one)."""
+        """:func:`windowed_spearman` of these runs, computed once per window length."""
         if window_days not in self._rho:
             self._rho[window_days] = windowed_spearman(self.soc, self.fs, self.steps_per_day, window_days)
         return self._rho[window_days]
@@ -305,47 +282,26 @@ class Definition:
         name: short key (``regret``, ``a_daily_rho_pos`` ...), used in tables.
         kind: ``policy value``, ``behaviour`` (read from what a figure shows) or ``policy``.
         text: the definition in one sentence, for the report.
-        measure: function of (History, tolerance) returning (days, learned), shapes (B,);
-            censored runs get the window's length and learned False.
+        index: function of (History, tolerance) returning (time, learned), shapes (B,): the
+            time in decisions if ``in_decisions``, else in days.
     """
 
     name: str
     kind: str
     text: str
-    measure: Callable
+    index: Callable
+    in_decisions: bool = False
+
+    def measure(self, h: History, tolerance: float) -> tuple[np.ndarray, np.ndarray]:
+        """(days, learned), shapes (B,); censored runs get the window's length."""
+        index, learned = self.index(h, tolerance)
+        unit = h.steps_per_day if self.in_decisions else 1.0
+        return np.where(learned, np.asarray(index) / unit, float(h.days)), learned
 
 
-def _days(index, learned, unit_per_day: float, window_days: int):
-    return np.where(learned, np.asarray(index) / unit_per_day, float(window_days)), learned
-
-
-def _regret_time(h: History, tolerance: float):
-    steps, learned = learning_time_steps(h.regret, tolerance)
-    return _days(steps, learned, h.steps_per_day, h.days)
-
-
-def _tracking(window_days: int, threshold: float, share: float):
-    def measure(h: History, tolerance: float):
-        rho = h.rho(window_days)
-        day, learned = tracking_from(rho, threshold, share)
-        return _days(day, learned, 1.0, h.days)
-
-    return measure
-
-
-def _onset(h: History, tolerance: float):
-    day, learned = tracking_onset(h.rho(1), 0.2)
-    return _days(day, learned, 1.0, h.days)
-
-
-def _monotone(h: History, tolerance: float):
-    steps, learned = first_time_holding(monotone_policy(h.policy_bits, h.states, h.fs_of_action, h.state_groups))
-    return _days(steps + 1, learned, h.steps_per_day, h.days)  # holds after decision index t: t + 1 decisions
-
-
-def _last_change(h: History, tolerance: float):
-    steps, learned = last_policy_change(h.policy_bits, h.steps_per_day)
-    return _days(steps, learned, h.steps_per_day, h.days)
+def _monotone_steps(h: History, tolerance: float):
+    index, learned = first_time_holding(monotone_policy(h.policy_bits, h.states, h.fs_of_action, h.state_groups))
+    return index + 1, learned  # holds after decision index t: t + 1 decisions
 
 
 #: Every definition the learning-time experiment reports, in the report's order.
@@ -354,34 +310,42 @@ DEFINITIONS: tuple[Definition, ...] = (
         "regret",
         "policy value",
         "the greedy policy's normalised regret against value iteration stays at or below the tolerance",
-        _regret_time,
+        lambda h, tolerance: learning_time_steps(h.regret, tolerance),
+        in_decisions=True,
     ),
     Definition(
         "a_daily_rho_pos",
         "behaviour",
         "the first day from which the within-day Spearman rho(B, Fs) > 0 on every later day",
-        _tracking(1, 0.0, 1.0),
+        lambda h, _: tracking_from(h.rho(1), 0.0),
     ),
-    Definition("b_2day_rho_pos", "behaviour", "as (a), on sliding 2-day windows", _tracking(2, 0.0, 1.0)),
-    Definition("c_daily_rho_0.2", "behaviour", "as (a), with rho > 0.2", _tracking(1, 0.2, 1.0)),
-    Definition("d_onset_rho_0.2", "behaviour", "the first day with rho > 0.2 (an onset; it need not last)", _onset),
+    Definition("b_2day_rho_pos", "behaviour", "as (a), on sliding 2-day windows", lambda h, _: tracking_from(h.rho(2))),
+    Definition("c_daily_rho_0.2", "behaviour", "as (a), with rho > 0.2", lambda h, _: tracking_from(h.rho(1), 0.2)),
+    Definition(
+        "d_onset_rho_0.2",
+        "behaviour",
+        "the first day with rho > 0.2 (an onset; it need not last)",
+        lambda h, _: tracking_onset(h.rho(1), 0.2),
+    ),
     Definition(
         "e_daily_rho_pos_80",
         "behaviour",
         "the first day from which rho > 0 on at least 80 % of the later days",
-        _tracking(1, 0.0, 0.8),
+        lambda h, _: tracking_from(h.rho(1), 0.0, 0.8),
     ),
     Definition(
         "f_monotone_policy",
         "policy",
         "from when the greedy Fs never decreases with the battery bin over the bins visited so far",
-        _monotone,
+        _monotone_steps,
+        in_decisions=True,
     ),
     Definition(
         "g_last_policy_change",
         "policy",
         "the greedy policy's last change in any visited bin (learnt if it then holds for a day)",
-        _last_change,
+        lambda h, _: last_policy_change(h.policy_bits, h.steps_per_day),
+        in_decisions=True,
     ),
 )
 
