@@ -10,9 +10,10 @@ from __future__ import annotations
 import contextlib
 import contextvars
 import hashlib
+import io
 import json
 import os
-import tempfile
+import threading
 import zipfile
 from pathlib import Path
 
@@ -23,24 +24,6 @@ from replicate.models import solar_trace
 
 #: Bump when the content of a cached trace changes for the same kwargs.
 CACHE_FORMAT = 1
-
-
-def _canonical_kwargs(kwargs: dict) -> dict:
-    """All arguments of :func:`~replicate.models.solar_trace.clear_sky_trace`, defaults filled in,
-    validated and normalised."""
-    try:
-        bound = solar_trace.TRACE_SIGNATURE.bind(**kwargs)
-    except TypeError as exc:
-        raise ConfigError("sun", sorted(kwargs), f"the arguments of clear_sky_trace ({exc})") from None
-    bound.apply_defaults()
-    return solar_trace.validate_trace_args(**bound.arguments)
-
-
-def _cache_meta(canonical: dict) -> dict:
-    from importlib.metadata import version  # the installed version, without importing pvlib (1-2 s)
-
-    return {"kwargs": canonical, "pvlib_version": version("pvlib"), "format": CACHE_FORMAT}
-
 
 _READ_ONLY = contextvars.ContextVar("solar_cache_read_only", default=False)
 
@@ -57,9 +40,15 @@ def read_only():
         _READ_ONLY.reset(token)
 
 
-def cache_key(**kwargs) -> str:
-    """First 16 hex digits of the SHA-256 of the canonical JSON of the (normalised) kwargs."""
-    return _key_of(_canonical_kwargs(kwargs))
+def _canonical_kwargs(kwargs: dict) -> dict:
+    """Every argument of :func:`~replicate.models.solar_trace.clear_sky_trace`, defaults filled
+    in, checked and normalised."""
+    try:
+        bound = solar_trace.TRACE_SIGNATURE.bind(**kwargs)
+    except TypeError as exc:
+        raise ConfigError("sun", sorted(kwargs), f"the arguments of clear_sky_trace ({exc})") from None
+    bound.apply_defaults()
+    return solar_trace.validate_trace_args(**bound.arguments)
 
 
 def _key_of(canonical: dict) -> str:
@@ -67,48 +56,37 @@ def _key_of(canonical: dict) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
-def _atomic_write(path: Path, write) -> None:
-    """Write ``path`` through a temp file in the same directory and ``os.replace``.
+def cache_key(**kwargs) -> str:
+    """First 16 hex digits of the SHA-256 of the canonical JSON of the (normalised) kwargs."""
+    return _key_of(_canonical_kwargs(kwargs))
 
-    ``os.replace`` is atomic on one file system, so readers see the old file or the new one,
-    never a half-written one; an interrupted write leaves only a ``*.tmp`` file behind.
-    """
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
+
+def _atomic_write(path: Path, data: bytes) -> None:
+    """Write ``path`` through a temp file beside it and ``os.replace``: readers see the old file
+    or the new one (a torn one after a crash fails the checks on read and is recomputed)."""
+    tmp = path.with_name(f"{path.name}.{os.getpid()}.{threading.get_ident()}.tmp")
     try:
-        mask = os.umask(0)  # mkstemp gives 0600; the cache follows the umask like any file
-        os.umask(mask)
-        os.fchmod(fd, 0o666 & ~mask)
-        with os.fdopen(fd, "wb") as fh:
-            write(fh)
-            fh.flush()
-            os.fsync(fh.fileno())
+        tmp.write_bytes(data)
         os.replace(tmp, path)
     except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
+        tmp.unlink(missing_ok=True)
         raise
 
 
-def _load_cached(npz_path: Path, json_path: Path, meta: dict, canonical: dict):
-    """The cached trace if both files exist, agree with ``meta`` and are well formed, else None."""
+def _load_cached(npz_path: Path, json_path: Path, meta: dict, n: int):
+    """The cached trace if both files exist, agree with ``meta`` and hold (n,) arrays, else None."""
     try:
-        with open(json_path, encoding="utf-8") as fh:
-            if json.load(fh) != meta:
-                return None
+        if json.loads(json_path.read_text(encoding="utf-8")) != meta:
+            return None
         with np.load(npz_path, allow_pickle=False) as data:
-            # The npz carries its own copy of the metadata: it must match too, so an npz from
-            # another pvlib version paired with a fresh sidecar is not taken.
+            # the npz's own copy of the metadata must match too: an npz from another pvlib
+            # version beside a fresh sidecar is not taken
             if json.loads(str(data["meta_json"])) != meta:
                 return None
             trace = {k: np.array(data[k]) for k in solar_trace.TRACE_KEYS}
     except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
         return None  # missing, truncated or corrupted: recompute
-    n = canonical["days"] * 1440 // canonical["step_min"]
-    if any(v.shape != (n,) for v in trace.values()):
-        return None
-    return trace
+    return trace if all(v.shape == (n,) for v in trace.values()) else None
 
 
 def cached_clear_sky_trace(cache_dir, **kwargs) -> dict[str, np.ndarray]:
@@ -127,13 +105,13 @@ def cached_clear_sky_trace(cache_dir, **kwargs) -> dict[str, np.ndarray]:
     Returns:
         The trace dict, as :func:`~replicate.models.solar_trace.clear_sky_trace`.
     """
-    canonical = _canonical_kwargs(kwargs)
-    meta = _cache_meta(canonical)
-    key = _key_of(canonical)
-    cache_dir = Path(cache_dir)
-    npz_path, json_path = cache_dir / f"{key}.npz", cache_dir / f"{key}.json"
+    from importlib.metadata import version  # the installed version, without importing pvlib
 
-    trace = _load_cached(npz_path, json_path, meta, canonical)
+    canonical = _canonical_kwargs(kwargs)
+    meta = {"kwargs": canonical, "pvlib_version": version("pvlib"), "format": CACHE_FORMAT}
+    cache_dir, key = Path(cache_dir), _key_of(canonical)
+    npz_path, json_path = cache_dir / f"{key}.npz", cache_dir / f"{key}.json"
+    trace = _load_cached(npz_path, json_path, meta, canonical["days"] * 1440 // canonical["step_min"])
     if trace is not None:
         return trace
     trace = solar_trace.clear_sky_trace(**canonical)
@@ -141,8 +119,10 @@ def cached_clear_sky_trace(cache_dir, **kwargs) -> dict[str, np.ndarray]:
         return trace
     cache_dir.mkdir(parents=True, exist_ok=True)
     meta_json = json.dumps(meta, sort_keys=True)
-    # The npz first, then the sidecar: a crash in between leaves a sidecar that does not
-    # match the npz's own metadata (or none), which the next call treats as a miss.
-    _atomic_write(npz_path, lambda fh: np.savez(fh, meta_json=np.array(meta_json), **trace))
-    _atomic_write(json_path, lambda fh: fh.write(meta_json.encode("utf-8")))
+    buffer = io.BytesIO()
+    np.savez(buffer, meta_json=np.array(meta_json), **trace)
+    # the npz first, then the sidecar: a crash in between leaves a sidecar that does not match
+    # the npz's own metadata (or none), which the next call treats as a miss
+    _atomic_write(npz_path, buffer.getvalue())
+    _atomic_write(json_path, meta_json.encode("utf-8"))
     return trace

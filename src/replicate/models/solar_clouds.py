@@ -42,20 +42,16 @@ SUNRISE_ELEVATION_DEG = -0.833
 
 @lru_cache(maxsize=256)
 def mean_day_length_h(latitude_deg: float, longitude_deg: float, month: int, year: int = 2021) -> float:
-    """Mean astronomical day length (hours) of ``month`` at the site.
-
-    Counted on a 1-minute grid over the month (UTC) as the time the sun's geometric centre is
-    above :data:`SUNRISE_ELEVATION_DEG`. ``year`` defaults to 2021 (the non-leap year of the
-    default windows); the year changes the result by seconds.
-    """
+    """Mean astronomical day length (hours) of ``month`` at the site: the time the sun's
+    geometric centre is above :data:`SUNRISE_ELEVATION_DEG`, on a 1-minute grid over the month
+    (UTC) of ``year`` (2021, the non-leap year of the default windows)."""
     import pandas as pd
     import pvlib
 
-    start = pd.Timestamp(year=year, month=month, day=1, tz="UTC")
     n_days = calendar.monthrange(year, month)[1]
+    # minute midpoints: each counts for the minute around it
+    start = pd.Timestamp(year=year, month=month, day=1, tz="UTC") + pd.Timedelta(seconds=30)
     times = pd.date_range(start, periods=n_days * 1440, freq="1min")
-    # Grid points are minute *midpoints*: each counts for the minute around it.
-    times = times + pd.Timedelta(seconds=30)
     # nrel_numpy SPA; the geometric ("elevation") not the apparent elevation: the -0.833 deg
     # threshold already includes the standard refraction.
     elev = pvlib.solarposition.get_solarposition(times, latitude_deg, longitude_deg)["elevation"]
@@ -67,8 +63,7 @@ def mean_sunshine_fraction(latitude_deg: float, longitude_deg: float, month: int
     """Normal relative sunshine duration of ``month``: normal hours / astronomical hours.
 
     ``SUNSHINE_HOURS_PER_MONTH[month-1] / (days_in_month * mean_day_length_h)``, with the
-    Vannes 1981-2010 normals and a non-leap year (2021). Lorient: about 0.46 in April, 0.36 in
-    October.
+    Vannes 1981-2010 normals and a non-leap year (2021).
 
     Args:
         latitude_deg, longitude_deg: site, deg.
@@ -90,15 +85,10 @@ def mean_sunshine_fraction(latitude_deg: float, longitude_deg: float, month: int
 
 
 def daily_mean_sunshine_fraction(latitude_deg: float, longitude_deg: float, start_date: str, days: int) -> np.ndarray:
-    """Per-day calibration target: :func:`mean_sunshine_fraction` of each day's month.
-
-    For a window spanning two months. Returns shape (days,).
-    """
-    start = validate_trace_args(
-        latitude_deg=latitude_deg, longitude_deg=longitude_deg, start_date=start_date, days=days
-    )
-    first = _dt.date.fromisoformat(start["start_date"])
-    months = [(first + _dt.timedelta(days=d)).month for d in range(start["days"])]
+    """:func:`mean_sunshine_fraction` of each day's month (a window may span two), shape (days,)."""
+    validate_trace_args(latitude_deg=latitude_deg, longitude_deg=longitude_deg, start_date=start_date, days=days)
+    first = _dt.date.fromisoformat(start_date)
+    months = [(first + _dt.timedelta(days=d)).month for d in range(days)]
     by_month = {m: mean_sunshine_fraction(latitude_deg, longitude_deg, m) for m in set(months)}
     return np.array([by_month[m] for m in months])
 
@@ -209,7 +199,7 @@ def harvest_power_w(trace: dict, factor_per_day, derate: float = 0.75) -> np.nda
     power = np.asarray(trace["power_w"], dtype=float)
     day_index = np.asarray(trace["day_index"])
     factor = np.asarray(factor_per_day, dtype=float)
-    n_days = int(day_index.max()) + 1 if day_index.size else 0
+    n_days = int(day_index.max()) + 1
     if factor.ndim not in (1, 2) or factor.shape[-1] != n_days:
         raise ConfigError("sun.factor_per_day", factor.shape, f"shape (days,) or (R, days) with days={n_days}")
     if np.any(factor < 0) or not np.all(np.isfinite(factor)):

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import datetime as _dt
 import inspect
+from functools import lru_cache
 
 import numpy as np
 
@@ -46,31 +47,22 @@ SEA_ALBEDO = 0.08
 TRACE_KEYS = ("power_w", "dark_fraction", "day_index", "times")
 
 
-# --------------------------------------------------------------------------------------------
-# Checking the arguments
-# --------------------------------------------------------------------------------------------
-
-
 def _check_start_date(start_date) -> str:
-    if not isinstance(start_date, str):
-        raise ConfigError("sun.start_date", start_date, "an ISO date string such as '2021-10-01'")
+    # fromisoformat also reads '20211001': one spelling keeps the cache key unique
     try:
-        _dt.date.fromisoformat(start_date)
+        ok = isinstance(start_date, str) and len(start_date) == 10 and bool(_dt.date.fromisoformat(start_date))
     except ValueError:
-        raise ConfigError("sun.start_date", start_date, "an ISO date string such as '2021-10-01'") from None
-    if len(start_date) != 10:
-        # fromisoformat also accepts '20211001'; keep one spelling so the cache key is unique.
-        raise ConfigError("sun.start_date", start_date, "an ISO date string YYYY-MM-DD")
+        ok = False
+    if not ok:
+        raise ConfigError("sun.start_date", start_date, "an ISO date 'YYYY-MM-DD' such as '2021-10-01'")
     return start_date
 
 
 def _check_days(days) -> int:
-    # At most one year: the window is a deployment, not a climatology, and a longer one would
-    # repeat seasons (and make a cached trace needlessly large).
-    days_int = check_int("sun.days", days, minimum=1)
-    if days_int > 365:
+    # a deployment, not a climatology: a longer window would repeat seasons
+    if check_int("sun.days", days, minimum=1) > 365:
         raise ConfigError("sun.days", days, "an integer in [1, 365]")
-    return days_int
+    return days
 
 
 #: One check per argument of :func:`clear_sky_trace`, in the order they are checked.
@@ -106,32 +98,16 @@ def validate_trace_args(**kwargs) -> dict:
         raise ConfigError("sun", unknown, "arguments of clear_sky_trace: " + ", ".join(_CHECKS))
     out = {}
     for name, check in _CHECKS.items():
-        if name in kwargs:
-            out[name] = check(kwargs[name])
-        if name == "step_min" and "step_min" in out:
-            sub = out.get("substep_min", _DEFAULT_SUBSTEP_MIN)
-            if 1440 % out["step_min"] != 0 or out["step_min"] % sub != 0:
+        if name not in kwargs:
+            continue
+        out[name] = check(kwargs[name])
+        if name == "step_min":
+            sub = out.get("substep_min", TRACE_SIGNATURE.parameters["substep_min"].default)
+            if 1440 % out[name] or out[name] % sub:
                 raise ConfigError(
-                    "sun.step_min", kwargs["step_min"], f"a divisor of 1440 that is a multiple of sun.substep_min={sub}"
+                    "sun.step_min", kwargs[name], f"a divisor of 1440 that is a multiple of sun.substep_min={sub}"
                 )
     return out
-
-
-# --------------------------------------------------------------------------------------------
-# The trace
-# --------------------------------------------------------------------------------------------
-
-
-def _window_start_ns(start_date: str) -> int:
-    """UTC nanoseconds of local midnight (Europe/Paris) of ``start_date``.
-
-    Local midnight always exists in Europe/Paris (the DST changes happen at 02:00/03:00).
-    ``as_unit("ns")`` because pandas 3 infers a coarser resolution from a date string.
-    """
-    import pandas as pd
-
-    ts = pd.Timestamp(start_date).tz_localize(TIMEZONE).tz_convert("UTC").as_unit("ns")
-    return int(ts.value)
 
 
 def clear_sky_trace(
@@ -159,7 +135,7 @@ def clear_sky_trace(
     Linke turbidity of pvlib's bundled monthly table, isotropic sky transposition onto each
     panel's plane (tilt, azimuth from :data:`MOUNTINGS`) with ground albedo ``albedo``, then
     ``P = POA / 1000 W/m2 * panel_peak_w`` summed over the panels (STC rating, no temperature
-    or other derate: the derate is applied in :func:`harvest_power_w`).
+    or other derate: :func:`replicate.models.solar_clouds.harvest_power_w` applies it).
 
     Args:
         latitude_deg: site latitude in [-90, 90] deg (Lorient: 47.75).
@@ -185,76 +161,35 @@ def clear_sky_trace(
     Raises:
         ConfigError: on any invalid argument (keys ``sun.latitude_deg``, ``sun.mounting``, ...).
     """
-    a = validate_trace_args(
-        latitude_deg=latitude_deg,
-        longitude_deg=longitude_deg,
-        start_date=start_date,
-        days=days,
-        mounting=mounting,
-        panel_peak_w=panel_peak_w,
-        step_min=step_min,
-        substep_min=substep_min,
-        altitude_m=altitude_m,
-        beacon_elevation_deg=beacon_elevation_deg,
-        albedo=albedo,
-    )
-    key = tuple(sorted(a.items()))
-    if key not in _TRACES:  # a pure function of its arguments: computed once per process
-        _TRACES[key] = _compute_trace(a)
-        while len(_TRACES) > _TRACES_KEEP:
-            _TRACES.pop(next(iter(_TRACES)))
-    return {name: values.copy() for name, values in _TRACES[key].items()}
+    a = validate_trace_args(**locals())  # every argument, by keyword
+    return {name: values.copy() for name, values in _compute_trace(tuple(sorted(a.items()))).items()}
 
 
-#: Traces computed in this process, by their normalised arguments (a few kB each).
-_TRACES: dict = {}
-_TRACES_KEEP = 64
-
-
-def _compute_trace(a: dict) -> dict[str, np.ndarray]:
-    """:func:`clear_sky_trace` of its normalised arguments ``a``, computed with pvlib."""
+@lru_cache(maxsize=64)  # a pure function of its arguments: computed once per process (a few kB each)
+def _compute_trace(key: tuple) -> dict[str, np.ndarray]:
+    """:func:`clear_sky_trace` of its normalised arguments, as sorted (name, value) pairs."""
     import pandas as pd
+    import pvlib
 
+    a = dict(key)
     steps_per_day = 1440 // a["step_min"]
     n_steps = a["days"] * steps_per_day
     n_sub = a["step_min"] // a["substep_min"]
     minute_ns = 60 * 10**9
-    start_ns = _window_start_ns(a["start_date"])
+    # local midnight (it always exists in Europe/Paris); as_unit: pandas 3 infers a coarser unit
+    start_ns = pd.Timestamp(a["start_date"]).tz_localize(TIMEZONE).tz_convert("UTC").as_unit("ns").value
     step_starts = start_ns + np.arange(n_steps, dtype=np.int64) * (a["step_min"] * minute_ns)
-    # Sub-step midpoints, shape (n_steps, n_sub) flattened row-major: step k's sub-steps are
-    # contiguous, so a reshape back gives the per-step mean.
+    # sub-step midpoints, (n_steps, n_sub) flattened row-major: a reshape back gives the step means
     offsets = ((np.arange(n_sub) + 0.5) * a["substep_min"] * minute_ns).astype(np.int64)
     mid_ns = (step_starts[:, None] + offsets[None, :]).ravel()
     times = pd.DatetimeIndex(pd.to_datetime(mid_ns, utc=True)).tz_convert(TIMEZONE)
 
-    poa_sum, apparent_elevation = poa_global_sum(
-        times, a["latitude_deg"], a["longitude_deg"], a["altitude_m"], MOUNTINGS[a["mounting"]], a["albedo"]
-    )
-    power = poa_sum / 1000.0 * a["panel_peak_w"]
-    dark = (apparent_elevation < a["beacon_elevation_deg"]).astype(float)
-    return {
-        "power_w": power.reshape(n_steps, n_sub).mean(axis=1),
-        "dark_fraction": dark.reshape(n_steps, n_sub).mean(axis=1),
-        "day_index": np.arange(n_steps, dtype=np.int64) // steps_per_day,
-        "times": step_starts,
-    }
-
-
-def poa_global_sum(times, latitude_deg, longitude_deg, altitude_m, panels, albedo):
-    """Sum over ``panels`` of the plane-of-array global irradiance (W/m2) at ``times``.
-
-    Also returns the apparent solar elevation (deg). Both are numpy arrays of len(times).
-    Shared by :func:`clear_sky_trace` and the tests' independent fine-grid integral.
-    """
-    import pvlib
-
-    site = pvlib.location.Location(latitude_deg, longitude_deg, tz=TIMEZONE, altitude=altitude_m)
+    site = pvlib.location.Location(a["latitude_deg"], a["longitude_deg"], tz=TIMEZONE, altitude=a["altitude_m"])
     solpos = site.get_solarposition(times)
-    # The Linke turbidity comes from pvlib's bundled monthly climatology (lookup_linke_turbidity,
-    # interpolated to the day of year); no measured data are used.
+    # Linke turbidity from pvlib's bundled monthly climatology: no measured data
     clear = site.get_clearsky(times, model="ineichen", solar_position=solpos)
-    total = np.zeros(len(times))
-    for tilt_deg, azimuth_deg in panels:
+    poa_sum = np.zeros(len(times))
+    for tilt_deg, azimuth_deg in MOUNTINGS[a["mounting"]]:
         poa = pvlib.irradiance.get_total_irradiance(
             surface_tilt=tilt_deg,
             surface_azimuth=azimuth_deg,
@@ -263,14 +198,20 @@ def poa_global_sum(times, latitude_deg, longitude_deg, altitude_m, panels, albed
             dni=clear["dni"],
             ghi=clear["ghi"],
             dhi=clear["dhi"],
-            albedo=albedo,
+            albedo=a["albedo"],
             model="isotropic",
         )
-        # Night and sun-behind-panel give 0 (pvlib clips the beam); NaN guard for safety.
-        total += np.nan_to_num(poa["poa_global"].to_numpy(dtype=float), nan=0.0).clip(min=0.0)
-    return total, solpos["apparent_elevation"].to_numpy(dtype=float)
+        # night and sun behind the panel give 0 (pvlib clips the beam)
+        poa_sum += np.nan_to_num(poa["poa_global"].to_numpy(dtype=float), nan=0.0).clip(min=0.0)
+    power = poa_sum / 1000.0 * a["panel_peak_w"]
+    dark = (solpos["apparent_elevation"].to_numpy(dtype=float) < a["beacon_elevation_deg"]).astype(float)
+    return {
+        "power_w": power.reshape(n_steps, n_sub).mean(axis=1),
+        "dark_fraction": dark.reshape(n_steps, n_sub).mean(axis=1),
+        "day_index": np.arange(n_steps, dtype=np.int64) // steps_per_day,
+        "times": step_starts,
+    }
 
 
 #: The signature of :func:`clear_sky_trace`, whose defaults the cache fills in.
 TRACE_SIGNATURE = inspect.signature(clear_sky_trace)
-_DEFAULT_SUBSTEP_MIN = TRACE_SIGNATURE.parameters["substep_min"].default
