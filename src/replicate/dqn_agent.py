@@ -24,6 +24,7 @@ agent's heuristic (``epsilon_max`` = 0.5, ``epsilon_min`` = 0.1).
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import random
 
@@ -110,110 +111,22 @@ class DQNRun:
     q: np.ndarray  #: final Q-network values per bin, (S, A)
 
 
-def _train_dqn(
-    node: Buoy, arm, seed: int, run: int, gamma: float, settings: dict, fix_environment: bool = False
-) -> DQNRun:
-    import gymnasium as gym
+@contextlib.contextmanager
+def _isolated():
+    """One torch thread (a 32-unit MLP gains nothing from more, and the float sums do not depend
+    on the thread count); the caller's global random states (numpy, random, torch) restored
+    after: SB3 seeds and draws from the global generators."""
     import torch as th
-    from stable_baselines3 import DQN
-    from stable_baselines3.common.callbacks import BaseCallback
-    from stable_baselines3.common.logger import Logger
 
-    from replicate.envs import BuoyEnv
-
-    env_run = 0 if fix_environment else int(run)
-
-    class FixedRun(gym.Wrapper):
-        """SB3 seeds its VecEnv with the DQN's seed; BuoyEnv reads a reset seed as the run index."""
-
-        def reset(self, *, seed=None, options=None):
-            return self.env.reset(seed=env_run, options=options)
-
-    env = FixedRun(BuoyEnv(reward=arm.reward, reward_params=arm.params, experiment_seed=seed, **node_kwargs(node)))
-    S, A, T = node.n_states, node.n_actions, node.n_steps
-    bits = (1 << np.arange(A, dtype=np.uint32)).astype(np.uint32)
-
-    class Recorder(BaseCallback):
-        def __init__(self):
-            super().__init__()
-            self.actions, self.soc, self.harvest, self.rewards, self.greedy = [], [], [], [], []
-
-        def greedy_bits(self):
-            with th.no_grad():
-                q = self.model.q_net(th.arange(S, dtype=th.long)).cpu().numpy()
-            return bits[q.argmax(axis=1)], q
-
-        def _on_step(self) -> bool:
-            info = self.locals["infos"][0]
-            self.actions.append(int(self.locals["actions"][0]))
-            self.soc.append(info["battery"])
-            self.harvest.append(info["harvest_wh"])
-            self.rewards.append(float(self.locals["rewards"][0]))
-            # called before this step's gradient update: the policy after decision t-1
-            self.greedy.append(self.greedy_bits()[0])
-            return True
-
-    s = settings
-    model = DQN(
-        "MlpPolicy",
-        env,
-        learning_rate=s["learning_rate"],
-        buffer_size=s["buffer_size"],
-        learning_starts=s["learning_starts"],
-        batch_size=s["batch_size"],
-        gamma=gamma,
-        train_freq=s["train_freq"],
-        gradient_steps=s["gradient_steps"],
-        target_update_interval=s["target_update_interval"],
-        exploration_fraction=s["exploration_fraction"],
-        exploration_initial_eps=s["exploration_initial_eps"],
-        exploration_final_eps=s["exploration_final_eps"],
-        policy_kwargs={"net_arch": s["net_arch"]},
-        seed=dqn_seed(seed, run),
-        device="cpu",
-        verbose=0,
-    )
-    # a logger that writes nowhere: SB3's default makes an empty SB3-<time> folder in the
-    # temporary directory on every learn(), 30 left behind per main job
-    model.set_logger(Logger(folder=None, output_formats=[]))
-    recorder = Recorder()
-    model.learn(total_timesteps=T, callback=recorder, progress_bar=False)
-    if len(recorder.actions) != T:
-        raise RuntimeError(f"DQN made {len(recorder.actions)} decisions, expected {T}")
-    final_bits, q = recorder.greedy_bits()
-    policy = np.stack(recorder.greedy[1:] + [final_bits]).astype(np.uint32)  # after each decision
-    soc = np.concatenate([[node.initial_soc], recorder.soc])
-    return DQNRun(
-        int(run),
-        np.array(recorder.actions),
-        soc,
-        node.bin_of(soc[:-1]),
-        np.array(recorder.harvest),
-        np.array(recorder.rewards),
-        policy,
-        q,
-    )
-
-
-class _Isolated:
-    """One torch thread (a 32-unit MLP gains nothing from more, and the float sums do not
-    depend on the thread count), and the caller's global random states (numpy, random, torch) kept:
-    SB3 seeds and draws from the global generators."""
-
-    def __enter__(self):
-        import torch as th
-
-        self.saved = np.random.get_state(), random.getstate(), th.get_rng_state(), th.get_num_threads()
-        th.set_num_threads(1)
-
-    def __exit__(self, *exc):
-        import torch as th
-
-        np_state, py_state, th_state, threads = self.saved
-        th.set_num_threads(threads)
-        np.random.set_state(np_state)
-        random.setstate(py_state)
-        th.set_rng_state(th_state)
+    saved = np.random.get_state(), random.getstate(), th.get_rng_state(), th.get_num_threads()
+    th.set_num_threads(1)
+    try:
+        yield
+    finally:
+        th.set_num_threads(saved[3])
+        np.random.set_state(saved[0])
+        random.setstate(saved[1])
+        th.set_rng_state(saved[2])
 
 
 def train_dqn(
@@ -221,8 +134,77 @@ def train_dqn(
 ) -> DQNRun:
     """Train a DQN online on one deployment of the buoy (run ``run``'s weather, or run 0's
     with ``fix_environment``), seeded by :func:`dqn_seed`: the same numbers whatever else runs."""
-    with _Isolated():
-        return _train_dqn(node, arm, seed, run, gamma, settings, fix_environment)
+    with _isolated():
+        import gymnasium as gym
+        import torch as th
+        from stable_baselines3 import DQN
+        from stable_baselines3.common.callbacks import BaseCallback
+        from stable_baselines3.common.logger import Logger
+
+        from replicate.envs import BuoyEnv
+
+        env_run = 0 if fix_environment else int(run)
+
+        class FixedRun(gym.Wrapper):
+            """SB3 seeds its VecEnv with the DQN's seed; BuoyEnv reads a reset seed as the run index."""
+
+            def reset(self, *, seed=None, options=None):
+                return self.env.reset(seed=env_run, options=options)
+
+        S, A, T = node.n_states, node.n_actions, node.n_steps
+        bits = (1 << np.arange(A, dtype=np.uint32)).astype(np.uint32)
+
+        class Recorder(BaseCallback):
+            def __init__(self):
+                super().__init__()
+                self.actions, self.soc, self.harvest, self.rewards, self.greedy = [], [], [], [], []
+
+            def greedy_bits(self):
+                with th.no_grad():
+                    q = self.model.q_net(th.arange(S, dtype=th.long)).cpu().numpy()
+                return bits[q.argmax(axis=1)], q
+
+            def _on_step(self) -> bool:
+                info = self.locals["infos"][0]
+                self.actions.append(int(self.locals["actions"][0]))
+                self.soc.append(info["battery"])
+                self.harvest.append(info["harvest_wh"])
+                self.rewards.append(float(self.locals["rewards"][0]))
+                # called before this step's gradient update: the policy after decision t-1
+                self.greedy.append(self.greedy_bits()[0])
+                return True
+
+        env = FixedRun(BuoyEnv(reward=arm.reward, reward_params=arm.params, experiment_seed=seed, **node_kwargs(node)))
+        model = DQN(
+            "MlpPolicy",
+            env,
+            gamma=gamma,
+            policy_kwargs={"net_arch": settings["net_arch"]},
+            seed=dqn_seed(seed, run),
+            device="cpu",
+            verbose=0,
+            **{key: value for key, value in settings.items() if key != "net_arch"},  # the keys of DQN_DEFAULTS
+        )
+        # a logger that writes nowhere: SB3's default makes an empty SB3-<time> folder in the
+        # temporary directory on every learn()
+        model.set_logger(Logger(folder=None, output_formats=[]))
+        recorder = Recorder()
+        model.learn(total_timesteps=T, callback=recorder, progress_bar=False)
+        if len(recorder.actions) != T:
+            raise RuntimeError(f"DQN made {len(recorder.actions)} decisions, expected {T}")
+        final_bits, q = recorder.greedy_bits()
+        policy = np.stack(recorder.greedy[1:] + [final_bits]).astype(np.uint32)  # after each decision
+        soc = np.concatenate([[node.initial_soc], recorder.soc])
+        return DQNRun(
+            int(run),
+            np.array(recorder.actions),
+            soc,
+            node.bin_of(soc[:-1]),
+            np.array(recorder.harvest),
+            np.array(recorder.rewards),
+            policy,
+            q,
+        )
 
 
 def train_dqns(
