@@ -105,7 +105,7 @@ def register_configs() -> None:
     if "replicate_schema.yaml" in cs.repo:
         return
     cs.store(name="replicate_schema", node=editable(schema.Config))
-    for name, (config_cls, _) in schema.NODES.items():
+    for name, config_cls in schema.NODES.items():
         cs.store(group="node", name=name, node=editable(config_cls))
     for name, cls in schema.AGENTS.items():
         cs.store(group="agent", name=name, node=editable(cls))
@@ -251,7 +251,7 @@ def explain(exc, overrides) -> ConfigError:
         valid = (
             [f.name for f in dataclasses.fields(cause.object_type)]
             if dataclasses.is_dataclass(cause.object_type)
-            else []
+            else [k for k in (cause.parent_node or {}) if k != "_target_"]  # a YAML node's own keys
         )
         if key.rpartition(".")[2] in valid:  # ~key on a key of the schema
             return ConfigError(key, None, "a value: a key of the schema cannot be deleted (set it instead)")
@@ -304,19 +304,19 @@ def _tuples(values: dict) -> dict:
     return {k: tuple(v) if isinstance(v, list) else v for k, v in values.items()}
 
 
-def check_rewards_fit_node(rewards, kind) -> None:
-    """A paper reward made for one case study is refused on the other (R6 on the body node)."""
-    from replicate.rewards import get_reward
+def check_rewards_fit_node(rewards, node) -> None:
+    """A paper reward registered for one node is refused on another (R6 on the body node)."""
+    from replicate.rewards import REWARDS, get_reward
 
     for spec in rewards:
         reward = get_reward(spec)
-        if reward.node is not None and reward.node != kind:
+        if reward.node is not None and reward.node != node.name:
+            own = [r.name for r in REWARDS.values() if r.node == node.name]
+            paper = (f"{own[0]}-{own[-1]}" if len(own) > 2 else ", ".join(own)) if own else ""
             raise ConfigError(
                 "rewards",
                 spec,
-                f"rewards for the {kind} node: the paper's "
-                + ("R1-R5" if kind == "body" else "R6, R7")
-                + " or your own",
+                f"rewards for the {node.name} node: " + (f"the paper's {paper} or your own" if own else "your own"),
             )
 
 
@@ -367,17 +367,21 @@ def build(cls, section, key: str, **extra):
 
 
 def build_node(cfg):
-    """The node of ``cfg.node``: the library class of its schema (``node=body`` or ``node=buoy``)."""
-    from replicate import schema
+    """The node of ``cfg.node``: the class its ``_target_`` names (``node=body``, ``node=buoy``,
+    or a ``conf/node/<name>.yaml`` of the user's, whose keys are checked here against the
+    class's fields), built from the section's other keys."""
+    from replicate.models.node import check_node, node_class
 
     section = OmegaConf.to_container(cfg.node, resolve=True)
-    kind = section.pop("kind", None)
-    if kind not in schema.NODES:
-        raise ConfigError("node.kind", kind, "one of " + ", ".join(schema.NODES) + " (choose with node=NAME)")
-    config_cls, cls = schema.NODES[kind]
-    if OmegaConf.get_type(cfg.node) not in (config_cls, dict):
-        raise ConfigError("node.kind", kind, f"the kind of the chosen node (choose the node with node={kind})")
-    return build(cls, section, "node")
+    cls = node_class(section.pop("_target_", None))
+    if OmegaConf.get_type(cfg.node) is dict and dataclasses.is_dataclass(cls):
+        names = [f.name for f in dataclasses.fields(cls) if f.init]
+        for key in section:
+            if key not in names:
+                raise unknown_key(f"node.{key}", section[key], names)
+    node = build(cls, section, "node")
+    check_node(node)
+    return node
 
 
 @dataclasses.dataclass
@@ -430,7 +434,7 @@ def _validate(cfg: DictConfig) -> Job:
     rewards = _container(cfg.get("rewards"), [])
     if not isinstance(rewards, list):
         rewards = [rewards]
-    check_rewards_fit_node(rewards, cfg.node.kind)
+    check_rewards_fit_node(rewards, node)
     reward_params = _container(cfg.get("reward_params"), {})
     check_reward_params(rewards, reward_params)
     options_type = OmegaConf.get_type(cfg, "options") if "options" in cfg else None

@@ -2,18 +2,20 @@
 can adapt at all.
 
 A reward can only make the node adapt its energy use to the situation if the action it makes
-best differs between states. This module computes, for a reward (with its parameters) on a
-node, the optimal policy *from the model*, without running Q-learning:
+best differs between states. This module computes, for a reward (with its parameters) on any
+:class:`~replicate.models.node.Node`, the optimal policy *from the model*, without running
+Q-learning, as the node's ``optimum`` says:
 
-* **body node**: the oracle of :mod:`replicate.oracle`, argmax_a E[r | s, a], the expected
-  immediate reward per state s (the wearer's activity evolves whatever the node does, so an
-  action changes only its own step's reward). The expectation is over the steps of
-  ``n_runs`` deployments simulated under a uniformly random policy (runs 10**6 ... of the
-  seed, apart from the experiments' runs), each step replayed with every action from the
-  charge the run had (counterfactual rewards), so rewards reading the battery see realistic
-  levels;
-* **buoy**: value iteration on the estimated bin-level MDP (:func:`replicate.planning.estimate_model`),
-  Q*(s, a) for the agent's gamma.
+* ``"immediate"`` (the body node): the oracle argmax_a E[r | s, a], the expected immediate
+  reward per state s (the wearer's activity evolves whatever the node does, so an action
+  changes only its own step's reward, and a reward that reads the battery by a negligible
+  amount). The expectation is over the steps of ``n_runs`` deployments simulated under a
+  uniformly random policy (runs 10**6 ... of the seed, apart from the experiments' runs), each
+  step replayed with every action from the charge the run had (:func:`counterfactual_rewards`),
+  so rewards reading the battery see realistic levels; :func:`expected_immediate_reward` does
+  the same over a finished simulation's steps;
+* ``"value_iteration"`` (the buoy): value iteration on the estimated bin-level MDP
+  (:func:`replicate.planning.estimate_model`), Q*(s, a) for the agent's gamma.
 
 The reward *adapts* when no single action is (near-)optimal in every state: within
 ``tie_tolerance`` of the best value, the sets of optimal actions of the states have no action
@@ -34,9 +36,7 @@ import numpy as np
 
 from replicate import seeding
 from replicate.engine import Arm, Simulation, greedy_sets
-from replicate.errors import RewardError, check_int
-from replicate.models.body_node import ACTIVITIES, BodyNode
-from replicate.models.buoy import Buoy
+from replicate.errors import ConfigError, RewardError, check_int
 
 if TYPE_CHECKING:  # for annotations only; imported where used, for a fast start-up
     import pandas as pd
@@ -54,12 +54,11 @@ class Diagnosis:
 
     Attributes:
         label: the reward's label (``R1``, ``r8`` ...).
-        node: ``"body"`` or ``"buoy"``.
-        criterion: what the optimum maximises: ``"E[r | s, a]"`` (body) or ``"Q*(s, a)"`` (buoy).
+        node: the node's name (``"body"``, ``"buoy"`` ...).
+        criterion: what the optimum maximises: ``"E[r | s, a]"`` or ``"Q*(s, a)"``.
         expected_reward: expected immediate reward r(s, a), shape (S, A); NaN in a state never
             sampled.
-        value: the criterion per state and action, shape (S, A) (``expected_reward`` on the
-            body node, Q* on the buoy).
+        value: the criterion per state and action, shape (S, A) (``expected_reward``, or Q*).
         samples: steps behind each state's estimate, shape (S,).
         tie_tolerance: values within ``tie_tolerance * max(1, max |value|)`` of a state's best
             count as optimal.
@@ -137,7 +136,7 @@ def random_policy_rollout(node, seed: int, n_runs: int) -> tuple[object, np.ndar
 
 def counterfactual_rewards(node, arm: Arm, env, rows, charge) -> np.ndarray:
     """The reward every action would have earned at every step, replayed from the charge each
-    run had (as :func:`replicate.engine.counterfactual_rewards`, for any sampled steps).
+    run had, so that rewards reading the battery see the levels the runs saw.
 
     Args:
         env, rows: the sampled environment and each run's row in it, shape (n,).
@@ -180,42 +179,58 @@ def expected_by_state(rewards, states, n_states: int) -> tuple[np.ndarray, np.nd
         return np.where(counts[:, None] > 0, sums / counts[:, None], np.nan), counts
 
 
+def expected_immediate_reward(node, sim: Simulation, arm_index: int) -> np.ndarray:
+    """E[r | s, a] of one arm of a finished simulation, pooled over its runs and steps, shape
+    (S, A); NaN in a state never visited."""
+    sl = sim.arm_slice(arm_index)
+    rewards = counterfactual_rewards(node, sim.arms[arm_index], sim.env, sim.rows[sl], sim.charge[sl])
+    return expected_by_state(rewards, sim.state[sl], node.n_states)[0]
+
+
+def oracle_policy(expected: np.ndarray) -> np.ndarray:
+    """argmax_a E[r | s, a] per state, shape (S,); -1 for a state never visited."""
+    policy = np.nanargmax(np.where(np.isnan(expected), -np.inf, expected), axis=1)
+    return np.where(np.isnan(expected).all(axis=1), -1, policy)
+
+
+def _immediate(node, arm: Arm, seed: int, gamma: float, n_runs: int | None):
+    env, rows, states, charge = random_policy_rollout(node, seed, 100 if n_runs is None else n_runs)
+    expected, counts = expected_by_state(counterfactual_rewards(node, arm, env, rows, charge), states, node.n_states)
+    return "E[r | s, a]", expected, expected, counts
+
+
+def _value_iteration(node, arm: Arm, seed: int, gamma: float, n_runs: int | None):
+    from replicate.planning import estimate_model
+
+    n_runs = 20 if n_runs is None else check_int("options.n_runs", n_runs, minimum=1)
+    model = estimate_model(node, arm, seed, n_weathers=n_runs, gamma=gamma)
+    return "Q*(s, a)", model.r, model.q, np.full(node.n_states, n_runs)
+
+
+#: A node's ``optimum`` -> (node, arm, seed, gamma, n_runs) -> (criterion, r(s, a), value, samples).
+OPTIMA = {"immediate": _immediate, "value_iteration": _value_iteration}
+
+
 def diagnose(
     node, arm, seed: int = 0, gamma: float = 0.8, n_runs: int | None = None, tie_tolerance: float = TIE_TOLERANCE
 ) -> Diagnosis:
     """The optimal policy of one reward on ``node`` from the model, before any learning.
 
     Args:
-        node: a :class:`~replicate.models.body_node.BodyNode` or :class:`~replicate.models.buoy.Buoy`.
+        node: a :class:`~replicate.models.node.Node`; its ``optimum`` chooses the method.
         arm: an :class:`~replicate.engine.Arm` (or a reward spec, run with its defaults).
         seed: seed of the sampled environments.
-        gamma: discount factor of value iteration (buoy; the agent's gamma, paper: 0.8).
-        n_runs: body node: random-policy deployments sampled (default 100); buoy: weathers of
-            the model (default 20, those of the learning-time experiments' optimum).
+        gamma: discount factor of value iteration (the agent's gamma, paper: 0.8).
+        n_runs: ``"immediate"``: random-policy deployments sampled (default 100);
+            ``"value_iteration"``: weathers of the model (default 20, those of the
+            learning-time experiments' optimum).
         tie_tolerance: relative tolerance of ties (see :class:`Diagnosis`).
     """
     arm = arm if isinstance(arm, Arm) else Arm.make(arm)
-    if isinstance(node, Buoy):
-        from replicate.planning import estimate_model
-
-        n_runs = 20 if n_runs is None else check_int("options.n_runs", n_runs, minimum=1)
-        model = estimate_model(node, arm, seed, n_weathers=n_runs, gamma=gamma)
-        return Diagnosis(arm.label, "buoy", "Q*(s, a)", model.r, model.q, np.full(node.n_states, n_runs), tie_tolerance)
-    if isinstance(node, BodyNode):
-        env, rows, states, charge = random_policy_rollout(node, seed, 100 if n_runs is None else n_runs)
-        expected, counts = expected_by_state(
-            counterfactual_rewards(node, arm, env, rows, charge), states, node.n_states
-        )
-        return Diagnosis(arm.label, "body", "E[r | s, a]", expected, expected, counts, tie_tolerance)
-    raise TypeError(f"diagnose needs a BodyNode or a Buoy, not {type(node).__name__}")
-
-
-def state_labels(node) -> list[str]:
-    """Names of the states: the activities on the body node, the charge bins on the buoy."""
-    if isinstance(node, BodyNode):
-        return list(ACTIVITIES)
-    S = node.n_states
-    return [f"{100 * s / S:g}-{100 * (s + 1) / S:g} %" for s in range(S)]
+    if node.optimum not in OPTIMA:
+        raise ConfigError(f"{node.name}.optimum", node.optimum, "one of " + ", ".join(OPTIMA))
+    criterion, expected, value, samples = OPTIMA[node.optimum](node, arm, seed, gamma, n_runs)
+    return Diagnosis(arm.label, node.name, criterion, expected, value, samples, tie_tolerance)
 
 
 def learned_agreement(diagnosis: Diagnosis, sim: Simulation, arm_index: int) -> pd.DataFrame:
@@ -252,6 +267,59 @@ def learned_agreement(diagnosis: Diagnosis, sim: Simulation, arm_index: int) -> 
     )
 
 
+def learned_outcomes(node, sim: Simulation, seed: int = 0) -> pd.DataFrame:
+    """What each reward's learning did on ``node``, compared on the same environments: one row
+    per reward x metric, its mean over runs with a 95 % BCa interval, and the paired difference
+    against the first reward (run k of every reward sees the same environment).
+
+    Metrics, per run: ``mean_<action>`` (the mean physical value of the executed actions, the
+    first of ``node.describe_actions()``; the 1-based action without one), ``final_soc``,
+    ``min_soc``, ``fraction_below_25`` (decisions ending below 25 %) and ``emptied`` (1 if the
+    battery ran empty).
+    """
+    import pandas as pd
+
+    from replicate.paper import CRITICAL_SOC
+    from replicate.stats import mean_ci
+
+    name, values = next(iter(node.describe_actions().items()), ("action", np.arange(1, node.n_actions + 1)))
+    per_arm = []
+    for i in range(len(sim.arms)):
+        sl = sim.arm_slice(i)
+        soc = sim.charge[sl] / node.capacity
+        per_arm.append(
+            {
+                f"mean_{name}": np.asarray(values, dtype=float)[sim.action[sl]].mean(axis=1),
+                "final_soc": soc[:, -1],
+                "min_soc": soc.min(axis=1),
+                "fraction_below_25": (soc[:, 1:] < CRITICAL_SOC).mean(axis=1),
+                "emptied": (soc.min(axis=1) <= 0).astype(float),
+            }
+        )
+    ref = sim.arms[0].label
+    rows = []
+    for arm, metrics in zip(sim.arms, per_arm):
+        for metric, x in metrics.items():
+            est, diff = mean_ci(x, seed=seed), mean_ci(x - per_arm[0][metric], seed=seed)
+            rows.append(
+                {"reward": arm.label, "metric": metric, "value": est.mean, "ci_low": est.low, "ci_high": est.high}
+                | {f"minus_{ref}": diff.mean, f"minus_{ref}_ci_low": diff.low, f"minus_{ref}_ci_high": diff.high}
+            )
+    return pd.DataFrame(rows)
+
+
+def outcomes_markdown(table: pd.DataFrame) -> str:
+    """:func:`learned_outcomes` as Markdown: mean [95 % CI] per reward, and minus the first."""
+    ref = next(c for c in table.columns if c.startswith("minus_") and not c.endswith(("_low", "_high")))
+    lines = [f"| reward | metric | mean [95 % CI] | {ref.replace('_', ' ')} [95 % CI] |", "|---|---|---|---|"]
+    for r in table.to_dict("records"):
+        lines.append(
+            f"| {r['reward']} | {r['metric']} | {r['value']:.3g} [{r['ci_low']:.3g}, {r['ci_high']:.3g}] | "
+            f"{r[ref]:+.3g} [{r[ref + '_ci_low']:+.3g}, {r[ref + '_ci_high']:+.3g}] |"
+        )
+    return "\n".join(lines) + "\n"
+
+
 def diagnosis_table(node, diagnoses, agreements=None) -> pd.DataFrame:
     """One row per reward x state: the optimal action and what it means physically, each
     action's expected reward (and Q* on the buoy), the gap to the second best, the verdict.
@@ -263,7 +331,8 @@ def diagnosis_table(node, diagnoses, agreements=None) -> pd.DataFrame:
     """
     import pandas as pd
 
-    labels = state_labels(node)
+    labels = node.state_labels()
+    actions = node.describe_actions()
     A = node.n_actions
     rows = []
     for i, d in enumerate(diagnoses):
@@ -281,11 +350,7 @@ def diagnosis_table(node, diagnoses, agreements=None) -> pd.DataFrame:
                 "optimal_action": a + 1 if a >= 0 else np.nan,
                 "optimal_actions": " ".join(str(k + 1) for k in np.flatnonzero(sets[s])),
             }
-            if isinstance(node, BodyNode):
-                row["optimal_current_ma"] = node.action_current_ma[a] if a >= 0 else np.nan
-            else:
-                row["optimal_frequency_per_h"] = node.frequencies_per_h[a] if a >= 0 else np.nan
-                row["optimal_fs"] = float(node.fs(a)) if a >= 0 else np.nan
+            row.update({f"optimal_{name}": values[a] if a >= 0 else np.nan for name, values in actions.items()})
             row.update({f"expected_reward_a{k + 1}": d.expected_reward[s, k] for k in range(A)})
             if d.criterion != "E[r | s, a]":
                 row.update({f"q_star_a{k + 1}": d.value[s, k] for k in range(A)})
@@ -301,7 +366,7 @@ def verdict(d: Diagnosis, node) -> str:
     sets = d.optimal_sets[d.sampled]
     common = np.flatnonzero(sets.all(axis=0)) if sets.size else np.array([], dtype=int)
     if d.adapts:
-        best = ", ".join(f"{lab}: {int(a) + 1}" for lab, a, ok in zip(state_labels(node), d.policy, d.sampled) if ok)
+        best = ", ".join(f"{lab}: {int(a) + 1}" for lab, a, ok in zip(node.state_labels(), d.policy, d.sampled) if ok)
         return f"{d.label} can adapt: its optimal action depends on the state ({best})."
     if common.size:
         return (
@@ -313,8 +378,8 @@ def verdict(d: Diagnosis, node) -> str:
 
 def diagnosis_markdown(node, table: pd.DataFrame, diagnoses) -> str:
     """The diagnosis as Markdown: one verdict per reward, then the table per reward x state."""
-    physical = "optimal_current_ma" if isinstance(node, BodyNode) else "optimal_frequency_per_h"
-    unit = "current (mA)" if isinstance(node, BodyNode) else "measurements/h"
+    physical = "optimal_" + next(iter(node.describe_actions()), "action")
+    unit = node.action_label
     learned = "learned_agreement" in table
     criterion = diagnoses[0].criterion if diagnoses else ""
     lines = [

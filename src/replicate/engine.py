@@ -613,28 +613,3 @@ def _sparse_logs(node) -> dict:
 def greedy_sets(policy_bits, n_actions: int) -> np.ndarray:
     """Decode recorded greedy sets: bool array of shape policy_bits.shape + (n_actions,)."""
     return (np.asarray(policy_bits)[..., None] >> np.arange(n_actions, dtype=np.uint32)) & 1 == 1
-
-
-def counterfactual_rewards(node, sim: Simulation, arm_index: int) -> np.ndarray:
-    """The reward every action would have earned at every step of an arm's runs.
-
-    Each step is replayed from the charge the run actually had, so rewards that depend on the
-    battery level see the levels the learner saw.
-
-    Returns:
-        Rewards of shape (n_seeds, T, A), clipped to [-1, 1].
-    """
-    sl = sim.arm_slice(arm_index)
-    arm = sim.arms[arm_index]
-    T, A = node.n_steps, node.n_actions
-    rows = sim.rows[sl][:, None, None]
-    t = np.arange(T)[None, :, None]
-    action = np.arange(A)[None, None, :]
-    charge = sim.charge[sl, :T][:, :, None]
-    _, quantities, _ = node.step(sim.env, t, action, charge, rows)
-    evaluate = arm.reward.evaluator(quantities.keys(), arm.params)
-    shape = (sl.stop - sl.start, T, A)
-    value = np.broadcast_to(evaluate(quantities), shape)
-    if not np.isfinite(value).all():
-        raise RewardError(f"reward {arm.label} returned non-finite values")
-    return value

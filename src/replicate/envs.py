@@ -61,6 +61,10 @@ class _NodeEnv(gym.Env):
         return int(state[0]), reward, False, truncated, info
 
 
+#: Any :class:`~replicate.models.node.Node` as an environment: ``NodeEnv(SineNode(), "file.py:reward")``.
+NodeEnv = _NodeEnv
+
+
 class BodyNodeEnv(_NodeEnv):
     """The body sensor node of the paper, as a Gymnasium environment.
 

@@ -44,28 +44,29 @@ def _listed(value):
     return [_listed(v) for v in value] if isinstance(value, (list, tuple)) else value
 
 
-# --- nodes and agent: the library's classes, with the node's kind -----------------------------
+# --- nodes and agent: the library's classes, with the class a config builds ---------------------
 @dataclass(frozen=True)
 class BodyNodeConfig(BodyNode):
-    """``node=body``: :class:`~replicate.models.body_node.BodyNode`'s fields and its kind."""
+    """``node=body``: :class:`~replicate.models.body_node.BodyNode`'s fields and its class."""
 
-    kind: str = "body"
+    _target_: str = "replicate.models.body_node.BodyNode"
 
 
 @dataclass(frozen=True)
 class BuoyConfig(Buoy):
-    """``node=buoy``: :class:`~replicate.models.buoy.Buoy`'s fields and its kind; the solar trace
-    is cached under ``paths.cache``."""
+    """``node=buoy``: :class:`~replicate.models.buoy.Buoy`'s fields and its class; the solar
+    trace is cached under ``paths.cache``."""
 
     cache_dir: Optional[str] = param(
         "${paths.cache}/solar",
         doc="where the clear-sky trace is cached (null: not cached); the trace is computed once per scenario",
     )
-    kind: str = "buoy"
+    _target_: str = "replicate.models.buoy.Buoy"
 
 
-#: Node schema (config group ``node``) -> (its kind, the library class built from it).
-NODES = {"body": (BodyNodeConfig, BodyNode), "buoy": (BuoyConfig, Buoy)}
+#: The package's node schemas (config group ``node``, typed when composed). Another node is a
+#: ``conf/node/<name>.yaml`` naming its class with ``_target_`` (docs/new_node.md).
+NODES = {"body": BodyNodeConfig, "buoy": BuoyConfig}
 #: Agent schemas (config group ``agent``).
 AGENTS = {"qlearning": QLearning}
 
@@ -451,10 +452,11 @@ def config_reference() -> str:
         "",
     ]
     for title, intro, cls in sections:
-        out += [f"## {title}", "", intro, "", parameter_table(((title, cls, ("kind",)),), part_column=False), ""]
+        out += [f"## {title}", "", intro, "", parameter_table(((title, cls, ("_target_",)),), part_column=False), ""]
     unset = [f"`{f.name}`" for f in dataclasses.fields(Config) if f.default is MISSING]
     out += [
-        f"{', '.join(unset)} at the top level are chosen by config groups (`node=body|buoy`, "
+        f"{', '.join(unset)} at the top level are chosen by config groups (`node=body|buoy` or "
+        "your own node's config, docs/new_node.md; "
         "`agent=qlearning`; each experiment chooses its own options).",
         "",
     ]

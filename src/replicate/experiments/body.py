@@ -12,11 +12,11 @@ from replicate.agent import QLearning
 from replicate.analysis.arms import make_arms
 from replicate.analysis.body import flat_margin, policy_consumption, rate_rewards, weekly_consumption
 from replicate.claims import CLAIMS
+from replicate.diagnosis import expected_immediate_reward, oracle_policy
 from replicate.engine import Arm, Simulation, sample_quantities, simulate
 from replicate.errors import ConfigError, check_in_range
 from replicate.experiments import ExperimentResult, joined, part_of
 from replicate.models.body_node import ACTIVITIES, BodyNode
-from replicate.oracle import expected_immediate_reward, oracle_policy
 from replicate.stats import mean_ci
 
 if TYPE_CHECKING:  # for annotations only; imported where used, for a fast start-up
@@ -24,7 +24,7 @@ if TYPE_CHECKING:  # for annotations only; imported where used, for a fast start
 
 
 def oracle_expectations(node: BodyNode, sim: Simulation) -> list[np.ndarray]:
-    """E[r | state, action] of every arm, shape (S, A) each (see :mod:`replicate.oracle`)."""
+    """E[r | state, action] of every arm, shape (S, A) each (see :func:`replicate.diagnosis.expected_immediate_reward`)."""
     return [expected_immediate_reward(node, sim, i) for i in range(len(sim.arms))]
 
 

@@ -20,7 +20,15 @@ from replicate import paper
 from replicate.agent import QLearning
 from replicate.analysis.arms import make_arms
 from replicate.censored import median_days, single_run_odds
-from replicate.diagnosis import TIE_TOLERANCE, diagnose, diagnosis_markdown, diagnosis_table, learned_agreement
+from replicate.diagnosis import (
+    TIE_TOLERANCE,
+    diagnose,
+    diagnosis_markdown,
+    diagnosis_table,
+    learned_agreement,
+    learned_outcomes,
+    outcomes_markdown,
+)
 from replicate.engine import Arm, simulate
 from replicate.errors import ConfigError, check_in_range, check_int
 from replicate.experiments import ExperimentResult
@@ -56,7 +64,9 @@ def run_diagnose(
         n_runs: environments sampled for the model (random-policy deployments on the body
             node, default 100; weathers of the estimated MDP on the buoy, default 20).
         tie_tolerance: relative tolerance under which two actions tie.
-        learned_policy: also run Q-learning and put its final greedy policy beside the optimum.
+        learned_policy: also run Q-learning, put its final greedy policy beside the optimum
+            and compare what the rewards' learning did (``outcomes``: battery and actions,
+            paired against the first reward; :func:`replicate.diagnosis.learned_outcomes`).
     """
     from replicate.plots import plot_diagnosis
 
@@ -67,15 +77,17 @@ def run_diagnose(
         n_runs = check_int("options.n_runs", n_runs, minimum=1)
     arms = make_arms(rewards, reward_params)
     diagnoses = [diagnose(node, arm, seed, agent.gamma, n_runs, tie_tolerance) for arm in arms]
-    agreements = None
-    if learned_policy:
+    agreements, tables, texts = None, {}, {}
+    if learned_policy:  # the rewards compared on the same environments: what their learning did
         sim = simulate(node, arms, agent, seed, n_seeds, fix_environment=fix_environment)
         agreements = [learned_agreement(d, sim, i) for i, d in enumerate(diagnoses)]
+        tables["outcomes"] = learned_outcomes(node, sim, seed)
+        texts["outcomes.md"] = outcomes_markdown(tables["outcomes"])
     table = diagnosis_table(node, diagnoses, agreements)
     fig = plot_diagnosis(table).figure
     return ExperimentResult(
-        tables={"diagnosis": table},
-        texts={"diagnosis.md": diagnosis_markdown(node, table, diagnoses)},
+        tables={"diagnosis": table, **tables},
+        texts={"diagnosis.md": diagnosis_markdown(node, table, diagnoses), **texts},
         figures={"diagnose": fig},
         summary={
             "adapts": {d.label: d.adapts for d in diagnoses},

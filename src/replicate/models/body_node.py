@@ -26,6 +26,7 @@ import numpy as np
 from replicate import seeding
 from replicate.errors import ConfigError, check_in_range, check_int, check_positive
 from replicate.models.battery import Battery
+from replicate.models.node import NodeDefaults
 from replicate.models.quantities import Quantity, StepQuantities
 from replicate.params import param
 
@@ -55,8 +56,8 @@ STEP_QUANTITIES = StepQuantities(
 
 
 @dataclass(frozen=True)
-class BodyNode:
-    """Parameters of the body sensor node.
+class BodyNode(NodeDefaults):
+    """Parameters of the body sensor node (a :class:`~replicate.models.node.Node`).
 
     Each field's meaning, unit and source (the paper, a primary source or an assumption and
     its reason) is in its metadata, written once; ``docs/config.md`` and the report's
@@ -153,9 +154,13 @@ class BodyNode:
         """The battery model (capacity in mAh); not a field, so configs can be built on this class."""
         return Battery(self.capacity_mah, self.initial_soc, "node.capacity_mah")
 
+    name = "body"
     #: The logs :func:`replicate.engine.simulate` records unless asked for others: the ones the
     #: experiments read.
     default_log = ("delivered_mah", "unmet_mah")
+    #: The activity evolves whatever the node does: the optimum is argmax_a E[r | s, a].
+    optimum = "immediate"
+    action_label = "current (mA)"
 
     def __post_init__(self):
         for key in ("fm_thresholds_hz", "fm_relax_range_hz", "fm_walk_hz", "fm_run_hz"):
@@ -239,6 +244,12 @@ class BodyNode:
     def max_step_drain_mah(self) -> float:
         """Charge drawn in one decision by the most consuming action (action 1: 0.209 mAh)."""
         return max(self.action_current_ma) * self.decision_period_min / 60
+
+    def state_labels(self) -> list[str]:
+        return list(ACTIVITIES)
+
+    def describe_actions(self) -> dict:
+        return {"current_ma": np.asarray(self.action_current_ma)}
 
     def harvest_current_ma(self) -> np.ndarray:
         """Harvested current for relax, walk, run in mA: P / V (0.00065, 0.0487, 0.183 at 3.7 V)."""

@@ -29,6 +29,7 @@ from replicate import seeding
 from replicate.errors import ConfigError, check_in_range, check_int, check_positive
 from replicate.models import solar_cache, solar_clouds, solar_trace
 from replicate.models.battery import Battery
+from replicate.models.node import NodeDefaults
 from replicate.models.quantities import Quantity, StepQuantities
 from replicate.params import param
 
@@ -53,8 +54,8 @@ STEP_QUANTITIES = StepQuantities(
 
 
 @dataclass(frozen=True)
-class Buoy:
-    """Parameters of the buoy.
+class Buoy(NodeDefaults):
+    """Parameters of the buoy (a :class:`~replicate.models.node.Node`).
 
     Each field's meaning, unit and source (the paper, a datasheet, climate normals or an
     assumption and its reason) is in its metadata, written once; ``docs/config.md`` and the
@@ -188,9 +189,13 @@ class Buoy:
         """The battery model (capacity in Wh); not a field, so configs can be built on this class."""
         return Battery(self.capacity_wh, self.initial_soc, "node.capacity_ah")
 
+    name = "buoy"
     #: The logs :func:`replicate.engine.simulate` records unless asked for others: the ones the
     #: experiments read.
     default_log = ("unmet_wh", "harvest_wh", "delivered_wh")
+    #: An action moves the battery, hence the state: value iteration on the bin-level MDP.
+    optimum = "value_iteration"
+    action_label = "measurements/h"
 
     def __post_init__(self):
         check_positive("node.capacity_ah", self.capacity_ah)
@@ -304,6 +309,14 @@ class Buoy:
     def battery_bin_of_state(self, state) -> np.ndarray:
         """The battery bin of a state index (the state itself without ``day_night_state``)."""
         return np.asarray(state) % self.n_battery_bins
+
+    def state_labels(self) -> list[str]:
+        S = self.n_states
+        return [f"{100 * s / S:g}-{100 * (s + 1) / S:g} %" for s in range(S)]
+
+    def describe_actions(self) -> dict:
+        actions = np.arange(self.n_actions)
+        return {"frequency_per_h": np.asarray(self.frequencies_per_h), "fs": self.fs(actions).astype(float)}
 
     @property
     def state_groups(self) -> int:
