@@ -51,8 +51,9 @@ def estimate_model(node, arm: Arm, seed: int, n_weathers: int = 20, n_charges: i
     """Estimate p and r of ``node``'s bin-level MDP for one reward and solve it.
 
     Args:
-        node: the buoy (any node whose state is a battery bin, or whose ``state_of(soc,
-            dark_fraction)`` gives it from the bin's charge and the decision's dark fraction).
+        node: a node whose ``optimum`` is ``"value_iteration"``
+            (:class:`~replicate.models.node.Node`): its ``n_battery_bins``, ``bin_of(soc)`` and
+            ``state_of(soc, dark_fraction)``, and an environment with ``dark_fraction``.
         arm: the reward and its parameters.
         seed: seed of the weather draws (runs 10**6 .. 10**6 + n_weathers - 1 of it, apart from
             the runs of the experiments).
@@ -77,8 +78,7 @@ def estimate_models(node, arms, seed: int, n_weathers: int = 20, n_charges: int 
     (:meth:`replicate.models.buoy.Buoy.model_compiled`) once numba is loaded in the process or
     the grid is large enough to pay for loading it (:data:`PLANNER_MIN_WORK`); the numbers are
     those of the numpy reference below, bit for bit (``tests/test_engine_paths.py``)."""
-    S = node.n_states
-    n_bins = getattr(node, "n_battery_bins", S)
+    n_bins = node.n_battery_bins  # the value-iteration optimum's part of the Node protocol
     env = node.sample_environment(seed, np.arange(10**6, 10**6 + n_weathers))
     quantiles = (np.arange(n_charges) + 0.5) / n_charges
     soc = (np.arange(n_bins)[:, None] + quantiles[None, :]) / n_bins  # (bins, C)

@@ -455,8 +455,7 @@ def config_reference() -> str:
         out += [f"## {title}", "", intro, "", parameter_table(((title, cls, ("_target_",)),), part_column=False), ""]
     unset = [f"`{f.name}`" for f in dataclasses.fields(Config) if f.default is MISSING]
     out += [
-        f"{', '.join(unset)} at the top level are chosen by config groups (`node=body|buoy` or "
-        "your own node's config, docs/new_node.md; "
+        f"{', '.join(unset)} at the top level are chosen by config groups (`node=body|buoy`, "
         "`agent=qlearning`; each experiment chooses its own options).",
         "",
     ]
