@@ -283,11 +283,11 @@ def learned_outcomes(node, sim: Simulation, seed: int = 0) -> pd.DataFrame:
     from replicate.stats import mean_ci
 
     name, values = next(iter(node.describe_actions().items()), ("action", np.arange(1, node.n_actions + 1)))
-    per_arm = []
+    metrics = []
     for i in range(len(sim.arms)):
         sl = sim.arm_slice(i)
         soc = sim.charge[sl] / node.capacity
-        per_arm.append(
+        metrics.append(
             {
                 f"mean_{name}": np.asarray(values, dtype=float)[sim.action[sl]].mean(axis=1),
                 "final_soc": soc[:, -1],
@@ -296,26 +296,25 @@ def learned_outcomes(node, sim: Simulation, seed: int = 0) -> pd.DataFrame:
                 "emptied": (soc.min(axis=1) <= 0).astype(float),
             }
         )
-    ref = sim.arms[0].label
-    rows = []
-    for arm, metrics in zip(sim.arms, per_arm):
-        for metric, x in metrics.items():
-            est, diff = mean_ci(x, seed=seed), mean_ci(x - per_arm[0][metric], seed=seed)
-            rows.append(
-                {"reward": arm.label, "metric": metric, "value": est.mean, "ci_low": est.low, "ci_high": est.high}
-                | {f"minus_{ref}": diff.mean, f"minus_{ref}_ci_low": diff.low, f"minus_{ref}_ci_high": diff.high}
-            )
-    return pd.DataFrame(rows)
+    ref, rows = sim.arms[0].label, []
+    for arm, by_metric in zip(sim.arms, metrics):
+        for metric, x in by_metric.items():
+            (m, lo, hi, _), (d, dlo, dhi, _) = mean_ci(x, seed=seed), mean_ci(x - metrics[0][metric], seed=seed)
+            rows.append([arm.label, metric, m, lo, hi, d, dlo, dhi])
+    minus = f"minus_{ref}"
+    columns = ["reward", "metric", "value", "ci_low", "ci_high", minus, f"{minus}_ci_low", f"{minus}_ci_high"]
+    return pd.DataFrame(rows, columns=columns)
 
 
 def outcomes_markdown(table: pd.DataFrame) -> str:
     """:func:`learned_outcomes` as Markdown: mean [95 % CI] per reward, and minus the first."""
-    ref = next(c for c in table.columns if c.startswith("minus_") and not c.endswith(("_low", "_high")))
-    lines = [f"| reward | metric | mean [95 % CI] | {ref.replace('_', ' ')} [95 % CI] |", "|---|---|---|---|"]
-    for r in table.to_dict("records"):
+    lines = [
+        f"| reward | metric | mean [95 % CI] | {table.columns[5].replace('_', ' ')} [95 % CI] |",
+        "|---|---|---|---|",
+    ]
+    for r in table.itertuples(index=False):
         lines.append(
-            f"| {r['reward']} | {r['metric']} | {r['value']:.3g} [{r['ci_low']:.3g}, {r['ci_high']:.3g}] | "
-            f"{r[ref]:+.3g} [{r[ref + '_ci_low']:+.3g}, {r[ref + '_ci_high']:+.3g}] |"
+            f"| {r[0]} | {r[1]} | {r[2]:.3g} [{r[3]:.3g}, {r[4]:.3g}] | {r[5]:+.3g} [{r[6]:+.3g}, {r[7]:+.3g}] |"
         )
     return "\n".join(lines) + "\n"
 

@@ -54,18 +54,6 @@ class StepQuantities:
     def __iter__(self):
         return iter(self.names)
 
-    def __len__(self) -> int:
-        return len(self.quantities)
-
-    def __contains__(self, name) -> bool:
-        return name in self.names
-
-    def __getitem__(self, name: str) -> Quantity:
-        for q in self.quantities:
-            if q.name == name:
-                return q
-        raise KeyError(name)
-
     def of(self, **values) -> dict:
         """The quantities dict of one step, in declared order; every declared quantity, no other.
 
