@@ -76,6 +76,7 @@ def test_diagnose_and_a_reward_comparison_run_on_a_new_node_from_the_students_fo
     assert set(outcomes["reward"]) == {"eager", "careful"} and "mean_power_mw" in set(outcomes["metric"])
     assert (outcomes.loc[outcomes["reward"] == "eager", "minus_eager"] == 0).all()
     assert "eager cannot adapt" in (out / "diagnosis.md").read_text()
+    assert not (EXAMPLES.parent / "data/results/diagnose-eager-careful").exists()  # all of it in the student's folder
 
 
 def test_a_mistake_on_the_new_node_is_one_line(student):
