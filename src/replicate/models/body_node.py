@@ -155,6 +155,8 @@ class BodyNode(NodeDefaults):
         return Battery(self.capacity_mah, self.initial_soc, "node.capacity_mah")
 
     name = "body"
+    n_states = 3  #: relax, walk, run
+    step_quantities = STEP_QUANTITIES  #: what :meth:`step` gives a reward
     #: The logs :func:`replicate.engine.simulate` records unless asked for others: the ones the
     #: experiments read.
     default_log = ("delivered_mah", "unmet_mah")
@@ -211,10 +213,6 @@ class BodyNode(NodeDefaults):
 
     # --- sizes -----------------------------------------------------------------------------
     @property
-    def n_states(self) -> int:
-        return 3
-
-    @property
     def n_actions(self) -> int:
         return len(self.action_current_ma)
 
@@ -234,11 +232,6 @@ class BodyNode(NodeDefaults):
     @property
     def capacity(self) -> float:
         return self.capacity_mah
-
-    @property
-    def step_quantities(self) -> StepQuantities:
-        """The quantities :meth:`step` gives a reward (:data:`STEP_QUANTITIES`)."""
-        return STEP_QUANTITIES
 
     @property
     def max_step_drain_mah(self) -> float:

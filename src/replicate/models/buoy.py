@@ -190,6 +190,7 @@ class Buoy(NodeDefaults):
         return Battery(self.capacity_wh, self.initial_soc, "node.capacity_ah")
 
     name = "buoy"
+    step_quantities = STEP_QUANTITIES  #: what :meth:`step` gives a reward
     #: The logs :func:`replicate.engine.simulate` records unless asked for others: the ones the
     #: experiments read.
     default_log = ("unmet_wh", "harvest_wh", "delivered_wh")
@@ -248,11 +249,6 @@ class Buoy(NodeDefaults):
     @property
     def capacity(self) -> float:
         return self.capacity_wh
-
-    @property
-    def step_quantities(self) -> StepQuantities:
-        """The quantities :meth:`step` gives a reward (:data:`STEP_QUANTITIES`)."""
-        return STEP_QUANTITIES
 
     @property
     def n_states(self) -> int:
