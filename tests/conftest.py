@@ -11,6 +11,7 @@ from replicate.agent import QLearning
 from replicate.experiments.body import body_results
 from replicate.experiments.buoy import run_buoy_figure, run_learning_time
 from replicate.experiments.rho_sweep import run_rho_sweep
+from replicate.experiments.spec import RunSpec
 from replicate.models.body_node import BodyNode
 from replicate.models.buoy import Buoy
 
@@ -84,7 +85,9 @@ def body():
     of R1-R5 and the beta sweep over the claims' 1000 seeds (both experiments simulate R1-R5;
     :func:`~replicate.experiments.body.body_results` runs each arm once, as body_sensitivity
     does). That run_fig3 and run_table5 write these same tables is a test of test_claims."""
-    return body_results(BodyNode(), QLearning(), PAPER_REWARDS, {"beta": paper.BETA}, seed=0, n_seeds=BODY_SEEDS)
+    return body_results(
+        RunSpec(BodyNode(), QLearning(), PAPER_REWARDS, {"beta": paper.BETA}, seed=0, n_seeds=BODY_SEEDS)
+    )
 
 
 @pytest.fixture(scope="session")
@@ -96,12 +99,7 @@ def solar_cache(tmp_path_factory):
 def buoy_figures(solar_cache):
     return {
         name: run_buoy_figure(
-            Buoy(capacity_ah=cap, days=days, cache_dir=solar_cache),
-            QLearning(),
-            [reward],
-            RHO,
-            seed=0,
-            n_seeds=BUOY_SEEDS,
+            RunSpec(Buoy(capacity_ah=cap, days=days, cache_dir=solar_cache), QLearning(), [reward], RHO, 0, BUOY_SEEDS),
             figure=name,
         )
         for name, (reward, cap, days) in BUOY_FIGURES.items()
@@ -110,12 +108,12 @@ def buoy_figures(solar_cache):
 
 @pytest.fixture(scope="session")
 def learning(solar_cache):
-    return run_learning_time(Buoy(cache_dir=solar_cache), QLearning(), ["R6", "R7"], RHO, seed=0, n_seeds=BUOY_SEEDS)
+    return run_learning_time(RunSpec(Buoy(cache_dir=solar_cache), QLearning(), ["R6", "R7"], RHO, 0, BUOY_SEEDS))
 
 
 @pytest.fixture(scope="session")
 def rho_sweep(solar_cache):
-    return run_rho_sweep(Buoy(cache_dir=solar_cache), QLearning(), ["R6", "R7"], RHO, seed=0, n_seeds=BUOY_SEEDS)
+    return run_rho_sweep(RunSpec(Buoy(cache_dir=solar_cache), QLearning(), ["R6", "R7"], RHO, 0, BUOY_SEEDS))
 
 
 @pytest.fixture(scope="session")

@@ -91,11 +91,11 @@ def test_the_per_seed_spearman_is_scipys_spearmanr_to_the_bit():
     row's number is exactly scipy.stats.spearmanr's, ties and constant rows (0) included."""
     from scipy import stats
 
-    from replicate.experiments.buoy import _spearman_rows
+    from replicate.experiments.buoy_runs import spearman_rows
 
     rng = np.random.default_rng(7)
     soc = rng.random((60, 300)).round(2)  # ties, as binned charges have
     fs = rng.integers(0, 5, (60, 300)) * 0.25
     soc[0], fs[1] = 0.5, 1.0  # constant rows: no association
     expected = [stats.spearmanr(x, y).statistic if np.ptp(x) > 0 and np.ptp(y) > 0 else 0.0 for x, y in zip(soc, fs)]
-    assert _spearman_rows(soc, fs).tolist() == expected
+    assert spearman_rows(soc, fs).tolist() == expected

@@ -127,14 +127,13 @@ def test_figure_3_and_table_5_write_the_tables_the_claims_are_judged_on():
     from replicate import paper
     from replicate.agent import QLearning
     from replicate.experiments.body import body_results, run_fig3, run_table5
+    from replicate.experiments.spec import RunSpec
     from replicate.models.body_node import BodyNode
 
-    args = (BodyNode(days=2), QLearning(), ["R1", "R2", "R3", "R4", "R5"], {"beta": paper.BETA})
-    shared = body_results(*args, seed=0, n_seeds=20)
-    pd.testing.assert_frame_equal(
-        run_fig3(*args, seed=0, n_seeds=20).tables["consumption"], shared["fig3"]["consumption"]
-    )
-    table5 = run_table5(*args, seed=0, n_seeds=20).tables
+    spec = RunSpec(BodyNode(days=2), QLearning(), ["R1", "R2", "R3", "R4", "R5"], {"beta": paper.BETA}, 0, 20)
+    shared = body_results(spec)
+    pd.testing.assert_frame_equal(run_fig3(spec).tables["consumption"], shared["fig3"]["consumption"])
+    table5 = run_table5(spec).tables
     assert set(table5) == set(shared["table5"])
     for name, table in table5.items():
         pd.testing.assert_frame_equal(table.reset_index(drop=True), shared["table5"][name].reset_index(drop=True))

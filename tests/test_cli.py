@@ -155,16 +155,12 @@ def test_body_sensitivity_records_a_status_for_every_claim_and_variation():
     from replicate.agent import QLearning
     from replicate.claims import CLAIMS
     from replicate.experiments.body import run_body_sensitivity
+    from replicate.experiments.spec import BodySensitivityOptions, RunSpec
     from replicate.models.body_node import BodyNode
 
     result = run_body_sensitivity(
-        BodyNode(days=1),
-        QLearning(),
-        ["R1", "R2", "R3", "R4", "R5"],
-        {"beta": 0.3},
-        seed=0,
-        n_seeds=10,
-        variations=(("agent", "gamma", (0.5,)), ("node", "voltage_v", (3.0,))),
+        RunSpec(BodyNode(days=1), QLearning(), ["R1", "R2", "R3", "R4", "R5"], {"beta": 0.3}, seed=0, n_seeds=10),
+        BodySensitivityOptions(variations=[["agent", "gamma", [0.5]], ["node", "voltage_v", [3.0]]]),
     )
     table = result.tables["sensitivity"]
     body_claims = {c.id for c in CLAIMS if set(c.experiments) <= {"fig3", "table5"}}
@@ -393,10 +389,11 @@ def test_python_m_replicate_all_refuses_a_typo_before_running_anything(tmp_path,
 def test_run_is_compose_validate_resume_check_run_write(tmp_path, monkeypatch):
     """The steps of cli.run, callable one by one (notebooks call run(compose_experiment(...)))."""
     from replicate import outputs
+    from replicate.experiments.spec import NoOptions
 
     monkeypatch.chdir(tmp_path)
     job = cli.validate(cli.compose_experiment("fig3", ["n_seeds=2", "node.days=1", "rewards=[R1,R3]"]))
-    assert job.name == "fig3" and job.node.days == 1 and job.rewards == ["R1", "R3"] and job.options == {}
+    assert job.name == "fig3" and job.node.days == 1 and job.rewards == ["R1", "R3"] and job.options == NoOptions()
     environment = outputs.environment_metadata()
     assert not cli.already_done(job, environment)
     result, elapsed = cli.execute(job)

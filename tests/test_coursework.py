@@ -181,16 +181,11 @@ def test_a_median_not_reached_is_said_so_not_given_a_day_count():
 # --- learning-time curves and censored runs ------------------------------------------------------
 def test_learning_time_writes_the_fraction_learnt_by_day(solar_cache):
     from replicate.experiments.buoy import run_learning_time
+    from replicate.experiments.spec import LearningTimeOptions, RunSpec
 
     result = run_learning_time(
-        Buoy(days=3, cache_dir=solar_cache),
-        QLearning(),
-        ["R6", "R7"],
-        {},
-        seed=0,
-        n_seeds=5,
-        capacities_ah=[5.2, 3.2],
-        tolerance_sweep=[0.1],
+        RunSpec(Buoy(days=3, cache_dir=solar_cache), QLearning(), ["R6", "R7"], {}, seed=0, n_seeds=5),
+        LearningTimeOptions(capacities_ah=[5.2, 3.2], tolerance_sweep=[0.1]),
     )
     curves = result.tables["learned_by_day"]
     assert list(curves.columns) == ["reward", "capacity_ah", "day", "fraction", "low", "high"]
@@ -225,8 +220,9 @@ def test_a_censored_seed_says_not_learnt_in_the_buoy_figure():
 
 def test_the_buoy_figures_metadata_gives_the_censored_median(solar_cache):
     from replicate.experiments.buoy import run_buoy_figure
+    from replicate.experiments.spec import RunSpec
 
-    result = run_buoy_figure(Buoy(days=2, cache_dir=solar_cache), QLearning(), ["R7"], {}, seed=0, n_seeds=4)
+    result = run_buoy_figure(RunSpec(Buoy(days=2, cache_dir=solar_cache), QLearning(), ["R7"], {}, seed=0, n_seeds=4))
     median = result.summary["median_learning_days"]
     assert len(median) == 3 and "learned_fraction" in result.summary
     if result.summary["learned_fraction"] < 0.5:

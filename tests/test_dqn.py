@@ -10,6 +10,7 @@ from replicate.dqn_agent import dqn_settings, train_dqn, train_dqns
 from replicate.engine import Arm, simulate
 from replicate.errors import ConfigError
 from replicate.experiments.dqn import run_dqn
+from replicate.experiments.spec import DQNOptions, RunSpec
 from replicate.models.buoy import Buoy
 
 pytestmark = [
@@ -43,7 +44,7 @@ def result(node):
 
     matplotlib.use("Agg")
     state = np.random.get_state()
-    out = run_dqn(node, QLearning(), ["R7"], {}, seed=SEED, n_seeds=N_SEEDS)
+    out = run_dqn(RunSpec(node, QLearning(), ["R7"], {}, seed=SEED, n_seeds=N_SEEDS))
     after = np.random.get_state()
     assert after[0] == state[0] and np.array_equal(after[1], state[1]) and after[2:] == state[2:], (
         "run_dqn left numpy's global random state changed"
@@ -131,15 +132,16 @@ def test_bad_input_names_the_key(node, kwargs, key):
     args = {"rewards": ["R7"], **kwargs}
     rewards = args.pop("rewards")
     with pytest.raises(ConfigError) as err:
-        run_dqn(node, QLearning(), rewards, {}, seed=0, n_seeds=1, **args)
+        run_dqn(RunSpec(node, QLearning(), rewards, {}, seed=0, n_seeds=1), DQNOptions(**args))
     assert err.value.key == key
 
 
 def test_the_runs_shared_among_the_main_jobs_workers_give_the_same_tables(result, node):
     """python -m replicate.all trains the DQNs in parts, run k in part k mod m, and makes the
     result from them: every table as one call's."""
-    parts = [run_dqn(node, QLearning(), ["R7"], {}, seed=SEED, n_seeds=N_SEEDS, part=(k, 2)) for k in (1, 0)]
+    spec = RunSpec(node, QLearning(), ["R7"], {}, seed=SEED, n_seeds=N_SEEDS)
+    parts = [run_dqn(spec, part=(k, 2)) for k in (1, 0)]
     assert [[run for run, _ in p] for p in parts] == [[1], [0]]
-    combined = run_dqn(node, QLearning(), ["R7"], {}, seed=SEED, n_seeds=N_SEEDS, parts=parts)
+    combined = run_dqn(spec, parts=parts)
     for name, table in result.tables.items():
         assert combined.tables[name].to_csv() == table.to_csv(), name

@@ -304,15 +304,18 @@ def test_the_memory_estimate_grows_with_seeds_arms_and_the_recorded_policy():
 
 def test_the_memory_check_counts_the_arms_each_experiment_simulates_in_one_batch():
     from replicate import paper, preflight
-    from replicate.experiments import body, buoy, rho_sweep
+    from replicate.experiments import body, buoy, rho_sweep, spec
 
     five = ["R1", "R2", "R3", "R4", "R5"]
     sweep = len(paper.BETA_SWEEP)
-    assert preflight.batch_arms(body.run_table5, five, {}, {}) == 5 + 2 * sweep  # R1, R2 swept over beta
-    assert preflight.batch_arms(body.run_body_sensitivity, five, {}, {"beta_sweep": [0.1, 0.9]}) == 5 + 2 * 2
-    assert preflight.batch_arms(body.run_fig3, five, {}, {}) == 5
-    assert preflight.batch_arms(rho_sweep.run_rho_sweep, ["R6", "R7"], {}, {}) == 9  # 5 rho, 3 beta, R7
-    assert preflight.batch_arms(buoy.run_learning_time, ["R6", "R7"], {}, {}) == 2
+    assert preflight.batch_arms(body.run_table5, five, {}, spec.Table5Options()) == 5 + 2 * sweep  # R1, R2 swept
+    sensitivity = spec.BodySensitivityOptions(beta_sweep=[0.1, 0.9])
+    assert preflight.batch_arms(body.run_body_sensitivity, five, {}, sensitivity) == 5 + 2 * 2
+    assert preflight.batch_arms(body.run_fig3, five, {}, spec.NoOptions()) == 5
+    assert (
+        preflight.batch_arms(rho_sweep.run_rho_sweep, ["R6", "R7"], {}, spec.RhoSweepOptions()) == 9
+    )  # 5 rho, 3 beta, R7
+    assert preflight.batch_arms(buoy.run_learning_time, ["R6", "R7"], {}, spec.LearningTimeOptions()) == 2
 
 
 # --- 5. sweeps: a bad point, a deleted file, workers end with the parent ------------------------

@@ -12,8 +12,9 @@ import pytest
 from replicate.agent import QLearning
 from replicate.analysis.arms import make_arms
 from replicate.engine import Arm
-from replicate.experiments import body
+from replicate.experiments import spec
 from replicate.experiments.buoy import run_sensitivity
+from replicate.experiments.spec import LearningTimeSensitivityOptions, RunSpec
 from replicate.learning import DEFINITIONS, monotone_policy
 from replicate.models.body_node import BodyNode
 from replicate.models.buoy import Buoy
@@ -91,9 +92,8 @@ def test_monotone_policy_is_checked_within_each_half_of_a_day_night_state():
 @pytest.fixture(scope="module")
 def sensitivity(tmp_path_factory):
     node = Buoy(days=3, cache_dir=str(tmp_path_factory.mktemp("solar")))
-    return node, run_sensitivity(
-        node, QLearning(), ["R6", "R7"], {}, seed=0, n_seeds=4, start_dates=[node.start_date], mountings=[node.mounting]
-    )
+    options = LearningTimeSensitivityOptions(start_dates=[node.start_date], mountings=[node.mounting])
+    return node, run_sensitivity(RunSpec(node, QLearning(), ["R6", "R7"], {}, seed=0, n_seeds=4), options)
 
 
 def test_the_fidelity_table_has_every_variation_on_its_batteries_under_every_definition(sensitivity):
@@ -149,17 +149,10 @@ def test_the_optimal_policies_are_value_iteration_on_the_matching_model(sensitiv
 def test_the_sensitivity_table_is_unchanged_by_the_fidelity_variations(sensitivity, tmp_path):
     node, result = sensitivity
     alone = run_sensitivity(
-        node,
-        QLearning(),
-        ["R6", "R7"],
-        {},
-        seed=0,
-        n_seeds=4,
-        start_dates=[node.start_date],
-        mountings=[node.mounting],
-        state_spaces=[],
-        gammas=[],
-        small_capacities_ah=[],
+        RunSpec(node, QLearning(), ["R6", "R7"], {}, seed=0, n_seeds=4),
+        LearningTimeSensitivityOptions(
+            start_dates=[node.start_date], mountings=[node.mounting], state_spaces=[], gammas=[], small_capacities_ah=[]
+        ),
     )
     assert alone.tables["sensitivity"].equals(result.tables["sensitivity"])
     assert set(alone.tables["fidelity"]["variation"]) == {"default"}
@@ -176,7 +169,7 @@ def test_the_sensitivity_table_gives_each_rewards_learned_fraction_in_its_last_c
 
 
 def test_the_body_sensitivity_varies_the_live_coupling_the_activity_mix_and_the_fm_distribution():
-    cases = {(section, key): values for section, key, values in body.SENSITIVITY}
+    cases = {(section, key): values for section, key, values in spec.SENSITIVITY}
     assert 1.0 in cases[("node", "voltage_v")]
     assert {(0.6, 0.3, 0.1), (0.1, 0.3, 0.6)} <= set(cases[("node", "activity_probabilities")])
     assert (1.6, 0.2) in cases[("node", "fm_walk_hz")] and (2.8, 0.2) in cases[("node", "fm_run_hz")]

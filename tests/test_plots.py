@@ -14,12 +14,13 @@ from replicate import paper, plots  # noqa: E402
 from replicate.agent import QLearning  # noqa: E402
 from replicate.experiments.body import run_fig3  # noqa: E402
 from replicate.experiments.dqn import METHODS, method_band  # noqa: E402
+from replicate.experiments.spec import RunSpec  # noqa: E402
 from replicate.models.body_node import BodyNode  # noqa: E402
 
 
 def test_figure3_names_the_nodes_largest_current():
     node = BodyNode(action_current_ma=(0.5, 0.4, 0.3, 0.2, 0.1))
-    result = run_fig3(node, QLearning(), ["R3"], {}, seed=0, n_seeds=2)
+    result = run_fig3(RunSpec(node, QLearning(), ["R3"], {}, seed=0, n_seeds=2))
     label = result.figures["fig3"].axes[0].get_ylabel()
     assert "0.5 mA" in label and "0.6278" not in label
     # without the node, the current is read back from the tables
@@ -56,7 +57,7 @@ def test_figure3_draws_the_reference_policies_and_at_most_max_dots_per_bar():
     from replicate.analysis.body import policy_consumption
 
     node = BodyNode()
-    result = run_fig3(node, QLearning(), ["R3"], {}, seed=0, n_seeds=5)
+    result = run_fig3(RunSpec(node, QLearning(), ["R3"], {}, seed=0, n_seeds=5))
     ax = plots.plot_consumption_by_activity(
         result.tables["consumption"], result.tables["summary"], baselines=policy_consumption(node), max_dots=3
     )

@@ -8,6 +8,7 @@ import pytest
 from replicate import paper
 from replicate.errors import ConfigError
 from replicate.experiments.rho_sweep import RHOS, rho_label, sweep_arms
+from replicate.experiments.spec import RhoSweepOptions
 from replicate.rewards import get_reward
 
 
@@ -26,7 +27,7 @@ def test_r6_itself_still_refuses_a_constant_rho():
 
 
 def test_the_sweep_has_the_papers_rho_as_r6_the_others_r7_and_the_constant_balances():
-    arms, table = sweep_arms({"rho": list(paper.RHO)})
+    arms, table = sweep_arms({"rho": list(paper.RHO)}, RhoSweepOptions())
     labels = [a.label for a in arms]
     assert labels == ["R6", *(rho_label(r) for r, _ in RHOS), "R7", "R2 beta=0.3", "R2 beta=0.5", "R2 beta=0.7"]
     assert list(table["reward"]) == labels
@@ -35,7 +36,7 @@ def test_the_sweep_has_the_papers_rho_as_r6_the_others_r7_and_the_constant_balan
         assert arm.reward.name == "R6" and tuple(arm.params["rho"]) == rho
         assert 1 >= rho[0] > rho[1] > rho[2] > rho[3] >= 0
     # the paper's rho is not run twice when options.rhos repeats it
-    again, _ = sweep_arms({"rho": list(paper.RHO)}, rhos=[list(paper.RHO), [1, 0.8, 0.5, 0.2]])
+    again, _ = sweep_arms({"rho": list(paper.RHO)}, RhoSweepOptions(rhos=[list(paper.RHO), [1, 0.8, 0.5, 0.2]]))
     assert [a.label for a in again][:3] == ["R6", "R6 rho=1/0.8/0.5/0.2", "R7"]
 
 

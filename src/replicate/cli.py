@@ -390,7 +390,7 @@ class Job:
     agent: object
     rewards: list
     reward_params: dict
-    options: dict
+    options: object
     seed: int
     n_seeds: int
     fix_environment: bool
@@ -441,7 +441,7 @@ def _validate(cfg: DictConfig) -> Job:
             _container(cfg.get("options"), {}),
             f"the options of {name} (conf/exp/{name}.yaml chooses them: override /options: {name})",
         )
-    options = _tuples(_container(cfg.get("options"), {}))
+    options = OmegaConf.to_object(cfg.options) if cfg.get("options") else wanted()
     results_dir, figures_dir, sweep = output_dirs(cfg, name)
     resolved = OmegaConf.to_container(cfg, resolve=True)
     comparable = {k: v for k, v in resolved.items() if k not in VOLATILE_KEYS}
@@ -503,20 +503,12 @@ def execute(job: Job, **extra):
     """Run the job's experiment (with ``extra`` keyword arguments, e.g. ``part``); returns (its
     ExperimentResult, compute seconds)."""
     start = time.perf_counter()
+    from replicate.experiments.spec import RunSpec
     from replicate.rewards import clipping
 
+    spec = RunSpec(job.node, job.agent, job.rewards, job.reward_params, job.seed, job.n_seeds, job.fix_environment)
     with progress.enabled(job.show_progress), clipping(job.clip_rewards):
-        result = job.experiment(
-            job.node,
-            job.agent,
-            job.rewards,
-            job.reward_params,
-            job.seed,
-            job.n_seeds,
-            fix_environment=job.fix_environment,
-            **job.options,
-            **extra,
-        )
+        result = job.experiment(spec, job.options, **extra)
     return result, time.perf_counter() - start
 
 

@@ -44,10 +44,11 @@ def _part_body(cache_dir: str | None) -> None:
     from replicate.agent import QLearning
     from replicate.engine import simulate
     from replicate.experiments.body import body_results
+    from replicate.experiments.spec import RunSpec, Table5Options
     from replicate.models.body_node import BodyNode
 
     node, agent = BodyNode(days=1), QLearning()
-    body_results(node, agent, ["R1"], {}, seed=0, n_seeds=4, beta_sweep=[0.1, 0.9])
+    body_results(RunSpec(node, agent, ["R1"], {}, seed=0, n_seeds=4), Table5Options(beta_sweep=[0.1, 0.9]))
     simulate(node, ["R1", _soc_squared], agent, seed=0, n_seeds=2, record_policy=True)
 
 
@@ -56,12 +57,14 @@ def _part_buoy(cache_dir: str | None) -> None:
     environment is then a contiguous row: another argument type, as long to compile)."""
     from replicate.agent import QLearning
     from replicate.engine import simulate
-    from replicate.experiments.buoy import run_buoy
+    from replicate.experiments.buoy_runs import run_buoy
+    from replicate.experiments.spec import RunSpec, ToleranceOptions
     from replicate.models.body_node import BodyNode
     from replicate.models.buoy import Buoy
 
     node, agent = Buoy(days=1, cache_dir=cache_dir), QLearning()
-    run_buoy(node, agent, ["R7"], seed=0, n_seeds=2)  # whole-run kernel and the planner's model
+    spec = RunSpec(node, agent, ["R7"], {}, seed=0, n_seeds=2)
+    run_buoy(spec, ["R7"], ToleranceOptions().tolerance)  # whole-run kernel and the planner's model
     simulate(node, ["R7", _soc_squared], agent, seed=0, n_seeds=2, record_policy=True)
     simulate(BodyNode(days=1), ["R1"], agent, seed=0, n_seeds=1)
 

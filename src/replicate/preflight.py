@@ -251,8 +251,8 @@ def check_run(experiment: str, node, rewards, reward_params, n_arms: int, n_seed
 
 def batch_arms(experiment, rewards, reward_params, options) -> int:
     """The most arms ``experiment`` (its function) simulates in one batch: what its
-    ``batch_arms(rewards, reward_params, **options)`` says, else one per reward."""
+    ``batch_arms(rewards, reward_params, options)`` says, else one per reward."""
     count = getattr(experiment, "batch_arms", None)
     if count is None:
         return max(len(rewards), 1)
-    return int(count(rewards, reward_params, **dict(options or {})))
+    return int(count(rewards, reward_params, options))

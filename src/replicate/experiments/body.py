@@ -9,12 +9,12 @@ import numpy as np
 
 from replicate import paper, progress
 from replicate.agent import QLearning
-from replicate.analysis.arms import make_arms
 from replicate.analysis.body import flat_margin, policy_consumption, rate_rewards, weekly_consumption
 from replicate.claims import CLAIMS
-from replicate.engine import Arm, Simulation, sample_quantities, simulate
+from replicate.engine import Arm, Simulation, sample_quantities
 from replicate.errors import ConfigError, check_in_range
 from replicate.experiments import ExperimentResult, joined, part_of
+from replicate.experiments.spec import SENSITIVITY, BodySensitivityOptions, NoOptions, RunSpec, Table5Options
 from replicate.models.body_node import ACTIVITIES, BodyNode
 from replicate.oracle import expected_immediate_reward, oracle_policy
 from replicate.stats import mean_ci
@@ -41,10 +41,10 @@ def consumption_by_activity(node: BodyNode, sim: Simulation, expected: list[np.n
 
     from replicate.pairwise import masked_row_sums
 
-    n, T, k = sim.n_seeds, node.n_steps, node.substeps_per_decision
+    n, T, substeps = sim.n_seeds, node.n_steps, node.substeps_per_decision
     dt_h = node.substep_min / 60
-    activity = sim.env.activity[:, : T * k]
-    harvest = sim.env.harvest_mah[:, : T * k]
+    activity = sim.env.activity[:, : T * substeps]
+    harvest = sim.env.harvest_mah[:, : T * substeps]
     harvested_by_rows: dict = {}  # the arms' runs share their environment rows
     frames = []
     for i, arm in enumerate(sim.arms):
@@ -52,7 +52,9 @@ def consumption_by_activity(node: BodyNode, sim: Simulation, expected: list[np.n
         rows = sim.rows[sl]
         act = activity[rows]
         # per run and activity: (delivered * (act == a)).sum(axis=1) and the sub-steps of a
-        consumed_by, steps_by = masked_row_sums(sim.log["delivered_mah"][sl].reshape(n, T * k), act, len(ACTIVITIES))
+        consumed_by, steps_by = masked_row_sums(
+            sim.log["delivered_mah"][sl].reshape(n, T * substeps), act, len(ACTIVITIES)
+        )
         key = rows.tobytes()
         if key not in harvested_by_rows:
             harvested_by_rows[key] = masked_row_sums(harvest[rows], act, len(ACTIVITIES))[0]
@@ -73,7 +75,7 @@ def consumption_by_activity(node: BodyNode, sim: Simulation, expected: list[np.n
                         "reward": arm.label,
                         "run": np.arange(n),
                         "activity": name,
-                        "time_fraction": steps / (T * k),
+                        "time_fraction": steps / (T * substeps),
                         "avg_current_ma": current,
                         "consumption_norm": current / max(node.action_current_ma),
                         "consumed_mah": consumed,
@@ -136,24 +138,16 @@ def summarise(per_seed: pd.DataFrame, node: BodyNode, seed: int) -> pd.DataFrame
     return pd.DataFrame(rows)
 
 
-def run_fig3(
-    node: BodyNode,
-    agent: QLearning,
-    rewards,
-    reward_params: dict,
-    seed: int,
-    n_seeds: int,
-    fix_environment: bool = False,
-) -> ExperimentResult:
+def run_fig3(spec: RunSpec, options: NoOptions | None = None) -> ExperimentResult:
     """Figure 3: normalised average consumption per activity for each reward (the paper's
-    beta = 0.3, :data:`replicate.paper.BETA`, comes in ``reward_params``)."""
+    beta = 0.3, :data:`replicate.paper.BETA`, comes in ``spec.reward_params``)."""
     from replicate.plots import plot_consumption_by_activity
 
-    arms = make_arms(rewards, reward_params)
-    sim = simulate(node, arms, agent, seed, n_seeds, fix_environment=fix_environment)
+    node = spec.node
+    sim = spec.simulate(spec.arms())
     expected = oracle_expectations(node, sim)
     per_seed = consumption_by_activity(node, sim, expected)
-    summary = summarise(per_seed, node, seed)
+    summary = summarise(per_seed, node, spec.seed)
     fig = plot_consumption_by_activity(
         per_seed, summary, max_current_ma=max(node.action_current_ma), baselines=policy_consumption(node)
     ).figure
@@ -170,19 +164,13 @@ def run_fig3(
 
 # --- Table 5 -------------------------------------------------------------------------------------
 def body_results(
-    node: BodyNode,
-    agent: QLearning,
-    rewards,
-    reward_params: dict,
-    seed: int,
-    n_seeds: int,
-    beta_sweep=paper.BETA_SWEEP,
-    fix_environment: bool = False,
+    spec: RunSpec,
+    options: Table5Options | None = None,
     oracle: bool = True,
     cache: dict | None = None,
     sweep_table: bool = True,
 ) -> dict:
-    """One simulation of R1-R5 and of the beta sweep; the tables Figure 3's and Table 5's
+    """One simulation of R1-R5 and of ``options.beta_sweep``; the tables Figure 3's and Table 5's
     claims read, as ``{"fig3": {"consumption": ...}, "table5": {"table5": ..., ...}}``.
 
     ``cache`` (a dict, kept by the caller across calls) holds each simulated arm's rows of the
@@ -191,11 +179,13 @@ def body_results(
     reward and beta, which no claim reads)."""
     import pandas as pd
 
+    beta_sweep = (options or Table5Options()).beta_sweep
+    seed = spec.seed
     if not isinstance(beta_sweep, (list, tuple)) or len(set(beta_sweep)) != len(beta_sweep) or len(beta_sweep) < 2:
         raise ConfigError("options.beta_sweep", beta_sweep, "a list of at least two distinct values of beta in [0, 1]")
     for b in beta_sweep:
         check_in_range("options.beta_sweep", b, 0.0, 1.0)
-    arms = make_arms(rewards, reward_params)
+    arms = spec.arms()
     balancing = {a.label: a.reward.balancing for a in arms}
     # A sweep value equal to the arm's own beta is that arm: same parameters, same draws.
     sweep_arms = [
@@ -211,7 +201,7 @@ def body_results(
         for value in beta_sweep
     ]
     extra = [s[2] for s in sweep_arms if s[2] not in arms]
-    per_seed_all = _consumption_of_arms(node, agent, arms + extra, seed, n_seeds, fix_environment, oracle, cache)
+    per_seed_all = _consumption_of_arms(spec, arms + extra, oracle, cache)
     main = per_seed_all[per_seed_all["reward"].isin([a.label for a in arms])]
     weekly = weekly_consumption(per_seed_all)
     sweep = pd.DataFrame(
@@ -221,7 +211,7 @@ def body_results(
         ],
         columns=["reward", "value", "weekly"],
     )
-    table = rate_rewards(main, sweep, balancing, seed, flat_margin(node))
+    table = rate_rewards(main, sweep, balancing, seed, flat_margin(spec.node))
     tables = {"table5": table}
     if sweep_table:
         tables["beta_sweep"] = pd.DataFrame(
@@ -245,23 +235,26 @@ def arm_identity(node, agent: QLearning, arm: Arm, quantity_names) -> tuple:
     a reading equal to the default is the default. Seeds and the environment flag are the
     caller's to add."""
     effective = arm.reward.parameter_values(quantity_names, arm.params)
-    hashable = tuple(sorted((k, tuple(v) if isinstance(v, list) else v) for k, v in effective.items()))
+    hashable = tuple(sorted((name, tuple(v) if isinstance(v, list) else v) for name, v in effective.items()))
     fn = arm.reward.fn
     return node, agent, arm.reward.name, fn.__module__, fn.__qualname__, id(fn), hashable
 
 
-def _consumption_of_arms(node, agent, arms, seed, n_seeds, fix_environment, oracle, cache) -> pd.DataFrame:
+def _consumption_of_arms(spec: RunSpec, arms, oracle: bool, cache: dict | None) -> pd.DataFrame:
     """:func:`consumption_by_activity` of ``arms``, simulating only the arms not in ``cache``."""
     import pandas as pd
 
+    node = spec.node
+
     def simulate_table(some):
-        sim = simulate(node, some, agent, seed, n_seeds, fix_environment=fix_environment)
+        sim = spec.simulate(some)
         return consumption_by_activity(node, sim, oracle_expectations(node, sim) if oracle else None)
 
     if cache is None:
         return simulate_table(arms)
     names = cache.setdefault(("quantity names", node), tuple(sample_quantities(node, n=1)))
-    keys = [(arm_identity(node, agent, arm, names), seed, n_seeds, fix_environment, oracle) for arm in arms]
+    runs = (spec.seed, spec.n_seeds, spec.fix_environment)
+    keys = [(arm_identity(node, spec.agent, arm, names), *runs, oracle) for arm in arms]
     missing = {}
     for arm, key in zip(arms, keys):
         if key not in cache and key not in missing:
@@ -274,37 +267,26 @@ def _consumption_of_arms(node, agent, arms, seed, n_seeds, fix_environment, orac
     return pd.concat(parts, ignore_index=True)
 
 
-def run_table5(
-    node: BodyNode,
-    agent: QLearning,
-    rewards,
-    reward_params: dict,
-    seed: int,
-    n_seeds: int,
-    beta_sweep=paper.BETA_SWEEP,
-    fix_environment: bool = False,
-) -> ExperimentResult:
-    """Table 5: the paper's three ratings of R1-R5, measured over ``n_seeds`` runs."""
-    tables = body_results(
-        node, agent, rewards, reward_params, seed, n_seeds, beta_sweep, fix_environment, oracle=False
-    )["table5"]
+def run_table5(spec: RunSpec, options: Table5Options | None = None) -> ExperimentResult:
+    """Table 5: the paper's three ratings of R1-R5, measured over ``spec.n_seeds`` runs."""
+    tables = body_results(spec, options, oracle=False)["table5"]
     table = tables["table5"]
     return ExperimentResult(
         tables=tables,
-        texts={"table5.md": table5_markdown(table, n_seeds)},
+        texts={"table5.md": table5_markdown(table, spec.n_seeds)},
         summary={
             "ratings": {r.reward: [r.configurable, r.energy_consumption, r.compliance] for r in table.itertuples()}
         },
     )
 
 
-def beta_sweep_arms(rewards, reward_params, beta_sweep=paper.BETA_SWEEP, **_) -> int:
+def beta_sweep_arms(rewards, reward_params, options: Table5Options) -> int:
     """The arms :func:`body_results` simulates in its one batch: every reward, and each beta of
     the sweep for the rewards balanced by beta (the preflight's memory estimate)."""
     from replicate.rewards import get_reward
 
-    with_beta = sum("beta" in get_reward(spec).balancing for spec in rewards)
-    return max(len(rewards), 1) + with_beta * len(beta_sweep)
+    with_beta = sum("beta" in get_reward(reward).balancing for reward in rewards)
+    return max(len(rewards), 1) + with_beta * len(options.beta_sweep)
 
 
 run_table5.batch_arms = beta_sweep_arms
@@ -332,32 +314,6 @@ def table5_markdown(table: pd.DataFrame, n_seeds: int) -> str:
 
 
 # --- sensitivity of the body-node claims -----------------------------------------------------------
-#: One-at-a-time variations around the defaults: (config section, key, values).
-SENSITIVITY = (
-    ("reward_params", "beta", (0.1, 0.5, 0.7)),
-    ("reward_params", "delta_b_reading", ("capacity_fraction",)),
-    ("reward_params", "r5_reading", ("net_consumption", "battery_difference")),
-    ("agent", "epsilon_min", (0.02, 0.2)),
-    ("agent", "epsilon_max", (0.2, 1.0)),
-    ("agent", "k", (0.1, 1.0)),
-    ("agent", "zeta", (0.5,)),
-    ("agent", "gamma", (0.0, 0.5, 0.95)),
-    # 1.0 V: the one live coupling between action and harvest is a full battery that wastes
-    # harvest, which needs a harvest above consumption: at about 1.0 V the running harvest
-    # (0.678 mA) exceeds action 1's 0.6278 mA, so R3 ends near full charge (against the
-    # paper's "not sufficient to fully recharge"); this shows where the separability argument
-    # for R1 and R2 ends (issue 10, item 6).
-    ("node", "voltage_v", (3.0, 4.2, 1.0)),
-    # The activity mix is not given by the paper (uniform by assumption): mostly resting and
-    # mostly running change how often each state is met and the week's energy balance.
-    ("node", "activity_probabilities", ((0.6, 0.3, 0.1), (0.1, 0.3, 0.6))),
-    # R5 rewards N(Fm), so its adaptation depends on the Fm distributions, which the paper
-    # does not give: a slower walk with more spread, and a faster run.
-    ("node", "fm_walk_hz", ((1.6, 0.2),)),
-    ("node", "fm_run_hz", ((2.8, 0.2),)),
-)
-
-
 def sensitivity_cases(variations=SENSITIVITY) -> list[tuple]:
     """The cases of :func:`run_body_sensitivity`: the default, then (section, key, value) of
     each one-at-a-time variation."""
@@ -374,14 +330,15 @@ def _body_claims() -> list:
     return [c for c in CLAIMS if set(c.experiments) <= {"fig3", "table5"}]
 
 
-def sensitivity_rows(node, agent, rewards, reward_params, seed, n_seeds, fix_environment, cases, beta_sweep) -> list:
+def sensitivity_rows(spec: RunSpec, cases, options: Table5Options) -> list:
     """The rows of the sensitivity table, a list per case of ``cases``: every body-node claim
     measured on Figure 3's and Table 5's tables rerun under the case."""
     body_claims = _body_claims()
     per_case = []
     cache: dict = {}  # each distinct arm is simulated once across the cases
+    agent = spec.agent
     for section, key, value in progress.iterate(cases, desc="body_sensitivity cases"):
-        n, a, p = node, agent, dict(reward_params)
+        n, a, p = spec.node, agent, dict(spec.reward_params)
         if section == "agent":
             changes = {key: value}
             if key == "epsilon_max":  # keep k = epsilon_max - epsilon_min, as the default does
@@ -390,12 +347,11 @@ def sensitivity_rows(node, agent, rewards, reward_params, seed, n_seeds, fix_env
         elif section == "node":
             if isinstance(value, list):  # a tuple field given as a list (from a config): hashable, as the node's own
                 value = tuple(value)
-            n = dataclasses.replace(node, **{key: value})
+            n = dataclasses.replace(n, **{key: value})
         elif section == "reward_params":
             p[key] = value
-        results = body_results(
-            n, a, rewards, p, seed, n_seeds, beta_sweep, fix_environment, oracle=False, cache=cache, sweep_table=False
-        )
+        case = spec.replace(node=n, agent=a, reward_params=p)
+        results = body_results(case, options, oracle=False, cache=cache, sweep_table=False)
         label = "default" if section == "default" else f"{key}={value}"
         rows = []
         for claim in body_claims:
@@ -438,30 +394,23 @@ def sensitivity_result(rows: list, n_cases: int) -> ExperimentResult:
 
 
 def run_body_sensitivity(
-    node: BodyNode,
-    agent: QLearning,
-    rewards,
-    reward_params: dict,
-    seed: int,
-    n_seeds: int,
-    fix_environment: bool = False,
-    variations=SENSITIVITY,
-    beta_sweep=paper.BETA_SWEEP,
+    spec: RunSpec,
+    options: BodySensitivityOptions | None = None,
     part: tuple[int, int] | None = None,
     parts: list | None = None,
 ):
     """The status of every body-node claim under one-at-a-time changes of the unreported
     parameters, the readings and beta (Figure 3 and Table 5 rerun for each).
 
-    The main job's workers share the cases: ``part=(k, m)`` computes only cases k, k + m,
-    k + 2m ... and returns their rows with their positions; ``parts`` (the m parts' returns)
-    makes the result from them. The rows of a case do not depend on which cases share its part."""
-    cases = sensitivity_cases(variations)
+    The main job's workers share the cases: ``part=(index, count)`` computes only cases index,
+    index + count, index + 2 count ... and returns their rows with their positions; ``parts``
+    (the count parts' returns) makes the result from them. The rows of a case do not depend on
+    which cases share its part."""
+    options = options or BodySensitivityOptions()
+    cases = sensitivity_cases(options.variations)
     if parts is None:  # compute here: every case, or those of this part
         pairs = part_of(cases, part)
-        rows = sensitivity_rows(
-            node, agent, rewards, reward_params, seed, n_seeds, fix_environment, [c for _, c in pairs], beta_sweep
-        )
+        rows = sensitivity_rows(spec, [c for _, c in pairs], options)
         mine = [(i, case_rows) for (i, _), case_rows in zip(pairs, rows)]
         if part is not None:
             return mine

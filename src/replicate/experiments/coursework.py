@@ -16,16 +16,13 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from replicate import paper
-from replicate.agent import QLearning
-from replicate.analysis.arms import make_arms
 from replicate.censored import median_days, single_run_odds
-from replicate.diagnosis import TIE_TOLERANCE, diagnose, diagnosis_markdown, diagnosis_table, learned_agreement
-from replicate.engine import Arm, simulate
+from replicate.diagnosis import diagnose, diagnosis_markdown, diagnosis_table, learned_agreement
+from replicate.engine import Arm
 from replicate.errors import ConfigError, check_in_range, check_int
 from replicate.experiments import ExperimentResult
-from replicate.experiments.buoy import TOLERANCE, _check_capacities, learned_by_day_table, per_seed_table, run_buoy
-from replicate.models.buoy import Buoy
+from replicate.experiments.buoy_runs import check_capacities, learned_by_day_table, per_seed_table, run_buoy
+from replicate.experiments.spec import BuoyRewardsOptions, DiagnoseOptions, RunSpec
 from replicate.stats import mean_ci
 
 if TYPE_CHECKING:  # for annotations only; imported where used, for a fast start-up
@@ -36,40 +33,33 @@ REFERENCES = ("R6", "R7")
 
 
 # --- diagnose ----------------------------------------------------------------------------------
-def run_diagnose(
-    node,
-    agent: QLearning,
-    rewards,
-    reward_params: dict,
-    seed: int,
-    n_seeds: int,
-    fix_environment: bool = False,
-    n_runs: int | None = None,
-    tie_tolerance: float = TIE_TOLERANCE,
-    learned_policy: bool = True,
-) -> ExperimentResult:
-    """Reward diagnosis on the config's node: can each reward adapt at all?
+def run_diagnose(spec: RunSpec, options: DiagnoseOptions | None = None) -> ExperimentResult:
+    """Reward diagnosis on the spec's node: can each reward adapt at all?
 
-    Args:
-        node, agent, rewards, reward_params, seed: as every experiment.
-        n_seeds: Q-learning runs per reward behind the learned policy (if ``learned_policy``).
-        n_runs: environments sampled for the model (random-policy deployments on the body
-            node, default 100; weathers of the estimated MDP on the buoy, default 20).
-        tie_tolerance: relative tolerance under which two actions tie.
-        learned_policy: also run Q-learning and put its final greedy policy beside the optimum.
+    ``spec.n_seeds`` Q-learning runs per reward make the learned policy (if
+    ``options.learned_policy``); ``options.n_runs`` environments make the model the optimum is
+    computed on (random-policy deployments on the body node, default 100; weathers of the
+    estimated MDP on the buoy, default 20); actions within ``options.tie_tolerance`` tie.
     """
     from replicate.plots import plot_diagnosis
 
+    options = options or DiagnoseOptions()
+    node, n_runs, tie_tolerance, learned_policy = (
+        spec.node,
+        options.n_runs,
+        options.tie_tolerance,
+        options.learned_policy,
+    )
     check_in_range("options.tie_tolerance", tie_tolerance, 0.0, 1.0)
     if not isinstance(learned_policy, bool):
         raise ConfigError("options.learned_policy", learned_policy, "true or false")
     if n_runs is not None:
         n_runs = check_int("options.n_runs", n_runs, minimum=1)
-    arms = make_arms(rewards, reward_params)
-    diagnoses = [diagnose(node, arm, seed, agent.gamma, n_runs, tie_tolerance) for arm in arms]
+    arms = spec.arms()
+    diagnoses = [diagnose(node, arm, spec.seed, spec.agent.gamma, n_runs, tie_tolerance) for arm in arms]
     agreements = None
     if learned_policy:
-        sim = simulate(node, arms, agent, seed, n_seeds, fix_environment=fix_environment)
+        sim = spec.simulate(arms)
         agreements = [learned_agreement(d, sim, i) for i, d in enumerate(diagnoses)]
     table = diagnosis_table(node, diagnoses, agreements)
     fig = plot_diagnosis(table).figure
@@ -235,41 +225,24 @@ def comparison_markdown(table: pd.DataFrame, n_seeds: int, tolerance: float) -> 
     return "\n".join(lines) + "\n"
 
 
-def run_buoy_rewards(
-    node: Buoy,
-    agent: QLearning,
-    rewards,
-    reward_params: dict,
-    seed: int,
-    n_seeds: int,
-    fix_environment: bool = False,
-    capacities_ah=paper.CAPACITIES_AH,
-    tolerance: float = TOLERANCE,
-    n_runs: int = 20,
-) -> ExperimentResult:
-    """Any rewards on the buoy, on each battery of ``capacities_ah``, on paired weathers.
+def run_buoy_rewards(spec: RunSpec, options: BuoyRewardsOptions | None = None) -> ExperimentResult:
+    """Any rewards on the buoy, on each battery of ``options.capacities_ah``, on paired weathers.
 
-    Every reward's runs see the same weathers (common random numbers: run k has the same
+    Every reward's runs see the same weathers (common random numbers: run i has the same
     weather for every reward and battery); R6 and R7 are added as reference arms when the list
     lacks them. Writes the per-seed table, the comparison table (CSV and Markdown), the
-    learned-by-day curves, each reward's diagnosis with its learned policy beside it, and one
-    figure.
-
-    Args:
-        capacities_ah: battery capacities in Ah (paper: 5.2 and 3.2).
-        tolerance: regret tolerance of the learning time (:mod:`replicate.learning`).
-        n_runs: weathers of the estimated MDP behind each reward's diagnosis.
+    learned-by-day curves, each reward's diagnosis (on ``options.n_runs`` weathers) with its
+    learned policy beside it, and one figure.
     """
-
     from replicate.plots import plot_reward_comparison
 
-    _check_capacities(capacities_ah)
+    options = options or BuoyRewardsOptions()
+    n_seeds, tolerance = spec.n_seeds, options.tolerance
+    check_capacities(options.capacities_ah)
     check_in_range("options.tolerance", tolerance, 0.0, 1.0)
-    arms, references = with_references(make_arms(rewards, reward_params), reward_params)
-    per_seed, table, curves, diagnosis = compare_arms_on_buoy(
-        node, agent, arms, references, seed, n_seeds, fix_environment, capacities_ah, tolerance, n_runs
-    )
-    fig = plot_reward_comparison(curves, table, window_days=float(node.days)).figure
+    arms, references = with_references(spec.arms(), spec.reward_params)
+    per_seed, table, curves, diagnosis = compare_arms_on_buoy(spec, arms, references, options)
+    fig = plot_reward_comparison(curves, table, window_days=float(spec.node.days)).figure
     headline = table[table["metric"].isin(["learned_fraction", "median_learning_days"])]
     return ExperimentResult(
         tables={
@@ -288,33 +261,25 @@ def run_buoy_rewards(
 
 
 def compare_arms_on_buoy(
-    node: Buoy,
-    agent: QLearning,
-    arms: list[Arm],
-    references: set,
-    seed: int,
-    n_seeds: int,
-    fix_environment: bool,
-    capacities_ah,
-    tolerance: float,
-    n_runs: int,
+    spec: RunSpec, arms: list[Arm], references: set, options: BuoyRewardsOptions
 ) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame, pd.DataFrame]:
-    """Every arm (R6 and R7 among them) on each battery, on paired weathers: the per-seed
-    table, the comparison table (:func:`compare_rewards`), the learned-by-day curves and each
-    arm's diagnosis with its learned policy beside it.
+    """Every arm (R6 and R7 among them) on the spec's buoy with each battery of
+    ``options.capacities_ah``, on paired weathers: the per-seed table, the comparison table
+    (:func:`compare_rewards`), the learned-by-day curves and each arm's diagnosis (on
+    ``options.n_runs`` weathers) with its learned policy beside it.
 
     Args:
         references: labels of the arms added only as references (marked in the tables).
-        Others: as :func:`run_buoy_rewards`.
     """
     import pandas as pd
 
+    seed = spec.seed
     runs_by_cap, diagnosis_tables = {}, []
-    for cap in capacities_ah:
-        buoy = dataclasses.replace(node, capacity_ah=cap)
-        runs = run_buoy(buoy, agent, arms, seed, n_seeds, fix_environment, tolerance)
+    for cap in options.capacities_ah:
+        buoy = dataclasses.replace(spec.node, capacity_ah=cap)
+        runs = run_buoy(spec.replace(node=buoy), arms, options.tolerance)
         runs_by_cap[cap] = runs
-        diagnoses = [diagnose(buoy, arm, seed, agent.gamma, n_runs) for arm in arms]
+        diagnoses = [diagnose(buoy, arm, seed, spec.agent.gamma, options.n_runs) for arm in arms]
         agreements = [learned_agreement(d, runs[0].sim, i) for i, d in enumerate(diagnoses)]
         diagnosis_tables.append(diagnosis_table(buoy, diagnoses, agreements).assign(capacity_ah=cap))
     per_seed = pd.concat([buoy_per_seed(r) for runs in runs_by_cap.values() for r in runs], ignore_index=True)

@@ -2,7 +2,7 @@
 
 The paper's conclusion names deep Q-learning as future work. This experiment trains the DQN of
 :mod:`replicate.dqn_agent` online for one deployment per run, and tabular Q-learning on the same
-runs: run ``k`` of both methods sees the same weather, so the two are compared on paired runs.
+runs: run ``i`` of both methods sees the same weather, so the two are compared on paired runs.
 
 Both learning times follow one definition (:mod:`replicate.learning`): each method's greedy
 policy after every decision is scored against value iteration on the estimated bin-level MDP
@@ -19,12 +19,12 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from replicate.analysis.arms import make_arms
 from replicate.analysis.buoy import band_table
 from replicate.dqn_agent import DQN_DEFAULTS, dqn_settings, require_sb3, train_dqn
 from replicate.errors import ConfigError, check_int
 from replicate.experiments import ExperimentResult, joined, part_of
-from replicate.experiments.buoy import TOLERANCE, run_buoy
+from replicate.experiments.buoy_runs import run_buoy
+from replicate.experiments.spec import DQNOptions, RunSpec
 from replicate.learning import learning_time_steps, normalised_regret, occupancy
 from replicate.models.buoy import Buoy
 from replicate.planning import estimate_model
@@ -106,59 +106,53 @@ def summarise(per_seed: pd.DataFrame, seed: int) -> pd.DataFrame:
 
 
 def run_dqn(
-    node: Buoy,
-    agent,
-    rewards,
-    reward_params: dict,
-    seed: int,
-    n_seeds: int,
-    fix_environment: bool = False,
-    total_days: int | None = None,
-    dqn: dict | None = None,
-    tolerance: float = TOLERANCE,
+    spec: RunSpec,
+    options: DQNOptions | None = None,
     part: tuple[int, int] | None = None,
     parts: list | None = None,
 ):
     """DQN (stable-baselines3) vs tabular Q-learning on the buoy, one deployment each, paired runs.
 
+    ``spec.rewards`` is exactly one buoy reward (conf: [R7]); the agent's gamma is the DQN's
+    too. ``options.dqn`` overrides :data:`DQN_DEFAULTS`; ``options.total_days`` (None:
+    ``node.days``) is the deployment's length.
+
     Args:
-        node: the buoy.
-        agent: the tabular agent's hyper-parameters; its gamma is the DQN's too.
-        rewards: exactly one buoy reward (conf: [R7]).
-        total_days: deployment length in days (None: ``node.days``).
-        dqn: DQN hyper-parameters overriding :data:`DQN_DEFAULTS`.
-        tolerance: regret tolerance of the learning-time definition.
-        part: ``(k, m)``: train only the DQNs of runs k, k + m, k + 2m ... and return them
-            with their run indices (the main job's workers share the runs this way); each run
-            is seeded on its own (:func:`replicate.dqn_agent.dqn_seed`).
-        parts: the m parts' returns: the result made from their DQNs, trained elsewhere.
+        part: ``(index, count)``: train only the DQNs of runs index, index + count, index +
+            2 count ... and return them with their run indices (the main job's workers share
+            the runs this way); each run is seeded on its own (:func:`replicate.dqn_agent.dqn_seed`).
+        parts: the count parts' returns: the result made from their DQNs, trained elsewhere.
     """
     import pandas as pd
 
     from replicate.plots import plot_dqn_comparison
 
+    options = options or DQNOptions()
+    node, agent, tolerance = spec.node, spec.agent, options.tolerance
     if not isinstance(node, Buoy):
         raise ConfigError("node.kind", type(node).__name__, "buoy (the DQN baseline runs on the buoy)")
-    arms = make_arms(rewards, reward_params)
+    arms = spec.arms()
     if len(arms) != 1:
-        raise ConfigError("rewards", list(rewards), "exactly one buoy reward for the DQN baseline")
-    if total_days is not None:
-        node = dataclasses.replace(node, days=check_int("options.total_days", total_days, minimum=1))
-    seed = check_int("seed", seed, minimum=0)
-    n_seeds = check_int("n_seeds", n_seeds, minimum=1)
+        raise ConfigError("rewards", list(spec.rewards), "exactly one buoy reward for the DQN baseline")
+    if options.total_days is not None:
+        node = dataclasses.replace(node, days=check_int("options.total_days", options.total_days, minimum=1))
+    seed = check_int("seed", spec.seed, minimum=0)
+    n_seeds = check_int("n_seeds", spec.n_seeds, minimum=1)
+    spec = spec.replace(node=node, seed=seed, n_seeds=n_seeds)
     arm = arms[0]
-    settings = dqn_settings(dqn, node.n_steps)
+    dqn = options.dqn  # DQNSettings from a config, or a dict of overrides from Python
+    settings = dqn_settings(vars(dqn) if dataclasses.is_dataclass(dqn) else dqn, node.n_steps)
     if parts is None:  # train here: every run, or those of this part
         require_sb3()
         mine = [
-            (k, train_dqn(node, arm, seed, k, agent.gamma, settings, fix_environment))
-            for k, _ in part_of(range(n_seeds), part)
+            (run, train_dqn(node, arm, seed, run, agent.gamma, settings, spec.fix_environment))
+            for run, _ in part_of(range(n_seeds), part)
         ]
         if part is not None:
             return mine
         parts = [mine]
     runs = joined(parts)
-    tab = run_buoy(node, agent, [arm], seed, n_seeds, fix_environment, tolerance)[0]
+    tab = run_buoy(spec, [arm], tolerance)[0]
     model = estimate_model(node, arm, seed, gamma=agent.gamma)
     policy = np.stack([r.policy for r in runs])  # (B, T, S)
     states = np.stack([r.state for r in runs])

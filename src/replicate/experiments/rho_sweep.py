@@ -3,12 +3,13 @@
 The paper chose rho = (1, 0.6, 0.3, 0) as "the best values" after "several experiments"
 (Section 'Design of a piecewise reward function'), without naming a measure; its conclusion
 says R6 and R7 do better than the body node's R1 and R2. This experiment runs, on both
-batteries and paired weathers (run k has the same weather for every arm and battery):
+batteries and paired weathers (run i has the same weather for every arm and battery):
 
 * ``R6``: the paper's rho (``reward_params.rho``), the reference every other arm is paired with;
-* ``R6 rho=...``: R6 with each rho of :data:`RHOS` (chosen before any run, reasons there);
+* ``R6 rho=...``: R6 with each rho of ``options.rhos`` (by default
+  :data:`replicate.experiments.spec.RHOS`, chosen before any run, reasons there);
 * ``R7``: rho replaced by B itself (the paper's continuous reward), a reference arm;
-* ``R2 beta=...``: R2 = beta Fs + (1 - beta) B on the buoy, for each beta of :data:`BETAS`.
+* ``R2 beta=...``: R2 = beta Fs + (1 - beta) B on the buoy, for each beta of ``options.betas``.
   R2's idea, one balance parameter between performance and battery, transfers to the buoy
   unchanged: its performance term is the buoy's Fs and its battery term B, so R2 is R6 with
   rho1 = rho2 = rho3 = rho4 = beta (a constant balance). It is run as R2 itself, so R6's own
@@ -31,30 +32,17 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from replicate import paper
-from replicate.agent import QLearning
 from replicate.analysis.trade_off import dominance
 from replicate.engine import Arm
 from replicate.errors import ConfigError, check_in_range
 from replicate.experiments import ExperimentResult
-from replicate.experiments.buoy import TOLERANCE, _check_capacities, _check_r6_r7
+from replicate.experiments.buoy_runs import check_capacities, check_r6_r7
 from replicate.experiments.coursework import compare_arms_on_buoy, comparison_markdown
-from replicate.models.buoy import Buoy
+from replicate.experiments.spec import RHOS, RhoSweepOptions, RunSpec
 from replicate.rewards import is_rho
 
 if TYPE_CHECKING:  # for annotations only; imported where used, for a fast start-up
     import pandas as pd
-
-#: The other rho vectors of the sweep, each 1 >= rho1 > rho2 > rho3 > rho4 >= 0, chosen before
-#: any run: (rho, why).
-RHOS = (
-    ((1.0, 0.8, 0.5, 0.2), "flatter: more weight on Fs in every band below 75 %, some Fs even when critical"),
-    ((1.0, 0.4, 0.1, 0.0), "steeper: the battery's weight rises sooner as the charge falls"),
-    ((0.8, 0.6, 0.4, 0.2), "evenly spaced and never all-Fs nor all-battery: a compromise at both ends"),
-    ((1.0, 0.9, 0.6, 0.3), "shifted up: Fs dominant down to 25 %, a third of Fs even below 25 %"),
-)
-#: Balances of the constant-rho arms (R2 on the buoy): the body node's beta (0.3), an even
-#: balance and a performance-heavy one.
-BETAS = (0.3, 0.5, 0.7)
 
 
 def rho_label(rho) -> str:
@@ -78,20 +66,20 @@ def _check_rhos(rhos) -> list[tuple[float, ...]]:
     return out
 
 
-def sweep_arms(reward_params: dict, rhos=tuple(r for r, _ in RHOS), betas=BETAS) -> tuple[list[Arm], pd.DataFrame]:
+def sweep_arms(reward_params: dict, options: RhoSweepOptions) -> tuple[list[Arm], pd.DataFrame]:
     """The arms of the sweep and a table describing them.
 
     Args:
         reward_params: the run's reward parameters; its ``rho`` (default the paper's) is R6's.
-        rhos: the other rho vectors (a rho equal to R6's own is skipped).
-        betas: balances of the constant-rho arms (R2 on the buoy).
+        options: ``rhos``, the other rho vectors (a rho equal to R6's own is skipped), and
+            ``betas``, the balances of the constant-rho arms (R2 on the buoy).
 
     Returns:
         (arms, table with columns reward, family, rho1-rho4 (NaN for R7), why).
     """
     import pandas as pd
 
-    rhos = _check_rhos(rhos)
+    rhos, betas = _check_rhos(options.rhos), options.betas
     if not isinstance(betas, (list, tuple)):
         raise ConfigError("options.betas", betas, "a list of balances in [0, 1]")
     for beta in betas:
@@ -131,47 +119,27 @@ def dominance_table(comparison: pd.DataFrame, arms: pd.DataFrame) -> pd.DataFram
     return pd.DataFrame(rows)
 
 
-def run_rho_sweep(
-    node: Buoy,
-    agent: QLearning,
-    rewards,
-    reward_params: dict,
-    seed: int,
-    n_seeds: int,
-    fix_environment: bool = False,
-    rhos=tuple(r for r, _ in RHOS),
-    betas=BETAS,
-    capacities_ah=paper.CAPACITIES_AH,
-    tolerance: float = TOLERANCE,
-    n_runs: int = 20,
-) -> ExperimentResult:
+def run_rho_sweep(spec: RunSpec, options: RhoSweepOptions | None = None) -> ExperimentResult:
     """R6 with other rho, R2 on the buoy (a constant rho) and R7, against the paper's R6, on
-    each battery of ``capacities_ah``, on paired weathers.
+    each battery of ``options.capacities_ah``, on paired weathers.
 
-    Writes the arms (``arms.csv``), the per-seed table, the comparison table (CSV and
-    Markdown), who dominates whom on the trade-off (``dominance.csv``), the learned-by-day
-    curves, each arm's diagnosis, and one figure: mean Fs against time below 25 % per arm.
-
-    Args:
-        rewards: [R6, R7] (the sweep builds its arms from ``rhos`` and ``betas``).
-        rhos: R6's other rho vectors, each 1 >= rho1 > rho2 > rho3 > rho4 >= 0.
-        betas: balances of the constant-rho arms (R2 on the buoy), each in [0, 1].
-        capacities_ah: battery capacities in Ah (paper: 5.2 and 3.2).
-        tolerance: regret tolerance of the learning time (:mod:`replicate.learning`).
-        n_runs: weathers of the estimated MDP behind each arm's diagnosis.
+    ``spec.rewards`` must be [R6, R7]: the sweep builds its arms from ``options.rhos`` and
+    ``options.betas``. Writes the arms (``arms.csv``), the per-seed table, the comparison
+    table (CSV and Markdown), who dominates whom on the trade-off (``dominance.csv``), the
+    learned-by-day curves, each arm's diagnosis, and one figure: mean Fs against time below
+    25 % per arm.
     """
     from replicate.plots import plot_rho_sweep
 
-    _check_r6_r7(rewards)
-    _check_capacities(capacities_ah)
-    check_in_range("options.tolerance", tolerance, 0.0, 1.0)
-    arms, arm_table = sweep_arms(reward_params, rhos, betas)
-    per_seed, table, curves, diagnosis = compare_arms_on_buoy(
-        node, agent, arms, set(), seed, n_seeds, fix_environment, capacities_ah, tolerance, n_runs
-    )
+    options = options or RhoSweepOptions()
+    check_r6_r7(spec.rewards)
+    check_capacities(options.capacities_ah)
+    check_in_range("options.tolerance", options.tolerance, 0.0, 1.0)
+    arms, arm_table = sweep_arms(spec.reward_params, options)
+    per_seed, table, curves, diagnosis = compare_arms_on_buoy(spec, arms, set(), options)
     dominated = dominance_table(table, arm_table)
     fig = plot_rho_sweep(table, arm_table).figure
-    text = comparison_markdown(table, n_seeds, tolerance) + "\n" + dominance_markdown(dominated)
+    text = comparison_markdown(table, spec.n_seeds, options.tolerance) + "\n" + dominance_markdown(dominated)
     return ExperimentResult(
         tables={
             "arms": arm_table,
@@ -206,9 +174,9 @@ def dominance_markdown(table: pd.DataFrame) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _batch_arms(rewards, reward_params, rhos=tuple(r for r, _ in RHOS), betas=BETAS, **_) -> int:
+def _batch_arms(rewards, reward_params, options: RhoSweepOptions) -> int:
     """The arms :func:`run_rho_sweep` simulates in one batch (the preflight's memory estimate)."""
-    return len(sweep_arms(reward_params, rhos, betas)[0])
+    return len(sweep_arms(reward_params, options)[0])
 
 
 run_rho_sweep.batch_arms = _batch_arms
