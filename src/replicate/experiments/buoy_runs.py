@@ -107,11 +107,6 @@ def frequency_by_battery(run: BuoyRun) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def frequency_battery_correlation(run: BuoyRun) -> np.ndarray:
-    """Spearman correlation, per seed, between the battery level and the executed Fs."""
-    return spearman_rows(run.soc[:, :-1], run.fs)
-
-
 def spearman_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Spearman correlation of each row pair; 0 where either row is constant (no association).
 
@@ -186,7 +181,7 @@ def per_seed_table(run: BuoyRun) -> pd.DataFrame:
             "fraction_below_25": (soc[:, 1:] < paper.CRITICAL_SOC).mean(axis=1),
             "reached_critical_band": (soc < paper.CRITICAL_SOC).any(axis=1),
             "mean_fs": run.fs.mean(axis=1),
-            "fs_battery_spearman": frequency_battery_correlation(run),
+            "fs_battery_spearman": spearman_rows(soc[:, :-1], run.fs),
             "unmet_wh": unmet,
             "alive": unmet == 0,
             "mean_fs_below_50": mean_fs_where(run, high=0.5),
