@@ -105,7 +105,7 @@ class RewardParams:
 
 
 def default_reward_params() -> dict:
-    return {k: listed(v) for k, v in dataclasses.asdict(RewardParams()).items()}
+    return {name: listed(v) for name, v in dataclasses.asdict(RewardParams()).items()}
 
 
 # --- experiments' options: the experiments' own classes (replicate.experiments.spec) ----------

@@ -36,7 +36,7 @@ class RunSpec:
         rewards: the rewards compared: registry names (R1..R7), ``path/to/file.py:function``,
             ``module:function`` or callables.
         reward_params: parameters passed to every reward that takes them (beta, rho, ...).
-        seed: one integer seed; run i's stream k is ``SeedSequence(seed, spawn_key=(i, k))``.
+        seed: one integer seed; run i draws from ``SeedSequence(seed, spawn_key=(i, stream))``.
         n_seeds: independent runs per reward.
         fix_environment: every run sees run 0's environment; only exploration varies.
     """
