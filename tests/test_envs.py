@@ -1,4 +1,5 @@
-"""The Gymnasium environments: the API checker, and exactly the batched engine's trajectories."""
+"""The Gymnasium environments: the API checker, exactly the batched engine's trajectories, and the
+command line's checks of a reward and its parameters."""
 
 import gymnasium as gym
 import numpy as np
@@ -8,6 +9,7 @@ from gymnasium.utils.env_checker import check_env
 import replicate.envs  # noqa: F401  (registers the ids)
 from replicate.agent import BatchedQAgent, ExplorationDraws, QLearning
 from replicate.engine import simulate
+from replicate.errors import ConfigError, RewardError
 
 
 @pytest.fixture(scope="module")
@@ -15,8 +17,8 @@ def cache(tmp_path_factory):
     return str(tmp_path_factory.mktemp("solar"))
 
 
-def make(env_id, cache):
-    kwargs = {"cache_dir": cache} if "Buoy" in env_id else {}
+def make(env_id, cache, **kwargs):
+    kwargs = {"cache_dir": cache, **kwargs} if "Buoy" in env_id else kwargs
     return gym.make(env_id, **kwargs).unwrapped
 
 
@@ -49,3 +51,27 @@ def test_an_episode_reproduces_row_k_of_the_batched_engine(env_id, reward, k, ca
     np.testing.assert_array_equal(charges, batch.charge[k, 1:])
     np.testing.assert_array_equal(rewards, batch.reward[k])
     np.testing.assert_array_equal(agent.q[0], batch.q[k])
+
+
+def nan_when_empty(battery_after):
+    return battery_after / battery_after
+
+
+@pytest.mark.parametrize(
+    "env_id, kwargs, error, says",
+    [
+        (
+            "replicate/BodyNode-v0",
+            {"reward": nan_when_empty},
+            RewardError,
+            "returned NaN at battery_after=0.0",
+        ),
+        ("replicate/BodyNode-v0", {"reward_params": {"bta": 0.9}}, ConfigError, "reward_params.bta: no reward"),
+        ("replicate/BodyNode-v0", {"reward": "R6"}, ConfigError, "rewards for the body node: R1, R2, R3, R4, R5"),
+        ("replicate/Buoy-v0", {"reward": lambda perf: 2 * perf}, RewardError, "must lie in [-1, 1]"),
+    ],
+)
+def test_the_envs_check_rewards_and_parameters_as_the_command_line_does(env_id, kwargs, error, says, cache):
+    with pytest.raises(error) as err, np.errstate(all="ignore"):
+        make(env_id, cache, **kwargs)
+    assert says in str(err.value) and "\n" not in str(err.value)

@@ -1,4 +1,4 @@
-"""Rewards R1-R7: hand-computed values, the registry, check_reward, and users' own rewards."""
+"""Rewards R1-R7: hand-computed values, the registry, and users' own rewards (the checker: test_validation)."""
 
 import math
 import sys
@@ -10,6 +10,7 @@ from replicate import REWARDS, check_reward, get_reward, register_reward
 from replicate.engine import sample_quantities
 from replicate.errors import ConfigError, RewardError
 from replicate.models.body_node import BodyNode
+from replicate.models.buoy import Buoy
 from replicate.rewards import r1, r2, r3, r4, r5, r6, r7
 
 
@@ -18,20 +19,15 @@ def body_quantities():
     return sample_quantities(BodyNode(), n=64)
 
 
-def buoy_like_quantities(n=64):
-    rng = np.random.default_rng(0)
-    return {
-        "perf": rng.uniform(0.05, 1, n),
-        "battery_before": rng.uniform(0, 1, n),
-        "battery_after": rng.uniform(0, 1, n),
-    }
+@pytest.fixture(scope="module")
+def probes(tmp_path_factory):
+    return {"body": BodyNode(), "buoy": Buoy(cache_dir=str(tmp_path_factory.mktemp("solar")))}
 
 
 @pytest.mark.parametrize("name", sorted(REWARDS))
-def test_every_registered_reward_passes_check_reward(name, body_quantities):
+def test_every_registered_reward_passes_check_reward_on_its_nodes_probe(name, probes):
     reward = REWARDS[name]
-    quantities = buoy_like_quantities() if reward.node == "buoy" else body_quantities
-    assert check_reward(name, quantities).name == reward.name
+    assert check_reward(name, probes[reward.node or "body"]).name == reward.name
 
 
 DRAIN = 0.6278 / 3  # action 1 for 20 min, mAh
@@ -106,31 +102,6 @@ def test_r6_rejects_unordered_rho(rho):
 def test_beta_outside_unit_interval_is_rejected(beta):
     with pytest.raises(ConfigError, match="reward_params.beta"):
         get_reward("R1").validate({"beta": beta})
-
-
-def test_check_reward_rejects_nan(body_quantities):
-    with pytest.raises(RewardError, match="non-finite"):
-        check_reward(lambda perf: perf * np.nan, body_quantities)
-
-
-def test_check_reward_rejects_the_wrong_shape(body_quantities):
-    with pytest.raises(RewardError, match="shape"):
-        check_reward(lambda perf: perf[:3], body_quantities)
-
-
-def test_check_reward_rejects_values_out_of_range(body_quantities):
-    with pytest.raises(RewardError, match=r"\[-1, 1\]"):
-        check_reward(lambda perf: 5 * perf, body_quantities)
-
-
-def test_check_reward_rejects_scalar_code_on_arrays(body_quantities):
-    with pytest.raises(RewardError, match="fails on arrays"):
-        check_reward(lambda perf: math.cos(perf), body_quantities)
-
-
-def test_check_reward_names_an_unknown_argument(body_quantities):
-    with pytest.raises(RewardError, match="batery"):
-        check_reward(lambda batery: batery, body_quantities)
 
 
 def test_a_users_reward_from_their_own_file(tmp_path, body_quantities):

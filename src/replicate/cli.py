@@ -21,7 +21,7 @@ from pathlib import Path
 
 from omegaconf import DictConfig, OmegaConf
 
-from replicate import outputs, preflight, progress, sweeps
+from replicate import outputs, preflight, progress, sweeps, validation
 from replicate.agent import QLearning
 from replicate.errors import ConfigError, RewardError, check_int
 
@@ -305,52 +305,13 @@ def _tuples(values: dict) -> dict:
 
 
 def check_rewards_fit_node(rewards, kind) -> None:
-    """A paper reward made for one case study is refused on the other (R6 on the body node)."""
-    from replicate.rewards import get_reward
-
-    for spec in rewards:
-        reward = get_reward(spec)
-        if reward.node is not None and reward.node != kind:
-            raise ConfigError(
-                "rewards",
-                spec,
-                f"rewards for the {kind} node: the paper's "
-                + ("R1-R5" if kind == "body" else "R6, R7")
-                + " or your own",
-            )
+    """:func:`replicate.validation.check_rewards_fit_node`."""
+    validation.check_rewards_fit_node(rewards, kind)
 
 
 def check_reward_params(rewards, params: dict) -> None:
-    """Refuse a ``reward_params`` key that no reward of the run takes.
-
-    Only keys that are new or differ from their default (:func:`replicate.schema.default_reward_params`,
-    the paper's values) are checked: a setting no reward reads cannot change a number.
-    """
-    import inspect
-
-    from replicate import schema
-    from replicate.rewards import get_reward
-
-    defaults = schema.default_reward_params()
-    rewards = [get_reward(spec) for spec in rewards]
-    takes = {}
-    for reward in rewards:
-        args = reward.arguments
-        if any(a.kind == a.VAR_KEYWORD for a in args):
-            return  # takes anything
-        takes[reward.name] = [a.name for a in args if a.kind != a.VAR_POSITIONAL]
-    for key, value in params.items():
-        if key in defaults and defaults[key] == value:
-            continue
-        if any(key in names for names in takes.values()):
-            continue
-        parameters = {
-            r.name: [a.name for a in r.arguments if a.default is not inspect.Parameter.empty] for r in rewards
-        }
-        said = "; ".join(f"{name} takes {', '.join(p) or 'none'}" for name, p in parameters.items())
-        near = difflib.get_close_matches(key, sorted({p for ps in parameters.values() for p in ps}), n=1)
-        hint = f"no reward of this run takes it{f' (did you mean {near[0]}?)' if near else ''}; {said}"
-        raise KeyMessageError(f"reward_params.{key}", value, hint, f"reward_params.{key}: {hint}")
+    """:func:`replicate.validation.check_reward_params`."""
+    validation.check_reward_params(rewards, params)
 
 
 def build(cls, section, key: str, **extra):

@@ -21,11 +21,19 @@ from replicate.models.buoy import Buoy
 class _NodeEnv(gym.Env):
     metadata = {"render_modes": []}
 
+    #: The case study's name, as ``Reward.node`` gives it (R1-R5 are the body node's).
+    kind = None
+
     def __init__(self, node, reward, reward_params=None, experiment_seed: int = 0):
+        from replicate import validation
         from replicate.engine import Arm
 
+        params = dict(reward_params or {})
+        validation.check_rewards_fit_node([reward], self.kind)  # as the command line checks a run's
+        validation.check_reward_params([reward], params)
+        validation.validate_rewards(node, [reward], params)
         self.node = node
-        self.arm = Arm.make(reward, reward_params)
+        self.arm = Arm.make(reward, params)
         self.experiment_seed = int(experiment_seed)
         self.action_space = spaces.Discrete(node.n_actions)
         self.observation_space = spaces.Discrete(node.n_states)
@@ -96,8 +104,9 @@ class BodyNodeEnv(_NodeEnv):
 
     ## Rewards
     The chosen reward of the step's quantities (``"R1"`` ... ``"R5"``, ``"file.py:function"``
-    or a function, see :mod:`replicate.rewards`), as the batched engine computes it (the paper
-    clips to [-1, 1]). ``perf`` is min(Ps)/Ps: 1 for indices 0 and 1, 1/60 for index 4.
+    or a function, see :mod:`replicate.rewards`), as the batched engine computes it, checked
+    when the environment is made as the command line checks a run's (:mod:`replicate.validation`).
+    ``perf`` is min(Ps)/Ps: 1 for indices 0 and 1, 1/60 for index 4.
 
     ## Starting State
     The battery full (``initial_soc`` 1.0); the activity schedule and Fm of run ``k`` of the
@@ -119,6 +128,8 @@ class BodyNodeEnv(_NodeEnv):
     state, reward, terminated, truncated, info = env.step(4)   # action 5: 1 MHz, every 60 min
     ```
     """
+
+    kind = "body"
 
     def __init__(self, reward="R1", reward_params=None, experiment_seed: int = 0, **node_kwargs):
         super().__init__(BodyNode(**node_kwargs), reward, reward_params or {"beta": paper.BETA}, experiment_seed)
@@ -155,8 +166,9 @@ class BuoyEnv(_NodeEnv):
 
     ## Rewards
     The chosen reward of the step's quantities (``"R6"``, ``"R7"``, ``"file.py:function"`` or a
-    function, see :mod:`replicate.rewards`), as the batched engine computes it (the paper clips
-    to [-1, 1]). ``perf`` is Fs times the share of the load the battery could supply.
+    function, see :mod:`replicate.rewards`), as the batched engine computes it, checked when the
+    environment is made (:mod:`replicate.validation`). ``perf`` is Fs times the share of the load
+    the battery could supply.
 
     ## Starting State
     The battery full (``initial_soc`` 1.0); the daily cloudiness of run ``k`` of the experiment
@@ -177,6 +189,8 @@ class BuoyEnv(_NodeEnv):
     state, reward, terminated, truncated, info = env.step(4)   # 55 measurements per hour
     ```
     """
+
+    kind = "buoy"
 
     def __init__(self, reward="R7", reward_params=None, experiment_seed: int = 0, **node_kwargs):
         super().__init__(Buoy(**node_kwargs), reward, reward_params, experiment_seed)

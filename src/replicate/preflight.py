@@ -156,7 +156,8 @@ def _sample_step(node, n: int = 64, seed: int = 0):
 
 def _problem(node, rewards, reward_params) -> str | None:
     """What is non-finite when ``node`` steps on sample inputs (and rewards see them), else None."""
-    from replicate.engine import Arm
+    from replicate.rewards import get_reward
+    from replicate.validation import NonFiniteReward, check_reward
 
     with np.errstate(all="ignore"):
         try:
@@ -171,12 +172,11 @@ def _problem(node, rewards, reward_params) -> str | None:
         part = {k: np.broadcast_to(v, (n,)) if np.ndim(v) else v for k, v in quantities.items()}
         for spec in rewards:
             try:
-                arm = Arm.make(spec, reward_params)
-                value = arm.reward.evaluator(quantities.keys(), arm.params)(part)
-            except Exception:  # noqa: BLE001 - a reward's own errors are reported by the engine
+                check_reward(spec, part, reward_params, allow_out_of_range=True)
+            except NonFiniteReward:
+                return f"reward {get_reward(spec).name} gives non-finite values on its quantities"
+            except Exception:  # noqa: BLE001 - a reward's other errors are the reward check's to report
                 continue
-            if not np.isfinite(np.asarray(value, dtype=float)).all():
-                return f"reward {arm.label} gives non-finite values on its quantities"
     return None
 
 
@@ -185,8 +185,8 @@ def check_node_physics(node, rewards=(), reward_params=None, key: str = "node") 
 
     If they are not, but are with the node's default parameters, the parameter whose default
     restores finiteness is named (``node.capacity_mah``, ``node.voltage_v``, a harvest key ...);
-    a reward that is non-finite with the default node too is left to the engine, which names
-    the reward.
+    a reward that is non-finite with the default node too is left to the reward check
+    (:func:`replicate.validation.check_reward`), which names the reward.
 
     Raises:
         ConfigError: on the node key to blame.
@@ -205,25 +205,22 @@ def check_node_physics(node, rewards=(), reward_params=None, key: str = "node") 
         if f.init and f.default is not dataclasses.MISSING and f.name not in light
     }
     changed = [name for name, default in defaults.items() if getattr(node, name) != default]
-    try:
-        if (
-            _problem(dataclasses.replace(node, **{name: defaults[name] for name in changed}), rewards, reward_params)
-            is not None
-        ):
-            return  # not the node's parameters: the engine will name the reward
-    except (ValueError, TypeError):
-        return
-    for name in changed:
+
+    def finite_with(**values) -> bool:
         try:
-            if _problem(dataclasses.replace(node, **{name: defaults[name]}), rewards, reward_params) is None:
-                raise ConfigError(
-                    f"{key}.{name}",
-                    getattr(node, name),
-                    f"a value for which the node's physics stays finite ({problem}; the default is {defaults[name]!r})",
-                )
-        except (ValueError, TypeError) as exc:
-            if isinstance(exc, ConfigError):
-                raise
+            return _problem(dataclasses.replace(node, **values), rewards, reward_params) is None
+        except (ValueError, TypeError):  # the defaults do not fit the other values: no verdict
+            return False
+
+    if not finite_with(**{name: defaults[name] for name in changed}):
+        return  # not the node's parameters: the reward check names the reward
+    for name in changed:
+        if finite_with(**{name: defaults[name]}):
+            raise ConfigError(
+                f"{key}.{name}",
+                getattr(node, name),
+                f"a value for which the node's physics stays finite ({problem}; the default is {defaults[name]!r})",
+            )
     names = ", ".join(f"{key}.{n}" for n in changed)
     raise ConfigError(
         names or key,

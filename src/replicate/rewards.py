@@ -14,12 +14,13 @@ arguments and the engine passes exactly those, from two sources:
 * **parameters** from the config's ``reward_params`` (``beta``, ``rho``, readings), or the
   function's own default.
 
-Values must lie in [-1, 1], the range the paper limits rewards to "to avoid divergence in the
-Q-values". A reward that leaves it stops the run with a one-line error giving the range seen
-(:func:`clipping` with ``True``, the command line's ``clip_rewards=true``, clips instead, as the
-paper does); values beyond the range by rounding only (:data:`RANGE_TOLERANCE`) are clipped
-silently. The paper's own rewards never leave it. Functions must work elementwise on numpy
-arrays.
+A parameter the function defaults itself keeps its default unless the run sets it: to another
+value than the paper's (:data:`PAPER_PARAMS`), or in the reward's own section
+(``reward_params.<name>.<key>``, see :meth:`Reward.own_params`).
+
+Functions work elementwise on numpy arrays and return values in [-1, 1], the range the paper
+limits rewards to "to avoid divergence in the Q-values"; :mod:`replicate.validation` checks both
+(:func:`check_reward`) and says in one line what to write instead.
 
 Ambiguous places in the paper are parameters, so each reading stays selectable:
 
@@ -43,7 +44,6 @@ import importlib.util
 import inspect
 import sys
 from collections.abc import Callable
-from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -51,7 +51,14 @@ import numpy as np
 
 from replicate import paper
 from replicate.errors import ConfigError, RewardError, check_choice, check_in_range
-from replicate.models.quantities import sample_quantities
+from replicate.validation import (  # noqa: F401  (RANGE_TOLERANCE, clipping, leaves_range, check_reward: public here)
+    RANGE_TOLERANCE,
+    check_reward,
+    check_value,
+    clipping,
+    describe_failure,
+    leaves_range,
+)
 
 DELTA_B_READINGS = ("max_step_drain", "capacity_fraction")
 R5_READINGS = ("consumption", "net_consumption", "battery_difference")
@@ -82,13 +89,27 @@ class Reward:
     def arguments(self) -> list[inspect.Parameter]:
         return list(inspect.signature(self.fn).parameters.values())
 
+    def own_params(self, params: dict) -> dict:
+        """The run's ``reward_params`` as this reward takes them: its own section
+        (``reward_params.<name>``) over the shared keys, and a shared key still at the paper's
+        value (:data:`PAPER_PARAMS`) leaves a default of the reward's own standing (a student's
+        ``beta=0.9`` stays 0.9, a ``rho=0.5`` is not replaced by R6's list)."""
+        own = {p.name for p in self.arguments if p.default is not p.empty}
+        shared = {
+            k: v
+            for k, v in params.items()
+            if not isinstance(v, dict) and not (k in own and k in PAPER_PARAMS and _same(v, PAPER_PARAMS[k]))
+        }
+        section = next((v for k, v in params.items() if isinstance(v, dict) and k.lower() == self.name.lower()), {})
+        return {**shared, **section}
+
     def bind(self, quantity_names, params: dict) -> tuple[list[str], dict]:
         """Split the function's arguments into step quantities and fixed parameters.
 
         Args:
             quantity_names: the step quantities' names, or a node's
                 :class:`~replicate.models.quantities.StepQuantities` (errors then give units).
-            params: the reward parameters.
+            params: the run's reward parameters (:meth:`own_params` says which it takes).
 
         Returns:
             (names of the step quantities it takes, the parameter values it takes).
@@ -96,6 +117,7 @@ class Reward:
         Raises:
             RewardError: an argument is neither a step quantity, a parameter nor defaulted.
         """
+        params = self.own_params(params)
         if self.validate is not None:
             self.validate(params)
         taken, fixed = [], {}
@@ -122,19 +144,16 @@ class Reward:
             RewardError: as :meth:`bind`.
         """
         taken, fixed = self.bind(quantity_names, params)
-        values = {
-            p.name: p.default
-            for p in self.arguments
-            if p.name not in taken and p.default is not inspect.Parameter.empty
-        }
-        values.update(fixed)
-        return values
+        values = {p.name: p.default for p in self.arguments if p.name not in taken and p.default is not p.empty}
+        return {**values, **fixed}
 
     def evaluator(self, quantity_names, params: dict) -> Callable[[dict], np.ndarray]:
-        """A function of a quantities dict returning the reward in [-1, 1], arguments bound once.
+        """A function of a quantities dict returning the reward as a float array in [-1, 1],
+        arguments bound once; each value checked by :func:`replicate.validation.check_value`.
 
-        Raises (when called) a one-line :class:`RewardError` if the function raises or, unless
-        :func:`clipping` is on, returns values outside [-1, 1] by more than rounding.
+        Raises (when called) a one-line :class:`RewardError` if the function raises, or returns
+        another shape than its inputs', NaN, inf, or (unless :func:`clipping` is on) values
+        outside [-1, 1] beyond rounding.
         """
         taken, fixed = self.bind(quantity_names, params)
 
@@ -144,71 +163,26 @@ class Reward:
                 value = self.fn(**inputs, **fixed)
             except Exception as exc:  # a student's mistake: one line with the inputs' ranges and a hint
                 raise RewardError(describe_failure(self.name, exc, inputs)) from None
-            if _CLIP["on"]:
-                return np.clip(value, -1.0, 1.0)
-            arr = np.asarray(value, dtype=float) if not isinstance(value, np.ndarray) else value
-            if arr.size and leaves_range(arr.min(), arr.max()):
-                raise RewardError(
-                    f"reward {self.name} returned values in [{arr.min():.3g}, {arr.max():.3g}]; rewards "
-                    "must lie in [-1, 1] (rescale it, or set clip_rewards=true to clip as the paper does)"
-                )
-            return np.clip(value, -1.0, 1.0)
+            return check_value(self.name, value, np.broadcast_shapes(*map(np.shape, inputs.values())), inputs)
 
         return evaluate
+
+
+def _same(a, b) -> bool:
+    """Equal values, a list and a tuple of the same numbers alike."""
+    a, b = (list(v) if isinstance(v, (list, tuple, np.ndarray)) else v for v in (a, b))
+    return bool(a == b)
+
+
+def _check_value(name, value, shape, strict_range: bool = False) -> np.ndarray:
+    """:func:`replicate.validation.check_value` in the engine's words (range refused if ``strict_range``)."""
+    return check_value(name, value, tuple(shape), allow_out_of_range=None if strict_range else True)
 
 
 def _describe(quantity_names) -> str:
     """The step quantities for a message: with units when they come from a node's record."""
     describe = getattr(quantity_names, "describe", None)
     return describe() if describe is not None else ", ".join(sorted(quantity_names))
-
-
-#: Values beyond [-1, 1] by at most this are rounding (R3 at the largest drain computes
-#: -1 - 2e-16) and are clipped silently; anything further out is the reward's own range.
-RANGE_TOLERANCE = 1e-9
-
-_CLIP = {"on": False}
-
-
-def leaves_range(low, high) -> bool:
-    """Whether reward values spanning [low, high] stop a run: outside [-1, 1] beyond rounding
-    while clipping is off."""
-    return not _CLIP["on"] and (low < -1 - RANGE_TOLERANCE or high > 1 + RANGE_TOLERANCE)
-
-
-@contextmanager
-def clipping(on: bool = True):
-    """Inside this block rewards outside [-1, 1] are clipped, as the paper does, instead of
-    stopping the run (the command line's ``clip_rewards=true``)."""
-    before, _CLIP["on"] = _CLIP["on"], bool(on)
-    try:
-        yield
-    finally:
-        _CLIP["on"] = before
-
-
-#: What a scalar-only reward raises when it receives arrays, and the hint that fixes it.
-SCALAR_ONLY_HINTS = (
-    ("truth value of an array", "use np.where(condition, a, b) instead of if/else: the function receives arrays"),
-    (
-        "only length-1 arrays",
-        "use numpy functions (np.cos, np.exp, ...) instead of math.*: the function receives arrays",
-    ),
-    (
-        "only 0-dimensional arrays",
-        "use numpy functions (np.cos, np.exp, ...) instead of math.*: the function receives arrays",
-    ),
-    ("only integer scalar arrays", "index with integer arrays or use np.where: the function receives arrays"),
-)
-
-
-def describe_failure(name: str, exc: Exception, inputs: dict) -> str:
-    """One line for an exception raised inside reward ``name`` on ``inputs``."""
-    text = f"{type(exc).__name__}: {exc}".replace("\n", " ")
-    hint = next((h for key, h in SCALAR_ONLY_HINTS if key in str(exc)), None)
-    n = max((np.size(v) for v in inputs.values()), default=0)
-    where = ", ".join(f"{k} in [{float(np.min(v)):.3g}, {float(np.max(v)):.3g}]" for k, v in inputs.items())
-    return f"reward {name} raised {text} on arrays of {n} steps ({where})" + (f"; hint: {hint}" if hint else "")
 
 
 #: The registry: lower-case name -> Reward.
@@ -328,18 +302,18 @@ def battery_difference(battery_before, battery_after, capacity_mah, max_step_dra
     return delta * (capacity_mah / max_step_drain_mah)
 
 
-def _check_beta(params):
+def _check_paper_params(params):
+    """The paper's parameters in ``params`` (or their defaults) are valid, else a ConfigError on the key."""
     check_in_range("reward_params.beta", params.get("beta", paper.BETA), 0.0, 1.0)
     check_choice("reward_params.delta_b_reading", params.get("delta_b_reading", "max_step_drain"), DELTA_B_READINGS)
-
-
-def _check_delta_reading(params):
-    check_choice("reward_params.delta_b_reading", params.get("delta_b_reading", "max_step_drain"), DELTA_B_READINGS)
-
-
-def _check_readings(params):
-    check_choice("reward_params.delta_b_reading", params.get("delta_b_reading", "max_step_drain"), DELTA_B_READINGS)
     check_choice("reward_params.r5_reading", params.get("r5_reading", "consumption"), R5_READINGS)
+    rho = params.get("rho", paper.RHO)
+    if not is_rho(rho):
+        raise ConfigError(
+            "reward_params.rho",
+            list(rho) if isinstance(rho, tuple) else rho,
+            "4 numbers with 1 >= rho1 > rho2 > rho3 > rho4 >= 0",
+        )
 
 
 def is_rho(rho) -> bool:
@@ -352,18 +326,8 @@ def is_rho(rho) -> bool:
     )
 
 
-def _check_rho(params):
-    rho = params.get("rho", paper.RHO)
-    if not is_rho(rho):
-        raise ConfigError(
-            "reward_params.rho",
-            list(rho) if isinstance(rho, tuple) else rho,
-            "4 numbers with 1 >= rho1 > rho2 > rho3 > rho4 >= 0",
-        )
-
-
 # --- the paper's rewards ----------------------------------------------------------------------
-@register_reward("R1", equation="R1", node="body", balancing=("beta",), validate=_check_beta)
+@register_reward("R1", equation="R1", node="body", balancing=("beta",), validate=_check_paper_params)
 def r1(
     perf,
     battery_before,
@@ -388,7 +352,7 @@ def r1(
     return beta * perf + (1 - beta) * delta
 
 
-@register_reward("R2", equation="R2", node="body", balancing=("beta",), validate=_check_beta)
+@register_reward("R2", equation="R2", node="body", balancing=("beta",), validate=_check_paper_params)
 def r2(perf, battery_after, beta=paper.BETA):
     """R2 = beta * min(Ps)/Ps + (1 - beta) * B_r(t)/B_max   (paper, Eq. R2).
 
@@ -400,7 +364,7 @@ def r2(perf, battery_after, beta=paper.BETA):
     return beta * perf + (1 - beta) * battery_after
 
 
-@register_reward("R3", equation="R3", node="body", validate=_check_delta_reading)
+@register_reward("R3", equation="R3", node="body", validate=_check_paper_params)
 def r3(battery_before, battery_after, capacity_mah, max_step_drain_mah, delta_b_reading="max_step_drain"):
     """R3 = B_r(t) - B_r(t-1)   (paper, Eq. R3): the energy term alone, no performance.
 
@@ -422,7 +386,7 @@ def r4(perf, battery_after):
     return perf * battery_after
 
 
-@register_reward("R5", equation="R5", node="body", validate=_check_readings)
+@register_reward("R5", equation="R5", node="body", validate=_check_paper_params)
 def r5(
     fm_norm,
     consumed_mah,
@@ -457,7 +421,7 @@ def r5(
     return np.cos((np.asarray(fm_norm) - energy) / 2)
 
 
-@register_reward("R6", equation="R6", node="buoy", balancing=("rho",), validate=_check_rho)
+@register_reward("R6", equation="R6", node="buoy", balancing=("rho",), validate=_check_paper_params)
 def r6(perf, battery_after, rho=paper.RHO):
     """R6 = Fs * rho_i + B * (1 - rho_i), rho_i chosen by the band of B   (paper, Eq. R6).
 
@@ -486,57 +450,11 @@ def r7(perf, battery_after):
     return perf * b + b * (1 - b)
 
 
-# --- checking a student's reward ---------------------------------------------------------------
-def check_reward(reward, quantities, params: dict | None = None) -> Reward:
-    """Check that a reward is well formed on sample step quantities.
-
-    Checks that its arguments are known, that it returns a finite numeric array of the batch's
-    shape (or a scalar), and that its values lie in [-1, 1] (the engine would clip them).
-
-    Args:
-        reward: a registry name, ``file.py:function`` spec, Reward or function.
-        quantities: sample step quantities, e.g. from :func:`replicate.engine.sample_quantities`,
-            or a node (``BodyNode()``, ``Buoy()``), whose quantities are then sampled and named
-            with their units in the messages.
-        params: reward parameters (default: none, so the function's defaults apply).
-
-    Returns:
-        The Reward.
-
-    Raises:
-        RewardError: with a message that says what is wrong.
-    """
-    reward = get_reward(reward)
-    params = dict(params or {})
-    record = getattr(quantities, "step_quantities", None)
-    if record is not None:
-        quantities = sample_quantities(quantities)
-    taken, fixed = reward.bind(record if record is not None else quantities.keys(), params)
-    shape = np.broadcast_shapes(*(np.shape(v) for v in quantities.values()))
-    try:
-        value = reward.fn(**{k: quantities[k] for k in taken}, **fixed)
-    except Exception as exc:
-        raise RewardError(
-            f"reward {reward.name} fails on arrays of shape {shape}: {type(exc).__name__}: {exc}"
-        ) from None
-    _check_value(reward.name, value, shape, strict_range=True)
-    return reward
-
-
-def _check_value(name, value, shape, strict_range: bool):
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise RewardError(f"reward {name} returned {type(value).__name__}, not numbers") from None
-    if arr.shape not in ((), shape):
-        raise RewardError(
-            f"reward {name} returned shape {arr.shape}; it must return shape {shape} (one value per run) or a scalar"
-        )
-    if not np.isfinite(arr).all():
-        raise RewardError(f"reward {name} returned {int((~np.isfinite(arr)).sum())} non-finite values (NaN or inf)")
-    if strict_range and (arr.min() < -1 or arr.max() > 1):
-        raise RewardError(
-            f"reward {name} returned values in [{arr.min():.3g}, {arr.max():.3g}]; rewards must lie in [-1, 1] "
-            "(the engine clips them, as the paper does, which would hide part of your signal)"
-        )
-    return arr
+#: The paper's reward parameters, as R1-R7 default them: what a run's ``reward_params`` hold
+#: unless it sets them.
+PAPER_PARAMS = {
+    p.name: p.default
+    for fn in (r1, r2, r3, r4, r5, r6, r7)
+    for p in inspect.signature(fn).parameters.values()
+    if p.default is not p.empty
+}

@@ -1,21 +1,247 @@
-"""A reward tried on a node before anything runs: every action, every state, an empty and a
-full battery, no harvest, and realistic draws; each failure in one line that names the reward,
-what failed, at which inputs, and a hint where one helps.
+"""The one checker of a reward: used by the command line, :func:`check_reward`, the Gymnasium
+envs and the engine, with one set of messages.
 
-The command line calls :func:`validate_rewards` for every reward of a run before simulating,
-so a student's mistake (a NaN at an empty battery, code that only works on scalars, values
-outside [-1, 1]) stops the run with exit code 2 and nothing written, instead of a traceback
-late in the run or, worse, a silent wrong number.
+A reward is an elementwise numpy function of one decision step's quantities. Before a run,
+:func:`check_reward` tries it on a node's probe (:func:`probe_quantities`: every action, every
+state, an empty and a full battery, no harvest, and realistic draws) and checks, in order:
+its arguments bind (step quantities or ``reward_params``), it runs, it returns numbers of the
+batch's shape, its value at a step depends on that step's inputs alone (the probe, a
+permutation of it and single steps agree), it is finite, and it lies in [-1, 1] (the paper's
+range, "to avoid divergence in the Q-values") beyond rounding (:data:`RANGE_TOLERANCE`) unless
+the run clips (:func:`clipping`, ``clip_rewards=true``). During a run :func:`check_value`
+checks each decision's values (shape, finite, range) at the cost of a min and a max.
+
+Each failure is one line that names the reward, what was wrong, where, and what to write
+instead; the command line prints it and exits with code 2 before anything is written.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import difflib
+from contextlib import contextmanager
 
 import numpy as np
 
-from replicate.errors import RewardError
-from replicate.rewards import RANGE_TOLERANCE, describe_failure
+from replicate.errors import ConfigError, RewardError
+
+#: Values beyond [-1, 1] by at most this are rounding (R3 at the largest drain computes
+#: -1 - 1e-13) and are clipped silently; anything further out is the reward's own range.
+RANGE_TOLERANCE = 1e-9
+#: Relative and absolute tolerance of the elementwise check (a SIMD loop may round a value's
+#: last digit differently from the scalar loop that finishes an array).
+_SAME = dict(rtol=1e-9, atol=1e-12, equal_nan=True)
+
+_CLIP = {"on": False}
+
+
+class NonFiniteReward(RewardError):
+    """A reward returned NaN or inf (the preflight tells a node's fault from a reward's by it)."""
+
+
+@contextmanager
+def clipping(on: bool = True):
+    """Inside this block rewards outside [-1, 1] are clipped, as the paper does, instead of
+    stopping the run (the command line's ``clip_rewards=true``)."""
+    before, _CLIP["on"] = _CLIP["on"], bool(on)
+    try:
+        yield
+    finally:
+        _CLIP["on"] = before
+
+
+def leaves_range(low, high) -> bool:
+    """Whether reward values spanning [low, high] stop a run: outside [-1, 1] beyond rounding
+    while clipping is off."""
+    return not _CLIP["on"] and (low < -1 - RANGE_TOLERANCE or high > 1 + RANGE_TOLERANCE)
+
+
+#: What a scalar-only reward raises when it receives arrays, and the hint that fixes it.
+_MATH = "use numpy functions (np.cos, np.exp, ...) instead of math.*: the function receives arrays"
+SCALAR_ONLY_HINTS = (
+    ("truth value of an array", "use np.where(condition, a, b) instead of if/else: the function receives arrays"),
+    ("only length-1 arrays", _MATH),
+    ("only 0-dimensional arrays", _MATH),
+    ("only integer scalar arrays", "index with integer arrays or use np.where: the function receives arrays"),
+)
+
+
+def _number(x) -> str:
+    text = f"{float(x):.4g}"
+    return text if any(c in text for c in ".en") else text + ".0"
+
+
+def _at(inputs: dict | None, shape: tuple, index) -> str:
+    """`` at perf=0.5, battery_after=0.0``: the inputs of the step at ``index`` of a batch of ``shape``."""
+    if not inputs:
+        return ""
+    values = {k: (np.broadcast_to(v, shape)[index] if np.ndim(v) else v) for k, v in inputs.items()}
+    return " at " + ", ".join(f"{k}={_number(v)}" for k, v in values.items())
+
+
+def describe_failure(name: str, exc: Exception, inputs: dict, params: dict | None = None) -> str:
+    """One line for an exception raised inside reward ``name`` on ``inputs`` (and ``params``)."""
+    text = f"{type(exc).__name__}: {exc}".replace("\n", " ")
+    hint = next((h for key, h in SCALAR_ONLY_HINTS if key in str(exc)), None)
+    n = max((np.size(v) for v in inputs.values()), default=0)
+    where = ", ".join(f"{k} in [{float(np.min(v)):.3g}, {float(np.max(v)):.3g}]" for k, v in inputs.items())
+    where += "".join(f", {k}={v!r}" for k, v in (params or {}).items())
+    return f"reward {name} raised {text} on arrays of {n} steps ({where})" + (f"; hint: {hint}" if hint else "")
+
+
+def check_value(name: str, value, shape: tuple, inputs: dict | None = None, allow_out_of_range=None) -> np.ndarray:
+    """A reward's value on a batch of ``shape``, checked, as a float array clipped to [-1, 1].
+
+    Args:
+        name: the reward's name, for messages.
+        value: what the reward returned.
+        shape: the batch's shape (the broadcast shape of the reward's inputs).
+        inputs: the step quantities it was given, to say where a value is wrong.
+        allow_out_of_range: values outside [-1, 1] are clipped, not refused (default: whether
+            :func:`clipping` is on).
+
+    Raises:
+        RewardError: not numbers, another shape, NaN or inf, or outside [-1, 1] beyond rounding.
+    """
+    allow = _CLIP["on"] if allow_out_of_range is None else allow_out_of_range
+    if type(value) is np.ndarray and value.dtype == np.float64 and value.shape == shape:
+        low, high = value.min(initial=0.0), value.max(initial=0.0)  # NaN propagates: it fails both tests
+        if -1.0 <= low and high <= 1.0:
+            return value  # the common case: two passes over the values, nothing copied
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise RewardError(
+            f"reward {name} returned {type(value).__name__}, not numbers: it must return one number per step"
+        ) from None
+    if arr.shape != tuple(shape):
+        if arr.shape == () and shape != ():
+            raise RewardError(
+                f"reward {name} returned one number for a batch of shape {shape}: a reward is elementwise, each "
+                "step's value from that step's inputs (write perf * battery_after, not "
+                "float(np.mean(perf * battery_after)); np.full_like(perf, 0.5) for a constant)"
+            )
+        raise RewardError(
+            f"reward {name} returned shape {arr.shape}; it must return shape {tuple(shape)}, one value per step "
+            "computed from that step's inputs"
+        )
+    bad = ~np.isfinite(arr)
+    if bad.any():
+        i = np.unravel_index(int(np.argmax(bad)), arr.shape)
+        kind = "NaN" if np.isnan(arr[i]) else ("inf" if arr[i] > 0 else "-inf")
+        raise NonFiniteReward(
+            f"reward {name} returned {kind}{_at(inputs, arr.shape, i)} ({int(bad.sum())} of {arr.size} steps non-finite): "
+            "make it finite at every input (np.where(x > 0, np.log(x), -1.0) guards a log or a division)"
+        )
+    outside = (arr < -1 - RANGE_TOLERANCE) | (arr > 1 + RANGE_TOLERANCE)
+    if not allow and outside.any():
+        i = np.unravel_index(int(np.argmax(outside)), arr.shape)
+        raise RewardError(
+            f"reward {name} returned values in [{arr.min():.3g}, {arr.max():.3g}], e.g. {arr[i]:.3g}"
+            f"{_at(inputs, arr.shape, i)}; rewards must lie in [-1, 1]: rescale it by a bound known in advance, or set "
+            "clip_rewards=true to clip as the paper does"
+        )
+    return np.clip(arr, -1.0, 1.0)
+
+
+def _kind(value) -> str | None:
+    if isinstance(value, bool) or value is None:
+        return None
+    if isinstance(value, (int, float, np.number)):
+        return "a number"
+    if isinstance(value, str):
+        return "a string"
+    if isinstance(value, (list, tuple, np.ndarray)):
+        return "a list"
+    return None
+
+
+def _parameter_at_fault(reward, fixed: dict):
+    """The ConfigError for a parameter of another kind than the reward's own default (a list
+    where it defaults to a number), the likely cause of a failure; None if there is none."""
+    for p in reward.arguments:
+        if p.name in fixed and _kind(p.default) and _kind(fixed[p.name]) and _kind(p.default) != _kind(fixed[p.name]):
+            return ConfigError(
+                f"reward_params.{p.name}",
+                fixed[p.name],
+                f"{_kind(p.default)} for reward {reward.name}, like its default {p.default!r} (set it for this "
+                f"reward alone with reward_params.{reward.name}.{p.name})",
+            )
+    return None
+
+
+def check_reward(reward, quantities, params: dict | None = None, *, allow_out_of_range=None):
+    """Check a reward on sample step quantities: every check of the module docstring.
+
+    Args:
+        reward: a registry name, ``file.py:function`` spec, Reward or function.
+        quantities: step quantities (1-D arrays of one length, constants as scalars), e.g. from
+            :func:`probe_quantities`; or a node (``BodyNode()``), whose probe is then used and
+            whose quantities' units the messages give.
+        params: the run's reward parameters (default: none, so the function's defaults apply).
+        allow_out_of_range: values outside [-1, 1] pass (the run clips them); default: whether
+            :func:`clipping` is on.
+
+    Returns:
+        The Reward.
+
+    Raises:
+        RewardError, or ConfigError on a parameter: one line that says what is wrong.
+    """
+    from replicate.rewards import get_reward
+
+    reward = get_reward(reward)
+    record = getattr(quantities, "step_quantities", None)
+    if record is not None:
+        quantities = probe_quantities(quantities)
+    taken, fixed = reward.bind(record if record is not None else quantities.keys(), dict(params or {}))
+    n = max((np.size(v) for v in quantities.values() if np.ndim(v)), default=1)
+
+    def run(rows):
+        inputs = {k: (np.asarray(quantities[k])[rows] if np.ndim(quantities[k]) else quantities[k]) for k in taken}
+        try:
+            with np.errstate(all="ignore"):  # a NaN or inf is reported by check_value, with where it happens
+                return inputs, reward.fn(**inputs, **fixed)
+        except Exception as exc:  # the student's code failed: say why, with a hint, in one line
+            raise _parameter_at_fault(reward, fixed) or RewardError(
+                describe_failure(reward.name, exc, inputs, fixed)
+            ) from None
+
+    inputs, value = run(slice(None))
+    try:
+        check_value(reward.name, value, (n,), inputs, allow_out_of_range)
+    except RewardError:
+        fault = _parameter_at_fault(reward, fixed)
+        if fault is None:
+            raise
+        raise fault from None
+    arr = np.asarray(value, dtype=float)
+    perm = np.random.default_rng(0).permutation(n)
+    cases = [(perm, "in a permutation of the batch")] + [
+        (np.array([i]), "alone") for i in sorted({0, n // 2, n - 1, int(np.argmin(arr)), int(np.argmax(arr))})
+    ]
+    for rows, how in cases:
+        again = np.asarray(run(rows)[1], dtype=float)
+        same = again.shape == rows.shape and np.isclose(again, arr[rows], **_SAME)
+        if not np.all(same):
+            j = int(np.argmin(np.broadcast_to(same, rows.shape)))
+            got = np.ravel(again)[j] if again.size else float("nan")
+            raise RewardError(
+                f"reward {reward.name} is not elementwise:{_at(inputs, (n,), rows[j])} it gives {_number(arr[rows[j]])} "
+                f"in the batch but {_number(got)} {how}; compute each step's value from that step's inputs alone "
+                "(divide by a bound known in advance, not x.max() or np.mean(x))"
+            )
+    return reward
+
+
+#: The former name of :func:`check_reward` (the notebooks use it).
+validate_reward = check_reward
+
+
+def validate_rewards(node, rewards, params: dict | None = None, *, allow_out_of_range=None) -> list:
+    """:func:`check_reward` for every reward of a run on ``node``'s probe quantities."""
+    quantities = probe_quantities(node)
+    return [check_reward(r, quantities, params, allow_out_of_range=allow_out_of_range) for r in rewards]
 
 
 def _harvest_field(env) -> str:
@@ -74,73 +300,62 @@ def probe_quantities(node, n_random: int = 64, seed: int = 0) -> dict[str, np.nd
     return out
 
 
-def _number(x: float) -> str:
-    text = f"{x:.4g}"
-    return text if any(c in text for c in ".en") else text + ".0"
+# --- the run's choice of rewards and parameters ------------------------------------------------
+def check_rewards_fit_node(rewards, kind) -> None:
+    """A reward made for one case study (``Reward.node``) is refused on another (R6 on the body node)."""
+    from replicate.rewards import REWARDS, get_reward
+
+    for spec in rewards:
+        reward = get_reward(spec)
+        if reward.node is not None and reward.node != kind:
+            own = ", ".join(r.name for r in REWARDS.values() if r.node == kind)
+            raise ConfigError("rewards", spec, f"rewards for the {kind} node: {own + ' or ' if own else ''}your own")
 
 
-def _inputs_at(quantities: dict, names, index: int) -> str:
-    return ", ".join(
-        f"{k}={_number(float(np.ravel(quantities[k])[index if np.ndim(quantities[k]) else 0]))}" for k in names
-    )
+def _plain(value):
+    return list(value) if isinstance(value, (list, tuple, np.ndarray)) else value
 
 
-def validate_reward(reward, quantities: dict, params: dict | None = None, *, allow_out_of_range: bool = False):
-    """Try ``reward`` on ``quantities`` (from :func:`probe_quantities`); raise a one-line
-    :class:`RewardError` on the first problem, naming the inputs where it happens.
+def _refuse(key: str, value, hint: str):
+    error = ConfigError(key, value, hint)
+    error.args = (f"{key}: {hint}",)  # the key and the hint: the value is in the key already
+    return error
 
-    Args:
-        reward: a registry name, ``file.py:function`` spec, Reward or function.
-        quantities: step quantities, 1-D arrays of one length.
-        params: the run's reward parameters.
-        allow_out_of_range: values outside [-1, 1] are allowed (the run clips them).
 
-    Returns:
-        The Reward.
+def check_reward_params(rewards, params: dict) -> None:
+    """Refuse a ``reward_params`` key that no reward of the run takes, with its nearest name.
+
+    Only keys that are new or differ from the paper's (:data:`replicate.rewards.PAPER_PARAMS`)
+    are checked: a setting no reward reads cannot change a number. A section named after a
+    reward of the run (``reward_params.r8.beta``) sets parameters of that reward alone.
     """
-    from replicate.rewards import get_reward
+    from replicate.rewards import PAPER_PARAMS, get_reward
 
-    reward = get_reward(reward)
-    params = dict(params or {})
-    taken, fixed = reward.bind(quantities.keys(), params)
-    n = max(np.size(v) for v in quantities.values())
-    name = f"reward {reward.name}"
-    try:
-        with np.errstate(all="ignore"):  # a NaN or inf is reported below, with where it happens
-            value = reward.fn(**{k: quantities[k] for k in taken}, **fixed)
-    except Exception as exc:  # the student's code failed: say why, with a hint, in one line
-        raise RewardError(describe_failure(reward.name, exc, {k: quantities[k] for k in taken})) from None
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise RewardError(
-            f"{name} returned {type(value).__name__}, not numbers: it must return one number per step"
-        ) from None
-    if arr.shape not in ((), (n,)):
-        raise RewardError(
-            f"{name} returned shape {arr.shape}; it must return shape ({n},) (one value per step) or a scalar"
+    rewards = [get_reward(spec) for spec in rewards]
+    takes = {}
+    for reward in rewards:
+        if any(a.kind == a.VAR_KEYWORD for a in reward.arguments):
+            return  # takes anything
+        takes[reward.name] = [a.name for a in reward.arguments if a.kind != a.VAR_POSITIONAL]
+    defaulted = {r.name: [a.name for a in r.arguments if a.default is not a.empty] for r in rewards}
+    said = "; ".join(f"{name} takes {', '.join(names) or 'none'}" for name, names in defaulted.items())
+    sections = {name.lower(): name for name in takes}
+    for key, value in params.items():
+        if isinstance(value, dict) and key.lower() in sections:
+            name = sections[key.lower()]
+            for inner, v in value.items():
+                if inner not in takes[name]:
+                    near = difflib.get_close_matches(inner, takes[name], n=1)
+                    hint = f"reward {name} does not take it{f' (did you mean {near[0]}?)' if near else ''}; {said}"
+                    raise _refuse(f"reward_params.{key}.{inner}", v, hint)
+            continue
+        if (key in PAPER_PARAMS and _plain(PAPER_PARAMS[key]) == _plain(value)) or any(
+            key in names for names in takes.values()
+        ):
+            continue
+        near = difflib.get_close_matches(key, sorted({a for names in defaulted.values() for a in names}), n=1)
+        raise _refuse(
+            f"reward_params.{key}",
+            value,
+            f"no reward of this run takes it{f' (did you mean {near[0]}?)' if near else ''}; {said}",
         )
-    arr = np.broadcast_to(arr, (n,))
-    bad = ~np.isfinite(arr)
-    if bad.any():
-        i = int(np.argmax(bad))
-        kind = "NaN" if np.isnan(arr[i]) else ("inf" if arr[i] > 0 else "-inf")
-        raise RewardError(
-            f"{name} returned {kind} at {_inputs_at(quantities, taken, i)} "
-            f"({int(bad.sum())} of {n} probe steps non-finite)"
-        )
-    outside = (arr < -1 - RANGE_TOLERANCE) | (arr > 1 + RANGE_TOLERANCE)
-    if not allow_out_of_range and outside.any():
-        i = int(np.argmax(outside))
-        raise RewardError(
-            f"{name} returned values in [{arr.min():.3g}, {arr.max():.3g}], e.g. {arr[i]:.3g} at "
-            f"{_inputs_at(quantities, taken, i)}; rewards must lie in [-1, 1] "
-            "(rescale it, or set clip_rewards=true to clip as the paper does)"
-        )
-    return reward
-
-
-def validate_rewards(node, rewards, params: dict | None = None, *, allow_out_of_range: bool = False) -> list:
-    """:func:`validate_reward` for every reward of a run on ``node``'s probe quantities."""
-    quantities = probe_quantities(node)
-    return [validate_reward(r, quantities, params, allow_out_of_range=allow_out_of_range) for r in rewards]
