@@ -14,7 +14,7 @@ from replicate.errors import ConfigError, RewardError
 from replicate.models.body_node import BodyNode
 from replicate.models.buoy import Buoy
 from replicate.rewards import PAPER_PARAMS, clipping, get_reward, r3
-from replicate.validation import RANGE_TOLERANCE, check_value, probe_quantities, validate_rewards
+from replicate.validation import RANGE_TOLERANCE, check_reward_params, check_value, probe_quantities, validate_rewards
 
 
 @pytest.fixture(scope="module")
@@ -223,3 +223,12 @@ def test_check_value_passes_and_clips_values_in_range_and_refuses_the_rest(value
     else:
         with pytest.raises(RewardError, match="^reward r returned "):
             check_value("r", arr, arr.shape)
+
+
+def test_a_section_sets_a_parameter_for_one_reward_and_its_keys_are_checked():
+    check_reward_params(["R1", own_beta], {**PAPER_PARAMS, "own_beta": {"beta": 0.3}})
+    with pytest.raises(ConfigError) as err:
+        check_reward_params(["R1", own_beta], {**PAPER_PARAMS, "own_beta": {"bta": 0.3}})
+    assert str(err.value).startswith(
+        "reward_params.own_beta.bta: reward own_beta does not take it (did you mean beta?)"
+    )

@@ -9,7 +9,7 @@ and what is needed (the command line prints it on one line and exits with code 2
   (:func:`replicate.engine.estimate_memory_bytes` against ``psutil``'s available memory),
   with a smaller ``n_seeds`` or a sweep over ``seed`` suggested otherwise;
 - :func:`check_disk`: a quick check of free disk space where results go;
-- :func:`check_node_physics`: the node's step quantities are finite on sample inputs, and the
+- :func:`check_node_physics`: the node's step quantities are finite on its probe, and the
   rewards finite on them, blaming the node key that makes them non-finite (for example
   ``node.capacity_mah=1e308``) rather than the reward.
 """
@@ -143,36 +143,23 @@ def check_memory(node, n_arms: int, n_seeds: int, record_policy: bool = False, a
 # --------------------------------------------------------------------------------------------
 
 
-def _sample_step(node, n: int = 64, seed: int = 0):
-    """The node's step on ``n`` random (time, action, charge) draws: charge, quantities, log."""
-    rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(2**31, 1)))
-    env = node.sample_environment(seed, np.arange(n))
-    rows = np.arange(n)
-    t = rng.integers(node.n_steps, size=n)
-    action = rng.integers(node.n_actions, size=n)
-    charge = np.concatenate([rng.uniform(0.0, 1.0, size=n - 2), [0.0, 1.0]]) * node.battery.capacity
-    return node.step(env, t, action, charge, rows)
-
-
 def _problem(node, rewards, reward_params) -> str | None:
-    """What is non-finite when ``node`` steps on sample inputs (and rewards see them), else None."""
+    """What is non-finite on ``node``'s probe (:func:`replicate.validation.probe_quantities`)
+    and in its rewards there, else None."""
     from replicate.rewards import get_reward
-    from replicate.validation import NonFiniteReward, check_reward
+    from replicate.validation import NonFiniteReward, check_reward, probe_quantities
 
     with np.errstate(all="ignore"):
         try:
-            charge, quantities, log = _sample_step(node)
+            quantities = probe_quantities(node)
         except (FloatingPointError, OverflowError, ZeroDivisionError) as exc:
             return f"its step fails ({type(exc).__name__})"
-        arrays = {"charge": charge, **quantities, **log}
-        bad = [k for k, v in arrays.items() if not np.isfinite(np.asarray(v, dtype=float)).all()]
+        bad = [k for k, v in quantities.items() if not np.isfinite(np.asarray(v, dtype=float)).all()]
         if bad:
             return "its step gives non-finite " + ", ".join(bad)
-        n = np.shape(charge)[0] if np.ndim(charge) else 1
-        part = {k: np.broadcast_to(v, (n,)) if np.ndim(v) else v for k, v in quantities.items()}
         for spec in rewards:
             try:
-                check_reward(spec, part, reward_params, allow_out_of_range=True)
+                check_reward(spec, quantities, reward_params, allow_out_of_range=True)
             except NonFiniteReward:
                 return f"reward {get_reward(spec).name} gives non-finite values on its quantities"
             except Exception:  # noqa: BLE001 - a reward's other errors are the reward check's to report
@@ -181,7 +168,7 @@ def _problem(node, rewards, reward_params) -> str | None:
 
 
 def check_node_physics(node, rewards=(), reward_params=None, key: str = "node") -> None:
-    """The node's step quantities (and the rewards on them) are finite on sample inputs.
+    """The node's step quantities (and the rewards on them) are finite on its probe.
 
     If they are not, but are with the node's default parameters, the parameter whose default
     restores finiteness is named (``node.capacity_mah``, ``node.voltage_v``, a harvest key ...);
@@ -191,18 +178,13 @@ def check_node_physics(node, rewards=(), reward_params=None, key: str = "node") 
     Raises:
         ConfigError: on the node key to blame.
     """
-    reward_params = dict(reward_params or {})
-    fields = {f.name for f in dataclasses.fields(node) if f.init}
-    # One day, no cache: quick, and nothing is written (bad input elsewhere still writes nothing).
-    light = {k: v for k, v in (("days", 1), ("cache_dir", None)) if k in fields}
-    node = dataclasses.replace(node, **light)
     problem = _problem(node, rewards, reward_params)
     if problem is None:
         return
-    defaults = {
+    defaults = {  # the probe runs one day without a cache, whatever these are
         f.name: f.default
         for f in dataclasses.fields(node)
-        if f.init and f.default is not dataclasses.MISSING and f.name not in light
+        if f.init and f.default is not dataclasses.MISSING and f.name not in ("days", "cache_dir")
     }
     changed = [name for name, default in defaults.items() if getattr(node, name) != default]
 

@@ -98,7 +98,7 @@ class Reward:
         shared = {
             k: v
             for k, v in params.items()
-            if not isinstance(v, dict) and not (k in own and k in PAPER_PARAMS and _same(v, PAPER_PARAMS[k]))
+            if not isinstance(v, dict) and not (k in own and k in PAPER_PARAMS and same_value(v, PAPER_PARAMS[k]))
         }
         section = next((v for k, v in params.items() if isinstance(v, dict) and k.lower() == self.name.lower()), {})
         return {**shared, **section}
@@ -168,7 +168,7 @@ class Reward:
         return evaluate
 
 
-def _same(a, b) -> bool:
+def same_value(a, b) -> bool:
     """Equal values, a list and a tuple of the same numbers alike."""
     a, b = (list(v) if isinstance(v, (list, tuple, np.ndarray)) else v for v in (a, b))
     return bool(a == b)

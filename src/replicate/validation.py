@@ -145,15 +145,9 @@ def check_value(name: str, value, shape: tuple, inputs: dict | None = None, allo
 
 
 def _kind(value) -> str | None:
-    if isinstance(value, bool) or value is None:
-        return None
-    if isinstance(value, (int, float, np.number)):
-        return "a number"
-    if isinstance(value, str):
-        return "a string"
-    if isinstance(value, (list, tuple, np.ndarray)):
-        return "a list"
-    return None
+    """``"a number"``, ``"a string"``, ``"a list"``, or None (booleans, None, anything else)."""
+    kinds = ((bool, None), ((int, float, np.number), "a number"), (str, "a string"), ((list, tuple), "a list"))
+    return next((kind for types, kind in kinds if isinstance(value, types)), None)
 
 
 def _parameter_at_fault(reward, fixed: dict):
@@ -203,18 +197,13 @@ def check_reward(reward, quantities, params: dict | None = None, *, allow_out_of
             with np.errstate(all="ignore"):  # a NaN or inf is reported by check_value, with where it happens
                 return inputs, reward.fn(**inputs, **fixed)
         except Exception as exc:  # the student's code failed: say why, with a hint, in one line
-            raise _parameter_at_fault(reward, fixed) or RewardError(
-                describe_failure(reward.name, exc, inputs, fixed)
-            ) from None
+            raise RewardError(describe_failure(reward.name, exc, inputs, fixed)) from None
 
-    inputs, value = run(slice(None))
     try:
+        inputs, value = run(slice(None))
         check_value(reward.name, value, (n,), inputs, allow_out_of_range)
-    except RewardError:
-        fault = _parameter_at_fault(reward, fixed)
-        if fault is None:
-            raise
-        raise fault from None
+    except RewardError as exc:  # a parameter of the wrong kind is the likelier cause: name its key
+        raise _parameter_at_fault(reward, fixed) or exc from None
     arr = np.asarray(value, dtype=float)
     perm = np.random.default_rng(0).permutation(n)
     cases = [(perm, "in a permutation of the batch")] + [
@@ -277,27 +266,19 @@ def probe_quantities(node, n_random: int = 64, seed: int = 0) -> dict[str, np.nd
         if len(places) == node.n_states:
             break
     levels = [0.0, 0.01, 0.5, 1.0] + [(b + 0.5) / node.n_states for b in range(node.n_states)]
-    rows, ts, actions, charges = [], [], [], []
-    for row, t in places.values():
-        for a in range(node.n_actions):
-            for level in levels:
-                rows.append(row), ts.append(t), actions.append(a), charges.append(level * node.battery.capacity)
-    rows, ts, actions, charges = map(np.asarray, (rows, ts, actions, charges))
+    grid = [(row, t, a, level) for row, t in places.values() for a in range(node.n_actions) for level in levels]
+    rows, ts, actions = (np.array([g[i] for g in grid]) for i in range(3))
+    charges = np.array([g[3] for g in grid]) * node.battery.capacity
     parts = [node.step(environment, ts, actions, charges, rows)[1] for environment in (env, dry)]
-    random = sample_quantities(node, n=n_random, seed=seed)
-    out = {}
-    for k, v in parts[0].items():
-        if np.ndim(v) == 0:  # a constant of the node (capacity ...): a scalar, as the engine passes it
-            out[k] = v
-        else:
-            out[k] = np.concatenate(
-                [
-                    np.broadcast_to(parts[0][k], rows.shape),
-                    np.broadcast_to(parts[1][k], rows.shape),
-                    np.broadcast_to(random[k], (n_random,)),
-                ]
-            )
-    return out
+    parts.append(sample_quantities(node, n=n_random, seed=seed))
+
+    def joined(k):
+        return np.concatenate(
+            [np.broadcast_to(part[k], (n,)) for part, n in zip(parts, (rows.size, rows.size, n_random))]
+        )
+
+    # a constant of the node (capacity ...) stays a scalar, as the engine passes it
+    return {k: v if np.ndim(v) == 0 else joined(k) for k, v in parts[0].items()}
 
 
 # --- the run's choice of rewards and parameters ------------------------------------------------
@@ -310,10 +291,6 @@ def check_rewards_fit_node(rewards, kind) -> None:
         if reward.node is not None and reward.node != kind:
             own = ", ".join(r.name for r in REWARDS.values() if r.node == kind)
             raise ConfigError("rewards", spec, f"rewards for the {kind} node: {own + ' or ' if own else ''}your own")
-
-
-def _plain(value):
-    return list(value) if isinstance(value, (list, tuple, np.ndarray)) else value
 
 
 def _refuse(key: str, value, hint: str):
@@ -329,33 +306,25 @@ def check_reward_params(rewards, params: dict) -> None:
     are checked: a setting no reward reads cannot change a number. A section named after a
     reward of the run (``reward_params.r8.beta``) sets parameters of that reward alone.
     """
-    from replicate.rewards import PAPER_PARAMS, get_reward
+    from replicate.rewards import PAPER_PARAMS, get_reward, same_value
 
     rewards = [get_reward(spec) for spec in rewards]
-    takes = {}
-    for reward in rewards:
-        if any(a.kind == a.VAR_KEYWORD for a in reward.arguments):
-            return  # takes anything
-        takes[reward.name] = [a.name for a in reward.arguments if a.kind != a.VAR_POSITIONAL]
+    if any(a.kind == a.VAR_KEYWORD for r in rewards for a in r.arguments):
+        return  # takes anything
+    takes = {r.name: [a.name for a in r.arguments] for r in rewards}
     defaulted = {r.name: [a.name for a in r.arguments if a.default is not a.empty] for r in rewards}
     said = "; ".join(f"{name} takes {', '.join(names) or 'none'}" for name, names in defaulted.items())
     sections = {name.lower(): name for name in takes}
     for key, value in params.items():
-        if isinstance(value, dict) and key.lower() in sections:
-            name = sections[key.lower()]
-            for inner, v in value.items():
-                if inner not in takes[name]:
-                    near = difflib.get_close_matches(inner, takes[name], n=1)
-                    hint = f"reward {name} does not take it{f' (did you mean {near[0]}?)' if near else ''}; {said}"
-                    raise _refuse(f"reward_params.{key}.{inner}", v, hint)
-            continue
-        if (key in PAPER_PARAMS and _plain(PAPER_PARAMS[key]) == _plain(value)) or any(
-            key in names for names in takes.values()
-        ):
-            continue
-        near = difflib.get_close_matches(key, sorted({a for names in defaulted.values() for a in names}), n=1)
-        raise _refuse(
-            f"reward_params.{key}",
-            value,
-            f"no reward of this run takes it{f' (did you mean {near[0]}?)' if near else ''}; {said}",
-        )
+        section = sections.get(key.lower()) if isinstance(value, dict) else None
+        for inner, v in value.items() if section else [(key, value)]:
+            if inner in (takes[section] if section else [a for names in takes.values() for a in names]):
+                continue
+            if not section and inner in PAPER_PARAMS and same_value(PAPER_PARAMS[inner], v):
+                continue  # the paper's value, carried by every run
+            near = difflib.get_close_matches(
+                inner, defaulted[section] if section else sorted(sum(defaulted.values(), []))
+            )
+            who = f"reward {section} does not take it" if section else "no reward of this run takes it"
+            hint = f"{who}{f' (did you mean {near[0]}?)' if near else ''}; {said}"
+            raise _refuse(f"reward_params.{key}" + (f".{inner}" if section else ""), v, hint)
