@@ -232,3 +232,10 @@ def test_a_section_sets_a_parameter_for_one_reward_and_its_keys_are_checked():
     assert str(err.value).startswith(
         "reward_params.own_beta.bta: reward own_beta does not take it (did you mean beta?)"
     )
+
+
+def test_a_reward_ignoring_an_input_evaluates_on_a_grid():
+    """Diagnosis evaluates on a (runs, steps, actions) grid whose inputs have different shapes."""
+    grid = {"battery_before": np.full((2, 3, 1), 0.5), "battery_after": np.full((2, 3, 4), 0.25)}
+    value = get_reward(lambda battery_before, battery_after: battery_before).evaluator(grid.keys(), {})(grid)
+    assert value.shape == (2, 3, 4) and (value == 0.5).all()

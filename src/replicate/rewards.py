@@ -159,11 +159,15 @@ class Reward:
 
         def evaluate(quantities: dict) -> np.ndarray:
             inputs = {k: quantities[k] for k in taken}
+            shape = np.broadcast_shapes(*map(np.shape, inputs.values()))
+            # a grid's inputs (diagnosis: runs x steps x actions) are broadcast, as views, to one
+            # shape, so that a reward ignoring the larger ones still gives a value per element
+            inputs = {k: v if np.shape(v) in ((), shape) else np.broadcast_to(v, shape) for k, v in inputs.items()}
             try:
                 value = self.fn(**inputs, **fixed)
             except Exception as exc:  # a student's mistake: one line with the inputs' ranges and a hint
                 raise RewardError(describe_failure(self.name, exc, inputs)) from None
-            return check_value(self.name, value, np.broadcast_shapes(*map(np.shape, inputs.values())), inputs)
+            return check_value(self.name, value, shape, inputs)
 
         return evaluate
 
