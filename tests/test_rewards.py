@@ -172,3 +172,26 @@ def test_register_reward_refuses_to_overwrite_silently():
     with pytest.raises(RewardError, match="already registered"):
         register_reward("test_only_reward")(lambda perf: perf)
     del REWARDS["test_only_reward"]
+
+
+def own_beta(perf, battery_after, fm_norm, beta=0.9):
+    return beta * perf * fm_norm + (1 - beta) * battery_after
+
+
+def own_rho(perf, battery_after, rho=0.5):
+    return rho * perf + (1 - rho) * battery_after
+
+
+def test_a_run_with_the_papers_parameters_keeps_a_rewards_own_defaults():
+    """Every run carries the paper's beta and rho; a student's reward keeps its own beta=0.9, and
+    its rho=0.5 is not replaced by R6's list (which failed with a broadcast error)."""
+    from replicate.agent import QLearning
+    from replicate.engine import Arm, simulate
+    from replicate.rewards import PAPER_PARAMS
+
+    def q_table(spec, params):
+        return simulate(BodyNode(days=1), [Arm.make(spec, params)], QLearning(), seed=0, n_seeds=2, engine="numpy").q
+
+    np.testing.assert_array_equal(q_table(own_beta, dict(PAPER_PARAMS)), q_table(own_beta, {}))
+    assert not np.array_equal(q_table(own_beta, {**PAPER_PARAMS, "own_beta": {"beta": 0.3}}), q_table(own_beta, {}))
+    np.testing.assert_array_equal(q_table(own_rho, dict(PAPER_PARAMS)), q_table(own_rho, {"rho": 0.5}))
