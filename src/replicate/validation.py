@@ -293,12 +293,6 @@ def check_rewards_fit_node(rewards, kind) -> None:
             raise ConfigError("rewards", spec, f"rewards for the {kind} node: {own + ' or ' if own else ''}your own")
 
 
-def _refuse(key: str, value, hint: str):
-    error = ConfigError(key, value, hint)
-    error.args = (f"{key}: {hint}",)  # the key and the hint: the value is in the key already
-    return error
-
-
 def check_reward_params(rewards, params: dict) -> None:
     """Refuse a ``reward_params`` key that no reward of the run takes, with its nearest name.
 
@@ -327,4 +321,6 @@ def check_reward_params(rewards, params: dict) -> None:
             )
             who = f"reward {section} does not take it" if section else "no reward of this run takes it"
             hint = f"{who}{f' (did you mean {near[0]}?)' if near else ''}; {said}"
-            raise _refuse(f"reward_params.{key}" + (f".{inner}" if section else ""), v, hint)
+            error = ConfigError(f"reward_params.{key}" + (f".{inner}" if section else ""), v, hint)
+            error.args = (f"{error.key}: {hint}",)  # the key and the hint: one line, as an unknown key's
+            raise error
