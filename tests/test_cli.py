@@ -11,7 +11,7 @@ import pandas as pd
 import pytest
 from omegaconf import OmegaConf
 
-from replicate import cli
+from replicate import cli, validation
 from replicate.errors import ConfigError, RewardError
 
 EXPERIMENTS = sorted(
@@ -294,10 +294,10 @@ def test_the_unknown_reward_parameter_names_each_rewards_parameters(tmp_path, mo
 
 def test_default_reward_params_are_never_refused_and_a_changed_one_must_be_taken():
     for name in EXPERIMENTS:  # every run carries the paper's beta, readings and rho by default
-        cli.check_reward_params(composed(name).rewards, dict(composed(name).reward_params))
-    cli.check_reward_params(["R6"], {"beta": 0.3, "rho": [1, 0.6, 0.3, 0]})  # defaults, even unused
+        validation.check_reward_params(composed(name).rewards, dict(composed(name).reward_params))
+    validation.check_reward_params(["R6"], {"beta": 0.3, "rho": [1, 0.6, 0.3, 0]})  # defaults, even unused
     with pytest.raises(ConfigError, match="reward_params.beta: no reward of this run takes it; R6 takes rho"):
-        cli.check_reward_params(["R6"], {"beta": 0.5})
+        validation.check_reward_params(["R6"], {"beta": 0.5})
 
 
 def test_a_students_reward_parameter_is_accepted_when_the_reward_takes_it(tmp_path, monkeypatch):
@@ -307,10 +307,10 @@ def test_a_students_reward_parameter_is_accepted_when_the_reward_takes_it(tmp_pa
         "def open_reward(perf, **params):\n    return perf\n"
     )
     monkeypatch.chdir(tmp_path)
-    cli.check_reward_params(["R1", "mine.py:r8"], {"my_weight": 0.2})
-    cli.check_reward_params(["mine.py:open_reward"], {"anything": 1})  # **params takes every key
+    validation.check_reward_params(["R1", "mine.py:r8"], {"my_weight": 0.2})
+    validation.check_reward_params(["mine.py:open_reward"], {"anything": 1})  # **params takes every key
     with pytest.raises(ConfigError, match="r8 takes my_weight"):
-        cli.check_reward_params(["mine.py:r8"], {"my_wieght": 0.2})
+        validation.check_reward_params(["mine.py:r8"], {"my_wieght": 0.2})
 
 
 def test_cfg_job_help_and_a_multirun_still_work(tmp_path, monkeypatch, capsys):

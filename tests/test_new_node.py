@@ -90,8 +90,8 @@ def test_a_mistake_on_the_new_node_is_one_line(student):
 
 
 def test_a_paper_reward_for_another_node_is_refused_by_the_nodes_name():
-    from replicate.cli import check_rewards_fit_node
     from replicate.errors import ConfigError
+    from replicate.validation import check_rewards_fit_node
 
     with pytest.raises(ConfigError, match="rewards for the sine node: your own"):
         check_rewards_fit_node(["R6"], load_example().SineNode())

@@ -21,7 +21,7 @@ from pathlib import Path
 
 from omegaconf import DictConfig, OmegaConf
 
-from replicate import outputs, preflight, progress, sweeps
+from replicate import outputs, preflight, progress, sweeps, validation
 from replicate.agent import QLearning
 from replicate.errors import ConfigError, RewardError, check_int
 
@@ -304,55 +304,6 @@ def _tuples(values: dict) -> dict:
     return {k: tuple(v) if isinstance(v, list) else v for k, v in values.items()}
 
 
-def check_rewards_fit_node(rewards, node) -> None:
-    """A paper reward registered for one node is refused on another (R6 on the body node)."""
-    from replicate.rewards import REWARDS, get_reward
-
-    for spec in rewards:
-        reward = get_reward(spec)
-        if reward.node is not None and reward.node != node.name:
-            own = [r.name for r in REWARDS.values() if r.node == node.name]
-            paper = (f"{own[0]}-{own[-1]}" if len(own) > 2 else ", ".join(own)) if own else ""
-            raise ConfigError(
-                "rewards",
-                spec,
-                f"rewards for the {node.name} node: " + (f"the paper's {paper} or your own" if own else "your own"),
-            )
-
-
-def check_reward_params(rewards, params: dict) -> None:
-    """Refuse a ``reward_params`` key that no reward of the run takes.
-
-    Only keys that are new or differ from their default (:func:`replicate.schema.default_reward_params`,
-    the paper's values) are checked: a setting no reward reads cannot change a number.
-    """
-    import inspect
-
-    from replicate import schema
-    from replicate.rewards import get_reward
-
-    defaults = schema.default_reward_params()
-    rewards = [get_reward(spec) for spec in rewards]
-    takes = {}
-    for reward in rewards:
-        args = reward.arguments
-        if any(a.kind == a.VAR_KEYWORD for a in args):
-            return  # takes anything
-        takes[reward.name] = [a.name for a in args if a.kind != a.VAR_POSITIONAL]
-    for key, value in params.items():
-        if key in defaults and defaults[key] == value:
-            continue
-        if any(key in names for names in takes.values()):
-            continue
-        parameters = {
-            r.name: [a.name for a in r.arguments if a.default is not inspect.Parameter.empty] for r in rewards
-        }
-        said = "; ".join(f"{name} takes {', '.join(p) or 'none'}" for name, p in parameters.items())
-        near = difflib.get_close_matches(key, sorted({p for ps in parameters.values() for p in ps}), n=1)
-        hint = f"no reward of this run takes it{f' (did you mean {near[0]}?)' if near else ''}; {said}"
-        raise KeyMessageError(f"reward_params.{key}", value, hint, f"reward_params.{key}: {hint}")
-
-
 def build(cls, section, key: str, **extra):
     """``cls(**section)``: the section's keys and types were checked against the schema when
     composing; the class checks the values (ranges, lengths) itself."""
@@ -434,9 +385,9 @@ def _validate(cfg: DictConfig) -> Job:
     rewards = _container(cfg.get("rewards"), [])
     if not isinstance(rewards, list):
         rewards = [rewards]
-    check_rewards_fit_node(rewards, node)
+    validation.check_rewards_fit_node(rewards, node)
     reward_params = _container(cfg.get("reward_params"), {})
-    check_reward_params(rewards, reward_params)
+    validation.check_reward_params(rewards, reward_params)
     options_type = OmegaConf.get_type(cfg, "options") if "options" in cfg else None
     wanted = schema.OPTIONS.get(name, schema.NoOptions)
     if options_type is not wanted and not (options_type in (dict, None) and not cfg.get("options")):

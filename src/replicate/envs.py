@@ -22,10 +22,15 @@ class _NodeEnv(gym.Env):
     metadata = {"render_modes": []}
 
     def __init__(self, node, reward, reward_params=None, experiment_seed: int = 0):
+        from replicate import validation
         from replicate.engine import Arm
 
+        params = dict(reward_params or {})
+        validation.check_rewards_fit_node([reward], node)  # as the command line checks a run's
+        validation.check_reward_params([reward], params)
+        validation.validate_rewards(node, [reward], params)
         self.node = node
-        self.arm = Arm.make(reward, reward_params)
+        self.arm = Arm.make(reward, params)
         self.experiment_seed = int(experiment_seed)
         self.action_space = spaces.Discrete(node.n_actions)
         self.observation_space = spaces.Discrete(node.n_states)
@@ -100,8 +105,9 @@ class BodyNodeEnv(_NodeEnv):
 
     ## Rewards
     The chosen reward of the step's quantities (``"R1"`` ... ``"R5"``, ``"file.py:function"``
-    or a function, see :mod:`replicate.rewards`), as the batched engine computes it (the paper
-    clips to [-1, 1]). ``perf`` is min(Ps)/Ps: 1 for indices 0 and 1, 1/60 for index 4.
+    or a function, see :mod:`replicate.rewards`), as the batched engine computes it, checked
+    when the environment is made as the command line checks a run's (:mod:`replicate.validation`).
+    ``perf`` is min(Ps)/Ps: 1 for indices 0 and 1, 1/60 for index 4.
 
     ## Starting State
     The battery full (``initial_soc`` 1.0); the activity schedule and Fm of run ``k`` of the
@@ -159,8 +165,9 @@ class BuoyEnv(_NodeEnv):
 
     ## Rewards
     The chosen reward of the step's quantities (``"R6"``, ``"R7"``, ``"file.py:function"`` or a
-    function, see :mod:`replicate.rewards`), as the batched engine computes it (the paper clips
-    to [-1, 1]). ``perf`` is Fs times the share of the load the battery could supply.
+    function, see :mod:`replicate.rewards`), as the batched engine computes it, checked when the
+    environment is made (:mod:`replicate.validation`). ``perf`` is Fs times the share of the load
+    the battery could supply.
 
     ## Starting State
     The battery full (``initial_soc`` 1.0); the daily cloudiness of run ``k`` of the experiment
