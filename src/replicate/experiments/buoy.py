@@ -17,7 +17,7 @@ from replicate.censored import median_days, median_reduction
 from replicate.errors import ConfigError, check_in_range
 from replicate.experiments import ExperimentResult
 from replicate.experiments.buoy_runs import (
-    check_capacities,
+    check_batteries,
     check_r6_r7,
     daily_rho_table,
     frequency_by_battery,
@@ -25,6 +25,7 @@ from replicate.experiments.buoy_runs import (
     learned_by_day_table,
     per_seed_table,
     run_buoy,
+    runs_by_capacity,
     trajectory_tables,
 )
 from replicate.experiments.spec import (
@@ -98,43 +99,22 @@ def summarise_learning(runs_by_cap: dict, seed: int, tolerance: float) -> pd.Dat
     """
     import pandas as pd
 
+    columns = ["tolerance", "capacity_ah", "reward", "learning_time_days", "ci_low", "ci_high", "median_days"]
     rows = []
     for cap, runs in runs_by_cap.items():
         days = {}
         for r in runs:
             steps, learned = learning_time_steps(r.regret, tolerance)
-            days[r.arm.label] = steps * r.node.step_h / 24
-            est = mean_ci(days[r.arm.label], seed=seed)
+            days[r.arm.label] = d = steps * r.node.step_h / 24
+            est = mean_ci(d, seed=seed)
+            median, paper_days = float(np.median(d)), paper.LEARNING_DAYS[r.arm.label]
             rows.append(
-                {
-                    "tolerance": tolerance,
-                    "capacity_ah": cap,
-                    "reward": r.arm.label,
-                    "learning_time_days": est.mean,
-                    "ci_low": est.low,
-                    "ci_high": est.high,
-                    "median_days": float(np.median(days[r.arm.label])),
-                    "learned_fraction": float(learned.mean()),
-                    "n_seeds": est.n,
-                    "paper_days": paper.LEARNING_DAYS[r.arm.label],
-                }
+                (tolerance, cap, r.arm.label, est.mean, est.low, est.high, median, learned.mean(), est.n, paper_days)
             )
         point, low, high = reduction_ci(days["R6"], days["R7"], seed)
-        rows.append(
-            {
-                "tolerance": tolerance,
-                "capacity_ah": cap,
-                "reward": "reduction R7 vs R6",
-                "learning_time_days": point,
-                "ci_low": low,
-                "ci_high": high,
-                "median_days": np.nan,
-                "learned_fraction": np.nan,
-                "n_seeds": len(days["R6"]),
-                "paper_days": paper.REDUCTION,
-            }
-        )
-    return pd.DataFrame(rows)
+        reduction = "reduction R7 vs R6"
+        rows.append((tolerance, cap, reduction, point, low, high, np.nan, np.nan, len(days["R6"]), paper.REDUCTION))
+    return pd.DataFrame(rows, columns=columns + ["learned_fraction", "n_seeds", "paper_days"])
 
 
 def median_reduction_table(runs_by_cap: dict, seed: int, tolerance: float) -> pd.DataFrame:
@@ -182,11 +162,7 @@ def learning_time_comparison(spec: RunSpec, capacities_ah, tolerance: float) -> 
     the per-seed table, the summary table and the runs (``{capacity: runs}``)."""
     import pandas as pd
 
-    check_capacities(capacities_ah)
-    runs_by_cap = {}
-    for cap in capacities_ah:
-        buoy = spec.replace(node=dataclasses.replace(spec.node, capacity_ah=cap))
-        runs_by_cap[cap] = run_buoy(buoy, make_arms(["R6", "R7"], spec.reward_params), tolerance)
+    runs_by_cap = runs_by_capacity(spec, make_arms(["R6", "R7"], spec.reward_params), capacities_ah, tolerance)
     per_seed = pd.concat([per_seed_table(r) for runs in runs_by_cap.values() for r in runs], ignore_index=True)
     return per_seed, summarise_learning(runs_by_cap, spec.seed, tolerance), runs_by_cap
 
@@ -204,8 +180,7 @@ def run_learning_time(spec: RunSpec, options: LearningTimeOptions | None = None)
     options = options or LearningTimeOptions()
     seed, tolerance, tolerance_sweep = spec.seed, options.tolerance, options.tolerance_sweep
     check_r6_r7(spec.rewards)
-    if not isinstance(tolerance_sweep, (list, tuple)):
-        raise ConfigError("options.tolerance_sweep", tolerance_sweep, "a list of tolerances in [0, 1]")
+    check_batteries(options)
     for tol in tolerance_sweep:
         check_in_range("options.tolerance_sweep", tol, 0.0, 1.0)
     per_seed, summary, runs = learning_time_comparison(spec, options.capacities_ah, tolerance)
@@ -237,40 +212,23 @@ def run_learning_time(spec: RunSpec, options: LearningTimeOptions | None = None)
 
 
 def _fidelity_cases(spec: RunSpec, options: LearningTimeSensitivityOptions) -> list:
-    """(variation, node, agent, capacities) of every fidelity case, the default first: the
-    options' state spaces, gammas and small batteries (by default
-    :data:`~replicate.experiments.spec.STATE_SPACES`, ``GAMMAS``, ``SMALL_CAPACITIES_AH``)."""
-    state_spaces, gammas, small_capacities_ah = options.state_spaces, options.gammas, options.small_capacities_ah
-    capacities_ah, node, agent = options.capacities_ah, spec.node, spec.agent
-    if not isinstance(state_spaces, (list, tuple)) or any(
-        not isinstance(v, (list, tuple)) or len(v) != 2 or not isinstance(v[1], bool) for v in state_spaces
-    ):
+    """(variation, node, agent, capacities) of every fidelity case, the default first."""
+    if any(not isinstance(v, (list, tuple)) or len(v) != 2 or not isinstance(v[1], bool) for v in options.state_spaces):
         raise ConfigError(
             "options.state_spaces",
-            listed(state_spaces),
+            listed(options.state_spaces),
             "a list of [n_battery_bins, day_night_state] pairs, e.g. [[4, false], [8, true]]",
         )
-    for key, values in (("options.gammas", gammas), ("options.small_capacities_ah", small_capacities_ah)):
-        if not isinstance(values, (list, tuple)):
-            raise ConfigError(key, values, "a list of numbers (empty: none)")
-    for g in gammas:
+    for g in options.gammas:
         check_in_range("options.gammas", g, 0.0, 1.0)
-    cases = [("default", node, agent, list(capacities_ah))]
-    for bins, day_night in state_spaces:
+    node, agent, caps = spec.node, spec.agent, list(options.capacities_ah)
+    cases = [("default", node, agent, caps)]
+    for bins, day_night in options.state_spaces:
         label = f"{bins} bins" + (" + day/night" if day_night else "")
-        cases.append(
-            (
-                label,
-                dataclasses.replace(node, n_battery_bins=bins, day_night_state=day_night),
-                agent,
-                list(capacities_ah),
-            )
-        )
-    for g in gammas:  # the agent's gamma, and value iteration's with it (run_buoy)
-        cases.append((f"gamma={g:g}", node, dataclasses.replace(agent, gamma=g), list(capacities_ah)))
-    for cap in small_capacities_ah:
-        cases.append((f"battery {cap:g} Ah", node, agent, [cap]))
-    return cases
+        cases.append((label, dataclasses.replace(node, n_battery_bins=bins, day_night_state=day_night), agent, caps))
+    # the agent's gamma, and value iteration's with it (run_buoy)
+    cases += [(f"gamma={g:g}", node, dataclasses.replace(agent, gamma=g), caps) for g in options.gammas]
+    return cases + [(f"battery {cap:g} Ah", node, agent, [cap]) for cap in options.small_capacities_ah]
 
 
 def fidelity_tables(
@@ -293,9 +251,8 @@ def fidelity_tables(
 
     from replicate.experiments.learning_readings import definition_tables
 
-    seed = spec.seed
     rows, policies = [], []
-    estimated = {}  # (node, capacity) -> the R6 and R7 models (p, r) of the cases run so far
+    estimated = {}  # node -> the R6 and R7 models (p, r) of the cases run so far
     for variation, buoy, agent, caps in progress.iterate(cases, desc="fidelity cases"):
         if variation == "default" and default_runs is not None and set(caps) <= set(default_runs):
             runs_by_cap = {cap: default_runs[cap] for cap in caps}
@@ -303,14 +260,13 @@ def fidelity_tables(
             runs_by_cap = {}
             for cap in caps:
                 b = dataclasses.replace(buoy, capacity_ah=cap)
+                # p and r do not depend on gamma: the same node's model, solved again
+                models = [solve(m, agent.gamma) for m in estimated[b]] if b in estimated else None
                 arms = make_arms(["R6", "R7"], spec.reward_params)
-                # p and r do not depend on gamma: the default's model, solved again, when it is the same node
-                known = estimated.get((b, cap))
-                models = None if known is None else [solve(m, agent.gamma) for m in known]
                 runs_by_cap[cap] = run_buoy(spec.replace(node=b, agent=agent), arms, tolerance, models)
-        for cap, runs in runs_by_cap.items():
-            estimated.setdefault((runs[0].node, cap), [r.model for r in runs])
-        _, by_reward, reductions = definition_tables(runs_by_cap, seed, tolerance)
+        for runs in runs_by_cap.values():
+            estimated.setdefault(runs[0].node, [r.model for r in runs])
+        _, by_reward, reductions = definition_tables(runs_by_cap, spec.seed, tolerance)
         for cap, runs in runs_by_cap.items():
             optimal = {r.arm.label: r.optimal_policy for r in runs}
             differ = [int(s) for s in np.flatnonzero(optimal["R6"] != optimal["R7"])]
@@ -370,9 +326,8 @@ def run_sensitivity(spec: RunSpec, options: LearningTimeSensitivityOptions | Non
     options = options or LearningTimeSensitivityOptions()
     node, tolerance = spec.node, options.tolerance
     check_r6_r7(spec.rewards)
-    check_capacities(options.capacities_ah)
+    check_batteries(options)
     cases = _fidelity_cases(spec, options)
-
     rows = []
     default_runs = None
     scenarios = [(start, mounting) for start in options.start_dates for mounting in options.mountings]
@@ -398,9 +353,6 @@ def run_sensitivity(spec: RunSpec, options: LearningTimeSensitivityOptions | Non
                     "min_soc_mean": g["min_soc"].mean() if len(g) else np.nan,
                     "mean_harvest_wh_per_day": harvest.sum(axis=1).mean() / buoy.days,
                     "max_load_wh_per_day": max_load,
-                    # appended last, so the columns before it stay as they were: the share of runs
-                    # learnt within the window (the Kaplan-Meier fraction at its end; NaN on the
-                    # reduction's row)
                     "learned_fraction": r.learned_fraction,
                 }
             )

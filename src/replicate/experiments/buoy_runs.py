@@ -276,9 +276,26 @@ def check_r6_r7(rewards) -> None:
         raise ConfigError("rewards", list(rewards), "[R6, R7]: the learning-time experiments compare the paper's two")
 
 
-def check_capacities(capacities_ah) -> None:
-    if not isinstance(capacities_ah, (list, tuple)) or not capacities_ah:
-        raise ConfigError("options.capacities_ah", capacities_ah, "a list of battery capacities in Ah, e.g. [5.2, 3.2]")
+def check_batteries(options) -> None:
+    """What the schema lets through: no battery, a tolerance outside [0, 1]."""
+    if not options.capacities_ah:
+        raise ConfigError(
+            "options.capacities_ah", options.capacities_ah, "a list of battery capacities in Ah, e.g. [5.2, 3.2]"
+        )
+    check_in_range("options.tolerance", options.tolerance, 0.0, 1.0)
+
+
+def ci_columns(est, name: str) -> dict:
+    """``{name: mean, "ci_low": low, "ci_high": high}`` of a :func:`replicate.stats.mean_ci` estimate."""
+    return {name: est.mean, "ci_low": est.low, "ci_high": est.high}
+
+
+def runs_by_capacity(spec: RunSpec, arms, capacities_ah, tolerance: float) -> dict:
+    """``{capacity: run_buoy(...)}``: the arms on the spec's buoy with each battery, on paired weathers."""
+    return {
+        cap: run_buoy(spec.replace(node=dataclasses.replace(spec.node, capacity_ah=cap)), arms, tolerance)
+        for cap in capacities_ah
+    }
 
 
 def learned_by_day_table(runs_by_cap: dict) -> pd.DataFrame:

@@ -11,7 +11,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -26,9 +25,9 @@ from replicate.diagnosis import (
     outcomes_markdown,
 )
 from replicate.engine import Arm
-from replicate.errors import ConfigError, check_in_range, check_int
+from replicate.errors import check_in_range, check_int
 from replicate.experiments import ExperimentResult
-from replicate.experiments.buoy_runs import check_capacities, learned_by_day_table, per_seed_table, run_buoy
+from replicate.experiments.buoy_runs import check_batteries, learned_by_day_table, per_seed_table, runs_by_capacity
 from replicate.experiments.spec import BuoyRewardsOptions, DiagnoseOptions, RunSpec
 from replicate.stats import mean_ci
 
@@ -53,21 +52,14 @@ def run_diagnose(spec: RunSpec, options: DiagnoseOptions | None = None) -> Exper
     from replicate.plots import plot_diagnosis
 
     options = options or DiagnoseOptions()
-    node, n_runs, tie_tolerance, learned_policy = (
-        spec.node,
-        options.n_runs,
-        options.tie_tolerance,
-        options.learned_policy,
-    )
+    node, n_runs, tie_tolerance = spec.node, options.n_runs, options.tie_tolerance
     check_in_range("options.tie_tolerance", tie_tolerance, 0.0, 1.0)
-    if not isinstance(learned_policy, bool):
-        raise ConfigError("options.learned_policy", learned_policy, "true or false")
     if n_runs is not None:
-        n_runs = check_int("options.n_runs", n_runs, minimum=1)
+        check_int("options.n_runs", n_runs, minimum=1)
     arms = spec.arms()
     diagnoses = [diagnose(node, arm, spec.seed, spec.agent.gamma, n_runs, tie_tolerance) for arm in arms]
     agreements, tables, texts = None, {}, {}
-    if learned_policy:  # the rewards compared on the same environments: what their learning did
+    if options.learned_policy:  # the rewards compared on the same environments: what their learning did
         sim = spec.simulate(arms)
         agreements = [learned_agreement(d, sim, i) for i, d in enumerate(diagnoses)]
         tables["outcomes"] = learned_outcomes(node, sim, spec.seed)
@@ -248,9 +240,7 @@ def run_buoy_rewards(spec: RunSpec, options: BuoyRewardsOptions | None = None) -
     from replicate.plots import plot_reward_comparison
 
     options = options or BuoyRewardsOptions()
-    n_seeds, tolerance = spec.n_seeds, options.tolerance
-    check_capacities(options.capacities_ah)
-    check_in_range("options.tolerance", tolerance, 0.0, 1.0)
+    check_batteries(options)
     arms, references = with_references(spec.arms(), spec.reward_params)
     per_seed, table, curves, diagnosis = compare_arms_on_buoy(spec, arms, references, options)
     fig = plot_reward_comparison(curves, table, window_days=float(spec.node.days)).figure
@@ -262,7 +252,7 @@ def run_buoy_rewards(spec: RunSpec, options: BuoyRewardsOptions | None = None) -
             "learned_by_day": curves,
             "diagnosis": diagnosis,
         },
-        texts={"comparison.md": comparison_markdown(table, n_seeds, tolerance)},
+        texts={"comparison.md": comparison_markdown(table, spec.n_seeds, options.tolerance)},
         figures={"buoy_rewards": fig},
         summary={
             "references_added": sorted(references),
@@ -284,17 +274,14 @@ def compare_arms_on_buoy(
     """
     import pandas as pd
 
-    seed = spec.seed
-    runs_by_cap, diagnosis_tables = {}, []
-    for cap in options.capacities_ah:
-        buoy = dataclasses.replace(spec.node, capacity_ah=cap)
-        runs = run_buoy(spec.replace(node=buoy), arms, options.tolerance)
-        runs_by_cap[cap] = runs
-        diagnoses = [diagnose(buoy, arm, seed, spec.agent.gamma, options.n_runs) for arm in arms]
+    runs_by_cap = runs_by_capacity(spec, arms, options.capacities_ah, options.tolerance)
+    diagnosis_tables = []
+    for cap, runs in runs_by_cap.items():
+        buoy = runs[0].node
+        diagnoses = [diagnose(buoy, arm, spec.seed, spec.agent.gamma, options.n_runs) for arm in arms]
         agreements = [learned_agreement(d, runs[0].sim, i) for i, d in enumerate(diagnoses)]
         diagnosis_tables.append(diagnosis_table(buoy, diagnoses, agreements).assign(capacity_ah=cap))
     per_seed = pd.concat([buoy_per_seed(r) for runs in runs_by_cap.values() for r in runs], ignore_index=True)
     per_seed["reference"] = per_seed["reward"].isin(references)
-    table = compare_rewards(per_seed, references, seed)
-    curves = learned_by_day_table(runs_by_cap)
-    return per_seed, table, curves, pd.concat(diagnosis_tables, ignore_index=True)
+    table = compare_rewards(per_seed, references, spec.seed)
+    return per_seed, table, learned_by_day_table(runs_by_cap), pd.concat(diagnosis_tables, ignore_index=True)

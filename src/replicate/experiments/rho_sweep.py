@@ -36,9 +36,9 @@ from replicate.analysis.trade_off import dominance
 from replicate.engine import Arm
 from replicate.errors import ConfigError, check_in_range
 from replicate.experiments import ExperimentResult
-from replicate.experiments.buoy_runs import check_capacities, check_r6_r7
+from replicate.experiments.buoy_runs import check_batteries, check_r6_r7
 from replicate.experiments.coursework import compare_arms_on_buoy, comparison_markdown
-from replicate.experiments.spec import RHOS, RhoSweepOptions, RunSpec
+from replicate.experiments.spec import RHOS, RhoSweepOptions, RunSpec, listed
 from replicate.rewards import is_rho
 
 if TYPE_CHECKING:  # for annotations only; imported where used, for a fast start-up
@@ -55,15 +55,11 @@ def beta_label(beta) -> str:
 
 
 def _check_rhos(rhos) -> list[tuple[float, ...]]:
-    allowed = "a list of rho vectors, each 4 numbers with 1 >= rho1 > rho2 > rho3 > rho4 >= 0"
-    if not isinstance(rhos, (list, tuple)):
-        raise ConfigError("options.rhos", rhos, allowed)
-    out = []
     for rho in rhos:
         if not is_rho(rho):
-            raise ConfigError("options.rhos", list(rho) if isinstance(rho, (list, tuple)) else rho, allowed)
-        out.append(tuple(float(r) for r in rho))
-    return out
+            allowed = "a list of rho vectors, each 4 numbers with 1 >= rho1 > rho2 > rho3 > rho4 >= 0"
+            raise ConfigError("options.rhos", listed(rho), allowed)
+    return [tuple(float(r) for r in rho) for rho in rhos]
 
 
 def sweep_arms(reward_params: dict, options: RhoSweepOptions) -> tuple[list[Arm], pd.DataFrame]:
@@ -80,8 +76,6 @@ def sweep_arms(reward_params: dict, options: RhoSweepOptions) -> tuple[list[Arm]
     import pandas as pd
 
     rhos, betas = _check_rhos(options.rhos), options.betas
-    if not isinstance(betas, (list, tuple)):
-        raise ConfigError("options.betas", betas, "a list of balances in [0, 1]")
     for beta in betas:
         check_in_range("options.betas", beta, 0.0, 1.0)
     why = {tuple(r): w for r, w in RHOS}
@@ -133,8 +127,7 @@ def run_rho_sweep(spec: RunSpec, options: RhoSweepOptions | None = None) -> Expe
 
     options = options or RhoSweepOptions()
     check_r6_r7(spec.rewards)
-    check_capacities(options.capacities_ah)
-    check_in_range("options.tolerance", options.tolerance, 0.0, 1.0)
+    check_batteries(options)
     arms, arm_table = sweep_arms(spec.reward_params, options)
     per_seed, table, curves, diagnosis = compare_arms_on_buoy(spec, arms, set(), options)
     dominated = dominance_table(table, arm_table)
