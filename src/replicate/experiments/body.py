@@ -119,23 +119,13 @@ def summarise(per_seed: pd.DataFrame, node: BodyNode, seed: int) -> pd.DataFrame
 
     rows = []
     for (reward, activity), g in per_seed.groupby(["reward", "activity"], sort=False):
-        est = mean_ci(g["consumption_norm"], seed=seed)
         oracle_action = g["oracle_action"].iloc[0]
         oracle_current = np.nan if np.isnan(oracle_action) else node.action_current_ma[int(oracle_action) - 1]
-        rows.append(
-            {
-                "reward": reward,
-                "activity": activity,
-                "consumption_norm": est.mean,
-                "ci_low": est.low,
-                "ci_high": est.high,
-                "n_seeds": est.n,
-                "oracle_consumption_norm": oracle_current / max(node.action_current_ma),
-                "final_soc": g["final_soc"].mean(),
-                "alive_fraction": g["alive"].mean(),
-            }
-        )
-    return pd.DataFrame(rows)
+        oracle_norm = oracle_current / max(node.action_current_ma)
+        est = mean_ci(g["consumption_norm"], seed=seed)
+        rows.append((reward, activity, *est, oracle_norm, g["final_soc"].mean(), g["alive"].mean()))
+    columns = ["reward", "activity", "consumption_norm", "ci_low", "ci_high", "n_seeds", "oracle_consumption_norm"]
+    return pd.DataFrame(rows, columns=columns + ["final_soc", "alive_fraction"])
 
 
 def run_fig3(spec: RunSpec, options: NoOptions | None = None) -> ExperimentResult:
@@ -181,7 +171,7 @@ def body_results(
 
     beta_sweep = (options or Table5Options()).beta_sweep
     seed = spec.seed
-    if not isinstance(beta_sweep, (list, tuple)) or len(set(beta_sweep)) != len(beta_sweep) or len(beta_sweep) < 2:
+    if len(set(beta_sweep)) != len(beta_sweep) or len(beta_sweep) < 2:
         raise ConfigError("options.beta_sweep", beta_sweep, "a list of at least two distinct values of beta in [0, 1]")
     for b in beta_sweep:
         check_in_range("options.beta_sweep", b, 0.0, 1.0)
@@ -215,15 +205,8 @@ def body_results(
     tables = {"table5": table}
     if sweep_table:
         tables["beta_sweep"] = pd.DataFrame(
-            [
-                {
-                    "reward": r,
-                    "beta": v,
-                    "weekly_consumption_norm": float(np.mean(w)),
-                    **_ci_cols(mean_ci(w, seed=seed)),
-                }
-                for r, v, w in sweep.itertuples(index=False)
-            ]
+            [(r, v, float(np.mean(w)), *mean_ci(w, seed=seed)[1:3]) for r, v, w in sweep.itertuples(index=False)],
+            columns=["reward", "beta", "weekly_consumption_norm", "ci_low", "ci_high"],
         )
     tables["weekly_consumption"] = weekly.stack().rename("consumption_norm").reset_index()
     return {"fig3": {"consumption": main}, "table5": tables}
@@ -292,10 +275,6 @@ def beta_sweep_arms(rewards, reward_params, options: Table5Options) -> int:
 run_table5.batch_arms = beta_sweep_arms
 
 
-def _ci_cols(est) -> dict:
-    return {"ci_low": est.low, "ci_high": est.high}
-
-
 def table5_markdown(table: pd.DataFrame, n_seeds: int) -> str:
     """Table 5 as Markdown: our measured ratings beside the paper's."""
     lines = [
@@ -353,22 +332,14 @@ def sensitivity_rows(spec: RunSpec, cases, options: Table5Options) -> list:
         case = spec.replace(node=n, agent=a, reward_params=p)
         results = body_results(case, options, oracle=False, cache=cache, sweep_table=False)
         label = "default" if section == "default" else f"{key}={value}"
-        rows = []
-        for claim in body_claims:
-            measured = claim.check(results)
-            rows.append(
-                {
-                    "variation": label,
-                    "section": section,
-                    "key": key,
-                    "value": value,
-                    "claim": claim.id,
-                    "status": measured.status,
-                    "recorded": claim.expected,
-                    "evidence": measured.evidence,
-                }
-            )
-        per_case.append(rows)
+        case_columns = {"variation": label, "section": section, "key": key, "value": value}
+        measured = [(claim, claim.check(results)) for claim in body_claims]
+        per_case.append(
+            [
+                case_columns | {"claim": c.id, "status": m.status, "recorded": c.expected, "evidence": m.evidence}
+                for c, m in measured
+            ]
+        )
     return per_case
 
 

@@ -65,44 +65,23 @@ def per_seed_rows(node: Buoy, method: str, soc, fs, learning_days, learned, regr
 
 
 def summarise(per_seed: pd.DataFrame, seed: int) -> pd.DataFrame:
+    """Learning time (mean, 95 % CI, median), learned fraction, min SoC and mean Fs per method,
+    and the paired difference dqn - tabular of the learning time."""
     import pandas as pd
 
     rows = []
+    days = {}
     for method in METHODS:
         g = per_seed[per_seed["method"] == method]
-        est = mean_ci(g["learning_time_days"], seed=seed)
-        rows.append(
-            {
-                "method": method,
-                "learning_time_days": est.mean,
-                "ci_low": est.low,
-                "ci_high": est.high,
-                "median_days": float(g["learning_time_days"].median()),
-                "learned_fraction": float(g["learned"].mean()),
-                "min_soc_mean": float(g["min_soc"].mean()),
-                "mean_fs": float(g["mean_fs"].mean()),
-                "n_seeds": est.n,
-            }
-        )
-    d = (
-        per_seed[per_seed["method"] == "dqn"]["learning_time_days"].to_numpy()
-        - per_seed[per_seed["method"] == "tabular"]["learning_time_days"].to_numpy()
-    )
-    est = mean_ci(d, seed=seed)
-    rows.append(
-        {
-            "method": "dqn - tabular",
-            "learning_time_days": est.mean,
-            "ci_low": est.low,
-            "ci_high": est.high,
-            "median_days": float(np.median(d)),
-            "learned_fraction": np.nan,
-            "min_soc_mean": np.nan,
-            "mean_fs": np.nan,
-            "n_seeds": est.n,
-        }
-    )
-    return pd.DataFrame(rows)
+        days[method] = d = g["learning_time_days"]
+        est = mean_ci(d, seed=seed)
+        means = [float(g[c].mean()) for c in ("learned", "min_soc", "mean_fs")]
+        rows.append((method, *est[:3], float(d.median()), *means, est.n))
+    diff = days["dqn"].to_numpy() - days["tabular"].to_numpy()
+    est = mean_ci(diff, seed=seed)
+    rows.append(("dqn - tabular", *est[:3], float(np.median(diff)), np.nan, np.nan, np.nan, est.n))
+    columns = ["method", "learning_time_days", "ci_low", "ci_high", "median_days", "learned_fraction"]
+    return pd.DataFrame(rows, columns=columns + ["min_soc_mean", "mean_fs", "n_seeds"])
 
 
 def run_dqn(
@@ -136,9 +115,8 @@ def run_dqn(
         raise ConfigError("rewards", list(spec.rewards), "exactly one buoy reward for the DQN baseline")
     if options.total_days is not None:
         node = dataclasses.replace(node, days=check_int("options.total_days", options.total_days, minimum=1))
-    seed = check_int("seed", spec.seed, minimum=0)
-    n_seeds = check_int("n_seeds", spec.n_seeds, minimum=1)
-    spec = spec.replace(node=node, seed=seed, n_seeds=n_seeds)
+    spec = spec.replace(node=node)
+    seed, n_seeds = spec.seed, spec.n_seeds
     arm = arms[0]
     dqn = options.dqn  # DQNSettings from a config, or a dict of overrides from Python
     settings = dqn_settings(vars(dqn) if dataclasses.is_dataclass(dqn) else dqn, node.n_steps)
