@@ -38,13 +38,16 @@ class BuoyRun:
     regret: np.ndarray  #: (n, T)
     learning_days: np.ndarray  #: (n,)
     learned: np.ndarray  #: (n,)
-    optimal_policy: np.ndarray  #: (S,)
-    q_star: np.ndarray | None = None  #: (S, A), value iteration's Q* for this reward (same gamma)
-    model: object = None  #: the :class:`replicate.planning.BinModel` the regret is measured against
+    model: object  #: the :class:`replicate.planning.BinModel` the regret is measured against (same gamma)
 
     @property
     def sl(self):
         return self.sim.arm_slice(self.index)
+
+    @property
+    def optimal_policy(self) -> np.ndarray:
+        """Value iteration's policy, shape (S,)."""
+        return self.model.policy
 
     @property
     def soc(self) -> np.ndarray:
@@ -69,7 +72,7 @@ def run_buoy(spec: RunSpec, arms, tolerance: float, models=None) -> list[BuoyRun
         sl = sim.arm_slice(i)
         regret = normalised_regret(sim.policy[sl], occupancy(sim.state[sl], node.n_states), model.q)
         steps, learned = learning_time_steps(regret, tolerance)
-        out.append(BuoyRun(node, arm, sim, i, regret, steps * node.step_h / 24, learned, model.policy, model.q, model))
+        out.append(BuoyRun(node, arm, sim, i, regret, steps * node.step_h / 24, learned, model))
     return out
 
 
@@ -136,16 +139,9 @@ def mean_fs_where(run: BuoyRun, low: float = 0.0, high: float = np.inf) -> np.nd
 
 def q_error(run: BuoyRun) -> np.ndarray:
     """Distance of each run's final Q-table from value iteration's Q*: the mean |Q_T - Q*| over
-    the (bin, action) pairs the run visited, over the range of Q* (max - min), shape (n,).
-
-    0 when the run's Q-values equal the optimal ones where it has any; NaN without Q*.
-    """
-    n = run.sim.n_seeds
-    if run.q_star is None:
-        return np.full(n, np.nan)
-    q, visits = run.sim.q[run.sl], run.sim.visits[run.sl]
-    q_star = np.asarray(run.q_star, dtype=float)
-    seen = visits > 0
+    the (bin, action) pairs the run visited, over the range of Q* (max - min), shape (n,)."""
+    q, seen = run.sim.q[run.sl], run.sim.visits[run.sl] > 0
+    q_star = np.asarray(run.model.q, dtype=float)
     span = float(np.ptp(q_star)) or 1.0
     with np.errstate(invalid="ignore", divide="ignore"):
         return (np.abs(q - q_star[None]) * seen).sum(axis=(1, 2)) / seen.sum(axis=(1, 2)) / span
