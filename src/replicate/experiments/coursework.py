@@ -129,6 +129,10 @@ def _median_text(m, window: float) -> str:
     return f"{m.value:.2f} [{m.low:.2f}, {high}]"
 
 
+def _metric_columns(metric: str, value, low, high, text: str) -> dict:
+    return {"metric": metric, "value": value, "ci_low": low, "ci_high": high, "text": text}
+
+
 def compare_rewards(per_seed: pd.DataFrame, references: set, seed: int) -> pd.DataFrame:
     """The comparison table: one row per battery x reward x metric, with its 95 % interval and
     the paired difference (same runs, same weathers) against R6 and against R7.
@@ -143,35 +147,15 @@ def compare_rewards(per_seed: pd.DataFrame, references: set, seed: int) -> pd.Da
         window = float(by_cap["days"].iloc[0])
         arrays = {reward: g.sort_values("run") for reward, g in by_cap.groupby("reward", sort=False)}
         for reward, g in arrays.items():
-            base = {
-                "capacity_ah": cap,
-                "reward": reward,
-                "reference": reward in references,
-                "n_seeds": len(g),
-                "window_days": window,
-            }
+            base = {"capacity_ah": cap, "reward": reward, "reference": reward in references, "n_seeds": len(g)}
+            base["window_days"] = window
             m = median_days(np.where(g["learned"], g["learning_time_days"], window), g["learned"])
-            rows.append(
-                {
-                    **base,
-                    "metric": "median_learning_days",
-                    "value": m.value if np.isfinite(m.value) else np.nan,
-                    "ci_low": m.low if np.isfinite(m.low) else np.nan,
-                    "ci_high": m.high if np.isfinite(m.high) else np.nan,
-                    "text": _median_text(m, window),
-                }
-            )
+            finite = [v if np.isfinite(v) else np.nan for v in (m.value, m.low, m.high)]
+            rows.append(base | _metric_columns("median_learning_days", *finite, _median_text(m, window)))
             for column, metric, kind in METRICS:
                 x = g[column].to_numpy(dtype=float)
                 est = single_run_odds(x > 0.5) if kind == "proportion" else mean_ci(x, seed=seed)
-                row = {
-                    **base,
-                    "metric": metric,
-                    "value": est[0],
-                    "ci_low": est[1],
-                    "ci_high": est[2],
-                    "text": f"{est[0]:.3g} [{est[1]:.3g}, {est[2]:.3g}]",
-                }
+                row = base | _metric_columns(metric, *est[:3], f"{est[0]:.3g} [{est[1]:.3g}, {est[2]:.3g}]")
                 for ref in REFERENCES:
                     d = mean_ci(x - arrays[ref][column].to_numpy(dtype=float), seed=seed)
                     row.update({f"minus_{ref}": d.mean, f"minus_{ref}_ci_low": d.low, f"minus_{ref}_ci_high": d.high})

@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from replicate.analysis.buoy import band_table
-from replicate.dqn_agent import DQN_DEFAULTS, dqn_settings, require_sb3, train_dqn
+from replicate.dqn_agent import dqn_settings, require_sb3, train_dqn
 from replicate.errors import ConfigError, check_int
 from replicate.experiments import ExperimentResult, joined, part_of
 from replicate.experiments.buoy_runs import run_buoy
@@ -32,9 +32,6 @@ from replicate.stats import mean_ci
 
 if TYPE_CHECKING:  # for annotations only; imported where used, for a fast start-up
     import pandas as pd
-
-# DQN_DEFAULTS (the keys and defaults of ``options.dqn``) is re-exported from replicate.dqn_agent.
-__all__ = ["DQN_DEFAULTS", "METHODS", "run_dqn"]
 
 METHODS = ("dqn", "tabular")
 
@@ -93,7 +90,7 @@ def run_dqn(
     """DQN (stable-baselines3) vs tabular Q-learning on the buoy, one deployment each, paired runs.
 
     ``spec.rewards`` is exactly one buoy reward (conf: [R7]); the agent's gamma is the DQN's
-    too. ``options.dqn`` overrides :data:`DQN_DEFAULTS`; ``options.total_days`` (None:
+    too. ``options.dqn`` overrides :data:`replicate.dqn_agent.DQN_DEFAULTS`; ``options.total_days`` (None:
     ``node.days``) is the deployment's length.
 
     Args:

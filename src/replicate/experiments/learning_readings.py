@@ -39,6 +39,10 @@ def history(run) -> History:
     )
 
 
+def _interval_columns(name: str, interval) -> dict:
+    return {name: interval.value, f"{name}_low": interval.low, f"{name}_high": interval.high}
+
+
 def definition_tables(
     runs_by_cap: dict, seed: int, tolerance: float
 ) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:
@@ -62,33 +66,18 @@ def definition_tables(
             name = definition.name
             for label, (_, times) in by_reward.items():
                 days, learned = times[name]
-                per_seed.append(
-                    pd.DataFrame(
-                        {
-                            "capacity_ah": cap,
-                            "definition": name,
-                            "reward": label,
-                            "run": np.arange(len(days)),
-                            "learning_time_days": days,
-                            "learned": learned,
-                        }
-                    )
-                )
+                by_run = {"run": np.arange(len(days)), "learning_time_days": days, "learned": learned}
+                per_seed.append(pd.DataFrame({"capacity_ah": cap, "definition": name, "reward": label} | by_run))
                 med = median_days(days, learned)
                 rows.append(
-                    {
-                        "capacity_ah": cap,
-                        "definition": name,
-                        "kind": definition.kind,
-                        "reward": label,
-                        "restricted_mean_days": restricted_mean(days, window),
-                        "median_days": med.value,
+                    {"capacity_ah": cap, "definition": name, "kind": definition.kind, "reward": label}
+                    | {"restricted_mean_days": restricted_mean(days, window), "median_days": med.value}
+                    | {
                         "median_ci_low": med.low,
                         "median_ci_high": med.high,
                         "learned_fraction": float(np.mean(learned)),
-                        "window_days": window,
-                        "n_seeds": len(days),
                     }
+                    | {"window_days": window, "n_seeds": len(days)}
                 )
             if not {"R6", "R7"} <= set(by_reward):
                 continue
@@ -102,24 +91,12 @@ def definition_tables(
             times_odds = single_run_odds(pattern)
             red_odds = single_run_odds(pair_reduction >= paper.REDUCTION)
             m6, m7 = median_days(l6, k6).value, median_days(l7, k7).value
+            median_reduction = (1 - m7 / m6) if np.isfinite(m6) and np.isfinite(m7) and m6 > 0 else np.nan
             reductions.append(
-                {
-                    "capacity_ah": cap,
-                    "definition": name,
-                    "kind": definition.kind,
-                    "text": definition.text,
-                    "reduction": point,
-                    "ci_low": low,
-                    "ci_high": high,
-                    "median_reduction": (1 - m7 / m6) if np.isfinite(m6) and np.isfinite(m7) and m6 > 0 else np.nan,
-                    "odds_paper_times": times_odds.value,
-                    "odds_paper_times_low": times_odds.low,
-                    "odds_paper_times_high": times_odds.high,
-                    "odds_reduction_81": red_odds.value,
-                    "odds_reduction_81_low": red_odds.low,
-                    "odds_reduction_81_high": red_odds.high,
-                    "window_days": window,
-                    "n_seeds": len(l6),
-                }
+                {"capacity_ah": cap, "definition": name, "kind": definition.kind, "text": definition.text}
+                | {"reduction": point, "ci_low": low, "ci_high": high, "median_reduction": median_reduction}
+                | _interval_columns("odds_paper_times", times_odds)
+                | _interval_columns("odds_reduction_81", red_odds)
+                | {"window_days": window, "n_seeds": len(l6)}
             )
     return pd.concat(per_seed, ignore_index=True), pd.DataFrame(rows), pd.DataFrame(reductions)

@@ -50,10 +50,6 @@ def rho_label(rho) -> str:
     return "R6 rho=" + "/".join(f"{r:g}" for r in rho)
 
 
-def beta_label(beta) -> str:
-    return f"R2 beta={beta:g}"
-
-
 def _check_rhos(rhos) -> list[tuple[float, ...]]:
     for rho in rhos:
         if not is_rho(rho):
@@ -89,8 +85,9 @@ def sweep_arms(reward_params: dict, options: RhoSweepOptions) -> tuple[list[Arm]
     arms.append(Arm.make("R7", reward_params))
     rows.append(("R7", "R7 (rho = B)", (np.nan,) * 4, "the paper's continuous reward: rho replaced by B"))
     for beta in dict.fromkeys(float(b) for b in betas):
-        arms.append(Arm.make("R2", {"beta": beta}, label=beta_label(beta)))
-        rows.append((beta_label(beta), "constant rho (R2)", (beta,) * 4, "R2 on the buoy: R6 with every rho_i = beta"))
+        label = f"R2 beta={beta:g}"
+        arms.append(Arm.make("R2", {"beta": beta}, label=label))
+        rows.append((label, "constant rho (R2)", (beta,) * 4, "R2 on the buoy: R6 with every rho_i = beta"))
     table = pd.DataFrame(
         [{"reward": r, "family": f, **{f"rho{i + 1}": v for i, v in enumerate(rho)}, "why": w} for r, f, rho, w in rows]
     )
