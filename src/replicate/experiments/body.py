@@ -101,14 +101,8 @@ def oracle_table(node: BodyNode, sim: Simulation, expected_by_arm: list[np.ndarr
         for s, state in enumerate(ACTIVITIES):
             for a in range(node.n_actions):
                 rows.append(
-                    {
-                        "reward": arm.label,
-                        "state": state,
-                        "action": a + 1,
-                        "current_ma": node.action_current_ma[a],
-                        "expected_reward": expected[s, a],
-                        "oracle": a == best[s],
-                    }
+                    {"reward": arm.label, "state": state, "action": a + 1, "current_ma": node.action_current_ma[a]}
+                    | {"expected_reward": expected[s, a], "oracle": a == best[s]}
                 )
     return pd.DataFrame(rows)
 

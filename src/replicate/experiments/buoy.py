@@ -140,19 +140,9 @@ def median_reduction_table(runs_by_cap: dict, seed: int, tolerance: float) -> pd
         else:
             text = f"{m.value:+.0%} [{m.low:+.0%}, {m.high:+.0%}]"
         rows.append(
-            {
-                "tolerance": tolerance,
-                "capacity_ah": cap,
-                "r6_median_days": m.median_a,
-                "r7_median_days": m.median_b,
-                "reduction": m.value,
-                "ci_low": m.low,
-                "ci_high": m.high,
-                "not_reached_fraction": m.not_reached_fraction,
-                "n_seeds": len(by["R6"].learned),
-                "paper_reduction": paper.REDUCTION,
-                "text": text,
-            }
+            {"tolerance": tolerance, "capacity_ah": cap, "r6_median_days": m.median_a, "r7_median_days": m.median_b}
+            | {"reduction": m.value, "ci_low": m.low, "ci_high": m.high, "not_reached_fraction": m.not_reached_fraction}
+            | {"n_seeds": len(by["R6"].learned), "paper_reduction": paper.REDUCTION, "text": text}
         )
     return pd.DataFrame(rows)
 
@@ -274,42 +264,26 @@ def fidelity_tables(
             for r in runs:
                 for s, a in enumerate(r.optimal_policy):
                     policies.append(
-                        {
-                            "variation": variation,
-                            "capacity_ah": cap,
-                            "reward": r.arm.label,
-                            "gamma": agent.gamma,
-                            "state": s,
-                            "battery_bin": s % node.n_battery_bins,
-                            "sun_down": bool(node.day_night_state and s >= node.n_battery_bins),
-                            "optimal_action": int(a) + 1,
-                            "optimal_fs": float(node.fs(a)),
-                        }
+                        {"variation": variation, "capacity_ah": cap, "reward": r.arm.label, "gamma": agent.gamma}
+                        | {"state": s, "battery_bin": s % node.n_battery_bins}
+                        | {"sun_down": bool(node.day_night_state and s >= node.n_battery_bins)}
+                        | {"optimal_action": int(a) + 1, "optimal_fs": float(node.fs(a))}
                     )
             for red in reductions[reductions["capacity_ah"] == cap].itertuples():
                 g = by_reward[(by_reward["capacity_ah"] == cap) & (by_reward["definition"] == red.definition)]
                 per = {row.reward: row for row in g.itertuples()}
+                by_reward_columns = {
+                    f"{col}_{lab}": getattr(per[lab], col)
+                    for lab in ("R6", "R7")
+                    for col in ("restricted_mean_days", "median_days", "learned_fraction")
+                }
                 rows.append(
-                    {
-                        "variation": variation,
-                        "capacity_ah": cap,
-                        "n_states": node.n_states,
-                        "gamma": agent.gamma,
-                        "definition": red.definition,
-                        "kind": red.kind,
-                        **{
-                            f"{col}_{lab}": getattr(per[lab], col)
-                            for lab in ("R6", "R7")
-                            for col in ("restricted_mean_days", "median_days", "learned_fraction")
-                        },
-                        "reduction": red.reduction,
-                        "ci_low": red.ci_low,
-                        "ci_high": red.ci_high,
-                        "optimal_policies_differ": bool(differ),
-                        "states_differing": " ".join(map(str, differ)),
-                        "n_seeds": red.n_seeds,
-                        "window_days": red.window_days,
-                    }
+                    {"variation": variation, "capacity_ah": cap, "n_states": node.n_states, "gamma": agent.gamma}
+                    | {"definition": red.definition, "kind": red.kind}
+                    | by_reward_columns
+                    | {"reduction": red.reduction, "ci_low": red.ci_low, "ci_high": red.ci_high}
+                    | {"optimal_policies_differ": bool(differ), "states_differing": " ".join(map(str, differ))}
+                    | {"n_seeds": red.n_seeds, "window_days": red.window_days}
                 )
     return pd.DataFrame(rows), pd.DataFrame(policies)
 
@@ -337,24 +311,18 @@ def run_sensitivity(spec: RunSpec, options: LearningTimeSensitivityOptions | Non
         if buoy == node:  # the fidelity table's default case: the same runs
             default_runs = runs
         sim = next(iter(runs.values()))[0].sim  # the weather is the same for every battery and reward
-        harvest = sim.log["harvest_wh"][: sim.n_seeds]
-        max_load = float(buoy.load_wh(buoy.n_actions - 1, sim.env.dark_fraction[: buoy.n_steps]).sum() / buoy.days)
+        energy = {"mean_harvest_wh_per_day": sim.log["harvest_wh"][: sim.n_seeds].sum(axis=1).mean() / buoy.days}
+        energy["max_load_wh_per_day"] = float(
+            buoy.load_wh(buoy.n_actions - 1, sim.env.dark_fraction[: buoy.n_steps]).sum() / buoy.days
+        )
         for r in summary.itertuples():
             g = per_seed[(per_seed["capacity_ah"] == r.capacity_ah) & (per_seed["reward"] == r.reward)]
             rows.append(
-                {
-                    "start_date": start,
-                    "mounting": mounting,
-                    "capacity_ah": r.capacity_ah,
-                    "reward": r.reward,
-                    "value": r.learning_time_days,
-                    "ci_low": r.ci_low,
-                    "ci_high": r.ci_high,
-                    "min_soc_mean": g["min_soc"].mean() if len(g) else np.nan,
-                    "mean_harvest_wh_per_day": harvest.sum(axis=1).mean() / buoy.days,
-                    "max_load_wh_per_day": max_load,
-                    "learned_fraction": r.learned_fraction,
-                }
+                {"start_date": start, "mounting": mounting, "capacity_ah": r.capacity_ah, "reward": r.reward}
+                | {"value": r.learning_time_days, "ci_low": r.ci_low, "ci_high": r.ci_high}
+                | {"min_soc_mean": g["min_soc"].mean() if len(g) else np.nan}
+                | energy
+                | {"learned_fraction": r.learned_fraction}
             )
     table = pd.DataFrame(rows)
     fig = plot_sensitivity(table).figure

@@ -94,18 +94,11 @@ def frequency_by_battery(run: BuoyRun) -> pd.DataFrame:
             if visits[i, s]:
                 b = s % n_bins
                 rows.append(
-                    {
-                        "reward": run.arm.label,
-                        "run": i,
-                        "bin": b,
-                        **({"sun_down": s >= n_bins} if node.day_night_state else {}),
-                        "soc_low": b / n_bins,
-                        "soc_high": (b + 1) / n_bins,
-                        "visits": int(visits[i, s]),
-                        "executed_fs": float(fs[i][states[i] == s].mean()),
-                        "final_greedy_fs": float(greedy[i, s]),
-                        "optimal_fs": float(node.fs(run.optimal_policy[s])),
-                    }
+                    {"reward": run.arm.label, "run": i, "bin": b}
+                    | ({"sun_down": s >= n_bins} if node.day_night_state else {})
+                    | {"soc_low": b / n_bins, "soc_high": (b + 1) / n_bins, "visits": int(visits[i, s])}
+                    | {"executed_fs": float(fs[i][states[i] == s].mean()), "final_greedy_fs": float(greedy[i, s])}
+                    | {"optimal_fs": float(node.fs(run.optimal_policy[s]))}
                 )
     return pd.DataFrame(rows)
 
@@ -229,14 +222,9 @@ def greedy_by_day_table(run: BuoyRun) -> pd.DataFrame:
             # over the runs that have been in the bin: elsewhere the greedy set is every action (untried)
             fs_seen = g[seen[:, s], j, s]
             rows.append(
-                {
-                    "day": j + 1,
-                    "bin": s,
-                    "soc_low": s / node.n_states,
-                    "soc_high": (s + 1) / node.n_states,
-                    "greedy_fs": float(fs_seen.mean()) if fs_seen.size else np.nan,
-                    "visited_fraction": float(seen[:, s].mean()),
-                }
+                {"day": j + 1, "bin": s, "soc_low": s / node.n_states, "soc_high": (s + 1) / node.n_states}
+                | {"greedy_fs": float(fs_seen.mean()) if fs_seen.size else np.nan}
+                | {"visited_fraction": float(seen[:, s].mean())}
             )
     return pd.DataFrame(rows)
 
