@@ -71,21 +71,12 @@ def consumption_by_activity(node: BodyNode, sim: Simulation, expected: list[np.n
                 current = consumed / (steps * dt_h)
             frames.append(
                 pd.DataFrame(
-                    {
-                        "reward": arm.label,
-                        "run": np.arange(n),
-                        "activity": name,
-                        "time_fraction": steps / (T * substeps),
-                        "avg_current_ma": current,
-                        "consumption_norm": current / max(node.action_current_ma),
-                        "consumed_mah": consumed,
-                        "harvested_mah": harvested_by[:, a],
-                        "final_soc": soc[:, -1],
-                        "min_soc": soc.min(axis=1),
-                        "alive": unmet == 0,
-                        "greedy_action": greedy[:, a] + 1,
-                        "oracle_action": oracle[a],
-                    }
+                    {"reward": arm.label, "run": np.arange(n), "activity": name}
+                    | {"time_fraction": steps / (T * substeps), "avg_current_ma": current}
+                    | {"consumption_norm": current / max(node.action_current_ma)}
+                    | {"consumed_mah": consumed, "harvested_mah": harvested_by[:, a]}
+                    | {"final_soc": soc[:, -1], "min_soc": soc.min(axis=1), "alive": unmet == 0}
+                    | {"greedy_action": greedy[:, a] + 1, "oracle_action": oracle[a]}
                 )
             )
     return pd.concat(frames, ignore_index=True)

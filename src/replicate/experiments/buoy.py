@@ -48,24 +48,16 @@ def run_buoy_figure(spec: RunSpec, options: BuoyFigureOptions | None = None, fig
     over the deployment, one reward."""
     from replicate.plots import plot_buoy_trajectory
 
-    options = options or BuoyFigureOptions()
-    node, seed, n_seeds = spec.node, spec.seed, spec.n_seeds
+    options, node = options or BuoyFigureOptions(), spec.node
     arms = spec.arms()
     if len(arms) != 1:
         raise ConfigError("rewards", list(spec.rewards), "exactly one reward for a buoy trajectory figure")
     run = run_buoy(spec, arms, options.tolerance)[0]
     band, rep, shown = trajectory_tables(run)
-    per_seed = per_seed_table(run)
-    freq = frequency_by_battery(run)
-    greedy_by_day = greedy_by_day_table(run)
-    fig = plot_buoy_trajectory(
-        band,
-        rep,
-        per_seed,
-        greedy_by_day=greedy_by_day,
-        title=f"{run.arm.label}, {node.capacity_ah:g} Ah, {node.days} days from {node.start_date} ({n_seeds} seeds)",
-    ).figure
-    lt = mean_ci(run.learning_days, seed=seed)
+    per_seed, freq, greedy_by_day = per_seed_table(run), frequency_by_battery(run), greedy_by_day_table(run)
+    title = f"{run.arm.label}, {node.capacity_ah:g} Ah, {node.days} days from {node.start_date} ({spec.n_seeds} seeds)"
+    fig = plot_buoy_trajectory(band, rep, per_seed, greedy_by_day=greedy_by_day, title=title).figure
+    lt = mean_ci(run.learning_days, seed=spec.seed)
     # the median keeps the censoring (runs not learnt count as "later than the window"); inf,
     # written as null, when fewer than half the runs learnt
     median = [float(v) if np.isfinite(v) else None for v in median_days(run.learning_days, run.learned)]

@@ -157,27 +157,17 @@ def per_seed_table(run: BuoyRun) -> pd.DataFrame:
     states = run.sim.state[run.sl]
     optimal_fs = run.node.fs(run.optimal_policy)[states]
     return pd.DataFrame(
-        {
-            "reward": run.arm.label,
-            "capacity_ah": run.node.capacity_ah,
-            "days": run.node.days,
-            "run": np.arange(len(soc)),
-            "learning_time_days": run.learning_days,
-            "learned": run.learned,
-            "final_regret": run.regret[:, -1],
-            "min_soc": soc.min(axis=1),
-            "final_soc": soc[:, -1],
-            "fraction_below_25": (soc[:, 1:] < paper.CRITICAL_SOC).mean(axis=1),
-            "reached_critical_band": (soc < paper.CRITICAL_SOC).any(axis=1),
-            "mean_fs": run.fs.mean(axis=1),
-            "fs_battery_spearman": spearman_rows(soc[:, :-1], run.fs),
-            "unmet_wh": unmet,
-            "alive": unmet == 0,
-            "mean_fs_below_50": mean_fs_where(run, high=0.5),
-            "mean_fs_above_75": mean_fs_where(run, low=0.75),
-            "optimal_fs_battery_spearman": spearman_rows(soc[:, : optimal_fs.shape[1]], optimal_fs),
-            "q_error": q_error(run),
-        }
+        {"reward": run.arm.label, "capacity_ah": run.node.capacity_ah, "days": run.node.days}
+        | {"run": np.arange(len(soc)), "learning_time_days": run.learning_days, "learned": run.learned}
+        | {"final_regret": run.regret[:, -1]}
+        | {"min_soc": soc.min(axis=1), "final_soc": soc[:, -1]}
+        | {"fraction_below_25": (soc[:, 1:] < paper.CRITICAL_SOC).mean(axis=1)}
+        | {"reached_critical_band": (soc < paper.CRITICAL_SOC).any(axis=1)}
+        | {"mean_fs": run.fs.mean(axis=1), "fs_battery_spearman": spearman_rows(soc[:, :-1], run.fs)}
+        | {"unmet_wh": unmet, "alive": unmet == 0}
+        | {"mean_fs_below_50": mean_fs_where(run, high=0.5), "mean_fs_above_75": mean_fs_where(run, low=0.75)}
+        | {"optimal_fs_battery_spearman": spearman_rows(soc[:, : optimal_fs.shape[1]], optimal_fs)}
+        | {"q_error": q_error(run)}
     )
 
 

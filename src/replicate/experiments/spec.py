@@ -83,7 +83,7 @@ SENSITIVITY = (
     # harvest, which needs a harvest above consumption: at about 1.0 V the running harvest
     # exceeds action 1's current, so R3 ends near full charge (against the paper's "not
     # sufficient to fully recharge"); this shows where the separability argument for R1 and
-    # R2 ends (issue 10, item 6).
+    # R2 ends.
     ("node", "voltage_v", (3.0, 4.2, 1.0)),
     # The activity mix is not given by the paper (uniform by assumption): mostly resting and
     # mostly running change how often each state is met and the week's energy balance.
