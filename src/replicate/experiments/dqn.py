@@ -27,7 +27,6 @@ from replicate.experiments.buoy_runs import run_buoy
 from replicate.experiments.spec import DQNOptions, RunSpec
 from replicate.learning import learning_time_steps, normalised_regret, occupancy
 from replicate.models.buoy import Buoy
-from replicate.planning import estimate_model
 from replicate.stats import mean_ci
 
 if TYPE_CHECKING:  # for annotations only; imported where used, for a fast start-up
@@ -44,20 +43,14 @@ def method_band(node: Buoy, method: str, soc: np.ndarray, fs: np.ndarray) -> pd.
     return band
 
 
-def per_seed_rows(node: Buoy, method: str, soc, fs, learning_days, learned, regret) -> pd.DataFrame:
+def per_seed_rows(method: str, soc, fs, learning_days, learned, regret) -> pd.DataFrame:
+    """One row per run of one method; ``soc`` (n, T + 1), ``fs`` and ``regret`` (n, T)."""
     import pandas as pd
 
     return pd.DataFrame(
-        {
-            "method": method,
-            "run": np.arange(len(soc)),
-            "learning_time_days": learning_days,
-            "learned": learned,
-            "min_soc": soc.min(axis=1),
-            "final_soc": soc[:, -1],
-            "mean_fs": fs.mean(axis=1),
-            "final_regret": regret[:, -1],
-        }
+        {"method": method, "run": np.arange(len(soc)), "learning_time_days": learning_days, "learned": learned}
+        | {"min_soc": soc.min(axis=1), "final_soc": soc[:, -1], "mean_fs": fs.mean(axis=1)}
+        | {"final_regret": regret[:, -1]}
     )
 
 
@@ -128,25 +121,19 @@ def run_dqn(
         parts = [mine]
     runs = joined(parts)
     tab = run_buoy(spec, [arm], tolerance)[0]
-    model = estimate_model(node, arm, seed, gamma=agent.gamma)
+    model = tab.model  # value iteration on the estimated MDP, the DQN's reference as the tabular agent's
     policy = np.stack([r.policy for r in runs])  # (B, T, S)
     states = np.stack([r.state for r in runs])
     regret = normalised_regret(policy, occupancy(states, node.n_states), model.q)
     steps, learned = learning_time_steps(regret, tolerance)
-    soc_d = np.stack([r.soc for r in runs])
-    fs_d = node.fs(np.stack([r.action for r in runs]))
-
-    per_seed = pd.concat(
-        [
-            per_seed_rows(node, "dqn", soc_d, fs_d, steps * node.step_h / 24, learned, regret),
-            per_seed_rows(node, "tabular", tab.soc, tab.fs, tab.learning_days, tab.learned, tab.regret),
-        ],
-        ignore_index=True,
-    )
+    soc, fs = np.stack([r.soc for r in runs]), node.fs(np.stack([r.action for r in runs]))
+    measured = {  # method -> soc, fs, learning days, learned, regret
+        "dqn": (soc, fs, steps * node.step_h / 24, learned, regret),
+        "tabular": (tab.soc, tab.fs, tab.learning_days, tab.learned, tab.regret),
+    }
+    per_seed = pd.concat([per_seed_rows(m, *v) for m, v in measured.items()], ignore_index=True)
     summary = summarise(per_seed, seed)
-    band = pd.concat(
-        [method_band(node, "dqn", soc_d, fs_d), method_band(node, "tabular", tab.soc, tab.fs)], ignore_index=True
-    )
+    band = pd.concat([method_band(node, m, v[0], v[1]) for m, v in measured.items()], ignore_index=True)
     # The tabular runs are the buoy figure's own first n_seeds runs (same seeds, same numbers):
     # its bands look unlike Figure 7's only because they are quantiles over fewer runs.
     fig = plot_dqn_comparison(
