@@ -179,13 +179,8 @@ def body_results(
     per_seed_all = _consumption_of_arms(spec, arms + extra, oracle, cache)
     main = per_seed_all[per_seed_all["reward"].isin([a.label for a in arms])]
     weekly = weekly_consumption(per_seed_all)
-    sweep = pd.DataFrame(
-        [
-            {"reward": base, "value": value, "weekly": weekly.loc[arm.label].to_numpy()}
-            for base, value, arm in sweep_arms
-        ],
-        columns=["reward", "value", "weekly"],
-    )
+    weekly_of = [(base, value, weekly.loc[arm.label].to_numpy()) for base, value, arm in sweep_arms]
+    sweep = pd.DataFrame(weekly_of, columns=["reward", "value", "weekly"])
     table = rate_rewards(main, sweep, balancing, seed, flat_margin(spec.node))
     tables = {"table5": table}
     if sweep_table:
