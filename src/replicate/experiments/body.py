@@ -15,7 +15,7 @@ from replicate.diagnosis import expected_immediate_reward, oracle_policy
 from replicate.engine import Arm, Simulation, sample_quantities
 from replicate.errors import ConfigError, check_in_range
 from replicate.experiments import ExperimentResult, joined, part_of
-from replicate.experiments.spec import SENSITIVITY, BodySensitivityOptions, NoOptions, RunSpec, Table5Options
+from replicate.experiments.spec import BodySensitivityOptions, NoOptions, RunSpec, Table5Options
 from replicate.models.body_node import ACTIVITIES, BodyNode
 from replicate.stats import mean_ci
 
@@ -273,7 +273,7 @@ def table5_markdown(table: pd.DataFrame, n_seeds: int) -> str:
 
 
 # --- sensitivity of the body-node claims -----------------------------------------------------------
-def sensitivity_cases(variations=SENSITIVITY) -> list[tuple]:
+def sensitivity_cases(variations) -> list[tuple]:
     """The cases of :func:`run_body_sensitivity`: the default, then (section, key, value) of
     each one-at-a-time variation."""
     cases = [("default", "", None)]

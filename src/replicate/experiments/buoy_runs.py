@@ -226,23 +226,13 @@ def trajectory_tables(run: BuoyRun) -> tuple[pd.DataFrame, pd.DataFrame, int]:
     node = run.node
     soc, fs = run.soc, run.fs
     T = fs.shape[1]
-    days = np.arange(T) * node.step_h / 24
-    fs_daily = fs_24h(node, fs)
-    band = band_table(node, soc, fs)
     shown = representative_run(soc)
     rep = pd.DataFrame(
-        {
-            "day": days,
-            "run": shown,
-            "soc": soc[shown, :T],
-            "fs": fs[shown],
-            "fs_24h": fs_daily[shown],
-            "harvest_w": run.sim.log["harvest_wh"][run.sl][shown] / node.step_h,
-            "dark_fraction": run.sim.env.dark_fraction[:T],
-            "regret": run.regret[shown],
-        }
+        {"day": np.arange(T) * node.step_h / 24, "run": shown, "soc": soc[shown, :T], "fs": fs[shown]}
+        | {"fs_24h": fs_24h(node, fs)[shown], "harvest_w": run.sim.log["harvest_wh"][run.sl][shown] / node.step_h}
+        | {"dark_fraction": run.sim.env.dark_fraction[:T], "regret": run.regret[shown]}
     )
-    return band, rep, shown
+    return band_table(node, soc, fs), rep, shown
 
 
 def check_r6_r7(rewards) -> None:
