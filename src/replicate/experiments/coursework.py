@@ -176,40 +176,44 @@ def comparison_markdown(table: pd.DataFrame, n_seeds: int, tolerance: float) -> 
         "energy_wh_per_day": "energy used (Wh/day)",
     }
     metrics = list(names)
+    paired = [m for m in metrics if m != "median_learning_days"]
     window = table["window_days"].iloc[0]
+    by_arm = [
+        (f"{cap:g} Ah", reward, g.set_index("metric"))
+        for (cap, reward), g in table.groupby(["capacity_ah", "reward"], sort=False)
+    ]
     lines = [
         f"Rewards on the buoy, {n_seeds} paired runs per reward and battery; learning time: the greedy policy "
         f"within {tolerance:.0%} regret of the reward's own value-iteration optimum, for good, within the "
         f'{window:g}-day window (runs that never get there are censored: "not learnt within {window:g} days"). '
         "(ref.) marks R6 and R7 added as references.",
         "",
-        "| battery | reward | " + " | ".join(names[m] for m in metrics) + " |",
-        "|---|---|" + "---|" * len(metrics),
     ]
-    for (cap, reward), g in table.groupby(["capacity_ah", "reward"], sort=False):
-        g = g.set_index("metric")
-        label = reward + (" (ref.)" if g["reference"].iloc[0] else "")
-        lines.append(f"| {cap:g} Ah | {label} | " + " | ".join(g.loc[m, "text"] for m in metrics) + " |")
-    paired = [m for m in metrics if m != "median_learning_days"]
+    lines += markdown_table(
+        ["battery", "reward", *(names[m] for m in metrics)],
+        [
+            [cap, reward + (" (ref.)" if g["reference"].iloc[0] else ""), *g.loc[metrics, "text"]]
+            for cap, reward, g in by_arm
+        ],
+    )
     for ref in REFERENCES:
-        lines += [
-            "",
-            f"Paired differences, reward minus {ref} (same weathers), mean [95 % CI]:",
-            "",
-            "| battery | reward | " + " | ".join(names[m] for m in paired) + " |",
-            "|---|---|" + "---|" * len(paired),
+        lines += ["", f"Paired differences, reward minus {ref} (same weathers), mean [95 % CI]:", ""]
+        rows = [
+            [cap, reward, *(_difference_text(g, m, ref) for m in paired)] for cap, reward, g in by_arm if reward != ref
         ]
-        for (cap, reward), g in table.groupby(["capacity_ah", "reward"], sort=False):
-            if reward == ref:
-                continue
-            g = g.set_index("metric")
-            cells = [
-                f"{g.loc[m, f'minus_{ref}']:+.3g} [{g.loc[m, f'minus_{ref}_ci_low']:+.3g}, "
-                f"{g.loc[m, f'minus_{ref}_ci_high']:+.3g}]"
-                for m in paired
-            ]
-            lines.append(f"| {cap:g} Ah | {reward} | " + " | ".join(cells) + " |")
+        lines += markdown_table(["battery", "reward", *(names[m] for m in paired)], rows)
     return "\n".join(lines) + "\n"
+
+
+def _difference_text(g, metric: str, ref: str) -> str:
+    """``+d [+low, +high]``: the paired difference of ``metric`` against ``ref`` and its CI."""
+    d, low, high = (g.loc[metric, f"minus_{ref}{suffix}"] for suffix in ("", "_ci_low", "_ci_high"))
+    return f"{d:+.3g} [{low:+.3g}, {high:+.3g}]"
+
+
+def markdown_table(header: list[str], rows) -> list[str]:
+    """A Markdown table's lines: the header, its rule, one line per row of cells (strings)."""
+    return ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)] + ["| " + " | ".join(r) + " |" for r in rows]
 
 
 def run_buoy_rewards(spec: RunSpec, options: BuoyRewardsOptions | None = None) -> ExperimentResult:

@@ -37,7 +37,7 @@ from replicate.engine import Arm
 from replicate.errors import ConfigError, check_in_range
 from replicate.experiments import ExperimentResult
 from replicate.experiments.buoy_runs import check_batteries, check_r6_r7
-from replicate.experiments.coursework import compare_arms_on_buoy, comparison_markdown
+from replicate.experiments.coursework import compare_arms_on_buoy, comparison_markdown, markdown_table
 from replicate.experiments.spec import RHOS, RhoSweepOptions, RunSpec, listed
 from replicate.rewards import is_rho
 
@@ -151,16 +151,16 @@ def run_rho_sweep(spec: RunSpec, options: RhoSweepOptions | None = None) -> Expe
 
 def dominance_markdown(table: pd.DataFrame) -> str:
     """Who dominates whom on the trade-off (mean Fs, time below 25 %), per battery."""
+    rows = []
+    for (cap, reward), g in table.groupby(["capacity_ah", "reward"], sort=False):
+        cells = {r.against: r.dominates for r in g.itertuples()}
+        rows.append([f"{cap:g} Ah", reward, cells.get("R6", ""), cells.get("R7", "")])
     lines = [
         "Trade-off (mean Fs higher, time below 25 % lower): an arm dominates another when the paired 95 % CI "
         "shows it surely better on one measure and surely worse on neither.",
         "",
-        "| battery | arm | against R6 | against R7 |",
-        "|---|---|---|---|",
+        *markdown_table(["battery", "arm", "against R6", "against R7"], rows),
     ]
-    for (cap, reward), g in table.groupby(["capacity_ah", "reward"], sort=False):
-        cells = {r.against: r.dominates for r in g.itertuples()}
-        lines.append(f"| {cap:g} Ah | {reward} | {cells.get('R6', '')} | {cells.get('R7', '')} |")
     return "\n".join(lines) + "\n"
 
 
