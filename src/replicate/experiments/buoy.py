@@ -36,7 +36,6 @@ from replicate.experiments.spec import (
     listed,
 )
 from replicate.learning import learning_time_steps
-from replicate.planning import solve
 from replicate.stats import mean_ci
 
 if TYPE_CHECKING:  # for annotations only; imported where used, for a fast start-up
@@ -239,13 +238,8 @@ def fidelity_tables(
         if variation == "default" and default_runs is not None and set(caps) <= set(default_runs):
             runs_by_cap = {cap: default_runs[cap] for cap in caps}
         else:
-            runs_by_cap = {}
-            for cap in caps:
-                b = dataclasses.replace(buoy, capacity_ah=cap)
-                # p and r do not depend on gamma: the same node's model, solved again
-                models = [solve(m, agent.gamma) for m in estimated[b]] if b in estimated else None
-                arms = make_arms(["R6", "R7"], spec.reward_params)
-                runs_by_cap[cap] = run_buoy(spec.replace(node=b, agent=agent), arms, tolerance, models)
+            arms = make_arms(["R6", "R7"], spec.reward_params)
+            runs_by_cap = runs_by_capacity(spec.replace(node=buoy, agent=agent), arms, caps, tolerance, estimated)
         for runs in runs_by_cap.values():
             estimated.setdefault(runs[0].node, [r.model for r in runs])
         _, by_reward, reductions = definition_tables(runs_by_cap, spec.seed, tolerance)

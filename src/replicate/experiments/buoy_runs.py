@@ -21,7 +21,7 @@ from replicate.errors import ConfigError, check_in_range
 from replicate.experiments.spec import RunSpec
 from replicate.learning import greedy_fs, learning_time_steps, normalised_regret, occupancy, windowed_spearman
 from replicate.models.buoy import Buoy
-from replicate.planning import estimate_models
+from replicate.planning import estimate_models, solve
 
 if TYPE_CHECKING:  # for annotations only; imported where used, for a fast start-up
     import pandas as pd
@@ -254,12 +254,17 @@ def ci_columns(est, name: str) -> dict:
     return {name: est.mean, "ci_low": est.low, "ci_high": est.high}
 
 
-def runs_by_capacity(spec: RunSpec, arms, capacities_ah, tolerance: float) -> dict:
-    """``{capacity: run_buoy(...)}``: the arms on the spec's buoy with each battery, on paired weathers."""
-    return {
-        cap: run_buoy(spec.replace(node=dataclasses.replace(spec.node, capacity_ah=cap)), arms, tolerance)
-        for cap in capacities_ah
-    }
+def runs_by_capacity(spec: RunSpec, arms, capacities_ah, tolerance: float, known: dict | None = None) -> dict:
+    """``{capacity: run_buoy(...)}``: the arms on the spec's buoy with each battery, on paired weathers.
+
+    ``known``: node -> the arms' models already estimated on it (p and r do not depend on gamma:
+    they are solved again for the spec's agent)."""
+    out = {}
+    for cap in capacities_ah:
+        node = dataclasses.replace(spec.node, capacity_ah=cap)
+        models = [solve(m, spec.agent.gamma) for m in known[node]] if known and node in known else None
+        out[cap] = run_buoy(spec.replace(node=node), arms, tolerance, models)
+    return out
 
 
 def learned_by_day_table(runs_by_cap: dict) -> pd.DataFrame:
