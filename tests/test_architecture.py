@@ -18,10 +18,18 @@ from replicate import paper
 
 PACKAGE = Path(__file__).resolve().parents[1] / "src" / "replicate"
 
-#: The command line and its entry points: the only modules that may import Hydra (or OmegaConf).
-#: A config-store module on the command line's side belongs here too.
-#: The command line and its config schemas (omegaconf types); the library below knows neither.
-CLI_SIDE = {"replicate.cli", "replicate.all", "replicate.__main__", "replicate.schema"}
+#: The command line (compose, validate a job, run and write it, Hydra's main, the main job), its
+#: entry points and its config schemas: the only modules that may import Hydra (or OmegaConf).
+CLI_SIDE = {
+    "replicate.cli",
+    "replicate.compose",
+    "replicate.jobs",
+    "replicate.run",
+    "replicate.main_job",
+    "replicate.all",
+    "replicate.__main__",
+    "replicate.schema",
+}
 HYDRA = ("hydra", "hydra_plugins", "omegaconf")
 #: Libraries that take a noticeable part of a second to import: only the functions that use them do.
 HEAVY = ("scipy", "pandas", "matplotlib", "pvlib", "numba")
@@ -133,6 +141,12 @@ def test_only_the_command_line_imports_hydra(name):
         return
     hydra = sorted({t for t in imported_names(modules()[name]) if t.split(".")[0] in HYDRA})
     assert not hydra, f"{name} imports {hydra}: the library must know nothing of Hydra (only {sorted(CLI_SIDE)})"
+
+
+@pytest.mark.parametrize("name", sorted(CLI_SIDE))
+def test_the_command_line_uses_only_hydras_public_api(name):
+    internal = sorted({t for t in imported_names(modules()[name]) if t.startswith("hydra._internal")})
+    assert not internal, f"{name} imports {internal}: private to Hydra, it may change in any release"
 
 
 def _constants(tree):

@@ -11,8 +11,12 @@ import pandas as pd
 import pytest
 from omegaconf import OmegaConf
 
-from replicate import cli
+from replicate import cli, main_job
+from replicate.compose import compose_experiment
 from replicate.errors import ConfigError, RewardError
+from replicate.experiments import EXPERIMENTS as REGISTRY
+from replicate.jobs import build_node, check_reward_params, validate
+from replicate.run import already_done, execute, is_complete, run, write
 
 EXPERIMENTS = sorted(
     p.name[:-5] for p in resources.files("replicate.conf").joinpath("exp").iterdir() if p.name.endswith(".yaml")
@@ -20,7 +24,7 @@ EXPERIMENTS = sorted(
 
 
 def compose_exp(name, *overrides):
-    return cli.compose_experiment(name, overrides)
+    return compose_experiment(name, overrides)
 
 
 @functools.cache
@@ -39,8 +43,9 @@ def run_cli(*args, cwd):
     )
 
 
-def test_every_experiment_is_in_the_run_order():
-    assert set(EXPERIMENTS) == set(cli.ORDER)
+def test_every_experiment_config_is_in_the_registry_and_its_function_loads():
+    assert set(EXPERIMENTS) == set(REGISTRY)
+    assert all(callable(experiment.load()) for experiment in REGISTRY.values())
 
 
 @pytest.mark.parametrize("name", EXPERIMENTS)
@@ -48,7 +53,7 @@ def test_every_experiment_config_composes(name):
     cfg = composed(name)
     assert cfg.experiment == name
     assert isinstance(cfg.seed, int) and cfg.n_seeds >= (30 if name == "dqn" else 100)
-    cli.build_node(cfg)
+    build_node(cfg)
 
 
 def test_cli_runs_fig3_in_a_temporary_directory(tmp_path, main_in_process):
@@ -117,7 +122,7 @@ def test_unknown_experiment_lists_the_known_ones(tmp_path, main_in_process):
 def test_bad_config_values_name_the_key_and_write_nothing(tmp_path, monkeypatch, exp, overrides, key):
     monkeypatch.chdir(tmp_path)
     with pytest.raises(ConfigError) as err:  # wrong types and unknown keys already when composing
-        cli.run(compose_exp(exp, *overrides))
+        run(compose_exp(exp, *overrides))
     assert str(err.value).startswith(key)
     assert list(Path(tmp_path).iterdir()) == []
 
@@ -136,7 +141,7 @@ def test_a_reward_returning_nan_stops_the_run_before_writing(tmp_path, monkeypat
     monkeypatch.chdir(tmp_path)
     cfg = compose_exp("fig3", "n_seeds=2", "rewards=[bad.py:nan_reward]")
     with pytest.raises(RewardError, match="non-finite"):
-        cli.run(cfg)
+        run(cfg)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["__pycache__", "bad.py"] or sorted(
         p.name for p in tmp_path.iterdir()
     ) == ["bad.py"]
@@ -147,7 +152,7 @@ def test_a_reward_of_the_wrong_shape_stops_the_run(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     cfg = compose_exp("fig3", "n_seeds=2", "rewards=[bad.py:short]")
     with pytest.raises(RewardError, match="shape"):
-        cli.run(cfg)
+        run(cfg)
     assert not (tmp_path / "data").exists()
 
 
@@ -288,7 +293,7 @@ def test_the_typo_cases_fail_the_same_through_a_real_command_line(tmp_path):
 def test_the_unknown_reward_parameter_names_each_rewards_parameters(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     with pytest.raises(ConfigError) as err:
-        cli.run(compose_exp("fig3", "+reward_params.bta=0.9"))
+        run(compose_exp("fig3", "+reward_params.bta=0.9"))
     assert str(err.value) == (
         "reward_params.bta: no reward of this run takes it (did you mean beta?); R1 takes "
         "beta, delta_b_reading; R2 takes beta; R3 takes delta_b_reading; R4 takes none; "
@@ -298,10 +303,10 @@ def test_the_unknown_reward_parameter_names_each_rewards_parameters(tmp_path, mo
 
 def test_default_reward_params_are_never_refused_and_a_changed_one_must_be_taken():
     for name in EXPERIMENTS:  # every run carries the paper's beta, readings and rho by default
-        cli.check_reward_params(composed(name).rewards, dict(composed(name).reward_params))
-    cli.check_reward_params(["R6"], {"beta": 0.3, "rho": [1, 0.6, 0.3, 0]})  # defaults, even unused
+        check_reward_params(composed(name).rewards, dict(composed(name).reward_params))
+    check_reward_params(["R6"], {"beta": 0.3, "rho": [1, 0.6, 0.3, 0]})  # defaults, even unused
     with pytest.raises(ConfigError, match="reward_params.beta: no reward of this run takes it; R6 takes rho"):
-        cli.check_reward_params(["R6"], {"beta": 0.5})
+        check_reward_params(["R6"], {"beta": 0.5})
 
 
 def test_a_students_reward_parameter_is_accepted_when_the_reward_takes_it(tmp_path, monkeypatch):
@@ -311,10 +316,10 @@ def test_a_students_reward_parameter_is_accepted_when_the_reward_takes_it(tmp_pa
         "def open_reward(perf, **params):\n    return perf\n"
     )
     monkeypatch.chdir(tmp_path)
-    cli.check_reward_params(["R1", "mine.py:r8"], {"my_weight": 0.2})
-    cli.check_reward_params(["mine.py:open_reward"], {"anything": 1})  # **params takes every key
+    check_reward_params(["R1", "mine.py:r8"], {"my_weight": 0.2})
+    check_reward_params(["mine.py:open_reward"], {"anything": 1})  # **params takes every key
     with pytest.raises(ConfigError, match="r8 takes my_weight"):
-        cli.check_reward_params(["mine.py:r8"], {"my_wieght": 0.2})
+        check_reward_params(["mine.py:r8"], {"my_wieght": 0.2})
 
 
 def test_cfg_job_help_and_a_multirun_still_work(tmp_path, monkeypatch, capsys):
@@ -338,7 +343,7 @@ def test_the_node_and_agent_classes_are_the_schemas():
     assert issubclass(OmegaConf.get_type(cfg.node), Buoy) and OmegaConf.get_type(cfg.agent) is QLearning
     assert OmegaConf.get_type(cfg.options) is schema.BuoyFigureOptions
     assert OmegaConf.get_type(composed("fig3").node) is schema.BodyNodeConfig
-    assert cli.build_node(composed("fig3")) == BodyNode()
+    assert build_node(composed("fig3")) == BodyNode()
     for cls in (BodyNode, Buoy, QLearning):
         OmegaConf.structured(cls)  # battery is a property, not a field
 
@@ -384,32 +389,32 @@ def test_the_committed_config_reference_is_what_the_schemas_generate():
 def test_python_m_replicate_all_refuses_a_typo_before_running_anything(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     with pytest.raises(SystemExit) as exit_:
-        cli.main_all(["+n_seed=5"])
+        main_job.main_all(["+n_seed=5"])
     err = capsys.readouterr().err.splitlines()
     assert exit_.value.code == 2 and len(err) == 1 and "did you mean n_seeds?" in err[0]
     assert list(tmp_path.iterdir()) == []
 
 
 def test_run_is_compose_validate_resume_check_run_write(tmp_path, monkeypatch):
-    """The steps of cli.run, callable one by one (notebooks call run(compose_experiment(...)))."""
+    """The steps of run, callable one by one (notebooks call run(compose_experiment(...)))."""
     from replicate import outputs
 
     monkeypatch.chdir(tmp_path)
-    job = cli.validate(cli.compose_experiment("fig3", ["n_seeds=2", "node.days=1", "rewards=[R1,R3]"]))
+    job = validate(compose_experiment("fig3", ["n_seeds=2", "node.days=1", "rewards=[R1,R3]"]))
     assert job.name == "fig3" and job.node.days == 1 and job.rewards == ["R1", "R3"] and job.options == {}
     environment = outputs.environment_metadata()
-    assert not cli.already_done(job, environment)
-    result, elapsed = cli.execute(job)
-    written = cli.write(job, result, elapsed, environment)
+    assert not already_done(job, environment)
+    result, elapsed = execute(job)
+    written = write(job, result, elapsed, environment)
     assert (tmp_path / "data/results/fig3-R1-R3/consumption.csv").exists() and written
-    assert cli.is_complete(job.results_dir, job.comparable, environment)
+    assert is_complete(job.results_dir, job.comparable, environment)
 
 
 @pytest.mark.parametrize("args", [["--jobs", "0"], ["--jobs=two"], ["--jobs"]])
 def test_python_m_replicate_all_refuses_a_bad_number_of_jobs_in_one_line(tmp_path, monkeypatch, capsys, args):
     monkeypatch.chdir(tmp_path)
     with pytest.raises(SystemExit) as exit_:
-        cli.main_all(args)
+        main_job.main_all(args)
     err = capsys.readouterr().err.splitlines()
     assert exit_.value.code == 2 and len(err) == 1 and err[0].startswith("error: --jobs=")
     assert list(tmp_path.iterdir()) == []
@@ -419,13 +424,13 @@ def run_parallel(names, overrides, jobs=2, extra=None):
     """The main job's parallel part: its pool, the configs composed here (with ``extra[name]``
     overrides for some), the experiments in the workers."""
     extra = extra or {}
-    pool = cli._start_pool(jobs)
+    pool = main_job.start_pool(jobs)
     try:
-        configs = {name: cli.compose_experiment(name, [*overrides, *extra.get(name, [])]) for name in names}
-        cli._run_parallel(pool, names, configs, jobs)
+        configs = {name: compose_experiment(name, [*overrides, *extra.get(name, [])]) for name in names}
+        main_job.run_parallel(pool, names, configs, jobs)
         pool.shutdown(wait=True)
     finally:
-        cli._stop_pool(pool)
+        main_job.stop_pool(pool)
 
 
 @pytest.mark.schedule_first(15)
@@ -443,7 +448,7 @@ def test_the_main_jobs_workers_write_the_same_tables_as_one_process(tmp_path, mo
     )
     for name in ("fig3", "fig4", "body_sensitivity"):
         cases = [five_cases] if name == "body_sensitivity" else []
-        cli.run(cli.compose_experiment(name, [*small, *cases, "paths.results=serial", "paths.figures=serial/figures"]))
+        run(compose_experiment(name, [*small, *cases, "paths.results=serial", "paths.figures=serial/figures"]))
     tables = sorted(p.relative_to(tmp_path / "serial") for p in (tmp_path / "serial").rglob("*.csv"))
     assert len(tables) >= 6
     for table in tables:

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from replicate.cli import ORDER
+from replicate.experiments import EXPERIMENTS
 
 #: With ``pytest -n``, these tests share one worker: one kernel (see ``kernel``), and nbformat
 #: (seconds of import, for its JSON schema) imported by that worker only, when a test runs.
@@ -57,7 +57,7 @@ def committed_notebooks() -> list[Path]:
 
 def test_a_notebook_per_experiment():
     names = {p.stem for p in committed_notebooks()}
-    missing = [name for name in ORDER if name not in names and name not in WITHOUT_NOTEBOOK]
+    missing = [name for name in EXPERIMENTS if name not in names and name not in WITHOUT_NOTEBOOK]
     assert not missing, f"no notebooks/<name>.ipynb for experiments {missing}"
 
 

@@ -14,7 +14,7 @@ if __name__ == "__main__":
     signal.signal(signal.SIGINT, _before_anything_ran)
     signal.signal(signal.SIGTERM, _before_anything_ran)
 
-from replicate.cli import main_all  # noqa: E402  (after the handlers: its imports take a while)
+from replicate.main_job import main_all  # noqa: E402  (after the handlers: its imports take a while)
 
 if __name__ == "__main__":
     signal.signal(signal.SIGINT, signal.default_int_handler)  # main_all handles them from here

@@ -1,8 +1,10 @@
 """Errors raised for user mistakes.
 
-The command line turns these into a one-line message and a non-zero exit, without a
-traceback. Each message names the offending key, the value given and what is allowed.
+The command line turns these into a one-line message and exit code 2, without a traceback
+(:func:`report_errors`). Each message names the offending key, the value given and what is allowed.
 """
+
+import sys
 
 
 class ConfigError(ValueError):
@@ -12,15 +14,25 @@ class ConfigError(ValueError):
         key: dotted config key, e.g. ``node.capacity_mah``.
         value: the value that was given.
         allowed: a short description of what is allowed.
+        message: the whole line, where it is not ``key=value is invalid: allowed ...``.
     """
 
-    def __init__(self, key: str, value, allowed: str):
+    def __init__(self, key: str, value, allowed: str, message: str | None = None):
         self.key, self.value, self.allowed = key, value, allowed
-        super().__init__(f"{key}={value!r} is invalid: allowed {allowed}")
+        super().__init__(message or f"{key}={value!r} is invalid: allowed {allowed}")
 
 
 class RewardError(ValueError):
     """A reward function is not well formed (wrong arguments, shape, NaN, range)."""
+
+
+def report_errors(fn, *args):
+    """``fn(*args)``; a user mistake ends as one line on standard error and exit code 2."""
+    try:
+        return fn(*args)
+    except (ConfigError, RewardError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        sys.exit(2)
 
 
 def check_positive(key: str, value, *, strict: bool = True) -> float:

@@ -97,8 +97,10 @@ def run_experiment(name: str, n_seeds: int, seed: int, root, overrides=()) -> Ru
     import os
     import shlex
 
-    from replicate.cli import _override_value, compose_experiment, override_section, run, validate
+    from replicate.compose import compose_experiment, override_section, override_value
     from replicate.errors import ConfigError
+    from replicate.jobs import validate
+    from replicate.run import run
 
     from_env = os.environ.get(OVERRIDES_ENV, "")
     try:
@@ -123,7 +125,7 @@ def run_experiment(name: str, n_seeds: int, seed: int, root, overrides=()) -> Ru
         validate(cfg)  # a wrong value from the variable is named with it, before anything runs
     except ConfigError as exc:
         key = getattr(exc, "key", None)
-        if isinstance(key, str) and _override_value(extra, key) is not None:
+        if isinstance(key, str) and override_value(extra, key) is not None:
             exc.args = (f"{exc} (from {OVERRIDES_ENV}={from_env!r})",)
         raise
     written = run(cfg)
@@ -133,34 +135,17 @@ def run_experiment(name: str, n_seeds: int, seed: int, root, overrides=()) -> Ru
 
 
 #: Columns of the buoy figures' per-seed table, as shown.
-BUOY_PER_SEED = [
-    "run",
-    "learning_time_days",
-    "learned",
-    "final_regret",
-    "min_soc",
-    "final_soc",
-    "fraction_below_25",
-    "reached_critical_band",
-    "mean_fs",
-    "fs_battery_spearman",
-    "alive",
-]
+BUOY_PER_SEED = (
+    "run learning_time_days learned final_regret min_soc final_soc fraction_below_25 reached_critical_band mean_fs "
+    "fs_battery_spearman alive"
+).split()
+#: Columns of :data:`BUOY_PER_SEED` summarised over seeds.
+BUOY_OVERVIEW = [c for c in BUOY_PER_SEED if c not in ("run", "final_regret", "final_soc")]
 
 
 def buoy_overview(per_seed: pd.DataFrame) -> pd.DataFrame:
     """Mean, median, min and max over seeds of a buoy figure's per-seed numbers."""
-    columns = [
-        "learning_time_days",
-        "learned",
-        "min_soc",
-        "fraction_below_25",
-        "reached_critical_band",
-        "mean_fs",
-        "fs_battery_spearman",
-        "alive",
-    ]
-    return per_seed[columns].astype(float).agg(["mean", "median", "min", "max"]).T
+    return per_seed[BUOY_OVERVIEW].astype(float).agg(["mean", "median", "min", "max"]).T
 
 
 def buoy_frequency(freq: pd.DataFrame) -> pd.DataFrame:

@@ -27,7 +27,7 @@ from typing import Any, Dict, List, Optional, Tuple
 from omegaconf import MISSING
 
 from replicate.agent import QLearning
-from replicate.experiments import body, buoy, coursework, dqn, rho_sweep
+from replicate.experiments import EXPERIMENTS, body, buoy, coursework, dqn, rho_sweep
 from replicate.models.body_node import BodyNode
 from replicate.models.buoy import Buoy
 from replicate.params import format_value, param, parameters
@@ -330,18 +330,8 @@ class RhoSweepOptions:
     )
 
 
-OPTIONS = {
-    "fig3": NoOptions,
-    "table5": Table5Options,
-    "body_sensitivity": BodySensitivityOptions,
-    **{f"fig{i}": BuoyFigureOptions for i in range(4, 9)},
-    "learning_time": LearningTimeOptions,
-    "learning_time_sensitivity": LearningTimeSensitivityOptions,
-    "dqn": DQNOptions,
-    "diagnose": DiagnoseOptions,
-    "buoy_rewards": BuoyRewardsOptions,
-    "rho_sweep": RhoSweepOptions,
-}
+#: experiment -> its options class, as the registry (:data:`replicate.experiments.EXPERIMENTS`) names it.
+OPTIONS = {name: globals()[experiment.options] for name, experiment in EXPERIMENTS.items()}
 
 
 # --- the top level ----------------------------------------------------------------------------

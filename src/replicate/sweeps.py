@@ -1,6 +1,6 @@
 """Sweeps (Hydra multirun), the command line's side: job folders, their index, failures.
 
-Hydra itself is imported only by :mod:`replicate.cli`; these functions take plain values.
+These functions take plain values; Hydra is the command line's (:mod:`replicate.cli`).
 
 - :func:`job_folder_name`: a portable folder name for a job from its overrides: readable
   ``key=value`` parts of ``[A-Za-z0-9._=-]`` joined by ``__``; a part with other characters
@@ -59,17 +59,11 @@ def job_folder_name(overrides, exclude=()) -> str:
         overrides: the job's override strings (``key=value``).
         exclude: keys left out of the name (they do not change the numbers).
     """
-    parts = []
-    for text in overrides:
-        text = str(text)
-        key, _, value = text.partition("=")
-        bare = key.lstrip("+")
+    names = []
+    for text in sorted(map(str, overrides), key=lambda text: text.lstrip("+").partition("=")[::2]):
+        bare, _, value = text.lstrip("+").partition("=")
         if bare in exclude:
             continue
-        parts.append((bare, value, text))
-    parts.sort(key=lambda p: (p[0], p[1]))
-    names = []
-    for bare, value, text in parts:
         name = f"{bare}={value}"
         if not SAFE.match(name):
             clean = UNSAFE_RUN.sub("_", bare).strip("_") + "=" + UNSAFE_RUN.sub("_", value).strip("_")
@@ -86,22 +80,12 @@ def job_folder_name(overrides, exclude=()) -> str:
 # --------------------------------------------------------------------------------------------
 
 
-def _record_path(sweep_dir: Path, folder: str) -> Path:
-    return Path(sweep_dir) / RECORDS / f"{folder}.json"
-
-
 def record_job(sweep_dir: Path, folder: str, overrides, status: str, message: str = "") -> None:
     """Write the status record of one job (atomically; the folder's modes follow the umask)."""
-    path = _record_path(sweep_dir, folder)
+    path = Path(sweep_dir) / RECORDS / f"{folder}.json"
     path.parent.mkdir(parents=True, exist_ok=True)
-    entry = {
-        "folder": folder,
-        "overrides": list(map(str, overrides)),
-        "status": status,
-        "message": message,
-        "time": time.time(),
-    }
-    outputs.atomic_write_bytes(path, outputs.dumps_json(entry).encode())
+    entry = {"folder": folder, "overrides": list(map(str, overrides)), "status": status, "message": message}
+    outputs.atomic_write_bytes(path, outputs.dumps_json({**entry, "time": time.time()}).encode())
 
 
 def run_job(fn, cfg, *, sweep_dir: Path, folder: str, overrides) -> object:
@@ -117,45 +101,24 @@ def run_job(fn, cfg, *, sweep_dir: Path, folder: str, overrides) -> object:
     label = " ".join(map(str, overrides)) or folder
     try:
         written = fn(cfg)
-    except (ConfigError, RewardError) as exc:
-        print(f"error: job {label}: {exc}", file=sys.stderr)
-        _remove_if_empty(job_dir)
-        record_job(sweep_dir, folder, overrides, "failed", str(exc))
-        return None
     except Exception as exc:  # noqa: BLE001 - any failure of one point must not stop the others
-        print(f"error: job {label}: {type(exc).__name__}: {exc}", file=sys.stderr)
-        _remove_if_empty(job_dir)
-        record_job(sweep_dir, folder, overrides, "error", f"{type(exc).__name__}: {exc}\n{traceback.format_exc()}")
+        user = isinstance(exc, (ConfigError, RewardError))
+        said = str(exc) if user else f"{type(exc).__name__}: {exc}"
+        print(f"error: job {label}: {said}", file=sys.stderr)
+        try:
+            job_dir.rmdir()
+        except OSError:
+            pass  # not empty (an older complete result) or already gone
+        status, message = ("failed", said) if user else ("error", f"{said}\n{traceback.format_exc()}")
+        record_job(sweep_dir, folder, overrides, status, message)
         return None
     record_job(sweep_dir, folder, overrides, "skipped" if written == [] else "complete")
     return written
 
 
-def _remove_if_empty(folder: Path) -> None:
-    try:
-        folder.rmdir()
-    except OSError:
-        pass  # not empty (an older complete result) or already gone
-
-
-def job_files(overrides) -> dict[str, str]:
-    """The files a job adds to its folder: ``overrides.json``, the overrides it was run with."""
-    return {"overrides.json": outputs.dumps_json(list(map(str, overrides)))}
-
-
 # --------------------------------------------------------------------------------------------
 # The end of a sweep
 # --------------------------------------------------------------------------------------------
-
-
-def read_records(sweep_dir: Path) -> list[dict]:
-    out = []
-    for path in sorted((Path(sweep_dir) / RECORDS).glob("*.json")):
-        try:
-            out.append(json.loads(path.read_text()))
-        except (OSError, ValueError):
-            continue
-    return out
 
 
 def finish_sweep(sweep_dir: Path, since: float) -> int:
@@ -166,16 +129,19 @@ def finish_sweep(sweep_dir: Path, since: float) -> int:
         every failure was a user error, 1 otherwise.
     """
     sweep_dir = Path(sweep_dir)
-    records = read_records(sweep_dir)
+    records = []
+    for path in sorted((sweep_dir / RECORDS).glob("*.json")):
+        try:
+            records.append(json.loads(path.read_text()))
+        except (OSError, ValueError):
+            continue  # a record half written by a killed job
     if not records:
         return 0
     buf = io.StringIO()
     writer = csv.writer(buf, lineterminator="\n")
     writer.writerow(["folder", "overrides", "status", "message"])
     for r in records:
-        writer.writerow(
-            [r["folder"], " ".join(r["overrides"]), r["status"], r["message"].splitlines()[0] if r["message"] else ""]
-        )
+        writer.writerow([r["folder"], " ".join(r["overrides"]), r["status"], (r["message"].splitlines() or [""])[0]])
     outputs.atomic_write_bytes(sweep_dir / INDEX, buf.getvalue().encode())
     failed = [r for r in records if r.get("time", 0) >= since and r["status"] in ("failed", "error")]
     if not failed:

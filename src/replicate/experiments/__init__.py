@@ -1,4 +1,5 @@
-"""Experiments: plain functions from parameters to tables and figures, one per artefact.
+"""Experiments: plain functions from parameters to tables and figures, one per artefact, and
+:data:`EXPERIMENTS`, the one list of them.
 
 Each returns an :class:`ExperimentResult`; the command line writes it to
 ``data/results/<name>/`` and ``paper/figures/<name>.png``.
@@ -6,6 +7,7 @@ Each returns an :class:`ExperimentResult`; the command line writes it to
 
 from __future__ import annotations
 
+import importlib.util
 from dataclasses import dataclass, field
 
 
@@ -38,3 +40,50 @@ def joined(parts) -> list:
     """The items of the parts' (index, item) pairs, in index order: what the experiment would
     have made in one call (``parts=``)."""
     return [item for _, item in sorted((pair for p in parts for pair in p), key=lambda pair: pair[0])]
+
+
+@dataclass
+class Experiment:
+    """An experiment of the command line (``+exp=NAME``), an entry of :data:`EXPERIMENTS`.
+
+    Attributes:
+        function: ``module:function`` under :mod:`replicate.experiments`, imported when it runs.
+        options: the name of its options class in :mod:`replicate.schema` (``NoOptions``: none).
+        split: it takes ``part=(k, m)`` (part k of m of its work) and ``parts=[...]`` (its result
+            from the m parts), so the main job shares its work among the workers.
+        needs: (module, extra) of the optional extra it needs, else None.
+        keywords: fixed keyword arguments of the function (the figure it draws).
+    """
+
+    function: str
+    options: str = "NoOptions"
+    split: bool = False
+    needs: tuple[str, str] | None = None
+    keywords: dict = field(default_factory=dict)
+
+    def load(self):
+        """The experiment's function."""
+        module, _, name = self.function.partition(":")
+        return getattr(importlib.import_module(f"replicate.experiments.{module}"), name)
+
+    def available(self) -> bool:
+        """Whether its optional extra, if any, is installed."""
+        return self.needs is None or importlib.util.find_spec(self.needs[0]) is not None
+
+
+#: Every experiment, by name, in the order ``python -m replicate.all`` runs them.
+EXPERIMENTS = {
+    "fig3": Experiment("body:run_fig3"),
+    "table5": Experiment("body:run_table5", "Table5Options"),
+    "body_sensitivity": Experiment("body:run_body_sensitivity", "BodySensitivityOptions", split=True),
+    **{
+        f"fig{i}": Experiment("buoy:run_buoy_figure", "BuoyFigureOptions", keywords={"figure": f"fig{i}"})
+        for i in range(4, 9)
+    },
+    "learning_time": Experiment("buoy:run_learning_time", "LearningTimeOptions"),
+    "learning_time_sensitivity": Experiment("buoy:run_sensitivity", "LearningTimeSensitivityOptions"),
+    "dqn": Experiment("dqn:run_dqn", "DQNOptions", split=True, needs=("stable_baselines3", "rl")),
+    "diagnose": Experiment("coursework:run_diagnose", "DiagnoseOptions"),
+    "buoy_rewards": Experiment("coursework:run_buoy_rewards", "BuoyRewardsOptions"),
+    "rho_sweep": Experiment("rho_sweep:run_rho_sweep", "RhoSweepOptions"),
+}

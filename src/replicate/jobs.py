@@ -1,0 +1,293 @@
+"""Validate a composed config into a :class:`Job`: its node, agent, rewards and options built and
+checked, where it writes, and the key that recognises a completed run of it."""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import hashlib
+import json
+import re
+import sys
+from pathlib import Path
+
+from omegaconf import DictConfig, OmegaConf
+
+from replicate.agent import QLearning
+from replicate.compose import CONFIG_MODULE, check_keys, explain
+from replicate.errors import ConfigError, check_int
+from replicate.experiments import EXPERIMENTS, Experiment
+
+#: Keys that do not change an experiment's numbers, ignored when recognising a completed run.
+VOLATILE_KEYS = ("progress", "skip_completed", "paths")
+
+
+@dataclasses.dataclass
+class Job:
+    """Everything a run needs, validated: what :func:`validate` builds from a config.
+
+    ``sweep`` is the job's overrides in a Hydra multirun, else None; ``comparable`` is the
+    resolved config without :data:`VOLATILE_KEYS`, with the SHA-256 of any user reward's code.
+    """
+
+    name: str
+    experiment: Experiment
+    node: object
+    agent: object
+    rewards: list
+    reward_params: dict
+    options: dict
+    seed: int
+    n_seeds: int
+    fix_environment: bool
+    show_progress: bool
+    results_dir: Path
+    figures_dir: Path
+    sweep: list | None
+    skip_completed: bool
+    resolved: dict
+    comparable: dict
+    clip_rewards: bool = False
+
+
+def validate(cfg: DictConfig) -> Job:
+    """Build the node, agent, rewards and options of ``cfg``; raise ConfigError on bad input
+    (a missing value or a broken interpolation too, which OmegaConf finds only when read)."""
+    from omegaconf.errors import OmegaConfBaseException
+
+    from replicate import schema
+
+    try:
+        check_keys(cfg)
+        name = cfg.get("experiment")
+        if name not in EXPERIMENTS:
+            raise ConfigError("experiment", name, "one of " + ", ".join(EXPERIMENTS) + " (choose with +exp=NAME)")
+        seed = check_int("seed", cfg.seed, minimum=0)
+        n_seeds = check_int("n_seeds", cfg.n_seeds, minimum=1)
+        node = build_node(cfg)
+        agent = build(QLearning, cfg.agent, "agent")
+        rewards = _container(cfg.get("rewards"), [])
+        rewards = rewards if isinstance(rewards, list) else [rewards]
+        check_rewards_fit_node(rewards, cfg.node.kind)
+        reward_params = _container(cfg.get("reward_params"), {})
+        check_reward_params(rewards, reward_params)
+        options_type = OmegaConf.get_type(cfg, "options") if "options" in cfg else None
+        if options_type is not schema.OPTIONS[name] and not (options_type in (dict, None) and not cfg.get("options")):
+            raise ConfigError(
+                "options",
+                _container(cfg.get("options"), {}),
+                f"the options of {name} (conf/exp/{name}.yaml chooses them: override /options: {name})",
+            )
+        results_dir, figures_dir, sweep = output_dirs(cfg, name)
+        resolved = OmegaConf.to_container(cfg, resolve=True)
+        comparable = {k: v for k, v in resolved.items() if k not in VOLATILE_KEYS}
+        code = reward_code(rewards)
+        if code:  # a student's reward file edited since the last run makes the run differ
+            comparable["reward_code_sha256"] = code
+        return Job(
+            name=name,
+            experiment=EXPERIMENTS[name],
+            node=node,
+            agent=agent,
+            rewards=rewards,
+            reward_params=reward_params,
+            options=_tuples(_container(cfg.get("options"), {})),
+            seed=seed,
+            n_seeds=n_seeds,
+            fix_environment=_flag(cfg, "fix_environment", False),
+            show_progress=_flag(cfg, "progress", sys.stderr.isatty()),
+            results_dir=results_dir,
+            figures_dir=figures_dir,
+            sweep=sweep,
+            skip_completed=_flag(cfg, "skip_completed", sweep is not None),
+            resolved=resolved,
+            comparable=comparable,
+            clip_rewards=_flag(cfg, "clip_rewards", False),
+        )
+    except OmegaConfBaseException as exc:
+        raise explain(exc, []) from None
+
+
+def _container(value, default):
+    """A config value as plain Python (lists and dicts), ``default`` for null."""
+    if value is None:
+        return default
+    return OmegaConf.to_container(value, resolve=True) if OmegaConf.is_config(value) else value
+
+
+def _tuples(values: dict) -> dict:
+    return {k: tuple(v) if isinstance(v, list) else v for k, v in values.items()}
+
+
+def _flag(cfg, key: str, default: bool) -> bool:
+    value = cfg.get(key)
+    if value is None:
+        return default
+    if not isinstance(value, bool):
+        raise ConfigError(key, value, "true, false or null (automatic)")
+    return value
+
+
+def check_rewards_fit_node(rewards, kind) -> None:
+    """A paper reward made for one case study is refused on the other (R6 on the body node)."""
+    from replicate.rewards import get_reward
+
+    for spec in rewards:
+        reward = get_reward(spec)
+        if reward.node is not None and reward.node != kind:
+            raise ConfigError(
+                "rewards",
+                spec,
+                f"rewards for the {kind} node: the paper's "
+                + ("R1-R5" if kind == "body" else "R6, R7")
+                + " or your own",
+            )
+
+
+def check_reward_params(rewards, params: dict) -> None:
+    """Refuse a ``reward_params`` key that no reward of the run takes.
+
+    Only keys that are new or differ from their default (:func:`replicate.schema.default_reward_params`,
+    the paper's values) are checked: a setting no reward reads cannot change a number.
+    """
+    import inspect
+
+    from replicate import schema
+    from replicate.rewards import get_reward
+
+    defaults = schema.default_reward_params()
+    rewards = [get_reward(spec) for spec in rewards]
+    takes = {}
+    for reward in rewards:
+        args = reward.arguments
+        if any(a.kind == a.VAR_KEYWORD for a in args):
+            return  # takes anything
+        takes[reward.name] = [a.name for a in args if a.kind != a.VAR_POSITIONAL]
+    for key, value in params.items():
+        if key in defaults and defaults[key] == value:
+            continue
+        if any(key in names for names in takes.values()):
+            continue
+        parameters = {
+            r.name: [a.name for a in r.arguments if a.default is not inspect.Parameter.empty] for r in rewards
+        }
+        said = "; ".join(f"{name} takes {', '.join(p) or 'none'}" for name, p in parameters.items())
+        near = difflib.get_close_matches(key, sorted({p for ps in parameters.values() for p in ps}), n=1)
+        hint = f"no reward of this run takes it{f' (did you mean {near[0]}?)' if near else ''}; {said}"
+        raise ConfigError(f"reward_params.{key}", value, hint, f"reward_params.{key}: {hint}")
+
+
+def build(cls, section, key: str):
+    """``cls(**section)``: the section's keys and types were checked against the schema when
+    composing; the class checks the values (ranges, lengths) itself."""
+    values = OmegaConf.to_container(section, resolve=True) if OmegaConf.is_config(section) else dict(section)
+    try:
+        return cls(**_tuples(values))
+    except ConfigError:
+        raise
+    except (TypeError, ValueError, IndexError) as exc:  # a check the class lacks: still one line
+        raise ConfigError(key, "...", f"valid {cls.__name__} arguments: {type(exc).__name__}: {exc}") from None
+
+
+def build_node(cfg):
+    """The node of ``cfg.node``: the library class of its schema (``node=body`` or ``node=buoy``)."""
+    from replicate import schema
+
+    section = OmegaConf.to_container(cfg.node, resolve=True)
+    kind = section.pop("kind", None)
+    if kind not in schema.NODES:
+        raise ConfigError("node.kind", kind, "one of " + ", ".join(schema.NODES) + " (choose with node=NAME)")
+    config_cls, cls = schema.NODES[kind]
+    if OmegaConf.get_type(cfg.node) not in (config_cls, dict):
+        raise ConfigError("node.kind", kind, f"the kind of the chosen node (choose the node with node={kind})")
+    return build(cls, section, "node")
+
+
+def reward_code(rewards) -> dict:
+    """SHA-256 of the code of every user reward of a run (the paper's are in the package's own
+    fingerprint): the whole file of ``file.py:function``, the module's source of
+    ``module:function``. Part of the completeness key, so an edited reward reruns."""
+    import inspect
+
+    from replicate.rewards import get_reward
+
+    out = {}
+    for spec in rewards:
+        if not isinstance(spec, str) or ":" not in spec:
+            continue
+        where = spec.rpartition(":")[0]
+        if where.endswith(".py"):
+            text = Path(where).expanduser().resolve().read_bytes()
+        else:
+            text = inspect.getsource(inspect.getmodule(get_reward(spec).fn)).encode()
+        out[spec] = hashlib.sha256(text).hexdigest()
+    return out
+
+
+def hydra_job():
+    """(sweep folder, job folder name, overrides) of the running Hydra multirun job, else None."""
+    from hydra.core.hydra_config import HydraConfig
+    from hydra.types import RunMode
+
+    if not (HydraConfig.initialized() and HydraConfig.get().mode == RunMode.MULTIRUN):
+        return None
+    hc = HydraConfig.get()
+    return Path(hc.sweep.dir), str(hc.sweep.subdir), list(hc.overrides.task)
+
+
+def output_dirs(cfg, name: str) -> tuple[Path, Path, list | None]:
+    """(results folder, figures folder, the sweep job's overrides or None).
+
+    ``data/results/<name>/`` and ``paper/figures/`` for the replication's own run; a run with
+    other rewards or reward parameters writes both into ``data/results/<name>-<label>/``
+    (:func:`own_label`); in a Hydra multirun every job writes both into its own sweep folder
+    (``data/sweeps/<name>/<overrides>/``), so parallel jobs never share a file.
+    """
+    job = hydra_job()
+    if job is not None:
+        sweep_dir, folder, overrides = job
+        return sweep_dir / folder, sweep_dir / folder, overrides
+    label = own_label(cfg, name)
+    if label:
+        own = Path(cfg.paths.results) / f"{name}-{label}"
+        return own, own, None
+    return Path(cfg.paths.results) / name, Path(cfg.paths.figures), None
+
+
+def experiment_defaults(name: str) -> dict:
+    """The rewards and reward parameters of ``+exp=name`` as committed: the schema's defaults
+    with ``conf/exp/<name>.yaml``'s own values, read without composing (this runs inside
+    Hydra's app)."""
+    from importlib import resources
+
+    from replicate import schema
+
+    path = resources.files(CONFIG_MODULE).joinpath("exp", f"{name}.yaml")
+    exp = OmegaConf.to_container(OmegaConf.load(str(path)), resolve=False) if path.is_file() else {}
+    return {
+        "rewards": exp.get("rewards", list(schema.Config().rewards)),
+        "reward_params": {**schema.default_reward_params(), **exp.get("reward_params", {})},
+    }
+
+
+def own_label(cfg, name: str) -> str | None:
+    """A folder label for a run whose rewards or reward parameters differ from the
+    experiment's own (a student's run), so that it never overwrites the replication's
+    results; None for the experiment's own rewards. The label names the rewards, with a short
+    hash of the reward parameters where they differ. (Other keys, such as a node's voltage,
+    are the replication's own sensitivity questions and write the experiment's folder; set
+    ``paths.results`` to keep such a run apart.)"""
+    try:
+        own = experiment_defaults(name)
+    except (OSError, KeyError, ValueError):
+        return None
+    rewards = _container(cfg.get("rewards"), [])
+    rewards = rewards if isinstance(rewards, list) else [rewards]
+    params = json.loads(json.dumps(_container(cfg.get("reward_params"), {}), sort_keys=True, default=str))
+    same_params = params == json.loads(json.dumps(own["reward_params"], sort_keys=True, default=str))
+    if same_params and [str(r).upper() for r in rewards] == [str(r).upper() for r in own["rewards"]]:
+        return None
+    label = "-".join(re.sub(r"[^A-Za-z0-9._]+", "_", str(r).rpartition(":")[2] or str(r)) for r in rewards)[:60]
+    if not same_params:
+        label += "-" + hashlib.sha256(json.dumps(params, sort_keys=True).encode()).hexdigest()[:6]
+    return label

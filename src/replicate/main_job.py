@@ -1,0 +1,249 @@
+"""The main job, ``python -m replicate.all [--jobs N] [overrides ...]``: every experiment of
+:data:`replicate.experiments.EXPERIMENTS`, in a pool of worker processes, then the report.
+
+Every config is composed and validated first, so that a mistake stops the command before
+anything runs. The experiments then run in ``--jobs`` spawned workers (default: the cores this
+process may use), the longest first; an experiment that can share its work (``split``) is cut
+into one part per worker and written here from its parts. Each experiment draws from its own
+seeds and writes its own folder, so the numbers depend neither on the number of workers nor on
+the order. Ctrl-C and SIGTERM stop the workers with one line; an interrupted write is finished
+or undone at the next start (:mod:`replicate.outputs`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import sys
+import time
+from pathlib import Path
+
+from replicate import outputs, sweeps
+from replicate.compose import compose_experiment
+from replicate.errors import ConfigError, RewardError, report_errors
+from replicate.experiments import EXPERIMENTS
+from replicate.jobs import validate
+from replicate.run import already_done, check_before_running, execute, run, use_agg, write
+
+STOPPED = "the workers were stopped; an interrupted write is undone at the next start"
+
+
+def parse_jobs(argv: list[str]) -> tuple[int | None, list[str]]:
+    """``--jobs N`` (or ``--jobs=N``) taken out of ``argv``: (N or None, the other arguments)."""
+    allowed = "a positive integer (the worker processes; default: the cores)"
+
+    def refuse(message):  # --jobs without a value
+        raise ConfigError("--jobs", "", allowed)
+
+    parser = argparse.ArgumentParser(add_help=False, allow_abbrev=False)
+    parser.add_argument("--jobs")
+    parser.error = refuse
+    args, rest = parser.parse_known_args(argv)
+    if args.jobs is not None and not (args.jobs.strip().isdigit() and int(args.jobs) >= 1):
+        raise ConfigError("--jobs", args.jobs, allowed)
+    return None if args.jobs is None else int(args.jobs), rest
+
+
+def main_all(argv=None) -> None:
+    """``python -m replicate.all``: compose and check every experiment, run them, then the report."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    jobs, overrides = report_errors(parse_jobs, argv)
+    if jobs is None:  # the cores this process may use
+        jobs = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+    started = time.perf_counter()
+    for name, experiment in EXPERIMENTS.items():
+        if not experiment.available():
+            print(f"{name}: skipped, it needs the optional extra [{experiment.needs[1]}] (see README)")
+    wanted = [name for name, experiment in EXPERIMENTS.items() if experiment.available()]
+
+    def stop(signum, frame):
+        print(f"stopped (SIGTERM): {STOPPED}", file=sys.stderr)
+        raise SystemExit(128 + signum)
+
+    # While the workers start and the configs are composed, Ctrl-C and SIGTERM wait for the end
+    # of the step they arrive in (a fraction of a second): a signal inside Hydra's composition or
+    # a worker's start-up would leave either half done (a wrong one-line error, a worker's
+    # traceback) instead of the interrupted run's one line.
+    pending = []
+    previous = signal.signal(signal.SIGTERM, lambda signum, frame: pending.append(signum))
+    previous_int = signal.signal(signal.SIGINT, lambda signum, frame: pending.append(signum))
+
+    def deliver():
+        if pending and pending[0] == signal.SIGINT:
+            raise KeyboardInterrupt
+        if pending:
+            stop(pending[0], None)
+
+    workers = min(jobs, len(wanted))
+    pool, configs = None, {}
+    try:
+        pool = start_pool(workers) if workers > 1 else None  # the workers import while the configs compose
+        for name in wanted:
+            deliver()
+            configs[name] = report_errors(compose_experiment, name, overrides)
+            report_errors(validate, configs[name])
+        deliver()
+        signal.signal(signal.SIGTERM, stop)
+        signal.signal(signal.SIGINT, signal.default_int_handler)  # Ctrl-C: KeyboardInterrupt, below
+        deliver()
+        if not configs:
+            return
+        results = Path(str(next(iter(configs.values())).paths.results))
+        if pool is None:
+            from replicate import compile_cost
+
+            compile_cost.warm_up()  # every experiment: the compiled paths pay from the first
+            for cfg in configs.values():
+                report_errors(run, cfg)
+        else:
+            run_parallel(pool, longest_first(list(configs), results), configs, workers)
+            pool.shutdown(wait=True)
+            pool = None
+    except KeyboardInterrupt:
+        print(f"interrupted: {STOPPED}", file=sys.stderr)
+        sys.exit(130)
+    finally:
+        if pool is not None:  # a mistake, Ctrl-C, SIGTERM or a worker that died: stop the others now
+            stop_pool(pool)
+        signal.signal(signal.SIGTERM, previous)
+        signal.signal(signal.SIGINT, previous_int)
+    print(f"all {len(configs)} experiments in {time.perf_counter() - started:.0f} s ({jobs} worker(s))")
+    from replicate import report
+
+    if Path("paper/README.md").exists() and results.resolve() == Path("data/results").resolve():
+        report.main(["paper/README.md", "data/results"])
+
+
+def longest_first(names: list[str], results: Path) -> list[str]:
+    """``names`` ordered by the compute time their last run recorded (``metadata.json`` under
+    ``results``, else the committed one under ``data/results``), the longest first, so that the
+    workers end together; unknown ones keep their place after."""
+
+    def last_seconds(name: str) -> float:
+        for folder in (results, Path("data/results")):
+            try:
+                return float(json.loads((folder / name / "metadata.json").read_text())["compute_seconds"])
+            except (OSError, ValueError, KeyError, TypeError):
+                continue
+        return -1.0
+
+    return sorted(names, key=lambda name: (-last_seconds(name), names.index(name)))
+
+
+def _worker_init() -> None:
+    """A worker's start: Ctrl-C left to the parent, and the libraries every experiment uses
+    imported while the parent composes the configs."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle: it stops the workers
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})  # spawned blocked (start_pool); one pending is dropped
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot  # noqa: F401
+    import pandas  # noqa: F401
+    import scipy.stats  # noqa: F401
+
+    from replicate import compile_cost, compiled, experiments  # noqa: F401
+
+    compile_cost.warm_up()  # a worker runs whole experiments: the compiled paths pay from the first
+
+
+def start_pool(jobs: int):
+    """``jobs`` fresh worker processes (spawned: fresh interpreters, whatever threads this one
+    has, numba's or BLAS's), started at once so that they import while the caller composes the
+    configs, and ending with this process even if it is killed
+    (:func:`replicate.sweeps.watch_parent`). A worker that dies makes the pending results
+    raise ``BrokenProcessPool`` instead of never arriving."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+    from multiprocessing import resource_tracker
+
+    sweeps.mark_parent()
+    pool = ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn"), initializer=_worker_init)
+    # A terminal's Ctrl-C reaches the whole process group: a worker still starting (the
+    # interpreter, its imports) would die of it with a traceback. The workers are spawned with
+    # SIGINT blocked, which they inherit; each ignores it, then unblocks it (_worker_init). Here
+    # a Ctrl-C arriving meanwhile waits for the spawns (a fraction of a second), then reaches
+    # main_all's handler, which defers it to the end of the step. multiprocessing's resource
+    # tracker unblocks SIGINT when it starts, so it is started first.
+    resource_tracker.ensure_running()
+    before = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        for _ in range(jobs):
+            pool.submit(int)  # one task each: every worker starts (and runs its initializer) now
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, before)
+    return pool
+
+
+def stop_pool(pool) -> None:
+    """Stop the workers now, whatever they do: queued experiments are dropped, running ones
+    terminated (an interrupted write is undone at the next start)."""
+    processes = list((getattr(pool, "_processes", None) or {}).values())  # None once the pool is shut down
+    pool.shutdown(wait=False, cancel_futures=True)
+    for process in processes:
+        if process.is_alive():
+            process.terminate()
+    for process in processes:
+        process.join(timeout=10)
+        if process.is_alive():
+            process.kill()
+            process.join()
+
+
+def _in_worker(cfg, part: tuple[int, int] | None):
+    """Run an experiment from its config (composed and checked by the parent) in a worker: the
+    whole of it (returns None), or its part ``(k, m)`` (returns (the part's rows, compute
+    seconds)); a user mistake comes back as its one line (a str)."""
+    try:
+        if part is None:
+            run(cfg)
+            return None
+        job = validate(cfg)
+        check_before_running(job)
+        return execute(job, part=part)
+    except (ConfigError, RewardError) as exc:
+        return str(exc)
+
+
+def run_parallel(pool, names: list[str], configs: dict, workers: int) -> None:
+    """Run ``names`` (their ``configs``) in the ``pool``'s ``workers``, an experiment that can
+    share its work (``split``) cut into one part per worker and written here when its parts
+    are back; the first user mistake stops them all (the caller stops the workers, as on
+    SIGTERM or Ctrl-C)."""
+    from concurrent.futures.process import BrokenProcessPool
+
+    environment = outputs.environment_metadata()
+    whole, parts_of = [], []  # (name, part or None)
+    for name in names:
+        # an experiment that would be skipped as complete runs whole (run says so)
+        if EXPERIMENTS[name].split and not already_done(validate(configs[name]), environment):
+            parts_of += [(name, (k, workers)) for k in range(workers)]
+        else:
+            whole.append((name, None))
+    # the parts alternate with the longest other experiments: the workers start on different
+    # experiments, so that on a fresh clone they do not compile the same kernels side by side
+    tasks = [task for pair in zip(parts_of, whole) for task in pair]
+    tasks += parts_of[len(tasks) // 2 :] + whole[len(tasks) // 2 :]
+    pending = [pool.submit(_in_worker, configs[name], part) for name, part in tasks]
+    parts: dict = {}
+    for (name, part), result in zip(tasks, pending):
+        try:
+            got = result.result()
+        except BrokenProcessPool:
+            print(
+                f"error: {name}: a worker process of the main job ended abruptly (killed?); rerun it", file=sys.stderr
+            )
+            sys.exit(1)
+        if isinstance(got, str):
+            print(f"error: {name}: {got}", file=sys.stderr)
+            sys.exit(2)
+        if part is not None:
+            parts.setdefault(name, []).append(got)
+            if len(parts[name]) == part[1]:  # every part back: written here, its seconds the parts' added
+                done = parts.pop(name)
+                use_agg()
+                job = validate(configs[name])
+                result, elapsed = execute(job, parts=[partial for partial, _ in done])
+                write(job, result, elapsed + sum(seconds for _, seconds in done), environment)

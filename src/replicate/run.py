@@ -1,0 +1,138 @@
+"""Run one experiment and write it: the resume check, the checks before computing, the
+experiment's call (:func:`execute`, the one place an experiment function is called) and its
+files (``data/results/<name>/``, ``paper/figures/<name>.png``), each folder replaced whole.
+
+``run(cfg)`` is validate, resume check, checks, execute, write; each step is callable alone.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+
+from omegaconf import DictConfig
+
+from replicate import outputs, preflight, progress
+from replicate.jobs import Job, validate
+
+
+def run(cfg: DictConfig) -> list[Path]:
+    """Run the experiment named by ``cfg.experiment`` and write its artefacts; returns the files
+    written ([] for a run skipped as complete)."""
+    use_agg()
+    job = validate(cfg)
+    environment = outputs.environment_metadata()
+    if already_done(job, environment):
+        print(
+            f"{job.name}: already complete in {job.results_dir}/ (same config and code), skipped; "
+            "rerun with skip_completed=false"
+        )
+        return []
+    check_before_running(job)
+    result, elapsed = execute(job)
+    return write(job, result, elapsed, environment)
+
+
+def use_agg() -> None:
+    """Figures are written to files, never shown (outside a notebook's kernel)."""
+    if "ipykernel" not in sys.modules:
+        import matplotlib
+
+        matplotlib.use("Agg")
+
+
+def already_done(job: Job, environment: dict) -> bool:
+    """Whether the job may be skipped: asked to skip completed runs, and its folder holds one."""
+    return job.skip_completed and is_complete(job.results_dir, job.comparable, environment)
+
+
+def is_complete(results_dir: Path, comparable: dict, environment: dict) -> bool:
+    """Whether ``results_dir`` holds a finished run of the same config by the same code: every
+    file of its manifest intact, the same package versions and source and config files
+    (:func:`replicate.outputs.code_fingerprint`), the same comparable config."""
+    if not outputs.verify_manifest(results_dir):
+        return False
+    try:
+        meta = json.loads((Path(results_dir) / "metadata.json").read_text())
+    except (OSError, ValueError):
+        return False
+    before = meta.get("environment", {})
+    same_code = all(before.get(k) == environment.get(k) for k in ("packages", "code_sha256"))
+    return same_code and meta.get("comparable_config") == json.loads(outputs.dumps_json(comparable))
+
+
+def check_before_running(job: Job) -> None:
+    """Fail before any computation (:mod:`replicate.preflight`): folders writable, the cache
+    usable, the disk not full, the arrays within the available memory, the physics finite;
+    then every reward tried on the node's states (:func:`replicate.validation.validate_rewards`)."""
+    from replicate.validation import validate_rewards
+
+    where = ("hydra.sweep.dir",) * 2 if job.sweep is not None else ("paths.results", "paths.figures")
+    folders = [(where[0], job.results_dir, True), (where[1], job.figures_dir, False)]
+    if getattr(job.node, "cache_dir", None) is not None:
+        folders.append(("paths.cache", Path(job.node.cache_dir), False))
+    n_arms = preflight.batch_arms(job.experiment.load(), job.rewards, job.reward_params, job.options)
+    # first: non-finite physics is the node's key, not the reward's fault
+    preflight.check_run(job.name, job.node, job.rewards, job.reward_params, n_arms, job.n_seeds, folders)
+    validate_rewards(job.node, job.rewards, job.reward_params, allow_out_of_range=job.clip_rewards)
+
+
+def execute(job: Job, **extra):
+    """Run the job's experiment (with ``extra`` keyword arguments: ``part`` or ``parts``);
+    returns (its ExperimentResult, compute seconds)."""
+    from replicate.rewards import clipping
+
+    start = time.perf_counter()
+    experiment = job.experiment.load()
+    with progress.enabled(job.show_progress), clipping(job.clip_rewards):
+        result = experiment(
+            job.node,
+            job.agent,
+            job.rewards,
+            job.reward_params,
+            job.seed,
+            job.n_seeds,
+            fix_environment=job.fix_environment,
+            **job.experiment.keywords,
+            **job.options,
+            **extra,
+        )
+    return result, time.perf_counter() - start
+
+
+def write(job: Job, result, elapsed: float, environment: dict) -> list[Path]:
+    """Write the job's tables, texts, metadata and figures, each folder replaced whole."""
+    files = {f"{stem}.csv": table.to_csv(index=False, float_format="%.6g") for stem, table in result.tables.items()}
+    files.update(result.texts)
+    files["metadata.json"] = outputs.dumps_json(
+        {
+            "experiment": job.name,
+            "config": job.resolved,
+            "seeds": {
+                "seed": job.seed,
+                "n_seeds": job.n_seeds,
+                "fix_environment": job.fix_environment,
+                "scheme": "run i, stream k (0 environment, 1 exploration): SeedSequence(seed, spawn_key=(i, k))",
+            },
+            "command": outputs.argv(),
+            "compute_seconds": round(elapsed, 3),
+            "environment": environment,
+            "comparable_config": job.comparable,
+            "summary": result.summary,
+        }
+    )
+    if job.sweep is not None:  # a job keeps the overrides it was run with (replicate.sweeps)
+        files["overrides.json"] = outputs.dumps_json(list(map(str, job.sweep)))
+    figures = {job.figures_dir / f"{fig_name}.png": outputs.figure_png(fig) for fig_name, fig in result.figures.items()}
+    written = outputs.write_experiment(job.results_dir, files, figures)
+    print(
+        f"{job.name}: {job.n_seeds} seeds in {elapsed:.1f} s -> {job.results_dir}/" + "".join(f", {p}" for p in figures)
+    )
+    if job.sweep is None and job.results_dir.name != job.name:
+        print(
+            f"{job.name}: not the replication's own rewards or parameters, so written to {job.results_dir}/ "
+            f"(the replication's results in {job.results_dir.parent / job.name}/ are untouched)"
+        )
+    return written
