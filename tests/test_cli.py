@@ -11,7 +11,7 @@ import pandas as pd
 import pytest
 from omegaconf import OmegaConf
 
-from replicate import cli, main_job
+from replicate import cli, main_job, schema
 from replicate.compose import compose_experiment
 from replicate.errors import ConfigError, RewardError
 from replicate.experiments import EXPERIMENTS as REGISTRY
@@ -53,6 +53,7 @@ def test_every_experiment_config_composes(name):
     cfg = composed(name)
     assert cfg.experiment == name
     assert isinstance(cfg.seed, int) and cfg.n_seeds >= (30 if name == "dqn" else 100)
+    assert OmegaConf.get_type(cfg.options) is schema.OPTIONS[name]  # the options the registry names
     build_node(cfg)
 
 
@@ -334,7 +335,6 @@ def test_cfg_job_help_and_a_multirun_still_work(tmp_path, monkeypatch, capsys):
 
 
 def test_the_node_and_agent_classes_are_the_schemas():
-    from replicate import schema
     from replicate.agent import QLearning
     from replicate.models.body_node import BodyNode
     from replicate.models.buoy import Buoy
@@ -349,7 +349,6 @@ def test_the_node_and_agent_classes_are_the_schemas():
 
 
 def test_every_parameter_has_a_unit_slot_and_a_primary_source_written_once():
-    from replicate import schema
     from replicate.params import parameters
 
     for part, cls, skip in schema.REPORT_PARTS:
@@ -362,7 +361,7 @@ def test_every_parameter_has_a_unit_slot_and_a_primary_source_written_once():
 
 
 def test_the_report_parameter_table_comes_from_the_schemas():
-    from replicate import report, schema
+    from replicate import report
     from replicate.models.body_node import BodyNode
 
     block = report.parameters_block()
@@ -380,7 +379,6 @@ def parameters_of(cls, skip):
 
 def test_the_committed_config_reference_is_what_the_schemas_generate():
     """docs/config.md is generated: rerun python -m replicate.schema docs/config.md after a change."""
-    from replicate import schema
 
     root = Path(__file__).resolve().parents[1]
     assert (root / "docs/config.md").read_text() == schema.config_reference()

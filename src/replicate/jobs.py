@@ -254,22 +254,6 @@ def output_dirs(cfg, name: str) -> tuple[Path, Path, list | None]:
     return Path(cfg.paths.results) / name, Path(cfg.paths.figures), None
 
 
-def experiment_defaults(name: str) -> dict:
-    """The rewards and reward parameters of ``+exp=name`` as committed: the schema's defaults
-    with ``conf/exp/<name>.yaml``'s own values, read without composing (this runs inside
-    Hydra's app)."""
-    from importlib import resources
-
-    from replicate import schema
-
-    path = resources.files(CONFIG_MODULE).joinpath("exp", f"{name}.yaml")
-    exp = OmegaConf.to_container(OmegaConf.load(str(path)), resolve=False) if path.is_file() else {}
-    return {
-        "rewards": exp.get("rewards", list(schema.Config().rewards)),
-        "reward_params": {**schema.default_reward_params(), **exp.get("reward_params", {})},
-    }
-
-
 def own_label(cfg, name: str) -> str | None:
     """A folder label for a run whose rewards or reward parameters differ from the
     experiment's own (a student's run), so that it never overwrites the replication's
@@ -277,8 +261,17 @@ def own_label(cfg, name: str) -> str | None:
     hash of the reward parameters where they differ. (Other keys, such as a node's voltage,
     are the replication's own sensitivity questions and write the experiment's folder; set
     ``paths.results`` to keep such a run apart.)"""
-    try:
-        own = experiment_defaults(name)
+    from importlib import resources
+
+    from replicate import schema
+
+    try:  # conf/exp/<name>.yaml's own rewards and reward parameters, read without composing
+        path = resources.files(CONFIG_MODULE).joinpath("exp", f"{name}.yaml")
+        exp = OmegaConf.to_container(OmegaConf.load(str(path)), resolve=False) if path.is_file() else {}
+        own = {
+            "rewards": exp.get("rewards", list(schema.Config().rewards)),
+            "reward_params": {**schema.default_reward_params(), **exp.get("reward_params", {})},
+        }
     except (OSError, KeyError, ValueError):
         return None
     rewards = _container(cfg.get("rewards"), [])

@@ -134,7 +134,8 @@ def longest_first(names: list[str], results: Path) -> list[str]:
 
 def _worker_init() -> None:
     """A worker's start: Ctrl-C left to the parent, and the libraries every experiment uses
-    imported while the parent composes the configs."""
+    imported while the parent composes the configs; it ends when the parent does (even killed)."""
+    sweeps.watch_parent()
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle: it stops the workers
     signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})  # spawned blocked (start_pool); one pending is dropped
     import matplotlib
