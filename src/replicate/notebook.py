@@ -99,7 +99,6 @@ def run_experiment(name: str, n_seeds: int, seed: int, root, overrides=()) -> Ru
 
     from replicate.compose import compose_experiment, override_section, override_value
     from replicate.errors import ConfigError
-    from replicate.jobs import validate
     from replicate.run import run
 
     from_env = os.environ.get(OVERRIDES_ENV, "")
@@ -120,15 +119,13 @@ def run_experiment(name: str, n_seeds: int, seed: int, root, overrides=()) -> Ru
         f"paths.figures={root}/paper/figures",
         f"paths.cache={root}/data/cache",
     ]
-    try:
-        cfg = compose_experiment(name, [f"n_seeds={n_seeds}", f"seed={seed}", *paths, *overrides, *extra])
-        validate(cfg)  # a wrong value from the variable is named with it, before anything runs
+    try:  # a wrong value from the variable is named with it (run validates before anything runs)
+        written = run(compose_experiment(name, [f"n_seeds={n_seeds}", f"seed={seed}", *paths, *overrides, *extra]))
     except ConfigError as exc:
         key = getattr(exc, "key", None)
         if isinstance(key, str) and override_value(extra, key) is not None:
             exc.args = (f"{exc} (from {OVERRIDES_ENV}={from_env!r})",)
         raise
-    written = run(cfg)
     folder = next(Path(p).parent for p in written if Path(p).name == "metadata.json")
     metadata = json.loads((folder / "metadata.json").read_text())
     return Run(name, root, metadata, folder=None if folder.name == name else folder.name)
