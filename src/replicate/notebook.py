@@ -97,8 +97,9 @@ def run_experiment(name: str, n_seeds: int, seed: int, root, overrides=()) -> Ru
     import os
     import shlex
 
-    from replicate.cli import _override_value, compose_experiment, override_section, run, validate
+    from replicate.compose import compose_experiment, override_section, override_value
     from replicate.errors import ConfigError
+    from replicate.run import run
 
     from_env = os.environ.get(OVERRIDES_ENV, "")
     try:
@@ -118,49 +119,30 @@ def run_experiment(name: str, n_seeds: int, seed: int, root, overrides=()) -> Ru
         f"paths.figures={root}/paper/figures",
         f"paths.cache={root}/data/cache",
     ]
-    try:
-        cfg = compose_experiment(name, [f"n_seeds={n_seeds}", f"seed={seed}", *paths, *overrides, *extra])
-        validate(cfg)  # a wrong value from the variable is named with it, before anything runs
+    try:  # a wrong value from the variable is named with it (run validates before anything runs)
+        written = run(compose_experiment(name, [f"n_seeds={n_seeds}", f"seed={seed}", *paths, *overrides, *extra]))
     except ConfigError as exc:
         key = getattr(exc, "key", None)
-        if isinstance(key, str) and _override_value(extra, key) is not None:
+        if isinstance(key, str) and override_value(extra, key) is not None:
             exc.args = (f"{exc} (from {OVERRIDES_ENV}={from_env!r})",)
         raise
-    written = run(cfg)
     folder = next(Path(p).parent for p in written if Path(p).name == "metadata.json")
     metadata = json.loads((folder / "metadata.json").read_text())
     return Run(name, root, metadata, folder=None if folder.name == name else folder.name)
 
 
 #: Columns of the buoy figures' per-seed table, as shown.
-BUOY_PER_SEED = [
-    "run",
-    "learning_time_days",
-    "learned",
-    "final_regret",
-    "min_soc",
-    "final_soc",
-    "fraction_below_25",
-    "reached_critical_band",
-    "mean_fs",
-    "fs_battery_spearman",
-    "alive",
-]
+BUOY_PER_SEED = (
+    "run learning_time_days learned final_regret min_soc final_soc fraction_below_25 reached_critical_band mean_fs "
+    "fs_battery_spearman alive"
+).split()
+#: Columns of :data:`BUOY_PER_SEED` summarised over seeds.
+BUOY_OVERVIEW = [c for c in BUOY_PER_SEED if c not in ("run", "final_regret", "final_soc")]
 
 
 def buoy_overview(per_seed: pd.DataFrame) -> pd.DataFrame:
     """Mean, median, min and max over seeds of a buoy figure's per-seed numbers."""
-    columns = [
-        "learning_time_days",
-        "learned",
-        "min_soc",
-        "fraction_below_25",
-        "reached_critical_band",
-        "mean_fs",
-        "fs_battery_spearman",
-        "alive",
-    ]
-    return per_seed[columns].astype(float).agg(["mean", "median", "min", "max"]).T
+    return per_seed[BUOY_OVERVIEW].astype(float).agg(["mean", "median", "min", "max"]).T
 
 
 def buoy_frequency(freq: pd.DataFrame) -> pd.DataFrame:
