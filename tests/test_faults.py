@@ -1,14 +1,15 @@
-"""Runs never leave a half state (issue 11): a signal at any write phase leaves the complete old
-result or the complete new one; concurrent writers end with one consistent result; user-fixable
-faults (unwritable folders, a cache path that is a file, a full disk, too little memory,
-non-finite physics) stop before any computation with one line and exit code 2; sweeps survive
-a bad point; modes follow the umask.
+"""Runs never leave a half state (issue 11): a signal at any step of a write leaves the complete
+old artefacts or the complete new ones; a reader never sees a mix; concurrent writers end with one
+consistent result; user-fixable faults (unwritable folders, a cache path that is a file, a full
+disk, too little memory, non-finite physics) stop before any computation with one line and exit
+code 2; sweeps survive a bad point; modes follow the umask.
 
-Faults are injected at named write phases (``REPLICATE_FAULT_AT``, see replicate.outputs),
-never by timing.
+Faults are injected by the tests, never by timing: a child process patches its own file
+operations (:data:`FAULTS`) and stops itself at the n-th one; production code has no hook.
 """
 
 import contextlib
+import errno
 import json
 import os
 import shutil
@@ -16,6 +17,7 @@ import signal
 import subprocess
 import sys
 import textwrap
+import time
 from pathlib import Path
 
 import pytest
@@ -32,7 +34,7 @@ def sigint_as_a_terminal_gives_it() -> None:
 
 
 def run_cli(*args, cwd, env=None, **kwargs):
-    full = {k: v for k, v in os.environ.items() if k not in ("HYDRA_FULL_ERROR", "REPLICATE_FAULT_AT")}
+    full = {k: v for k, v in os.environ.items() if k != "HYDRA_FULL_ERROR"}
     full.update(env or {})
     return subprocess.run(
         [sys.executable, "-m", "replicate", *args],
@@ -56,17 +58,47 @@ def snapshot(root: Path) -> dict:
 
 
 def leftovers(root: Path) -> list:
-    return [
-        p.relative_to(root).as_posix()
-        for p in root.rglob("*")
-        if p.name.endswith(".tmp") or p.name.endswith(".journal.json") or "-old-" in p.name
-    ]
+    """replicate.outputs' temporaries under ``root``: staged, new or old folders, figures' temporaries."""
+    return [p.relative_to(root).as_posix() for p in root.rglob("*") if p.name.endswith(".tmp")]
 
 
-# --- 1. every write phase, SIGKILL and SIGINT ------------------------------------------------
+# --- 1. a signal at every step of a write; readers during writes --------------------------------
 
-WRITER = textwrap.dedent("""
-    import sys
+#: Run first in a child: ``fail_at(n, how, match)`` patches the file operations a write is made
+#: of, and interrupts the process at the n-th of those whose first argument contains ``match``.
+FAULTS = textwrap.dedent('''
+    import os, shutil, signal, sys
+
+
+    def fail_at(n, how, match=""):
+        """SIGKILL (how "KILL") or SIGINT's KeyboardInterrupt (how "INT") before the n-th
+        operation (a folder's creation, a rename, a deletion), or half way through a write;
+        n < 0: none, each operation printed to stderr."""
+        count = [0]
+
+        def wrap(name, fn):
+            def op(*args, **kwargs):
+                if match not in str(args[0]):
+                    return fn(*args, **kwargs)
+                i, count[0] = count[0], count[0] + 1
+                if n < 0:
+                    print("op", name, *(a for a in args[:2] if isinstance(a, (str, os.PathLike))), file=sys.stderr)
+                if i == n:
+                    if name == "write":
+                        fn(args[0], bytes(args[1])[: len(args[1]) // 2])
+                    if how == "KILL":
+                        os.kill(os.getpid(), signal.SIGKILL)
+                    signal.default_int_handler(signal.SIGINT, None)
+                return fn(*args, **kwargs)
+
+            return op
+
+        for name in ("mkdir", "write", "replace", "unlink"):
+            setattr(os, name, wrap(name, getattr(os, name)))
+        shutil.rmtree = wrap("rmtree", shutil.rmtree)
+''')
+
+WRITER = FAULTS + textwrap.dedent("""
     from pathlib import Path
     from replicate import outputs
 
@@ -80,30 +112,23 @@ WRITER = textwrap.dedent("""
 
 
     if __name__ == "__main__":
+        fail_at(int(sys.argv[3]), *sys.argv[4:])
         write(Path(sys.argv[1]), sys.argv[2])
 """)
 
 
 def write_clean(root: Path, version: str) -> None:
-    """WRITER's write of ``version``, in this process: no fault, nothing to interrupt."""
+    """WRITER's write of ``version``, in this process: nothing to interrupt."""
     namespace = {"__name__": "writer"}
     exec(WRITER, namespace)
-    fault = os.environ.pop("REPLICATE_FAULT_AT", None)
-    try:
-        namespace["write"](root, version)
-    finally:
-        if fault is not None:
-            os.environ["REPLICATE_FAULT_AT"] = fault
+    namespace["write"](root, version)
 
 
-def write_version(root: Path, version: str, fault: str | None = None):
-    """WRITER's write of ``version`` in a new process, interrupted at ``fault`` if given."""
-    env = {k: v for k, v in os.environ.items() if k != "REPLICATE_FAULT_AT"}
-    if fault:
-        env["REPLICATE_FAULT_AT"] = fault
+def write_version(root: Path, version: str, n: int = -1, how: str = "KILL", match: str = ""):
+    """WRITER's write of ``version`` in a new process, interrupted at its ``n``-th operation
+    (of those on a path containing ``match``)."""
     return subprocess.run(
-        [sys.executable, "-c", WRITER, str(root), version],
-        env=env,
+        [sys.executable, "-c", WRITER, str(root), version, str(n), how, match],
         capture_output=True,
         text=True,
         timeout=60,
@@ -120,40 +145,99 @@ def expected(root: Path, version: str) -> dict:
     return snapshot(fresh)
 
 
-@pytest.mark.parametrize("signame", ["KILL", "INT"])
-@pytest.mark.parametrize("phase", outputs.PHASES)
-def test_a_signal_at_any_write_phase_leaves_the_old_or_the_new_result_whole(tmp_path, phase, signame):
-    root = tmp_path / "repo"
+def operations(tmp_path: Path) -> list[str]:
+    """The file operations of WRITER's write of "new" over "old", in order."""
+    root = tmp_path / "count"
     root.mkdir()
-    write_clean(root, "old")  # the result there before: only the new write is interrupted
+    write_clean(root, "old")
+    proc = write_version(root, "new")
+    assert proc.returncode == 0, proc.stderr
+    return [line for line in proc.stderr.splitlines() if line.startswith("op ")]
+
+
+@pytest.mark.parametrize("how", ["KILL", "INT"])
+def test_a_signal_at_any_step_of_a_write_leaves_the_old_or_the_new_artefacts_whole(tmp_path, how):
+    ops = operations(tmp_path)
+    commit = next(i for i, op in enumerate(ops) if op.startswith("op replace") and ".fig3.staging.tmp" in op)
+    assert [op.split()[1] for op in ops[commit + 1 : commit + 5]] == ["replace"] * 3 + ["rmtree"]  # figure, swap
     old, new = expected(tmp_path, "old"), expected(tmp_path, "new")
-    proc = write_version(root, "new", f"{phase}:{signame}")
-    assert proc.returncode != 0  # it was interrupted
-    # The next start (any reader) recovers: then exactly one whole version, no leftovers.
-    outputs.recover_quietly(root / "data/results/fig3")
-    after = snapshot(root)
-    assert after in (old, new), sorted(after)
-    assert outputs.verify_manifest(root / "data/results/fig3")
-    assert leftovers(root) == []
-    # Before the commit point the old version stays, from it on the new one wins.
-    committed = outputs.PHASES.index(phase) >= outputs.PHASES.index("committed")
-    assert after == (new if committed else old)
+    for n, op in enumerate(ops):
+        root = tmp_path / f"at-{n}"
+        root.mkdir()
+        write_clean(root, "old")  # the result there before: only the new write is interrupted
+        proc = write_version(root, "new", n, how)
+        assert proc.returncode != 0, op  # it was interrupted
+        # The next reader recovers: exactly one whole version, no leftovers; so does the next write.
+        assert outputs.verify_manifest(root / "data/results/fig3"), op
+        after = snapshot(root)
+        assert after == (new if n > commit else old), (op, sorted(after))  # the commit point decides
+        assert leftovers(root) == [], op
+        write_clean(root, "new")
+        assert snapshot(root) == new, op
 
 
 def test_an_interrupted_first_write_leaves_nothing(tmp_path):
-    proc = write_version(tmp_path, "new", "staging:KILL")
+    proc = write_version(tmp_path, "new", 1, match=".fig3.staging.tmp")  # at the commit: all staged
     assert proc.returncode == -signal.SIGKILL
-    outputs.recover_quietly(tmp_path / "data/results/fig3")
+    assert outputs.read_results(tmp_path / "data/results") == {}
     assert not (tmp_path / "data/results/fig3").exists()
     assert leftovers(tmp_path) == [] and not list((tmp_path / "paper/figures").iterdir())
 
 
-def test_a_killed_cli_run_is_recovered_by_the_next_start(tmp_path, main_in_process):
+#: Writes fig3's folder again and again (two tables of the same version each time) until killed.
+REWRITER = textwrap.dedent("""
+    import sys, time
+    from pathlib import Path
+    from replicate import outputs
+
+    root = Path(sys.argv[1])
+    for version in range(10**9):
+        table = f"version\\n{version}\\n"
+        outputs.write_experiment(root / "data/results/fig3", {"consumption.csv": table, "summary.csv": table},
+                                 {root / "paper/figures/fig3.png": f"png {version}".encode()})
+        time.sleep(0.02)  # the reader gets its turn at the lock
+""")
+
+
+def test_a_reader_never_sees_a_mix_of_two_writes(tmp_path):
+    """claims.load_results (the report's reader) and verify_manifest, while another process
+    rewrites the folder: every read is one whole write (issue 23 item 3)."""
+    from replicate.claims import load_results
+
+    writer = subprocess.Popen([sys.executable, "-c", REWRITER, str(tmp_path)], stderr=subprocess.PIPE, text=True)
+    folder = tmp_path / "data/results/fig3"
+    try:
+        for _ in range(600):
+            if (folder / "manifest.json").exists() or writer.poll() is not None:
+                break
+            time.sleep(0.05)
+        seen, deadline = set(), time.monotonic() + 60.0
+        while len(seen) < 10 and time.monotonic() < deadline and writer.poll() is None:
+            tables = load_results(tmp_path / "data/results")["fig3"]
+            versions = {int(t["version"].iloc[0]) for t in tables.values()}
+            assert len(tables) == 2 and len(versions) == 1, versions
+            seen |= versions
+            assert outputs.verify_manifest(folder)
+            time.sleep(0.02)  # the writer gets its turn
+    finally:
+        writer.kill()
+        err = writer.communicate()[1]
+    assert writer.returncode == -signal.SIGKILL, err
+    assert len(seen) >= 10  # the folder really was rewritten while it was read
+
+
+def test_a_killed_cli_run_is_recovered_by_the_next_reader(tmp_path, main_in_process):
     from replicate.claims import load_results
 
     assert main_in_process("+exp=fig3", *SMALL, cwd=tmp_path).returncode == 0  # the result there before
-    killed = run_cli("+exp=fig3", *SMALL, "seed=1", cwd=tmp_path, env={"REPLICATE_FAULT_AT": "renaming:KILL"})
-    assert killed.returncode == -signal.SIGKILL
+    # killed between the two renames of the swap: the old folder moved aside, the new not yet in place
+    kill = FAULTS + "fail_at(0, 'KILL', '.fig3.new.tmp')\nimport runpy\nsys.argv[0] = 'replicate'\n"
+    kill += "runpy.run_module('replicate', run_name='__main__')\n"
+    killed = subprocess.run(
+        [sys.executable, "-c", kill, "+exp=fig3", *SMALL, "seed=1"], cwd=tmp_path, capture_output=True, text=True
+    )
+    assert killed.returncode == -signal.SIGKILL, killed.stderr
+    assert not (tmp_path / "data/results/fig3").exists()
     results = load_results(tmp_path / "data/results")  # a reader rolls the committed write forward
     assert set(results) == {"fig3"} and leftovers(tmp_path) == []
     assert outputs.verify_manifest(tmp_path / "data/results/fig3")
@@ -163,22 +247,45 @@ def test_a_killed_cli_run_is_recovered_by_the_next_start(tmp_path, main_in_proce
 
 # --- 2. concurrent writers ---------------------------------------------------------------------
 
+#: ``python -m replicate ARGS`` that holds the lock 2 s before it writes.
+SLOW_CLI = textwrap.dedent("""
+    import runpy, sys, time
+    from replicate import outputs
+
+    write = outputs._write
+
+
+    def slow(*args):
+        time.sleep(2.0)
+        return write(*args)
+
+
+    outputs._write = slow
+    sys.argv[0] = "replicate"
+    runpy.run_module("replicate", run_name="__main__")
+""")
+
 
 @pytest.mark.schedule_first(10)
 def test_two_concurrent_runs_end_with_one_consistent_result(tmp_path):
     env = {k: v for k, v in os.environ.items() if k != "HYDRA_FULL_ERROR"}
-    cmd = [sys.executable, "-m", "replicate", "+exp=fig3", *SMALL]
+    args = ["+exp=fig3", *SMALL]
     # The first holds the lock 2 s once it has it, so the second surely has to wait for it.
     first = subprocess.Popen(
-        [*cmd, "seed=0"],
+        [sys.executable, "-c", SLOW_CLI, *args, "seed=0"],
         cwd=tmp_path,
-        env={**env, "REPLICATE_FAULT_AT": "locked:SLEEP"},
+        env=env,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
     )
     second = subprocess.Popen(
-        [*cmd, "seed=1"], cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+        [sys.executable, "-m", "replicate", *args, "seed=1"],
+        cwd=tmp_path,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
     )
     out1, out2 = first.communicate(timeout=300), second.communicate(timeout=300)
     assert first.returncode == 0, out1[1]
@@ -197,6 +304,12 @@ def test_a_second_writer_that_waits_too_long_stops_with_one_line(tmp_path):
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1 and "another run" in proc.stderr
     assert not folder.exists() and leftovers(tmp_path) == []
+
+
+def test_a_lock_timeout_that_is_not_a_number_is_one_line(tmp_path, main_in_process):
+    proc = main_in_process("+exp=fig3", *SMALL, cwd=tmp_path, env={"REPLICATE_LOCK_TIMEOUT_S": "soon"})
+    assert_one_line(proc, "REPLICATE_LOCK_TIMEOUT_S")
+    assert "'soon'" in proc.stderr and not (tmp_path / "data").exists()
 
 
 # --- 3. unwritable folders, a cache path that is a file, a full disk ----------------------------
@@ -264,13 +377,22 @@ def test_a_cache_path_that_is_a_file_names_paths_cache(tmp_path, main_in_process
     assert not (tmp_path / "data").exists()
 
 
-def test_a_full_disk_during_the_write_keeps_the_old_results(tmp_path, main_in_process):
+def test_a_full_disk_during_the_write_keeps_the_old_results(tmp_path, main_in_process, monkeypatch):
     assert main_in_process("+exp=fig3", *SMALL, cwd=tmp_path).returncode == 0
-    before = snapshot(tmp_path / "data")
-    proc = main_in_process("+exp=fig3", *SMALL, "seed=3", cwd=tmp_path, env={"REPLICATE_FAULT_AT": "staging:ENOSPC"})
+    before = snapshot(tmp_path)
+    write, count = outputs._write_file, []
+
+    def second_file_fills_the_disk(path, data):
+        count.append(path)
+        if len(count) == 2:
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        write(path, data)
+
+    monkeypatch.setattr(outputs, "_write_file", second_file_fills_the_disk)
+    proc = main_in_process("+exp=fig3", *SMALL, "seed=3", cwd=tmp_path)
     assert_one_line(proc, "data/results/fig3")
-    assert "space" in proc.stderr
-    assert snapshot(tmp_path / "data") == before and leftovers(tmp_path) == []
+    assert "space" in proc.stderr and len(count) == 2
+    assert snapshot(tmp_path) == before and leftovers(tmp_path) == []
 
 
 def test_too_little_free_disk_stops_before_the_computation(tmp_path, main_in_process):

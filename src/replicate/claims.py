@@ -930,21 +930,18 @@ CLAIMS: tuple[Claim, ...] = (
 
 
 def load_results(root: Path, experiments=None) -> dict:
-    """Read ``root/<experiment>/*.csv`` into ``{experiment: {table: DataFrame}}``.
+    """Read ``root/<experiment>/*.csv`` into ``{experiment: {table: DataFrame}}``, each folder
+    as one whole write (:func:`replicate.outputs.read_results`)."""
+    import io
 
-    An interrupted write is first finished or undone (:func:`replicate.outputs.recover_quietly`).
-    """
     import pandas as pd
 
     from replicate import outputs
 
-    for journal in Path(root).glob(".*.journal.json"):
-        outputs.recover_quietly(Path(root) / journal.name[1 : -len(".journal.json")])
-    out = {}
-    for folder in sorted(Path(root).iterdir()):
-        if folder.is_dir() and not folder.name.startswith(".") and (experiments is None or folder.name in experiments):
-            out[folder.name] = {p.stem: pd.read_csv(p) for p in folder.glob("*.csv")}
-    return out
+    return {
+        name: {Path(f).stem: pd.read_csv(io.BytesIO(data)) for f, data in files.items() if f.endswith(".csv")}
+        for name, files in outputs.read_results(root, experiments).items()
+    }
 
 
 def _measure(claim: Claim, results: dict) -> Measured | None:

@@ -1,52 +1,43 @@
-"""Writing an experiment's artefacts: all or nothing, one writer at a time.
+"""Writing an experiment's artefacts: the old set or the new set, one writer at a time.
 
-An experiment's artefacts are its folder of tables and metadata (``data/results/<exp>/``, or a
-sweep job's folder) and its figures (``paper/figures/<exp>.png``, or inside the job's folder).
-They stay plain files, tracked by git, and are replaced as one transaction:
+An experiment's artefacts are its folder ``<parent>/<name>/`` (``data/results/<exp>/`` or a
+sweep job's folder: tables, ``metadata.json``, ``manifest.json``, and a sweep job's figures)
+and, for a canonical run, its figures outside it (``paper/figures/<exp>.png``). They stay plain
+files, tracked by git, and a write replaces them all by renames on one file system:
 
-1. **Lock.** Writers of the same folder are serialised by a ``filelock`` on
-   ``<parent>/.<name>.lock`` (an OS lock: it dies with its process, so it is never stale). A
-   second run waits up to ``lock_timeout_s`` and then stops with a one-line message.
-2. **Stage.** The journal ``<parent>/.<name>.journal.json`` is written in state ``staging``,
-   listing every temporary the write will create; then every new file is written complete and
-   fsynced as a temporary *beside its destination* (``.<file>.<token>.tmp``, same folder, so
-   the rename below stays on one file system).
-3. **Commit.** The journal is rewritten (atomically, via its own temporary and ``os.replace``)
-   in state ``commit``: the renames to perform and the old files the new version no longer
-   has. This single rename is the commit point.
-4. **Apply.** Each temporary is ``os.replace``-d onto its destination, the old files are
-   deleted, and the journal is removed.
+1. **Lock** ``<parent>/.<name>.lock`` (``filelock``: an OS lock, released when its process
+   dies, so never stale; a second writer waits :func:`lock_timeout_s`, then stops with one
+   line), and recover (below).
+2. **Stage** the complete new folder as ``<parent>/.<name>.staging.tmp/``, every file fsynced,
+   ``manifest.json`` last (the SHA-256 of every file, figures outside the folder by their path
+   relative to it), then each outside figure beside its destination as ``.<figure>.new.tmp``.
+3. **Commit**: rename the staging folder to ``<parent>/.<name>.new.tmp``.
+4. **Apply**: each figure's temporary onto the figure; ``<name>`` to ``.<name>.old.tmp``; the
+   new folder to ``<name>``; delete the old one.
 
-Recovery (:func:`recover`) runs at the start of every write and of every reader
-(:func:`replicate.claims.load_results`, :func:`verify_manifest`): a journal in state
-``commit`` is rolled forward (the renames and deletions not done yet are done), a journal in
-state ``staging`` is rolled back (its temporaries are removed), and stray temporaries of the
-folder without a journal are removed. So whatever signal arrives whenever, the next start sees
-the complete old version or the complete new one, never a mix and no leftovers.
+Recovery (:func:`recover`, under the lock, at the start of every write and every read) needs
+no journal: it reads the state from which siblings exist. A staging folder is an uncommitted
+write: it is deleted with the figure temporaries its manifest names (a manifest cut short means
+none was written yet). A ``.new.tmp`` folder is a committed write: step 4 is finished, each
+step done at most once. A left ``.old.tmp`` folder is deleted. Readers (:func:`read_experiment`,
+:func:`verify_manifest`) read under the same lock, so they see one whole write, never a mix.
 
-Each folder gets a ``manifest.json``: the SHA-256 of every file written in the same
-transaction (figures outside the folder by their path relative to it). A run is complete only
-if every listed file exists with its checksum (:func:`verify_manifest`).
-
-Files and folders are created with the modes the umask gives (0666 / 0777 & ~umask), never the
-0600 / 0700 of ``mkstemp`` / ``mkdtemp``.
-
-Test hook: ``REPLICATE_FAULT_AT=<phase>[:<SIGNAL>]`` makes the writer send itself the signal
-(``KILL`` by default, ``INT``, ``ENOSPC`` to simulate a full disk, or ``SLEEP`` to hold the
-lock 2 s) at that phase of :data:`PHASES`; ``REPLICATE_LOCK_TIMEOUT_S`` sets how long a second
-writer waits (default :data:`LOCK_TIMEOUT_S`).
+Files and folders get the modes the umask gives (0666 / 0777 & ~umask), never ``mkstemp``'s
+0600. A full disk stops the write with one line, the old artefacts kept.
 """
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import hashlib
 import io
 import json
 import os
 import platform
+import re
 import secrets
-import signal
+import shutil
 import subprocess
 import sys
 from importlib import metadata as importlib_metadata
@@ -67,12 +58,12 @@ PACKAGES = (
     "stable-baselines3",
 )
 
-#: Write phases, in order, at which :envvar:`REPLICATE_FAULT_AT` can inject a fault.
-PHASES = ("locked", "journal_staging", "staging", "staged", "committed", "renaming", "renamed", "deleted")
 MANIFEST = "manifest.json"
-TMP_SUFFIX = ".tmp"
-#: Seconds a second writer of the same experiment waits for the first before giving up.
+#: Seconds a second writer (or a reader) of the same experiment waits for the first before
+#: giving up; ``REPLICATE_LOCK_TIMEOUT_S`` overrides it.
 LOCK_TIMEOUT_S = 600.0
+#: The staging, new and old folders of a write of ``<name>`` (:func:`_siblings`).
+_SIBLING = re.compile(r"\.(.+)\.(?:staging|new|old)\.tmp")
 
 
 class OutputError(ConfigError):
@@ -166,52 +157,63 @@ def figure_png(fig, dpi: int = 150) -> bytes:
 
 
 # --------------------------------------------------------------------------------------------
-# Modes, temporaries, fault hook
+# Lock, files
 # --------------------------------------------------------------------------------------------
 
 
-def file_mode() -> int:
-    """0666 & ~umask: the mode a plain ``open()`` would give a new file."""
+def lock_timeout_s() -> float:
+    """``REPLICATE_LOCK_TIMEOUT_S`` (seconds, >= 0), or :data:`LOCK_TIMEOUT_S`.
+
+    Raises:
+        ConfigError: the variable is not a number >= 0.
+    """
+    text = os.environ.get("REPLICATE_LOCK_TIMEOUT_S")
+    if text is None:
+        return LOCK_TIMEOUT_S
+    try:
+        value = float(text)
+    except ValueError:
+        value = -1.0
+    if not value >= 0:  # also NaN
+        raise ConfigError("REPLICATE_LOCK_TIMEOUT_S", text, "a number of seconds >= 0")
+    return value
+
+
+@contextlib.contextmanager
+def lock(results_dir: Path, timeout_s: float | None = None):
+    """Hold the lock serialising the writers and readers of ``results_dir``.
+
+    Raises:
+        OutputError: another run held it for ``timeout_s`` (default :func:`lock_timeout_s`).
+    """
+    from filelock import FileLock, Timeout
+
+    results_dir = Path(results_dir)
+    timeout_s = lock_timeout_s() if timeout_s is None else timeout_s
+    path = results_dir.parent / f".{results_dir.name}.lock"
+    file_lock = FileLock(str(path), mode=0o666 & ~_umask())
+    try:
+        file_lock.acquire(timeout=timeout_s)
+    except Timeout:
+        raise OutputError(
+            str(results_dir),
+            f"another run has been writing it for {timeout_s:.0f} s (lock {path}); wait for it to finish",
+        ) from None
+    try:
+        yield
+    finally:
+        file_lock.release()
+
+
+def _umask() -> int:
     mask = os.umask(0)
     os.umask(mask)
-    return 0o666 & ~mask
-
-
-def _fault(phase: str) -> None:
-    """Test hook: act on ``REPLICATE_FAULT_AT=<phase>[:KILL|INT|ENOSPC]`` at ``phase``."""
-    spec = os.environ.get("REPLICATE_FAULT_AT")
-    if not spec:
-        return
-    where, _, what = spec.partition(":")
-    if where != phase:
-        return
-    what = what or "KILL"
-    if what == "SLEEP":  # hold the lock a while, so a second writer surely overlaps
-        import time
-
-        time.sleep(2.0)
-        return
-    if what == "ENOSPC":
-        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
-    os.kill(os.getpid(), getattr(signal, f"SIG{what}"))  # SIGINT: KeyboardInterrupt at the next bytecode
-
-
-def _tmp_name(dest: Path, token: str) -> Path:
-    return dest.with_name(f".{dest.name}.{token}{TMP_SUFFIX}")
-
-
-def _is_tmp_of(path: Path, names) -> bool:
-    """Whether ``path`` is a temporary ``.<name>.<token>.tmp`` of one of ``names``."""
-    n = path.name
-    if not (n.startswith(".") and n.endswith(TMP_SUFFIX)):
-        return False
-    stem = n[1 : -len(TMP_SUFFIX)].rpartition(".")[0]
-    return stem in names
+    return mask
 
 
 def _write_file(path: Path, data: bytes) -> None:
-    """Create ``path`` (it must not exist) with ``data``, fsynced, mode 0666 & ~umask."""
-    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+    """Write ``path`` whole and fsync it; a new file gets mode 0666 & ~umask."""
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o666)
     try:
         view = memoryview(data)
         while view:
@@ -222,6 +224,7 @@ def _write_file(path: Path, data: bytes) -> None:
 
 
 def _fsync_dir(path: Path) -> None:
+    """Make the renames in folder ``path`` durable (where the system allows it)."""
     try:
         fd = os.open(path, os.O_RDONLY)
     except OSError:
@@ -235,9 +238,9 @@ def _fsync_dir(path: Path) -> None:
 
 
 def atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Replace one file atomically (temporary beside it, fsync, ``os.replace``)."""
+    """Replace one file atomically: a temporary beside it, fsynced, then ``os.replace``."""
     path = Path(path)
-    tmp = _tmp_name(path, secrets.token_hex(4))
+    tmp = path.with_name(f".{path.name}.{secrets.token_hex(4)}.tmp")
     try:
         _write_file(tmp, data)
         os.replace(tmp, path)
@@ -250,185 +253,87 @@ def sha256_bytes(data: bytes) -> str:
     return hashlib.sha256(data).hexdigest()
 
 
-def sha256_file(path: Path) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
-
-
 # --------------------------------------------------------------------------------------------
-# Journal, lock and recovery
+# Write, recover, read
 # --------------------------------------------------------------------------------------------
 
 
-def journal_path(results_dir: Path) -> Path:
-    results_dir = Path(results_dir)
-    return results_dir.parent / f".{results_dir.name}.journal.json"
+def _siblings(results_dir: Path) -> tuple[Path, Path, Path]:
+    """The staging, new and old folders of ``results_dir``, beside it (one file system)."""
+    parent, name = results_dir.parent, results_dir.name
+    return parent / f".{name}.staging.tmp", parent / f".{name}.new.tmp", parent / f".{name}.old.tmp"
 
 
-def lock_path(results_dir: Path) -> Path:
-    results_dir = Path(results_dir)
-    return results_dir.parent / f".{results_dir.name}.lock"
+def _figure_tmp(figure: Path) -> Path:
+    return figure.with_name(f".{figure.name}.new.tmp")
 
 
-def lock(results_dir: Path, timeout_s: float = LOCK_TIMEOUT_S):
-    """The lock serialising writers (and readers) of ``results_dir``, as a context manager.
-
-    Raises:
-        OutputError: another run held it for ``timeout_s`` (on entering the context).
-    """
-    from filelock import FileLock, Timeout
-
-    results_dir = Path(results_dir)
-    path = lock_path(results_dir)
-
-    class _Lock:
-        def __enter__(self):
-            self._lock = FileLock(str(path), mode=file_mode())
-            try:
-                self._lock.acquire(timeout=timeout_s)
-            except Timeout:
-                raise OutputError(
-                    str(results_dir),
-                    f"another run has been writing it for {timeout_s:.0f} s (lock {path}); wait for it to finish",
-                ) from None
-            return self
-
-        def __exit__(self, *exc):
-            self._lock.release()
-            return False
-
-    return _Lock()
-
-
-def _rel(path: Path, base: Path) -> str:
-    return os.path.relpath(os.path.abspath(path), os.path.abspath(base))
-
-
-def recover(results_dir: Path, extra_dirs=()) -> str | None:
-    """Finish or undo an interrupted write of ``results_dir`` (call with its lock held).
-
-    A journal in state ``commit`` is rolled forward, one in state ``staging`` rolled back;
-    stray temporaries in ``results_dir`` (and of the folder's files in ``extra_dirs``) are
-    removed. Returns ``"rolled forward"``, ``"rolled back"``, ``"cleaned"`` or None (nothing
-    to do).
-    """
-    results_dir = Path(results_dir)
-    journal = journal_path(results_dir)
-    base = journal.parent
-    outcome = None
-    entry = None
-    if journal.exists():
-        try:
-            entry = json.loads(journal.read_text())
-        except (OSError, ValueError):
-            entry = None  # a journal is written whole via os.replace; unreadable means corrupt: undo
-        if entry and entry.get("state") == "commit":
-            for tmp, dest in entry["renames"]:
-                tmp, dest = base / tmp, base / dest
-                if tmp.exists():
-                    os.replace(tmp, dest)
-            for old in entry["deletes"]:
-                (base / old).unlink(missing_ok=True)
-            outcome = "rolled forward"
-        else:
-            for tmp, _ in (entry or {}).get("renames", []):
-                (base / tmp).unlink(missing_ok=True)
-            outcome = "rolled back"
-        dirs = {(base / d) for d in (entry or {}).get("dirs", [])}
-        for d in dirs:
-            _fsync_dir(d)
-        journal.unlink(missing_ok=True)
-        _fsync_dir(base)
-        if outcome == "rolled back":
-            _remove_if_empty(results_dir)  # an interrupted first write leaves no empty folder
-    # Temporaries without a journal: staged before the journal was (re)written, or the
-    # journal's own temporary.
-    names = None if entry is None else {Path(d).name for _, d in entry.get("renames", [])}
-    stray = [p for p in base.glob(f".{journal.name}.*{TMP_SUFFIX}")]
-    if results_dir.is_dir():
-        stray += [p for p in results_dir.iterdir() if p.name.startswith(".") and p.name.endswith(TMP_SUFFIX)]
-    for d in extra_dirs:
-        d = Path(d)
-        if d.resolve() != results_dir.resolve() and d.is_dir():
-            stray += [p for p in d.glob(f".*{TMP_SUFFIX}") if _is_tmp_of(p, names or _figure_names(results_dir, d))]
-    for p in stray:
-        p.unlink(missing_ok=True)
-        outcome = outcome or "cleaned"
-    return outcome
-
-
-def _remove_if_empty(folder: Path) -> None:
+def _listed(folder: Path, results_dir: Path) -> dict[Path, str]:
+    """``folder``'s manifest as {path the file has once ``folder`` is ``results_dir``: SHA-256};
+    empty if the manifest is missing or cut short."""
     try:
-        folder.rmdir()
-    except OSError:
-        pass
+        files = json.loads((folder / MANIFEST).read_text())["files"]
+        return {Path(os.path.normpath(results_dir / rel)): digest for rel, digest in files.items()}
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        return {}
 
 
-def _figure_names(results_dir: Path, figures_dir: Path) -> set:
-    """Names of figures of ``results_dir`` in ``figures_dir``: ``<name>.png`` and those its
-    manifest lists."""
-    names = {f"{results_dir.name}.png"}
-    try:
-        manifest = json.loads((results_dir / MANIFEST).read_text())
-        names |= {Path(p).name for p in manifest.get("files", {})}
-    except (OSError, ValueError):
-        pass
-    return names
+def _outside(folder: Path, results_dir: Path) -> list[Path]:
+    """The figures outside ``results_dir`` that ``folder``'s manifest lists."""
+    return [p for p in _listed(folder, results_dir) if p.parent != Path(os.path.normpath(results_dir))]
 
 
-def recover_quietly(results_dir: Path) -> None:
-    """:func:`recover` for readers: under the lock if it can be taken; a read-only checkout
-    without a journal is left alone."""
+def recover(results_dir: Path) -> None:
+    """Finish or undo an interrupted write of ``results_dir`` (call with its lock held)."""
     results_dir = Path(results_dir)
-    if not journal_path(results_dir).exists() and not _has_tmp(results_dir):
-        return
-    try:
-        with lock(results_dir, timeout_s=LOCK_TIMEOUT_S):
-            recover(results_dir)
-    except OSError:
-        pass  # read-only: nothing can be repaired; the manifest check still rejects a mix
-
-
-def _has_tmp(results_dir: Path) -> bool:
-    return results_dir.is_dir() and any(
-        p.name.startswith(".") and p.name.endswith(TMP_SUFFIX) for p in results_dir.iterdir()
-    )
-
-
-# --------------------------------------------------------------------------------------------
-# The transaction
-# --------------------------------------------------------------------------------------------
+    staging, new, old = _siblings(results_dir)
+    if staging.exists():  # not committed: undo
+        for figure in _outside(staging, results_dir):
+            _figure_tmp(figure).unlink(missing_ok=True)
+        shutil.rmtree(staging)
+    if new.exists():  # committed: finish
+        for figure in _outside(new, results_dir):
+            if _figure_tmp(figure).exists():
+                os.replace(_figure_tmp(figure), figure)
+                _fsync_dir(figure.parent)
+        if results_dir.exists():
+            os.replace(results_dir, old)
+        os.replace(new, results_dir)
+        _fsync_dir(results_dir.parent)
+    if old.exists():
+        shutil.rmtree(old)
 
 
 def write_experiment(
-    results_dir: Path, files: dict[str, bytes | str], figures: dict[Path, bytes], lock_timeout_s: float | None = None
+    results_dir: Path, files: dict[str, bytes | str], figures: dict[Path, bytes], timeout_s: float | None = None
 ) -> list[Path]:
-    """Replace ``results_dir`` with ``files`` and write each figure, as one transaction.
+    """Replace ``results_dir`` with ``files`` and write each figure, all or nothing.
 
     Args:
-        results_dir: e.g. ``data/results/fig3``; its old files not in ``files`` are removed.
+        results_dir: e.g. ``data/results/fig3``; its old files not in ``files`` go.
         files: file name -> content (str is written as UTF-8).
         figures: destination path -> PNG bytes (in ``results_dir`` for a sweep job).
-        lock_timeout_s: how long to wait for another writer of the same folder (default
-            ``REPLICATE_LOCK_TIMEOUT_S`` or :data:`LOCK_TIMEOUT_S`).
+        timeout_s: how long to wait for another writer (default :func:`lock_timeout_s`).
 
     Returns:
         The paths written (``manifest.json`` included).
 
     Raises:
-        OutputError: the lock was held too long, or the disk is full (old results intact).
+        OutputError: the lock was held too long, or the disk is full (old artefacts kept).
+        ConfigError: ``REPLICATE_LOCK_TIMEOUT_S`` is not a number >= 0.
     """
     results_dir = Path(results_dir)
-    if lock_timeout_s is None:
-        lock_timeout_s = float(os.environ.get("REPLICATE_LOCK_TIMEOUT_S", LOCK_TIMEOUT_S))
+    timeout_s = lock_timeout_s() if timeout_s is None else timeout_s
     try:
         results_dir.parent.mkdir(parents=True, exist_ok=True)
-        with lock(results_dir, lock_timeout_s):
-            _fault("locked")
-            return _transaction(results_dir, files, figures)
+        with lock(results_dir, timeout_s):
+            recover(results_dir)
+            try:
+                return _write(results_dir, files, figures)
+            except BaseException:
+                with contextlib.suppress(OSError):
+                    recover(results_dir)  # undo before the commit, finish after it
+                raise
     except OSError as exc:
         if exc.errno in (errno.ENOSPC, errno.EDQUOT):
             raise OutputError(
@@ -438,92 +343,82 @@ def write_experiment(
         raise
 
 
-def _transaction(results_dir: Path, files: dict, figures: dict) -> list[Path]:
-    figures = {Path(dest): png for dest, png in figures.items()}
-    recover(results_dir, extra_dirs={d.parent for d in figures})
-    results_dir.mkdir(exist_ok=True)
-    for dest in figures:
-        dest.parent.mkdir(parents=True, exist_ok=True)
-
-    contents: dict[Path, bytes] = {
-        results_dir / name: (c.encode() if isinstance(c, str) else c) for name, c in files.items()
-    }
-    contents.update(figures)
-    manifest = {
-        "files": {
-            _rel(dest, results_dir).replace(os.sep, "/"): sha256_bytes(data)
-            for dest, data in sorted(contents.items(), key=lambda kv: str(kv[0]))
-        }
-    }
-    contents[results_dir / MANIFEST] = dumps_json(manifest).encode()
-
-    journal = journal_path(results_dir)
-    base = journal.parent
-    token = secrets.token_hex(4)
-    plan = [(_tmp_name(dest, token), dest) for dest in contents]
-    here = results_dir.resolve()
-    keep = {dest.name for dest in contents if dest.parent.resolve() == here}
-    old = [p for p in results_dir.iterdir() if p.is_file() and not p.name.startswith(".") and p.name not in keep]
-    dirs = sorted({_rel(d.parent, base) for _, d in plan} | {"."})
-    entry = {
-        "renames": [[_rel(t, base), _rel(d, base)] for t, d in plan],
-        "deletes": [_rel(p, base) for p in old],
-        "dirs": dirs,
-    }
-
-    atomic_write_bytes(journal, json.dumps({"state": "staging", **entry}).encode())
-    _fault("journal_staging")
-    committed = False
-    try:
-        for i, (tmp, dest) in enumerate(plan):
-            _write_file(tmp, contents[dest])
-            if i == 0:
-                _fault("staging")
-        for d in dirs:
-            _fsync_dir(base / d)
-        _fault("staged")
-        atomic_write_bytes(journal, json.dumps({"state": "commit", **entry}).encode())
-        _fsync_dir(base)
-        committed = True
-        _fault("committed")
-        for i, (tmp, dest) in enumerate(plan):
-            os.replace(tmp, dest)
-            if i == 0:
-                _fault("renaming")
-        _fault("renamed")
-        for p in old:
-            p.unlink(missing_ok=True)
-        _fault("deleted")
-    except BaseException:
-        # Before the commit point: undo; after it: finish. Either way the folder is whole.
-        if not committed:
-            for tmp, _ in plan:
-                tmp.unlink(missing_ok=True)
-            journal.unlink(missing_ok=True)
+def _write(results_dir: Path, files: dict, figures: dict) -> list[Path]:
+    """Steps 2-4 of the module's scheme (lock held, nothing to recover)."""
+    here = Path(os.path.abspath(results_dir))
+    contents = {name: (c.encode() if isinstance(c, str) else c) for name, c in files.items()}
+    outside = {}
+    for dest, png in figures.items():
+        if Path(os.path.abspath(dest)).parent == here:
+            contents[Path(dest).name] = png
         else:
+            outside[Path(dest)] = png
+    listed = {name: sha256_bytes(data) for name, data in contents.items()}
+    for dest, png in outside.items():
+        listed[os.path.relpath(os.path.abspath(dest), here).replace(os.sep, "/")] = sha256_bytes(png)
+    staging, new, _ = _siblings(results_dir)
+    os.mkdir(staging)
+    for name, data in contents.items():
+        _write_file(staging / name, data)
+    _write_file(staging / MANIFEST, dumps_json({"files": listed}).encode())
+    _fsync_dir(staging)
+    for dest, png in outside.items():
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        _write_file(_figure_tmp(dest), png)
+        _fsync_dir(dest.parent)
+    os.replace(staging, new)  # the commit point
+    _fsync_dir(results_dir.parent)
+    recover(results_dir)  # step 4
+    return [results_dir / name for name in [*contents, MANIFEST]] + list(outside)
+
+
+@contextlib.contextmanager
+def _settled(results_dir: Path):
+    """Hold ``results_dir``'s lock, any interrupted write recovered; a folder that cannot be
+    locked (a read-only checkout: no writer there) is read as it is; nothing is created for a
+    folder that does not exist."""
+    with contextlib.ExitStack() as stack:
+        if any(p.exists() for p in (results_dir, *_siblings(results_dir))):
             try:
-                recover(results_dir)
+                stack.enter_context(lock(results_dir))
             except OSError:
-                pass  # left for the next start, which rolls the journal forward
-        raise
-    for d in dirs:
-        _fsync_dir(base / d)
-    journal.unlink(missing_ok=True)
-    _fsync_dir(base)
-    return [dest for _, dest in plan]
+                pass
+            else:
+                recover(results_dir)
+        yield
+
+
+def read_experiment(results_dir: Path) -> dict[str, bytes]:
+    """The files of ``results_dir`` (name -> bytes, ``{}`` if there is none), all of one write."""
+    results_dir = Path(results_dir)
+    with _settled(results_dir):
+        if not results_dir.is_dir():
+            return {}
+        return {p.name: p.read_bytes() for p in sorted(results_dir.iterdir()) if p.is_file() and p.name[0] != "."}
+
+
+def read_results(root: Path, names=None) -> dict[str, dict[str, bytes]]:
+    """Every experiment folder under ``root`` (those of ``names`` if given), even one in the
+    middle of its swap, -> its files (:func:`read_experiment`); interrupted writes recovered."""
+    found = set()
+    for path in Path(root).iterdir():
+        match = _SIBLING.fullmatch(path.name)
+        if path.is_dir() and (path.name[0] != "." or match):
+            found.add(match[1] if match else path.name)
+    out = {name: read_experiment(Path(root) / name) for name in sorted(found) if names is None or name in names}
+    return {name: files for name, files in out.items() if files}
 
 
 def verify_manifest(results_dir: Path) -> bool:
-    """Whether ``results_dir`` holds a complete result: after recovery, its manifest exists and
-    every file it lists exists with the recorded SHA-256."""
+    """Whether ``results_dir`` holds a complete result: its manifest exists and every file it
+    lists exists with the recorded SHA-256."""
     results_dir = Path(results_dir)
-    recover_quietly(results_dir)
-    try:
-        manifest = json.loads((results_dir / MANIFEST).read_text())
-        listed = manifest["files"]
-        return bool(listed) and all(sha256_file(results_dir / rel) == digest for rel, digest in listed.items())
-    except (OSError, ValueError, KeyError, TypeError, AttributeError):
-        return False
+    with _settled(results_dir):
+        listed = _listed(results_dir, results_dir)
+        try:
+            return bool(listed) and all(sha256_bytes(p.read_bytes()) == d for p, d in listed.items())
+        except OSError:
+            return False
 
 
 def dumps_json(obj) -> str:
