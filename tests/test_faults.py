@@ -370,6 +370,14 @@ def test_an_unwritable_folder_stops_before_the_computation(tmp_path, main_in_pro
     assert snapshot(work) == before and leftovers(work) == []
 
 
+def test_a_result_in_a_read_only_folder_can_be_read(tmp_path):
+    folder = tmp_path / "data/results/fig3"
+    outputs.write_experiment(folder, {"summary.csv": "a\n1\n"}, {})
+    (folder.parent / ".fig3.lock").unlink(missing_ok=True)  # as in a fresh read-only checkout
+    with read_only(folder.parent):  # no lock can be taken there: read as it is
+        assert outputs.verify_manifest(folder) and set(outputs.read_results(folder.parent)) == {"fig3"}
+
+
 def test_a_cache_path_that_is_a_file_names_paths_cache(tmp_path, main_in_process):
     (tmp_path / "cachefile").write_text("not a folder\n")
     proc = main_in_process("+exp=fig4", *SMALL, "paths.cache=cachefile", cwd=tmp_path)

@@ -167,14 +167,12 @@ def lock_timeout_s() -> float:
     Raises:
         ConfigError: the variable is not a number >= 0.
     """
-    text = os.environ.get("REPLICATE_LOCK_TIMEOUT_S")
-    if text is None:
-        return LOCK_TIMEOUT_S
+    text = os.environ.get("REPLICATE_LOCK_TIMEOUT_S", str(LOCK_TIMEOUT_S))
     try:
         value = float(text)
     except ValueError:
         value = -1.0
-    if not value >= 0:  # also NaN
+    if not value >= 0:  # NaN too
         raise ConfigError("REPLICATE_LOCK_TIMEOUT_S", text, "a number of seconds >= 0")
     return value
 
@@ -225,16 +223,12 @@ def _write_file(path: Path, data: bytes) -> None:
 
 def _fsync_dir(path: Path) -> None:
     """Make the renames in folder ``path`` durable (where the system allows it)."""
-    try:
+    with contextlib.suppress(OSError):
         fd = os.open(path, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    except OSError:
-        pass
-    finally:
-        os.close(fd)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
 
 
 def atomic_write_bytes(path: Path, data: bytes) -> None:
