@@ -20,7 +20,8 @@ no journal: it reads the state from which siblings exist. A staging folder is an
 write: it is deleted with the figure temporaries its manifest names (a manifest cut short means
 none was written yet). A ``.new.tmp`` folder is a committed write: step 4 is finished, each
 step done at most once. A left ``.old.tmp`` folder is deleted. Readers (:func:`read_experiment`,
-:func:`verify_manifest`) read under the same lock, so they see one whole write, never a mix.
+:func:`verify_manifest`) read under the same lock, so they see one whole write, never a mix
+(a read-only folder, which no run can be writing, is read as it is).
 
 Files and folders get the modes the umask gives (0666 / 0777 & ~umask), never ``mkstemp``'s
 0600. A full disk stops the write with one line, the old artefacts kept.
@@ -378,7 +379,8 @@ def _settled(results_dir: Path):
             except OSError:
                 pass
             else:
-                recover(results_dir)
+                with contextlib.suppress(OSError):  # left to the next write; the manifest check still holds
+                    recover(results_dir)
         yield
 
 
