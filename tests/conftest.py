@@ -154,7 +154,7 @@ def in_process_runner(monkeypatch):
 
     def run(*args, cwd, env=None):
         # a multirun names its process in sweeps.PARENT_PID_ENV for its workers: not past this test
-        for name in ("HYDRA_FULL_ERROR", "REPLICATE_FAULT_AT", sweeps.PARENT_PID_ENV):
+        for name in ("HYDRA_FULL_ERROR", sweeps.PARENT_PID_ENV):
             monkeypatch.delenv(name, raising=False)
         for name, value in (env or {}).items():
             monkeypatch.setenv(name, value)

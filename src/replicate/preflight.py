@@ -44,7 +44,7 @@ def check_writable(key: str, folder, value=None, beside: bool = False) -> None:
         key: the config key that sets it, e.g. ``paths.results``.
         folder: the folder the run will write into.
         value: the value to name in the message (default: ``folder``).
-        beside: the run also writes beside ``folder`` (its lock and journal), so its parent
+        beside: the run also writes beside ``folder`` (its lock and staging folders), so its parent
             must be writable too.
 
     Raises:
