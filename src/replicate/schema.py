@@ -26,20 +26,8 @@ from omegaconf import MISSING
 
 from replicate import paper
 from replicate.agent import QLearning
-from replicate.experiments.spec import (
-    BodySensitivityOptions,
-    BuoyFigureOptions,
-    BuoyRewardsOptions,
-    DiagnoseOptions,
-    DQNOptions,
-    DQNSettings,
-    LearningTimeOptions,
-    LearningTimeSensitivityOptions,
-    NoOptions,
-    RhoSweepOptions,
-    Table5Options,
-    listed,
-)
+from replicate.experiments import EXPERIMENTS, spec
+from replicate.experiments.spec import DQNSettings, NoOptions, listed
 from replicate.models.body_node import BodyNode
 from replicate.models.buoy import Buoy
 from replicate.params import format_value, param, parameters
@@ -111,18 +99,7 @@ def default_reward_params() -> dict:
 
 # --- experiments' options: the experiments' own classes (replicate.experiments.spec) ----------
 #: Each experiment's options schema (config group ``options``, chosen by conf/exp/<name>.yaml).
-OPTIONS = {
-    "fig3": NoOptions,
-    "table5": Table5Options,
-    "body_sensitivity": BodySensitivityOptions,
-    **{f"fig{i}": BuoyFigureOptions for i in range(4, 9)},
-    "learning_time": LearningTimeOptions,
-    "learning_time_sensitivity": LearningTimeSensitivityOptions,
-    "dqn": DQNOptions,
-    "diagnose": DiagnoseOptions,
-    "buoy_rewards": BuoyRewardsOptions,
-    "rho_sweep": RhoSweepOptions,
-}
+OPTIONS = {name: getattr(spec, e.options) for name, e in EXPERIMENTS.items()}
 
 
 # --- the top level ----------------------------------------------------------------------------
