@@ -35,7 +35,7 @@ def history(run) -> History:
         regret=run.regret,
         steps_per_day=int(round(24 / node.step_h)),
         fs_of_action=node.fs(np.arange(node.n_actions)),
-        state_groups=getattr(node, "state_groups", 1),
+        state_groups=node.state_groups,
     )
 
 
