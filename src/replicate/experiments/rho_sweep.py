@@ -17,12 +17,9 @@ batteries and paired weathers (run i has the same weather for every arm and batt
   B_r(t) - B_r(t-1) term needs a scale per decision (the body node's largest step drain)
   that the paper gives for the body node only.
 
-Measures (each arm, each battery; :func:`replicate.experiments.coursework.compare_rewards`):
-time below 25 % of charge, runs that emptied the battery, mean executed Fs, energy used, and
-the learning time against each arm's own value-iteration optimum, censored (learned fraction,
-Kaplan-Meier median, restricted mean); paired differences against R6 and R7. The trade-off
-the paper names is performance (mean Fs) against energy (time below 25 %):
-:func:`replicate.analysis.trade_off.dominance` judges it.
+The measures are ``buoy_rewards``' (:func:`replicate.experiments.coursework.compare_rewards`); the
+trade-off the paper names, performance (mean Fs) against energy (time below 25 %), is judged by
+:func:`replicate.analysis.trade_off.dominance`.
 """
 
 from __future__ import annotations
