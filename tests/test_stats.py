@@ -1,84 +1,81 @@
-"""The bootstrap intervals: reusing resample indices and results, and summing the resample means
-in numpy's order instead of gathering them (tests/test_pairwise.py), changes no bit of them."""
+"""The bootstrap intervals: one seeded scipy call each, reproducible, and of their stated coverage;
+the consumption per label summed as its definition."""
 
 from __future__ import annotations
+
+import subprocess
+import sys
 
 import numpy as np
 import pytest
 from scipy import stats as scipy_stats
 
-from replicate import stats
-from replicate.stats import N_RESAMPLES, mean_ci, mean_cis
+from replicate.analysis.body import masked_row_sums
+from replicate.stats import BATCH, N_RESAMPLES, mean_ci, mean_cis
 
 
-def one_scipy_call(values, seed=0, confidence=0.95):
-    """The interval as one plain scipy.stats.bootstrap call gives it (the definition)."""
-    x = np.asarray(values, dtype=float).ravel()
-    if x.size == 0:
-        return (np.nan, np.nan, np.nan, 0)
-    m = float(x.mean())
-    if x.size == 1 or np.ptp(x) <= 1e-12 * max(1.0, abs(m)):
-        return (m, m, m, x.size)
+def test_an_interval_is_a_seeded_scipy_bootstrap_and_many_are_each_as_alone():
+    x = np.random.default_rng(3).exponential(size=60)
     res = scipy_stats.bootstrap(
         (x,),
         np.mean,
-        confidence_level=confidence,
         n_resamples=N_RESAMPLES,
+        batch=BATCH,
         method="BCa",
-        rng=np.random.default_rng(seed),
+        rng=np.random.default_rng(7),
+        confidence_level=0.9,
     )
-    return (m, float(res.confidence_interval.low), float(res.confidence_interval.high), x.size)
+    est = mean_ci(x, seed=7, confidence=0.9)
+    assert (est.low, est.high) == (res.confidence_interval.low, res.confidence_interval.high)
+    assert est.mean == x.mean() and est.n == 60
+    rng = np.random.default_rng(4)
+    xs = [rng.normal(size=n) for n in (5, 60, 60, 1000, 1000)] + [np.zeros(3), [], [2.0], x]
+    together, alone = mean_cis(xs, seed=7), [mean_ci(v, seed=7) for v in xs]
+    for t, a in zip(together, alone):
+        np.testing.assert_allclose(tuple(t), tuple(a), rtol=1e-12, atol=1e-12)
 
 
-def samples():
-    rng = np.random.default_rng(12)
-    out = [
-        rng.normal(size=n) * scale
-        for n in (2, 3, 7, 8, 9, 20, 20, 100, 128, 129, 257, 1000, 1001)
-        for scale in (1e-3, 1.0, 50.0)
-    ]
-    out += [
-        np.full(9, 0.25),
-        np.zeros(4),
-        np.array([3.5]),
-        np.array([]),
-        rng.integers(0, 3, 30).astype(float),
-        np.r_[np.zeros(29), 1.0],
-        out[4].copy(),
-    ]
-    return out
+def test_an_interval_contains_its_estimate_and_degenerate_samples_are_points():
+    for n in (2, 3, 20, 1000):
+        est = mean_ci(np.random.default_rng(n).normal(size=n) * 50.0, seed=n)
+        assert est.low <= est.mean <= est.high and est.low < est.high
+    assert tuple(mean_ci(np.full(9, 0.25))) == (0.25, 0.25, 0.25, 9)
+    assert tuple(mean_ci([3.5])) == (3.5, 3.5, 3.5, 1)
+    empty = mean_ci([])
+    assert np.isnan(empty.mean) and np.isnan(empty.low) and empty.n == 0
 
 
-def same(a, b):
-    return all((np.isnan(u) and np.isnan(v)) or u == v for u, v in zip(a, b))
+def test_the_same_seed_gives_the_same_interval_in_one_process_and_across_processes():
+    x = np.random.default_rng(1).normal(size=50)
+    assert mean_ci(x, seed=3) == mean_ci(x.copy(), seed=3)
+    assert mean_ci(x, seed=4) != mean_ci(x, seed=3), "another seed is another interval"
+    code = (
+        "import numpy as np; from replicate.stats import mean_ci;"
+        "print(repr(tuple(mean_ci(np.random.default_rng(1).normal(size=50), seed=3))))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == repr(tuple(mean_ci(x, seed=3)))
 
 
 @pytest.mark.filterwarnings("ignore")
-@pytest.mark.parametrize("compiled", [True, False], ids=["summed", "scipy-gathers"])
-@pytest.mark.parametrize("seed, confidence", [(0, 0.95), (7, 0.9)])
-def test_intervals_are_bit_identical_to_one_scipy_call_each(seed, confidence, compiled, monkeypatch):
-    from replicate import compile_cost
-    from replicate import compiled as kernels
-
-    if compiled:  # as once a kernel has run in the process: the means summed compiled
-        monkeypatch.setattr(compile_cost, "_warm", True)
-    else:  # as without numba: scipy draws and gathers the resamples itself
-        monkeypatch.setattr(kernels, "AVAILABLE", False)
-    stats._RESULTS.clear()
-    xs = samples()
-    expected = [one_scipy_call(x, seed, confidence) for x in xs]
-    together = mean_cis(xs, seed, confidence)
-    assert all(same(e, tuple(t)) for e, t in zip(expected, together))
-    stats._RESULTS.clear()
-    alone = [mean_ci(x, seed, confidence) for x in xs]
-    assert all(same(e, tuple(a)) for e, a in zip(expected, alone))
-    again = [mean_ci(x, seed, confidence) for x in xs]  # from the cache of results
-    assert all(same(e, tuple(a)) for e, a in zip(expected, again))
+def test_a_95_percent_interval_covers_the_true_mean_about_95_percent_of_the_time():
+    """200 samples of 40 from a skewed law (mean 1): BCa's coverage is near 95 %; the bounds
+    leave about four binomial standard deviations (1.5 %) either side."""
+    rng = np.random.default_rng(2021)
+    hits = 0
+    for i in range(200):
+        est = mean_ci(rng.exponential(size=40), seed=i)
+        hits += est.low <= 1.0 <= est.high
+    assert 0.87 <= hits / 200 <= 0.99
 
 
-def test_a_repeated_sample_is_bootstrapped_once():
-    stats._RESULTS.clear()
-    x = np.random.default_rng(1).normal(size=50)
-    mean_cis([x, x.copy(), x], seed=3)
-    assert len(stats._RESULTS) == 1
-    assert mean_ci(x, seed=4) != mean_ci(x, seed=3), "another seed is another interval"
+def test_masked_row_sums_are_the_masked_sums_they_define():
+    rng = np.random.default_rng(5)
+    values = rng.normal(size=(40, 301)) * 10.0 ** rng.uniform(-3, 3, size=(40, 301))
+    labels = rng.integers(-1, 4, size=(40, 301)).astype(np.int8)  # labels 0-3 of 5; -1 is none
+    sums, counts = masked_row_sums(values, labels, 5)
+    for k in range(5):
+        np.testing.assert_allclose(sums[:, k], (values * (labels == k)).sum(axis=1), rtol=1e-12, atol=1e-9)
+        np.testing.assert_array_equal(counts[:, k], (labels == k).sum(axis=1))
+    with pytest.raises(ValueError, match="must match"):
+        masked_row_sums(values, labels[:, :3], 5)

@@ -144,7 +144,7 @@ def _km_median_window(days, learned, axis=-1):
 def median_reduction(days_a, learned_a, days_b, learned_b, seed: int = 0, confidence: float = 0.95) -> MedianReduction:
     """Reduction of the median learning time from reward a to reward b, 1 - median(L_b) /
     median(L_a) (the paper's 81 % is R7's against R6's: a = R6, b = R7), with a BCa bootstrap
-    CI paired by run (:func:`scipy.stats.bootstrap`, resamples of ``default_rng(seed)``).
+    CI paired by run (:func:`scipy.stats.bootstrap`, seeded: :func:`replicate.stats.bootstrap_rng`).
 
     Each median is the Kaplan-Meier median with the censoring kept (runs not learnt by the
     window's end are censored there, all at the same window). Where a median is not reached
@@ -158,7 +158,7 @@ def median_reduction(days_a, learned_a, days_b, learned_b, seed: int = 0, confid
     """
     from scipy import stats
 
-    from replicate.stats import N_RESAMPLES, replay_rng
+    from replicate.stats import N_RESAMPLES, bootstrap_rng
 
     arrays = [np.asarray(x, dtype=float) for x in (days_a, learned_a, days_b, learned_b)]
 
@@ -186,7 +186,7 @@ def median_reduction(days_a, learned_a, days_b, learned_b, seed: int = 0, confid
             n_resamples=N_RESAMPLES,
             confidence_level=confidence,
             method="BCa",
-            rng=replay_rng(seed),
+            rng=bootstrap_rng(seed),
         )
     missing = float(np.mean(~np.isfinite(res.bootstrap_distribution)))
     low, high = float(res.confidence_interval.low), float(res.confidence_interval.high)

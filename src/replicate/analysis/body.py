@@ -1,7 +1,8 @@
 """The body node's verdict rules: the flatness margin, adaptation and Table 5's ratings.
 
 Every difference is of normalised consumption (average current over the largest action
-current), paired over runs, with a 95 % bootstrap CI (:func:`replicate.stats.mean_ci`).
+current), paired over runs, with a 95 % bootstrap CI (:func:`replicate.stats.mean_cis`); the
+consumption per activity of the wearer is summed by :func:`masked_row_sums`.
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ import numpy as np
 
 from replicate import paper
 from replicate.models.body_node import BodyNode
-from replicate.stats import mean_ci
+from replicate.stats import mean_cis
 
 if TYPE_CHECKING:  # for annotations only; imported where used, for a fast start-up
     import pandas as pd
@@ -27,6 +28,27 @@ def flat_margin(node: BodyNode) -> float:
     """
     currents = np.sort(np.asarray(node.action_current_ma))
     return float(np.diff(currents).min() / currents.max())
+
+
+def masked_row_sums(values: np.ndarray, labels: np.ndarray, n_labels: int) -> tuple[np.ndarray, np.ndarray]:
+    """Per row, the sum of ``values`` and the count of entries whose label is k, for k = 0 ..
+    n_labels - 1: two (rows, n_labels) arrays, for ``values`` and integer ``labels`` of one
+    shape (rows, m); labels outside 0 .. n_labels - 1 count nowhere. One :func:`numpy.bincount`
+    over row * n_labels + label, instead of a masked product per label."""
+    values, labels = np.asarray(values, dtype=np.float64), np.asarray(labels)
+    if n_labels < 1:
+        raise ValueError(f"masked_row_sums: n_labels={n_labels}, at least 1")
+    if values.ndim != 2 or labels.shape != values.shape or labels.dtype.kind not in "iu":
+        raise ValueError(
+            f"masked_row_sums: values {values.shape} and integer labels {labels.shape} ({labels.dtype}) must match"
+        )
+    rows = values.shape[0]
+    labels = labels.astype(np.int64)
+    keep = (labels >= 0) & (labels < n_labels)
+    bins = (np.arange(rows)[:, None] * n_labels + labels)[keep]
+    size = rows * n_labels
+    sums = np.bincount(bins, weights=values[keep], minlength=size).reshape(rows, n_labels)
+    return sums, np.bincount(bins, minlength=size).reshape(rows, n_labels)
 
 
 def policy_consumption(node: BodyNode) -> dict[str, float]:
@@ -54,13 +76,19 @@ def adaptation(by_activity: pd.DataFrame, margin: float, seed: int = 0) -> tuple
         to run surely exceeds the margin and neither step (relax -> walk -> run) surely falls
         by more than the margin.
     """
-    diffs = {
-        "run-relax": mean_ci(by_activity["run"] - by_activity["relax"], seed=seed),
-        "walk-relax": mean_ci(by_activity["walk"] - by_activity["relax"], seed=seed),
-        "run-walk": mean_ci(by_activity["run"] - by_activity["walk"], seed=seed),
-    }
-    ok = diffs["run-relax"].low > margin and diffs["walk-relax"].high >= -margin and diffs["run-walk"].high >= -margin
-    return ok, diffs
+    samples = _steps(by_activity)
+    diffs = dict(zip(samples, mean_cis(list(samples.values()), seed)))
+    return _adapts(diffs, margin), diffs
+
+
+def _steps(by_activity: pd.DataFrame) -> dict:
+    """The paired differences :func:`adaptation` judges, one value per run."""
+    run, walk, relax = by_activity["run"], by_activity["walk"], by_activity["relax"]
+    return {"run-relax": run - relax, "walk-relax": walk - relax, "run-walk": run - walk}
+
+
+def _adapts(diffs: dict, margin: float) -> bool:
+    return diffs["run-relax"].low > margin and diffs["walk-relax"].high >= -margin and diffs["run-walk"].high >= -margin
 
 
 def weekly_consumption(per_seed: pd.DataFrame) -> pd.DataFrame:
@@ -95,25 +123,30 @@ def rate_rewards(
     means = weekly.mean(axis=1)
     lowest, highest = means.idxmin(), means.idxmax()
     by_activity = per_seed.pivot_table(index=["reward", "run"], columns="activity", values="consumption_norm")
+    samples = {}  # (reward, name) -> paired differences, one per run: all bootstrapped together
+    for reward in weekly.index:
+        samples[reward, "low"] = weekly.loc[reward] - weekly.loc[lowest]
+        samples[reward, "high"] = weekly.loc[highest] - weekly.loc[reward]
+        samples.update({(reward, k): v for k, v in _steps(by_activity.loc[reward]).items()})
+        if balancing.get(reward):
+            ends = sweep[sweep["reward"] == reward].sort_values("value")
+            samples[reward, "effect"] = np.asarray(ends.iloc[-1]["weekly"]) - np.asarray(ends.iloc[0]["weekly"])
+    ci = dict(zip(samples, mean_cis(list(samples.values()), seed)))
     rows = []
     for reward in weekly.index:
-        d_low = mean_ci(weekly.loc[reward] - weekly.loc[lowest], seed=seed)
-        d_high = mean_ci(weekly.loc[highest] - weekly.loc[reward], seed=seed)
-        if d_low.low <= margin or reward == lowest:
+        if ci[reward, "low"].low <= margin or reward == lowest:
             energy = "***"
-        elif d_high.low <= margin or reward == highest:
+        elif ci[reward, "high"].low <= margin or reward == highest:
             energy = "*"
         else:
             energy = "**"
-        compliant, diffs = adaptation(by_activity.loc[reward], margin, seed)
+        diffs = {k: ci[reward, k] for k in ("run-relax", "walk-relax", "run-walk")}
+        compliant = _adapts(diffs, margin)
         rise, step1, step2 = diffs["run-relax"], diffs["walk-relax"], diffs["run-walk"]
-        param = balancing.get(reward)
-        if not param:
-            configurable, effect = "--", None
+        effect = ci.get((reward, "effect"))
+        if effect is None:
+            configurable = "--"
         else:
-            ends = sweep[sweep["reward"] == reward].sort_values("value")
-            lo_vals, hi_vals = ends.iloc[0]["weekly"], ends.iloc[-1]["weekly"]
-            effect = mean_ci(np.asarray(hi_vals) - np.asarray(lo_vals), seed=seed)
             configurable = "***" if (effect.low > margin or effect.high < -margin) else "*"
         stars = paper.TABLE5.get(reward, ("", "", ""))
         rows.append(

@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from replicate.models.buoy import Buoy
-from replicate.stats import N_RESAMPLES, digest, memoised, replay_rng
+from replicate.stats import N_RESAMPLES, bootstrap_rng
 
 if TYPE_CHECKING:  # for annotations only; imported where used, for a fast start-up
     import pandas as pd
@@ -46,10 +46,9 @@ def band_table(node: Buoy, soc: np.ndarray, fs: np.ndarray) -> pd.DataFrame:
     return band
 
 
-def reduction_ci(l6: np.ndarray, l7: np.ndarray, seed: int):
-    """1 - mean(L7) / mean(L6), paired over runs, with a BCa bootstrap CI; the resample indices
-    are those of ``default_rng(seed)``, drawn once per shape, and the result of the same inputs
-    is reused (:mod:`replicate.stats`)."""
+def reduction_ci(l6: np.ndarray, l7: np.ndarray, seed: int) -> tuple[float, float, float]:
+    """1 - mean(L7) / mean(L6), paired over runs (shape (n,) each), with a BCa bootstrap CI
+    seeded by ``seed`` (:func:`replicate.stats.bootstrap_rng`): (point, low, high)."""
     from scipy import stats
 
     def statistic(a, b, axis=-1):
@@ -58,18 +57,13 @@ def reduction_ci(l6: np.ndarray, l7: np.ndarray, seed: int):
     point = float(statistic(l6, l7))
     if np.ptp(l6) == 0 and np.ptp(l7) == 0:
         return point, point, point
-
-    def interval():
-
-        res = stats.bootstrap(
-            (l6, l7),
-            statistic,
-            paired=True,
-            vectorized=True,
-            n_resamples=N_RESAMPLES,
-            method="BCa",
-            rng=replay_rng(seed),
-        )
-        return point, float(res.confidence_interval.low), float(res.confidence_interval.high)
-
-    return memoised(("reduction_ci", digest(np.asarray(l6)), digest(np.asarray(l7)), int(seed)), interval)
+    res = stats.bootstrap(
+        (l6, l7),
+        statistic,
+        paired=True,
+        vectorized=True,
+        n_resamples=N_RESAMPLES,
+        method="BCa",
+        rng=bootstrap_rng(seed),
+    )
+    return point, float(res.confidence_interval.low), float(res.confidence_interval.high)

@@ -10,7 +10,7 @@ import numpy as np
 from replicate import paper, progress
 from replicate.agent import QLearning
 from replicate.analysis.arms import make_arms
-from replicate.analysis.body import flat_margin, policy_consumption, rate_rewards, weekly_consumption
+from replicate.analysis.body import flat_margin, masked_row_sums, policy_consumption, rate_rewards, weekly_consumption
 from replicate.claims import CLAIMS
 from replicate.engine import Arm, Simulation, sample_quantities, simulate
 from replicate.errors import ConfigError, check_in_range
@@ -38,8 +38,6 @@ def consumption_by_activity(node: BodyNode, sim: Simulation, expected: list[np.n
     ``expected``, the arms' E[r | s, a]; -1 when not given).
     """
     import pandas as pd
-
-    from replicate.pairwise import masked_row_sums
 
     n, T, k = sim.n_seeds, node.n_steps, node.substeps_per_decision
     dt_h = node.substep_min / 60
