@@ -29,7 +29,8 @@ def test_an_interval_is_a_seeded_scipy_bootstrap_and_many_are_each_as_alone():
     assert (est.low, est.high) == (res.confidence_interval.low, res.confidence_interval.high)
     assert est.mean == x.mean() and est.n == 60
     rng = np.random.default_rng(4)
-    xs = [rng.normal(size=n) for n in (5, 60, 60, 1000, 1000)] + [np.zeros(3), [], [2.0], x]
+    # nine samples of 60 take one vectorised call; the others one call each
+    xs = [rng.normal(size=n) for n in (5, 1000, *[60] * 8)] + [np.zeros(3), [], [2.0], x]
     together, alone = mean_cis(xs, seed=7), [mean_ci(v, seed=7) for v in xs]
     for t, a in zip(together, alone):
         np.testing.assert_allclose(tuple(t), tuple(a), rtol=1e-12, atol=1e-12)
@@ -72,10 +73,12 @@ def test_a_95_percent_interval_covers_the_true_mean_about_95_percent_of_the_time
 def test_masked_row_sums_are_the_masked_sums_they_define():
     rng = np.random.default_rng(5)
     values = rng.normal(size=(40, 301)) * 10.0 ** rng.uniform(-3, 3, size=(40, 301))
-    labels = rng.integers(-1, 4, size=(40, 301)).astype(np.int8)  # labels 0-3 of 5; -1 is none
+    labels = rng.integers(0, 4, size=(40, 301)).astype(np.int8)  # labels 0-3 of 5: label 4 never occurs
     sums, counts = masked_row_sums(values, labels, 5)
     for k in range(5):
         np.testing.assert_allclose(sums[:, k], (values * (labels == k)).sum(axis=1), rtol=1e-12, atol=1e-9)
         np.testing.assert_array_equal(counts[:, k], (labels == k).sum(axis=1))
     with pytest.raises(ValueError, match="must match"):
         masked_row_sums(values, labels[:, :3], 5)
+    with pytest.raises(ValueError, match="not in"):
+        masked_row_sums(values, labels - 1, 5)

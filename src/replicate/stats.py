@@ -19,6 +19,9 @@ N_RESAMPLES = 5000
 BATCH = 100
 #: The most values (samples x BATCH x seeds) one vectorised call gathers at a time.
 _MAX_GATHER = 2**24
+#: Samples of one length from which one vectorised call is faster than one call each (numpy's
+#: gather over a 2-D sample is slower per value; the shared draws pay from about this many).
+_VECTORISE_MIN = 8
 
 
 class Estimate(NamedTuple):
@@ -66,11 +69,11 @@ def mean_cis(samples, seed: int = 0, confidence: float = 0.95) -> list[Estimate]
         else:
             by_size.setdefault(x.size, []).append(i)
     for n, positions in by_size.items():
-        step = max(1, _MAX_GATHER // (BATCH * n))
+        step = max(1, _MAX_GATHER // (BATCH * n)) if len(positions) >= _VECTORISE_MIN else 1
         for start in range(0, len(positions), step):
             chunk = positions[start : start + step]
             res = stats.bootstrap(
-                (np.stack([xs[i] for i in chunk]),),
+                (np.stack([xs[i] for i in chunk]) if len(chunk) > 1 else xs[chunk[0]],),
                 np.mean,
                 confidence_level=confidence,
                 n_resamples=N_RESAMPLES,
@@ -79,6 +82,7 @@ def mean_cis(samples, seed: int = 0, confidence: float = 0.95) -> list[Estimate]
                 axis=-1,
                 rng=bootstrap_rng(seed),
             )
-            for i, low, high in zip(chunk, res.confidence_interval.low, res.confidence_interval.high):
+            lows, highs = np.atleast_1d(res.confidence_interval.low, res.confidence_interval.high)
+            for i, low, high in zip(chunk, lows, highs):
                 out[i] = Estimate(float(xs[i].mean()), float(low), float(high), n)
     return out

@@ -32,23 +32,20 @@ def flat_margin(node: BodyNode) -> float:
 
 def masked_row_sums(values: np.ndarray, labels: np.ndarray, n_labels: int) -> tuple[np.ndarray, np.ndarray]:
     """Per row, the sum of ``values`` and the count of entries whose label is k, for k = 0 ..
-    n_labels - 1: two (rows, n_labels) arrays, for ``values`` and integer ``labels`` of one
-    shape (rows, m); labels outside 0 .. n_labels - 1 count nowhere. One :func:`numpy.bincount`
-    over row * n_labels + label, instead of a masked product per label."""
+    n_labels - 1: two (rows, n_labels) arrays, for ``values`` and integer ``labels`` in
+    [0, n_labels) of one shape (rows, m). One :func:`numpy.bincount` over row * n_labels + label,
+    instead of a masked product per label."""
     values, labels = np.asarray(values, dtype=np.float64), np.asarray(labels)
-    if n_labels < 1:
-        raise ValueError(f"masked_row_sums: n_labels={n_labels}, at least 1")
     if values.ndim != 2 or labels.shape != values.shape or labels.dtype.kind not in "iu":
         raise ValueError(
             f"masked_row_sums: values {values.shape} and integer labels {labels.shape} ({labels.dtype}) must match"
         )
+    if labels.size and (labels.min() < 0 or labels.max() >= n_labels):
+        raise ValueError(f"masked_row_sums: labels in [{labels.min()}, {labels.max()}], not in [0, {n_labels})")
     rows = values.shape[0]
-    labels = labels.astype(np.int64)
-    keep = (labels >= 0) & (labels < n_labels)
-    bins = (np.arange(rows)[:, None] * n_labels + labels)[keep]
-    size = rows * n_labels
-    sums = np.bincount(bins, weights=values[keep], minlength=size).reshape(rows, n_labels)
-    return sums, np.bincount(bins, minlength=size).reshape(rows, n_labels)
+    bins = (labels + (np.arange(rows) * n_labels)[:, None]).ravel()
+    sums = np.bincount(bins, weights=values.ravel(), minlength=rows * n_labels).reshape(rows, n_labels)
+    return sums, np.bincount(bins, minlength=rows * n_labels).reshape(rows, n_labels)
 
 
 def policy_consumption(node: BodyNode) -> dict[str, float]:
