@@ -5,7 +5,8 @@ Pure functions of arrays and DataFrames (and of a node's parameters), below both
 judges them: so neither imports the other for them.
 
 * :mod:`replicate.analysis.arms`: the arms (reward configurations) of an experiment;
-* :mod:`replicate.analysis.body`: the body node's flatness margin, adaptation and Table 5's ratings;
+* :mod:`replicate.analysis.body`: the body node's flatness margin, adaptation, Table 5's ratings
+  and the sums per activity of the wearer;
 * :mod:`replicate.analysis.buoy`: the buoy's quantile bands, representative run and the
   learning-time reduction with its CI.
 """
