@@ -1,5 +1,9 @@
-"""The compiled engine path gives the numpy reference's numbers bit for bit, and records
-only what is asked, in a memory its estimate bounds."""
+"""The two engines agree: the compiled path (whole runs, each reward compiled by numba from its
+own numpy function) gives the numpy reference's numbers bit for bit where the arithmetic is
+the same (the paper's rewards and a student's made of +, -, *, /, powers, comparisons, cos);
+where numba's and numpy's functions round differently in the last bit (np.exp, np.tanh, ...),
+the runs are equal in distribution. Both record only what is asked, in a memory its estimate
+bounds; a stale cache never gives an edited reward's old numbers."""
 
 from __future__ import annotations
 
@@ -92,6 +96,68 @@ def runs_whole(monkeypatch):
     real = fused.simulate_runs
     monkeypatch.setattr(fused, "simulate_runs", lambda *a, **k: calls.append(len(a[1])) or real(*a, **k))
     return calls
+
+
+def exp_reward(perf, battery_after, scale=3.0):
+    """A student's reward through np.exp, which numba rounds differently from numpy in the last bit."""
+    return perf * np.exp(-scale * (1 - battery_after))
+
+
+def test_a_reward_rounded_differently_by_numba_gives_runs_equal_in_distribution():
+    from scipy import stats
+
+    node = BodyNode(capacity_mah=20.0)
+    a, b = both_paths(node, [exp_reward], n_seeds=400, record=("charge", "reward"), record_policy=False)
+    assert not np.array_equal(a.reward, b.reward)  # the last bits differ somewhere
+    for name in ("reward", "charge"):
+        x, y = getattr(a, name).mean(axis=1), getattr(b, name).mean(axis=1)
+        assert stats.ks_2samp(x, y).pvalue > 0.01, name
+        assert abs(x.mean() - y.mean()) < 3 * np.sqrt(x.var() / x.size + y.var() / y.size), name
+
+
+def expit_reward(perf):
+    """A reward through scipy (a ufunc numba cannot compile): the numpy engine runs it."""
+    from scipy.special import expit
+
+    return 2 * expit(perf) - 1
+
+
+def test_a_reward_numba_cannot_compile_runs_on_numpy_with_one_warning_naming_it(monkeypatch):
+    calls = runs_whole(monkeypatch)
+    with pytest.warns(UserWarning, match="reward expit_reward: numba cannot compile it") as caught:
+        a, b = both_paths(BodyNode(days=2), ["R1", expit_reward], n_seeds=20)
+    assert_identical(a, b)
+    assert calls == [] and len([w for w in caught if "numba cannot" in str(w.message)]) == 1
+
+
+def test_an_edited_reward_gives_its_new_numbers_never_the_cached_ones(tmp_path):
+    path = tmp_path / "mine.py"
+    node = BodyNode(days=2)
+    results = []
+    for body in ("perf * battery_after", "perf * battery_after * 0.5", "perf * battery_after"):
+        path.write_text(f"def r8(perf, battery_after):\n    return {body}\n")
+        a, b = both_paths(node, [f"{path}:r8"], n_seeds=20)
+        assert_identical(a, b)
+        results.append(b.reward)
+    assert not np.array_equal(results[0], results[1])
+    np.testing.assert_array_equal(results[0], results[2])
+
+
+def test_a_fresh_process_loads_the_compiled_kernel_and_reward_from_the_cache():
+    import subprocess
+    import sys
+
+    code = (
+        "from replicate import compiled, fused\n"
+        "from replicate.agent import QLearning\n"
+        "from replicate.engine import simulate\n"
+        "from replicate.models.body_node import BodyNode\n"
+        "simulate(BodyNode(days=2), ['R1'], QLearning(), seed=0, n_seeds=3, engine='compiled')\n"
+        "print(sum(compiled.body_runs.stats.cache_misses.values()), [c.cache_hits for c, _ in fused._COMPILED.values()])\n"
+    )
+    for _ in range(2):  # the first may fill the cache; the second must find everything there
+        ran = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert ran.stdout.split() == ["0", "[1]"], ran.stdout + ran.stderr
 
 
 def test_auto_runs_a_first_small_batch_on_numpy_and_compiled_from_then_on(monkeypatch):
@@ -233,6 +299,7 @@ def test_the_compiled_transition_model_is_the_numpy_one_bit_for_bit(buoy):
     from replicate import planning
 
     arms = [Arm.make("R6"), Arm.make("R7"), Arm.make("R2"), Arm.make("R6", {"rho": [0.9, 0.5, 0.2, 0.1]})]
+    arms.append(Arm.make(soc_squared))  # a student's, compiled too
     nodes = [
         Buoy(days=4, cache_dir=buoy.cache_dir),
         Buoy(days=4, n_battery_bins=5, capacity_ah=3.2, cache_dir=buoy.cache_dir),
@@ -246,7 +313,6 @@ def test_the_compiled_transition_model_is_the_numpy_one_bit_for_bit(buoy):
         np.testing.assert_array_equal(p, p_ref, strict=True)
         for r, r_ref in zip(rewards, rewards_ref):
             np.testing.assert_array_equal(r, r_ref, strict=True)
-    assert planning._estimate_compiled(nodes[0], [Arm.make(soc_squared)], env, soc, 5) is None  # a student's: numpy
 
 
 def test_without_numba_the_engine_runs_its_numpy_path(monkeypatch):

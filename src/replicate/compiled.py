@@ -1,19 +1,17 @@
-"""The engine's inner loop compiled with numba: the agent's act and update, the battery's
-sub-steps, over the whole batch.
+"""Whole runs compiled with numba: every decision of a run (act, the node's step, the reward,
+the update, the records) in one call, run by run.
 
 Each kernel does, run by run, the same floating-point operations in the same order as the
-numpy reference (:class:`replicate.agent.BatchedQAgent`, :func:`replicate.models.battery.battery_step`
-and the nodes' ``step``), so both engine paths give bit-identical numbers
-(``tests/test_engine_paths.py``). Rewards are not compiled on this per-decision path: they stay
-numpy functions of the step quantities, evaluated once per decision over the batch. The run
-kernels (:func:`body_runs`, :func:`buoy_runs`) are the fused path of :mod:`replicate.fused`:
-whole runs with the paper's own rewards (:func:`paper_reward`), run by run. The ``pairwise_*``
-kernels add values in numpy's pairwise order (:mod:`replicate.pairwise`).
+numpy reference (:class:`replicate.agent.BatchedQAgent`, the nodes' ``step`` and
+:func:`replicate.engine.simulate`), so both engines give bit-identical numbers where the
+reward's arithmetic is the same (``tests/test_engine_paths.py``). The reward is an argument: a
+numba ``cfunc`` of the node's step quantities (in ``STEP_QUANTITIES`` order) and
+:data:`replicate.fused.N_SLOTS` parameter values, compiled from the reward's own numpy function
+by :func:`replicate.fused.compiled_reward`. A function-typed argument keeps one compiled kernel
+per node for every reward, on disk (``cache=True``). The ``pairwise_*`` kernels add values in
+numpy's pairwise order (:mod:`replicate.pairwise`).
 
-``cache=True`` keeps the compiled code on disk (in ``__pycache__``), so only the first run on
-a machine pays the compile time (a few seconds). Without numba, :data:`AVAILABLE` is False
-and the engine takes its numpy path. Small computations take the numpy path too until they add
-up to what pays for loading numba (:func:`replicate.compile_cost.pays`).
+Without numba, :data:`AVAILABLE` is False and the engine takes its numpy path.
 """
 
 from __future__ import annotations
@@ -41,242 +39,14 @@ except Exception as exc:  # numba missing (ImportError) or broken (any error): t
         return (lambda fn: fn) if not args or not callable(args[0]) else args[0]
 
 
-@njit(cache=True)
-def act(
-    q, seen, n_seen, state, explore_u, random_action, tie_u, rows, epsilon_min, epsilon_max, k, action_out, eps_out
-):
-    """Epsilon-heuristic choice of every run, as ``BatchedQAgent.act``; fills action_out, eps_out.
-
-    Args:
-        q: Q-values (B, S, A); seen: visited states (B, S), updated; n_seen: their count (B,),
-        updated; state: (B,); explore_u, random_action, tie_u: this decision's draws of each
-        exploration stream (R,), run b taking row ``rows[b]``.
-    """
-    n_batch, n_states, n_actions = q.shape
-    for b in range(n_batch):
-        s = state[b]
-        if not seen[b, s]:
-            seen[b, s] = True
-            n_seen[b] += 1
-        # epsilon = min(epsilon_max, epsilon_min + k (S_max - S) / S_max), numpy's order
-        e = epsilon_min + k * (n_states - n_seen[b]) / n_states
-        if epsilon_max < e:
-            e = epsilon_max
-        eps_out[b] = e
-        r = rows[b]
-        if explore_u[r] <= e:
-            action_out[b] = random_action[r]
-            continue
-        # greedy: the pick-th of the maximising actions, pick = min(floor(tie_u * count), count - 1)
-        best = q[b, s, 0]
-        for a in range(1, n_actions):
-            if q[b, s, a] > best:
-                best = q[b, s, a]
-        count = 0
-        for a in range(n_actions):
-            if q[b, s, a] == best:
-                count += 1
-        pick = int(tie_u[r] * count)
-        if pick > count - 1:
-            pick = count - 1
-        rank = 0
-        chosen = 0
-        for a in range(n_actions):
-            if q[b, s, a] == best:
-                if rank == pick:
-                    chosen = a
-                    break
-                rank += 1
-        action_out[b] = chosen
-
-
-@njit(cache=True)
-def update(q, visits, state, action, reward, next_state, zeta, gamma):
-    """Q(s, a) += zeta / visited(s, a) * (r + gamma max_a' Q(s', a') - Q(s, a)), every run."""
-    n_batch, _, n_actions = q.shape
-    for b in range(n_batch):
-        s, a, s2 = state[b], action[b], next_state[b]
-        visits[b, s, a] += 1
-        alpha = zeta / visits[b, s, a]
-        best = q[b, s2, 0]
-        for j in range(1, n_actions):
-            if q[b, s2, j] > best:
-                best = q[b, s2, j]
-        target = reward[b] + gamma * best
-        old = q[b, s, a]
-        q[b, s, a] = old + alpha * (target - old)
-
-
-@njit(cache=True)
-def greedy_bits(q, out):
-    """The set of maximising actions of every state as a bit set, out[b, s] (uint32)."""
-    n_batch, n_states, n_actions = q.shape
-    for b in range(n_batch):
-        for s in range(n_states):
-            best = q[b, s, 0]
-            for a in range(1, n_actions):
-                if q[b, s, a] > best:
-                    best = q[b, s, a]
-            bits = 0
-            for a in range(n_actions):
-                if q[b, s, a] == best:
-                    bits |= 1 << a
-            out[b, s] = bits
-
-
-@njit(cache=True)
-def battery_substeps(
-    harvest,
-    rows,
-    first_column,
-    load_by_action,
-    action,
-    charge,
-    capacity,
-    charge_out,
-    delivered,
-    wasted,
-    unmet,
-    consumed,
-    harvested,
-):
-    """``k`` battery steps of every run (:func:`replicate.models.battery.battery_step`).
-
-    Sub-step j of run b takes the harvest ``harvest[first_column + j, rows[b]]`` (a time-major
-    copy of the environment's, so that a sub-step's harvests are contiguous) and the load
-    ``load_by_action[action[b]]``. Fills charge_out (B,), delivered, wasted, unmet (B, k), and
-    consumed, harvested (B,): the sums over sub-steps from 0, left to right, as Python's
-    ``sum`` over the sub-step arrays.
-    """
-    n_batch, k = delivered.shape
-    for b in range(n_batch):
-        r = rows[b]
-        load = load_by_action[action[b]]
-        c = charge[b]
-        total_delivered = 0.0
-        total_harvest = 0.0
-        for j in range(k):
-            h = harvest[first_column + j, r]
-            raw = c + h
-            stored = raw if raw < capacity else capacity
-            d = load if load < stored else stored
-            delivered[b, j] = d
-            wasted[b, j] = raw - stored
-            unmet[b, j] = load - d
-            c = stored - d
-            total_delivered = total_delivered + d
-            total_harvest = total_harvest + h
-        charge_out[b] = c
-        consumed[b] = total_delivered
-        harvested[b] = total_harvest
-
-
-@njit(cache=True)
-def body_step(
-    harvest,
-    fm,
-    rows,
-    t,
-    k,
-    load_by_action,
-    action,
-    charge,
-    capacity,
-    period,
-    min_period,
-    fm_max,
-    charge_out,
-    delivered,
-    wasted,
-    unmet,
-    consumed,
-    harvested,
-    perf,
-    before_soc,
-    after_soc,
-    fm_out,
-    fm_norm,
-):
-    """The body node's decision ``t`` of every run: :func:`battery_substeps` (sub-step load
-    ``load_by_action``) and the step quantities of ``BodyNode._quantities``, each with numpy's
-    operations in numpy's order (``period`` is each run's Ps as a float; ``harvest`` and ``fm``
-    time-major, (n_substeps, R))."""
-    battery_substeps(
-        harvest,
-        rows,
-        t * k,
-        load_by_action,
-        action,
-        charge,
-        capacity,
-        charge_out,
-        delivered,
-        wasted,
-        unmet,
-        consumed,
-        harvested,
-    )
-    for b in range(charge.shape[0]):
-        perf[b] = min_period / period[b] * (consumed[b] / (load_by_action[action[b]] * k))
-        before_soc[b] = charge[b] / capacity
-        after_soc[b] = charge_out[b] / capacity
-        f = fm[t * k, rows[b]]
-        fm_out[b] = f
-        x = f / fm_max
-        fm_norm[b] = x if x < 1.0 else 1.0
-
-
-# --- whole runs: the fused path for the paper's own rewards ---------------------------------------
-#: Reward codes of :func:`paper_reward` (:mod:`replicate.fused` builds them and their parameters).
-R1, R2, R3, R4, R5, R6, R7 = 1, 2, 3, 4, 5, 6, 7
-
 #: What the run kernels record, by position in their ``record`` flags.
 RECORD_STATE, RECORD_ACTION, RECORD_CHARGE, RECORD_REWARD, RECORD_EPSILON, RECORD_POLICY = range(6)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def paper_reward(code, rp, perf, before, after, consumed, harvested, fm_norm):
-    """The paper's rewards on one step's scalars, each with numpy's operations in numpy's order
-    (:mod:`replicate.rewards`); ``rp`` holds the parameters :mod:`replicate.fused` lays out."""
-    if code == R1:  # beta * perf + (1 - beta) * delta, delta = B_r(t) - B_r(t-1), scaled unless rp[2] == 0
-        delta = after - before
-        if rp[2] != 0.0:
-            delta = delta * rp[3]
-        return rp[0] * perf + rp[1] * delta
-    if code == R2:  # beta * perf + (1 - beta) * B
-        return rp[0] * perf + rp[1] * after
-    if code == R3:  # delta alone
-        delta = after - before
-        if rp[0] != 0.0:
-            delta = delta * rp[1]
-        return delta
-    if code == R4:
-        return perf * after
-    if code == R5:  # cos((N(Fm) - E) / 2), E by the reading rp[0]: 0 consumption, 1 net, 2 delta
-        if rp[0] == 0.0:
-            energy = consumed / rp[1]
-        elif rp[0] == 1.0:
-            energy = (consumed - harvested) / rp[1]
-        else:
-            energy = after - before
-            if rp[2] != 0.0:
-                energy = energy * rp[3]
-        return math.cos((fm_norm - energy) / 2)
-    if code == R6:  # rho_i by the band of B: rho[3 - digitize(B, bands)], bands rp[4:7]
-        band = 0
-        for j in range(3):
-            if after >= rp[4 + j]:
-                band += 1
-        weight = rp[3 - band]
-        return perf * weight + after * (1 - weight)
-    # R7
-    return perf * after + after * (1 - after)
-
-
-@njit(cache=True, inline="always", error_model="numpy")
 def _act_one(q, seen, s, n_seen, u, random_action, tie_u, epsilon_min, epsilon_max, k):
-    """:func:`act` for one run, its tables ``q`` (S, A) and ``seen`` (S,); returns (action,
-    epsilon, n_seen)."""
+    """``BatchedQAgent.act`` for one run in state ``s``, its tables ``q`` (S, A) and ``seen``
+    (S,); returns (action, epsilon, n_seen)."""
     n_states, n_actions = q.shape
     if not seen[s]:
         seen[s] = True
@@ -308,7 +78,7 @@ def _act_one(q, seen, s, n_seen, u, random_action, tie_u, epsilon_min, epsilon_m
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _update_one(q, visits, s, a, reward, s2, zeta, gamma):
-    """:func:`update` for one run, its tables ``q`` and ``visits`` (S, A)."""
+    """``BatchedQAgent.update`` for one run, its tables ``q`` and ``visits`` (S, A)."""
     n_actions = q.shape[1]
     visits[s, a] += 1
     alpha = zeta / visits[s, a]
@@ -323,7 +93,8 @@ def _update_one(q, visits, s, a, reward, s2, zeta, gamma):
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _policy_one(q, out_row):
-    """:func:`greedy_bits` of one run's ``q`` (S, A) into ``out_row`` (S,)."""
+    """The maximising actions of each state of one run's ``q`` (S, A) as a bit set, into
+    ``out_row`` (S,), as the engine's numpy path records them."""
     n_states, n_actions = q.shape
     for s in range(n_states):
         best = q[s, 0]
@@ -350,7 +121,7 @@ def _clipped(v):
 @njit(cache=True, inline="always", error_model="numpy")
 def _checked(v, low, high, bad):
     """(min, max, non-finite count) of the raw rewards so far, with ``v``: the caller tells
-    from them when the per-decision path must run instead and say what went wrong."""
+    from them when the numpy path must run instead and say what went wrong."""
     if not math.isfinite(v):
         bad += 1
     if v < low:
@@ -376,6 +147,7 @@ def body_runs(
     fm_low,
     fm_high,
     capacity,
+    max_drain,
     explore_u,
     random_action,
     tie_u,
@@ -384,7 +156,7 @@ def body_runs(
     eps_k,
     zeta,
     gamma,
-    code,
+    reward_fn,
     rp,
     q,
     visits,
@@ -403,9 +175,8 @@ def body_runs(
     short_out,
     checks,
 ):
-    """Runs ``b0 .. b1 - 1`` of the body node with a paper reward, whole: per decision the
-    act, the sub-steps and quantities of :func:`body_step`, the reward, the update; the same
-    operations in the same order as the per-decision path, run by run.
+    """Runs ``b0 .. b1 - 1`` of the body node, whole: per decision the act, the sub-steps and
+    the quantities of ``BodyNode.step``, ``reward_fn(quantities..., rp[0], ..., rp[7])``, the update.
 
     ``harvest`` and ``fm`` are the environment's (R, n_substeps) arrays, the draws (R, T), run
     ``b`` taking row ``rows[b]``; the (B, T) outputs are written where ``record`` says, the
@@ -456,9 +227,13 @@ def body_runs(
                 total_delivered = total_delivered + d
                 total_harvest = total_harvest + h
             perf = min_period / period[a] * (total_delivered / (load * k))
-            x = fm[r, t * k] / fm_max
+            fm_now = fm[r, t * k]
+            x = fm_now / fm_max
             fm_norm = x if x < 1.0 else 1.0
-            v = paper_reward(code, rp, perf, before / capacity, c / capacity, total_delivered, total_harvest, fm_norm)
+            v = reward_fn(
+                perf, period[a], before / capacity, c / capacity, total_delivered, total_harvest, capacity,
+                max_drain, fm_now, fm_norm, rp[0], rp[1], rp[2], rp[3], rp[4], rp[5], rp[6], rp[7],
+            )  # fmt: skip
             low, high, bad = _checked(v, low, high, bad)
             reward = _clipped(v)
             f = fm[r, (t + 1) * k]
@@ -489,6 +264,7 @@ def buoy_runs(
     dark,
     load_table,
     fs_by_action,
+    freq_by_action,
     n_bins,
     day_night,
     rows,
@@ -504,7 +280,7 @@ def buoy_runs(
     eps_k,
     zeta,
     gamma,
-    code,
+    reward_fn,
     rp,
     q,
     visits,
@@ -523,11 +299,10 @@ def buoy_runs(
     harvest_out,
     checks,
 ):
-    """Runs ``b0 .. b1 - 1`` of the buoy with a paper reward, whole: per decision the act, the
-    battery step of :func:`battery_substeps` (one sub-step, load ``load_table[t, a]``), the
-    quantities of ``Buoy._quantities``, the reward, the update; the same operations in the
-    same order as the per-decision path, run by run. The logs are ``(b1 - b0, T)``, from row 0,
-    written when their first dimension is not 0."""
+    """Runs ``b0 .. b1 - 1`` of the buoy, whole: per decision the act, the battery step (load
+    ``load_table[t, a]``), the quantities of ``Buoy.step``, the reward ``reward_fn`` (as :func:`body_runs`),
+    the update. The logs are ``(b1 - b0, T)``, from row 0, written when their first dimension
+    is not 0."""
     n_states, n_actions = q.shape[1], q.shape[2]
     low, high, bad = checks[0], checks[1], checks[2]
     for b in range(b0, b1):
@@ -560,8 +335,10 @@ def buoy_runs(
             d = load if load < stored else stored
             c = stored - d
             powered = d / load if load > 0 else 1.0
-            # (R5 takes the body node's quantities: it is never given a code here)
-            v = paper_reward(code, rp, fs_by_action[a] * powered, before / capacity, c / capacity, d, h, 0.0)
+            v = reward_fn(
+                fs_by_action[a] * powered, freq_by_action[a], before / capacity, c / capacity, d, h, capacity,
+                rp[0], rp[1], rp[2], rp[3], rp[4], rp[5], rp[6], rp[7],
+            )  # fmt: skip
             low, high, bad = _checked(v, low, high, bad)
             reward = _clipped(v)
             s2 = min(int(c / capacity * n_bins), n_bins - 1)
@@ -597,53 +374,56 @@ def buoy_runs(
 
 @njit(cache=True, error_model="numpy")
 def buoy_model(
-    harvest, dark, load_table, fs_by_action, n_bins, day_night, capacity, soc, codes, rps, counts, sums, checks
-):
-    """The buoy's bin-level MDP counted on the planner's grid (:func:`replicate.planning.estimate_models`):
-    from charge ``soc[bin, c] * capacity`` at every step t of every weather w, every action a
-    for one step; the same operations as the numpy step and rewards.
+    harvest, dark, load_table, fs_by_action, freq_by_action, n_bins, day_night, capacity, soc, reward_fn, rp, counts, sums,
+    checks,
+):  # fmt: skip
+    """The buoy's bin-level MDP counted on the planner's grid (:func:`replicate.planning.estimate_models`)
+    for one reward: from charge ``soc[bin, c] * capacity`` at every step t of every weather w,
+    every action a for one step; the same operations as the numpy step and reward.
 
-    Fills ``counts[s, a, s']`` (int64, S x A x S), where s is the grid bin (or, with
-    ``day_night``, the state at the decision) and s' the state after, and ``sums[arm, s, a]``,
-    the arms' rewards (clipped to [-1, 1]) added from 0.0 in the grid's C order (w, t, bin, c,
-    a): numpy's order for a mean over the weathers, steps and charges and for ``bincount``'s
-    weights. ``checks`` as in :func:`body_runs`.
+    Fills ``counts[s, a, s']`` (int64, S x A x S; skipped when empty), where s is the grid bin
+    (or, with ``day_night``, the state at the decision) and s' the state after, and
+    ``sums[s, a]``, the rewards (clipped to [-1, 1]) added from 0.0 in the grid's C order (w, t,
+    bin, c, a): numpy's order for a mean over the weathers, steps and charges and for
+    ``bincount``'s weights. ``reward_fn``, ``rp`` and ``checks`` as in :func:`body_runs`.
     """
     n_weathers = harvest.shape[0]
     n_steps, n_actions = load_table.shape
     n_charges = soc.shape[1]
     low, high, bad = checks[0], checks[1], checks[2]
-    for i in range(codes.shape[0]):  # one pass per arm: its reward's branch is the same all pass long
-        code, rp = codes[i], rps[i]
-        for w in range(n_weathers):
-            for t in range(n_steps):
-                h = harvest[w, t]
-                night_after = day_night and dark[t + 1] > 0.5
-                for b in range(n_bins):
-                    for c in range(n_charges):
-                        before = soc[b, c] * capacity
-                        before_soc = before / capacity
-                        s = b
-                        if day_night:
-                            s = min(int(soc[b, c] * n_bins), n_bins - 1)
-                            if dark[t] > 0.5:
-                                s += n_bins
-                        raw = before + h  # the same for every action
-                        stored = raw if raw < capacity else capacity
-                        for a in range(n_actions):
-                            load = load_table[t, a]
-                            d = load if load < stored else stored
-                            after = stored - d
-                            after_soc = after / capacity
-                            if i == 0:
-                                s2 = min(int(after_soc * n_bins), n_bins - 1)
-                                if night_after:
-                                    s2 += n_bins
-                                counts[s, a, s2] += 1
-                            powered = d / load if load > 0 else 1.0
-                            v = paper_reward(code, rp, fs_by_action[a] * powered, before_soc, after_soc, d, h, 0.0)
-                            low, high, bad = _checked(v, low, high, bad)
-                            sums[i, s, a] += _clipped(v)
+    count = counts.shape[0] > 0
+    for w in range(n_weathers):
+        for t in range(n_steps):
+            h = harvest[w, t]
+            night_after = day_night and dark[t + 1] > 0.5
+            for b in range(n_bins):
+                for c in range(n_charges):
+                    before = soc[b, c] * capacity
+                    before_soc = before / capacity
+                    s = b
+                    if day_night:
+                        s = min(int(soc[b, c] * n_bins), n_bins - 1)
+                        if dark[t] > 0.5:
+                            s += n_bins
+                    raw = before + h  # the same for every action
+                    stored = raw if raw < capacity else capacity
+                    for a in range(n_actions):
+                        load = load_table[t, a]
+                        d = load if load < stored else stored
+                        after = stored - d
+                        after_soc = after / capacity
+                        if count:
+                            s2 = min(int(after_soc * n_bins), n_bins - 1)
+                            if night_after:
+                                s2 += n_bins
+                            counts[s, a, s2] += 1
+                        powered = d / load if load > 0 else 1.0
+                        v = reward_fn(
+                            fs_by_action[a] * powered, freq_by_action[a], before_soc, after_soc, d, h, capacity,
+                            rp[0], rp[1], rp[2], rp[3], rp[4], rp[5], rp[6], rp[7],
+                        )  # fmt: skip
+                        low, high, bad = _checked(v, low, high, bad)
+                        sums[s, a] += _clipped(v)
     checks[0], checks[1], checks[2] = low, high, bad
 
 

@@ -1,110 +1,268 @@
-"""The engine's fused path: whole runs with one of the paper's own rewards in one compiled call.
+"""The engine's compiled path: whole runs in one numba call, with the reward compiled from its
+own numpy function.
 
-The per-decision path (:func:`replicate.engine.simulate`'s loop) calls into numpy or numba a
-dozen times per decision for the whole batch, and evaluates each reward as a numpy function:
-that is what lets a student's reward run unchanged. For the paper's own rewards the whole run
-can be compiled instead: :func:`replicate.compiled.body_runs` and
-:func:`replicate.compiled.buoy_runs` run each run's every decision (act, the node's step, the
-reward, the update, the records) in one call, run by run, with the same floating-point
-operations in the same order, so the numbers are bit-identical to both other paths
-(``tests/test_engine_paths.py``).
+:func:`compiled_reward` turns a reward (the paper's R1-R7 or a student's, a plain numpy
+function of named step quantities and parameters) into a numba ``cfunc`` of the node's step
+quantities, in ``STEP_QUANTITIES`` order, and :data:`N_SLOTS` parameter values: float
+parameters go in slots (so a sweep of beta compiles once), strings, booleans and integers are
+written into the source. The ``cfunc`` is generated as a small source file whose name is a hash
+of the reward's code (its function and the helpers it calls, with the globals they read), the
+arguments it takes and the parameters' layout, so numba keeps it on disk like any file, and an
+edited reward is a new file: a stale cache never gives old numbers. The reward is compiled with
+``numpy`` seen through :data:`_SCALAR_NUMPY`, which gives ``np.asarray`` and ``np.digitize``
+their meaning on scalars (the kernels pass floats, not arrays). Where numba cannot compile a
+reward, :func:`compiled_reward` warns, naming it, and the engine runs its numpy path.
 
-Which rewards: R1-R7 of :mod:`replicate.rewards`, the registry's own functions (a function
-registered under one of their names with ``overwrite=True`` is a student's and takes the
-per-decision path, as does every reward of a batch that also holds a student's reward when
-the batch is split: the paper's arms run whole, the others decision by decision, and the
-blocks are put back in order). R5's ``cos`` is the C library's on both paths (numpy's float64
-``cos`` calls it; the tests check the two bit for bit on many runs).
-
-When a run gives a value outside [-1, 1] beyond rounding (unless clipping is on) or a value
-that is not finite, :func:`simulate_runs` returns None and the engine runs the per-decision
-path, which stops with its one-line error naming the reward and the decision.
+:func:`simulate_runs` runs the batch on :func:`replicate.compiled.body_runs` or
+:func:`replicate.compiled.buoy_runs` (the node's ``runs_compiled``). When a reward value is not
+finite or leaves [-1, 1] beyond rounding (unless clipping is on), it returns None and the engine
+runs the numpy path, which stops with its one-line error naming the reward and the decision.
 """
 
 from __future__ import annotations
 
+import hashlib
+import importlib.util
+import marshal
+import os
+import sys
+import tempfile
+import types
+import warnings
+from pathlib import Path
+
 import numpy as np
 
-from replicate import paper, progress, rewards, seeding
+from replicate import progress, rewards, seeding
 from replicate.agent import BatchedQAgent, ExplorationDraws
 from replicate.errors import RewardError
 
 #: Runs per kernel call: the sub-step logs of one call are buffered densely ((runs, T, k)
 #: floats each) before the engine keeps only what it keeps (sparse logs where they differ).
 CHUNK_RUNS = 1024
+#: Float parameter values a compiled reward takes (R6's rho takes four).
+N_SLOTS = 8
+#: Compiled rewards of this process by key: (cfunc, None) or (None, why numba failed).
+_COMPILED: dict = {}
 
 
 def available(node) -> bool:
-    """Whether ``node`` has whole-run kernels (the body node and the buoy) and numba is there."""
+    """Whether ``node`` has whole-run kernels (``runs_compiled``) and numba works."""
     from replicate import compile_cost
 
     return hasattr(node, "runs_compiled") and compile_cost.available()
 
 
-def _scaled(node, reading) -> tuple[float, float]:
-    """(1 if B_r(t) - B_r(t-1) is scaled else 0, the scale), as :func:`rewards.battery_difference`."""
-    return (0.0 if reading == "capacity_fraction" else 1.0), node.capacity_mah / node.max_step_drain_mah
+def _scalar_asarray(a, dtype=None):
+    return a
 
 
-def reward_code(node, arm) -> tuple[int, np.ndarray] | None:
-    """(code, parameters) of :func:`replicate.compiled.paper_reward` for ``arm`` on ``node``, or
-    None when the arm takes the per-decision path (a student's reward, or a reward the node
-    cannot give its quantities)."""
-    from replicate import compiled
+def _scalar_digitize(x, bins, right=False):
+    """np.digitize of a scalar ``x``: the number of ``bins`` below it (increasing bins) or above."""
+    n = 0
+    up = bins[0] <= bins[len(bins) - 1]
+    for b in bins:
+        n += (b < x if right else b <= x) if up else (b >= x if right else b > x)
+    return n
 
+
+def _scalar_numpy():
+    """numpy as a reward compiled on scalars sees it: asarray and digitize of scalars."""
+    from numba import njit
+
+    module = types.ModuleType("numpy")
+    module.__dict__.update(np.__dict__)
+    module.asarray = njit(_scalar_asarray)
+    module.digitize = njit(_scalar_digitize)
+    return module
+
+
+_SCALAR_NUMPY = None
+
+
+def _reached(fn, found=None) -> list:
+    """``fn`` and the plain Python functions it calls through its globals, recursively."""
+    found = [] if found is None else found
+    if fn not in found:
+        found.append(fn)
+        for name in fn.__code__.co_names:
+            value = fn.__globals__.get(name)
+            if isinstance(value, types.FunctionType):
+                _reached(value, found)
+    return found
+
+
+def _fingerprint(fn) -> bytes:
+    """What the compiled reward's numbers depend on: the code of ``fn`` and of its helpers, and
+    the simple values (numbers, strings, tuples) they read from their globals or modules."""
+    parts = []
+    for f in _reached(fn):
+        parts.append(marshal.dumps(f.__code__))
+        for name in f.__code__.co_names:
+            value = f.__globals__.get(name)
+            if isinstance(value, types.ModuleType):
+                value = {k: getattr(value, k) for k in f.__code__.co_names if hasattr(value, k)}
+                value = {k: v for k, v in value.items() if isinstance(v, (int, float, str, tuple))}
+            if isinstance(value, (int, float, str, tuple, dict)):
+                parts.append(repr((name, value)).encode())
+        if f.__closure__:
+            parts.append(repr([c.cell_contents for c in f.__closure__]).encode())
+    return b"\0".join(parts)
+
+
+def _jittable(fn, done):
+    """A copy of ``fn`` numba compiles on scalars: numpy as :func:`_scalar_numpy`, and the
+    functions it calls compiled the same way."""
+    from numba import njit
+
+    if fn in done:
+        return done[fn]
+    names = dict(fn.__globals__)
+    copy = types.FunctionType(fn.__code__, names, fn.__name__, fn.__defaults__, fn.__closure__)
+    copy.__kwdefaults__ = fn.__kwdefaults__
+    done[fn] = jitted = njit(error_model="numpy")(copy)
+    for name in fn.__code__.co_names:
+        value = names.get(name)
+        if value is np:
+            names[name] = _SCALAR_NUMPY
+        elif value is np.asarray or value is np.digitize:
+            names[name] = getattr(_SCALAR_NUMPY, value.__name__)
+        elif isinstance(value, types.FunctionType):
+            names[name] = _jittable(value, done)
+    return jitted
+
+
+def _layout(values: dict) -> tuple[list[str], list[float]]:
+    """Each parameter as the generated source passes it (``name=expression``) and the slots' values.
+
+    Raises:
+        TypeError: a value the compiled path cannot pass (it then runs on numpy).
+    """
+    passed, slots = [], []
+    for name, value in values.items():
+        if isinstance(value, float):
+            passed.append(f"{name}=_p{len(slots)}")
+            slots.append(value)
+        elif isinstance(value, (list, tuple)) and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
+            items = [f"_p{len(slots) + i}" for i in range(len(value))]
+            passed.append(f"{name}=({', '.join(items)},)")
+            slots.extend(float(v) for v in value)
+        elif value is None or isinstance(value, (bool, int, str)):
+            passed.append(f"{name}={value!r}")
+        else:
+            raise TypeError(f"parameter {name} is a {type(value).__name__}")
+    if len(slots) > N_SLOTS:
+        raise TypeError(f"more than {N_SLOTS} numbers in its parameters")
+    return passed, slots + [0.0] * (N_SLOTS - len(slots))
+
+
+def _source_folder() -> Path:
+    """Where the generated rewards live (numba caches each beside its file): under
+    ``NUMBA_CACHE_DIR`` if set, else the user's cache folder, else the temporary folder."""
+    from numba.core import config
+
+    if config.CACHE_DIR:
+        return Path(config.CACHE_DIR) / "replicate_rewards"
+    home = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    if os.access(home if home.exists() else home.parent, os.W_OK):
+        return home / "replicate" / "rewards"
+    return Path(tempfile.gettempdir()) / f"replicate_rewards_{os.getuid()}"
+
+
+_TEMPLATE = '''"""Generated by replicate.fused for reward {name}; the name is the hash of what it depends on."""
+
+from numba import cfunc, types
+
+
+@cfunc(types.float64(*[types.float64] * {n_args}), cache=True, error_model="numpy")
+def reward({arguments}):
+    return _reward({passed})
+'''
+
+
+def compiled_reward(node, arm) -> tuple | None:
+    """(cfunc, parameter slots (N_SLOTS,)) of ``arm``'s reward on ``node``, or None where the
+    numpy path must run: the reward cannot be bound to the node's quantities (the numpy path
+    says why) or numba cannot compile it (a warning names it)."""
     fn = arm.reward.fn
-    if fn not in (rewards.r1, rewards.r2, rewards.r3, rewards.r4, rewards.r5, rewards.r6, rewards.r7):
-        return None
     try:
-        p = arm.reward.parameter_values(node.step_quantities, arm.params)
-    except RewardError:  # the per-decision path says what is missing, in its words
+        values = arm.reward.parameter_values(node.step_quantities, arm.params)
+    except RewardError:
         return None
-    rp = np.zeros(8)
-    if fn is rewards.r1:
-        rp[:4] = (p["beta"], 1 - p["beta"], *_scaled(node, p["delta_b_reading"]))
-        return compiled.R1, rp
-    if fn is rewards.r2:
-        rp[:2] = (p["beta"], 1 - p["beta"])
-        return compiled.R2, rp
-    if fn is rewards.r3:
-        rp[:2] = _scaled(node, p["delta_b_reading"])
-        return compiled.R3, rp
-    if fn is rewards.r4:
-        return compiled.R4, rp
-    if fn is rewards.r5:
-        reading = rewards.R5_READINGS.index(p["r5_reading"])
-        rp[:4] = (reading, node.max_step_drain_mah, *_scaled(node, p["delta_b_reading"]))
-        return compiled.R5, rp
-    if fn is rewards.r6:
-        rp[:4] = np.asarray(p["rho"], dtype=float)
-        rp[4:7] = paper.R6_BANDS
-        return compiled.R6, rp
-    return compiled.R7, rp
+    taken = arm.reward.bind(node.step_quantities, arm.params)[0]
+    quantities = list(node.step_quantities.names)
+    try:
+        if not isinstance(fn, types.FunctionType):
+            raise TypeError("it is not a Python function")
+        passed, slots = _layout(values)
+        arguments = ", ".join(quantities + [f"_p{i}" for i in range(N_SLOTS)])
+        source = _TEMPLATE.format(
+            name=arm.reward.name,
+            n_args=len(quantities) + N_SLOTS,
+            arguments=arguments,
+            passed=", ".join([f"{q}={q}" for q in taken] + passed),
+        )
+    except TypeError as exc:
+        why = str(exc)
+    else:
+        import numba
+
+        key = hashlib.sha256(b"\0".join([_fingerprint(fn), source.encode(), numba.__version__.encode()]))
+        key = key.hexdigest()[:24]
+        if key not in _COMPILED:
+            _COMPILED[key] = _compile(fn, source, key)
+        cfunc, why = _COMPILED[key]
+        if cfunc is not None:
+            return cfunc, np.array(slots)
+    warnings.warn(f"reward {arm.reward.name}: numba cannot compile it ({why}); it runs on the numpy engine", stacklevel=3)
+    return None
+
+
+def _compile(fn, source: str, key: str) -> tuple:
+    """(cfunc, None) from the generated ``source``, written once as ``reward_<key>.py``, or
+    (None, why numba failed)."""
+    global _SCALAR_NUMPY
+    if _SCALAR_NUMPY is None:
+        _SCALAR_NUMPY = _scalar_numpy()
+    path = _source_folder() / f"reward_{key}.py"
+    if not path.exists():  # never rewritten: numba's cache of it is checked against its time stamp
+        path.parent.mkdir(parents=True, exist_ok=True)
+        partial = path.with_suffix(f".{os.getpid()}.tmp")
+        partial.write_text(source)
+        os.replace(partial, path)
+    spec = importlib.util.spec_from_file_location(f"replicate_reward_{key}", path)
+    module = importlib.util.module_from_spec(spec)
+    module._reward = _jittable(fn, {})
+    sys.modules[spec.name] = module  # numba's cache finds the module of what it loads there
+    try:
+        spec.loader.exec_module(module)
+    except Exception as exc:  # numba's typing or lowering error: its first line
+        del sys.modules[spec.name]
+        return None, f"{type(exc).__name__}: {str(exc).strip().splitlines()[0]}"
+    return module.reward, None
 
 
 def needs_reference(checks) -> bool:
     """Whether the raw reward values a kernel saw, ``checks`` = (min, max, non-finite count),
-    hold one the per-decision path stops on (not finite, or outside [-1, 1] beyond rounding
-    while clipping is off): it must then run instead, to say what went wrong."""
+    hold one the numpy path stops on (not finite, or outside [-1, 1] beyond rounding while
+    clipping is off): it must then run instead, to say what went wrong."""
     low, high, bad = checks
-    if bad > 0:
-        return True
-    return rewards.leaves_range(low, high)
+    return bad > 0 or rewards.leaves_range(low, high)
 
 
-def simulate_runs(node, arms, codes, agent, seed, runs, fix_environment, fields, log_keys, record_policy, small_int):
-    """The runs of :func:`replicate.engine.simulate` for ``arms`` (every one with a code) on the
-    fused path.
+def simulate_runs(node, arms, compiled, agent, seed, runs, fix_environment, fields, log_keys, record_policy, small_int):
+    """The runs of :func:`replicate.engine.simulate` for ``arms`` on the compiled path, each arm's
+    reward ``compiled[i]`` as :func:`compiled_reward` gives it.
 
     Arguments are the engine's, parsed: ``fields``, ``log_keys`` (names among the node's
     :meth:`compiled_logs`) and ``record_policy`` as its ``_what_to_record`` gives them.
 
     Returns:
-        None when a reward value asks for the per-decision path's error (see the module
-        docstring); else ``(env, rows, recorded, logs, q, visits)``: ``recorded`` maps the
-        names among ``state, action, charge, reward, epsilon, policy`` to their arrays (the
-        action always, when a sparse log needs it), ``logs`` each log to its (B, T, ...)
-        array or, for a sparse log, to ``(value per action, where, values)``.
+        None when a reward value asks for the numpy path's error (see the module docstring);
+        else ``(env, rows, recorded, logs, q, visits)``: ``recorded`` maps the names among
+        ``state, action, charge, reward, epsilon, policy`` to their arrays (the action always,
+        when a sparse log needs it), ``logs`` each log to its (B, T, ...) array or, for a sparse
+        log, to ``(value per action, where, values)``.
     """
     T, S, A = node.n_steps, node.n_states, node.n_actions
     n_seeds = runs.size
@@ -125,22 +283,15 @@ def simulate_runs(node, arms, codes, agent, seed, runs, fix_environment, fields,
         return np.empty(shape if wanted else (0,) * len(shape), dtype=dtype)
 
     keep_action = "action" in fields or bool(sparse)
-    state = out((B, T), small_int(S), "state" in fields)
+    wanted = ["state" in fields, keep_action, "charge" in fields, "reward" in fields, "epsilon" in fields]
+    wanted.append(record_policy)
+    state = out((B, T), small_int(S), wanted[0])
     action = out((B, T), small_int(A), keep_action)
-    charge = out((B, T + 1), float, "charge" in fields)
+    charge = out((B, T + 1), float, wanted[2])
     if charge.size:
         charge[:, 0] = charge0
-    reward = out((B, T), float, "reward" in fields)
-    eps = out((B, T), float, "epsilon" in fields)
-    policy = out((B, T, S), np.uint32, record_policy)
-    wanted = [
-        "state" in fields,
-        keep_action,
-        "charge" in fields,
-        "reward" in fields,
-        "epsilon" in fields,
-        record_policy,
-    ]
+    outputs = (state, action, charge, out((B, T), float, wanted[3]), out((B, T), float, wanted[4]))
+    outputs += (out((B, T, S), np.uint32, record_policy),)
     dense = {k: np.empty((B, T) + log_tails[k]) for k in log_keys if k not in by_action}
     found = {k: ([], []) for k in sparse}  # flat indices into (B, T, k), their values
     prepared = node.prepare_runs(env)
@@ -152,7 +303,6 @@ def simulate_runs(node, arms, codes, agent, seed, runs, fix_environment, fields,
     ]
     chunk = min(CHUNK_RUNS, n_seeds)
     buffers = {k: out((chunk, T) + tail, float, k in log_keys) for k, tail in log_tails.items()}
-    outputs = (state, action, charge, reward, eps, policy)
     short = np.zeros(chunk, dtype=np.int8)
     # what every run kernel takes, in its order, from the exploration draws to the record flags
     agent_args = (draws.explore_u, draws.random_action, draws.tie_u)
@@ -160,9 +310,9 @@ def simulate_runs(node, arms, codes, agent, seed, runs, fix_environment, fields,
     record = np.array(wanted)
     for i, b0, b1 in progress.iterate(spans, desc=f"{n_arms} x {n_seeds} runs (compiled runs)"):
         logs = {k: v[: b1 - b0] for k, v in buffers.items()}
-        code, rp = codes[i]
+        reward, slots = compiled[i]
         short[:] = 0
-        learning = (*agent_args, code, rp, learner.q, learner.visits, learner.seen, charge0, record)
+        learning = (*agent_args, reward, slots, learner.q, learner.visits, learner.seen, charge0, record)
         node.runs_compiled(prepared, rows, b0, b1, learning, outputs, logs, short[: b1 - b0], checks)
         ran_short = np.flatnonzero(short[: b1 - b0])  # a sparse log differs only in the runs that ran short
         for k in log_keys:

@@ -143,23 +143,22 @@ def _met_pairs(counts, sums) -> tuple[np.ndarray, list]:
 
 def _estimate_compiled(node, arms, env, soc, n_weathers: int) -> tuple[np.ndarray, list] | None:
     """:func:`_estimate_numpy`'s numbers counted in one compiled pass over the grid, for a node
-    that has it (the buoy) and the paper's rewards; None otherwise, or when a reward leaves
+    that has it (the buoy) and rewards numba compiles; None otherwise, or when a reward leaves
     [-1, 1] (the numpy path then says so in its words)."""
     from replicate import fused
 
     if not (fused.available(node) and hasattr(node, "model_compiled")):
         return None
-    codes = [fused.reward_code(node, arm) for arm in arms]
-    if any(c is None for c in codes):
+    compiled = [fused.compiled_reward(node, arm) for arm in arms]
+    if any(c is None for c in compiled):
         return None
     S, A, T = node.n_states, node.n_actions, node.n_steps
     n_bins, n_charges = soc.shape
     counts = np.zeros((S, A, S), dtype=np.int64)
     sums = np.zeros((len(arms), S, A))
     checks = np.array([np.inf, -np.inf, 0.0])
-    node.model_compiled(
-        env, soc, np.array([c for c, _ in codes]), np.stack([rp for _, rp in codes]), counts, sums, checks
-    )
+    for i, (reward, slots) in enumerate(compiled):  # the counts once, with the first reward
+        node.model_compiled(env, soc, reward, slots, counts if i == 0 else counts[:0], sums[i], checks)
     if fused.needs_reference(checks):
         return None
     if n_bins == S:  # as _estimate_numpy: counts over the grid, means over weathers, steps and charges

@@ -1,26 +1,17 @@
 """Fill numba's on-disk cache with the package's kernels once, before parallel work.
 
-Each kernel of :mod:`replicate.compiled` is compiled the first time a process calls it with
-new argument types, then kept on disk (``cache=True``), so that later processes load it in
-milliseconds. On a fresh clone nothing is on disk yet: every process that takes a compiled path
-compiles the kernels it calls, and processes started together (the test suite's workers, the
-jobs of a sweep on a cluster) compile the same ones at the same time. All of them take about
-40 s of CPU on the 2-core machine of environment.md. ``python -m replicate.precompile``
-compiles them once, in two processes at once (:data:`PARTS`, about 20 s); the test suite does
-it itself when the cache is cold (``tests/conftest.py``). The main job does not: its workers
-run the paper's rewards only, so they call fewer kernels, and compiling each where it is first
-called was quicker there (72-74 s against 82-89 s from a cold cache, with the workers
-compiling the parts first).
+The whole-run kernels of :mod:`replicate.compiled` and the paper's rewards
+(:func:`replicate.fused.compiled_reward`) are compiled the first time a process calls them with
+new argument types, then kept on disk, so that later processes load them in milliseconds. On
+a fresh clone, processes started together (the test suite's workers) would compile the same
+ones at the same time; ``python -m replicate.precompile`` compiles them once, in two processes
+at once (:data:`PARTS`); the test suite does it itself when the cache is cold
+(``tests/conftest.py``). The kernels are compiled by running the package's own compiled path
+on tiny inputs, so they get exactly the argument types the experiments give them.
 
-The kernels are compiled by running the package's own compiled paths on tiny inputs (a few
-runs of one day), so they get exactly the argument types the experiments give them; one that
-another call needs later (another array layout, say) is compiled where it is first called, as
-without this module. What the runs compute is thrown away.
-
-A stamp file in ``__pycache__`` beside ``compiled.py`` (where numba keeps its cache unless
-``NUMBA_CACHE_DIR`` says otherwise) records that a part was compiled for this ``compiled.py``
-(its size and modification time, which numba's own index checks), this numba, this Python and
-this ``NUMBA_CACHE_DIR``, so that :func:`done` answers without importing numba.
+A stamp file in ``__pycache__`` beside ``compiled.py`` records that a part was compiled for this
+``compiled.py`` (its size and modification time, which numba's own index checks), this numba,
+this Python and this ``NUMBA_CACHE_DIR``, so that :func:`done` answers without importing numba.
 """
 
 from __future__ import annotations
@@ -32,43 +23,33 @@ import sys
 from pathlib import Path
 
 
-def _soc_squared(perf, battery_after):
-    """A reward outside the registry: runs take the per-decision compiled path."""
-    return perf * battery_after**2 - 0.1
-
-
 def _part_body(cache_dir: str | None) -> None:
-    """The body node's whole-run kernel (many runs), its per-decision path, and the kernels of
-    the statistics Figure 3 and Table 5 compute (bootstrap means, sums per activity); the body
-    node needs no trace (``cache_dir`` unused)."""
+    """The body node's kernel for many runs and for one (its environment is then a contiguous
+    row: another argument type), with R1-R5, and the statistics' kernels of Figure 3 and Table 5."""
     from replicate.agent import QLearning
     from replicate.engine import simulate
     from replicate.experiments.body import body_results
     from replicate.models.body_node import BodyNode
 
     node, agent = BodyNode(days=1), QLearning()
-    body_results(node, agent, ["R1"], {}, seed=0, n_seeds=4, beta_sweep=[0.1, 0.9])
-    simulate(node, ["R1", _soc_squared], agent, seed=0, n_seeds=2, record_policy=True)
+    body_results(node, agent, ["R1", "R2", "R3", "R4", "R5"], {}, seed=0, n_seeds=4, beta_sweep=[0.1, 0.9])
+    simulate(node, ["R1"], agent, seed=0, n_seeds=1, record_policy=True)
 
 
 def _part_buoy(cache_dir: str | None) -> None:
-    """The buoy's kernels, the planner's, and the body node's whole-run kernel for one run (its
-    environment is then a contiguous row: another argument type, as long to compile)."""
+    """The buoy's kernels with R6 and R7, and the planner's."""
     from replicate.agent import QLearning
     from replicate.engine import simulate
     from replicate.experiments.buoy import run_buoy
-    from replicate.models.body_node import BodyNode
     from replicate.models.buoy import Buoy
 
     node, agent = Buoy(days=1, cache_dir=cache_dir), QLearning()
-    run_buoy(node, agent, ["R7"], seed=0, n_seeds=2)  # whole-run kernel and the planner's model
-    simulate(node, ["R7", _soc_squared], agent, seed=0, n_seeds=2, record_policy=True)
-    simulate(BodyNode(days=1), ["R1"], agent, seed=0, n_seeds=1)
+    run_buoy(node, agent, ["R6", "R7"], seed=0, n_seeds=2)  # whole-run kernel and the planner's model
+    simulate(node, ["R7"], agent, seed=0, n_seeds=2, record_policy=True)
 
 
-#: The parts by name, each a function of the buoy's trace cache folder; compiled in one process
-#: each, at once, they take about 20 s on the 2-core machine of environment.md from a cold
-#: cache. A kernel that two parts call is compiled by both.
+#: The parts by name, each a function of the buoy's trace cache folder, compiled in one process
+#: each, at once. A kernel that two parts call is compiled by both.
 PARTS = {"body": _part_body, "buoy": _part_buoy}
 
 

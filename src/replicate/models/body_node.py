@@ -18,7 +18,6 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass
-from types import SimpleNamespace
 from typing import Tuple
 
 import numpy as np
@@ -320,65 +319,6 @@ class BodyNode:
         }
         return c, self._quantities(env, t, action, before, c, consumed, harvested, rows), log
 
-    def prepare_compiled(self, env: BodyEnvironment) -> SimpleNamespace:
-        """What :meth:`step_compiled` reads: time-major copies of the harvest and Fm, so that one
-        sub-step of every run is contiguous."""
-        return SimpleNamespace(
-            harvest_mah_by_time=np.ascontiguousarray(env.harvest_mah.T), fm_hz_by_time=np.ascontiguousarray(env.fm_hz.T)
-        )
-
-    def step_compiled(self, env: SimpleNamespace, t: int, action, charge, rows):
-        """:meth:`step` for one decision ``t`` of a batch (action, charge, rows of shape (B,)),
-        compiled (:func:`replicate.compiled.body_step`); same numbers. ``env`` is
-        :meth:`prepare_compiled`'s."""
-        from replicate import compiled
-
-        k = self.substeps_per_decision
-        B = len(action)
-        load = np.asarray(self.action_current_ma) * (self.substep_min / 60)  # current * dt_h, as step
-        before = np.asarray(charge, dtype=float)
-        period = np.asarray(self.action_period_min)[action]
-        c, consumed, harvested, perf, b0, b1, fm, fm_norm = (np.empty(B) for _ in range(8))
-        log = {"delivered_mah": np.empty((B, k)), "wasted_mah": np.empty((B, k)), "unmet_mah": np.empty((B, k))}
-        compiled.body_step(
-            env.harvest_mah_by_time,
-            env.fm_hz_by_time,
-            rows,
-            t,
-            k,
-            load,
-            action,
-            before,
-            float(self.capacity_mah),
-            period.astype(float),
-            float(min(self.action_period_min)),
-            float(self.fm_max_hz),
-            c,
-            log["delivered_mah"],
-            log["wasted_mah"],
-            log["unmet_mah"],
-            consumed,
-            harvested,
-            perf,
-            b0,
-            b1,
-            fm,
-            fm_norm,
-        )
-        quantities = STEP_QUANTITIES.of(
-            perf=perf,
-            period_min=period,
-            battery_before=b0,
-            battery_after=b1,
-            consumed_mah=consumed,
-            harvested_mah=harvested,
-            capacity_mah=self.capacity_mah,
-            max_step_drain_mah=self.max_step_drain_mah,
-            fm_hz=fm,
-            fm_norm=fm_norm,
-        )
-        return c, quantities, log
-
     def sparse_logs(self) -> dict:
         """Each sub-step log's value per action unless the battery runs short (delivered = the
         action's load, unmet = 0), shape (A,): the engine stores only the sub-steps that differ."""
@@ -397,11 +337,10 @@ class BodyNode:
 
     def runs_compiled(self, env, rows, b0, b1, learning, outputs, logs, short, checks):
         """Runs ``b0 .. b1 - 1`` whole, compiled (:func:`replicate.compiled.body_runs`), for the
-        engine's fused path (:mod:`replicate.fused`); the numbers of :meth:`step` decision by
-        decision. ``learning`` holds the kernels' agent and reward arguments in their order (the
-        exploration draws, epsilon_min ... gamma, the reward's code and parameters, the
-        tables, the initial charges, the record flags), ``outputs`` the recorded arrays. ``short`` (b1 - b0,) is set to 1 for the runs whose sparse logs differ from
-        their value per action somewhere (the battery ran short)."""
+        engine's compiled path (:mod:`replicate.fused`): the numbers of :meth:`step`, decision
+        by decision. ``learning`` holds the kernel's agent and reward arguments in its order,
+        ``outputs`` the recorded arrays; ``short`` (b1 - b0,) is set to 1 for the runs whose
+        sparse logs differ from their value per action (the battery ran short)."""
         from replicate import compiled
 
         compiled.body_runs(
@@ -419,6 +358,7 @@ class BodyNode:
             float(self.fm_thresholds_hz[0]),
             float(self.fm_thresholds_hz[1]),
             float(self.capacity_mah),
+            float(self.max_step_drain_mah),
             *learning,
             *outputs,
             logs["delivered_mah"],

@@ -371,45 +371,6 @@ class Buoy:
         log = {"delivered_wh": out.delivered, "wasted_wh": out.wasted, "unmet_wh": out.unmet, "harvest_wh": harvest}
         return out.charge, self._quantities(action, load, harvest, before, out.charge, out.delivered), log
 
-    def prepare_compiled(self, env: BuoyEnvironment) -> SimpleNamespace:
-        """What :meth:`step_compiled` reads: the environment with a time-major copy of the harvest."""
-        return SimpleNamespace(env=env, harvest_wh_by_time=np.ascontiguousarray(env.harvest_wh.T))
-
-    def step_compiled(self, env: SimpleNamespace, t: int, action, charge, rows):
-        """:meth:`step` for one decision ``t`` of a batch (action, charge, rows of shape (B,)),
-        the battery step compiled (:func:`replicate.compiled.battery_substeps`); same numbers.
-        ``env`` is :meth:`prepare_compiled`'s."""
-        from replicate import compiled
-
-        B = len(action)
-        load_by_action = self.load_wh(np.arange(self.n_actions), env.env.dark_fraction[t])
-        before = np.asarray(charge, dtype=float)
-        c, consumed, harvested = np.empty(B), np.empty(B), np.empty(B)
-        delivered, wasted, unmet = np.empty((B, 1)), np.empty((B, 1)), np.empty((B, 1))
-        compiled.battery_substeps(
-            env.harvest_wh_by_time,
-            rows,
-            t,
-            load_by_action,
-            action,
-            before,
-            self.capacity_wh,
-            c,
-            delivered,
-            wasted,
-            unmet,
-            consumed,
-            harvested,
-        )
-        harvest = env.harvest_wh_by_time[t][rows]
-        log = {
-            "delivered_wh": delivered[:, 0],
-            "wasted_wh": wasted[:, 0],
-            "unmet_wh": unmet[:, 0],
-            "harvest_wh": harvest,
-        }
-        return c, self._quantities(action, load_by_action[action], harvest, before, c, delivered[:, 0]), log
-
     def compiled_logs(self) -> dict:
         """The logs :meth:`runs_compiled` fills, in :meth:`step`'s order, with their shape per
         decision: () each."""
@@ -417,21 +378,20 @@ class Buoy:
 
     def prepare_runs(self, env: BuoyEnvironment) -> SimpleNamespace:
         """What :meth:`runs_compiled` reads: the environment, each decision's load per action
-        (:meth:`load_wh`, as :meth:`step_compiled` computes it) and Fs per action."""
+        (:meth:`load_wh`, elementwise as :meth:`step`), Fs and f per action."""
         actions = np.arange(self.n_actions)
         dark = np.asarray(env.dark_fraction)
         return SimpleNamespace(
             env=env,
             load_wh=self.load_wh(actions[None, :], dark[: self.n_steps, None]),  # (T, A), elementwise as step's
             fs=np.asarray(self.fs(actions), dtype=float),
+            frequency=np.asarray(self.frequencies_per_h, dtype=float),
         )
 
     def runs_compiled(self, prepared, rows, b0, b1, learning, outputs, logs, short, checks):
         """Runs ``b0 .. b1 - 1`` whole, compiled (:func:`replicate.compiled.buoy_runs`), for the
-        engine's fused path (:mod:`replicate.fused`); the numbers of :meth:`step` decision by
-        decision. ``learning`` holds the kernels' agent and reward arguments in their order (the
-        exploration draws, epsilon_min ... gamma, the reward's code and parameters, the
-        tables, the initial charges, the record flags), ``outputs`` the recorded arrays. ``short`` is not used: the buoy has no sparse logs."""
+        engine's compiled path (:mod:`replicate.fused`); as :meth:`BodyNode.runs_compiled`
+        (``short`` unused: the buoy has no sparse logs)."""
         from replicate import compiled
 
         compiled.buoy_runs(
@@ -439,6 +399,7 @@ class Buoy:
             np.asarray(prepared.env.dark_fraction, dtype=float),
             prepared.load_wh,
             prepared.fs,
+            prepared.frequency,
             self.n_battery_bins,
             self.day_night_state,
             rows,
@@ -455,10 +416,10 @@ class Buoy:
             checks,
         )
 
-    def model_compiled(self, env: BuoyEnvironment, soc, codes, rps, counts, sums, checks) -> None:
-        """The planner's counts and reward sums on its grid of states of charge ``soc`` (bins,
-        C), compiled (:func:`replicate.compiled.buoy_model`); the numbers of :meth:`step` on
-        the grid (:func:`replicate.planning.estimate_models`)."""
+    def model_compiled(self, env: BuoyEnvironment, soc, reward, slots, counts, sums, checks) -> None:
+        """The planner's counts and one reward's sums on its grid of states of charge ``soc``
+        (bins, C), compiled (:func:`replicate.compiled.buoy_model`); the numbers of :meth:`step`
+        on the grid (:func:`replicate.planning.estimate_models`)."""
         from replicate import compiled
 
         prepared = self.prepare_runs(env)
@@ -467,12 +428,13 @@ class Buoy:
             np.asarray(env.dark_fraction, dtype=float),
             prepared.load_wh,
             prepared.fs,
+            prepared.frequency,
             self.n_battery_bins,
             self.day_night_state,
             float(self.capacity_wh),
             soc,
-            codes,
-            rps,
+            reward,
+            slots,
             counts,
             sums,
             checks,
