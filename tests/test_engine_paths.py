@@ -111,7 +111,7 @@ def test_a_reward_rounded_differently_by_numba_gives_runs_equal_in_distribution(
     assert not np.array_equal(a.reward, b.reward)  # the last bits differ somewhere
     for name in ("reward", "charge"):
         x, y = getattr(a, name).mean(axis=1), getattr(b, name).mean(axis=1)
-        assert stats.ks_2samp(x, y).pvalue > 0.01, name
+        assert stats.ks_2samp(x, y, method="asymp").pvalue > 0.01, name
         assert abs(x.mean() - y.mean()) < 3 * np.sqrt(x.var() / x.size + y.var() / y.size), name
 
 

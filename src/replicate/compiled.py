@@ -132,58 +132,24 @@ def _checked(v, low, high, bad):
 
 
 @njit(cache=True, error_model="numpy")
-def body_runs(
-    harvest,
-    fm,
-    rows,
-    b0,
-    b1,
-    n_steps,
-    k,
-    load_by_action,
-    period,
-    min_period,
-    fm_max,
-    fm_low,
-    fm_high,
-    capacity,
-    max_drain,
-    explore_u,
-    random_action,
-    tie_u,
-    epsilon_min,
-    epsilon_max,
-    eps_k,
-    zeta,
-    gamma,
-    reward_fn,
-    rp,
-    q,
-    visits,
-    seen,
-    charge0,
-    record,
-    state_out,
-    action_out,
-    charge_out,
-    reward_out,
-    eps_out,
-    policy_out,
-    delivered_out,
-    wasted_out,
-    unmet_out,
-    short_out,
-    checks,
-):
+def body_runs(node, rows, b0, b1, learning, reward_fn, rp, outputs, logs, short_out, checks):
     """Runs ``b0 .. b1 - 1`` of the body node, whole: per decision the act, the sub-steps and
     the quantities of ``BodyNode.step``, ``reward_fn(quantities..., rp[0], ..., rp[7])``, the update.
 
-    ``harvest`` and ``fm`` are the environment's (R, n_substeps) arrays, the draws (R, T), run
-    ``b`` taking row ``rows[b]``; the (B, T) outputs are written where ``record`` says, the
-    sub-step logs ``(b1 - b0, T, k)`` from row 0 when their first dimension is not 0, and
-    ``short_out[b - b0]`` is set to 1 when run b's battery ran short (a sub-step delivered less
-    than its load: where the sparse logs differ from their value per action).
+    ``node`` holds the node's arrays and constants (``BodyNode.prepare_runs``), ``learning`` the
+    draws, the agent's parameters and tables (:func:`replicate.fused.simulate_runs`), ``outputs``
+    and ``logs`` the recorded arrays. ``harvest`` and ``fm`` are the environment's (R, n_substeps)
+    arrays, the draws (R, T), run ``b`` taking row ``rows[b]``; the (B, T) outputs are written
+    where ``record`` says, the sub-step logs ``(b1 - b0, T, k)`` from row 0 when their first
+    dimension is not 0, and ``short_out[b - b0]`` is set to 1 when run b's battery ran short (a
+    sub-step delivered less than its load: where the sparse logs differ from their value per
+    action).
     """
+    harvest, fm, n_steps, k, load_by_action, period, min_period, fm_max, fm_low, fm_high, capacity, max_drain = node
+    explore_u, random_action, tie_u, epsilon_min, epsilon_max, eps_k, zeta, gamma = learning[:8]
+    q, visits, seen, charge0, record = learning[8:]
+    state_out, action_out, charge_out, reward_out, eps_out, policy_out = outputs
+    delivered_out, wasted_out, unmet_out = logs
     n_states, n_actions = q.shape[1], q.shape[2]
     low, high, bad = checks[0], checks[1], checks[2]
     for b in range(b0, b1):
@@ -259,50 +225,16 @@ def body_runs(
 
 
 @njit(cache=True, error_model="numpy")
-def buoy_runs(
-    harvest,
-    dark,
-    load_table,
-    fs_by_action,
-    freq_by_action,
-    n_bins,
-    day_night,
-    rows,
-    b0,
-    b1,
-    n_steps,
-    capacity,
-    explore_u,
-    random_action,
-    tie_u,
-    epsilon_min,
-    epsilon_max,
-    eps_k,
-    zeta,
-    gamma,
-    reward_fn,
-    rp,
-    q,
-    visits,
-    seen,
-    charge0,
-    record,
-    state_out,
-    action_out,
-    charge_out,
-    reward_out,
-    eps_out,
-    policy_out,
-    delivered_out,
-    wasted_out,
-    unmet_out,
-    harvest_out,
-    checks,
-):
+def buoy_runs(node, rows, b0, b1, learning, reward_fn, rp, outputs, logs, short_out, checks):
     """Runs ``b0 .. b1 - 1`` of the buoy, whole: per decision the act, the battery step (load
     ``load_table[t, a]``), the quantities of ``Buoy.step``, the reward ``reward_fn`` (as :func:`body_runs`),
     the update. The logs are ``(b1 - b0, T)``, from row 0, written when their first dimension
     is not 0."""
+    harvest, dark, load_table, fs_by_action, freq_by_action, n_bins, day_night, n_steps, capacity = node
+    explore_u, random_action, tie_u, epsilon_min, epsilon_max, eps_k, zeta, gamma = learning[:8]
+    q, visits, seen, charge0, record = learning[8:]
+    state_out, action_out, charge_out, reward_out, eps_out, policy_out = outputs
+    delivered_out, wasted_out, unmet_out, harvest_out = logs
     n_states, n_actions = q.shape[1], q.shape[2]
     low, high, bad = checks[0], checks[1], checks[2]
     for b in range(b0, b1):
@@ -373,10 +305,7 @@ def buoy_runs(
 
 
 @njit(cache=True, error_model="numpy")
-def buoy_model(
-    harvest, dark, load_table, fs_by_action, freq_by_action, n_bins, day_night, capacity, soc, reward_fn, rp, counts, sums,
-    checks,
-):  # fmt: skip
+def buoy_model(node, soc, reward_fn, rp, counts, sums, checks):
     """The buoy's bin-level MDP counted on the planner's grid (:func:`replicate.planning.estimate_models`)
     for one reward: from charge ``soc[bin, c] * capacity`` at every step t of every weather w,
     every action a for one step; the same operations as the numpy step and reward.
@@ -385,8 +314,10 @@ def buoy_model(
     (or, with ``day_night``, the state at the decision) and s' the state after, and
     ``sums[s, a]``, the rewards (clipped to [-1, 1]) added from 0.0 in the grid's C order (w, t,
     bin, c, a): numpy's order for a mean over the weathers, steps and charges and for
-    ``bincount``'s weights. ``reward_fn``, ``rp`` and ``checks`` as in :func:`body_runs`.
+    ``bincount``'s weights. ``node`` as in :func:`buoy_runs`; ``reward_fn``, ``rp`` and ``checks``
+    as in :func:`body_runs`.
     """
+    harvest, dark, load_table, fs_by_action, freq_by_action, n_bins, day_night, _, capacity = node
     n_weathers = harvest.shape[0]
     n_steps, n_actions = load_table.shape
     n_charges = soc.shape[1]

@@ -10,7 +10,7 @@ A node provides ``n_states``, ``n_actions``, ``n_steps``, ``battery``, ``step_qu
 ``step(env, t, action, charge, rows) -> (charge, quantities, log)``; see
 :class:`replicate.models.body_node.BodyNode`. Optionally ``default_log`` (the logs kept unless
 others are asked for), ``sparse_logs()`` (logs stored only where they differ from a value per
-action) and whole-run kernels (``runs_compiled``, see :mod:`replicate.fused`).
+action) and a whole-run kernel (``prepare_runs``, see :mod:`replicate.fused`).
 
 Two engines: ``engine="numpy"`` is the readable reference below (:func:`_simulate_numpy`);
 ``engine="compiled"`` runs every run whole in numba (:mod:`replicate.fused`), each reward
@@ -406,7 +406,7 @@ def estimate_memory_bytes(
     stepwise = env + draws + agent + kept + 4 * B * per_run_step + 16 * B * 8
     # whole runs, where numba is installed (not imported: a size is estimated without its
     # import): one call's logs and, for a sparse log, its comparison with its value per action
-    if engine == "numpy" or not hasattr(node, "runs_compiled") or importlib.util.find_spec("numba") is None:
+    if engine == "numpy" or not hasattr(node, "prepare_runs") or importlib.util.find_spec("numba") is None:
         return int(stepwise)
     chunk = min(fused.CHUNK_RUNS, n_seeds) * T
     buffers = sum(chunk * size for size in per_decision.values())

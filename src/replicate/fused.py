@@ -14,7 +14,7 @@ their meaning on scalars (the kernels pass floats, not arrays). Where numba cann
 reward, :func:`compiled_reward` warns, naming it, and the engine runs its numpy path.
 
 :func:`simulate_runs` runs the batch on :func:`replicate.compiled.body_runs` or
-:func:`replicate.compiled.buoy_runs` (the node's ``runs_compiled``). When a reward value is not
+:func:`replicate.compiled.buoy_runs` (the node's ``prepare_runs``). When a reward value is not
 finite or leaves [-1, 1] beyond rounding (unless clipping is on), it returns None and the engine
 runs the numpy path, which stops with its one-line error naming the reward and the decision.
 """
@@ -47,10 +47,10 @@ _COMPILED: dict = {}
 
 
 def available(node) -> bool:
-    """Whether ``node`` has whole-run kernels (``runs_compiled``) and numba works."""
+    """Whether ``node`` has a whole-run kernel (``prepare_runs``) and numba works."""
     from replicate import compile_cost
 
-    return hasattr(node, "runs_compiled") and compile_cost.available()
+    return hasattr(node, "prepare_runs") and compile_cost.available()
 
 
 def _scalar_asarray(a, dtype=None):
@@ -143,7 +143,9 @@ def _layout(values: dict) -> tuple[list[str], list[float]]:
         if isinstance(value, float):
             passed.append(f"{name}=_p{len(slots)}")
             slots.append(value)
-        elif isinstance(value, (list, tuple)) and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
+        elif isinstance(value, (list, tuple)) and all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) for v in value
+        ):
             items = [f"_p{len(slots) + i}" for i in range(len(value))]
             passed.append(f"{name}=({', '.join(items)},)")
             slots.extend(float(v) for v in value)
@@ -214,7 +216,9 @@ def compiled_reward(node, arm) -> tuple | None:
         cfunc, why = _COMPILED[key]
         if cfunc is not None:
             return cfunc, np.array(slots)
-    warnings.warn(f"reward {arm.reward.name}: numba cannot compile it ({why}); it runs on the numpy engine", stacklevel=3)
+    warnings.warn(
+        f"reward {arm.reward.name}: numba cannot compile it ({why}); it runs on the numpy engine", stacklevel=3
+    )
     return None
 
 
@@ -294,7 +298,7 @@ def simulate_runs(node, arms, compiled, agent, seed, runs, fix_environment, fiel
     outputs += (out((B, T, S), np.uint32, record_policy),)
     dense = {k: np.empty((B, T) + log_tails[k]) for k in log_keys if k not in by_action}
     found = {k: ([], []) for k in sparse}  # flat indices into (B, T, k), their values
-    prepared = node.prepare_runs(env)
+    kernel, prepared = node.prepare_runs(env)
     checks = np.array([np.inf, -np.inf, 0.0])
     spans = [
         (i, b0, min(b0 + CHUNK_RUNS, (i + 1) * n_seeds))
@@ -309,11 +313,11 @@ def simulate_runs(node, arms, compiled, agent, seed, runs, fix_environment, fiel
     agent_args += tuple(float(getattr(agent, k)) for k in ("epsilon_min", "epsilon_max", "k", "zeta", "gamma"))
     record = np.array(wanted)
     for i, b0, b1 in progress.iterate(spans, desc=f"{n_arms} x {n_seeds} runs (compiled runs)"):
-        logs = {k: v[: b1 - b0] for k, v in buffers.items()}
+        logs = {k: v[: b1 - b0] for k, v in buffers.items()}  # in the kernel's order
         reward, slots = compiled[i]
         short[:] = 0
-        learning = (*agent_args, reward, slots, learner.q, learner.visits, learner.seen, charge0, record)
-        node.runs_compiled(prepared, rows, b0, b1, learning, outputs, logs, short[: b1 - b0], checks)
+        learning = (*agent_args, learner.q, learner.visits, learner.seen, charge0, record)
+        kernel(prepared, rows, b0, b1, learning, reward, slots, outputs, tuple(logs.values()), short[: b1 - b0], checks)
         ran_short = np.flatnonzero(short[: b1 - b0])  # a sparse log differs only in the runs that ran short
         for k in log_keys:
             if k in dense:

@@ -326,47 +326,22 @@ class BodyNode:
         return {"delivered_mah": load, "unmet_mah": np.zeros_like(load)}
 
     def compiled_logs(self) -> dict:
-        """The logs :meth:`runs_compiled` fills, in :meth:`step`'s order, with their shape per
+        """The logs the whole-run kernel fills, in :meth:`step`'s order, with their shape per
         decision: (k,) sub-steps each."""
         k = (self.substeps_per_decision,)
         return {"delivered_mah": k, "wasted_mah": k, "unmet_mah": k}
 
-    def prepare_runs(self, env: BodyEnvironment) -> BodyEnvironment:
-        """What :meth:`runs_compiled` reads: the environment itself (run-major, as a run reads it)."""
-        return env
-
-    def runs_compiled(self, env, rows, b0, b1, learning, outputs, logs, short, checks):
-        """Runs ``b0 .. b1 - 1`` whole, compiled (:func:`replicate.compiled.body_runs`), for the
-        engine's compiled path (:mod:`replicate.fused`): the numbers of :meth:`step`, decision
-        by decision. ``learning`` holds the kernel's agent and reward arguments in its order,
-        ``outputs`` the recorded arrays; ``short`` (b1 - b0,) is set to 1 for the runs whose
-        sparse logs differ from their value per action (the battery ran short)."""
+    def prepare_runs(self, env: BodyEnvironment) -> tuple:
+        """(:func:`replicate.compiled.body_runs`, its node arguments): the environment (run-major,
+        as a run reads it), the sub-step load and Ps per action, Fm's scale and thresholds, the
+        capacity and the largest drain."""
         from replicate import compiled
 
-        compiled.body_runs(
-            env.harvest_mah,
-            env.fm_hz,
-            rows,
-            b0,
-            b1,
-            self.n_steps,
-            self.substeps_per_decision,
-            np.asarray(self.action_current_ma) * (self.substep_min / 60),  # current * dt_h, as step
-            np.asarray(self.action_period_min).astype(float),
-            float(min(self.action_period_min)),
-            float(self.fm_max_hz),
-            float(self.fm_thresholds_hz[0]),
-            float(self.fm_thresholds_hz[1]),
-            float(self.capacity_mah),
-            float(self.max_step_drain_mah),
-            *learning,
-            *outputs,
-            logs["delivered_mah"],
-            logs["wasted_mah"],
-            logs["unmet_mah"],
-            short,
-            checks,
-        )
+        load = np.asarray(self.action_current_ma) * (self.substep_min / 60)  # current * dt_h, as step
+        period = np.asarray(self.action_period_min).astype(float)
+        node = (env.harvest_mah, env.fm_hz, self.n_steps, self.substeps_per_decision, load, period)
+        node += (float(min(self.action_period_min)), float(self.fm_max_hz), *(float(x) for x in self.fm_thresholds_hz))
+        return compiled.body_runs, node + (float(self.capacity_mah), float(self.max_step_drain_mah))
 
     def _quantities(self, env, t, action, before, c, consumed, harvested, rows) -> dict:
         k = self.substeps_per_decision

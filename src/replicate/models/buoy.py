@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass
-from types import SimpleNamespace
 from typing import Optional, Tuple
 
 import numpy as np
@@ -372,49 +371,22 @@ class Buoy:
         return out.charge, self._quantities(action, load, harvest, before, out.charge, out.delivered), log
 
     def compiled_logs(self) -> dict:
-        """The logs :meth:`runs_compiled` fills, in :meth:`step`'s order, with their shape per
+        """The logs the whole-run kernel fills, in :meth:`step`'s order, with their shape per
         decision: () each."""
         return {"delivered_wh": (), "wasted_wh": (), "unmet_wh": (), "harvest_wh": ()}
 
-    def prepare_runs(self, env: BuoyEnvironment) -> SimpleNamespace:
-        """What :meth:`runs_compiled` reads: the environment, each decision's load per action
-        (:meth:`load_wh`, elementwise as :meth:`step`), Fs and f per action."""
-        actions = np.arange(self.n_actions)
-        dark = np.asarray(env.dark_fraction)
-        return SimpleNamespace(
-            env=env,
-            load_wh=self.load_wh(actions[None, :], dark[: self.n_steps, None]),  # (T, A), elementwise as step's
-            fs=np.asarray(self.fs(actions), dtype=float),
-            frequency=np.asarray(self.frequencies_per_h, dtype=float),
-        )
-
-    def runs_compiled(self, prepared, rows, b0, b1, learning, outputs, logs, short, checks):
-        """Runs ``b0 .. b1 - 1`` whole, compiled (:func:`replicate.compiled.buoy_runs`), for the
-        engine's compiled path (:mod:`replicate.fused`); as :meth:`BodyNode.runs_compiled`
-        (``short`` unused: the buoy has no sparse logs)."""
+    def prepare_runs(self, env: BuoyEnvironment) -> tuple:
+        """(:func:`replicate.compiled.buoy_runs`, its node arguments): the environment, each
+        decision's load per action (:meth:`load_wh`, elementwise as :meth:`step`), Fs and f per
+        action, the sizes and the capacity."""
         from replicate import compiled
 
-        compiled.buoy_runs(
-            prepared.env.harvest_wh,
-            np.asarray(prepared.env.dark_fraction, dtype=float),
-            prepared.load_wh,
-            prepared.fs,
-            prepared.frequency,
-            self.n_battery_bins,
-            self.day_night_state,
-            rows,
-            b0,
-            b1,
-            self.n_steps,
-            float(self.capacity_wh),
-            *learning,
-            *outputs,
-            logs["delivered_wh"],
-            logs["wasted_wh"],
-            logs["unmet_wh"],
-            logs["harvest_wh"],
-            checks,
-        )
+        actions = np.arange(self.n_actions)
+        dark = np.asarray(env.dark_fraction, dtype=float)
+        load = self.load_wh(actions[None, :], dark[: self.n_steps, None])  # (T, A)
+        fs, frequency = np.asarray(self.fs(actions), dtype=float), np.asarray(self.frequencies_per_h, dtype=float)
+        sizes = (self.n_battery_bins, self.day_night_state, self.n_steps, float(self.capacity_wh))
+        return compiled.buoy_runs, (env.harvest_wh, dark, load, fs, frequency, *sizes)
 
     def model_compiled(self, env: BuoyEnvironment, soc, reward, slots, counts, sums, checks) -> None:
         """The planner's counts and one reward's sums on its grid of states of charge ``soc``
@@ -422,23 +394,7 @@ class Buoy:
         on the grid (:func:`replicate.planning.estimate_models`)."""
         from replicate import compiled
 
-        prepared = self.prepare_runs(env)
-        compiled.buoy_model(
-            env.harvest_wh,
-            np.asarray(env.dark_fraction, dtype=float),
-            prepared.load_wh,
-            prepared.fs,
-            prepared.frequency,
-            self.n_battery_bins,
-            self.day_night_state,
-            float(self.capacity_wh),
-            soc,
-            reward,
-            slots,
-            counts,
-            sums,
-            checks,
-        )
+        compiled.buoy_model(self.prepare_runs(env)[1], soc, reward, slots, counts, sums, checks)
 
     def _quantities(self, action, load, harvest, before, after, delivered) -> dict:
         cap = self.capacity_wh
