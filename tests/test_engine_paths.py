@@ -143,21 +143,25 @@ def test_an_edited_reward_gives_its_new_numbers_never_the_cached_ones(tmp_path):
     np.testing.assert_array_equal(results[0], results[2])
 
 
-def test_a_fresh_process_loads_the_compiled_kernel_and_reward_from_the_cache():
+def test_a_fresh_process_loads_the_compiled_kernel_and_rewards_from_the_cache(tmp_path):
     import subprocess
     import sys
 
+    (tmp_path / "mine.py").write_text("def r8(perf, battery_after):\n    return perf * battery_after - 0.5\n")
     code = (
+        "import warnings; warnings.simplefilter('error')\n"
         "from replicate import compiled, fused\n"
         "from replicate.agent import QLearning\n"
         "from replicate.engine import simulate\n"
         "from replicate.models.body_node import BodyNode\n"
-        "simulate(BodyNode(days=2), ['R1'], QLearning(), seed=0, n_seeds=3, engine='compiled')\n"
+        f"arms = ['R1', {str(tmp_path / 'mine.py:r8')!r}]\n"
+        "simulate(BodyNode(days=2), arms, QLearning(), seed=0, n_seeds=3, engine='compiled')\n"
         "print(sum(compiled.body_runs.stats.cache_misses.values()), [c.cache_hits for c, _ in fused._COMPILED.values()])\n"
     )
     for _ in range(2):  # the first may fill the cache; the second must find everything there
-        ran = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert ran.stdout.split() == ["0", "[1]"], ran.stdout + ran.stderr
+        ran = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+        assert ran.returncode == 0, ran.stderr
+    assert ran.stdout.split() == ["0", "[1,", "1]"], ran.stdout + ran.stderr
 
 
 def test_auto_runs_a_first_small_batch_on_numpy_and_compiled_from_then_on(monkeypatch):

@@ -111,14 +111,15 @@ def _fingerprint(fn) -> bytes:
     return b"\0".join(parts)
 
 
-def _jittable(fn, done):
+def _jittable(fn, done, module: str):
     """A copy of ``fn`` numba compiles on scalars: numpy as :func:`_scalar_numpy`, and the
-    functions it calls compiled the same way."""
+    functions it calls compiled the same way; their module is ``module`` (the generated one,
+    which numba imports when it loads them from its cache: a student's file has no stable name)."""
     from numba import njit
 
     if fn in done:
         return done[fn]
-    names = dict(fn.__globals__)
+    names = dict(fn.__globals__, __name__=module)
     copy = types.FunctionType(fn.__code__, names, fn.__name__, fn.__defaults__, fn.__closure__)
     copy.__kwdefaults__ = fn.__kwdefaults__
     done[fn] = jitted = njit(error_model="numpy")(copy)
@@ -129,7 +130,7 @@ def _jittable(fn, done):
         elif value is np.asarray or value is np.digitize:
             names[name] = getattr(_SCALAR_NUMPY, value.__name__)
         elif isinstance(value, types.FunctionType):
-            names[name] = _jittable(value, done)
+            names[name] = _jittable(value, done, module)
     return jitted
 
 
@@ -237,7 +238,7 @@ def _compile(fn, source: str, key: str) -> tuple:
         os.replace(partial, path)
     spec = importlib.util.spec_from_file_location(f"replicate_reward_{key}", path)
     module = importlib.util.module_from_spec(spec)
-    module._reward = _jittable(fn, {})
+    module._reward = _jittable(fn, {}, spec.name)
     sys.modules[spec.name] = module  # numba's cache finds the module of what it loads there
     try:
         spec.loader.exec_module(module)
