@@ -7,11 +7,12 @@ quantities, in ``STEP_QUANTITIES`` order, and :data:`N_SLOTS` parameter values: 
 parameters go in slots (so a sweep of beta compiles once), strings, booleans and integers are
 written into the source. The ``cfunc`` is generated as a small source file whose name is a hash
 of the reward's code (its function and the helpers it calls, with the globals they read), the
-arguments it takes and the parameters' layout, so numba keeps it on disk like any file, and an
-edited reward is a new file: a stale cache never gives old numbers. The reward is compiled with
-``numpy`` seen through :data:`_SCALAR_NUMPY`, which gives ``np.asarray`` and ``np.digitize``
-their meaning on scalars (the kernels pass floats, not arrays). Where numba cannot compile a
-reward, :func:`compiled_reward` warns, naming it, and the engine runs its numpy path.
+arguments it takes, the parameters' layout, this module and numba's version, so numba keeps it
+on disk like any file, and an edited reward is a new file: a stale cache never gives old
+numbers. The reward is compiled with ``numpy`` seen through :func:`_scalar_numpy`, which gives
+``np.asarray`` and ``np.digitize`` their meaning on scalars (the kernels pass floats, not
+arrays). Where numba cannot compile a reward, :func:`compiled_reward` warns, naming it, and the
+engine runs its numpy path.
 
 :func:`simulate_runs` runs the batch on :func:`replicate.compiled.body_runs` or
 :func:`replicate.compiled.buoy_runs` (the node's ``prepare_runs``). When a reward value is not
@@ -210,8 +211,8 @@ def compiled_reward(node, arm) -> tuple | None:
     else:
         import numba
 
-        shim = b"".join(marshal.dumps(f.__code__) for f in (_scalar_asarray, _scalar_digitize))
-        key = hashlib.sha256(b"\0".join([_fingerprint(fn), shim, source.encode(), numba.__version__.encode()]))
+        this = Path(__file__).read_bytes()  # how this module compiles: its shim, its template
+        key = hashlib.sha256(b"\0".join([_fingerprint(fn), this, source.encode(), numba.__version__.encode()]))
         key = key.hexdigest()[:24]
         if key not in _COMPILED:
             _COMPILED[key] = _compile(fn, source, key)
