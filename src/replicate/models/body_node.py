@@ -18,7 +18,6 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass
-from types import SimpleNamespace
 from typing import Tuple
 
 import numpy as np
@@ -324,65 +323,6 @@ class BodyNode(NodeDefaults):
         }
         return c, self._quantities(env, t, action, before, c, consumed, harvested, rows), log
 
-    def prepare_compiled(self, env: BodyEnvironment) -> SimpleNamespace:
-        """What :meth:`step_compiled` reads: time-major copies of the harvest and Fm, so that one
-        sub-step of every run is contiguous."""
-        return SimpleNamespace(
-            harvest_mah_by_time=np.ascontiguousarray(env.harvest_mah.T), fm_hz_by_time=np.ascontiguousarray(env.fm_hz.T)
-        )
-
-    def step_compiled(self, env: SimpleNamespace, t: int, action, charge, rows):
-        """:meth:`step` for one decision ``t`` of a batch (action, charge, rows of shape (B,)),
-        compiled (:func:`replicate.compiled.body_step`); same numbers. ``env`` is
-        :meth:`prepare_compiled`'s."""
-        from replicate import compiled
-
-        k = self.substeps_per_decision
-        B = len(action)
-        load = np.asarray(self.action_current_ma) * (self.substep_min / 60)  # current * dt_h, as step
-        before = np.asarray(charge, dtype=float)
-        period = np.asarray(self.action_period_min)[action]
-        c, consumed, harvested, perf, b0, b1, fm, fm_norm = (np.empty(B) for _ in range(8))
-        log = {"delivered_mah": np.empty((B, k)), "wasted_mah": np.empty((B, k)), "unmet_mah": np.empty((B, k))}
-        compiled.body_step(
-            env.harvest_mah_by_time,
-            env.fm_hz_by_time,
-            rows,
-            t,
-            k,
-            load,
-            action,
-            before,
-            float(self.capacity_mah),
-            period.astype(float),
-            float(min(self.action_period_min)),
-            float(self.fm_max_hz),
-            c,
-            log["delivered_mah"],
-            log["wasted_mah"],
-            log["unmet_mah"],
-            consumed,
-            harvested,
-            perf,
-            b0,
-            b1,
-            fm,
-            fm_norm,
-        )
-        quantities = STEP_QUANTITIES.of(
-            perf=perf,
-            period_min=period,
-            battery_before=b0,
-            battery_after=b1,
-            consumed_mah=consumed,
-            harvested_mah=harvested,
-            capacity_mah=self.capacity_mah,
-            max_step_drain_mah=self.max_step_drain_mah,
-            fm_hz=fm,
-            fm_norm=fm_norm,
-        )
-        return c, quantities, log
-
     def sparse_logs(self) -> dict:
         """Each sub-step log's value per action unless the battery runs short (delivered = the
         action's load, unmet = 0), shape (A,): the engine stores only the sub-steps that differ."""
@@ -390,47 +330,22 @@ class BodyNode(NodeDefaults):
         return {"delivered_mah": load, "unmet_mah": np.zeros_like(load)}
 
     def compiled_logs(self) -> dict:
-        """The logs :meth:`runs_compiled` fills, in :meth:`step`'s order, with their shape per
+        """The logs the whole-run kernel fills, in :meth:`step`'s order, with their shape per
         decision: (k,) sub-steps each."""
         k = (self.substeps_per_decision,)
         return {"delivered_mah": k, "wasted_mah": k, "unmet_mah": k}
 
-    def prepare_runs(self, env: BodyEnvironment) -> BodyEnvironment:
-        """What :meth:`runs_compiled` reads: the environment itself (run-major, as a run reads it)."""
-        return env
-
-    def runs_compiled(self, env, rows, b0, b1, learning, outputs, logs, short, checks):
-        """Runs ``b0 .. b1 - 1`` whole, compiled (:func:`replicate.compiled.body_runs`), for the
-        engine's fused path (:mod:`replicate.fused`); the numbers of :meth:`step` decision by
-        decision. ``learning`` holds the kernels' agent and reward arguments in their order (the
-        exploration draws, epsilon_min ... gamma, the reward's code and parameters, the
-        tables, the initial charges, the record flags), ``outputs`` the recorded arrays. ``short`` (b1 - b0,) is set to 1 for the runs whose sparse logs differ from
-        their value per action somewhere (the battery ran short)."""
+    def prepare_runs(self, env: BodyEnvironment) -> tuple:
+        """(:func:`replicate.compiled.body_runs`, its node arguments): the environment (run-major,
+        as a run reads it), the sub-step load and Ps per action, Fm's scale and thresholds, the
+        capacity and the largest drain."""
         from replicate import compiled
 
-        compiled.body_runs(
-            env.harvest_mah,
-            env.fm_hz,
-            rows,
-            b0,
-            b1,
-            self.n_steps,
-            self.substeps_per_decision,
-            np.asarray(self.action_current_ma) * (self.substep_min / 60),  # current * dt_h, as step
-            np.asarray(self.action_period_min).astype(float),
-            float(min(self.action_period_min)),
-            float(self.fm_max_hz),
-            float(self.fm_thresholds_hz[0]),
-            float(self.fm_thresholds_hz[1]),
-            float(self.capacity_mah),
-            *learning,
-            *outputs,
-            logs["delivered_mah"],
-            logs["wasted_mah"],
-            logs["unmet_mah"],
-            short,
-            checks,
-        )
+        load = np.asarray(self.action_current_ma) * (self.substep_min / 60)  # current * dt_h, as step
+        period = np.asarray(self.action_period_min).astype(float)
+        node = (env.harvest_mah, env.fm_hz, self.n_steps, self.substeps_per_decision, load, period)
+        node += (float(min(self.action_period_min)), float(self.fm_max_hz), *(float(x) for x in self.fm_thresholds_hz))
+        return compiled.body_runs, node + (float(self.capacity_mah), float(self.max_step_drain_mah))
 
     def _quantities(self, env, t, action, before, c, consumed, harvested, rows) -> dict:
         k = self.substeps_per_decision
