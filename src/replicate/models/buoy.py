@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass
-from types import SimpleNamespace
 from typing import Optional, Tuple
 
 import numpy as np
@@ -380,112 +379,31 @@ class Buoy(NodeDefaults):
         log = {"delivered_wh": out.delivered, "wasted_wh": out.wasted, "unmet_wh": out.unmet, "harvest_wh": harvest}
         return out.charge, self._quantities(action, load, harvest, before, out.charge, out.delivered), log
 
-    def prepare_compiled(self, env: BuoyEnvironment) -> SimpleNamespace:
-        """What :meth:`step_compiled` reads: the environment with a time-major copy of the harvest."""
-        return SimpleNamespace(env=env, harvest_wh_by_time=np.ascontiguousarray(env.harvest_wh.T))
-
-    def step_compiled(self, env: SimpleNamespace, t: int, action, charge, rows):
-        """:meth:`step` for one decision ``t`` of a batch (action, charge, rows of shape (B,)),
-        the battery step compiled (:func:`replicate.compiled.battery_substeps`); same numbers.
-        ``env`` is :meth:`prepare_compiled`'s."""
-        from replicate import compiled
-
-        B = len(action)
-        load_by_action = self.load_wh(np.arange(self.n_actions), env.env.dark_fraction[t])
-        before = np.asarray(charge, dtype=float)
-        c, consumed, harvested = np.empty(B), np.empty(B), np.empty(B)
-        delivered, wasted, unmet = np.empty((B, 1)), np.empty((B, 1)), np.empty((B, 1))
-        compiled.battery_substeps(
-            env.harvest_wh_by_time,
-            rows,
-            t,
-            load_by_action,
-            action,
-            before,
-            self.capacity_wh,
-            c,
-            delivered,
-            wasted,
-            unmet,
-            consumed,
-            harvested,
-        )
-        harvest = env.harvest_wh_by_time[t][rows]
-        log = {
-            "delivered_wh": delivered[:, 0],
-            "wasted_wh": wasted[:, 0],
-            "unmet_wh": unmet[:, 0],
-            "harvest_wh": harvest,
-        }
-        return c, self._quantities(action, load_by_action[action], harvest, before, c, delivered[:, 0]), log
-
     def compiled_logs(self) -> dict:
-        """The logs :meth:`runs_compiled` fills, in :meth:`step`'s order, with their shape per
+        """The logs the whole-run kernel fills, in :meth:`step`'s order, with their shape per
         decision: () each."""
         return {"delivered_wh": (), "wasted_wh": (), "unmet_wh": (), "harvest_wh": ()}
 
-    def prepare_runs(self, env: BuoyEnvironment) -> SimpleNamespace:
-        """What :meth:`runs_compiled` reads: the environment, each decision's load per action
-        (:meth:`load_wh`, as :meth:`step_compiled` computes it) and Fs per action."""
+    def prepare_runs(self, env: BuoyEnvironment) -> tuple:
+        """(:func:`replicate.compiled.buoy_runs`, its node arguments): the environment, each
+        decision's load per action (:meth:`load_wh`, elementwise as :meth:`step`), Fs and f per
+        action, the sizes and the capacity."""
+        from replicate import compiled
+
         actions = np.arange(self.n_actions)
-        dark = np.asarray(env.dark_fraction)
-        return SimpleNamespace(
-            env=env,
-            load_wh=self.load_wh(actions[None, :], dark[: self.n_steps, None]),  # (T, A), elementwise as step's
-            fs=np.asarray(self.fs(actions), dtype=float),
-        )
+        dark = np.asarray(env.dark_fraction, dtype=float)
+        load = self.load_wh(actions[None, :], dark[: self.n_steps, None])  # (T, A)
+        fs, frequency = np.asarray(self.fs(actions), dtype=float), np.asarray(self.frequencies_per_h, dtype=float)
+        sizes = (self.n_battery_bins, self.day_night_state, self.n_steps, float(self.capacity_wh))
+        return compiled.buoy_runs, (env.harvest_wh, dark, load, fs, frequency, *sizes)
 
-    def runs_compiled(self, prepared, rows, b0, b1, learning, outputs, logs, short, checks):
-        """Runs ``b0 .. b1 - 1`` whole, compiled (:func:`replicate.compiled.buoy_runs`), for the
-        engine's fused path (:mod:`replicate.fused`); the numbers of :meth:`step` decision by
-        decision. ``learning`` holds the kernels' agent and reward arguments in their order (the
-        exploration draws, epsilon_min ... gamma, the reward's code and parameters, the
-        tables, the initial charges, the record flags), ``outputs`` the recorded arrays. ``short`` is not used: the buoy has no sparse logs."""
+    def model_compiled(self, env: BuoyEnvironment, soc, reward, slots, counts, sums, checks) -> None:
+        """The planner's counts and one reward's sums on its grid of states of charge ``soc``
+        (bins, C), compiled (:func:`replicate.compiled.buoy_model`); the numbers of :meth:`step`
+        on the grid (:func:`replicate.planning.estimate_models`)."""
         from replicate import compiled
 
-        compiled.buoy_runs(
-            prepared.env.harvest_wh,
-            np.asarray(prepared.env.dark_fraction, dtype=float),
-            prepared.load_wh,
-            prepared.fs,
-            self.n_battery_bins,
-            self.day_night_state,
-            rows,
-            b0,
-            b1,
-            self.n_steps,
-            float(self.capacity_wh),
-            *learning,
-            *outputs,
-            logs["delivered_wh"],
-            logs["wasted_wh"],
-            logs["unmet_wh"],
-            logs["harvest_wh"],
-            checks,
-        )
-
-    def model_compiled(self, env: BuoyEnvironment, soc, codes, rps, counts, sums, checks) -> None:
-        """The planner's counts and reward sums on its grid of states of charge ``soc`` (bins,
-        C), compiled (:func:`replicate.compiled.buoy_model`); the numbers of :meth:`step` on
-        the grid (:func:`replicate.planning.estimate_models`)."""
-        from replicate import compiled
-
-        prepared = self.prepare_runs(env)
-        compiled.buoy_model(
-            env.harvest_wh,
-            np.asarray(env.dark_fraction, dtype=float),
-            prepared.load_wh,
-            prepared.fs,
-            self.n_battery_bins,
-            self.day_night_state,
-            float(self.capacity_wh),
-            soc,
-            codes,
-            rps,
-            counts,
-            sums,
-            checks,
-        )
+        compiled.buoy_model(self.prepare_runs(env)[1], soc, reward, slots, counts, sums, checks)
 
     def _quantities(self, action, load, harvest, before, after, delivered) -> dict:
         cap = self.capacity_wh
