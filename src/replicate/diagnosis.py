@@ -1,30 +1,17 @@
 """Reward diagnosis before any learning: the optimal policy a reward asks for, and whether it
 can adapt at all.
 
-A reward can only make the node adapt its energy use to the situation if the action it makes
-best differs between states. This module computes, for a reward (with its parameters) on any
-:class:`~replicate.models.node.Node`, the optimal policy *from the model*, without running
-Q-learning, as the node's ``optimum`` says:
+A reward can make the node adapt only if its best action differs between states. The optimum
+is computed from the model, without Q-learning, as the node's ``optimum`` says:
 
-* ``"immediate"`` (the body node): the oracle argmax_a E[r | s, a], the expected immediate
-  reward per state s (the wearer's activity evolves whatever the node does, so an action
-  changes only its own step's reward, and a reward that reads the battery by a negligible
-  amount). The expectation is over the steps of ``n_runs`` deployments simulated under a
-  uniformly random policy (runs 10**6 ... of the seed, apart from the experiments' runs), each
-  step replayed with every action from the charge the run had (:func:`counterfactual_rewards`),
-  so rewards reading the battery see realistic levels; :func:`expected_immediate_reward` does
-  the same over a finished simulation's steps;
-* ``"value_iteration"`` (the buoy): value iteration on the estimated bin-level MDP
-  (:func:`replicate.planning.estimate_model`), Q*(s, a) for the agent's gamma.
+* ``"immediate"`` (the body node): argmax_a E[r | s, a], over the steps of ``n_runs``
+  random-policy deployments (runs from :data:`FIRST_RUN`), each step replayed with every
+  action from the charge the run had (the activity evolves whatever the node does);
+* ``"value_iteration"`` (the buoy): Q*(s, a) of the estimated bin-level MDP
+  (:func:`replicate.planning.estimate_model`) for the agent's gamma.
 
-The reward *adapts* when no single action is (near-)optimal in every state: within
-``tie_tolerance`` of the best value, the sets of optimal actions of the states have no action
-in common. The gap between the best and the second-best action of each state makes near-ties
-visible. Given a finished simulation, :func:`learned_agreement` puts the learned greedy policy
-beside the optimal one.
-
-This is the report's argument that R1-R4 cannot adapt on the body node (the same action is
-best whatever the wearer does), as a check any reward can be put through.
+The reward *adapts* when the states' sets of optimal actions (within ``tie_tolerance``) have
+no action in common: the report's argument that R1-R4 cannot adapt on the body node.
 """
 
 from __future__ import annotations
@@ -36,13 +23,12 @@ import numpy as np
 
 from replicate import seeding
 from replicate.engine import Arm, Simulation, greedy_sets
-from replicate.errors import ConfigError, RewardError, check_int
+from replicate.errors import ConfigError, check_int
 
-if TYPE_CHECKING:  # for annotations only; imported where used, for a fast start-up
+if TYPE_CHECKING:  # imported where used, for a fast start-up
     import pandas as pd
 
-#: First run index of the diagnosis' sampled environments, apart from the experiments' runs
-#: (as :func:`replicate.planning.estimate_model` does).
+#: First run index of the sampled environments, apart from the experiments' runs.
 FIRST_RUN = 10**6
 #: Relative tolerance under which two actions' values count as tied.
 TIE_TOLERANCE = 1e-9
@@ -78,6 +64,10 @@ class Diagnosis:
         return ~np.isnan(self.value).all(axis=1)
 
     @property
+    def _filled(self) -> np.ndarray:
+        return np.where(np.isnan(self.value), -np.inf, self.value)
+
+    @property
     def tolerance(self) -> float:
         finite = np.abs(self.value[np.isfinite(self.value)])
         return self.tie_tolerance * max(1.0, float(finite.max()) if finite.size else 1.0)
@@ -85,41 +75,35 @@ class Diagnosis:
     @property
     def optimal_sets(self) -> np.ndarray:
         """Actions within the tolerance of each state's best value, shape (S, A) bool."""
-        v = np.where(np.isnan(self.value), -np.inf, self.value)
+        v = self._filled
         return (v >= v.max(axis=1, keepdims=True) - self.tolerance) & self.sampled[:, None]
 
     @property
     def policy(self) -> np.ndarray:
-        """The optimal action index (0-based) per state, the first of ties; -1 if never sampled."""
-        v = np.where(np.isnan(self.value), -np.inf, self.value)
-        return np.where(self.sampled, v.argmax(axis=1), -1)
+        """The optimal action (0-based) per state, the first of ties; -1 if never sampled."""
+        return np.where(self.sampled, self._filled.argmax(axis=1), -1)
 
     @property
     def gap(self) -> np.ndarray:
         """Best minus second-best value per state, shape (S,); 0 for a tie, NaN if never sampled."""
-        v = np.sort(np.where(np.isnan(self.value), -np.inf, self.value), axis=1)
+        v = np.sort(self._filled, axis=1)
         with np.errstate(invalid="ignore"):
             return np.where(self.sampled, v[:, -1] - v[:, -2], np.nan)
 
     @property
     def adapts(self) -> bool:
-        """Whether the optimal action depends on the state: no action is optimal in every
-        sampled state (ties included)."""
+        """No action is optimal in every sampled state (ties included)."""
         sets = self.optimal_sets[self.sampled]
         return bool(sets.shape[0] > 1 and not sets.all(axis=0).any())
 
 
 def random_policy_rollout(node, seed: int, n_runs: int) -> tuple[object, np.ndarray, np.ndarray, np.ndarray]:
-    """Deployments of ``node`` under a uniformly random policy, without learning.
-
-    Runs ``FIRST_RUN .. FIRST_RUN + n_runs - 1`` of ``seed``: their environment stream gives
-    the environment, their exploration stream the actions.
+    """Runs ``FIRST_RUN ..`` of ``seed`` under a uniformly random policy (actions from their
+    exploration streams), without learning.
 
     Returns:
-        (env, rows, states of shape (n, T), charge before each step and after the last,
-        shape (n, T + 1)).
+        (env, rows (n,), states (n, T), charge before each step and after the last (n, T + 1)).
     """
-    n_runs = check_int("options.n_runs", n_runs, minimum=1)
     runs = np.arange(FIRST_RUN, FIRST_RUN + n_runs)
     env = node.sample_environment(seed, runs)
     T, A = node.n_steps, node.n_actions
@@ -135,18 +119,9 @@ def random_policy_rollout(node, seed: int, n_runs: int) -> tuple[object, np.ndar
 
 
 def counterfactual_rewards(node, arm: Arm, env, rows, charge) -> np.ndarray:
-    """The reward every action would have earned at every step, replayed from the charge each
-    run had, so that rewards reading the battery see the levels the runs saw.
-
-    Args:
-        env, rows: the sampled environment and each run's row in it, shape (n,).
-        charge: charge before each step, shape (n, >= T).
-
-    Returns:
-        Rewards as the engine computes them, shape (n, T, A).
-    """
+    """The reward (n, T, A) every action would have earned at every step, replayed from the
+    charge (n, >= T) each run had, so that rewards reading the battery see realistic levels."""
     T, A = node.n_steps, node.n_actions
-    n = len(rows)
     _, quantities, _ = node.step(
         env,
         np.arange(T)[None, :, None],
@@ -155,22 +130,12 @@ def counterfactual_rewards(node, arm: Arm, env, rows, charge) -> np.ndarray:
         np.asarray(rows)[:, None, None],
     )
     evaluate = arm.reward.evaluator(quantities.keys(), arm.params)
-    value = np.broadcast_to(evaluate(quantities), (n, T, A))
-    if not np.isfinite(value).all():
-        raise RewardError(f"reward {arm.label} returned non-finite values")
-    return value
+    return np.broadcast_to(evaluate(quantities), (len(rows), T, A))
 
 
 def expected_by_state(rewards, states, n_states: int) -> tuple[np.ndarray, np.ndarray]:
-    """E[r | s, a] pooled over runs and steps.
-
-    Args:
-        rewards: shape (n, T, A).
-        states: shape (n, T).
-
-    Returns:
-        (expected reward of shape (S, A), NaN for a state never seen; steps per state, (S,)).
-    """
+    """E[r | s, a] (S, A) pooled over runs and steps of ``rewards`` (n, T, A) in ``states``
+    (n, T), NaN for a state never seen, and the steps per state (S,)."""
     states = np.asarray(states).ravel()
     flat = np.asarray(rewards).reshape(states.size, -1)
     counts = np.bincount(states, minlength=n_states)
@@ -193,22 +158,22 @@ def oracle_policy(expected: np.ndarray) -> np.ndarray:
     return np.where(np.isnan(expected).all(axis=1), -1, policy)
 
 
-def _immediate(node, arm: Arm, seed: int, gamma: float, n_runs: int | None):
-    env, rows, states, charge = random_policy_rollout(node, seed, 100 if n_runs is None else n_runs)
+def _immediate(node, arm: Arm, seed: int, gamma: float, n_runs: int):
+    env, rows, states, charge = random_policy_rollout(node, seed, n_runs)
     expected, counts = expected_by_state(counterfactual_rewards(node, arm, env, rows, charge), states, node.n_states)
     return "E[r | s, a]", expected, expected, counts
 
 
-def _value_iteration(node, arm: Arm, seed: int, gamma: float, n_runs: int | None):
+def _value_iteration(node, arm: Arm, seed: int, gamma: float, n_runs: int):
     from replicate.planning import estimate_model
 
-    n_runs = 20 if n_runs is None else check_int("options.n_runs", n_runs, minimum=1)
     model = estimate_model(node, arm, seed, n_weathers=n_runs, gamma=gamma)
     return "Q*(s, a)", model.r, model.q, np.full(node.n_states, n_runs)
 
 
-#: A node's ``optimum`` -> (node, arm, seed, gamma, n_runs) -> (criterion, r(s, a), value, samples).
-OPTIMA = {"immediate": _immediate, "value_iteration": _value_iteration}
+#: A node's ``optimum`` -> (function, default n_runs); the function gives (criterion, r(s, a),
+#: value, samples).
+OPTIMA = {"immediate": (_immediate, 100), "value_iteration": (_value_iteration, 20)}
 
 
 def diagnose(
@@ -221,46 +186,36 @@ def diagnose(
         arm: an :class:`~replicate.engine.Arm` (or a reward spec, run with its defaults).
         seed: seed of the sampled environments.
         gamma: discount factor of value iteration (the agent's gamma, paper: 0.8).
-        n_runs: ``"immediate"``: random-policy deployments sampled (default 100);
-            ``"value_iteration"``: weathers of the model (default 20, those of the
-            learning-time experiments' optimum).
+        n_runs: random-policy deployments (``"immediate"``, default 100) or weathers of the
+            model (``"value_iteration"``, default 20).
         tie_tolerance: relative tolerance of ties (see :class:`Diagnosis`).
     """
     arm = arm if isinstance(arm, Arm) else Arm.make(arm)
     if node.optimum not in OPTIMA:
         raise ConfigError(f"{node.name}.optimum", node.optimum, "one of " + ", ".join(OPTIMA))
-    criterion, expected, value, samples = OPTIMA[node.optimum](node, arm, seed, gamma, n_runs)
+    optimum, default_runs = OPTIMA[node.optimum]
+    n_runs = check_int("options.n_runs", default_runs if n_runs is None else n_runs, minimum=1)
+    criterion, expected, value, samples = optimum(node, arm, seed, gamma, n_runs)
     return Diagnosis(arm.label, node.name, criterion, expected, value, samples, tie_tolerance)
 
 
 def learned_agreement(diagnosis: Diagnosis, sim: Simulation, arm_index: int) -> pd.DataFrame:
-    """The learned greedy policy at the end of each run beside the optimal one, per state.
-
-    Where several actions tie for a run's largest Q-value the agent picks uniformly among them,
-    so a run agrees with probability |greedy set & optimal set| / |greedy set|.
-
-    Returns:
-        One row per state: ``learned_agreement`` (mean over runs of that probability),
-        ``learned_action`` (1-based, the action the runs' greedy choices pick most often) and
-        ``visited_fraction`` (runs that visited the state at least once).
-    """
+    """The learned greedy policy at the end of each run beside the optimal one, one row per
+    state: ``learned_agreement`` (mean over runs of |greedy set & optimal set| / |greedy set|,
+    as the agent breaks ties uniformly), ``learned_action`` (1-based, most often greedy) and
+    ``visited_fraction`` (runs that visited the state)."""
     import pandas as pd
 
     sl = sim.arm_slice(arm_index)
-    A = sim.q.shape[2]
-    if sim.policy is not None:
-        sets = greedy_sets(sim.policy[sl, -1], A)  # (n, S, A)
-    else:
-        q = sim.q[sl]
-        sets = q == q.max(axis=2, keepdims=True)
-    share = sets / sets.sum(axis=2, keepdims=True)  # the agent's chance of each action
-    agreement = (share * diagnosis.optimal_sets[None]).sum(axis=2).mean(axis=0)
+    q = sim.q[sl]
+    sets = greedy_sets(sim.policy[sl, -1], q.shape[2]) if sim.policy is not None else q == q.max(axis=2, keepdims=True)
+    share = sets / sets.sum(axis=2, keepdims=True)  # the agent's chance of each action, (n, S, A)
     S = sets.shape[1]
     visited = np.stack([np.bincount(s, minlength=S) > 0 for s in sim.state[sl]]).mean(axis=0)
     return pd.DataFrame(
         {
             "state": np.arange(S),
-            "learned_agreement": agreement,
+            "learned_agreement": (share * diagnosis.optimal_sets[None]).sum(axis=2).mean(axis=0),
             "learned_action": share.sum(axis=0).argmax(axis=1) + 1,
             "visited_fraction": visited,
         }
@@ -268,14 +223,12 @@ def learned_agreement(diagnosis: Diagnosis, sim: Simulation, arm_index: int) -> 
 
 
 def learned_outcomes(node, sim: Simulation, seed: int = 0) -> pd.DataFrame:
-    """What each reward's learning did on ``node``, compared on the same environments: one row
-    per reward x metric, its mean over runs with a 95 % BCa interval, and the paired difference
-    against the first reward (run k of every reward sees the same environment).
+    """One row per reward x metric: its mean over runs with a 95 % BCa interval, and the
+    paired difference against the first reward (run k of every reward sees one environment).
 
-    Metrics, per run: ``mean_<action>`` (the mean physical value of the executed actions, the
-    first of ``node.describe_actions()``; the 1-based action without one), ``final_soc``,
-    ``min_soc``, ``fraction_below_25`` (decisions ending below 25 %) and ``emptied`` (1 if the
-    battery ran empty).
+    Metrics per run: ``mean_<action>`` (mean physical value of the executed actions, the first
+    of ``node.describe_actions()``, else the 1-based action), ``final_soc``, ``min_soc``,
+    ``fraction_below_25`` (decisions ending below 25 %) and ``emptied`` (the battery ran empty).
     """
     import pandas as pd
 
@@ -296,46 +249,36 @@ def learned_outcomes(node, sim: Simulation, seed: int = 0) -> pd.DataFrame:
                 "emptied": (soc.min(axis=1) <= 0).astype(float),
             }
         )
-    ref, rows = sim.arms[0].label, []
+    rows = []
     for arm, by_metric in zip(sim.arms, metrics):
         for metric, x in by_metric.items():
             (m, lo, hi, _), (d, dlo, dhi, _) = mean_ci(x, seed=seed), mean_ci(x - metrics[0][metric], seed=seed)
             rows.append([arm.label, metric, m, lo, hi, d, dlo, dhi])
-    minus = f"minus_{ref}"
+    minus = f"minus_{sim.arms[0].label}"
     columns = ["reward", "metric", "value", "ci_low", "ci_high", minus, f"{minus}_ci_low", f"{minus}_ci_high"]
     return pd.DataFrame(rows, columns=columns)
 
 
 def outcomes_markdown(table: pd.DataFrame) -> str:
     """:func:`learned_outcomes` as Markdown: mean [95 % CI] per reward, and minus the first."""
-    lines = [
-        f"| reward | metric | mean [95 % CI] | {table.columns[5].replace('_', ' ')} [95 % CI] |",
-        "|---|---|---|---|",
+    minus = table.columns[5].replace("_", " ")
+    lines = [f"| reward | metric | mean [95 % CI] | {minus} [95 % CI] |", "|---|---|---|---|"]
+    lines += [
+        f"| {r[0]} | {r[1]} | {r[2]:.3g} [{r[3]:.3g}, {r[4]:.3g}] | {r[5]:+.3g} [{r[6]:+.3g}, {r[7]:+.3g}] |"
+        for r in table.itertuples(index=False)
     ]
-    for r in table.itertuples(index=False):
-        lines.append(
-            f"| {r[0]} | {r[1]} | {r[2]:.3g} [{r[3]:.3g}, {r[4]:.3g}] | {r[5]:+.3g} [{r[6]:+.3g}, {r[7]:+.3g}] |"
-        )
     return "\n".join(lines) + "\n"
 
 
 def diagnosis_table(node, diagnoses, agreements=None) -> pd.DataFrame:
-    """One row per reward x state: the optimal action and what it means physically, each
-    action's expected reward (and Q* on the buoy), the gap to the second best, the verdict.
-
-    Args:
-        node: the node the diagnoses are of.
-        diagnoses: list of :class:`Diagnosis`.
-        agreements: optional list (one per diagnosis, or None) of :func:`learned_agreement` tables.
-    """
+    """One row per reward x state: the optimal action and its physical meaning, each action's
+    expected reward (and Q* where that is the criterion), the gap to the second best, the
+    verdict; ``agreements``: optional :func:`learned_agreement` tables (or None), one per diagnosis."""
     import pandas as pd
 
-    labels = node.state_labels()
-    actions = node.describe_actions()
-    A = node.n_actions
+    labels, actions, A = node.state_labels(), node.describe_actions(), node.n_actions
     rows = []
-    for i, d in enumerate(diagnoses):
-        agree = agreements[i] if agreements is not None else None
+    for d, agree in zip(diagnoses, agreements if agreements is not None else [None] * len(diagnoses)):
         sets, policy, gap = d.optimal_sets, d.policy, d.gap
         for s in range(node.n_states):
             a = int(policy[s])
@@ -348,9 +291,9 @@ def diagnosis_table(node, diagnoses, agreements=None) -> pd.DataFrame:
                 "criterion": d.criterion,
                 "optimal_action": a + 1 if a >= 0 else np.nan,
                 "optimal_actions": " ".join(str(k + 1) for k in np.flatnonzero(sets[s])),
+                **{f"optimal_{name}": values[a] if a >= 0 else np.nan for name, values in actions.items()},
+                **{f"expected_reward_a{k + 1}": d.expected_reward[s, k] for k in range(A)},
             }
-            row.update({f"optimal_{name}": values[a] if a >= 0 else np.nan for name, values in actions.items()})
-            row.update({f"expected_reward_a{k + 1}": d.expected_reward[s, k] for k in range(A)})
             if d.criterion != "E[r | s, a]":
                 row.update({f"q_star_a{k + 1}": d.value[s, k] for k in range(A)})
             row.update({"gap": gap[s], "adapts": d.adapts})
@@ -378,26 +321,21 @@ def verdict(d: Diagnosis, node) -> str:
 def diagnosis_markdown(node, table: pd.DataFrame, diagnoses) -> str:
     """The diagnosis as Markdown: one verdict per reward, then the table per reward x state."""
     physical = "optimal_" + next(iter(node.describe_actions()), "action")
-    unit = node.action_label
     learned = "learned_agreement" in table
-    criterion = diagnoses[0].criterion if diagnoses else ""
+    first = diagnoses[0] if diagnoses else None
     lines = [
-        f"Reward diagnosis on the {diagnoses[0].node if diagnoses else ''} node, from the model "
-        f"(optimum: argmax of {criterion}).",
+        f"Reward diagnosis on the {first.node if first else ''} node, from the model "
+        f"(optimum: argmax of {first.criterion if first else ''}).",
         "",
-    ]
-    lines += [f"- {verdict(d, node)}" for d in diagnoses]
-    lines += [
+        *(f"- {verdict(d, node)}" for d in diagnoses),
         "",
-        "| reward | state | optimal action | "
-        + unit
-        + " | gap to 2nd best | adapts |"
+        f"| reward | state | optimal action | {node.action_label} | gap to 2nd best | adapts |"
         + (" learned agreement |" if learned else ""),
         "|---|---|---|---|---|---|" + ("---|" if learned else ""),
     ]
-    for r in table.itertuples():
-        lines.append(
-            f"| {r.reward} | {r.state_label} | {r.optimal_actions} | {getattr(r, physical):g} | {r.gap:.3g} | "
-            f"{'yes' if r.adapts else 'no'} |" + (f" {r.learned_agreement:.0%} |" if learned else "")
-        )
+    lines += [
+        f"| {r.reward} | {r.state_label} | {r.optimal_actions} | {getattr(r, physical):g} | {r.gap:.3g} | "
+        f"{'yes' if r.adapts else 'no'} |" + (f" {r.learned_agreement:.0%} |" if learned else "")
+        for r in table.itertuples()
+    ]
     return "\n".join(lines) + "\n"
