@@ -51,16 +51,10 @@ import numpy as np
 
 from replicate import paper
 from replicate.errors import ConfigError, RewardError, check_choice, check_in_range
-from replicate.validation import (  # noqa: F401  (RANGE_TOLERANCE, clipping, leaves_range, check_reward: public here)
-    RANGE_TOLERANCE,
-    check_reward,
-    check_value,
-    clipping,
-    describe_failure,
-    leaves_range,
-)
+from replicate.validation import check_reward, check_value, clipping, describe_failure, leaves_range  # noqa: F401
 
-DELTA_B_READINGS = ("max_step_drain", "capacity_fraction")
+DRAIN = "max_step_drain"  # the default reading of B_r(t) - B_r(t-1)
+DELTA_B_READINGS = (DRAIN, "capacity_fraction")
 R5_READINGS = ("consumption", "net_consumption", "battery_difference")
 
 
@@ -291,7 +285,7 @@ def _load_module(where: str, spec: str, allowed: str):
 
 
 # --- shared pieces of the paper's rewards ---------------------------------------------------
-def battery_difference(battery_before, battery_after, capacity_mah, max_step_drain_mah, reading="max_step_drain"):
+def battery_difference(battery_before, battery_after, capacity_mah, max_step_drain_mah, reading=DRAIN):
     """B_r(t) - B_r(t-1) under a reading (see the module docstring).
 
     Args:
@@ -309,7 +303,7 @@ def battery_difference(battery_before, battery_after, capacity_mah, max_step_dra
 def _check_paper_params(params):
     """The paper's parameters in ``params`` (or their defaults) are valid, else a ConfigError on the key."""
     check_in_range("reward_params.beta", params.get("beta", paper.BETA), 0.0, 1.0)
-    check_choice("reward_params.delta_b_reading", params.get("delta_b_reading", "max_step_drain"), DELTA_B_READINGS)
+    check_choice("reward_params.delta_b_reading", params.get("delta_b_reading", DRAIN), DELTA_B_READINGS)
     check_choice("reward_params.r5_reading", params.get("r5_reading", "consumption"), R5_READINGS)
     rho = params.get("rho", paper.RHO)
     if not is_rho(rho):
@@ -332,15 +326,7 @@ def is_rho(rho) -> bool:
 
 # --- the paper's rewards ----------------------------------------------------------------------
 @register_reward("R1", equation="R1", node="body", balancing=("beta",), validate=_check_paper_params)
-def r1(
-    perf,
-    battery_before,
-    battery_after,
-    capacity_mah,
-    max_step_drain_mah,
-    beta=paper.BETA,
-    delta_b_reading="max_step_drain",
-):
+def r1(perf, battery_before, battery_after, capacity_mah, max_step_drain_mah, beta=paper.BETA, delta_b_reading=DRAIN):
     """R1 = beta * min(Ps)/Ps + (1 - beta) * (B_r(t) - B_r(t-1))   (paper, Eq. R1).
 
     Balances the sleep period Ps against the step's change of residual energy B_r.
@@ -369,7 +355,7 @@ def r2(perf, battery_after, beta=paper.BETA):
 
 
 @register_reward("R3", equation="R3", node="body", validate=_check_paper_params)
-def r3(battery_before, battery_after, capacity_mah, max_step_drain_mah, delta_b_reading="max_step_drain"):
+def r3(battery_before, battery_after, capacity_mah, max_step_drain_mah, delta_b_reading=DRAIN):
     """R3 = B_r(t) - B_r(t-1)   (paper, Eq. R3): the energy term alone, no performance.
 
     Args: as :func:`r1`.
@@ -400,7 +386,7 @@ def r5(
     capacity_mah,
     max_step_drain_mah,
     r5_reading="consumption",
-    delta_b_reading="max_step_drain",
+    delta_b_reading=DRAIN,
 ):
     """R5 = cos((N(Fm) - E) / 2)   (paper, Eq. R5), E the step's energy consumption.
 
@@ -416,12 +402,12 @@ def r5(
             ``"battery_difference"`` (the literal B_r(t) - B_r(t-1)).
         delta_b_reading: scaling for the literal reading.
     """
-    if r5_reading == "consumption":
-        energy = np.asarray(consumed_mah) / max_step_drain_mah
-    elif r5_reading == "net_consumption":
-        energy = (np.asarray(consumed_mah) - harvested_mah) / max_step_drain_mah
-    else:
+    if r5_reading == "battery_difference":
         energy = battery_difference(battery_before, battery_after, capacity_mah, max_step_drain_mah, delta_b_reading)
+    else:
+        energy = (
+            np.asarray(consumed_mah) - (harvested_mah if r5_reading == "net_consumption" else 0)
+        ) / max_step_drain_mah
     return np.cos((np.asarray(fm_norm) - energy) / 2)
 
 

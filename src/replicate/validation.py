@@ -233,13 +233,6 @@ def validate_rewards(node, rewards, params: dict | None = None, *, allow_out_of_
     return [check_reward(r, quantities, params, allow_out_of_range=allow_out_of_range) for r in rewards]
 
 
-def _harvest_field(env) -> str:
-    names = [f.name for f in dataclasses.fields(env) if f.name.startswith("harvest")]
-    if not names:
-        raise TypeError(f"{type(env).__name__} has no harvest array")
-    return names[0]
-
-
 def probe_quantities(node, n_random: int = 64, seed: int = 0) -> dict[str, np.ndarray]:
     """Step quantities of ``node`` on its boundaries and on random draws, as 1-D arrays.
 
@@ -256,7 +249,10 @@ def probe_quantities(node, n_random: int = 64, seed: int = 0) -> dict[str, np.nd
     node = dataclasses.replace(node, days=1, **({"cache_dir": None} if hasattr(node, "cache_dir") else {}))
     runs = np.arange(8)
     env = node.sample_environment(seed, runs)
-    dry = dataclasses.replace(env, **{_harvest_field(env): np.zeros_like(getattr(env, _harvest_field(env)))})
+    harvest = next((f.name for f in dataclasses.fields(env) if f.name.startswith("harvest")), None)
+    if harvest is None:
+        raise TypeError(f"{type(env).__name__} has no harvest array")
+    dry = dataclasses.replace(env, **{harvest: np.zeros_like(getattr(env, harvest))})
     # one (row, decision) per state of the node, found in the sampled environments
     places = {}
     for t in range(node.n_steps):
@@ -267,18 +263,15 @@ def probe_quantities(node, n_random: int = 64, seed: int = 0) -> dict[str, np.nd
             break
     levels = [0.0, 0.01, 0.5, 1.0] + [(b + 0.5) / node.n_states for b in range(node.n_states)]
     grid = [(row, t, a, level) for row, t in places.values() for a in range(node.n_actions) for level in levels]
-    rows, ts, actions = (np.array([g[i] for g in grid]) for i in range(3))
-    charges = np.array([g[3] for g in grid]) * node.battery.capacity
+    rows, ts, actions, soc = (np.array(column) for column in zip(*grid))
+    charges = soc * node.battery.capacity
     parts = [node.step(environment, ts, actions, charges, rows)[1] for environment in (env, dry)]
     parts.append(sample_quantities(node, n=n_random, seed=seed))
-
-    def joined(k):
-        return np.concatenate(
-            [np.broadcast_to(part[k], (n,)) for part, n in zip(parts, (rows.size, rows.size, n_random))]
-        )
-
-    # a constant of the node (capacity ...) stays a scalar, as the engine passes it
-    return {k: v if np.ndim(v) == 0 else joined(k) for k, v in parts[0].items()}
+    sizes = (rows.size, rows.size, n_random)
+    return {  # a constant of the node (capacity ...) stays a scalar, as the engine passes it
+        k: v if np.ndim(v) == 0 else np.concatenate([np.broadcast_to(p[k], (n,)) for p, n in zip(parts, sizes)])
+        for k, v in parts[0].items()
+    }
 
 
 # --- the run's choice of rewards and parameters ------------------------------------------------
@@ -290,7 +283,7 @@ def check_rewards_fit_node(rewards, node) -> None:
         reward = get_reward(spec)
         if reward.node is not None and reward.node != node.name:
             own = [r.name for r in REWARDS.values() if r.node == node.name]
-            paper = (f"{own[0]}-{own[-1]}" if len(own) > 2 else ", ".join(own)) if own else ""
+            paper = f"{own[0]}-{own[-1]}" if len(own) > 2 else ", ".join(own)
             allowed = f"the paper's {paper} or your own" if own else "your own"
             raise ConfigError("rewards", spec, f"rewards for the {node.name} node: {allowed}")
 
@@ -314,10 +307,10 @@ def check_reward_params(rewards, params: dict) -> None:
     for key, value in params.items():
         section = sections.get(key.lower()) if isinstance(value, dict) else None
         for inner, v in value.items() if section else [(key, value)]:
-            if inner in (takes[section] if section else [a for names in takes.values() for a in names]):
-                continue
-            if not section and inner in PAPER_PARAMS and same_value(PAPER_PARAMS[inner], v):
-                continue  # the paper's value, carried by every run
+            if inner in (takes[section] if section else sum(takes.values(), [])) or (
+                not section and inner in PAPER_PARAMS and same_value(PAPER_PARAMS[inner], v)
+            ):
+                continue  # taken, or the paper's value that every run carries
             near = difflib.get_close_matches(
                 inner, defaulted[section] if section else sorted(sum(defaulted.values(), []))
             )
