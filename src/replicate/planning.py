@@ -64,69 +64,37 @@ def estimate_model(node, arm: Arm, seed: int, n_weathers: int = 20, n_charges: i
     return estimate_models(node, [arm], seed, n_weathers, n_charges, gamma)[0]
 
 
-#: Grid points x actions x arms from which one compiled model saves numba's one-time load (about
-#: 1.5 s): the buoy's model (20 weathers x 1008 steps x 8 bins x 4 charges x 5 actions, 3.2
-#: million per arm) takes 0.31 s on the numpy path, 0.14 s compiled; so ten of them.
-PLANNER_MIN_WORK = 30_000_000
-
-
 def estimate_models(node, arms, seed: int, n_weathers: int = 20, n_charges: int = 4, gamma: float = 0.8) -> list:
-    """:func:`estimate_model` of every arm: the transitions p(s' | s, a) do not depend on the
-    reward, so the node is stepped and p counted once, and only r(s, a) is per arm.
-
-    The buoy with the paper's rewards counts on its grid in one compiled call
-    (:meth:`replicate.models.buoy.Buoy.model_compiled`) once numba is loaded in the process or
-    the grid is large enough to pay for loading it (:data:`PLANNER_MIN_WORK`); the numbers are
-    those of the numpy reference below, bit for bit (``tests/test_engine_paths.py``)."""
-    n_bins = node.n_battery_bins  # the value-iteration optimum's part of the Node protocol
+    """:func:`estimate_model` of every arm: p(s' | s, a) does not depend on the reward, so the
+    node is stepped on the whole grid once and p counted once; only r(s, a) is per arm."""
+    n_bins, S, A, T = node.n_battery_bins, node.n_states, node.n_actions, node.n_steps
     env = node.sample_environment(seed, np.arange(10**6, 10**6 + n_weathers))
-    quantiles = (np.arange(n_charges) + 0.5) / n_charges
-    soc = (np.arange(n_bins)[:, None] + quantiles[None, :]) / n_bins  # (bins, C)
-    from replicate import compile_cost
-
-    grid = n_weathers * node.n_steps * soc.size * node.n_actions * len(arms)
-    estimated = (
-        _estimate_compiled(node, arms, env, soc, n_weathers) if compile_cost.pays(grid, PLANNER_MIN_WORK) else None
-    )
-    if estimated is None:
-        estimated = _estimate_numpy(node, arms, env, soc, n_weathers)
-    p, rewards = estimated
-    return [BinModel(p, r, value_iteration(p, r, gamma), gamma) for r in rewards]
-
-
-def _estimate_numpy(node, arms, env, soc, n_weathers: int) -> tuple[np.ndarray, list]:
-    """(p, [r of each arm]) from the node's numpy step on the whole grid at once."""
-    S, A, T = node.n_states, node.n_actions, node.n_steps
-    n_bins, n_charges = soc.shape
+    soc = (np.arange(n_bins)[:, None] + ((np.arange(n_charges) + 0.5) / n_charges)[None, :]) / n_bins  # (bins, C)
     charge = (soc * node.capacity)[None, None, :, :, None]  # (1, 1, bins, C, 1)
     rows = np.arange(n_weathers)[:, None, None, None, None]  # (W, 1, 1, 1, 1)
     t = np.arange(T)[None, :, None, None, None]  # (1, T, 1, 1, 1)
     action = np.arange(A)[None, None, None, None, :]  # (1, 1, 1, 1, A)
     after, quantities, _ = node.step(env, t, action, charge, rows)
     shape = (n_weathers, T, n_bins, n_charges, A)
-    if n_bins == S:  # the state is the battery bin: each grid bin is one state at every step
+    if n_bins == S:  # the state is the battery bin: the grid's bin axis is the state at every step
+        state = np.arange(S)[:, None, None]
         next_state = node.bin_of(np.broadcast_to(after, shape) / node.capacity)
-        # one count of every (s, a, s'): s is the grid's bin axis, a its action axis
-        index = (np.arange(S)[:, None, None] * A + np.arange(A)[None, None, :]) * S + next_state
-        counts = np.bincount(index.ravel(), minlength=S * A * S).reshape(S, A, S)
-        p = counts / (n_weathers * T * n_charges)
-        state = None
     else:  # the state depends on the decision too (day/night): count (s, a, s') where they occur
         dark = np.asarray(env.dark_fraction)
         state = np.broadcast_to(node.state_of(soc[None, None, :, :, None], dark[t]), shape)
         next_state = np.broadcast_to(node.state_of(np.broadcast_to(after, shape) / node.capacity, dark[t + 1]), shape)
-        index = (state * A + action) * S + next_state
-        counts = np.bincount(index.ravel(), minlength=S * A * S).reshape(S, A, S)
-        sa_index = (state * A + action).ravel()
+    counts = np.bincount(((state * A + action) * S + next_state).ravel(), minlength=S * A * S).reshape(S, A, S)
     rewards = []
     for arm in arms:
-        evaluate = arm.reward.evaluator(quantities.keys(), arm.params)
-        reward = np.broadcast_to(evaluate(quantities), shape)
-        if state is None:
-            rewards.append(reward.mean(axis=(0, 1, 3)))  # (S, A)
+        reward = np.broadcast_to(arm.reward.evaluator(quantities.keys(), arm.params)(quantities), shape)
+        if n_bins == S:  # means over weathers, steps and charges, (S, A)
+            rewards.append(reward.mean(axis=(0, 1, 3)))
         else:  # the sums per (s, a); the means are _met_pairs'
-            rewards.append(np.bincount(sa_index, weights=reward.ravel(), minlength=S * A).reshape(S, A))
-    return (p, rewards) if state is None else _met_pairs(counts, rewards)
+            rewards.append(
+                np.bincount((state * A + action).ravel(), weights=reward.ravel(), minlength=S * A).reshape(S, A)
+            )
+    p, rewards = (counts / (n_weathers * T * n_charges), rewards) if n_bins == S else _met_pairs(counts, rewards)
+    return [BinModel(p, r, value_iteration(p, r, gamma), gamma) for r in rewards]
 
 
 def _met_pairs(counts, sums) -> tuple[np.ndarray, list]:
@@ -139,33 +107,6 @@ def _met_pairs(counts, sums) -> tuple[np.ndarray, list]:
     p = np.divide(met, total, out=np.zeros_like(met), where=total > 0)
     per_pair = counts.sum(axis=2)
     return p, [np.divide(s, per_pair, out=np.zeros(per_pair.shape), where=per_pair > 0) for s in sums]
-
-
-def _estimate_compiled(node, arms, env, soc, n_weathers: int) -> tuple[np.ndarray, list] | None:
-    """:func:`_estimate_numpy`'s numbers counted in one compiled pass over the grid, for a node
-    that has it (the buoy) and the paper's rewards; None otherwise, or when a reward leaves
-    [-1, 1] (the numpy path then says so in its words)."""
-    from replicate import fused
-
-    if not (fused.available(node) and hasattr(node, "model_compiled")):
-        return None
-    codes = [fused.reward_code(node, arm) for arm in arms]
-    if any(c is None for c in codes):
-        return None
-    S, A, T = node.n_states, node.n_actions, node.n_steps
-    n_bins, n_charges = soc.shape
-    counts = np.zeros((S, A, S), dtype=np.int64)
-    sums = np.zeros((len(arms), S, A))
-    checks = np.array([np.inf, -np.inf, 0.0])
-    node.model_compiled(
-        env, soc, np.array([c for c, _ in codes]), np.stack([rp for _, rp in codes]), counts, sums, checks
-    )
-    if fused.needs_reference(checks):
-        return None
-    if n_bins == S:  # as _estimate_numpy: counts over the grid, means over weathers, steps and charges
-        n = n_weathers * T * n_charges
-        return counts / n, [sums[i] / n for i in range(len(arms))]
-    return _met_pairs(counts, list(sums))
 
 
 def solve(model: BinModel, gamma: float) -> BinModel:
