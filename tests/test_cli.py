@@ -332,7 +332,7 @@ def test_the_node_and_agent_classes_are_the_schemas():
 
     cfg = composed("fig4")
     assert issubclass(OmegaConf.get_type(cfg.node), Buoy) and OmegaConf.get_type(cfg.agent) is QLearning
-    assert OmegaConf.get_type(cfg.options) is schema.BuoyFigureOptions
+    assert OmegaConf.get_type(cfg.options) is schema.OPTIONS["fig4"]
     assert OmegaConf.get_type(composed("fig3").node) is schema.BodyNodeConfig
     assert cli.build_node(composed("fig3")) == BodyNode()
     for cls in (BodyNode, Buoy, QLearning):

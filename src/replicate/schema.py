@@ -26,20 +26,8 @@ from omegaconf import MISSING
 
 from replicate import paper
 from replicate.agent import QLearning
-from replicate.experiments.spec import (
-    BodySensitivityOptions,
-    BuoyFigureOptions,
-    BuoyRewardsOptions,
-    DiagnoseOptions,
-    DQNOptions,
-    DQNSettings,
-    LearningTimeOptions,
-    LearningTimeSensitivityOptions,
-    NoOptions,
-    RhoSweepOptions,
-    Table5Options,
-    listed,
-)
+from replicate.experiments import spec
+from replicate.experiments.spec import DQNSettings, NoOptions, listed
 from replicate.models.body_node import BodyNode
 from replicate.models.buoy import Buoy
 from replicate.params import format_value, param, parameters
@@ -113,15 +101,15 @@ def default_reward_params() -> dict:
 #: Each experiment's options schema (config group ``options``, chosen by conf/exp/<name>.yaml).
 OPTIONS = {
     "fig3": NoOptions,
-    "table5": Table5Options,
-    "body_sensitivity": BodySensitivityOptions,
-    **{f"fig{i}": BuoyFigureOptions for i in range(4, 9)},
-    "learning_time": LearningTimeOptions,
-    "learning_time_sensitivity": LearningTimeSensitivityOptions,
-    "dqn": DQNOptions,
-    "diagnose": DiagnoseOptions,
-    "buoy_rewards": BuoyRewardsOptions,
-    "rho_sweep": RhoSweepOptions,
+    "table5": spec.Table5Options,
+    "body_sensitivity": spec.BodySensitivityOptions,
+    **{f"fig{i}": spec.BuoyFigureOptions for i in range(4, 9)},
+    "learning_time": spec.LearningTimeOptions,
+    "learning_time_sensitivity": spec.LearningTimeSensitivityOptions,
+    "dqn": spec.DQNOptions,
+    "diagnose": spec.DiagnoseOptions,
+    "buoy_rewards": spec.BuoyRewardsOptions,
+    "rho_sweep": spec.RhoSweepOptions,
 }
 
 
@@ -185,15 +173,10 @@ def _cell(text: str) -> str:
 
 def parameter_table(parts=REPORT_PARTS, part_column: bool = True) -> str:
     """The report's table: every model parameter and hyper-parameter, value, unit, source."""
-    rows = (
-        ["| part | key | value | unit | source or assumption |", "|---|---|---|---|---|"]
-        if part_column
-        else ["| key | default | unit | meaning | source or assumption |", "|---|---|---|---|---|"]
-    )
+    head = "| part | key | value | unit |" if part_column else "| key | default | unit | meaning |"
+    rows = [head + " source or assumption |", "|---|---|---|---|---|"]
     for part, cls, skip in parts:
-        for p in parameters(cls):
-            if p.name in skip:
-                continue
+        for p in (p for p in parameters(cls) if p.name not in skip):
             value = f"`{format_value(p.default)}`"
             if part_column:
                 rows.append(f"| {part} | `{p.name}` | {value} | {p.unit} | {_cell(p.source)} |")
@@ -243,8 +226,7 @@ def config_reference() -> str:
 
 
 def main(argv=None) -> int:
-    argv = sys.argv[1:] if argv is None else argv
-    path = Path(argv[0] if argv else "docs/config.md")
+    path = Path(next(iter(sys.argv[1:] if argv is None else argv), "docs/config.md"))
     path.write_text(config_reference())
     print(f"config reference: {path}")
     return 0

@@ -223,10 +223,6 @@ def check_reward(reward, quantities, params: dict | None = None, *, allow_out_of
     return reward
 
 
-#: The former name of :func:`check_reward` (the notebooks use it).
-validate_reward = check_reward
-
-
 def validate_rewards(node, rewards, params: dict | None = None, *, allow_out_of_range=None) -> list:
     """:func:`check_reward` for every reward of a run on ``node``'s probe quantities."""
     quantities = probe_quantities(node)
