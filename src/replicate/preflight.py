@@ -55,8 +55,7 @@ def check_writable(key: str, folder, value=None, beside: bool = False) -> None:
     base = _nearest_existing(folder)
     if not base.is_dir():
         raise ConfigError(key, value, f"a folder, but {base} is a file")
-    probes = [base] + ([base.parent] if beside and base == folder else [])
-    for where in probes:
+    for where in [base] + ([base.parent] if beside and base == folder else []):
         reason = _probe(where)
         if reason:
             raise ConfigError(key, value, f"a writable folder ({where}: {reason})")
@@ -92,15 +91,6 @@ def check_disk(key: str, folder, need_bytes: int | None = None) -> None:
         )
 
 
-def available_memory_bytes() -> int | None:
-    """Memory available to a new allocation (psutil), None if it cannot be told."""
-    try:
-        import psutil
-    except ImportError:
-        return None
-    return int(psutil.virtual_memory().available)
-
-
 def check_memory(node, n_arms: int, n_seeds: int, record_policy: bool = False, available: int | None = None) -> int:
     """The simulation's arrays fit in memory, or one line suggesting what would fit.
 
@@ -115,13 +105,15 @@ def check_memory(node, n_arms: int, n_seeds: int, record_policy: bool = False, a
         ConfigError: on ``n_seeds``, e.g. "n_seeds=10000000 needs about 25 GiB, 21 GiB
             available: use n_seeds<=8000000 or sweep over seed".
     """
+    import psutil
+
     from replicate.engine import estimate_memory_bytes
     from replicate.models import solar_cache
 
     with solar_cache.read_only():  # the estimate samples an environment: a stored trace is read, none written
         need = estimate_memory_bytes(node, n_arms, n_seeds, record_policy=record_policy)
-    available = available_memory_bytes() if available is None else available
-    if available is None or need <= available:
+    available = int(psutil.virtual_memory().available) if available is None else available
+    if need <= available:
         return need
     per_seed = need / n_seeds
     fit = max(int(available // per_seed), 0)
@@ -136,11 +128,6 @@ def check_memory(node, n_arms: int, n_seeds: int, record_policy: bool = False, a
         f"a batch that fits in memory: n_seeds={n_seeds} needs about "
         f"{need / GIB:.1f} GiB, {available / GIB:.1f} GiB available; {hint}",
     )
-
-
-# --------------------------------------------------------------------------------------------
-# Non-finite physics
-# --------------------------------------------------------------------------------------------
 
 
 def _problem(node, rewards, reward_params) -> str | None:
@@ -222,8 +209,7 @@ def check_run(experiment: str, node, rewards, reward_params, n_arms: int, n_seed
     """
     for key, folder, beside in folders:
         check_writable(key, folder, beside=beside)
-    for key, folder, _ in folders[:1]:
-        check_disk(key, folder)
+    check_disk(*folders[0][:2])  # results first
     check_memory(node, max(int(n_arms), 1), n_seeds, record_policy=experiment.startswith("learning_time"))
     check_node_physics(node, rewards, reward_params)
 
@@ -232,6 +218,4 @@ def batch_arms(experiment, rewards, reward_params, options) -> int:
     """The most arms ``experiment`` (its function) simulates in one batch: what its
     ``batch_arms(rewards, reward_params, options)`` says, else one per reward."""
     count = getattr(experiment, "batch_arms", None)
-    if count is None:
-        return max(len(rewards), 1)
-    return int(count(rewards, reward_params, options))
+    return max(len(rewards), 1) if count is None else int(count(rewards, reward_params, options))
