@@ -18,7 +18,11 @@ from replicate.models.body_node import BodyNode
 from replicate.models.buoy import Buoy
 
 
-class _NodeEnv(gym.Env):
+class NodeEnv(gym.Env):
+    """Any :class:`~replicate.models.node.Node` as an environment:
+    ``NodeEnv(SineNode(), "file.py:reward")``; the reward is checked as the command line checks
+    a run's."""
+
     metadata = {"render_modes": []}
 
     def __init__(self, node, reward, reward_params=None, experiment_seed: int = 0):
@@ -26,7 +30,7 @@ class _NodeEnv(gym.Env):
         from replicate.engine import Arm
 
         params = dict(reward_params or {})
-        validation.check_rewards_fit_node([reward], node)  # as the command line checks a run's
+        validation.check_rewards_fit_node([reward], node)
         validation.check_reward_params([reward], params)
         validation.validate_rewards(node, [reward], params)
         self.node = node
@@ -35,14 +39,13 @@ class _NodeEnv(gym.Env):
         self.action_space = spaces.Discrete(node.n_actions)
         self.observation_space = spaces.Discrete(node.n_states)
         self._rows = np.zeros(1, dtype=np.int64)
-        self._evaluate = None
+        self._evaluate = self.arm.reward.evaluator(node.step_quantities, params)
         self._env = None
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         """Start a deployment. ``seed`` is the run index (default: the next one)."""
         super().reset(seed=seed)
-        run = seed if seed is not None else int(self.np_random.integers(2**31))
-        self.run = int(run)
+        self.run = int(seed if seed is not None else self.np_random.integers(2**31))
         self._env = self.node.sample_environment(self.experiment_seed, np.array([self.run]))
         self._t = 0
         self._charge = self.node.battery.initial_charge(1)
@@ -55,9 +58,7 @@ class _NodeEnv(gym.Env):
         if not self.action_space.contains(action):
             raise ValueError(f"action {action!r} is not in {self.action_space}")
         charge, quantities, log = self.node.step(self._env, self._t, np.array([int(action)]), self._charge, self._rows)
-        if self._evaluate is None:
-            self._evaluate = self.arm.reward.evaluator(quantities.keys(), self.arm.params)
-        reward = float(np.asarray(self._evaluate(quantities)).reshape(-1)[0])
+        reward = float(np.ravel(self._evaluate(quantities))[0])
         self._charge = charge
         self._t += 1
         state = self.node.observe(self._env, self._t, charge, self._rows)
@@ -66,11 +67,7 @@ class _NodeEnv(gym.Env):
         return int(state[0]), reward, False, truncated, info
 
 
-#: Any :class:`~replicate.models.node.Node` as an environment: ``NodeEnv(SineNode(), "file.py:reward")``.
-NodeEnv = _NodeEnv
-
-
-class BodyNodeEnv(_NodeEnv):
+class BodyNodeEnv(NodeEnv):
     """The body sensor node of the paper, as a Gymnasium environment.
 
     ## Description
@@ -134,7 +131,7 @@ class BodyNodeEnv(_NodeEnv):
         super().__init__(BodyNode(**node_kwargs), reward, reward_params or {"beta": paper.BETA}, experiment_seed)
 
 
-class BuoyEnv(_NodeEnv):
+class BuoyEnv(NodeEnv):
     """The solar marine buoy near Lorient, as a Gymnasium environment.
 
     ## Description
@@ -193,14 +190,6 @@ class BuoyEnv(_NodeEnv):
         super().__init__(Buoy(**node_kwargs), reward, reward_params, experiment_seed)
 
 
-def register_envs() -> None:
-    """Register the environments with Gymnasium (done on import of this module)."""
-    for env_id, entry in (
-        ("replicate/BodyNode-v0", "replicate.envs:BodyNodeEnv"),
-        ("replicate/Buoy-v0", "replicate.envs:BuoyEnv"),
-    ):
-        if env_id not in gym.registry:
-            gym.register(id=env_id, entry_point=entry)
-
-
-register_envs()
+for _name, _cls in (("BodyNode", "BodyNodeEnv"), ("Buoy", "BuoyEnv")):  # registered on import
+    if f"replicate/{_name}-v0" not in gym.registry:
+        gym.register(id=f"replicate/{_name}-v0", entry_point=f"replicate.envs:{_cls}")

@@ -4,6 +4,8 @@ The command line turns these into a one-line message and a non-zero exit, withou
 traceback. Each message names the offending key, the value given and what is allowed.
 """
 
+import math
+
 
 class ConfigError(ValueError):
     """A configuration value is invalid.
@@ -25,18 +27,15 @@ class RewardError(ValueError):
 
 def check_positive(key: str, value, *, strict: bool = True) -> float:
     """Return ``value`` as a float, or raise ConfigError unless it is (strictly) positive."""
-    ok = _is_number(value) and (value > 0 if strict else value >= 0)
-    if not ok:
+    if not (_is_number(value) and (value > 0 if strict else value >= 0)):
         raise ConfigError(key, value, "a number > 0" if strict else "a number >= 0")
     return float(value)
 
 
 def check_int(key: str, value, *, minimum: int | None = None) -> int:
     """Return ``value`` as an int, or raise ConfigError if it is not an integer >= minimum."""
-    if isinstance(value, bool) or not isinstance(value, int):
+    if isinstance(value, bool) or not isinstance(value, int) or (minimum is not None and value < minimum):
         raise ConfigError(key, value, "an integer" + (f" >= {minimum}" if minimum is not None else ""))
-    if minimum is not None and value < minimum:
-        raise ConfigError(key, value, f"an integer >= {minimum}")
     return value
 
 
@@ -55,6 +54,4 @@ def check_choice(key: str, value, choices) -> str:
 
 
 def _is_number(value) -> bool:
-    import math
-
     return not isinstance(value, bool) and isinstance(value, (int, float)) and math.isfinite(value)

@@ -26,18 +26,13 @@ def step_quantities_block() -> str:
     return "\n\n".join(f"On the {record.node}:\n\n{record.markdown()}" for record in RECORDS)
 
 
-def blocks() -> dict[str, str]:
-    return {"step_quantities": step_quantities_block()}
-
-
 def generate(text: str) -> str:
     """``text`` (the README) with every generated block rewritten."""
-    return fill(text, blocks())
+    return fill(text, {"step_quantities": step_quantities_block()})
 
 
 def main(argv=None) -> int:
-    argv = sys.argv[1:] if argv is None else argv
-    path = Path(argv[0] if argv else "README.md")
+    path = Path(next(iter(sys.argv[1:] if argv is None else argv), "README.md"))
     if not path.exists():
         print(f"error: no {path} (run from the repository root)", file=sys.stderr)
         return 2

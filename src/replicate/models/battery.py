@@ -19,7 +19,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from replicate.errors import check_positive
+from replicate.errors import check_in_range, check_positive
 
 
 class BatteryStep(NamedTuple):
@@ -43,13 +43,10 @@ def battery_step(charge, harvest, load, capacity: float) -> BatteryStep:
     Returns:
         BatteryStep with the new charge and the wasted, unmet and delivered amounts.
     """
-    charge = np.asarray(charge, dtype=float)
-    raw = charge + harvest
+    raw = np.asarray(charge, dtype=float) + harvest
     stored = np.minimum(raw, capacity)
-    wasted = raw - stored
     delivered = np.minimum(load, stored)
-    unmet = load - delivered
-    return BatteryStep(stored - delivered, wasted, unmet, delivered)
+    return BatteryStep(stored - delivered, raw - stored, load - delivered, delivered)
 
 
 class Battery:
@@ -62,8 +59,6 @@ class Battery:
     """
 
     def __init__(self, capacity: float, initial_soc: float = 1.0, key: str = "node.capacity"):
-        from replicate.errors import check_in_range
-
         self.capacity = check_positive(key, capacity)
         self.initial_soc = check_in_range("node.initial_soc", initial_soc, 0.0, 1.0)
 

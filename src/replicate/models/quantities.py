@@ -79,14 +79,13 @@ class StepQuantities:
 def sample_quantities(node, n: int = 64, seed: int = 0) -> dict:
     """Realistic step quantities of ``node`` for ``n`` random (state, action, charge) draws.
 
-    Each quantity is an array of shape (n,), in the order of ``node.step_quantities``. Used by
-    :func:`replicate.rewards.check_reward` to try a reward on arrays.
+    Each quantity is an array of shape (n,), in the order of ``node.step_quantities`` (part of
+    :func:`replicate.validation.probe_quantities`).
     """
     rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(2**31,)))
-    env = node.sample_environment(seed, np.arange(n))
     rows = np.arange(n)
-    t = rng.integers(node.n_steps, size=n)
-    action = rng.integers(node.n_actions, size=n)
+    env = node.sample_environment(seed, rows)
+    t, action = rng.integers(node.n_steps, size=n), rng.integers(node.n_actions, size=n)
     charge = rng.uniform(0.0, 1.0, size=n) * node.battery.capacity
     _, quantities, _ = node.step(env, t, action, charge, rows)
     return {k: np.broadcast_to(quantities[k], (n,)).copy() for k in node.step_quantities}
