@@ -29,8 +29,7 @@ def test_environments_pass_the_gymnasium_checker(env_id, cache):
 
 @pytest.mark.parametrize("env_id, reward, k", [("replicate/BodyNode-v0", "R5", 3), ("replicate/Buoy-v0", "R7", 5)])
 def test_an_episode_reproduces_row_k_of_the_batched_engine(env_id, reward, k, cache):
-    env = make(env_id, cache)
-    env.arm = type(env.arm).make(reward, {"beta": 0.3} if reward == "R5" else {})
+    env = make(env_id, cache, reward=reward)
     node, params = env.node, QLearning()
     batch = simulate(node, [env.arm], params, seed=0, n_seeds=k + 2, record=("action", "charge", "reward"))
     agent = BatchedQAgent(params, 1, node.n_states, node.n_actions)
