@@ -225,16 +225,11 @@ def get_reward(spec) -> Reward:
     if isinstance(spec, Reward):
         return spec
     if callable(spec):
-        for reward in REWARDS.values():
-            if reward.fn is spec:
-                return reward
-        return Reward(spec.__name__, spec)
-    allowed = f"a registered reward ({', '.join(r.name for r in REWARDS.values())}) or path/to/file.py:function or module:function"
-    if not isinstance(spec, str):
-        raise ConfigError("rewards", spec, allowed)
-    if spec.lower() in REWARDS:
+        return next((r for r in REWARDS.values() if r.fn is spec), None) or Reward(spec.__name__, spec)
+    if isinstance(spec, str) and spec.lower() in REWARDS:
         return REWARDS[spec.lower()]
-    if ":" not in spec:
+    allowed = f"a registered reward ({', '.join(r.name for r in REWARDS.values())}) or path/to/file.py:function or module:function"
+    if not isinstance(spec, str) or ":" not in spec:
         raise ConfigError("rewards", spec, allowed)
     where, _, attr = spec.rpartition(":")
     module = _load_module(where, spec, allowed)
@@ -245,39 +240,38 @@ def get_reward(spec) -> Reward:
 
 
 def _load_module(where: str, spec: str, allowed: str):
+    """The module of ``where``: a file (loaded again when its content changed, so that an edited
+    file in a notebook's kernel is the edited reward) or an importable module."""
     try:
-        if where.endswith(".py"):
-            path = Path(where).expanduser().resolve()
-            if not path.is_file():
-                raise ConfigError("rewards", spec, f"{allowed}; no file {str(path)!r}")
-            name = f"replicate_user_{path.stem}_{abs(hash(str(path)))}"
-            # loaded again when its content changed: an edited file in a notebook's kernel is
-            # the edited reward, never the one loaded before under the new file's key
-            source = path.read_bytes()
-            digest = hashlib.blake2b(source, digest_size=16).hexdigest()
-            loaded = sys.modules.get(name)
-            if loaded is not None and getattr(loaded, "__replicate_digest__", None) == digest:
-                return loaded
-            loader_spec = importlib.util.spec_from_file_location(name, path)
-            module = importlib.util.module_from_spec(loader_spec)
-            module.__replicate_digest__ = digest
-            registered = dict(REWARDS)
-            sys.modules[name] = module
-            global _RELOADING
-            _RELOADING = name if loaded is not None else None
-            try:
-                # the bytes read for the digest, compiled: never a __pycache__ of the file that
-                # an edit within the same second and of the same size would leave looking current
-                exec(compile(source, str(path), "exec"), module.__dict__)
-            except BaseException:
-                del sys.modules[name]
-                REWARDS.clear()  # what the failed file registered goes with it
-                REWARDS.update(registered)
-                raise
-            finally:
-                _RELOADING = None
-            return module
-        return importlib.import_module(where)
+        if not where.endswith(".py"):
+            return importlib.import_module(where)
+        path = Path(where).expanduser().resolve()
+        if not path.is_file():
+            raise ConfigError("rewards", spec, f"{allowed}; no file {str(path)!r}")
+        name = f"replicate_user_{path.stem}_{abs(hash(str(path)))}"
+        source = path.read_bytes()
+        digest = hashlib.blake2b(source, digest_size=16).hexdigest()
+        loaded = sys.modules.get(name)
+        if loaded is not None and getattr(loaded, "__replicate_digest__", None) == digest:
+            return loaded
+        module = importlib.util.module_from_spec(importlib.util.spec_from_file_location(name, path))
+        module.__replicate_digest__ = digest
+        registered = dict(REWARDS)
+        sys.modules[name] = module
+        global _RELOADING
+        _RELOADING = name if loaded is not None else None
+        try:
+            # the bytes read for the digest, compiled: never a __pycache__ of the file that an
+            # edit within the same second and of the same size would leave looking current
+            exec(compile(source, str(path), "exec"), module.__dict__)
+        except BaseException:
+            del sys.modules[name]
+            REWARDS.clear()  # what the failed file registered goes with it
+            REWARDS.update(registered)
+            raise
+        finally:
+            _RELOADING = None
+        return module
     except ConfigError:
         raise
     except Exception as exc:  # the user's file failed to import: say why in one line

@@ -185,10 +185,9 @@ def check_reward(reward, quantities, params: dict | None = None, *, allow_out_of
     from replicate.rewards import get_reward
 
     reward = get_reward(reward)
-    record = getattr(quantities, "step_quantities", None)
-    if record is not None:
-        quantities = probe_quantities(quantities)
-    taken, fixed = reward.bind(record if record is not None else quantities.keys(), dict(params or {}))
+    record = getattr(quantities, "step_quantities", None)  # a node: its probe, and units in the messages
+    quantities = quantities if record is None else probe_quantities(quantities)
+    taken, fixed = reward.bind(quantities.keys() if record is None else record, dict(params or {}))
     n = max((np.size(v) for v in quantities.values() if np.ndim(v)), default=1)
 
     def run(rows):
