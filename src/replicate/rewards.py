@@ -1,39 +1,27 @@
 """Reward functions R1-R7 of the paper, a registry, and tools for writing your own.
 
-A reward is a plain function of one decision step's quantities. It names what it needs as
-arguments and the engine passes exactly those, from two sources:
+A reward is a plain elementwise numpy function of one decision step. Its arguments name what
+it needs, and the engine passes exactly those:
 
-* **step quantities** provided by the node (arrays of the batch's shape), declared with
-  their units in each node's ``STEP_QUANTITIES`` (:data:`replicate.models.body_node.STEP_QUANTITIES`,
-  :data:`replicate.models.buoy.STEP_QUANTITIES`; listed in the README): ``perf`` (the
-  performance term: min(Ps)/Ps on the body node, the normalised measurement frequency Fs on
-  the buoy, times the fraction of the step's load the battery could supply, so that an empty
-  node earns nothing for measurements it did not make), ``battery_before`` and
-  ``battery_after`` (state of charge B_r(t-1)/B_max and B_r(t)/B_max, in [0, 1]), the step's
-  consumed and harvested energy, and node features such as ``fm_norm`` (body node);
-* **parameters** from the config's ``reward_params`` (``beta``, ``rho``, readings), or the
-  function's own default.
+* **step quantities** of the node, arrays of the batch's shape, declared with their units in
+  each node's ``step_quantities`` (listed in the README): ``perf`` (min(Ps)/Ps on the body
+  node, Fs on the buoy, times the share of the step's load the battery could supply),
+  ``battery_before`` and ``battery_after`` (B_r(t-1)/B_max and B_r(t)/B_max), the step's
+  consumed and harvested energy, node features such as ``fm_norm``;
+* **parameters** from ``reward_params`` (``beta``, ``rho``, readings), else the function's
+  default. A default of the function's own stands unless the run sets another value than the
+  paper's (:data:`PAPER_PARAMS`) or sets it in the reward's section (:meth:`Reward.own_params`).
 
-A parameter the function defaults itself keeps its default unless the run sets it: to another
-value than the paper's (:data:`PAPER_PARAMS`), or in the reward's own section
-(``reward_params.<name>.<key>``, see :meth:`Reward.own_params`).
+Values lie in [-1, 1], the paper's range "to avoid divergence in the Q-values"
+(:func:`replicate.validation.check_reward` checks it). The paper's ambiguities are parameters:
 
-Functions work elementwise on numpy arrays and return values in [-1, 1], the range the paper
-limits rewards to "to avoid divergence in the Q-values"; :mod:`replicate.validation` checks both
-(:func:`check_reward`) and says in one line what to write instead.
-
-Ambiguous places in the paper are parameters, so each reading stays selectable:
-
-* ``delta_b_reading``: how B_r(t) - B_r(t-1) in R1, R3 (and R5's literal reading) is scaled.
+* ``delta_b_reading``, the scale of B_r(t) - B_r(t-1) in R1, R3 (and R5's literal reading):
   ``"max_step_drain"`` (default) divides the change of charge by the most a decision can
-  drain (action 1 for 20 min, 0.209 mAh), so the term spans about [-1, 0] like the
-  performance term it is balanced against with beta; ``"capacity_fraction"`` uses the change
-  of state of charge, about 1000 times smaller, which makes beta meaningless.
-* ``r5_reading``: what "energy consumption" means in R5. ``"consumption"`` (default, the
-  text's "difference between the normalized Fm and the energy consumption"): the step's
-  consumed charge over the maximum, in [0.31, 1]; ``"net_consumption"``: consumed minus
-  harvested, same scale; ``"battery_difference"``: the equation's literal B_r(t) - B_r(t-1)
-  scaled by ``delta_b_reading``.
+  drain, so the term spans about [-1, 0] like the performance term beta balances it against;
+  ``"capacity_fraction"`` uses the change of state of charge, about 1000 times smaller.
+* ``r5_reading``, E in R5: ``"consumption"`` (default, the text's "energy consumption"), the
+  step's consumed charge over the maximum drain; ``"net_consumption"``, consumed minus
+  harvested on that scale; ``"battery_difference"``, the equation's literal B_r(t) - B_r(t-1).
 """
 
 from __future__ import annotations
