@@ -5,7 +5,8 @@ The library is plain Python and numpy; only :mod:`replicate.__main__` knows Hydr
 """
 
 from replicate.errors import ConfigError, RewardError
-from replicate.rewards import REWARDS, check_reward, get_reward, register_reward
+from replicate.rewards import REWARDS, get_reward, register_reward
+from replicate.validation import check_reward
 
 __all__ = [
     "ConfigError",

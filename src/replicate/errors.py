@@ -1,10 +1,17 @@
-"""Errors raised for user mistakes.
+"""Errors raised for user mistakes, and the checks that raise them.
 
 The command line turns these into a one-line message and a non-zero exit, without a
-traceback. Each message names the offending key, the value given and what is allowed.
+traceback. A config value's message names the key, the value given and what is allowed; a
+reward's value (:func:`check_value`, the one check of every reward value, before and during a
+run) names the reward, what is wrong, where, and what to write instead.
 """
 
+from __future__ import annotations
+
 import math
+from contextlib import contextmanager
+
+import numpy as np
 
 
 class ConfigError(ValueError):
@@ -55,3 +62,120 @@ def check_choice(key: str, value, choices) -> str:
 
 def _is_number(value) -> bool:
     return not isinstance(value, bool) and isinstance(value, (int, float)) and math.isfinite(value)
+
+
+# --- a reward's values ------------------------------------------------------------------------
+#: Values beyond [-1, 1] by at most this are rounding (R3 at the largest drain computes
+#: -1 - 1e-13) and are clipped silently; anything further out is the reward's own range.
+RANGE_TOLERANCE = 1e-9
+
+_CLIP = {"on": False}
+
+
+class NonFiniteReward(RewardError):
+    """A reward returned NaN or inf (the preflight tells a node's fault from a reward's by it)."""
+
+
+@contextmanager
+def clipping(on: bool = True):
+    """Inside this block rewards outside [-1, 1] are clipped, as the paper does, instead of
+    stopping the run (the command line's ``clip_rewards=true``)."""
+    before, _CLIP["on"] = _CLIP["on"], bool(on)
+    try:
+        yield
+    finally:
+        _CLIP["on"] = before
+
+
+def leaves_range(low, high) -> bool:
+    """Whether reward values spanning [low, high] stop a run: outside [-1, 1] beyond rounding
+    while clipping is off."""
+    return not _CLIP["on"] and (low < -1 - RANGE_TOLERANCE or high > 1 + RANGE_TOLERANCE)
+
+
+#: What a scalar-only reward raises when it receives arrays, and the hint that fixes it.
+_MATH = "use numpy functions (np.cos, np.exp, ...) instead of math.*: the function receives arrays"
+SCALAR_ONLY_HINTS = (
+    ("truth value of an array", "use np.where(condition, a, b) instead of if/else: the function receives arrays"),
+    ("only length-1 arrays", _MATH),
+    ("only 0-dimensional arrays", _MATH),
+    ("only integer scalar arrays", "index with integer arrays or use np.where: the function receives arrays"),
+)
+
+
+def _number(x) -> str:
+    text = f"{float(x):.4g}"
+    return text if any(c in text for c in ".en") else text + ".0"
+
+
+def _at(inputs: dict | None, shape: tuple, index) -> str:
+    """`` at perf=0.5, battery_after=0.0``: the inputs of the step at ``index`` of a batch of ``shape``."""
+    if not inputs:
+        return ""
+    values = {k: (np.broadcast_to(v, shape)[index] if np.ndim(v) else v) for k, v in inputs.items()}
+    return " at " + ", ".join(f"{k}={_number(v)}" for k, v in values.items())
+
+
+def describe_failure(name: str, exc: Exception, inputs: dict, params: dict | None = None) -> str:
+    """One line for an exception raised inside reward ``name`` on ``inputs`` (and ``params``)."""
+    text = f"{type(exc).__name__}: {exc}".replace("\n", " ")
+    hint = next((h for key, h in SCALAR_ONLY_HINTS if key in str(exc)), None)
+    n = max((np.size(v) for v in inputs.values()), default=0)
+    where = ", ".join(f"{k} in [{float(np.min(v)):.3g}, {float(np.max(v)):.3g}]" for k, v in inputs.items())
+    where += "".join(f", {k}={v!r}" for k, v in (params or {}).items())
+    return f"reward {name} raised {text} on arrays of {n} steps ({where})" + (f"; hint: {hint}" if hint else "")
+
+
+def check_value(name: str, value, shape: tuple, inputs: dict | None = None, allow_out_of_range=None) -> np.ndarray:
+    """A reward's value on a batch of ``shape``, checked, as a float array clipped to [-1, 1].
+
+    Args:
+        name: the reward's name, for messages.
+        value: what the reward returned.
+        shape: the batch's shape (the broadcast shape of the reward's inputs).
+        inputs: the step quantities it was given, to say where a value is wrong.
+        allow_out_of_range: values outside [-1, 1] are clipped, not refused (default: whether
+            :func:`clipping` is on).
+
+    Raises:
+        RewardError: not numbers, another shape, NaN or inf, or outside [-1, 1] beyond rounding.
+    """
+    allow = _CLIP["on"] if allow_out_of_range is None else allow_out_of_range
+    if type(value) is np.ndarray and value.dtype == np.float64 and value.shape == shape:
+        low, high = value.min(initial=0.0), value.max(initial=0.0)  # NaN propagates: it fails both tests
+        if -1.0 <= low and high <= 1.0:
+            return value  # the common case: two passes over the values, nothing copied
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise RewardError(
+            f"reward {name} returned {type(value).__name__}, not numbers: it must return one number per step"
+        ) from None
+    if arr.shape != tuple(shape):
+        if arr.shape == () and shape != ():
+            raise RewardError(
+                f"reward {name} returned one number for a batch of shape {shape}: a reward is elementwise, each "
+                "step's value from that step's inputs (write perf * battery_after, not "
+                "float(np.mean(perf * battery_after)); np.full_like(perf, 0.5) for a constant)"
+            )
+        raise RewardError(
+            f"reward {name} returned shape {arr.shape}; it must return shape {tuple(shape)}, one value per step "
+            "computed from that step's inputs"
+        )
+    bad = ~np.isfinite(arr)
+    if bad.any():
+        i = np.unravel_index(int(np.argmax(bad)), arr.shape)
+        kind = "NaN" if np.isnan(arr[i]) else ("inf" if arr[i] > 0 else "-inf")
+        raise NonFiniteReward(
+            f"reward {name} returned {kind}{_at(inputs, arr.shape, i)} ({int(bad.sum())} of {arr.size} steps non-finite): "
+            "make it finite at every input (np.where(x > 0, np.log(x), -1.0) guards a log or a division)"
+        )
+    outside = (arr < -1 - RANGE_TOLERANCE) | (arr > 1 + RANGE_TOLERANCE)
+    if not allow and outside.any():
+        i = np.unravel_index(int(np.argmax(outside)), arr.shape)
+        raise RewardError(
+            f"reward {name} returned values in [{arr.min():.3g}, {arr.max():.3g}], e.g. {arr[i]:.3g}"
+            f"{_at(inputs, arr.shape, i)}; rewards must lie in [-1, 1]: rescale it by a bound known in advance, or set "
+            "clip_rewards=true to clip as the paper does"
+        )
+    return np.clip(arr, -1.0, 1.0)

@@ -38,8 +38,16 @@ from pathlib import Path
 import numpy as np
 
 from replicate import paper
-from replicate.errors import ConfigError, RewardError, check_choice, check_in_range
-from replicate.validation import check_reward, check_value, clipping, describe_failure, leaves_range  # noqa: F401
+from replicate.errors import (  # noqa: F401  (clipping, leaves_range: public here)
+    ConfigError,
+    RewardError,
+    check_choice,
+    check_in_range,
+    check_value,
+    clipping,
+    describe_failure,
+    leaves_range,
+)
 
 DRAIN = "max_step_drain"  # the default reading of B_r(t) - B_r(t-1)
 DELTA_B_READINGS = (DRAIN, "capacity_fraction")
@@ -131,7 +139,7 @@ class Reward:
 
     def evaluator(self, quantity_names, params: dict) -> Callable[[dict], np.ndarray]:
         """A function of a quantities dict returning the reward as a float array in [-1, 1],
-        arguments bound once; each value checked by :func:`replicate.validation.check_value`.
+        arguments bound once; each value checked by :func:`replicate.errors.check_value`.
 
         Raises (when called) a one-line :class:`RewardError` if the function raises, or returns
         another shape than its inputs', NaN, inf, or (unless :func:`clipping` is on) values
@@ -161,7 +169,7 @@ def same_value(a, b) -> bool:
 
 
 def _check_value(name, value, shape, strict_range: bool = False) -> np.ndarray:
-    """:func:`replicate.validation.check_value` in the engine's words (range refused if ``strict_range``)."""
+    """:func:`replicate.errors.check_value` in the engine's words (range refused if ``strict_range``)."""
     return check_value(name, value, tuple(shape), allow_out_of_range=None if strict_range else True)
 
 
