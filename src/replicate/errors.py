@@ -103,17 +103,18 @@ SCALAR_ONLY_HINTS = (
 )
 
 
-def _number(x) -> str:
+def as_text(x) -> str:
+    """A number as the messages write it: 4 significant digits, a float written as one (``1.0``)."""
     text = f"{float(x):.4g}"
     return text if any(c in text for c in ".en") else text + ".0"
 
 
-def _at(inputs: dict | None, shape: tuple, index) -> str:
+def at_step(inputs: dict | None, shape: tuple, index) -> str:
     """`` at perf=0.5, battery_after=0.0``: the inputs of the step at ``index`` of a batch of ``shape``."""
     if not inputs:
         return ""
     values = {k: (np.broadcast_to(v, shape)[index] if np.ndim(v) else v) for k, v in inputs.items()}
-    return " at " + ", ".join(f"{k}={_number(v)}" for k, v in values.items())
+    return " at " + ", ".join(f"{k}={as_text(v)}" for k, v in values.items())
 
 
 def describe_failure(name: str, exc: Exception, inputs: dict, params: dict | None = None) -> str:
@@ -167,7 +168,7 @@ def check_value(name: str, value, shape: tuple, inputs: dict | None = None, allo
         i = np.unravel_index(int(np.argmax(bad)), arr.shape)
         kind = "NaN" if np.isnan(arr[i]) else ("inf" if arr[i] > 0 else "-inf")
         raise NonFiniteReward(
-            f"reward {name} returned {kind}{_at(inputs, arr.shape, i)} ({int(bad.sum())} of {arr.size} steps non-finite): "
+            f"reward {name} returned {kind}{at_step(inputs, arr.shape, i)} ({int(bad.sum())} of {arr.size} steps non-finite): "
             "make it finite at every input (np.where(x > 0, np.log(x), -1.0) guards a log or a division)"
         )
     outside = (arr < -1 - RANGE_TOLERANCE) | (arr > 1 + RANGE_TOLERANCE)
@@ -175,7 +176,7 @@ def check_value(name: str, value, shape: tuple, inputs: dict | None = None, allo
         i = np.unravel_index(int(np.argmax(outside)), arr.shape)
         raise RewardError(
             f"reward {name} returned values in [{arr.min():.3g}, {arr.max():.3g}], e.g. {arr[i]:.3g}"
-            f"{_at(inputs, arr.shape, i)}; rewards must lie in [-1, 1]: rescale it by a bound known in advance, or set "
+            f"{at_step(inputs, arr.shape, i)}; rewards must lie in [-1, 1]: rescale it by a bound known in advance, or set "
             "clip_rewards=true to clip as the paper does"
         )
     return np.clip(arr, -1.0, 1.0)

@@ -27,8 +27,8 @@ from replicate.errors import (  # noqa: F401  (RANGE_TOLERANCE, NonFiniteReward,
     ConfigError,
     NonFiniteReward,
     RewardError,
-    _at,
-    _number,
+    as_text,
+    at_step,
     check_value,
     clipping,
     describe_failure,
@@ -111,8 +111,8 @@ def check_reward(reward, quantities, params: dict | None = None, *, allow_out_of
             j = int(np.argmin(np.broadcast_to(same, rows.shape)))
             got = np.ravel(again)[j] if again.size else float("nan")
             raise RewardError(
-                f"reward {reward.name} is not elementwise:{_at(inputs, (n,), rows[j])} it gives {_number(arr[rows[j]])} "
-                f"in the batch but {_number(got)} {how}; compute each step's value from that step's inputs alone "
+                f"reward {reward.name} is not elementwise:{at_step(inputs, (n,), rows[j])} it gives {as_text(arr[rows[j]])} "
+                f"in the batch but {as_text(got)} {how}; compute each step's value from that step's inputs alone "
                 "(divide by a bound known in advance, not x.max() or np.mean(x))"
             )
     return reward
