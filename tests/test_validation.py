@@ -10,11 +10,11 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from replicate import check_reward
-from replicate.errors import ConfigError, RewardError
+from replicate.errors import RANGE_TOLERANCE, ConfigError, RewardError, check_value
 from replicate.models.body_node import BodyNode
 from replicate.models.buoy import Buoy
 from replicate.rewards import PAPER_PARAMS, clipping, get_reward, r3
-from replicate.validation import RANGE_TOLERANCE, check_reward_params, check_value, probe_quantities, validate_rewards
+from replicate.validation import check_reward_params, probe_quantities, validate_rewards
 
 
 @pytest.fixture(scope="module")

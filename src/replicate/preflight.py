@@ -133,8 +133,9 @@ def check_memory(node, n_arms: int, n_seeds: int, record_policy: bool = False, a
 def _problem(node, rewards, reward_params) -> str | None:
     """What is non-finite on ``node``'s probe (:func:`replicate.validation.probe_quantities`)
     and in its rewards there, else None."""
+    from replicate.errors import NonFiniteReward
     from replicate.rewards import get_reward
-    from replicate.validation import NonFiniteReward, check_reward, probe_quantities
+    from replicate.validation import check_reward, probe_quantities
 
     with np.errstate(all="ignore"):
         try:

@@ -38,7 +38,7 @@ from pathlib import Path
 import numpy as np
 
 from replicate import paper
-from replicate.errors import (  # noqa: F401  (clipping, leaves_range: public here)
+from replicate.errors import (  # noqa: F401  (public here)
     ConfigError,
     RewardError,
     check_choice,

@@ -1,5 +1,6 @@
-"""The one checker of a reward: used by the command line, :func:`check_reward`, the Gymnasium
-envs and the engine, with one set of messages.
+"""The reward checker, with one set of messages: :func:`check_reward` before a run (the command
+line, the Gymnasium envs, a notebook); every value it and the engine see passes
+:func:`replicate.errors.check_value`.
 
 A reward is an elementwise numpy function of one decision step's quantities. Before a run,
 :func:`check_reward` tries it on a node's probe (:func:`probe_quantities`: every action, every
@@ -7,9 +8,9 @@ state, an empty and a full battery, no harvest, and realistic draws) and checks,
 its arguments bind (step quantities or ``reward_params``), it runs, it returns numbers of the
 batch's shape, its value at a step depends on that step's inputs alone (the probe, a
 permutation of it and single steps agree), it is finite, and it lies in [-1, 1] (the paper's
-range, "to avoid divergence in the Q-values") beyond rounding (:data:`RANGE_TOLERANCE`) unless
-the run clips (:func:`clipping`, ``clip_rewards=true``). During a run :func:`check_value`
-checks each decision's values (shape, finite, range) at the cost of a min and a max.
+range, "to avoid divergence in the Q-values") beyond rounding unless the run clips. The value
+checks are :func:`replicate.errors.check_value`'s, which also checks every decision's values
+during a run, at the cost of a min and a max.
 
 Each failure is one line that names the reward, what was wrong, where, and what to write
 instead; the command line prints it and exits with code 2 before anything is written.
@@ -22,18 +23,7 @@ import difflib
 
 import numpy as np
 
-from replicate.errors import (  # noqa: F401  (RANGE_TOLERANCE, NonFiniteReward, clipping, leaves_range: public here)
-    RANGE_TOLERANCE,
-    ConfigError,
-    NonFiniteReward,
-    RewardError,
-    as_text,
-    at_step,
-    check_value,
-    clipping,
-    describe_failure,
-    leaves_range,
-)
+from replicate.errors import ConfigError, RewardError, as_text, at_step, check_value, describe_failure
 
 #: Relative and absolute tolerance of the elementwise check (a SIMD loop may round a value's
 #: last digit differently from the scalar loop that finishes an array).
