@@ -229,6 +229,26 @@ def test_one_transition_model_serves_every_reward(buoy):
     assert together[0].p is together[1].p
 
 
+def test_the_compiled_transition_model_is_the_numpy_one_bit_for_bit(buoy):
+    from replicate import planning
+
+    arms = [Arm.make("R6"), Arm.make("R7"), Arm.make("R2"), Arm.make("R6", {"rho": [0.9, 0.5, 0.2, 0.1]})]
+    nodes = [
+        Buoy(days=4, cache_dir=buoy.cache_dir),
+        Buoy(days=4, n_battery_bins=5, capacity_ah=3.2, cache_dir=buoy.cache_dir),
+        Buoy(days=4, n_battery_bins=6, day_night_state=True, cache_dir=buoy.cache_dir),
+    ]
+    for node in nodes:
+        env = node.sample_environment(4, np.arange(10**6, 10**6 + 5))
+        soc = (np.arange(node.n_battery_bins)[:, None] + (np.arange(3) + 0.5)[None, :] / 3) / node.n_battery_bins
+        p, rewards = planning._estimate_compiled(node, arms, env, soc, 5)
+        p_ref, rewards_ref = planning._estimate_numpy(node, arms, env, soc, 5)
+        np.testing.assert_array_equal(p, p_ref, strict=True)
+        for r, r_ref in zip(rewards, rewards_ref):
+            np.testing.assert_array_equal(r, r_ref, strict=True)
+    assert planning._estimate_compiled(nodes[0], [Arm.make(soc_squared)], env, soc, 5) is None  # a student's: numpy
+
+
 def test_without_numba_the_engine_runs_its_numpy_path(monkeypatch):
     import importlib.util
     import sys

@@ -64,12 +64,36 @@ def estimate_model(node, arm: Arm, seed: int, n_weathers: int = 20, n_charges: i
     return estimate_models(node, [arm], seed, n_weathers, n_charges, gamma)[0]
 
 
+#: Grid points x actions x arms from which the compiled count (:func:`_estimate_compiled`) pays
+#: for loading numba in a process that has not loaded it.
+PLANNER_MIN_WORK = 30_000_000
+
+
 def estimate_models(node, arms, seed: int, n_weathers: int = 20, n_charges: int = 4, gamma: float = 0.8) -> list:
     """:func:`estimate_model` of every arm: p(s' | s, a) does not depend on the reward, so the
-    node is stepped on the whole grid once and p counted once; only r(s, a) is per arm."""
-    n_bins, S, A, T = node.n_battery_bins, node.n_states, node.n_actions, node.n_steps
+    node is stepped on the whole grid once and p counted once; only r(s, a) is per arm.
+
+    The buoy with the paper's rewards is counted in one compiled pass
+    (:meth:`replicate.models.buoy.Buoy.model_compiled`) where that pays
+    (:func:`replicate.compile_cost.pays`); its numbers are the numpy reference's, bit for bit
+    (``tests/test_engine_paths.py``)."""
+    from replicate import compile_cost
+
+    n_bins = node.n_battery_bins
     env = node.sample_environment(seed, np.arange(10**6, 10**6 + n_weathers))
     soc = (np.arange(n_bins)[:, None] + ((np.arange(n_charges) + 0.5) / n_charges)[None, :]) / n_bins  # (bins, C)
+    grid = n_weathers * node.n_steps * soc.size * node.n_actions * len(arms)
+    estimated = (
+        _estimate_compiled(node, arms, env, soc, n_weathers) if compile_cost.pays(grid, PLANNER_MIN_WORK) else None
+    )
+    p, rewards = estimated or _estimate_numpy(node, arms, env, soc, n_weathers)
+    return [BinModel(p, r, value_iteration(p, r, gamma), gamma) for r in rewards]
+
+
+def _estimate_numpy(node, arms, env, soc, n_weathers: int) -> tuple[np.ndarray, list]:
+    """(p, [r of each arm]) from the node's numpy step on the whole grid at once."""
+    S, A, T = node.n_states, node.n_actions, node.n_steps
+    n_bins, n_charges = soc.shape
     charge = (soc * node.capacity)[None, None, :, :, None]  # (1, 1, bins, C, 1)
     rows = np.arange(n_weathers)[:, None, None, None, None]  # (W, 1, 1, 1, 1)
     t = np.arange(T)[None, :, None, None, None]  # (1, T, 1, 1, 1)
@@ -93,8 +117,7 @@ def estimate_models(node, arms, seed: int, n_weathers: int = 20, n_charges: int 
             rewards.append(
                 np.bincount((state * A + action).ravel(), weights=reward.ravel(), minlength=S * A).reshape(S, A)
             )
-    p, rewards = (counts / (n_weathers * T * n_charges), rewards) if n_bins == S else _met_pairs(counts, rewards)
-    return [BinModel(p, r, value_iteration(p, r, gamma), gamma) for r in rewards]
+    return (counts / (n_weathers * T * n_charges), rewards) if n_bins == S else _met_pairs(counts, rewards)
 
 
 def _met_pairs(counts, sums) -> tuple[np.ndarray, list]:
@@ -107,6 +130,31 @@ def _met_pairs(counts, sums) -> tuple[np.ndarray, list]:
     p = np.divide(met, total, out=np.zeros_like(met), where=total > 0)
     per_pair = counts.sum(axis=2)
     return p, [np.divide(s, per_pair, out=np.zeros(per_pair.shape), where=per_pair > 0) for s in sums]
+
+
+def _estimate_compiled(node, arms, env, soc, n_weathers: int) -> tuple[np.ndarray, list] | None:
+    """:func:`_estimate_numpy`'s numbers counted in one compiled pass, for a node that has it
+    (the buoy) and the paper's rewards; None otherwise, or when a reward leaves [-1, 1] (the
+    numpy path then says so in its words)."""
+    from replicate import fused
+
+    if not (fused.available(node) and hasattr(node, "model_compiled")):
+        return None
+    codes = [fused.reward_code(node, arm) for arm in arms]
+    if any(c is None for c in codes):
+        return None
+    S, A, T = node.n_states, node.n_actions, node.n_steps
+    counts = np.zeros((S, A, S), dtype=np.int64)
+    sums = np.zeros((len(arms), S, A))
+    checks = np.array([np.inf, -np.inf, 0.0])
+    code, params = np.array([c for c, _ in codes]), np.stack([rp for _, rp in codes])
+    node.model_compiled(env, soc, code, params, counts, sums, checks)
+    if fused.needs_reference(checks):
+        return None
+    if soc.shape[0] == S:  # as _estimate_numpy: means over weathers, steps and charges
+        n = n_weathers * T * soc.shape[1]
+        return counts / n, [sums[i] / n for i in range(len(arms))]
+    return _met_pairs(counts, list(sums))
 
 
 def solve(model: BinModel, gamma: float) -> BinModel:
