@@ -1,39 +1,27 @@
 """Reward functions R1-R7 of the paper, a registry, and tools for writing your own.
 
-A reward is a plain function of one decision step's quantities. It names what it needs as
-arguments and the engine passes exactly those, from two sources:
+A reward is a plain elementwise numpy function of one decision step. Its arguments name what
+it needs, and the engine passes exactly those:
 
-* **step quantities** provided by the node (arrays of the batch's shape), declared with
-  their units in each node's ``STEP_QUANTITIES`` (:data:`replicate.models.body_node.STEP_QUANTITIES`,
-  :data:`replicate.models.buoy.STEP_QUANTITIES`; listed in the README): ``perf`` (the
-  performance term: min(Ps)/Ps on the body node, the normalised measurement frequency Fs on
-  the buoy, times the fraction of the step's load the battery could supply, so that an empty
-  node earns nothing for measurements it did not make), ``battery_before`` and
-  ``battery_after`` (state of charge B_r(t-1)/B_max and B_r(t)/B_max, in [0, 1]), the step's
-  consumed and harvested energy, and node features such as ``fm_norm`` (body node);
-* **parameters** from the config's ``reward_params`` (``beta``, ``rho``, readings), or the
-  function's own default.
+* **step quantities** of the node, arrays of the batch's shape, declared with their units in
+  each node's ``step_quantities`` (listed in the README): ``perf`` (min(Ps)/Ps on the body
+  node, Fs on the buoy, times the share of the step's load the battery could supply),
+  ``battery_before`` and ``battery_after`` (B_r(t-1)/B_max and B_r(t)/B_max), the step's
+  consumed and harvested energy, node features such as ``fm_norm``;
+* **parameters** from ``reward_params`` (``beta``, ``rho``, readings), else the function's
+  default. A default of the function's own stands unless the run sets another value than the
+  paper's (:data:`PAPER_PARAMS`) or sets it in the reward's section (:meth:`Reward.own_params`).
 
-A parameter the function defaults itself keeps its default unless the run sets it: to another
-value than the paper's (:data:`PAPER_PARAMS`), or in the reward's own section
-(``reward_params.<name>.<key>``, see :meth:`Reward.own_params`).
+Values lie in [-1, 1], the paper's range "to avoid divergence in the Q-values"
+(:func:`replicate.validation.check_reward` checks it). The paper's ambiguities are parameters:
 
-Functions work elementwise on numpy arrays and return values in [-1, 1], the range the paper
-limits rewards to "to avoid divergence in the Q-values"; :mod:`replicate.validation` checks both
-(:func:`check_reward`) and says in one line what to write instead.
-
-Ambiguous places in the paper are parameters, so each reading stays selectable:
-
-* ``delta_b_reading``: how B_r(t) - B_r(t-1) in R1, R3 (and R5's literal reading) is scaled.
+* ``delta_b_reading``, the scale of B_r(t) - B_r(t-1) in R1, R3 (and R5's literal reading):
   ``"max_step_drain"`` (default) divides the change of charge by the most a decision can
-  drain (action 1 for 20 min, 0.209 mAh), so the term spans about [-1, 0] like the
-  performance term it is balanced against with beta; ``"capacity_fraction"`` uses the change
-  of state of charge, about 1000 times smaller, which makes beta meaningless.
-* ``r5_reading``: what "energy consumption" means in R5. ``"consumption"`` (default, the
-  text's "difference between the normalized Fm and the energy consumption"): the step's
-  consumed charge over the maximum, in [0.31, 1]; ``"net_consumption"``: consumed minus
-  harvested, same scale; ``"battery_difference"``: the equation's literal B_r(t) - B_r(t-1)
-  scaled by ``delta_b_reading``.
+  drain, so the term spans about [-1, 0] like the performance term beta balances it against;
+  ``"capacity_fraction"`` uses the change of state of charge, about 1000 times smaller.
+* ``r5_reading``, E in R5: ``"consumption"`` (default, the text's "energy consumption"), the
+  step's consumed charge over the maximum drain; ``"net_consumption"``, consumed minus
+  harvested on that scale; ``"battery_difference"``, the equation's literal B_r(t) - B_r(t-1).
 """
 
 from __future__ import annotations
@@ -50,17 +38,19 @@ from pathlib import Path
 import numpy as np
 
 from replicate import paper
-from replicate.errors import ConfigError, RewardError, check_choice, check_in_range
-from replicate.validation import (  # noqa: F401  (RANGE_TOLERANCE, clipping, leaves_range, check_reward: public here)
-    RANGE_TOLERANCE,
-    check_reward,
+from replicate.errors import (  # noqa: F401  (public here)
+    ConfigError,
+    RewardError,
+    check_choice,
+    check_in_range,
     check_value,
     clipping,
     describe_failure,
     leaves_range,
 )
 
-DELTA_B_READINGS = ("max_step_drain", "capacity_fraction")
+DRAIN = "max_step_drain"  # the default reading of B_r(t) - B_r(t-1)
+DELTA_B_READINGS = (DRAIN, "capacity_fraction")
 R5_READINGS = ("consumption", "net_consumption", "battery_difference")
 
 
@@ -149,7 +139,7 @@ class Reward:
 
     def evaluator(self, quantity_names, params: dict) -> Callable[[dict], np.ndarray]:
         """A function of a quantities dict returning the reward as a float array in [-1, 1],
-        arguments bound once; each value checked by :func:`replicate.validation.check_value`.
+        arguments bound once; each value checked by :func:`replicate.errors.check_value`.
 
         Raises (when called) a one-line :class:`RewardError` if the function raises, or returns
         another shape than its inputs', NaN, inf, or (unless :func:`clipping` is on) values
@@ -179,7 +169,7 @@ def same_value(a, b) -> bool:
 
 
 def _check_value(name, value, shape, strict_range: bool = False) -> np.ndarray:
-    """:func:`replicate.validation.check_value` in the engine's words (range refused if ``strict_range``)."""
+    """:func:`replicate.errors.check_value` in the engine's words (range refused if ``strict_range``)."""
     return check_value(name, value, tuple(shape), allow_out_of_range=None if strict_range else True)
 
 
@@ -231,16 +221,11 @@ def get_reward(spec) -> Reward:
     if isinstance(spec, Reward):
         return spec
     if callable(spec):
-        for reward in REWARDS.values():
-            if reward.fn is spec:
-                return reward
-        return Reward(spec.__name__, spec)
-    allowed = f"a registered reward ({', '.join(r.name for r in REWARDS.values())}) or path/to/file.py:function or module:function"
-    if not isinstance(spec, str):
-        raise ConfigError("rewards", spec, allowed)
-    if spec.lower() in REWARDS:
+        return next((r for r in REWARDS.values() if r.fn is spec), None) or Reward(spec.__name__, spec)
+    if isinstance(spec, str) and spec.lower() in REWARDS:
         return REWARDS[spec.lower()]
-    if ":" not in spec:
+    allowed = f"a registered reward ({', '.join(r.name for r in REWARDS.values())}) or path/to/file.py:function or module:function"
+    if not isinstance(spec, str) or ":" not in spec:
         raise ConfigError("rewards", spec, allowed)
     where, _, attr = spec.rpartition(":")
     module = _load_module(where, spec, allowed)
@@ -251,39 +236,38 @@ def get_reward(spec) -> Reward:
 
 
 def _load_module(where: str, spec: str, allowed: str):
+    """The module of ``where``: a file (loaded again when its content changed, so that an edited
+    file in a notebook's kernel is the edited reward) or an importable module."""
     try:
-        if where.endswith(".py"):
-            path = Path(where).expanduser().resolve()
-            if not path.is_file():
-                raise ConfigError("rewards", spec, f"{allowed}; no file {str(path)!r}")
-            name = f"replicate_user_{path.stem}_{abs(hash(str(path)))}"
-            # loaded again when its content changed: an edited file in a notebook's kernel is
-            # the edited reward, never the one loaded before under the new file's key
-            source = path.read_bytes()
-            digest = hashlib.blake2b(source, digest_size=16).hexdigest()
-            loaded = sys.modules.get(name)
-            if loaded is not None and getattr(loaded, "__replicate_digest__", None) == digest:
-                return loaded
-            loader_spec = importlib.util.spec_from_file_location(name, path)
-            module = importlib.util.module_from_spec(loader_spec)
-            module.__replicate_digest__ = digest
-            registered = dict(REWARDS)
-            sys.modules[name] = module
-            global _RELOADING
-            _RELOADING = name if loaded is not None else None
-            try:
-                # the bytes read for the digest, compiled: never a __pycache__ of the file that
-                # an edit within the same second and of the same size would leave looking current
-                exec(compile(source, str(path), "exec"), module.__dict__)
-            except BaseException:
-                del sys.modules[name]
-                REWARDS.clear()  # what the failed file registered goes with it
-                REWARDS.update(registered)
-                raise
-            finally:
-                _RELOADING = None
-            return module
-        return importlib.import_module(where)
+        if not where.endswith(".py"):
+            return importlib.import_module(where)
+        path = Path(where).expanduser().resolve()
+        if not path.is_file():
+            raise ConfigError("rewards", spec, f"{allowed}; no file {str(path)!r}")
+        name = f"replicate_user_{path.stem}_{abs(hash(str(path)))}"
+        source = path.read_bytes()
+        digest = hashlib.blake2b(source, digest_size=16).hexdigest()
+        loaded = sys.modules.get(name)
+        if loaded is not None and getattr(loaded, "__replicate_digest__", None) == digest:
+            return loaded
+        module = importlib.util.module_from_spec(importlib.util.spec_from_file_location(name, path))
+        module.__replicate_digest__ = digest
+        registered = dict(REWARDS)
+        sys.modules[name] = module
+        global _RELOADING
+        _RELOADING = name if loaded is not None else None
+        try:
+            # the bytes read for the digest, compiled: never a __pycache__ of the file that an
+            # edit within the same second and of the same size would leave looking current
+            exec(compile(source, str(path), "exec"), module.__dict__)
+        except BaseException:
+            del sys.modules[name]
+            REWARDS.clear()  # what the failed file registered goes with it
+            REWARDS.update(registered)
+            raise
+        finally:
+            _RELOADING = None
+        return module
     except ConfigError:
         raise
     except Exception as exc:  # the user's file failed to import: say why in one line
@@ -291,7 +275,7 @@ def _load_module(where: str, spec: str, allowed: str):
 
 
 # --- shared pieces of the paper's rewards ---------------------------------------------------
-def battery_difference(battery_before, battery_after, capacity_mah, max_step_drain_mah, reading="max_step_drain"):
+def battery_difference(battery_before, battery_after, capacity_mah, max_step_drain_mah, reading=DRAIN):
     """B_r(t) - B_r(t-1) under a reading (see the module docstring).
 
     Args:
@@ -309,7 +293,7 @@ def battery_difference(battery_before, battery_after, capacity_mah, max_step_dra
 def _check_paper_params(params):
     """The paper's parameters in ``params`` (or their defaults) are valid, else a ConfigError on the key."""
     check_in_range("reward_params.beta", params.get("beta", paper.BETA), 0.0, 1.0)
-    check_choice("reward_params.delta_b_reading", params.get("delta_b_reading", "max_step_drain"), DELTA_B_READINGS)
+    check_choice("reward_params.delta_b_reading", params.get("delta_b_reading", DRAIN), DELTA_B_READINGS)
     check_choice("reward_params.r5_reading", params.get("r5_reading", "consumption"), R5_READINGS)
     rho = params.get("rho", paper.RHO)
     if not is_rho(rho):
@@ -332,15 +316,7 @@ def is_rho(rho) -> bool:
 
 # --- the paper's rewards ----------------------------------------------------------------------
 @register_reward("R1", equation="R1", node="body", balancing=("beta",), validate=_check_paper_params)
-def r1(
-    perf,
-    battery_before,
-    battery_after,
-    capacity_mah,
-    max_step_drain_mah,
-    beta=paper.BETA,
-    delta_b_reading="max_step_drain",
-):
+def r1(perf, battery_before, battery_after, capacity_mah, max_step_drain_mah, beta=paper.BETA, delta_b_reading=DRAIN):
     """R1 = beta * min(Ps)/Ps + (1 - beta) * (B_r(t) - B_r(t-1))   (paper, Eq. R1).
 
     Balances the sleep period Ps against the step's change of residual energy B_r.
@@ -369,7 +345,7 @@ def r2(perf, battery_after, beta=paper.BETA):
 
 
 @register_reward("R3", equation="R3", node="body", validate=_check_paper_params)
-def r3(battery_before, battery_after, capacity_mah, max_step_drain_mah, delta_b_reading="max_step_drain"):
+def r3(battery_before, battery_after, capacity_mah, max_step_drain_mah, delta_b_reading=DRAIN):
     """R3 = B_r(t) - B_r(t-1)   (paper, Eq. R3): the energy term alone, no performance.
 
     Args: as :func:`r1`.
@@ -400,7 +376,7 @@ def r5(
     capacity_mah,
     max_step_drain_mah,
     r5_reading="consumption",
-    delta_b_reading="max_step_drain",
+    delta_b_reading=DRAIN,
 ):
     """R5 = cos((N(Fm) - E) / 2)   (paper, Eq. R5), E the step's energy consumption.
 
@@ -416,12 +392,12 @@ def r5(
             ``"battery_difference"`` (the literal B_r(t) - B_r(t-1)).
         delta_b_reading: scaling for the literal reading.
     """
-    if r5_reading == "consumption":
-        energy = np.asarray(consumed_mah) / max_step_drain_mah
-    elif r5_reading == "net_consumption":
-        energy = (np.asarray(consumed_mah) - harvested_mah) / max_step_drain_mah
-    else:
+    if r5_reading == "battery_difference":
         energy = battery_difference(battery_before, battery_after, capacity_mah, max_step_drain_mah, delta_b_reading)
+    else:
+        energy = (
+            np.asarray(consumed_mah) - (harvested_mah if r5_reading == "net_consumption" else 0)
+        ) / max_step_drain_mah
     return np.cos((np.asarray(fm_norm) - energy) / 2)
 
 

@@ -162,15 +162,10 @@ def _cell(text: str) -> str:
 
 def parameter_table(parts=REPORT_PARTS, part_column: bool = True) -> str:
     """The report's table: every model parameter and hyper-parameter, value, unit, source."""
-    rows = (
-        ["| part | key | value | unit | source or assumption |", "|---|---|---|---|---|"]
-        if part_column
-        else ["| key | default | unit | meaning | source or assumption |", "|---|---|---|---|---|"]
-    )
+    head = "| part | key | value | unit |" if part_column else "| key | default | unit | meaning |"
+    rows = [head + " source or assumption |", "|---|---|---|---|---|"]
     for part, cls, skip in parts:
-        for p in parameters(cls):
-            if p.name in skip:
-                continue
+        for p in (p for p in parameters(cls) if p.name not in skip):
             value = f"`{format_value(p.default)}`"
             if part_column:
                 rows.append(f"| {part} | `{p.name}` | {value} | {p.unit} | {_cell(p.source)} |")
@@ -220,8 +215,7 @@ def config_reference() -> str:
 
 
 def main(argv=None) -> int:
-    argv = sys.argv[1:] if argv is None else argv
-    path = Path(argv[0] if argv else "docs/config.md")
+    path = Path(next(iter(sys.argv[1:] if argv is None else argv), "docs/config.md"))
     path.write_text(config_reference())
     print(f"config reference: {path}")
     return 0

@@ -1,5 +1,6 @@
-"""The one checker of a reward: used by the command line, :func:`check_reward`, the Gymnasium
-envs and the engine, with one set of messages.
+"""The reward checker, with one set of messages: :func:`check_reward` before a run (the command
+line, the Gymnasium envs, a notebook); every value it and the engine see passes
+:func:`replicate.errors.check_value`.
 
 A reward is an elementwise numpy function of one decision step's quantities. Before a run,
 :func:`check_reward` tries it on a node's probe (:func:`probe_quantities`: every action, every
@@ -7,9 +8,9 @@ state, an empty and a full battery, no harvest, and realistic draws) and checks,
 its arguments bind (step quantities or ``reward_params``), it runs, it returns numbers of the
 batch's shape, its value at a step depends on that step's inputs alone (the probe, a
 permutation of it and single steps agree), it is finite, and it lies in [-1, 1] (the paper's
-range, "to avoid divergence in the Q-values") beyond rounding (:data:`RANGE_TOLERANCE`) unless
-the run clips (:func:`clipping`, ``clip_rewards=true``). During a run :func:`check_value`
-checks each decision's values (shape, finite, range) at the cost of a min and a max.
+range, "to avoid divergence in the Q-values") beyond rounding unless the run clips. The value
+checks are :func:`replicate.errors.check_value`'s, which also checks every decision's values
+during a run, at the cost of a min and a max.
 
 Each failure is one line that names the reward, what was wrong, where, and what to write
 instead; the command line prints it and exits with code 2 before anything is written.
@@ -19,129 +20,14 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
-from contextlib import contextmanager
 
 import numpy as np
 
-from replicate.errors import ConfigError, RewardError
+from replicate.errors import ConfigError, RewardError, as_text, at_step, check_value, describe_failure
 
-#: Values beyond [-1, 1] by at most this are rounding (R3 at the largest drain computes
-#: -1 - 1e-13) and are clipped silently; anything further out is the reward's own range.
-RANGE_TOLERANCE = 1e-9
 #: Relative and absolute tolerance of the elementwise check (a SIMD loop may round a value's
 #: last digit differently from the scalar loop that finishes an array).
 _SAME = dict(rtol=1e-9, atol=1e-12, equal_nan=True)
-
-_CLIP = {"on": False}
-
-
-class NonFiniteReward(RewardError):
-    """A reward returned NaN or inf (the preflight tells a node's fault from a reward's by it)."""
-
-
-@contextmanager
-def clipping(on: bool = True):
-    """Inside this block rewards outside [-1, 1] are clipped, as the paper does, instead of
-    stopping the run (the command line's ``clip_rewards=true``)."""
-    before, _CLIP["on"] = _CLIP["on"], bool(on)
-    try:
-        yield
-    finally:
-        _CLIP["on"] = before
-
-
-def leaves_range(low, high) -> bool:
-    """Whether reward values spanning [low, high] stop a run: outside [-1, 1] beyond rounding
-    while clipping is off."""
-    return not _CLIP["on"] and (low < -1 - RANGE_TOLERANCE or high > 1 + RANGE_TOLERANCE)
-
-
-#: What a scalar-only reward raises when it receives arrays, and the hint that fixes it.
-_MATH = "use numpy functions (np.cos, np.exp, ...) instead of math.*: the function receives arrays"
-SCALAR_ONLY_HINTS = (
-    ("truth value of an array", "use np.where(condition, a, b) instead of if/else: the function receives arrays"),
-    ("only length-1 arrays", _MATH),
-    ("only 0-dimensional arrays", _MATH),
-    ("only integer scalar arrays", "index with integer arrays or use np.where: the function receives arrays"),
-)
-
-
-def _number(x) -> str:
-    text = f"{float(x):.4g}"
-    return text if any(c in text for c in ".en") else text + ".0"
-
-
-def _at(inputs: dict | None, shape: tuple, index) -> str:
-    """`` at perf=0.5, battery_after=0.0``: the inputs of the step at ``index`` of a batch of ``shape``."""
-    if not inputs:
-        return ""
-    values = {k: (np.broadcast_to(v, shape)[index] if np.ndim(v) else v) for k, v in inputs.items()}
-    return " at " + ", ".join(f"{k}={_number(v)}" for k, v in values.items())
-
-
-def describe_failure(name: str, exc: Exception, inputs: dict, params: dict | None = None) -> str:
-    """One line for an exception raised inside reward ``name`` on ``inputs`` (and ``params``)."""
-    text = f"{type(exc).__name__}: {exc}".replace("\n", " ")
-    hint = next((h for key, h in SCALAR_ONLY_HINTS if key in str(exc)), None)
-    n = max((np.size(v) for v in inputs.values()), default=0)
-    where = ", ".join(f"{k} in [{float(np.min(v)):.3g}, {float(np.max(v)):.3g}]" for k, v in inputs.items())
-    where += "".join(f", {k}={v!r}" for k, v in (params or {}).items())
-    return f"reward {name} raised {text} on arrays of {n} steps ({where})" + (f"; hint: {hint}" if hint else "")
-
-
-def check_value(name: str, value, shape: tuple, inputs: dict | None = None, allow_out_of_range=None) -> np.ndarray:
-    """A reward's value on a batch of ``shape``, checked, as a float array clipped to [-1, 1].
-
-    Args:
-        name: the reward's name, for messages.
-        value: what the reward returned.
-        shape: the batch's shape (the broadcast shape of the reward's inputs).
-        inputs: the step quantities it was given, to say where a value is wrong.
-        allow_out_of_range: values outside [-1, 1] are clipped, not refused (default: whether
-            :func:`clipping` is on).
-
-    Raises:
-        RewardError: not numbers, another shape, NaN or inf, or outside [-1, 1] beyond rounding.
-    """
-    allow = _CLIP["on"] if allow_out_of_range is None else allow_out_of_range
-    if type(value) is np.ndarray and value.dtype == np.float64 and value.shape == shape:
-        low, high = value.min(initial=0.0), value.max(initial=0.0)  # NaN propagates: it fails both tests
-        if -1.0 <= low and high <= 1.0:
-            return value  # the common case: two passes over the values, nothing copied
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise RewardError(
-            f"reward {name} returned {type(value).__name__}, not numbers: it must return one number per step"
-        ) from None
-    if arr.shape != tuple(shape):
-        if arr.shape == () and shape != ():
-            raise RewardError(
-                f"reward {name} returned one number for a batch of shape {shape}: a reward is elementwise, each "
-                "step's value from that step's inputs (write perf * battery_after, not "
-                "float(np.mean(perf * battery_after)); np.full_like(perf, 0.5) for a constant)"
-            )
-        raise RewardError(
-            f"reward {name} returned shape {arr.shape}; it must return shape {tuple(shape)}, one value per step "
-            "computed from that step's inputs"
-        )
-    bad = ~np.isfinite(arr)
-    if bad.any():
-        i = np.unravel_index(int(np.argmax(bad)), arr.shape)
-        kind = "NaN" if np.isnan(arr[i]) else ("inf" if arr[i] > 0 else "-inf")
-        raise NonFiniteReward(
-            f"reward {name} returned {kind}{_at(inputs, arr.shape, i)} ({int(bad.sum())} of {arr.size} steps non-finite): "
-            "make it finite at every input (np.where(x > 0, np.log(x), -1.0) guards a log or a division)"
-        )
-    outside = (arr < -1 - RANGE_TOLERANCE) | (arr > 1 + RANGE_TOLERANCE)
-    if not allow and outside.any():
-        i = np.unravel_index(int(np.argmax(outside)), arr.shape)
-        raise RewardError(
-            f"reward {name} returned values in [{arr.min():.3g}, {arr.max():.3g}], e.g. {arr[i]:.3g}"
-            f"{_at(inputs, arr.shape, i)}; rewards must lie in [-1, 1]: rescale it by a bound known in advance, or set "
-            "clip_rewards=true to clip as the paper does"
-        )
-    return np.clip(arr, -1.0, 1.0)
 
 
 def _kind(value) -> str | None:
@@ -185,10 +71,9 @@ def check_reward(reward, quantities, params: dict | None = None, *, allow_out_of
     from replicate.rewards import get_reward
 
     reward = get_reward(reward)
-    record = getattr(quantities, "step_quantities", None)
-    if record is not None:
-        quantities = probe_quantities(quantities)
-    taken, fixed = reward.bind(record if record is not None else quantities.keys(), dict(params or {}))
+    record = getattr(quantities, "step_quantities", None)  # a node: its probe, and units in the messages
+    quantities = quantities if record is None else probe_quantities(quantities)
+    taken, fixed = reward.bind(quantities.keys() if record is None else record, dict(params or {}))
     n = max((np.size(v) for v in quantities.values() if np.ndim(v)), default=1)
 
     def run(rows):
@@ -216,28 +101,17 @@ def check_reward(reward, quantities, params: dict | None = None, *, allow_out_of
             j = int(np.argmin(np.broadcast_to(same, rows.shape)))
             got = np.ravel(again)[j] if again.size else float("nan")
             raise RewardError(
-                f"reward {reward.name} is not elementwise:{_at(inputs, (n,), rows[j])} it gives {_number(arr[rows[j]])} "
-                f"in the batch but {_number(got)} {how}; compute each step's value from that step's inputs alone "
+                f"reward {reward.name} is not elementwise:{at_step(inputs, (n,), rows[j])} it gives {as_text(arr[rows[j]])} "
+                f"in the batch but {as_text(got)} {how}; compute each step's value from that step's inputs alone "
                 "(divide by a bound known in advance, not x.max() or np.mean(x))"
             )
     return reward
-
-
-#: The former name of :func:`check_reward` (the notebooks use it).
-validate_reward = check_reward
 
 
 def validate_rewards(node, rewards, params: dict | None = None, *, allow_out_of_range=None) -> list:
     """:func:`check_reward` for every reward of a run on ``node``'s probe quantities."""
     quantities = probe_quantities(node)
     return [check_reward(r, quantities, params, allow_out_of_range=allow_out_of_range) for r in rewards]
-
-
-def _harvest_field(env) -> str:
-    names = [f.name for f in dataclasses.fields(env) if f.name.startswith("harvest")]
-    if not names:
-        raise TypeError(f"{type(env).__name__} has no harvest array")
-    return names[0]
 
 
 def probe_quantities(node, n_random: int = 64, seed: int = 0) -> dict[str, np.ndarray]:
@@ -249,14 +123,17 @@ def probe_quantities(node, n_random: int = 64, seed: int = 0) -> dict[str, np.nd
     The random cases are steps of sampled environments from uniformly random charges.
     Constants of the node (``capacity_mah`` ...) stay scalars, as the engine passes them.
     """
-    from replicate.engine import sample_quantities
+    from replicate.models.quantities import sample_quantities
 
     # one day is enough to meet every state, and without the cache nothing is written before
     # the run has been checked
     node = dataclasses.replace(node, days=1, **({"cache_dir": None} if hasattr(node, "cache_dir") else {}))
     runs = np.arange(8)
     env = node.sample_environment(seed, runs)
-    dry = dataclasses.replace(env, **{_harvest_field(env): np.zeros_like(getattr(env, _harvest_field(env)))})
+    harvest = next((f.name for f in dataclasses.fields(env) if f.name.startswith("harvest")), None)
+    if harvest is None:
+        raise TypeError(f"{type(env).__name__} has no harvest array")
+    dry = dataclasses.replace(env, **{harvest: np.zeros_like(getattr(env, harvest))})
     # one (row, decision) per state of the node, found in the sampled environments
     places = {}
     for t in range(node.n_steps):
@@ -267,18 +144,15 @@ def probe_quantities(node, n_random: int = 64, seed: int = 0) -> dict[str, np.nd
             break
     levels = [0.0, 0.01, 0.5, 1.0] + [(b + 0.5) / node.n_states for b in range(node.n_states)]
     grid = [(row, t, a, level) for row, t in places.values() for a in range(node.n_actions) for level in levels]
-    rows, ts, actions = (np.array([g[i] for g in grid]) for i in range(3))
-    charges = np.array([g[3] for g in grid]) * node.battery.capacity
+    rows, ts, actions, soc = (np.array(column) for column in zip(*grid))
+    charges = soc * node.battery.capacity
     parts = [node.step(environment, ts, actions, charges, rows)[1] for environment in (env, dry)]
     parts.append(sample_quantities(node, n=n_random, seed=seed))
-
-    def joined(k):
-        return np.concatenate(
-            [np.broadcast_to(part[k], (n,)) for part, n in zip(parts, (rows.size, rows.size, n_random))]
-        )
-
-    # a constant of the node (capacity ...) stays a scalar, as the engine passes it
-    return {k: v if np.ndim(v) == 0 else joined(k) for k, v in parts[0].items()}
+    sizes = (rows.size, rows.size, n_random)
+    return {  # a constant of the node (capacity ...) stays a scalar, as the engine passes it
+        k: v if np.ndim(v) == 0 else np.concatenate([np.broadcast_to(p[k], (n,)) for p, n in zip(parts, sizes)])
+        for k, v in parts[0].items()
+    }
 
 
 # --- the run's choice of rewards and parameters ------------------------------------------------
@@ -290,7 +164,7 @@ def check_rewards_fit_node(rewards, node) -> None:
         reward = get_reward(spec)
         if reward.node is not None and reward.node != node.name:
             own = [r.name for r in REWARDS.values() if r.node == node.name]
-            paper = (f"{own[0]}-{own[-1]}" if len(own) > 2 else ", ".join(own)) if own else ""
+            paper = f"{own[0]}-{own[-1]}" if len(own) > 2 else ", ".join(own)
             allowed = f"the paper's {paper} or your own" if own else "your own"
             raise ConfigError("rewards", spec, f"rewards for the {node.name} node: {allowed}")
 
@@ -314,10 +188,10 @@ def check_reward_params(rewards, params: dict) -> None:
     for key, value in params.items():
         section = sections.get(key.lower()) if isinstance(value, dict) else None
         for inner, v in value.items() if section else [(key, value)]:
-            if inner in (takes[section] if section else [a for names in takes.values() for a in names]):
-                continue
-            if not section and inner in PAPER_PARAMS and same_value(PAPER_PARAMS[inner], v):
-                continue  # the paper's value, carried by every run
+            if inner in (takes[section] if section else sum(takes.values(), [])) or (
+                not section and inner in PAPER_PARAMS and same_value(PAPER_PARAMS[inner], v)
+            ):
+                continue  # taken, or the paper's value that every run carries
             near = difflib.get_close_matches(
                 inner, defaulted[section] if section else sorted(sum(defaulted.values(), []))
             )
