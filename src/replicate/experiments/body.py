@@ -15,7 +15,7 @@ from replicate.diagnosis import expected_immediate_reward, oracle_policy
 from replicate.engine import Arm, Simulation, sample_quantities
 from replicate.errors import ConfigError, check_in_range
 from replicate.experiments import ExperimentResult, joined, part_of
-from replicate.experiments.spec import SENSITIVITY, BodySensitivityOptions, NoOptions, RunSpec, Table5Options
+from replicate.experiments.spec import BodySensitivityOptions, NoOptions, RunSpec, Table5Options
 from replicate.models.body_node import ACTIVITIES, BodyNode
 from replicate.stats import mean_ci
 
@@ -69,21 +69,12 @@ def consumption_by_activity(node: BodyNode, sim: Simulation, expected: list[np.n
                 current = consumed / (steps * dt_h)
             frames.append(
                 pd.DataFrame(
-                    {
-                        "reward": arm.label,
-                        "run": np.arange(n),
-                        "activity": name,
-                        "time_fraction": steps / (T * substeps),
-                        "avg_current_ma": current,
-                        "consumption_norm": current / max(node.action_current_ma),
-                        "consumed_mah": consumed,
-                        "harvested_mah": harvested_by[:, a],
-                        "final_soc": soc[:, -1],
-                        "min_soc": soc.min(axis=1),
-                        "alive": unmet == 0,
-                        "greedy_action": greedy[:, a] + 1,
-                        "oracle_action": oracle[a],
-                    }
+                    {"reward": arm.label, "run": np.arange(n), "activity": name}
+                    | {"time_fraction": steps / (T * substeps), "avg_current_ma": current}
+                    | {"consumption_norm": current / max(node.action_current_ma)}
+                    | {"consumed_mah": consumed, "harvested_mah": harvested_by[:, a]}
+                    | {"final_soc": soc[:, -1], "min_soc": soc.min(axis=1), "alive": unmet == 0}
+                    | {"greedy_action": greedy[:, a] + 1, "oracle_action": oracle[a]}
                 )
             )
     return pd.concat(frames, ignore_index=True)
@@ -99,14 +90,8 @@ def oracle_table(node: BodyNode, sim: Simulation, expected_by_arm: list[np.ndarr
         for s, state in enumerate(ACTIVITIES):
             for a in range(node.n_actions):
                 rows.append(
-                    {
-                        "reward": arm.label,
-                        "state": state,
-                        "action": a + 1,
-                        "current_ma": node.action_current_ma[a],
-                        "expected_reward": expected[s, a],
-                        "oracle": a == best[s],
-                    }
+                    {"reward": arm.label, "state": state, "action": a + 1, "current_ma": node.action_current_ma[a]}
+                    | {"expected_reward": expected[s, a], "oracle": a == best[s]}
                 )
     return pd.DataFrame(rows)
 
@@ -117,23 +102,13 @@ def summarise(per_seed: pd.DataFrame, node: BodyNode, seed: int) -> pd.DataFrame
 
     rows = []
     for (reward, activity), g in per_seed.groupby(["reward", "activity"], sort=False):
-        est = mean_ci(g["consumption_norm"], seed=seed)
         oracle_action = g["oracle_action"].iloc[0]
         oracle_current = np.nan if np.isnan(oracle_action) else node.action_current_ma[int(oracle_action) - 1]
-        rows.append(
-            {
-                "reward": reward,
-                "activity": activity,
-                "consumption_norm": est.mean,
-                "ci_low": est.low,
-                "ci_high": est.high,
-                "n_seeds": est.n,
-                "oracle_consumption_norm": oracle_current / max(node.action_current_ma),
-                "final_soc": g["final_soc"].mean(),
-                "alive_fraction": g["alive"].mean(),
-            }
-        )
-    return pd.DataFrame(rows)
+        oracle_norm = oracle_current / max(node.action_current_ma)
+        est = mean_ci(g["consumption_norm"], seed=seed)
+        rows.append((reward, activity, *est, oracle_norm, g["final_soc"].mean(), g["alive"].mean()))
+    columns = ["reward", "activity", "consumption_norm", "ci_low", "ci_high", "n_seeds", "oracle_consumption_norm"]
+    return pd.DataFrame(rows, columns=columns + ["final_soc", "alive_fraction"])
 
 
 def run_fig3(spec: RunSpec, options: NoOptions | None = None) -> ExperimentResult:
@@ -179,7 +154,7 @@ def body_results(
 
     beta_sweep = (options or Table5Options()).beta_sweep
     seed = spec.seed
-    if not isinstance(beta_sweep, (list, tuple)) or len(set(beta_sweep)) != len(beta_sweep) or len(beta_sweep) < 2:
+    if len(set(beta_sweep)) != len(beta_sweep) or len(beta_sweep) < 2:
         raise ConfigError("options.beta_sweep", beta_sweep, "a list of at least two distinct values of beta in [0, 1]")
     for b in beta_sweep:
         check_in_range("options.beta_sweep", b, 0.0, 1.0)
@@ -202,26 +177,14 @@ def body_results(
     per_seed_all = _consumption_of_arms(spec, arms + extra, oracle, cache)
     main = per_seed_all[per_seed_all["reward"].isin([a.label for a in arms])]
     weekly = weekly_consumption(per_seed_all)
-    sweep = pd.DataFrame(
-        [
-            {"reward": base, "value": value, "weekly": weekly.loc[arm.label].to_numpy()}
-            for base, value, arm in sweep_arms
-        ],
-        columns=["reward", "value", "weekly"],
-    )
+    weekly_of = [(base, value, weekly.loc[arm.label].to_numpy()) for base, value, arm in sweep_arms]
+    sweep = pd.DataFrame(weekly_of, columns=["reward", "value", "weekly"])
     table = rate_rewards(main, sweep, balancing, seed, flat_margin(spec.node))
     tables = {"table5": table}
     if sweep_table:
         tables["beta_sweep"] = pd.DataFrame(
-            [
-                {
-                    "reward": r,
-                    "beta": v,
-                    "weekly_consumption_norm": float(np.mean(w)),
-                    **_ci_cols(mean_ci(w, seed=seed)),
-                }
-                for r, v, w in sweep.itertuples(index=False)
-            ]
+            [(r, v, float(np.mean(w)), *mean_ci(w, seed=seed)[1:3]) for r, v, w in sweep.itertuples(index=False)],
+            columns=["reward", "beta", "weekly_consumption_norm", "ci_low", "ci_high"],
         )
     tables["weekly_consumption"] = weekly.stack().rename("consumption_norm").reset_index()
     return {"fig3": {"consumption": main}, "table5": tables}
@@ -290,10 +253,6 @@ def beta_sweep_arms(rewards, reward_params, options: Table5Options) -> int:
 run_table5.batch_arms = beta_sweep_arms
 
 
-def _ci_cols(est) -> dict:
-    return {"ci_low": est.low, "ci_high": est.high}
-
-
 def table5_markdown(table: pd.DataFrame, n_seeds: int) -> str:
     """Table 5 as Markdown: our measured ratings beside the paper's."""
     lines = [
@@ -312,7 +271,7 @@ def table5_markdown(table: pd.DataFrame, n_seeds: int) -> str:
 
 
 # --- sensitivity of the body-node claims -----------------------------------------------------------
-def sensitivity_cases(variations=SENSITIVITY) -> list[tuple]:
+def sensitivity_cases(variations) -> list[tuple]:
     """The cases of :func:`run_body_sensitivity`: the default, then (section, key, value) of
     each one-at-a-time variation."""
     cases = [("default", "", None)]
@@ -351,22 +310,14 @@ def sensitivity_rows(spec: RunSpec, cases, options: Table5Options) -> list:
         case = spec.replace(node=n, agent=a, reward_params=p)
         results = body_results(case, options, oracle=False, cache=cache, sweep_table=False)
         label = "default" if section == "default" else f"{key}={value}"
-        rows = []
-        for claim in body_claims:
-            measured = claim.check(results)
-            rows.append(
-                {
-                    "variation": label,
-                    "section": section,
-                    "key": key,
-                    "value": value,
-                    "claim": claim.id,
-                    "status": measured.status,
-                    "recorded": claim.expected,
-                    "evidence": measured.evidence,
-                }
-            )
-        per_case.append(rows)
+        case_columns = {"variation": label, "section": section, "key": key, "value": value}
+        measured = [(claim, claim.check(results)) for claim in body_claims]
+        per_case.append(
+            [
+                case_columns | {"claim": c.id, "status": m.status, "recorded": c.expected, "evidence": m.evidence}
+                for c, m in measured
+            ]
+        )
     return per_case
 
 

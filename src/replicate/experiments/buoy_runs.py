@@ -21,7 +21,7 @@ from replicate.errors import ConfigError, check_in_range
 from replicate.experiments.spec import RunSpec
 from replicate.learning import greedy_fs, learning_time_steps, normalised_regret, occupancy, windowed_spearman
 from replicate.models.buoy import Buoy
-from replicate.planning import estimate_models
+from replicate.planning import estimate_models, solve
 
 if TYPE_CHECKING:  # for annotations only; imported where used, for a fast start-up
     import pandas as pd
@@ -38,13 +38,16 @@ class BuoyRun:
     regret: np.ndarray  #: (n, T)
     learning_days: np.ndarray  #: (n,)
     learned: np.ndarray  #: (n,)
-    optimal_policy: np.ndarray  #: (S,)
-    q_star: np.ndarray | None = None  #: (S, A), value iteration's Q* for this reward (same gamma)
-    model: object = None  #: the :class:`replicate.planning.BinModel` the regret is measured against
+    model: object  #: the :class:`replicate.planning.BinModel` the regret is measured against (same gamma)
 
     @property
     def sl(self):
         return self.sim.arm_slice(self.index)
+
+    @property
+    def optimal_policy(self) -> np.ndarray:
+        """Value iteration's policy, shape (S,)."""
+        return self.model.policy
 
     @property
     def soc(self) -> np.ndarray:
@@ -69,7 +72,7 @@ def run_buoy(spec: RunSpec, arms, tolerance: float, models=None) -> list[BuoyRun
         sl = sim.arm_slice(i)
         regret = normalised_regret(sim.policy[sl], occupancy(sim.state[sl], node.n_states), model.q)
         steps, learned = learning_time_steps(regret, tolerance)
-        out.append(BuoyRun(node, arm, sim, i, regret, steps * node.step_h / 24, learned, model.policy, model.q, model))
+        out.append(BuoyRun(node, arm, sim, i, regret, steps * node.step_h / 24, learned, model))
     return out
 
 
@@ -91,18 +94,11 @@ def frequency_by_battery(run: BuoyRun) -> pd.DataFrame:
             if visits[i, s]:
                 b = s % n_bins
                 rows.append(
-                    {
-                        "reward": run.arm.label,
-                        "run": i,
-                        "bin": b,
-                        **({"sun_down": s >= n_bins} if node.day_night_state else {}),
-                        "soc_low": b / n_bins,
-                        "soc_high": (b + 1) / n_bins,
-                        "visits": int(visits[i, s]),
-                        "executed_fs": float(fs[i][states[i] == s].mean()),
-                        "final_greedy_fs": float(greedy[i, s]),
-                        "optimal_fs": float(node.fs(run.optimal_policy[s])),
-                    }
+                    {"reward": run.arm.label, "run": i, "bin": b}
+                    | ({"sun_down": s >= n_bins} if node.day_night_state else {})
+                    | {"soc_low": b / n_bins, "soc_high": (b + 1) / n_bins, "visits": int(visits[i, s])}
+                    | {"executed_fs": float(fs[i][states[i] == s].mean()), "final_greedy_fs": float(greedy[i, s])}
+                    | {"optimal_fs": float(node.fs(run.optimal_policy[s]))}
                 )
     return pd.DataFrame(rows)
 
@@ -136,16 +132,9 @@ def mean_fs_where(run: BuoyRun, low: float = 0.0, high: float = np.inf) -> np.nd
 
 def q_error(run: BuoyRun) -> np.ndarray:
     """Distance of each run's final Q-table from value iteration's Q*: the mean |Q_T - Q*| over
-    the (bin, action) pairs the run visited, over the range of Q* (max - min), shape (n,).
-
-    0 when the run's Q-values equal the optimal ones where it has any; NaN without Q*.
-    """
-    n = run.sim.n_seeds
-    if run.q_star is None:
-        return np.full(n, np.nan)
-    q, visits = run.sim.q[run.sl], run.sim.visits[run.sl]
-    q_star = np.asarray(run.q_star, dtype=float)
-    seen = visits > 0
+    the (bin, action) pairs the run visited, over the range of Q* (max - min), shape (n,)."""
+    q, seen = run.sim.q[run.sl], run.sim.visits[run.sl] > 0
+    q_star = np.asarray(run.model.q, dtype=float)
     span = float(np.ptp(q_star)) or 1.0
     with np.errstate(invalid="ignore", divide="ignore"):
         return (np.abs(q - q_star[None]) * seen).sum(axis=(1, 2)) / seen.sum(axis=(1, 2)) / span
@@ -168,27 +157,17 @@ def per_seed_table(run: BuoyRun) -> pd.DataFrame:
     states = run.sim.state[run.sl]
     optimal_fs = run.node.fs(run.optimal_policy)[states]
     return pd.DataFrame(
-        {
-            "reward": run.arm.label,
-            "capacity_ah": run.node.capacity_ah,
-            "days": run.node.days,
-            "run": np.arange(len(soc)),
-            "learning_time_days": run.learning_days,
-            "learned": run.learned,
-            "final_regret": run.regret[:, -1],
-            "min_soc": soc.min(axis=1),
-            "final_soc": soc[:, -1],
-            "fraction_below_25": (soc[:, 1:] < paper.CRITICAL_SOC).mean(axis=1),
-            "reached_critical_band": (soc < paper.CRITICAL_SOC).any(axis=1),
-            "mean_fs": run.fs.mean(axis=1),
-            "fs_battery_spearman": spearman_rows(soc[:, :-1], run.fs),
-            "unmet_wh": unmet,
-            "alive": unmet == 0,
-            "mean_fs_below_50": mean_fs_where(run, high=0.5),
-            "mean_fs_above_75": mean_fs_where(run, low=0.75),
-            "optimal_fs_battery_spearman": spearman_rows(soc[:, : optimal_fs.shape[1]], optimal_fs),
-            "q_error": q_error(run),
-        }
+        {"reward": run.arm.label, "capacity_ah": run.node.capacity_ah, "days": run.node.days}
+        | {"run": np.arange(len(soc)), "learning_time_days": run.learning_days, "learned": run.learned}
+        | {"final_regret": run.regret[:, -1]}
+        | {"min_soc": soc.min(axis=1), "final_soc": soc[:, -1]}
+        | {"fraction_below_25": (soc[:, 1:] < paper.CRITICAL_SOC).mean(axis=1)}
+        | {"reached_critical_band": (soc < paper.CRITICAL_SOC).any(axis=1)}
+        | {"mean_fs": run.fs.mean(axis=1), "fs_battery_spearman": spearman_rows(soc[:, :-1], run.fs)}
+        | {"unmet_wh": unmet, "alive": unmet == 0}
+        | {"mean_fs_below_50": mean_fs_where(run, high=0.5), "mean_fs_above_75": mean_fs_where(run, low=0.75)}
+        | {"optimal_fs_battery_spearman": spearman_rows(soc[:, : optimal_fs.shape[1]], optimal_fs)}
+        | {"q_error": q_error(run)}
     )
 
 
@@ -233,14 +212,9 @@ def greedy_by_day_table(run: BuoyRun) -> pd.DataFrame:
             # over the runs that have been in the bin: elsewhere the greedy set is every action (untried)
             fs_seen = g[seen[:, s], j, s]
             rows.append(
-                {
-                    "day": j + 1,
-                    "bin": s,
-                    "soc_low": s / node.n_states,
-                    "soc_high": (s + 1) / node.n_states,
-                    "greedy_fs": float(fs_seen.mean()) if fs_seen.size else np.nan,
-                    "visited_fraction": float(seen[:, s].mean()),
-                }
+                {"day": j + 1, "bin": s, "soc_low": s / node.n_states, "soc_high": (s + 1) / node.n_states}
+                | {"greedy_fs": float(fs_seen.mean()) if fs_seen.size else np.nan}
+                | {"visited_fraction": float(seen[:, s].mean())}
             )
     return pd.DataFrame(rows)
 
@@ -252,23 +226,13 @@ def trajectory_tables(run: BuoyRun) -> tuple[pd.DataFrame, pd.DataFrame, int]:
     node = run.node
     soc, fs = run.soc, run.fs
     T = fs.shape[1]
-    days = np.arange(T) * node.step_h / 24
-    fs_daily = fs_24h(node, fs)
-    band = band_table(node, soc, fs)
     shown = representative_run(soc)
     rep = pd.DataFrame(
-        {
-            "day": days,
-            "run": shown,
-            "soc": soc[shown, :T],
-            "fs": fs[shown],
-            "fs_24h": fs_daily[shown],
-            "harvest_w": run.sim.log["harvest_wh"][run.sl][shown] / node.step_h,
-            "dark_fraction": run.sim.env.dark_fraction[:T],
-            "regret": run.regret[shown],
-        }
+        {"day": np.arange(T) * node.step_h / 24, "run": shown, "soc": soc[shown, :T], "fs": fs[shown]}
+        | {"fs_24h": fs_24h(node, fs)[shown], "harvest_w": run.sim.log["harvest_wh"][run.sl][shown] / node.step_h}
+        | {"dark_fraction": run.sim.env.dark_fraction[:T], "regret": run.regret[shown]}
     )
-    return band, rep, shown
+    return band_table(node, soc, fs), rep, shown
 
 
 def check_r6_r7(rewards) -> None:
@@ -276,9 +240,31 @@ def check_r6_r7(rewards) -> None:
         raise ConfigError("rewards", list(rewards), "[R6, R7]: the learning-time experiments compare the paper's two")
 
 
-def check_capacities(capacities_ah) -> None:
-    if not isinstance(capacities_ah, (list, tuple)) or not capacities_ah:
-        raise ConfigError("options.capacities_ah", capacities_ah, "a list of battery capacities in Ah, e.g. [5.2, 3.2]")
+def check_batteries(options) -> None:
+    """What the schema lets through: no battery, a tolerance outside [0, 1]."""
+    if not options.capacities_ah:
+        raise ConfigError(
+            "options.capacities_ah", options.capacities_ah, "a list of battery capacities in Ah, e.g. [5.2, 3.2]"
+        )
+    check_in_range("options.tolerance", options.tolerance, 0.0, 1.0)
+
+
+def ci_columns(est, name: str) -> dict:
+    """``{name: mean, "ci_low": low, "ci_high": high}`` of a :func:`replicate.stats.mean_ci` estimate."""
+    return {name: est.mean, "ci_low": est.low, "ci_high": est.high}
+
+
+def runs_by_capacity(spec: RunSpec, arms, capacities_ah, tolerance: float, known: dict | None = None) -> dict:
+    """``{capacity: run_buoy(...)}``: the arms on the spec's buoy with each battery, on paired weathers.
+
+    ``known``: node -> the arms' models already estimated on it (p and r do not depend on gamma:
+    they are solved again for the spec's agent)."""
+    out = {}
+    for cap in capacities_ah:
+        node = dataclasses.replace(spec.node, capacity_ah=cap)
+        models = [solve(m, spec.agent.gamma) for m in known[node]] if known and node in known else None
+        out[cap] = run_buoy(spec.replace(node=node), arms, tolerance, models)
+    return out
 
 
 def learned_by_day_table(runs_by_cap: dict) -> pd.DataFrame:

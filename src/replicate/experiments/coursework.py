@@ -11,7 +11,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -26,9 +25,9 @@ from replicate.diagnosis import (
     outcomes_markdown,
 )
 from replicate.engine import Arm
-from replicate.errors import ConfigError, check_in_range, check_int
+from replicate.errors import check_in_range, check_int
 from replicate.experiments import ExperimentResult
-from replicate.experiments.buoy_runs import check_capacities, learned_by_day_table, per_seed_table, run_buoy
+from replicate.experiments.buoy_runs import check_batteries, learned_by_day_table, per_seed_table, runs_by_capacity
 from replicate.experiments.spec import BuoyRewardsOptions, DiagnoseOptions, RunSpec
 from replicate.stats import mean_ci
 
@@ -53,21 +52,14 @@ def run_diagnose(spec: RunSpec, options: DiagnoseOptions | None = None) -> Exper
     from replicate.plots import plot_diagnosis
 
     options = options or DiagnoseOptions()
-    node, n_runs, tie_tolerance, learned_policy = (
-        spec.node,
-        options.n_runs,
-        options.tie_tolerance,
-        options.learned_policy,
-    )
+    node, n_runs, tie_tolerance = spec.node, options.n_runs, options.tie_tolerance
     check_in_range("options.tie_tolerance", tie_tolerance, 0.0, 1.0)
-    if not isinstance(learned_policy, bool):
-        raise ConfigError("options.learned_policy", learned_policy, "true or false")
     if n_runs is not None:
-        n_runs = check_int("options.n_runs", n_runs, minimum=1)
+        check_int("options.n_runs", n_runs, minimum=1)
     arms = spec.arms()
     diagnoses = [diagnose(node, arm, spec.seed, spec.agent.gamma, n_runs, tie_tolerance) for arm in arms]
     agreements, tables, texts = None, {}, {}
-    if learned_policy:  # the rewards compared on the same environments: what their learning did
+    if options.learned_policy:  # the rewards compared on the same environments: what their learning did
         sim = spec.simulate(arms)
         agreements = [learned_agreement(d, sim, i) for i, d in enumerate(diagnoses)]
         tables["outcomes"] = learned_outcomes(node, sim, spec.seed)
@@ -137,6 +129,10 @@ def _median_text(m, window: float) -> str:
     return f"{m.value:.2f} [{m.low:.2f}, {high}]"
 
 
+def _metric_columns(metric: str, value, low, high, text: str) -> dict:
+    return {"metric": metric, "value": value, "ci_low": low, "ci_high": high, "text": text}
+
+
 def compare_rewards(per_seed: pd.DataFrame, references: set, seed: int) -> pd.DataFrame:
     """The comparison table: one row per battery x reward x metric, with its 95 % interval and
     the paired difference (same runs, same weathers) against R6 and against R7.
@@ -151,35 +147,15 @@ def compare_rewards(per_seed: pd.DataFrame, references: set, seed: int) -> pd.Da
         window = float(by_cap["days"].iloc[0])
         arrays = {reward: g.sort_values("run") for reward, g in by_cap.groupby("reward", sort=False)}
         for reward, g in arrays.items():
-            base = {
-                "capacity_ah": cap,
-                "reward": reward,
-                "reference": reward in references,
-                "n_seeds": len(g),
-                "window_days": window,
-            }
+            base = {"capacity_ah": cap, "reward": reward, "reference": reward in references, "n_seeds": len(g)}
+            base["window_days"] = window
             m = median_days(np.where(g["learned"], g["learning_time_days"], window), g["learned"])
-            rows.append(
-                {
-                    **base,
-                    "metric": "median_learning_days",
-                    "value": m.value if np.isfinite(m.value) else np.nan,
-                    "ci_low": m.low if np.isfinite(m.low) else np.nan,
-                    "ci_high": m.high if np.isfinite(m.high) else np.nan,
-                    "text": _median_text(m, window),
-                }
-            )
+            finite = [v if np.isfinite(v) else np.nan for v in (m.value, m.low, m.high)]
+            rows.append(base | _metric_columns("median_learning_days", *finite, _median_text(m, window)))
             for column, metric, kind in METRICS:
                 x = g[column].to_numpy(dtype=float)
                 est = single_run_odds(x > 0.5) if kind == "proportion" else mean_ci(x, seed=seed)
-                row = {
-                    **base,
-                    "metric": metric,
-                    "value": est[0],
-                    "ci_low": est[1],
-                    "ci_high": est[2],
-                    "text": f"{est[0]:.3g} [{est[1]:.3g}, {est[2]:.3g}]",
-                }
+                row = base | _metric_columns(metric, *est[:3], f"{est[0]:.3g} [{est[1]:.3g}, {est[2]:.3g}]")
                 for ref in REFERENCES:
                     d = mean_ci(x - arrays[ref][column].to_numpy(dtype=float), seed=seed)
                     row.update({f"minus_{ref}": d.mean, f"minus_{ref}_ci_low": d.low, f"minus_{ref}_ci_high": d.high})
@@ -200,40 +176,44 @@ def comparison_markdown(table: pd.DataFrame, n_seeds: int, tolerance: float) -> 
         "energy_wh_per_day": "energy used (Wh/day)",
     }
     metrics = list(names)
+    paired = [m for m in metrics if m != "median_learning_days"]
     window = table["window_days"].iloc[0]
+    by_arm = [
+        (f"{cap:g} Ah", reward, g.set_index("metric"))
+        for (cap, reward), g in table.groupby(["capacity_ah", "reward"], sort=False)
+    ]
     lines = [
         f"Rewards on the buoy, {n_seeds} paired runs per reward and battery; learning time: the greedy policy "
         f"within {tolerance:.0%} regret of the reward's own value-iteration optimum, for good, within the "
         f'{window:g}-day window (runs that never get there are censored: "not learnt within {window:g} days"). '
         "(ref.) marks R6 and R7 added as references.",
         "",
-        "| battery | reward | " + " | ".join(names[m] for m in metrics) + " |",
-        "|---|---|" + "---|" * len(metrics),
     ]
-    for (cap, reward), g in table.groupby(["capacity_ah", "reward"], sort=False):
-        g = g.set_index("metric")
-        label = reward + (" (ref.)" if g["reference"].iloc[0] else "")
-        lines.append(f"| {cap:g} Ah | {label} | " + " | ".join(g.loc[m, "text"] for m in metrics) + " |")
-    paired = [m for m in metrics if m != "median_learning_days"]
+    lines += markdown_table(
+        ["battery", "reward", *(names[m] for m in metrics)],
+        [
+            [cap, reward + (" (ref.)" if g["reference"].iloc[0] else ""), *g.loc[metrics, "text"]]
+            for cap, reward, g in by_arm
+        ],
+    )
     for ref in REFERENCES:
-        lines += [
-            "",
-            f"Paired differences, reward minus {ref} (same weathers), mean [95 % CI]:",
-            "",
-            "| battery | reward | " + " | ".join(names[m] for m in paired) + " |",
-            "|---|---|" + "---|" * len(paired),
+        lines += ["", f"Paired differences, reward minus {ref} (same weathers), mean [95 % CI]:", ""]
+        rows = [
+            [cap, reward, *(_difference_text(g, m, ref) for m in paired)] for cap, reward, g in by_arm if reward != ref
         ]
-        for (cap, reward), g in table.groupby(["capacity_ah", "reward"], sort=False):
-            if reward == ref:
-                continue
-            g = g.set_index("metric")
-            cells = [
-                f"{g.loc[m, f'minus_{ref}']:+.3g} [{g.loc[m, f'minus_{ref}_ci_low']:+.3g}, "
-                f"{g.loc[m, f'minus_{ref}_ci_high']:+.3g}]"
-                for m in paired
-            ]
-            lines.append(f"| {cap:g} Ah | {reward} | " + " | ".join(cells) + " |")
+        lines += markdown_table(["battery", "reward", *(names[m] for m in paired)], rows)
     return "\n".join(lines) + "\n"
+
+
+def _difference_text(g, metric: str, ref: str) -> str:
+    """``+d [+low, +high]``: the paired difference of ``metric`` against ``ref`` and its CI."""
+    d, low, high = (g.loc[metric, f"minus_{ref}{suffix}"] for suffix in ("", "_ci_low", "_ci_high"))
+    return f"{d:+.3g} [{low:+.3g}, {high:+.3g}]"
+
+
+def markdown_table(header: list[str], rows) -> list[str]:
+    """A Markdown table's lines: the header, its rule, one line per row of cells (strings)."""
+    return ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)] + ["| " + " | ".join(r) + " |" for r in rows]
 
 
 def run_buoy_rewards(spec: RunSpec, options: BuoyRewardsOptions | None = None) -> ExperimentResult:
@@ -248,9 +228,7 @@ def run_buoy_rewards(spec: RunSpec, options: BuoyRewardsOptions | None = None) -
     from replicate.plots import plot_reward_comparison
 
     options = options or BuoyRewardsOptions()
-    n_seeds, tolerance = spec.n_seeds, options.tolerance
-    check_capacities(options.capacities_ah)
-    check_in_range("options.tolerance", tolerance, 0.0, 1.0)
+    check_batteries(options)
     arms, references = with_references(spec.arms(), spec.reward_params)
     per_seed, table, curves, diagnosis = compare_arms_on_buoy(spec, arms, references, options)
     fig = plot_reward_comparison(curves, table, window_days=float(spec.node.days)).figure
@@ -262,7 +240,7 @@ def run_buoy_rewards(spec: RunSpec, options: BuoyRewardsOptions | None = None) -
             "learned_by_day": curves,
             "diagnosis": diagnosis,
         },
-        texts={"comparison.md": comparison_markdown(table, n_seeds, tolerance)},
+        texts={"comparison.md": comparison_markdown(table, spec.n_seeds, options.tolerance)},
         figures={"buoy_rewards": fig},
         summary={
             "references_added": sorted(references),
@@ -284,17 +262,14 @@ def compare_arms_on_buoy(
     """
     import pandas as pd
 
-    seed = spec.seed
-    runs_by_cap, diagnosis_tables = {}, []
-    for cap in options.capacities_ah:
-        buoy = dataclasses.replace(spec.node, capacity_ah=cap)
-        runs = run_buoy(spec.replace(node=buoy), arms, options.tolerance)
-        runs_by_cap[cap] = runs
-        diagnoses = [diagnose(buoy, arm, seed, spec.agent.gamma, options.n_runs) for arm in arms]
+    runs_by_cap = runs_by_capacity(spec, arms, options.capacities_ah, options.tolerance)
+    diagnosis_tables = []
+    for cap, runs in runs_by_cap.items():
+        buoy = runs[0].node
+        diagnoses = [diagnose(buoy, arm, spec.seed, spec.agent.gamma, options.n_runs) for arm in arms]
         agreements = [learned_agreement(d, runs[0].sim, i) for i, d in enumerate(diagnoses)]
         diagnosis_tables.append(diagnosis_table(buoy, diagnoses, agreements).assign(capacity_ah=cap))
     per_seed = pd.concat([buoy_per_seed(r) for runs in runs_by_cap.values() for r in runs], ignore_index=True)
     per_seed["reference"] = per_seed["reward"].isin(references)
-    table = compare_rewards(per_seed, references, seed)
-    curves = learned_by_day_table(runs_by_cap)
-    return per_seed, table, curves, pd.concat(diagnosis_tables, ignore_index=True)
+    table = compare_rewards(per_seed, references, spec.seed)
+    return per_seed, table, learned_by_day_table(runs_by_cap), pd.concat(diagnosis_tables, ignore_index=True)

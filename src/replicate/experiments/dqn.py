@@ -20,21 +20,17 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from replicate.analysis.buoy import band_table
-from replicate.dqn_agent import DQN_DEFAULTS, dqn_settings, require_sb3, train_dqn
+from replicate.dqn_agent import dqn_settings, require_sb3, train_dqn
 from replicate.errors import ConfigError, check_int
 from replicate.experiments import ExperimentResult, joined, part_of
 from replicate.experiments.buoy_runs import run_buoy
 from replicate.experiments.spec import DQNOptions, RunSpec
 from replicate.learning import learning_time_steps, normalised_regret, occupancy
 from replicate.models.buoy import Buoy
-from replicate.planning import estimate_model
 from replicate.stats import mean_ci
 
 if TYPE_CHECKING:  # for annotations only; imported where used, for a fast start-up
     import pandas as pd
-
-# DQN_DEFAULTS (the keys and defaults of ``options.dqn``) is re-exported from replicate.dqn_agent.
-__all__ = ["DQN_DEFAULTS", "METHODS", "run_dqn"]
 
 METHODS = ("dqn", "tabular")
 
@@ -47,62 +43,35 @@ def method_band(node: Buoy, method: str, soc: np.ndarray, fs: np.ndarray) -> pd.
     return band
 
 
-def per_seed_rows(node: Buoy, method: str, soc, fs, learning_days, learned, regret) -> pd.DataFrame:
+def per_seed_rows(method: str, soc, fs, learning_days, learned, regret) -> pd.DataFrame:
+    """One row per run of one method; ``soc`` (n, T + 1), ``fs`` and ``regret`` (n, T)."""
     import pandas as pd
 
     return pd.DataFrame(
-        {
-            "method": method,
-            "run": np.arange(len(soc)),
-            "learning_time_days": learning_days,
-            "learned": learned,
-            "min_soc": soc.min(axis=1),
-            "final_soc": soc[:, -1],
-            "mean_fs": fs.mean(axis=1),
-            "final_regret": regret[:, -1],
-        }
+        {"method": method, "run": np.arange(len(soc)), "learning_time_days": learning_days, "learned": learned}
+        | {"min_soc": soc.min(axis=1), "final_soc": soc[:, -1], "mean_fs": fs.mean(axis=1)}
+        | {"final_regret": regret[:, -1]}
     )
 
 
 def summarise(per_seed: pd.DataFrame, seed: int) -> pd.DataFrame:
+    """Learning time (mean, 95 % CI, median), learned fraction, min SoC and mean Fs per method,
+    and the paired difference dqn - tabular of the learning time."""
     import pandas as pd
 
     rows = []
+    days = {}
     for method in METHODS:
         g = per_seed[per_seed["method"] == method]
-        est = mean_ci(g["learning_time_days"], seed=seed)
-        rows.append(
-            {
-                "method": method,
-                "learning_time_days": est.mean,
-                "ci_low": est.low,
-                "ci_high": est.high,
-                "median_days": float(g["learning_time_days"].median()),
-                "learned_fraction": float(g["learned"].mean()),
-                "min_soc_mean": float(g["min_soc"].mean()),
-                "mean_fs": float(g["mean_fs"].mean()),
-                "n_seeds": est.n,
-            }
-        )
-    d = (
-        per_seed[per_seed["method"] == "dqn"]["learning_time_days"].to_numpy()
-        - per_seed[per_seed["method"] == "tabular"]["learning_time_days"].to_numpy()
-    )
-    est = mean_ci(d, seed=seed)
-    rows.append(
-        {
-            "method": "dqn - tabular",
-            "learning_time_days": est.mean,
-            "ci_low": est.low,
-            "ci_high": est.high,
-            "median_days": float(np.median(d)),
-            "learned_fraction": np.nan,
-            "min_soc_mean": np.nan,
-            "mean_fs": np.nan,
-            "n_seeds": est.n,
-        }
-    )
-    return pd.DataFrame(rows)
+        days[method] = d = g["learning_time_days"]
+        est = mean_ci(d, seed=seed)
+        means = [float(g[c].mean()) for c in ("learned", "min_soc", "mean_fs")]
+        rows.append((method, *est[:3], float(d.median()), *means, est.n))
+    diff = days["dqn"].to_numpy() - days["tabular"].to_numpy()
+    est = mean_ci(diff, seed=seed)
+    rows.append(("dqn - tabular", *est[:3], float(np.median(diff)), np.nan, np.nan, np.nan, est.n))
+    columns = ["method", "learning_time_days", "ci_low", "ci_high", "median_days", "learned_fraction"]
+    return pd.DataFrame(rows, columns=columns + ["min_soc_mean", "mean_fs", "n_seeds"])
 
 
 def run_dqn(
@@ -114,7 +83,7 @@ def run_dqn(
     """DQN (stable-baselines3) vs tabular Q-learning on the buoy, one deployment each, paired runs.
 
     ``spec.rewards`` is exactly one buoy reward (conf: [R7]); the agent's gamma is the DQN's
-    too. ``options.dqn`` overrides :data:`DQN_DEFAULTS`; ``options.total_days`` (None:
+    too. ``options.dqn`` overrides :data:`replicate.dqn_agent.DQN_DEFAULTS`; ``options.total_days`` (None:
     ``node.days``) is the deployment's length.
 
     Args:
@@ -136,9 +105,8 @@ def run_dqn(
         raise ConfigError("rewards", list(spec.rewards), "exactly one buoy reward for the DQN baseline")
     if options.total_days is not None:
         node = dataclasses.replace(node, days=check_int("options.total_days", options.total_days, minimum=1))
-    seed = check_int("seed", spec.seed, minimum=0)
-    n_seeds = check_int("n_seeds", spec.n_seeds, minimum=1)
-    spec = spec.replace(node=node, seed=seed, n_seeds=n_seeds)
+    spec = spec.replace(node=node)
+    seed, n_seeds = spec.seed, spec.n_seeds
     arm = arms[0]
     dqn = options.dqn  # DQNSettings from a config, or a dict of overrides from Python
     settings = dqn_settings(vars(dqn) if dataclasses.is_dataclass(dqn) else dqn, node.n_steps)
@@ -153,25 +121,19 @@ def run_dqn(
         parts = [mine]
     runs = joined(parts)
     tab = run_buoy(spec, [arm], tolerance)[0]
-    model = estimate_model(node, arm, seed, gamma=agent.gamma)
+    model = tab.model  # value iteration on the estimated MDP, the DQN's reference as the tabular agent's
     policy = np.stack([r.policy for r in runs])  # (B, T, S)
     states = np.stack([r.state for r in runs])
     regret = normalised_regret(policy, occupancy(states, node.n_states), model.q)
     steps, learned = learning_time_steps(regret, tolerance)
-    soc_d = np.stack([r.soc for r in runs])
-    fs_d = node.fs(np.stack([r.action for r in runs]))
-
-    per_seed = pd.concat(
-        [
-            per_seed_rows(node, "dqn", soc_d, fs_d, steps * node.step_h / 24, learned, regret),
-            per_seed_rows(node, "tabular", tab.soc, tab.fs, tab.learning_days, tab.learned, tab.regret),
-        ],
-        ignore_index=True,
-    )
+    soc, fs = np.stack([r.soc for r in runs]), node.fs(np.stack([r.action for r in runs]))
+    measured = {  # method -> soc, fs, learning days, learned, regret
+        "dqn": (soc, fs, steps * node.step_h / 24, learned, regret),
+        "tabular": (tab.soc, tab.fs, tab.learning_days, tab.learned, tab.regret),
+    }
+    per_seed = pd.concat([per_seed_rows(m, *v) for m, v in measured.items()], ignore_index=True)
     summary = summarise(per_seed, seed)
-    band = pd.concat(
-        [method_band(node, "dqn", soc_d, fs_d), method_band(node, "tabular", tab.soc, tab.fs)], ignore_index=True
-    )
+    band = pd.concat([method_band(node, m, v[0], v[1]) for m, v in measured.items()], ignore_index=True)
     # The tabular runs are the buoy figure's own first n_seeds runs (same seeds, same numbers):
     # its bands look unlike Figure 7's only because they are quantiles over fewer runs.
     fig = plot_dqn_comparison(

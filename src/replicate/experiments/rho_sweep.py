@@ -17,12 +17,9 @@ batteries and paired weathers (run i has the same weather for every arm and batt
   B_r(t) - B_r(t-1) term needs a scale per decision (the body node's largest step drain)
   that the paper gives for the body node only.
 
-Measures (each arm, each battery; :func:`replicate.experiments.coursework.compare_rewards`):
-time below 25 % of charge, runs that emptied the battery, mean executed Fs, energy used, and
-the learning time against each arm's own value-iteration optimum, censored (learned fraction,
-Kaplan-Meier median, restricted mean); paired differences against R6 and R7. The trade-off
-the paper names is performance (mean Fs) against energy (time below 25 %):
-:func:`replicate.analysis.trade_off.dominance` judges it.
+The measures are ``buoy_rewards``' (:func:`replicate.experiments.coursework.compare_rewards`); the
+trade-off the paper names, performance (mean Fs) against energy (time below 25 %), is judged by
+:func:`replicate.analysis.trade_off.dominance`.
 """
 
 from __future__ import annotations
@@ -36,9 +33,9 @@ from replicate.analysis.trade_off import dominance
 from replicate.engine import Arm
 from replicate.errors import ConfigError, check_in_range
 from replicate.experiments import ExperimentResult
-from replicate.experiments.buoy_runs import check_capacities, check_r6_r7
-from replicate.experiments.coursework import compare_arms_on_buoy, comparison_markdown
-from replicate.experiments.spec import RHOS, RhoSweepOptions, RunSpec
+from replicate.experiments.buoy_runs import check_batteries, check_r6_r7
+from replicate.experiments.coursework import compare_arms_on_buoy, comparison_markdown, markdown_table
+from replicate.experiments.spec import RHOS, RhoSweepOptions, RunSpec, listed
 from replicate.rewards import is_rho
 
 if TYPE_CHECKING:  # for annotations only; imported where used, for a fast start-up
@@ -50,20 +47,12 @@ def rho_label(rho) -> str:
     return "R6 rho=" + "/".join(f"{r:g}" for r in rho)
 
 
-def beta_label(beta) -> str:
-    return f"R2 beta={beta:g}"
-
-
 def _check_rhos(rhos) -> list[tuple[float, ...]]:
-    allowed = "a list of rho vectors, each 4 numbers with 1 >= rho1 > rho2 > rho3 > rho4 >= 0"
-    if not isinstance(rhos, (list, tuple)):
-        raise ConfigError("options.rhos", rhos, allowed)
-    out = []
     for rho in rhos:
         if not is_rho(rho):
-            raise ConfigError("options.rhos", list(rho) if isinstance(rho, (list, tuple)) else rho, allowed)
-        out.append(tuple(float(r) for r in rho))
-    return out
+            allowed = "a list of rho vectors, each 4 numbers with 1 >= rho1 > rho2 > rho3 > rho4 >= 0"
+            raise ConfigError("options.rhos", listed(rho), allowed)
+    return [tuple(float(r) for r in rho) for rho in rhos]
 
 
 def sweep_arms(reward_params: dict, options: RhoSweepOptions) -> tuple[list[Arm], pd.DataFrame]:
@@ -80,8 +69,6 @@ def sweep_arms(reward_params: dict, options: RhoSweepOptions) -> tuple[list[Arm]
     import pandas as pd
 
     rhos, betas = _check_rhos(options.rhos), options.betas
-    if not isinstance(betas, (list, tuple)):
-        raise ConfigError("options.betas", betas, "a list of balances in [0, 1]")
     for beta in betas:
         check_in_range("options.betas", beta, 0.0, 1.0)
     why = {tuple(r): w for r, w in RHOS}
@@ -95,8 +82,9 @@ def sweep_arms(reward_params: dict, options: RhoSweepOptions) -> tuple[list[Arm]
     arms.append(Arm.make("R7", reward_params))
     rows.append(("R7", "R7 (rho = B)", (np.nan,) * 4, "the paper's continuous reward: rho replaced by B"))
     for beta in dict.fromkeys(float(b) for b in betas):
-        arms.append(Arm.make("R2", {"beta": beta}, label=beta_label(beta)))
-        rows.append((beta_label(beta), "constant rho (R2)", (beta,) * 4, "R2 on the buoy: R6 with every rho_i = beta"))
+        label = f"R2 beta={beta:g}"
+        arms.append(Arm.make("R2", {"beta": beta}, label=label))
+        rows.append((label, "constant rho (R2)", (beta,) * 4, "R2 on the buoy: R6 with every rho_i = beta"))
     table = pd.DataFrame(
         [{"reward": r, "family": f, **{f"rho{i + 1}": v for i, v in enumerate(rho)}, "why": w} for r, f, rho, w in rows]
     )
@@ -133,8 +121,7 @@ def run_rho_sweep(spec: RunSpec, options: RhoSweepOptions | None = None) -> Expe
 
     options = options or RhoSweepOptions()
     check_r6_r7(spec.rewards)
-    check_capacities(options.capacities_ah)
-    check_in_range("options.tolerance", options.tolerance, 0.0, 1.0)
+    check_batteries(options)
     arms, arm_table = sweep_arms(spec.reward_params, options)
     per_seed, table, curves, diagnosis = compare_arms_on_buoy(spec, arms, set(), options)
     dominated = dominance_table(table, arm_table)
@@ -161,16 +148,16 @@ def run_rho_sweep(spec: RunSpec, options: RhoSweepOptions | None = None) -> Expe
 
 def dominance_markdown(table: pd.DataFrame) -> str:
     """Who dominates whom on the trade-off (mean Fs, time below 25 %), per battery."""
+    rows = []
+    for (cap, reward), g in table.groupby(["capacity_ah", "reward"], sort=False):
+        cells = {r.against: r.dominates for r in g.itertuples()}
+        rows.append([f"{cap:g} Ah", reward, cells.get("R6", ""), cells.get("R7", "")])
     lines = [
         "Trade-off (mean Fs higher, time below 25 % lower): an arm dominates another when the paired 95 % CI "
         "shows it surely better on one measure and surely worse on neither.",
         "",
-        "| battery | arm | against R6 | against R7 |",
-        "|---|---|---|---|",
+        *markdown_table(["battery", "arm", "against R6", "against R7"], rows),
     ]
-    for (cap, reward), g in table.groupby(["capacity_ah", "reward"], sort=False):
-        cells = {r.against: r.dominates for r in g.itertuples()}
-        lines.append(f"| {cap:g} Ah | {reward} | {cells.get('R6', '')} | {cells.get('R7', '')} |")
     return "\n".join(lines) + "\n"
 
 
