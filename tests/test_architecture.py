@@ -198,3 +198,14 @@ def test_a_mistake_on_the_command_line_exits_before_any_heavy_library_is_importe
     heavy, small_run_numba = done.stdout.splitlines()
     assert heavy.split() == []
     assert small_run_numba == "False"
+
+
+def test_docs_architecture_names_every_module():
+    """docs/architecture.md stays true: every module and subpackage of the library is in its table."""
+    text = (PACKAGE.parents[1] / "docs" / "architecture.md").read_text()
+    missing = sorted(
+        name
+        for name in {n.split(".")[1] for n in modules() if n.count(".") >= 1}
+        if not name.startswith("_") and f"`{name}.py`" not in text and f"`{name}/`" not in text
+    )
+    assert not missing, f"docs/architecture.md does not describe: {', '.join(missing)}"
