@@ -208,7 +208,7 @@ def simulate(
     Raises:
         RewardError: a reward asks for unknown arguments or returns NaN or a wrong shape.
     """
-    from replicate import compile_cost
+    from replicate import compile_cost, fused
     from replicate.errors import check_choice
 
     seed = check_int("seed", seed, minimum=0)
@@ -229,49 +229,83 @@ def simulate(
         if fast:  # numba is loaded now: "auto" takes the compiled path from here
             compile_cost.warm_up()
     parsed = (node, arms, agent, seed, runs, fix_environment, fields, log_keys, record_policy)
-    sim = _simulate_whole_runs(*parsed) if fast else None
-    return sim if sim is not None else _simulate_numpy(*parsed)
+    if fast and fused.available(node):
+        compiled = [fused.compiled_reward(node, arm) for arm in arms]
+        sim = None if None in compiled else fused.simulate_runs(node, arms, compiled, *parsed[2:])
+        if sim is not None:
+            return sim
+    return _simulate_numpy(*parsed)
 
 
-def _simulate_numpy(node, arms, agent, seed, runs, fix_environment, fields, log_keys, record_policy) -> Simulation:
-    """:func:`simulate` on numpy, decision by decision over the whole batch: the reference."""
-    T, S, A = node.n_steps, node.n_states, node.n_actions
-    n_seeds, n_arms = runs.size, len(arms)
-    B = n_arms * n_seeds
+def _setup(node, agent, seed, runs, fix_environment, n_arms):
+    """What both engines start from: (env, draws, rows, learner, initial charge (B,))."""
     env_runs, explore_runs = seeding.run_indices(runs, fix_environment)
     env = seeding.sampled_environment(node, seed, env_runs)
-    draws = ExplorationDraws.draw(seed, explore_runs, T, A)
-    rows = np.tile(np.arange(n_seeds), n_arms)
-    slices = [slice(i * n_seeds, (i + 1) * n_seeds) for i in range(n_arms)]
-    learner = BatchedQAgent(agent, B, S, A)
-    charge = node.battery.initial_charge(B)
+    draws = ExplorationDraws.draw(seed, explore_runs, node.n_steps, node.n_actions)
+    B = n_arms * runs.size
+    learner = BatchedQAgent(agent, B, node.n_states, node.n_actions)
+    return env, draws, np.tile(np.arange(runs.size), n_arms), learner, node.battery.initial_charge(B)
 
-    # the one step of run 0 tells the rewards' arguments and the logs' shapes
-    _, quantities, log = node.step(env, 0, np.zeros(1, dtype=np.int64), charge[:1], rows[:1])
-    evaluators = [arm.reward.evaluator(quantities.keys(), arm.params) for arm in arms]
-    takes = [arm.reward.bind(quantities.keys(), arm.params)[0] for arm in arms]
+
+def _outputs(node, B, fields, record_policy, keep_action, charge) -> dict:
+    """The recorded (B, T, ...) arrays by name, in the kernels' order; an empty one (same dtype
+    and dimensions) for each not recorded (``keep_action``: the action, for a sparse log)."""
+    T, S, A = node.n_steps, node.n_states, node.n_actions
+
+    def out(shape, dtype, wanted):
+        return np.empty(shape if wanted else (0,) * len(shape), dtype=dtype)
+
+    out = {
+        "state": out((B, T), _small_int(S), "state" in fields),
+        "action": out((B, T), _small_int(A), keep_action),
+        "charge": out((B, T + 1), float, "charge" in fields),
+        "reward": out((B, T), float, "reward" in fields),
+        "epsilon": out((B, T), float, "epsilon" in fields),
+        "policy": out((B, T, S), np.uint32, record_policy),
+    }
+    if out["charge"].size:
+        out["charge"][:, 0] = charge
+    return out
+
+
+def _sparse(by_action, action, n_substeps, found) -> SparseLog:
+    """The SparseLog of the (flat indices, values) pieces ``found`` where a log differs."""
+    where, values = np.concatenate(found[0]), np.concatenate(found[1])
+    order = np.argsort(where, kind="stable")
+    return SparseLog(np.asarray(by_action, dtype=float), action, n_substeps, where[order], values[order])
+
+
+def _logs_of(node, env, log_keys):
+    """(log keys, one step's logs) of run 0: the keys to record (all for None) and their shapes.
+
+    Raises:
+        ConfigError: a key the node does not log.
+    """
+    rows = np.zeros(1, dtype=np.int64)
+    _, quantities, log = node.step(env, 0, rows, node.battery.initial_charge(1), rows)
     log_keys = list(log) if log_keys is None else log_keys
     unknown = [k for k in log_keys if k not in log]
     if unknown:
         raise ConfigError("record", unknown[0], f"one of {', '.join(FIELDS + tuple(log))}")
+    return log_keys, quantities, log
+
+
+def _simulate_numpy(node, arms, agent, seed, runs, fix_environment, fields, log_keys, record_policy) -> Simulation:
+    """:func:`simulate` on numpy, decision by decision over the whole batch: the reference."""
+    T, A = node.n_steps, node.n_actions
+    n_seeds, n_arms = runs.size, len(arms)
+    env, draws, rows, learner, charge = _setup(node, agent, seed, runs, fix_environment, n_arms)
+    B = rows.size
+    slices = [slice(i * n_seeds, (i + 1) * n_seeds) for i in range(n_arms)]
+    # the one step of run 0 tells the rewards' arguments and the logs' shapes
+    log_keys, quantities, log = _logs_of(node, env, log_keys)
+    evaluators = [arm.reward.evaluator(quantities.keys(), arm.params) for arm in arms]
+    takes = [arm.reward.bind(quantities.keys(), arm.params)[0] for arm in arms]
     by_action = {k: np.asarray(v, dtype=float) for k, v in _sparse_logs(node).items() if k in log_keys}
     sparse = {k: ([], []) for k in by_action}  # flat indices into (B, T, k), their values
-    out = {}  # the recorded (B, T, ...) arrays
-    if "state" in fields:
-        out["state"] = np.empty((B, T), dtype=_small_int(S))
-    if "action" in fields or sparse:
-        out["action"] = np.empty((B, T), dtype=_small_int(A))
-    for name in ("reward", "epsilon"):
-        if name in fields:
-            out[name] = np.empty((B, T))
-    if "charge" in fields:
-        out["charge"] = np.empty((B, T + 1))
-        out["charge"][:, 0] = charge
-    if record_policy:
-        out["policy"] = np.empty((B, T, S), dtype=np.uint32)
-    for k in log_keys:
-        if k not in sparse:
-            out["log:" + k] = np.empty((B, T) + np.shape(log[k])[1:], dtype=np.asarray(log[k]).dtype)
+    out = _outputs(node, B, fields, record_policy, "action" in fields or bool(sparse), charge)
+    dense = {k: np.empty((B, T) + np.shape(log[k])[1:], dtype=np.asarray(log[k]).dtype) for k in log_keys}
+    dense = {k: v for k, v in dense.items() if k not in sparse}
     bits = (1 << np.arange(A, dtype=np.uint32)).astype(np.uint32)
     reward = np.empty(B)
 
@@ -294,70 +328,38 @@ def _simulate_numpy(node, arms, agent, seed, runs, fix_environment, fields, log_
         next_state = node.observe(env, t + 1, charge, rows)
         learner.update(state, action, reward, next_state)
         for name, value in (("state", state), ("action", action), ("reward", reward), ("epsilon", eps)):
-            if name in out:
+            if out[name].size:
                 out[name][:, t] = value
-        if "charge" in out:
+        if out["charge"].size:
             out["charge"][:, t + 1] = charge
         if record_policy:
             q = learner.q
             out["policy"][:, t] = ((q == q.max(axis=2, keepdims=True)) * bits).sum(axis=2, dtype=np.uint32)
-        for k in log_keys:
-            if k not in sparse:
-                out["log:" + k][:, t] = log[k]
-                continue
+        for k in dense:
+            dense[k][:, t] = log[k]
+        for k, (where, values) in sparse.items():
             v = np.asarray(log[k])  # (B, n_sub): kept only where it differs from the action's value
             flat = np.flatnonzero(v != by_action[k][action][:, None])
             b, j = np.divmod(flat, v.shape[1])
-            sparse[k][0].append((b * T + t) * v.shape[1] + j)
-            sparse[k][1].append(v.reshape(-1)[flat])
+            where.append((b * T + t) * v.shape[1] + j)
+            values.append(v.reshape(-1)[flat])
         state = next_state
 
-    logs = {k: out.get("log:" + k) for k in log_keys}
-    for k, (where, values) in sparse.items():
-        where, values = np.concatenate(where), np.concatenate(values)
-        order = np.argsort(where, kind="stable")
-        logs[k] = SparseLog(by_action[k], out["action"], np.shape(log[k])[1], where[order], values[order])
-    return _result(arms, runs.size, seed, env, rows, out, fields, logs, learner.q, learner.visits)
+    logs = {
+        k: dense[k] if k in dense else _sparse(by_action[k], out["action"], np.shape(log[k])[1], sparse[k])
+        for k in log_keys
+    }
+    return _result(arms, n_seeds, seed, env, rows, out, fields, record_policy, logs, learner.q, learner.visits)
 
 
-def _result(arms, n_seeds, seed, env, rows, out, fields, logs, q, visits) -> Simulation:
-    """The Simulation of either engine's recorded arrays ``out`` (the action kept for sparse
-    logs is returned only when asked for)."""
-    get = out.get
-    action = get("action") if "action" in fields else None
+def _result(arms, n_seeds, seed, env, rows, out, fields, record_policy, logs, q, visits) -> Simulation:
+    """The Simulation of either engine's arrays ``out`` (:func:`_outputs`): None for each field
+    not asked for (the action kept for sparse logs included)."""
+    kept = {name: out[name] if name in fields else None for name in FIELDS}
     return Simulation(
-        arms, n_seeds, seed, env, rows, get("state"), action, get("reward"), get("epsilon"), get("charge"),
-        logs, get("policy"), q, visits,
+        arms, n_seeds, seed, env, rows, kept["state"], kept["action"], kept["reward"], kept["epsilon"],
+        kept["charge"], logs, out["policy"] if record_policy else None, q, visits,
     )  # fmt: skip
-
-
-def _simulate_whole_runs(node, arms, agent, seed, runs, fix_environment, fields, log_keys, record_policy):
-    """:func:`simulate` on the compiled path (:func:`replicate.fused.simulate_runs`), or None
-    when the numpy path must run instead (no kernels for the node, a reward numba cannot
-    compile, or a reward value the numpy path stops on)."""
-    from replicate import fused
-
-    if not fused.available(node):
-        return None
-    compiled = [fused.compiled_reward(node, arm) for arm in arms]
-    if any(c is None for c in compiled):
-        return None
-    known = node.compiled_logs()
-    log_keys = list(known) if log_keys is None else log_keys
-    unknown = [k for k in log_keys if k not in known]
-    if unknown:
-        raise ConfigError("record", unknown[0], f"one of {', '.join(FIELDS + tuple(known))}")
-    got = fused.simulate_runs(
-        node, arms, compiled, agent, seed, runs, fix_environment, fields, log_keys, record_policy, _small_int
-    )
-    if got is None:
-        return None
-    env, rows, recorded, logs, q, visits = got
-    for key, log in logs.items():
-        if isinstance(log, tuple):  # (value per action, where, values)
-            by_action, where, values = log
-            logs[key] = SparseLog(by_action, recorded["action"], known[key][0], where, values)
-    return _result(arms, runs.size, seed, env, rows, recorded, fields, logs, q, visits)
 
 
 def estimate_memory_bytes(

@@ -34,8 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
-from replicate import progress, rewards, seeding
-from replicate.agent import BatchedQAgent, ExplorationDraws
+from replicate import progress, rewards
 from replicate.errors import RewardError
 
 #: Runs per kernel call: the sub-step logs of one call are buffered densely ((runs, T, k)
@@ -257,48 +256,25 @@ def needs_reference(checks) -> bool:
     return bad > 0 or rewards.leaves_range(low, high)
 
 
-def simulate_runs(node, arms, compiled, agent, seed, runs, fix_environment, fields, log_keys, record_policy, small_int):
-    """The runs of :func:`replicate.engine.simulate` for ``arms`` on the compiled path, each arm's
-    reward ``compiled[i]`` as :func:`compiled_reward` gives it.
+def simulate_runs(node, arms, compiled, agent, seed, runs, fix_environment, fields, log_keys, record_policy):
+    """The :class:`replicate.engine.Simulation` of :func:`replicate.engine.simulate` on the
+    compiled path, each arm's reward ``compiled[i]`` as :func:`compiled_reward` gives it, or None
+    when a reward value asks for the numpy path's error (see the module docstring).
 
-    Arguments are the engine's, parsed: ``fields``, ``log_keys`` (names among the node's
-    :meth:`compiled_logs`) and ``record_policy`` as its ``_what_to_record`` gives them.
-
-    Returns:
-        None when a reward value asks for the numpy path's error (see the module docstring);
-        else ``(env, rows, recorded, logs, q, visits)``: ``recorded`` maps the names among
-        ``state, action, charge, reward, epsilon, policy`` to their arrays (the action always,
-        when a sparse log needs it), ``logs`` each log to its (B, T, ...) array or, for a sparse
-        log, to ``(value per action, where, values)``.
+    Arguments are the engine's, parsed: ``fields``, ``log_keys`` and ``record_policy`` as its
+    ``_what_to_record`` gives them.
     """
-    T, S, A = node.n_steps, node.n_states, node.n_actions
-    n_seeds = runs.size
-    env_runs, explore_runs = seeding.run_indices(runs, fix_environment)
-    env = seeding.sampled_environment(node, seed, env_runs)
-    draws = ExplorationDraws.draw(seed, explore_runs, T, A)
-    n_arms = len(arms)
-    B = n_arms * n_seeds
-    rows = np.tile(np.arange(n_seeds), n_arms)
-    learner = BatchedQAgent(agent, B, S, A)
-    charge0 = node.battery.initial_charge(B)
+    from replicate import engine
 
-    log_tails = node.compiled_logs()
-    by_action = node.sparse_logs() if hasattr(node, "sparse_logs") else {}
+    T, n_seeds, n_arms = node.n_steps, runs.size, len(arms)
+    env, draws, rows, learner, charge0 = engine._setup(node, agent, seed, runs, fix_environment, n_arms)
+    B = rows.size
+    log_keys, _, log = engine._logs_of(node, env, log_keys)
+    log_tails = {k: np.shape(v)[1:] for k, v in log.items()}  # in step's order: the kernel's
+    by_action = engine._sparse_logs(node)
     sparse = [k for k in log_keys if k in by_action]
-
-    def out(shape, dtype, wanted):  # an array the kernel fills, or an empty one it leaves
-        return np.empty(shape if wanted else (0,) * len(shape), dtype=dtype)
-
-    keep_action = "action" in fields or bool(sparse)
-    wanted = ["state" in fields, keep_action, "charge" in fields, "reward" in fields, "epsilon" in fields]
-    wanted.append(record_policy)
-    state = out((B, T), small_int(S), wanted[0])
-    action = out((B, T), small_int(A), keep_action)
-    charge = out((B, T + 1), float, wanted[2])
-    if charge.size:
-        charge[:, 0] = charge0
-    outputs = (state, action, charge, out((B, T), float, wanted[3]), out((B, T), float, wanted[4]))
-    outputs += (out((B, T, S), np.uint32, record_policy),)
+    outputs = engine._outputs(node, B, fields, record_policy, "action" in fields or bool(sparse), charge0)
+    action = outputs["action"]
     dense = {k: np.empty((B, T) + log_tails[k]) for k in log_keys if k not in by_action}
     found = {k: ([], []) for k in sparse}  # flat indices into (B, T, k), their values
     kernel, prepared = node.prepare_runs(env)
@@ -309,38 +285,36 @@ def simulate_runs(node, arms, compiled, agent, seed, runs, fix_environment, fiel
         for b0 in range(i * n_seeds, (i + 1) * n_seeds, CHUNK_RUNS)
     ]
     chunk = min(CHUNK_RUNS, n_seeds)
-    buffers = {k: out((chunk, T) + tail, float, k in log_keys) for k, tail in log_tails.items()}
+    buffers = {
+        k: np.empty((chunk, T) + tail if k in log_keys else (0,) * (2 + len(tail))) for k, tail in log_tails.items()
+    }
     short = np.zeros(chunk, dtype=np.int8)
     # what every run kernel takes, in its order, from the exploration draws to the record flags
     agent_args = (draws.explore_u, draws.random_action, draws.tie_u)
     agent_args += tuple(float(getattr(agent, k)) for k in ("epsilon_min", "epsilon_max", "k", "zeta", "gamma"))
-    record = np.array(wanted)
+    record = np.array([v.size > 0 for v in outputs.values()])
+    learning = (*agent_args, learner.q, learner.visits, learner.seen, charge0, record)
     for i, b0, b1 in progress.iterate(spans, desc=f"{n_arms} x {n_seeds} runs (compiled runs)"):
         logs = {k: v[: b1 - b0] for k, v in buffers.items()}  # in the kernel's order
         reward, slots = compiled[i]
         short[:] = 0
-        learning = (*agent_args, learner.q, learner.visits, learner.seen, charge0, record)
-        kernel(prepared, rows, b0, b1, learning, reward, slots, outputs, tuple(logs.values()), short[: b1 - b0], checks)
+        kernel(prepared, rows, b0, b1, learning, reward, slots, tuple(outputs.values()), tuple(logs.values()),
+               short[: b1 - b0], checks)  # fmt: skip
         ran_short = np.flatnonzero(short[: b1 - b0])  # a sparse log differs only in the runs that ran short
-        for k in log_keys:
-            if k in dense:
-                dense[k][b0:b1] = logs[k]
-                continue
+        for k in dense:
+            dense[k][b0:b1] = logs[k]
+        for k, (where, values) in found.items():
             some = logs[k][ran_short]
             per_run = int(np.prod(some.shape[1:]))
             flat = np.flatnonzero(some != np.asarray(by_action[k], dtype=float)[action[b0 + ran_short]][..., None])
             run, within = np.divmod(flat, per_run)
-            found[k][0].append((b0 + ran_short[run]) * per_run + within)
-            found[k][1].append(some.reshape(-1)[flat])
+            where.append((b0 + ran_short[run]) * per_run + within)
+            values.append(some.reshape(-1)[flat])
     if needs_reference(checks):
         return None
-    logs = {}
-    for k in log_keys:
-        if k in dense:
-            logs[k] = dense[k]
-        else:
-            where, values = found[k]
-            logs[k] = (np.asarray(by_action[k], dtype=float), np.concatenate(where), np.concatenate(values))
-    names = ("state", "action", "charge", "reward", "epsilon", "policy")
-    recorded = {name: array for name, array, kept in zip(names, outputs, wanted) if kept}
-    return env, rows, recorded, logs, learner.q, learner.visits
+    logs = {
+        k: dense[k] if k in dense else engine._sparse(by_action[k], action, log_tails[k][0], found[k]) for k in log_keys
+    }
+    return engine._result(
+        arms, n_seeds, seed, env, rows, outputs, fields, record_policy, logs, learner.q, learner.visits
+    )

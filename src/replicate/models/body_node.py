@@ -329,12 +329,6 @@ class BodyNode(NodeDefaults):
         load = np.asarray(self.action_current_ma) * (self.substep_min / 60)
         return {"delivered_mah": load, "unmet_mah": np.zeros_like(load)}
 
-    def compiled_logs(self) -> dict:
-        """The logs the whole-run kernel fills, in :meth:`step`'s order, with their shape per
-        decision: (k,) sub-steps each."""
-        k = (self.substeps_per_decision,)
-        return {"delivered_mah": k, "wasted_mah": k, "unmet_mah": k}
-
     def prepare_runs(self, env: BodyEnvironment) -> tuple:
         """(:func:`replicate.compiled.body_runs`, its node arguments): the environment (run-major,
         as a run reads it), the sub-step load and Ps per action, Fm's scale and thresholds, the

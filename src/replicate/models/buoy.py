@@ -379,11 +379,6 @@ class Buoy(NodeDefaults):
         log = {"delivered_wh": out.delivered, "wasted_wh": out.wasted, "unmet_wh": out.unmet, "harvest_wh": harvest}
         return out.charge, self._quantities(action, load, harvest, before, out.charge, out.delivered), log
 
-    def compiled_logs(self) -> dict:
-        """The logs the whole-run kernel fills, in :meth:`step`'s order, with their shape per
-        decision: () each."""
-        return {"delivered_wh": (), "wasted_wh": (), "unmet_wh": (), "harvest_wh": ()}
-
     def prepare_runs(self, env: BuoyEnvironment) -> tuple:
         """(:func:`replicate.compiled.buoy_runs`, its node arguments): the environment, each
         decision's load per action (:meth:`load_wh`, elementwise as :meth:`step`), Fs and f per
