@@ -396,11 +396,10 @@ def estimate_memory_bytes(
     per_decision = {
         k: np.asarray(log[k]).dtype.itemsize * int(np.prod(np.shape(log[k])[1:], dtype=np.int64)) for k in keys
     }
-    kept = T * B * (np.dtype(_small_int(S)).itemsize if "state" in fields else 0)
-    kept += T * B * (np.dtype(_small_int(A)).itemsize if "action" in fields or set(keys) & set(sparse) else 0)
-    kept += T * B * 8 * sum(name in fields for name in ("reward", "epsilon"))
-    kept += (T + 1) * B * 8 * ("charge" in fields) + T * B * 4 * S * record_policy
-    kept += sum(T * B * size for k, size in per_decision.items() if k not in sparse)
+    one_run = _outputs(node, 1, fields, record_policy, "action" in fields or bool(set(keys) & set(sparse)), 0.0)
+    kept = B * sum(a.nbytes for a in one_run.values()) + sum(
+        T * B * size for k, size in per_decision.items() if k not in sparse
+    )
     # numpy: one decision's draws, quantities, logs, rewards and their temporaries
     per_run_step = sum(np.asarray(v).nbytes for v in quantities.values() if np.ndim(v)) + sum(
         np.asarray(v).nbytes for v in log.values()

@@ -22,6 +22,7 @@ runs the numpy path, which stops with its one-line error naming the reward and t
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import importlib.util
 import marshal
@@ -66,6 +67,7 @@ def _scalar_digitize(x, bins, right=False):
     return n
 
 
+@functools.cache
 def _scalar_numpy():
     """numpy as a reward compiled on scalars sees it: asarray and digitize of scalars."""
     from numba import njit
@@ -75,9 +77,6 @@ def _scalar_numpy():
     module.asarray = njit(_scalar_asarray)
     module.digitize = njit(_scalar_digitize)
     return module
-
-
-_SCALAR_NUMPY = None
 
 
 def _reached(fn, found=None) -> list:
@@ -126,9 +125,9 @@ def _jittable(fn, done, module: str):
     for name in fn.__code__.co_names:
         value = names.get(name)
         if value is np:
-            names[name] = _SCALAR_NUMPY
+            names[name] = _scalar_numpy()
         elif value is np.asarray or value is np.digitize:
-            names[name] = getattr(_SCALAR_NUMPY, value.__name__)
+            names[name] = getattr(_scalar_numpy(), value.__name__)
         elif isinstance(value, types.FunctionType):
             names[name] = _jittable(value, done, module)
     return jitted
@@ -227,9 +226,6 @@ def compiled_reward(node, arm) -> tuple | None:
 def _compile(fn, source: str, key: str) -> tuple:
     """(cfunc, None) from the generated ``source``, written once as ``reward_<key>.py``, or
     (None, why numba failed)."""
-    global _SCALAR_NUMPY
-    if _SCALAR_NUMPY is None:
-        _SCALAR_NUMPY = _scalar_numpy()
     path = _source_folder() / f"reward_{key}.py"
     if not path.exists():  # never rewritten: numba's cache of it is checked against its time stamp
         path.parent.mkdir(parents=True, exist_ok=True)
