@@ -89,12 +89,12 @@ def test_both_paths_give_identical_numbers_on_the_day_night_buoy(buoy):
 
 
 def runs_whole(monkeypatch):
-    """Count the fused path's batches (replicate.fused.simulate_runs calls)."""
-    from replicate import fused
+    """Count the compiled path's batches (replicate.engine._simulate_whole_runs calls)."""
+    from replicate import engine
 
     calls = []
-    real = fused.simulate_runs
-    monkeypatch.setattr(fused, "simulate_runs", lambda *a, **k: calls.append(len(a[1])) or real(*a, **k))
+    real = engine._simulate_whole_runs
+    monkeypatch.setattr(engine, "_simulate_whole_runs", lambda *a, **k: calls.append(len(a[1])) or real(*a, **k))
     return calls
 
 

@@ -136,7 +136,7 @@ def body_runs(node, rows, b0, b1, learning, reward_fn, rp, outputs, logs, short_
     the quantities of ``BodyNode.step``, ``reward_fn(quantities..., rp[0], ..., rp[7])``, the update.
 
     ``node`` holds the node's arrays and constants (``BodyNode.prepare_runs``), ``learning`` the
-    draws, the agent's parameters and tables (:func:`replicate.fused.simulate_runs`), ``outputs``
+    draws, the agent's parameters and tables (``replicate.engine._simulate_whole_runs``), ``outputs``
     and ``logs`` the recorded arrays. ``harvest`` and ``fm`` are the environment's (R, n_substeps)
     arrays, the draws (R, T), run ``b`` taking row ``rows[b]``; the (B, T) outputs are written
     where ``record`` says, the sub-step logs ``(b1 - b0, T, k)`` from row 0 when their first

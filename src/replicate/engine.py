@@ -231,7 +231,7 @@ def simulate(
     parsed = (node, arms, agent, seed, runs, fix_environment, fields, log_keys, record_policy)
     if fast and fused.available(node):
         compiled = [fused.compiled_reward(node, arm) for arm in arms]
-        sim = None if None in compiled else fused.simulate_runs(node, arms, compiled, *parsed[2:])
+        sim = None if None in compiled else _simulate_whole_runs(node, arms, compiled, *parsed[2:])
         if sim is not None:
             return sim
     return _simulate_numpy(*parsed)
@@ -360,6 +360,63 @@ def _result(arms, n_seeds, seed, env, rows, out, fields, record_policy, logs, q,
         arms, n_seeds, seed, env, rows, kept["state"], kept["action"], kept["reward"], kept["epsilon"],
         kept["charge"], logs, out["policy"] if record_policy else None, q, visits,
     )  # fmt: skip
+
+
+def _simulate_whole_runs(node, arms, compiled, agent, seed, runs, fix_environment, fields, log_keys, record_policy):
+    """:func:`simulate` on the compiled path, in chunks of :data:`replicate.fused.CHUNK_RUNS`
+    runs, each arm's reward ``compiled[i]`` as :func:`replicate.fused.compiled_reward` gives it;
+    or None when a reward value asks for the numpy path's error (not finite, or outside [-1, 1]
+    beyond rounding while clipping is off): the numpy path then runs and says what went wrong."""
+    from replicate import fused
+
+    T, n_seeds, n_arms = node.n_steps, runs.size, len(arms)
+    env, draws, rows, learner, charge0 = _setup(node, agent, seed, runs, fix_environment, n_arms)
+    B = rows.size
+    log_keys, _, log = _logs_of(node, env, log_keys)
+    log_tails = {k: np.shape(v)[1:] for k, v in log.items()}  # in step's order: the kernel's
+    by_action = _sparse_logs(node)
+    sparse = [k for k in log_keys if k in by_action]
+    outputs = _outputs(node, B, fields, record_policy, "action" in fields or bool(sparse), charge0)
+    action = outputs["action"]
+    dense = {k: np.empty((B, T) + log_tails[k]) for k in log_keys if k not in by_action}
+    found = {k: ([], []) for k in sparse}  # flat indices into (B, T, k), their values
+    kernel, prepared = node.prepare_runs(env)
+    checks = np.array([np.inf, -np.inf, 0.0])
+    spans = [
+        (i, b0, min(b0 + fused.CHUNK_RUNS, (i + 1) * n_seeds))
+        for i in range(n_arms)
+        for b0 in range(i * n_seeds, (i + 1) * n_seeds, fused.CHUNK_RUNS)
+    ]
+    chunk = min(fused.CHUNK_RUNS, n_seeds)
+    buffers = {
+        k: np.empty((chunk, T) + tail if k in log_keys else (0,) * (2 + len(tail))) for k, tail in log_tails.items()
+    }
+    short = np.zeros(chunk, dtype=np.int8)
+    # what every run kernel takes, in its order, from the exploration draws to the record flags
+    agent_args = (draws.explore_u, draws.random_action, draws.tie_u)
+    agent_args += tuple(float(getattr(agent, k)) for k in ("epsilon_min", "epsilon_max", "k", "zeta", "gamma"))
+    record = np.array([v.size > 0 for v in outputs.values()])
+    learning = (*agent_args, learner.q, learner.visits, learner.seen, charge0, record)
+    for i, b0, b1 in progress.iterate(spans, desc=f"{n_arms} x {n_seeds} runs (compiled runs)"):
+        logs = {k: v[: b1 - b0] for k, v in buffers.items()}  # in the kernel's order
+        reward, slots = compiled[i]
+        short[:] = 0
+        kernel(prepared, rows, b0, b1, learning, reward, slots, tuple(outputs.values()), tuple(logs.values()),
+               short[: b1 - b0], checks)  # fmt: skip
+        ran_short = np.flatnonzero(short[: b1 - b0])  # a sparse log differs only in the runs that ran short
+        for k in dense:
+            dense[k][b0:b1] = logs[k]
+        for k, (where, values) in found.items():
+            some = logs[k][ran_short]
+            per_run = int(np.prod(some.shape[1:]))
+            flat = np.flatnonzero(some != np.asarray(by_action[k], dtype=float)[action[b0 + ran_short]][..., None])
+            run, within = np.divmod(flat, per_run)
+            where.append((b0 + ran_short[run]) * per_run + within)
+            values.append(some.reshape(-1)[flat])
+    if fused.needs_reference(checks):
+        return None
+    logs = {k: dense[k] if k in dense else _sparse(by_action[k], action, log_tails[k][0], found[k]) for k in log_keys}
+    return _result(arms, n_seeds, seed, env, rows, outputs, fields, record_policy, logs, learner.q, learner.visits)
 
 
 def estimate_memory_bytes(

@@ -14,10 +14,11 @@ numbers. The reward is compiled with ``numpy`` seen through :func:`_scalar_numpy
 arrays). Where numba cannot compile a reward, :func:`compiled_reward` warns, naming it, and the
 engine runs its numpy path.
 
-:func:`simulate_runs` runs the batch on :func:`replicate.compiled.body_runs` or
-:func:`replicate.compiled.buoy_runs` (the node's ``prepare_runs``). When a reward value is not
-finite or leaves [-1, 1] beyond rounding (unless clipping is on), it returns None and the engine
-runs the numpy path, which stops with its one-line error naming the reward and the decision.
+The engine runs the batch with these rewards on :func:`replicate.compiled.body_runs` or
+:func:`replicate.compiled.buoy_runs` (the node's ``prepare_runs``), :data:`CHUNK_RUNS` runs a
+call; :func:`needs_reference` tells from a kernel's checks when a reward value is not finite or
+leaves [-1, 1] beyond rounding (unless clipping is on): the engine then runs the numpy path,
+which stops with its one-line error naming the reward and the decision.
 """
 
 from __future__ import annotations
@@ -35,7 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
-from replicate import progress, rewards
+from replicate import rewards
 from replicate.errors import RewardError
 
 #: Runs per kernel call: the sub-step logs of one call are buffered densely ((runs, T, k)
@@ -250,67 +251,3 @@ def needs_reference(checks) -> bool:
     clipping is off): it must then run instead, to say what went wrong."""
     low, high, bad = checks
     return bad > 0 or rewards.leaves_range(low, high)
-
-
-def simulate_runs(node, arms, compiled, agent, seed, runs, fix_environment, fields, log_keys, record_policy):
-    """The :class:`replicate.engine.Simulation` of :func:`replicate.engine.simulate` on the
-    compiled path, each arm's reward ``compiled[i]`` as :func:`compiled_reward` gives it, or None
-    when a reward value asks for the numpy path's error (see the module docstring).
-
-    Arguments are the engine's, parsed: ``fields``, ``log_keys`` and ``record_policy`` as its
-    ``_what_to_record`` gives them.
-    """
-    from replicate import engine
-
-    T, n_seeds, n_arms = node.n_steps, runs.size, len(arms)
-    env, draws, rows, learner, charge0 = engine._setup(node, agent, seed, runs, fix_environment, n_arms)
-    B = rows.size
-    log_keys, _, log = engine._logs_of(node, env, log_keys)
-    log_tails = {k: np.shape(v)[1:] for k, v in log.items()}  # in step's order: the kernel's
-    by_action = engine._sparse_logs(node)
-    sparse = [k for k in log_keys if k in by_action]
-    outputs = engine._outputs(node, B, fields, record_policy, "action" in fields or bool(sparse), charge0)
-    action = outputs["action"]
-    dense = {k: np.empty((B, T) + log_tails[k]) for k in log_keys if k not in by_action}
-    found = {k: ([], []) for k in sparse}  # flat indices into (B, T, k), their values
-    kernel, prepared = node.prepare_runs(env)
-    checks = np.array([np.inf, -np.inf, 0.0])
-    spans = [
-        (i, b0, min(b0 + CHUNK_RUNS, (i + 1) * n_seeds))
-        for i in range(n_arms)
-        for b0 in range(i * n_seeds, (i + 1) * n_seeds, CHUNK_RUNS)
-    ]
-    chunk = min(CHUNK_RUNS, n_seeds)
-    buffers = {
-        k: np.empty((chunk, T) + tail if k in log_keys else (0,) * (2 + len(tail))) for k, tail in log_tails.items()
-    }
-    short = np.zeros(chunk, dtype=np.int8)
-    # what every run kernel takes, in its order, from the exploration draws to the record flags
-    agent_args = (draws.explore_u, draws.random_action, draws.tie_u)
-    agent_args += tuple(float(getattr(agent, k)) for k in ("epsilon_min", "epsilon_max", "k", "zeta", "gamma"))
-    record = np.array([v.size > 0 for v in outputs.values()])
-    learning = (*agent_args, learner.q, learner.visits, learner.seen, charge0, record)
-    for i, b0, b1 in progress.iterate(spans, desc=f"{n_arms} x {n_seeds} runs (compiled runs)"):
-        logs = {k: v[: b1 - b0] for k, v in buffers.items()}  # in the kernel's order
-        reward, slots = compiled[i]
-        short[:] = 0
-        kernel(prepared, rows, b0, b1, learning, reward, slots, tuple(outputs.values()), tuple(logs.values()),
-               short[: b1 - b0], checks)  # fmt: skip
-        ran_short = np.flatnonzero(short[: b1 - b0])  # a sparse log differs only in the runs that ran short
-        for k in dense:
-            dense[k][b0:b1] = logs[k]
-        for k, (where, values) in found.items():
-            some = logs[k][ran_short]
-            per_run = int(np.prod(some.shape[1:]))
-            flat = np.flatnonzero(some != np.asarray(by_action[k], dtype=float)[action[b0 + ran_short]][..., None])
-            run, within = np.divmod(flat, per_run)
-            where.append((b0 + ran_short[run]) * per_run + within)
-            values.append(some.reshape(-1)[flat])
-    if needs_reference(checks):
-        return None
-    logs = {
-        k: dense[k] if k in dense else engine._sparse(by_action[k], action, log_tails[k][0], found[k]) for k in log_keys
-    }
-    return engine._result(
-        arms, n_seeds, seed, env, rows, outputs, fields, record_policy, logs, learner.q, learner.visits
-    )
