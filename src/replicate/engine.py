@@ -239,9 +239,9 @@ def simulate(
 
 def _setup(node, agent, seed, runs, fix_environment, n_arms):
     """What both engines start from: (env, draws, rows, learner, initial charge (B,))."""
-    env_runs, explore_runs = seeding.run_indices(runs, fix_environment)
-    env = seeding.sampled_environment(node, seed, env_runs)
-    draws = ExplorationDraws.draw(seed, explore_runs, node.n_steps, node.n_actions)
+    # fix_environment: every run sees run 0's environment (activity schedule or weather)
+    env = seeding.sampled_environment(node, seed, np.zeros_like(runs) if fix_environment else runs)
+    draws = ExplorationDraws.draw(seed, runs, node.n_steps, node.n_actions)
     B = n_arms * runs.size
     learner = BatchedQAgent(agent, B, node.n_states, node.n_actions)
     return env, draws, np.tile(np.arange(runs.size), n_arms), learner, node.battery.initial_charge(B)

@@ -18,18 +18,6 @@ def stream(seed: int, run: int, kind: int) -> np.random.Generator:
     return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(run, kind)))
 
 
-def run_indices(runs, fix_environment: bool) -> tuple[np.ndarray, np.ndarray]:
-    """Which run index each run takes its environment and exploration streams from.
-
-    Args:
-        runs: the run indices, shape (R,).
-        fix_environment: every run sees the environment of run 0 (the same activity schedule
-            or weather) while its exploration still varies.
-    """
-    runs = np.asarray(runs, dtype=np.int64)
-    return (np.zeros_like(runs) if fix_environment else runs), runs
-
-
 _LAST_ENVIRONMENT: dict = {}  # (node, seed, env_runs) -> the environment sampled last
 _KEEP_BYTES = 64 * 2**20
 
