@@ -14,14 +14,16 @@ numbers. The reward is compiled with ``numpy`` seen through :func:`_scalar_numpy
 arrays). Where numba cannot compile a reward, :func:`compiled_reward` warns, naming it, and the
 engine runs its numpy path.
 
-:func:`simulate_runs` runs the batch on :func:`replicate.compiled.body_runs` or
-:func:`replicate.compiled.buoy_runs` (the node's ``prepare_runs``). When a reward value is not
-finite or leaves [-1, 1] beyond rounding (unless clipping is on), it returns None and the engine
-runs the numpy path, which stops with its one-line error naming the reward and the decision.
+The engine runs the batch with these rewards on :func:`replicate.compiled.body_runs` or
+:func:`replicate.compiled.buoy_runs` (the node's ``prepare_runs``), :data:`CHUNK_RUNS` runs a
+call; :func:`needs_reference` tells from a kernel's checks when a reward value is not finite or
+leaves [-1, 1] beyond rounding (unless clipping is on): the engine then runs the numpy path,
+which stops with its one-line error naming the reward and the decision.
 """
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import importlib.util
 import marshal
@@ -34,8 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
-from replicate import progress, rewards, seeding
-from replicate.agent import BatchedQAgent, ExplorationDraws
+from replicate import rewards
 from replicate.errors import RewardError
 
 #: Runs per kernel call: the sub-step logs of one call are buffered densely ((runs, T, k)
@@ -67,6 +68,7 @@ def _scalar_digitize(x, bins, right=False):
     return n
 
 
+@functools.cache
 def _scalar_numpy():
     """numpy as a reward compiled on scalars sees it: asarray and digitize of scalars."""
     from numba import njit
@@ -76,9 +78,6 @@ def _scalar_numpy():
     module.asarray = njit(_scalar_asarray)
     module.digitize = njit(_scalar_digitize)
     return module
-
-
-_SCALAR_NUMPY = None
 
 
 def _reached(fn, found=None) -> list:
@@ -127,9 +126,9 @@ def _jittable(fn, done, module: str):
     for name in fn.__code__.co_names:
         value = names.get(name)
         if value is np:
-            names[name] = _SCALAR_NUMPY
+            names[name] = _scalar_numpy()
         elif value is np.asarray or value is np.digitize:
-            names[name] = getattr(_SCALAR_NUMPY, value.__name__)
+            names[name] = getattr(_scalar_numpy(), value.__name__)
         elif isinstance(value, types.FunctionType):
             names[name] = _jittable(value, done, module)
     return jitted
@@ -228,9 +227,6 @@ def compiled_reward(node, arm) -> tuple | None:
 def _compile(fn, source: str, key: str) -> tuple:
     """(cfunc, None) from the generated ``source``, written once as ``reward_<key>.py``, or
     (None, why numba failed)."""
-    global _SCALAR_NUMPY
-    if _SCALAR_NUMPY is None:
-        _SCALAR_NUMPY = _scalar_numpy()
     path = _source_folder() / f"reward_{key}.py"
     if not path.exists():  # never rewritten: numba's cache of it is checked against its time stamp
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -255,92 +251,3 @@ def needs_reference(checks) -> bool:
     clipping is off): it must then run instead, to say what went wrong."""
     low, high, bad = checks
     return bad > 0 or rewards.leaves_range(low, high)
-
-
-def simulate_runs(node, arms, compiled, agent, seed, runs, fix_environment, fields, log_keys, record_policy, small_int):
-    """The runs of :func:`replicate.engine.simulate` for ``arms`` on the compiled path, each arm's
-    reward ``compiled[i]`` as :func:`compiled_reward` gives it.
-
-    Arguments are the engine's, parsed: ``fields``, ``log_keys`` (names among the node's
-    :meth:`compiled_logs`) and ``record_policy`` as its ``_what_to_record`` gives them.
-
-    Returns:
-        None when a reward value asks for the numpy path's error (see the module docstring);
-        else ``(env, rows, recorded, logs, q, visits)``: ``recorded`` maps the names among
-        ``state, action, charge, reward, epsilon, policy`` to their arrays (the action always,
-        when a sparse log needs it), ``logs`` each log to its (B, T, ...) array or, for a sparse
-        log, to ``(value per action, where, values)``.
-    """
-    T, S, A = node.n_steps, node.n_states, node.n_actions
-    n_seeds = runs.size
-    env_runs, explore_runs = seeding.run_indices(runs, fix_environment)
-    env = seeding.sampled_environment(node, seed, env_runs)
-    draws = ExplorationDraws.draw(seed, explore_runs, T, A)
-    n_arms = len(arms)
-    B = n_arms * n_seeds
-    rows = np.tile(np.arange(n_seeds), n_arms)
-    learner = BatchedQAgent(agent, B, S, A)
-    charge0 = node.battery.initial_charge(B)
-
-    log_tails = node.compiled_logs()
-    by_action = node.sparse_logs() if hasattr(node, "sparse_logs") else {}
-    sparse = [k for k in log_keys if k in by_action]
-
-    def out(shape, dtype, wanted):  # an array the kernel fills, or an empty one it leaves
-        return np.empty(shape if wanted else (0,) * len(shape), dtype=dtype)
-
-    keep_action = "action" in fields or bool(sparse)
-    wanted = ["state" in fields, keep_action, "charge" in fields, "reward" in fields, "epsilon" in fields]
-    wanted.append(record_policy)
-    state = out((B, T), small_int(S), wanted[0])
-    action = out((B, T), small_int(A), keep_action)
-    charge = out((B, T + 1), float, wanted[2])
-    if charge.size:
-        charge[:, 0] = charge0
-    outputs = (state, action, charge, out((B, T), float, wanted[3]), out((B, T), float, wanted[4]))
-    outputs += (out((B, T, S), np.uint32, record_policy),)
-    dense = {k: np.empty((B, T) + log_tails[k]) for k in log_keys if k not in by_action}
-    found = {k: ([], []) for k in sparse}  # flat indices into (B, T, k), their values
-    kernel, prepared = node.prepare_runs(env)
-    checks = np.array([np.inf, -np.inf, 0.0])
-    spans = [
-        (i, b0, min(b0 + CHUNK_RUNS, (i + 1) * n_seeds))
-        for i in range(n_arms)
-        for b0 in range(i * n_seeds, (i + 1) * n_seeds, CHUNK_RUNS)
-    ]
-    chunk = min(CHUNK_RUNS, n_seeds)
-    buffers = {k: out((chunk, T) + tail, float, k in log_keys) for k, tail in log_tails.items()}
-    short = np.zeros(chunk, dtype=np.int8)
-    # what every run kernel takes, in its order, from the exploration draws to the record flags
-    agent_args = (draws.explore_u, draws.random_action, draws.tie_u)
-    agent_args += tuple(float(getattr(agent, k)) for k in ("epsilon_min", "epsilon_max", "k", "zeta", "gamma"))
-    record = np.array(wanted)
-    for i, b0, b1 in progress.iterate(spans, desc=f"{n_arms} x {n_seeds} runs (compiled runs)"):
-        logs = {k: v[: b1 - b0] for k, v in buffers.items()}  # in the kernel's order
-        reward, slots = compiled[i]
-        short[:] = 0
-        learning = (*agent_args, learner.q, learner.visits, learner.seen, charge0, record)
-        kernel(prepared, rows, b0, b1, learning, reward, slots, outputs, tuple(logs.values()), short[: b1 - b0], checks)
-        ran_short = np.flatnonzero(short[: b1 - b0])  # a sparse log differs only in the runs that ran short
-        for k in log_keys:
-            if k in dense:
-                dense[k][b0:b1] = logs[k]
-                continue
-            some = logs[k][ran_short]
-            per_run = int(np.prod(some.shape[1:]))
-            flat = np.flatnonzero(some != np.asarray(by_action[k], dtype=float)[action[b0 + ran_short]][..., None])
-            run, within = np.divmod(flat, per_run)
-            found[k][0].append((b0 + ran_short[run]) * per_run + within)
-            found[k][1].append(some.reshape(-1)[flat])
-    if needs_reference(checks):
-        return None
-    logs = {}
-    for k in log_keys:
-        if k in dense:
-            logs[k] = dense[k]
-        else:
-            where, values = found[k]
-            logs[k] = (np.asarray(by_action[k], dtype=float), np.concatenate(where), np.concatenate(values))
-    names = ("state", "action", "charge", "reward", "epsilon", "policy")
-    recorded = {name: array for name, array, kept in zip(names, outputs, wanted) if kept}
-    return env, rows, recorded, logs, learner.q, learner.visits
