@@ -30,6 +30,7 @@ from replicate.models.quantities import Quantity, StepQuantities
 from replicate.params import param
 
 ACTIVITIES = ("relax", "walk", "run")
+_LISTS = ("action_current_ma", "action_period_min", "action_clock_mhz", "harvest_power_uw")
 
 #: What :meth:`BodyNode.step` gives a reward, per decision.
 STEP_QUANTITIES = StepQuantities(
@@ -164,27 +165,20 @@ class BodyNode(NodeDefaults):
     action_label = "current (mA)"
 
     def __post_init__(self):
-        for key in ("fm_thresholds_hz", "fm_relax_range_hz", "fm_walk_hz", "fm_run_hz"):
+        for key in ("fm_thresholds_hz", "fm_relax_range_hz", "fm_walk_hz", "fm_run_hz", *_LISTS):
             value = getattr(self, key)
+            pair = key not in _LISTS
             if not (
                 isinstance(value, (list, tuple))
-                and len(value) == 2
+                and (len(value) == 2 or not pair)
                 and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)
             ):
-                raise ConfigError(f"node.{key}", value, "a pair of numbers [a, b]")
-        for key in ("action_current_ma", "action_period_min", "action_clock_mhz", "harvest_power_uw"):
-            value = getattr(self, key)
-            if not (
-                isinstance(value, (list, tuple))
-                and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)
-            ):
-                raise ConfigError(f"node.{key}", value, "a list of numbers")
+                raise ConfigError(f"node.{key}", value, "a pair of numbers [a, b]" if pair else "a list of numbers")
         self.battery  # noqa: B018 (a cached property: building it) validates the capacity and initial state of charge
-        check_positive("node.voltage_v", self.voltage_v)
-        check_positive("node.days", self.days)
-        check_positive("node.fm_max_hz", self.fm_max_hz)
-        check_int("node.activity_period_min", self.activity_period_min, minimum=1)
-        check_int("node.decision_period_min", self.decision_period_min, minimum=1)
+        for key in ("voltage_v", "days", "fm_max_hz"):
+            check_positive(f"node.{key}", getattr(self, key))
+        for key in ("activity_period_min", "decision_period_min"):
+            check_int(f"node.{key}", getattr(self, key), minimum=1)
         if len(self.action_current_ma) < 2 or not all(v > 0 for v in self.action_current_ma):
             raise ConfigError("node.action_current_ma", list(self.action_current_ma), "at least two currents > 0")
         for key in ("action_period_min", "action_clock_mhz"):
@@ -205,8 +199,7 @@ class BodyNode(NodeDefaults):
             raise ConfigError("node.fm_thresholds_hz", list(self.fm_thresholds_hz), "two increasing numbers > 0")
         for key in ("fm_walk_hz", "fm_run_hz"):
             check_positive(f"node.{key}[1]", getattr(self, key)[1])
-        a, b = self.fm_relax_range_hz
-        check_in_range("node.fm_relax_range_hz[0]", a, 0.0, b)
+        check_in_range("node.fm_relax_range_hz[0]", self.fm_relax_range_hz[0], 0.0, self.fm_relax_range_hz[1])
         if self.days * 24 * 60 % self.decision_period_min:
             raise ConfigError("node.days", self.days, f"a whole number of {self.decision_period_min}-min decisions")
 
@@ -302,26 +295,38 @@ class BodyNode(NodeDefaults):
             trailing sub-step axis: ``delivered_mah`` and ``wasted_mah``, ``unmet_mah``.
         """
         k = self.substeps_per_decision
-        dt_h = self.substep_min / 60
         current = np.asarray(self.action_current_ma)[action]
+        load = current * (self.substep_min / 60)
         before = np.asarray(charge, dtype=float)
-        c = before
-        delivered, wasted, unmet, harvested = [], [], [], 0.0
+        c, harvested, logs = before, 0.0, ([], [], [])
         for j in range(k):
             h = env.harvest_mah[rows, t * k + j]
-            out = self.battery.step(c, h, current * dt_h)
-            c = out.charge
-            delivered.append(out.delivered)
-            wasted.append(out.wasted)
-            unmet.append(out.unmet)
-            harvested = harvested + h
-        consumed = sum(delivered)
+            out = self.battery.step(c, h, load)
+            c, harvested = out.charge, harvested + h
+            for values, value in zip(logs, (out.delivered, out.wasted, out.unmet)):
+                values.append(value)
+        consumed = sum(logs[0])
         log = {
-            "delivered_mah": np.stack(np.broadcast_arrays(*delivered), axis=-1),
-            "wasted_mah": np.stack(np.broadcast_arrays(*wasted), axis=-1),
-            "unmet_mah": np.stack(np.broadcast_arrays(*unmet), axis=-1),
+            name: np.stack(np.broadcast_arrays(*values), axis=-1)
+            for name, values in zip(("delivered_mah", "wasted_mah", "unmet_mah"), logs)
         }
-        return c, self._quantities(env, t, action, before, c, consumed, harvested, rows), log
+        period = np.asarray(self.action_period_min)[action]
+        fm = env.fm_hz[rows, t * k]
+        cap = self.capacity_mah
+        quantities = STEP_QUANTITIES.of(
+            # only the measurements the battery could power count
+            perf=min(self.action_period_min) / period * (consumed / (load * k)),
+            period_min=period,
+            battery_before=before / cap,
+            battery_after=c / cap,
+            consumed_mah=consumed,
+            harvested_mah=harvested,
+            capacity_mah=cap,
+            max_step_drain_mah=self.max_step_drain_mah,
+            fm_hz=fm,
+            fm_norm=np.minimum(fm / self.fm_max_hz, 1.0),
+        )
+        return c, quantities, log
 
     def sparse_logs(self) -> dict:
         """Each sub-step log's value per action unless the battery runs short (delivered = the
@@ -346,28 +351,6 @@ class BodyNode(NodeDefaults):
         node = (env.harvest_mah, env.fm_hz, self.n_steps, self.substeps_per_decision, load, period)
         node += (float(min(self.action_period_min)), float(self.fm_max_hz), *(float(x) for x in self.fm_thresholds_hz))
         return compiled.body_runs, node + (float(self.capacity_mah), float(self.max_step_drain_mah))
-
-    def _quantities(self, env, t, action, before, c, consumed, harvested, rows) -> dict:
-        k = self.substeps_per_decision
-        dt_h = self.substep_min / 60
-        current = np.asarray(self.action_current_ma)[action]
-        period = np.asarray(self.action_period_min)[action]
-        fm = env.fm_hz[rows, t * k]
-        cap = self.capacity_mah
-        load = current * dt_h * k
-        powered = consumed / load  # only the measurements the battery could power count
-        return STEP_QUANTITIES.of(
-            perf=min(self.action_period_min) / period * powered,
-            period_min=period,
-            battery_before=before / cap,
-            battery_after=c / cap,
-            consumed_mah=consumed,
-            harvested_mah=harvested,
-            capacity_mah=cap,
-            max_step_drain_mah=self.max_step_drain_mah,
-            fm_hz=fm,
-            fm_norm=np.minimum(fm / self.fm_max_hz, 1.0),
-        )
 
 
 @dataclass(frozen=True)

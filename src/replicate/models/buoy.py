@@ -320,17 +320,9 @@ class Buoy(NodeDefaults):
 
     # --- environment -------------------------------------------------------------------------
     def trace_kwargs(self) -> dict:
-        return dict(
-            latitude_deg=self.latitude_deg,
-            longitude_deg=self.longitude_deg,
-            start_date=self.start_date,
-            days=self.days,
-            mounting=self.mounting,
-            panel_peak_w=self.panel_peak_w,
-            step_min=self.decision_period_min,
-            beacon_elevation_deg=self.beacon_elevation_deg,
-            albedo=self.albedo,
-        )
+        keys = ("latitude_deg", "longitude_deg", "start_date", "days", "mounting", "panel_peak_w")
+        keys += ("decision_period_min", "beacon_elevation_deg", "albedo")  # the trace's step_min is the decision
+        return {k.replace("decision_period_min", "step_min"): getattr(self, k) for k in keys}
 
     def clear_sky(self) -> dict:
         """The clear-sky trace of the window, from the cache if one is configured."""
@@ -377,7 +369,19 @@ class Buoy(NodeDefaults):
         before = np.asarray(charge, dtype=float)
         out = self.battery.step(before, harvest, load)
         log = {"delivered_wh": out.delivered, "wasted_wh": out.wasted, "unmet_wh": out.unmet, "harvest_wh": harvest}
-        return out.charge, self._quantities(action, load, harvest, before, out.charge, out.delivered), log
+        cap = self.capacity_wh
+        # Only the measurements the battery could power count: an empty buoy measures nothing.
+        powered = np.where(load > 0, out.delivered / np.where(load > 0, load, 1.0), 1.0)
+        quantities = STEP_QUANTITIES.of(
+            perf=self.fs(action) * powered,
+            frequency_per_h=np.asarray(self.frequencies_per_h)[action],
+            battery_before=before / cap,
+            battery_after=out.charge / cap,
+            consumed_wh=out.delivered,
+            harvested_wh=harvest,
+            capacity_wh=cap,
+        )
+        return out.charge, quantities, log
 
     def compiled_logs(self) -> dict:
         """The logs the whole-run kernel fills, in :meth:`step`'s order, with their shape per
@@ -404,20 +408,6 @@ class Buoy(NodeDefaults):
         from replicate import compiled
 
         compiled.buoy_model(self.prepare_runs(env)[1], soc, reward, slots, counts, sums, checks)
-
-    def _quantities(self, action, load, harvest, before, after, delivered) -> dict:
-        cap = self.capacity_wh
-        # Only the measurements the battery could power count: an empty buoy measures nothing.
-        powered = np.where(load > 0, delivered / np.where(load > 0, load, 1.0), 1.0)
-        return STEP_QUANTITIES.of(
-            perf=self.fs(action) * powered,
-            frequency_per_h=np.asarray(self.frequencies_per_h)[action],
-            battery_before=before / cap,
-            battery_after=after / cap,
-            consumed_wh=delivered,
-            harvested_wh=harvest,
-            capacity_wh=cap,
-        )
 
 
 @dataclass(frozen=True)
