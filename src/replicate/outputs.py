@@ -46,18 +46,9 @@ from pathlib import Path
 
 from replicate.errors import ConfigError
 
-PACKAGES = (
-    "numpy",
-    "pandas",
-    "scipy",
-    "matplotlib",
-    "hydra-core",
-    "omegaconf",
-    "pvlib",
-    "gymnasium",
-    "torch",
-    "stable-baselines3",
-)
+#: The distributions whose versions ``metadata.json`` records (this package's own last).
+PACKAGES = ("numpy", "pandas", "scipy", "matplotlib", "hydra-core", "omegaconf", "pvlib", "gymnasium", "torch")
+PACKAGES += ("stable-baselines3", "rioual2021-replication")
 
 MANIFEST = "manifest.json"
 #: Seconds a second writer (or a reader) of the same experiment waits for the first before
@@ -89,10 +80,6 @@ def environment_metadata() -> dict:
             versions[name] = importlib_metadata.version(name)
         except importlib_metadata.PackageNotFoundError:
             versions[name] = None
-    try:
-        versions["rioual2021-replication"] = importlib_metadata.version("rioual2021-replication")
-    except importlib_metadata.PackageNotFoundError:
-        versions["rioual2021-replication"] = None
     return {
         "python": platform.python_version(),
         "packages": versions,
@@ -125,21 +112,16 @@ def _git_state() -> dict:
     """``commit``: HEAD of the repository holding this package (None if not in one);
     ``dirty``: whether :data:`SOURCE_PATHS` differ from that commit (tracked changes or new,
     not ignored files)."""
-    here = Path(__file__).resolve().parent
+
+    def git(*args, cwd=None):
+        cwd = cwd or Path(__file__).resolve().parent
+        return subprocess.run(["git", *args], cwd=cwd, capture_output=True, text=True, timeout=5)
+
     try:
-        top = subprocess.run(
-            ["git", "rev-parse", "--show-toplevel"], cwd=here, capture_output=True, text=True, timeout=5
-        )
-        commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=here, capture_output=True, text=True, timeout=5)
+        top, commit = git("rev-parse", "--show-toplevel"), git("rev-parse", "HEAD")
         if top.returncode or commit.returncode:
             return {"commit": None, "dirty": None}
-        dirty = subprocess.run(
-            ["git", "status", "--porcelain", "--untracked-files=all", "--", *SOURCE_PATHS],
-            cwd=top.stdout.strip(),
-            capture_output=True,
-            text=True,
-            timeout=5,
-        )
+        dirty = git("status", "--porcelain", "--untracked-files=all", "--", *SOURCE_PATHS, cwd=top.stdout.strip())
     except (OSError, subprocess.SubprocessError):
         return {"commit": None, "dirty": None}
     if dirty.returncode:
