@@ -12,8 +12,6 @@ import contextvars
 import hashlib
 import io
 import json
-import os
-import threading
 import zipfile
 from pathlib import Path
 
@@ -21,6 +19,7 @@ import numpy as np
 
 from replicate.errors import ConfigError
 from replicate.models import solar_trace
+from replicate.outputs import atomic_write_bytes
 
 #: Bump when the content of a cached trace changes for the same kwargs.
 CACHE_FORMAT = 1
@@ -59,18 +58,6 @@ def _key_of(canonical: dict) -> str:
 def cache_key(**kwargs) -> str:
     """First 16 hex digits of the SHA-256 of the canonical JSON of the (normalised) kwargs."""
     return _key_of(_canonical_kwargs(kwargs))
-
-
-def _atomic_write(path: Path, data: bytes) -> None:
-    """Write ``path`` through a temp file beside it and ``os.replace``: readers see the old file
-    or the new one (a torn one after a crash fails the checks on read and is recomputed)."""
-    tmp = path.with_name(f"{path.name}.{os.getpid()}.{threading.get_ident()}.tmp")
-    try:
-        tmp.write_bytes(data)
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
 
 
 def _load_cached(npz_path: Path, json_path: Path, meta: dict, n: int):
@@ -123,6 +110,8 @@ def cached_clear_sky_trace(cache_dir, **kwargs) -> dict[str, np.ndarray]:
     np.savez(buffer, meta_json=np.array(meta_json), **trace)
     # the npz first, then the sidecar: a crash in between leaves a sidecar that does not match
     # the npz's own metadata (or none), which the next call treats as a miss
-    _atomic_write(npz_path, buffer.getvalue())
-    _atomic_write(json_path, meta_json.encode("utf-8"))
+    # each through a temporary beside it: readers see the old file or the new one (a torn one
+    # after a crash fails the checks on read and is recomputed)
+    atomic_write_bytes(npz_path, buffer.getvalue())
+    atomic_write_bytes(json_path, meta_json.encode("utf-8"))
     return trace
