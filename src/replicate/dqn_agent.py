@@ -52,6 +52,8 @@ DQN_DEFAULTS = {
     "exploration_final_eps": 0.1,  # the tabular agent's epsilon_min
 }
 
+_INTEGERS = ("batch_size", "learning_starts", "train_freq", "gradient_steps", "target_update_interval", "buffer_size")
+
 
 def require_sb3():
     try:
@@ -70,11 +72,10 @@ def dqn_settings(dqn: dict | None, n_steps: int) -> dict:
         if key not in DQN_DEFAULTS:
             raise ConfigError(f"options.dqn.{key}", value, "a key of options.dqn: " + ", ".join(DQN_DEFAULTS))
         settings[key] = value
-    for key in ("batch_size", "learning_starts", "train_freq", "gradient_steps", "target_update_interval"):
-        settings[key] = check_int(f"options.dqn.{key}", settings[key], minimum=1 if key != "learning_starts" else 0)
     if settings["buffer_size"] is None:
         settings["buffer_size"] = n_steps
-    settings["buffer_size"] = check_int("options.dqn.buffer_size", settings["buffer_size"], minimum=1)
+    for key in _INTEGERS:
+        settings[key] = check_int(f"options.dqn.{key}", settings[key], minimum=int(key != "learning_starts"))
     arch = settings["net_arch"]
     if not isinstance(arch, (list, tuple)) or not all(isinstance(h, int) and h > 0 for h in arch):
         raise ConfigError("options.dqn.net_arch", arch, "a list of positive layer widths")
@@ -195,16 +196,8 @@ def train_dqn(
         final_bits, q = recorder.greedy_bits()
         policy = np.stack(recorder.greedy[1:] + [final_bits]).astype(np.uint32)  # after each decision
         soc = np.concatenate([[node.initial_soc], recorder.soc])
-        return DQNRun(
-            int(run),
-            np.array(recorder.actions),
-            soc,
-            node.bin_of(soc[:-1]),
-            np.array(recorder.harvest),
-            np.array(recorder.rewards),
-            policy,
-            q,
-        )
+        actions, harvest, rewards = (np.array(x) for x in (recorder.actions, recorder.harvest, recorder.rewards))
+        return DQNRun(int(run), actions, soc, node.bin_of(soc[:-1]), harvest, rewards, policy, q)
 
 
 def train_dqns(
