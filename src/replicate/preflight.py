@@ -37,13 +37,12 @@ def _nearest_existing(path: Path) -> Path:
     return path
 
 
-def check_writable(key: str, folder, value=None, beside: bool = False) -> None:
+def check_writable(key: str, folder, beside: bool = False) -> None:
     """``folder`` exists as a writable directory or can be created (nothing is left on disk).
 
     Args:
         key: the config key that sets it, e.g. ``paths.results``.
         folder: the folder the run will write into.
-        value: the value to name in the message (default: ``folder``).
         beside: the run also writes beside ``folder`` (its lock and staging folders), so its parent
             must be writable too.
 
@@ -51,26 +50,17 @@ def check_writable(key: str, folder, value=None, beside: bool = False) -> None:
         ConfigError: a component of the path is a file, or the folder is not writable.
     """
     folder = Path(os.path.abspath(folder))
-    value = str(folder) if value is None else value
     base = _nearest_existing(folder)
     if not base.is_dir():
-        raise ConfigError(key, value, f"a folder, but {base} is a file")
+        raise ConfigError(key, str(folder), f"a folder, but {base} is a file")
     for where in [base] + ([base.parent] if beside and base == folder else []):
-        reason = _probe(where)
-        if reason:
-            raise ConfigError(key, value, f"a writable folder ({where}: {reason})")
-
-
-def _probe(folder: Path) -> str | None:
-    """None if a file can be created in ``folder``, else why not."""
-    name = folder / f".replicate-probe-{os.getpid()}.tmp"
-    try:
-        fd = os.open(name, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
-    except OSError as exc:
-        return os.strerror(exc.errno) if exc.errno else str(exc)
-    os.close(fd)
-    os.unlink(name)
-    return None
+        probe = where / f".replicate-probe-{os.getpid()}.tmp"
+        try:
+            os.close(os.open(probe, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600))
+        except OSError as exc:
+            reason = os.strerror(exc.errno) if exc.errno else str(exc)
+            raise ConfigError(key, str(folder), f"a writable folder ({where}: {reason})") from None
+        os.unlink(probe)
 
 
 def check_disk(key: str, folder, need_bytes: int | None = None) -> None:
