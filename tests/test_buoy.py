@@ -79,6 +79,9 @@ def test_state_bins_put_edges_on_r6s_bands(buoy):
         ({"mounting": "on_a_stick"}, "mounting"),
         ({"latitude_deg": 95.0}, "latitude_deg"),
         ({"frequencies_per_h": (5.0, 2.0)}, "node.frequencies_per_h"),
+        ({"days": 0}, "node.days"),
+        ({"cloud_ar1": 1.0}, "node.cloud_ar1"),
+        ({"cloud_concentration": -1.0}, "node.cloud_concentration"),
     ],
 )
 def test_bad_buoy_parameters_name_their_key(kwargs, key):

@@ -219,7 +219,7 @@ def test_daily_mean_sunshine_fraction_spans_months():
 def test_sunshine_statistics_match_calibration(mean, ar1):
     n, kappa = 20_000, 2.0
     rng = np.random.default_rng(12345)
-    sigma, z = solar_clouds.sample_sunshine_fraction(rng, mean, n, concentration=kappa, ar1=ar1, return_latent=True)
+    sigma, z = solar_clouds.sunshine_from_normals(rng.standard_normal(n), mean, kappa, ar1)
     assert sigma.shape == z.shape == (n,)
     assert np.all((sigma >= 0) & (sigma <= 1))
     # Mean within 4 standard errors, with the effective n of an AR(1) series; |ar1| bounds
@@ -236,8 +236,8 @@ def test_sunshine_statistics_match_calibration(mean, ar1):
 
 def test_sunshine_batch_per_day_mean_and_reproducible():
     mean = np.r_[np.full(5, 0.45), np.full(5, 0.2)]
-    a = solar_clouds.sample_sunshine_fraction(np.random.default_rng(7), mean, 10, runs=4000)
-    b = solar_clouds.sample_sunshine_fraction(np.random.default_rng(7), mean, 10, runs=4000)
+    a, _ = solar_clouds.sunshine_from_normals(np.random.default_rng(7).standard_normal((4000, 10)), mean, 2.0, 0.4)
+    b, _ = solar_clouds.sunshine_from_normals(np.random.default_rng(7).standard_normal((4000, 10)), mean, 2.0, 0.4)
     assert a.shape == (4000, 10)
     np.testing.assert_array_equal(a, b)
     se = np.sqrt(0.45 * 0.55 / 3 / 4000)
@@ -297,8 +297,8 @@ def test_bad_input_raises_config_error(over, key):
 def test_bad_cloudiness_input():
     rng = np.random.default_rng(0)
     with pytest.raises(ConfigError, match="sun.sunshine_mean"):
-        solar_clouds.sample_sunshine_fraction(rng, 1.0, 5)
+        solar_clouds.sunshine_from_normals(rng.standard_normal(5), 1.0, 2.0, 0.4)
     with pytest.raises(ConfigError, match="sun.cloud_ar1"):
-        solar_clouds.sample_sunshine_fraction(rng, 0.4, 5, ar1=1.0)
+        solar_clouds.sunshine_from_normals(rng.standard_normal(5), 0.4, 2.0, 1.0)
     with pytest.raises(ConfigError, match="sun.month"):
         solar_clouds.mean_sunshine_fraction(47.75, -3.37, 13)

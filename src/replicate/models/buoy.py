@@ -225,17 +225,15 @@ class Buoy(NodeDefaults):
         check_int("node.decision_period_min", self.decision_period_min, minimum=1)
         if 1440 % self.decision_period_min:
             raise ConfigError("node.decision_period_min", self.decision_period_min, "a divisor of 1440")
-        check_int("node.days", self.days, minimum=1)
-        if self.days > 365:
-            raise ConfigError("node.days", self.days, "an integer in [1, 365]")
         check_int("node.n_battery_bins", self.n_battery_bins, minimum=1)
         if not isinstance(self.day_night_state, bool):
             raise ConfigError("node.day_night_state", self.day_night_state, "true or false")
         check_in_range("node.derate", self.derate, 1e-9, 1.0)
-        # Validate the sun's keys now (a bad date or mounting fails before anything runs),
+        # Validate the sun's and the clouds' keys now (a bad date, days or ar1 fails before anything runs),
         # naming them as the buoy's config does.
         try:
             solar_trace.validate_trace_args(**self.trace_kwargs())
+            solar_clouds.check_clouds(self.cloud_concentration, self.cloud_ar1)
         except ConfigError as exc:
             name = exc.key.split(".", 1)[-1].replace("step_min", "decision_period_min")
             raise ConfigError(f"node.{name}", exc.value, exc.allowed) from None

@@ -2,7 +2,7 @@
 
 A daily relative sunshine duration ``sigma_d`` (hours of bright sunshine over the astronomically
 possible hours) is sampled from a Beta distribution whose mean is the month's climate normal
-(:func:`mean_sunshine_fraction`, :func:`sample_sunshine_fraction`), with day-to-day persistence,
+(:func:`mean_sunshine_fraction`, :func:`sunshine_from_normals`), with day-to-day persistence,
 and turned into a daily factor on the clear-sky power with the Angström-Prescott relation
 (:func:`clear_sky_factor`). :func:`harvest_power_w` applies it, with a derate, to the clear-sky
 trace of :mod:`replicate.models.solar_trace`.
@@ -93,62 +93,41 @@ def daily_mean_sunshine_fraction(latitude_deg: float, longitude_deg: float, star
     return np.array([by_month[m] for m in months])
 
 
-def sample_sunshine_fraction(
-    rng: np.random.Generator,
-    mean_fraction,
-    days: int,
-    concentration: float = 2.0,
-    ar1: float = 0.4,
-    runs: int | None = None,
-    return_latent: bool = False,
-):
-    """Sample daily relative sunshine durations sigma_d with day-to-day persistence.
+def check_clouds(concentration: float, ar1: float) -> tuple[float, float]:
+    """The cloud model's kappa (> 0) and ar1 (in (-1, 1)), as floats (:func:`sunshine_from_normals`)."""
+    kappa = check_positive("sun.cloud_concentration", concentration)
+    if abs(check_in_range("sun.cloud_ar1", ar1, -1.0, 1.0)) == 1.0:
+        raise ConfigError("sun.cloud_ar1", ar1, "a number in (-1, 1)")
+    return kappa, float(ar1)
 
-    Marginal: Beta(alpha = m*kappa, beta = (1-m)*kappa), mean m = ``mean_fraction``,
-    variance m(1-m)/(kappa+1). kappa = 2 is an assumption (a broad spread: at 48 N both fully
-    overcast and fully sunny days are common). Persistence: a Gaussian copula with latent AR(1)
-    ``z_d = ar1*z_{d-1} + sqrt(1-ar1^2)*e_d``, ``z_0 ~ N(0,1)`` (so z is stationary N(0,1)),
+
+def sunshine_from_normals(e, mean_fraction, concentration: float, ar1: float):
+    """Daily relative sunshine durations sigma_d with day-to-day persistence, from standard
+    normals ``e`` (shape (..., days); elementwise in the runs, so many runs' normals, each drawn
+    from its own stream, go through in one call).
+
+    Marginal: Beta(alpha = m*kappa, beta = (1-m)*kappa), mean m = ``mean_fraction`` (scalar or
+    shape (days,): a window may span two months), variance m(1-m)/(kappa+1); kappa =
+    ``concentration`` = 2 is an assumption (a broad spread: at 48 N both fully overcast and
+    fully sunny days are common). Persistence: a Gaussian copula with latent AR(1)
+    ``z_d = ar1*z_{d-1} + sqrt(1-ar1^2)*e_d``, ``z_0 = e_0`` (so z is stationary N(0,1)),
     ``sigma_d = BetaPPF(Phi(z_d))``. ``ar1`` = 0.4 is an assumption too: cloudy and sunny
     spells persist for a few days at a coast under passing weather systems, so a moderate
     positive lag-1 correlation, not a measured one.
 
-    Args:
-        rng: the generator all randomness comes from.
-        mean_fraction: m in (0, 1), scalar or shape (days,) (a window spanning two months).
-        days: number of days, >= 1.
-        concentration: kappa > 0.
-        ar1: lag-1 correlation of the latent normals, in (-1, 1).
-        runs: None for one series of shape (days,), or R for a batch of shape (R, days).
-        return_latent: also return the latent normals z (same shape).
-
     Returns:
-        sigma of shape (days,) or (R, days), in [0, 1]; with ``return_latent``, (sigma, z).
-    """
-    days = check_int("sun.days", days, minimum=1)
-    kappa = check_positive("sun.cloud_concentration", concentration)
-    ar1 = check_in_range("sun.cloud_ar1", ar1, -1.0, 1.0)
-    if abs(ar1) == 1.0:
-        raise ConfigError("sun.cloud_ar1", ar1, "a number in (-1, 1)")
-    m = np.broadcast_to(np.asarray(mean_fraction, dtype=float), (days,))
-    if not np.all((m > 0) & (m < 1)):
-        raise ConfigError("sun.sunshine_mean", mean_fraction, "numbers in (0, 1)")
-    shape = (days,) if runs is None else (check_int("sun.runs", runs, minimum=1), days)
-    sigma, z = sunshine_from_normals(rng.standard_normal(shape), m, kappa, ar1)
-    return (sigma, z) if return_latent else sigma
+        (sigma in [0, 1], z), both of the shape of ``e``.
 
-
-def sunshine_from_normals(e, mean_fraction, concentration: float, ar1: float):
-    """The transform behind :func:`sample_sunshine_fraction`, from its standard normals ``e``
-    (shape (..., days)): latent AR(1) ``z``, then ``sigma = BetaPPF(Phi(z))``. Elementwise in
-    the runs, so many runs' normals, each drawn from its own stream, go through in one call.
-
-    Returns:
-        (sigma, z), both of the shape of ``e``.
+    Raises:
+        ConfigError: kappa or ar1 out of range (:func:`check_clouds`), m not in (0, 1).
     """
     from scipy import stats
 
+    concentration, ar1 = check_clouds(concentration, ar1)
     e = np.asarray(e, dtype=float)
     m = np.asarray(mean_fraction, dtype=float)
+    if not np.all((m > 0) & (m < 1)):
+        raise ConfigError("sun.sunshine_mean", mean_fraction, "numbers in (0, 1)")
     z = np.empty_like(e)
     innov = np.sqrt(1.0 - ar1**2)
     z[..., 0] = e[..., 0]
