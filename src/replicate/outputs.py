@@ -151,13 +151,10 @@ def lock_timeout_s() -> float:
         ConfigError: the variable is not a number >= 0.
     """
     text = os.environ.get("REPLICATE_LOCK_TIMEOUT_S", str(LOCK_TIMEOUT_S))
-    try:
-        value = float(text)
-    except ValueError:
-        value = -1.0
-    if not value >= 0:  # NaN too
-        raise ConfigError("REPLICATE_LOCK_TIMEOUT_S", text, "a number of seconds >= 0")
-    return value
+    with contextlib.suppress(ValueError):
+        if float(text) >= 0:  # not NaN
+            return float(text)
+    raise ConfigError("REPLICATE_LOCK_TIMEOUT_S", text, "a number of seconds >= 0")
 
 
 @contextlib.contextmanager

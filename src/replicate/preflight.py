@@ -63,11 +63,10 @@ def check_writable(key: str, folder, beside: bool = False) -> None:
         os.unlink(probe)
 
 
-def check_disk(key: str, folder, need_bytes: int | None = None) -> None:
-    """At least ``need_bytes`` (default :data:`MIN_FREE_BYTES`, or ``REPLICATE_MIN_FREE_MB``)
-    free on the file system of ``folder``."""
-    if need_bytes is None:
-        need_bytes = int(float(os.environ.get("REPLICATE_MIN_FREE_MB", MIN_FREE_BYTES / 1024**2)) * 1024**2)
+def check_disk(key: str, folder) -> None:
+    """At least :data:`MIN_FREE_BYTES` (or ``REPLICATE_MIN_FREE_MB``) free on the file system of
+    ``folder``."""
+    need_bytes = int(float(os.environ.get("REPLICATE_MIN_FREE_MB", MIN_FREE_BYTES / 1024**2)) * 1024**2)
     base = _nearest_existing(Path(folder))
     try:
         free = shutil.disk_usage(base).free

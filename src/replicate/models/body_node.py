@@ -25,7 +25,7 @@ import numpy as np
 from replicate import seeding
 from replicate.errors import ConfigError, check_in_range, check_int, check_positive
 from replicate.models.battery import Battery
-from replicate.models.node import NodeDefaults
+from replicate.models.node import NodeDefaults, numbers
 from replicate.models.quantities import Quantity, StepQuantities
 from replicate.params import param
 
@@ -166,13 +166,8 @@ class BodyNode(NodeDefaults):
 
     def __post_init__(self):
         for key in ("fm_thresholds_hz", "fm_relax_range_hz", "fm_walk_hz", "fm_run_hz", *_LISTS):
-            value = getattr(self, key)
-            pair = key not in _LISTS
-            if not (
-                isinstance(value, (list, tuple))
-                and (len(value) == 2 or not pair)
-                and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)
-            ):
+            value, pair = getattr(self, key), key not in _LISTS
+            if not numbers(value, 2 if pair else None):
                 raise ConfigError(f"node.{key}", value, "a pair of numbers [a, b]" if pair else "a list of numbers")
         self.battery  # noqa: B018 (a cached property: building it) validates the capacity and initial state of charge
         for key in ("voltage_v", "days", "fm_max_hz"):

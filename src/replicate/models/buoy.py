@@ -28,7 +28,7 @@ from replicate import seeding
 from replicate.errors import ConfigError, check_in_range, check_int, check_positive
 from replicate.models import solar_cache, solar_clouds, solar_trace
 from replicate.models.battery import Battery
-from replicate.models.node import NodeDefaults
+from replicate.models.node import NodeDefaults, numbers
 from replicate.models.quantities import Quantity, StepQuantities
 from replicate.params import param
 
@@ -202,12 +202,7 @@ class Buoy(NodeDefaults):
         check_positive("node.voltage_v", self.voltage_v)
         self.battery  # noqa: B018 (a cached property: building it) validates the capacity and initial state of charge
         f = self.frequencies_per_h
-        if (
-            not isinstance(f, (list, tuple))
-            or not 2 <= len(f) <= 12
-            or any(not isinstance(x, (int, float)) or isinstance(x, bool) or x <= 0 for x in f)
-            or list(f) != sorted(set(f))
-        ):
+        if not (numbers(f) and 2 <= len(f) <= 12 and all(x > 0 for x in f) and list(f) == sorted(set(f))):
             raise ConfigError("node.frequencies_per_h", f, "2 to 12 increasing frequencies > 0 per hour")
         for key in (
             "measurement_s",
@@ -266,20 +261,15 @@ class Buoy(NodeDefaults):
     @property
     def measurement_wh(self) -> float:
         """Energy of one measurement: sensors and MCU for measurement_s, radio for radio_tx_s."""
-        active = (
-            self.anemometer_w + self.barometer_w + self.mcu_w
-        ) * self.measurement_s + self.radio_w * self.radio_tx_s
+        sensors = (self.anemometer_w + self.barometer_w + self.mcu_w) * self.measurement_s
+        active = sensors + self.radio_w * self.radio_tx_s
         asleep = self.sleep_w * (self.measurement_s + self.radio_tx_s)
         return (active - asleep) / 3600
 
     def load_wh(self, action, dark_fraction):
         """Energy drawn over one decision by ``action`` with the beacon on ``dark_fraction``."""
-        f = np.asarray(self.frequencies_per_h)[action]
-        return (
-            f * self.step_h * self.measurement_wh
-            + self.sleep_w * self.step_h
-            + self.beacon_w * self.step_h * dark_fraction
-        )
+        f, h = np.asarray(self.frequencies_per_h)[action], self.step_h
+        return f * h * self.measurement_wh + self.sleep_w * h + self.beacon_w * h * dark_fraction
 
     def fs(self, action):
         """Fs, the normalised measurement frequency of ``action``: f / max f, in (0, 1]."""

@@ -127,6 +127,14 @@ class NodeDefaults:
         return {}
 
 
+def numbers(value, n: int | None = None) -> bool:
+    """Whether ``value`` is a list or tuple of real numbers (no bools), of length ``n`` if given:
+    the check of a node's list-valued keys."""
+    if not isinstance(value, (list, tuple)) or (n is not None and len(value) != n):
+        return False
+    return all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)
+
+
 def node_class(target: str) -> type:
     """The node class a config's ``_target_`` names (``package.module.Class``); the working
     directory is searched too, so that a student's ``my_node.py`` beside their config is found.
