@@ -171,16 +171,14 @@ def lock(results_dir: Path, timeout_s: float | None = None):
     path = results_dir.parent / f".{results_dir.name}.lock"
     file_lock = FileLock(str(path), mode=0o666 & ~_umask())
     try:
-        file_lock.acquire(timeout=timeout_s)
+        held = file_lock.acquire(timeout=timeout_s)
     except Timeout:
         raise OutputError(
             str(results_dir),
             f"another run has been writing it for {timeout_s:.0f} s (lock {path}); wait for it to finish",
         ) from None
-    try:
+    with held:  # released on the way out
         yield
-    finally:
-        file_lock.release()
 
 
 def _umask() -> int:

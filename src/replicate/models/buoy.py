@@ -285,9 +285,7 @@ class Buoy(NodeDefaults):
         ``n_battery_bins`` when ``day_night_state`` and the sun is down (dark_fraction > 0.5).
         :meth:`observe` and the planner's next state (:mod:`replicate.planning`) both use it."""
         bins = self.bin_of(soc)
-        if not self.day_night_state:
-            return bins
-        return bins + self.n_battery_bins * (np.asarray(dark_fraction) > 0.5)
+        return bins + self.n_battery_bins * (np.asarray(dark_fraction) > 0.5) if self.day_night_state else bins
 
     def battery_bin_of_state(self, state) -> np.ndarray:
         """The battery bin of a state index (the state itself without ``day_night_state``)."""

@@ -137,21 +137,20 @@ def sunshine_from_normals(e, mean_fraction, concentration: float, ar1: float):
     return np.clip(sigma, 0.0, 1.0), z
 
 
-def clear_sky_factor(sunshine_fraction, a: float = ANGSTROM_A, b: float = ANGSTROM_B) -> np.ndarray:
+def clear_sky_factor(sunshine_fraction) -> np.ndarray:
     """Daily irradiation relative to a clear day, from Angström–Prescott.
 
     H/H0 = a + b*sigma, relative to a clear day (sigma = 1): ``(a + b*sigma) / (a + b)``; with
-    a = 0.25, b = 0.5 it lies in [1/3, 1]. The clear-sky model stands in for the sigma = 1 day.
+    the FAO-56 coefficients a = 0.25, b = 0.5 (:data:`ANGSTROM_A`, :data:`ANGSTROM_B`) it lies
+    in [1/3, 1]. The clear-sky model stands in for the sigma = 1 day.
 
     Args:
         sunshine_fraction: sigma in [0, 1], any shape.
-        a, b: Angström–Prescott coefficients (FAO-56 defaults), a >= 0, b > 0.
 
     Returns:
         Array of the same shape as ``sunshine_fraction``.
     """
-    a = check_positive("sun.angstrom_a", a, strict=False)
-    b = check_positive("sun.angstrom_b", b)
+    a, b = ANGSTROM_A, ANGSTROM_B
     s = np.asarray(sunshine_fraction, dtype=float)
     if not np.all((s >= 0) & (s <= 1)):
         raise ConfigError("sun.sunshine_fraction", "array", "numbers in [0, 1]")

@@ -11,6 +11,7 @@ that scales it is :mod:`replicate.models.solar_clouds`.
 
 from __future__ import annotations
 
+import contextlib
 import datetime as _dt
 import inspect
 from functools import lru_cache
@@ -49,13 +50,10 @@ TRACE_KEYS = ("power_w", "dark_fraction", "day_index", "times")
 
 def _check_start_date(start_date) -> str:
     # fromisoformat also reads '20211001': one spelling keeps the cache key unique
-    try:
-        ok = isinstance(start_date, str) and len(start_date) == 10 and bool(_dt.date.fromisoformat(start_date))
-    except ValueError:
-        ok = False
-    if not ok:
-        raise ConfigError("sun.start_date", start_date, "an ISO date 'YYYY-MM-DD' such as '2021-10-01'")
-    return start_date
+    with contextlib.suppress(ValueError):
+        if isinstance(start_date, str) and len(start_date) == 10 and _dt.date.fromisoformat(start_date):
+            return start_date
+    raise ConfigError("sun.start_date", start_date, "an ISO date 'YYYY-MM-DD' such as '2021-10-01'")
 
 
 def _check_days(days) -> int:
