@@ -50,14 +50,10 @@ def _canonical_kwargs(kwargs: dict) -> dict:
     return solar_trace.validate_trace_args(**bound.arguments)
 
 
-def _key_of(canonical: dict) -> str:
-    text = json.dumps(canonical, sort_keys=True, separators=(",", ":"))
-    return hashlib.sha256(text.encode()).hexdigest()[:16]
-
-
 def cache_key(**kwargs) -> str:
     """First 16 hex digits of the SHA-256 of the canonical JSON of the (normalised) kwargs."""
-    return _key_of(_canonical_kwargs(kwargs))
+    text = json.dumps(_canonical_kwargs(kwargs), sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
 def _load_cached(npz_path: Path, json_path: Path, meta: dict, n: int):
@@ -96,7 +92,7 @@ def cached_clear_sky_trace(cache_dir, **kwargs) -> dict[str, np.ndarray]:
 
     canonical = _canonical_kwargs(kwargs)
     meta = {"kwargs": canonical, "pvlib_version": version("pvlib"), "format": CACHE_FORMAT}
-    cache_dir, key = Path(cache_dir), _key_of(canonical)
+    cache_dir, key = Path(cache_dir), cache_key(**canonical)  # canonical kwargs are their own canonical form
     npz_path, json_path = cache_dir / f"{key}.npz", cache_dir / f"{key}.json"
     trace = _load_cached(npz_path, json_path, meta, canonical["days"] * 1440 // canonical["step_min"])
     if trace is not None:
