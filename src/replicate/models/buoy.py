@@ -28,7 +28,7 @@ from replicate import seeding
 from replicate.errors import ConfigError, check_in_range, check_int, check_positive
 from replicate.models import solar_cache, solar_clouds, solar_trace
 from replicate.models.battery import Battery
-from replicate.models.node import NodeDefaults
+from replicate.models.node import NodeDefaults, numbers
 from replicate.models.quantities import Quantity, StepQuantities
 from replicate.params import param
 
@@ -202,12 +202,7 @@ class Buoy(NodeDefaults):
         check_positive("node.voltage_v", self.voltage_v)
         self.battery  # noqa: B018 (a cached property: building it) validates the capacity and initial state of charge
         f = self.frequencies_per_h
-        if (
-            not isinstance(f, (list, tuple))
-            or not 2 <= len(f) <= 12
-            or any(not isinstance(x, (int, float)) or isinstance(x, bool) or x <= 0 for x in f)
-            or list(f) != sorted(set(f))
-        ):
+        if not (numbers(f) and 2 <= len(f) <= 12 and all(x > 0 for x in f) and list(f) == sorted(set(f))):
             raise ConfigError("node.frequencies_per_h", f, "2 to 12 increasing frequencies > 0 per hour")
         for key in (
             "measurement_s",
@@ -225,17 +220,15 @@ class Buoy(NodeDefaults):
         check_int("node.decision_period_min", self.decision_period_min, minimum=1)
         if 1440 % self.decision_period_min:
             raise ConfigError("node.decision_period_min", self.decision_period_min, "a divisor of 1440")
-        check_int("node.days", self.days, minimum=1)
-        if self.days > 365:
-            raise ConfigError("node.days", self.days, "an integer in [1, 365]")
         check_int("node.n_battery_bins", self.n_battery_bins, minimum=1)
         if not isinstance(self.day_night_state, bool):
             raise ConfigError("node.day_night_state", self.day_night_state, "true or false")
         check_in_range("node.derate", self.derate, 1e-9, 1.0)
-        # Validate the sun's keys now (a bad date or mounting fails before anything runs),
+        # Validate the sun's and the clouds' keys now (a bad date, days or ar1 fails before anything runs),
         # naming them as the buoy's config does.
         try:
             solar_trace.validate_trace_args(**self.trace_kwargs())
+            solar_clouds.check_clouds(self.cloud_concentration, self.cloud_ar1)
         except ConfigError as exc:
             name = exc.key.split(".", 1)[-1].replace("step_min", "decision_period_min")
             raise ConfigError(f"node.{name}", exc.value, exc.allowed) from None
@@ -268,20 +261,15 @@ class Buoy(NodeDefaults):
     @property
     def measurement_wh(self) -> float:
         """Energy of one measurement: sensors and MCU for measurement_s, radio for radio_tx_s."""
-        active = (
-            self.anemometer_w + self.barometer_w + self.mcu_w
-        ) * self.measurement_s + self.radio_w * self.radio_tx_s
+        sensors = (self.anemometer_w + self.barometer_w + self.mcu_w) * self.measurement_s
+        active = sensors + self.radio_w * self.radio_tx_s
         asleep = self.sleep_w * (self.measurement_s + self.radio_tx_s)
         return (active - asleep) / 3600
 
     def load_wh(self, action, dark_fraction):
         """Energy drawn over one decision by ``action`` with the beacon on ``dark_fraction``."""
-        f = np.asarray(self.frequencies_per_h)[action]
-        return (
-            f * self.step_h * self.measurement_wh
-            + self.sleep_w * self.step_h
-            + self.beacon_w * self.step_h * dark_fraction
-        )
+        f, h = np.asarray(self.frequencies_per_h)[action], self.step_h
+        return f * h * self.measurement_wh + self.sleep_w * h + self.beacon_w * h * dark_fraction
 
     def fs(self, action):
         """Fs, the normalised measurement frequency of ``action``: f / max f, in (0, 1]."""
@@ -297,9 +285,7 @@ class Buoy(NodeDefaults):
         ``n_battery_bins`` when ``day_night_state`` and the sun is down (dark_fraction > 0.5).
         :meth:`observe` and the planner's next state (:mod:`replicate.planning`) both use it."""
         bins = self.bin_of(soc)
-        if not self.day_night_state:
-            return bins
-        return bins + self.n_battery_bins * (np.asarray(dark_fraction) > 0.5)
+        return bins + self.n_battery_bins * (np.asarray(dark_fraction) > 0.5) if self.day_night_state else bins
 
     def battery_bin_of_state(self, state) -> np.ndarray:
         """The battery bin of a state index (the state itself without ``day_night_state``)."""
@@ -320,17 +306,9 @@ class Buoy(NodeDefaults):
 
     # --- environment -------------------------------------------------------------------------
     def trace_kwargs(self) -> dict:
-        return dict(
-            latitude_deg=self.latitude_deg,
-            longitude_deg=self.longitude_deg,
-            start_date=self.start_date,
-            days=self.days,
-            mounting=self.mounting,
-            panel_peak_w=self.panel_peak_w,
-            step_min=self.decision_period_min,
-            beacon_elevation_deg=self.beacon_elevation_deg,
-            albedo=self.albedo,
-        )
+        keys = ("latitude_deg", "longitude_deg", "start_date", "days", "mounting", "panel_peak_w")
+        keys += ("decision_period_min", "beacon_elevation_deg", "albedo")  # the trace's step_min is the decision
+        return {k.replace("decision_period_min", "step_min"): getattr(self, k) for k in keys}
 
     def clear_sky(self) -> dict:
         """The clear-sky trace of the window, from the cache if one is configured."""
@@ -377,7 +355,19 @@ class Buoy(NodeDefaults):
         before = np.asarray(charge, dtype=float)
         out = self.battery.step(before, harvest, load)
         log = {"delivered_wh": out.delivered, "wasted_wh": out.wasted, "unmet_wh": out.unmet, "harvest_wh": harvest}
-        return out.charge, self._quantities(action, load, harvest, before, out.charge, out.delivered), log
+        cap = self.capacity_wh
+        # Only the measurements the battery could power count: an empty buoy measures nothing.
+        powered = np.where(load > 0, out.delivered / np.where(load > 0, load, 1.0), 1.0)
+        quantities = STEP_QUANTITIES.of(
+            perf=self.fs(action) * powered,
+            frequency_per_h=np.asarray(self.frequencies_per_h)[action],
+            battery_before=before / cap,
+            battery_after=out.charge / cap,
+            consumed_wh=out.delivered,
+            harvested_wh=harvest,
+            capacity_wh=cap,
+        )
+        return out.charge, quantities, log
 
     def prepare_runs(self, env: BuoyEnvironment) -> tuple:
         """(:func:`replicate.compiled.buoy_runs`, its node arguments): the environment, each
@@ -399,20 +389,6 @@ class Buoy(NodeDefaults):
         from replicate import compiled
 
         compiled.buoy_model(self.prepare_runs(env)[1], soc, reward, slots, counts, sums, checks)
-
-    def _quantities(self, action, load, harvest, before, after, delivered) -> dict:
-        cap = self.capacity_wh
-        # Only the measurements the battery could power count: an empty buoy measures nothing.
-        powered = np.where(load > 0, delivered / np.where(load > 0, load, 1.0), 1.0)
-        return STEP_QUANTITIES.of(
-            perf=self.fs(action) * powered,
-            frequency_per_h=np.asarray(self.frequencies_per_h)[action],
-            battery_before=before / cap,
-            battery_after=after / cap,
-            consumed_wh=delivered,
-            harvested_wh=harvest,
-            capacity_wh=cap,
-        )
 
 
 @dataclass(frozen=True)
