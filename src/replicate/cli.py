@@ -16,6 +16,7 @@ import sys
 import time
 from pathlib import Path
 
+from hydra.experimental.callback import Callback
 from omegaconf import DictConfig, OmegaConf
 
 from replicate import sweeps
@@ -26,24 +27,7 @@ from replicate.run import run
 
 sweeps.watch_parent()  # in a sweep's worker (loky, submitit local): end with the sweep's process
 # hydra.sweep.subdir: a portable job folder name from the job's overrides (replicate.sweeps).
-if not OmegaConf.has_resolver("replicate_job_folder"):
-    OmegaConf.register_new_resolver(
-        "replicate_job_folder", lambda overrides, exclude=(): sweeps.job_folder_name(overrides, exclude)
-    )
-
-
-def hydra_arguments() -> argparse.ArgumentParser:
-    """Hydra's command line (``--hydra-help``): its flags and options, then the overrides."""
-    parser = argparse.ArgumentParser(add_help=False, allow_abbrev=False)
-    parser.add_argument("overrides", nargs="*")
-    for flag in "--help -h,--hydra-help,--version,--resolve,--run -r,--multirun -m,--shell-completion -sc".split(","):
-        parser.add_argument(*flag.split(), action="store_true")
-    for option in "--package -p,--config-path -cp,--config-name -cn,--config-dir -cd,--experimental-rerun".split(","):
-        parser.add_argument(*option.split())
-    parser.add_argument("--cfg", "-c", choices=["job", "hydra", "all"])
-    info = ["all", "config", "defaults", "defaults-tree", "plugins", "searchpath"]
-    parser.add_argument("--info", "-i", nargs="?", const="all", choices=info)
-    return parser
+OmegaConf.register_new_resolver("replicate_job_folder", sweeps.job_folder_name, replace=True)
 
 
 def sweep_jobs(overrides: list[str]) -> list[list[str]] | None:
@@ -57,14 +41,11 @@ def sweep_jobs(overrides: list[str]) -> list[list[str]] | None:
     except HydraException as exc:
         raise explain(exc, overrides) from None
     choices = {}
-    for override in parsed:
-        key = override.get_key_element()
-        if override.is_sweep_override() and not override.is_discrete_sweep():
+    for o in parsed:
+        if o.is_sweep_override() and not o.is_discrete_sweep():
             return None
-        values = (
-            override.sweep_string_iterator() if override.is_sweep_override() else [override.get_value_element_as_str()]
-        )
-        choices[key] = [f"{key}={value}" for value in values]
+        values = o.sweep_string_iterator() if o.is_sweep_override() else [o.get_value_element_as_str()]
+        choices[o.get_key_element()] = [f"{o.get_key_element()}={value}" for value in values]
     return [list(job) for job in itertools.product(*choices.values())]
 
 
@@ -84,18 +65,25 @@ def precheck(argv) -> DictConfig | None:
     def refuse(message):  # argparse would print its usage over several lines
         raise ConfigError("arguments", " ".join(argv), f"Hydra's command line ({message}; see --help)")
 
-    parser = hydra_arguments()
+    parser = argparse.ArgumentParser(add_help=False, allow_abbrev=False)  # Hydra's, as --hydra-help lists it
     parser.error = refuse
+    parser.add_argument("overrides", nargs="*")
+    for flag in "--help -h,--hydra-help,--version,--resolve,--run -r,--multirun -m,--shell-completion -sc".split(","):
+        parser.add_argument(*flag.split(), action="store_true")
+    for option in "--package -p,--config-path -cp,--config-name -cn,--config-dir -cd,--experimental-rerun".split(","):
+        parser.add_argument(*option.split())
+    parser.add_argument("--cfg", "-c", choices=["job", "hydra", "all"])
+    parser.add_argument(
+        "--info", "-i", nargs="?", const="all", choices="all config defaults defaults-tree plugins searchpath".split()
+    )
     args = parser.parse_args(argv)
     if args.shell_completion or args.config_path or args.config_dir or args.config_name or args.experimental_rerun:
         return None
     jobs = sweep_jobs(args.overrides) if args.multirun else [args.overrides]
-    if jobs is None:
-        return None
-    composed = [compose_overrides(job) for job in jobs]
-    flags = ("help", "hydra_help", "version", "cfg", "resolve", "package", "run", "multirun", "info")
-    hydras = [o for o in args.overrides if override_section(o) == "hydra" or "${hydra:" in o]
-    return composed[0] if not (hydras or any(getattr(args, flag) for flag in flags)) else None
+    composed = [compose_overrides(job) for job in jobs or []]
+    hydras = any(override_section(o) == "hydra" or "${hydra:" in o for o in args.overrides)
+    flags = any(value for key, value in vars(args).items() if key != "overrides")
+    return composed[0] if composed and not (hydras or flags) else None
 
 
 def main(argv=None) -> None:
@@ -130,13 +118,10 @@ def _hydra_main() -> None:
     _main()
 
 
-class SweepCallback:
+class SweepCallback(Callback):
     """Hydra callback (conf/config.yaml, hydra.callbacks): marks the sweep's process, so its
     workers end with it, and at the end writes the sweep's index and exits non-zero if a job
     failed (replicate.sweeps)."""
-
-    def __init__(self):
-        self.since = time.time()
 
     def on_multirun_start(self, config, **kwargs) -> None:
         self.since = time.time()
@@ -146,8 +131,3 @@ class SweepCallback:
         code = sweeps.finish_sweep(Path(str(config.hydra.sweep.dir)), self.since)
         if code:
             sys.exit(code)
-
-    def __getattr__(self, name):  # every other hook of hydra.experimental.callback.Callback: nothing
-        if name.startswith("on_"):
-            return lambda *args, **kwargs: None
-        raise AttributeError(name)

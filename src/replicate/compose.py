@@ -26,23 +26,16 @@ def register_configs() -> None:
 
     from replicate import schema
 
-    def editable(cls):
-        node = OmegaConf.structured(cls)
-        OmegaConf.set_readonly(node, False)  # the node classes are frozen; their configs are overridden
-        return node
-
     cs = ConfigStore.instance()
     if "replicate_schema.yaml" in cs.repo:
         return
-    cs.store(name="replicate_schema", node=editable(schema.Config))
-    for name, config_cls in schema.NODES.items():
-        cs.store(group="node", name=name, node=editable(config_cls))
-    for name, cls in schema.AGENTS.items():
-        cs.store(group="agent", name=name, node=editable(cls))
-    cs.store(group="options", name="none", node=editable(schema.NoOptions))
-    for name, cls in schema.OPTIONS.items():
-        if cls is not schema.NoOptions:
-            cs.store(group="options", name=name, node=editable(cls))
+    options = {"none": schema.NoOptions, **{n: c for n, c in schema.OPTIONS.items() if c is not schema.NoOptions}}
+    groups = {None: {"replicate_schema": schema.Config}, "node": schema.NODES, "agent": schema.AGENTS}
+    for group, classes in {**groups, "options": options}.items():
+        for name, cls in classes.items():
+            node = OmegaConf.structured(cls)
+            OmegaConf.set_readonly(node, False)  # the node classes are frozen; their configs are overridden
+            cs.store(group=group, name=name, node=node)
 
 
 def compose_overrides(overrides) -> DictConfig:
@@ -137,40 +130,26 @@ def explain(exc, overrides) -> ConfigError:
     if isinstance(exc, MissingConfigException):
         m = re.search(r"Could not find '([^']+)'", message)
         group, _, choice = (m[1] if m else "config").rpartition("/")
-        options = sorted(exc.options or [])
+        allowed = "one of " + ", ".join(sorted(exc.options)) if exc.options else "an existing config"
         how = f" (choose with {'+exp' if group == 'exp' else group}=NAME)"
-        return ConfigError(
-            group or "config", choice, ("one of " + ", ".join(options) if options else "an existing config") + how
-        )
+        return ConfigError(group or "config", choice, allowed + how)
     m = re.match(r"Multiple values for (\S+?)\.", message)
     if m:
-        group = m[1]
-        given = [line.partition("=")[2] for line in overrides if line.lstrip("+~").partition("=")[0] == group]
-        return ConfigError(
-            group,
-            given[-1] if given else None,
-            f"one {group} per run (given: {', '.join(given)}); run several with -m +{group}=" + ",".join(given),
-        )
+        given = [line.partition("=")[2] for line in overrides if line.lstrip("+~").partition("=")[0] == m[1]]
+        how = f"one {m[1]} per run (given: {', '.join(given)}); run several with -m +{m[1]}=" + ",".join(given)
+        return ConfigError(m[1], given[-1] if given else None, how)
     if isinstance(exc, OverrideParseException):
-        parser = OverridesParser.create()
         for line in overrides:
             try:
-                parser.parse_override(line)
+                OverridesParser.create().parse_override(line)
             except Exception:
-                return ConfigError(
-                    "override",
-                    line,
-                    "key=value, +key=value or group=option in Hydra's override "
-                    "grammar (quote values with special characters)",
-                )
+                grammar = "key=value, +key=value or group=option in Hydra's override grammar"
+                return ConfigError("override", line, grammar + " (quote values with special characters)")
         return ConfigError("override", " ".join(overrides), "overrides in Hydra's override grammar")
     if isinstance(cause, (ConfigAttributeError, ConfigKeyError)) and key:
-        schema_cls = cause.object_type
-        valid = (
-            [f.name for f in dataclasses.fields(schema_cls)]
-            if dataclasses.is_dataclass(schema_cls)
-            else [k for k in (cause.parent_node or {}) if k != "_target_"]  # a YAML node's own keys
-        )
+        valid = [k for k in (cause.parent_node or {}) if k != "_target_"]  # a YAML node's own keys
+        if dataclasses.is_dataclass(cause.object_type):
+            valid = [f.name for f in dataclasses.fields(cause.object_type)]
         if key.rpartition(".")[2] in valid:  # ~key on a key of the schema
             return ConfigError(key, None, "a value: a key of the schema cannot be deleted (set it instead)")
         return unknown_key(key, override_value(overrides, key), valid)
