@@ -64,45 +64,25 @@ def validate(cfg: DictConfig) -> Job:
             raise ConfigError("experiment", name, "one of " + ", ".join(EXPERIMENTS) + " (choose with +exp=NAME)")
         seed = check_int("seed", cfg.seed, minimum=0)
         n_seeds = check_int("n_seeds", cfg.n_seeds, minimum=1)
-        node = build_node(cfg)
-        agent = build(QLearning, cfg.agent, "agent")
-        rewards = _container(cfg.get("rewards"), [])
-        rewards = rewards if isinstance(rewards, list) else [rewards]
+        node, agent, rewards = build_node(cfg), build(QLearning, cfg.agent, "agent"), _rewards(cfg)
         validation.check_rewards_fit_node(rewards, node)
         reward_params = _container(cfg.get("reward_params"), {})
         validation.check_reward_params(rewards, reward_params)
         options_type = OmegaConf.get_type(cfg, "options") if "options" in cfg else None
         if options_type is not schema.OPTIONS[name] and not (options_type in (dict, None) and not cfg.get("options")):
-            raise ConfigError(
-                "options",
-                _container(cfg.get("options"), {}),
-                f"the options of {name} (conf/exp/{name}.yaml chooses them: override /options: {name})",
-            )
+            how = f"the options of {name} (conf/exp/{name}.yaml chooses them: override /options: {name})"
+            raise ConfigError("options", _container(cfg.get("options"), {}), how)
+        options = OmegaConf.to_object(cfg.options) if cfg.get("options") else schema.OPTIONS[name]()
         results_dir, figures_dir, sweep = output_dirs(cfg, name)
         resolved = OmegaConf.to_container(cfg, resolve=True)
         comparable = {k: v for k, v in resolved.items() if k not in VOLATILE_KEYS}
-        code = reward_code(rewards)
-        if code:  # a student's reward file edited since the last run makes the run differ
+        if code := reward_code(rewards):  # a student's reward file edited since the last run makes the run differ
             comparable["reward_code_sha256"] = code
+        run_flags = _flag(cfg, "fix_environment", False), _flag(cfg, "progress", sys.stderr.isatty())
+        built = name, EXPERIMENTS[name], node, agent, rewards, reward_params, options, seed, n_seeds, *run_flags
+        skip = _flag(cfg, "skip_completed", sweep is not None)
         return Job(
-            name=name,
-            experiment=EXPERIMENTS[name],
-            node=node,
-            agent=agent,
-            rewards=rewards,
-            reward_params=reward_params,
-            options=OmegaConf.to_object(cfg.options) if cfg.get("options") else schema.OPTIONS[name](),
-            seed=seed,
-            n_seeds=n_seeds,
-            fix_environment=_flag(cfg, "fix_environment", False),
-            show_progress=_flag(cfg, "progress", sys.stderr.isatty()),
-            results_dir=results_dir,
-            figures_dir=figures_dir,
-            sweep=sweep,
-            skip_completed=_flag(cfg, "skip_completed", sweep is not None),
-            resolved=resolved,
-            comparable=comparable,
-            clip_rewards=_flag(cfg, "clip_rewards", False),
+            *built, results_dir, figures_dir, sweep, skip, resolved, comparable, _flag(cfg, "clip_rewards", False)
         )
     except OmegaConfBaseException as exc:
         raise explain(exc, []) from None
@@ -115,8 +95,10 @@ def _container(value, default):
     return OmegaConf.to_container(value, resolve=True) if OmegaConf.is_config(value) else value
 
 
-def _tuples(values: dict) -> dict:
-    return {k: tuple(v) if isinstance(v, list) else v for k, v in values.items()}
+def _rewards(cfg) -> list:
+    """The run's rewards, a list (``rewards=R1`` is ``[R1]``)."""
+    rewards = _container(cfg.get("rewards"), [])
+    return rewards if isinstance(rewards, list) else [rewards]
 
 
 def _flag(cfg, key: str, default: bool) -> bool:
@@ -133,7 +115,7 @@ def build(cls, section, key: str):
     composing; the class checks the values (ranges, lengths) itself."""
     values = OmegaConf.to_container(section, resolve=True) if OmegaConf.is_config(section) else dict(section)
     try:
-        return cls(**_tuples(values))
+        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in values.items()})
     except ConfigError:
         raise
     except (TypeError, ValueError, IndexError) as exc:  # a check the class lacks: still one line
@@ -220,20 +202,14 @@ def own_label(cfg, name: str) -> str | None:
 
     from replicate import schema
 
-    try:  # conf/exp/<name>.yaml's own rewards and reward parameters, read without composing
-        path = resources.files(CONFIG_MODULE).joinpath("exp", f"{name}.yaml")
-        exp = OmegaConf.to_container(OmegaConf.load(str(path)), resolve=False) if path.is_file() else {}
-        own = {
-            "rewards": exp.get("rewards", list(schema.Config().rewards)),
-            "reward_params": {**schema.default_reward_params(), **exp.get("reward_params", {})},
-        }
-    except (OSError, KeyError, ValueError):
-        return None
-    rewards = _container(cfg.get("rewards"), [])
-    rewards = rewards if isinstance(rewards, list) else [rewards]
+    path = resources.files(CONFIG_MODULE).joinpath("exp", f"{name}.yaml")  # read without composing
+    exp = OmegaConf.to_container(OmegaConf.load(str(path)), resolve=False) if path.is_file() else {}
+    own_params = {**schema.default_reward_params(), **exp.get("reward_params", {})}
+    rewards = _rewards(cfg)
     params = json.loads(json.dumps(_container(cfg.get("reward_params"), {}), sort_keys=True, default=str))
-    same_params = params == json.loads(json.dumps(own["reward_params"], sort_keys=True, default=str))
-    if same_params and [str(r).upper() for r in rewards] == [str(r).upper() for r in own["rewards"]]:
+    same_params = params == json.loads(json.dumps(own_params, default=str))
+    own_rewards = exp.get("rewards", list(schema.Config().rewards))
+    if same_params and [str(r).upper() for r in rewards] == [str(r).upper() for r in own_rewards]:
         return None
     label = "-".join(re.sub(r"[^A-Za-z0-9._]+", "_", str(r).rpartition(":")[2] or str(r)) for r in rewards)[:60]
     if not same_params:
