@@ -16,6 +16,9 @@ import sys
 import time
 from pathlib import Path
 
+import hydra
+from hydra.core.override_parser.overrides_parser import OverridesParser
+from hydra.errors import HydraException
 from hydra.experimental.callback import Callback
 from omegaconf import DictConfig, OmegaConf
 
@@ -33,9 +36,6 @@ OmegaConf.register_new_resolver("replicate_job_folder", sweeps.job_folder_name, 
 def sweep_jobs(overrides: list[str]) -> list[list[str]] | None:
     """The overrides of every job of a multirun (the cartesian product of its ``key=a,b``
     sweeps, as Hydra's basic sweeper makes it); None for a sweep it cannot list (``interval``)."""
-    from hydra.core.override_parser.overrides_parser import OverridesParser
-    from hydra.errors import HydraException
-
     try:
         parsed = OverridesParser.create().parse_overrides(overrides)
     except HydraException as exc:
@@ -102,8 +102,6 @@ def main(argv=None) -> None:
 
 
 def _hydra_main() -> None:
-    import hydra
-
     register_configs()
 
     @hydra.main(config_path="pkg://replicate.conf", config_name="config", version_base="1.3")

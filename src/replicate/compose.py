@@ -13,8 +13,21 @@ import dataclasses
 import difflib
 import re
 
+from hydra import compose, initialize_config_module
+from hydra.core.config_store import ConfigStore
+from hydra.core.override_parser.overrides_parser import OverridesParser
+from hydra.errors import HydraException, MissingConfigException, OverrideParseException
 from omegaconf import DictConfig, OmegaConf
+from omegaconf.errors import (
+    ConfigAttributeError,
+    ConfigKeyError,
+    InterpolationResolutionError,
+    MissingMandatoryValue,
+    OmegaConfBaseException,
+    ValidationError,
+)
 
+from replicate import schema
 from replicate.errors import ConfigError
 
 CONFIG_MODULE = "replicate.conf"
@@ -22,10 +35,6 @@ CONFIG_MODULE = "replicate.conf"
 
 def register_configs() -> None:
     """Register the schemas of :mod:`replicate.schema` in Hydra's ConfigStore (idempotent)."""
-    from hydra.core.config_store import ConfigStore
-
-    from replicate import schema
-
     cs = ConfigStore.instance()
     if "replicate_schema.yaml" in cs.repo:
         return
@@ -40,10 +49,6 @@ def register_configs() -> None:
 
 def compose_overrides(overrides) -> DictConfig:
     """The config that ``python -m replicate OVERRIDES`` runs, checked against the schemas."""
-    from hydra import compose, initialize_config_module
-    from hydra.errors import HydraException
-    from omegaconf.errors import OmegaConfBaseException
-
     overrides = list(overrides)
     register_configs()
     try:
@@ -114,16 +119,6 @@ def unknown_key(key: str, value, valid) -> ConfigError:
 def explain(exc, overrides) -> ConfigError:
     """A Hydra or OmegaConf composition error as a one-line ConfigError naming the key and what
     is allowed."""
-    from hydra.core.override_parser.overrides_parser import OverridesParser
-    from hydra.errors import MissingConfigException, OverrideParseException
-    from omegaconf.errors import (
-        ConfigAttributeError,
-        ConfigKeyError,
-        InterpolationResolutionError,
-        MissingMandatoryValue,
-        ValidationError,
-    )
-
     message = str(exc)
     cause = exc.__cause__ if exc.__cause__ is not None else exc
     key = getattr(cause, "full_key", None)

@@ -5,18 +5,25 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import inspect
 import json
 import re
 import sys
+from importlib import resources
 from pathlib import Path
 
+from hydra.core.hydra_config import HydraConfig
+from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
+from omegaconf.errors import OmegaConfBaseException
 
-from replicate import validation
+from replicate import schema, validation
 from replicate.agent import QLearning
 from replicate.compose import CONFIG_MODULE, check_keys, explain, unknown_key
 from replicate.errors import ConfigError, check_int
 from replicate.experiments import EXPERIMENTS, Experiment
+from replicate.models.node import check_node, node_class
+from replicate.rewards import get_reward
 
 #: Keys that do not change an experiment's numbers, ignored when recognising a completed run.
 VOLATILE_KEYS = ("progress", "skip_completed", "paths")
@@ -53,10 +60,6 @@ class Job:
 def validate(cfg: DictConfig) -> Job:
     """Build the node, agent, rewards and options of ``cfg``; raise ConfigError on bad input
     (a missing value or a broken interpolation too, which OmegaConf finds only when read)."""
-    from omegaconf.errors import OmegaConfBaseException
-
-    from replicate import schema
-
     try:
         check_keys(cfg)
         name = cfg.get("experiment")
@@ -126,8 +129,6 @@ def build_node(cfg):
     """The node of ``cfg.node``: the class its ``_target_`` names (``node=body``, ``node=buoy``,
     or a ``conf/node/<name>.yaml`` of the user's, whose keys are checked here against the
     class's fields), built from the section's other keys."""
-    from replicate.models.node import check_node, node_class
-
     section = OmegaConf.to_container(cfg.node, resolve=True)
     cls = node_class(section.pop("_target_", None))
     if OmegaConf.get_type(cfg.node) is dict and dataclasses.is_dataclass(cls):
@@ -144,10 +145,6 @@ def reward_code(rewards) -> dict:
     """SHA-256 of the code of every user reward of a run (the paper's are in the package's own
     fingerprint): the whole file of ``file.py:function``, the module's source of
     ``module:function``. Part of the completeness key, so an edited reward reruns."""
-    import inspect
-
-    from replicate.rewards import get_reward
-
     out = {}
     for spec in rewards:
         if not isinstance(spec, str) or ":" not in spec:
@@ -163,9 +160,6 @@ def reward_code(rewards) -> dict:
 
 def hydra_job():
     """(sweep folder, job folder name, overrides) of the running Hydra multirun job, else None."""
-    from hydra.core.hydra_config import HydraConfig
-    from hydra.types import RunMode
-
     if not (HydraConfig.initialized() and HydraConfig.get().mode == RunMode.MULTIRUN):
         return None
     hc = HydraConfig.get()
@@ -198,10 +192,6 @@ def own_label(cfg, name: str) -> str | None:
     hash of the reward parameters where they differ. (Other keys, such as a node's voltage,
     are the replication's own sensitivity questions and write the experiment's folder; set
     ``paths.results`` to keep such a run apart.)"""
-    from importlib import resources
-
-    from replicate import schema
-
     path = resources.files(CONFIG_MODULE).joinpath("exp", f"{name}.yaml")  # read without composing
     exp = OmegaConf.to_container(OmegaConf.load(str(path)), resolve=False) if path.is_file() else {}
     own_params = {**schema.default_reward_params(), **exp.get("reward_params", {})}

@@ -32,17 +32,11 @@ STOPPED = "the workers were stopped; an interrupted write is undone at the next 
 
 def parse_jobs(argv: list[str]) -> tuple[int | None, list[str]]:
     """``--jobs N`` (or ``--jobs=N``) taken out of ``argv``: (N or None, the other arguments)."""
-    allowed = "a positive integer (the worker processes; default: the cores)"
-
-    def refuse(message):  # --jobs without a value
-        raise ConfigError("--jobs", "", allowed)
-
     parser = argparse.ArgumentParser(add_help=False, allow_abbrev=False)
-    parser.add_argument("--jobs")
-    parser.error = refuse
+    parser.add_argument("--jobs", nargs="?", const="")  # --jobs without a value: refused below
     args, rest = parser.parse_known_args(argv)
     if args.jobs is not None and not (args.jobs.strip().isdigit() and int(args.jobs) >= 1):
-        raise ConfigError("--jobs", args.jobs, allowed)
+        raise ConfigError("--jobs", args.jobs, "a positive integer (the worker processes; default: the cores)")
     return None if args.jobs is None else int(args.jobs), rest
 
 
@@ -233,10 +227,7 @@ def run_parallel(pool, names: list[str], configs: dict, workers: int) -> None:
         try:
             got = result.result()
         except BrokenProcessPool:
-            print(
-                f"error: {name}: a worker process of the main job ended abruptly (killed?); rerun it", file=sys.stderr
-            )
-            sys.exit(1)
+            sys.exit(f"error: {name}: a worker process of the main job ended abruptly (killed?); rerun it")
         if isinstance(got, str):
             print(f"error: {name}: {got}", file=sys.stderr)
             sys.exit(2)

@@ -46,11 +46,6 @@ class Run:
         """The names of the files the run wrote in :attr:`results`."""
         return sorted(p.name for p in self.results.iterdir())
 
-    @property
-    def summary(self) -> dict:
-        """The headline numbers the experiment stored in its metadata."""
-        return self.metadata["summary"]
-
     def table(self, stem: str) -> pd.DataFrame:
         """``<stem>.csv`` of the run, as a DataFrame."""
         return pd.read_csv(self.results / f"{stem}.csv")
@@ -63,9 +58,8 @@ class Run:
         """``paper/figures/<name>.png`` (default: the experiment's own) as an IPython Image."""
         from IPython.display import Image
 
-        if self.folder:  # a run of its own keeps its figure beside its tables
-            return Image(filename=str(self.results / f"{name or self.name}.png"))
-        return Image(filename=str(self.root / "paper" / "figures" / f"{name or self.name}.png"))
+        folder = self.results if self.folder else self.root / "paper" / "figures"  # a run of its own: beside its tables
+        return Image(filename=str(folder / f"{name or self.name}.png"))
 
 
 #: Environment variable of overrides added to every :func:`run_experiment` of a process, as
@@ -75,6 +69,8 @@ class Run:
 OVERRIDES_ENV = "REPLICATE_OVERRIDES"
 #: Top-level keys :data:`OVERRIDES_ENV` may not set.
 _SET_BY_THE_NOTEBOOK = ("n_seeds", "seed", "paths")
+#: Where a run's outputs go under its root.
+PATHS = {"results": "data/results", "figures": "paper/figures", "cache": "data/cache"}
 
 
 def run_experiment(name: str, n_seeds: int, seed: int, root, overrides=()) -> Run:
@@ -107,18 +103,10 @@ def run_experiment(name: str, n_seeds: int, seed: int, root, overrides=()) -> Ru
     except ValueError as exc:
         raise ConfigError(OVERRIDES_ENV, from_env, f"overrides as shell words ({exc})") from None
     if any(override_section(word) in _SET_BY_THE_NOTEBOOK for word in extra):
-        raise ConfigError(
-            OVERRIDES_ENV,
-            from_env,
-            "overrides of the experiment, without n_seeds, seed or paths (the notebook sets them: "
-            "REPLICATE_N_SEEDS, its parameters cell, REPLICATE_ROOT)",
-        )
+        why = "(the notebook sets them: REPLICATE_N_SEEDS, its parameters cell, REPLICATE_ROOT)"
+        raise ConfigError(OVERRIDES_ENV, from_env, "overrides of the experiment, without n_seeds, seed or paths " + why)
     root = Path(root)
-    paths = [
-        f"paths.results={root}/data/results",
-        f"paths.figures={root}/paper/figures",
-        f"paths.cache={root}/data/cache",
-    ]
+    paths = [f"paths.{key}={root}/{where}" for key, where in PATHS.items()]
     try:  # a wrong value from the variable is named with it (run validates before anything runs)
         written = run(compose_experiment(name, [f"n_seeds={n_seeds}", f"seed={seed}", *paths, *overrides, *extra]))
     except ConfigError as exc:
@@ -136,18 +124,6 @@ BUOY_PER_SEED = (
     "run learning_time_days learned final_regret min_soc final_soc fraction_below_25 reached_critical_band mean_fs "
     "fs_battery_spearman alive"
 ).split()
-#: Columns of :data:`BUOY_PER_SEED` summarised over seeds.
-BUOY_OVERVIEW = [c for c in BUOY_PER_SEED if c not in ("run", "final_regret", "final_soc")]
-
-
-def buoy_overview(per_seed: pd.DataFrame) -> pd.DataFrame:
-    """Mean, median, min and max over seeds of a buoy figure's per-seed numbers."""
-    return per_seed[BUOY_OVERVIEW].astype(float).agg(["mean", "median", "min", "max"]).T
-
-
-def buoy_frequency(freq: pd.DataFrame) -> pd.DataFrame:
-    """Mean over seeds, per battery bin, of the visits and the executed, learned and optimal Fs."""
-    return freq.groupby(["soc_low", "soc_high"])[["visits", "executed_fs", "final_greedy_fs", "optimal_fs"]].mean()
 
 
 def show_buoy_figure(name: str, n_seeds: int, seed: int, root, overrides=()) -> Run:
@@ -157,37 +133,29 @@ def show_buoy_figure(name: str, n_seeds: int, seed: int, root, overrides=()) -> 
     from IPython.display import Markdown, display
 
     run = run_experiment(name, n_seeds, seed, root, overrides)
-    per_seed = run.table("per_seed")
+    per_seed, summary = run.table("per_seed"), run.metadata["summary"]
     tolerance = (run.metadata["config"].get("options") or {}).get("tolerance", paper.LEARNING_TOLERANCE)
     critical = f"{paper.CRITICAL_SOC * 100:g} %"
-    lt, low, high = run.summary["learning_time_days"]
+    lt, low, high = summary["learning_time_days"]
+    overview = [c for c in BUOY_PER_SEED if c not in ("run", "final_regret", "final_soc")]
+    frequency = ["visits", "executed_fs", "final_greedy_fs", "optimal_fs"]
+    shown = [
+        "## Per seed: learning time, minimum battery level, critical band\n\n`learning_time_days` is when the greedy "
+        f"policy comes within {tolerance * 100:g} % regret of value iteration for good (the deployment length if "
+        f"never); `reached_critical_band` is whether the battery ever went below {critical}.",
+        per_seed[BUOY_PER_SEED],
+        "Over all seeds (means, and the headline numbers the run stored in `metadata.json`):",
+        per_seed[overview].astype(float).agg(["mean", "median", "min", "max"]).T,
+        f"Learning time {lt:.1f} days, 95 % CI [{low:.1f}, {high:.1f}], over {len(per_seed)} seeds; critical band "
+        f"(< {critical}) reached by {summary['reached_critical_band_fraction']:.0%} of seeds.",
+        "## Learned frequency per battery bin\n\nThe mean over seeds of the final greedy frequency Fs in each "
+        "state-of-charge bin the seeds visited, beside the optimal policy's (value iteration on the model). A "
+        "reward that preserves the battery should show Fs rising with the bin.",
+        run.table("frequency_by_battery").groupby(["soc_low", "soc_high"])[frequency].mean(),
+        f"## The saved figure (`paper/figures/{name}.png`)",
+        run.figure(),
+    ]
     with pd.option_context("display.precision", 3):
-        display(
-            Markdown(
-                "## Per seed: learning time, minimum battery level, critical band\n\n"
-                f"`learning_time_days` is when the greedy policy comes within {tolerance * 100:g} % regret of value "
-                "iteration for good (the deployment length if never); `reached_critical_band` is whether the "
-                f"battery ever went below {critical}."
-            )
-        )
-        display(per_seed[BUOY_PER_SEED])
-        display(Markdown("Over all seeds (means, and the headline numbers the run stored in `metadata.json`):"))
-        display(buoy_overview(per_seed))
-        display(
-            Markdown(
-                f"Learning time {lt:.1f} days, 95 % CI [{low:.1f}, {high:.1f}], over {len(per_seed)} seeds; "
-                f"critical band (< {critical}) reached by {run.summary['reached_critical_band_fraction']:.0%} of seeds."
-            )
-        )
-        display(
-            Markdown(
-                "## Learned frequency per battery bin\n\n"
-                "The mean over seeds of the final greedy frequency Fs in each state-of-charge bin the seeds "
-                "visited, beside the optimal policy's (value iteration on the model). A reward that preserves "
-                "the battery should show Fs rising with the bin."
-            )
-        )
-        display(buoy_frequency(run.table("frequency_by_battery")))
-        display(Markdown(f"## The saved figure (`paper/figures/{name}.png`)"))
-        display(run.figure())
+        for item in shown:
+            display(Markdown(item) if isinstance(item, str) else item)
     return run

@@ -17,6 +17,7 @@ These functions take plain values; Hydra is the command line's (:mod:`replicate.
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import hashlib
 import io
@@ -33,13 +34,10 @@ from pathlib import Path
 from replicate import outputs
 from replicate.errors import ConfigError, RewardError
 
-SAFE = re.compile(r"^[A-Za-z0-9._=-]+$")
-UNSAFE_RUN = re.compile(r"[^A-Za-z0-9._=-]+")
-SEPARATOR = "__"
+UNSAFE = re.compile(r"[^A-Za-z0-9._=-]+")
 #: Longest folder name kept readable; longer names are shortened and hashed.
 MAX_NAME = 120
-RECORDS = ".jobs"
-INDEX = "index.csv"
+RECORDS, INDEX = ".jobs", "index.csv"
 #: Environment variable carrying the pid of the process that launched the sweep.
 PARENT_PID_ENV = "REPLICATE_SWEEP_PARENT_PID"
 
@@ -65,11 +63,10 @@ def job_folder_name(overrides, exclude=()) -> str:
         if bare in exclude:
             continue
         name = f"{bare}={value}"
-        if not SAFE.match(name):
-            clean = UNSAFE_RUN.sub("_", bare).strip("_") + "=" + UNSAFE_RUN.sub("_", value).strip("_")
-            name = clean + f"-h{_hash(text)}"
+        if UNSAFE.search(name):
+            name = UNSAFE.sub("_", bare).strip("_") + "=" + UNSAFE.sub("_", value).strip("_") + f"-h{_hash(text)}"
         names.append(name)
-    folder = SEPARATOR.join(names) or "default"
+    folder = "__".join(names) or "default"
     if len(folder) > MAX_NAME or folder.endswith("."):
         folder = folder[: MAX_NAME - 10].rstrip("._-") + f"-h{_hash(folder)}"
     return folder
@@ -85,7 +82,7 @@ def record_job(sweep_dir: Path, folder: str, overrides, status: str, message: st
     path = Path(sweep_dir) / RECORDS / f"{folder}.json"
     path.parent.mkdir(parents=True, exist_ok=True)
     entry = {"folder": folder, "overrides": list(map(str, overrides)), "status": status, "message": message}
-    outputs.atomic_write_bytes(path, outputs.dumps_json({**entry, "time": time.time()}).encode())
+    outputs.atomic_write_bytes(path, outputs.dumps_json(entry | {"time": time.time()}).encode())
 
 
 def run_job(fn, cfg, *, sweep_dir: Path, folder: str, overrides) -> object:
@@ -105,10 +102,8 @@ def run_job(fn, cfg, *, sweep_dir: Path, folder: str, overrides) -> object:
         user = isinstance(exc, (ConfigError, RewardError))
         said = str(exc) if user else f"{type(exc).__name__}: {exc}"
         print(f"error: job {label}: {said}", file=sys.stderr)
-        try:
+        with contextlib.suppress(OSError):  # not empty (an older complete result) or already gone
             job_dir.rmdir()
-        except OSError:
-            pass  # not empty (an older complete result) or already gone
         status, message = ("failed", said) if user else ("error", f"{said}\n{traceback.format_exc()}")
         record_job(sweep_dir, folder, overrides, status, message)
         return None
@@ -138,10 +133,10 @@ def finish_sweep(sweep_dir: Path, since: float) -> int:
     if not records:
         return 0
     buf = io.StringIO()
-    writer = csv.writer(buf, lineterminator="\n")
-    writer.writerow(["folder", "overrides", "status", "message"])
-    for r in records:
-        writer.writerow([r["folder"], " ".join(r["overrides"]), r["status"], (r["message"].splitlines() or [""])[0]])
+    rows = [
+        [r["folder"], " ".join(r["overrides"]), r["status"], (r["message"].splitlines() or [""])[0]] for r in records
+    ]
+    csv.writer(buf, lineterminator="\n").writerows([["folder", "overrides", "status", "message"], *rows])
     outputs.atomic_write_bytes(sweep_dir / INDEX, buf.getvalue().encode())
     failed = [r for r in records if r.get("time", 0) >= since and r["status"] in ("failed", "error")]
     if not failed:
@@ -170,19 +165,17 @@ def _alive(pid: int) -> bool:
     except ProcessLookupError:
         return False
     except PermissionError:
-        return True
-    try:  # a killed parent not yet reaped is a zombie: dead for us
-        with open(f"/proc/{pid}/stat") as fh:
-            return fh.read().rpartition(")")[2].split()[0] != "Z"
-    except (OSError, IndexError):
-        return True
+        pass
+    with contextlib.suppress(OSError, IndexError):  # a killed parent not yet reaped is a zombie: dead for us
+        return Path(f"/proc/{pid}/stat").read_text().rpartition(")")[2].split()[0] != "Z"
+    return True
 
 
-def watch_parent(period_s: float = 0.5) -> None:
+def watch_parent() -> None:
     """In a worker of a sweep on this machine, end this process when the sweep's process ends.
 
     The sweep's process is named by :data:`PARENT_PID_ENV` (host and pid); a job on another
-    machine (SLURM) does not watch. A daemon thread polls the parent and exits at once when it
+    machine (SLURM) does not watch. A daemon thread polls the parent twice a second and exits at once when it
     has gone (or if it already had when the worker started). An interrupted write is recovered
     by the next start (see :mod:`replicate.outputs`).
     """
@@ -202,7 +195,7 @@ def watch_parent(period_s: float = 0.5) -> None:
 
     def watch():
         while not gone():
-            time.sleep(period_s)
+            time.sleep(0.5)
         os._exit(1)
 
     threading.Thread(target=watch, name="replicate-watch-parent", daemon=True).start()
