@@ -146,9 +146,7 @@ def reward_code(rewards) -> dict:
     fingerprint): the whole file of ``file.py:function``, the module's source of
     ``module:function``. Part of the completeness key, so an edited reward reruns."""
     out = {}
-    for spec in rewards:
-        if not isinstance(spec, str) or ":" not in spec:
-            continue
+    for spec in (spec for spec in rewards if isinstance(spec, str) and ":" in spec):
         where = spec.rpartition(":")[0]
         if where.endswith(".py"):
             text = Path(where).expanduser().resolve().read_bytes()
@@ -160,9 +158,9 @@ def reward_code(rewards) -> dict:
 
 def hydra_job():
     """(sweep folder, job folder name, overrides) of the running Hydra multirun job, else None."""
-    if not (HydraConfig.initialized() and HydraConfig.get().mode == RunMode.MULTIRUN):
+    hc = HydraConfig.get() if HydraConfig.initialized() else None
+    if hc is None or hc.mode != RunMode.MULTIRUN:
         return None
-    hc = HydraConfig.get()
     return Path(hc.sweep.dir), str(hc.sweep.subdir), list(hc.overrides.task)
 
 
@@ -174,12 +172,10 @@ def output_dirs(cfg, name: str) -> tuple[Path, Path, list | None]:
     (:func:`own_label`); in a Hydra multirun every job writes both into its own sweep folder
     (``data/sweeps/<name>/<overrides>/``), so parallel jobs never share a file.
     """
-    job = hydra_job()
-    if job is not None:
+    if job := hydra_job():
         sweep_dir, folder, overrides = job
         return sweep_dir / folder, sweep_dir / folder, overrides
-    label = own_label(cfg, name)
-    if label:
+    if label := own_label(cfg, name):
         own = Path(cfg.paths.results) / f"{name}-{label}"
         return own, own, None
     return Path(cfg.paths.results) / name, Path(cfg.paths.figures), None

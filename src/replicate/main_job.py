@@ -13,6 +13,7 @@ or undone at the next start (:mod:`replicate.outputs`).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import signal
@@ -78,10 +79,9 @@ def main_all(argv=None) -> None:
             deliver()
             configs[name] = report_errors(compose_experiment, name, overrides)
             report_errors(validate, configs[name])
-        deliver()
         signal.signal(signal.SIGTERM, stop)
         signal.signal(signal.SIGINT, signal.default_int_handler)  # Ctrl-C: KeyboardInterrupt, below
-        deliver()
+        deliver()  # one that arrived in the last step
         if not configs:
             return
         results = Path(str(next(iter(configs.values())).paths.results))
@@ -117,10 +117,8 @@ def longest_first(names: list[str], results: Path) -> list[str]:
 
     def last_seconds(name: str) -> float:
         for folder in (results, Path("data/results")):
-            try:
+            with contextlib.suppress(OSError, ValueError, KeyError, TypeError):
                 return float(json.loads((folder / name / "metadata.json").read_text())["compute_seconds"])
-            except (OSError, ValueError, KeyError, TypeError):
-                continue
         return -1.0
 
     return sorted(names, key=lambda name: (-last_seconds(name), names.index(name)))
@@ -132,9 +130,7 @@ def _worker_init() -> None:
     sweeps.watch_parent()
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle: it stops the workers
     signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})  # spawned blocked (start_pool); one pending is dropped
-    import matplotlib
-
-    matplotlib.use("Agg")
+    use_agg()
     import matplotlib.pyplot  # noqa: F401
     import pandas  # noqa: F401
     import scipy.stats  # noqa: F401
@@ -178,13 +174,11 @@ def stop_pool(pool) -> None:
     processes = list((getattr(pool, "_processes", None) or {}).values())  # None once the pool is shut down
     pool.shutdown(wait=False, cancel_futures=True)
     for process in processes:
-        if process.is_alive():
-            process.terminate()
-    for process in processes:
+        process.terminate()
+    for process in processes:  # one that ignores SIGTERM for 10 s is killed
         process.join(timeout=10)
-        if process.is_alive():
-            process.kill()
-            process.join()
+        process.kill()
+        process.join()
 
 
 def _in_worker(cfg, part: tuple[int, int] | None):

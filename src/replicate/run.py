@@ -17,6 +17,9 @@ from omegaconf import DictConfig
 from replicate import outputs, preflight, progress
 from replicate.jobs import Job, validate
 
+#: How every run's random streams are drawn (recorded in ``metadata.json``).
+SEEDS = "run i, stream k (0 environment, 1 exploration): SeedSequence(seed, spawn_key=(i, k))"
+
 
 def run(cfg: DictConfig) -> list[Path]:
     """Run the experiment named by ``cfg.experiment`` and write its artefacts; returns the files
@@ -97,16 +100,12 @@ def write(job: Job, result, elapsed: float, environment: dict) -> list[Path]:
     """Write the job's tables, texts, metadata and figures, each folder replaced whole."""
     files = {f"{stem}.csv": table.to_csv(index=False, float_format="%.6g") for stem, table in result.tables.items()}
     files.update(result.texts)
+    seeds = {"seed": job.seed, "n_seeds": job.n_seeds, "fix_environment": job.fix_environment, "scheme": SEEDS}
     files["metadata.json"] = outputs.dumps_json(
         {
             "experiment": job.name,
             "config": job.resolved,
-            "seeds": {
-                "seed": job.seed,
-                "n_seeds": job.n_seeds,
-                "fix_environment": job.fix_environment,
-                "scheme": "run i, stream k (0 environment, 1 exploration): SeedSequence(seed, spawn_key=(i, k))",
-            },
+            "seeds": seeds,
             "command": outputs.argv(),
             "compute_seconds": round(elapsed, 3),
             "environment": environment,

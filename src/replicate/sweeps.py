@@ -93,7 +93,6 @@ def run_job(fn, cfg, *, sweep_dir: Path, folder: str, overrides) -> object:
     is removed if it is empty (Hydra creates it before the job starts) and None is returned,
     so the launcher goes on with the next point. ``KeyboardInterrupt`` stops the sweep.
     """
-    watch_parent()
     job_dir = Path(sweep_dir) / folder
     label = " ".join(map(str, overrides)) or folder
     try:
