@@ -23,7 +23,7 @@ from hydra.experimental.callback import Callback
 from omegaconf import DictConfig, OmegaConf
 
 from replicate import sweeps
-from replicate.compose import compose_overrides, explain, override_section, register_configs
+from replicate.compose import CONFIG_MODULE, compose_overrides, explain, override_section, register_configs
 from replicate.errors import ConfigError, report_errors
 from replicate.jobs import hydra_job
 from replicate.run import run
@@ -96,24 +96,21 @@ def main(argv=None) -> None:
         if plain is not None:
             report_errors(run, plain)
         else:
-            _hydra_main()
+            register_configs()
+            hydra_main()
     finally:
         sys.argv = saved
 
 
-def _hydra_main() -> None:
-    register_configs()
-
-    @hydra.main(config_path="pkg://replicate.conf", config_name="config", version_base="1.3")
-    def _main(cfg: DictConfig) -> None:
-        job = hydra_job()
-        if job is None:
-            report_errors(run, cfg)
-        else:  # a sweep job: a failure is recorded and the sweep goes on (replicate.sweeps)
-            sweep_dir, folder, overrides = job
-            sweeps.run_job(run, cfg, sweep_dir=sweep_dir, folder=folder, overrides=overrides)
-
-    _main()
+@hydra.main(config_path="pkg://" + CONFIG_MODULE, config_name="config", version_base="1.3")
+def hydra_main(cfg: DictConfig) -> None:
+    """Hydra's run of ``cfg``: a plain run, or a sweep's job, whose failure is recorded while the
+    sweep goes on (:mod:`replicate.sweeps`)."""
+    if (job := hydra_job()) is None:
+        report_errors(run, cfg)
+    else:
+        sweep_dir, folder, overrides = job
+        sweeps.run_job(run, cfg, sweep_dir=sweep_dir, folder=folder, overrides=overrides)
 
 
 class SweepCallback(Callback):

@@ -110,8 +110,7 @@ def run_experiment(name: str, n_seeds: int, seed: int, root, overrides=()) -> Ru
     try:  # a wrong value from the variable is named with it (run validates before anything runs)
         written = run(compose_experiment(name, [f"n_seeds={n_seeds}", f"seed={seed}", *paths, *overrides, *extra]))
     except ConfigError as exc:
-        key = getattr(exc, "key", None)
-        if isinstance(key, str) and override_value(extra, key) is not None:
+        if override_value(extra, exc.key) is not None:
             exc.args = (f"{exc} (from {OVERRIDES_ENV}={from_env!r})",)
         raise
     folder = next(Path(p).parent for p in written if Path(p).name == "metadata.json")
