@@ -16,55 +16,36 @@ import sys
 import time
 from pathlib import Path
 
+import hydra
+from hydra.core.override_parser.overrides_parser import OverridesParser
+from hydra.errors import HydraException
+from hydra.experimental.callback import Callback
 from omegaconf import DictConfig, OmegaConf
 
 from replicate import sweeps
-from replicate.compose import compose_overrides, explain, override_section, register_configs
+from replicate.compose import CONFIG_MODULE, compose_overrides, explain, override_section, register_configs
 from replicate.errors import ConfigError, report_errors
 from replicate.jobs import hydra_job
 from replicate.run import run
 
 sweeps.watch_parent()  # in a sweep's worker (loky, submitit local): end with the sweep's process
 # hydra.sweep.subdir: a portable job folder name from the job's overrides (replicate.sweeps).
-if not OmegaConf.has_resolver("replicate_job_folder"):
-    OmegaConf.register_new_resolver(
-        "replicate_job_folder", lambda overrides, exclude=(): sweeps.job_folder_name(overrides, exclude)
-    )
-
-
-def hydra_arguments() -> argparse.ArgumentParser:
-    """Hydra's command line (``--hydra-help``): its flags and options, then the overrides."""
-    parser = argparse.ArgumentParser(add_help=False, allow_abbrev=False)
-    parser.add_argument("overrides", nargs="*")
-    for flag in "--help -h,--hydra-help,--version,--resolve,--run -r,--multirun -m,--shell-completion -sc".split(","):
-        parser.add_argument(*flag.split(), action="store_true")
-    for option in "--package -p,--config-path -cp,--config-name -cn,--config-dir -cd,--experimental-rerun".split(","):
-        parser.add_argument(*option.split())
-    parser.add_argument("--cfg", "-c", choices=["job", "hydra", "all"])
-    info = ["all", "config", "defaults", "defaults-tree", "plugins", "searchpath"]
-    parser.add_argument("--info", "-i", nargs="?", const="all", choices=info)
-    return parser
+OmegaConf.register_new_resolver("replicate_job_folder", sweeps.job_folder_name, replace=True)
 
 
 def sweep_jobs(overrides: list[str]) -> list[list[str]] | None:
     """The overrides of every job of a multirun (the cartesian product of its ``key=a,b``
     sweeps, as Hydra's basic sweeper makes it); None for a sweep it cannot list (``interval``)."""
-    from hydra.core.override_parser.overrides_parser import OverridesParser
-    from hydra.errors import HydraException
-
     try:
         parsed = OverridesParser.create().parse_overrides(overrides)
     except HydraException as exc:
         raise explain(exc, overrides) from None
     choices = {}
-    for override in parsed:
-        key = override.get_key_element()
-        if override.is_sweep_override() and not override.is_discrete_sweep():
+    for o in parsed:
+        if o.is_sweep_override() and not o.is_discrete_sweep():
             return None
-        values = (
-            override.sweep_string_iterator() if override.is_sweep_override() else [override.get_value_element_as_str()]
-        )
-        choices[key] = [f"{key}={value}" for value in values]
+        values = o.sweep_string_iterator() if o.is_sweep_override() else [o.get_value_element_as_str()]
+        choices[o.get_key_element()] = [f"{o.get_key_element()}={value}" for value in values]
     return [list(job) for job in itertools.product(*choices.values())]
 
 
@@ -84,18 +65,25 @@ def precheck(argv) -> DictConfig | None:
     def refuse(message):  # argparse would print its usage over several lines
         raise ConfigError("arguments", " ".join(argv), f"Hydra's command line ({message}; see --help)")
 
-    parser = hydra_arguments()
+    parser = argparse.ArgumentParser(add_help=False, allow_abbrev=False)  # Hydra's, as --hydra-help lists it
     parser.error = refuse
+    parser.add_argument("overrides", nargs="*")
+    for flag in "--help -h,--hydra-help,--version,--resolve,--run -r,--multirun -m,--shell-completion -sc".split(","):
+        parser.add_argument(*flag.split(), action="store_true")
+    for option in "--package -p,--config-path -cp,--config-name -cn,--config-dir -cd,--experimental-rerun".split(","):
+        parser.add_argument(*option.split())
+    parser.add_argument("--cfg", "-c", choices=["job", "hydra", "all"])
+    parser.add_argument(
+        "--info", "-i", nargs="?", const="all", choices="all config defaults defaults-tree plugins searchpath".split()
+    )
     args = parser.parse_args(argv)
     if args.shell_completion or args.config_path or args.config_dir or args.config_name or args.experimental_rerun:
         return None
     jobs = sweep_jobs(args.overrides) if args.multirun else [args.overrides]
-    if jobs is None:
-        return None
-    composed = [compose_overrides(job) for job in jobs]
-    flags = ("help", "hydra_help", "version", "cfg", "resolve", "package", "run", "multirun", "info")
-    hydras = [o for o in args.overrides if override_section(o) == "hydra" or "${hydra:" in o]
-    return composed[0] if not (hydras or any(getattr(args, flag) for flag in flags)) else None
+    composed = [compose_overrides(job) for job in jobs or []]
+    hydras = any(override_section(o) == "hydra" or "${hydra:" in o for o in args.overrides)
+    flags = any(value for key, value in vars(args).items() if key != "overrides")
+    return composed[0] if composed and not (hydras or flags) else None
 
 
 def main(argv=None) -> None:
@@ -108,35 +96,27 @@ def main(argv=None) -> None:
         if plain is not None:
             report_errors(run, plain)
         else:
-            _hydra_main()
+            register_configs()
+            hydra_main()
     finally:
         sys.argv = saved
 
 
-def _hydra_main() -> None:
-    import hydra
-
-    register_configs()
-
-    @hydra.main(config_path="pkg://replicate.conf", config_name="config", version_base="1.3")
-    def _main(cfg: DictConfig) -> None:
-        job = hydra_job()
-        if job is None:
-            report_errors(run, cfg)
-        else:  # a sweep job: a failure is recorded and the sweep goes on (replicate.sweeps)
-            sweep_dir, folder, overrides = job
-            sweeps.run_job(run, cfg, sweep_dir=sweep_dir, folder=folder, overrides=overrides)
-
-    _main()
+@hydra.main(config_path="pkg://" + CONFIG_MODULE, config_name="config", version_base="1.3")
+def hydra_main(cfg: DictConfig) -> None:
+    """Hydra's run of ``cfg``: a plain run, or a sweep's job, whose failure is recorded while the
+    sweep goes on (:mod:`replicate.sweeps`)."""
+    if (job := hydra_job()) is None:
+        report_errors(run, cfg)
+    else:
+        sweep_dir, folder, overrides = job
+        sweeps.run_job(run, cfg, sweep_dir=sweep_dir, folder=folder, overrides=overrides)
 
 
-class SweepCallback:
+class SweepCallback(Callback):
     """Hydra callback (conf/config.yaml, hydra.callbacks): marks the sweep's process, so its
     workers end with it, and at the end writes the sweep's index and exits non-zero if a job
     failed (replicate.sweeps)."""
-
-    def __init__(self):
-        self.since = time.time()
 
     def on_multirun_start(self, config, **kwargs) -> None:
         self.since = time.time()
@@ -146,8 +126,3 @@ class SweepCallback:
         code = sweeps.finish_sweep(Path(str(config.hydra.sweep.dir)), self.since)
         if code:
             sys.exit(code)
-
-    def __getattr__(self, name):  # every other hook of hydra.experimental.callback.Callback: nothing
-        if name.startswith("on_"):
-            return lambda *args, **kwargs: None
-        raise AttributeError(name)

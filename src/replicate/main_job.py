@@ -13,6 +13,7 @@ or undone at the next start (:mod:`replicate.outputs`).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import signal
@@ -32,17 +33,11 @@ STOPPED = "the workers were stopped; an interrupted write is undone at the next 
 
 def parse_jobs(argv: list[str]) -> tuple[int | None, list[str]]:
     """``--jobs N`` (or ``--jobs=N``) taken out of ``argv``: (N or None, the other arguments)."""
-    allowed = "a positive integer (the worker processes; default: the cores)"
-
-    def refuse(message):  # --jobs without a value
-        raise ConfigError("--jobs", "", allowed)
-
     parser = argparse.ArgumentParser(add_help=False, allow_abbrev=False)
-    parser.add_argument("--jobs")
-    parser.error = refuse
+    parser.add_argument("--jobs", nargs="?", const="")  # --jobs without a value: refused below
     args, rest = parser.parse_known_args(argv)
     if args.jobs is not None and not (args.jobs.strip().isdigit() and int(args.jobs) >= 1):
-        raise ConfigError("--jobs", args.jobs, allowed)
+        raise ConfigError("--jobs", args.jobs, "a positive integer (the worker processes; default: the cores)")
     return None if args.jobs is None else int(args.jobs), rest
 
 
@@ -84,10 +79,9 @@ def main_all(argv=None) -> None:
             deliver()
             configs[name] = report_errors(compose_experiment, name, overrides)
             report_errors(validate, configs[name])
-        deliver()
         signal.signal(signal.SIGTERM, stop)
         signal.signal(signal.SIGINT, signal.default_int_handler)  # Ctrl-C: KeyboardInterrupt, below
-        deliver()
+        deliver()  # one that arrived in the last step
         if not configs:
             return
         results = Path(str(next(iter(configs.values())).paths.results))
@@ -123,10 +117,8 @@ def longest_first(names: list[str], results: Path) -> list[str]:
 
     def last_seconds(name: str) -> float:
         for folder in (results, Path("data/results")):
-            try:
+            with contextlib.suppress(OSError, ValueError, KeyError, TypeError):
                 return float(json.loads((folder / name / "metadata.json").read_text())["compute_seconds"])
-            except (OSError, ValueError, KeyError, TypeError):
-                continue
         return -1.0
 
     return sorted(names, key=lambda name: (-last_seconds(name), names.index(name)))
@@ -138,9 +130,7 @@ def _worker_init() -> None:
     sweeps.watch_parent()
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle: it stops the workers
     signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})  # spawned blocked (start_pool); one pending is dropped
-    import matplotlib
-
-    matplotlib.use("Agg")
+    use_agg()
     import matplotlib.pyplot  # noqa: F401
     import pandas  # noqa: F401
     import scipy.stats  # noqa: F401
@@ -184,13 +174,11 @@ def stop_pool(pool) -> None:
     processes = list((getattr(pool, "_processes", None) or {}).values())  # None once the pool is shut down
     pool.shutdown(wait=False, cancel_futures=True)
     for process in processes:
-        if process.is_alive():
-            process.terminate()
-    for process in processes:
+        process.terminate()
+    for process in processes:  # one that ignores SIGTERM for 10 s is killed
         process.join(timeout=10)
-        if process.is_alive():
-            process.kill()
-            process.join()
+        process.kill()
+        process.join()
 
 
 def _in_worker(cfg, part: tuple[int, int] | None):
@@ -233,10 +221,7 @@ def run_parallel(pool, names: list[str], configs: dict, workers: int) -> None:
         try:
             got = result.result()
         except BrokenProcessPool:
-            print(
-                f"error: {name}: a worker process of the main job ended abruptly (killed?); rerun it", file=sys.stderr
-            )
-            sys.exit(1)
+            sys.exit(f"error: {name}: a worker process of the main job ended abruptly (killed?); rerun it")
         if isinstance(got, str):
             print(f"error: {name}: {got}", file=sys.stderr)
             sys.exit(2)
