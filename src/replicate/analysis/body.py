@@ -61,31 +61,26 @@ def policy_consumption(node: BodyNode) -> dict[str, float]:
     }
 
 
-def adaptation(by_activity: pd.DataFrame, margin: float, seed: int = 0) -> tuple[bool, dict]:
-    """Whether consumption rises with the harvest, the rule of Table 5's compliance column.
-
-    Args:
-        by_activity: normalised consumption, one row per run, columns relax, walk, run.
-        margin: :func:`flat_margin`.
-
-    Returns:
-        (adapts, the three paired differences with their CIs): adapts when the rise from relax
-        to run surely exceeds the margin and neither step (relax -> walk -> run) surely falls
-        by more than the margin.
-    """
-    samples = _steps(by_activity)
-    diffs = dict(zip(samples, mean_cis(list(samples.values()), seed)))
-    return _adapts(diffs, margin), diffs
+#: The paired differences of adaptation: step name -> (activity, activity it is taken from).
+STEPS = {"run-relax": ("run", "relax"), "walk-relax": ("walk", "relax"), "run-walk": ("run", "walk")}
 
 
-def _steps(by_activity: pd.DataFrame) -> dict:
-    """The paired differences :func:`adaptation` judges, one value per run."""
-    run, walk, relax = by_activity["run"], by_activity["walk"], by_activity["relax"]
-    return {"run-relax": run - relax, "walk-relax": walk - relax, "run-walk": run - walk}
+def activity_steps(per_seed: pd.DataFrame, seed: int = 0) -> dict:
+    """The paired differences :func:`adapts` judges, with their CIs, of every reward of
+    ``per_seed`` (one row per reward, run and activity, column ``consumption_norm``):
+    ``{reward: {step: Estimate}}`` for the steps of :data:`STEPS`, bootstrapped in one call."""
+    by_activity = per_seed.pivot_table(index=["reward", "run"], columns="activity", values="consumption_norm")
+    rewards = per_seed["reward"].unique()
+    samples = {(r, k): by_activity.loc[r][a] - by_activity.loc[r][b] for r in rewards for k, (a, b) in STEPS.items()}
+    ci = dict(zip(samples, mean_cis(list(samples.values()), seed)))
+    return {r: {k: ci[r, k] for k in STEPS} for r in rewards}
 
 
-def _adapts(diffs: dict, margin: float) -> bool:
-    return diffs["run-relax"].low > margin and diffs["walk-relax"].high >= -margin and diffs["run-walk"].high >= -margin
+def adapts(steps: dict, margin: float) -> bool:
+    """Whether consumption rises with the harvest (Table 5's compliance), from one reward's
+    :func:`activity_steps`: the rise from relax to run surely exceeds ``margin``
+    (:func:`flat_margin`) and neither step (relax -> walk -> run) surely falls by more."""
+    return steps["run-relax"].low > margin and steps["walk-relax"].high >= -margin and steps["run-walk"].high >= -margin
 
 
 def weekly_consumption(per_seed: pd.DataFrame) -> pd.DataFrame:
@@ -96,8 +91,9 @@ def weekly_consumption(per_seed: pd.DataFrame) -> pd.DataFrame:
 
 def rate_rewards(
     per_seed: pd.DataFrame, sweep: pd.DataFrame, balancing: dict, seed: int, margin: float
-) -> pd.DataFrame:
-    """Table 5's three ratings from measurements.
+) -> tuple[pd.DataFrame, dict]:
+    """Table 5's three ratings from measurements, and the :func:`activity_steps` of ``per_seed``
+    its compliance is judged on (the claims read them too).
 
     Differences are of normalised consumption, paired over runs, with 95 % bootstrap CIs;
     ``margin`` is :func:`flat_margin`, the smallest change the action set can express, so that
@@ -116,15 +112,13 @@ def rate_rewards(
     """
     import pandas as pd
 
-    weekly = weekly_consumption(per_seed)
+    weekly, steps = weekly_consumption(per_seed), activity_steps(per_seed, seed)
     means = weekly.mean(axis=1)
     lowest, highest = means.idxmin(), means.idxmax()
-    by_activity = per_seed.pivot_table(index=["reward", "run"], columns="activity", values="consumption_norm")
     samples = {}  # (reward, name) -> paired differences, one per run: all bootstrapped together
     for reward in weekly.index:
         samples[reward, "low"] = weekly.loc[reward] - weekly.loc[lowest]
         samples[reward, "high"] = weekly.loc[highest] - weekly.loc[reward]
-        samples.update({(reward, k): v for k, v in _steps(by_activity.loc[reward]).items()})
         if balancing.get(reward):
             ends = sweep[sweep["reward"] == reward].sort_values("value")
             samples[reward, "effect"] = np.asarray(ends.iloc[-1]["weekly"]) - np.asarray(ends.iloc[0]["weekly"])
@@ -137,9 +131,8 @@ def rate_rewards(
             energy = "*"
         else:
             energy = "**"
-        diffs = {k: ci[reward, k] for k in ("run-relax", "walk-relax", "run-walk")}
-        compliant = _adapts(diffs, margin)
-        rise, step1, step2 = diffs["run-relax"], diffs["walk-relax"], diffs["run-walk"]
+        compliant = adapts(steps[reward], margin)
+        rise, step1, step2 = (steps[reward][k] for k in STEPS)
         effect = ci.get((reward, "effect"))
         if effect is None:
             configurable = "--"
@@ -166,4 +159,4 @@ def rate_rewards(
                 "sweep_effect_ci_high": None if effect is None else effect.high,
             }
         )
-    return pd.DataFrame(rows)
+    return pd.DataFrame(rows), steps

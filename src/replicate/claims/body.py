@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from replicate import paper
-from replicate.analysis.body import adaptation, flat_margin, policy_consumption
+from replicate.analysis.body import activity_steps, flat_margin, policy_consumption
 from replicate.claims.registry import (
     INCONCLUSIVE,
     NOT_REPLICATED,
@@ -41,6 +41,15 @@ def _by_activity(results, reward):
     return table[table["reward"] == reward].pivot(index="run", columns="activity", values="consumption_norm")
 
 
+def _steps(results, reward) -> dict:
+    """``reward``'s paired activity differences with their CIs (:func:`activity_steps`): those the
+    experiment passed with its tables (:func:`replicate.experiments.body.body_results`), else
+    bootstrapped from Figure 3's consumption table."""
+    table = results["fig3"]["consumption"]
+    steps = results["fig3"].get("activity_steps") or activity_steps(table[table["reward"] == reward])
+    return steps[reward]
+
+
 def _cis(diffs: dict, sep=", ") -> str:
     return sep.join(f"{k} {ci_text(v)}" for k, v in diffs.items())
 
@@ -55,7 +64,7 @@ def _cis(diffs: dict, sep=", ") -> str:
 def check_r3_flat(results):
     """Rule: flat (replicated) if every paired activity difference's CI lies within +/- the
     margin; not replicated if one lies surely beyond it; inconclusive otherwise."""
-    _, diffs = adaptation(_by_activity(results, "R3"), BODY_MARGIN)
+    diffs = _steps(results, "R3")
     m = BODY_MARGIN
     status = sided([(d, m, "below") for d in diffs.values()] + [(d, -m, "above") for d in diffs.values()])
     n = results["fig3"]["consumption"]["run"].nunique()
@@ -102,7 +111,7 @@ def check_all_alive(results):
 
 def _adaptation_status(diffs) -> str:
     """Replicated if the relax-run rise's CI is above the margin and no step surely falls by
-    more than the margin (:func:`replicate.analysis.body.adaptation`); inconclusive if the rise's
+    more than the margin (:func:`replicate.analysis.body.adapts`); inconclusive if the rise's
     CI straddles the margin (and no step surely falls); not replicated otherwise."""
     falls = diffs["walk-relax"].high < -BODY_MARGIN or diffs["run-walk"].high < -BODY_MARGIN
     return NOT_REPLICATED if falls else sided([(diffs["run-relax"], BODY_MARGIN, "above")])
@@ -110,7 +119,7 @@ def _adaptation_status(diffs) -> str:
 
 def _adapts(results, reward) -> Measured:
     """:func:`_adaptation_status` of ``reward``'s paired activity differences."""
-    _, diffs = adaptation(_by_activity(results, reward), BODY_MARGIN)
+    diffs = _steps(results, reward)
     return Measured(_adaptation_status(diffs), f"{reward}: {_cis(diffs)} (margin {BODY_MARGIN:.3f})")
 
 
@@ -178,8 +187,8 @@ def check_r4_pattern(results):
     rise's above the margin; not replicated if either is surely within or against it;
     inconclusive otherwise. Beside it, the fraction of single runs showing high-low-high
     (walk < relax and run > walk)."""
-    act = _by_activity(results, "R4")
-    dip, rise = mean_ci(act["walk"] - act["relax"]), mean_ci(act["run"] - act["walk"])
+    act, steps = _by_activity(results, "R4"), _steps(results, "R4")
+    dip, rise = steps["walk-relax"], steps["run-walk"]
     single = ((act["walk"] < act["relax"]) & (act["run"] > act["walk"])).to_numpy()
     return Measured(
         sided([(dip, -BODY_MARGIN, "below"), (rise, BODY_MARGIN, "above")]),
@@ -207,7 +216,7 @@ def check_r5_adapts(results):
     not (2): the agent moves with the activity, but in some activity it has learnt no more than
     a random policy; otherwise :func:`_adaptation_status` (not replicated or inconclusive)."""
     by_act = _by_activity(results, "R5")
-    _, diffs = adaptation(by_act, BODY_MARGIN)
+    diffs = _steps(results, "R5")
     status = _adaptation_status(diffs)
     random = BODY_BASELINES["random"]
     table = results["fig3"]["consumption"]

@@ -144,7 +144,9 @@ def body_results(
     sweep_table: bool = True,
 ) -> dict:
     """One simulation of R1-R5 and of ``options.beta_sweep``; the tables Figure 3's and Table 5's
-    claims read, as ``{"fig3": {"consumption": ...}, "table5": {"table5": ..., ...}}``.
+    claims read, as ``{"fig3": {"consumption": ..., "activity_steps": ...}, "table5": {"table5":
+    ..., ...}}``. ``activity_steps`` (:func:`replicate.analysis.body.activity_steps`), computed
+    once for Table 5's compliance, is passed to the claims, which would otherwise bootstrap it again.
 
     ``cache`` (a dict, kept by the caller across calls) holds each simulated arm's rows of the
     consumption table by what determines them (:func:`arm_identity`): an arm already there is
@@ -179,7 +181,7 @@ def body_results(
     weekly = weekly_consumption(per_seed_all)
     weekly_of = [(base, value, weekly.loc[arm.label].to_numpy()) for base, value, arm in sweep_arms]
     sweep = pd.DataFrame(weekly_of, columns=["reward", "value", "weekly"])
-    table = rate_rewards(main, sweep, balancing, seed, flat_margin(spec.node))
+    table, steps = rate_rewards(main, sweep, balancing, seed, flat_margin(spec.node))
     tables = {"table5": table}
     if sweep_table:
         tables["beta_sweep"] = pd.DataFrame(
@@ -187,7 +189,7 @@ def body_results(
             columns=["reward", "beta", "weekly_consumption_norm", "ci_low", "ci_high"],
         )
     tables["weekly_consumption"] = weekly.stack().rename("consumption_norm").reset_index()
-    return {"fig3": {"consumption": main}, "table5": tables}
+    return {"fig3": {"consumption": main, "activity_steps": steps}, "table5": tables}
 
 
 def arm_identity(node, agent: QLearning, arm: Arm, quantity_names) -> tuple:
