@@ -31,18 +31,23 @@ class Interval(NamedTuple):
     high: float
 
 
-def censored_data(days, learned):
-    """:class:`scipy.stats.CensoredData` of learning times, right-censored where not learned."""
+def _survival(days, learned, confidence: float, at=None):
+    """The Kaplan-Meier survival function of learning times (right-censored where not learned)
+    and its pointwise confidence band, at ``at`` (by default its own times): (at, sf, low, high),
+    the band NaN where undefined (survival 0 or 1) mapped to 0 (low) and 1 (high)."""
     from scipy import stats
 
     days, learned = np.asarray(days, dtype=float), np.asarray(learned, dtype=bool)
-    return stats.CensoredData(uncensored=days[learned], right=days[~learned])
-
-
-def _ecdf(days, learned):
-    from scipy import stats
-
-    return stats.ecdf(censored_data(days, learned))
+    sf = stats.ecdf(stats.CensoredData(uncensored=days[learned], right=days[~learned])).sf
+    with np.errstate(invalid="ignore", divide="ignore"), warnings.catch_warnings():
+        warnings.filterwarnings("ignore", "The confidence interval is undefined", RuntimeWarning)
+        ci = sf.confidence_interval(confidence)
+        if at is None:
+            at, values = sf.quantiles, sf.probabilities
+        else:
+            values = sf.evaluate(at)
+        low, high = ci.low.evaluate(at), ci.high.evaluate(at)
+    return at, values, np.nan_to_num(low, nan=0.0), np.nan_to_num(high, nan=1.0)
 
 
 def learned_by_day(days, learned, grid, confidence: float = 0.95) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -64,14 +69,8 @@ def learned_by_day(days, learned, grid, confidence: float = 0.95) -> tuple[np.nd
     if learned.all() and np.ptp(np.asarray(days, dtype=float)) == 0:
         step = (grid >= np.asarray(days, dtype=float)[0]).astype(float)
         return step, step, step
-    res = _ecdf(days, learned)
-    with np.errstate(invalid="ignore", divide="ignore"), warnings.catch_warnings():
-        # where the band is undefined (survival 0 or 1) it is NaN, mapped to 0 and 1 below
-        warnings.filterwarnings("ignore", "The confidence interval is undefined", RuntimeWarning)
-        ci = res.sf.confidence_interval(confidence)
-        frac = 1.0 - res.sf.evaluate(grid)
-        low, high = 1.0 - ci.high.evaluate(grid), 1.0 - ci.low.evaluate(grid)
-    return frac, np.nan_to_num(low, nan=0.0), np.nan_to_num(high, nan=1.0)
+    _, sf, low, high = _survival(days, learned, confidence, grid)
+    return 1.0 - sf, 1.0 - high, 1.0 - low
 
 
 def _first_at_or_below_half(times, sf) -> float:
@@ -90,18 +89,8 @@ def median_days(days, learned, confidence: float = 0.95) -> Interval:
         return Interval(np.inf, np.inf, np.inf)
     if np.ptp(days[learned]) == 0 and learned.all():
         return Interval(float(days[0]), float(days[0]), float(days[0]))
-    res = _ecdf(days, learned)
-    times = res.sf.quantiles
-    with np.errstate(invalid="ignore", divide="ignore"), warnings.catch_warnings():
-        # where the band is undefined (survival 0 or 1) it is NaN, mapped to 0 and 1 below
-        warnings.filterwarnings("ignore", "The confidence interval is undefined", RuntimeWarning)
-        ci = res.sf.confidence_interval(confidence)
-        sf, low, high = res.sf.probabilities, ci.low.evaluate(times), ci.high.evaluate(times)
-    return Interval(
-        _first_at_or_below_half(times, sf),
-        _first_at_or_below_half(times, np.nan_to_num(low, nan=0.0)),
-        _first_at_or_below_half(times, np.nan_to_num(high, nan=1.0)),
-    )
+    times, sf, low, high = _survival(days, learned, confidence)
+    return Interval(*(_first_at_or_below_half(times, x) for x in (sf, low, high)))
 
 
 def restricted_mean(days, tau: float) -> float:

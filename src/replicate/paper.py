@@ -34,10 +34,6 @@ CRITICAL_SOC = R6_BANDS[0]
 #: function" and "Continuous reward function").
 CAPACITIES_AH = (5.2, 3.2)
 
-#: Discount factor of the buoy's Q-learning, "we set the value of the discount factor gamma to
-#: 0.8" (Section "Design of a piecewise reward function"; again for R7).
-GAMMA = 0.8
-
 # --- the paper's claims ---------------------------------------------------------------------------
 
 #: R3 "At the end of the simulation, the battery charge is still above 75 %" (Section "Energy
