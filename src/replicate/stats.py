@@ -62,9 +62,7 @@ def mean_cis(samples, seed: int = 0, confidence: float = 0.95) -> list[Estimate]
     by_size: dict = {}
     for i, x in enumerate(xs):
         m = float(x.mean()) if x.size else np.nan
-        if x.size == 0:
-            out[i] = Estimate(np.nan, np.nan, np.nan, 0)
-        elif x.size == 1 or np.ptp(x) <= 1e-12 * max(1.0, abs(m)):
+        if x.size <= 1 or np.ptp(x) <= 1e-12 * max(1.0, abs(m)):  # empty: NaN, n = 0
             out[i] = Estimate(m, m, m, x.size)
         else:
             by_size.setdefault(x.size, []).append(i)

@@ -131,32 +131,17 @@ def rate_rewards(
             energy = "*"
         else:
             energy = "**"
-        compliant = adapts(steps[reward], margin)
         rise, step1, step2 = (steps[reward][k] for k in STEPS)
         effect = ci.get((reward, "effect"))
-        if effect is None:
-            configurable = "--"
-        else:
-            configurable = "***" if (effect.low > margin or effect.high < -margin) else "*"
+        configurable = "--" if effect is None else "***" if effect.low > margin or effect.high < -margin else "*"
         stars = paper.TABLE5.get(reward, ("", "", ""))
         rows.append(
-            {
-                "reward": reward,
-                "configurable": configurable,
-                "paper_configurable": stars[0],
-                "energy_consumption": energy,
-                "paper_energy_consumption": stars[1],
-                "compliance": "***" if compliant else "--",
-                "paper_compliance": stars[2],
-                "weekly_consumption_norm": means[reward],
-                "run_minus_relax": rise.mean,
-                "run_minus_relax_ci_low": rise.low,
-                "run_minus_relax_ci_high": rise.high,
-                "walk_minus_relax": step1.mean,
-                "run_minus_walk": step2.mean,
-                "sweep_effect": None if effect is None else effect.mean,
-                "sweep_effect_ci_low": None if effect is None else effect.low,
-                "sweep_effect_ci_high": None if effect is None else effect.high,
-            }
+            {"reward": reward, "configurable": configurable, "paper_configurable": stars[0]}
+            | {"energy_consumption": energy, "paper_energy_consumption": stars[1]}
+            | {"compliance": "***" if adapts(steps[reward], margin) else "--", "paper_compliance": stars[2]}
+            | {"weekly_consumption_norm": means[reward], "run_minus_relax": rise.mean}
+            | {"run_minus_relax_ci_low": rise.low, "run_minus_relax_ci_high": rise.high}
+            | {"walk_minus_relax": step1.mean, "run_minus_walk": step2.mean}
+            | dict(zip(("sweep_effect", "sweep_effect_ci_low", "sweep_effect_ci_high"), effect or (None,) * 3))
         )
     return pd.DataFrame(rows), steps

@@ -64,10 +64,8 @@ def _cis(diffs: dict, sep=", ") -> str:
 def check_r3_flat(results):
     """Rule: flat (replicated) if every paired activity difference's CI lies within +/- the
     margin; not replicated if one lies surely beyond it; inconclusive otherwise."""
-    diffs = _steps(results, "R3")
-    m = BODY_MARGIN
+    diffs, m, n = _steps(results, "R3"), BODY_MARGIN, results["fig3"]["consumption"]["run"].nunique()
     status = sided([(d, m, "below") for d in diffs.values()] + [(d, -m, "above") for d in diffs.values()])
-    n = results["fig3"]["consumption"]["run"].nunique()
     return Measured(status, f"R3, {n} seeds: {_cis(diffs, '; ')} (margin {m:.3f})")
 
 
@@ -215,11 +213,8 @@ def check_r5_adapts(results):
     oracle's action; where the oracle was not computed, on either side). Partly if (1) holds but
     not (2): the agent moves with the activity, but in some activity it has learnt no more than
     a random policy; otherwise :func:`_adaptation_status` (not replicated or inconclusive)."""
-    by_act = _by_activity(results, "R5")
-    diffs = _steps(results, "R5")
-    status = _adaptation_status(diffs)
-    random = BODY_BASELINES["random"]
-    table = results["fig3"]["consumption"]
+    by_act, diffs, table = _by_activity(results, "R5"), _steps(results, "R5"), results["fig3"]["consumption"]
+    status, random = _adaptation_status(diffs), BODY_BASELINES["random"]
     actions = table[table["reward"] == "R5"].groupby("activity")["oracle_action"].first()
     currents = np.asarray(BodyNode().action_current_ma)
     oracle = {a: currents[int(v) - 1] / currents.max() if np.isfinite(v) else np.nan for a, v in actions.items()}

@@ -94,10 +94,8 @@ def load_results(root: Path, experiments=None) -> dict:
 
 
 def _measure(claim: Claim, results: dict) -> Measured | None:
-    if not all(e in results for e in claim.experiments):
-        return None
     try:
-        return claim.check(results)
+        return claim.check(results) if all(e in results for e in claim.experiments) else None
     except KeyError:  # results written before the table or column the check reads existed
         return None
 
