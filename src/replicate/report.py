@@ -85,13 +85,11 @@ def learning_definitions_block(results: dict) -> str:
     texts = {}
     for r in lt["definition_reductions"].itertuples():
         texts.setdefault(r.definition, r.text)
-        cells = []
-        for reward in ("R6", "R7"):
-            g = by_reward.loc[(r.capacity_ah, r.definition, reward)]
-            cells.append(
-                f"{g.learned_fraction:.0%}, {_days(g.median_days)} [{_days(g.median_ci_low)}, "
-                f"{_days(g.median_ci_high)}]"
-            )
+        groups = (by_reward.loc[(r.capacity_ah, r.definition, reward)] for reward in ("R6", "R7"))
+        cells = [
+            f"{g.learned_fraction:.0%}, {_days(g.median_days)} [{_days(g.median_ci_low)}, {_days(g.median_ci_high)}]"
+            for g in groups
+        ]
         rows.append(
             f"| {r.definition} | {r.capacity_ah:g} Ah | {cells[0]} | {cells[1]} | {r.reduction:+.0%} "
             f"[{r.ci_low:+.0%}, {r.ci_high:+.0%}] | {r.odds_paper_times:.0%} [{r.odds_paper_times_low:.0%}, "

@@ -50,8 +50,7 @@ def _fraction_status(pattern) -> str:
 def _paired(results, a: str, b: str, column: str):
     """mean_ci of results[a] - results[b] in ``column`` of per_seed, paired by run (same seed,
     same weather), over the runs where both are defined; and that count."""
-    x = results[a]["per_seed"].set_index("run")[column]
-    y = results[b]["per_seed"].set_index("run")[column]
+    x, y = (results[name]["per_seed"].set_index("run")[column] for name in (a, b))
     d = (x - y).dropna()
     return mean_ci(d), len(d)
 
@@ -267,9 +266,8 @@ def check_reduction(results):
     otherwise. The reduction of the censored medians, with its paired bootstrap CI
     (learning_time's median_reduction table), is given beside the verdict; it does not enter
     the rule."""
-    claimed = paper.REDUCTION
+    claimed, lt = paper.REDUCTION, results["learning_time"]
     implied = 1 - paper.LEARNING_DAYS["R7"] / paper.LEARNING_DAYS["R6"]
-    lt = results["learning_time"]
     red = lt["definition_reductions"].rename(columns={"reduction": "value"})
     by_def = {name: g for name, g in red.groupby("definition", sort=False)}
     holds = [name for name, g in by_def.items() if (g["ci_high"] >= claimed).all()]
