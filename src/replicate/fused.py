@@ -218,6 +218,7 @@ def compiled_reward(node, arm) -> tuple | None:
         cfunc, why = _COMPILED[key]
         if cfunc is not None:
             return cfunc, np.array(slots)
+    why = " ".join(str(why).split())[:300]  # numba's errors span many lines: one line here
     warnings.warn(
         f"reward {arm.reward.name}: numba cannot compile it ({why}); it runs on the numpy engine", stacklevel=3
     )
