@@ -195,3 +195,12 @@ def test_a_run_with_the_papers_parameters_keeps_a_rewards_own_defaults():
     np.testing.assert_array_equal(q_table(own_beta, dict(PAPER_PARAMS)), q_table(own_beta, {}))
     assert not np.array_equal(q_table(own_beta, {**PAPER_PARAMS, "own_beta": {"beta": 0.3}}), q_table(own_beta, {}))
     np.testing.assert_array_equal(q_table(own_rho, dict(PAPER_PARAMS)), q_table(own_rho, {"rho": 0.5}))
+
+
+def test_the_configs_default_reward_params_are_the_paper_rewards_own_defaults():
+    """schema.RewardParams writes the paper's values out; they must stay the keyword defaults of
+    R1-R7 (rewards.PAPER_PARAMS), or the command line and a direct call would differ."""
+    from replicate import rewards, schema
+
+    own = {k: list(v) if isinstance(v, tuple) else v for k, v in rewards.PAPER_PARAMS.items()}
+    assert schema.default_reward_params() == own
