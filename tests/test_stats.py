@@ -26,10 +26,11 @@ def test_an_interval_is_a_seeded_scipy_bootstrap_and_many_are_each_as_alone():
         confidence_level=0.9,
     )
     est = mean_ci(x, seed=7, confidence=0.9)
-    assert (est.low, est.high) == (res.confidence_interval.low, res.confidence_interval.high)
+    # the same resamples as scipy's own call; only the order of the resample means' sums differs
+    np.testing.assert_allclose((est.low, est.high), res.confidence_interval, rtol=1e-12, atol=1e-15)
     assert est.mean == x.mean() and est.n == 60
     rng = np.random.default_rng(4)
-    # nine samples of 60 take one vectorised call; the others one call each
+    # the samples of one length share a call; each sees the resamples it would see alone
     xs = [rng.normal(size=n) for n in (5, 1000, *[60] * 8)] + [np.zeros(3), [], [2.0], x]
     together, alone = mean_cis(xs, seed=7), [mean_ci(v, seed=7) for v in xs]
     for t, a in zip(together, alone):

@@ -3,25 +3,25 @@
 Every interval is a BCa bootstrap with ``N_RESAMPLES`` resamples drawn by a fresh
 ``numpy.random.Generator`` seeded from the experiment's seed (:func:`bootstrap_rng`; the global
 ``np.random`` state is never used), so the same values and seed give the same interval in any
-process. Resamples are drawn ``BATCH`` at a time: :func:`mean_cis` bootstraps many samples of one
-length in one vectorised call, and every sample sees the draws it would see alone.
+process. The resamples are the indices scipy's own call would draw from that generator; for a
+mean, the bootstrap distribution is one matrix product of how often each resample draws each
+value with the values (:func:`resample_counts`), and scipy computes the BCa interval from it
+(``bootstrap_result=``), which spares gathering ``N_RESAMPLES`` copies of every sample.
 """
 
 from __future__ import annotations
 
+import functools
 from typing import NamedTuple
 
 import numpy as np
 
 #: Resamples per interval; 5 000 keeps the Monte Carlo error of a 95 % bound small.
 N_RESAMPLES = 5000
-#: Resamples drawn and reduced at a time: a batch of samples x BATCH x seeds stays in the caches.
+#: Leave-one-out samples scipy's BCa reduces at a time (its jackknife).
 BATCH = 100
-#: The most values (samples x BATCH x seeds) one vectorised call gathers at a time.
-_MAX_GATHER = 2**24
-#: Samples of one length from which one vectorised call is faster than one call each (numpy's
-#: gather over a 2-D sample is slower per value; the shared draws pay from about this many).
-_VECTORISE_MIN = 8
+#: Samples of one length whose intervals scipy computes in one call.
+_CHUNK = 64
 
 
 class Estimate(NamedTuple):
@@ -52,9 +52,10 @@ def mean_ci(values, seed: int = 0, confidence: float = 0.95) -> Estimate:
 
 
 def mean_cis(samples, seed: int = 0, confidence: float = 0.95) -> list[Estimate]:
-    """:func:`mean_ci` of each sample of ``samples`` (1-D arrays): the samples of one length in
-    one vectorised :func:`scipy.stats.bootstrap` call, the numbers of separate calls up to the
-    last bits (the same resample indices)."""
+    """:func:`mean_ci` of each sample of ``samples`` (1-D arrays): every sample sees the resamples
+    it would see alone, and the samples of one length share one call."""
+    from types import SimpleNamespace
+
     from scipy import stats
 
     xs = [np.asarray(v, dtype=float).ravel() for v in samples]
@@ -67,20 +68,31 @@ def mean_cis(samples, seed: int = 0, confidence: float = 0.95) -> list[Estimate]
         else:
             by_size.setdefault(x.size, []).append(i)
     for n, positions in by_size.items():
-        step = max(1, _MAX_GATHER // (BATCH * n)) if len(positions) >= _VECTORISE_MIN else 1
-        for start in range(0, len(positions), step):
-            chunk = positions[start : start + step]
+        for start in range(0, len(positions), _CHUNK):
+            chunk = positions[start : start + _CHUNK]
+            values = np.stack([xs[i] for i in chunk])  # (samples, n)
+            means = values @ resample_counts(seed, n).T / n  # (samples, N_RESAMPLES)
             res = stats.bootstrap(
-                (np.stack([xs[i] for i in chunk]) if len(chunk) > 1 else xs[chunk[0]],),
+                (values,),
                 np.mean,
                 confidence_level=confidence,
-                n_resamples=N_RESAMPLES,
+                n_resamples=0,
+                bootstrap_result=SimpleNamespace(bootstrap_distribution=means),
                 batch=BATCH,
                 method="BCa",
                 axis=-1,
-                rng=bootstrap_rng(seed),
             )
-            lows, highs = np.atleast_1d(res.confidence_interval.low, res.confidence_interval.high)
-            for i, low, high in zip(chunk, lows, highs):
+            for i, low, high in zip(chunk, res.confidence_interval.low, res.confidence_interval.high):
                 out[i] = Estimate(float(xs[i].mean()), float(low), float(high), n)
     return out
+
+
+@functools.lru_cache(maxsize=2)
+def resample_counts(seed: int, n: int) -> np.ndarray:
+    """(N_RESAMPLES, n): how many times resample r draws value i, for the resample indices
+    ``scipy.stats.bootstrap`` draws for a sample of size ``n`` from :func:`bootstrap_rng`
+    (``integers(0, n, (N_RESAMPLES, n))``). Read-only; kept for the latest two sizes."""
+    indices = bootstrap_rng(seed).integers(0, n, (N_RESAMPLES, n))
+    counts = np.stack([np.bincount(row, minlength=n) for row in indices]).astype(float)
+    counts.setflags(write=False)
+    return counts
