@@ -145,3 +145,27 @@ def test_the_runs_shared_among_the_main_jobs_workers_give_the_same_tables(result
     combined = run_dqn(spec, parts=parts)
     for name, table in result.tables.items():
         assert combined.tables[name].to_csv() == table.to_csv(), name
+
+
+def test_the_dqn_takes_the_same_cpu_code_paths_on_every_machine(tmp_path):
+    """MKL and ATen choose their kernels by processor, so the same seed gave other numbers on
+    another machine (issue 23 item 7); the DQN pins both (``CPU_DISPATCH``). Two processes, one
+    asking for MKL's SSE2-compatible path as an older processor's automatic choice would (without
+    the pin, that alone changes the Q-network's bits), train the same Q-network to the last bit."""
+    import os
+    import subprocess
+    import sys
+
+    code = (
+        "from replicate.dqn_agent import dqn_settings, train_dqn; from replicate.engine import Arm;"
+        "from replicate.models.buoy import Buoy;"
+        f"node = Buoy(capacity_ah=3.2, days=2, cache_dir={str(tmp_path)!r});"
+        "print(train_dqn(node, Arm.make('R7', {}), 3, 1, 0.8, dqn_settings(None, node.n_steps)).q.tobytes().hex())"
+    )
+    out = []
+    for machine in ({}, {"MKL_CBWR": "COMPATIBLE"}):
+        env = {**os.environ, **machine}
+        out.append(
+            subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True).stdout
+        )
+    assert out[0] == out[1]

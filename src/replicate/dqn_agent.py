@@ -26,7 +26,10 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import os
 import random
+import sys
+import warnings
 
 import numpy as np
 
@@ -52,10 +55,30 @@ DQN_DEFAULTS = {
     "exploration_final_eps": 0.1,  # the tabular agent's epsilon_min
 }
 
+#: torch's CPU code paths, fixed before torch loads: MKL's reproducible mode and ATen's kernels
+#: without instruction-set-specific vectorisation. Left automatic, they depend on the processor
+#: (AVX2 or AVX-512, Intel or AMD), and a learning run turns a last-bit difference into another
+#: trajectory, so the same seed gave other numbers on another machine.
+CPU_DISPATCH = {"MKL_CBWR": "COMPATIBLE", "ATEN_CPU_CAPABILITY": "default"}
+
 _INTEGERS = ("batch_size", "learning_starts", "train_freq", "gradient_steps", "target_update_interval", "buffer_size")
 
 
+def pin_cpu_dispatch() -> None:
+    """Set :data:`CPU_DISPATCH` for torch, or warn (one line) where torch was loaded before with
+    other settings: its numbers may then differ in the last digits from another machine's."""
+    if "torch" not in sys.modules:
+        os.environ.update(CPU_DISPATCH)
+    elif any(os.environ.get(key) != value for key, value in CPU_DISPATCH.items()):
+        settings = " ".join(f"{k}={v}" for k, v in CPU_DISPATCH.items())
+        warnings.warn(
+            f"torch was imported before replicate.dqn_agent; set {settings} before it for machine-independent DQN numbers",
+            stacklevel=2,
+        )
+
+
 def require_sb3():
+    pin_cpu_dispatch()
     try:
         import stable_baselines3  # noqa: F401
         import torch  # noqa: F401
@@ -117,6 +140,7 @@ def _isolated():
     """One torch thread (a 32-unit MLP gains nothing from more, and the float sums do not depend
     on the thread count); the caller's global random states (numpy, random, torch) restored
     after: SB3 seeds and draws from the global generators."""
+    pin_cpu_dispatch()
     import torch as th
 
     saved = np.random.get_state(), random.getstate(), th.get_rng_state(), th.get_num_threads()
