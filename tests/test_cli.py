@@ -381,12 +381,22 @@ def test_the_committed_config_reference_is_what_the_schemas_generate():
 
 
 def test_python_m_replicate_all_refuses_a_typo_before_running_anything(tmp_path, monkeypatch, capsys):
+    from replicate.experiments import EXPERIMENTS
+
     monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(EXPERIMENTS["dqn"], "available", lambda: False)  # as without the [rl] extra
     with pytest.raises(SystemExit) as exit_:
         main_job.main_all(["+n_seed=5"])
-    err = capsys.readouterr().err.splitlines()
-    assert exit_.value.code == 2 and len(err) == 1 and "did you mean n_seeds?" in err[0]
+    out, err = capsys.readouterr()
+    assert exit_.value.code == 2 and len(err.splitlines()) == 1 and "did you mean n_seeds?" in err
+    assert out == "", "the mistake is the first line printed, before 'dqn: skipped ...'"
     assert list(tmp_path.iterdir()) == []
+
+
+def test_python_m_replicate_all_help_prints_its_usage(capsys):
+    with pytest.raises(SystemExit) as exit_:
+        main_job.main_all(["--help"])
+    assert exit_.value.code == 0 and capsys.readouterr().out.startswith("usage: python -m replicate.all [--jobs N]")
 
 
 def test_run_is_compose_validate_resume_check_run_write(tmp_path, monkeypatch):

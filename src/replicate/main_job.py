@@ -33,8 +33,16 @@ STOPPED = "the workers were stopped; an interrupted write is undone at the next 
 
 def parse_jobs(argv: list[str]) -> tuple[int | None, list[str]]:
     """``--jobs N`` (or ``--jobs=N``) taken out of ``argv``: (N or None, the other arguments)."""
-    parser = argparse.ArgumentParser(add_help=False, allow_abbrev=False)
-    parser.add_argument("--jobs", nargs="?", const="")  # --jobs without a value: refused below
+    parser = argparse.ArgumentParser(
+        prog="python -m replicate.all",
+        usage="%(prog)s [--jobs N] [override ...]",
+        description="Run every experiment (conf/exp/), then regenerate paper/README.md from data/results/. "
+        "Overrides (key=value, as for python -m replicate) apply to every experiment.",
+        allow_abbrev=False,
+    )
+    parser.add_argument(
+        "--jobs", nargs="?", const="", help="worker processes (default: the cores this process may use)"
+    )
     args, rest = parser.parse_known_args(argv)
     if args.jobs is not None and not (args.jobs.strip().isdigit() and int(args.jobs) >= 1):
         raise ConfigError("--jobs", args.jobs, "a positive integer (the worker processes; default: the cores)")
@@ -48,9 +56,6 @@ def main_all(argv=None) -> None:
     if jobs is None:  # the cores this process may use
         jobs = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
     started = time.perf_counter()
-    for name, experiment in EXPERIMENTS.items():
-        if not experiment.available():
-            print(f"{name}: skipped, it needs the optional extra [{experiment.needs[1]}] (see README)")
     wanted = [name for name, experiment in EXPERIMENTS.items() if experiment.available()]
 
     def stop(signum, frame):
@@ -82,6 +87,9 @@ def main_all(argv=None) -> None:
         signal.signal(signal.SIGTERM, stop)
         signal.signal(signal.SIGINT, signal.default_int_handler)  # Ctrl-C: KeyboardInterrupt, below
         deliver()  # one that arrived in the last step
+        for name, experiment in EXPERIMENTS.items():  # after the checks: a mistake is the first line
+            if not experiment.available():
+                print(f"{name}: skipped, it needs the optional extra [{experiment.needs[1]}] (see README)")
         if not configs:
             return
         results = Path(str(next(iter(configs.values())).paths.results))
