@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from replicate import seeding
-from replicate.errors import check_in_range, check_positive
+from replicate.errors import ConfigError, changed_key, check_in_range, check_positive
 from replicate.params import param
 
 
@@ -74,7 +74,11 @@ class QLearning:
         check_positive("agent.zeta", self.zeta)
         check_in_range("agent.zeta", self.zeta, 0.0, 1.0)
         check_in_range("agent.epsilon_min", self.epsilon_min, 0.0, 1.0)
-        check_in_range("agent.epsilon_max", self.epsilon_max, self.epsilon_min, 1.0)
+        check_in_range("agent.epsilon_max", self.epsilon_max, 0.0, 1.0)
+        if self.epsilon_max < self.epsilon_min:  # blame the one the user set
+            key = changed_key(self, "epsilon_min", "epsilon_max")
+            other, bound = ("epsilon_max", "<=") if key == "epsilon_min" else ("epsilon_min", ">=")
+            raise ConfigError(f"agent.{key}", getattr(self, key), f"a number {bound} agent.{other}={getattr(self, other)}")
         check_positive("agent.k", self.k, strict=False)
         check_in_range("agent.q_init", self.q_init, -1e6, 1e6)
 

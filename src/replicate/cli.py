@@ -119,6 +119,9 @@ class SweepCallback(Callback):
     failed (replicate.sweeps)."""
 
     def on_multirun_start(self, config, **kwargs) -> None:
+        from replicate.preflight import check_writable
+
+        report_errors(check_writable, "hydra.sweep.dir", str(config.hydra.sweep.dir))  # before the launcher makes it
         self.since = time.time()
         sweeps.mark_parent()
 

@@ -59,6 +59,10 @@ def compose_overrides(overrides) -> DictConfig:
     except (HydraException, OmegaConfBaseException, ValueError) as exc:  # ValueError: Hydra's for group=null
         raise explain(exc, overrides) from None
     check_keys(cfg)
+    for field in dataclasses.fields(schema.Config):  # OmegaConf reads 2 or "yes" as true: only true/false
+        given = override_value(overrides, field.name) if "bool" in str(field.type) else None
+        if given is not None and given.lower() not in ("true", "false", "null"):
+            raise ConfigError(field.name, given, "true or false" + (" or null (automatic)" if "Optional" in str(field.type) else ""))
     return cfg
 
 
@@ -157,7 +161,10 @@ def explain(exc, overrides) -> ConfigError:
     if isinstance(cause, InterpolationResolutionError):
         key = key or "config"
         allowed = "an interpolation of an existing key (" + str(cause).splitlines()[0] + ")"
-        return ConfigError(key, override_value(overrides, key), allowed)
+        given = override_value(overrides, key)
+        if given is None and getattr(cause, "child_node", None) is not None:  # found when read, after composing
+            given = cause.child_node._value()
+        return ConfigError(key, given, allowed)
     if message.startswith("Config group override must be"):  # group=null
         group = next((line.partition("=")[0] for line in overrides if line.endswith("=null")), "group")
         return ConfigError(group, None, f"an option of {group}, not null (choose with {group}=NAME; see --help)")

@@ -71,6 +71,34 @@ def check_choice(key: str, value, choices) -> str:
     return value
 
 
+def changed_key(obj, *names: str) -> str:
+    """The first of the dataclass fields ``names`` of ``obj`` whose value differs from its
+    default (the one the user most likely set, so the one a cross-check blames), else the last."""
+    import dataclasses
+
+    defaults = {f.name: f.default for f in dataclasses.fields(obj)}
+    return next((n for n in names if getattr(obj, n) != defaults.get(n)), names[-1])
+
+
+def env_number(name: str, default: float, allowed: str) -> float:
+    """The environment variable ``name`` as a number >= 0, or ``default`` where it is unset.
+
+    Raises:
+        ConfigError: it is set to anything else (``allowed`` says what is allowed).
+    """
+    import os
+
+    text = os.environ.get(name)
+    if text is None:
+        return default
+    try:
+        if float(text) >= 0:  # not NaN
+            return float(text)
+    except ValueError:
+        pass
+    raise ConfigError(name, text, allowed)
+
+
 def _is_number(value) -> bool:
     return not isinstance(value, bool) and isinstance(value, (int, float)) and math.isfinite(value)
 

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from replicate.errors import ConfigError
+from replicate.errors import ConfigError, env_number
 
 GIB = 1024**3
 #: Free disk space a run needs where it writes, at least (tables, metadata and a figure).
@@ -53,6 +53,9 @@ def check_writable(key: str, folder, beside: bool = False) -> None:
     base = _nearest_existing(folder)
     if not base.is_dir():
         raise ConfigError(key, str(folder), f"a folder, but {base} is a file")
+    below = base / folder.relative_to(base).parts[0] if folder != base else base
+    if below.is_symlink() and not below.exists():
+        raise ConfigError(key, str(folder), f"a folder, but {below} is a symbolic link to nowhere (a loop or a missing target)")
     for where in [base] + ([base.parent] if beside and base == folder else []):
         probe = where / f".replicate-probe-{os.getpid()}.tmp"
         try:
@@ -66,7 +69,7 @@ def check_writable(key: str, folder, beside: bool = False) -> None:
 def check_disk(key: str, folder) -> None:
     """At least :data:`MIN_FREE_BYTES` (or ``REPLICATE_MIN_FREE_MB``) free on the file system of
     ``folder``."""
-    need_bytes = int(float(os.environ.get("REPLICATE_MIN_FREE_MB", MIN_FREE_BYTES / 1024**2)) * 1024**2)
+    need_bytes = int(env_number("REPLICATE_MIN_FREE_MB", MIN_FREE_BYTES / 1024**2, "a number of MB >= 0") * 1024**2)
     base = _nearest_existing(Path(folder))
     try:
         free = shutil.disk_usage(base).free

@@ -124,6 +124,8 @@ class Reward:
                     f"({_describe(quantity_names)}) nor a parameter in reward_params "
                     f"({', '.join(sorted(params)) or 'none'})"
                 )
+        if not taken:  # tempfile:mkdtemp, pdb:set_trace ...: refused before it is ever called
+            raise RewardError(f"reward {self.name} takes none of the step quantities ({_describe(quantity_names)})")
         return taken, fixed
 
     def parameter_values(self, quantity_names, params: dict) -> dict:
@@ -155,7 +157,7 @@ class Reward:
             inputs = {k: v if np.shape(v) in ((), shape) else np.broadcast_to(v, shape) for k, v in inputs.items()}
             try:
                 value = self.fn(**inputs, **fixed)
-            except Exception as exc:  # a student's mistake: one line with the inputs' ranges and a hint
+            except (Exception, SystemExit) as exc:  # a student's mistake: one line with the inputs' ranges and a hint
                 raise RewardError(describe_failure(self.name, exc, inputs)) from None
             return check_value(self.name, value, shape, inputs)
 
@@ -221,6 +223,9 @@ def get_reward(spec) -> Reward:
     if isinstance(spec, Reward):
         return spec
     if callable(spec):
+        if not inspect.isfunction(spec):  # a built-in, class or callable object: refused, never called
+            what = getattr(spec, "__name__", type(spec).__name__)
+            raise ConfigError("rewards", what, "a Python function (def) of step quantities, not a built-in, class or object")
         return next((r for r in REWARDS.values() if r.fn is spec), None) or Reward(spec.__name__, spec)
     if isinstance(spec, str) and spec.lower() in REWARDS:
         return REWARDS[spec.lower()]
@@ -232,6 +237,8 @@ def get_reward(spec) -> Reward:
     fn = getattr(module, attr, None)
     if not callable(fn):
         raise ConfigError("rewards", spec, f"{allowed}; {where!r} has no function {attr!r}")
+    if not inspect.isfunction(fn):
+        raise ConfigError("rewards", spec, f"a Python function (def) of step quantities; {attr!r} is a {type(fn).__name__}")
     return get_reward(fn)
 
 
@@ -270,7 +277,7 @@ def _load_module(where: str, spec: str, allowed: str):
         return module
     except ConfigError:
         raise
-    except Exception as exc:  # the user's file failed to import: say why in one line
+    except (Exception, SystemExit) as exc:  # the user's file failed to import: say why in one line
         raise ConfigError("rewards", spec, f"{allowed}; importing it failed: {type(exc).__name__}: {exc}") from None
 
 

@@ -72,6 +72,7 @@ def check_before_running(job: Job) -> None:
     then every reward tried on the node's states (:func:`replicate.validation.validate_rewards`)."""
     from replicate.validation import validate_rewards
 
+    outputs.lock_timeout_s()  # a bad REPLICATE_LOCK_TIMEOUT_S is one line now, not after the compute
     where = ("hydra.sweep.dir",) * 2 if job.sweep is not None else ("paths.results", "paths.figures")
     folders = [(where[0], job.results_dir, True), (where[1], job.figures_dir, False)]
     if getattr(job.node, "cache_dir", None) is not None:

@@ -81,7 +81,7 @@ def check_reward(reward, quantities, params: dict | None = None, *, allow_out_of
         try:
             with np.errstate(all="ignore"):  # a NaN or inf is reported by check_value, with where it happens
                 return inputs, reward.fn(**inputs, **fixed)
-        except Exception as exc:  # the student's code failed: say why, with a hint, in one line
+        except (Exception, SystemExit) as exc:  # the student's code failed: say why, with a hint, in one line
             raise RewardError(describe_failure(reward.name, exc, inputs, fixed)) from None
 
     try:

@@ -23,7 +23,7 @@ from typing import Tuple
 import numpy as np
 
 from replicate import seeding
-from replicate.errors import ConfigError, check_in_range, check_int, check_positive
+from replicate.errors import ConfigError, changed_key, check_in_range, check_int, check_positive
 from replicate.models.battery import Battery
 from replicate.models.node import NodeDefaults, numbers
 from replicate.models.quantities import Quantity, StepQuantities
@@ -178,10 +178,14 @@ class BodyNode(NodeDefaults):
             raise ConfigError("node.action_current_ma", list(self.action_current_ma), "at least two currents > 0")
         for key in ("action_period_min", "action_clock_mhz"):
             values = getattr(self, key)
-            if len(values) != len(self.action_current_ma) or not all(v > 0 for v in values):
-                raise ConfigError(
-                    f"node.{key}", list(values), f"{len(self.action_current_ma)} positive numbers, one per action"
-                )
+            if not all(v > 0 for v in values):
+                raise ConfigError(f"node.{key}", list(values), "positive numbers, one per action")
+            if len(values) != len(self.action_current_ma):  # blame the list the user set
+                given = changed_key(self, "action_current_ma", key)
+                other = key if given == "action_current_ma" else "action_current_ma"
+                n = len(getattr(self, other))
+                how = f"{n} numbers, one per action, as node.{other} (or set node.{other} to {len(getattr(self, given))} too)"
+                raise ConfigError(f"node.{given}", list(getattr(self, given)), how)
         if len(self.harvest_power_uw) != 3 or any(p < 0 for p in self.harvest_power_uw):
             raise ConfigError("node.harvest_power_uw", list(self.harvest_power_uw), "3 numbers >= 0 (relax, walk, run)")
         p = np.asarray(self.activity_probabilities, dtype=float)
@@ -196,6 +200,9 @@ class BodyNode(NodeDefaults):
             check_positive(f"node.{key}[1]", getattr(self, key)[1])
         check_in_range("node.fm_relax_range_hz[0]", self.fm_relax_range_hz[0], 0.0, self.fm_relax_range_hz[1])
         if self.days * 24 * 60 % self.decision_period_min:
+            if changed_key(self, "decision_period_min", "days") == "decision_period_min":
+                how = f"a divisor of node.days={self.days} x 1440 min"
+                raise ConfigError("node.decision_period_min", self.decision_period_min, how)
             raise ConfigError("node.days", self.days, f"a whole number of {self.decision_period_min}-min decisions")
 
     # --- sizes -----------------------------------------------------------------------------
