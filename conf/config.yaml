@@ -15,11 +15,12 @@ defaults:
 hydra:
   run:
     dir: .
-  # python -m replicate -m ...: every job writes into its own folder, named by its overrides
-  # (portable: [A-Za-z0-9._=-] parts joined by "__", a short hash where a value needs more;
-  # the overrides themselves are kept in the job's overrides.json and the sweep's index.csv)
+  # python -m replicate -m ...: every sweep writes into its own folder, named by the sweep's
+  # overrides, and every job into a folder of it named by the job's (portable: [A-Za-z0-9._=-]
+  # parts joined by "__", a short hash where a value needs more; the overrides themselves are
+  # kept in the job's overrides.json and the sweep's index.csv)
   sweep:
-    dir: data/sweeps/${experiment}
+    dir: data/sweeps/${experiment}/${replicate_sweep_folder:${hydra.overrides.task},${hydra.job.config.override_dirname.exclude_keys}}
     subdir: ${replicate_job_folder:${hydra:overrides.task},${hydra:job.config.override_dirname.exclude_keys}}
   # failed jobs are recorded and the sweep goes on; at the end: index.csv and the exit code
   callbacks:

@@ -454,7 +454,7 @@ def test_the_memory_check_counts_the_arms_each_experiment_simulates_in_one_batch
 def test_a_sweep_with_one_bad_point_runs_the_others_and_exits_2(tmp_path, main_in_process):
     proc = main_in_process("-m", "+exp=fig3", *SMALL, "seed=0,-1,2", cwd=tmp_path)
     assert proc.returncode == 2, proc.stderr
-    sweep = tmp_path / "data/sweeps/fig3"
+    sweep = tmp_path / "data/sweeps/fig3/n_seeds=2__node.days=1__seed=0,-1,2"
     jobs = sorted(p.name for p in sweep.iterdir() if p.is_dir() and not p.name.startswith("."))
     assert jobs == ["n_seeds=2__node.days=1__seed=0", "n_seeds=2__node.days=1__seed=2"]  # no empty folder
     import pandas as pd
@@ -469,7 +469,7 @@ def test_a_sweep_with_one_bad_point_runs_the_others_and_exits_2(tmp_path, main_i
 def test_a_deleted_file_makes_a_finished_job_run_again(tmp_path, main_in_process):
     args = ["-m", "+exp=fig3", *SMALL, "seed=0,1"]
     assert main_in_process(*args, cwd=tmp_path).returncode == 0
-    job = tmp_path / "data/sweeps/fig3/n_seeds=2__node.days=1__seed=0"
+    job = tmp_path / "data/sweeps/fig3/n_seeds=2__node.days=1__seed=0,1/n_seeds=2__node.days=1__seed=0"
     (job / "summary.csv").unlink()
     again = main_in_process(*args, cwd=tmp_path)
     assert again.returncode == 0, again.stderr
@@ -529,7 +529,7 @@ def test_killing_a_joblib_sweep_leaves_no_worker_running(tmp_path):
         out = subprocess.run(["pgrep", "-P", str(parent.pid)], capture_output=True, text=True).stdout
         return [int(p) for p in out.split()]
 
-    workers, sweep = [], tmp_path / "data/sweeps/fig3"
+    workers, sweep = [], tmp_path / "data/sweeps/fig3/n_seeds=300__node.days=7__seed=0,1,2,3"
     for _ in range(1200):  # wait (bounded) until two jobs run in loky's workers (Hydra made their folders)
         workers = [p for p in children() if "popen_loky" in Path(f"/proc/{p}/cmdline").read_text(errors="ignore")]
         started = [d for d in sweep.iterdir() if d.is_dir() and not d.name.startswith(".")] if sweep.exists() else []

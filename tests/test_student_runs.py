@@ -115,7 +115,7 @@ def test_an_edited_reward_reruns_in_a_resumed_sweep(student, main_in_process):
     assert again.stdout.count("already complete") == 2, again.stdout
 
     def summaries():
-        return {p.parent.name: p.read_bytes() for p in (student / "data/sweeps/fig3").glob("*/oracle.csv")}
+        return {p.parent.name: p.read_bytes() for p in (student / "data/sweeps/fig3").glob("*/*/oracle.csv")}
 
     before = summaries()
     (student / "my_rewards.py").write_text(REWARDS.replace("np.cos(perf - fm_norm)", "np.cos(perf - fm_norm) ** 2"))

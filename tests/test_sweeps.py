@@ -14,9 +14,9 @@ SWEEP = ["-m", "+exp=fig3", "n_seeds=3", "node.days=1", "reward_params.beta=0.1,
 
 
 def job_files(root: Path) -> dict:
-    """The tables of every job (the sweep's own index.csv aside)."""
+    """The tables of every job by job folder and name (the sweeps' own index.csv aside)."""
     return {
-        p.relative_to(root).as_posix(): p.read_bytes()
+        p.relative_to(p.parents[1]).as_posix(): p.read_bytes()
         for p in sorted((root / "data/sweeps").rglob("*.csv"))
         if p.name != "index.csv"
     }
@@ -54,18 +54,22 @@ def test_joblib_multirun_gives_exactly_the_serial_numbers(tmp_path, main_in_proc
     assert job_files(tmp_path) == serial_sweep
 
 
-def test_a_finished_sweep_is_skipped_and_an_interrupted_one_keeps_its_finished_runs(tmp_path, main_in_process):
+def test_a_sweep_run_again_skips_its_finished_jobs_and_another_sweep_has_its_own_folder(tmp_path, main_in_process):
     # The second job fails (beta outside [0, 1]): the first job's results stay.
-    failed = main_in_process("-m", "+exp=fig3", "n_seeds=4", "node.days=1", "reward_params.beta=0.3,1.5", cwd=tmp_path)
+    sweep = ["-m", "+exp=fig3", "n_seeds=4", "node.days=1", "reward_params.beta=0.3,1.5"]
+    failed = main_in_process(*sweep, cwd=tmp_path)
     assert failed.returncode == 2 and "reward_params.beta" in failed.stderr
-    done = tmp_path / "data/sweeps/fig3/n_seeds=4__node.days=1__reward_params.beta=0.3"
-    assert (done / "metadata.json").exists()
+    folder = tmp_path / "data/sweeps/fig3/n_seeds=4__node.days=1__reward_params.beta=0.3,1.5"
+    done = folder / "n_seeds=4__node.days=1__reward_params.beta=0.3"
     stamp = (done / "metadata.json").stat().st_mtime_ns
-    again = main_in_process("-m", "+exp=fig3", "n_seeds=4", "node.days=1", "reward_params.beta=0.3,0.6", cwd=tmp_path)
-    assert again.returncode == 0, again.stderr
-    assert "already complete" in again.stdout
+    again = main_in_process(*sweep, cwd=tmp_path)
+    assert again.returncode == 2 and "already complete" in again.stdout
     assert (done / "metadata.json").stat().st_mtime_ns == stamp
-    assert (tmp_path / "data/sweeps/fig3/n_seeds=4__node.days=1__reward_params.beta=0.6/metadata.json").exists()
+    other = main_in_process(*sweep[:-1], "reward_params.beta=0.3,0.6", cwd=tmp_path)
+    assert other.returncode == 0, other.stderr
+    own = tmp_path / "data/sweeps/fig3/n_seeds=4__node.days=1__reward_params.beta=0.3,0.6"
+    assert sorted(pd.read_csv(own / "index.csv")["status"]) == ["complete", "complete"]  # its own jobs only
+    assert len(pd.read_csv(folder / "index.csv")) == 2
 
 
 def test_a_single_run_is_recomputed_unless_asked_to_skip(tmp_path, main_in_process):
@@ -94,10 +98,13 @@ def test_job_folder_names_are_portable_and_unique():
     assert len(long) <= 120 and re.fullmatch(r"[A-Za-z0-9._=-]+", long)
 
 
-def test_a_sweep_job_keeps_its_overrides_and_the_sweep_an_index(tmp_path, main_in_process):
+def test_a_sweep_job_keeps_its_overrides_and_the_sweep_an_index_and_one_tidy_table(tmp_path, main_in_process):
+    from replicate import load_sweep
+
     proc = main_in_process("-m", "+exp=fig3", "n_seeds=2", "node.days=1", "rewards=[R1,R2]", "seed=0,1", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
-    sweep = tmp_path / "data/sweeps/fig3"
+    [sweep] = (tmp_path / "data/sweeps/fig3").iterdir()  # the sweep's own folder, named by its overrides
+    assert re.fullmatch(r"n_seeds=2__node.days=1__rewards=R1,R2-h[0-9a-f]{8}__seed=0,1", sweep.name)
     jobs = sorted(p for p in sweep.iterdir() if p.is_dir() and not p.name.startswith("."))
     assert len(jobs) == 2 and all(re.fullmatch(r"[A-Za-z0-9._=-]+", p.name) for p in jobs)
     overrides = json.loads((jobs[0] / "overrides.json").read_text())
@@ -105,6 +112,12 @@ def test_a_sweep_job_keeps_its_overrides_and_the_sweep_an_index(tmp_path, main_i
     index = pd.read_csv(sweep / "index.csv")
     assert sorted(index["folder"]) == [p.name for p in jobs] and set(index["status"]) == {"complete"}
     assert all("rewards=[R1,R2]" in o for o in index["overrides"])
+    table = load_sweep(sweep, "summary")  # every job's rows, its overrides as columns in front
+    assert len(table) == 2 * 2 * 3 and table.columns.is_unique  # jobs x rewards x activities
+    assert list(table.columns[:4]) == ["exp", "node.days", "rewards", "seed"]  # n_seeds: the table's own
+    assert sorted(set(table["seed"])) == [0, 1] and set(table["rewards"]) == {"[R1,R2]"}
+    one = table[table["seed"] == 1].drop(columns=table.columns[:4]).reset_index(drop=True)
+    pd.testing.assert_frame_equal(one, pd.read_csv(jobs[1] / "summary.csv"))
 
 
 @pytest.mark.schedule_first(22)
@@ -117,16 +130,19 @@ def test_the_submitit_launcher_gives_the_serial_numbers_resumes_and_reports_a_fa
 ):
     """submitit_local runs the code path of submitit_slurm (pickled jobs in their own processes,
     the sweep's parent here); two of :data:`SWEEP`'s jobs, which must give the serial tables."""
-    small = ["-m", "+exp=fig3", "n_seeds=3", "node.days=1", "reward_params.beta=0.1"]
-    b = main_in_process(*small, "seed=0,1", "hydra/launcher=submitit_local", cwd=tmp_path)
-    assert b.returncode == 0, b.stderr
+    small = ["-m", "+exp=fig3", "n_seeds=3", "node.days=1", "reward_params.beta=0.1", "seed=0,1,-1"]
+    b = main_in_process(*small, "hydra/launcher=submitit_local", cwd=tmp_path)
+    assert b.returncode == 2  # a bad point is reported by its overrides
+    assert "seed=-1" in b.stderr and "Traceback" not in b.stderr
     expected = {k: v for k, v in serial_sweep.items() if "reward_params.beta=0.1__" in k}
     assert len(expected) == 2 * 3 and job_files(tmp_path) == expected
-    # resumes: the finished jobs are skipped; a bad point is reported by its overrides
-    again = main_in_process(*small, "seed=0,1,-1", "hydra/launcher=submitit_local", cwd=tmp_path)
+    # resumes: the finished jobs are skipped
+    again = main_in_process(*small, "hydra/launcher=submitit_local", cwd=tmp_path)
     assert again.returncode == 2
-    assert "seed=-1" in again.stderr and "Traceback" not in again.stderr
-    index = pd.read_csv(tmp_path / "data/sweeps/fig3/index.csv").set_index("folder")
+    index = pd.read_csv(
+        tmp_path / "data/sweeps/fig3/n_seeds=3__node.days=1__reward_params.beta=0.1__seed=0,1,-1/index.csv"
+    )
+    index = index.set_index("folder")
     job = "n_seeds=3__node.days=1__reward_params.beta=0.1__seed="
     assert index.loc[job + "-1", "status"] == "failed"
     assert "seed=-1" in index.loc[job + "-1", "overrides"]

@@ -6,6 +6,7 @@ The library is plain Python and numpy; only :mod:`replicate.__main__` knows Hydr
 
 from replicate.errors import ConfigError, RewardError
 from replicate.rewards import REWARDS, get_reward, register_reward
+from replicate.sweeps import load_sweep
 from replicate.validation import check_reward
 
 __all__ = [
@@ -14,6 +15,7 @@ __all__ = [
     "REWARDS",
     "check_reward",
     "get_reward",
+    "load_sweep",
     "register_reward",
 ]
 __version__ = "0.1.0"

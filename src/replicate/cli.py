@@ -31,6 +31,10 @@ from replicate.run import run
 sweeps.watch_parent()  # in a sweep's worker (loky, submitit local): end with the sweep's process
 # hydra.sweep.subdir: a portable job folder name from the job's overrides (replicate.sweeps).
 OmegaConf.register_new_resolver("replicate_job_folder", sweeps.job_folder_name, replace=True)
+# hydra.sweep.dir: the sweep's folder from the sweep's overrides, resolved once in the launching
+# process and cached, as Hydra's ${now:...} is, so that every job (which sees only its own
+# overrides) gets the same folder.
+OmegaConf.register_new_resolver("replicate_sweep_folder", sweeps.sweep_folder_name, replace=True, use_cache=True)
 
 
 def sweep_jobs(overrides: list[str]) -> list[list[str]] | None:

@@ -170,7 +170,7 @@ def output_dirs(cfg, name: str) -> tuple[Path, Path, list | None]:
     ``data/results/<name>/`` and ``paper/figures/`` for the replication's own run; a run with
     other rewards or reward parameters writes both into ``data/results/<name>-<label>/``
     (:func:`own_label`); in a Hydra multirun every job writes both into its own sweep folder
-    (``data/sweeps/<name>/<overrides>/``), so parallel jobs never share a file.
+    (``data/sweeps/<name>/<the sweep's overrides>/<the job's>/``), so parallel jobs never share a file.
     """
     if job := hydra_job():
         sweep_dir, folder, overrides = job

@@ -13,6 +13,8 @@ These functions take plain values; Hydra is the command line's (:mod:`replicate.
   status, message) and returns the exit code: 0, 2 if every failure was a user error, else 1.
 - :func:`watch_parent`: a worker process (joblib's loky, submitit's local jobs) ends when the
   process that launched the sweep does.
+- :func:`load_sweep`: one table of a finished sweep, every job's rows with its overrides as
+  columns (for a notebook or a report).
 """
 
 from __future__ import annotations
@@ -30,11 +32,17 @@ import threading
 import time
 import traceback
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from replicate import outputs
 from replicate.errors import ConfigError, RewardError
 
+if TYPE_CHECKING:  # imported where used, for a fast start-up
+    import pandas as pd
+
 UNSAFE = re.compile(r"[^A-Za-z0-9._=-]+")
+#: A sweep's folder name keeps the commas of its swept values.
+SWEEP_UNSAFE = re.compile(r"[^A-Za-z0-9._=,-]+")
 #: Longest folder name kept readable; longer names are shortened and hashed.
 MAX_NAME = 120
 RECORDS, INDEX = ".jobs", "index.csv"
@@ -46,7 +54,7 @@ def _hash(text: str, n: int = 8) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:n]
 
 
-def job_folder_name(overrides, exclude=()) -> str:
+def job_folder_name(overrides, exclude=(), unsafe=UNSAFE) -> str:
     """A portable folder name for a job from its override strings.
 
     Example: ``["n_seeds=300", "+reward_params.steep=1", "rewards=[R5,my_rewards.py:r_harvest]"]``
@@ -56,6 +64,7 @@ def job_folder_name(overrides, exclude=()) -> str:
     Args:
         overrides: the job's override strings (``key=value``).
         exclude: keys left out of the name (they do not change the numbers).
+        unsafe: the characters cleaned from a part (and hashed).
     """
     names = []
     for text in sorted(map(str, overrides), key=lambda text: text.lstrip("+").partition("=")[::2]):
@@ -63,13 +72,21 @@ def job_folder_name(overrides, exclude=()) -> str:
         if bare in exclude:
             continue
         name = f"{bare}={value}"
-        if UNSAFE.search(name):
-            name = UNSAFE.sub("_", bare).strip("_") + "=" + UNSAFE.sub("_", value).strip("_") + f"-h{_hash(text)}"
+        if unsafe.search(name):
+            name = unsafe.sub("_", bare).strip("_") + "=" + unsafe.sub("_", value).strip("_") + f"-h{_hash(text)}"
         names.append(name)
     folder = "__".join(names) or "default"
     if len(folder) > MAX_NAME or folder.endswith("."):
         folder = folder[: MAX_NAME - 10].rstrip("._-") + f"-h{_hash(folder)}"
     return folder
+
+
+def sweep_folder_name(overrides, exclude=()) -> str:
+    """A portable folder name for a whole sweep from its command line's overrides, as
+    :func:`job_folder_name` with a swept key's values joined by commas: ``reward_params.beta=0.1,0.3
+    seed=0,1`` gives ``reward_params.beta=0.1,0.3__seed=0,1``. The same command names the same
+    folder, so a sweep run again resumes there; another sweep has a folder (and an index) of its own."""
+    return job_folder_name(overrides, exclude, unsafe=SWEEP_UNSAFE)
 
 
 # --------------------------------------------------------------------------------------------
@@ -144,6 +161,41 @@ def finish_sweep(sweep_dir: Path, since: float) -> int:
     for r in failed:
         print(f"  {' '.join(r['overrides'])}: {r['message'].splitlines()[0]}", file=sys.stderr)
     return 2 if all(r["status"] == "failed" for r in failed) else 1
+
+
+def load_sweep(folder, table: str) -> pd.DataFrame:
+    """One tidy table of a sweep: ``<table>.csv`` of every job its ``index.csv`` lists as
+    complete (or skipped: complete before), with one column per override of the job in front
+    (``reward_params.beta``, ``seed`` ...; a number or boolean parsed as one, other values as
+    written; a key the table has a column of already, such as ``n_seeds``, is the table's). Example::
+
+        df = load_sweep("data/sweeps/fig3/reward_params.beta=0.1,0.5__seed=0,1", "summary")
+        df.groupby(["reward_params.beta", "reward", "activity"])["consumption_norm"].mean()
+
+    Args:
+        folder: the sweep's folder, ``data/sweeps/<experiment>/<the sweep's overrides>/``.
+        table: the stem of a CSV its jobs wrote (``summary``, ``consumption`` ... of fig3).
+    """
+    import pandas as pd
+
+    index = pd.read_csv(Path(folder) / INDEX, keep_default_na=False)
+    frames = []
+    for job in index[index["status"].isin(["complete", "skipped"])]["folder"]:
+        overrides = json.loads((Path(folder) / job / "overrides.json").read_text())
+        columns = dict(o.lstrip("+~").partition("=")[::2] for o in overrides)
+        frame = pd.read_csv(Path(folder) / job / f"{table}.csv")
+        own = {key: _parsed(value) for key, value in columns.items() if key not in frame}
+        frames.append(pd.concat([pd.DataFrame(own, index=frame.index), frame], axis=1))
+    return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
+
+
+def _parsed(value: str):
+    """An override's value as a number or boolean where it is one (JSON's scalars), else the text."""
+    with contextlib.suppress(ValueError):
+        parsed = json.loads(value)
+        if isinstance(parsed, (int, float, bool)):
+            return parsed
+    return value
 
 
 # --------------------------------------------------------------------------------------------
