@@ -106,3 +106,28 @@ def test_sensitivity_figure_is_in_percent_with_month_names_and_the_default_marke
     assert ticks[0].startswith("Jan, vertical opposed") and "learnt 80%" in ticks[0]
     assert ax.get_xticklabels()[1].get_fontweight() == "bold"  # October, vertical opposed: the default
     assert "%" in ax.yaxis.get_major_formatter()(10.0, 0)
+
+
+def test_figure3s_oracle_marks_every_tied_best_action(tmp_path):
+    """A reward of the measurements alone ties actions 1 and 2 (both measure every minute): the
+    oracle table marks both, the summary names both, and the figure ticks both currents."""
+    (tmp_path / "measure.py").write_text("def measure(perf):\n    return perf\n")
+    node = BodyNode(days=1)
+    result = run_fig3(RunSpec(node, QLearning(), ["R5", f"{tmp_path}/measure.py:measure"], {}, seed=0, n_seeds=2))
+    oracle = result.tables["oracle"]
+    best = oracle[oracle["oracle"]].groupby(["reward", "state"])["action"].agg(list)
+    assert best.loc["measure"].tolist() == [[1, 2]] * 3 and all(len(a) == 1 for a in best.loc["R5"])
+    summary = result.tables["summary"].set_index("reward").loc["measure"]
+    assert set(summary["oracle_actions"]) == {"1 2"}
+    currents = np.asarray(node.action_current_ma) / max(node.action_current_ma)
+    assert set(summary["oracle_consumption_low"]) == {currents[1]} and set(summary["oracle_consumption_high"]) == {1.0}
+    ax = result.figures["fig3"].axes[0]
+    ticks = {  # the horizontal segments over the second reward's bars (x > 0.5)
+        round(float(seg[0, 1]), 6)
+        for c in ax.collections
+        if hasattr(c, "get_segments")
+        for seg in c.get_segments()
+        if len(seg) == 2 and seg[0, 1] == seg[1, 1] and seg[0, 0] > 0.5
+    }
+    assert ticks == {round(currents[1], 6), 1.0}
+    assert any("tied best actions" in label for label in ax.get_legend_handles_labels()[1])

@@ -68,15 +68,9 @@ class Diagnosis:
         return np.where(np.isnan(self.value), -np.inf, self.value)
 
     @property
-    def tolerance(self) -> float:
-        finite = np.abs(self.value[np.isfinite(self.value)])
-        return self.tie_tolerance * max(1.0, float(finite.max()) if finite.size else 1.0)
-
-    @property
     def optimal_sets(self) -> np.ndarray:
         """Actions within the tolerance of each state's best value, shape (S, A) bool."""
-        v = self._filled
-        return (v >= v.max(axis=1, keepdims=True) - self.tolerance) & self.sampled[:, None]
+        return tied_best(self.value, self.tie_tolerance)
 
     @property
     def policy(self) -> np.ndarray:
@@ -150,6 +144,16 @@ def expected_immediate_reward(node, sim: Simulation, arm_index: int) -> np.ndarr
     sl = sim.arm_slice(arm_index)
     rewards = counterfactual_rewards(node, sim.arms[arm_index], sim.env, sim.rows[sl], sim.charge[sl])
     return expected_by_state(rewards, sim.state[sl], node.n_states)[0]
+
+
+def tied_best(value: np.ndarray, tie_tolerance: float = TIE_TOLERANCE) -> np.ndarray:
+    """The actions within ``tie_tolerance * max(1, max |value|)`` of each state's best value
+    (every tied best action), shape (S, A) bool, of ``value`` (S, A); none in a state never
+    sampled (all NaN)."""
+    finite = np.abs(value[np.isfinite(value)])
+    tolerance = tie_tolerance * max(1.0, float(finite.max()) if finite.size else 1.0)
+    v = np.where(np.isnan(value), -np.inf, value)
+    return (v >= v.max(axis=1, keepdims=True) - tolerance) & ~np.isnan(value).all(axis=1)[:, None]
 
 
 def oracle_policy(expected: np.ndarray) -> np.ndarray:

@@ -11,7 +11,7 @@ from replicate import paper, progress
 from replicate.agent import QLearning
 from replicate.analysis.body import flat_margin, masked_row_sums, policy_consumption, rate_rewards, weekly_consumption
 from replicate.claims import CLAIMS
-from replicate.diagnosis import expected_immediate_reward, oracle_policy
+from replicate.diagnosis import expected_immediate_reward, oracle_policy, tied_best
 from replicate.engine import Arm, Simulation, sample_quantities
 from replicate.errors import ConfigError, check_in_range
 from replicate.experiments import ExperimentResult, joined, part_of
@@ -81,34 +81,44 @@ def consumption_by_activity(node: BodyNode, sim: Simulation, expected: list[np.n
 
 
 def oracle_table(node: BodyNode, sim: Simulation, expected_by_arm: list[np.ndarray]) -> pd.DataFrame:
-    """E[r | state, action] per arm, and which action the oracle picks."""
+    """E[r | state, action] per arm, and which actions the oracle picks (``oracle``: every
+    action tied for the best, :func:`replicate.diagnosis.tied_best`)."""
     import pandas as pd
 
     rows = []
     for arm, expected in zip(sim.arms, expected_by_arm):
-        best = oracle_policy(expected)
+        best = tied_best(expected)
         for s, state in enumerate(ACTIVITIES):
             for a in range(node.n_actions):
                 rows.append(
                     {"reward": arm.label, "state": state, "action": a + 1, "current_ma": node.action_current_ma[a]}
-                    | {"expected_reward": expected[s, a], "oracle": a == best[s]}
+                    | {"expected_reward": expected[s, a], "oracle": bool(best[s, a])}
                 )
     return pd.DataFrame(rows)
 
 
-def summarise(per_seed: pd.DataFrame, node: BodyNode, seed: int) -> pd.DataFrame:
-    """Mean and 95 % bootstrap CI of the normalised consumption per reward and activity."""
+def summarise(per_seed: pd.DataFrame, node: BodyNode, seed: int, oracle: pd.DataFrame | None = None) -> pd.DataFrame:
+    """Mean and 95 % bootstrap CI of the normalised consumption per reward and activity, and
+    the oracle's: ``oracle_consumption_norm`` of its first best action, ``oracle_actions`` (every
+    tied best action of ``oracle``, :func:`oracle_table`, else the first) and the span of their
+    consumption (``oracle_consumption_low``, ``_high``)."""
     import pandas as pd
 
+    currents = np.asarray(node.action_current_ma) / max(node.action_current_ma)
+    tied = {} if oracle is None else oracle[oracle["oracle"]].groupby(["reward", "state"])["action"].agg(list)
     rows = []
     for (reward, activity), g in per_seed.groupby(["reward", "activity"], sort=False):
-        oracle_action = g["oracle_action"].iloc[0]
-        oracle_current = np.nan if np.isnan(oracle_action) else node.action_current_ma[int(oracle_action) - 1]
-        oracle_norm = oracle_current / max(node.action_current_ma)
+        first = g["oracle_action"].iloc[0]
+        actions = tied.get((reward, activity), [] if np.isnan(first) else [int(first)])
+        norms = currents[np.asarray(actions, dtype=int) - 1]
+        span = (norms.min(), norms.max()) if len(actions) else (np.nan, np.nan)
+        oracle_norm = np.nan if np.isnan(first) else currents[int(first) - 1]
         est = mean_ci(g["consumption_norm"], seed=seed)
-        rows.append((reward, activity, *est, oracle_norm, g["final_soc"].mean(), g["alive"].mean()))
+        oracle_columns = (oracle_norm, " ".join(map(str, actions)), *span)
+        rows.append((reward, activity, *est, *oracle_columns, g["final_soc"].mean(), g["alive"].mean()))
     columns = ["reward", "activity", "consumption_norm", "ci_low", "ci_high", "n_seeds", "oracle_consumption_norm"]
-    return pd.DataFrame(rows, columns=columns + ["final_soc", "alive_fraction"])
+    oracle_columns = ["oracle_actions", "oracle_consumption_low", "oracle_consumption_high"]
+    return pd.DataFrame(rows, columns=columns + oracle_columns + ["final_soc", "alive_fraction"])
 
 
 def run_fig3(spec: RunSpec, options: NoOptions | None = None) -> ExperimentResult:
@@ -119,8 +129,8 @@ def run_fig3(spec: RunSpec, options: NoOptions | None = None) -> ExperimentResul
     node = spec.node
     sim = spec.simulate(spec.arms())
     expected = oracle_expectations(node, sim)
-    per_seed = consumption_by_activity(node, sim, expected)
-    summary = summarise(per_seed, node, spec.seed)
+    per_seed, oracle = consumption_by_activity(node, sim, expected), oracle_table(node, sim, expected)
+    summary = summarise(per_seed, node, spec.seed, oracle)
     fig = plot_consumption_by_activity(
         per_seed, summary, max_current_ma=max(node.action_current_ma), baselines=policy_consumption(node)
     ).figure
@@ -129,7 +139,7 @@ def run_fig3(spec: RunSpec, options: NoOptions | None = None) -> ExperimentResul
         for row in summary.itertuples()
     }
     return ExperimentResult(
-        tables={"consumption": per_seed, "summary": summary, "oracle": oracle_table(node, sim, expected)},
+        tables={"consumption": per_seed, "summary": summary, "oracle": oracle},
         figures={"fig3": fig},
         summary={"consumption_norm_ci": headline},
     )

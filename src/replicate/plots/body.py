@@ -25,7 +25,8 @@ def plot_consumption_by_activity(
 
     Bars are means over seeds with 95 % bootstrap intervals; faint dots are up to ``max_dots``
     seeds per bar (a fixed subsample, so the intervals stay visible); a black tick marks the
-    consumption of the oracle policy (argmax of the expected reward); horizontal lines mark
+    consumption of the oracle policy (argmax of the expected reward), two ticks and a hatched
+    span between them where its best actions tie; horizontal lines mark
     the reference policies of ``baselines``.
 
     Args:
@@ -46,6 +47,7 @@ def plot_consumption_by_activity(
     activities = list(dict.fromkeys(summary["activity"]))
     width = 0.8 / len(activities)
     rng = np.random.default_rng(seed)  # which seeds are drawn as dots, and their jitter only
+    ties = "oracle_actions" in summary and summary["oracle_actions"].astype(str).str.contains(" ").any()
     for j, activity in enumerate(activities):
         rows = summary[summary["activity"] == activity].set_index("reward").loc[rewards]
         x = np.arange(len(rewards)) + (j - (len(activities) - 1) / 2) * width
@@ -68,10 +70,12 @@ def plot_consumption_by_activity(
             lw=1.2,
             zorder=3,
         )
-        label = "oracle policy" if j == 0 else None
-        ax.hlines(
-            rows["oracle_consumption_norm"], x - width / 2.2, x + width / 2.2, color="k", lw=2, label=label, zorder=3
-        )
+        label = ("oracle policy" + (" (a span: tied best actions)" if ties else "")) if j == 0 else None
+        low, high = (rows.get(f"oracle_consumption_{end}", rows["oracle_consumption_norm"]) for end in ("low", "high"))
+        for level in (low, high):  # one tick, or two joined where the oracle's best actions tie
+            ax.hlines(level, x - width / 2.2, x + width / 2.2, color="k", lw=2, label=label, zorder=3)
+            label = None
+        ax.bar(x, high - low, width / 1.1, bottom=low, fill=False, hatch="///", lw=0, zorder=2)  # the span
     for name, value in (baselines or {}).items():
         colour, style = BASELINE_STYLES.get(name, ("0.4", "--"))
         ax.axhline(value, color=colour, ls=style, lw=1, zorder=1, label=f"{name} ({value:.3f})")
