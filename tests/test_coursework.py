@@ -13,7 +13,7 @@ import pandas as pd
 import pytest
 
 from replicate.agent import QLearning
-from replicate.diagnosis import diagnose, learned_agreement
+from replicate.diagnosis import diagnose, diagnosis_markdown, diagnosis_table, learned_agreement
 from replicate.engine import Arm, simulate
 from replicate.models.body_node import BodyNode
 from replicate.models.buoy import Buoy
@@ -74,6 +74,32 @@ def test_the_learned_policy_is_put_beside_the_optimal_one():
         assert table["learned_action"].between(1, node.n_actions).all()
 
 
+def test_a_state_no_run_visited_reads_not_visited_rather_than_a_chance_agreement():
+    node, arm = BodyNode(days=1), Arm.make("R5", {})
+    sim = simulate(node, [arm], QLearning(), seed=0, n_seeds=4)
+    sim.state = np.where(sim.state == 2, 1, sim.state)  # as if no run had seen the wearer run
+    d = diagnose(node, arm, n_runs=5)
+    learned = learned_agreement(d, sim, 0)
+    assert learned["visited_fraction"].tolist() == [1.0, 1.0, 0.0]
+    assert learned.loc[2, ["learned_agreement", "learned_action"]].isna().all()
+    assert learned.loc[:1, "learned_action"].between(1, node.n_actions).all()
+    run = markdown_rows(diagnosis_markdown(node, diagnosis_table(node, [d], [learned]), [d]))[2]
+    assert run["state"] == "run" and run["learned action"] == "not visited" and run["visited"] == "0%"
+    assert run["learned agreement"] == ""
+
+
+def markdown_rows(text: str, table: int = 0) -> list[dict]:
+    """The rows of the ``table``-th Markdown table of ``text``, as dicts by column header."""
+    tables, lines = [], []
+    for line in [*text.splitlines(), ""]:
+        if line.startswith("|"):
+            lines.append([cell.strip() for cell in line.strip().strip("|").split("|")])
+        elif lines:
+            tables.append([dict(zip(lines[0], cells)) for cells in lines[2:]])
+            lines = []
+    return tables[table]
+
+
 def test_diagnose_from_the_command_line_with_a_students_reward(tmp_path, main_in_process):
     (tmp_path / "my_rewards.py").write_text(STUDENT_REWARDS)
     proc = main_in_process(
@@ -99,7 +125,8 @@ def test_diagnose_from_the_command_line_with_a_students_reward(tmp_path, main_in
     ):
         assert table[column].notna().all(), column
     text = (out / "diagnosis.md").read_text()
-    assert "R1 cannot adapt" in text and "R5 can adapt" in text and "| r8 |" in text
+    assert "R1 cannot adapt" in text and "R5 can adapt" in text
+    assert [row["reward"] for row in markdown_rows(text)] == ["R1"] * 3 + ["R5"] * 3 + ["r8"] * 3
     assert (out / "diagnose.png").stat().st_size > 10_000
 
 

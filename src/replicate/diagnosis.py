@@ -205,23 +205,27 @@ def diagnose(
 
 def learned_agreement(diagnosis: Diagnosis, sim: Simulation, arm_index: int) -> pd.DataFrame:
     """The learned greedy policy at the end of each run beside the optimal one, one row per
-    state: ``learned_agreement`` (mean over runs of |greedy set & optimal set| / |greedy set|,
-    as the agent breaks ties uniformly), ``learned_action`` (1-based, most often greedy) and
-    ``visited_fraction`` (runs that visited the state)."""
+    state, over the runs that visited it: ``learned_agreement`` (mean of |greedy set & optimal
+    set| / |greedy set|, as the agent breaks ties uniformly), ``learned_action`` (1-based, most
+    often greedy), both NaN for a state no run visited, and ``visited_fraction`` (runs that
+    visited the state)."""
     import pandas as pd
 
     sl = sim.arm_slice(arm_index)
     q = sim.q[sl]
     sets = greedy_sets(sim.policy[sl, -1], q.shape[2]) if sim.policy is not None else q == q.max(axis=2, keepdims=True)
-    share = sets / sets.sum(axis=2, keepdims=True)  # the agent's chance of each action, (n, S, A)
     S = sets.shape[1]
-    visited = np.stack([np.bincount(s, minlength=S) > 0 for s in sim.state[sl]]).mean(axis=0)
+    visited = np.stack([np.bincount(s, minlength=S) > 0 for s in sim.state[sl]])  # (n, S)
+    share = sets / sets.sum(axis=2, keepdims=True) * visited[:, :, None]  # the agent's chance of each action
+    seen = visited.any(axis=0)
+    with np.errstate(invalid="ignore"):
+        agreement = (share * diagnosis.optimal_sets[None]).sum(axis=(0, 2)) / visited.sum(axis=0)
     return pd.DataFrame(
         {
             "state": np.arange(S),
-            "learned_agreement": (share * diagnosis.optimal_sets[None]).sum(axis=2).mean(axis=0),
-            "learned_action": share.sum(axis=0).argmax(axis=1) + 1,
-            "visited_fraction": visited,
+            "learned_agreement": agreement,
+            "learned_action": np.where(seen, share.sum(axis=0).argmax(axis=1) + 1, np.nan),
+            "visited_fraction": visited.mean(axis=0),
         }
     )
 
@@ -324,22 +328,30 @@ def verdict(d: Diagnosis, node) -> str:
 
 def diagnosis_markdown(node, table: pd.DataFrame, diagnoses) -> str:
     """The diagnosis as Markdown: one verdict per reward, then the table per reward x state."""
+    import pandas as pd
+
     physical = "optimal_" + next(iter(node.describe_actions()), "action")
-    learned = "learned_agreement" in table
     first = diagnoses[0] if diagnoses else None
-    lines = [
+    shown = pd.DataFrame(
+        {
+            "reward": table["reward"],
+            "state": table["state_label"],
+            "optimal action": table["optimal_actions"],
+            node.action_label: table[physical].map("{:g}".format),
+            "gap to 2nd best": table["gap"].map("{:.3g}".format),
+            "adapts": np.where(table["adapts"], "yes", "no"),
+        }
+    )
+    if "learned_agreement" in table:  # the learned policy, in the states the runs visited
+        seen = table["visited_fraction"] > 0
+        shown["learned action"] = np.where(seen, table["learned_action"].map("{:.0f}".format), "not visited")
+        shown["visited"] = table["visited_fraction"].map("{:.0%}".format)
+        shown["learned agreement"] = np.where(seen, table["learned_agreement"].map("{:.0%}".format), "")
+    head = [
         f"Reward diagnosis on the {first.node if first else ''} node, from the model "
         f"(optimum: argmax of {first.criterion if first else ''}).",
         "",
         *(f"- {verdict(d, node)}" for d in diagnoses),
         "",
-        f"| reward | state | optimal action | {node.action_label} | gap to 2nd best | adapts |"
-        + (" learned agreement |" if learned else ""),
-        "|---|---|---|---|---|---|" + ("---|" if learned else ""),
     ]
-    lines += [
-        f"| {r.reward} | {r.state_label} | {r.optimal_actions} | {getattr(r, physical):g} | {r.gap:.3g} | "
-        f"{'yes' if r.adapts else 'no'} |" + (f" {r.learned_agreement:.0%} |" if learned else "")
-        for r in table.itertuples()
-    ]
-    return "\n".join(lines) + "\n"
+    return "\n".join([*head, shown.to_markdown(index=False, disable_numparse=True)]) + "\n"
