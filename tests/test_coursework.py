@@ -15,6 +15,8 @@ import pytest
 from replicate.agent import QLearning
 from replicate.diagnosis import diagnose, diagnosis_markdown, diagnosis_table, learned_agreement
 from replicate.engine import Arm, simulate
+from replicate.experiments.body import run_fig3, run_table5
+from replicate.experiments.spec import RunSpec, Table5Options
 from replicate.models.body_node import BodyNode
 from replicate.models.buoy import Buoy
 
@@ -176,6 +178,30 @@ def test_buoy_rewards_compares_a_students_reward_with_r6_and_r7(tmp_path, main_i
     assert set(curves["reward"]) == {"R6", "r8b", "R7"}
     assert set(pd.read_csv(out / "diagnosis.csv")["reward"]) == {"R6", "r8b", "R7"}
     assert (out / "buoy_rewards.png").stat().st_size > 10_000
+
+
+def test_a_body_run_with_a_students_reward_writes_a_hand_in_comparison(tmp_path, main_in_process):
+    """Either node: fig3 with a student's reward writes comparison.csv and comparison.md beside its
+    tables, with CIs and paired differences against the paper's rewards of the run (same wearers)."""
+    (tmp_path / "my_rewards.py").write_text(STUDENT_REWARDS)
+    proc = main_in_process("+exp=fig3", "rewards=[R1,R5,my_rewards.py:r8]", "n_seeds=4", "node.days=1", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    out = tmp_path / "data/results/fig3-R1-R5-r8"
+    table = pd.read_csv(out / "comparison.csv").set_index(["reward", "metric"])
+    assert table["reference"].groupby("reward").first().to_dict() == {"R1": True, "R5": True, "r8": False}
+    assert (table["ci_low"] <= table["value"] + 1e-12).all() and (table["value"] <= table["ci_high"] + 1e-12).all()
+    assert (table.loc["R1", "minus_R1"] == 0).all() and table.loc["r8", ["minus_R1", "minus_R5"]].notna().all().all()
+    per_run = pd.read_csv(out / "consumption.csv").query("activity == 'run'").set_index(["reward", "run"])
+    rise = per_run["consumption_norm"]["r8"] - per_run["consumption_norm"]["R5"]  # paired: run k against run k
+    assert table.loc[("r8", "consumption_run"), "minus_R5"] == pytest.approx(rise.mean(), rel=1e-4)  # CSV digits
+    text = (out / "comparison.md").read_text()
+    assert [r["reward"] for r in markdown_rows(text)] == ["R1", "R5", "r8"]
+    assert [r["reward"] for r in markdown_rows(text, 2)] == ["R1", "r8"] and "minus R5 (same wearer)" in text
+    # the paper's rewards alone: no comparison; Table 5 with a student's reward: the same one
+    node = BodyNode(days=1)
+    assert "comparison.md" not in run_fig3(RunSpec(node, QLearning(), ["R1", "R5"], {}, seed=0, n_seeds=2)).texts
+    spec = RunSpec(node, QLearning(), ["R1", f"{tmp_path}/my_rewards.py:r8"], {}, seed=0, n_seeds=2)
+    assert "comparison.md" in run_table5(spec, Table5Options(beta_sweep=[0.1, 0.9])).texts
 
 
 def test_a_median_not_reached_is_said_so_not_given_a_day_count():

@@ -138,11 +138,22 @@ def run_fig3(spec: RunSpec, options: NoOptions | None = None) -> ExperimentResul
         row.reward + "/" + row.activity: [round(row.consumption_norm, 4), round(row.ci_low, 4), round(row.ci_high, 4)]
         for row in summary.itertuples()
     }
-    return ExperimentResult(
+    result = ExperimentResult(
         tables={"consumption": per_seed, "summary": summary, "oracle": oracle},
         figures={"fig3": fig},
         summary={"consumption_norm_ci": headline},
     )
+    return with_comparison(result, per_seed, sim.arms, spec.seed)
+
+
+def with_comparison(result: ExperimentResult, per_seed: pd.DataFrame, arms, seed: int) -> ExperimentResult:
+    """``result`` with ``comparison.csv`` and ``comparison.md`` where a reward is the user's
+    (:func:`replicate.experiments.coursework.body_comparison`)."""
+    from replicate.experiments.coursework import body_comparison
+
+    if compared := body_comparison(per_seed, arms, seed):
+        result.tables["comparison"], result.texts["comparison.md"] = compared
+    return result
 
 
 # --- Table 5 -------------------------------------------------------------------------------------
@@ -242,15 +253,16 @@ def _consumption_of_arms(spec: RunSpec, arms, oracle: bool, cache: dict | None) 
 
 def run_table5(spec: RunSpec, options: Table5Options | None = None) -> ExperimentResult:
     """Table 5: the paper's three ratings of R1-R5, measured over ``spec.n_seeds`` runs."""
-    tables = body_results(spec, options, oracle=False)["table5"]
-    table = tables["table5"]
-    return ExperimentResult(
+    results = body_results(spec, options, oracle=False)
+    tables, table = results["table5"], results["table5"]["table5"]
+    result = ExperimentResult(
         tables=tables,
         texts={"table5.md": table5_markdown(table, spec.n_seeds)},
         summary={
             "ratings": {r.reward: [r.configurable, r.energy_consumption, r.compliance] for r in table.itertuples()}
         },
     )
+    return with_comparison(result, results["fig3"]["consumption"], spec.arms(), spec.seed)
 
 
 def beta_sweep_arms(rewards, reward_params, options: Table5Options) -> int:

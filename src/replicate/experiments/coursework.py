@@ -1,4 +1,5 @@
-"""Coursework experiments: diagnose any reward before learning, and compare any rewards on the buoy.
+"""Coursework experiments: diagnose any reward before learning, and compare any rewards on the buoy
+(and a student's rewards on the body node, :func:`body_comparison`).
 
 * ``diagnose``: per reward, the optimal policy from the model (oracle on the body node, value
   iteration on the buoy), whether it depends on the state, and the learned policy beside it
@@ -152,15 +153,25 @@ def compare_rewards(per_seed: pd.DataFrame, references: set, seed: int) -> pd.Da
             m = median_days(np.where(g["learned"], g["learning_time_days"], window), g["learned"])
             finite = [v if np.isfinite(v) else np.nan for v in (m.value, m.low, m.high)]
             rows.append(base | _metric_columns("median_learning_days", *finite, _median_text(m, window)))
-            for column, metric, kind in METRICS:
-                x = g[column].to_numpy(dtype=float)
-                est = single_run_odds(x > 0.5) if kind == "proportion" else mean_ci(x, seed=seed)
-                row = base | _metric_columns(metric, *est[:3], f"{est[0]:.3g} [{est[1]:.3g}, {est[2]:.3g}]")
-                for ref in REFERENCES:
-                    d = mean_ci(x - arrays[ref][column].to_numpy(dtype=float), seed=seed)
-                    row.update({f"minus_{ref}": d.mean, f"minus_{ref}_ci_low": d.low, f"minus_{ref}_ci_high": d.high})
-                rows.append(row)
+            rows += metric_rows(base, g, arrays, METRICS, REFERENCES, seed)
     return pd.DataFrame(rows)
+
+
+def metric_rows(base: dict, runs: pd.DataFrame, by_reward: dict, metrics, references, seed: int) -> list[dict]:
+    """One row per metric of ``metrics`` ((column, metric, kind), as :data:`METRICS`) of one
+    reward's ``runs`` (one row per run, in run order): ``base`` with the metric's value, 95 %
+    interval and text, and the paired difference (run k minus run k) against each reward of
+    ``references``, whose runs ``by_reward`` holds."""
+    rows = []
+    for column, metric, kind in metrics:
+        x = runs[column].to_numpy(dtype=float)
+        est = single_run_odds(x > 0.5) if kind == "proportion" else mean_ci(x, seed=seed)
+        row = base | _metric_columns(metric, *est[:3], f"{est[0]:.3g} [{est[1]:.3g}, {est[2]:.3g}]")
+        for ref in references:
+            d = mean_ci(x - by_reward[ref][column].to_numpy(dtype=float), seed=seed)
+            row.update({f"minus_{ref}": d.mean, f"minus_{ref}_ci_low": d.low, f"minus_{ref}_ci_high": d.high})
+        rows.append(row)
+    return rows
 
 
 def comparison_markdown(table: pd.DataFrame, n_seeds: int, tolerance: float) -> str:
@@ -175,11 +186,9 @@ def comparison_markdown(table: pd.DataFrame, n_seeds: int, tolerance: float) -> 
         "mean_fs": "mean Fs",
         "energy_wh_per_day": "energy used (Wh/day)",
     }
-    metrics = list(names)
-    paired = [m for m in metrics if m != "median_learning_days"]
     window = table["window_days"].iloc[0]
     by_arm = [
-        (f"{cap:g} Ah", reward, g.set_index("metric"))
+        ([f"{cap:g} Ah", reward + (" (ref.)" if g["reference"].iloc[0] else "")], reward, g.set_index("metric"))
         for (cap, reward), g in table.groupby(["capacity_ah", "reward"], sort=False)
     ]
     lines = [
@@ -189,20 +198,28 @@ def comparison_markdown(table: pd.DataFrame, n_seeds: int, tolerance: float) -> 
         "(ref.) marks R6 and R7 added as references.",
         "",
     ]
-    lines += markdown_table(
-        ["battery", "reward", *(names[m] for m in metrics)],
-        [
-            [cap, reward + (" (ref.)" if g["reference"].iloc[0] else ""), *g.loc[metrics, "text"]]
-            for cap, reward, g in by_arm
-        ],
-    )
-    for ref in REFERENCES:
-        lines += ["", f"Paired differences, reward minus {ref} (same weathers), mean [95 % CI]:", ""]
+    paired = [m for m in names if m != "median_learning_days"]
+    return "\n".join(lines + comparison_tables(by_arm, ["battery", "reward"], names, paired, REFERENCES, "weathers"))
+
+
+def comparison_tables(by_arm, first: list[str], names: dict, paired: list[str], references, same: str) -> list[str]:
+    """Markdown lines: the value [95 % CI] of each metric of ``names`` (metric -> column header)
+    per arm, then per reward of ``references`` the paired differences of the ``paired`` metrics
+    against it (run k of every arm sees the same ``same``).
+
+    Args:
+        by_arm: (leading cells, reward, the arm's rows of the comparison table indexed by metric)
+            per arm; ``first`` names the leading cells.
+    """
+    metrics = list(names)
+    lines = markdown_table([*first, *names.values()], [[*cells, *g.loc[metrics, "text"]] for cells, _, g in by_arm])
+    for ref in references:
+        lines += ["", f"Paired differences, reward minus {ref} (same {same}), mean [95 % CI]:", ""]
         rows = [
-            [cap, reward, *(_difference_text(g, m, ref) for m in paired)] for cap, reward, g in by_arm if reward != ref
+            [*cells, *(_difference_text(g, m, ref) for m in paired)] for cells, reward, g in by_arm if reward != ref
         ]
-        lines += markdown_table(["battery", "reward", *(names[m] for m in paired)], rows)
-    return "\n".join(lines) + "\n"
+        lines += markdown_table([*first, *(names[m] for m in paired)], rows)
+    return lines + [""]
 
 
 def _difference_text(g, metric: str, ref: str) -> str:
@@ -212,8 +229,67 @@ def _difference_text(g, metric: str, ref: str) -> str:
 
 
 def markdown_table(header: list[str], rows) -> list[str]:
-    """A Markdown table's lines: the header, its rule, one line per row of cells (strings)."""
-    return ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)] + ["| " + " | ".join(r) + " |" for r in rows]
+    """A Markdown table's lines (:meth:`pandas.DataFrame.to_markdown`): the header, its rule,
+    one line per row of cells (strings, kept as written)."""
+    import pandas as pd
+
+    return pd.DataFrame(list(rows), columns=header).to_markdown(index=False, disable_numparse=True).splitlines()
+
+
+# --- a student's rewards on the body node ------------------------------------------------------
+#: Per-run measures of the body experiments compared between rewards (as :data:`METRICS`):
+#: normalised consumption per activity and over the week, the relax-run rise (Table 5's
+#: compliance), the final state of charge and the runs whose battery never ran empty.
+BODY_METRICS = (
+    *((f"consumption_{a}", f"consumption_{a}", "mean") for a in ("relax", "walk", "run")),
+    ("weekly_consumption_norm", "weekly_consumption_norm", "mean"),
+    ("run_minus_relax", "run_minus_relax", "mean"),
+    ("final_soc", "final_soc", "mean"),
+    ("alive", "alive_fraction", "proportion"),
+)
+BODY_NAMES = ("relax", "walk", "run", "overall", "run - relax", "final SoC", "never emptied")
+
+
+def body_comparison(per_seed: pd.DataFrame, arms: list[Arm], seed: int) -> tuple[pd.DataFrame, str] | None:
+    """The comparison table and its Markdown of a body-node run with a reward of the user's
+    (None for the paper's rewards alone): :data:`BODY_METRICS` per reward with 95 % intervals,
+    and paired differences (run k of every reward sees the same wearer) against each of the
+    paper's rewards in the run.
+
+    Args:
+        per_seed: :func:`replicate.experiments.body.consumption_by_activity` of ``arms``.
+    """
+    import pandas as pd
+
+    from replicate.analysis.body import weekly_consumption
+
+    if all(arm.reward.equation for arm in arms):
+        return None
+    references = [arm.label for arm in arms if arm.reward.equation]
+    runs = per_seed.pivot(index=["reward", "run"], columns="activity", values="consumption_norm")
+    runs = runs.add_prefix("consumption_").assign(
+        run_minus_relax=lambda t: t["consumption_run"] - t["consumption_relax"]
+    )
+    runs["weekly_consumption_norm"] = weekly_consumption(per_seed).stack()
+    runs = runs.join(per_seed.groupby(["reward", "run"])[["final_soc", "alive"]].first()).reset_index()
+    by_reward = {arm.label: runs[runs["reward"] == arm.label] for arm in arms}
+    rows = []
+    for reward, g in by_reward.items():
+        base = {"reward": reward, "reference": reward in references, "n_seeds": len(g)}
+        rows += metric_rows(base, g, by_reward, BODY_METRICS, references, seed)
+    table = pd.DataFrame(rows)
+    n = len(runs) // len(arms)
+    lines = [
+        f"Rewards on the body node, {n} paired runs per reward (run k of every reward sees the same wearer): "
+        "normalised consumption (average current over the largest action current) per activity and overall "
+        "(time-weighted), the rise from relax to run (Table 5's compliance), the final state of charge and the runs whose "
+        "battery never ran empty; mean [95 % CI]."
+        + ("" if references else " No paper reward is in the run: add R1-R5 to rewards for paired differences."),
+        "",
+    ]
+    by_arm = [([reward], reward, g.set_index("metric")) for reward, g in table.groupby("reward", sort=False)]
+    names = dict(zip((m for _, m, _ in BODY_METRICS), BODY_NAMES))
+    return table, "\n".join(lines + comparison_tables(by_arm, ["reward"], names, list(names), references, "wearer"))
 
 
 def run_buoy_rewards(spec: RunSpec, options: BuoyRewardsOptions | None = None) -> ExperimentResult:
