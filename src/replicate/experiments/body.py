@@ -97,24 +97,22 @@ def oracle_table(node: BodyNode, sim: Simulation, expected_by_arm: list[np.ndarr
     return pd.DataFrame(rows)
 
 
-def summarise(per_seed: pd.DataFrame, node: BodyNode, seed: int, oracle: pd.DataFrame | None = None) -> pd.DataFrame:
+def summarise(per_seed: pd.DataFrame, node: BodyNode, seed: int, oracle: pd.DataFrame) -> pd.DataFrame:
     """Mean and 95 % bootstrap CI of the normalised consumption per reward and activity, and
-    the oracle's: ``oracle_consumption_norm`` of its first best action, ``oracle_actions`` (every
-    tied best action of ``oracle``, :func:`oracle_table`, else the first) and the span of their
+    the oracle's: ``oracle_consumption_norm`` of its first best action, ``oracle_actions``
+    (every tied best action of ``oracle``, :func:`oracle_table`) and the span of their
     consumption (``oracle_consumption_low``, ``_high``)."""
     import pandas as pd
 
     currents = np.asarray(node.action_current_ma) / max(node.action_current_ma)
-    tied = {} if oracle is None else oracle[oracle["oracle"]].groupby(["reward", "state"])["action"].agg(list)
+    tied = oracle[oracle["oracle"]].groupby(["reward", "state"])["action"].agg(list)
     rows = []
     for (reward, activity), g in per_seed.groupby(["reward", "activity"], sort=False):
-        first = g["oracle_action"].iloc[0]
-        actions = tied.get((reward, activity), [] if np.isnan(first) else [int(first)])
+        first, actions = g["oracle_action"].iloc[0], tied.get((reward, activity), [])
         norms = currents[np.asarray(actions, dtype=int) - 1]
-        span = (norms.min(), norms.max()) if len(actions) else (np.nan, np.nan)
-        oracle_norm = np.nan if np.isnan(first) else currents[int(first) - 1]
+        span = (norms.min(), norms.max()) if len(norms) else (np.nan, np.nan)
+        oracle_columns = (np.nan if np.isnan(first) else currents[int(first) - 1], " ".join(map(str, actions)), *span)
         est = mean_ci(g["consumption_norm"], seed=seed)
-        oracle_columns = (oracle_norm, " ".join(map(str, actions)), *span)
         rows.append((reward, activity, *est, *oracle_columns, g["final_soc"].mean(), g["alive"].mean()))
     columns = ["reward", "activity", "consumption_norm", "ci_low", "ci_high", "n_seeds", "oracle_consumption_norm"]
     oracle_columns = ["oracle_actions", "oracle_consumption_low", "oracle_consumption_high"]
