@@ -238,7 +238,7 @@ def markdown_table(header: list[str], rows) -> list[str]:
 
 # --- a student's rewards on the body node ------------------------------------------------------
 #: Per-run measures of the body experiments compared between rewards (as :data:`METRICS`):
-#: normalised consumption per activity and over the week, the relax-run rise (Table 5's
+#: normalised consumption per activity and overall, the relax-run rise (Table 5's
 #: compliance), the final state of charge and the runs whose battery never ran empty.
 BODY_METRICS = (
     *((f"consumption_{a}", f"consumption_{a}", "mean") for a in ("relax", "walk", "run")),
@@ -282,8 +282,8 @@ def body_comparison(per_seed: pd.DataFrame, arms: list[Arm], seed: int) -> tuple
     lines = [
         f"Rewards on the body node, {n} paired runs per reward (run k of every reward sees the same wearer): "
         "normalised consumption (average current over the largest action current) per activity and overall "
-        "(time-weighted), the rise from relax to run (Table 5's compliance), the final state of charge and the runs whose "
-        "battery never ran empty; mean [95 % CI]."
+        "(time-weighted), the rise from relax to run (Table 5's compliance), the final state of charge and "
+        "the runs whose battery never ran empty; mean [95 % CI]."
         + ("" if references else " No paper reward is in the run: add R1-R5 to rewards for paired differences."),
         "",
     ]
