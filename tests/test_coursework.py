@@ -13,8 +13,10 @@ import pandas as pd
 import pytest
 
 from replicate.agent import QLearning
-from replicate.diagnosis import diagnose, learned_agreement
+from replicate.diagnosis import diagnose, diagnosis_markdown, diagnosis_table, learned_agreement
 from replicate.engine import Arm, simulate
+from replicate.experiments.body import run_fig3, run_table5
+from replicate.experiments.spec import RunSpec, Table5Options
 from replicate.models.body_node import BodyNode
 from replicate.models.buoy import Buoy
 
@@ -74,6 +76,32 @@ def test_the_learned_policy_is_put_beside_the_optimal_one():
         assert table["learned_action"].between(1, node.n_actions).all()
 
 
+def test_a_state_no_run_visited_reads_not_visited_rather_than_a_chance_agreement():
+    node, arm = BodyNode(days=1), Arm.make("R5", {})
+    sim = simulate(node, [arm], QLearning(), seed=0, n_seeds=4)
+    sim.state = np.where(sim.state == 2, 1, sim.state)  # as if no run had seen the wearer run
+    d = diagnose(node, arm, n_runs=5)
+    learned = learned_agreement(d, sim, 0)
+    assert learned["visited_fraction"].tolist() == [1.0, 1.0, 0.0]
+    assert learned.loc[2, ["learned_agreement", "learned_action"]].isna().all()
+    assert learned.loc[:1, "learned_action"].between(1, node.n_actions).all()
+    run = markdown_rows(diagnosis_markdown(node, diagnosis_table(node, [d], [learned]), [d]))[2]
+    assert run["state"] == "run" and run["learned action"] == "not visited" and run["visited"] == "0%"
+    assert run["learned agreement"] == ""
+
+
+def markdown_rows(text: str, table: int = 0) -> list[dict]:
+    """The rows of the ``table``-th Markdown table of ``text``, as dicts by column header."""
+    tables, lines = [], []
+    for line in [*text.splitlines(), ""]:
+        if line.startswith("|"):
+            lines.append([cell.strip() for cell in line.strip().strip("|").split("|")])
+        elif lines:
+            tables.append([dict(zip(lines[0], cells)) for cells in lines[2:]])
+            lines = []
+    return tables[table]
+
+
 def test_diagnose_from_the_command_line_with_a_students_reward(tmp_path, main_in_process):
     (tmp_path / "my_rewards.py").write_text(STUDENT_REWARDS)
     proc = main_in_process(
@@ -99,7 +127,8 @@ def test_diagnose_from_the_command_line_with_a_students_reward(tmp_path, main_in
     ):
         assert table[column].notna().all(), column
     text = (out / "diagnosis.md").read_text()
-    assert "R1 cannot adapt" in text and "R5 can adapt" in text and "| r8 |" in text
+    assert "R1 cannot adapt" in text and "R5 can adapt" in text
+    assert [row["reward"] for row in markdown_rows(text)] == ["R1"] * 3 + ["R5"] * 3 + ["r8"] * 3
     assert (out / "diagnose.png").stat().st_size > 10_000
 
 
@@ -149,6 +178,30 @@ def test_buoy_rewards_compares_a_students_reward_with_r6_and_r7(tmp_path, main_i
     assert set(curves["reward"]) == {"R6", "r8b", "R7"}
     assert set(pd.read_csv(out / "diagnosis.csv")["reward"]) == {"R6", "r8b", "R7"}
     assert (out / "buoy_rewards.png").stat().st_size > 10_000
+
+
+def test_a_body_run_with_a_students_reward_writes_a_hand_in_comparison(tmp_path, main_in_process):
+    """Either node: fig3 with a student's reward writes comparison.csv and comparison.md beside its
+    tables, with CIs and paired differences against the paper's rewards of the run (same wearers)."""
+    (tmp_path / "my_rewards.py").write_text(STUDENT_REWARDS)
+    proc = main_in_process("+exp=fig3", "rewards=[R1,R5,my_rewards.py:r8]", "n_seeds=4", "node.days=1", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    out = tmp_path / "data/results/fig3-R1-R5-r8"
+    table = pd.read_csv(out / "comparison.csv").set_index(["reward", "metric"])
+    assert table["reference"].groupby("reward").first().to_dict() == {"R1": True, "R5": True, "r8": False}
+    assert (table["ci_low"] <= table["value"] + 1e-12).all() and (table["value"] <= table["ci_high"] + 1e-12).all()
+    assert (table.loc["R1", "minus_R1"] == 0).all() and table.loc["r8", ["minus_R1", "minus_R5"]].notna().all().all()
+    per_run = pd.read_csv(out / "consumption.csv").query("activity == 'run'").set_index(["reward", "run"])
+    rise = per_run["consumption_norm"]["r8"] - per_run["consumption_norm"]["R5"]  # paired: run k against run k
+    assert table.loc[("r8", "consumption_run"), "minus_R5"] == pytest.approx(rise.mean(), rel=1e-4)  # CSV digits
+    text = (out / "comparison.md").read_text()
+    assert [r["reward"] for r in markdown_rows(text)] == ["R1", "R5", "r8"]
+    assert [r["reward"] for r in markdown_rows(text, 2)] == ["R1", "r8"] and "minus R5 (same wearer)" in text
+    # the paper's rewards alone: no comparison; Table 5 with a student's reward: the same one
+    node = BodyNode(days=1)
+    assert "comparison.md" not in run_fig3(RunSpec(node, QLearning(), ["R1", "R5"], {}, seed=0, n_seeds=2)).texts
+    spec = RunSpec(node, QLearning(), ["R1", f"{tmp_path}/my_rewards.py:r8"], {}, seed=0, n_seeds=2)
+    assert "comparison.md" in run_table5(spec, Table5Options(beta_sweep=[0.1, 0.9])).texts
 
 
 def test_a_median_not_reached_is_said_so_not_given_a_day_count():
