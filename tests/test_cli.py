@@ -262,6 +262,13 @@ def run_main(argv, capsys):
         (["+exp=fig3", "n_seeds=[1"], "override='n_seeds=[1' is invalid"),
         (["-m", "+exp=fig3", "seed=0,x"], "seed='x' is invalid: allowed an integer"),
         (["+exp=fig3", "+n_seed=5", "--cfg", "job"], "n_seed: unknown key"),
+        # the confusing cases: each line names the likely fix
+        (["exp=fig3"], "exp='fig3' is invalid: allowed +exp=fig3 (a leading +"),
+        (["+exp=fig3", "days=0"], "days: unknown key; did you mean node.days?"),
+        (["+exp=fig3", "rewards=R1,R5"], "rewards='R1,R5' is invalid: allowed a list rewards=[R1,R5], or one job each"),
+        (["+exp=fig3", "reward_params.bta=0.9"], "did you mean reward_params.beta? (keys of reward_params: beta"),
+        (["+exp=fig3", "reward_params.steep=2"], "a new key is added with a +: +reward_params.steep=2"),
+        (["+exp=diagnose", "rewards=[R6,R7]"], "R6 is for the buoy node: add node=buoy"),
         (["+exp=fig3", "--cfg", "job", "+n_seed=5"], "unrecognized arguments: +n_seed=5"),
     ],
 )
@@ -285,6 +292,14 @@ def test_the_typo_cases_fail_the_same_through_a_real_command_line(tmp_path):
         assert proc.returncode == 2, proc.stderr
         assert proc.stderr.count("\n") == 1 and says in proc.stderr, proc.stderr
         assert list(tmp_path.iterdir()) == []
+
+
+def test_a_misspelt_function_name_suggests_the_closest(tmp_path, monkeypatch, capsys):
+    (tmp_path / "mine.py").write_text("def r_good(perf):\n    return perf\n")
+    monkeypatch.chdir(tmp_path)
+    code, _, err = run_main(["+exp=fig3", "rewards=[mine.py:r_god]"], capsys)
+    assert code == 2 and len(err) == 1 and err[0].endswith("has no function 'r_god' (did you mean mine.py:r_good?)")
+    assert [p.name for p in tmp_path.iterdir()] == ["mine.py"]
 
 
 def test_the_unknown_reward_parameter_names_each_rewards_parameters(tmp_path, monkeypatch):

@@ -95,6 +95,10 @@ def batch_rank(perf):
     return np.argsort(np.argsort(perf)) / len(perf)
 
 
+def forgets_return(perf):
+    perf * 2  # noqa: B018
+
+
 @pytest.mark.parametrize(
     "fn, message",
     [
@@ -110,6 +114,7 @@ def batch_rank(perf):
         (batch_mean, "not float(np.mean(perf * battery_after))"),
         (batch_max, "is not elementwise"),
         (batch_rank, "is not elementwise"),
+        (forgets_return, "returned None: did you forget return?"),
     ],
 )
 def test_each_mistake_is_one_line_naming_the_reward_and_what_to_write(body_probe, fn, message):

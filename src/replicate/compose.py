@@ -101,11 +101,25 @@ def _allowed_type(message: str, element: bool) -> str:
     return word
 
 
-def unknown_key(key: str, value, valid) -> ConfigError:
-    """``n_seed: unknown key; did you mean n_seeds?``, with the valid keys."""
+def _section_of(leaf: str) -> str | None:
+    """The section whose schema declares ``leaf`` (``node`` for ``days``), or None."""
+    sections = {
+        "node": [*schema.NODES.values()],
+        "agent": [*schema.AGENTS.values()],
+        "options": [*schema.OPTIONS.values()],
+    }
+    sections["reward_params"] = [schema.RewardParams]
+    return next((s for s, cs in sections.items() for c in cs if leaf in (f.name for f in dataclasses.fields(c))), None)
+
+
+def unknown_key(key: str, value, valid, line: str | None = None) -> ConfigError:
+    """``n_seed: unknown key; did you mean n_seeds?``, with the valid keys; ``days`` is
+    ``node.days``; an unknown ``reward_params`` key given by ``line`` may be added with ``+``."""
     prefix, _, leaf = key.rpartition(".")
     valid = list(valid)
     near = difflib.get_close_matches(leaf, valid, n=1)
+    if not (near or prefix) and _section_of(leaf):
+        near = [f"{_section_of(leaf)}.{leaf}"]
     if not valid:
         hint = "this experiment takes no options" if prefix == "options" else f"{prefix} takes no keys"
     else:
@@ -113,6 +127,8 @@ def unknown_key(key: str, value, valid) -> ConfigError:
         hint = (f"did you mean {prefix + '.' if prefix else ''}{near[0]}? " if near else "") + (
             f"({where}: {', '.join(valid)})"
         )
+    if line and key.startswith("reward_params."):
+        hint += f"; a new key is added with a +: +{line}"
     return ConfigError(key, value, hint, f"{key}: unknown key; {hint}")
 
 
@@ -133,6 +149,13 @@ def explain(exc, overrides) -> ConfigError:
         given = [line.partition("=")[2] for line in overrides if line.lstrip("+~").partition("=")[0] == m[1]]
         how = f"one {m[1]} per run (given: {', '.join(given)}); run several with -m +{m[1]}=" + ",".join(given)
         return ConfigError(m[1], given[-1] if given else None, how)
+    m = re.match(r"Could not override '([^']+)'\. No match in the defaults list", message)
+    if m:  # exp=fig3: a group without a default is added, +exp=fig3
+        value = override_value(overrides, m[1])
+        return ConfigError(m[1], value, f"+{m[1]}={value} (a leading +: {m[1]} has no default to override)")
+    m = re.match(r"Ambiguous value for argument '([^=]+)=(.*)'", message)
+    if m:  # rewards=R1,R5
+        return ConfigError(m[1], m[2], f"a list {m[1]}=[{m[2]}], or one job each with -m {m[1]}={m[2]}")
     if isinstance(exc, OverrideParseException):
         for line in overrides:
             try:
@@ -147,7 +170,8 @@ def explain(exc, overrides) -> ConfigError:
             valid = [f.name for f in dataclasses.fields(cause.object_type)]
         if key.rpartition(".")[2] in valid:  # ~key on a key of the schema
             return ConfigError(key, None, "a value: a key of the schema cannot be deleted (set it instead)")
-        return unknown_key(key, override_value(overrides, key), valid)
+        line = next((o.lstrip("+~") for o in overrides if o.lstrip("+~").startswith(key)), None)
+        return unknown_key(key, override_value(overrides, key), valid, line)
     if isinstance(cause, ValidationError) and key:
         element = bool(re.search(r"\[\d+\]$", key))
         key = re.sub(r"\[\d+\]$", "", key)

@@ -157,6 +157,8 @@ def check_value(name: str, value, shape: tuple, inputs: dict | None = None, allo
         low, high = value.min(initial=0.0), value.max(initial=0.0)  # NaN propagates: it fails both tests
         if -1.0 <= low and high <= 1.0:
             return value  # the common case: two passes over the values, nothing copied
+    if value is None:
+        raise RewardError(f"reward {name} returned None: did you forget return?")
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError):

@@ -26,6 +26,7 @@ Values lie in [-1, 1], the paper's range "to avoid divergence in the Q-values"
 
 from __future__ import annotations
 
+import difflib
 import hashlib
 import importlib
 import importlib.util
@@ -231,7 +232,9 @@ def get_reward(spec) -> Reward:
     module = _load_module(where, spec, allowed)
     fn = getattr(module, attr, None)
     if not callable(fn):
-        raise ConfigError("rewards", spec, f"{allowed}; {where!r} has no function {attr!r}")
+        near = difflib.get_close_matches(attr, [k for k, v in vars(module).items() if inspect.isfunction(v)], n=1)
+        hint = f" (did you mean {where}:{near[0]}?)" if near else ""
+        raise ConfigError("rewards", spec, f"{allowed}; {where!r} has no function {attr!r}{hint}")
     return get_reward(fn)
 
 
