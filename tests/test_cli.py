@@ -268,7 +268,7 @@ def run_main(argv, capsys):
         (["+exp=fig3", "rewards=R1,R5"], "rewards='R1,R5' is invalid: allowed a list rewards=[R1,R5], or one job each"),
         (["+exp=fig3", "reward_params.bta=0.9"], "did you mean reward_params.beta? (keys of reward_params: beta"),
         (["+exp=fig3", "reward_params.steep=2"], "a new key is added with a +: +reward_params.steep=2"),
-        (["+exp=diagnose", "rewards=[R6,R7]"], "R6 is for the buoy node: add node=buoy"),
+        (["+exp=diagnose", "rewards=[R6,R7]"], "R6 is for the buoy node (node=buoy)"),
         (["+exp=fig3", "--cfg", "job", "+n_seed=5"], "unrecognized arguments: +n_seed=5"),
     ],
 )
@@ -475,3 +475,57 @@ def test_a_mistake_found_inside_a_worker_stops_the_main_job_with_one_line(tmp_pa
     err = capsys.readouterr().err.splitlines()
     assert exit_.value.code == 2 and len(err) == 1 and "r8" in err[0] and err[0].startswith("error: fig3:")
     assert not (tmp_path / "data/results").exists() or not any((tmp_path / "data/results").rglob("*.csv"))
+
+
+# --- Ctrl-C and SIGTERM: one line, exit 130 or 143, nothing half written ------------------------
+MARKS_COMPUTING = """import traceback
+from pathlib import Path
+
+
+def r8(perf, battery_after):
+    if any(f.name == "execute" for f in traceback.extract_stack()):  # replicate.run.execute: it computes
+        Path("computing").touch()
+    return perf * battery_after
+"""
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
+@pytest.mark.parametrize(
+    "how, launch",
+    [
+        ("INT", []),
+        ("TERM", ["-m", "seed=0,1"]),
+        ("INT", ["-m", "seed=0,1", "hydra/launcher=joblib", "hydra.launcher.n_jobs=2"]),
+    ],
+)
+def test_ctrl_c_or_sigterm_while_computing_is_one_line_and_leaves_nothing_half_written(tmp_path, how, launch):
+    """A run or a sweep (basic and joblib launchers) stopped while it computes prints one line,
+    exits 130 (SIGINT) or 143 (SIGTERM), and leaves no partial result and no empty job folder."""
+    import signal
+    import time
+
+    if "hydra/launcher=joblib" in launch:
+        pytest.importorskip("hydra_plugins.hydra_joblib_launcher")
+    (tmp_path / "mine.py").write_text(MARKS_COMPUTING)
+    env = {k: v for k, v in os.environ.items() if k != "HYDRA_FULL_ERROR"}
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "replicate", *launch, "+exp=fig3", "rewards=[mine.py:r8]", "n_seeds=20"],
+        cwd=tmp_path,
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),  # as a terminal's Ctrl-C
+    )
+    for _ in range(3000):
+        if (tmp_path / "computing").exists() or proc.poll() is not None:
+            break
+        time.sleep(0.02)
+    assert proc.poll() is None, "the run ended before it computed"
+    proc.send_signal(getattr(signal, f"SIG{how}"))
+    err = proc.communicate(timeout=120)[1]
+    assert proc.returncode == (130 if how == "INT" else 143), err
+    said = "interrupted: the run was stopped" if how == "INT" else "stopped (SIGTERM): the run was stopped"
+    assert err.startswith(said) and len(err.splitlines()) == 1, err
+    left = [p.relative_to(tmp_path).as_posix() for p in tmp_path.rglob("*") if p.is_dir() or p.suffix == ".tmp"]
+    assert left in ([], ["data", "data/sweeps", "data/sweeps/fig3"]), left  # no result, no empty job folder

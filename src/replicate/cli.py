@@ -24,7 +24,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from replicate import sweeps
 from replicate.compose import CONFIG_MODULE, compose_overrides, explain, override_section, register_configs
-from replicate.errors import ConfigError, report_errors
+from replicate.errors import ConfigError, report_errors, stopping
 from replicate.jobs import hydra_job
 from replicate.run import run
 
@@ -89,17 +89,19 @@ def precheck(argv) -> DictConfig | None:
 def main(argv=None) -> None:
     """``python -m replicate [overrides]``: check the overrides, then run them (:func:`precheck`)."""
     argv = list(sys.argv[1:] if argv is None else argv)
-    plain = report_errors(precheck, argv)
     saved = sys.argv
-    sys.argv = [saved[0] if saved else "replicate", *argv]  # as Hydra's run: the recorded command
-    try:
-        if plain is not None:
-            report_errors(run, plain)
-        else:
-            register_configs()
-            hydra_main()
-    finally:
-        sys.argv = saved
+    with stopping("the run was stopped; no result is half written (each is the old set or the new)"):
+        plain = report_errors(precheck, argv)
+        sys.argv = [saved[0] if saved else "replicate", *argv]  # as Hydra's run: the recorded command
+        try:
+            if plain is not None:
+                report_errors(run, plain)
+            else:
+                register_configs()
+                hydra_main()
+        finally:
+            sys.argv = saved
+            sweeps.drop_empty_jobs()  # an interrupted sweep's (Hydra makes a job's folder before it runs)
 
 
 @hydra.main(config_path="pkg://" + CONFIG_MODULE, config_name="config", version_base="1.3")
@@ -120,7 +122,7 @@ class SweepCallback(Callback):
 
     def on_multirun_start(self, config, **kwargs) -> None:
         self.since = time.time()
-        sweeps.mark_parent()
+        sweeps.mark_parent(Path(str(config.hydra.sweep.dir)))
 
     def on_multirun_end(self, config, **kwargs) -> None:
         code = sweeps.finish_sweep(Path(str(config.hydra.sweep.dir)), self.since)

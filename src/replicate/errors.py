@@ -9,6 +9,7 @@ run) names the reward, what is wrong, where, and what to write instead.
 from __future__ import annotations
 
 import math
+import signal
 import sys
 from contextlib import contextmanager
 
@@ -41,6 +42,27 @@ def report_errors(fn, *args):
     except (ConfigError, RewardError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         sys.exit(2)
+
+
+@contextmanager
+def stopping(what: str):
+    """Ctrl-C (SIGINT) and SIGTERM inside this block end the process with one line,
+    ``interrupted: WHAT`` or ``stopped (SIGTERM): WHAT``, and exit code 130 or 143 (128 + the
+    signal), not a traceback; a write they interrupt is finished or undone on the way out
+    (:mod:`replicate.outputs`). Yields the SIGTERM handler."""
+
+    def stop(signum, frame):
+        print(f"stopped (SIGTERM): {what}", file=sys.stderr)
+        raise SystemExit(128 + signum)
+
+    previous = signal.signal(signal.SIGTERM, stop)
+    try:
+        yield stop
+    except KeyboardInterrupt:
+        print(f"interrupted: {what}", file=sys.stderr)
+        sys.exit(130)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 def check_positive(key: str, value, *, strict: bool = True) -> float:

@@ -23,7 +23,7 @@ from pathlib import Path
 
 from replicate import outputs, sweeps
 from replicate.compose import compose_experiment
-from replicate.errors import ConfigError, RewardError, report_errors
+from replicate.errors import ConfigError, RewardError, report_errors, stopping
 from replicate.experiments import EXPERIMENTS
 from replicate.jobs import validate
 from replicate.run import already_done, check_before_running, execute, run, use_agg, write
@@ -53,56 +53,49 @@ def main_all(argv=None) -> None:
             print(f"{name}: skipped, it needs the optional extra [{experiment.needs[1]}] (see README)")
     wanted = [name for name, experiment in EXPERIMENTS.items() if experiment.available()]
 
-    def stop(signum, frame):
-        print(f"stopped (SIGTERM): {STOPPED}", file=sys.stderr)
-        raise SystemExit(128 + signum)
-
     # While the workers start and the configs are composed, Ctrl-C and SIGTERM wait for the end
     # of the step they arrive in (a fraction of a second): a signal inside Hydra's composition or
     # a worker's start-up would leave either half done (a wrong one-line error, a worker's
     # traceback) instead of the interrupted run's one line.
     pending = []
-    previous = signal.signal(signal.SIGTERM, lambda signum, frame: pending.append(signum))
-    previous_int = signal.signal(signal.SIGINT, lambda signum, frame: pending.append(signum))
-
-    def deliver():
-        if pending and pending[0] == signal.SIGINT:
-            raise KeyboardInterrupt
-        if pending:
-            stop(pending[0], None)
-
     workers = min(jobs, len(wanted))
     pool, configs = None, {}
-    try:
-        pool = start_pool(workers) if workers > 1 else None  # the workers import while the configs compose
-        for name in wanted:
-            deliver()
-            configs[name] = report_errors(compose_experiment, name, overrides)
-            report_errors(validate, configs[name])
-        signal.signal(signal.SIGTERM, stop)
-        signal.signal(signal.SIGINT, signal.default_int_handler)  # Ctrl-C: KeyboardInterrupt, below
-        deliver()  # one that arrived in the last step
-        if not configs:
-            return
-        results = Path(str(next(iter(configs.values())).paths.results))
-        if pool is None:
-            from replicate import compile_cost
+    with stopping(STOPPED) as stop:
+        signal.signal(signal.SIGTERM, lambda signum, frame: pending.append(signum))
+        previous_int = signal.signal(signal.SIGINT, lambda signum, frame: pending.append(signum))
 
-            compile_cost.warm_up()  # every experiment: the compiled paths pay from the first
-            for cfg in configs.values():
-                report_errors(run, cfg)
-        else:
-            run_parallel(pool, longest_first(list(configs), results), configs, workers)
-            pool.shutdown(wait=True)
-            pool = None
-    except KeyboardInterrupt:
-        print(f"interrupted: {STOPPED}", file=sys.stderr)
-        sys.exit(130)
-    finally:
-        if pool is not None:  # a mistake, Ctrl-C, SIGTERM or a worker that died: stop the others now
-            stop_pool(pool)
-        signal.signal(signal.SIGTERM, previous)
-        signal.signal(signal.SIGINT, previous_int)
+        def deliver():
+            if pending and pending[0] == signal.SIGINT:
+                raise KeyboardInterrupt
+            if pending:
+                stop(pending[0], None)
+
+        try:
+            pool = start_pool(workers) if workers > 1 else None  # the workers import while the configs compose
+            for name in wanted:
+                deliver()
+                configs[name] = report_errors(compose_experiment, name, overrides)
+                report_errors(validate, configs[name])
+            signal.signal(signal.SIGTERM, stop)
+            signal.signal(signal.SIGINT, signal.default_int_handler)  # Ctrl-C: KeyboardInterrupt, below
+            deliver()  # one that arrived in the last step
+            if not configs:
+                return
+            results = Path(str(next(iter(configs.values())).paths.results))
+            if pool is None:
+                from replicate import compile_cost
+
+                compile_cost.warm_up()  # every experiment: the compiled paths pay from the first
+                for cfg in configs.values():
+                    report_errors(run, cfg)
+            else:
+                run_parallel(pool, longest_first(list(configs), results), configs, workers)
+                pool.shutdown(wait=True)
+                pool = None
+        finally:
+            if pool is not None:  # a mistake, Ctrl-C, SIGTERM or a worker that died: stop the others now
+                stop_pool(pool)
+            signal.signal(signal.SIGINT, previous_int)
     print(f"all {len(configs)} experiments in {time.perf_counter() - started:.0f} s ({jobs} worker(s))")
     from replicate import report
 

@@ -153,9 +153,22 @@ def finish_sweep(sweep_dir: Path, since: float) -> int:
 _watching = False
 
 
-def mark_parent() -> None:
-    """Called in the process that launches a sweep: its workers on this machine will watch it."""
+_launched: list[Path] = []  # the sweep folder this process launched (mark_parent)
+
+
+def mark_parent(sweep_dir: Path | None = None) -> None:
+    """Called in the process that launches a sweep (in ``sweep_dir``): its workers on this
+    machine will watch it."""
     os.environ[PARENT_PID_ENV] = f"{socket.gethostname()}:{os.getpid()}"
+    _launched[:] = [] if sweep_dir is None else [Path(sweep_dir)]
+
+
+def drop_empty_jobs() -> None:
+    """Remove the empty job folders of the sweep this process launched (an interrupted job's)."""
+    for folder in (p for d in _launched if d.is_dir() for p in d.iterdir()):
+        with contextlib.suppress(OSError):  # not empty, or not a folder
+            folder.rmdir()
+    _launched.clear()
 
 
 def _alive(pid: int) -> bool:

@@ -159,7 +159,6 @@ def probe_quantities(node, n_random: int = 64, seed: int = 0) -> dict[str, np.nd
 def check_rewards_fit_node(rewards, node) -> None:
     """A reward made for one node (``Reward.node``) is refused on another (R6 on the body node)."""
     from replicate.rewards import REWARDS, get_reward
-    from replicate.schema import NODES
 
     for spec in rewards:
         reward = get_reward(spec)
@@ -167,9 +166,7 @@ def check_rewards_fit_node(rewards, node) -> None:
             own = [r.name for r in REWARDS.values() if r.node == node.name]
             paper = f"{own[0]}-{own[-1]}" if len(own) > 2 else ", ".join(own)
             allowed = f"the paper's {paper} or your own" if own else "your own"
-            hint = (
-                f"; {reward.name} is for the {reward.node} node: add node={reward.node}" if reward.node in NODES else ""
-            )
+            hint = f"; {reward.name} is for the {reward.node} node (node={reward.node})"
             raise ConfigError("rewards", spec, f"rewards for the {node.name} node: {allowed}{hint}")
 
 
