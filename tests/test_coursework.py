@@ -263,11 +263,15 @@ def test_the_tutorial_runs_through_the_readmes_nbconvert_command(tmp_path):
     assert (tmp_path / "new_reward.executed.ipynb").is_file()
     assert not (ROOT / "notebooks/new_reward.executed.ipynb").exists()
     # what tests/test_notebooks.py checks of the other notebooks (it leaves this one to this test)
-    from test_notebooks import EXPECTED
+    import nbformat
+    from test_notebooks import EXPECTED, stray_outputs
 
     for folder in EXPECTED["new_reward"][1]:
-        metadata = tmp_path / "data/results" / folder / "metadata.json"
+        [metadata] = (tmp_path / "data/results").glob(f"{folder}/metadata.json")
         assert json.loads(metadata.read_text())["seeds"]["n_seeds"] == 2, folder
+    assert not (tmp_path / "paper").exists()  # the replication's figures: untouched
+    executed = nbformat.read(tmp_path / "new_reward.executed.ipynb", as_version=4)
+    assert not stray_outputs(executed), stray_outputs(executed)
 
 
 @pytest.mark.parametrize(

@@ -9,7 +9,9 @@ folder, so nothing is written into the repository. The notebooks of one test pro
 from __future__ import annotations
 
 import importlib.util
+import io
 import json
+import re
 import sys
 from pathlib import Path
 
@@ -47,8 +49,30 @@ EXPECTED = {
     "buoy_rewards": (["buoy_rewards.png"], ["buoy_rewards"]),
     "rho_sweep": (["rho_sweep.png"], ["rho_sweep"]),
     # the tutorial writes beside the replication's own fig3, not over it
-    "new_reward": ([], ["new_reward/fig3-R1-R3-R5-r8", "buoy_rewards-R6-R7-R8b"]),
+    "new_reward": ([], ["fig3-*", "buoy_rewards-*"]),
 }
+#: The Python whose kernel the committed metadata is (environment.md); JupyterLab fills in its own
+#: kernel's ``language_info`` on opening, so a notebook opens unmodified under it.
+PYTHON = "3.11.7"
+#: What no output may show: a figure matplotlib's inline backend displays on its own (shown twice
+#: where the notebook shows it too), an object's repr in place of its value, a path's repr.
+STRAY = re.compile(r"<Figure size|<[\w.]+ object at 0x|<function |at 0x[0-9a-f]{6}|PosixPath\(")
+
+
+def stray_outputs(nb) -> list[str]:
+    """The outputs of an executed notebook that show a repr (:data:`STRAY`) or a figure shown before."""
+    found, images = [], set()
+    for i, cell in enumerate(nb.cells):
+        for output in cell.get("outputs", []):
+            data = output.get("data", {})
+            plain = data.get("text/plain", "")
+            shown = output.get("text", "") + (plain if set(data) <= {"text/plain"} else "")
+            if STRAY.search(shown) or plain.startswith("<Figure size"):
+                found.append(f"cell {i}: {(shown or plain)[:120]!r}")
+            if "image/png" in data and data["image/png"] in images:
+                found.append(f"cell {i}: a figure shown twice")
+            images.add(data.get("image/png"))
+    return found
 
 
 def committed_notebooks() -> list[Path]:
@@ -68,10 +92,18 @@ def test_every_notebook_is_executed_here():
 @pytest.mark.parametrize("path", committed_notebooks(), ids=lambda p: p.name)
 def test_committed_without_outputs_and_with_parameters(path):
     import nbformat
+    from ipykernel.ipkernel import IPythonKernel
+    from jupyter_client.kernelspec import KernelSpecManager
 
     nb = nbformat.read(path, as_version=4)
     nbformat.validate(nb)
-    assert nb.metadata.kernelspec.name == "python3"
+    # what JupyterLab fills in on opening (so that it opens unmodified), saved as it saves
+    spec = KernelSpecManager().get_kernel_spec("python3")
+    assert nb.metadata.kernelspec == {"display_name": spec.display_name, "language": spec.language, "name": "python3"}
+    assert nb.metadata.language_info == {**IPythonKernel.language_info, "version": PYTHON}
+    saved = io.StringIO()
+    nbformat.write(nb, saved)
+    assert saved.getvalue() == path.read_text(), "not saved as Jupyter saves it: write it with nbformat.write"
     code = [cell for cell in nb.cells if cell.cell_type == "code"]
     dirty = [i for i, cell in enumerate(code) if cell.outputs or cell.execution_count is not None]
     assert not dirty, f"code cells {dirty} have outputs or execution counts: clear them before committing"
@@ -121,9 +153,9 @@ def test_notebook_runs(name, tmp_path, kernel):
     for figure in figures:
         assert (tmp_path / "paper/figures" / figure).is_file(), figure
     for folder in results:
-        metadata = tmp_path / "data/results" / folder / "metadata.json"
-        assert metadata.is_file(), folder
+        [metadata] = (tmp_path / "data/results").glob(f"{folder}/metadata.json")
         assert json.loads(metadata.read_text())["seeds"]["n_seeds"] == N_SEEDS
+    assert not stray_outputs(nb), stray_outputs(nb)
     shown = [
         o for cell in nb.cells if cell.cell_type == "code" for o in cell.outputs if "image/png" in o.get("data", {})
     ]

@@ -1,7 +1,7 @@
 """Errors raised for user mistakes, and the checks that raise them.
 
-The command line turns these into a one-line message and a non-zero exit, without a
-traceback. A config value's message names the key, the value given and what is allowed; a
+The command line turns these, and Ctrl-C or SIGTERM (:func:`stopping`), into a one-line message
+and a non-zero exit, without a traceback. A config value's message names the key, the value given and what is allowed; a
 reward's value (:func:`check_value`, the one check of every reward value, before and during a
 run) names the reward, what is wrong, where, and what to write instead.
 """
