@@ -262,6 +262,13 @@ def run_main(argv, capsys):
         (["+exp=fig3", "n_seeds=[1"], "override='n_seeds=[1' is invalid"),
         (["-m", "+exp=fig3", "seed=0,x"], "seed='x' is invalid: allowed an integer"),
         (["+exp=fig3", "+n_seed=5", "--cfg", "job"], "n_seed: unknown key"),
+        # the confusing cases: each line names the likely fix
+        (["exp=fig3"], "exp='fig3' is invalid: allowed +exp=fig3 (a leading +"),
+        (["+exp=fig3", "days=0"], "days: unknown key; did you mean node.days?"),
+        (["+exp=fig3", "rewards=R1,R5"], "rewards='R1,R5' is invalid: allowed a list rewards=[R1,R5], or one job each"),
+        (["+exp=fig3", "reward_params.bta=0.9"], "did you mean reward_params.beta? (keys of reward_params: beta"),
+        (["+exp=fig3", "reward_params.steep=2"], "a new key is added with a +: +reward_params.steep=2"),
+        (["+exp=diagnose", "rewards=[R6,R7]"], "R6 is for the buoy node (node=buoy)"),
         (["+exp=fig3", "--cfg", "job", "+n_seed=5"], "unrecognized arguments: +n_seed=5"),
     ],
 )
@@ -285,6 +292,14 @@ def test_the_typo_cases_fail_the_same_through_a_real_command_line(tmp_path):
         assert proc.returncode == 2, proc.stderr
         assert proc.stderr.count("\n") == 1 and says in proc.stderr, proc.stderr
         assert list(tmp_path.iterdir()) == []
+
+
+def test_a_misspelt_function_name_suggests_the_closest(tmp_path, monkeypatch, capsys):
+    (tmp_path / "mine.py").write_text("def r_good(perf):\n    return perf\n")
+    monkeypatch.chdir(tmp_path)
+    code, _, err = run_main(["+exp=fig3", "rewards=[mine.py:r_god]"], capsys)
+    assert code == 2 and len(err) == 1 and err[0].endswith("has no function 'r_god' (did you mean mine.py:r_good?)")
+    assert [p.name for p in tmp_path.iterdir()] == ["mine.py"]
 
 
 def test_the_unknown_reward_parameter_names_each_rewards_parameters(tmp_path, monkeypatch):
@@ -470,3 +485,57 @@ def test_a_mistake_found_inside_a_worker_stops_the_main_job_with_one_line(tmp_pa
     err = capsys.readouterr().err.splitlines()
     assert exit_.value.code == 2 and len(err) == 1 and "r8" in err[0] and err[0].startswith("error: fig3:")
     assert not (tmp_path / "data/results").exists() or not any((tmp_path / "data/results").rglob("*.csv"))
+
+
+# --- Ctrl-C and SIGTERM: one line, exit 130 or 143, nothing half written ------------------------
+MARKS_COMPUTING = """import traceback
+from pathlib import Path
+
+
+def r8(perf, battery_after):
+    if any(f.name == "execute" for f in traceback.extract_stack()):  # replicate.run.execute: it computes
+        Path("computing").touch()
+    return perf * battery_after
+"""
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
+@pytest.mark.parametrize(
+    "how, launch",
+    [
+        ("INT", []),
+        ("TERM", ["-m", "seed=0,1"]),
+        ("INT", ["-m", "seed=0,1", "hydra/launcher=joblib", "hydra.launcher.n_jobs=2"]),
+    ],
+)
+def test_ctrl_c_or_sigterm_while_computing_is_one_line_and_leaves_nothing_half_written(tmp_path, how, launch):
+    """A run or a sweep (basic and joblib launchers) stopped while it computes prints one line,
+    exits 130 (SIGINT) or 143 (SIGTERM), and leaves no partial result and no empty job folder."""
+    import signal
+    import time
+
+    if "hydra/launcher=joblib" in launch:
+        pytest.importorskip("hydra_plugins.hydra_joblib_launcher")
+    (tmp_path / "mine.py").write_text(MARKS_COMPUTING)
+    env = {k: v for k, v in os.environ.items() if k != "HYDRA_FULL_ERROR"}
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "replicate", *launch, "+exp=fig3", "rewards=[mine.py:r8]", "n_seeds=20"],
+        cwd=tmp_path,
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),  # as a terminal's Ctrl-C
+    )
+    for _ in range(3000):
+        if (tmp_path / "computing").exists() or proc.poll() is not None:
+            break
+        time.sleep(0.02)
+    assert proc.poll() is None, "the run ended before it computed"
+    proc.send_signal(getattr(signal, f"SIG{how}"))
+    err = proc.communicate(timeout=120)[1]
+    assert proc.returncode == (130 if how == "INT" else 143), err
+    said = "interrupted: the run was stopped" if how == "INT" else "stopped (SIGTERM): the run was stopped"
+    assert err.startswith(said) and len(err.splitlines()) == 1, err
+    left = [p.relative_to(tmp_path).as_posix() for p in tmp_path.rglob("*") if p.is_dir() or p.suffix == ".tmp"]
+    assert left in ([], ["data", "data/sweeps", "data/sweeps/fig3"]), left  # no result, no empty job folder

@@ -1,7 +1,7 @@
 """Errors raised for user mistakes, and the checks that raise them.
 
-The command line turns these into a one-line message and a non-zero exit, without a
-traceback. A config value's message names the key, the value given and what is allowed; a
+The command line turns these, and Ctrl-C or SIGTERM (:func:`stopping`), into a one-line message
+and a non-zero exit, without a traceback. A config value's message names the key, the value given and what is allowed; a
 reward's value (:func:`check_value`, the one check of every reward value, before and during a
 run) names the reward, what is wrong, where, and what to write instead.
 """
@@ -9,6 +9,7 @@ run) names the reward, what is wrong, where, and what to write instead.
 from __future__ import annotations
 
 import math
+import signal
 import sys
 from contextlib import contextmanager
 
@@ -41,6 +42,27 @@ def report_errors(fn, *args):
     except (ConfigError, RewardError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         sys.exit(2)
+
+
+@contextmanager
+def stopping(what: str):
+    """Ctrl-C (SIGINT) and SIGTERM inside this block end the process with one line,
+    ``interrupted: WHAT`` or ``stopped (SIGTERM): WHAT``, and exit code 130 or 143 (128 + the
+    signal), not a traceback; a write they interrupt is finished or undone on the way out
+    (:mod:`replicate.outputs`). Yields the SIGTERM handler."""
+
+    def stop(signum, frame):
+        print(f"stopped (SIGTERM): {what}", file=sys.stderr)
+        raise SystemExit(128 + signum)
+
+    previous = signal.signal(signal.SIGTERM, stop)
+    try:
+        yield stop
+    except KeyboardInterrupt:
+        print(f"interrupted: {what}", file=sys.stderr)
+        sys.exit(130)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 def check_positive(key: str, value, *, strict: bool = True) -> float:
@@ -185,6 +207,8 @@ def check_value(name: str, value, shape: tuple, inputs: dict | None = None, allo
         low, high = value.min(initial=0.0), value.max(initial=0.0)  # NaN propagates: it fails both tests
         if -1.0 <= low and high <= 1.0:
             return value  # the common case: two passes over the values, nothing copied
+    if value is None:
+        raise RewardError(f"reward {name} returned None: did you forget return?")
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError):

@@ -166,7 +166,8 @@ def check_rewards_fit_node(rewards, node) -> None:
             own = [r.name for r in REWARDS.values() if r.node == node.name]
             paper = f"{own[0]}-{own[-1]}" if len(own) > 2 else ", ".join(own)
             allowed = f"the paper's {paper} or your own" if own else "your own"
-            raise ConfigError("rewards", spec, f"rewards for the {node.name} node: {allowed}")
+            hint = f"; {reward.name} is for the {reward.node} node (node={reward.node})"
+            raise ConfigError("rewards", spec, f"rewards for the {node.name} node: {allowed}{hint}")
 
 
 def check_reward_params(rewards, params: dict) -> None:
