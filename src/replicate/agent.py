@@ -78,7 +78,9 @@ class QLearning:
         if self.epsilon_max < self.epsilon_min:  # blame the one the user set
             key = changed_key(self, "epsilon_min", "epsilon_max")
             other, bound = ("epsilon_max", "<=") if key == "epsilon_min" else ("epsilon_min", ">=")
-            raise ConfigError(f"agent.{key}", getattr(self, key), f"a number {bound} agent.{other}={getattr(self, other)}")
+            raise ConfigError(
+                f"agent.{key}", getattr(self, key), f"a number {bound} agent.{other}={getattr(self, other)}"
+            )
         check_positive("agent.k", self.k, strict=False)
         check_in_range("agent.q_init", self.q_init, -1e6, 1e6)
 

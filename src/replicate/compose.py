@@ -62,7 +62,9 @@ def compose_overrides(overrides) -> DictConfig:
     for field in dataclasses.fields(schema.Config):  # OmegaConf reads 2 or "yes" as true: only true/false
         given = override_value(overrides, field.name) if "bool" in str(field.type) else None
         if given is not None and given.lower() not in ("true", "false", "null"):
-            raise ConfigError(field.name, given, "true or false" + (" or null (automatic)" if "Optional" in str(field.type) else ""))
+            raise ConfigError(
+                field.name, given, "true or false" + (" or null (automatic)" if "Optional" in str(field.type) else "")
+            )
     return cfg
 
 

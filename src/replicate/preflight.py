@@ -55,7 +55,9 @@ def check_writable(key: str, folder, beside: bool = False) -> None:
         raise ConfigError(key, str(folder), f"a folder, but {base} is a file")
     below = base / folder.relative_to(base).parts[0] if folder != base else base
     if below.is_symlink() and not below.exists():
-        raise ConfigError(key, str(folder), f"a folder, but {below} is a symbolic link to nowhere (a loop or a missing target)")
+        raise ConfigError(
+            key, str(folder), f"a folder, but {below} is a symbolic link to nowhere (a loop or a missing target)"
+        )
     for where in [base] + ([base.parent] if beside and base == folder else []):
         probe = where / f".replicate-probe-{os.getpid()}.tmp"
         try:

@@ -226,7 +226,9 @@ def get_reward(spec) -> Reward:
     if callable(spec):
         if not inspect.isfunction(spec):  # a built-in, class or callable object: refused, never called
             what = getattr(spec, "__name__", type(spec).__name__)
-            raise ConfigError("rewards", what, "a Python function (def) of step quantities, not a built-in, class or object")
+            raise ConfigError(
+                "rewards", what, "a Python function (def) of step quantities, not a built-in, class or object"
+            )
         return next((r for r in REWARDS.values() if r.fn is spec), None) or Reward(spec.__name__, spec)
     if isinstance(spec, str) and spec.lower() in REWARDS:
         return REWARDS[spec.lower()]
@@ -241,7 +243,9 @@ def get_reward(spec) -> Reward:
         hint = f" (did you mean {where}:{near[0]}?)" if near else ""
         raise ConfigError("rewards", spec, f"{allowed}; {where!r} has no function {attr!r}{hint}")
     if not inspect.isfunction(fn):
-        raise ConfigError("rewards", spec, f"a Python function (def) of step quantities; {attr!r} is a {type(fn).__name__}")
+        raise ConfigError(
+            "rewards", spec, f"a Python function (def) of step quantities; {attr!r} is a {type(fn).__name__}"
+        )
     return get_reward(fn)
 
 
