@@ -44,6 +44,10 @@ def report_errors(fn, *args):
         sys.exit(2)
 
 
+class Stopped(SystemExit):
+    """The exit a SIGTERM raises (:func:`stopping`), told apart from a reward's own ``sys.exit``."""
+
+
 @contextmanager
 def stopping(what: str):
     """Ctrl-C (SIGINT) and SIGTERM inside this block end the process with one line,
@@ -53,7 +57,7 @@ def stopping(what: str):
 
     def stop(signum, frame):
         print(f"stopped (SIGTERM): {what}", file=sys.stderr)
-        raise SystemExit(128 + signum)
+        raise Stopped(128 + signum)
 
     previous = signal.signal(signal.SIGTERM, stop)
     try:

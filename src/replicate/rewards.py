@@ -42,6 +42,7 @@ from replicate import paper
 from replicate.errors import (  # noqa: F401  (public here)
     ConfigError,
     RewardError,
+    Stopped,
     check_choice,
     check_in_range,
     check_value,
@@ -158,6 +159,8 @@ class Reward:
             inputs = {k: v if np.shape(v) in ((), shape) else np.broadcast_to(v, shape) for k, v in inputs.items()}
             try:
                 value = self.fn(**inputs, **fixed)
+            except Stopped:
+                raise
             except (Exception, SystemExit) as exc:  # a student's mistake: one line with the inputs' ranges and a hint
                 raise RewardError(describe_failure(self.name, exc, inputs)) from None
             return check_value(self.name, value, shape, inputs)
@@ -282,7 +285,7 @@ def _load_module(where: str, spec: str, allowed: str):
         finally:
             _RELOADING = None
         return module
-    except ConfigError:
+    except (ConfigError, Stopped):
         raise
     except (Exception, SystemExit) as exc:  # the user's file failed to import: say why in one line
         raise ConfigError("rewards", spec, f"{allowed}; importing it failed: {type(exc).__name__}: {exc}") from None

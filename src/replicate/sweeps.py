@@ -216,8 +216,9 @@ def mark_parent(sweep_dir: Path | None = None) -> None:
 
 
 def drop_empty_jobs() -> None:
-    """Remove the empty job folders of the sweep this process launched (an interrupted job's)."""
-    for folder in (p for d in _launched if d.is_dir() for p in d.iterdir()):
+    """Remove the empty job folders of the sweep this process launched (an interrupted job's),
+    and the sweep's folder if nothing else is left in it."""
+    for folder in [p for d in _launched if d.is_dir() for p in d.iterdir()] + _launched:
         with contextlib.suppress(OSError):  # not empty, or not a folder
             folder.rmdir()
     _launched.clear()

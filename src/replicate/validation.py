@@ -23,7 +23,7 @@ import difflib
 
 import numpy as np
 
-from replicate.errors import ConfigError, RewardError, as_text, at_step, check_value, describe_failure
+from replicate.errors import ConfigError, RewardError, Stopped, as_text, at_step, check_value, describe_failure
 
 #: Relative and absolute tolerance of the elementwise check (a SIMD loop may round a value's
 #: last digit differently from the scalar loop that finishes an array).
@@ -81,6 +81,8 @@ def check_reward(reward, quantities, params: dict | None = None, *, allow_out_of
         try:
             with np.errstate(all="ignore"):  # a NaN or inf is reported by check_value, with where it happens
                 return inputs, reward.fn(**inputs, **fixed)
+        except Stopped:
+            raise
         except (Exception, SystemExit) as exc:  # the student's code failed: say why, with a hint, in one line
             raise RewardError(describe_failure(reward.name, exc, inputs, fixed)) from None
 
