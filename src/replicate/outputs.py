@@ -40,7 +40,6 @@ import re
 import secrets
 import shutil
 import subprocess
-import sys
 from importlib import metadata as importlib_metadata
 from pathlib import Path
 
@@ -74,18 +73,19 @@ class OutputError(ConfigError):
 
 def environment_metadata() -> dict:
     """Python and package versions, and the git commit of the working tree if there is one."""
-    versions = {}
-    for name in PACKAGES:
-        try:
-            versions[name] = importlib_metadata.version(name)
-        except importlib_metadata.PackageNotFoundError:
-            versions[name] = None
     return {
         "python": platform.python_version(),
-        "packages": versions,
+        "packages": {name: _version(name) for name in PACKAGES},
         "git": _git_state(),
         "code_sha256": code_fingerprint(),
     }
+
+
+def _version(name: str) -> str | None:
+    try:
+        return importlib_metadata.version(name)
+    except importlib_metadata.PackageNotFoundError:
+        return None
 
 
 def code_fingerprint() -> str:
@@ -188,15 +188,11 @@ def _umask() -> int:
 
 
 def _write_file(path: Path, data: bytes) -> None:
-    """Write ``path`` whole and fsync it; a new file gets mode 0666 & ~umask."""
-    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o666)
-    try:
-        view = memoryview(data)
-        while view:
-            view = view[os.write(fd, view) :]
-        os.fsync(fd)
-    finally:
-        os.close(fd)
+    """Write ``path`` whole and fsync it; a new file gets mode 0666 & ~umask (``open``'s)."""
+    with open(path, "wb") as file:
+        file.write(data)
+        file.flush()
+        os.fsync(file.fileno())
 
 
 def _fsync_dir(path: Path) -> None:
@@ -406,7 +402,3 @@ def _json_default(obj):
     if isinstance(obj, Path):
         return str(obj)
     raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
-
-
-def argv() -> list[str]:
-    return list(sys.argv)

@@ -106,7 +106,7 @@ def write(job: Job, result, elapsed: float, environment: dict) -> list[Path]:
             "experiment": job.name,
             "config": job.resolved,
             "seeds": seeds,
-            "command": outputs.argv(),
+            "command": list(sys.argv),
             "compute_seconds": round(elapsed, 3),
             "environment": environment,
             "comparable_config": job.comparable,

@@ -15,6 +15,7 @@ from replicate.diagnosis import expected_immediate_reward, oracle_policy
 from replicate.engine import Arm, Simulation, sample_quantities
 from replicate.errors import ConfigError, check_in_range
 from replicate.experiments import ExperimentResult, joined, part_of
+from replicate.experiments.coursework import markdown_table
 from replicate.experiments.spec import BodySensitivityOptions, NoOptions, RunSpec, Table5Options
 from replicate.models.body_node import ACTIVITIES, BodyNode
 from replicate.stats import mean_ci
@@ -84,16 +85,16 @@ def oracle_table(node: BodyNode, sim: Simulation, expected_by_arm: list[np.ndarr
     """E[r | state, action] per arm, and which action the oracle picks."""
     import pandas as pd
 
-    rows = []
-    for arm, expected in zip(sim.arms, expected_by_arm):
-        best = oracle_policy(expected)
-        for s, state in enumerate(ACTIVITIES):
-            for a in range(node.n_actions):
-                rows.append(
-                    {"reward": arm.label, "state": state, "action": a + 1, "current_ma": node.action_current_ma[a]}
-                    | {"expected_reward": expected[s, a], "oracle": a == best[s]}
-                )
-    return pd.DataFrame(rows)
+    S, A = len(ACTIVITIES), node.n_actions
+    frames = [
+        pd.DataFrame(
+            {"reward": arm.label, "state": np.repeat(ACTIVITIES, A), "action": np.tile(np.arange(1, A + 1), S)}
+            | {"current_ma": np.tile(node.action_current_ma, S), "expected_reward": expected.ravel()}
+            | {"oracle": (np.arange(A) == oracle_policy(expected)[:, None]).ravel()}
+        )
+        for arm, expected in zip(sim.arms, expected_by_arm)
+    ]
+    return pd.concat(frames, ignore_index=True)
 
 
 def summarise(per_seed: pd.DataFrame, node: BodyNode, seed: int) -> pd.DataFrame:
@@ -257,19 +258,15 @@ run_table5.batch_arms = beta_sweep_arms
 
 def table5_markdown(table: pd.DataFrame, n_seeds: int) -> str:
     """Table 5 as Markdown: our measured ratings beside the paper's."""
-    lines = [
-        f"Table 5, measured over {n_seeds} seeds (ours / paper's).",
-        "",
-        "| Reward | Configurable | Energy consumption | Compliance with the objective | weekly consumption (norm.) |",
-        "|---|---|---|---|---|",
+    ratings = ("configurable", "energy_consumption", "compliance")
+    rows = [
+        [r.reward, *(f"{getattr(r, k)} / {getattr(r, 'paper_' + k) or '?'}" for k in ratings)]
+        + [f"{r.weekly_consumption_norm:.3f}"]
+        for r in table.itertuples()
     ]
-    for r in table.itertuples():
-        lines.append(
-            f"| {r.reward} | {r.configurable} / {r.paper_configurable or '?'} | {r.energy_consumption} / "
-            f"{r.paper_energy_consumption or '?'} | {r.compliance} / {r.paper_compliance or '?'} | "
-            f"{r.weekly_consumption_norm:.3f} |"
-        )
-    return "\n".join(lines) + "\n"
+    header = ["Reward", "Configurable", "Energy consumption", "Compliance with the objective"]
+    lines = markdown_table([*header, "weekly consumption (norm.)"], rows)
+    return "\n".join([f"Table 5, measured over {n_seeds} seeds (ours / paper's).", "", *lines]) + "\n"
 
 
 # --- sensitivity of the body-node claims -----------------------------------------------------------

@@ -45,10 +45,9 @@ def plot_buoy_trajectory(band, rep, per_seed, title: str = "", axes=None, greedy
     k = int(rep["run"].iloc[0])
     seed_row = per_seed.loc[per_seed["run"] == k].iloc[0]
     lt = seed_row["learning_time_days"]
-    if "learned" in seed_row and not bool(seed_row["learned"]):
+    if not bool(seed_row["learned"]):
         # censored: its recorded time is the window's end, not a learning time
-        window = seed_row["days"] if "days" in seed_row else day[-1]
-        note = f"seed {k}: not learnt within {window:g} days"
+        note = f"seed {k}: not learnt within {seed_row['days']:g} days"
         bottom.text(0.99, 1.02, note, fontsize=8, va="bottom", ha="right", transform=bottom.transAxes)
     else:
         for ax in axes:
@@ -105,7 +104,7 @@ def plot_learning_times(per_seed, summary, tolerance: float, ax=None, medians=No
             vals = runs["learning_time_days"]
             row = summary[(summary["capacity_ah"] == cap) & (summary["reward"] == reward)].iloc[0]
             jitter = x + rng.uniform(-0.25, 0.25, len(vals))
-            learnt = runs["learned"].to_numpy(dtype=bool) if "learned" in runs else np.ones(len(vals), dtype=bool)
+            learnt = runs["learned"].to_numpy(dtype=bool)
             ax.scatter(jitter[learnt], vals[learnt], s=6, color=colours[reward], alpha=0.4, lw=0)
             # censored runs sit at the window's end: drawn apart, they are "not learnt", not a time
             ax.scatter(
@@ -155,9 +154,9 @@ def plot_sensitivity(table, ax=None, default=("2021-10-01", "vertical_opposed"))
     """R7-vs-R6 learning-time reduction (%) across season (start month), mounting and battery,
     with 95 % CIs; the default scenario of the figures is shaded and its label bold.
 
-    Where the table has a ``learned_fraction`` column (on its R6 and R7 rows), each point's size
-    is the share of runs of the scenario that learnt within the window (the smaller of R6's and
-    R7's: a reduction computed over many unlearnt runs says less), written under the axis.
+    Each point's size is the share of runs of the scenario that learnt within the window
+    (``learned_fraction`` of its R6 and R7 rows, the smaller of the two: a reduction computed
+    over many unlearnt runs says less), written under the axis.
 
     Args:
         table: :func:`replicate.experiments.buoy.run_sensitivity`'s ``sensitivity`` table.
@@ -169,10 +168,8 @@ def plot_sensitivity(table, ax=None, default=("2021-10-01", "vertical_opposed"))
     ax = axes_or_new(ax, (10, 4.8))
     order = list(dict.fromkeys((r.start_date, r.mounting) for r in red.itertuples()))
     caps = sorted(red["capacity_ah"].unique(), reverse=True)
-    learned = None
-    if "learned_fraction" in table:
-        rows = table[table["reward"].isin(["R6", "R7"])]
-        learned = rows.groupby(["start_date", "mounting", "capacity_ah"])["learned_fraction"].min()
+    rows = table[table["reward"].isin(["R6", "R7"])]
+    learned = rows.groupby(["start_date", "mounting", "capacity_ah"])["learned_fraction"].min()
     for j, cap in enumerate(caps):
         sub = red[red["capacity_ah"] == cap]
         x = np.array([order.index((r.start_date, r.mounting)) for r in sub.itertuples()]) + (j - 0.5) * 0.3
@@ -180,30 +177,26 @@ def plot_sensitivity(table, ax=None, default=("2021-10-01", "vertical_opposed"))
         err = ci_err(value, sub["ci_low"].to_numpy() * 100, sub["ci_high"].to_numpy() * 100)
         colour = f"C{j}"
         ax.errorbar(x, value, yerr=err, fmt="none", capsize=2, lw=1, ecolor=colour)
-        sizes = 18.0
-        if learned is not None:
-            frac = np.array([learned.get((r.start_date, r.mounting, r.capacity_ah), np.nan) for r in sub.itertuples()])
-            sizes = 6 + 40 * np.nan_to_num(frac)
-        ax.scatter(x, value, s=sizes, color=colour, zorder=3, label=f"{cap:g} Ah")
+        frac = np.array([learned.get((r.start_date, r.mounting, r.capacity_ah), np.nan) for r in sub.itertuples()])
+        ax.scatter(x, value, s=6 + 40 * np.nan_to_num(frac), color=colour, zorder=3, label=f"{cap:g} Ah")
     if default in order:
         i = order.index(default)
         ax.axvspan(i - 0.45, i + 0.45, color="0.9", zorder=0, label="default scenario (the figures')")
     ax.axhline(paper.REDUCTION * 100, color="k", ls="--", lw=1, label=f"paper: {paper.REDUCTION * 100:g} %")
     ax.axhline(0, color="0.5", lw=0.8)
-    labels = [_scenario_label(*o) for o in order]
-    if learned is not None:
-        labels = [
-            f"{lab}\nlearnt {' / '.join(f'{learned.get((*o, c), np.nan):.0%}' for c in caps)}"
-            for lab, o in zip(labels, order)
-        ]
+    labels = [
+        f"{_scenario_label(*o)}\nlearnt {' / '.join(f'{learned.get((*o, c), np.nan):.0%}' for c in caps)}"
+        for o in order
+    ]
     # anchored at its end, each rotated label ends under its own tick
     ax.set_xticks(np.arange(len(order)), labels, rotation=60, ha="right", rotation_mode="anchor", fontsize=7)
     if default in order:
         ax.get_xticklabels()[order.index(default)].set_fontweight("bold")
     ax.yaxis.set_major_formatter(PercentFormatter())
     ax.set_ylabel("learning-time reduction, R7 vs R6")
-    caption = "; point size: runs learnt (smaller of R6, R7)" if learned is not None else ""
-    ax.set_title(f"Where the learning-time claim holds (start month, mounting){caption}")
+    ax.set_title(
+        "Where the learning-time claim holds (start month, mounting); point size: runs learnt (smaller of R6, R7)"
+    )
     ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1))
     return ax
 
@@ -267,24 +260,19 @@ def plot_dqn_comparison(band, summary, title: str = "", axes=None):
     methods = list(dict.fromkeys(band["method"]))
     for method in methods:
         b = band[band["method"] == method]
-        if b.empty:
-            continue
         day, colour = b["day"].to_numpy(), METHOD_COLOURS[method]
         for name, ax in (("soc", top), ("fs_24h", bottom)):
             quantile_bands(ax, day, b, name, colour, alphas=(0.12, 0.28))
             ax.plot(day, b[f"{name}_q50"], color=colour, lw=1.6, label=f"{method} (median, 25-75 %, 5-95 %)")
-        if method in by.index:
-            for ax in axes:
-                ax.axvline(by.loc[method, "learning_time_days"], color=colour, lw=1, ls="--")
+        for ax in axes:
+            ax.axvline(by.loc[method, "learning_time_days"], color=colour, lw=1, ls="--")
     lines = [
-        f"{m}: learnt in {by.loc[m, 'learning_time_days']:.1f} d [{by.loc[m, 'ci_low']:.1f}, {by.loc[m, 'ci_high']:.1f}],"
-        f" {by.loc[m, 'learned_fraction']:.0%} learned"
-        for m in methods
-        if m in by.index
+        f"{m}: learnt in {r.learning_time_days:.1f} d [{r.ci_low:.1f}, {r.ci_high:.1f}],"
+        f" {r.learned_fraction:.0%} learned"
+        for m, r in by.loc[methods].iterrows()
     ]
-    if "dqn - tabular" in by.index:
-        r = by.loc["dqn - tabular"]
-        lines.append(f"DQN - tabular: {r.learning_time_days:+.1f} d [{r.ci_low:+.1f}, {r.ci_high:+.1f}]")
+    r = by.loc["dqn - tabular"]
+    lines.append(f"DQN - tabular: {r.learning_time_days:+.1f} d [{r.ci_low:+.1f}, {r.ci_high:+.1f}]")
     box = {"facecolor": "white", "alpha": 0.85, "lw": 0.5}
     bottom.text(
         0.99, 0.03, "\n".join(lines), transform=bottom.transAxes, ha="right", va="bottom", fontsize=7.5, bbox=box
