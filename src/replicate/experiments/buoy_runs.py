@@ -87,20 +87,16 @@ def frequency_by_battery(run: BuoyRun) -> pd.DataFrame:
     sets = greedy_sets(run.sim.policy[run.sl, -1], node.n_actions)  # (n, S, A)
     greedy = (sets * node.fs(np.arange(node.n_actions))).sum(axis=2) / sets.sum(axis=2)  # mean Fs over ties
     visits = np.stack([np.bincount(s, minlength=node.n_states) for s in states])
-    rows = []
+    i, s = np.nonzero(visits)  # the (run, state) pairs visited, run by run
     n_bins = node.n_battery_bins  # with day_night_state a state is a bin and whether the sun is down
-    for i in range(len(states)):
-        for s in range(node.n_states):
-            if visits[i, s]:
-                b = s % n_bins
-                rows.append(
-                    {"reward": run.arm.label, "run": i, "bin": b}
-                    | ({"sun_down": s >= n_bins} if node.day_night_state else {})
-                    | {"soc_low": b / n_bins, "soc_high": (b + 1) / n_bins, "visits": int(visits[i, s])}
-                    | {"executed_fs": float(fs[i][states[i] == s].mean()), "final_greedy_fs": float(greedy[i, s])}
-                    | {"optimal_fs": float(node.fs(run.optimal_policy[s]))}
-                )
-    return pd.DataFrame(rows)
+    b = s % n_bins
+    return pd.DataFrame(
+        {"reward": run.arm.label, "run": i, "bin": b}
+        | ({"sun_down": s >= n_bins} if node.day_night_state else {})
+        | {"soc_low": b / n_bins, "soc_high": (b + 1) / n_bins, "visits": visits[i, s]}
+        | {"executed_fs": [fs[k][states[k] == j].mean() for k, j in zip(i, s)], "final_greedy_fs": greedy[i, s]}
+        | {"optimal_fs": node.fs(run.optimal_policy)[s]}
+    )
 
 
 def spearman_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -204,19 +200,16 @@ def greedy_by_day_table(run: BuoyRun) -> pd.DataFrame:
     T = policy.shape[1]
     ends = np.arange(steps_per_day, T + 1, steps_per_day) - 1
     g = greedy_fs(policy[:, ends], node.fs(np.arange(node.n_actions)))  # (n, D, S)
-    states = run.sim.state[run.sl][:, :T]
-    rows = []
-    for j, t in enumerate(ends):
-        seen = np.stack([np.bincount(s[: t + 1], minlength=node.n_states) > 0 for s in states])  # (n, S)
-        for s in range(node.n_states):
-            # over the runs that have been in the bin: elsewhere the greedy set is every action (untried)
-            fs_seen = g[seen[:, s], j, s]
-            rows.append(
-                {"day": j + 1, "bin": s, "soc_low": s / node.n_states, "soc_high": (s + 1) / node.n_states}
-                | {"greedy_fs": float(fs_seen.mean()) if fs_seen.size else np.nan}
-                | {"visited_fraction": float(seen[:, s].mean())}
-            )
-    return pd.DataFrame(rows)
+    D, S = len(ends), node.n_states
+    visited = run.sim.state[run.sl][:, :T, None] == np.arange(node.n_states)  # (n, T, S)
+    seen = np.logical_or.accumulate(visited, axis=1)[:, ends]  # (n, D, S): in the bin by the day's end
+    # over the runs that have been in the bin: elsewhere the greedy set is every action (untried)
+    greedy = [[g[seen[:, j, k], j, k].mean() if seen[:, j, k].any() else np.nan for k in range(S)] for j in range(D)]
+    day, s = np.repeat(np.arange(1, D + 1), S), np.tile(np.arange(S), D)
+    return pd.DataFrame(
+        {"day": day, "bin": s, "soc_low": s / S, "soc_high": (s + 1) / S, "greedy_fs": np.ravel(greedy)}
+        | {"visited_fraction": seen.mean(axis=0).ravel()}
+    )
 
 
 def trajectory_tables(run: BuoyRun) -> tuple[pd.DataFrame, pd.DataFrame, int]:
@@ -247,11 +240,6 @@ def check_batteries(options) -> None:
             "options.capacities_ah", options.capacities_ah, "a list of battery capacities in Ah, e.g. [5.2, 3.2]"
         )
     check_in_range("options.tolerance", options.tolerance, 0.0, 1.0)
-
-
-def ci_columns(est, name: str) -> dict:
-    """``{name: mean, "ci_low": low, "ci_high": high}`` of a :func:`replicate.stats.mean_ci` estimate."""
-    return {name: est.mean, "ci_low": est.low, "ci_high": est.high}
 
 
 def runs_by_capacity(spec: RunSpec, arms, capacities_ah, tolerance: float, known: dict | None = None) -> dict:
