@@ -81,11 +81,25 @@ def validate(cfg: DictConfig) -> Job:
         comparable = {k: v for k, v in resolved.items() if k not in VOLATILE_KEYS}
         if code := reward_code(rewards):  # a student's reward file edited since the last run makes the run differ
             comparable["reward_code_sha256"] = code
-        run_flags = _flag(cfg, "fix_environment", False), _flag(cfg, "progress", sys.stderr.isatty())
-        built = name, EXPERIMENTS[name], node, agent, rewards, reward_params, options, seed, n_seeds, *run_flags
-        skip = _flag(cfg, "skip_completed", sweep is not None)
         return Job(
-            *built, results_dir, figures_dir, sweep, skip, resolved, comparable, _flag(cfg, "clip_rewards", False)
+            name=name,
+            experiment=EXPERIMENTS[name],
+            node=node,
+            agent=agent,
+            rewards=rewards,
+            reward_params=reward_params,
+            options=options,
+            seed=seed,
+            n_seeds=n_seeds,
+            fix_environment=_flag(cfg, "fix_environment", False),
+            show_progress=_flag(cfg, "progress", sys.stderr.isatty()),
+            results_dir=results_dir,
+            figures_dir=figures_dir,
+            sweep=sweep,
+            skip_completed=_flag(cfg, "skip_completed", sweep is not None),
+            resolved=resolved,
+            comparable=comparable,
+            clip_rewards=_flag(cfg, "clip_rewards", False),
         )
     except OmegaConfBaseException as exc:
         raise explain(exc, []) from None
