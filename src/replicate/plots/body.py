@@ -57,17 +57,8 @@ def plot_consumption_by_activity(
             if len(vals) > max_dots:
                 vals = vals[np.sort(rng.choice(len(vals), max_dots, replace=False))]
             ax.scatter(xi + rng.uniform(-width / 4, width / 4, len(vals)), vals, s=3, color="k", alpha=0.08, lw=0)
-        # drawn over the dots, so the intervals show
-        ax.errorbar(
-            x,
-            mean,
-            yerr=ci_err(mean, rows["ci_low"], rows["ci_high"]),
-            fmt="none",
-            ecolor="k",
-            capsize=3,
-            lw=1.2,
-            zorder=3,
-        )
+        err = ci_err(mean, rows["ci_low"], rows["ci_high"])
+        ax.errorbar(x, mean, yerr=err, fmt="none", ecolor="k", capsize=3, lw=1.2, zorder=3)  # over the dots
         label = "oracle policy" if j == 0 else None
         ax.hlines(
             rows["oracle_consumption_norm"], x - width / 2.2, x + width / 2.2, color="k", lw=2, label=label, zorder=3

@@ -107,17 +107,9 @@ def plot_learning_times(per_seed, summary, tolerance: float, ax=None, medians=No
             learnt = runs["learned"].to_numpy(dtype=bool)
             ax.scatter(jitter[learnt], vals[learnt], s=6, color=colours[reward], alpha=0.4, lw=0)
             # censored runs sit at the window's end: drawn apart, they are "not learnt", not a time
-            ax.scatter(
-                jitter[~learnt],
-                vals[~learnt],
-                s=10,
-                marker="^",
-                facecolor="none",
-                edgecolor=colours[reward],
-                alpha=0.6,
-                lw=0.6,
-                label="not learnt within the window" if (i, j) == (0, 0) else None,
-            )
+            label = "not learnt within the window" if (i, j) == (0, 0) else None
+            hollow = {"marker": "^", "facecolor": "none", "edgecolor": colours[reward], "alpha": 0.6, "lw": 0.6}
+            ax.scatter(jitter[~learnt], vals[~learnt], s=10, label=label, **hollow)
             mean = row.learning_time_days
             ax.errorbar(x, mean, yerr=ci_err(mean, row.ci_low, row.ci_high), fmt="o", color="k", capsize=4)
             ticks.append(x)

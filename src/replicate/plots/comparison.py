@@ -43,6 +43,8 @@ def plot_learned_by_day(table, window_days: float | None = None, ax=None):
     return ax
 
 
+#: The bars of :func:`plot_reward_comparison`: their outline and error bars.
+BAR_STYLE = {"capsize": 2, "error_kw": {"lw": 0.8}, "edgecolor": "k", "lw": 0.4}
 #: The bar panels of :func:`plot_reward_comparison`: metric -> axis label.
 COMPARISON_BARS = {
     "learned_fraction": "runs learnt",
@@ -77,27 +79,15 @@ def plot_reward_comparison(curves, comparison, window_days: float | None = None,
     rewards = list(dict.fromkeys(comparison["reward"]))
     caps = sorted(comparison["capacity_ah"].unique(), reverse=True)
     colours = reward_colours(list(dict.fromkeys([*curves["reward"], *rewards])))
-    width = 0.8 / len(caps)
+    width, colour = 0.8 / len(caps), [colours[r] for r in rewards]
     for ax, (metric, label) in zip(bars, COMPARISON_BARS.items()):
         for j, cap in enumerate(caps):
             g = comparison[(comparison["metric"] == metric) & (comparison["capacity_ah"] == cap)].set_index("reward")
             g = g.reindex(rewards)
             x = np.arange(len(rewards)) + (j - (len(caps) - 1) / 2) * width
             err = ci_err(g["value"], g["ci_low"], g["ci_high"]).clip(min=0)
-            ax.bar(
-                x,
-                g["value"],
-                width * 0.9,
-                yerr=err,
-                capsize=2,
-                error_kw={"lw": 0.8},
-                color=[colours[r] for r in rewards],
-                alpha=1.0 if j == 0 else 0.55,
-                hatch=None if j == 0 else "//",
-                edgecolor="k",
-                lw=0.4,
-                label=f"{cap:g} Ah",
-            )
+            shade = {"alpha": 1.0, "hatch": None} if j == 0 else {"alpha": 0.55, "hatch": "//"}  # the first solid
+            ax.bar(x, g["value"], width * 0.9, yerr=err, color=colour, label=f"{cap:g} Ah", **shade, **BAR_STYLE)
         ax.set_xticks(np.arange(len(rewards)), rewards, fontsize=7, rotation=30)
         ax.set_title(label, fontsize=8)
         ax.tick_params(axis="y", labelsize=7)
@@ -142,17 +132,14 @@ def plot_rho_sweep(comparison, arms, axes=None):
                 continue
             fs, below, learnt = g.loc["mean_fs"], g.loc["fraction_below_25"], g.loc["learned_fraction"]
             x, y = below["value"] * 100, fs["value"]
+            xerr, yerr = (
+                ci_err(x, below["ci_low"] * 100, below["ci_high"] * 100),
+                ci_err(y, fs["ci_low"], fs["ci_high"]),
+            )
+            fmt, ms = RHO_SWEEP_MARKERS.get(family.get(reward), "o"), 14 if family.get(reward) == "paper's rho" else 7
+            label = f"{reward} (learnt {learnt['value']:.0%})"
             ax.errorbar(
-                x,
-                y,
-                xerr=ci_err(x, below["ci_low"] * 100, below["ci_high"] * 100),
-                yerr=ci_err(y, fs["ci_low"], fs["ci_high"]),
-                fmt=RHO_SWEEP_MARKERS.get(family.get(reward), "o"),
-                ms=14 if family.get(reward) == "paper's rho" else 7,
-                color=colours[reward],
-                capsize=2,
-                lw=0.8,
-                label=f"{reward} (learnt {learnt['value']:.0%})",
+                x, y, xerr=xerr, yerr=yerr, fmt=fmt, ms=ms, color=colours[reward], capsize=2, lw=0.8, label=label
             )
         ax.xaxis.set_major_formatter(PercentFormatter(decimals=0))
         ax.set_xlabel("time below 25 % of charge (lower is better)")
