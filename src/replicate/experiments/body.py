@@ -24,11 +24,6 @@ if TYPE_CHECKING:  # for annotations only; imported where used, for a fast start
     import pandas as pd
 
 
-def oracle_expectations(node: BodyNode, sim: Simulation) -> list[np.ndarray]:
-    """E[r | state, action] of every arm, shape (S, A) each (see :func:`replicate.diagnosis.expected_immediate_reward`)."""
-    return [expected_immediate_reward(node, sim, i) for i in range(len(sim.arms))]
-
-
 def consumption_by_activity(node: BodyNode, sim: Simulation, expected: list[np.ndarray] | None) -> pd.DataFrame:
     """Tidy table, one row per run x arm x true activity of the wearer.
 
@@ -119,7 +114,7 @@ def run_fig3(spec: RunSpec, options: NoOptions | None = None) -> ExperimentResul
 
     node = spec.node
     sim = spec.simulate(spec.arms())
-    expected = oracle_expectations(node, sim)
+    expected = [expected_immediate_reward(node, sim, i) for i in range(len(sim.arms))]  # (S, A) per arm
     per_seed = consumption_by_activity(node, sim, expected)
     summary = summarise(per_seed, node, spec.seed)
     fig = plot_consumption_by_activity(
@@ -163,19 +158,13 @@ def body_results(
         check_in_range("options.beta_sweep", b, 0.0, 1.0)
     arms = spec.arms()
     balancing = {a.label: a.reward.balancing for a in arms}
-    # A sweep value equal to the arm's own beta is that arm: same parameters, same draws.
-    sweep_arms = [
-        (
-            arm.label,
-            value,
-            arm
-            if value == arm.params.get("beta", paper.BETA)
-            else Arm(f"{arm.label} beta={value}", arm.reward, {**arm.params, "beta": value}),
-        )
-        for arm in arms
-        if "beta" in arm.reward.balancing
-        for value in beta_sweep
-    ]
+
+    def with_beta(arm, value):  # a sweep value equal to the arm's own beta is that arm: same parameters, same draws
+        same = value == arm.params.get("beta", paper.BETA)
+        return arm if same else Arm(f"{arm.label} beta={value}", arm.reward, {**arm.params, "beta": value})
+
+    balanced = [arm for arm in arms if "beta" in arm.reward.balancing]
+    sweep_arms = [(arm.label, value, with_beta(arm, value)) for arm in balanced for value in beta_sweep]
     extra = [s[2] for s in sweep_arms if s[2] not in arms]
     per_seed_all = _consumption_of_arms(spec, arms + extra, oracle, cache)
     main = per_seed_all[per_seed_all["reward"].isin([a.label for a in arms])]
@@ -212,7 +201,8 @@ def _consumption_of_arms(spec: RunSpec, arms, oracle: bool, cache: dict | None) 
 
     def simulate_table(some):
         sim = spec.simulate(some)
-        return consumption_by_activity(node, sim, oracle_expectations(node, sim) if oracle else None)
+        expected = [expected_immediate_reward(node, sim, i) for i in range(len(some))] if oracle else None
+        return consumption_by_activity(node, sim, expected)
 
     if cache is None:
         return simulate_table(arms)
