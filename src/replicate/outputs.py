@@ -124,9 +124,7 @@ def _git_state() -> dict:
         dirty = git("status", "--porcelain", "--untracked-files=all", "--", *SOURCE_PATHS, cwd=top.stdout.strip())
     except (OSError, subprocess.SubprocessError):
         return {"commit": None, "dirty": None}
-    if dirty.returncode:
-        return {"commit": commit.stdout.strip(), "dirty": None}
-    return {"commit": commit.stdout.strip(), "dirty": bool(dirty.stdout.strip())}
+    return {"commit": commit.stdout.strip(), "dirty": None if dirty.returncode else bool(dirty.stdout.strip())}
 
 
 def figure_png(fig, dpi: int = 150) -> bytes:

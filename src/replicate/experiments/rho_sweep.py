@@ -97,13 +97,9 @@ def dominance_table(comparison: pd.DataFrame, arms: pd.DataFrame) -> pd.DataFram
 
     rows = []
     for cap in comparison["capacity_ah"].unique():
-        for arm in arms["reward"]:
-            for ref in ("R6", "R7"):
-                if arm == ref:
-                    continue
-                verdict = dominance(comparison, cap, arm, ref)
-                winner = {"a": arm, "b": ref, "neither": "neither"}[verdict]
-                rows.append({"capacity_ah": cap, "reward": arm, "against": ref, "dominates": winner})
+        for arm, ref in ((arm, ref) for arm in arms["reward"] for ref in ("R6", "R7") if arm != ref):
+            winner = {"a": arm, "b": ref}.get(dominance(comparison, cap, arm, ref), "neither")
+            rows.append({"capacity_ah": cap, "reward": arm, "against": ref, "dominates": winner})
     return pd.DataFrame(rows)
 
 

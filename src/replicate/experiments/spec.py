@@ -93,17 +93,6 @@ SENSITIVITY = (
     ("node", "fm_walk_hz", ((1.6, 0.2),)),
     ("node", "fm_run_hz", ((2.8, 0.2),)),
 )
-#: learning_time_sensitivity's buoy states, each (n_battery_bins, day_night_state). The paper never
-#: defines the state: 4 bins put the edges on R6's rho bands only (25 / 50 / 75 % need 4 equal
-#: bins), 8 bins with day/night let the agent see the coming night, 16 bins resolve the 1 % moves
-#: of one decision better.
-STATE_SPACES = ((4, False), (8, True), (16, False))
-#: The report explains R6 = R7 by gamma = 0.8's short horizon (about 5 decisions, while one
-#: decision moves the battery by about 1 %): longer horizons test that explanation.
-GAMMAS = (0.9, 0.95, 0.99)
-#: Half of the paper's smaller battery: a decision then moves the charge twice as much, the
-#: other half of the capacity-to-load ratio the explanation rests on.
-SMALL_CAPACITIES_AH = (1.6,)
 #: rho_sweep's other rho vectors, each 1 >= rho1 > rho2 > rho3 > rho4 >= 0, chosen before any
 #: run: (rho, why).
 RHOS = (
@@ -192,20 +181,27 @@ class LearningTimeSensitivityOptions(BatteriesOptions):
         doc="panel mountings compared (keys of replicate.models.solar_trace.MOUNTINGS)",
         source="assumption: flat, tilted and vertical panels, the mast's options",
     )
+    # The paper never defines the state: 4 bins put the edges on R6's rho bands only (25 / 50 /
+    # 75 % need 4 equal bins), 8 bins with day/night let the agent see the coming night, 16 bins
+    # resolve the 1 % moves of one decision better.
     state_spaces: List[Any] = _listed_field(
-        STATE_SPACES,
+        ((4, False), (8, True), (16, False)),
         doc="fidelity.csv: other buoy states, each [n_battery_bins, day_night_state], "
         "at the node's season and mounting on every battery ([]: none)",
         source="assumption: the paper never defines the state; 4 bins on R6's bands, 8 bins with day/night, 16 bins",
     )
+    # The report explains R6 = R7 by gamma = 0.8's short horizon (about 5 decisions, while one
+    # decision moves the battery by about 1 %): longer horizons test that explanation.
     gammas: List[float] = _listed_field(
-        GAMMAS,
+        (0.9, 0.95, 0.99),
         unit="1",
         doc="fidelity.csv: other discount factors of the agent and of value iteration ([]: none)",
         source="assumption: gamma = 0.8's horizon of about 5 decisions is why R6 = R7; longer horizons test it",
     )
+    # Half of the paper's smaller battery: a decision then moves the charge twice as much, the
+    # other half of the capacity-to-load ratio the explanation rests on.
     small_capacities_ah: List[float] = _listed_field(
-        SMALL_CAPACITIES_AH,
+        (1.6,),
         unit="Ah",
         doc="fidelity.csv: smaller batteries ([]: none)",
         source="assumption: half of 3.2 Ah, so that one decision moves the charge twice as much",
