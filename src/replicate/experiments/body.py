@@ -96,11 +96,10 @@ def summarise(per_seed: pd.DataFrame, node: BodyNode, seed: int) -> pd.DataFrame
     """Mean and 95 % bootstrap CI of the normalised consumption per reward and activity."""
     import pandas as pd
 
+    current = np.append(node.action_current_ma, np.nan) / max(node.action_current_ma)  # by oracle action, 1-based
     rows = []
     for (reward, activity), g in per_seed.groupby(["reward", "activity"], sort=False):
-        oracle_action = g["oracle_action"].iloc[0]
-        oracle_current = np.nan if np.isnan(oracle_action) else node.action_current_ma[int(oracle_action) - 1]
-        oracle_norm = oracle_current / max(node.action_current_ma)
+        oracle_norm = current[int(np.nan_to_num(g["oracle_action"].iloc[0])) - 1]  # NaN: no oracle action
         est = mean_ci(g["consumption_norm"], seed=seed)
         rows.append((reward, activity, *est, oracle_norm, g["final_soc"].mean(), g["alive"].mean()))
     columns = ["reward", "activity", "consumption_norm", "ci_low", "ci_high", "n_seeds", "oracle_consumption_norm"]

@@ -60,11 +60,11 @@ def definition_tables(
 
     per_seed, rows, reductions = [], [], []
     for cap, runs in runs_by_cap.items():
-        by_reward = {r.arm.label: (r, learning_times(history(r), tolerance)) for r in runs}
+        by_reward = {r.arm.label: learning_times(history(r), tolerance) for r in runs}
         window = float(runs[0].node.days)
         for definition in DEFINITIONS:
             name = definition.name
-            for label, (_, times) in by_reward.items():
+            for label, times in by_reward.items():
                 days, learned = times[name]
                 by_run = {"run": np.arange(len(days)), "learning_time_days": days, "learned": learned}
                 per_seed.append(pd.DataFrame({"capacity_ah": cap, "definition": name, "reward": label} | by_run))
@@ -72,16 +72,13 @@ def definition_tables(
                 rows.append(
                     {"capacity_ah": cap, "definition": name, "kind": definition.kind, "reward": label}
                     | {"restricted_mean_days": restricted_mean(days, window), "median_days": med.value}
-                    | {
-                        "median_ci_low": med.low,
-                        "median_ci_high": med.high,
-                        "learned_fraction": float(np.mean(learned)),
-                    }
+                    | {"median_ci_low": med.low, "median_ci_high": med.high}
+                    | {"learned_fraction": float(np.mean(learned))}
                     | {"window_days": window, "n_seeds": len(days)}
                 )
             if not {"R6", "R7"} <= set(by_reward):
                 continue
-            (l6, k6), (l7, k7) = by_reward["R6"][1][name], by_reward["R7"][1][name]
+            (l6, k6), (l7, k7) = by_reward["R6"][name], by_reward["R7"][name]
             with np.errstate(invalid="ignore", divide="ignore"):  # a resample of R6's times can be all 0 days
                 point, low, high = reduction_ci(l6, l7, seed)
             # the paper's pattern in one pair of runs on the same weather: R6 over two weeks
