@@ -28,18 +28,20 @@ class ExperimentResult:
     summary: dict = field(default_factory=dict)
 
 
-def part_of(items, part: tuple[int, int] | None) -> list:
-    """The (index, item) pairs of part ``(k, m)`` of ``items``: indices k, k + m, k + 2m ...
-    (all of them for ``part=None``). How the main job's workers share an experiment's cases or
-    runs (``part=`` of ``run_body_sensitivity`` and ``run_dqn``)."""
-    indexed = list(enumerate(items))
-    return indexed if part is None else indexed[part[0] :: part[1]]
+def shared(items, compute, part: tuple[int, int] | None, parts: list | None) -> list:
+    """How the main job's workers share an experiment's cases or runs (``part=`` and ``parts=`` of
+    ``run_body_sensitivity`` and ``run_dqn``): ``compute(some items)`` returns one result per item.
 
-
-def joined(parts) -> list:
-    """The items of the parts' (index, item) pairs, in index order: what the experiment would
-    have made in one call (``parts=``)."""
-    return [item for _, item in sorted((pair for p in parts for pair in p), key=lambda pair: pair[0])]
+    Returns:
+        ``compute(items)`` (neither given); for ``part=(k, m)``, the (index, result) pairs of
+        items k, k + m, k + 2m ... (a part's return); for ``parts``, the m parts' returns, their
+        results in the items' order: what one call would have made.
+    """
+    if parts is not None:
+        return [result for _, result in sorted((pair for p in parts for pair in p), key=lambda pair: pair[0])]
+    indices = range(len(items)) if part is None else range(part[0], len(items), part[1])
+    results = compute([items[i] for i in indices])
+    return results if part is None else list(zip(indices, results))
 
 
 @dataclass

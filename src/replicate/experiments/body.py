@@ -14,7 +14,7 @@ from replicate.claims import CLAIMS
 from replicate.diagnosis import expected_immediate_reward, oracle_policy
 from replicate.engine import Arm, Simulation, sample_quantities
 from replicate.errors import ConfigError, check_in_range
-from replicate.experiments import ExperimentResult, joined, part_of
+from replicate.experiments import ExperimentResult, shared
 from replicate.experiments.coursework import markdown_table
 from replicate.experiments.spec import BodySensitivityOptions, NoOptions, RunSpec, Table5Options
 from replicate.models.body_node import ACTIVITIES, BodyNode
@@ -345,14 +345,10 @@ def run_body_sensitivity(
     which cases share its part."""
     options = options or BodySensitivityOptions()
     cases = sensitivity_cases(options.variations)
-    if parts is None:  # compute here: every case, or those of this part
-        pairs = part_of(cases, part)
-        rows = sensitivity_rows(spec, [c for _, c in pairs], options)
-        mine = [(i, case_rows) for (i, _), case_rows in zip(pairs, rows)]
-        if part is not None:
-            return mine
-        parts = [mine]
-    return sensitivity_result([row for case in joined(parts) for row in case], len(cases))
+    rows = shared(cases, lambda some: sensitivity_rows(spec, some, options), part, parts)
+    if part is not None:
+        return rows
+    return sensitivity_result([row for case in rows for row in case], len(cases))
 
 
 run_body_sensitivity.batch_arms = beta_sweep_arms

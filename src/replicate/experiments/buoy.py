@@ -297,10 +297,9 @@ def run_sensitivity(spec: RunSpec, options: LearningTimeSensitivityOptions | Non
         if buoy == node:  # the fidelity table's default case: the same runs
             default_runs = runs
         sim = next(iter(runs.values()))[0].sim  # the weather is the same for every battery and reward
-        energy = {"mean_harvest_wh_per_day": sim.log["harvest_wh"][: sim.n_seeds].sum(axis=1).mean() / buoy.days}
-        energy["max_load_wh_per_day"] = float(
-            buoy.load_wh(buoy.n_actions - 1, sim.env.dark_fraction[: buoy.n_steps]).sum() / buoy.days
-        )
+        harvest = sim.log["harvest_wh"][: sim.n_seeds].sum(axis=1).mean() / buoy.days
+        load = float(buoy.load_wh(buoy.n_actions - 1, sim.env.dark_fraction[: buoy.n_steps]).sum() / buoy.days)
+        energy = {"mean_harvest_wh_per_day": harvest, "max_load_wh_per_day": load}
         for r in summary.itertuples():
             g = per_seed[(per_seed["capacity_ah"] == r.capacity_ah) & (per_seed["reward"] == r.reward)]
             rows.append(

@@ -22,7 +22,7 @@ import numpy as np
 from replicate.analysis.buoy import band_table
 from replicate.dqn_agent import dqn_settings, require_sb3, train_dqn
 from replicate.errors import ConfigError, check_int
-from replicate.experiments import ExperimentResult, joined, part_of
+from replicate.experiments import ExperimentResult, shared
 from replicate.experiments.buoy_runs import run_buoy
 from replicate.experiments.spec import DQNOptions, RunSpec
 from replicate.learning import learning_time_steps, normalised_regret, occupancy
@@ -110,16 +110,14 @@ def run_dqn(
     arm = arms[0]
     dqn = options.dqn  # DQNSettings from a config, or a dict of overrides from Python
     settings = dqn_settings(vars(dqn) if dataclasses.is_dataclass(dqn) else dqn, node.n_steps)
-    if parts is None:  # train here: every run, or those of this part
+
+    def train(some_runs):  # here: every run, or those of this part
         require_sb3()
-        mine = [
-            (run, train_dqn(node, arm, seed, run, agent.gamma, settings, spec.fix_environment))
-            for run, _ in part_of(range(n_seeds), part)
-        ]
-        if part is not None:
-            return mine
-        parts = [mine]
-    runs = joined(parts)
+        return [train_dqn(node, arm, seed, run, agent.gamma, settings, spec.fix_environment) for run in some_runs]
+
+    runs = shared(range(n_seeds), train, part, parts)
+    if part is not None:
+        return runs
     tab = run_buoy(spec, [arm], tolerance)[0]
     model = tab.model  # value iteration on the estimated MDP, the DQN's reference as the tabular agent's
     policy = np.stack([r.policy for r in runs])  # (B, T, S)

@@ -24,8 +24,9 @@ def ci_err(value, low, high) -> np.ndarray:
     return np.reshape([np.subtract(value, low), np.subtract(high, value)], (2, -1))
 
 
-def reward_colours(rewards) -> dict:
-    return {r: REWARD_COLOURS[i % len(REWARD_COLOURS)] for i, r in enumerate(rewards)}
+def reward_colours(rewards, palette=REWARD_COLOURS) -> dict:
+    """Reward -> colour, the palette's colours in the rewards' order (cycled)."""
+    return {r: palette[i % len(palette)] for i, r in enumerate(rewards)}
 
 
 def quantile_bands(ax, day, band, name: str, colour, alphas=(0.15, 0.3), labels=(None, None)) -> None:

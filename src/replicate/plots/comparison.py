@@ -122,8 +122,7 @@ def plot_rho_sweep(comparison, arms, axes=None):
         _, axes = plt.subplots(1, len(caps), figsize=(6.4 * len(caps), 6.4), constrained_layout=True, squeeze=False)
         axes = axes[0]
     family = dict(zip(arms["reward"], arms["family"]))
-    cycle = plt.get_cmap("tab10").colors  # ten distinct colours: the sweep has nine arms by default
-    colours = {r: cycle[i % len(cycle)] for i, r in enumerate(arms["reward"])}
+    colours = reward_colours(arms["reward"], plt.get_cmap("tab10").colors)  # ten: the sweep has nine arms by default
     for ax, cap in zip(axes, caps):
         by_cap = comparison[comparison["capacity_ah"] == cap]
         for reward in arms["reward"]:
