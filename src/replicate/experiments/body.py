@@ -14,18 +14,14 @@ from replicate.claims import CLAIMS
 from replicate.diagnosis import expected_immediate_reward, oracle_policy, tied_best
 from replicate.engine import Arm, Simulation, sample_quantities
 from replicate.errors import ConfigError, check_in_range
-from replicate.experiments import ExperimentResult, joined, part_of
+from replicate.experiments import ExperimentResult, shared
+from replicate.experiments.coursework import markdown_table
 from replicate.experiments.spec import BodySensitivityOptions, NoOptions, RunSpec, Table5Options
 from replicate.models.body_node import ACTIVITIES, BodyNode
 from replicate.stats import mean_ci
 
 if TYPE_CHECKING:  # for annotations only; imported where used, for a fast start-up
     import pandas as pd
-
-
-def oracle_expectations(node: BodyNode, sim: Simulation) -> list[np.ndarray]:
-    """E[r | state, action] of every arm, shape (S, A) each (see :func:`replicate.diagnosis.expected_immediate_reward`)."""
-    return [expected_immediate_reward(node, sim, i) for i in range(len(sim.arms))]
 
 
 def consumption_by_activity(node: BodyNode, sim: Simulation, expected: list[np.ndarray] | None) -> pd.DataFrame:
@@ -85,16 +81,16 @@ def oracle_table(node: BodyNode, sim: Simulation, expected_by_arm: list[np.ndarr
     action tied for the best, :func:`replicate.diagnosis.tied_best`)."""
     import pandas as pd
 
-    rows = []
-    for arm, expected in zip(sim.arms, expected_by_arm):
-        best = tied_best(expected)
-        for s, state in enumerate(ACTIVITIES):
-            for a in range(node.n_actions):
-                rows.append(
-                    {"reward": arm.label, "state": state, "action": a + 1, "current_ma": node.action_current_ma[a]}
-                    | {"expected_reward": expected[s, a], "oracle": bool(best[s, a])}
-                )
-    return pd.DataFrame(rows)
+    S, A = len(ACTIVITIES), node.n_actions
+    frames = [
+        pd.DataFrame(
+            {"reward": arm.label, "state": np.repeat(ACTIVITIES, A), "action": np.tile(np.arange(1, A + 1), S)}
+            | {"current_ma": np.tile(node.action_current_ma, S), "expected_reward": expected.ravel()}
+            | {"oracle": tied_best(expected).ravel()}
+        )
+        for arm, expected in zip(sim.arms, expected_by_arm)
+    ]
+    return pd.concat(frames, ignore_index=True)
 
 
 def summarise(per_seed: pd.DataFrame, node: BodyNode, seed: int, oracle: pd.DataFrame) -> pd.DataFrame:
@@ -126,7 +122,7 @@ def run_fig3(spec: RunSpec, options: NoOptions | None = None) -> ExperimentResul
 
     node = spec.node
     sim = spec.simulate(spec.arms())
-    expected = oracle_expectations(node, sim)
+    expected = [expected_immediate_reward(node, sim, i) for i in range(len(sim.arms))]  # (S, A) per arm
     per_seed, oracle = consumption_by_activity(node, sim, expected), oracle_table(node, sim, expected)
     summary = summarise(per_seed, node, spec.seed, oracle)
     fig = plot_consumption_by_activity(
@@ -181,19 +177,13 @@ def body_results(
         check_in_range("options.beta_sweep", b, 0.0, 1.0)
     arms = spec.arms()
     balancing = {a.label: a.reward.balancing for a in arms}
-    # A sweep value equal to the arm's own beta is that arm: same parameters, same draws.
-    sweep_arms = [
-        (
-            arm.label,
-            value,
-            arm
-            if value == arm.params.get("beta", paper.BETA)
-            else Arm(f"{arm.label} beta={value}", arm.reward, {**arm.params, "beta": value}),
-        )
-        for arm in arms
-        if "beta" in arm.reward.balancing
-        for value in beta_sweep
-    ]
+
+    def with_beta(arm, value):  # a sweep value equal to the arm's own beta is that arm: same parameters, same draws
+        same = value == arm.params.get("beta", paper.BETA)
+        return arm if same else Arm(f"{arm.label} beta={value}", arm.reward, {**arm.params, "beta": value})
+
+    balanced = [arm for arm in arms if "beta" in arm.reward.balancing]
+    sweep_arms = [(arm.label, value, with_beta(arm, value)) for arm in balanced for value in beta_sweep]
     extra = [s[2] for s in sweep_arms if s[2] not in arms]
     per_seed_all = _consumption_of_arms(spec, arms + extra, oracle, cache)
     main = per_seed_all[per_seed_all["reward"].isin([a.label for a in arms])]
@@ -230,7 +220,8 @@ def _consumption_of_arms(spec: RunSpec, arms, oracle: bool, cache: dict | None) 
 
     def simulate_table(some):
         sim = spec.simulate(some)
-        return consumption_by_activity(node, sim, oracle_expectations(node, sim) if oracle else None)
+        expected = [expected_immediate_reward(node, sim, i) for i in range(len(some))] if oracle else None
+        return consumption_by_activity(node, sim, expected)
 
     if cache is None:
         return simulate_table(arms)
@@ -277,19 +268,15 @@ run_table5.batch_arms = beta_sweep_arms
 
 def table5_markdown(table: pd.DataFrame, n_seeds: int) -> str:
     """Table 5 as Markdown: our measured ratings beside the paper's."""
-    lines = [
-        f"Table 5, measured over {n_seeds} seeds (ours / paper's).",
-        "",
-        "| Reward | Configurable | Energy consumption | Compliance with the objective | weekly consumption (norm.) |",
-        "|---|---|---|---|---|",
+    ratings = ("configurable", "energy_consumption", "compliance")
+    rows = [
+        [r.reward, *(f"{getattr(r, k)} / {getattr(r, 'paper_' + k) or '?'}" for k in ratings)]
+        + [f"{r.weekly_consumption_norm:.3f}"]
+        for r in table.itertuples()
     ]
-    for r in table.itertuples():
-        lines.append(
-            f"| {r.reward} | {r.configurable} / {r.paper_configurable or '?'} | {r.energy_consumption} / "
-            f"{r.paper_energy_consumption or '?'} | {r.compliance} / {r.paper_compliance or '?'} | "
-            f"{r.weekly_consumption_norm:.3f} |"
-        )
-    return "\n".join(lines) + "\n"
+    header = ["Reward", "Configurable", "Energy consumption", "Compliance with the objective"]
+    lines = markdown_table([*header, "weekly consumption (norm.)"], rows)
+    return "\n".join([f"Table 5, measured over {n_seeds} seeds (ours / paper's).", "", *lines]) + "\n"
 
 
 # --- sensitivity of the body-node claims -----------------------------------------------------------
@@ -379,14 +366,10 @@ def run_body_sensitivity(
     which cases share its part."""
     options = options or BodySensitivityOptions()
     cases = sensitivity_cases(options.variations)
-    if parts is None:  # compute here: every case, or those of this part
-        pairs = part_of(cases, part)
-        rows = sensitivity_rows(spec, [c for _, c in pairs], options)
-        mine = [(i, case_rows) for (i, _), case_rows in zip(pairs, rows)]
-        if part is not None:
-            return mine
-        parts = [mine]
-    return sensitivity_result([row for case in joined(parts) for row in case], len(cases))
+    rows = shared(cases, lambda some: sensitivity_rows(spec, some, options), part, parts)
+    if part is not None:
+        return rows
+    return sensitivity_result([row for case in rows for row in case], len(cases))
 
 
 run_body_sensitivity.batch_arms = beta_sweep_arms

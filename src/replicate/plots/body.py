@@ -59,17 +59,8 @@ def plot_consumption_by_activity(
             if len(vals) > max_dots:
                 vals = vals[np.sort(rng.choice(len(vals), max_dots, replace=False))]
             ax.scatter(xi + rng.uniform(-width / 4, width / 4, len(vals)), vals, s=3, color="k", alpha=0.08, lw=0)
-        # drawn over the dots, so the intervals show
-        ax.errorbar(
-            x,
-            mean,
-            yerr=ci_err(mean, rows["ci_low"], rows["ci_high"]),
-            fmt="none",
-            ecolor="k",
-            capsize=3,
-            lw=1.2,
-            zorder=3,
-        )
+        err = ci_err(mean, rows["ci_low"], rows["ci_high"])
+        ax.errorbar(x, mean, yerr=err, fmt="none", ecolor="k", capsize=3, lw=1.2, zorder=3)  # over the dots
         label = ("oracle policy" + (" (a span: tied best actions)" if ties else "")) if j == 0 else None
         low, high = (rows.get(f"oracle_consumption_{end}", rows["oracle_consumption_norm"]) for end in ("low", "high"))
         for level in (low, high):  # one tick, or two joined where the oracle's best actions tie
