@@ -43,6 +43,7 @@ def log_of_empty(battery_after):
     return np.log(battery_after) / 10
 """
 SMALL = ["n_seeds=2", "node.days=1"]
+LABEL = "n_seeds=2__node.days=1.0"  # the folder label of SMALL (jobs.own_label)
 
 
 @pytest.fixture
@@ -86,22 +87,41 @@ def test_each_students_mistake_is_one_line_and_exit_2_before_anything_runs(stude
 
 def test_out_of_range_runs_clipped_only_when_asked(student, capsys):
     cli.main(["+exp=fig3", *SMALL, "rewards=[my_rewards.py:too_big]", "clip_rewards=true"])
-    assert (student / "data/results/fig3-too_big/summary.csv").exists()
+    assert (student / f"data/results/fig3-too_big__clip_rewards=true__{LABEL}/summary.csv").exists()
 
 
-def test_a_students_run_never_overwrites_the_replications_results(student, capsys):
+def test_a_run_of_another_configuration_writes_a_labelled_folder_never_the_replications(student, capsys):
+    """Only the experiment's own configuration writes data/results/fig3/ and paper/figures/:
+    other seeds, node keys, rewards or reward parameters each write a folder of their own,
+    labelled by what differs (tests/test_coursework_cli.py runs it against a clone)."""
     cli.main(["+exp=fig3", *SMALL])
-    own = (student / "data/results/fig3/summary.csv").read_bytes()
+    own = (student / f"data/results/fig3-{LABEL}/summary.csv").read_bytes()
     cli.main(["+exp=fig3", *SMALL, "rewards=[R1,R5,my_rewards.py:good]"])
     out = capsys.readouterr().out
-    assert (student / "data/results/fig3/summary.csv").read_bytes() == own
-    table = pd.read_csv(student / "data/results/fig3-R1-R5-good/summary.csv")
+    assert (student / f"data/results/fig3-{LABEL}/summary.csv").read_bytes() == own
+    table = pd.read_csv(student / f"data/results/fig3-R1-R5-good__{LABEL}/summary.csv")
     assert set(table["reward"]) == {"R1", "R5", "good"}
-    assert (student / "data/results/fig3-R1-R5-good/fig3.png").exists()  # the figure beside its tables
-    assert "data/results/fig3-R1-R5-good/" in out and "untouched" in out
+    assert (student / f"data/results/fig3-R1-R5-good__{LABEL}/fig3.png").exists()  # the figure beside its tables
+    assert f"data/results/fig3-R1-R5-good__{LABEL}/" in out and "data/results/fig3/ untouched" in out
     cli.main(["+exp=fig3", *SMALL, "reward_params.beta=0.7"])  # the paper's rewards, another beta
-    assert (student / "data/results/fig3/summary.csv").read_bytes() == own
-    assert [p.name for p in (student / "data/results").iterdir() if p.name.startswith("fig3-R1-R2-R3-R4-R5-")]
+    assert (student / f"data/results/fig3-{LABEL}__reward_params.beta=0.7/summary.csv").exists()
+    assert not (student / "data/results/fig3").exists() and not (student / "paper").exists()
+
+
+def test_the_label_is_short_and_names_what_differs():
+    from replicate.compose import compose_experiment
+    from replicate.jobs import comparable_config, own_label
+
+    def label(name, *overrides):
+        return own_label(name, comparable_config(compose_experiment(name, list(overrides))))
+
+    assert label("fig3", "paths.results=elsewhere", "progress=true", "skip_completed=true") is None
+    assert label("fig4", "paths.cache=elsewhere") is None  # the buoy's cache_dir follows paths.cache
+    assert label("fig3", "n_seeds=50") == "n_seeds=50"
+    assert label("fig3", "seed=1", "fix_environment=true") == "fix_environment=true__seed=1"
+    assert label("fig3", "rewards=[R1,R5]", "agent.gamma=0.5") == "R1-R5__agent.gamma=0.5"
+    many = label("diagnose", "node=buoy", "rewards=[R6]")  # a section of many keys: named, and a hash
+    assert many.startswith("R6__node-h") and len(many) < 30 and many == label("diagnose", "rewards=[R6]", "node=buoy")
 
 
 @pytest.mark.schedule_first(10)

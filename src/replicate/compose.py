@@ -9,12 +9,14 @@ naming the key, the value and what is allowed.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import difflib
 import re
 
 from hydra import compose, initialize_config_module
 from hydra.core.config_store import ConfigStore
+from hydra.core.global_hydra import GlobalHydra
 from hydra.core.override_parser.overrides_parser import OverridesParser
 from hydra.errors import HydraException, MissingConfigException, OverrideParseException
 from omegaconf import DictConfig, OmegaConf
@@ -51,8 +53,9 @@ def compose_overrides(overrides) -> DictConfig:
     """The config that ``python -m replicate OVERRIDES`` runs, checked against the schemas."""
     overrides = list(overrides)
     register_configs()
+    inside = GlobalHydra.instance().is_initialized()  # in Hydra's own run: compose with its search path
     try:
-        with initialize_config_module(CONFIG_MODULE, version_base="1.3"):
+        with contextlib.nullcontext() if inside else initialize_config_module(CONFIG_MODULE, version_base="1.3"):
             cfg = compose("config", overrides=overrides)
     except ConfigError:
         raise

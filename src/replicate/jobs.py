@@ -3,13 +3,18 @@ checked, where it writes, and the key that recognises a completed run of it."""
 
 from __future__ import annotations
 
+import ast
+import collections
+import copy
 import dataclasses
+import functools
 import hashlib
+import importlib.util
 import inspect
 import json
 import re
 import sys
-from importlib import resources
+import sysconfig
 from pathlib import Path
 
 from hydra.core.hydra_config import HydraConfig
@@ -19,7 +24,7 @@ from omegaconf.errors import OmegaConfBaseException
 
 from replicate import schema, validation
 from replicate.agent import QLearning
-from replicate.compose import CONFIG_MODULE, check_keys, explain, unknown_key
+from replicate.compose import check_keys, explain, unknown_key
 from replicate.errors import ConfigError, check_int
 from replicate.experiments import EXPERIMENTS, Experiment
 from replicate.models.node import check_node, node_class
@@ -27,6 +32,8 @@ from replicate.rewards import get_reward
 
 #: Keys that do not change an experiment's numbers, ignored when recognising a completed run.
 VOLATILE_KEYS = ("progress", "skip_completed", "paths")
+#: Folders of installed packages, whose modules are not a student's code (:func:`user_sources`).
+SITE = {"site-packages", "dist-packages"}
 
 
 @dataclasses.dataclass
@@ -76,11 +83,10 @@ def validate(cfg: DictConfig) -> Job:
             how = f"the options of {name} (conf/exp/{name}.yaml chooses them: override /options: {name})"
             raise ConfigError("options", _container(cfg.get("options"), {}), how)
         options = OmegaConf.to_object(cfg.options) if cfg.get("options") else schema.OPTIONS[name]()
-        results_dir, figures_dir, sweep = output_dirs(cfg, name)
-        resolved = OmegaConf.to_container(cfg, resolve=True)
-        comparable = {k: v for k, v in resolved.items() if k not in VOLATILE_KEYS}
-        if code := reward_code(rewards):  # a student's reward file edited since the last run makes the run differ
+        resolved, comparable = OmegaConf.to_container(cfg, resolve=True), comparable_config(cfg)
+        if code := reward_code(rewards):  # a student's code edited since the last run makes the run differ
             comparable["reward_code_sha256"] = code
+        results_dir, figures_dir, sweep = output_dirs(cfg, name, comparable)
         run_flags = _flag(cfg, "fix_environment", False), _flag(cfg, "progress", sys.stderr.isatty())
         built = name, EXPERIMENTS[name], node, agent, rewards, reward_params, options, seed, n_seeds, *run_flags
         skip = _flag(cfg, "skip_completed", sweep is not None)
@@ -100,8 +106,11 @@ def _container(value, default):
 
 def _rewards(cfg) -> list:
     """The run's rewards, a list (``rewards=R1`` is ``[R1]``)."""
-    rewards = _container(cfg.get("rewards"), [])
-    return rewards if isinstance(rewards, list) else [rewards]
+    return _listed(_container(cfg.get("rewards"), []))
+
+
+def _listed(value) -> list:
+    return value if isinstance(value, list) else [value]
 
 
 def _flag(cfg, key: str, default: bool) -> bool:
@@ -143,17 +152,46 @@ def build_node(cfg):
 
 def reward_code(rewards) -> dict:
     """SHA-256 of the code of every user reward of a run (the paper's are in the package's own
-    fingerprint): the whole file of ``file.py:function``, the module's source of
-    ``module:function``. Part of the completeness key, so an edited reward reruns."""
+    fingerprint): its file (``file.py:function``, or the module of ``module:function``) and every
+    module that file imports from outside the installed packages (:func:`user_sources`). Part
+    of the completeness key, so an edit to any of them reruns."""
     out = {}
     for spec in (spec for spec in rewards if isinstance(spec, str) and ":" in spec):
         where = spec.rpartition(":")[0]
-        if where.endswith(".py"):
-            text = Path(where).expanduser().resolve().read_bytes()
-        else:
-            text = inspect.getsource(inspect.getmodule(get_reward(spec).fn)).encode()
-        out[spec] = hashlib.sha256(text).hexdigest()
+        path = where if where.endswith(".py") else inspect.getsourcefile(inspect.getmodule(get_reward(spec).fn))
+        digest = hashlib.sha256()
+        for source in user_sources(Path(path).expanduser()):
+            digest.update(source.read_bytes())
+        out[spec] = digest.hexdigest()
     return out
+
+
+def user_sources(path: Path) -> list[Path]:
+    """``path`` and every module it imports, transitively, that is neither in the standard library,
+    an installed package (site-packages) nor this package: a helper module beside a reward file."""
+    installed = [Path(sysconfig.get_paths()[k]).resolve() for k in ("stdlib", "platstdlib", "purelib", "platlib")]
+    installed.append(Path(__file__).resolve().parent)
+    found, todo = [], [(Path(path).resolve(), None)]
+    while todo:
+        file, module = todo.pop()
+        if file in found:
+            continue
+        found.append(file)
+        for node in ast.walk(ast.parse(file.read_bytes())):
+            names = [a.name for a in node.names] if isinstance(node, ast.Import) else []
+            if isinstance(node, ast.ImportFrom):  # the module, and each name as a submodule (from . import x)
+                base = "." * node.level + (node.module or "")
+                names = [base, *(f"{base}.{a.name}".replace("..", ".") for a in node.names)]
+            package = module if file.name == "__init__.py" else (module or "").rpartition(".")[0]
+            for name in names:
+                try:  # a relative import without a package, a function's name, a module without a spec
+                    spec = importlib.util.find_spec(name, package or None)
+                except (ImportError, ValueError, AttributeError):
+                    continue
+                origin = Path(spec.origin).resolve() if spec and spec.origin and spec.origin.endswith(".py") else None
+                if origin and not any(origin.is_relative_to(p) for p in installed) and not SITE & set(origin.parts):
+                    todo.append((origin, spec.name))
+    return found
 
 
 def hydra_job():
@@ -164,40 +202,88 @@ def hydra_job():
     return Path(hc.sweep.dir), str(hc.sweep.subdir), list(hc.overrides.task)
 
 
-def output_dirs(cfg, name: str) -> tuple[Path, Path, list | None]:
+def output_dirs(cfg, name: str, comparable: dict) -> tuple[Path, Path, list | None]:
     """(results folder, figures folder, the sweep job's overrides or None).
 
-    ``data/results/<name>/`` and ``paper/figures/`` for the replication's own run; a run with
-    other rewards or reward parameters writes both into ``data/results/<name>-<label>/``
-    (:func:`own_label`); in a Hydra multirun every job writes both into its own sweep folder
-    (``data/sweeps/<name>/<overrides>/``), so parallel jobs never share a file.
+    ``data/results/<name>/`` and ``paper/figures/`` for the experiment's own configuration; a run
+    of another (``comparable`` differs from :func:`own_config` in a key that changes numbers)
+    writes both into ``data/results/<name>-<label>/`` (:func:`own_label`); in a Hydra multirun
+    every job writes both into its own sweep folder (``data/sweeps/<name>/<overrides>/``), so
+    parallel jobs never share a file.
     """
     if job := hydra_job():
         sweep_dir, folder, overrides = job
         return sweep_dir / folder, sweep_dir / folder, overrides
-    if label := own_label(cfg, name):
+    if label := own_label(name, comparable):
         own = Path(cfg.paths.results) / f"{name}-{label}"
         return own, own, None
     return Path(cfg.paths.results) / name, Path(cfg.paths.figures), None
 
 
-def own_label(cfg, name: str) -> str | None:
-    """A folder label for a run whose rewards or reward parameters differ from the
-    experiment's own (a student's run), so that it never overwrites the replication's
-    results; None for the experiment's own rewards. The label names the rewards, with a short
-    hash of the reward parameters where they differ. (Other keys, such as a node's voltage,
-    are the replication's own sensitivity questions and write the experiment's folder; set
-    ``paths.results`` to keep such a run apart.)"""
-    path = resources.files(CONFIG_MODULE).joinpath("exp", f"{name}.yaml")  # read without composing
-    exp = OmegaConf.to_container(OmegaConf.load(str(path)), resolve=False) if path.is_file() else {}
-    own_params = {**schema.default_reward_params(), **exp.get("reward_params", {})}
-    rewards = _rewards(cfg)
-    params = json.loads(json.dumps(_container(cfg.get("reward_params"), {}), sort_keys=True, default=str))
-    same_params = params == json.loads(json.dumps(own_params, default=str))
-    own_rewards = exp.get("rewards", list(schema.Config().rewards))
-    if same_params and [str(r).upper() for r in rewards] == [str(r).upper() for r in own_rewards]:
+def comparable_config(cfg) -> dict:
+    """``cfg`` resolved, without :data:`VOLATILE_KEYS`, as JSON would give it back: what a run's
+    numbers depend on. Interpolations of ``paths`` are read with their defaults, so that where
+    a trace is cached (``node.cache_dir``, ``${paths.cache}/solar``) changes no key."""
+    cfg = copy.deepcopy(cfg)
+    cfg.paths = schema.Paths()
+    resolved = OmegaConf.to_container(cfg, resolve=True)
+    return json.loads(json.dumps({k: v for k, v in resolved.items() if k not in VOLATILE_KEYS}, default=str))
+
+
+@functools.cache
+def own_config(name: str) -> dict:
+    """The experiment's own configuration: :func:`comparable_config` of ``+exp=<name>`` composed
+    without overrides (the one configuration that writes ``data/results/<name>/``)."""
+    from replicate.compose import compose_experiment
+
+    return comparable_config(compose_experiment(name))
+
+
+def _leaves(tree, prefix: str = "") -> dict:
+    """A nested dict's leaves by dotted key (``{"node": {"days": 7}}`` -> ``{"node.days": 7}``)."""
+    if not isinstance(tree, dict) or not tree:
+        return {prefix: tree}
+    return {k: v for key, sub in tree.items() for k, v in _leaves(sub, f"{prefix}.{key}" if prefix else key).items()}
+
+
+def differing_keys(name: str, comparable: dict | None) -> dict:
+    """The keys in which ``comparable`` (a run's :func:`comparable_config`) differs from the
+    experiment's own, with their values in it: ``{"n_seeds": 50}``. A section in which more
+    than two keys differ (``node=buoy``) is one key, its value those keys' values."""
+    own, this = _leaves(own_config(name)), _leaves(comparable) if comparable else {}
+    keys = sorted(k for k in own.keys() | this.keys() if own.get(k) != this.get(k) and k != "reward_code_sha256")
+    keys = [k for k in keys if not k.startswith("reward_code_sha256.")]  # the rewards' names say it
+    sections = collections.Counter(k.partition(".")[0] for k in keys)
+    out = {}
+    for key in keys:
+        if sections[section := key.partition(".")[0]] > 2:
+            out.setdefault(section, {})[key] = this.get(key)
+        else:
+            out[key] = this.get(key)
+    return out
+
+
+def own_label(name: str, comparable: dict) -> str | None:
+    """A short folder label for a run whose configuration is not the experiment's own
+    (:func:`differing_keys`), so that it never overwrites the replication's results; None for
+    the experiment's own. Deterministic: the rewards' names where they differ, then
+    ``key=value`` per differing key (``n_seeds=50__node.voltage_v=3.0``), with a short hash of
+    the differences where a value is too long to name (``node-h1a2b3c4d``)."""
+    differs = differing_keys(name, comparable)
+    if not differs:
         return None
-    label = "-".join(re.sub(r"[^A-Za-z0-9._]+", "_", str(r).rpartition(":")[2] or str(r)) for r in rewards)[:60]
-    if not same_params:
-        label += "-" + hashlib.sha256(json.dumps(params, sort_keys=True).encode()).hexdigest()[:6]
+    parts, named = [], True
+    for key, value in differs.items():
+        text = value if isinstance(value, str) else json.dumps(value)
+        if key == "rewards":
+            parts.insert(
+                0, "-".join(re.sub(r"[^A-Za-z0-9._]+", "_", str(r).rpartition(":")[2]) for r in _listed(value))
+            )
+        else:
+            short = re.fullmatch(r"[A-Za-z0-9._-]{1,16}", text)
+            parts.append(f"{key}={text}" if short else key)
+            named = named and bool(short)
+    label = "__".join(parts)
+    if len(label) > 80 or not named:
+        label = f"{label[:60]}-h{hashlib.sha256(json.dumps(differs, sort_keys=True).encode()).hexdigest()[:9]}"
     return label

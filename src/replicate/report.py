@@ -181,7 +181,15 @@ def main(argv=None) -> int:
             file=sys.stderr,
         )
         return 2
-    results = load_results(results_root)
+    from replicate.errors import ConfigError
+    from replicate.experiments import EXPERIMENTS
+    from replicate.jobs import differing_keys
+
+    try:  # only the experiments' own configurations: a run of another writes a folder of its own
+        results = load_results(results_root, list(EXPERIMENTS), differs=differing_keys)
+    except ConfigError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     text = fill(report.read_text(), blocks(results, results_root))
     report.write_text(text)
     print(f"report: {report} regenerated from {results_root}")

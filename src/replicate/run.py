@@ -117,12 +117,8 @@ def write(job: Job, result, elapsed: float, environment: dict) -> list[Path]:
         files["overrides.json"] = outputs.dumps_json(list(map(str, job.sweep)))
     figures = {job.figures_dir / f"{fig_name}.png": outputs.figure_png(fig) for fig_name, fig in result.figures.items()}
     written = outputs.write_experiment(job.results_dir, files, figures)
-    print(
-        f"{job.name}: {job.n_seeds} seeds in {elapsed:.1f} s -> {job.results_dir}/" + "".join(f", {p}" for p in figures)
-    )
-    if job.sweep is None and job.results_dir.name != job.name:
-        print(
-            f"{job.name}: not the replication's own rewards or parameters, so written to {job.results_dir}/ "
-            f"(the replication's results in {job.results_dir.parent / job.name}/ are untouched)"
-        )
+    labelled = job.sweep is None and job.results_dir.name != job.name  # not the experiment's own configuration
+    untouched = f" (not {job.name}'s own configuration: {job.results_dir.parent / job.name}/ untouched)"
+    where = f"{job.results_dir}/" + "".join(f", {p}" for p in figures)
+    print(f"{job.name}: {job.n_seeds} seeds in {elapsed:.1f} s -> {where}{untouched if labelled else ''}")
     return written

@@ -78,18 +78,31 @@ def claim(id: str, *, statement: str, expected: str, why: str, robustness="not a
     return register
 
 
-def load_results(root: Path, experiments=None) -> dict:
+def load_results(root: Path, experiments=None, differs=None) -> dict:
     """Read ``root/<experiment>/*.csv`` into ``{experiment: {table: DataFrame}}``, each folder
-    as one whole write (:func:`replicate.outputs.read_results`)."""
+    as one whole write (:func:`replicate.outputs.read_results`).
+
+    ``differs``, if given, is ``differs(experiment, comparable_config) -> {key: value}``, the
+    keys in which a folder's recorded configuration (its ``metadata.json``) is not the
+    experiment's own (:func:`replicate.jobs.differing_keys`): a folder with any is refused, a
+    ConfigError naming it and them, so that no claim is measured on another configuration.
+    """
     import io
+    import json
 
     import pandas as pd
 
     from replicate import outputs
+    from replicate.errors import ConfigError
 
+    found = outputs.read_results(root, experiments)
+    for name, files in found.items() if differs else ():
+        if keys := differs(name, json.loads(files.get("metadata.json", b"{}")).get("comparable_config")):
+            why = f"not {name}'s own configuration (it differs in {', '.join(keys)}): the report reads only those"
+            raise ConfigError(name, keys, why, f"{Path(root) / name}/: {why}; rerun python -m replicate +exp={name}")
     return {
         name: {Path(f).stem: pd.read_csv(io.BytesIO(data)) for f, data in files.items() if f.endswith(".csv")}
-        for name, files in outputs.read_results(root, experiments).items()
+        for name, files in found.items()
     }
 
 
