@@ -60,10 +60,11 @@ def test_every_experiment_config_composes(name):
 def test_cli_runs_fig3_in_a_temporary_directory(tmp_path, main_in_process):
     proc = main_in_process("+exp=fig3", "n_seeds=4", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
-    table = pd.read_csv(tmp_path / "data/results/fig3/consumption.csv")
+    folder = tmp_path / "data/results/fig3-n_seeds=4"  # not the experiment's own 1000 seeds: a folder of its own
+    table = pd.read_csv(folder / "consumption.csv")
     assert len(table) == 4 * 5 * 3  # seeds x rewards x activities
-    assert (tmp_path / "paper/figures/fig3.png").stat().st_size > 10_000
-    assert (tmp_path / "data/results/fig3/metadata.json").exists()
+    assert (folder / "fig3.png").stat().st_size > 10_000 and not (tmp_path / "paper").exists()
+    assert (folder / "metadata.json").exists()
 
 
 def test_a_students_reward_file_runs_from_the_command_line(tmp_path, main_in_process):
@@ -72,7 +73,9 @@ def test_a_students_reward_file_runs_from_the_command_line(tmp_path, main_in_pro
     )
     proc = main_in_process("+exp=fig3", "n_seeds=3", "node.days=1", "rewards=[R1,my_reward.py:r8]", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
-    table = pd.read_csv(tmp_path / "data/results/fig3-R1-r8/summary.csv")  # a student's run: its own folder
+    table = pd.read_csv(
+        tmp_path / "data/results/fig3-R1-r8__n_seeds=3__node.days=1.0/summary.csv"
+    )  # a student's run: its own folder
     assert set(table["reward"]) == {"R1", "r8"}
 
 
@@ -128,12 +131,12 @@ def test_bad_config_values_name_the_key_and_write_nothing(tmp_path, monkeypatch,
     assert list(Path(tmp_path).iterdir()) == []
 
 
-def test_cli_runs_a_buoy_figure(tmp_path, main_in_process):
-    proc = main_in_process("+exp=fig7", "n_seeds=3", cwd=tmp_path)
+def test_cli_runs_a_buoy_figure_and_its_own_configuration_writes_the_replications_folders(tmp_path, main_in_process):
+    proc = main_in_process("+exp=fig7", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     assert (tmp_path / "paper/figures/fig7.png").exists()
     per_seed = pd.read_csv(tmp_path / "data/results/fig7/per_seed.csv")
-    assert len(per_seed) == 3 and set(per_seed["reward"]) == {"R7"}
+    assert len(per_seed) == 100 and set(per_seed["reward"]) == {"R7"}
     assert list((tmp_path / "data/cache/solar").glob("*.npz"))
 
 
@@ -401,7 +404,7 @@ def test_run_is_compose_validate_resume_check_run_write(tmp_path, monkeypatch):
     assert not already_done(job, environment)
     result, elapsed = execute(job)
     written = write(job, result, elapsed, environment)
-    assert (tmp_path / "data/results/fig3-R1-R3/consumption.csv").exists() and written
+    assert (tmp_path / "data/results/fig3-R1-R3__n_seeds=2__node.days=1.0/consumption.csv").exists() and written
     assert is_complete(job.results_dir, job.comparable, environment)
 
 

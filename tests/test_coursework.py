@@ -85,7 +85,7 @@ def test_diagnose_from_the_command_line_with_a_students_reward(tmp_path, main_in
         cwd=tmp_path,
     )
     assert proc.returncode == 0, proc.stderr
-    out = tmp_path / "data/results/diagnose-R1-R5-r8"  # a student's rewards: a folder of their own
+    out = tmp_path / "data/results/diagnose-R1-R5-r8__n_seeds=3__node.days=1.0__options.n_runs=5"  # labelled
     table = pd.read_csv(out / "diagnosis.csv")
     assert set(table["reward"]) == {"R1", "R5", "r8"} and len(table) == 3 * 3
     verdicts = table.groupby("reward")["adapts"].first()
@@ -115,7 +115,7 @@ def test_buoy_rewards_compares_a_students_reward_with_r6_and_r7(tmp_path, main_i
         cwd=tmp_path,
     )
     assert proc.returncode == 0, proc.stderr
-    out = tmp_path / "data/results/buoy_rewards-R6-r8b"  # a student's rewards: a folder of their own
+    (out,) = (tmp_path / "data/results").glob("buoy_rewards-R6-r8b__n_seeds=5__node.days=3__options*")  # labelled
     table = pd.read_csv(out / "comparison.csv")
     assert set(table["reward"]) == {"R6", "r8b", "R7"}
     # R7 was not asked for: it is there as a reference arm, and marked so
@@ -266,7 +266,7 @@ def test_the_tutorial_runs_through_the_readmes_nbconvert_command(tmp_path):
     from test_notebooks import EXPECTED
 
     for folder in EXPECTED["new_reward"][1]:
-        metadata = tmp_path / "data/results" / folder / "metadata.json"
+        (metadata,) = (tmp_path / "data/results").glob(f"{folder}[-_]*/metadata.json")
         assert json.loads(metadata.read_text())["seeds"]["n_seeds"] == 2, folder
 
 

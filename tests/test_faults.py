@@ -25,6 +25,8 @@ import pytest
 from replicate import outputs
 
 SMALL = ["n_seeds=2", "node.days=1"]
+#: Where ``+exp=fig3 *SMALL`` writes: not the experiment's own configuration, a folder of its own.
+FIG3 = "fig3-n_seeds=2__node.days=1.0"
 
 
 def sigint_as_a_terminal_gives_it() -> None:
@@ -231,18 +233,22 @@ def test_a_killed_cli_run_is_recovered_by_the_next_reader(tmp_path, main_in_proc
 
     assert main_in_process("+exp=fig3", *SMALL, cwd=tmp_path).returncode == 0  # the result there before
     # killed between the two renames of the swap: the old folder moved aside, the new not yet in place
-    kill = FAULTS + "fail_at(0, 'KILL', '.fig3.new.tmp')\nimport runpy\nsys.argv[0] = 'replicate'\n"
+    kill = FAULTS + f"fail_at(0, 'KILL', '.{FIG3}.new.tmp')\nimport runpy\nsys.argv[0] = 'replicate'\n"
     kill += "runpy.run_module('replicate', run_name='__main__')\n"
     killed = subprocess.run(
-        [sys.executable, "-c", kill, "+exp=fig3", *SMALL, "seed=1"], cwd=tmp_path, capture_output=True, text=True
+        # skip_completed=false changes no number (the same folder) and is recorded: the new write
+        [sys.executable, "-c", kill, "+exp=fig3", *SMALL, "skip_completed=false"],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
     )
     assert killed.returncode == -signal.SIGKILL, killed.stderr
-    assert not (tmp_path / "data/results/fig3").exists()
+    assert not (tmp_path / "data/results" / FIG3).exists()
     results = load_results(tmp_path / "data/results")  # a reader rolls the committed write forward
-    assert set(results) == {"fig3"} and leftovers(tmp_path) == []
-    assert outputs.verify_manifest(tmp_path / "data/results/fig3")
-    meta = json.loads((tmp_path / "data/results/fig3/metadata.json").read_text())
-    assert meta["seeds"]["seed"] == 1
+    assert set(results) == {FIG3} and leftovers(tmp_path) == []
+    assert outputs.verify_manifest(tmp_path / "data/results" / FIG3)
+    meta = json.loads((tmp_path / "data/results" / FIG3 / "metadata.json").read_text())
+    assert meta["config"]["skip_completed"] is False
 
 
 # --- 2. concurrent writers ---------------------------------------------------------------------
@@ -272,7 +278,7 @@ def test_two_concurrent_runs_end_with_one_consistent_result(tmp_path):
     args = ["+exp=fig3", *SMALL]
     # The first holds the lock 2 s once it has it, so the second surely has to wait for it.
     first = subprocess.Popen(
-        [sys.executable, "-c", SLOW_CLI, *args, "seed=0"],
+        [sys.executable, "-c", SLOW_CLI, *args],
         cwd=tmp_path,
         env=env,
         stdout=subprocess.PIPE,
@@ -280,7 +286,7 @@ def test_two_concurrent_runs_end_with_one_consistent_result(tmp_path):
         text=True,
     )
     second = subprocess.Popen(
-        [sys.executable, "-m", "replicate", *args, "seed=1"],
+        [sys.executable, "-m", "replicate", *args],
         cwd=tmp_path,
         env=env,
         stdout=subprocess.PIPE,
@@ -290,14 +296,14 @@ def test_two_concurrent_runs_end_with_one_consistent_result(tmp_path):
     out1, out2 = first.communicate(timeout=300), second.communicate(timeout=300)
     assert first.returncode == 0, out1[1]
     assert second.returncode == 0, out2[1]
-    folder = tmp_path / "data/results/fig3"
+    folder = tmp_path / "data/results" / FIG3
     assert outputs.verify_manifest(folder)  # tables, metadata and figure of one and the same run
     manifest = json.loads((folder / "manifest.json").read_text())["files"]
-    assert "../../../paper/figures/fig3.png" in manifest and leftovers(tmp_path) == []
+    assert "fig3.png" in manifest and leftovers(tmp_path) == []
 
 
 def test_a_second_writer_that_waits_too_long_stops_with_one_line(tmp_path):
-    folder = tmp_path / "data/results/fig3"
+    folder = tmp_path / "data/results" / FIG3
     folder.parent.mkdir(parents=True)
     with outputs.lock(folder):
         proc = run_cli("+exp=fig3", *SMALL, cwd=tmp_path, env={"REPLICATE_LOCK_TIMEOUT_S": "0.5"})
@@ -363,8 +369,8 @@ def test_an_unwritable_folder_stops_before_the_computation(tmp_path, main_in_pro
     (work / "paper/figures").mkdir(parents=True)
     (work / "data/results/fig3/summary.csv").write_text("old\n")
     before = snapshot(work)
-    with read_only(work / folder):
-        proc = main_in_process("+exp=fig3", *SMALL, cwd=work)
+    with read_only(work / folder):  # the experiment's own configuration: it writes these folders
+        proc = main_in_process("+exp=fig3", cwd=work)
     assert_one_line(proc, key)
     assert "s ->" not in proc.stdout  # nothing was computed
     assert snapshot(work) == before and leftovers(work) == []
@@ -397,8 +403,8 @@ def test_a_full_disk_during_the_write_keeps_the_old_results(tmp_path, main_in_pr
         write(path, data)
 
     monkeypatch.setattr(outputs, "_write_file", second_file_fills_the_disk)
-    proc = main_in_process("+exp=fig3", *SMALL, "seed=3", cwd=tmp_path)
-    assert_one_line(proc, "data/results/fig3")
+    proc = main_in_process("+exp=fig3", *SMALL, cwd=tmp_path)
+    assert_one_line(proc, f"data/results/{FIG3}")
     assert "space" in proc.stderr and len(count) == 2
     assert snapshot(tmp_path) == before and leftovers(tmp_path) == []
 
@@ -552,11 +558,11 @@ def test_files_and_folders_follow_the_umask(tmp_path, main_in_process):
     finally:
         os.umask(mask)
     assert proc.returncode == 0, proc.stderr
+    folder = tmp_path / "data/results/fig4-n_seeds=2__node.days=1"  # the figure inside
     paths = [
-        tmp_path / "data/results/fig4",
-        tmp_path / "paper/figures/fig4.png",
+        folder,
         tmp_path / "data/cache/solar",
-        *(tmp_path / "data/results/fig4").iterdir(),
+        *folder.iterdir(),
         *(tmp_path / "data/cache/solar").iterdir(),
     ]
     modes = {p.relative_to(tmp_path).as_posix(): oct(p.stat().st_mode & 0o777) for p in paths}

@@ -67,7 +67,7 @@ def test_diagnose_and_a_reward_comparison_run_on_a_new_node_from_the_students_fo
         student, "+exp=diagnose", "rewards=[sine_node.py:eager,sine_node.py:careful]", "n_seeds=3", "node.days=2"
     )
     assert done.returncode == 0, done.stderr
-    out = student / "data/results/diagnose-eager-careful"
+    (out,) = (student / "data/results").glob("diagnose-eager-careful__*")  # not diagnose's own: labelled
     diagnosis = pd.read_csv(out / "diagnosis.csv")
     assert set(diagnosis["node"]) == {"sine"} and len(diagnosis) == 2 * 8  # 2 rewards x 8 states
     assert diagnosis["state_label"].iloc[-1] == "75-100 %, dark" and "optimal_power_mw" in diagnosis
@@ -76,7 +76,7 @@ def test_diagnose_and_a_reward_comparison_run_on_a_new_node_from_the_students_fo
     assert set(outcomes["reward"]) == {"eager", "careful"} and "mean_power_mw" in set(outcomes["metric"])
     assert (outcomes.loc[outcomes["reward"] == "eager", "minus_eager"] == 0).all()
     assert "eager cannot adapt" in (out / "diagnosis.md").read_text()
-    assert not (EXAMPLES.parent / "data/results/diagnose-eager-careful").exists()  # all of it in the student's folder
+    assert not list((EXAMPLES.parent / "data/results").glob("diagnose-eager*"))  # all of it in the student's folder
 
 
 def test_a_mistake_on_the_new_node_is_one_line(student):

@@ -31,7 +31,8 @@ N_SEEDS = 2  # the fewest a bootstrap CI takes: the notebooks' code paths, not t
 SHORT = {"REPLICATE_OVERRIDES": "node.days=3"}
 TIMEOUT_S = 300  # per cell
 
-#: notebook -> (figures it writes under paper/figures/, result folders under data/results/).
+#: notebook -> (figures it writes, result folders under data/results/). With few seeds a run is not
+#: the experiment's own configuration: its folder is labelled (``fig3-n_seeds=2__...``), its figure inside.
 EXPECTED = {
     "fig3": (["fig3.png"], ["fig3"]),
     "table5": ([], ["table5"]),  # Table 5 is tables only
@@ -118,12 +119,12 @@ def test_notebook_runs(name, tmp_path, kernel):
     kernel_prefix = "".join(o.get("text", "") for o in nb.cells[-1].outputs).strip()
     assert kernel_prefix == sys.prefix, "the notebook ran in another Python than the tests"
     figures, results = EXPECTED[name]
-    for figure in figures:
-        assert (tmp_path / "paper/figures" / figure).is_file(), figure
     for folder in results:
-        metadata = tmp_path / "data/results" / folder / "metadata.json"
-        assert metadata.is_file(), folder
-        assert json.loads(metadata.read_text())["seeds"]["n_seeds"] == N_SEEDS
+        (written,) = (tmp_path / "data/results").glob(f"{folder}[-_]*")
+        assert json.loads((written / "metadata.json").read_text())["seeds"]["n_seeds"] == N_SEEDS
+    for figure in figures:
+        assert (written / figure).is_file(), figure
+    assert not (tmp_path / "paper").exists(), "a run of few seeds wrote the replication's figures"
     shown = [
         o for cell in nb.cells if cell.cell_type == "code" for o in cell.outputs if "image/png" in o.get("data", {})
     ]

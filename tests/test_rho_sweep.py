@@ -46,7 +46,7 @@ def test_the_papers_r6_in_the_sweep_runs_the_same_as_in_buoy_rewards(tmp_path, m
     common = ("n_seeds=4", "node.days=3", "options.capacities_ah=[3.2]", "options.n_runs=2")
     proc = main_in_process("+exp=rho_sweep", *common, "options.betas=[0.3]", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
-    out = tmp_path / "data/results/rho_sweep"
+    (out,) = (tmp_path / "data/results").glob("rho_sweep-*")  # not the sweep's own configuration: labelled
     assert {p.name for p in out.glob("*.csv")} == {
         "arms.csv",
         "per_seed.csv",
@@ -55,13 +55,13 @@ def test_the_papers_r6_in_the_sweep_runs_the_same_as_in_buoy_rewards(tmp_path, m
         "learned_by_day.csv",
         "diagnosis.csv",
     }
-    assert (tmp_path / "paper/figures/rho_sweep.png").stat().st_size > 10_000
+    assert (out / "rho_sweep.png").stat().st_size > 10_000
     assert "dominates" in (out / "rho_sweep.md").read_text()
     dominance = pd.read_csv(out / "dominance.csv")
     assert set(dominance["dominates"]) <= {*dominance["reward"], "R6", "R7", "neither"}
     assert main_in_process("+exp=buoy_rewards", *common[:3], "options.n_runs=2", cwd=tmp_path).returncode == 0
     sweep = pd.read_csv(out / "per_seed.csv")
-    plain = pd.read_csv(tmp_path / "data/results/buoy_rewards/per_seed.csv")
+    (plain,) = (pd.read_csv(p / "per_seed.csv") for p in (tmp_path / "data/results").glob("buoy_rewards-*"))
     for reward in ("R6", "R7"):
         a = sweep[sweep["reward"] == reward].drop(columns="reference").reset_index(drop=True)
         b = plain[plain["reward"] == reward].drop(columns="reference").reset_index(drop=True)

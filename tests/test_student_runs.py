@@ -3,12 +3,17 @@ path is one line and exit code 2 before anything runs; an edited reward reruns; 
 run never overwrites the replication's results. Through the command line, from a temporary
 folder with the student's own reward file."""
 
+import json
+import re
 from pathlib import Path
 
 import pandas as pd
 import pytest
 
 from replicate import cli
+from replicate.experiments import EXPERIMENTS
+
+NOTEBOOKS = Path(__file__).resolve().parents[1] / "notebooks"
 
 REWARDS = """import math
 
@@ -145,3 +150,21 @@ def test_an_edited_reward_reruns_in_a_resumed_sweep(student, main_in_process):
     after = summaries()
     assert len(before) == 2 and after.keys() == before.keys()
     assert all(after[k] != before[k] for k in before), "the edited reward ran, not the one imported before"
+
+
+@pytest.mark.parametrize("name", [n for n in EXPERIMENTS if (NOTEBOOKS / f"{n}.ipynb").exists()])
+def test_a_notebook_run_with_its_default_seeds_writes_the_replications_own_folders(name):
+    """A notebook's default n_seeds is the experiment's own, and run_experiment's paths change no
+    number: run as committed, it writes data/results/<name>/ (python -m replicate.all composes
+    each experiment without overrides: its own configuration by definition)."""
+    from replicate.compose import compose_experiment
+    from replicate.jobs import comparable_config, own_label
+    from replicate.notebook import PATHS
+
+    cells = json.loads((NOTEBOOKS / f"{name}.ipynb").read_text())["cells"]
+    parameters = "".join(next(c for c in cells if c["cell_type"] == "code")["source"])
+    n_seeds = re.search(r'"REPLICATE_N_SEEDS", (\d+)', parameters)[1]
+    paths = [f"paths.{key}=/elsewhere/{where}" for key, where in PATHS.items()]
+    assert (
+        own_label(name, comparable_config(compose_experiment(name, [f"n_seeds={n_seeds}", "seed=0", *paths]))) is None
+    )
