@@ -40,8 +40,8 @@ SITE = {"site-packages", "dist-packages"}
 class Job:
     """Everything a run needs, validated: what :func:`validate` builds from a config.
 
-    ``sweep`` is the job's overrides in a Hydra multirun, else None; ``comparable`` is the
-    resolved config without :data:`VOLATILE_KEYS`, with the SHA-256 of any user reward's code.
+    ``sweep`` is the job's overrides in a Hydra multirun, else None; ``comparable`` is
+    :func:`comparable_config`, with the SHA-256 of any user reward's code (:func:`reward_code`).
     """
 
     name: str
@@ -250,9 +250,9 @@ def differing_keys(name: str, comparable: dict | None) -> dict:
     """The keys in which ``comparable`` (a run's :func:`comparable_config`) differs from the
     experiment's own, with their values in it: ``{"n_seeds": 50}``. A section in which more
     than two keys differ (``node=buoy``) is one key, its value those keys' values."""
-    own, this = _leaves(own_config(name)), _leaves(comparable) if comparable else {}
-    keys = sorted(k for k in own.keys() | this.keys() if own.get(k) != this.get(k) and k != "reward_code_sha256")
-    keys = [k for k in keys if not k.startswith("reward_code_sha256.")]  # the rewards' names say it
+    this = {k: v for k, v in (comparable or {}).items() if k != "reward_code_sha256"}  # the rewards' names say it
+    own, this = _leaves(own_config(name)), _leaves(this) if this else {}
+    keys = sorted(k for k in own.keys() | this.keys() if own.get(k) != this.get(k))
     sections = collections.Counter(k.partition(".")[0] for k in keys)
     out = {}
     for key in keys:
@@ -275,7 +275,7 @@ def own_label(name: str, comparable: dict) -> str | None:
     parts, named = [], True
     for key, value in differs.items():
         text = value if isinstance(value, str) else json.dumps(value)
-        if key == "rewards":
+        if key == "rewards":  # their function names
             parts.insert(
                 0, "-".join(re.sub(r"[^A-Za-z0-9._]+", "_", str(r).rpartition(":")[2]) for r in _listed(value))
             )

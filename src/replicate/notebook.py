@@ -37,8 +37,8 @@ class Run:
 
     @property
     def results(self) -> Path:
-        """``root/data/results/<name>``, or the run's own folder (``<name>-<rewards>``) where its
-        rewards or reward parameters are not the experiment's own."""
+        """``root/data/results/<name>``, or the run's own folder (``<name>-<label>``, its figure
+        inside) where its configuration is not the experiment's own."""
         return self.root / "data" / "results" / (self.folder or self.name)
 
     @property
@@ -151,7 +151,7 @@ def show_buoy_figure(name: str, n_seeds: int, seed: int, root, overrides=()) -> 
         "state-of-charge bin the seeds visited, beside the optimal policy's (value iteration on the model). A "
         "reward that preserves the battery should show Fs rising with the bin.",
         run.table("frequency_by_battery").groupby(["soc_low", "soc_high"])[frequency].mean(),
-        f"## The saved figure (`paper/figures/{name}.png`)",
+        f"## The saved figure (`{f'data/results/{run.folder}' if run.folder else 'paper/figures'}/{name}.png`)",
         run.figure(),
     ]
     with pd.option_context("display.precision", 3):
