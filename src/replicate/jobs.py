@@ -177,7 +177,11 @@ def user_sources(path: Path) -> list[Path]:
         if file in found:
             continue
         found.append(file)
-        for node in ast.walk(ast.parse(file.read_bytes())):
+        try:
+            tree = ast.parse(file.read_bytes())
+        except (SyntaxError, ValueError):  # hashed, its imports not followed: running it will say what is wrong
+            continue
+        for node in ast.walk(tree):
             names = [a.name for a in node.names] if isinstance(node, ast.Import) else []
             if isinstance(node, ast.ImportFrom):  # the module, and each name as a submodule (from . import x)
                 base = "." * node.level + (node.module or "")
