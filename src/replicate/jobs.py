@@ -254,8 +254,9 @@ def differing_keys(name: str, comparable: dict | None) -> dict:
     """The keys in which ``comparable`` (a run's :func:`comparable_config`) differs from the
     experiment's own, with their values in it: ``{"n_seeds": 50}``. A section in which more
     than two keys differ (``node=buoy``) is one key, its value those keys' values."""
-    this = {k: v for k, v in (comparable or {}).items() if k != "reward_code_sha256"}  # the rewards' names say it
-    own, this = _leaves(own_config(name)), _leaves(this) if this else {}
+    own = own_config(name)  # of the config's keys only: not those a Job adds (reward_code_sha256)
+    this = {k: v for k, v in (comparable or {}).items() if k in own}
+    own, this = _leaves(own), _leaves(this) if this else {}
     keys = sorted(k for k in own.keys() | this.keys() if own.get(k) != this.get(k))
     sections = collections.Counter(k.partition(".")[0] for k in keys)
     out = {}
