@@ -33,7 +33,8 @@ N_SEEDS = 2  # the fewest a bootstrap CI takes: the notebooks' code paths, not t
 SHORT = {"REPLICATE_OVERRIDES": "node.days=3"}
 TIMEOUT_S = 300  # per cell
 
-#: notebook -> (figures it writes under paper/figures/, result folders under data/results/).
+#: notebook -> (figures it writes, result folders under data/results/). With few seeds a run is not
+#: the experiment's own configuration: its folder is labelled (``fig3-n_seeds=2__...``), its figure inside.
 EXPECTED = {
     "fig3": (["fig3.png"], ["fig3"]),
     "table5": ([], ["table5"]),  # Table 5 is tables only
@@ -49,7 +50,7 @@ EXPECTED = {
     "buoy_rewards": (["buoy_rewards.png"], ["buoy_rewards"]),
     "rho_sweep": (["rho_sweep.png"], ["rho_sweep"]),
     # the tutorial writes beside the replication's own fig3, not over it
-    "new_reward": ([], ["fig3-*", "buoy_rewards-*"]),
+    "new_reward": ([], ["fig3", "buoy_rewards"]),
 }
 #: The Python whose kernel the committed metadata is (environment.md); JupyterLab fills in its own
 #: kernel's ``language_info`` on opening, so a notebook opens unmodified under it.
@@ -150,11 +151,12 @@ def test_notebook_runs(name, tmp_path, kernel):
     kernel_prefix = "".join(o.get("text", "") for o in nb.cells[-1].outputs).strip()
     assert kernel_prefix == sys.prefix, "the notebook ran in another Python than the tests"
     figures, results = EXPECTED[name]
-    for figure in figures:
-        assert (tmp_path / "paper/figures" / figure).is_file(), figure
     for folder in results:
-        [metadata] = (tmp_path / "data/results").glob(f"{folder}/metadata.json")
-        assert json.loads(metadata.read_text())["seeds"]["n_seeds"] == N_SEEDS
+        (written,) = (tmp_path / "data/results").glob(f"{folder}[-_]*")
+        assert json.loads((written / "metadata.json").read_text())["seeds"]["n_seeds"] == N_SEEDS
+    for figure in figures:
+        assert (written / figure).is_file(), figure
+    assert not (tmp_path / "paper").exists(), "a run of few seeds wrote the replication's figures"
     assert not stray_outputs(nb), stray_outputs(nb)
     shown = [
         o for cell in nb.cells if cell.cell_type == "code" for o in cell.outputs if "image/png" in o.get("data", {})
