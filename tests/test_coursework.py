@@ -186,7 +186,7 @@ def test_a_body_run_with_a_students_reward_writes_a_hand_in_comparison(tmp_path,
     (tmp_path / "my_rewards.py").write_text(STUDENT_REWARDS)
     proc = main_in_process("+exp=fig3", "rewards=[R1,R5,my_rewards.py:r8]", "n_seeds=4", "node.days=1", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
-    out = tmp_path / "data/results/fig3-R1-R5-r8"
+    (out,) = (tmp_path / "data/results").glob("fig3-R1-R5-r8*")  # labelled: not fig3's own configuration
     table = pd.read_csv(out / "comparison.csv").set_index(["reward", "metric"])
     assert table["reference"].groupby("reward").first().to_dict() == {"R1": True, "R5": True, "r8": False}
     assert (table["ci_low"] <= table["value"] + 1e-12).all() and (table["value"] <= table["ci_high"] + 1e-12).all()
