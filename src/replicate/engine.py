@@ -5,12 +5,10 @@ the same environment and exploration draws for a given run index (common random 
 rewards are compared on paired runs. Each run's draws come from its own streams (see
 :mod:`replicate.seeding`), so a run's result does not depend on the batch it shares.
 
-A node provides ``n_states``, ``n_actions``, ``n_steps``, ``battery``, ``step_quantities``,
-``sample_environment(seed, runs)``, ``observe(env, t, charge, rows)`` and
-``step(env, t, action, charge, rows) -> (charge, quantities, log)``; see
-:class:`replicate.models.body_node.BodyNode`. Optionally ``default_log`` (the logs kept unless
-others are asked for), ``sparse_logs()`` (logs stored only where they differ from a value per
-action) and a whole-run kernel (``prepare_runs``, see :mod:`replicate.fused`).
+A node is a :class:`replicate.models.node.Node`: the engine reads its sizes, samples its
+environment, observes and steps it, keeps its ``default_log`` unless asked for others, stores
+its ``sparse_logs()`` only where they differ, and runs its whole-run kernel (``prepare_runs``,
+see :mod:`replicate.fused`) where it has one.
 
 Two engines: ``engine="numpy"`` is the readable reference below (:func:`_simulate_numpy`);
 ``engine="compiled"`` runs every run whole in numba (:mod:`replicate.fused`), each reward
@@ -151,7 +149,7 @@ def _small_int(n: int):
 
 def _what_to_record(node, record, record_policy: bool) -> tuple[set, list | None, bool]:
     """(fields, log keys or None for all, record_policy) that simulate keeps; see its ``record``."""
-    default_log = tuple(getattr(node, "default_log", ()))
+    default_log = tuple(node.default_log)
     if record is None:
         return set(FIELDS[:3]), list(default_log), record_policy
     if record == "all":
@@ -229,22 +227,79 @@ def simulate(
         if fast:  # numba is loaded now: "auto" takes the compiled path from here
             compile_cost.warm_up()
     parsed = (node, arms, agent, seed, runs, fix_environment, fields, log_keys, record_policy)
-    if fast and fused.available(node):
-        compiled = [fused.compiled_reward(node, arm) for arm in arms]
-        sim = None if None in compiled else _simulate_whole_runs(node, arms, compiled, *parsed[2:])
-        if sim is not None:
-            return sim
-    return _simulate_numpy(*parsed)
+    compiled = [fused.compiled_reward(node, arm) for arm in arms] if fast and fused.available(node) else [None]
+    sim = None if None in compiled else _simulate_whole_runs(node, arms, compiled, *parsed[2:])
+    return _simulate_numpy(*parsed) if sim is None else sim
 
 
-def _setup(node, agent, seed, runs, fix_environment, n_arms):
-    """What both engines start from: (env, draws, rows, learner, initial charge (B,))."""
-    # fix_environment: every run sees run 0's environment (activity schedule or weather)
-    env = seeding.sampled_environment(node, seed, np.zeros_like(runs) if fix_environment else runs)
-    draws = ExplorationDraws.draw(seed, runs, node.n_steps, node.n_actions)
-    B = n_arms * runs.size
-    learner = BatchedQAgent(agent, B, node.n_states, node.n_actions)
-    return env, draws, np.tile(np.arange(runs.size), n_arms), learner, node.battery.initial_charge(B)
+class _Batch:
+    """What both engines start from and fill, for :func:`simulate`'s parsed arguments: the sampled
+    environment, the exploration draws, the agents, the recorded arrays (:func:`_outputs`), the
+    dense logs (B, T, ...) and, for each sparse log, its value per action and the (flat indices
+    into (B, T, k), values) found where it differs. Run 0's first step gives the rewards'
+    arguments (``quantities``) and the logs' shapes (``log``, in the node's order).
+
+    Raises:
+        ConfigError: a log the node does not have.
+    """
+
+    def __init__(self, node, arms, agent, seed, runs, fix_environment, fields, log_keys, record_policy):
+        self.arms, self.n_seeds, self.seed, self.fields, self.record_policy = (
+            arms,
+            runs.size,
+            seed,
+            fields,
+            record_policy,
+        )
+        # fix_environment: every run sees run 0's environment (activity schedule or weather)
+        self.env = seeding.sampled_environment(node, seed, np.zeros_like(runs) if fix_environment else runs)
+        self.draws = ExplorationDraws.draw(seed, runs, node.n_steps, node.n_actions)
+        self.rows = np.tile(np.arange(runs.size), len(arms))
+        B = self.rows.size
+        self.learner = BatchedQAgent(agent, B, node.n_states, node.n_actions)
+        one = np.zeros(1, dtype=np.int64)
+        _, self.quantities, self.log = node.step(self.env, 0, one, node.battery.initial_charge(1), one)
+        self.log_keys = list(self.log) if log_keys is None else log_keys
+        unknown = [k for k in self.log_keys if k not in self.log]
+        if unknown:
+            raise ConfigError("record", unknown[0], f"one of {', '.join(FIELDS + tuple(self.log))}")
+        self.by_action = {k: np.asarray(v, dtype=float) for k, v in node.sparse_logs().items() if k in self.log_keys}
+        keep_action = "action" in fields or bool(self.by_action)
+        self.out = _outputs(node, B, fields, record_policy, keep_action, node.battery.initial_charge(B))
+        self.dense = {
+            k: np.empty((B, node.n_steps) + np.shape(v)[1:], dtype=np.asarray(v).dtype)
+            for k, v in self.log.items()
+            if k in self.log_keys and k not in self.by_action
+        }
+        self.found = {k: ([], []) for k in self.by_action}
+
+    def keep_differing(self, key, values, action, batch_rows, t0: int) -> None:
+        """Keep where the sub-step log ``key``'s ``values`` (n, m, k) of batch rows ``batch_rows``
+        (n,) at decisions t0 .. t0 + m - 1 differ from its value per action (``action`` (n, m))."""
+        T = self.out["action"].shape[1]  # kept wherever there is a sparse log
+        flat = np.flatnonzero(values != self.by_action[key][action][..., None])
+        row, t, j = np.unravel_index(flat, values.shape)
+        self.found[key][0].append((batch_rows[row] * T + t0 + t) * values.shape[2] + j)
+        self.found[key][1].append(values.reshape(-1)[flat])
+
+    def result(self) -> Simulation:
+        """The Simulation of the filled arrays: None for each field not asked for (the action
+        kept for sparse logs included)."""
+        logs = {}
+        for k in self.log_keys:
+            if k in self.dense:
+                logs[k] = self.dense[k]
+                continue
+            where, values = (np.concatenate(part) for part in self.found[k])
+            order = np.argsort(where, kind="stable")
+            n_substeps = np.shape(self.log[k])[1]
+            logs[k] = SparseLog(self.by_action[k], self.out["action"], n_substeps, where[order], values[order])
+        kept = {name: self.out[name] if name in self.fields else None for name in FIELDS}
+        return Simulation(
+            self.arms, self.n_seeds, self.seed, self.env, self.rows, kept["state"], kept["action"], kept["reward"],
+            kept["epsilon"], kept["charge"], logs, self.out["policy"] if self.record_policy else None, self.learner.q,
+            self.learner.visits,
+        )  # fmt: skip
 
 
 def _outputs(node, B, fields, record_policy, keep_action, charge) -> dict:
@@ -268,46 +323,20 @@ def _outputs(node, B, fields, record_policy, keep_action, charge) -> dict:
     return out
 
 
-def _sparse(by_action, action, n_substeps, found) -> SparseLog:
-    """The SparseLog of the (flat indices, values) pieces ``found`` where a log differs."""
-    where, values = np.concatenate(found[0]), np.concatenate(found[1])
-    order = np.argsort(where, kind="stable")
-    return SparseLog(np.asarray(by_action, dtype=float), action, n_substeps, where[order], values[order])
-
-
-def _logs_of(node, env, log_keys):
-    """(log keys, one step's logs) of run 0: the keys to record (all for None) and their shapes.
-
-    Raises:
-        ConfigError: a key the node does not log.
-    """
-    rows = np.zeros(1, dtype=np.int64)
-    _, quantities, log = node.step(env, 0, rows, node.battery.initial_charge(1), rows)
-    log_keys = list(log) if log_keys is None else log_keys
-    unknown = [k for k in log_keys if k not in log]
-    if unknown:
-        raise ConfigError("record", unknown[0], f"one of {', '.join(FIELDS + tuple(log))}")
-    return log_keys, quantities, log
-
-
 def _simulate_numpy(node, arms, agent, seed, runs, fix_environment, fields, log_keys, record_policy) -> Simulation:
     """:func:`simulate` on numpy, decision by decision over the whole batch: the reference."""
     T, A = node.n_steps, node.n_actions
     n_seeds, n_arms = runs.size, len(arms)
-    env, draws, rows, learner, charge = _setup(node, agent, seed, runs, fix_environment, n_arms)
+    batch = _Batch(node, arms, agent, seed, runs, fix_environment, fields, log_keys, record_policy)
+    env, draws, rows, learner, out = batch.env, batch.draws, batch.rows, batch.learner, batch.out
     B = rows.size
     slices = [slice(i * n_seeds, (i + 1) * n_seeds) for i in range(n_arms)]
-    # the one step of run 0 tells the rewards' arguments and the logs' shapes
-    log_keys, quantities, log = _logs_of(node, env, log_keys)
-    evaluators = [arm.reward.evaluator(quantities.keys(), arm.params) for arm in arms]
-    takes = [arm.reward.bind(quantities.keys(), arm.params)[0] for arm in arms]
-    by_action = {k: np.asarray(v, dtype=float) for k, v in _sparse_logs(node).items() if k in log_keys}
-    sparse = {k: ([], []) for k in by_action}  # flat indices into (B, T, k), their values
-    out = _outputs(node, B, fields, record_policy, "action" in fields or bool(sparse), charge)
-    dense = {k: np.empty((B, T) + np.shape(log[k])[1:], dtype=np.asarray(log[k]).dtype) for k in log_keys}
-    dense = {k: v for k, v in dense.items() if k not in sparse}
+    # the one step of run 0 tells the rewards' arguments
+    evaluators = [arm.reward.evaluator(batch.quantities.keys(), arm.params) for arm in arms]
+    takes = [arm.reward.bind(batch.quantities.keys(), arm.params)[0] for arm in arms]
     bits = (1 << np.arange(A, dtype=np.uint32)).astype(np.uint32)
     reward = np.empty(B)
+    charge = node.battery.initial_charge(B)
 
     state = node.observe(env, 0, charge, rows)
     for t in progress.iterate(range(T), desc=f"{n_arms} x {n_seeds} runs", total=T):
@@ -335,31 +364,12 @@ def _simulate_numpy(node, arms, agent, seed, runs, fix_environment, fields, log_
         if record_policy:
             q = learner.q
             out["policy"][:, t] = ((q == q.max(axis=2, keepdims=True)) * bits).sum(axis=2, dtype=np.uint32)
-        for k in dense:
-            dense[k][:, t] = log[k]
-        for k, (where, values) in sparse.items():
-            v = np.asarray(log[k])  # (B, n_sub): kept only where it differs from the action's value
-            flat = np.flatnonzero(v != by_action[k][action][:, None])
-            b, j = np.divmod(flat, v.shape[1])
-            where.append((b * T + t) * v.shape[1] + j)
-            values.append(v.reshape(-1)[flat])
+        for k in batch.dense:
+            batch.dense[k][:, t] = log[k]
+        for k in batch.found:  # (B, n_sub): kept only where it differs from the action's value
+            batch.keep_differing(k, np.asarray(log[k])[:, None], action[:, None], np.arange(B), t)
         state = next_state
-
-    logs = {
-        k: dense[k] if k in dense else _sparse(by_action[k], out["action"], np.shape(log[k])[1], sparse[k])
-        for k in log_keys
-    }
-    return _result(arms, n_seeds, seed, env, rows, out, fields, record_policy, logs, learner.q, learner.visits)
-
-
-def _result(arms, n_seeds, seed, env, rows, out, fields, record_policy, logs, q, visits) -> Simulation:
-    """The Simulation of either engine's arrays ``out`` (:func:`_outputs`): None for each field
-    not asked for (the action kept for sparse logs included)."""
-    kept = {name: out[name] if name in fields else None for name in FIELDS}
-    return Simulation(
-        arms, n_seeds, seed, env, rows, kept["state"], kept["action"], kept["reward"], kept["epsilon"],
-        kept["charge"], logs, out["policy"] if record_policy else None, q, visits,
-    )  # fmt: skip
+    return batch.result()
 
 
 def _simulate_whole_runs(node, arms, compiled, agent, seed, runs, fix_environment, fields, log_keys, record_policy):
@@ -370,17 +380,9 @@ def _simulate_whole_runs(node, arms, compiled, agent, seed, runs, fix_environmen
     from replicate import fused
 
     T, n_seeds, n_arms = node.n_steps, runs.size, len(arms)
-    env, draws, rows, learner, charge0 = _setup(node, agent, seed, runs, fix_environment, n_arms)
-    B = rows.size
-    log_keys, _, log = _logs_of(node, env, log_keys)
-    log_tails = {k: np.shape(v)[1:] for k, v in log.items()}  # in step's order: the kernel's
-    by_action = _sparse_logs(node)
-    sparse = [k for k in log_keys if k in by_action]
-    outputs = _outputs(node, B, fields, record_policy, "action" in fields or bool(sparse), charge0)
-    action = outputs["action"]
-    dense = {k: np.empty((B, T) + log_tails[k]) for k in log_keys if k not in by_action}
-    found = {k: ([], []) for k in sparse}  # flat indices into (B, T, k), their values
-    kernel, prepared = node.prepare_runs(env)
+    batch = _Batch(node, arms, agent, seed, runs, fix_environment, fields, log_keys, record_policy)
+    learner, outputs, action = batch.learner, batch.out, batch.out["action"]
+    kernel, prepared = node.prepare_runs(batch.env)
     checks = np.array([np.inf, -np.inf, 0.0])
     spans = [
         (i, b0, min(b0 + fused.CHUNK_RUNS, (i + 1) * n_seeds))
@@ -388,35 +390,32 @@ def _simulate_whole_runs(node, arms, compiled, agent, seed, runs, fix_environmen
         for b0 in range(i * n_seeds, (i + 1) * n_seeds, fused.CHUNK_RUNS)
     ]
     chunk = min(fused.CHUNK_RUNS, n_seeds)
+    tails = {k: np.shape(v)[1:] for k, v in batch.log.items()}  # in step's order: the kernel's
     buffers = {
-        k: np.empty((chunk, T) + tail if k in log_keys else (0,) * (2 + len(tail))) for k, tail in log_tails.items()
+        k: np.empty((chunk, T) + tail if k in batch.log_keys else (0,) * (2 + len(tail))) for k, tail in tails.items()
     }
     short = np.zeros(chunk, dtype=np.int8)
     # what every run kernel takes, in its order, from the exploration draws to the record flags
+    draws = batch.draws
     agent_args = (draws.explore_u, draws.random_action, draws.tie_u)
     agent_args += tuple(float(getattr(agent, k)) for k in ("epsilon_min", "epsilon_max", "k", "zeta", "gamma"))
     record = np.array([v.size > 0 for v in outputs.values()])
+    charge0 = node.battery.initial_charge(batch.rows.size)
     learning = (*agent_args, learner.q, learner.visits, learner.seen, charge0, record)
     for i, b0, b1 in progress.iterate(spans, desc=f"{n_arms} x {n_seeds} runs (compiled runs)"):
         logs = {k: v[: b1 - b0] for k, v in buffers.items()}  # in the kernel's order
         reward, slots = compiled[i]
         short[:] = 0
-        kernel(prepared, rows, b0, b1, learning, reward, slots, tuple(outputs.values()), tuple(logs.values()),
+        kernel(prepared, batch.rows, b0, b1, learning, reward, slots, tuple(outputs.values()), tuple(logs.values()),
                short[: b1 - b0], checks)  # fmt: skip
         ran_short = np.flatnonzero(short[: b1 - b0])  # a sparse log differs only in the runs that ran short
-        for k in dense:
-            dense[k][b0:b1] = logs[k]
-        for k, (where, values) in found.items():
-            some = logs[k][ran_short]
-            per_run = int(np.prod(some.shape[1:]))
-            flat = np.flatnonzero(some != np.asarray(by_action[k], dtype=float)[action[b0 + ran_short]][..., None])
-            run, within = np.divmod(flat, per_run)
-            where.append((b0 + ran_short[run]) * per_run + within)
-            values.append(some.reshape(-1)[flat])
+        for k in batch.dense:
+            batch.dense[k][b0:b1] = logs[k]
+        for k in batch.found:
+            batch.keep_differing(k, logs[k][ran_short], action[b0 + ran_short], b0 + ran_short, 0)
     if fused.needs_reference(checks):
         return None
-    logs = {k: dense[k] if k in dense else _sparse(by_action[k], action, log_tails[k][0], found[k]) for k in log_keys}
-    return _result(arms, n_seeds, seed, env, rows, outputs, fields, record_policy, logs, learner.q, learner.visits)
+    return batch.result()
 
 
 def estimate_memory_bytes(
@@ -445,17 +444,14 @@ def estimate_memory_bytes(
     env = one + (n_seeds - 1) * (two - one)  # what every run adds, plus what runs share
     draws = n_seeds * T * (8 + 8 + 8)  # explore_u, random_action, tie_u
     agent = B * S * A * (8 + 8) + B * S + B * 8 * 4  # q, visits, seen; n_seen, rows, charge, action
-    sparse = _sparse_logs(node)
-    _, quantities, log = node.step(  # one run's step: the sizes of its quantities and logs
-        envs[0], 0, np.zeros(1, dtype=np.int64), node.battery.initial_charge(1), np.zeros(1, dtype=np.int64)
-    )
+    sparse = node.sparse_logs()
+    rows = np.zeros(1, dtype=np.int64)  # one run's step: the sizes of its quantities and logs
+    _, quantities, log = node.step(envs[0], 0, rows, node.battery.initial_charge(1), rows)
     keys = list(log) if log_keys is None else [k for k in log_keys if k in log]
-    per_decision = {
-        k: np.asarray(log[k]).dtype.itemsize * int(np.prod(np.shape(log[k])[1:], dtype=np.int64)) for k in keys
-    }
+    per_decision = {k: np.asarray(log[k]).nbytes for k in keys}  # one run's, at one decision
     one_run = _outputs(node, 1, fields, record_policy, "action" in fields or bool(set(keys) & set(sparse)), 0.0)
-    kept = B * sum(a.nbytes for a in one_run.values()) + sum(
-        T * B * size for k, size in per_decision.items() if k not in sparse
+    kept = B * sum(a.nbytes for a in one_run.values()) + T * B * sum(
+        size for k, size in per_decision.items() if k not in sparse
     )
     # numpy: one decision's draws, quantities, logs, rewards and their temporaries
     per_run_step = sum(np.asarray(v).nbytes for v in quantities.values() if np.ndim(v)) + sum(
@@ -464,16 +460,12 @@ def estimate_memory_bytes(
     stepwise = env + draws + agent + kept + 4 * B * per_run_step + 16 * B * 8
     # whole runs, where numba is installed (not imported: a size is estimated without its
     # import): one call's logs and, for a sparse log, its comparison with its value per action
-    if engine == "numpy" or not hasattr(node, "prepare_runs") or importlib.util.find_spec("numba") is None:
+    if engine == "numpy" or node.prepare_runs is None or importlib.util.find_spec("numba") is None:
         return int(stepwise)
     chunk = min(fused.CHUNK_RUNS, n_seeds) * T
     buffers = sum(chunk * size for size in per_decision.values())
     compare = max((chunk * (8 + 8 + size // 8) for k, size in per_decision.items() if k in sparse), default=0)
     return int(max(stepwise, env + draws + agent + kept + buffers + compare))
-
-
-def _sparse_logs(node) -> dict:
-    return node.sparse_logs() if hasattr(node, "sparse_logs") else {}
 
 
 def greedy_sets(policy_bits, n_actions: int) -> np.ndarray:

@@ -52,7 +52,7 @@ def available(node) -> bool:
     """Whether ``node`` has a whole-run kernel (``prepare_runs``) and numba works."""
     from replicate import compile_cost
 
-    return hasattr(node, "prepare_runs") and compile_cost.available()
+    return node.prepare_runs is not None and compile_cost.available()
 
 
 def _scalar_asarray(a, dtype=None):

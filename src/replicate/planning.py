@@ -138,7 +138,7 @@ def _estimate_compiled(node, arms, env, soc, n_weathers: int) -> tuple[np.ndarra
     [-1, 1] (the numpy path then says so in its words)."""
     from replicate import fused
 
-    if not (fused.available(node) and hasattr(node, "model_compiled")):
+    if node.model_compiled is None or not fused.available(node):
         return None
     compiled = [fused.compiled_reward(node, arm) for arm in arms]
     if any(c is None for c in compiled):

@@ -74,7 +74,7 @@ def check_before_running(job: Job) -> None:
 
     where = ("hydra.sweep.dir",) * 2 if job.sweep is not None else ("paths.results", "paths.figures")
     folders = [(where[0], job.results_dir, True), (where[1], job.figures_dir, False)]
-    if getattr(job.node, "cache_dir", None) is not None:
+    if job.node.cache_dir is not None:
         folders.append(("paths.cache", Path(job.node.cache_dir), False))
     n_arms = preflight.batch_arms(job.experiment.load(), job.rewards, job.reward_params, job.options)
     # first: non-finite physics is the node's key, not the reward's fault

@@ -127,7 +127,7 @@ def probe_quantities(node, n_random: int = 64, seed: int = 0) -> dict[str, np.nd
 
     # one day is enough to meet every state, and without the cache nothing is written before
     # the run has been checked
-    node = dataclasses.replace(node, days=1, **({"cache_dir": None} if hasattr(node, "cache_dir") else {}))
+    node = dataclasses.replace(node, days=1, **({"cache_dir": None} if node.cache_dir is not None else {}))
     runs = np.arange(8)
     env = node.sample_environment(seed, runs)
     harvest = next((f.name for f in dataclasses.fields(env) if f.name.startswith("harvest")), None)

@@ -98,8 +98,8 @@ def run_dqn(
 
     options = options or DQNOptions()
     node, agent, tolerance = spec.node, spec.agent, options.tolerance
-    if not isinstance(node, Buoy):
-        raise ConfigError("node.kind", type(node).__name__, "buoy (the DQN baseline runs on the buoy)")
+    if node.name != "buoy":
+        raise ConfigError("node", node.name, "buoy (the DQN baseline runs on the buoy)")
     arms = spec.arms()
     if len(arms) != 1:
         raise ConfigError("rewards", list(spec.rewards), "exactly one buoy reward for the DQN baseline")

@@ -14,6 +14,7 @@ from __future__ import annotations
 import importlib
 import os
 import sys
+from collections.abc import Callable
 from typing import Any, ClassVar, Protocol, runtime_checkable
 
 import numpy as np
@@ -54,6 +55,13 @@ class Node(Protocol):
     the batch's shape, with a trailing axis for sub-steps where the node has them;
     ``default_log`` names those the engine keeps unless asked for others.
 
+    ## Compiled kernels
+    ``prepare_runs(env) -> (kernel, arguments)`` gives the node's whole-run kernel
+    (:mod:`replicate.compiled`) and ``model_compiled`` the planner's compiled count; None (as in
+    :class:`NodeDefaults`) where the node has none: the engine and the planner then run their
+    numpy reference, with the same numbers. ``sparse_logs()`` names the sub-step logs stored only
+    where they differ from a value per action.
+
     ## Optimum
     ``optimum`` says how the diagnosis finds a reward's optimal policy from the model:
     ``"immediate"``, argmax_a E[r | s, a] over steps replayed with every action (right when the
@@ -75,6 +83,9 @@ class Node(Protocol):
         default_log: the logs the engine records by default.
         optimum: ``"immediate"`` or ``"value_iteration"`` (see Optimum).
         action_label: heading of the first column of :meth:`describe_actions`, with its unit.
+        cache_dir: the folder the node caches into (a field, as the buoy's clear-sky traces), or
+            None: the command line checks that it is writable; the reward probe runs without it.
+        prepare_runs, model_compiled: the compiled kernels, or None (see Compiled kernels).
     """
 
     name: str
@@ -87,6 +98,9 @@ class Node(Protocol):
     default_log: tuple[str, ...]
     optimum: str
     action_label: str
+    cache_dir: str | None
+    prepare_runs: Callable[[Any], tuple] | None
+    model_compiled: Callable[..., None] | None
 
     def sample_environment(self, seed: int, runs) -> Any:
         """Everything random that the node does not control, for runs ``runs`` (shape (R,)),
@@ -111,19 +125,30 @@ class Node(Protocol):
         """Physical meaning of each action: column name (with its unit, ``current_ma``) -> value
         per action, shape (A,); the diagnosis adds them to its table as ``optimal_<name>``."""
 
+    def sparse_logs(self) -> dict[str, np.ndarray]:
+        """Sub-step logs stored only where they differ from their value per action, shape (A,)
+        each (the body node's delivered and unmet charge, unless the battery runs short)."""
+
 
 class NodeDefaults:
     """The protocol's optional parts, for a node class to inherit: no logs by default, the
-    immediate-reward optimum, states named by number, actions by their index alone."""
+    immediate-reward optimum, states named by number, actions by their index alone, no cache,
+    no compiled kernels, no sparse logs."""
 
     default_log: ClassVar[tuple[str, ...]] = ()
     optimum: ClassVar[str] = "immediate"
     action_label: ClassVar[str] = "action"
+    cache_dir: ClassVar[str | None] = None
+    prepare_runs: ClassVar[None] = None
+    model_compiled: ClassVar[None] = None
 
     def state_labels(self) -> list[str]:
         return [f"state {s}" for s in range(self.n_states)]
 
     def describe_actions(self) -> dict[str, np.ndarray]:
+        return {}
+
+    def sparse_logs(self) -> dict[str, np.ndarray]:
         return {}
 
 
