@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from replicate.agent import QLearning
-from replicate.dqn_agent import dqn_settings, train_dqn, train_dqns
+from replicate.dqn_agent import dqn_settings, train_dqn
 from replicate.engine import Arm, simulate
 from replicate.errors import ConfigError
 from replicate.experiments.dqn import run_dqn
@@ -101,7 +101,7 @@ def test_a_dqn_run_leaves_nothing_in_the_temporary_directory(node, arm, tmp_path
 def test_the_same_seed_gives_the_same_dqn_whatever_the_batch(node, arm):
     settings = dqn_settings(None, node.n_steps)
     alone = train_dqn(node, arm, SEED, 1, 0.8, settings)
-    batch = train_dqns(node, arm, SEED, 2, 0.8, settings)
+    batch = [train_dqn(node, arm, SEED, k, 0.8, settings) for k in range(2)]
     for a, b in ((alone, batch[1]),):
         np.testing.assert_array_equal(a.action, b.action)
         np.testing.assert_array_equal(a.soc, b.soc)
@@ -112,7 +112,8 @@ def test_the_same_seed_gives_the_same_dqn_whatever_the_batch(node, arm):
 
 def test_a_dqn_run_sees_the_weather_of_the_engines_row(node, arm, result):
     sim = simulate(node, [arm], QLearning(), SEED, N_SEEDS)
-    runs = train_dqns(node, arm, SEED, N_SEEDS, 0.8, dqn_settings(None, node.n_steps))
+    settings = dqn_settings(None, node.n_steps)
+    runs = [train_dqn(node, arm, SEED, k, 0.8, settings) for k in range(N_SEEDS)]
     for k, run in enumerate(runs):
         np.testing.assert_array_equal(run.harvest_wh, sim.log["harvest_wh"][k])
     assert not np.array_equal(runs[0].harvest_wh, runs[1].harvest_wh)

@@ -30,7 +30,7 @@ def test_the_day_night_state_is_the_bin_plus_the_bins_when_the_sun_is_down():
     soc = np.array([0.3, 0.3, 1.0, 0.6, 0.0])
     dark = np.array([0.2, 0.8, 0.51, 0.5, 1.0])  # dark for exactly half the step is still day
     np.testing.assert_array_equal(node.state_of(soc, dark), [1, 5, 7, 2, 4])
-    np.testing.assert_array_equal(node.battery_bin_of_state([1, 5, 7, 2, 4]), [1, 1, 3, 2, 0])
+    np.testing.assert_array_equal(np.array([1, 5, 7, 2, 4]) % node.n_battery_bins, [1, 1, 3, 2, 0])
     # observe reads the dark fraction of decision t
     env = SimpleNamespace(dark_fraction=np.array([0.0, 1.0]))
     charge = np.array([0.3, 0.9]) * node.capacity_wh

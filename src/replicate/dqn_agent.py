@@ -4,7 +4,7 @@ The paper's conclusion names deep Q-learning as future work. :func:`train_dqn` t
 (:class:`stable_baselines3.DQN`, a small MLP on the one-hot battery bin, CPU) online for ONE
 deployment, exactly as the tabular agent learns: ``node.n_steps`` environment steps, never a
 second pass over the same weather. Run ``k`` sees the weather of the environment stream of run
-``k`` (:class:`replicate.envs.BuoyEnv` reproduces row ``k`` of the batched engine), and its
+``k`` (:class:`replicate.envs.NodeEnv` reproduces row ``k`` of the batched engine), and its
 DQN is seeded by :func:`dqn_seed`, so its numbers do not depend on what else runs.
 
 The DQN's greedy action per bin (argmax of its Q-network on each of the one-hot observations)
@@ -93,11 +93,6 @@ def dqn_seed(seed: int, run: int) -> int:
     return int(np.random.SeedSequence(seed, spawn_key=(int(run), DQN_STREAM)).generate_state(1)[0])
 
 
-def node_kwargs(node: Buoy) -> dict:
-    """The node's constructor arguments (every init field; ``battery`` is derived)."""
-    return {f.name: getattr(node, f.name) for f in dataclasses.fields(node) if f.init}
-
-
 @dataclasses.dataclass
 class DQNRun:
     """One DQN deployment. Arrays over decisions t = 0 .. T-1 unless said."""
@@ -142,12 +137,12 @@ def train_dqn(
         from stable_baselines3.common.callbacks import BaseCallback
         from stable_baselines3.common.logger import Logger
 
-        from replicate.envs import BuoyEnv
+        from replicate.envs import NodeEnv
 
         env_run = 0 if fix_environment else int(run)
 
         class FixedRun(gym.Wrapper):
-            """SB3 seeds its VecEnv with the DQN's seed; BuoyEnv reads a reset seed as the run index."""
+            """SB3 seeds its VecEnv with the DQN's seed; NodeEnv reads a reset seed as the run index."""
 
             def reset(self, *, seed=None, options=None):
                 return self.env.reset(seed=env_run, options=options)
@@ -175,7 +170,7 @@ def train_dqn(
                 self.greedy.append(self.greedy_bits()[0])
                 return True
 
-        env = FixedRun(BuoyEnv(reward=arm.reward, reward_params=arm.params, experiment_seed=seed, **node_kwargs(node)))
+        env = FixedRun(NodeEnv(node, arm.reward, arm.params, experiment_seed=seed))
         model = DQN(
             "MlpPolicy",
             env,
@@ -198,10 +193,3 @@ def train_dqn(
         soc = np.concatenate([[node.initial_soc], recorder.soc])
         actions, harvest, rewards = (np.array(x) for x in (recorder.actions, recorder.harvest, recorder.rewards))
         return DQNRun(int(run), actions, soc, node.bin_of(soc[:-1]), harvest, rewards, policy, q)
-
-
-def train_dqns(
-    node: Buoy, arm, seed: int, n_seeds: int, gamma: float, settings: dict, fix_environment: bool = False
-) -> list[DQNRun]:
-    """Runs 0 .. n_seeds-1 (see :func:`train_dqn`)."""
-    return [train_dqn(node, arm, seed, k, gamma, settings, fix_environment) for k in range(n_seeds)]

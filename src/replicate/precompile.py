@@ -23,7 +23,7 @@ import sys
 from pathlib import Path
 
 
-def _part_body(cache_dir: str | None) -> None:
+def _part_body() -> None:
     """The body node's kernel for many runs and for one (its environment is then a contiguous
     row: another argument type), with R1-R5, and the statistics' kernels of Figure 3 and Table 5."""
     from replicate.agent import QLearning
@@ -40,7 +40,7 @@ def _part_body(cache_dir: str | None) -> None:
     simulate(node, ["R1"], agent, seed=0, n_seeds=1, record_policy=True)
 
 
-def _part_buoy(cache_dir: str | None) -> None:
+def _part_buoy() -> None:
     """The buoy's kernels with R6 and R7, and the planner's."""
     from replicate.agent import QLearning
     from replicate.engine import simulate
@@ -48,13 +48,12 @@ def _part_buoy(cache_dir: str | None) -> None:
     from replicate.experiments.spec import RunSpec, ToleranceOptions
     from replicate.models.buoy import Buoy
 
-    node, agent = Buoy(days=1, cache_dir=cache_dir), QLearning()
+    node, agent = Buoy(days=1), QLearning()
     run_buoy(RunSpec(node, agent, ["R6", "R7"], {}, seed=0, n_seeds=2), ["R6", "R7"], ToleranceOptions().tolerance)
     simulate(node, ["R7"], agent, seed=0, n_seeds=2, record_policy=True)
 
 
-#: The parts by name, each a function of the buoy's trace cache folder, compiled in one process
-#: each, at once. A kernel that two parts call is compiled by both.
+#: The parts by name, compiled in one process each, at once. A kernel that two parts call is compiled by both.
 PARTS = {"body": _part_body, "buoy": _part_buoy}
 
 
@@ -90,20 +89,15 @@ def done(parts=PARTS) -> bool:
     return all(s is not None and s.exists() for s in stamps)
 
 
-def compile_part(part: str, cache_dir: str | None = None) -> None:
-    """Compile (or load) the kernels of ``part`` in this process and record it.
-
-    Args:
-        part: one of :data:`PARTS`.
-        cache_dir: the buoy's clear-sky trace cache (None: computed, not kept).
-    """
+def compile_part(part: str) -> None:
+    """Compile (or load) the kernels of ``part`` (one of :data:`PARTS`) in this process and record it."""
     if part not in PARTS:
         raise ValueError(f"part {part!r}: allowed {', '.join(PARTS)}")
     from replicate import compile_cost
 
     if compile_cost.available():  # else (numba broken) there is nothing to compile: recorded too
         compile_cost.warm_up()  # the compiled paths, however small the work
-        PARTS[part](cache_dir)
+        PARTS[part]()
     path = stamp(part)
     if path is not None:
         path.parent.mkdir(exist_ok=True)

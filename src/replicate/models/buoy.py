@@ -287,10 +287,6 @@ class Buoy(NodeDefaults):
         bins = self.bin_of(soc)
         return bins + self.n_battery_bins * (np.asarray(dark_fraction) > 0.5) if self.day_night_state else bins
 
-    def battery_bin_of_state(self, state) -> np.ndarray:
-        """The battery bin of a state index (the state itself without ``day_night_state``)."""
-        return np.asarray(state) % self.n_battery_bins
-
     def state_labels(self) -> list[str]:
         S = self.n_states
         return [f"{100 * s / S:g}-{100 * (s + 1) / S:g} %" for s in range(S)]
