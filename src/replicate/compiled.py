@@ -108,16 +108,6 @@ def _policy_one(q, out_row):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _clipped(v):
-    """np.clip(v, -1, 1) of a finite value."""
-    if v < -1.0:
-        return -1.0
-    if v > 1.0:
-        return 1.0
-    return v
-
-
-@njit(cache=True, inline="always", error_model="numpy")
 def _checked(v, low, high, bad):
     """(min, max, non-finite count) of the raw rewards so far, with ``v``: the caller tells
     from them when the numpy path must run instead and say what went wrong."""
@@ -200,7 +190,7 @@ def body_runs(node, rows, b0, b1, learning, reward_fn, rp, outputs, logs, short_
                 max_drain, fm_now, fm_norm, rp[0], rp[1], rp[2], rp[3], rp[4], rp[5], rp[6], rp[7],
             )  # fmt: skip
             low, high, bad = _checked(v, low, high, bad)
-            reward = _clipped(v)
+            reward = min(max(v, -1.0), 1.0)  # np.clip(v, -1, 1) of a finite value
             f = fm[r, (t + 1) * k]
             s2 = (1 if f > fm_low else 0) + (1 if f > fm_high else 0)
             _update_one(qb, vb, s, a, reward, s2, zeta, gamma)
@@ -271,7 +261,7 @@ def buoy_runs(node, rows, b0, b1, learning, reward_fn, rp, outputs, logs, short_
                 rp[0], rp[1], rp[2], rp[3], rp[4], rp[5], rp[6], rp[7],
             )  # fmt: skip
             low, high, bad = _checked(v, low, high, bad)
-            reward = _clipped(v)
+            reward = min(max(v, -1.0), 1.0)  # np.clip(v, -1, 1) of a finite value
             s2 = min(int(c / capacity * n_bins), n_bins - 1)
             if day_night and dark[t + 1] > 0.5:
                 s2 += n_bins
@@ -353,5 +343,5 @@ def buoy_model(node, soc, reward_fn, rp, counts, sums, checks):
                             rp[0], rp[1], rp[2], rp[3], rp[4], rp[5], rp[6], rp[7],
                         )  # fmt: skip
                         low, high, bad = _checked(v, low, high, bad)
-                        sums[s, a] += _clipped(v)
+                        sums[s, a] += min(max(v, -1.0), 1.0)
     checks[0], checks[1], checks[2] = low, high, bad

@@ -38,6 +38,7 @@ import numpy as np
 
 from replicate import rewards
 from replicate.errors import RewardError
+from replicate.models.node import numbers
 
 #: Runs per kernel call: the sub-step logs of one call are buffered densely ((runs, T, k)
 #: floats each) before the engine keeps only what it keeps (sparse logs where they differ).
@@ -145,9 +146,7 @@ def _layout(values: dict) -> tuple[list[str], list[float]]:
         if isinstance(value, float):
             passed.append(f"{name}=_p{len(slots)}")
             slots.append(value)
-        elif isinstance(value, (list, tuple)) and all(
-            isinstance(v, (int, float)) and not isinstance(v, bool) for v in value
-        ):
+        elif numbers(value):
             items = [f"_p{len(slots) + i}" for i in range(len(value))]
             passed.append(f"{name}=({', '.join(items)},)")
             slots.extend(float(v) for v in value)

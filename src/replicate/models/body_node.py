@@ -293,17 +293,15 @@ class BodyNode(NodeDefaults):
         current = np.asarray(self.action_current_ma)[action]
         load = current * (self.substep_min / 60)
         before = np.asarray(charge, dtype=float)
-        c, harvested, logs = before, 0.0, ([], [], [])
+        c, harvested, steps = before, 0.0, []
         for j in range(k):
             h = env.harvest_mah[rows, t * k + j]
-            out = self.battery.step(c, h, load)
-            c, harvested = out.charge, harvested + h
-            for values, value in zip(logs, (out.delivered, out.wasted, out.unmet)):
-                values.append(value)
-        consumed = sum(logs[0])
+            steps.append(self.battery.step(c, h, load))
+            c, harvested = steps[-1].charge, harvested + h
+        consumed = sum(out.delivered for out in steps)
         log = {
-            name: np.stack(np.broadcast_arrays(*values), axis=-1)
-            for name, values in zip(("delivered_mah", "wasted_mah", "unmet_mah"), logs)
+            f"{name}_mah": np.stack(np.broadcast_arrays(*(getattr(out, name) for out in steps)), axis=-1)
+            for name in ("delivered", "wasted", "unmet")
         }
         period = np.asarray(self.action_period_min)[action]
         fm = env.fm_hz[rows, t * k]
