@@ -418,25 +418,21 @@ def _simulate_whole_runs(node, arms, compiled, agent, seed, runs, fix_environmen
     return batch.result()
 
 
-def estimate_memory_bytes(
-    node, n_arms: int, n_seeds: int, record_policy: bool = False, record=None, engine: str = "auto"
-) -> int:
-    """Bytes :func:`simulate` allocates at its peak for ``n_arms`` x ``n_seeds`` runs of ``node``,
-    from the same sizes it allocates: the sampled environment, the exploration draws, the
-    agents' tables and the recorded arrays, with what each engine adds: one decision's
-    temporaries on numpy, the buffers of one call's logs on the compiled path
-    (:mod:`replicate.fused`); the larger of the two where both may run. Sparse logs count as
-    empty (they grow only where the battery runs short).
-
-    Args: as :func:`simulate`; ``record`` and ``record_policy`` change what is kept.
-    """
+def estimate_memory_bytes(node, n_arms: int, n_seeds: int, record_policy: bool = False) -> int:
+    """Bytes :func:`simulate` allocates at its peak for ``n_arms`` x ``n_seeds`` runs of ``node``
+    with its default ``record`` (and the greedy policies with ``record_policy``), from the same
+    sizes it allocates: the sampled environment, the exploration draws, the agents' tables and
+    the recorded arrays, with what each engine adds: one decision's temporaries on numpy, the
+    buffers of one call's logs on the compiled path (:mod:`replicate.fused`); the larger of the
+    two where both may run. Sparse logs count as empty (they grow only where the battery runs
+    short)."""
     import importlib.util
 
     from replicate import fused
 
     n_arms = check_int("n_arms", n_arms, minimum=1)
     n_seeds = check_int("n_seeds", n_seeds, minimum=1)
-    fields, log_keys, record_policy = _what_to_record(node, record, record_policy)
+    fields, log_keys, record_policy = _what_to_record(node, None, record_policy)
     T, S, A = node.n_steps, node.n_states, node.n_actions
     B = n_arms * n_seeds
     envs = [node.sample_environment(0, np.arange(n)) for n in (1, 2)]
@@ -447,7 +443,7 @@ def estimate_memory_bytes(
     sparse = node.sparse_logs()
     rows = np.zeros(1, dtype=np.int64)  # one run's step: the sizes of its quantities and logs
     _, quantities, log = node.step(envs[0], 0, rows, node.battery.initial_charge(1), rows)
-    keys = list(log) if log_keys is None else [k for k in log_keys if k in log]
+    keys = [k for k in log_keys if k in log]
     per_decision = {k: np.asarray(log[k]).nbytes for k in keys}  # one run's, at one decision
     one_run = _outputs(node, 1, fields, record_policy, "action" in fields or bool(set(keys) & set(sparse)), 0.0)
     kept = B * sum(a.nbytes for a in one_run.values()) + T * B * sum(
@@ -460,7 +456,7 @@ def estimate_memory_bytes(
     stepwise = env + draws + agent + kept + 4 * B * per_run_step + 16 * B * 8
     # whole runs, where numba is installed (not imported: a size is estimated without its
     # import): one call's logs and, for a sparse log, its comparison with its value per action
-    if engine == "numpy" or node.prepare_runs is None or importlib.util.find_spec("numba") is None:
+    if node.prepare_runs is None or importlib.util.find_spec("numba") is None:
         return int(stepwise)
     chunk = min(fused.CHUNK_RUNS, n_seeds) * T
     buffers = sum(chunk * size for size in per_decision.values())
