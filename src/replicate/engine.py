@@ -26,9 +26,9 @@ import numpy as np
 
 from replicate import progress, seeding
 from replicate.agent import BatchedQAgent, ExplorationDraws, QLearning
-from replicate.errors import ConfigError, RewardError, check_int
+from replicate.errors import ConfigError, RewardError, check_int, check_value
 from replicate.models.quantities import sample_quantities  # noqa: F401  (public here: engine.sample_quantities)
-from replicate.rewards import Reward, _check_value, get_reward
+from replicate.rewards import Reward, get_reward
 
 
 @dataclass(frozen=True)
@@ -149,9 +149,8 @@ def _small_int(n: int):
 
 def _what_to_record(node, record, record_policy: bool) -> tuple[set, list | None, bool]:
     """(fields, log keys or None for all, record_policy) that simulate keeps; see its ``record``."""
-    default_log = tuple(node.default_log)
     if record is None:
-        return set(FIELDS[:3]), list(default_log), record_policy
+        return set(FIELDS[:3]), list(node.default_log), record_policy
     if record == "all":
         return set(FIELDS), None, record_policy
     if isinstance(record, str) or not isinstance(record, (list, tuple, set, frozenset)):
@@ -349,11 +348,11 @@ def _simulate_numpy(node, arms, agent, seed, runs, fix_environment, fields, log_
             except RewardError as exc:  # raised inside the reward, or out of [-1, 1]: say when
                 raise RewardError(f"{exc}, at decision {t} of {T}") from None
             if t == 0:
-                _check_value(arm.label, value, (sl.stop - sl.start,), strict_range=False)
+                check_value(arm.label, value, (n_seeds,), allow_out_of_range=True)
             reward[sl] = value
         if not np.isfinite(reward).all():  # one check per decision; name the reward
             for arm, sl in zip(arms, slices):
-                _check_value(arm.label, reward[sl], (sl.stop - sl.start,), strict_range=False)
+                check_value(arm.label, reward[sl], (n_seeds,), allow_out_of_range=True)
         next_state = node.observe(env, t + 1, charge, rows)
         learner.update(state, action, reward, next_state)
         for name, value in (("state", state), ("action", action), ("reward", reward), ("epsilon", eps)):

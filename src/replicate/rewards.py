@@ -168,11 +168,6 @@ def same_value(a, b) -> bool:
     return bool(a == b)
 
 
-def _check_value(name, value, shape, strict_range: bool = False) -> np.ndarray:
-    """:func:`replicate.errors.check_value` in the engine's words (range refused if ``strict_range``)."""
-    return check_value(name, value, tuple(shape), allow_out_of_range=None if strict_range else True)
-
-
 def _describe(quantity_names) -> str:
     """The step quantities for a message: with units when they come from a node's record."""
     describe = getattr(quantity_names, "describe", None)
