@@ -6,6 +6,7 @@ another configuration writes a new, labelled folder, never over the replication'
 
 from __future__ import annotations
 
+import json
 import shutil
 import subprocess
 import sys
@@ -108,6 +109,15 @@ def test_case_2_a_rewards_own_default_is_kept(student, clone):
     summary = pd.read_csv(clone / f"data/results/fig3-R2-own_beta-own_rho__{LABEL}/summary.csv")
     by_reward = summary.drop(columns="reward").groupby(summary["reward"]).mean(numeric_only=True)
     assert not by_reward.loc["own_beta"].equals(by_reward.loc["R2"]), "own_beta ran with R2's beta = 0.3"
+    # what each reward receives: printed once before the run, recorded with its results
+    said = "the rewards receive R2(beta=0.3); own_beta(beta=0.9); own_rho(rho=0.5)"
+    assert ran.stdout.count(said) == 1, ran.stdout
+    metadata = json.loads((clone / f"data/results/fig3-R2-own_beta-own_rho__{LABEL}/metadata.json").read_text())
+    assert metadata["reward_params_received"] == {
+        "R2": {"beta": 0.3},
+        "own_beta": {"beta": 0.9},
+        "own_rho": {"rho": 0.5},
+    }
 
 
 def test_case_3_an_edited_helper_module_reruns_the_job(student, clone):

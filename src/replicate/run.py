@@ -34,8 +34,20 @@ def run(cfg: DictConfig) -> list[Path]:
         )
         return []
     check_before_running(job)
+    said = "; ".join(f"{name}({', '.join(f'{k}={v!r}' for k, v in p.items())})" for name, p in received(job).items())
+    print(f"{job.name}: the rewards receive {said}")
     result, elapsed = execute(job)
     return write(job, result, elapsed, environment)
+
+
+def received(job: Job) -> dict:
+    """``{reward: {parameter: value}}``: what each reward of the job takes, given for it or its own
+    default (:meth:`replicate.rewards.Reward.parameter_values`); printed once before a run and
+    recorded in ``metadata.json``."""
+    from replicate.rewards import get_reward
+
+    rewards = [get_reward(spec) for spec in job.rewards]
+    return {r.name: r.parameter_values(job.node.step_quantities, job.reward_params) for r in rewards}
 
 
 def use_agg() -> None:
@@ -111,6 +123,7 @@ def write(job: Job, result, elapsed: float, environment: dict) -> list[Path]:
             "compute_seconds": round(elapsed, 3),
             "environment": environment,
             "comparable_config": job.comparable,
+            "reward_params_received": received(job),
             "summary": result.summary,
         }
     )
