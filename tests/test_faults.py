@@ -697,3 +697,27 @@ def test_stopping_the_main_job_stops_its_workers_and_leaves_no_half_written_resu
     if (tmp_path / "data/results").exists():
         for name, tables in load_results(tmp_path / "data/results").items():
             assert tables, name  # a folder that exists is a whole result
+
+
+@pytest.mark.skipif(sys.platform != "linux", reason="reads /proc")
+@pytest.mark.parametrize("module", ["replicate", "replicate.all"])
+@pytest.mark.parametrize("how", ["INT", "TERM"])
+def test_a_signal_while_the_command_line_imports_gives_one_line(tmp_path, module, how):
+    """Ctrl-C or SIGTERM while numpy and Hydra import (the first second; ``import replicate``
+    itself imports nothing heavy): one line and 130 / 143. The signal is sent as soon as numpy's
+    compiled code is mapped into the process, i.e. in the middle of the command line's imports."""
+    import time
+
+    proc = subprocess.Popen(
+        [sys.executable, "-m", module, "+exp=fig3", "n_seeds=2"], cwd=tmp_path, stderr=subprocess.PIPE, text=True
+    )
+    maps = Path(f"/proc/{proc.pid}/maps")
+    for _ in range(2000):
+        with contextlib.suppress(OSError):
+            if "numpy" in maps.read_text():
+                break
+        time.sleep(0.005)
+    proc.send_signal(getattr(signal, f"SIG{how}"))
+    err = proc.communicate(timeout=60)[1]
+    assert proc.returncode == (130 if how == "INT" else 143) and len(err.splitlines()) == 1, err
+    assert "Traceback" not in err and list(tmp_path.iterdir()) == [], err
