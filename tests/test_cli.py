@@ -502,6 +502,19 @@ def r8(perf, battery_after):
 """
 
 
+def shm_entries() -> dict:
+    """``{"<pid>_<name>": path}`` of loky's and joblib's entries in /dev/shm (named with their pid)."""
+    import re
+
+    shm = Path("/dev/shm")
+    found = (re.search(r"(?:loky-|memmapping_folder_)(\d+)", p.name) for p in (shm.iterdir() if shm.is_dir() else []))
+    return {f"{m[1]}_{m.string}": m.string for m in found if m}
+
+
+def pid_alive(pid: int) -> bool:
+    return Path(f"/proc/{pid}").exists()
+
+
 @pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
 @pytest.mark.parametrize(
     "how, launch",
@@ -513,7 +526,8 @@ def r8(perf, battery_after):
 )
 def test_ctrl_c_or_sigterm_while_computing_is_one_line_and_leaves_nothing_half_written(tmp_path, how, launch):
     """A run or a sweep (basic and joblib launchers) stopped while it computes prints one line,
-    exits 130 (SIGINT) or 143 (SIGTERM), and leaves no partial result and no empty job folder."""
+    exits 130 (SIGINT) or 143 (SIGTERM), and leaves no partial result, no empty job folder and
+    nothing of its own in /dev/shm."""
     import signal
     import time
 
@@ -521,6 +535,7 @@ def test_ctrl_c_or_sigterm_while_computing_is_one_line_and_leaves_nothing_half_w
         pytest.importorskip("hydra_plugins.hydra_joblib_launcher")
     (tmp_path / "mine.py").write_text(MARKS_COMPUTING)
     env = {k: v for k, v in os.environ.items() if k != "HYDRA_FULL_ERROR"}
+    shm_before = set(shm_entries())
     proc = subprocess.Popen(
         [sys.executable, "-m", "replicate", *launch, "+exp=fig3", "rewards=[mine.py:r8]", "n_seeds=20"],
         cwd=tmp_path,
@@ -543,3 +558,6 @@ def test_ctrl_c_or_sigterm_while_computing_is_one_line_and_leaves_nothing_half_w
     left = [p.relative_to(tmp_path).as_posix() for p in tmp_path.rglob("*") if p.is_dir() or p.suffix == ".tmp"]
     # no result, no empty job folder (the sweep's own folder may keep Hydra's multirun.yaml)
     assert (left if not launch else [p for p in left if p.count("/") >= 4]) == [], left
+    # loky's semaphores and joblib's memmapping folders carry the pid of the process that made them:
+    # a new one whose process is gone was left behind
+    assert not [name for name in set(shm_entries()) - shm_before if not pid_alive(int(name.split("_")[0]))]
