@@ -131,3 +131,47 @@ def test_figure3s_oracle_marks_every_tied_best_action(tmp_path):
     }
     assert ticks == {round(currents[1], 6), 1.0}
     assert any("tied best actions" in label for label in ax.get_legend_handles_labels()[1])
+
+
+def _trajectory_tables(learned: bool):
+    day = np.arange(0, 4.01, 0.5)
+    rng = np.random.default_rng(0)
+    band = pd.DataFrame({"day": day})
+    for name in ("soc", "fs_24h"):
+        for q, v in (("q05", 0.1), ("q25", 0.3), ("q75", 0.7), ("q95", 0.9)):
+            band[f"{name}_{q}"] = v
+    rep = pd.DataFrame({"day": day, "dark_fraction": (day % 1 > 0.5) * 1.0, "run": 3})
+    rep["soc"], rep["fs_24h"], rep["fs"] = rng.uniform(size=(3, len(day)))
+    rep.loc[::2, "fs"] = 1.0  # the executed Fs reaches its maximum
+    per_seed = pd.DataFrame({"run": [3], "learning_time_days": [1.5 if learned else 4.0], "learned": [learned]})
+    per_seed["days"] = 4
+    greedy = pd.DataFrame(
+        {"day": [1, 1, 2, 2], "bin": [0, 1, 0, 1], "soc_low": [0, 0.5, 0, 0.5], "soc_high": [0.5, 1, 0.5, 1]}
+        | {"greedy_fs": [0.2, 1.0, 0.3, 1.0], "visited_fraction": [1.0, 1.0, 1.0, 1.0]}
+    )
+    return band, rep, per_seed, greedy
+
+
+@pytest.mark.parametrize("learned", [True, False])
+def test_trajectory_figure_keeps_its_annotations_in_the_axes_and_legends_off_the_data(learned):
+    """Issue 24, item 9: the learning time sat under the legend and outside the axes, which
+    pushed the heatmap's colorbar away; now a legend entry, and every legend sits above the data."""
+    band, rep, per_seed, greedy = _trajectory_tables(learned)
+    fig = plots.plot_buoy_trajectory(band, rep, per_seed, title="t", greedy_by_day=greedy).figure
+    fig.canvas.draw()
+    top, bottom, heat, bar = fig.axes
+    note = "learnt at day 1.5" if learned else "not learnt within 4 days"
+    assert any(note in t.get_text() for t in bottom.get_legend().get_texts())
+    for ax in fig.axes:
+        box = ax.get_window_extent()
+        assert all(
+            box.contains(*t.get_window_extent().p0) and box.contains(*t.get_window_extent().p1) for t in ax.texts
+        )
+        legend = ax.get_legend()
+        if legend is None or ax is top:  # the top legend sits in the battery's empty lower-left
+            continue
+        extent = legend.get_window_extent()
+        for line in ax.get_lines():
+            xy = line.get_transform().transform(line.get_xydata())
+            assert not any(extent.contains(x, y) for x, y in xy), line.get_label()
+    assert bar.get_window_extent().x0 - heat.get_window_extent().x1 < 0.03 * fig.bbox.width  # colorbar attached

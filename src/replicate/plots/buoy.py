@@ -45,18 +45,18 @@ def plot_buoy_trajectory(band, rep, per_seed, title: str = "", axes=None, greedy
     k = int(rep["run"].iloc[0])
     seed_row = per_seed.loc[per_seed["run"] == k].iloc[0]
     lt = seed_row["learning_time_days"]
-    if not bool(seed_row["learned"]):
-        # censored: its recorded time is the window's end, not a learning time
-        note = f"seed {k}: not learnt within {seed_row['days']:g} days"
-        bottom.text(0.99, 1.02, note, fontsize=8, va="bottom", ha="right", transform=bottom.transAxes)
+    # the learning time is a legend entry, not a text at the line: that would leave the axes
+    if not bool(seed_row["learned"]):  # censored: its recorded time is the window's end, not a learning time
+        bottom.plot([], [], " ", label=f"seed {k}: not learnt within {seed_row['days']:g} days")
     else:
         for ax in axes:
-            ax.axvline(lt, color="k", lw=1, ls="--")
-        bottom.text(lt, 1.02, f" seed {k} learnt at day {lt:.1f}", fontsize=8, va="bottom")
+            ax.axvline(lt, color="k", lw=1, ls="--", label=f"seed {k} learnt at day {lt:.1f}" if ax is bottom else None)
     xlabel = "" if greedy_by_day is not None else "day of deployment (grey: night, beacon on)"
     style_battery_frequency_axes(top, bottom, "measurement frequency Fs\n(24-h mean; steps: executed)", xlabel, title)
+    bottom.set_ylim(0, 1.3)  # head-room above Fs = 1 for the legend
+    bottom.set_yticks(np.linspace(0, 1, 6))
     top.legend(fontsize=7, loc="lower left", ncol=3)
-    bottom.legend(fontsize=7, loc="upper left", ncol=4)
+    bottom.legend(fontsize=7, loc="upper left", ncol=5)
     if greedy_by_day is not None:
         plot_greedy_by_day(greedy_by_day, ax=axes[2])
     return top
@@ -111,11 +111,12 @@ def plot_learning_times(per_seed, summary, tolerance: float, ax=None, medians=No
             hollow = {"marker": "^", "facecolor": "none", "edgecolor": colours[reward], "alpha": 0.6, "lw": 0.6}
             ax.scatter(jitter[~learnt], vals[~learnt], s=10, label=label, **hollow)
             mean = row.learning_time_days
-            ax.errorbar(x, mean, yerr=ci_err(mean, row.ci_low, row.ci_high), fmt="o", color="k", capsize=4)
+            label = f"restricted mean (tau = {runs['days'].max():g} d), 95 % CI" if (i, j) == (0, 0) else None
+            ax.errorbar(x, mean, yerr=ci_err(mean, row.ci_low, row.ci_high), fmt="o", color="k", capsize=4, label=label)
             ticks.append(x)
             labels.append(f"{reward}\n{cap:g} Ah")
         red = summary[(summary["capacity_ah"] == cap) & (summary["reward"] == "reduction R7 vs R6")].iloc[0]
-        text = f"reduction of means {red.learning_time_days:+.0%} [{red.ci_low:+.0%}, {red.ci_high:+.0%}]"
+        text = f"reduction of restricted means {red.learning_time_days:+.0%} [{red.ci_low:+.0%}, {red.ci_high:+.0%}]"
         if medians is not None:
             med = medians[medians["capacity_ah"] == cap]
             if len(med):
@@ -124,7 +125,7 @@ def plot_learning_times(per_seed, summary, tolerance: float, ax=None, medians=No
     days = summary.groupby("reward")["paper_days"].first()
     for reward, text in (
         ("R6", f"> {days['R6']:g} days"),
-        ("R7", f"< {days['R7']:g} days (-{paper.REDUCTION * 100:g} %)"),
+        ("R7", f"< {days['R7']:g} days (reduction +{paper.REDUCTION * 100:g} %)"),
     ):
         ax.axhline(days[reward], color=colours[reward], ls="--", lw=1, label=f"paper: {reward} {text}")
     ax.set_xticks(ticks, labels)
@@ -259,7 +260,7 @@ def plot_dqn_comparison(band, summary, title: str = "", axes=None):
         for ax in axes:
             ax.axvline(by.loc[method, "learning_time_days"], color=colour, lw=1, ls="--")
     lines = [
-        f"{m}: learnt in {r.learning_time_days:.1f} d [{r.ci_low:.1f}, {r.ci_high:.1f}],"
+        f"{m}: restricted mean (tau = {band['day'].max():g} d) {r.learning_time_days:.1f} d [{r.ci_low:.1f}, {r.ci_high:.1f}],"
         f" {r.learned_fraction:.0%} learned"
         for m, r in by.loc[methods].iterrows()
     ]
@@ -270,7 +271,11 @@ def plot_dqn_comparison(band, summary, title: str = "", axes=None):
         0.99, 0.03, "\n".join(lines), transform=bottom.transAxes, ha="right", va="bottom", fontsize=7.5, bbox=box
     )
     style_battery_frequency_axes(
-        top, bottom, "measurement frequency Fs\n(24-h mean)", "day of deployment (dashed: mean learning time)", title
+        top,
+        bottom,
+        "measurement frequency Fs\n(24-h mean)",
+        "day of deployment (dashed: restricted mean learning time)",
+        title,
     )
     top.legend(fontsize=7, loc="lower left")
     return top
