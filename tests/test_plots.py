@@ -46,6 +46,7 @@ def test_dqn_figure_draws_each_method_of_its_table_without_stable_baselines3():
         }
     )
     top = plots.plot_dqn_comparison(band, summary, title="t")
+    assert "dqn: restricted mean (tau = 2 d) 1.0 d" in top.figure.axes[1].texts[0].get_text()  # censored at 2 days
     labels = top.get_legend_handles_labels()[1]
     assert [label.split()[0] for label in labels] == list(METHODS)
     # R6's band edges are drawn on the battery panel

@@ -259,8 +259,10 @@ def plot_dqn_comparison(band, summary, title: str = "", axes=None):
             ax.plot(day, b[f"{name}_q50"], color=colour, lw=1.6, label=f"{method} (median, 25-75 %, 5-95 %)")
         for ax in axes:
             ax.axvline(by.loc[method, "learning_time_days"], color=colour, lw=1, ls="--")
+    days = np.unique(band["day"])  # each decision's start: the window ends one step after the last
+    tau = round(days[-1] + days[1] - days[0], 2)
     lines = [
-        f"{m}: restricted mean (tau = {band['day'].max():g} d) {r.learning_time_days:.1f} d [{r.ci_low:.1f}, {r.ci_high:.1f}],"
+        f"{m}: restricted mean (tau = {tau:g} d) {r.learning_time_days:.1f} d [{r.ci_low:.1f}, {r.ci_high:.1f}],"
         f" {r.learned_fraction:.0%} learned"
         for m, r in by.loc[methods].iterrows()
     ]
