@@ -175,6 +175,23 @@ def test_reduction_81(results):
     expect(results, "learning_time.reduction_81")
 
 
+def test_reduction_81_leaves_out_a_definition_that_holds_from_the_start():
+    """Issue 24, item 5: a definition met at the first decisions in most runs (median under a
+    day) times no learning; its reduction, however large, is shown but not counted."""
+    caps, rows, reductions = (5.2, 3.2), [], []
+    for name, median, (low, high) in (("regret", 10.0, (-0.2, 0.0)), ("f_early", 0.02, (0.3, 0.9))):
+        for cap in caps:
+            rows += [{"capacity_ah": cap, "definition": name, "reward": r, "median_days": median} for r in ("R6", "R7")]
+            reductions.append({"capacity_ah": cap, "definition": name, "reduction": (low + high) / 2})
+            reductions[-1] |= {"ci_low": low, "ci_high": high, "window_days": 21}
+    medians = pd.DataFrame({"capacity_ah": caps, "text": "+0%", "r6_median_days": 10.0, "r7_median_days": 10.0})
+    tables = {"definitions": pd.DataFrame(rows), "definition_reductions": pd.DataFrame(reductions)}
+    measured = BY_ID["learning_time.reduction_81"].check({"learning_time": tables | {"median_reduction": medians}})
+    assert measured.status == NOT_REPLICATED  # replicated, were f_early counted
+    assert "under 0 of 1 informative definitions" in measured.evidence
+    assert "f_early left out (uninformative: median under 1 day with 3.2 Ah and 5.2 Ah" in measured.evidence
+
+
 def test_suitable_for_both_batteries(results):
     """Paper: R6 and R7 are both suitable regardless of the battery capacity. Partly: with 3.2 Ah,
     R7 lets the battery run empty in some runs (about one in twelve over 21 days, one in five

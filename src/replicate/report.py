@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from replicate.analysis.buoy import uninformative_definitions
 from replicate.claims import evaluate, load_results
 
 
@@ -71,18 +72,21 @@ def _days(value: float) -> str:
 def learning_definitions_block(results: dict) -> str:
     """The learning-time claim under every definition (``learning_time/definitions.csv`` and
     ``definition_reductions.csv``): per definition and battery, each reward's learned fraction
-    and median, the paired reduction of the restricted mean, and the single-run odds."""
+    and median, the paired reduction of the restricted mean, and the single-run odds; an
+    uninformative definition (:func:`replicate.analysis.buoy.uninformative_definitions`) is
+    flagged with its reason."""
     lt = results.get("learning_time", {})
     if "definition_reductions" not in lt:
         return "(run `python -m replicate +exp=learning_time`)"
     by_reward = lt["definitions"].set_index(["capacity_ah", "definition", "reward"])
+    tau = lt["definition_reductions"]["window_days"].max()
     rows = [
         "| definition | battery | R6 learnt, median days [95 % CI] | R7 learnt, median days [95 % CI] | "
-        "reduction R7 vs R6, restricted mean [95 % CI] | pairs showing R6 > 14 d and R7 < 3 d | "
+        f"reduction R7 vs R6, restricted mean (tau = {tau:g} d) [95 % CI] | pairs showing R6 > 14 d and R7 < 3 d | "
         "pairs showing a reduction >= 81 % |",
         "|---|---|---|---|---|---|---|",
     ]
-    texts = {}
+    texts, left_out = {}, uninformative_definitions(lt["definitions"])
     for r in lt["definition_reductions"].itertuples():
         texts.setdefault(r.definition, r.text)
         groups = (by_reward.loc[(r.capacity_ah, r.definition, reward)] for reward in ("R6", "R7"))
@@ -90,8 +94,9 @@ def learning_definitions_block(results: dict) -> str:
             f"{g.learned_fraction:.0%}, {_days(g.median_days)} [{_days(g.median_ci_low)}, {_days(g.median_ci_high)}]"
             for g in groups
         ]
+        name = f"{r.definition} ({left_out[r.definition]})" if r.definition in left_out else r.definition
         rows.append(
-            f"| {r.definition} | {r.capacity_ah:g} Ah | {cells[0]} | {cells[1]} | {r.reduction:+.0%} "
+            f"| {name} | {r.capacity_ah:g} Ah | {cells[0]} | {cells[1]} | {r.reduction:+.0%} "
             f"[{r.ci_low:+.0%}, {r.ci_high:+.0%}] | {r.odds_paper_times:.0%} [{r.odds_paper_times_low:.0%}, "
             f"{r.odds_paper_times_high:.0%}] | {r.odds_reduction_81:.0%} [{r.odds_reduction_81_low:.0%}, "
             f"{r.odds_reduction_81_high:.0%}] |"
@@ -103,19 +108,21 @@ def learning_definitions_block(results: dict) -> str:
 def fidelity_block(results: dict) -> str:
     """The learning-time claim across the model's fidelity variations (state space, gamma,
     battery), from ``learning_time_sensitivity/fidelity.csv``: per variation and battery the
-    paired reduction under the regret definition, the largest under any definition, and
+    paired reduction under the regret definition, the largest under any informative definition, and
     whether the optimal policies of R6 and R7 differ anywhere."""
     table = results.get("learning_time_sensitivity", {}).get("fidelity")
     if table is None:
         return "(run `python -m replicate +exp=learning_time_sensitivity`)"
     rows = [
-        "| variation | battery | states | gamma | reduction R7 vs R6, regret [95 % CI] | largest under any definition "
+        "| variation | battery | states | gamma | reduction R7 vs R6, regret [95 % CI] | largest under any informative definition "
         "[95 % CI] | optimal policies of R6 and R7 differ |",
         "|---|---|---|---|---|---|---|",
     ]
     for (variation, cap), g in table.groupby(["variation", "capacity_ah"], sort=False):
         regret = g[g["definition"] == "regret"].iloc[0]
-        best = g.loc[g["reduction"].idxmax()]
+        left_out = uninformative_definitions(table[table["variation"] == variation])
+        informative = g[~g["definition"].isin(left_out)]
+        best = informative.loc[informative["reduction"].idxmax()]
         rows.append(
             f"| {variation} | {cap:g} Ah | {int(regret.n_states)} | {regret.gamma:g} | {regret.reduction:+.0%} "
             f"[{regret.ci_low:+.0%}, {regret.ci_high:+.0%}] | {best.reduction:+.0%} [{best.ci_low:+.0%}, "

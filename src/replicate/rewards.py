@@ -18,7 +18,7 @@ Values lie in [-1, 1], the paper's range "to avoid divergence in the Q-values"
 * ``delta_b_reading``, the scale of B_r(t) - B_r(t-1) in R1, R3 (and R5's literal reading):
   ``"max_step_drain"`` (default) divides the change of charge by the most a decision can
   drain, so the term spans about [-1, 0] like the performance term beta balances it against;
-  ``"capacity_fraction"`` uses the change of state of charge, about 1000 times smaller.
+  ``"capacity_fraction"`` uses the change of state of charge, capacity / max drain (about 480) times smaller.
 * ``r5_reading``, E in R5: ``"consumption"`` (default, the text's "energy consumption"), the
   step's consumed charge over the maximum drain; ``"net_consumption"``, consumed minus
   harvested on that scale; ``"battery_difference"``, the equation's literal B_r(t) - B_r(t-1).

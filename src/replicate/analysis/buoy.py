@@ -1,7 +1,8 @@
-"""The buoy's tables over runs: quantile bands, the representative run, the learning-time reduction.
+"""The buoy's tables over runs: quantile bands, the representative run, the learning-time reduction
+and which learning-time definitions are uninformative.
 
 Shared by the buoy figures (:mod:`replicate.experiments.buoy`), the DQN baseline
-(:mod:`replicate.experiments.dqn`) and their plots.
+(:mod:`replicate.experiments.dqn`), their plots, the claims and the report.
 """
 
 from __future__ import annotations
@@ -67,3 +68,23 @@ def reduction_ci(l6: np.ndarray, l7: np.ndarray, seed: int) -> tuple[float, floa
         rng=bootstrap_rng(seed),
     )
     return point, float(res.confidence_interval.low), float(res.confidence_interval.high)
+
+
+def uninformative_definitions(table: pd.DataFrame) -> dict[str, str]:
+    """Learning-time definitions whose criterion holds from the start in most runs, each with the
+    reason: on some battery R6's or R7's median time is under one day (half the runs or more meet
+    it on day 0, the first day of the daily definitions, or at the first decisions, for the
+    policy's), so there is little learning to time and a reduction is a ratio of near-zero times.
+    They are shown but left out of "under any of N definitions".
+
+    Args:
+        table: one row per definition, battery (``capacity_ah``) and reward with ``median_days``
+            (``learning_time/definitions.csv``), or per definition and battery with
+            ``median_days_R6`` and ``median_days_R7`` (``fidelity.csv`` of one variation).
+    """
+    early = table[(table.filter(like="median_days") < 1).any(axis=1)]
+    return {
+        name: f"uninformative: median under 1 day with {' and '.join(sorted({f'{c:g} Ah' for c in g['capacity_ah']}))}"
+        ", the criterion holds from the start in most runs"
+        for name, g in early.groupby("definition", sort=False)
+    }

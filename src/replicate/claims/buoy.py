@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from replicate import paper
+from replicate.analysis.buoy import uninformative_definitions
 from replicate.analysis.trade_off import dominance
 from replicate.censored import single_run_odds
 from replicate.claims.registry import (
@@ -60,9 +61,13 @@ def _learning_days(results, reward: str, figures, side: str) -> Measured:
     (``above`` or ``below``) of the paper's days for ``reward`` (:data:`replicate.paper.LEARNING_DAYS`)."""
     parts, ok = [], []
     for name in figures:
-        est = mean_ci(results[name]["per_seed"]["learning_time_days"])
+        per_seed = results[name]["per_seed"]  # a censored run's time is the window's length: a restricted mean
+        est = mean_ci(per_seed["learning_time_days"])
         ok.append(beyond(est, paper.LEARNING_DAYS[reward]) == side)
-        parts.append(f"{name} {reward} learning time {ci_text(est, 1)} days")
+        tau = f"restricted mean (tau = {per_seed['days'].max():g} d)"
+        parts.append(
+            f"{name} {reward} learning time, {tau} {ci_text(est, 1)} days, {per_seed['learned'].mean():.0%} learnt"
+        )
     return Measured(REPLICATED if all(ok) else NOT_REPLICATED, "; ".join(parts))
 
 
@@ -259,30 +264,37 @@ def check_r6_over_two_weeks(results):
     "faster in 2 of 32, what chance alone gives at the 5 % level (1.6 expected)",
 )
 def check_reduction(results):
-    """Judged over every definition of the learning time (replicate.learning.DEFINITIONS),
-    giving the claim every fair reading: replicated if under at least one definition the
-    reduction's CI reaches the paper's 81 % on both batteries; partly if under some definition
-    R7 is surely faster (CI above 0) on both batteries, but short of 81 %; not replicated
-    otherwise. The reduction of the censored medians, with its paired bootstrap CI
-    (learning_time's median_reduction table), is given beside the verdict; it does not enter
-    the rule."""
+    """Judged over every informative definition of the learning time
+    (replicate.learning.DEFINITIONS), giving the claim every fair reading: replicated if under at
+    least one definition the reduction's CI reaches the paper's 81 % on both batteries; partly if
+    under some definition R7 is surely faster (CI above 0) on both batteries, but short of 81 %;
+    not replicated otherwise. A definition is uninformative, and left out of the count and of
+    R7's largest advantage, if its criterion holds from the start in most runs
+    (:func:`replicate.analysis.buoy.uninformative_definitions`: a median under one day for R6 or
+    R7 on either battery): its reduction is a ratio of near-zero times (this rule was added in
+    issue 24, after the numbers were seen; it can only move the verdict towards not replicated).
+    The reduction of the censored medians, with its paired bootstrap CI (learning_time's
+    median_reduction table), is given beside the verdict; it does not enter the rule."""
     claimed, lt = paper.REDUCTION, results["learning_time"]
     implied = 1 - paper.LEARNING_DAYS["R7"] / paper.LEARNING_DAYS["R6"]
+    left_out = uninformative_definitions(lt["definitions"])
     red = lt["definition_reductions"].rename(columns={"reduction": "value"})
+    red = red[~red["definition"].isin(left_out)]
     by_def = {name: g for name, g in red.groupby("definition", sort=False)}
     holds = [name for name, g in by_def.items() if (g["ci_high"] >= claimed).all()]
     faster = [name for name, g in by_def.items() if (g["ci_low"] > 0).all()]
     best = red.loc[red["value"].idxmax()]
     regret = by_def.get("regret", red.iloc[:0])
-    text = "regret definition: " + "; ".join(
+    text = f"regret definition, restricted means (tau = {regret['window_days'].max():g} d): " + "; ".join(
         f"{r.capacity_ah:g} Ah {r.value:+.0%} [{r.ci_low:+.0%}, {r.ci_high:+.0%}]" for r in regret.itertuples()
     )
     text += (
-        f"; reaching 81 % under {len(holds)} of {len(by_def)} definitions, R7 surely faster on both batteries "
+        f"; reaching 81 % under {len(holds)} of {len(by_def)} informative definitions, R7 surely faster on both batteries "
         f"under {len(faster)} ({', '.join(faster) or 'none'}); R7's largest advantage {best['value']:+.0%} "
         f"[{best['ci_low']:+.0%}, {best['ci_high']:+.0%}] ({best['definition']}, {best['capacity_ah']:g} Ah)"
         f" (paper: a reduction of {claimed:.0%}; its own 3 and 14 days imply {implied:.0%})"
     )
+    text += "".join(f"; {name} left out ({reason})" for name, reason in left_out.items())
     text += "; reduction of the censored medians (Kaplan-Meier, paired bootstrap): " + "; ".join(
         f"{r.capacity_ah:g} Ah {r.text} (R6 {r.r6_median_days:.1f}, R7 {r.r7_median_days:.1f} days)"
         for r in lt["median_reduction"].itertuples()

@@ -62,7 +62,10 @@ class Buoy(NodeDefaults):
     """
 
     capacity_ah: float = param(
-        5.2, unit="Ah", doc="battery capacity", source="paper: 5200 mAh; 3.2 Ah in the second experiment"
+        5.2,
+        unit="Ah",
+        doc="battery capacity",
+        source='paper: "5200 mA/h" in its component table, read as mAh; 3.2 Ah in the second experiment',
     )
     voltage_v: float = param(
         11.1,
