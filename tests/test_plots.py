@@ -176,3 +176,18 @@ def test_trajectory_figure_keeps_its_annotations_in_the_axes_and_legends_off_the
             xy = line.get_transform().transform(line.get_xydata())
             assert not any(extent.contains(x, y) for x, y in xy), line.get_label()
     assert bar.get_window_extent().x0 - heat.get_window_extent().x1 < 0.03 * fig.bbox.width  # colorbar attached
+
+
+def test_learning_time_figure_names_its_restricted_means_and_plots_the_reduction_with_its_sign():
+    """Issue 24: the black markers are restricted means (tau from the table), in the legend; the
+    paper's reduction reads +81 %, as every reduction of the report."""
+    per_seed = pd.DataFrame(
+        {"capacity_ah": 5.2, "reward": ["R6", "R6", "R7", "R7"], "learning_time_days": [3.0, 7.0, 2.0, 7.0]}
+        | {"learned": [True, False, True, False], "days": 7}
+    )
+    rows = [("R6", 5.0, 14), ("R7", 4.5, 3), ("reduction R7 vs R6", 0.1, np.nan)]
+    cols = ("reward", "learning_time_days", "ci_low", "ci_high", "paper_days")
+    summary = pd.DataFrame([dict(zip(cols, (r, v, v, v, d))) for r, v, d in rows]).assign(capacity_ah=5.2)
+    labels = plots.plot_learning_times(per_seed, summary, 0.1).get_legend_handles_labels()[1]
+    assert "restricted mean (tau = 7 d), 95 % CI" in labels
+    assert any("R7 < 3 days (reduction +81 %)" in label for label in labels)
