@@ -312,23 +312,18 @@ def _check_paper_params(params):
     check_in_range("reward_params.beta", params.get("beta", paper.BETA), 0.0, 1.0)
     check_choice("reward_params.delta_b_reading", params.get("delta_b_reading", DRAIN), DELTA_B_READINGS)
     check_choice("reward_params.r5_reading", params.get("r5_reading", "consumption"), R5_READINGS)
-    rho = params.get("rho", paper.RHO)
-    if not is_rho(rho):
-        raise ConfigError(
-            "reward_params.rho",
-            list(rho) if isinstance(rho, tuple) else rho,
-            "4 numbers with 1 >= rho1 > rho2 > rho3 > rho4 >= 0",
-        )
+    check_rho("reward_params.rho", params.get("rho", paper.RHO))
 
 
-def is_rho(rho) -> bool:
-    """Whether ``rho`` is R6's balance vector (Eq. R6): 4 numbers, 1 >= rho1 > rho2 > rho3 > rho4 >= 0."""
-    return (
-        isinstance(rho, (list, tuple))
-        and len(rho) == 4
-        and all(isinstance(r, (int, float)) and not isinstance(r, bool) for r in rho)
-        and 1 >= rho[0] > rho[1] > rho[2] > rho[3] >= 0
+def check_rho(key: str, rho, allowed: str = "4 numbers with 1 >= rho1 > rho2 > rho3 > rho4 >= 0") -> tuple:
+    """R6's balance vector (Eq. R6) as floats, or a ConfigError on ``key``: 4 numbers,
+    1 >= rho1 > rho2 > rho3 > rho4 >= 0."""
+    numbers = isinstance(rho, (list, tuple)) and all(
+        isinstance(r, (int, float)) and not isinstance(r, bool) for r in rho
     )
+    if not (numbers and len(rho) == 4 and 1 >= rho[0] > rho[1] > rho[2] > rho[3] >= 0):
+        raise ConfigError(key, list(rho) if isinstance(rho, tuple) else rho, allowed)
+    return tuple(float(r) for r in rho)
 
 
 # --- the paper's rewards ----------------------------------------------------------------------

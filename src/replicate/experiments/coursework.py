@@ -26,7 +26,7 @@ from replicate.diagnosis import (
     outcomes_markdown,
 )
 from replicate.engine import Arm
-from replicate.errors import check_in_range, check_int
+from replicate.errors import check_in_range
 from replicate.experiments import ExperimentResult
 from replicate.experiments.buoy_runs import check_batteries, learned_by_day_table, per_seed_table, runs_by_capacity
 from replicate.experiments.spec import BuoyRewardsOptions, DiagnoseOptions, RunSpec
@@ -53,12 +53,9 @@ def run_diagnose(spec: RunSpec, options: DiagnoseOptions | None = None) -> Exper
     from replicate.plots import plot_diagnosis
 
     options = options or DiagnoseOptions()
-    node, n_runs, tie_tolerance = spec.node, options.n_runs, options.tie_tolerance
-    check_in_range("options.tie_tolerance", tie_tolerance, 0.0, 1.0)
-    if n_runs is not None:
-        check_int("options.n_runs", n_runs, minimum=1)
-    arms = spec.arms()
-    diagnoses = [diagnose(node, arm, spec.seed, spec.agent.gamma, n_runs, tie_tolerance) for arm in arms]
+    node, tie_tolerance = spec.node, check_in_range("options.tie_tolerance", options.tie_tolerance, 0.0, 1.0)
+    arms = spec.arms()  # diagnose checks options.n_runs
+    diagnoses = [diagnose(node, arm, spec.seed, spec.agent.gamma, options.n_runs, tie_tolerance) for arm in arms]
     agreements, tables, texts = None, {}, {}
     if options.learned_policy:  # the rewards compared on the same environments: what their learning did
         sim = spec.simulate(arms)
@@ -90,17 +87,6 @@ METRICS = (
     ("mean_fs", "mean_fs", "mean"),
     ("energy_wh_per_day", "energy_wh_per_day", "mean"),
 )
-
-
-def with_references(arms: list[Arm], reward_params: dict) -> tuple[list[Arm], set]:
-    """The arms, plus R6 and R7 as reference arms where the list lacks them.
-
-    Returns:
-        (arms, labels of the arms added only as references).
-    """
-    labels = {a.label for a in arms}
-    added = [Arm.make(name, reward_params) for name in REFERENCES if name not in labels]
-    return arms + added, {a.label for a in added}
 
 
 def buoy_per_seed(run) -> pd.DataFrame:
@@ -305,7 +291,9 @@ def run_buoy_rewards(spec: RunSpec, options: BuoyRewardsOptions | None = None) -
 
     options = options or BuoyRewardsOptions()
     check_batteries(options)
-    arms, references = with_references(spec.arms(), spec.reward_params)
+    arms = spec.arms()  # R6 and R7 added as references where the list lacks them
+    added = [Arm.make(name, spec.reward_params) for name in REFERENCES if name not in {a.label for a in arms}]
+    arms, references = arms + added, {a.label for a in added}
     per_seed, table, curves, diagnosis = compare_arms_on_buoy(spec, arms, references, options)
     fig = plot_reward_comparison(curves, table, window_days=float(spec.node.days)).figure
     headline = table[table["metric"].isin(["learned_fraction", "median_learning_days"])]

@@ -31,12 +31,12 @@ import numpy as np
 from replicate import paper
 from replicate.analysis.trade_off import dominance
 from replicate.engine import Arm
-from replicate.errors import ConfigError, check_in_range
+from replicate.errors import check_in_range
 from replicate.experiments import ExperimentResult
 from replicate.experiments.buoy_runs import check_batteries, check_r6_r7
 from replicate.experiments.coursework import compare_arms_on_buoy, comparison_markdown, markdown_table
-from replicate.experiments.spec import RHOS, RhoSweepOptions, RunSpec, listed
-from replicate.rewards import is_rho
+from replicate.experiments.spec import RHOS, RhoSweepOptions, RunSpec
+from replicate.rewards import check_rho
 
 if TYPE_CHECKING:  # for annotations only; imported where used, for a fast start-up
     import pandas as pd
@@ -45,14 +45,6 @@ if TYPE_CHECKING:  # for annotations only; imported where used, for a fast start
 def rho_label(rho) -> str:
     """``R6 rho=1/0.8/0.5/0.2``: an arm's label (no commas, so CSV cells need no quotes)."""
     return "R6 rho=" + "/".join(f"{r:g}" for r in rho)
-
-
-def _check_rhos(rhos) -> list[tuple[float, ...]]:
-    for rho in rhos:
-        if not is_rho(rho):
-            allowed = "a list of rho vectors, each 4 numbers with 1 >= rho1 > rho2 > rho3 > rho4 >= 0"
-            raise ConfigError("options.rhos", listed(rho), allowed)
-    return [tuple(float(r) for r in rho) for rho in rhos]
 
 
 def sweep_arms(reward_params: dict, options: RhoSweepOptions) -> tuple[list[Arm], pd.DataFrame]:
@@ -68,7 +60,8 @@ def sweep_arms(reward_params: dict, options: RhoSweepOptions) -> tuple[list[Arm]
     """
     import pandas as pd
 
-    rhos, betas = _check_rhos(options.rhos), options.betas
+    allowed = "a list of rho vectors, each 4 numbers with 1 >= rho1 > rho2 > rho3 > rho4 >= 0"
+    rhos, betas = [check_rho("options.rhos", rho, allowed) for rho in options.rhos], options.betas
     for beta in betas:
         check_in_range("options.betas", beta, 0.0, 1.0)
     why = {tuple(r): w for r, w in RHOS}
