@@ -17,16 +17,13 @@ no action in common: the report's argument that R1-R4 cannot adapt on the body n
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from replicate import seeding
+from replicate._lazy import pd
 from replicate.engine import Arm, Simulation, greedy_sets
 from replicate.errors import ConfigError, check_int
-
-if TYPE_CHECKING:  # imported where used, for a fast start-up
-    import pandas as pd
 
 #: First run index of the sampled environments, apart from the experiments' runs.
 FIRST_RUN = 10**6
@@ -209,8 +206,6 @@ def learned_agreement(diagnosis: Diagnosis, sim: Simulation, arm_index: int) -> 
     set| / |greedy set|, as the agent breaks ties uniformly), ``learned_action`` (1-based, most
     often greedy), both NaN for a state no run visited, and ``visited_fraction`` (runs that
     visited the state)."""
-    import pandas as pd
-
     sl = sim.arm_slice(arm_index)
     q = sim.q[sl]
     sets = greedy_sets(sim.policy[sl, -1], q.shape[2]) if sim.policy is not None else q == q.max(axis=2, keepdims=True)
@@ -238,8 +233,6 @@ def learned_outcomes(node, sim: Simulation, seed: int = 0) -> pd.DataFrame:
     of ``node.describe_actions()``, else the 1-based action), ``final_soc``, ``min_soc``,
     ``fraction_below_25`` (decisions ending below 25 %) and ``emptied`` (the battery ran empty).
     """
-    import pandas as pd
-
     from replicate.paper import CRITICAL_SOC
     from replicate.stats import mean_ci
 
@@ -282,8 +275,6 @@ def diagnosis_table(node, diagnoses, agreements=None) -> pd.DataFrame:
     """One row per reward x state: the optimal action and its physical meaning, each action's
     expected reward (and Q* where that is the criterion), the gap to the second best, the
     verdict; ``agreements``: optional :func:`learned_agreement` tables (or None), one per diagnosis."""
-    import pandas as pd
-
     labels, actions, A = node.state_labels(), node.describe_actions(), node.n_actions
     rows = []
     for d, agree in zip(diagnoses, agreements if agreements is not None else [None] * len(diagnoses)):
@@ -328,8 +319,6 @@ def verdict(d: Diagnosis, node) -> str:
 
 def diagnosis_markdown(node, table: pd.DataFrame, diagnoses) -> str:
     """The diagnosis as Markdown: one verdict per reward, then the table per reward x state."""
-    import pandas as pd
-
     physical = "optimal_" + next(iter(node.describe_actions()), "action")
     first = diagnoses[0] if diagnoses else None
     shown = pd.DataFrame(

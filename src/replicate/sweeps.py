@@ -32,13 +32,10 @@ import threading
 import time
 import traceback
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 from replicate import outputs
+from replicate._lazy import pd
 from replicate.errors import ConfigError, RewardError
-
-if TYPE_CHECKING:  # imported where used, for a fast start-up
-    import pandas as pd
 
 UNSAFE = re.compile(r"[^A-Za-z0-9._=-]+")
 #: A sweep's folder name keeps the commas of its swept values.
@@ -176,8 +173,6 @@ def load_sweep(folder, table: str) -> pd.DataFrame:
         folder: the sweep's folder, ``data/sweeps/<experiment>/<the sweep's overrides>/``.
         table: the stem of a CSV its jobs wrote (``summary``, ``consumption`` ... of fig3).
     """
-    import pandas as pd
-
     index = pd.read_csv(Path(folder) / INDEX, keep_default_na=False)
     frames = []
     for job in index[index["status"].isin(["complete", "skipped"])]["folder"]:

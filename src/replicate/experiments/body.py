@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import dataclasses
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from replicate import paper, progress
+from replicate._lazy import pd
 from replicate.agent import QLearning
 from replicate.analysis.body import flat_margin, masked_row_sums, policy_consumption, rate_rewards, weekly_consumption
 from replicate.claims import CLAIMS
@@ -20,9 +20,6 @@ from replicate.experiments.spec import BodySensitivityOptions, NoOptions, RunSpe
 from replicate.models.body_node import ACTIVITIES, BodyNode
 from replicate.stats import mean_ci
 
-if TYPE_CHECKING:  # for annotations only; imported where used, for a fast start-up
-    import pandas as pd
-
 
 def consumption_by_activity(node: BodyNode, sim: Simulation, expected: list[np.ndarray] | None) -> pd.DataFrame:
     """Tidy table, one row per run x arm x true activity of the wearer.
@@ -33,8 +30,6 @@ def consumption_by_activity(node: BodyNode, sim: Simulation, expected: list[np.n
     greedy action, 1-5, in the state of that activity at the end), oracle_action (from
     ``expected``, the arms' E[r | s, a]; -1 when not given).
     """
-    import pandas as pd
-
     n, T, substeps = sim.n_seeds, node.n_steps, node.substeps_per_decision
     dt_h = node.substep_min / 60
     activity = sim.env.activity[:, : T * substeps]
@@ -79,8 +74,6 @@ def consumption_by_activity(node: BodyNode, sim: Simulation, expected: list[np.n
 def oracle_table(node: BodyNode, sim: Simulation, expected_by_arm: list[np.ndarray]) -> pd.DataFrame:
     """E[r | state, action] per arm, and which actions the oracle picks (``oracle``: every
     action tied for the best, :func:`replicate.diagnosis.tied_best`)."""
-    import pandas as pd
-
     S, A = len(ACTIVITIES), node.n_actions
     frames = [
         pd.DataFrame(
@@ -98,8 +91,6 @@ def summarise(per_seed: pd.DataFrame, node: BodyNode, seed: int, oracle: pd.Data
     the oracle's: ``oracle_consumption_norm`` of its first best action, ``oracle_actions``
     (every tied best action of ``oracle``, :func:`oracle_table`) and the span of their
     consumption (``oracle_consumption_low``, ``_high``)."""
-    import pandas as pd
-
     currents = np.asarray(node.action_current_ma) / max(node.action_current_ma)
     tied = oracle[oracle["oracle"]].groupby(["reward", "state"])["action"].agg(list)
     rows = []
@@ -167,8 +158,6 @@ def body_results(
     consumption table by what determines them (:func:`arm_identity`): an arm already there is
     not simulated again. ``sweep_table=False`` leaves out the ``beta_sweep`` table (a CI per
     reward and beta, which no claim reads)."""
-    import pandas as pd
-
     beta_sweep = (options or Table5Options()).beta_sweep
     seed = spec.seed
     if len(set(beta_sweep)) != len(beta_sweep) or len(beta_sweep) < 2:
@@ -214,8 +203,6 @@ def arm_identity(node, agent: QLearning, arm: Arm, quantity_names) -> tuple:
 
 def _consumption_of_arms(spec: RunSpec, arms, oracle: bool, cache: dict | None) -> pd.DataFrame:
     """:func:`consumption_by_activity` of ``arms``, simulating only the arms not in ``cache``."""
-    import pandas as pd
-
     node = spec.node
 
     def simulate_table(some):
@@ -333,8 +320,6 @@ def sensitivity_rows(spec: RunSpec, cases, options: Table5Options) -> list:
 def sensitivity_result(rows: list, n_cases: int) -> ExperimentResult:
     """The sensitivity table, its figure and its summary from the rows of every case, in the
     cases' order."""
-    import pandas as pd
-
     from replicate.plots import plot_claim_statuses
 
     table = pd.DataFrame(rows)

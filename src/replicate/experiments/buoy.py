@@ -6,11 +6,11 @@ The runs and their per-run tables are :mod:`replicate.experiments.buoy_runs`'.
 from __future__ import annotations
 
 import dataclasses
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from replicate import paper, progress
+from replicate._lazy import pd
 from replicate.analysis.arms import make_arms
 from replicate.analysis.buoy import reduction_ci
 from replicate.censored import median_days, median_reduction
@@ -37,9 +37,6 @@ from replicate.experiments.spec import (
 )
 from replicate.learning import learning_time_steps
 from replicate.stats import mean_ci
-
-if TYPE_CHECKING:  # for annotations only; imported where used, for a fast start-up
-    import pandas as pd
 
 
 def run_buoy_figure(spec: RunSpec, options: BuoyFigureOptions | None = None, figure: str = "fig") -> ExperimentResult:
@@ -88,8 +85,6 @@ def summarise_learning(runs_by_cap: dict, seed: int, tolerance: float) -> pd.Dat
     A run that has not learnt by the end counts as the window's length (censored): the
     median and the learned fraction are given beside the mean for that reason.
     """
-    import pandas as pd
-
     columns = ["tolerance", "capacity_ah", "reward", "learning_time_days", "ci_low", "ci_high", "median_days"]
     rows = []
     for cap, runs in runs_by_cap.items():
@@ -118,8 +113,6 @@ def median_reduction_table(runs_by_cap: dict, seed: int, tolerance: float) -> pd
         reduction, ci_low, ci_high (NaN where a median is not reached in some resample),
         not_reached_fraction (of the resamples), n_seeds, paper_reduction, text.
     """
-    import pandas as pd
-
     rows = []
     for cap, runs in runs_by_cap.items():
         by = {r.arm.label: r for r in runs}
@@ -141,8 +134,6 @@ def median_reduction_table(runs_by_cap: dict, seed: int, tolerance: float) -> pd
 def learning_time_comparison(spec: RunSpec, capacities_ah, tolerance: float) -> tuple[pd.DataFrame, pd.DataFrame, dict]:
     """Learning times of R6 and R7 on the spec's buoy with each battery of ``capacities_ah``:
     the per-seed table, the summary table and the runs (``{capacity: runs}``)."""
-    import pandas as pd
-
     runs_by_cap = runs_by_capacity(spec, make_arms(["R6", "R7"], spec.reward_params), capacities_ah, tolerance)
     per_seed = pd.concat([per_seed_table(r) for runs in runs_by_cap.values() for r in runs], ignore_index=True)
     return per_seed, summarise_learning(runs_by_cap, spec.seed, tolerance), runs_by_cap
@@ -153,7 +144,6 @@ def run_learning_time(spec: RunSpec, options: LearningTimeOptions | None = None)
     chosen regret tolerance and, in ``tolerance_sweep.csv``, at others; ``median_reduction.csv``
     gives the reduction of the censored (Kaplan-Meier) medians with its paired bootstrap CI."""
     import matplotlib.pyplot as plt
-    import pandas as pd
 
     from replicate.experiments.learning_readings import definition_tables
     from replicate.plots import plot_learned_by_day, plot_learning_times
@@ -228,8 +218,6 @@ def fidelity_tables(
         value iteration's optimal policies of R6 and R7 differ in any state; and those optimal
         policies, one row per variation, battery, reward and state.
     """
-    import pandas as pd
-
     from replicate.experiments.learning_readings import definition_tables
 
     rows, policies = [], []
@@ -279,8 +267,6 @@ def run_sensitivity(spec: RunSpec, options: LearningTimeSensitivityOptions | Non
     (``sensitivity.csv``) and, at the node's own season and mounting, across the fidelity
     variations of the model: state spaces, gamma and a smaller battery, under every
     learning-time definition (``fidelity.csv``, ``optimal_policies.csv``)."""
-    import pandas as pd
-
     from replicate.plots import plot_fidelity, plot_sensitivity
 
     options = options or LearningTimeSensitivityOptions()

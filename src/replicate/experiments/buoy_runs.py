@@ -9,11 +9,11 @@ learning-time experiments, ``buoy_rewards``, ``rho_sweep`` and the DQN baseline.
 from __future__ import annotations
 
 import dataclasses
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from replicate import paper
+from replicate._lazy import pd
 from replicate.analysis.buoy import band_table, fs_24h, representative_run
 from replicate.censored import learned_by_day
 from replicate.engine import Arm, Simulation, greedy_sets
@@ -22,9 +22,6 @@ from replicate.experiments.spec import RunSpec
 from replicate.learning import greedy_fs, learning_time_steps, normalised_regret, occupancy, windowed_spearman
 from replicate.models.buoy import Buoy
 from replicate.planning import estimate_models, solve
-
-if TYPE_CHECKING:  # for annotations only; imported where used, for a fast start-up
-    import pandas as pd
 
 
 @dataclasses.dataclass
@@ -79,8 +76,6 @@ def run_buoy(spec: RunSpec, arms, tolerance: float, models=None) -> list[BuoyRun
 def frequency_by_battery(run: BuoyRun) -> pd.DataFrame:
     """Executed and greedy frequency per battery bin, per seed (bins a seed visited); with the
     buoy's ``day_night_state`` one row per bin and sun up / down (column ``sun_down``)."""
-    import pandas as pd
-
     node = run.node
     states = run.sim.state[run.sl]
     fs = run.fs
@@ -146,8 +141,6 @@ def per_seed_table(run: BuoyRun) -> pd.DataFrame:
     iteration's policy prescribes in the bins the run visited, its baseline: 0 where the optimum
     is one action in every bin) and ``q_error`` (:func:`q_error`).
     """
-    import pandas as pd
-
     soc = run.soc
     unmet = run.sim.log["unmet_wh"][run.sl].sum(axis=1)
     states = run.sim.state[run.sl]
@@ -173,8 +166,6 @@ def daily_rho_table(run: BuoyRun) -> pd.DataFrame:
 
     Columns: run, day, rho.
     """
-    import pandas as pd
-
     steps_per_day = int(round(24 / run.node.step_h))
     fs = run.fs
     T = fs.shape[1] // steps_per_day * steps_per_day
@@ -192,8 +183,6 @@ def greedy_by_day_table(run: BuoyRun) -> pd.DataFrame:
     the runs that had visited the bin by then; NaN if none had), visited_fraction (the share
     of runs that had).
     """
-    import pandas as pd
-
     node = run.node
     steps_per_day = int(round(24 / node.step_h))
     policy = run.sim.policy[run.sl]  # (n, T, S)
@@ -214,8 +203,6 @@ def greedy_by_day_table(run: BuoyRun) -> pd.DataFrame:
 
 def trajectory_tables(run: BuoyRun) -> tuple[pd.DataFrame, pd.DataFrame, int]:
     """Per-step bands over seeds and the representative seed's trajectory."""
-    import pandas as pd
-
     node = run.node
     soc, fs = run.soc, run.fs
     T = fs.shape[1]
@@ -268,8 +255,6 @@ def learned_by_day_table(runs_by_cap: dict) -> pd.DataFrame:
     Returns:
         Columns reward, capacity_ah, day, fraction, low, high.
     """
-    import pandas as pd
-
     frames = []
     for cap, runs in runs_by_cap.items():
         for r in runs:

@@ -12,10 +12,9 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import numpy as np
 
+from replicate._lazy import pd
 from replicate.censored import median_days, single_run_odds
 from replicate.diagnosis import (
     diagnose,
@@ -31,9 +30,6 @@ from replicate.experiments import ExperimentResult
 from replicate.experiments.buoy_runs import check_batteries, learned_by_day_table, per_seed_table, runs_by_capacity
 from replicate.experiments.spec import BuoyRewardsOptions, DiagnoseOptions, RunSpec
 from replicate.stats import mean_ci
-
-if TYPE_CHECKING:  # for annotations only; imported where used, for a fast start-up
-    import pandas as pd
 
 #: The paper's buoy rewards, against which every reward of ``buoy_rewards`` is compared.
 REFERENCES = ("R6", "R7")
@@ -127,8 +123,6 @@ def compare_rewards(per_seed: pd.DataFrame, references: set, seed: int) -> pd.Da
     The median learning time (Kaplan-Meier, censoring kept) has no paired difference; it is
     NaN where fewer than half the runs learnt within the window (``text`` says so).
     """
-    import pandas as pd
-
     rows = []
     for cap, by_cap in per_seed.groupby("capacity_ah", sort=False):
         window = float(by_cap["days"].iloc[0])
@@ -217,8 +211,6 @@ def _difference_text(g, metric: str, ref: str) -> str:
 def markdown_table(header: list[str], rows) -> list[str]:
     """A Markdown table's lines (:meth:`pandas.DataFrame.to_markdown`): the header, its rule,
     one line per row of cells (strings, kept as written)."""
-    import pandas as pd
-
     return pd.DataFrame(list(rows), columns=header).to_markdown(index=False, disable_numparse=True).splitlines()
 
 
@@ -245,8 +237,6 @@ def body_comparison(per_seed: pd.DataFrame, arms: list[Arm], seed: int) -> tuple
     Args:
         per_seed: :func:`replicate.experiments.body.consumption_by_activity` of ``arms``.
     """
-    import pandas as pd
-
     from replicate.analysis.body import weekly_consumption
 
     if all(arm.reward.equation for arm in arms):
@@ -324,8 +314,6 @@ def compare_arms_on_buoy(
     Args:
         references: labels of the arms added only as references (marked in the tables).
     """
-    import pandas as pd
-
     runs_by_cap = runs_by_capacity(spec, arms, options.capacities_ah, options.tolerance)
     diagnosis_tables = []
     for cap, runs in runs_by_cap.items():

@@ -15,10 +15,10 @@ Needs the optional extra ``rl`` (``torch`` and ``stable-baselines3``; install ``
 from __future__ import annotations
 
 import dataclasses
-from typing import TYPE_CHECKING
 
 import numpy as np
 
+from replicate._lazy import pd
 from replicate.analysis.buoy import band_table
 from replicate.dqn_agent import dqn_settings, require_sb3, train_dqn
 from replicate.errors import ConfigError, check_int
@@ -28,9 +28,6 @@ from replicate.experiments.spec import DQNOptions, RunSpec
 from replicate.learning import learning_time_steps, normalised_regret, occupancy
 from replicate.models.buoy import Buoy
 from replicate.stats import mean_ci
-
-if TYPE_CHECKING:  # for annotations only; imported where used, for a fast start-up
-    import pandas as pd
 
 METHODS = ("dqn", "tabular")
 
@@ -45,8 +42,6 @@ def method_band(node: Buoy, method: str, soc: np.ndarray, fs: np.ndarray) -> pd.
 
 def per_seed_rows(method: str, soc, fs, learning_days, learned, regret) -> pd.DataFrame:
     """One row per run of one method; ``soc`` (n, T + 1), ``fs`` and ``regret`` (n, T)."""
-    import pandas as pd
-
     return pd.DataFrame(
         {"method": method, "run": np.arange(len(soc)), "learning_time_days": learning_days, "learned": learned}
         | {"min_soc": soc.min(axis=1), "final_soc": soc[:, -1], "mean_fs": fs.mean(axis=1)}
@@ -57,8 +52,6 @@ def per_seed_rows(method: str, soc, fs, learning_days, learned, regret) -> pd.Da
 def summarise(per_seed: pd.DataFrame, seed: int) -> pd.DataFrame:
     """Learning time (mean, 95 % CI, median), learned fraction, min SoC and mean Fs per method,
     and the paired difference dqn - tabular of the learning time."""
-    import pandas as pd
-
     rows = []
     days = {}
     for method in METHODS:
@@ -92,8 +85,6 @@ def run_dqn(
             the runs this way); each run is seeded on its own (:func:`replicate.dqn_agent.dqn_seed`).
         parts: the count parts' returns: the result made from their DQNs, trained elsewhere.
     """
-    import pandas as pd
-
     from replicate.plots import plot_dqn_comparison
 
     options = options or DQNOptions()

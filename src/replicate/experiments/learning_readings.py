@@ -11,17 +11,13 @@ a lucky draw.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import numpy as np
 
 from replicate import paper
+from replicate._lazy import pd
 from replicate.analysis.buoy import reduction_ci
 from replicate.censored import median_days, restricted_mean, single_run_odds
 from replicate.learning import DEFINITIONS, History, learning_times
-
-if TYPE_CHECKING:  # for annotations only; imported where used, for a fast start-up
-    import pandas as pd
 
 
 def history(run) -> History:
@@ -56,8 +52,6 @@ def definition_tables(
         mean with its CI, the reduction of the medians and the single-run odds with their
         Clopper-Pearson CIs.
     """
-    import pandas as pd
-
     per_seed, rows, reductions = [], [], []
     for cap, runs in runs_by_cap.items():
         by_reward = {r.arm.label: learning_times(history(r), tolerance) for r in runs}

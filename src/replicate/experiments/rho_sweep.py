@@ -24,11 +24,10 @@ trade-off the paper names, performance (mean Fs) against energy (time below 25 %
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import numpy as np
 
 from replicate import paper
+from replicate._lazy import pd
 from replicate.analysis.trade_off import dominance
 from replicate.engine import Arm
 from replicate.errors import check_in_range
@@ -37,9 +36,6 @@ from replicate.experiments.buoy_runs import check_batteries, check_r6_r7
 from replicate.experiments.coursework import compare_arms_on_buoy, comparison_markdown, markdown_table
 from replicate.experiments.spec import RHOS, RhoSweepOptions, RunSpec
 from replicate.rewards import check_rho
-
-if TYPE_CHECKING:  # for annotations only; imported where used, for a fast start-up
-    import pandas as pd
 
 
 def rho_label(rho) -> str:
@@ -58,8 +54,6 @@ def sweep_arms(reward_params: dict, options: RhoSweepOptions) -> tuple[list[Arm]
     Returns:
         (arms, table with columns reward, family, rho1-rho4 (NaN for R7), why).
     """
-    import pandas as pd
-
     allowed = "a list of rho vectors, each 4 numbers with 1 >= rho1 > rho2 > rho3 > rho4 >= 0"
     rhos, betas = [check_rho("options.rhos", rho, allowed) for rho in options.rhos], options.betas
     for beta in betas:
@@ -86,8 +80,6 @@ def sweep_arms(reward_params: dict, options: RhoSweepOptions) -> tuple[list[Arm]
 
 def dominance_table(comparison: pd.DataFrame, arms: pd.DataFrame) -> pd.DataFrame:
     """Per battery, every arm against R6 and against R7 by :func:`dominance`."""
-    import pandas as pd
-
     rows = []
     for cap in comparison["capacity_ah"].unique():
         for arm, ref in ((arm, ref) for arm in arms["reward"] for ref in ("R6", "R7") if arm != ref):
