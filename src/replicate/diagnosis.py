@@ -23,7 +23,7 @@ import numpy as np
 from replicate import seeding
 from replicate._lazy import pd
 from replicate.engine import Arm, Simulation, greedy_sets
-from replicate.errors import ConfigError, check_int
+from replicate.errors import check_choice, check_int
 
 #: First run index of the sampled environments, apart from the experiments' runs.
 FIRST_RUN = 10**6
@@ -192,9 +192,7 @@ def diagnose(
         tie_tolerance: relative tolerance of ties (see :class:`Diagnosis`).
     """
     arm = arm if isinstance(arm, Arm) else Arm.make(arm)
-    if node.optimum not in OPTIMA:
-        raise ConfigError(f"{node.name}.optimum", node.optimum, "one of " + ", ".join(OPTIMA))
-    optimum, default_runs = OPTIMA[node.optimum]
+    optimum, default_runs = OPTIMA[check_choice(f"{node.name}.optimum", node.optimum, OPTIMA)]
     n_runs = check_int("options.n_runs", default_runs if n_runs is None else n_runs, minimum=1)
     criterion, expected, value, samples = optimum(node, arm, seed, gamma, n_runs)
     return Diagnosis(arm.label, node.name, criterion, expected, value, samples, tie_tolerance)

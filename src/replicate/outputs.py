@@ -211,10 +211,6 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
         raise
 
 
-def sha256_bytes(data: bytes) -> str:
-    return hashlib.sha256(data).hexdigest()
-
-
 # --------------------------------------------------------------------------------------------
 # Write, recover, read
 # --------------------------------------------------------------------------------------------
@@ -315,9 +311,9 @@ def _write(results_dir: Path, files: dict, figures: dict) -> list[Path]:
             contents[Path(dest).name] = png
         else:
             outside[Path(dest)] = png
-    listed = {name: sha256_bytes(data) for name, data in contents.items()}
+    listed = {name: hashlib.sha256(data).hexdigest() for name, data in contents.items()}
     for dest, png in outside.items():
-        listed[os.path.relpath(os.path.abspath(dest), here).replace(os.sep, "/")] = sha256_bytes(png)
+        listed[os.path.relpath(os.path.abspath(dest), here).replace(os.sep, "/")] = hashlib.sha256(png).hexdigest()
     staging, new, _ = _siblings(results_dir)
     os.mkdir(staging)
     for name, data in contents.items():
@@ -379,7 +375,7 @@ def verify_manifest(results_dir: Path) -> bool:
     with _settled(results_dir):
         listed = _listed(results_dir, results_dir)
         try:
-            return bool(listed) and all(sha256_bytes(p.read_bytes()) == d for p, d in listed.items())
+            return bool(listed) and all(hashlib.sha256(p.read_bytes()).hexdigest() == d for p, d in listed.items())
         except OSError:
             return False
 

@@ -221,12 +221,11 @@ def check_r6_r7(rewards) -> None:
 
 
 def check_batteries(options) -> None:
-    """What the schema lets through: no battery, a tolerance outside [0, 1]."""
+    """What the schema lets through: no battery (a tolerance outside [0, 1] is :func:`run_buoy`'s)."""
     if not options.capacities_ah:
         raise ConfigError(
             "options.capacities_ah", options.capacities_ah, "a list of battery capacities in Ah, e.g. [5.2, 3.2]"
         )
-    check_in_range("options.tolerance", options.tolerance, 0.0, 1.0)
 
 
 def runs_by_capacity(spec: RunSpec, arms, capacities_ah, tolerance: float, known: dict | None = None) -> dict:

@@ -131,10 +131,8 @@ def plot_rho_sweep(comparison, arms, axes=None):
                 continue
             fs, below, learnt = g.loc["mean_fs"], g.loc["fraction_below_25"], g.loc["learned_fraction"]
             x, y = below["value"] * 100, fs["value"]
-            xerr, yerr = (
-                ci_err(x, below["ci_low"] * 100, below["ci_high"] * 100),
-                ci_err(y, fs["ci_low"], fs["ci_high"]),
-            )
+            xerr = ci_err(x, below["ci_low"] * 100, below["ci_high"] * 100)
+            yerr = ci_err(y, fs["ci_low"], fs["ci_high"])
             fmt, ms = RHO_SWEEP_MARKERS.get(family.get(reward), "o"), 14 if family.get(reward) == "paper's rho" else 7
             label = f"{reward} (learnt {learnt['value']:.0%})"
             ax.errorbar(
