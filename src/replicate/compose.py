@@ -109,11 +109,7 @@ def _allowed_type(message: str, element: bool) -> str:
 
 def _section_of(leaf: str) -> str | None:
     """The section whose schema declares ``leaf`` (``node`` for ``days``), or None."""
-    sections = {
-        "node": [*schema.NODES.values()],
-        "agent": [*schema.AGENTS.values()],
-        "options": [*schema.OPTIONS.values()],
-    }
+    sections = {"node": schema.NODES.values(), "agent": schema.AGENTS.values(), "options": schema.OPTIONS.values()}
     sections["reward_params"] = [schema.RewardParams]
     return next((s for s, cs in sections.items() for c in cs if leaf in (f.name for f in dataclasses.fields(c))), None)
 

@@ -148,9 +148,8 @@ class ToleranceOptions:
     )
 
 
-@dataclass
-class BuoyFigureOptions(ToleranceOptions):
-    """Figures 4-8."""
+#: Figures 4-8 take the tolerance alone.
+BuoyFigureOptions = ToleranceOptions
 
 
 @dataclass
