@@ -20,10 +20,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from replicate import seeding
+from replicate import paper, seeding
 from replicate._lazy import pd
+from replicate.censored import single_run_odds
 from replicate.engine import Arm, Simulation, greedy_sets
 from replicate.errors import check_choice, check_int
+from replicate.stats import mean_ci
 
 #: First run index of the sampled environments, apart from the experiments' runs.
 FIRST_RUN = 10**6
@@ -231,9 +233,6 @@ def learned_outcomes(node, sim: Simulation, seed: int = 0) -> pd.DataFrame:
     of ``node.describe_actions()``, else the 1-based action), ``final_soc``, ``min_soc``,
     ``fraction_below_25`` (decisions ending below 25 %) and ``emptied`` (the battery ran empty).
     """
-    from replicate.paper import CRITICAL_SOC
-    from replicate.stats import mean_ci
-
     name, values = next(iter(node.describe_actions().items()), ("action", np.arange(1, node.n_actions + 1)))
     metrics = []
     for i in range(len(sim.arms)):
@@ -244,18 +243,37 @@ def learned_outcomes(node, sim: Simulation, seed: int = 0) -> pd.DataFrame:
                 f"mean_{name}": np.asarray(values, dtype=float)[sim.action[sl]].mean(axis=1),
                 "final_soc": soc[:, -1],
                 "min_soc": soc.min(axis=1),
-                "fraction_below_25": (soc[:, 1:] < CRITICAL_SOC).mean(axis=1),
+                "fraction_below_25": (soc[:, 1:] < paper.CRITICAL_SOC).mean(axis=1),
                 "emptied": (soc.min(axis=1) <= 0).astype(float),
             }
         )
+    runs = {arm.label: pd.DataFrame(by_metric) for arm, by_metric in zip(sim.arms, metrics)}
+    columns, first = [(m, m, "mean") for m in metrics[0]], [sim.arms[0].label]
+    rows = [metric_rows({"reward": label}, g, runs, columns, first, seed) for label, g in runs.items()]
+    return pd.DataFrame(sum(rows, [])).drop(columns="text")
+
+
+def metric_columns(metric: str, value, low, high, text: str) -> dict:
+    """A row's metric, value, 95 % interval and its text."""
+    return {"metric": metric, "value": value, "ci_low": low, "ci_high": high, "text": text}
+
+
+def metric_rows(base: dict, runs: pd.DataFrame, by_reward: dict, metrics, references, seed: int) -> list[dict]:
+    """One row per metric of ``metrics`` ((column, metric, kind), as
+    :data:`replicate.experiments.coursework.METRICS`) of one reward's ``runs`` (one row per run,
+    in run order): ``base`` with the metric's value, 95 % interval and text, and the paired
+    difference (run k minus run k) against each reward of ``references``, whose runs
+    ``by_reward`` holds (:func:`learned_outcomes`, ``buoy_rewards``, a student's body rewards)."""
     rows = []
-    for arm, by_metric in zip(sim.arms, metrics):
-        for metric, x in by_metric.items():
-            (m, lo, hi, _), (d, dlo, dhi, _) = mean_ci(x, seed=seed), mean_ci(x - metrics[0][metric], seed=seed)
-            rows.append([arm.label, metric, m, lo, hi, d, dlo, dhi])
-    minus = f"minus_{sim.arms[0].label}"
-    columns = ["reward", "metric", "value", "ci_low", "ci_high", minus, f"{minus}_ci_low", f"{minus}_ci_high"]
-    return pd.DataFrame(rows, columns=columns)
+    for column, metric, kind in metrics:
+        x = runs[column].to_numpy(dtype=float)
+        est = single_run_odds(x > 0.5) if kind == "proportion" else mean_ci(x, seed=seed)
+        row = base | metric_columns(metric, *est[:3], f"{est[0]:.3g} [{est[1]:.3g}, {est[2]:.3g}]")
+        for ref in references:
+            d = mean_ci(x - by_reward[ref][column].to_numpy(dtype=float), seed=seed)
+            row.update({f"minus_{ref}": d.mean, f"minus_{ref}_ci_low": d.low, f"minus_{ref}_ci_high": d.high})
+        rows.append(row)
+    return rows
 
 
 def outcomes_markdown(table: pd.DataFrame) -> str:

@@ -24,6 +24,8 @@ import difflib
 import numpy as np
 
 from replicate.errors import ConfigError, RewardError, Stopped, as_text, at_step, check_value, describe_failure
+from replicate.models.quantities import sample_quantities
+from replicate.rewards import PAPER_PARAMS, REWARDS, get_reward, same_value
 
 #: Relative and absolute tolerance of the elementwise check (a SIMD loop may round a value's
 #: last digit differently from the scalar loop that finishes an array).
@@ -68,8 +70,6 @@ def check_reward(reward, quantities, params: dict | None = None, *, allow_out_of
     Raises:
         RewardError, or ConfigError on a parameter: one line that says what is wrong.
     """
-    from replicate.rewards import get_reward
-
     reward = get_reward(reward)
     record = getattr(quantities, "step_quantities", None)  # a node: its probe, and units in the messages
     quantities = quantities if record is None else probe_quantities(quantities)
@@ -125,8 +125,6 @@ def probe_quantities(node, n_random: int = 64, seed: int = 0) -> dict[str, np.nd
     The random cases are steps of sampled environments from uniformly random charges.
     Constants of the node (``capacity_mah`` ...) stay scalars, as the engine passes them.
     """
-    from replicate.models.quantities import sample_quantities
-
     # one day is enough to meet every state, and without the cache nothing is written before
     # the run has been checked
     node = dataclasses.replace(node, days=1, **({"cache_dir": None} if hasattr(node, "cache_dir") else {}))
@@ -160,8 +158,6 @@ def probe_quantities(node, n_random: int = 64, seed: int = 0) -> dict[str, np.nd
 # --- the run's choice of rewards and parameters ------------------------------------------------
 def check_rewards_fit_node(rewards, node) -> None:
     """A reward made for one node (``Reward.node``) is refused on another (R6 on the body node)."""
-    from replicate.rewards import REWARDS, get_reward
-
     for spec in rewards:
         reward = get_reward(spec)
         if reward.node is not None and reward.node != node.name:
@@ -179,8 +175,6 @@ def check_reward_params(rewards, params: dict) -> None:
     are checked: a setting no reward reads cannot change a number. A section named after a
     reward of the run (``reward_params.r8.beta``) sets parameters of that reward alone.
     """
-    from replicate.rewards import PAPER_PARAMS, get_reward, same_value
-
     rewards = [get_reward(spec) for spec in rewards]
     if any(a.kind == a.VAR_KEYWORD for r in rewards for a in r.arguments):
         return  # takes anything

@@ -15,7 +15,7 @@ from replicate.diagnosis import expected_immediate_reward, oracle_policy, tied_b
 from replicate.engine import Arm, Simulation, sample_quantities
 from replicate.errors import ConfigError, check_in_range
 from replicate.experiments import ExperimentResult, shared
-from replicate.experiments.coursework import markdown_table
+from replicate.experiments.coursework import body_comparison, markdown_table
 from replicate.experiments.spec import BodySensitivityOptions, NoOptions, RunSpec, Table5Options
 from replicate.models.body_node import ACTIVITIES, BodyNode
 from replicate.stats import mean_ci
@@ -134,8 +134,6 @@ def run_fig3(spec: RunSpec, options: NoOptions | None = None) -> ExperimentResul
 def with_comparison(result: ExperimentResult, per_seed: pd.DataFrame, arms, seed: int) -> ExperimentResult:
     """``result`` with ``comparison.csv`` and ``comparison.md`` where a reward is the user's
     (:func:`replicate.experiments.coursework.body_comparison`)."""
-    from replicate.experiments.coursework import body_comparison
-
     if compared := body_comparison(per_seed, arms, seed):
         result.tables["comparison"], result.texts["comparison.md"] = compared
     return result

@@ -28,6 +28,7 @@ from replicate.experiments.buoy_runs import (
     runs_by_capacity,
     trajectory_tables,
 )
+from replicate.experiments.learning_readings import definition_tables
 from replicate.experiments.spec import (
     BuoyFigureOptions,
     LearningTimeOptions,
@@ -145,7 +146,6 @@ def run_learning_time(spec: RunSpec, options: LearningTimeOptions | None = None)
     gives the reduction of the censored (Kaplan-Meier) medians with its paired bootstrap CI."""
     import matplotlib.pyplot as plt
 
-    from replicate.experiments.learning_readings import definition_tables
     from replicate.plots import plot_learned_by_day, plot_learning_times
 
     options = options or LearningTimeOptions()
@@ -218,7 +218,6 @@ def fidelity_tables(
         value iteration's optimal policies of R6 and R7 differ in any state; and those optimal
         policies, one row per variation, battery, reward and state.
     """
-    from replicate.experiments.learning_readings import definition_tables
 
     rows, policies = [], []
     estimated = {}  # node -> the R6 and R7 models (p, r) of the cases run so far

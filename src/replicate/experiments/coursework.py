@@ -15,13 +15,15 @@ from __future__ import annotations
 import numpy as np
 
 from replicate._lazy import pd
-from replicate.censored import median_days, single_run_odds
+from replicate.censored import median_days
 from replicate.diagnosis import (
     diagnose,
     diagnosis_markdown,
     diagnosis_table,
     learned_agreement,
     learned_outcomes,
+    metric_columns,
+    metric_rows,
     outcomes_markdown,
 )
 from replicate.engine import Arm
@@ -29,7 +31,6 @@ from replicate.errors import check_in_range
 from replicate.experiments import ExperimentResult
 from replicate.experiments.buoy_runs import check_batteries, learned_by_day_table, per_seed_table, runs_by_capacity
 from replicate.experiments.spec import BuoyRewardsOptions, DiagnoseOptions, RunSpec
-from replicate.stats import mean_ci
 
 #: The paper's buoy rewards, against which every reward of ``buoy_rewards`` is compared.
 REFERENCES = ("R6", "R7")
@@ -112,10 +113,6 @@ def _median_text(m, window: float) -> str:
     return f"{m.value:.2f} [{m.low:.2f}, {high}]"
 
 
-def _metric_columns(metric: str, value, low, high, text: str) -> dict:
-    return {"metric": metric, "value": value, "ci_low": low, "ci_high": high, "text": text}
-
-
 def compare_rewards(per_seed: pd.DataFrame, references: set, seed: int) -> pd.DataFrame:
     """The comparison table: one row per battery x reward x metric, with its 95 % interval and
     the paired difference (same runs, same weathers) against R6 and against R7.
@@ -132,26 +129,9 @@ def compare_rewards(per_seed: pd.DataFrame, references: set, seed: int) -> pd.Da
             base["window_days"] = window
             m = median_days(np.where(g["learned"], g["learning_time_days"], window), g["learned"])
             finite = [v if np.isfinite(v) else np.nan for v in (m.value, m.low, m.high)]
-            rows.append(base | _metric_columns("median_learning_days", *finite, _median_text(m, window)))
+            rows.append(base | metric_columns("median_learning_days", *finite, _median_text(m, window)))
             rows += metric_rows(base, g, arrays, METRICS, REFERENCES, seed)
     return pd.DataFrame(rows)
-
-
-def metric_rows(base: dict, runs: pd.DataFrame, by_reward: dict, metrics, references, seed: int) -> list[dict]:
-    """One row per metric of ``metrics`` ((column, metric, kind), as :data:`METRICS`) of one
-    reward's ``runs`` (one row per run, in run order): ``base`` with the metric's value, 95 %
-    interval and text, and the paired difference (run k minus run k) against each reward of
-    ``references``, whose runs ``by_reward`` holds."""
-    rows = []
-    for column, metric, kind in metrics:
-        x = runs[column].to_numpy(dtype=float)
-        est = single_run_odds(x > 0.5) if kind == "proportion" else mean_ci(x, seed=seed)
-        row = base | _metric_columns(metric, *est[:3], f"{est[0]:.3g} [{est[1]:.3g}, {est[2]:.3g}]")
-        for ref in references:
-            d = mean_ci(x - by_reward[ref][column].to_numpy(dtype=float), seed=seed)
-            row.update({f"minus_{ref}": d.mean, f"minus_{ref}_ci_low": d.low, f"minus_{ref}_ci_high": d.high})
-        rows.append(row)
-    return rows
 
 
 def comparison_markdown(table: pd.DataFrame, n_seeds: int, tolerance: float) -> str:
