@@ -17,16 +17,15 @@ no action in common: the report's argument that R1-R4 cannot adapt on the body n
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 
-from replicate import seeding
+from replicate import paper, seeding
+from replicate._lazy import pd
+from replicate.censored import single_run_odds
 from replicate.engine import Arm, Simulation, greedy_sets
-from replicate.errors import ConfigError, check_int
-
-if TYPE_CHECKING:  # imported where used, for a fast start-up
-    import pandas as pd
+from replicate.errors import check_choice, check_int
+from replicate.stats import mean_ci
 
 #: First run index of the sampled environments, apart from the experiments' runs.
 FIRST_RUN = 10**6
@@ -195,9 +194,7 @@ def diagnose(
         tie_tolerance: relative tolerance of ties (see :class:`Diagnosis`).
     """
     arm = arm if isinstance(arm, Arm) else Arm.make(arm)
-    if node.optimum not in OPTIMA:
-        raise ConfigError(f"{node.name}.optimum", node.optimum, "one of " + ", ".join(OPTIMA))
-    optimum, default_runs = OPTIMA[node.optimum]
+    optimum, default_runs = OPTIMA[check_choice(f"{node.name}.optimum", node.optimum, OPTIMA)]
     n_runs = check_int("options.n_runs", default_runs if n_runs is None else n_runs, minimum=1)
     criterion, expected, value, samples = optimum(node, arm, seed, gamma, n_runs)
     return Diagnosis(arm.label, node.name, criterion, expected, value, samples, tie_tolerance)
@@ -209,8 +206,6 @@ def learned_agreement(diagnosis: Diagnosis, sim: Simulation, arm_index: int) -> 
     set| / |greedy set|, as the agent breaks ties uniformly), ``learned_action`` (1-based, most
     often greedy), both NaN for a state no run visited, and ``visited_fraction`` (runs that
     visited the state)."""
-    import pandas as pd
-
     sl = sim.arm_slice(arm_index)
     q = sim.q[sl]
     sets = greedy_sets(sim.policy[sl, -1], q.shape[2]) if sim.policy is not None else q == q.max(axis=2, keepdims=True)
@@ -238,11 +233,6 @@ def learned_outcomes(node, sim: Simulation, seed: int = 0) -> pd.DataFrame:
     of ``node.describe_actions()``, else the 1-based action), ``final_soc``, ``min_soc``,
     ``fraction_below_25`` (decisions ending below 25 %) and ``emptied`` (the battery ran empty).
     """
-    import pandas as pd
-
-    from replicate.paper import CRITICAL_SOC
-    from replicate.stats import mean_ci
-
     name, values = next(iter(node.describe_actions().items()), ("action", np.arange(1, node.n_actions + 1)))
     metrics = []
     for i in range(len(sim.arms)):
@@ -253,18 +243,37 @@ def learned_outcomes(node, sim: Simulation, seed: int = 0) -> pd.DataFrame:
                 f"mean_{name}": np.asarray(values, dtype=float)[sim.action[sl]].mean(axis=1),
                 "final_soc": soc[:, -1],
                 "min_soc": soc.min(axis=1),
-                "fraction_below_25": (soc[:, 1:] < CRITICAL_SOC).mean(axis=1),
+                "fraction_below_25": (soc[:, 1:] < paper.CRITICAL_SOC).mean(axis=1),
                 "emptied": (soc.min(axis=1) <= 0).astype(float),
             }
         )
+    runs = {arm.label: pd.DataFrame(by_metric) for arm, by_metric in zip(sim.arms, metrics)}
+    columns, first = [(m, m, "mean") for m in metrics[0]], [sim.arms[0].label]
+    rows = [metric_rows({"reward": label}, g, runs, columns, first, seed) for label, g in runs.items()]
+    return pd.DataFrame(sum(rows, [])).drop(columns="text")
+
+
+def metric_columns(metric: str, value, low, high, text: str) -> dict:
+    """A row's metric, value, 95 % interval and its text."""
+    return {"metric": metric, "value": value, "ci_low": low, "ci_high": high, "text": text}
+
+
+def metric_rows(base: dict, runs: pd.DataFrame, by_reward: dict, metrics, references, seed: int) -> list[dict]:
+    """One row per metric of ``metrics`` ((column, metric, kind), as
+    :data:`replicate.experiments.coursework.METRICS`) of one reward's ``runs`` (one row per run,
+    in run order): ``base`` with the metric's value, 95 % interval and text, and the paired
+    difference (run k minus run k) against each reward of ``references``, whose runs
+    ``by_reward`` holds (:func:`learned_outcomes`, ``buoy_rewards``, a student's body rewards)."""
     rows = []
-    for arm, by_metric in zip(sim.arms, metrics):
-        for metric, x in by_metric.items():
-            (m, lo, hi, _), (d, dlo, dhi, _) = mean_ci(x, seed=seed), mean_ci(x - metrics[0][metric], seed=seed)
-            rows.append([arm.label, metric, m, lo, hi, d, dlo, dhi])
-    minus = f"minus_{sim.arms[0].label}"
-    columns = ["reward", "metric", "value", "ci_low", "ci_high", minus, f"{minus}_ci_low", f"{minus}_ci_high"]
-    return pd.DataFrame(rows, columns=columns)
+    for column, metric, kind in metrics:
+        x = runs[column].to_numpy(dtype=float)
+        est = single_run_odds(x > 0.5) if kind == "proportion" else mean_ci(x, seed=seed)
+        row = base | metric_columns(metric, *est[:3], f"{est[0]:.3g} [{est[1]:.3g}, {est[2]:.3g}]")
+        for ref in references:
+            d = mean_ci(x - by_reward[ref][column].to_numpy(dtype=float), seed=seed)
+            row.update({f"minus_{ref}": d.mean, f"minus_{ref}_ci_low": d.low, f"minus_{ref}_ci_high": d.high})
+        rows.append(row)
+    return rows
 
 
 def outcomes_markdown(table: pd.DataFrame) -> str:
@@ -282,8 +291,6 @@ def diagnosis_table(node, diagnoses, agreements=None) -> pd.DataFrame:
     """One row per reward x state: the optimal action and its physical meaning, each action's
     expected reward (and Q* where that is the criterion), the gap to the second best, the
     verdict; ``agreements``: optional :func:`learned_agreement` tables (or None), one per diagnosis."""
-    import pandas as pd
-
     labels, actions, A = node.state_labels(), node.describe_actions(), node.n_actions
     rows = []
     for d, agree in zip(diagnoses, agreements if agreements is not None else [None] * len(diagnoses)):
@@ -328,8 +335,6 @@ def verdict(d: Diagnosis, node) -> str:
 
 def diagnosis_markdown(node, table: pd.DataFrame, diagnoses) -> str:
     """The diagnosis as Markdown: one verdict per reward, then the table per reward x state."""
-    import pandas as pd
-
     physical = "optimal_" + next(iter(node.describe_actions()), "action")
     first = diagnoses[0] if diagnoses else None
     shown = pd.DataFrame(

@@ -12,28 +12,25 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import numpy as np
 
-from replicate.censored import median_days, single_run_odds
+from replicate._lazy import pd
+from replicate.censored import median_days
 from replicate.diagnosis import (
     diagnose,
     diagnosis_markdown,
     diagnosis_table,
     learned_agreement,
     learned_outcomes,
+    metric_columns,
+    metric_rows,
     outcomes_markdown,
 )
 from replicate.engine import Arm
-from replicate.errors import check_in_range, check_int
+from replicate.errors import check_in_range
 from replicate.experiments import ExperimentResult
 from replicate.experiments.buoy_runs import check_batteries, learned_by_day_table, per_seed_table, runs_by_capacity
 from replicate.experiments.spec import BuoyRewardsOptions, DiagnoseOptions, RunSpec
-from replicate.stats import mean_ci
-
-if TYPE_CHECKING:  # for annotations only; imported where used, for a fast start-up
-    import pandas as pd
 
 #: The paper's buoy rewards, against which every reward of ``buoy_rewards`` is compared.
 REFERENCES = ("R6", "R7")
@@ -53,12 +50,9 @@ def run_diagnose(spec: RunSpec, options: DiagnoseOptions | None = None) -> Exper
     from replicate.plots import plot_diagnosis
 
     options = options or DiagnoseOptions()
-    node, n_runs, tie_tolerance = spec.node, options.n_runs, options.tie_tolerance
-    check_in_range("options.tie_tolerance", tie_tolerance, 0.0, 1.0)
-    if n_runs is not None:
-        check_int("options.n_runs", n_runs, minimum=1)
-    arms = spec.arms()
-    diagnoses = [diagnose(node, arm, spec.seed, spec.agent.gamma, n_runs, tie_tolerance) for arm in arms]
+    node, tie_tolerance = spec.node, check_in_range("options.tie_tolerance", options.tie_tolerance, 0.0, 1.0)
+    arms = spec.arms()  # diagnose checks options.n_runs
+    diagnoses = [diagnose(node, arm, spec.seed, spec.agent.gamma, options.n_runs, tie_tolerance) for arm in arms]
     agreements, tables, texts = None, {}, {}
     if options.learned_policy:  # the rewards compared on the same environments: what their learning did
         sim = spec.simulate(arms)
@@ -92,17 +86,6 @@ METRICS = (
 )
 
 
-def with_references(arms: list[Arm], reward_params: dict) -> tuple[list[Arm], set]:
-    """The arms, plus R6 and R7 as reference arms where the list lacks them.
-
-    Returns:
-        (arms, labels of the arms added only as references).
-    """
-    labels = {a.label for a in arms}
-    added = [Arm.make(name, reward_params) for name in REFERENCES if name not in labels]
-    return arms + added, {a.label for a in added}
-
-
 def buoy_per_seed(run) -> pd.DataFrame:
     """One row per run: the buoy's per-seed table, with censored learning times kept censored.
 
@@ -130,10 +113,6 @@ def _median_text(m, window: float) -> str:
     return f"{m.value:.2f} [{m.low:.2f}, {high}]"
 
 
-def _metric_columns(metric: str, value, low, high, text: str) -> dict:
-    return {"metric": metric, "value": value, "ci_low": low, "ci_high": high, "text": text}
-
-
 def compare_rewards(per_seed: pd.DataFrame, references: set, seed: int) -> pd.DataFrame:
     """The comparison table: one row per battery x reward x metric, with its 95 % interval and
     the paired difference (same runs, same weathers) against R6 and against R7.
@@ -141,8 +120,6 @@ def compare_rewards(per_seed: pd.DataFrame, references: set, seed: int) -> pd.Da
     The median learning time (Kaplan-Meier, censoring kept) has no paired difference; it is
     NaN where fewer than half the runs learnt within the window (``text`` says so).
     """
-    import pandas as pd
-
     rows = []
     for cap, by_cap in per_seed.groupby("capacity_ah", sort=False):
         window = float(by_cap["days"].iloc[0])
@@ -152,26 +129,9 @@ def compare_rewards(per_seed: pd.DataFrame, references: set, seed: int) -> pd.Da
             base["window_days"] = window
             m = median_days(np.where(g["learned"], g["learning_time_days"], window), g["learned"])
             finite = [v if np.isfinite(v) else np.nan for v in (m.value, m.low, m.high)]
-            rows.append(base | _metric_columns("median_learning_days", *finite, _median_text(m, window)))
+            rows.append(base | metric_columns("median_learning_days", *finite, _median_text(m, window)))
             rows += metric_rows(base, g, arrays, METRICS, REFERENCES, seed)
     return pd.DataFrame(rows)
-
-
-def metric_rows(base: dict, runs: pd.DataFrame, by_reward: dict, metrics, references, seed: int) -> list[dict]:
-    """One row per metric of ``metrics`` ((column, metric, kind), as :data:`METRICS`) of one
-    reward's ``runs`` (one row per run, in run order): ``base`` with the metric's value, 95 %
-    interval and text, and the paired difference (run k minus run k) against each reward of
-    ``references``, whose runs ``by_reward`` holds."""
-    rows = []
-    for column, metric, kind in metrics:
-        x = runs[column].to_numpy(dtype=float)
-        est = single_run_odds(x > 0.5) if kind == "proportion" else mean_ci(x, seed=seed)
-        row = base | _metric_columns(metric, *est[:3], f"{est[0]:.3g} [{est[1]:.3g}, {est[2]:.3g}]")
-        for ref in references:
-            d = mean_ci(x - by_reward[ref][column].to_numpy(dtype=float), seed=seed)
-            row.update({f"minus_{ref}": d.mean, f"minus_{ref}_ci_low": d.low, f"minus_{ref}_ci_high": d.high})
-        rows.append(row)
-    return rows
 
 
 def comparison_markdown(table: pd.DataFrame, n_seeds: int, tolerance: float) -> str:
@@ -231,8 +191,6 @@ def _difference_text(g, metric: str, ref: str) -> str:
 def markdown_table(header: list[str], rows) -> list[str]:
     """A Markdown table's lines (:meth:`pandas.DataFrame.to_markdown`): the header, its rule,
     one line per row of cells (strings, kept as written)."""
-    import pandas as pd
-
     return pd.DataFrame(list(rows), columns=header).to_markdown(index=False, disable_numparse=True).splitlines()
 
 
@@ -259,8 +217,6 @@ def body_comparison(per_seed: pd.DataFrame, arms: list[Arm], seed: int) -> tuple
     Args:
         per_seed: :func:`replicate.experiments.body.consumption_by_activity` of ``arms``.
     """
-    import pandas as pd
-
     from replicate.analysis.body import weekly_consumption
 
     if all(arm.reward.equation for arm in arms):
@@ -305,7 +261,9 @@ def run_buoy_rewards(spec: RunSpec, options: BuoyRewardsOptions | None = None) -
 
     options = options or BuoyRewardsOptions()
     check_batteries(options)
-    arms, references = with_references(spec.arms(), spec.reward_params)
+    arms = spec.arms()  # R6 and R7 added as references where the list lacks them
+    added = [Arm.make(name, spec.reward_params) for name in REFERENCES if name not in {a.label for a in arms}]
+    arms, references = arms + added, {a.label for a in added}
     per_seed, table, curves, diagnosis = compare_arms_on_buoy(spec, arms, references, options)
     fig = plot_reward_comparison(curves, table, window_days=float(spec.node.days)).figure
     headline = table[table["metric"].isin(["learned_fraction", "median_learning_days"])]
@@ -336,8 +294,6 @@ def compare_arms_on_buoy(
     Args:
         references: labels of the arms added only as references (marked in the tables).
     """
-    import pandas as pd
-
     runs_by_cap = runs_by_capacity(spec, arms, options.capacities_ah, options.tolerance)
     diagnosis_tables = []
     for cap, runs in runs_by_cap.items():
