@@ -253,7 +253,9 @@ def test_learning_time_writes_the_fraction_learnt_by_day(solar_cache):
 
 
 def _texts(fig):
-    return [t.get_text() for ax in fig.axes for t in ax.texts]
+    """Every text of the figure's axes, their legends' included."""
+    legends = [t for ax in fig.axes if ax.get_legend() for t in ax.get_legend().get_texts()]
+    return [t.get_text() for ax in fig.axes for t in ax.texts] + [t.get_text() for t in legends]
 
 
 def test_a_censored_seed_says_not_learnt_in_the_buoy_figure():
