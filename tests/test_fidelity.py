@@ -51,6 +51,7 @@ class DayNightToy:
     """Two bins, day then night: by day the charge rises by 0.5, by night it falls by 0.25."""
 
     n_battery_bins, n_states, n_actions, n_steps, capacity = 2, 4, 1, 2, 1.0
+    model_compiled = None  # counted by the numpy path: a toy has no compiled kernel
     state_of = Buoy.state_of
     day_night_state = True
     bin_of = Buoy.bin_of
