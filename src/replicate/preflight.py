@@ -5,9 +5,9 @@ and what is needed (the command line prints it on one line and exits with code 2
 
 - :func:`check_writable`: the output folders (results, figures, cache) can be created and
   written, and no path component is a file;
-- :func:`check_memory`: the arrays of the simulation fit in the available memory
-  (:func:`replicate.engine.estimate_memory_bytes` against ``psutil``'s available memory),
-  with a smaller ``n_seeds`` or a sweep over ``seed`` suggested otherwise;
+- :func:`check_memory`: the run fits in the available memory (:func:`estimate_bytes` against
+  ``psutil``'s available memory), with a smaller ``n_seeds`` or a sweep over ``seed`` suggested
+  otherwise;
 - :func:`check_disk`: a quick check of free disk space where results go;
 - :func:`check_node_physics`: the node's step quantities are finite on its probe, and the
   rewards finite on them, blaming the node key that makes them non-finite (for example
@@ -19,6 +19,7 @@ from __future__ import annotations
 import dataclasses
 import os
 import shutil
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -55,7 +56,9 @@ def check_writable(key: str, folder, beside: bool = False) -> None:
         raise ConfigError(key, str(folder), f"a folder, but {base} is a file")
     below = base / folder.relative_to(base).parts[0] if folder != base else base
     if below.is_symlink() and not below.exists():
-        raise ConfigError(key, str(folder), f"a folder, but {below} is a symbolic link to nowhere (a loop or a missing target)")
+        raise ConfigError(
+            key, str(folder), f"a folder, but {below} is a symbolic link to nowhere (a loop or a missing target)"
+        )
     for where in [base] + ([base.parent] if beside and base == folder else []):
         probe = where / f".replicate-probe-{os.getpid()}.tmp"
         try:
@@ -83,12 +86,49 @@ def check_disk(key: str, folder) -> None:
         )
 
 
-def check_memory(node, n_arms: int, n_seeds: int, record_policy: bool = False, available: int | None = None) -> int:
-    """The simulation's arrays fit in memory, or one line suggesting what would fit.
+#: What a run of each experiment function adds to its process at its peak, beyond the simulation's
+#: arrays: (MiB of the libraries it loads after the check and of its tables and figures, times the
+#: simulation's arrays (:func:`replicate.engine.estimate_memory_bytes`: environment, logs, policies)
+#: for the analysis that reads them, times one bootstrap matrix (N_RESAMPLES x n_seeds float64,
+#: :func:`replicate.stats.resample_counts`: the one being built, the cached ones, scipy's BCa), KiB
+#: per decision (what is drawn over the deployment)). Fitted to the peak resident memory of runs;
+#: tests/test_preflight.py checks every experiment against it.
+COSTS = {
+    "body:run_fig3": (130, 6.5, 3.6, 0),
+    "body:run_table5": (105, 5, 1.5, 0),
+    "body:run_body_sensitivity": (130, 13, 1.5, 0),
+    "coursework:run_diagnose": (135, 2, 2.7, 56),
+    "buoy:run_buoy_figure": (16, 2, 3.75, 230),
+    "buoy:run_learning_time": (40, 2, 8.6, 24),
+    "buoy:run_sensitivity": (44, 2, 8.6, 24),
+    "coursework:run_buoy_rewards": (42, 2, 3.5, 25),
+    "rho_sweep:run_rho_sweep": (42, 2, 12, 27),
+    "dqn:run_dqn": (330, 1, 4, 24),
+}
+#: MiB numba's compiler takes where the compiled engine runs (from AUTO_MIN_DECISIONS decisions x runs).
+NUMBA_MIB = 160
+#: Seeds at which the heap has grown to twice the bootstrap's arrays (glibc keeps the freed rows).
+HEAP_SEEDS = 10_000
 
-    Args:
-        node, n_arms, n_seeds, record_policy: as :func:`replicate.engine.simulate`.
-        available: bytes available (default: psutil's ``available``).
+
+def estimate_bytes(experiment: str, node, n_arms: int, n_seeds: int) -> int:
+    """Bytes a run of ``experiment`` (a name of :data:`~replicate.experiments.EXPERIMENTS`) on
+    ``n_arms`` x ``n_seeds`` runs of ``node`` adds to this process at its peak (:data:`COSTS`)."""
+    from replicate import engine, stats
+    from replicate.experiments import EXPERIMENTS
+    from replicate.models import solar_cache
+
+    libraries, arrays, resamples, per_decision = COSTS[EXPERIMENTS[experiment].function]
+    with solar_cache.read_only():  # the estimate samples an environment: a stored trace is read, none written
+        sim = engine.estimate_memory_bytes(node, n_arms, n_seeds, record_policy=experiment.startswith("learning_time"))
+    compiled = n_arms * n_seeds * node.n_steps >= engine.AUTO_MIN_DECISIONS
+    fixed = (libraries + NUMBA_MIB * compiled) * 2**20 + per_decision * 1024 * node.n_steps
+    return int(fixed + arrays * sim + resamples * stats.N_RESAMPLES * 8 * n_seeds * (1 + n_seeds / HEAP_SEEDS))
+
+
+def check_memory(experiment: str, node, n_arms: int, n_seeds: int, available: int | None = None) -> int:
+    """The run fits in memory (:func:`estimate_bytes` against ``available``, default psutil's), or
+    one line suggesting the most ``n_seeds`` that fits; a run of over 1 GiB says what it needs.
 
     Returns:
         The estimated bytes.
@@ -99,18 +139,21 @@ def check_memory(node, n_arms: int, n_seeds: int, record_policy: bool = False, a
     """
     import psutil
 
-    from replicate.engine import estimate_memory_bytes
-    from replicate.models import solar_cache
-
-    with solar_cache.read_only():  # the estimate samples an environment: a stored trace is read, none written
-        need = estimate_memory_bytes(node, n_arms, n_seeds, record_policy=record_policy)
+    need = estimate_bytes(experiment, node, n_arms, n_seeds)
     available = int(psutil.virtual_memory().available) if available is None else available
     if need <= available:
+        if need > GIB:
+            print(
+                f"{experiment}: n_seeds={n_seeds} needs about {need / GIB:.1f} GiB of {available / GIB:.1f} GiB available",
+                file=sys.stderr,
+            )
         return need
-    per_seed = need / n_seeds
-    fit = max(int(available // per_seed), 0)
+    fit, above = 0, n_seeds  # the most seeds that fit, by bisection: fit fits (0 trivially), above does not
+    while above - fit > 1:
+        mid = (fit + above) // 2
+        fit, above = (mid, above) if estimate_bytes(experiment, node, n_arms, mid) <= available else (fit, mid)
     hint = (
-        f"use n_seeds<={fit} or sweep over seed (python -m replicate -m ... seed=0,1,2 n_seeds={max(fit, 1)})"
+        f"use n_seeds<={fit} or sweep over seed (python -m replicate -m ... seed=0,1,2 n_seeds={fit})"
         if fit >= 1
         else "a machine with more memory or a shorter node.days"
     )
@@ -191,7 +234,7 @@ def check_node_physics(node, rewards=(), reward_params=None, key: str = "node") 
     )
 
 
-def check_run(experiment: str, node, rewards, reward_params, n_arms: int, n_seeds: int, folders) -> None:
+def check_run(experiment: str, node, rewards, reward_params, n_arms: int, n_seeds: int, folders) -> int:
     """Every preflight check of one run, before its computation.
 
     Args:
@@ -199,12 +242,16 @@ def check_run(experiment: str, node, rewards, reward_params, n_arms: int, n_seed
         node, rewards, reward_params, n_seeds: as the experiment receives them.
         n_arms: the most arms the experiment simulates in one batch (:func:`batch_arms`).
         folders: ``(key, path, beside)`` of every output folder: results, figures, cache.
+
+    Returns:
+        The bytes the run needs (:func:`estimate_bytes`).
     """
     for key, folder, beside in folders:
         check_writable(key, folder, beside=beside)
     check_disk(*folders[0][:2])  # results first
-    check_memory(node, max(int(n_arms), 1), n_seeds, record_policy=experiment.startswith("learning_time"))
+    need = check_memory(experiment, node, max(int(n_arms), 1), n_seeds)
     check_node_physics(node, rewards, reward_params)
+    return need
 
 
 def batch_arms(experiment, rewards, reward_params, options) -> int:
