@@ -99,6 +99,7 @@ def small(name) -> list:
     return SMALL["body" if body else "buoy"] + FEWER.get(name, [])
 
 
+@pytest.mark.schedule_first(45)  # every experiment in a fresh child, two at a time
 def test_the_estimate_of_every_experiment_bounds_the_peak_memory_of_a_small_run(tmp_path):
     names = [name for name, experiment in EXPERIMENTS.items() if experiment.available()]
     runs = [(name, small(name)) for name in names] + LARGER

@@ -86,13 +86,14 @@ def check_disk(key: str, folder) -> None:
         )
 
 
-#: What a run of each experiment function adds to its process at its peak, beyond the simulation's
-#: arrays: (MiB of the libraries it loads after the check and of its tables and figures, times the
-#: simulation's arrays (:func:`replicate.engine.estimate_memory_bytes`: environment, logs, policies)
-#: for the analysis that reads them, times one bootstrap matrix (N_RESAMPLES x n_seeds float64,
-#: :func:`replicate.stats.resample_counts`: the one being built, the cached ones, scipy's BCa), KiB
-#: per decision (what is drawn over the deployment)). Fitted to the peak resident memory of runs;
-#: tests/test_preflight.py checks every experiment against it.
+#: The cost model of :func:`estimate_bytes`, per experiment function: (MiB of the libraries a run
+#: loads after the check, its tables and figures; times the simulation's arrays
+#: (:func:`replicate.engine.estimate_memory_bytes`: environment, exploration draws, logs, policies),
+#: for them and the analysis's copies of them; times one bootstrap matrix, N_RESAMPLES x n_seeds
+#: float64 (:func:`replicate.stats.resample_counts`: the one being built, the cached ones, scipy's
+#: BCa); KiB per decision, what does not grow with the seeds (a figure over the deployment)).
+#: Fitted to the peak resident memory of runs, on the safe side where runs grow (many seeds or
+#: decisions); tests/test_preflight.py checks every experiment against it.
 COSTS = {
     "body:run_fig3": (130, 6.5, 3.6, 0),
     "body:run_table5": (105, 5, 1.5, 0),

@@ -30,8 +30,8 @@ from replicate.models.quantities import Quantity, StepQuantities
 from replicate.params import param
 
 ACTIVITIES = ("relax", "walk", "run")
-#: The longest deployment, in days (ten years; the paper's is a week): the checks before a run sample
-#: one run's environment (a 10-min sub-step's activity and Fm, 17 bytes), which stays small below it.
+#: The longest deployment in days (ten years; the paper's is a week): the checks before a run sample
+#: one run's environment (an activity and Fm per sub-step), which must stay small, as the buoy's one year.
 MAX_DAYS = 3650
 _LISTS = ("action_current_ma", "action_period_min", "action_clock_mhz", "harvest_power_uw")
 
@@ -176,7 +176,7 @@ class BodyNode(NodeDefaults):
         for key in ("voltage_v", "days", "fm_max_hz"):
             check_positive(f"node.{key}", getattr(self, key))
         if self.days > MAX_DAYS:
-            raise ConfigError("node.days", self.days, f"a number in (0, {MAX_DAYS}] (days: ten years at most)")
+            raise ConfigError("node.days", self.days, f"a number in (0, {MAX_DAYS}] (ten years at most)")
         for key in ("activity_period_min", "decision_period_min"):
             check_int(f"node.{key}", getattr(self, key), minimum=1)
         if len(self.action_current_ma) < 2 or not all(v > 0 for v in self.action_current_ma):
