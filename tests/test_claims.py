@@ -363,3 +363,28 @@ def test_random_policy_of_the_paper_node_consumes_the_mean_current():
 
 
 TESTS = [v for k, v in dict(globals()).items() if k.startswith("test_") and callable(v)]
+
+
+def test_the_robustness_of_a_body_claim_is_generated_from_body_sensitivity_never_typed():
+    import pandas as pd
+
+    from replicate.report import robustness
+
+    body = [c for c in CLAIMS if set(c.experiments) <= {"fig3", "table5"}]
+    assert body and all(c.robustness == "not assessed" for c in body), "a body claim's robustness is typed"
+    claim = body[0]
+    table = pd.DataFrame(
+        {
+            "claim": [claim.id] * 3,
+            "section": ["default", "node", "agent"],
+            "variation": ["default", "voltage_v=1.0", "gamma=0.5"],
+            "status": ["replicated", "not replicated", "replicated"],
+        }
+    )
+    said = robustness(claim, {"body_sensitivity": {"sensitivity": table}})
+    assert said == (
+        "fragile: replicated by default, other in 1 of 2 variations of body_sensitivity (voltage_v=1.0: not replicated)"
+    )
+    steady = table.assign(status="replicated")
+    assert robustness(claim, {"body_sensitivity": {"sensitivity": steady}}).startswith("robust: replicated in all 2")
+    assert robustness(claim, {}).endswith("(by hand: no sensitivity run reruns it)")

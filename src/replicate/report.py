@@ -47,9 +47,26 @@ def claims_block(results: dict) -> str:
             found, status = cell(measured.evidence), f"**{measured.status}**{flag}"
         rows.append(
             f"| `{claim.id}` | {cell(claim.statement)} | {found} | {status} | {cell(claim.why)} | "
-            f"{cell(claim.robustness)} |"
+            f"{cell(robustness(claim, results))} |"
         )
     return "\n".join(rows)
+
+
+def robustness(claim, results: dict) -> str:
+    """The claim's status in every variation of ``body_sensitivity`` (one change at a time of
+    the unreported parameters, the readings and beta), the variations that change it named; for
+    a claim that experiment does not rerun, the claim's own assessment (``claim.robustness``)."""
+    table = results.get("body_sensitivity", {}).get("sensitivity")
+    rows = None if table is None else table[table["claim"] == claim.id]
+    if rows is None or rows.empty:
+        return claim.robustness + " (by hand: no sensitivity run reruns it)"
+    default = rows.loc[rows["section"] == "default", "status"].iloc[0]
+    varied = rows[rows["section"] != "default"]
+    moved = varied[varied["status"] != default]
+    if moved.empty:
+        return f"robust: {default} in all {len(varied)} variations of body_sensitivity"
+    changes = "; ".join(f"{v}: {s}" for v, s in zip(moved["variation"], moved["status"]))
+    return f"fragile: {default} by default, other in {len(moved)} of {len(varied)} variations of body_sensitivity ({changes})"
 
 
 def parameters_block() -> str:

@@ -59,7 +59,6 @@ def _cis(diffs: dict, sep=", ") -> str:
     statement="R3 makes no difference between the activities (Section on the body node, Fig. 3).",
     expected=REPLICATED,
     why="R3 rewards the battery change alone; the least-consuming action wins in every activity.",
-    robustness="robust",
 )
 def check_r3_flat(results):
     """Rule: flat (replicated) if every paired activity difference's CI lies within +/- the
@@ -74,8 +73,6 @@ def check_r3_flat(results):
     statement="With R3 the battery still holds more than 75 % after the week.",
     expected=REPLICATED,
     why="Action 5 most of the time plus 10 % exploration: about 76 % left on average.",
-    robustness="fragile: the mean (0.762) is 0.012 above the threshold; with epsilon_min = 0.2 (more exploration) or "
-    "a 4.2 V battery it ends below 75 %",
 )
 def check_r3_battery(results):
     """Rule: replicated if the mean final charge's CI is above :data:`replicate.paper.R3_FINAL_SOC`,
@@ -94,7 +91,6 @@ def check_r3_battery(results):
     statement="Every reward keeps the node alive for the week.",
     expected=REPLICATED,
     why="Even action 1 throughout leaves about 7 % of the 100 mAh after a week.",
-    robustness="robust",
 )
 def check_all_alive(results):
     """Rule: replicated if every run of every reward is alive all week."""
@@ -127,7 +123,6 @@ def _adapts(results, reward) -> Measured:
     expected=NOT_REPLICATED,
     why="R1 is a sum of a term in the action and a term in the harvest: the harvest cannot change which action is "
     "best, so its optimum (action 3) is the same in every activity.",
-    robustness="robust",
 )
 def check_r1_adapts(results):
     """Rule: :func:`_adaptation_status` of R1's paired activity differences."""
@@ -142,7 +137,6 @@ def check_r1_adapts(results):
     "The separability argument does: R2, like R1, is a term in the action plus a term in the harvest, so its optimum "
     "(actions 1-2) is the same in every activity and it cannot adapt; the small rise is a residue of learning as the "
     "battery drifts. Read with that argument, not replicated.",
-    robustness="robust",
 )
 def check_r2_adapts(results):
     """Rule: :func:`_adaptation_status` of R2's paired activity differences."""
@@ -155,8 +149,6 @@ def check_r2_adapts(results):
     expected=NOT_REPLICATED,
     why="Reversed: R1's battery-difference term (scaled by the largest step drain) is of order 1 and pulls it to "
     "action 3, while R2's term is nearly constant across actions.",
-    robustness="fragile: with B_r read as a fraction of the capacity (delta_b_reading = capacity_fraction) R2 is "
-    "below R1",
 )
 def check_r2_below_r1(results):
     """Rule: replicated if, in walk and run, R2 - R1's CI is below minus the margin; not
@@ -178,7 +170,6 @@ def check_r2_below_r1(results):
     statement="R4 consumes more when relaxing, less when walking, more when running.",
     expected=NOT_REPLICATED,
     why="R4 = perf x B is dominated by perf: actions 1-2 in every activity; any dip is below the smallest step.",
-    robustness="robust",
 )
 def check_r4_pattern(results):
     """Rule: replicated if the walk-relax dip's CI is below minus the margin and the run-walk
@@ -202,8 +193,6 @@ def check_r4_pattern(results):
     why="R5 couples the action to Fm, and its oracle adapts strongly (action 5 relaxing, action 2 otherwise: a "
     "relax-run gap of 0.47). The learnt agent moves the right way, by about twice the margin, but walking and running "
     "it consumes what a uniformly random policy does: in a week it has not learnt those states.",
-    robustness="fragile: the relax-run rise vanishes under 4 of 18 one-at-a-time changes (r5_reading = "
-    "battery_difference, epsilon_min = 0.02, zeta = 0.5, gamma = 0.95)",
 )
 def check_r5_adapts(results):
     """Rule, stated before the numbers: R5 adapts (replicated) if (1) the relax-run rise's CI
@@ -257,9 +246,8 @@ def _table5(results, column) -> Measured:
     "table5.configurable",
     statement="Table 5: R1 and R2 are configurable through beta; R3-R5 are not.",
     expected=REPLICATED,
-    why="Moving beta from 0.1 to 0.9 changes R1's and R2's consumption.",
-    robustness="definitional: R3-R5 have no balancing parameter, so their '--' holds by construction; only R1's and "
-    "R2's '***' is measured",
+    why="Moving beta from 0.1 to 0.9 changes R1's and R2's consumption. Definitional in part: R3-R5 have no "
+    "balancing parameter, so their '--' holds by construction; only R1's and R2's '***' is measured.",
 )
 def check_configurable(results):
     """Rule: :func:`_table5` of the configurable column."""
@@ -270,9 +258,8 @@ def check_configurable(results):
     "table5.energy_consumption",
     statement="Table 5: R3 consumes least, R4 most, R1, R2, R5 in between.",
     expected=REPLICATED,
-    why="Ranking of measured weekly consumption.",
-    robustness="definitional: the least and the most consuming reward get '***' and '*' by the rule's construction; "
-    "the middle ratings flip with beta, the B_r reading or gamma (5 of 18 changes)",
+    why="Ranking of measured weekly consumption. Definitional in part: the least and the most consuming reward "
+    "get '***' and '*' by the rule's construction; only the middle ratings are measured.",
 )
 def check_energy_consumption(results):
     """Rule: :func:`_table5` of the energy consumption column."""
@@ -284,7 +271,6 @@ def check_energy_consumption(results):
     statement="Table 5: R1, R2 and R5 comply with the objective; R3 and R4 do not.",
     expected=PARTLY,
     why="R5, R3 and R4 agree; R1 and R2 do not adapt (see fig3.r1_adapts).",
-    robustness="robust",
 )
 def check_compliance(results):
     """Rule: :func:`_table5` of the compliance column."""

@@ -45,11 +45,10 @@ class Claim:
         check: function of ``{experiment: {table: DataFrame}}`` returning a Measured.
         expected: the status we record.
         why: the explanation of the recorded status.
-        robustness: how far the verdict can be leaned on: ``robust`` (it holds under the
-            sensitivity runs, or is far from its threshold), ``fragile: <why>`` (it flips under
-            a plausible change or sits at its threshold) or ``definitional: <why>`` (the rule
-            nearly decides the answer by construction); ``not assessed`` where no variation
-            was run.
+        robustness: how far the verdict can be leaned on, assessed by hand, for a claim that no
+            sensitivity experiment reruns: ``robust``, ``fragile: <why>`` or ``not assessed``.
+            The body node's claims have none: the report computes theirs from
+            ``body_sensitivity`` (:func:`replicate.report.robustness`).
     """
 
     id: str
