@@ -28,7 +28,7 @@ def expect(results, claim_id):
 
 
 def test_every_claim_is_checked(results):
-    assert all(m is not None for _, m in evaluate(results))
+    assert [c.id for c, m in evaluate(results) if m is None] == []
     assert {f.__name__[len("test_") :] for f in TESTS} >= {c.id.split(".", 1)[1] for c in CLAIMS}
 
 
@@ -143,17 +143,19 @@ def test_figure_3_and_table_5_write_the_tables_the_claims_are_judged_on():
 
 # --- buoy: Figures 4-8 and the learning time --------------------------------------------------------
 def test_frequency_follows_battery(results):
-    """Paper: the agent adjusts the measurement frequency to the battery level. Partly: in every
-    figure executed Fs and battery level are associated beyond a random policy's rho of 0, but
-    under the threshold of 0.2 stated in advance; for R7 the optimum's own rho is 0 (one action
-    in every bin, see test_optimal_policies_of_r6_and_r7), so the association is unlearnt low
-    bins, not the reward's mechanism."""
+    """Paper: the agent adjusts the measurement frequency to the battery level. Partly, each
+    reward judged against its optimum: R6's executed Fs and battery level are associated beyond
+    a random policy's rho of 0 but under 0.2; R7's optimum's own rho is 0 (one action in every
+    bin, see test_optimal_policies_of_r6_and_r7), so its association is unlearnt low bins, not
+    the reward's: R7 not replicated."""
     expect(results, "buoy.frequency_follows_battery")
+    assert "per reward: R6 partly, R7 not replicated" in BY_ID["buoy.frequency_follows_battery"].check(results).evidence
 
 
 def test_r6_rarely_critical(results):
-    """Paper: with 5.2 Ah the agent never explores the critical band. Replicated as "rarely":
-    about 1 % of the deployment below 25 %, less than with 3.2 Ah."""
+    """Paper: with 5.2 Ah the agent never explores the critical band. Partly ("rarely", not
+    "never"): about 1 % of the deployment below 25 %, less than with 3.2 Ah, but about one run
+    in seven goes below 25 % at least once, beyond the 5 % of runs "never" allows."""
     expect(results, "fig4.r6_rarely_critical")
 
 
@@ -201,7 +203,9 @@ def test_suitable_for_both_batteries(results):
 
 def test_learns_loses_relearns(results):
     """Paper, Figure 4: a tracking behaviour learnt by about day 6, lost, relearnt around day 16.
-    Partly: about a quarter of the runs show it on their daily rho_d (CI above 0, below half)."""
+    Inconclusive: about a quarter of R6's runs show it on their daily rho_d, but R7's runs on
+    the same weathers show it as often (paired difference's CI straddles 0): no trace of R6's
+    learning history beyond what any reward's daily rho_d gives."""
     expect(results, "fig4.learns_loses_relearns")
 
 
@@ -238,10 +242,10 @@ def test_q_values_converge(results):
 
 
 def test_rho_best(results):
-    """Paper: rho = (1, 0.6, 0.3, 0) are the best values. Replicated in the weak sense only: on
+    """Paper: rho = (1, 0.6, 0.3, 0) are the best values. Partly, on the frontier, not best: on
     the paper's trade-off (mean Fs against time below 25 %, paired by weather) no other rho of the
-    sweep dominates it on either battery; it dominates one of the four (the evenly spaced), and
-    the others trade Fs against time below 25 % (flatter: more of both; steeper: less of both)."""
+    sweep dominates it on either battery, but it dominates only one of the four (the evenly
+    spaced); the others trade Fs against time below 25 % (flatter: more of both; steeper: less)."""
     expect(results, "fig4.rho_best")
     evidence = BY_ID["fig4.rho_best"].check(results).evidence
     assert evidence.count("dominated by no other rho") == 2
@@ -251,10 +255,11 @@ def test_rho_best(results):
 def test_r6_r7_better_than_r1_r2(results):
     """Paper's conclusion: R6 and R7 do better than R1 and R2. As stated, two case studies; read on
     the buoy, R2 is R6 with a constant rho = beta. Partly: R6 and R7 dominate the constant balance
-    in half the comparisons (beta = 0.5 everywhere, beta = 0.7 with 5.2 Ah) and lose none; beta =
-    0.3 measures far less but spends less time below 25 %."""
+    in half the comparisons and lose none; the others are trade-offs, each named in the evidence."""
     expect(results, "conclusion.r6_r7_better_than_r1_r2")
-    assert "6 of 12 comparisons won, 0 lost" in BY_ID["conclusion.r6_r7_better_than_r1_r2"].check(results).evidence
+    evidence = BY_ID["conclusion.r6_r7_better_than_r1_r2"].check(results).evidence
+    assert "6 of 12 comparisons won, 0 lost, 6 trade-offs" in evidence
+    assert "5.2 Ah R6 vs beta=0.3: trade-off" in evidence
 
 
 def test_dominance_needs_a_sure_gain_and_no_sure_loss():
@@ -360,6 +365,57 @@ def test_random_policy_of_the_paper_node_consumes_the_mean_current():
     assert BODY_BASELINES["random"] == pytest.approx(0.5547, abs=1e-4)
     assert BODY_BASELINES["always action 1"] == 1.0
     assert BODY_BASELINES["always action 5"] == pytest.approx(0.3068, abs=1e-4)
+
+
+# --- the claims of Sections 5-6 and the conclusion added in issue 24 ----------------------------------
+def test_adaptation_not_as_good(results):
+    """Paper, Section 5 on Figure 5: with 3.2 Ah the adaptation is "not as good as previously".
+    Not replicated: paired by seed, rho(B, Fs) is higher with 3.2 Ah (about 0.21 against 0.10),
+    as is the optimum's own (more time in the low bins, where R6's optimum measures less)."""
+    expect(results, "fig5.adaptation_not_as_good")
+
+
+def test_r7_similar_to_r6(results):
+    """Paper, end of Section 5: R7's performance "remains similar" to R6's. Replicated: the
+    paired mean Fs differ by well under one action step (0.055) on both batteries."""
+    expect(results, "fig6.r7_similar_to_r6")
+
+
+def test_r7_adapts_more_efficiently(results):
+    """Paper, Section 6: R7 "adapts more efficiently the measurements' frequency to the battery".
+    Not replicated: paired by seed, R7's rho(B, Fs) is lower than R6's on both batteries, as the
+    optima prescribe (R7's measures the most in every bin)."""
+    expect(results, "fig6.r7_adapts_more_efficiently")
+
+
+def test_complies_with_daily_variation(results):
+    """Paper, Figure 8: the agent "ends up complying with the daily variation". Replicated: over
+    the three days Figure 8 adds, the mean daily rho_d is above 0.2 (a random policy's is 0)."""
+    expect(results, "fig8.complies_with_daily_variation")
+
+
+def test_generic_as_good_as_specific(results):
+    """Paper's conclusion: the generic rewards (R1, R2) achieve the specific R5's performance.
+    Not replicated: R5's rise from relaxing to running exceeds R1's and R2's by more than the
+    smallest behavioural step (paired by seed)."""
+    expect(results, "conclusion.generic_as_good_as_specific")
+
+
+def test_r6_faster_than_r2(results):
+    """Paper, opening of Section 6: R6 "increases the learning speed" over the earlier rewards.
+    Replicated on the buoy: against every constant balance beta (R2) and on both batteries, R6
+    has learnt its own optimum by day 14 in surely more runs (paired by seed)."""
+    expect(results, "rho_sweep.r6_faster_than_r2")
+
+
+def test_equivalent_needs_every_ci_within_the_margin():
+    """registry.equivalent, the rule of the "same" and "similar" claims."""
+    from replicate.stats import Estimate
+
+    inside, across, outside = Estimate(0, -1, 1, 10), Estimate(2, 1, 3, 10), Estimate(5, 4, 6, 10)
+    assert registry.equivalent([inside, inside], 2) == REPLICATED
+    assert registry.equivalent([inside, across], 2) == INCONCLUSIVE
+    assert registry.equivalent([across, outside], 2) == NOT_REPLICATED
 
 
 TESTS = [v for k, v in dict(globals()).items() if k.startswith("test_") and callable(v)]

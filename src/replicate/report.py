@@ -29,7 +29,7 @@ from replicate.claims import evaluate, load_results
 
 def claims_block(results: dict) -> str:
     """The claims table: claim, the paper's statement, our measurement, the status measured
-    (flagged where it differs from the one recorded), why, and how far the verdict can be
+    (flagged where it differs from the one recorded), why (and the rule's revision, if any), and how far the verdict can be
     leaned on (:attr:`replicate.claims.Claim.robustness`)."""
     rows = [
         "| claim | the paper says | we measure (95 % CI) | status | why | robustness |",
@@ -46,7 +46,9 @@ def claims_block(results: dict) -> str:
             flag = "" if measured.status == claim.expected else f" **(differs from the recorded {claim.expected})**"
             found, status = cell(measured.evidence), f"**{measured.status}**{flag}"
         rows.append(
-            f"| `{claim.id}` | {cell(claim.statement)} | {found} | {status} | {cell(claim.why)} | "
+            f"| `{claim.id}` | {cell(claim.statement)} | {found} | {status} | {cell(claim.why)}"
+            + (f" *{cell(claim.revised)}*" if claim.revised else "")
+            + " | "
             f"{cell(claim.robustness)} |"
         )
     return "\n".join(rows)

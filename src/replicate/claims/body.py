@@ -19,6 +19,7 @@ from replicate.claims.registry import (
     Measured,
     ci_text,
     claim,
+    equivalent,
     graded,
     odds_text,
     sided,
@@ -289,3 +290,33 @@ def check_energy_consumption(results):
 def check_compliance(results):
     """Rule: :func:`_table5` of the compliance column."""
     return _table5(results, "compliance")
+
+
+@claim(
+    "conclusion.generic_as_good_as_specific",
+    experiments=("fig3",),
+    statement="Conclusion: 'these generic reward functions can achieve the same performance as a specific reward "
+    "function' (the generic ones with a balancing parameter, R1 and R2; the specific, R5, built on the application's "
+    "dominant frequency of motion).",
+    expected=NOT_REPLICATED,
+    why="The body node's objective is to consume more when the activity harvests more; R5 does so by more than a "
+    "behavioural step, R1 and R2 do not (fig3.r1_adapts, fig3.r2_adapts): the specific reward adapts surely more.",
+    revised="Claim added 2026-12-21 (issue 24, item 7); its rule was written after the rises of R1, R2 and R5 had "
+    "been published (fig3.*_adapts).",
+)
+def check_generic_as_good_as_specific(results):
+    """Rule: performance on the body node is its objective, adapting consumption to the
+    activity: per run the rise of normalised consumption from relaxing to running. Per generic
+    reward G in (R1, R2), the paired difference R5 - G (same seeds, same activities): the same
+    performance if its CI lies within +-:data:`BODY_MARGIN` (the smallest change of behaviour),
+    judged by :func:`replicate.claims.registry.equivalent` over R1 and R2. Baseline beside it: a random policy's rise (0)."""
+    rise = {r: (lambda t: t["run"] - t["relax"])(_by_activity(results, r)) for r in ("R1", "R2", "R5")}
+    diffs = {g: mean_ci((rise["R5"] - rise[g]).dropna()) for g in ("R1", "R2")}
+    return Measured(
+        equivalent(diffs.values(), BODY_MARGIN),
+        "rise run - relax, paired R5 - generic: "
+        + _cis({f"R5 - {g}": d for g, d in diffs.items()})
+        + f" (same performance: within +-{BODY_MARGIN:.3f}); rises: "
+        + ", ".join(f"{r} {v.mean():+.3f}" for r, v in rise.items())
+        + "; a random policy's rise 0 (the oracles': fig3.r5_adapts)",
+    )

@@ -76,52 +76,69 @@ def _learning_days(results, reward: str, figures, side: str) -> Measured:
     experiments=BUOY_FIGURES,
     statement="With R6 and R7 the agent adjusts the measurement frequency to the battery level (Figs. 4-8).",
     expected=PARTLY,
-    why="Executed Fs and battery level are associated (rho above a random policy's 0) but under the 0.2 stated in "
-    "advance. For R7 the association is not the reward's mechanism: its optimum measures the most in every bin (rho "
-    "0); the positive rho comes from low bins not yet learnt, where the greedy Fs is still that of untried ties.",
+    why="Each reward is judged against its own optimum. R6's optimum prescribes measuring less at low charge, and its "
+    "agent's Fs and battery level are associated beyond a random policy's 0, but under the 0.2 threshold in one "
+    "figure at least. R7's optimum measures the most in every bin (rho 0): R7 prescribes no adjustment, and the "
+    "association its agent shows comes from low bins not yet learnt, where the greedy Fs is still that of untried ties.",
+    revised="Rule revised 2026-12-21 (issue 24, item 6) after the numbers were seen: R6 and R7 judged apart, each "
+    "against its optimum; earlier rule (c0887ad) pooled the five figures; earlier verdict: partly.",
 )
 def check_frequency_rises(results):
-    """Rule, stated before the numbers: a figure's agent follows the battery if the CI of its
-    mean Spearman rho(B, executed Fs) is at or above :data:`replicate.paper.TRACKING_RHO`
-    and its learnt Fs in the top bin exceeds its mean below 50 %; it shows an association if
-    that CI is above a uniformly random policy's rho (0: its Fs does not depend on B).
-    Replicated if every figure follows, partly if every figure shows an association, not
-    replicated otherwise. The optimal policy's rho (value iteration's Fs in the bins each run
-    visited; 0 for R7, whose optimum is one action in every bin) is given beside it: a learnt
-    rho above the optimum's is not what the reward prescribes."""
-    parts, follows, associated = [], [], []
+    """Rule: a figure's agent follows the battery if the CI of its mean Spearman rho(B,
+    executed Fs) is at or above :data:`replicate.paper.TRACKING_RHO` and its learnt Fs in the
+    top bin exceeds its mean below 50 %; it shows an association if that CI is above a
+    uniformly random policy's rho (0: its Fs does not depend on B). An association counts for
+    a reward only where the reward prescribes one: its optimum's mean rho (value iteration's Fs
+    in the bins each run visited) above 0. Per reward (R6: Figs. 4-5; R7: Figs. 6-8):
+    replicated if every figure follows, partly if every figure shows a prescribed association,
+    not replicated otherwise. The claim: replicated if both rewards are, not replicated if
+    neither is even partly, partly otherwise."""
+    parts, by_reward = [], {}
     for name in BUOY_FIGURES:
         per_seed, freq = results[name]["per_seed"], results[name]["frequency_by_battery"]
-        est = mean_ci(per_seed["fs_battery_spearman"])
+        est, optimum = mean_ci(per_seed["fs_battery_spearman"]), per_seed["optimal_fs_battery_spearman"].mean()
         by_bin = freq.groupby("bin")["final_greedy_fs"].mean()
         lower_half = freq.groupby("bin")["soc_high"].first() <= 0.5
-        follows.append(est.low >= paper.TRACKING_RHO and by_bin.iloc[-1] > by_bin[lower_half].mean())
-        associated.append(est.low > 0)
-        parts.append(f"{name} {ci_text(est, 2)} (optimum's {per_seed['optimal_fs_battery_spearman'].mean():.2f})")
+        follows = est.low >= paper.TRACKING_RHO and by_bin.iloc[-1] > by_bin[lower_half].mean()
+        by_reward.setdefault(per_seed["reward"].iloc[0], []).append((follows, est.low > 0 and optimum > 0))
+        parts.append(f"{name} {ci_text(est, 2)} (optimum's {optimum:.2f})")
+    status = {r: graded(all(f for f, _ in v), all(a for _, a in v)) for r, v in by_reward.items()}
+    overall = graded(set(status.values()) == {REPLICATED}, set(status.values()) != {NOT_REPLICATED})
     return Measured(
-        graded(all(follows), all(associated)),
-        f"Spearman rho(B, Fs), threshold {paper.TRACKING_RHO:g}, random policy 0: " + "; ".join(parts),
+        overall,
+        f"Spearman rho(B, Fs), threshold {paper.TRACKING_RHO:g}, random policy 0: "
+        + "; ".join(parts)
+        + "; per reward: "
+        + ", ".join(f"{r} {s}" for r, s in status.items()),
     )
 
 
 @claim(
     "fig4.r6_rarely_critical",
     experiments=("fig4", "fig5"),
-    statement="With 5.2 Ah and R6 the battery does not fall far enough to explore the critical band (< 25 %).",
-    expected=REPLICATED,
-    why="Read as 'rarely': about 1 % of the time below 25 %.",
+    statement="With 5.2 Ah and R6 'the agent never explores the environment when the battery level is critical' "
+    "(< 25 %; Section 5, on Figure 4).",
+    expected=PARTLY,
+    why="Rarely, not never: the time below 25 % is about 1 % of the deployment, less than with 3.2 Ah, but one run in "
+    "seven or so dips below 25 % at least once, more than the 5 % of runs 'never' allows.",
+    revised="Rule revised 2026-12-21 (issue 24, item 6) after the numbers were seen: 'never' judged on the runs "
+    "ever below 25 %; earlier rule (c0887ad) read 'never' as 'rarely' (time below 25 %); earlier verdict: replicated.",
 )
 def check_r6_rarely_critical(results):
-    """Rule: replicated if the time below 25 % with 5.2 Ah is surely under
-    :data:`replicate.paper.RARELY_FRACTION` and less than with 3.2 Ah."""
+    """Rule: "never" holds if at most 1 - :data:`replicate.paper.MOST_RUNS_STRICT` of the
+    5.2-Ah runs ever go below 25 % (the 5 % allowance for the tail of a distribution over
+    seeds that "all runs" gets elsewhere): replicated. Partly ("rarely") if not, but the time
+    below 25 % is surely under :data:`replicate.paper.RARELY_FRACTION` and less than with
+    3.2 Ah (the paper's reason for its second experiment); not replicated otherwise."""
     big, small = results["fig4"]["per_seed"], results["fig5"]["per_seed"]
     est = mean_ci(big["fraction_below_25"])
-    ok = est.high < paper.RARELY_FRACTION and big["fraction_below_25"].mean() < small["fraction_below_25"].mean()
+    rarely = est.high < paper.RARELY_FRACTION and big["fraction_below_25"].mean() < small["fraction_below_25"].mean()
+    never = big["reached_critical_band"].mean() <= 1 - paper.MOST_RUNS_STRICT
     return Measured(
-        REPLICATED if ok else NOT_REPLICATED,
-        f"time below 25 %: 5.2 Ah {ci_text(est)}, 3.2 Ah {small['fraction_below_25'].mean():.3f}; "
-        f"runs ever below 25 %: 5.2 Ah {big['reached_critical_band'].mean():.0%}, "
-        f"3.2 Ah {small['reached_critical_band'].mean():.0%}",
+        graded(never and rarely, rarely),
+        f"runs ever below 25 %: 5.2 Ah {odds_text(big['reached_critical_band'])} ('never' allows "
+        f"{1 - paper.MOST_RUNS_STRICT:.0%}), 3.2 Ah {small['reached_critical_band'].mean():.0%}; time below 25 %: "
+        f"5.2 Ah {ci_text(est)} (rarely: under {paper.RARELY_FRACTION:g}), 3.2 Ah {small['fraction_below_25'].mean():.3f}",
     )
 
 
@@ -145,21 +162,37 @@ def fig4_pattern(daily_rho: pd.DataFrame) -> pd.Series:
     "fig4.learns_loses_relearns",
     statement="Figure 4 (R6, 5.2 Ah): a tracking behaviour learnt by about day 6 is lost as the battery falls again, "
     "then relearnt around day 16.",
-    expected=PARTLY,
-    why="Some runs tell the paper's story, but fewer than half: the daily rho_d of one run swings with the weather, "
-    "so an unbroken run of positive days from day 16 on is uncommon: a run like the paper's is about one in four.",
+    experiments=("fig4", "fig5", "fig6", "fig7"),
+    expected=INCONCLUSIVE,
+    why="About one R6 run in four tells the paper's story, but R7, whose paper story has no loss, shows it as often "
+    "on the same weathers (paired difference around 0, its CI straddling it, with either battery): the pattern is "
+    "what the daily rho_d's swings with the weather give any reward, not a trace of R6's learning history.",
+    robustness="fragile: inconclusive on six seed blocks of 100 runs (base seeds 0, 1000, ..., 5000), the paired R6 - "
+    "R7 between -0.04 and +0.07, one CI's low end at 0",
+    revised="Rule revised 2026-12-21 (issue 24, item 6) after the numbers were seen: judged against R7's runs on the "
+    "same weathers; earlier rule (c0887ad) judged R6's fraction alone; earlier verdict: partly.",
 )
 def check_fig4_relearns(results):
-    """Rule, stated before the numbers: per run, :func:`fig4_pattern` on the daily rho_d
-    (``fig4/daily_rho.csv``); the claim is judged on the fraction of runs showing it by
-    :func:`_fraction_status` (replicated at half the runs or more)."""
-    pattern = fig4_pattern(results["fig4"]["daily_rho"])
+    """Rule: per run, :func:`fig4_pattern` on the daily rho_d (``daily_rho.csv``); baseline:
+    the same pattern in R7's runs of the same seeds and battery (Figure 6, same weathers),
+    a reward for which the paper tells no loss. On the paired difference of the two
+    indicators (R6 - R7, 5.2 Ah): if its CI is above 0, the claim is judged on R6's fraction by
+    :func:`_fraction_status` (replicated at half the runs or more); not replicated if the CI is
+    below 0; inconclusive if it straddles 0. The 3.2-Ah pair (Figures 5 and 7) is given beside."""
     (l0, l1), (o0, o1) = paper.FIG4_LEARNT_DAYS, paper.FIG4_LOST_DAYS
-    return Measured(
-        _fraction_status(pattern),
-        f"learnt (rho_d > 0 on some day {l0}-{l1}), lost (rho_d <= 0 on some day {o0}-{o1}) and relearnt "
-        f"(rho_d > 0 every day from {paper.FIG4_RELEARNT_DAY}) in {odds_text(pattern)}",
+    text = (
+        f"learnt (rho_d > 0 on some day {l0}-{l1}), lost (rho_d <= 0 on some day {o0}-{o1}) and relearnt (rho_d > 0 "
+        f"every day from {paper.FIG4_RELEARNT_DAY})"
     )
+    sides = []
+    for r6, r7, cap in (("fig4", "fig6", "5.2 Ah"), ("fig5", "fig7", "3.2 Ah")):
+        a, b = (fig4_pattern(results[name]["daily_rho"]) for name in (r6, r7))
+        diff = mean_ci((a.astype(float) - b.astype(float)).dropna())
+        sides.append((beyond(diff, 0), a))
+        text += f"; {cap}: R6 in {odds_text(a)}, R7 in {odds_text(b)}, paired R6 - R7 {ci_text(diff, 2)}"
+    side, pattern = sides[0]  # the claim is Figure 4's (5.2 Ah)
+    status = {"above": _fraction_status(pattern), "below": NOT_REPLICATED}.get(side, INCONCLUSIVE)
+    return Measured(status, text)
 
 
 @claim(
@@ -306,33 +339,32 @@ def check_reduction(results):
     "fig4.rho_best",
     experiments=("rho_sweep",),
     statement="rho = (1, 0.6, 0.3, 0) are 'the best values' for R6 (Section 'Design of a piecewise reward function').",
-    expected=REPLICATED,
-    why="Read in the weak sense (the paper names no measure; its own trade-off, mean Fs against time below 25 %, has "
-    "no weights to rank them): no rho of the sweep is surely better on one measure and no worse on the other, on "
-    "either battery. It is not the best in the strong sense: it dominates only the evenly spaced (0.8, 0.6, 0.4, "
-    "0.2); the flatter and shifted-up vectors measure 2-8 % more for 3-4 times the time below 25 % (and a third of "
-    "the 3.2-Ah runs emptying the battery), the steeper (1, 0.4, 0.1, 0) measures 1-3 % less for less time below 25 % "
-    "and learns its own optimum faster (median 7-8 days against 11-12). The paper's rho sits on the trade-off's "
-    "frontier, not above it.",
-    robustness="fragile: the weak reading only (on the frontier among five vectors); in a 20-seed development run the "
-    "flatter (1, 0.8, 0.5, 0.2) dominated it with 5.2 Ah, its extra time below 25 % not yet surely above 0",
+    expected=PARTLY,
+    why="On the trade-off's frontier, not the best: no rho of the sweep is surely better on one measure and no worse "
+    "on the other, on either battery, but the paper's rho dominates only the evenly spaced (0.8, 0.6, 0.4, 0.2); the "
+    "flatter and shifted-up vectors measure more for more time below 25 %, the steeper (1, 0.4, 0.1, 0) measures less "
+    "for less time below 25 % (trade-offs the paper gives no weights to rank).",
+    robustness="fragile: in a 20-seed development run the flatter (1, 0.8, 0.5, 0.2) dominated it with 5.2 Ah, its "
+    "extra time below 25 % not yet surely above 0",
+    revised="Rule revised 2026-12-21 (issue 24, item 6) after the numbers were seen: 'best' now needs dominating "
+    "every other rho, undominated alone is 'on the frontier' (partly); earlier rule (c0887ad) counted undominated "
+    "as best; earlier verdict: replicated.",
 )
 def check_rho_best(results):
-    """Rule, stated before the numbers: the paper names no measure, so its own trade-off is read
-    as the measure: performance (mean executed Fs) against energy (time below 25 % of charge).
-    Another rho of the sweep (rho_sweep: RHOS) beats the paper's if it dominates it
-    (:func:`replicate.analysis.trade_off.dominance`: paired 95 % CI surely better on one of
-    the two measures and surely worse on neither). "The paper's rho is best" is read in the weak
-    sense, not dominated (no rho of the grid is surely better), since the paper gives no weights
-    to rank the measures. Replicated if on both batteries no other rho dominates the paper's,
-    partly if on one battery only, not replicated if on both. The evidence gives the stricter
-    reading of "no worse on energy" beside it (the CI of the difference in time below 25 % at or
-    under 0, not merely not above 0), which rho the paper's dominates (the strong sense of
-    "best") and R7 (rho = B) as a reference."""
+    """Rule: the paper names no measure, so its own trade-off is read as the measure:
+    performance (mean executed Fs) against energy (time below 25 % of charge), one rho beating
+    another if it dominates it (:func:`replicate.analysis.trade_off.dominance`: paired 95 % CI
+    surely better on one measure and surely worse on neither). With no weights to rank the two
+    measures, "the best values" is read as better than each alternative under any weighting,
+    i.e. dominating every other rho of the sweep (rho_sweep: RHOS). Replicated if on both
+    batteries the paper's rho dominates every other; partly ("on the frontier", not best) if
+    on both no other rho dominates it; not replicated if one does on some battery. The
+    evidence gives the stricter reading of "no worse on energy" (the CI of the difference in
+    time below 25 % at or under 0) and R7 (rho = B) as a reference."""
     comparison, arms = results["rho_sweep"]["comparison"], results["rho_sweep"]["arms"]
     others = list(arms.loc[arms["family"] == "other rho", "reward"])
     below_25 = comparison[comparison["metric"] == "fraction_below_25"].set_index(["capacity_ah", "reward"])
-    dominated_on, parts = [], []
+    dominated_on, dominates_all, parts = [], [], []
     for cap in sorted(comparison["capacity_ah"].unique(), reverse=True):
         beats = [a for a in others if dominance(comparison, cap, a, "R6") == "a"]
         strict = [a for a in beats if below_25.loc[(cap, a), "minus_R6_ci_high"] <= 0]  # surely no more time
@@ -341,13 +373,14 @@ def check_rho_best(results):
             dominance(comparison, cap, "R7", "R6")
         ]
         dominated_on.append(bool(beats))
+        dominates_all.append(len(beaten) == len(others))
         parts.append(
             f"{cap:g} Ah: dominated by {', '.join(beats) or 'no other rho'} "
             f"(under the stricter energy reading by {', '.join(strict) or 'none'}); it dominates "
             f"{len(beaten)} of {len(others)} ({', '.join(beaten) or 'none'}); {r7}"
         )
     return Measured(
-        graded(not any(dominated_on), not all(dominated_on)),
+        graded(all(dominates_all), not any(dominated_on)),
         f"rho = {paper.RHO} against {len(others)} other rho, {int(comparison['n_seeds'].iloc[0])} paired runs; "
         + "; ".join(parts),
     )
@@ -458,40 +491,46 @@ def check_q_values_converge(results):
     expected=PARTLY,
     why="As stated, the claim compares two case studies with no measure in common (different nodes, states, actions "
     "and objectives). Its fairest reading on one node: R2's idea, one balance beta between performance and battery, "
-    "is R2 itself on the buoy, R6 with a constant rho = beta. There R6 and R7 dominate the constant balance at beta = "
-    "0.5 on both batteries (surely more Fs) and at beta = 0.7 with 5.2 Ah (surely less time below 25 %), with no sure "
-    "loss on the other measure, and are never dominated; beta = 0.3 measures far less (mean Fs 0.59 against 0.71) but "
-    "spends less time below 25 %, and beta = 0.7 with 3.2 Ah more Fs for more time below 25 %: trade-offs, not "
-    "losses. The piecewise rewards also learn their optimum faster (R2's constant balances learn in 47-99 % of runs). "
-    "R1 does not transfer (its battery difference has no scale on the buoy).",
-    robustness="fragile: 6 of 12 comparisons won; the verdict holds for a balance beta the paper never proposes for "
-    "the buoy, and says nothing of the body node",
+    "is R2 itself on the buoy, R6 with a constant rho = beta. There R6 and R7 win some comparisons and lose none; the "
+    "others are trade-offs (the constant balance surely better on one measure, surely worse on the other) or show no "
+    "sure difference; the evidence names each. R1 does not transfer (its battery difference has no scale on the buoy).",
+    robustness="fragile: the win count moves with the seed block (6, 5, 8, 9, 7, 7 of 12, none lost, on base seeds 0, "
+    "1000, ..., 5000 of 100 runs), the status (partly) does not; the betas are a grid the paper never proposes for "
+    "the buoy",
+    revised="Rule revised 2026-12-21 (issue 24, item 6) after the numbers were seen: every beta of the grid counts, "
+    "each comparison named win, loss, trade-off or no sure difference, a loss making it not replicated; earlier rule "
+    "(c0887ad) counted wins only; earlier verdict: partly.",
 )
 def check_cross_case_conclusion(results):
-    """Rule, stated before the numbers: the claim compares two case studies, and no measure is
-    common to both; its fairest reading on one node is R2's idea (one balance beta between
-    performance and battery) on the buoy, where R2 = beta Fs + (1 - beta) B is R6 with a
-    constant rho = beta (rho_sweep: BETAS; R1 does not transfer, its battery difference needs a
-    scale the paper gives for the body node only). Per battery, constant arm C and P in {R6, R7},
-    P does better than C if P dominates C on the trade-off (mean Fs against time below 25 %,
-    :func:`replicate.analysis.trade_off.dominance`). Replicated if P dominates C in every
-    comparison, not replicated if in none, partly otherwise."""
+    """Rule: the claim compares two case studies, and no measure is common to both; its
+    fairest reading on one node is R2's idea (one balance beta between performance and battery)
+    on the buoy, where R2 = beta Fs + (1 - beta) B is R6 with a constant rho = beta (every beta
+    of rho_sweep's constant arms, BETAS, counts; R1 does not transfer, its battery difference
+    needs a scale the paper gives for the body node only). Per battery, constant arm C and P in
+    {R6, R7}, on the trade-off (mean Fs against time below 25 %,
+    :func:`replicate.analysis.trade_off.dominance`): a win if P dominates C, a loss if C
+    dominates P, a trade-off if each is surely better on one measure, no sure difference
+    otherwise. Replicated if every comparison is a win, not replicated if none is or any is a
+    loss, partly otherwise."""
     comparison, arms = results["rho_sweep"]["comparison"], results["rho_sweep"]["arms"]
     constants = list(arms.loc[arms["family"] == "constant rho (R2)", "reward"])
-    won, lost, parts = 0, 0, []
+    kinds, parts = [], []
     for cap in sorted(comparison["capacity_ah"].unique(), reverse=True):
         for p in ("R6", "R7"):
-            verdicts = {c.split(" ", 1)[1]: dominance(comparison, cap, c, p) for c in constants}
-            wins = [c for c, v in verdicts.items() if v == "b"]
-            losses = [c for c, v in verdicts.items() if v == "a"]
-            won, lost = won + len(wins), lost + len(losses)
-            parts.append(
-                f"{cap:g} Ah {p} dominates {', '.join(wins) or 'none'}"
-                + (f", dominated by {', '.join(losses)}" if losses else "")
-            )
-    total = len(constants) * len(parts)
+            rows = comparison[
+                (comparison["capacity_ah"] == cap) & comparison["metric"].isin(["mean_fs", "fraction_below_25"])
+            ]
+            for c in constants:
+                ci = rows[rows["reward"] == c][[f"minus_{p}_ci_low", f"minus_{p}_ci_high"]].to_numpy()
+                sure = bool(((ci[:, 0] > 0) | (ci[:, 1] < 0)).any())
+                kind = {"b": "win", "a": "loss"}.get(
+                    dominance(comparison, cap, c, p), "trade-off" if sure else "no sure difference"
+                )
+                kinds.append(kind)
+                parts.append(f"{cap:g} Ah {p} vs {c.split(' ', 1)[1]}: {kind}")
+    won, lost = kinds.count("win"), kinds.count("loss")
     return Measured(
-        graded(won == total, won > 0),
-        f"on the buoy, R6 or R7 against R2 (constant rho = beta): {won} of {total} comparisons won, "
-        f"{lost} lost; " + "; ".join(parts),
+        graded(won == len(kinds), won > 0 and not lost),
+        f"on the buoy, R6 or R7 against R2 (constant rho = beta): {won} of {len(kinds)} comparisons won, {lost} lost, "
+        f"{kinds.count('trade-off')} trade-offs; " + "; ".join(parts),
     )

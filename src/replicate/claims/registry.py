@@ -50,6 +50,8 @@ class Claim:
             a plausible change or sits at its threshold) or ``definitional: <why>`` (the rule
             nearly decides the answer by construction); ``not assessed`` where no variation
             was run.
+        revised: when and why the rule was last changed after its numbers had been seen, with
+            the verdict it gave before (empty: the rule is the one first written).
     """
 
     id: str
@@ -59,20 +61,21 @@ class Claim:
     expected: str
     why: str
     robustness: str = "not assessed"
+    revised: str = ""
 
 
 #: Every registered claim, in the order of registration (the report's order).
 CLAIMS: list[Claim] = []
 
 
-def claim(id: str, *, statement: str, expected: str, why: str, robustness="not assessed", experiments=()):
+def claim(id: str, *, statement: str, expected: str, why: str, robustness="not assessed", experiments=(), revised=""):
     """Register the decorated check as claim ``id`` (the fields of :class:`Claim`)."""
 
     def register(check: Callable[[dict], Measured]):
         if any(c.id == id for c in CLAIMS):
             raise ValueError(f"claim {id!r} is registered twice")
         used = tuple(experiments) or (id.split(".")[0],)
-        CLAIMS.append(Claim(id, used, statement, check, expected, why, robustness))
+        CLAIMS.append(Claim(id, used, statement, check, expected, why, robustness, revised))
         return check
 
     return register
@@ -154,3 +157,11 @@ def sided(claimed) -> str:
     if all(w == side for w, side in where):
         return REPLICATED
     return NOT_REPLICATED if any(w not in (side, "straddles") for w, side in where) else INCONCLUSIVE
+
+
+def equivalent(ests, margin) -> str:
+    """The rule of the "same" / "similar" claims: replicated if every CI lies within
+    +-``margin``, not replicated if one lies wholly beyond it, inconclusive otherwise."""
+    if all(-margin < e.low and e.high < margin for e in ests):
+        return REPLICATED
+    return NOT_REPLICATED if any(e.low >= margin or e.high <= -margin for e in ests) else INCONCLUSIVE
