@@ -282,6 +282,23 @@ def test_dominance_needs_a_sure_gain_and_no_sure_loss():
     assert dominance(table((-0.01, 0.01), (-0.01, 0.01)), 5.2, "A", "R6") == "neither"
 
 
+def test_a_lost_comparison_refutes_r6_r7_better_than_r1_r2():
+    """The conclusion's rule on a hand-made sweep: beta = 0.5 measures surely more than R6 and R7
+    for no sure loss on energy (it dominates them: a loss), beta = 0.3 surely less (a win); one
+    loss makes the claim not replicated, whatever is won."""
+    arms = pd.DataFrame({"reward": ["R2 beta=0.3", "R2 beta=0.5"], "family": "constant rho (R2)"})
+    rows = [
+        {"capacity_ah": 5.2, "reward": arm, "metric": m, "n_seeds": 10}
+        | {f"minus_{p}_ci_{end}": v for p in ("R6", "R7") for end, v in zip(("low", "high"), ci)}
+        for arm, fs in (("R2 beta=0.3", (-0.02, -0.01)), ("R2 beta=0.5", (0.01, 0.02)))
+        for m, ci in (("mean_fs", fs), ("fraction_below_25", (-0.01, 0.01)))
+    ]
+    sweep = {"rho_sweep": {"arms": arms, "comparison": pd.DataFrame(rows)}}
+    measured = BY_ID["conclusion.r6_r7_better_than_r1_r2"].check(sweep)
+    assert measured.status == NOT_REPLICATED
+    assert "2 of 4 comparisons won, 2 lost" in measured.evidence
+
+
 def test_converges_in_24_days(results):
     """Paper: 24 days confirm R7's convergence. Partly: about four runs in five have learnt by
     the end, no more than at 21 days."""
