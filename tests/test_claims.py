@@ -461,3 +461,16 @@ def test_the_robustness_of_a_body_claim_is_generated_from_body_sensitivity_never
     steady = table.assign(status="replicated")
     assert robustness(claim, {"body_sensitivity": {"sensitivity": steady}}).startswith("robust: replicated in all 2")
     assert robustness(claim, {}).endswith("(by hand: no sensitivity run reruns it)")
+
+
+def test_every_rule_revised_after_its_numbers_is_listed_and_none_is_said_set_in_advance():
+    from pathlib import Path
+
+    from replicate.report import revisions_block
+
+    block = revisions_block({})
+    assert all(f"`{c.id}`" in block for c in CLAIMS if c.revised)
+    assert sum(f"`{c.id}`" in block for c in CLAIMS) == sum(bool(c.revised) for c in CLAIMS)
+    report = (Path(__file__).parents[1] / "paper/README.md").read_text()
+    for said in ("before the numbers were read", "stated before the numbers", "set in advance"):
+        assert said not in report, said

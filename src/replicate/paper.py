@@ -81,7 +81,8 @@ BETA_SWEEP = (0.1, 0.3, 0.5, 0.7, 0.9)
 
 #: Ours: the smallest Spearman rho(B, Fs) that counts as "the frequency follows the battery",
 #: the threshold of the learning-time definition (c) (:data:`replicate.learning.DEFINITIONS`),
-#: stated before the numbers; a random policy's rho is 0 (its Fs does not depend on B).
+#: added in c0887ad after the first Spearman numbers were published (the claim's ``revised``
+#: note); a random policy's rho is 0 (its Fs does not depend on B).
 TRACKING_RHO = 0.2
 
 #: Figure 4's story of one run (Section "Design of a piecewise reward function"): a behaviour

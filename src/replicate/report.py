@@ -5,6 +5,8 @@ The report, ``paper/README.md``, is prose around generated blocks delimited by
 
 * ``claims``: every claim of :mod:`replicate.claims`, our measurement with its CI, the
   status measured (flagged where it differs from the one recorded), why, and its robustness;
+* ``revisions``: every claim whose rule was revised after its numbers were seen, with its
+  earlier verdict;
 * ``parameters``: every model parameter and hyper-parameter with its value, unit and source
   or the assumption behind it, from the field metadata of the schemas (:mod:`replicate.schema`);
 * ``table5``: Table 5 as measured, from ``data/results/table5/table5.md``;
@@ -173,10 +175,28 @@ def rho_sweep_block(results: dict) -> str:
     return "\n".join(rows)
 
 
+def revisions_block(results: dict) -> str:
+    """Every claim whose rule was revised after its numbers had been seen (``Claim.revised``):
+    when, why and the earlier verdict, beside today's; and how many claims keep their first rule."""
+    from replicate.claims import CLAIMS
+
+    revised = [c for c in CLAIMS if c.revised]
+    rows = ["| claim | status now | the revision, and the verdict before it |", "|---|---|---|"]
+    rows += [f"| `{c.id}` | {c.expected} | {c.revised} |" for c in revised]
+    kept = len(CLAIMS) - len(revised)
+    rows.append(
+        f"\n{len(revised)} of {len(CLAIMS)} rules were written or revised after their numbers had been seen. The other {kept} keep the "
+        "rule they were first written with; the history does not show whether each was written before its numbers "
+        "were first computed, so this report does not say so."
+    )
+    return "\n".join(rows)
+
+
 def blocks(results: dict, results_root: Path) -> dict[str, str]:
     """Every generated block of the report, from the results."""
     return {
         "claims": claims_block(results),
+        "revisions": revisions_block(results),
         "parameters": parameters_block(),
         "table5": table5_block(results_root),
         "learning_definitions": learning_definitions_block(results),

@@ -19,7 +19,7 @@ def dominance(comparison: pd.DataFrame, capacity_ah: float, a: str, b: str) -> s
     """Whether arm ``a`` is surely better than arm ``b`` on the paper's trade-off, with ``b``
     R6 or R7 (the references the comparison table pairs every arm with).
 
-    Rule, stated before the numbers: on each measure of :data:`TRADE_OFF` (mean Fs, higher is
+    Rule: on each measure of :data:`TRADE_OFF` (mean Fs, higher is
     better; time below 25 %, lower is better) ``a`` is surely better when the 95 % CI of the
     paired difference a - b (same runs, same weathers) lies wholly on the better side of 0,
     surely worse when it lies wholly on the worse side. ``a`` dominates ``b`` when it is surely

@@ -138,6 +138,9 @@ def check_r1_adapts(results):
     "The separability argument does: R2, like R1, is a term in the action plus a term in the harvest, so its optimum "
     "(actions 1-2) is the same in every activity and it cannot adapt; the small rise is a residue of learning as the "
     "battery drifts. Read with that argument, not replicated.",
+    revised="Rule revised 2026-12-14 (c0887ad) after the numbers were published (443068a): the random-policy baseline and the "
+    "inconclusive status added (a rise within the margin no longer counts against the claim); earlier verdict: "
+    "not replicated.",
 )
 def check_r2_adapts(results):
     """Rule: :func:`_adaptation_status` of R2's paired activity differences."""
@@ -194,9 +197,11 @@ def check_r4_pattern(results):
     why="R5 couples the action to Fm, and its oracle adapts strongly (action 5 relaxing, action 2 otherwise: a "
     "relax-run gap of 0.47). The learnt agent moves the right way, by about twice the margin, but walking and running "
     "it consumes what a uniformly random policy does: in a week it has not learnt those states.",
+    revised="Rule revised 2026-12-14 (c0887ad) after the numbers were published (443068a): judged against a random policy "
+    "and the oracle (adapting as a random policy does is partly); earlier verdict: replicated.",
 )
 def check_r5_adapts(results):
-    """Rule, stated before the numbers: R5 adapts (replicated) if (1) the relax-run rise's CI
+    """Rule: R5 adapts (replicated) if (1) the relax-run rise's CI
     is above the margin with no step surely falling (:func:`_adaptation_status`) and (2) in
     every activity the learnt consumption is surely more than the margin away from a uniformly
     random policy's (:data:`BODY_BASELINES`), on the oracle's side (the consumption of the

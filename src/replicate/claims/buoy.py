@@ -80,8 +80,10 @@ def _learning_days(results, reward: str, figures, side: str) -> Measured:
     "agent's Fs and battery level are associated beyond a random policy's 0, but under the 0.2 threshold in one "
     "figure at least. R7's optimum measures the most in every bin (rho 0): R7 prescribes no adjustment, and the "
     "association its agent shows comes from low bins not yet learnt, where the greedy Fs is still that of untried ties.",
-    revised="Rule revised 2026-12-21 (issue 24, item 6) after the numbers were seen: R6 and R7 judged apart, each "
-    "against its optimum; earlier rule (c0887ad) pooled the five figures; earlier verdict: partly.",
+    revised="Rule revised 2026-12-14 (c0887ad) after the numbers were published (443068a): Spearman(B, Fs) judged against "
+    "0.2 (TRACKING_RHO) and the random and optimal policies' (earlier verdict: replicated). Revised again "
+    "2026-12-21 (issue 24, item 6) after the numbers were seen: R6 and R7 judged apart, each against its optimum; "
+    "earlier rule (c0887ad) pooled the five figures; earlier verdict: partly.",
 )
 def check_frequency_rises(results):
     """Rule: a figure's agent follows the battery if the CI of its mean Spearman rho(B,
@@ -206,7 +208,7 @@ def check_fig4_relearns(results):
     "it measure least, and there the 3.2-Ah runs spend 3 % of their time.",
 )
 def check_small_battery_lowers_fs(results):
-    """Rule, stated before the numbers: per run, the mean executed Fs while B < 50 %
+    """Rule: per run, the mean executed Fs while B < 50 %
     (``mean_fs_below_50``) with 3.2 Ah (Figure 5) minus with 5.2 Ah (Figure 4), paired by seed
     (same weather); :func:`replicate.claims.registry.sided` with the claim that it is below 0."""
     est, n = _paired(results, "fig5", "fig4", "mean_fs_below_50")
@@ -230,7 +232,7 @@ def check_small_battery_lowers_fs(results):
     "(R7 slightly lower).",
 )
 def check_r7_better_when_high(results):
-    """Rule, stated before the numbers: per run, the mean executed Fs while B >= 75 %
+    """Rule: per run, the mean executed Fs while B >= 75 %
     (``mean_fs_above_75``) with R7 (Figure 6) minus with R6 (Figure 4), 5.2 Ah, paired by seed
     (same weather); :func:`replicate.claims.registry.sided` with the claim that it is above 0."""
     est, n = _paired(results, "fig6", "fig4", "mean_fs_above_75")
@@ -254,7 +256,7 @@ def top_bin_highest(freq: pd.DataFrame) -> pd.Series:
     why="The top bin is the most visited and its optimum is the most measurements: it is learnt first.",
 )
 def check_fs_highest_at_full(results):
-    """Rule, stated before the numbers: per run of Figure 6 (R7, 5.2 Ah), :func:`top_bin_highest`;
+    """Rule: per run of Figure 6 (R7, 5.2 Ah), :func:`top_bin_highest`;
     the fraction of runs judged by :func:`_fraction_status`."""
     pattern = top_bin_highest(results["fig6"]["frequency_by_battery"])
     return Measured(_fraction_status(pattern), f"learnt Fs highest in the top bin in {odds_text(pattern)}")
@@ -295,6 +297,9 @@ def check_r6_over_two_weeks(results):
     "tolerance we tried (0.05-0.3); it is surely slower at 0.1-0.3, and at 0.05 the CI includes 0.",
     robustness="robust: the reduction reaches 81 % in none of 32 season x mounting x battery cases; R7 is surely "
     "faster in 2 of 32, what chance alone gives at the 5 % level (1.6 expected)",
+    revised="Rule revised 2026-12-21 (issue 24, item 5) after the numbers were seen: a definition met from the start "
+    "in most runs (median under one day) is flagged uninformative and left out of 'any of N'; earlier verdict: not "
+    "replicated (unchanged).",
 )
 def check_reduction(results):
     """Judged over every informative definition of the learning time
@@ -443,7 +448,7 @@ def policy_agreement(a: pd.DataFrame, b: pd.DataFrame) -> pd.Series:
     "more days.",
 )
 def check_same_policy(results):
-    """Rule, stated before the numbers: per seed, :func:`policy_agreement` of the 21-day
+    """Rule: per seed, :func:`policy_agreement` of the 21-day
     (Figure 7) and the 24-day run (Figure 8); replicated if the mean's CI is at or above
     :data:`replicate.paper.POLICY_AGREEMENT`, not replicated if below, inconclusive if it
     straddles it. The agreement of each with value iteration's policy is given beside it."""
@@ -470,7 +475,7 @@ def check_same_policy(results):
     "and the bin-level model behind Q* is itself an approximation), but slightly closer after 24 days than after 21.",
 )
 def check_q_values_converge(results):
-    """Rule, stated before the numbers: ``q_error`` per run (mean |Q_T - Q*| over the visited
+    """Rule: ``q_error`` per run (mean |Q_T - Q*| over the visited
     (bin, action) pairs over Q*'s range, :func:`replicate.experiments.buoy.q_error`): replicated
     if the 24-day mean's CI is below :data:`replicate.paper.Q_TOLERANCE`; partly if not,
     but the error at 24 days is surely smaller than at 21 days (paired by seed: converging, not
