@@ -34,16 +34,20 @@ def run(cfg: DictConfig) -> list[Path]:
         )
         return []
     check_before_running(job)
-    said = "; ".join(f"{name}({', '.join(f'{k}={v!r}' for k, v in p.items())})" for name, p in received(job).items())
-    print(f"{job.name}: the rewards receive {said}")
+    if job.sweep is not None or job.results_dir.name != job.name:  # not the experiment's own configuration
+        said = "; ".join(
+            f"{name}({', '.join(f'{k}={v!r}' for k, v in p.items())})" for name, p in received(job).items()
+        )
+        print(f"{job.name}: the rewards receive {said}")
     result, elapsed = execute(job)
     return write(job, result, elapsed, environment)
 
 
 def received(job: Job) -> dict:
     """``{reward: {parameter: value}}``: what each reward of the job takes, given for it or its own
-    default (:meth:`replicate.rewards.Reward.parameter_values`); printed once before a run and
-    recorded in ``metadata.json``."""
+    default (:meth:`replicate.rewards.Reward.parameter_values`); printed once before a run of
+    another configuration than the experiment's own (a student's, a sweep's job) and recorded in
+    every ``metadata.json``."""
     from replicate.rewards import get_reward
 
     rewards = [get_reward(spec) for spec in job.rewards]

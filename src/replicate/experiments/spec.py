@@ -92,6 +92,10 @@ SENSITIVITY = (
     # does not give: a slower walk with more spread, and a faster run.
     ("node", "fm_walk_hz", ((1.6, 0.2),)),
     ("node", "fm_run_hz", ((2.8, 0.2),)),
+    # The paper's Table 4 currents, which the package uses, cannot come from its component table;
+    # these are that table's currents with a 10-s measurement per period and the radio left out
+    # (the report's deviation table derives them).
+    ("node", "action_current_ma", ((1.57, 0.52, 0.20, 0.14, 0.126),)),
 )
 #: rho_sweep's other rho vectors, each 1 >= rho1 > rho2 > rho3 > rho4 >= 0, chosen before any
 #: run: (rho, why).
