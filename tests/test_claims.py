@@ -160,13 +160,13 @@ def test_r6_rarely_critical(results):
 
 
 def test_r7_learns_in_three_days(results):
-    """Paper: R7 adapts in under three days. Not replicated: about 11-13 days, because the
-    battery keeps reaching bins the agent has not yet learnt as it drifts down."""
+    """Paper: R7 adapts in under three days. Not replicated: few runs have learnt by day 3 (none
+    at 3.2 Ah), because the battery keeps reaching bins the agent has not yet learnt as it drifts down."""
     expect(results, "fig6.r7_learns_in_three_days")
 
 
 def test_r6_needs_two_weeks(results):
-    """Paper: R6 needs more than two weeks. Not replicated: about 10-12 days, like R7."""
+    """Paper: R6 needs more than two weeks. Partly: a fifth to a third of the runs have not learnt by day 14."""
     expect(results, "fig4.r6_needs_two_weeks")
 
 

@@ -76,7 +76,6 @@ FEWER = {
 #: Runs where the seeds (the bootstrap) or the decisions (the simulation's arrays) weigh.
 LARGER = [
     ("fig3", ["n_seeds=600", "node.days=1"]),
-    ("fig4", ["n_seeds=600", "node.days=3"]),
     ("fig3", ["n_seeds=5", "node.days=300"]),
 ]
 

@@ -56,19 +56,24 @@ def _paired(results, a: str, b: str, column: str):
     return mean_ci(d), len(d)
 
 
-def _learning_days(results, reward: str, figures, side: str) -> Measured:
-    """Replicated if in each of ``figures`` the CI of the mean learning time lies wholly ``side``
-    (``above`` or ``below``) of the paper's days for ``reward`` (:data:`replicate.paper.LEARNING_DAYS`)."""
-    parts, ok = [], []
+def _learnt_by(results, reward: str, figures, learnt: bool) -> Measured:
+    """Rule: in each of ``figures``, the runs learnt (``learnt``) or not learnt by the paper's days
+    for ``reward`` (:data:`replicate.paper.LEARNING_DAYS`), judged by :func:`_fraction_status`;
+    the weaker status of the figures. A run is censored only at the window's end, after those
+    days, so the fraction is the Kaplan-Meier one. Beside it, the restricted mean."""
+    days, parts, statuses = paper.LEARNING_DAYS[reward], [], []
     for name in figures:
-        per_seed = results[name]["per_seed"]  # a censored run's time is the window's length: a restricted mean
-        est = mean_ci(per_seed["learning_time_days"])
-        ok.append(beyond(est, paper.LEARNING_DAYS[reward]) == side)
-        tau = f"restricted mean (tau = {per_seed['days'].max():g} d)"
+        per_seed = results[name]["per_seed"]  # a censored run's time is the window's length
+        by = per_seed["learned"].to_numpy() & (per_seed["learning_time_days"].to_numpy() <= days)
+        pattern = by if learnt else ~by
+        statuses.append(_fraction_status(pattern))
+        est, tau = mean_ci(per_seed["learning_time_days"]), per_seed["days"].max()
         parts.append(
-            f"{name} {reward} learning time, {tau} {ci_text(est, 1)} days, {per_seed['learned'].mean():.0%} learnt"
+            f"{name} {reward}: {'learnt' if learnt else 'not learnt'} by day {days:g} in {odds_text(pattern)}; "
+            f"restricted mean (tau = {tau:g} d) {ci_text(est, 1)} days"
         )
-    return Measured(REPLICATED if all(ok) else NOT_REPLICATED, "; ".join(parts))
+    order = (NOT_REPLICATED, PARTLY, REPLICATED)
+    return Measured(min(statuses, key=order.index), "; ".join(parts))
 
 
 @claim(
@@ -268,25 +273,35 @@ def check_fs_highest_at_full(results):
     statement="R7 adapts the frequency in less than three days.",
     expected=NOT_REPLICATED,
     why="The greedy policy keeps meeting battery bins it has not learnt as the battery drifts down over the weeks.",
-    robustness="fragile: over other start months and mountings (learning_time_sensitivity) R7's mean time is under 3 "
-    "days in 10 of 32 season x mounting x battery cases, where the battery stays high (R6's in 19)",
+    robustness="fragile: by the earlier rule (the restricted mean), over other start months and mountings "
+    "(learning_time_sensitivity) R7's mean time is under 3 days in 10 of 32 season x mounting x battery cases, where "
+    "the battery stays high (R6's in 19)",
+    revised="Rule revised 2026-12-21 (issue 24, item 4) after the numbers were seen: judged on the runs learnt by day "
+    "3 (a Kaplan-Meier fraction) instead of the restricted mean of times capped at 21 days; earlier verdict: not "
+    "replicated.",
 )
 def check_r7_under_three_days(results):
-    """Rule: :func:`_learning_days`, below the paper's 3 days in Figures 6 and 7."""
-    return _learning_days(results, "R7", ("fig6", "fig7"), "below")
+    """Rule: :func:`_learnt_by` day 3 in Figures 6 and 7."""
+    return _learnt_by(results, "R7", ("fig6", "fig7"), learnt=True)
 
 
 @claim(
     "fig4.r6_needs_two_weeks",
     experiments=("fig4", "fig5"),
     statement="R6 needs more than two weeks to adapt.",
-    expected=NOT_REPLICATED,
-    why="R6 learns about as fast as R7: both optima measure the most above 25 %.",
-    robustness="robust: R6's mean time exceeds 14 days in 2 of 32 season x mounting x battery cases only",
+    expected=PARTLY,
+    why="R6 learns about as fast as R7 (both optima measure the most above 25 %): most runs have learnt by day 14; "
+    "the others, about a fifth at 5.2 Ah and a third at 3.2 Ah, have not, as the battery drifts into bins not yet "
+    "learnt.",
+    robustness="robust: by the earlier rule (the restricted mean), R6's mean time exceeds 14 days in 2 of 32 season x "
+    "mounting x battery cases only",
+    revised="Rule revised 2026-12-21 (issue 24, item 4) after the numbers were seen: judged on the runs not learnt by "
+    "day 14 (a Kaplan-Meier fraction) instead of the restricted mean of times capped at 21 days; earlier verdict: not "
+    "replicated.",
 )
 def check_r6_over_two_weeks(results):
-    """Rule: :func:`_learning_days`, above the paper's 14 days in Figures 4 and 5."""
-    return _learning_days(results, "R6", ("fig4", "fig5"), "above")
+    """Rule: :func:`_learnt_by` day 14 in Figures 4 and 5: the runs not learnt by then."""
+    return _learnt_by(results, "R6", ("fig4", "fig5"), learnt=False)
 
 
 @claim(
