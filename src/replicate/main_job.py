@@ -79,7 +79,8 @@ def main_all(argv=None) -> None:
             pool = start_pool(workers) if workers > 1 else None  # the workers import while the configs compose
             for name in wanted:
                 deliver()
-                configs[name] = report_errors(compose_experiment, name, overrides)
+                # one line per experiment: no progress bars from the workers, unless asked (progress=true)
+                configs[name] = report_errors(compose_experiment, name, ["progress=false", *overrides])
                 report_errors(validate, configs[name])
             signal.signal(signal.SIGTERM, stop)
             signal.signal(signal.SIGINT, signal.default_int_handler)  # Ctrl-C: KeyboardInterrupt, below
