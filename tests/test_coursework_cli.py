@@ -140,9 +140,7 @@ def test_case_4_another_configuration_writes_a_labelled_folder_and_the_report_re
     assert ran.returncode == 0 and f"{folder}/" in ran.stdout and "fig3/ untouched" in ran.stdout, ran.stdout
     assert (clone / folder / "fig3.png").is_file()  # its figure beside its tables
     assert [path.read_bytes() for path in canonical] == before
-    # the report reads the experiments' own configurations only: the committed ones
-    report = replicate(clone, clone, module="replicate.report")
-    assert report.returncode == 0, report.stderr
+    # (that the report reads the committed canonical folders: test_cli's committed-report test)
     # a folder of another configuration where the canonical one belongs is refused
     elsewhere = student / "results"
     shutil.copytree(clone / folder, elsewhere / "fig3")

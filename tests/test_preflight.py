@@ -1,6 +1,7 @@
-"""The memory preflight tells the truth (issue 23): the estimate of every experiment bounds the
-peak resident memory a small run adds to its process, by at most 1.5 times; a run that does not fit
-is refused in one line with a size that does fit; absurd sizes are one line naming the key."""
+"""The memory preflight tells the truth (issue 23): the estimate of every experiment (every row of
+``preflight.COSTS``; fig5-fig7 share fig4's) bounds the peak resident memory a small run adds to
+its process, by at most 1.5 times; a run that does not fit is refused in one line with a size
+that does fit; absurd sizes are one line naming the key."""
 
 import json
 import subprocess
@@ -100,7 +101,8 @@ def small(name) -> list:
 
 @pytest.mark.schedule_first(45)  # every experiment in a fresh child, two at a time
 def test_the_estimate_of_every_experiment_bounds_the_peak_memory_of_a_small_run(tmp_path):
-    names = [name for name, experiment in EXPERIMENTS.items() if experiment.available()]
+    # fig5-fig7 are fig4's function on another battery or reward, the same arrays and cost row
+    names = [name for name, e in EXPERIMENTS.items() if e.available() and name not in ("fig5", "fig6", "fig7")]
     runs = [(name, small(name)) for name in names] + LARGER
     found = probe(tmp_path, [(name, None, overrides) for name, overrides in runs])
     assert all(isinstance(f, list) for f in found), found
