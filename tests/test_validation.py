@@ -244,3 +244,17 @@ def test_a_reward_ignoring_an_input_evaluates_on_a_grid():
     grid = {"battery_before": np.full((2, 3, 1), 0.5), "battery_after": np.full((2, 3, 4), 0.25)}
     value = get_reward(lambda battery_before, battery_after: battery_before).evaluator(grid.keys(), {})(grid)
     assert value.shape == (2, 3, 4) and (value == 0.5).all()
+
+
+@pytest.mark.parametrize(
+    "params, key, hint",
+    [
+        ({"own_beta": {"beta": [1, 2]}}, "reward_params.own_beta.beta", False),  # its own section: that key
+        ({"beta": "abc"}, "reward_params.beta", True),  # the shared key: and how to set it for it alone
+    ],
+)
+def test_a_parameter_of_the_wrong_kind_names_the_key_that_set_it(params, key, hint):
+    with pytest.raises(ConfigError) as err:
+        check_reward(own_beta, BodyNode(days=1), params)
+    assert err.value.key == key, str(err.value)
+    assert ("+reward_params.own_beta.beta=VALUE" in str(err.value)) == hint, str(err.value)

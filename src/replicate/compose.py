@@ -129,9 +129,8 @@ def unknown_key(key: str, value, valid, line: str | None = None) -> ConfigError:
         hint = "this experiment takes no options" if prefix == "options" else f"{prefix} takes no keys"
     else:
         where = f"keys of {prefix}" if prefix else "top-level keys"
-        hint = (f"did you mean {prefix + '.' if prefix else ''}{near[0]}? " if near else "") + (
-            f"({where}: {', '.join(valid)})"
-        )
+        listed = f"{where}: {', '.join(valid)}"
+        hint = f"did you mean {prefix + '.' if prefix else ''}{near[0]}? ({listed})" if near else listed
     if line and key.startswith("reward_params."):
         hint += f"; a new key is added with a +: +{line}"
     return ConfigError(key, value, hint, f"{key}: unknown key; {hint}")

@@ -38,16 +38,18 @@ def _kind(value) -> str | None:
     return next((kind for types, kind in kinds if isinstance(value, types)), None)
 
 
-def _parameter_at_fault(reward, fixed: dict):
+def _parameter_at_fault(reward, fixed: dict, params: dict):
     """The ConfigError for a parameter of another kind than the reward's own default (a list
-    where it defaults to a number), the likely cause of a failure; None if there is none."""
+    where it defaults to a number), the likely cause of a failure, named by the key that set it
+    (``reward_params.<reward>.<key>`` or the shared ``reward_params.<key>``); None if there is none."""
+    section = next((v for k, v in params.items() if isinstance(v, dict) and k.lower() == reward.name.lower()), {})
     for p in reward.arguments:
         if p.name in fixed and _kind(p.default) and _kind(fixed[p.name]) and _kind(p.default) != _kind(fixed[p.name]):
+            own = p.name in section
+            how = "" if own else f" (set it for this reward alone with +reward_params.{reward.name}.{p.name}=VALUE)"
+            key = f"reward_params.{reward.name}.{p.name}" if own else f"reward_params.{p.name}"
             return ConfigError(
-                f"reward_params.{p.name}",
-                fixed[p.name],
-                f"{_kind(p.default)} for reward {reward.name}, like its default {p.default!r} (set it for this "
-                f"reward alone with reward_params.{reward.name}.{p.name})",
+                key, fixed[p.name], f"{_kind(p.default)} for reward {reward.name}, like its default {p.default!r}{how}"
             )
     return None
 
@@ -90,7 +92,7 @@ def check_reward(reward, quantities, params: dict | None = None, *, allow_out_of
         inputs, value = run(slice(None))
         check_value(reward.name, value, (n,), inputs, allow_out_of_range)
     except RewardError as exc:  # a parameter of the wrong kind is the likelier cause: name its key
-        raise _parameter_at_fault(reward, fixed) or exc from None
+        raise _parameter_at_fault(reward, fixed, dict(params or {})) or exc from None
     arr = np.asarray(value, dtype=float)
     perm = np.random.default_rng(0).permutation(n)
     cases = [(perm, "in a permutation of the batch")] + [
