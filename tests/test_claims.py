@@ -468,7 +468,7 @@ def test_every_rule_revised_after_its_numbers_is_listed_and_none_is_said_set_in_
 
     from replicate.report import revisions_block
 
-    block = revisions_block({})
+    block = revisions_block()
     assert all(f"`{c.id}`" in block for c in CLAIMS if c.revised)
     assert sum(f"`{c.id}`" in block for c in CLAIMS) == sum(bool(c.revised) for c in CLAIMS)
     report = (Path(__file__).parents[1] / "paper/README.md").read_text()

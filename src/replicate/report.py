@@ -175,7 +175,7 @@ def rho_sweep_block(results: dict) -> str:
     return "\n".join(rows)
 
 
-def revisions_block(results: dict) -> str:
+def revisions_block() -> str:
     """Every claim whose rule was revised after its numbers had been seen (``Claim.revised``):
     when, why and the earlier verdict, beside today's; and how many claims keep their first rule."""
     from replicate.claims import CLAIMS
@@ -196,7 +196,7 @@ def blocks(results: dict, results_root: Path) -> dict[str, str]:
     """Every generated block of the report, from the results."""
     return {
         "claims": claims_block(results),
-        "revisions": revisions_block(results),
+        "revisions": revisions_block(),
         "parameters": parameters_block(),
         "table5": table5_block(results_root),
         "learning_definitions": learning_definitions_block(results),

@@ -34,13 +34,19 @@ def run(cfg: DictConfig) -> list[Path]:
         )
         return []
     check_before_running(job)
-    if job.sweep is not None or job.results_dir.name != job.name:  # not the experiment's own configuration
+    if job.sweep is not None or labelled(job):  # not the experiment's own configuration
         said = "; ".join(
             f"{name}({', '.join(f'{k}={v!r}' for k, v in p.items())})" for name, p in received(job).items()
         )
         print(f"{job.name}: the rewards receive {said}")
     result, elapsed = execute(job)
     return write(job, result, elapsed, environment)
+
+
+def labelled(job: Job) -> bool:
+    """Whether the job writes a labelled folder (:func:`replicate.jobs.own_label`): its
+    configuration is not the experiment's own."""
+    return job.results_dir.name != job.name
 
 
 def received(job: Job) -> dict:
@@ -137,8 +143,8 @@ def write(job: Job, result, elapsed: float, environment: dict) -> list[Path]:
         files["overrides.json"] = outputs.dumps_json(list(map(str, job.sweep)))
     figures = {job.figures_dir / f"{fig_name}.png": outputs.figure_png(fig) for fig_name, fig in result.figures.items()}
     written = outputs.write_experiment(job.results_dir, files, figures)
-    labelled = job.sweep is None and job.results_dir.name != job.name  # not the experiment's own configuration
-    untouched = f" (not {job.name}'s own configuration: {job.results_dir.parent / job.name}/ untouched)"
     where = f"{job.results_dir}/" + "".join(f", {p}" for p in figures)
-    print(f"{job.name}: {job.n_seeds} seeds in {elapsed:.1f} s -> {where}{untouched if labelled else ''}")
+    if job.sweep is None and labelled(job):
+        where += f" (not {job.name}'s own configuration: {job.results_dir.parent / job.name}/ untouched)"
+    print(f"{job.name}: {job.n_seeds} seeds in {elapsed:.1f} s -> {where}")
     return written
