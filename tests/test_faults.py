@@ -660,6 +660,38 @@ def test_ctrl_c_at_a_terminal_while_the_workers_start_gives_one_line(tmp_path):
     assert err.startswith("interrupted"), err
 
 
+def test_stopping_the_workers_leaves_the_interpreter_exit_nothing_to_race(tmp_path):
+    """CI once printed an ``OSError`` traceback after the one line of an interrupted main job: at
+    exit the interpreter wakes the pool's manager thread through a pipe that the thread closes as
+    it ends. Here both sides are slowed so that they would overlap; stop_pool joins the thread
+    first, so the exit finds the pipe closed and prints nothing."""
+    script = tmp_path / "race.py"
+    script.write_text(
+        textwrap.dedent("""
+        import time
+        import concurrent.futures.process as cfp
+
+        def slow_wakeup(self):
+            if not self._closed:
+                time.sleep(0.3)  # the exit's check has passed; the manager thread closes meanwhile
+                self._writer.send_bytes(b"")
+
+        def slow_close(self, original=cfp._ExecutorManagerThread.join_executor_internals):
+            time.sleep(0.1)
+            original(self)
+
+        cfp._ThreadWakeup.wakeup = slow_wakeup
+        cfp._ExecutorManagerThread.join_executor_internals = slow_close
+        from replicate.main_job import start_pool, stop_pool
+
+        if __name__ == "__main__":
+            stop_pool(start_pool(1))
+        """)
+    )
+    done = subprocess.run([sys.executable, str(script)], cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0 and done.stderr == "", done.stderr
+
+
 @pytest.mark.skipif(sys.platform != "linux", reason="reads /proc")
 @pytest.mark.parametrize("how, after_s", [("TERM", 2), ("INT", 2), ("KILL", 2), ("INT", 0)])
 def test_stopping_the_main_job_stops_its_workers_and_leaves_no_half_written_result(tmp_path, how, after_s):

@@ -172,8 +172,11 @@ def start_pool(jobs: int):
 
 def stop_pool(pool) -> None:
     """Stop the workers now, whatever they do: queued experiments are dropped, running ones
-    terminated (an interrupted write is undone at the next start)."""
+    terminated (an interrupted write is undone at the next start). The pool's manager thread is
+    joined before returning: as it ends it closes a pipe that the interpreter's exit writes to, and
+    the two racing printed an ``OSError`` traceback at exit (CPython 3.11's concurrent.futures)."""
     processes = list((getattr(pool, "_processes", None) or {}).values())  # None once the pool is shut down
+    manager = getattr(pool, "_executor_manager_thread", None)
     pool.shutdown(wait=False, cancel_futures=True)
     for process in processes:
         process.terminate()
@@ -181,6 +184,8 @@ def stop_pool(pool) -> None:
         process.join(timeout=10)
         process.kill()
         process.join()
+    if manager is not None:  # its workers have ended: it notices, closes its pipes and ends
+        manager.join(timeout=10)
 
 
 def _in_worker(cfg, part: tuple[int, int] | None):
