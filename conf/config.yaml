@@ -11,6 +11,8 @@ defaults:
   - _self_
   - override hydra/job_logging: none
   - override hydra/hydra_logging: none
+  # every combination of the swept values; a bad point fails alone (src/hydra_plugins/replicate_sweeper)
+  - override hydra/sweeper: replicate
 
 hydra:
   run:

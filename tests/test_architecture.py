@@ -209,3 +209,14 @@ def test_docs_architecture_names_every_module():
         if not name.startswith("_") and f"`{name}.py`" not in text and f"`{name}/`" not in text
     )
     assert not missing, f"docs/architecture.md does not describe: {', '.join(missing)}"
+
+
+def test_every_package_under_src_is_in_the_distribution():
+    """pyproject.toml lists the packages by name: one left out (replicate.claims, say) is missing
+    from a non-editable install while every test of an editable one passes."""
+    import tomllib
+
+    src = PACKAGE.parent
+    listed = set(tomllib.loads((src.parent / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"])
+    found = {".".join(init.parent.relative_to(src).parts) for init in src.rglob("__init__.py")}
+    assert found - listed == set()

@@ -263,7 +263,7 @@ def run_main(argv, capsys):
         (["+exp=fig4", "node.days=2.5"], "node.days='2.5' is invalid: allowed an integer"),
         (["+exp=table5", "options.beta_sweep=[a]"], "options.beta_sweep='[a]' is invalid: allowed a list of numbers"),
         (["+exp=fig3", "n_seeds=[1"], "override='n_seeds=[1' is invalid"),
-        (["-m", "+exp=fig3", "seed=0,x"], "seed='x' is invalid: allowed an integer"),
+        (["-m", "+exp=fig3", "seed=x,y"], "seed='x' is invalid: allowed an integer"),  # every point bad
         (["+exp=fig3", "+n_seed=5", "--cfg", "job"], "n_seed: unknown key"),
         # the confusing cases: each line names the likely fix
         (["exp=fig3"], "exp='fig3' is invalid: allowed +exp=fig3 (a leading +"),

@@ -457,19 +457,45 @@ def test_the_memory_check_counts_the_arms_each_experiment_simulates_in_one_batch
 # --- 5. sweeps: a bad point, a deleted file, workers end with the parent ------------------------
 
 
-def test_a_sweep_with_one_bad_point_runs_the_others_and_exits_2(tmp_path, main_in_process):
-    proc = main_in_process("-m", "+exp=fig3", *SMALL, "seed=0,-1,2", cwd=tmp_path)
+@pytest.mark.parametrize(
+    "sweep, bad",
+    [
+        ("seed=0,-1,2", "seed=-1"),  # rejected by the package's checks, in the job
+        ("seed=0,abc,2", "seed=abc"),  # rejected by the schema, before any job (the sweeper)
+    ],
+)
+def test_a_sweep_with_one_bad_point_runs_the_others_and_exits_2(tmp_path, main_in_process, sweep, bad):
+    """One rule for every bad point: it fails alone, whatever rejects it."""
+    proc = main_in_process("-m", "+exp=fig3", *SMALL, sweep, cwd=tmp_path)
     assert proc.returncode == 2, proc.stderr
-    sweep = tmp_path / "data/sweeps/fig3/n_seeds=2__node.days=1__seed=0,-1,2"
-    jobs = sorted(p.name for p in sweep.iterdir() if p.is_dir() and not p.name.startswith("."))
+    folder = tmp_path / "data/sweeps/fig3"
+    (sweep_dir,) = folder.iterdir()
+    jobs = sorted(p.name for p in sweep_dir.iterdir() if p.is_dir() and not p.name.startswith("."))
     assert jobs == ["n_seeds=2__node.days=1__seed=0", "n_seeds=2__node.days=1__seed=2"]  # no empty folder
     import pandas as pd
 
-    index = pd.read_csv(sweep / "index.csv").set_index("folder")
-    bad = index.loc["n_seeds=2__node.days=1__seed=-1"]
-    assert bad["status"] == "failed" and "seed=-1" in bad["overrides"] and "seed" in bad["message"]
+    index = pd.read_csv(sweep_dir / "index.csv")
+    failed = index[index["status"] == "failed"]
+    assert len(failed) == 1 and bad in failed["overrides"].iloc[0] and "seed" in failed["message"].iloc[0]
     assert set(index["status"]) == {"failed", "complete"}
-    assert "seed=-1" in proc.stderr and "Traceback" not in proc.stderr
+    assert bad in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_a_sweep_whose_every_point_is_bad_is_refused_before_anything_runs(tmp_path, main_in_process):
+    proc = main_in_process("-m", "+exp=fig3", *SMALL, "seed=abc,def", cwd=tmp_path)
+    assert proc.returncode == 2 and proc.stderr.count("\n") == 1, proc.stderr
+    assert "seed='abc'" in proc.stderr and not (tmp_path / "data").exists()
+
+
+@pytest.mark.parametrize(
+    "override, allowed",
+    [("reward_params.beta=interval(0.1,0.5)", "range(...)"), ("seed=0,${oops}", "without ${...}")],
+)
+def test_a_sweep_hydra_cannot_name_or_list_is_one_line(tmp_path, main_in_process, override, allowed):
+    proc = main_in_process("-m", "+exp=fig3", *SMALL, override, cwd=tmp_path)
+    assert proc.returncode == 2 and proc.stderr.count("\n") == 1, proc.stderr
+    assert override.partition("=")[0] in proc.stderr and allowed in proc.stderr
+    assert not (tmp_path / "data").exists()
 
 
 def test_a_deleted_file_makes_a_finished_job_run_again(tmp_path, main_in_process):

@@ -37,28 +37,54 @@ OmegaConf.register_new_resolver("replicate_job_folder", sweeps.job_folder_name, 
 OmegaConf.register_new_resolver("replicate_sweep_folder", sweeps.sweep_folder_name, replace=True, use_cache=True)
 
 
-def sweep_jobs(overrides: list[str]) -> list[list[str]] | None:
-    """The overrides of every job of a multirun (the cartesian product of its ``key=a,b``
-    sweeps, as Hydra's basic sweeper makes it); None for a sweep it cannot list (``interval``)."""
+def sweep_jobs(overrides: list[str]) -> list[list[str]]:
+    """The overrides of every job of a multirun: the cartesian product of its ``key=a,b``
+    sweeps, in the order of Hydra's basic sweeper.
+
+    Raises:
+        ConfigError: an override that does not parse, a sweep that is not a list of values
+            (``interval``, which only an optimising sweeper can sample), or a value with an
+            interpolation (the sweep's folder is named by its overrides: Hydra would resolve it).
+    """
     try:
         parsed = OverridesParser.create().parse_overrides(overrides)
     except HydraException as exc:
         raise explain(exc, overrides) from None
     choices = {}
     for o in parsed:
+        key, value = o.get_key_element(), o.input_line.partition("=")[2]
         if o.is_sweep_override() and not o.is_discrete_sweep():
-            return None
+            raise ConfigError(key, value, "a list a,b,c, choice(...) or range(...) in a sweep")
+        if "${" in value and override_section(o.input_line) != "hydra":
+            raise ConfigError(key, value, "a value without ${...} in a sweep (its folder is named by its overrides)")
         values = o.sweep_string_iterator() if o.is_sweep_override() else [o.get_value_element_as_str()]
-        choices[o.get_key_element()] = [f"{o.get_key_element()}={value}" for value in values]
+        choices[key] = [f"{key}={value}" for value in values]
     return [list(job) for job in itertools.product(*choices.values())]
+
+
+def composable_jobs(overrides: list[str], sweep_dir: Path, exclude: list[str]) -> list[list[str]]:
+    """The jobs of a multirun whose configs compose; each other job is recorded as failed in the
+    sweep's folder (its one line printed), as a job whose check fails records itself
+    (:func:`replicate.sweeps.run_job`). ``exclude``: the keys its folder's name leaves out."""
+    good = []
+    for job in sweep_jobs(overrides):
+        try:
+            compose_overrides(job)
+        except ConfigError as exc:
+            print(f"error: job {' '.join(job)}: {exc}", file=sys.stderr)
+            sweeps.record_job(sweep_dir, sweeps.job_folder_name(job, exclude), job, "failed", str(exc))
+        else:
+            good.append(job)
+    return good
 
 
 def precheck(argv) -> DictConfig | None:
     """Compose every job of the command line ``argv`` before Hydra runs it, so that a Hydra-level
     failure ends in one line and exit code 2 (Hydra itself prints several lines and exits 1).
 
-    ``--help``, ``--cfg`` and multirun (``-m``, every job of the sweep) are checked the same way;
-    a run that names its own config (``--config-dir``, ``--config-name``) is left to Hydra.
+    ``--help``, ``--cfg`` and multirun (``-m``, every job of the sweep) are checked the same way,
+    a sweep refused only if none of its points composes (the others fail alone, in the sweep's
+    index: :func:`composable_jobs`); a run that names its own config (``--config-dir``, ``--config-name``) is left to Hydra.
 
     Returns the composed config of a plain run (overrides only: none of Hydra's own keys, flags
     or ``${hydra:...}`` interpolations), which :func:`main` runs without composing it again
@@ -83,8 +109,14 @@ def precheck(argv) -> DictConfig | None:
     args = parser.parse_args(argv)
     if args.shell_completion or args.config_path or args.config_dir or args.config_name or args.experimental_rerun:
         return None
-    jobs = sweep_jobs(args.overrides) if args.multirun else [args.overrides]
-    composed = [compose_overrides(job) for job in jobs or []]
+    composed, failed = [], []
+    for job in sweep_jobs(args.overrides) if args.multirun else [args.overrides]:
+        try:
+            composed.append(compose_overrides(job))
+        except ConfigError as exc:  # in a sweep, a bad point fails alone (composable_jobs) unless all do
+            failed.append(exc)
+    if failed and not composed:
+        raise failed[0]
     hydras = any(override_section(o) == "hydra" or "${hydra:" in o for o in args.overrides)
     flags = any(value for key, value in vars(args).items() if key != "overrides")
     return composed[0] if composed and not (hydras or flags) else None

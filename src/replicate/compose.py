@@ -18,6 +18,7 @@ from hydra import compose, initialize_config_module
 from hydra.core.config_store import ConfigStore
 from hydra.core.global_hydra import GlobalHydra
 from hydra.core.override_parser.overrides_parser import OverridesParser
+from hydra.core.plugins import Plugins
 from hydra.errors import HydraException, MissingConfigException, OverrideParseException
 from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import (
@@ -36,10 +37,14 @@ CONFIG_MODULE = "replicate.conf"
 
 
 def register_configs() -> None:
-    """Register the schemas of :mod:`replicate.schema` in Hydra's ConfigStore (idempotent)."""
+    """Register the schemas of :mod:`replicate.schema` in Hydra's ConfigStore, and the package's
+    sweeper (idempotent)."""
     cs = ConfigStore.instance()
     if "replicate_schema.yaml" in cs.repo:
         return
+    from hydra_plugins.replicate_sweeper.replicate_sweeper import ReplicateSweeper  # stores its config
+
+    Plugins.instance().register(ReplicateSweeper)  # Hydra's scan misses it in an editable install
     options = {"none": schema.NoOptions, **{n: c for n, c in schema.OPTIONS.items() if c is not schema.NoOptions}}
     groups = {None: {"replicate_schema": schema.Config}, "node": schema.NODES, "agent": schema.AGENTS}
     for group, classes in {**groups, "options": options}.items():

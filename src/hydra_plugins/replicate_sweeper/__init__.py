@@ -1,0 +1,1 @@
+"""Hydra's plugin for ``python -m replicate -m``: :mod:`.replicate_sweeper`."""
