@@ -17,6 +17,7 @@ from replicate.agent import QLearning
 from replicate.engine import Arm, SparseLog, estimate_memory_bytes, simulate
 from replicate.models.body_node import BodyNode
 from replicate.models.buoy import Buoy
+from replicate.zoo import ZOO
 
 pytestmark = pytest.mark.skipif(not compiled.AVAILABLE, reason="numba is not installed")
 
@@ -79,6 +80,16 @@ def test_both_paths_give_identical_numbers_on_the_buoy(buoy, fix_environment):
     a, b = both_paths(small, ["R7"], n_seeds=30)
     assert_identical(a, b)
     assert a.log["unmet_wh"].sum() > 0
+
+
+@pytest.mark.parametrize("name", list(ZOO))
+def test_both_paths_give_identical_numbers_on_every_zoo_reward(name, buoy, monkeypatch):
+    calls = runs_whole(monkeypatch)
+    # small batteries: the zoo's penalties at an empty or low battery are met
+    nodes = {"body": BodyNode(capacity_mah=20.0), "buoy": Buoy(capacity_ah=1.0, cache_dir=buoy.cache_dir)}
+    for node in ZOO[name].nodes:
+        assert_identical(*both_paths(nodes[node], [name], n_seeds=30))
+    assert len(calls) == len(ZOO[name].nodes), "numba compiled it: the runs went whole"
 
 
 def test_both_paths_give_identical_numbers_on_the_day_night_buoy(buoy):

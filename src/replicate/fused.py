@@ -10,7 +10,7 @@ of the reward's code (its function and the helpers it calls, with the globals th
 arguments it takes, the parameters' layout, this module and numba's version, so numba keeps it
 on disk like any file, and an edited reward is a new file: a stale cache never gives old
 numbers. The reward is compiled with ``numpy`` seen through :func:`_scalar_numpy`, which gives
-``np.asarray`` and ``np.digitize`` their meaning on scalars (the kernels pass floats, not
+``np.asarray``, ``np.where`` and ``np.digitize`` their meaning on scalars (the kernels pass floats, not
 arrays). Where numba cannot compile a reward, :func:`compiled_reward` warns, naming it, and the
 engine runs its numpy path.
 
@@ -60,6 +60,10 @@ def _scalar_asarray(a, dtype=None):
     return a
 
 
+def _scalar_where(condition, x, y):
+    return x if condition else y
+
+
 def _scalar_digitize(x, bins, right=False):
     """np.digitize of a scalar ``x``: the number of ``bins`` below it (increasing bins) or above."""
     n = 0
@@ -71,13 +75,14 @@ def _scalar_digitize(x, bins, right=False):
 
 @functools.cache
 def _scalar_numpy():
-    """numpy as a reward compiled on scalars sees it: asarray and digitize of scalars."""
+    """numpy as a reward compiled on scalars sees it: asarray, where and digitize of scalars."""
     from numba import njit
 
     module = types.ModuleType("numpy")
     module.__dict__.update(np.__dict__)
     module.asarray = njit(_scalar_asarray)
     module.digitize = njit(_scalar_digitize)
+    module.where = njit(_scalar_where)
     return module
 
 
@@ -128,7 +133,7 @@ def _jittable(fn, done, module: str):
         value = names.get(name)
         if value is np:
             names[name] = _scalar_numpy()
-        elif value is np.asarray or value is np.digitize:
+        elif value is np.asarray or value is np.digitize or value is np.where:
             names[name] = getattr(_scalar_numpy(), value.__name__)
         elif isinstance(value, types.FunctionType):
             names[name] = _jittable(value, done, module)

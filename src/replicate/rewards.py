@@ -213,7 +213,7 @@ def register_reward(name: str | None = None, *, equation=None, node=None, balanc
 
 
 def get_reward(spec) -> Reward:
-    """Find a reward by registry name (case-insensitive), ``path/to/file.py:function``,
+    """Find a reward by registry name (case-insensitive; the zoo's too, :mod:`replicate.zoo`), ``path/to/file.py:function``,
     ``package.module:function``, or return ``spec`` itself if it is a Reward or a function.
 
     Raises:
@@ -228,6 +228,8 @@ def get_reward(spec) -> Reward:
                 "rewards", what, "a Python function (def) of step quantities, not a built-in, class or object"
             )
         return next((r for r in REWARDS.values() if r.fn is spec), None) or Reward(spec.__name__, spec)
+    if isinstance(spec, str) and spec.lower() not in REWARDS and ":" not in spec:
+        importlib.import_module("replicate.zoo")  # registers the zoo's rewards (once: then cached)
     if isinstance(spec, str) and spec.lower() in REWARDS:
         return REWARDS[spec.lower()]
     allowed = f"a registered reward ({', '.join(r.name for r in REWARDS.values())}) or path/to/file.py:function or module:function"

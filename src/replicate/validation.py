@@ -163,7 +163,7 @@ def check_rewards_fit_node(rewards, node) -> None:
     for spec in rewards:
         reward = get_reward(spec)
         if reward.node is not None and reward.node != node.name:
-            own = [r.name for r in REWARDS.values() if r.node == node.name]
+            own = [r.name for r in REWARDS.values() if r.node == node.name and r.equation]  # the paper's
             paper = f"{own[0]}-{own[-1]}" if len(own) > 2 else ", ".join(own)
             allowed = f"the paper's {paper} or your own" if own else "your own"
             hint = f"; {reward.name} is for the {reward.node} node (node={reward.node})"
