@@ -82,16 +82,6 @@ def test_both_paths_give_identical_numbers_on_the_buoy(buoy, fix_environment):
     assert a.log["unmet_wh"].sum() > 0
 
 
-@pytest.mark.parametrize("name", list(ZOO))
-def test_both_paths_give_identical_numbers_on_every_zoo_reward(name, buoy, monkeypatch):
-    calls = runs_whole(monkeypatch)
-    # small batteries: the zoo's penalties at an empty or low battery are met
-    nodes = {"body": BodyNode(capacity_mah=20.0), "buoy": Buoy(capacity_ah=1.0, cache_dir=buoy.cache_dir)}
-    for node in ZOO[name].nodes:
-        assert_identical(*both_paths(nodes[node], [name], n_seeds=30))
-    assert len(calls) == len(ZOO[name].nodes), "numba compiled it: the runs went whole"
-
-
 def test_both_paths_give_identical_numbers_on_the_day_night_buoy(buoy):
     node = Buoy(n_battery_bins=8, day_night_state=True, cache_dir=buoy.cache_dir)
     a, b = both_paths(node, ["R6", "R7"], n_seeds=30)
@@ -114,16 +104,39 @@ def exp_reward(perf, battery_after, scale=3.0):
     return perf * np.exp(-scale * (1 - battery_after))
 
 
-def test_a_reward_rounded_differently_by_numba_gives_runs_equal_in_distribution():
+def assert_equal_in_distribution(node, arms):
+    """Both paths' runs of ``arms`` on ``node`` (400 seeds): the per-run means of reward and charge
+    pass a two-sample KS test and their means agree within 3 standard errors."""
     from scipy import stats
 
-    node = BodyNode(capacity_mah=20.0)
-    a, b = both_paths(node, [exp_reward], n_seeds=400, record=("charge", "reward"), record_policy=False)
-    assert not np.array_equal(a.reward, b.reward)  # the last bits differ somewhere
+    a, b = both_paths(node, arms, n_seeds=400, record=("charge", "reward"), record_policy=False)
     for name in ("reward", "charge"):
         x, y = getattr(a, name).mean(axis=1), getattr(b, name).mean(axis=1)
         assert stats.ks_2samp(x, y, method="asymp").pvalue > 0.01, name
         assert abs(x.mean() - y.mean()) < 3 * np.sqrt(x.var() / x.size + y.var() / y.size), name
+    return a, b
+
+
+def test_a_reward_rounded_differently_by_numba_gives_runs_equal_in_distribution():
+    a, b = assert_equal_in_distribution(BodyNode(capacity_mah=20.0), [exp_reward])
+    assert not np.array_equal(a.reward, b.reward)  # the last bits differ somewhere
+
+
+#: The zoo's rewards through np.exp or np.log, which numba may round differently in the last bit.
+ZOO_TRANSCENDENTAL = {"aces2020", "shresthamali2017", "shresthamali_dqn"}
+
+
+@pytest.mark.parametrize("name", list(ZOO))
+def test_both_paths_agree_on_every_zoo_reward(name, buoy, monkeypatch):
+    calls = runs_whole(monkeypatch)
+    # small batteries: the zoo's penalties at an empty or low battery are met
+    nodes = {"body": BodyNode(capacity_mah=20.0), "buoy": Buoy(capacity_ah=1.0, cache_dir=buoy.cache_dir)}
+    for node in ZOO[name].nodes:
+        if name in ZOO_TRANSCENDENTAL:
+            assert_equal_in_distribution(nodes[node], [name])
+        else:
+            assert_identical(*both_paths(nodes[node], [name], n_seeds=30))
+    assert calls and all(n == 1 for n in calls), "numba compiled it: the runs went whole"
 
 
 def expit_reward(perf):

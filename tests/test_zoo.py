@@ -61,9 +61,50 @@ def test_aces2020_is_the_level_over_300_and_its_penalties_over_300():
     assert value("aces2020", perf=1.0, battery_before=0.26) == pytest.approx(3 / 300)
 
 
+def test_ember2020_is_caught_minus_missed_events_and_minus_one_at_death():
+    # death at SC_volt_die = 3.0 V: (3.0^2 - 2.3^2) / (5.5^2 - 2.3^2) = 3.71 / 24.96 of the usable energy
+    from replicate.zoo.ember2020 import DEATH_LEVEL
+
+    assert DEATH_LEVEL == pytest.approx(3.71 / 24.96)
+    # one event, caught (PIR on): 0.01 * 1; missed (off): -0.01 * 1; half of it: 0.005 - 0.005
+    assert value("ember2020", perf=1.0, battery_after=0.5) == pytest.approx(0.01)
+    assert value("ember2020", perf=0.0, battery_after=0.5) == pytest.approx(-0.01)
+    assert value("ember2020", perf=0.5, battery_after=0.5) == pytest.approx(0.0, abs=1e-15)
+    # V <= 3.0 V: -1, whatever was caught
+    assert value("ember2020", perf=1.0, battery_after=0.14) == -1.0
+    assert value("ember2020", perf=1.0, battery_after=0.15) == pytest.approx(0.01)
+
+
+def test_shresthamali2017_is_the_normal_density_of_enp_and_its_linear_penalty_over_700():
+    peak = 1e6 / (math.sqrt(2 * math.pi) * 1000)  # 398.94: 1e6 N(0; 0, 1000)
+    # B = BOPT = 0.6 BMAX: enp = 0
+    assert value("shresthamali2017", battery_after=0.6) == pytest.approx(peak / 700)
+    # B = 0.65 BMAX: enp = -0.05 * 20000 = -1000 mWh, one sigma: 398.94 * exp(-1/2) = 241.97
+    assert value("shresthamali2017", battery_after=0.65) == pytest.approx(peak * math.exp(-0.5) / 700)
+    # B = 0.4 BMAX: enp = 4000 mWh > 2400: -100 - 0.05 * 4000 = -300
+    assert value("shresthamali2017", battery_after=0.4) == pytest.approx(-300 / 700)
+    # an empty battery: enp = 12000 mWh: -100 - 600 = -700
+    assert value("shresthamali2017", battery_after=0.0) == pytest.approx(-1.0)
+    # the window's edge, |enp| = 2400 mWh: the density still, 398.94 * exp(-2.4^2 / 2) = 22.39
+    assert value("shresthamali2017", battery_after=0.48) == pytest.approx(peak * math.exp(-2.88) / 700)
+
+
+def test_shresthamali_dqn_is_the_limit_penalties_plus_the_daily_sigmoid_over_4_98():
+    scale = 4 + 3 / (1 + math.exp(-15 * 0.35)) - 2  # an empty battery: -4 + (2 - 3 / (1 + e^-5.25))
+    assert scale == pytest.approx(4.98434, abs=1e-5)
+    # B = BOPT = 0.5 BMAX: no penalty; 2 - 3 / (1 + exp(-15 (0 - 0.15))) = 2 - 3 / (1 + e^2.25) = 1.71395
+    assert value("shresthamali_dqn", battery_after=0.5) == pytest.approx((2 - 3 / (1 + math.exp(2.25))) / scale)
+    # B = 0.1 BMAX < 0.15: -2 - 2; |enp| = 0.4: 2 - 3 / (1 + e^-3.75) = -0.93107
+    assert value("shresthamali_dqn", battery_after=0.1) == pytest.approx((-4 + 2 - 3 / (1 + math.exp(-3.75))) / scale)
+    # B = 0.97 BMAX > 0.95: -2; |enp| = 0.47: 2 - 3 / (1 + e^-4.8)
+    assert value("shresthamali_dqn", battery_after=0.97) == pytest.approx((-2 + 2 - 3 / (1 + math.exp(-4.8))) / scale)
+    assert value("shresthamali_dqn", battery_after=0.0) == pytest.approx(-1.0)
+
+
 # --- the registry ------------------------------------------------------------------------------
 def test_the_zoo_holds_five_rewards_or_more_from_three_groups_or_more():
-    assert len(ZOO) >= 2  # raised to 5 once every module is in
+    first_authors = {entry.citation.split(",")[0] for entry in ZOO.values()}
+    assert len(ZOO) >= 5 and len(first_authors) >= 3, first_authors
 
 
 @pytest.mark.parametrize("name", list(ZOO))
@@ -83,10 +124,23 @@ def test_every_zoo_reward_passes_the_checker_on_the_nodes_it_applies_to(name, no
         assert check_reward(name, nodes[node]).name == name
 
 
-@pytest.mark.parametrize("name", list(ZOO))
-def test_a_zoo_reward_is_refused_on_a_node_it_does_not_apply_to(name, nodes):
-    for node in set(nodes) - set(ZOO[name].nodes):
-        with pytest.raises(ConfigError, match=f"{name} is for the {ZOO[name].nodes[0]} node"):
+def test_a_zoo_reward_for_one_node_is_refused_on_the_other_in_one_line(nodes, monkeypatch):
+    """Every zoo reward applies to both nodes; one made for the body node alone is refused on the
+    buoy by the node check every run makes, as R1 is."""
+    from replicate import rewards
+    from replicate.zoo import registry
+
+    monkeypatch.setattr(rewards, "REWARDS", dict(rewards.REWARDS))
+    monkeypatch.setattr(registry, "ZOO", dict(registry.ZOO))
+    entry = registry.ZooEntry("body_only", "c", "i", "owner/repo:f.py@" + "0" * 40, ("body",), "a")
+    registry.zoo_reward(entry)(lambda perf: perf)
+    check_rewards_fit_node(["body_only"], nodes["body"])
+    with pytest.raises(
+        ConfigError, match=r"^rewards='body_only' is invalid: .*; body_only is for the body node \(node=body\)$"
+    ):
+        check_rewards_fit_node(["body_only"], nodes["buoy"])
+    for name in ZOO:  # and the zoo's own fit both
+        for node in ZOO[name].nodes:
             check_rewards_fit_node([name], nodes[node])
 
 

@@ -15,6 +15,9 @@ from replicate.zoo.registry import ZOO, ZooEntry, zoo_reward
 from replicate.zoo import (  # noqa: F401
     murad2019,
     aces2020,
+    ember2020,
+    shresthamali2017,
+    shresthamali_dqn,
 )
 # isort: on
 

@@ -28,7 +28,7 @@ Adaptation (both nodes, one registration: ``perf`` and ``battery_before`` only):
   0.01; one positive factor, the source's ratios kept.
 
 Variant: the version at commit d355c54 (and gym_ener_harv, and the deployment's
-``Reward_Policies_Func_Real.py``) has the milder -100; an earlier simulation version (f74c0eb)
+``Reward_Policies_Func_Real.py``) has the milder -100; another simulation version (f74c0eb, with a 2.1-5.5 V range)
 gives -300 whatever the action. gym_ener_harv compares the voltage itself (not SC_norm) with 3,
 a slip there; the ACES paper's own equation could not be read (only its abstract is stored).
 """
