@@ -28,9 +28,10 @@ Adaptation (both nodes, one registration: ``perf`` and ``battery_before`` only):
   0.01; one positive factor, the source's ratios kept.
 
 Variant: the version at commit d355c54 (and gym_ener_harv, and the deployment's
-``Reward_Policies_Func_Real.py``) has the milder -100; another simulation version (f74c0eb, with a 2.1-5.5 V range)
-gives -300 whatever the action. gym_ener_harv compares the voltage itself (not SC_norm) with 3,
-a slip there; the ACES paper's own equation could not be read (only its abstract is stored).
+``Reward_Policies_Func_Real.py`` at the same commit) has the milder -100, taken as the rule the
+deployed motes ran; another simulation version (f74c0eb, a 2.1-5.5 V range) gives -300 whatever
+the action. gym_ener_harv compares the voltage itself (not SC_norm) with 3, a slip there; the
+ACES paper's own equation could not be read (only its abstract is stored).
 """
 
 from __future__ import annotations
@@ -50,8 +51,9 @@ _LOG_RATIO = math.log(RATE_RATIO)
 ENTRY = ZooEntry(
     name="aces2020",
     citation=(
-        "F. Fraternali, B. Balaji, Y. Agarwal, R. K. Gupta, 'ACES: Automatic Configuration of Energy "
-        "Harvesting Sensors with Reinforcement Learning', ACM Transactions on Sensor Networks, 2020"
+        "F. Fraternali, B. Balaji, Y. Agarwal, R. K. Gupta (co-authors not confirmed in the stored pages), "
+        "'ACES: Automatic Configuration of Energy Harvesting Sensors with Reinforcement Learning', "
+        "ACM Transactions on Sensor Networks, 2020"
     ),
     identifier="DOI not confirmed (arXiv preprint of 2019-09-04, id not confirmed)",
     code="francescofraternali/ACES:Reward_Policies_Func_Sim.py@d355c544ad079a5f6915a5d57f64dd761b227342",

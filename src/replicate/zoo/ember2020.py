@@ -41,8 +41,9 @@ DEATH_LEVEL = (3.0**2 - 2.3**2) / (5.5**2 - 2.3**2)
 ENTRY = ZooEntry(
     name="ember2020",
     citation=(
-        "F. Fraternali, B. Balaji, D. Sengupta, D. Hong, R. K. Gupta, 'Ember: Energy Management of "
-        "Batteryless Event Detection Sensors with Deep Reinforcement Learning', ACM SenSys 2020"
+        "F. Fraternali, B. Balaji, D. Sengupta, D. Hong, R. K. Gupta (co-authors not confirmed in the "
+        "stored pages), 'Ember: Energy Management of Batteryless Event Detection Sensors with Deep "
+        "Reinforcement Learning', ACM SenSys 2020"
     ),
     identifier="DOI not confirmed",
     code="francescofraternali/Ember:Pible_func.py@4fe53e759f112b4a9d51eaea1fa18b0aa6dd0e3a",

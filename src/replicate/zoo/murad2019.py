@@ -7,18 +7,22 @@ the node runs at a duty cycle d in [20, 100] % and earns
     r = -100 * sparsity                        when the buffer falls below B_fail = 0 mWh
 
 summed over ``sparsity`` hours (default 24: one reward a day; ``sparsity = 1``: one an hour), the
-sum cast to an integer; a failure also ends the episode.
+sum cast to an integer. At a failure the buffer keeps its level and the duty cycle is recorded as
+0; the code sets ``done`` there but overwrites it with the episode-length test a few lines on, so
+the episode goes on (its docstring says it ends).
 
 Adaptation (both nodes, one registration: it takes ``perf`` and ``battery_after`` only):
 
 * d / 100 is ``perf``: the action's measurement rate relative to the fastest (min(Ps)/Ps on the
   body node, Fs on the buoy) times the share of its load the battery supplied; the per-step
-  reward (``sparsity = 1``) is taken, which the daily sum repeats 24 times with its penalty.
+  reward (``sparsity = 1``) is taken: the default daily sum adds 24 of them, its penalty 24 times
+  larger, the same ratio.
 * Scaled by 1/100, so the penalty -100 is -1 and the duty-cycle term is ``perf`` in (0, 1]:
   one positive factor, the source's ratio of reward to penalty kept.
 * The failure (buffer below B_fail = 0) is an empty battery after the step,
-  ``battery_after <= 0``; the nodes' runs do not end there, so the penalty is given at every
-  decision that ends empty.
+  ``battery_after <= 0``, penalised at every decision that ends empty (as the source's code,
+  whose episode goes on); the nodes spend what the battery holds, where the source's step is
+  undone.
 * Dropped: the smoothness term 0.01 (d_t - d_{t-1})^2 needs the previous decision's duty cycle,
   which no node gives a reward (the step quantities describe one decision); on the source's
   scale it reaches 0.01 * 80^2 = 64, so the adapted reward has no incentive to change the action

@@ -24,8 +24,8 @@ Adaptation (both nodes, one registration: ``battery_after`` only):
   (the hourly penalties still punish each crossing).
 * Scaled by 1 / (4 + 0.98) = 1/4.98, so an empty battery is -1 and B = BOPT 0.34.
 
-The repository ("corrected version of all_spark") holds many experiment scripts, A to P; C.py,
-the script with the most stored versions, is taken. Later ones change the daily term (O7.py at
+The repository ("corrected version of all_spark") holds many lettered experiment scripts; C.py,
+the one of ``py_scripts/`` with the most stored versions, is taken. Later ones change the daily term (O7.py at
 05bca38: the sigmoid centred at 0.075 BMAX inside |enp| < 0.3 BMAX, -5 |enp| / BMAX + 0.6
 outside); which one the group published could not be told: the paper itself could not be
 identified from the stored pages.
