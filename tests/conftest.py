@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -15,10 +16,17 @@ from replicate.experiments.spec import RunSpec
 from replicate.models.body_node import BodyNode
 from replicate.models.buoy import Buoy
 
-#: Seeds of the body-node claims: the experiments' own 1000 (conf/exp/fig3.yaml).
-BODY_SEEDS = 1000
-#: Seeds of the buoy claims: the experiments' own 100.
-BUOY_SEEDS = 100
+
+def n_seeds(experiment: str) -> int:
+    """The experiment's own runs (``n_seeds`` of conf/exp/<experiment>.yaml): the claims' tests
+    judge the pooled runs of its seed blocks, as the report does."""
+    import yaml
+
+    return yaml.safe_load((Path(__file__).parents[1] / "conf" / "exp" / f"{experiment}.yaml").read_text())["n_seeds"]
+
+
+#: Seeds of the body-node claims: Figure 3's and Table 5's own (one simulation serves both).
+BODY_SEEDS = n_seeds("fig3")
 PAPER_REWARDS = ["R1", "R2", "R3", "R4", "R5"]
 RHO = {"rho": list(paper.RHO)}
 BUOY_FIGURES = {
@@ -82,9 +90,10 @@ def pytest_collection_modifyitems(items):
 @pytest.fixture(scope="session")
 def body():
     """Figure 3's and Table 5's tables, ``{"fig3": {...}, "table5": {...}}``, from ONE simulation
-    of R1-R5 and the beta sweep over the claims' 1000 seeds (both experiments simulate R1-R5;
+    of R1-R5 and the beta sweep over the experiments' own seeds (both experiments simulate R1-R5;
     :func:`~replicate.experiments.body.body_results` runs each arm once, as body_sensitivity
     does). That run_fig3 and run_table5 write these same tables is a test of test_claims."""
+    assert n_seeds("table5") == BODY_SEEDS, "Table 5 and Figure 3 run the same seeds"
     return body_results(
         RunSpec(BodyNode(), QLearning(), PAPER_REWARDS, {"beta": paper.BETA}, seed=0, n_seeds=BODY_SEEDS)
     )
@@ -99,7 +108,9 @@ def solar_cache(tmp_path_factory):
 def buoy_figures(solar_cache):
     return {
         name: run_buoy_figure(
-            RunSpec(Buoy(capacity_ah=cap, days=days, cache_dir=solar_cache), QLearning(), [reward], RHO, 0, BUOY_SEEDS),
+            RunSpec(
+                Buoy(capacity_ah=cap, days=days, cache_dir=solar_cache), QLearning(), [reward], RHO, 0, n_seeds(name)
+            ),
             figure=name,
         )
         for name, (reward, cap, days) in BUOY_FIGURES.items()
@@ -108,12 +119,13 @@ def buoy_figures(solar_cache):
 
 @pytest.fixture(scope="session")
 def learning(solar_cache):
-    return run_learning_time(RunSpec(Buoy(cache_dir=solar_cache), QLearning(), ["R6", "R7"], RHO, 0, BUOY_SEEDS))
+    spec = RunSpec(Buoy(cache_dir=solar_cache), QLearning(), ["R6", "R7"], RHO, 0, n_seeds("learning_time"))
+    return run_learning_time(spec)
 
 
 @pytest.fixture(scope="session")
 def rho_sweep(solar_cache):
-    return run_rho_sweep(RunSpec(Buoy(cache_dir=solar_cache), QLearning(), ["R6", "R7"], RHO, 0, BUOY_SEEDS))
+    return run_rho_sweep(RunSpec(Buoy(cache_dir=solar_cache), QLearning(), ["R6", "R7"], RHO, 0, n_seeds("rho_sweep")))
 
 
 @pytest.fixture(scope="session")

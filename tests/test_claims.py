@@ -1,8 +1,9 @@
 """The paper's claims, each test named after one, judged by the claims registry
-(replicate.claims) over the experiments' own seeds: 1000 for the body node, 100 for the buoy.
+(replicate.claims) over the experiments' own seeds (conf/exp/: 2000 for the body node, 200 for
+the buoy), the pooled runs of their two seed blocks (replicate.claims.registry.seed_block).
 
-Every test asserts that the status we measure equals the one recorded in the registry, which
-is what the report prints. Where that status is "not replicated" or "partly", the test pins the
+Every test asserts that the status we measure on the pooled runs equals the one recorded in the
+registry, which is what the report prints. Where that status is "not replicated" or "partly", the test pins the
 outcome we measure, and the docstring says why. A model change that flips a claim fails here
 until the registry and the report are updated with the explanation.
 """
@@ -17,11 +18,12 @@ from replicate.claims.buoy import fig4_pattern, policy_agreement, top_bin_highes
 from replicate.claims.registry import INCONCLUSIVE, NOT_REPLICATED, REPLICATED
 
 BY_ID = {c.id: c for c in CLAIMS}
-#: With ``pytest -n``, these tests share one worker, so the 1000-seed session fixtures run once.
+#: With ``pytest -n``, these tests share one worker, so the many-seed session fixtures run once.
 pytestmark = pytest.mark.xdist_group("claims")
 
 
 def expect(results, claim_id):
+    """The committed verdict (``Claim.expected``) is the pooled runs' status."""
     claim = BY_ID[claim_id]
     measured = claim.check(results)
     assert measured.status == claim.expected, f"{claim_id}: measured {measured.status}: {measured.evidence}"
@@ -41,7 +43,7 @@ def test_r3_flat(results):
 
 def test_r3_battery_above_75(results):
     """Paper: with R3 the battery is still above 75 % after the week. Replicated for the mean
-    over 1000 runs (about 76 %); about one run in nine ends just below 75 %."""
+    over the pooled runs (about 76 %); about one run in nine ends just below 75 %."""
     expect(results, "fig3.r3_battery_above_75")
 
 
@@ -67,10 +69,10 @@ def test_r2_adapts(results):
 
 def test_r2_below_r1(results):
     """Paper: R2 consumes less than R1 when walking and running. Not replicated, reversed (R2
-    about 0.33 above R1), because R1's energy term is of order 1 under our reading; no single
-    run of the 1000 shows the paper's ordering."""
+    about 0.33 above R1), because R1's energy term is of order 1 under our reading; hardly a
+    single run (under 0.5 %) shows the paper's ordering."""
     expect(results, "fig3.r2_below_r1")
-    assert "0 of 1000 single runs" in BY_ID["fig3.r2_below_r1"].check(results).evidence
+    assert "single runs (0% [0%, 0%])" in BY_ID["fig3.r2_below_r1"].check(results).evidence
 
 
 def test_r4_high_low_high(results):
@@ -160,8 +162,9 @@ def test_r6_rarely_critical(results):
 
 
 def test_r7_learns_in_three_days(results):
-    """Paper: R7 adapts in under three days. Not replicated: few runs have learnt by day 3 (none
-    at 3.2 Ah), because the battery keeps reaching bins the agent has not yet learnt as it drifts down."""
+    """Paper: R7 adapts in under three days. Partly: some runs, surely more than none, have learnt
+    by day 3, but few (about one in a hundred at 3.2 Ah), because the battery keeps reaching bins
+    the agent has not yet learnt as it drifts down."""
     expect(results, "fig6.r7_learns_in_three_days")
 
 
@@ -171,9 +174,10 @@ def test_r6_needs_two_weeks(results):
 
 
 def test_reduction_81(results):
-    """Paper: R7 reduces the learning time by 81 %. Not replicated: the reduction's 95 % CI is
-    near 0 (R7 is slightly slower) on both batteries. R6's and R7's optima agree (measure the
-    most) wherever the battery usually is, so both learn the same thing equally fast."""
+    """Paper: R7 reduces the learning time by 81 %. Partly: no informative definition comes near
+    81 %; under the regret definition R7 is surely slower on both batteries, under the onset of
+    tracking surely faster by about a tenth. R6's and R7's optima agree (measure the most)
+    wherever the battery usually is, so both learn the same thing about as fast."""
     expect(results, "learning_time.reduction_81")
 
 
@@ -474,3 +478,54 @@ def test_every_rule_revised_after_its_numbers_is_listed_and_none_is_said_set_in_
     report = (Path(__file__).parents[1] / "paper/README.md").read_text()
     for said in ("before the numbers were read", "stated before the numbers", "set in advance"):
         assert said not in report, said
+
+
+# --- seed blocks (issue 24, item 1) ------------------------------------------------------------------
+def test_every_claim_is_judged_on_two_seed_blocks(results):
+    """Every claim has a status on each half of its experiments' runs; the report marks those
+    whose blocks and pooled runs differ fragile."""
+    from replicate.experiments import from_runs
+
+    blocks = registry.block_statuses(results, from_runs())
+    assert [c for c, statuses in blocks.items() if None in statuses or len(statuses) != 2] == []
+
+
+def test_from_runs_on_every_run_gives_the_experiments_own_tables(results):
+    """An experiment's ``from_runs`` recomputes, from its per-run tables, the tables over all runs
+    its claims read: on all the runs, the very tables it wrote."""
+    from replicate.experiments import from_runs
+
+    assert set(from_runs()) == {"table5", "learning_time", "rho_sweep"}
+    for name, recompute in from_runs().items():
+        for table, value in recompute(results[name]).items():
+            pd.testing.assert_frame_equal(value.reset_index(drop=True), results[name][table].reset_index(drop=True))
+
+
+def test_a_seed_block_is_a_half_of_each_experiments_runs():
+    """Block k keeps the rows of the k-th half of each experiment's runs; a table over all runs
+    with no ``from_runs`` to recompute it is left out (its claims are not judged on blocks)."""
+    runs = pd.DataFrame({"run": [0, 1, 2, 3, 4, 5], "x": range(6)})
+    results = {"fig4": {"per_seed": runs, "band": pd.DataFrame({"day": [0]})}, "dqn": {"summary": runs[["x"]]}}
+    first, second = (registry.seed_block(results, k) for k in (0, 1))
+    assert set(first) == {"fig4"} and set(first["fig4"]) == {"per_seed"}
+    assert first["fig4"]["per_seed"]["run"].tolist() == [0, 1, 2]
+    assert second["fig4"]["per_seed"]["run"].tolist() == [3, 4, 5]
+
+
+def test_a_claim_whose_blocks_differ_is_marked_fragile(monkeypatch):
+    """The report gives each block's status beside the pooled one, and fragile where they differ."""
+    from replicate import report
+    from replicate.claims import Measured
+
+    pooled = [(c, Measured(REPLICATED, "x")) for c in CLAIMS]
+    monkeypatch.setattr(report, "evaluate", lambda results: pooled)
+    monkeypatch.setattr(report, "block_statuses", lambda results, f: {c.id: [REPLICATED] * 2 for c in CLAIMS})
+    steady = report.claims_block({}).splitlines()[2]
+    assert "| replicated; replicated |" in steady and "fragile: the seed blocks" not in steady
+    monkeypatch.setattr(report, "block_statuses", lambda results, f: {c.id: [REPLICATED, INCONCLUSIVE] for c in CLAIMS})
+    split = report.claims_block({}).splitlines()[2]
+    assert "| replicated; inconclusive |" in split
+    assert (
+        "fragile: the seed blocks and the pooled runs differ (block 1 replicated; block 2 inconclusive; pooled replicated)"
+        in split
+    )

@@ -5,5 +5,5 @@
 defaults:
   - override /options: body_sensitivity
 experiment: body_sensitivity
-n_seeds: 1000  # as fig3
+n_seeds: 1000  # the runs of fig3's first seed block (0-999): its variations are the costly part of the main job
 rewards: [R1, R2, R3, R4, R5]

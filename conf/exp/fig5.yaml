@@ -8,3 +8,4 @@ experiment: fig5
 rewards: [R6]
 node:
   capacity_ah: 3.2
+n_seeds: 200  # two seed blocks of the paper's 100 runs (replicate.claims.registry.seed_block)

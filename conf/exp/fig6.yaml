@@ -8,3 +8,4 @@ experiment: fig6
 rewards: [R7]
 node:
   capacity_ah: 5.2
+n_seeds: 200  # two seed blocks of the paper's 100 runs (replicate.claims.registry.seed_block)

@@ -9,3 +9,4 @@ rewards: [R7]
 node:
   capacity_ah: 3.2
   days: 24
+n_seeds: 200  # two seed blocks of the paper's 100 runs (replicate.claims.registry.seed_block)

@@ -7,3 +7,4 @@ defaults:
 experiment: learning_time
 rewards: [R6, R7]
 # options (capacities_ah, tolerance, tolerance_sweep): see docs/config.md
+n_seeds: 200  # two seed blocks of the paper's 100 runs (replicate.claims.registry.seed_block)

@@ -10,3 +10,4 @@ defaults:
 experiment: rho_sweep
 rewards: [R6, R7]
 # options (rhos, betas, capacities_ah, tolerance, n_runs): see docs/config.md
+n_seeds: 200  # two seed blocks of the paper's 100 runs (replicate.claims.registry.seed_block)

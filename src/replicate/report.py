@@ -4,7 +4,8 @@ The report, ``paper/README.md``, is prose around generated blocks delimited by
 ``<!-- BEGIN name -->`` and ``<!-- END name -->``; this command rewrites every block:
 
 * ``claims``: every claim of :mod:`replicate.claims`, our measurement with its CI, the
-  status measured (flagged where it differs from the one recorded), why, and its robustness;
+  status measured on the pooled runs (flagged where it differs from the one recorded) and on
+  each of two seed blocks, why, and its robustness;
 * ``revisions``: every claim whose rule was revised after its numbers were seen, with its
   earlier verdict;
 * ``parameters``: every model parameter and hyper-parameter with its value, unit and source
@@ -27,37 +28,54 @@ import numpy as np
 
 from replicate.analysis.buoy import uninformative_definitions
 from replicate.claims import evaluate, load_results
+from replicate.claims.registry import block_statuses
 
 
 def claims_block(results: dict) -> str:
-    """The claims table: claim, the paper's statement, our measurement, the status measured
-    (flagged where it differs from the one recorded), why (and the rule's revision, if any), and how far the verdict can be
-    leaned on (:attr:`replicate.claims.Claim.robustness`)."""
+    """The claims table: claim, the paper's statement, our measurement with its CI and its
+    status on the pooled runs (flagged where it differs from the one recorded), its status on
+    each seed block (:func:`replicate.claims.registry.block_statuses`), why (and the rule's
+    revision, if any), and how far the verdict can be leaned on (:func:`robustness`; a claim
+    whose blocks differ from each other or from the pooled runs is fragile)."""
     rows = [
-        "| claim | the paper says | we measure (95 % CI) | status | why | robustness |",
-        "|---|---|---|---|---|---|",
+        "| claim | the paper says | we measure (95 % CI), pooled runs | status | seed blocks 1, 2 | why | robustness |",
+        "|---|---|---|---|---|---|---|",
     ]
 
     def cell(text) -> str:  # a "|" inside a cell (|Q_T - Q*|) would end it
         return str(text).replace("|", "\\|")
 
+    from replicate.experiments import from_runs
+
+    by_block = block_statuses(results, from_runs())
     for claim, measured in evaluate(results):
+        pooled = measured.status if measured else None
         if measured is None:
             found, status = "not run", f"{claim.expected} (recorded)"
         else:
-            flag = "" if measured.status == claim.expected else f" **(differs from the recorded {claim.expected})**"
-            found, status = cell(measured.evidence), f"**{measured.status}**{flag}"
+            flag = "" if pooled == claim.expected else f" **(differs from the recorded {claim.expected})**"
+            found, status = cell(measured.evidence), f"**{pooled}**{flag}"
+        blocks = "; ".join(s or "not judged" for s in by_block[claim.id])
+        named = "; ".join(f"block {k} {s or 'not judged'}" for k, s in enumerate(by_block[claim.id], 1))
+        fragile = len({*by_block[claim.id], pooled} - {None}) > 1
+        fragile = f"fragile: the seed blocks and the pooled runs differ ({named}; pooled {pooled}); " * fragile
         rows.append(
-            f"| `{claim.id}` | {cell(claim.statement)} | {found} | {status} | {cell(claim.why)}"
+            f"| `{claim.id}` | {cell(claim.statement)} | {found} | {status} | {blocks} | {cell(claim.why)}"
             + (f" *{cell(claim.revised)}*" if claim.revised else "")
-            + f" | {cell(robustness(claim, results))} |"
+            + f" | {cell(fragile + robustness(claim, results, pooled))} |"
         )
+    rows.append(
+        "\nSeed blocks: each experiment's runs split in two halves (block 1 the first, block 2 the second); run i "
+        "draws its seeds from (seed, i) alone, so the blocks are independent and pooled they are the experiment's runs. "
+        "A claim's status is its pooled runs'; a claim whose blocks differ, or differ from the pooled runs, is fragile."
+    )
     return "\n".join(rows)
 
 
-def robustness(claim, results: dict) -> str:
+def robustness(claim, results: dict, pooled: str | None = None) -> str:
     """The claim's status in every variation of ``body_sensitivity`` (one change at a time of
-    the unreported parameters, the readings and beta), the variations that change it named; for
+    the unreported parameters, the readings and beta), the variations that change it named, and
+    its default case's status where it is not ``pooled`` (that experiment runs fewer seeds); for
     a claim that experiment does not rerun, the claim's own assessment (``claim.robustness``)."""
     table = results.get("body_sensitivity", {}).get("sensitivity")
     rows = None if table is None else table[table["claim"] == claim.id]
@@ -66,10 +84,16 @@ def robustness(claim, results: dict) -> str:
     default = rows.loc[rows["section"] == "default", "status"].iloc[0]
     varied = rows[rows["section"] != "default"]
     moved = varied[varied["status"] != default]
+    fewer = f" (its default case, on fewer seeds, is {default}; the pooled runs' {pooled})" * (
+        pooled not in (None, default)
+    )
     if moved.empty:
-        return f"robust: {default} in all {len(varied)} variations of body_sensitivity"
+        return f"robust: {default} in all {len(varied)} variations of body_sensitivity{fewer}"
     changes = "; ".join(f"{v}: {s}" for v, s in zip(moved["variation"], moved["status"]))
-    return f"fragile: {default} by default, other in {len(moved)} of {len(varied)} variations of body_sensitivity ({changes})"
+    return (
+        f"fragile: {default} by default, other in {len(moved)} of {len(varied)} variations of body_sensitivity "
+        f"({changes}){fewer}"
+    )
 
 
 def parameters_block() -> str:

@@ -271,14 +271,18 @@ def check_fs_highest_at_full(results):
     "fig6.r7_learns_in_three_days",
     experiments=("fig6", "fig7"),
     statement="R7 adapts the frequency in less than three days.",
-    expected=NOT_REPLICATED,
-    why="The greedy policy keeps meeting battery bins it has not learnt as the battery drifts down over the weeks.",
+    expected=PARTLY,
+    why="Some runs learn by day 3, surely more than none on either battery, but far from most (about one in twelve "
+    "with 5.2 Ah, one in a hundred with 3.2 Ah): the greedy policy keeps meeting battery bins it has not learnt as the "
+    "battery drifts down over the weeks.",
     robustness="fragile: by the earlier rule (the restricted mean), over other start months and mountings "
     "(learning_time_sensitivity) R7's mean time is under 3 days in 10 of 32 season x mounting x battery cases, where "
     "the battery stays high (R6's in 19)",
     revised="Rule revised 2026-12-21 (issue 24, item 4) after the numbers were seen: judged on the runs learnt by day "
     "3 (a Kaplan-Meier fraction) instead of the restricted mean of times capped at 21 days; earlier verdict: not "
-    "replicated.",
+    "replicated. Verdict moved 2026-12-21 (issue 24, item 1: judged on two seed blocks of 100 runs and pooled, 200 "
+    "runs; the rule unchanged): with 3.2 Ah no run of the first 100 learnt by day 3, two of 200 did; earlier "
+    "verdict (100 runs): not replicated.",
 )
 def check_r7_under_three_days(results):
     """Rule: :func:`_learnt_by` day 3 in Figures 6 and 7."""
@@ -307,14 +311,18 @@ def check_r6_over_two_weeks(results):
 @claim(
     "learning_time.reduction_81",
     statement="R7 reduces the learning time by 81 % compared with R6.",
-    expected=NOT_REPLICATED,
-    why="R6 and R7 prescribe the same action wherever the battery usually is: R7 is not faster at any regret "
-    "tolerance we tried (0.05-0.3); it is surely slower at 0.1-0.3, and at 0.05 the CI includes 0.",
+    expected=PARTLY,
+    why="Far short of 81 % under every informative definition: R6 and R7 prescribe the same action wherever the "
+    "battery usually is. Under the regret definition R7 is surely slower, at every tolerance we tried (0.05-0.3); "
+    "only at the onset of tracking (rho_d >= 0.2, an event of the first days) is it surely faster on both batteries, "
+    "by about a tenth, which the rule counts as partly.",
     robustness="robust: the reduction reaches 81 % in none of 32 season x mounting x battery cases; R7 is surely "
     "faster in 2 of 32, what chance alone gives at the 5 % level (1.6 expected)",
     revised="Rule revised 2026-12-21 (issue 24, item 5) after the numbers were seen: a definition met from the start "
     "in most runs (median under one day) is flagged uninformative and left out of 'any of N'; earlier verdict: not "
-    "replicated (unchanged).",
+    "replicated (unchanged). Verdict moved 2026-12-21 (issue 24, item 1: judged on two seed blocks of 100 runs and "
+    "pooled, 200 runs; the rule unchanged): on the pooled runs R7 is surely faster on both batteries under one "
+    "definition (d_onset_rho_0.2), on neither block alone; earlier verdict (100 runs): not replicated.",
 )
 def check_reduction(results):
     """Judged over every informative definition of the learning time

@@ -122,6 +122,35 @@ def evaluate(results: dict) -> list[tuple[Claim, Measured | None]]:
     return [(c, _measure(c, results)) for c in CLAIMS]
 
 
+def seed_block(results: dict, k: int, n: int = 2, from_runs=None) -> dict:
+    """Block ``k`` of ``n`` of ``results``: per experiment, the rows of its per-run tables (those
+    with a ``run`` column) of the k-th of n consecutive equal slices of its runs, and its tables
+    over all runs recomputed from them by ``from_runs[experiment]``
+    (:func:`replicate.experiments.from_runs`); its other tables are left out, so a claim reading
+    one is not judged on the block. Run i draws its seeds from (seed, i) alone
+    (:mod:`replicate.seeding`): the blocks are independent sets of seeds, and pooled they are
+    the experiment's runs."""
+    import pandas as pd
+
+    blocks, from_runs = {}, from_runs or {}
+    for name, tables in results.items():
+        per_run = {t: v for t, v in tables.items() if isinstance(v, pd.DataFrame) and "run" in v.columns}
+        if not per_run:
+            continue
+        runs = np.array_split(np.unique(np.concatenate([v["run"].to_numpy() for v in per_run.values()])), n)[k]
+        view = {t: v[v["run"].isin(runs)].reset_index(drop=True) for t, v in per_run.items()}
+        blocks[name] = view | (from_runs[name](tables | view) if name in from_runs else {})
+    return blocks
+
+
+def block_statuses(results: dict, from_runs=None, n: int = 2) -> dict[str, list]:
+    """Per claim id, its status on each of ``n`` seed blocks (:func:`seed_block`): None on a
+    block where it cannot be judged (its experiments did not run, or it reads a table over all
+    runs that ``from_runs`` does not recompute). A claim whose blocks differ is fragile."""
+    views = [seed_block(results, k, n, from_runs) for k in range(n)]
+    return {c.id: [m.status if (m := _measure(c, view)) else None for view in views] for c in CLAIMS}
+
+
 # --- the rules and the evidence's formats the checks share ----------------------------------------
 def ci_text(est, digits=3) -> str:
     """``mean [low, high]`` of a :class:`replicate.stats.Estimate`."""

@@ -55,6 +55,10 @@ class Experiment:
             from the m parts), so the main job shares its work among the workers.
         needs: (module, extra) of the optional extra it needs, else None.
         keywords: fixed keyword arguments of the function (the figure it draws).
+        from_runs: ``module:function`` giving, from its tables with some runs' rows only, the
+            tables over all runs its claims read, recomputed on those runs (a seed block's:
+            :func:`replicate.claims.registry.seed_block`); empty: its claims read per-run tables.
+            The bootstrap of a recomputed CI uses seed 0.
     """
 
     function: str
@@ -62,10 +66,11 @@ class Experiment:
     split: bool = False
     needs: tuple[str, str] | None = None
     keywords: dict = field(default_factory=dict)
+    from_runs: str = ""
 
-    def load(self):
-        """The experiment's function."""
-        module, _, name = self.function.partition(":")
+    def load(self, attribute: str = "function"):
+        """The experiment's function (or its ``from_runs``)."""
+        module, _, name = getattr(self, attribute).partition(":")
         return getattr(importlib.import_module(f"replicate.experiments.{module}"), name)
 
     def available(self) -> bool:
@@ -76,16 +81,24 @@ class Experiment:
 #: Every experiment, by name, in the order ``python -m replicate.all`` runs them.
 EXPERIMENTS = {
     "fig3": Experiment("body:run_fig3"),
-    "table5": Experiment("body:run_table5", "Table5Options"),
+    "table5": Experiment("body:run_table5", "Table5Options", from_runs="body:table5_from_runs"),
     "body_sensitivity": Experiment("body:run_body_sensitivity", "BodySensitivityOptions", split=True),
     **{
         f"fig{i}": Experiment("buoy:run_buoy_figure", "BuoyFigureOptions", keywords={"figure": f"fig{i}"})
         for i in range(4, 9)
     },
-    "learning_time": Experiment("buoy:run_learning_time", "LearningTimeOptions"),
+    "learning_time": Experiment(
+        "buoy:run_learning_time", "LearningTimeOptions", from_runs="buoy:learning_time_from_runs"
+    ),
     "learning_time_sensitivity": Experiment("buoy:run_sensitivity", "LearningTimeSensitivityOptions"),
     "dqn": Experiment("dqn:run_dqn", "DQNOptions", split=True, needs=("stable_baselines3", "rl")),
     "diagnose": Experiment("coursework:run_diagnose", "DiagnoseOptions"),
     "buoy_rewards": Experiment("coursework:run_buoy_rewards", "BuoyRewardsOptions"),
-    "rho_sweep": Experiment("rho_sweep:run_rho_sweep", "RhoSweepOptions"),
+    "rho_sweep": Experiment("rho_sweep:run_rho_sweep", "RhoSweepOptions", from_runs="rho_sweep:rho_sweep_from_runs"),
 }
+
+
+def from_runs() -> dict:
+    """Every experiment's ``from_runs``, loaded: ``{name: function}``, for
+    :func:`replicate.claims.registry.block_statuses`."""
+    return {name: e.load("from_runs") for name, e in EXPERIMENTS.items() if e.from_runs}

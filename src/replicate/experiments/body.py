@@ -185,7 +185,22 @@ def body_results(
             columns=["reward", "beta", "weekly_consumption_norm", "ci_low", "ci_high"],
         )
     tables["weekly_consumption"] = weekly.stack().rename("consumption_norm").reset_index()
+    tables["consumption"] = main[["reward", "run", "activity", "time_fraction", "consumption_norm"]]
     return {"fig3": {"consumption": main, "activity_steps": steps}, "table5": tables}
+
+
+def table5_from_runs(tables: dict) -> dict:
+    """Table 5's ratings recomputed from the rows of ``consumption`` (R1-R5 per run and
+    activity) and ``weekly_consumption`` (every arm, the beta sweep's among them) by
+    :func:`replicate.analysis.body.rate_rewards` (:attr:`replicate.experiments.Experiment.from_runs`);
+    the bootstrap's seed is 0."""
+    weekly = tables["weekly_consumption"].pivot(index="reward", columns="run", values="consumption_norm")
+    arms = {(a.split(" beta=")[0], float(a.split(" beta=")[1])): a for a in weekly.index if " beta=" in a}
+    pairs = tables["beta_sweep"][["reward", "beta"]].itertuples(index=False)  # the arm's own beta: the arm
+    sweep = [(r, v, weekly.loc[arms.get((r, v), r)].to_numpy()) for r, v in pairs]
+    sweep = pd.DataFrame(sweep, columns=["reward", "value", "weekly"])
+    balancing = {r: ("beta",) for r in sweep["reward"]}
+    return {"table5": rate_rewards(tables["consumption"], sweep, balancing, 0, flat_margin(BodyNode()))[0]}
 
 
 def arm_identity(node, agent: QLearning, arm: Arm, quantity_names) -> tuple:

@@ -28,7 +28,7 @@ from replicate.experiments.buoy_runs import (
     runs_by_capacity,
     trajectory_tables,
 )
-from replicate.experiments.learning_readings import definition_tables
+from replicate.experiments.learning_readings import definition_summaries, definition_tables
 from replicate.experiments.spec import (
     BuoyFigureOptions,
     LearningTimeOptions,
@@ -104,9 +104,10 @@ def summarise_learning(runs_by_cap: dict, seed: int, tolerance: float) -> pd.Dat
     return pd.DataFrame(rows, columns=columns + ["learned_fraction", "n_seeds", "paper_days"])
 
 
-def median_reduction_table(runs_by_cap: dict, seed: int, tolerance: float) -> pd.DataFrame:
-    """The reduction of the median learning time, 1 - median(L7) / median(L6), per battery, with
-    its bootstrap CI paired by seed (:func:`replicate.censored.median_reduction`): medians of
+def median_reduction_table(per_seed: pd.DataFrame, seed: int, tolerance: float) -> pd.DataFrame:
+    """The reduction of the median learning time, 1 - median(L7) / median(L6), per battery of
+    ``per_seed`` (:func:`replicate.experiments.buoy_runs.per_seed_table` of R6 and R7), with its
+    bootstrap CI paired by seed (:func:`replicate.censored.median_reduction`): medians of
     Kaplan-Meier with the censoring kept, not means that count an unlearnt run as the window.
 
     Returns:
@@ -115,9 +116,10 @@ def median_reduction_table(runs_by_cap: dict, seed: int, tolerance: float) -> pd
         not_reached_fraction (of the resamples), n_seeds, paper_reduction, text.
     """
     rows = []
-    for cap, runs in runs_by_cap.items():
-        by = {r.arm.label: r for r in runs}
-        m = median_reduction(by["R6"].learning_days, by["R6"].learned, by["R7"].learning_days, by["R7"].learned, seed)
+    for cap, g in per_seed.groupby("capacity_ah", sort=False):
+        by = {r: g[g["reward"] == r].sort_values("run") for r in ("R6", "R7")}
+        times = [by[r][c].to_numpy() for r in ("R6", "R7") for c in ("learning_time_days", "learned")]
+        m = median_reduction(*times, seed)
         if not np.isfinite(m.value):
             text = "no number: a median is not reached (fewer than half the runs learnt)"
         elif not np.isfinite(m.low):
@@ -127,9 +129,21 @@ def median_reduction_table(runs_by_cap: dict, seed: int, tolerance: float) -> pd
         rows.append(
             {"tolerance": tolerance, "capacity_ah": cap, "r6_median_days": m.median_a, "r7_median_days": m.median_b}
             | {"reduction": m.value, "ci_low": m.low, "ci_high": m.high, "not_reached_fraction": m.not_reached_fraction}
-            | {"n_seeds": len(by["R6"].learned), "paper_reduction": paper.REDUCTION, "text": text}
+            | {"n_seeds": len(by["R6"]), "paper_reduction": paper.REDUCTION, "text": text}
         )
     return pd.DataFrame(rows)
+
+
+def learning_time_from_runs(tables: dict) -> dict:
+    """The tables over all runs that learning_time's claim reads, recomputed from the rows of
+    ``per_seed`` and ``definitions_per_seed`` (:attr:`replicate.experiments.Experiment.from_runs`);
+    the bootstrap's seed is 0."""
+    per_seed = tables["per_seed"]
+    windows = per_seed.groupby("capacity_ah")["days"].first().astype(float).to_dict()
+    definitions, reductions = definition_summaries(tables["definitions_per_seed"], windows, 0)
+    tolerance = float(tables["median_reduction"]["tolerance"].iloc[0])
+    medians = median_reduction_table(per_seed, 0, tolerance)
+    return {"definitions": definitions, "definition_reductions": reductions, "median_reduction": medians}
 
 
 def learning_time_comparison(spec: RunSpec, capacities_ah, tolerance: float) -> tuple[pd.DataFrame, pd.DataFrame, dict]:
@@ -158,7 +172,7 @@ def run_learning_time(spec: RunSpec, options: LearningTimeOptions | None = None)
     sweep = pd.concat([summarise_learning(runs, seed, tol) for tol in tolerance_sweep], ignore_index=True)
     definitions_per_seed, definitions, reductions = definition_tables(runs, seed, tolerance)
     curves = learned_by_day_table(runs)
-    medians = median_reduction_table(runs, seed, tolerance)
+    medians = median_reduction_table(per_seed, seed, tolerance)
     _, (left, right) = plt.subplots(1, 2, figsize=(14, 4.2), constrained_layout=True)
     fig = plot_learning_times(per_seed, summary, tolerance, ax=left, medians=medians).figure
     plot_learned_by_day(curves, window_days=float(spec.node.days), ax=right)

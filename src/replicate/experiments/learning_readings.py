@@ -42,52 +42,65 @@ def _interval_columns(name: str, interval) -> dict:
 def definition_tables(
     runs_by_cap: dict, seed: int, tolerance: float
 ) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:
-    """Every definition on ``{capacity: [BuoyRun R6, BuoyRun R7]}``, beside the paper's times
+    """Every definition on ``{capacity: [BuoyRun R6, BuoyRun R7]}``: the time of every run under
+    every definition, and :func:`definition_summaries` of it."""
+    per_seed, windows = [], {}
+    for cap, runs in runs_by_cap.items():
+        windows[cap] = float(runs[0].node.days)
+        by_reward = {r.arm.label: learning_times(history(r), tolerance) for r in runs}
+        for name, (label, times) in ((d.name, item) for d in DEFINITIONS for item in by_reward.items()):
+            days, learned = times[name]
+            by_run = {"run": np.arange(len(days)), "learning_time_days": days, "learned": learned}
+            per_seed.append(pd.DataFrame({"capacity_ah": cap, "definition": name, "reward": label} | by_run))
+    per_seed = pd.concat(per_seed, ignore_index=True)
+    return per_seed, *definition_summaries(per_seed, windows, seed)
+
+
+def definition_summaries(per_seed: pd.DataFrame, windows: dict, seed: int) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Per battery, definition and reward of ``per_seed`` (:func:`definition_tables`' first
+    table; ``windows``: battery -> days), beside the paper's times
     (:data:`replicate.paper.LEARNING_DAYS`) and reduction (:data:`replicate.paper.REDUCTION`).
 
     Returns:
-        (per_seed, by_reward, reductions): the time of every run under every definition; per
-        battery, definition and reward the restricted mean, the median with its CI and the
-        learned fraction; per battery and definition the paired reduction of the restricted
-        mean with its CI, the reduction of the medians and the single-run odds with their
-        Clopper-Pearson CIs.
+        (by_reward, reductions): per battery, definition and reward the restricted mean, the
+        median with its CI and the learned fraction; per battery and definition the paired
+        reduction of the restricted mean with its CI, the reduction of the medians and the
+        single-run odds with their Clopper-Pearson CIs.
     """
-    per_seed, rows, reductions = [], [], []
-    for cap, runs in runs_by_cap.items():
-        by_reward = {r.arm.label: learning_times(history(r), tolerance) for r in runs}
-        window = float(runs[0].node.days)
-        for definition in DEFINITIONS:
-            name = definition.name
-            for label, times in by_reward.items():
-                days, learned = times[name]
-                by_run = {"run": np.arange(len(days)), "learning_time_days": days, "learned": learned}
-                per_seed.append(pd.DataFrame({"capacity_ah": cap, "definition": name, "reward": label} | by_run))
-                med = median_days(days, learned)
-                rows.append(
-                    {"capacity_ah": cap, "definition": name, "kind": definition.kind, "reward": label}
-                    | {"restricted_mean_days": restricted_mean(days, window), "median_days": med.value}
-                    | {"median_ci_low": med.low, "median_ci_high": med.high}
-                    | {"learned_fraction": float(np.mean(learned))}
-                    | {"window_days": window, "n_seeds": len(days)}
-                )
-            if not {"R6", "R7"} <= set(by_reward):
-                continue
-            (l6, k6), (l7, k7) = by_reward["R6"][name], by_reward["R7"][name]
-            with np.errstate(invalid="ignore", divide="ignore"):  # a resample of R6's times can be all 0 days
-                point, low, high = reduction_ci(l6, l7, seed)
-            # the paper's pattern in one pair of runs on the same weather: R6 over two weeks
-            # (or not within the window), R7 learnt in under three days
-            pattern = ((l6 > paper.LEARNING_DAYS["R6"]) | ~k6) & k7 & (l7 < paper.LEARNING_DAYS["R7"])
-            pair_reduction = np.where(l6 > 0, 1 - l7 / np.where(l6 > 0, l6, 1.0), 0.0)
-            times_odds = single_run_odds(pattern)
-            red_odds = single_run_odds(pair_reduction >= paper.REDUCTION)
-            m6, m7 = median_days(l6, k6).value, median_days(l7, k7).value
-            median_reduction = (1 - m7 / m6) if np.isfinite(m6) and np.isfinite(m7) and m6 > 0 else np.nan
-            reductions.append(
-                {"capacity_ah": cap, "definition": name, "kind": definition.kind, "text": definition.text}
-                | {"reduction": point, "ci_low": low, "ci_high": high, "median_reduction": median_reduction}
-                | _interval_columns("odds_paper_times", times_odds)
-                | _interval_columns("odds_reduction_81", red_odds)
-                | {"window_days": window, "n_seeds": len(l6)}
+    rows, reductions, kinds = [], [], {d.name: d for d in DEFINITIONS}
+    for (cap, name), g in per_seed.groupby(["capacity_ah", "definition"], sort=False):
+        definition, window = kinds[name], windows[cap]
+        by_reward = {
+            label: tuple(r.sort_values("run")[c].to_numpy() for c in ("learning_time_days", "learned"))
+            for label, r in g.groupby("reward", sort=False)
+        }
+        for label, (days, learned) in by_reward.items():
+            med = median_days(days, learned)
+            rows.append(
+                {"capacity_ah": cap, "definition": name, "kind": definition.kind, "reward": label}
+                | {"restricted_mean_days": restricted_mean(days, window), "median_days": med.value}
+                | {"median_ci_low": med.low, "median_ci_high": med.high}
+                | {"learned_fraction": float(np.mean(learned))}
+                | {"window_days": window, "n_seeds": len(days)}
             )
-    return pd.concat(per_seed, ignore_index=True), pd.DataFrame(rows), pd.DataFrame(reductions)
+        if not {"R6", "R7"} <= set(by_reward):
+            continue
+        (l6, k6), (l7, k7) = by_reward["R6"], by_reward["R7"]
+        with np.errstate(invalid="ignore", divide="ignore"):  # a resample of R6's times can be all 0 days
+            point, low, high = reduction_ci(l6, l7, seed)
+        # the paper's pattern in one pair of runs on the same weather: R6 over two weeks
+        # (or not within the window), R7 learnt in under three days
+        pattern = ((l6 > paper.LEARNING_DAYS["R6"]) | ~k6) & k7 & (l7 < paper.LEARNING_DAYS["R7"])
+        pair_reduction = np.where(l6 > 0, 1 - l7 / np.where(l6 > 0, l6, 1.0), 0.0)
+        times_odds = single_run_odds(pattern)
+        red_odds = single_run_odds(pair_reduction >= paper.REDUCTION)
+        m6, m7 = median_days(l6, k6).value, median_days(l7, k7).value
+        median_reduction = (1 - m7 / m6) if np.isfinite(m6) and np.isfinite(m7) and m6 > 0 else np.nan
+        reductions.append(
+            {"capacity_ah": cap, "definition": name, "kind": definition.kind, "text": definition.text}
+            | {"reduction": point, "ci_low": low, "ci_high": high, "median_reduction": median_reduction}
+            | _interval_columns("odds_paper_times", times_odds)
+            | _interval_columns("odds_reduction_81", red_odds)
+            | {"window_days": window, "n_seeds": len(l6)}
+        )
+    return pd.DataFrame(rows), pd.DataFrame(reductions)
