@@ -2,8 +2,9 @@
 
 A claim's check reads the tables an experiment writes (``data/results/<experiment>/*.csv``,
 or the same tables in memory) and returns the status it measures with the numbers behind it.
-``tests/test_claims.py`` asserts that every measured status equals the recorded one, so a change
-that flips a claim fails until the record (and the report) is updated with its explanation.
+``tests/test_claims.py`` asserts that every status measured on the experiments' own runs (the
+pooled runs of their two seed blocks, :func:`registry.block_statuses`) equals the recorded one, so
+a change that flips a claim fails until the record (and the report) is updated with its explanation.
 ``python -m replicate.report`` writes the claims table of the report from the results.
 
 Every check states its rule in its docstring; a rule changed or written after its numbers were

@@ -49,8 +49,9 @@ class Claim:
             sensitivity experiment reruns: ``robust``, ``fragile: <why>`` or ``not assessed``.
             The body node's claims have none: the report computes theirs from
             ``body_sensitivity`` (:func:`replicate.report.robustness`).
-        revised: when and why the rule was last changed after its numbers had been seen, with
-            the verdict it gave before (empty: the rule is the one first written).
+        revised: when and why the rule was last changed after its numbers had been seen, or the
+            verdict moved with more runs, with the verdict before (empty: the rule is the one
+            first written).
     """
 
     id: str
@@ -126,8 +127,8 @@ def seed_block(results: dict, k: int, n: int = 2, from_runs=None) -> dict:
     """Block ``k`` of ``n`` of ``results``: per experiment, the rows of its per-run tables (those
     with a ``run`` column) of the k-th of n consecutive equal slices of its runs, and its tables
     over all runs recomputed from them by ``from_runs[experiment]``
-    (:func:`replicate.experiments.from_runs`); its other tables are left out, so a claim reading
-    one is not judged on the block. Run i draws its seeds from (seed, i) alone
+    (:func:`replicate.experiments.from_runs`; not where the results lack a table it reads); its
+    other tables are left out, so a claim reading one is not judged on the block. Run i draws its seeds from (seed, i) alone
     (:mod:`replicate.seeding`): the blocks are independent sets of seeds, and pooled they are
     the experiment's runs."""
     import pandas as pd
@@ -138,8 +139,11 @@ def seed_block(results: dict, k: int, n: int = 2, from_runs=None) -> dict:
         if not per_run:
             continue
         runs = np.array_split(np.unique(np.concatenate([v["run"].to_numpy() for v in per_run.values()])), n)[k]
-        view = {t: v[v["run"].isin(runs)].reset_index(drop=True) for t, v in per_run.items()}
-        blocks[name] = view | (from_runs[name](tables | view) if name in from_runs else {})
+        blocks[name] = {t: v[v["run"].isin(runs)].reset_index(drop=True) for t, v in per_run.items()}
+        try:
+            blocks[name] |= from_runs[name](tables | blocks[name]) if name in from_runs else {}
+        except KeyError:  # results written before a table its from_runs reads existed: rerun the experiment
+            pass
     return blocks
 
 
