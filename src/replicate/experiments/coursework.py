@@ -113,9 +113,9 @@ def _median_text(m, window: float) -> str:
     return f"{m.value:.2f} [{m.low:.2f}, {high}]"
 
 
-def compare_rewards(per_seed: pd.DataFrame, references: set, seed: int) -> pd.DataFrame:
-    """The comparison table: one row per battery x reward x metric, with its 95 % interval and
-    the paired difference (same runs, same weathers) against R6 and against R7.
+def compare_rewards(per_seed: pd.DataFrame, references: set, seed: int, metrics=METRICS) -> pd.DataFrame:
+    """The comparison table: one row per battery x reward x metric of ``metrics``, with its 95 %
+    interval and the paired difference (same runs, same weathers) against R6 and against R7.
 
     The median learning time (Kaplan-Meier, censoring kept) has no paired difference; it is
     NaN where fewer than half the runs learnt within the window (``text`` says so).
@@ -130,7 +130,7 @@ def compare_rewards(per_seed: pd.DataFrame, references: set, seed: int) -> pd.Da
             m = median_days(np.where(g["learned"], g["learning_time_days"], window), g["learned"])
             finite = [v if np.isfinite(v) else np.nan for v in (m.value, m.low, m.high)]
             rows.append(base | metric_columns("median_learning_days", *finite, _median_text(m, window)))
-            rows += metric_rows(base, g, arrays, METRICS, REFERENCES, seed)
+            rows += metric_rows(base, g, arrays, metrics, REFERENCES, seed)
     return pd.DataFrame(rows)
 
 

@@ -33,7 +33,13 @@ from replicate.engine import Arm
 from replicate.errors import check_in_range
 from replicate.experiments import ExperimentResult
 from replicate.experiments.buoy_runs import check_batteries, check_r6_r7
-from replicate.experiments.coursework import compare_arms_on_buoy, compare_rewards, comparison_markdown, markdown_table
+from replicate.experiments.coursework import (
+    METRICS,
+    compare_arms_on_buoy,
+    compare_rewards,
+    comparison_markdown,
+    markdown_table,
+)
 from replicate.experiments.spec import RHOS, RhoSweepOptions, RunSpec
 from replicate.rewards import check_rho
 
@@ -129,9 +135,11 @@ def run_rho_sweep(spec: RunSpec, options: RhoSweepOptions | None = None) -> Expe
 
 def rho_sweep_from_runs(tables: dict) -> dict:
     """The comparison and dominance tables (and the arms) recomputed from ``per_seed``'s rows
-    (:attr:`replicate.experiments.Experiment.from_runs`); the bootstrap's seed is 0."""
+    (:attr:`replicate.experiments.Experiment.from_runs`), on the trade-off's two measures (mean
+    Fs, time below 25 %) and the median learning time; the bootstrap's seed is 0."""
     per_seed, arms = tables["per_seed"], tables["arms"]
-    comparison = compare_rewards(per_seed, set(per_seed.loc[per_seed["reference"], "reward"]), 0)
+    trade_off = [m for m in METRICS if m[0] in ("mean_fs", "fraction_below_25")]
+    comparison = compare_rewards(per_seed, set(per_seed.loc[per_seed["reference"], "reward"]), 0, trade_off)
     return {"arms": arms, "comparison": comparison, "dominance": dominance_table(comparison, arms)}
 
 
