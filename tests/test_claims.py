@@ -62,7 +62,7 @@ def test_r1_adapts(results):
 
 def test_r2_adapts(results):
     """Paper: R2 adapts like R1. Inconclusive on the data: the rise from relax to run (about
-    0.015, CI 0.004-0.025) straddles the smallest behavioural step (0.019). The separability
+    0.011, CI 0.003-0.019 over the pooled runs) straddles the smallest behavioural step (0.019). The separability
     argument (recorded in the claim's why) carries the verdict: R2 cannot adapt."""
     expect(results, "fig3.r2_adapts")
 
