@@ -49,6 +49,7 @@ EXPECTED = {
     "diagnose": (["diagnose.png"], ["diagnose"]),
     "buoy_rewards": (["buoy_rewards.png"], ["buoy_rewards"]),
     "rho_sweep": (["rho_sweep.png"], ["rho_sweep"]),
+    "reward_zoo": (["reward_zoo.png"], ["reward_zoo"]),
     # the tutorial writes beside the replication's own fig3, not over it
     "new_reward": ([], ["fig3", "buoy_rewards"]),
 }

@@ -75,6 +75,10 @@ def validate(cfg: DictConfig) -> Job:
         seed = check_int("seed", cfg.seed, minimum=0)
         n_seeds = check_int("n_seeds", cfg.n_seeds, minimum=1)
         node, agent, rewards = build_node(cfg), build(QLearning, cfg.agent, "agent"), _rewards(cfg)
+        if any(str(spec).lower() == "zoo" for spec in rewards):
+            from replicate.analysis.arms import expand_zoo
+
+            rewards = expand_zoo(rewards, node.name)
         validation.check_rewards_fit_node(rewards, node)
         reward_params = _container(cfg.get("reward_params"), {})
         validation.check_reward_params(rewards, reward_params)
@@ -119,7 +123,7 @@ def _container(value, default):
 
 
 def _rewards(cfg) -> list:
-    """The run's rewards, a list (``rewards=R1`` is ``[R1]``)."""
+    """The run's rewards, a list (``rewards=R1`` is ``[R1]``; ``zoo``: :func:`~replicate.analysis.arms.expand_zoo`)."""
     return _listed(_container(cfg.get("rewards"), []))
 
 

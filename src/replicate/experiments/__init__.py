@@ -88,4 +88,5 @@ EXPERIMENTS = {
     "diagnose": Experiment("coursework:run_diagnose", "DiagnoseOptions"),
     "buoy_rewards": Experiment("coursework:run_buoy_rewards", "BuoyRewardsOptions"),
     "rho_sweep": Experiment("rho_sweep:run_rho_sweep", "RhoSweepOptions"),
+    "reward_zoo": Experiment("reward_zoo:run_reward_zoo", "BuoyRewardsOptions"),
 }

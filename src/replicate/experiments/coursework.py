@@ -295,13 +295,19 @@ def compare_arms_on_buoy(
         references: labels of the arms added only as references (marked in the tables).
     """
     runs_by_cap = runs_by_capacity(spec, arms, options.capacities_ah, options.tolerance)
-    diagnosis_tables = []
-    for cap, runs in runs_by_cap.items():
-        buoy = runs[0].node
-        diagnoses = [diagnose(buoy, arm, spec.seed, spec.agent.gamma, options.n_runs) for arm in arms]
-        agreements = [learned_agreement(d, runs[0].sim, i) for i, d in enumerate(diagnoses)]
-        diagnosis_tables.append(diagnosis_table(buoy, diagnoses, agreements).assign(capacity_ah=cap))
+    diagnosis_tables = [
+        beside_learned(runs[0].node, arms, runs[0].sim, spec, options.n_runs)[0].assign(capacity_ah=cap)
+        for cap, runs in runs_by_cap.items()
+    ]
     per_seed = pd.concat([buoy_per_seed(r) for runs in runs_by_cap.values() for r in runs], ignore_index=True)
     per_seed["reference"] = per_seed["reward"].isin(references)
     table = compare_rewards(per_seed, references, spec.seed)
     return per_seed, table, learned_by_day_table(runs_by_cap), pd.concat(diagnosis_tables, ignore_index=True)
+
+
+def beside_learned(node, arms, sim, spec: RunSpec, n_runs: int | None = None) -> tuple[pd.DataFrame, list]:
+    """Each arm's diagnosis on ``node`` (``n_runs`` environments of the model) with the policy
+    its runs in ``sim`` learnt beside it: (:func:`replicate.diagnosis.diagnosis_table`, the diagnoses)."""
+    diagnoses = [diagnose(node, arm, spec.seed, spec.agent.gamma, n_runs) for arm in arms]
+    agreements = [learned_agreement(d, sim, i) for i, d in enumerate(diagnoses)]
+    return diagnosis_table(node, diagnoses, agreements), diagnoses

@@ -14,3 +14,4 @@ from replicate.plots.buoy import (
     plot_sensitivity,
 )
 from replicate.plots.comparison import plot_diagnosis, plot_learned_by_day, plot_reward_comparison, plot_rho_sweep
+from replicate.plots.leaderboard import plot_leaderboard
