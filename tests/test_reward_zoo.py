@@ -14,6 +14,7 @@ from replicate.analysis.leaderboard import aggregates, normalise, pareto_front
 from replicate.experiments.reward_zoo import RANDOM, run_reward_zoo
 from replicate.experiments.spec import BuoyRewardsOptions, RunSpec
 from replicate.models.buoy import Buoy
+from replicate.report import reward_zoo_block
 from replicate.rewards import REWARDS
 from replicate.schema import default_reward_params
 from replicate.zoo import ZOO, ZooEntry, zoo_reward
@@ -78,6 +79,8 @@ def test_the_leaderboard_ranks_every_reward_on_its_node(zoo, solar_cache):
     assert "learned_fraction" not in set(measures[measures["node"] == "body"]["metric"])
     text = result.texts["leaderboard.md"]
     assert text.index("**QoS**") < text.index("## Ranking") and "Pareto front" in text
+    section = reward_zoo_block({"reward_zoo": result.tables})  # the report's section, from the tables
+    assert "**body node**: first by the IQM" in section and "R6 rank" in section and "R7 rank" in section
 
 
 def test_a_students_reward_joins_in_a_labelled_folder(zoo, tmp_path, main_in_process):

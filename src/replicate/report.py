@@ -12,7 +12,8 @@ The report, ``paper/README.md``, is prose around generated blocks delimited by
 * ``table5``: Table 5 as measured, from ``data/results/table5/table5.md``;
 * ``learning_definitions``: the learning-time claim under every definition of
   :data:`replicate.learning.DEFINITIONS`, with the single-run odds of the paper's pattern;
-* ``fidelity``: the same claim across the model's state spaces, discount factors and batteries.
+* ``fidelity``: the same claim across the model's state spaces, discount factors and batteries;
+* ``reward_zoo``: the reward zoo's leaderboard, what ranks first and which rewards cannot adapt.
 
 So the report's numbers cannot drift from the results: rerun the experiments, then this.
 """
@@ -175,6 +176,44 @@ def rho_sweep_block(results: dict) -> str:
     return "\n".join(rows)
 
 
+def reward_zoo_block(results: dict) -> str:
+    """The reward zoo (``reward_zoo/leaderboard.csv``, ``measures.csv``, ``adaptation.csv``): what ranks
+    first on each node and by which measure, where R6 and R7 stand, which rewards cannot adapt and why."""
+    from replicate.experiments.reward_zoo import MEASURES, RANDOM
+
+    zoo = results.get("reward_zoo", {})
+    if not {"leaderboard", "measures", "adaptation"} <= set(zoo):
+        return "(run `python -m replicate +exp=reward_zoo`)"
+    board, measures, lines = zoo["leaderboard"], zoo["measures"], []
+    for node, g in board.groupby("node", sort=False):
+        top = g.sort_values("rank").iloc[0]
+        lines.append(
+            f"- **{node} node**: first by the IQM of the normalised QoS: **{top.reward}** ({top.source}), "
+            f"{top.iqm:.3f} [{top.iqm_ci_low:.3f}, {top.iqm_ci_high:.3f}], rank CI [{top.rank_ci_low:.0f}, "
+            f"{top.rank_ci_high:.0f}] of {len(g)}."
+        )
+    for scenario, g in measures[measures["reward"] != RANDOM].groupby("scenario", sort=False):
+        firsts = []
+        for _, metric, _, better, head in MEASURES:
+            m = g[g["metric"] == metric]
+            if len(m):
+                best = m.loc[m["value"].idxmax() if better == "max" else m["value"].idxmin()]
+                firsts.append(f"{head}: {best.reward} ({best.text})")
+        lines.append(
+            f"- {scenario}, first by each measure (of tied rewards the first listed): " + "; ".join(firsts) + "."
+        )
+    buoy = board[board["node"] == "buoy"]
+    stand = [
+        f"{r.reward} rank {r.rank:.0f} [{r.rank_ci_low:.0f}, {r.rank_ci_high:.0f}]"
+        for r in buoy.itertuples()
+        if r.reward in ("R6", "R7")
+    ]
+    lines.append(f"- The paper's buoy rewards among the {len(buoy)} on the buoy: " + ", ".join(stand) + ".")
+    cannot = zoo["adaptation"][~zoo["adaptation"]["adapts"].astype(bool)]
+    lines += [f"- Cannot adapt ({r.scenario}): {r.verdict}" for r in cannot.itertuples()]
+    return "\n".join(lines)
+
+
 def revisions_block() -> str:
     """Every claim whose rule was revised after its numbers had been seen (``Claim.revised``):
     when, why and the earlier verdict, beside today's; and how many claims keep their first rule."""
@@ -202,6 +241,7 @@ def blocks(results: dict, results_root: Path) -> dict[str, str]:
         "learning_definitions": learning_definitions_block(results),
         "fidelity": fidelity_block(results),
         "rho_sweep": rho_sweep_block(results),
+        "reward_zoo": reward_zoo_block(results),
     }
 
 
