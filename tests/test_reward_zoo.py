@@ -97,3 +97,19 @@ def test_a_students_reward_joins_in_a_labelled_folder(zoo, tmp_path, main_in_pro
     assert set(board[board["reward"] == "r8"]["node"]) == {"body", "buoy"}  # names no node: on both
     assert set(board[board["reward"] == "r8"]["source"]) == {"yours"}
     assert (folder / "reward_zoo.png").exists()
+
+
+def test_the_word_zoo_reaches_every_experiment(zoo):
+    from replicate.compose import compose_experiment
+    from replicate.jobs import validate
+
+    assert validate(compose_experiment("diagnose", ["rewards=[zoo]"])).rewards == ["R1", "R2", "R3", "R4", "R5", "zb"]
+    assert validate(compose_experiment("buoy_rewards", ["rewards=[zoo]"])).rewards == ["R6", "R7", "zy"]
+
+
+def test_a_students_reward_that_fits_one_node_only_is_one_line_before_any_run(tmp_path, main_in_process):
+    (tmp_path / "my_reward.py").write_text("def r9(perf, frequency_per_h):\n    return perf\n")
+    proc = main_in_process("+exp=reward_zoo", "rewards=[zoo,my_reward.py:r9]", "n_seeds=2", "node.days=1", cwd=tmp_path)
+    assert proc.returncode == 2 and proc.stderr.count("\n") == 1, proc.stderr
+    assert "on the body node" in proc.stderr and "node=" in proc.stderr
+    assert not (tmp_path / "data/results").exists() or not any((tmp_path / "data/results").iterdir())

@@ -161,21 +161,24 @@ def oracle_policy(expected: np.ndarray) -> np.ndarray:
     return np.where(np.isnan(expected).all(axis=1), -1, policy)
 
 
-def _immediate(node, arm: Arm, seed: int, gamma: float, n_runs: int):
-    env, rows, states, charge = random_policy_rollout(node, seed, n_runs)
-    expected, counts = expected_by_state(counterfactual_rewards(node, arm, env, rows, charge), states, node.n_states)
-    return "E[r | s, a]", expected, expected, counts
+def _immediate(node, arms, seed: int, gamma: float, n_runs: int):
+    env, rows, states, charge = random_policy_rollout(node, seed, n_runs)  # one rollout for every arm
+    for arm in arms:
+        expected, counts = expected_by_state(
+            counterfactual_rewards(node, arm, env, rows, charge), states, node.n_states
+        )
+        yield "E[r | s, a]", expected, expected, counts
 
 
-def _value_iteration(node, arm: Arm, seed: int, gamma: float, n_runs: int):
-    from replicate.planning import estimate_model
+def _value_iteration(node, arms, seed: int, gamma: float, n_runs: int):
+    from replicate.planning import estimate_models
 
-    model = estimate_model(node, arm, seed, n_weathers=n_runs, gamma=gamma)
-    return "Q*(s, a)", model.r, model.q, np.full(node.n_states, n_runs)
+    for model in estimate_models(node, arms, seed, n_weathers=n_runs, gamma=gamma):  # p counted once
+        yield "Q*(s, a)", model.r, model.q, np.full(node.n_states, n_runs)
 
 
 #: A node's ``optimum`` -> (function, default n_runs); the function gives (criterion, r(s, a),
-#: value, samples).
+#: value, samples) per arm.
 OPTIMA = {"immediate": (_immediate, 100), "value_iteration": (_value_iteration, 20)}
 
 
@@ -193,11 +196,17 @@ def diagnose(
             model (``"value_iteration"``, default 20).
         tie_tolerance: relative tolerance of ties (see :class:`Diagnosis`).
     """
-    arm = arm if isinstance(arm, Arm) else Arm.make(arm)
+    return diagnose_all(node, [arm], seed, gamma, n_runs, tie_tolerance)[0]
+
+
+def diagnose_all(node, arms, seed: int = 0, gamma: float = 0.8, n_runs=None, tie_tolerance=TIE_TOLERANCE) -> list:
+    """:func:`diagnose` of every arm of ``arms``, the same numbers, with what the arms share done
+    once (the random-policy rollout, the transition model)."""
+    arms = [arm if isinstance(arm, Arm) else Arm.make(arm) for arm in arms]
     optimum, default_runs = OPTIMA[check_choice(f"{node.name}.optimum", node.optimum, OPTIMA)]
     n_runs = check_int("options.n_runs", default_runs if n_runs is None else n_runs, minimum=1)
-    criterion, expected, value, samples = optimum(node, arm, seed, gamma, n_runs)
-    return Diagnosis(arm.label, node.name, criterion, expected, value, samples, tie_tolerance)
+    found = optimum(node, arms, seed, gamma, n_runs)
+    return [Diagnosis(arm.label, node.name, *values, tie_tolerance) for arm, values in zip(arms, found)]
 
 
 def learned_agreement(diagnosis: Diagnosis, sim: Simulation, arm_index: int) -> pd.DataFrame:

@@ -104,7 +104,7 @@ COSTS = {
     "buoy:run_sensitivity": (44, 2, 8.6, 24),
     "coursework:run_buoy_rewards": (42, 2, 3.5, 25),
     "rho_sweep:run_rho_sweep": (42, 2, 12, 27),
-    "reward_zoo:run_reward_zoo": (60, 3, 12, 27),
+    "reward_zoo:run_reward_zoo": (56, 2, 4, 20),
     "dqn:run_dqn": (330, 1, 4, 24),
 }
 #: MiB numba's compiler takes where the compiled engine runs (from AUTO_MIN_DECISIONS decisions x runs).

@@ -17,7 +17,7 @@ import numpy as np
 from replicate._lazy import pd
 from replicate.censored import median_days
 from replicate.diagnosis import (
-    diagnose,
+    diagnose_all,
     diagnosis_markdown,
     diagnosis_table,
     learned_agreement,
@@ -52,7 +52,7 @@ def run_diagnose(spec: RunSpec, options: DiagnoseOptions | None = None) -> Exper
     options = options or DiagnoseOptions()
     node, tie_tolerance = spec.node, check_in_range("options.tie_tolerance", options.tie_tolerance, 0.0, 1.0)
     arms = spec.arms()  # diagnose checks options.n_runs
-    diagnoses = [diagnose(node, arm, spec.seed, spec.agent.gamma, options.n_runs, tie_tolerance) for arm in arms]
+    diagnoses = diagnose_all(node, arms, spec.seed, spec.agent.gamma, options.n_runs, tie_tolerance)
     agreements, tables, texts = None, {}, {}
     if options.learned_policy:  # the rewards compared on the same environments: what their learning did
         sim = spec.simulate(arms)
@@ -308,6 +308,6 @@ def compare_arms_on_buoy(
 def beside_learned(node, arms, sim, spec: RunSpec, n_runs: int | None = None) -> tuple[pd.DataFrame, list]:
     """Each arm's diagnosis on ``node`` (``n_runs`` environments of the model) with the policy
     its runs in ``sim`` learnt beside it: (:func:`replicate.diagnosis.diagnosis_table`, the diagnoses)."""
-    diagnoses = [diagnose(node, arm, spec.seed, spec.agent.gamma, n_runs) for arm in arms]
+    diagnoses = diagnose_all(node, arms, spec.seed, spec.agent.gamma, n_runs)
     agreements = [learned_agreement(d, sim, i) for i, d in enumerate(diagnoses)]
     return diagnosis_table(node, diagnoses, agreements), diagnoses

@@ -39,7 +39,7 @@ from replicate.analysis.arms import expand_zoo, make_arms, published
 from replicate.analysis.leaderboard import aggregates, improvement, normalise, pareto_front, profiles
 from replicate.diagnosis import diagnose, verdict
 from replicate.engine import Arm
-from replicate.errors import ConfigError
+from replicate.errors import ConfigError, RewardError
 from replicate.experiments import ExperimentResult
 from replicate.experiments.body import consumption_by_activity
 from replicate.experiments.buoy_runs import check_batteries, runs_by_capacity, spearman_rows
@@ -142,8 +142,14 @@ def node_arms(spec: RunSpec, node) -> list[Arm]:
 
     every = set(published("body")) | set(published("buoy"))
     rewards = [get_reward(r) for r in expand_zoo(list(spec.rewards), node.name)]
-    own = [r.fn for r in rewards if r.name not in every and r.node in (None, node.name)]
-    return make_arms(published(node.name) + own, spec.reward_params)
+    own = [r for r in rewards if r.name not in every and r.node in (None, node.name)]
+    for reward in own:  # before any run: a reward that names no node runs on both
+        try:
+            reward.bind(node.step_quantities, spec.reward_params)
+        except RewardError as exc:
+            how = 'register it with @register_reward("name", node=...) to run it on one node only'
+            raise RewardError(f"{exc}; on the {node.name} node ({reward.name} names no node): {how}") from None
+    return make_arms(published(node.name) + [r.fn for r in own], spec.reward_params)
 
 
 def source(label: str) -> str:
