@@ -182,9 +182,11 @@ def reward_zoo_block(results: dict) -> str:
     from replicate.experiments.reward_zoo import MEASURES, RANDOM
 
     zoo = results.get("reward_zoo", {})
-    if not {"leaderboard", "measures", "adaptation"} <= set(zoo):
+    if not {"leaderboard", "measures", "adaptation", "anchors"} <= set(zoo):
         return "(run `python -m replicate +exp=reward_zoo`)"
-    board, measures, lines = zoo["leaderboard"], zoo["measures"], []
+    board, measures = zoo["leaderboard"], zoo["measures"]
+    spans = ", ".join(f"{a.scenario} {a.random:.3f} to {a.optimum:.3f}" for a in zoo["anchors"].itertuples())
+    lines = [f"- The score's anchors, QoS of the random policy to the QoS optimum: {spans}."]
     for node, g in board.groupby("node", sort=False):
         top = g.sort_values("rank").iloc[0]
         lines.append(
