@@ -95,6 +95,7 @@ EXPERIMENTS = {
     "diagnose": Experiment("coursework:run_diagnose", "DiagnoseOptions"),
     "buoy_rewards": Experiment("coursework:run_buoy_rewards", "BuoyRewardsOptions"),
     "rho_sweep": Experiment("rho_sweep:run_rho_sweep", "RhoSweepOptions", from_runs="rho_sweep:rho_sweep_from_runs"),
+    "reward_zoo": Experiment("reward_zoo:run_reward_zoo", "BuoyRewardsOptions"),
 }
 
 
