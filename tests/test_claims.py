@@ -463,6 +463,27 @@ def test_the_robustness_of_a_body_claim_is_generated_from_body_sensitivity_never
     assert robustness(claim, {}).endswith("(by hand: no sensitivity run reruns it)")
 
 
+def test_the_robustness_of_a_buoy_claim_is_generated_from_the_load_variations_with_its_own_assessment():
+    import pandas as pd
+
+    from replicate.report import robustness
+
+    claim = next(c for c in CLAIMS if c.id == "learning_time.reduction_81")
+    assert claim.robustness != "not assessed"
+    table = pd.DataFrame(
+        {
+            "claim": [claim.id] * 3,
+            "variation": ["default", "derate=0.86", "measurement_s=15"],
+            "status": ["not replicated", "not replicated", "partly"],
+        }
+    )
+    said = robustness(claim, {"learning_time_sensitivity": {"claims": table}})
+    assert said == (
+        "fragile: not replicated by default, other in 1 of 2 variations of learning_time_sensitivity "
+        f"(measurement_s=15: partly); by hand: {claim.robustness}"
+    )
+
+
 def test_every_rule_revised_after_its_numbers_is_listed_and_none_is_said_set_in_advance():
     from pathlib import Path
 

@@ -192,6 +192,48 @@ def test_the_committed_report_matches_the_committed_results():
     assert report.fill(text, report.blocks(results, root / "data/results")) == text
 
 
+def test_the_abstract_is_generated_from_the_numbers_it_states():
+    """Every number and status of the abstract is read from the results (none is typed in the
+    function that writes it, save the CIs' 95 % and the names Figures 4-8, Table 5, R1-R7), and
+    moves with them."""
+    import ast
+    import inspect
+    import re
+
+    from replicate import report
+    from replicate.analysis.buoy import uninformative_definitions
+    from replicate.claims import evaluate, load_results
+
+    typed = [
+        node.value
+        for node in ast.walk(ast.parse(inspect.getsource(report.abstract_block)))
+        if isinstance(node, ast.Constant) and isinstance(node.value, str)
+    ]
+    assert set(re.findall(r"(?<![\w.])(?<!Table )\d+(?:\.\d+)?", " ".join(typed))) <= {"95", "4", "8"}
+
+    results = load_results(Path(__file__).resolve().parents[1] / "data/results")
+    evaluated = evaluate(results)
+    text = report.abstract_block(results, evaluated)
+    status = {c.id: m.status for c, m in evaluated if m is not None}
+    assert f"judged each of its {len(status)} claims" in text
+    assert f"{list(status.values()).count('replicated')} replicated" in text
+    assert f"over {results['fig3']['consumption']['run'].nunique()} independent runs on the body node and " in text
+    rho = [results[f"fig{i}"]["per_seed"]["fs_battery_spearman"].mean() for i in range(4, 9)]
+    assert f"rho(B, Fs) {min(rho):.2f} to {max(rho):.2f}" in text
+    left_out = uninformative_definitions(results["learning_time"]["definitions"])
+    assert f"under {8 - len(left_out)} informative definitions" in text and f"({len(left_out)} more hold" in text
+    for row in results["learning_time"]["median_reduction"].itertuples():
+        assert f"{row.text} with {row.capacity_ah:g} Ah" in text
+    evidence = next(m.evidence for c, m in evaluated if c.id == "conclusion.r6_r7_better_than_r1_r2")
+    won, total, lost = re.search(r"(\d+) of (\d+) comparisons won, (\d+) lost", evidence).groups()
+    assert f"win {won} of {total} comparisons and lose {lost} ({status['conclusion.r6_r7_better_than_r1_r2']})" in text
+    assert f"(R1 {status['fig3.r1_adapts']}, R2 {status['fig3.r2_adapts']})" in text
+    # the numbers move with the results, and a missing experiment leaves a line that says so
+    half = {**results, "fig4": {**results["fig4"], "per_seed": results["fig4"]["per_seed"].iloc[:50]}}
+    assert "the body node and 50 on the buoy" in report.abstract_block(half, evaluated)
+    assert report.abstract_block({}, evaluated).startswith("(run `python -m replicate.all`")
+
+
 def test_report_without_results_exits_cleanly(tmp_path):
     from replicate import report
 

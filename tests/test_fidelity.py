@@ -101,11 +101,9 @@ def test_the_fidelity_table_has_every_variation_on_its_batteries_under_every_def
     _, result = sensitivity
     table = result.tables["fidelity"]
     cases = set(zip(table["variation"], table["capacity_ah"]))
-    expected = {
-        (v, c)
-        for v in ("default", "4 bins", "8 bins + day/night", "16 bins", "gamma=0.9", "gamma=0.95", "gamma=0.99")
-        for c in (5.2, 3.2)
-    } | {("battery 1.6 Ah", 1.6)}
+    loads = [f"{key}={value:g}" for key, value in spec.LOADS]
+    variations = ("default", "4 bins", "8 bins + day/night", "16 bins", "gamma=0.9", "gamma=0.95", "gamma=0.99")
+    expected = {(v, c) for v in (*variations, *loads) for c in (5.2, 3.2)} | {("battery 1.6 Ah", 1.6)}
     assert cases == expected
     for _, g in table.groupby(["variation", "capacity_ah"]):
         assert list(g["definition"]) == [d.name for d in DEFINITIONS]
@@ -124,6 +122,38 @@ def test_the_fidelity_table_has_every_variation_on_its_batteries_under_every_def
     assert set(table.loc[table["variation"] == "gamma=0.99", "gamma"]) == {0.99}
     assert {"sensitivity", "fidelity", "optimal_policies"} <= set(result.tables)
     assert "learning_time_fidelity" in result.figures
+
+
+def test_each_load_assumption_is_varied_and_the_buoy_claims_are_measured_under_every_variation(sensitivity):
+    """claims.csv: every claim Figures 4-7 and the learning time decide, under each variation
+    with both of the figures' batteries (the report's robustness column reads it); the highest
+    load moves with each load assumption, the harvest with the derate alone."""
+    from replicate.claims import CLAIMS, STATUSES
+
+    _, result = sensitivity
+    assert {key for key, _ in spec.LOADS} == {"measurement_s", "mcu_w", "anemometer_w", "beacon_w", "derate"}
+    claims = result.tables["claims"]
+    decided = {c.id for c in CLAIMS if set(c.experiments) <= {"fig4", "fig5", "fig6", "fig7", "learning_time"}}
+    assert "learning_time.reduction_81" in decided and "fig4.r6_needs_two_weeks" in decided
+    for variation, g in claims.groupby("variation"):
+        assert set(g["claim"]) == decided, variation
+    assert "battery 1.6 Ah" not in set(claims["variation"])  # no Figure 4: the figures' batteries only
+    assert claims["status"].isin(STATUSES).all()
+    energy = result.tables["fidelity"].groupby("variation")[["max_load_wh_per_day", "mean_harvest_wh_per_day"]].first()
+    default = energy.loc["default"]
+    for key, value in spec.LOADS:
+        moved = energy.loc[f"{key}={value:g}"] != default
+        assert list(moved) == ([False, True] if key == "derate" else [True, False]), key
+
+
+def test_a_bad_load_variation_is_named_with_what_is_allowed():
+    from replicate.errors import ConfigError
+    from replicate.experiments.buoy import _fidelity_cases
+
+    run = RunSpec(Buoy(), QLearning(), ["R6", "R7"], {}, seed=0, n_seeds=2)
+    for loads in ([["no_such_key", 1.0]], [["derate", 2.0]], [["derate", "high"]], [[1, 2, 3]]):
+        with pytest.raises(ConfigError, match="options.loads"):
+            _fidelity_cases(run, LearningTimeSensitivityOptions(loads=loads))
 
 
 def test_the_optimal_policies_are_value_iteration_on_the_matching_model(sensitivity):
@@ -152,7 +182,12 @@ def test_the_sensitivity_table_is_unchanged_by_the_fidelity_variations(sensitivi
     alone = run_sensitivity(
         RunSpec(node, QLearning(), ["R6", "R7"], {}, seed=0, n_seeds=4),
         LearningTimeSensitivityOptions(
-            start_dates=[node.start_date], mountings=[node.mounting], state_spaces=[], gammas=[], small_capacities_ah=[]
+            start_dates=[node.start_date],
+            mountings=[node.mounting],
+            state_spaces=[],
+            gammas=[],
+            small_capacities_ah=[],
+            loads=[],
         ),
     )
     assert alone.tables["sensitivity"].equals(result.tables["sensitivity"])

@@ -71,6 +71,7 @@ FEWER = {
         "options.start_dates=[2021-06-01]",
         "options.mountings=[horizontal]",
         "options.state_spaces=[]",
+        "options.loads=[]",
     ],
 }
 

@@ -3,6 +3,7 @@
 The report, ``paper/README.md``, is prose around generated blocks delimited by
 ``<!-- BEGIN name -->`` and ``<!-- END name -->``; this command rewrites every block:
 
+* ``abstract``: the abstract, every number and status in it from the results (:func:`abstract_block`);
 * ``claims``: every claim of :mod:`replicate.claims`, our measurement with its CI, the
   status measured (flagged where it differs from the one recorded), why, and its robustness;
 * ``revisions``: every claim whose rule was revised after its numbers were seen, with its
@@ -26,13 +27,13 @@ from pathlib import Path
 import numpy as np
 
 from replicate.analysis.buoy import uninformative_definitions
-from replicate.claims import evaluate, load_results
+from replicate.claims import STATUSES, evaluate, load_results
 
 
-def claims_block(results: dict) -> str:
+def claims_block(results: dict, evaluated=None) -> str:
     """The claims table: claim, the paper's statement, our measurement, the status measured
     (flagged where it differs from the one recorded), why (and the rule's revision, if any), and how far the verdict can be
-    leaned on (:attr:`replicate.claims.Claim.robustness`)."""
+    leaned on (:attr:`replicate.claims.Claim.robustness`); ``evaluated``: :func:`evaluate`'s, if already made."""
     rows = [
         "| claim | the paper says | we measure (95 % CI) | status | why | robustness |",
         "|---|---|---|---|---|---|",
@@ -41,7 +42,7 @@ def claims_block(results: dict) -> str:
     def cell(text) -> str:  # a "|" inside a cell (|Q_T - Q*|) would end it
         return str(text).replace("|", "\\|")
 
-    for claim, measured in evaluate(results):
+    for claim, measured in evaluated or evaluate(results):
         if measured is None:
             found, status = "not run", f"{claim.expected} (recorded)"
         else:
@@ -55,21 +56,35 @@ def claims_block(results: dict) -> str:
     return "\n".join(rows)
 
 
+#: The sensitivity experiments that rerun claims: (experiment, table), a row per variation and
+#: claim with its status, the default's under ``variation == "default"``.
+SENSITIVITY_TABLES = (("body_sensitivity", "sensitivity"), ("learning_time_sensitivity", "claims"))
+
+
 def robustness(claim, results: dict) -> str:
-    """The claim's status in every variation of ``body_sensitivity`` (one change at a time of
-    the unreported parameters, the readings and beta), the variations that change it named; for
-    a claim that experiment does not rerun, the claim's own assessment (``claim.robustness``)."""
-    table = results.get("body_sensitivity", {}).get("sensitivity")
-    rows = None if table is None else table[table["claim"] == claim.id]
-    if rows is None or rows.empty:
+    """The claim's status in every variation of the sensitivity experiment that reruns it
+    (``body_sensitivity``: one change at a time of the unreported parameters, the readings and
+    beta; ``learning_time_sensitivity``: of the buoy's load assumptions), the variations that
+    change it named, and the claim's own assessment (``claim.robustness``) where it has one; for
+    a claim no such experiment reruns, that assessment alone."""
+    for experiment, name in SENSITIVITY_TABLES:
+        table = results.get(experiment, {}).get(name)
+        rows = None if table is None else table[table["claim"] == claim.id]
+        if rows is not None and not rows.empty:
+            break
+    else:
         return claim.robustness + " (by hand: no sensitivity run reruns it)"
-    default = rows.loc[rows["section"] == "default", "status"].iloc[0]
-    varied = rows[rows["section"] != "default"]
+    default = rows.loc[rows["variation"] == "default", "status"].iloc[0]
+    varied = rows[rows["variation"] != "default"]
     moved = varied[varied["status"] != default]
+    by_hand = "" if claim.robustness == "not assessed" else f"; by hand: {claim.robustness}"
     if moved.empty:
-        return f"robust: {default} in all {len(varied)} variations of body_sensitivity"
+        return f"robust: {default} in all {len(varied)} variations of {experiment}{by_hand}"
     changes = "; ".join(f"{v}: {s}" for v, s in zip(moved["variation"], moved["status"]))
-    return f"fragile: {default} by default, other in {len(moved)} of {len(varied)} variations of body_sensitivity ({changes})"
+    return (
+        f"fragile: {default} by default, other in {len(moved)} of {len(varied)} variations of {experiment} "
+        f"({changes}){by_hand}"
+    )
 
 
 def parameters_block() -> str:
@@ -192,10 +207,70 @@ def revisions_block() -> str:
     return "\n".join(rows)
 
 
+def abstract_block(results: dict, evaluated=None) -> str:
+    """The abstract: what was done and found, each number and each claim's status (in brackets)
+    read from the results (``evaluated``: :func:`evaluate`'s, if already made); the reasons given
+    are the claims' own arguments, which hold whatever the numbers."""
+    from replicate import paper
+    from replicate.claims.buoy import BUOY_FIGURES
+
+    s = {c.id: m.status for c, m in evaluated or evaluate(results) if m is not None}
+    try:  # a claim's status (s[id]) or an experiment's table not in the results: KeyError
+        n_body, n_buoy = results["fig3"]["consumption"]["run"].nunique(), len(results["fig4"]["per_seed"])
+        rho = [results[name]["per_seed"]["fs_battery_spearman"].mean() for name in BUOY_FIGURES]
+        lt, fidelity = results["learning_time"], results["learning_time_sensitivity"]["fidelity"]
+        sweep = results["rho_sweep"]
+        tally = ", ".join(f"{n} {v}" for v in STATUSES if (n := list(s.values()).count(v)))
+        left_out = uninformative_definitions(lt["definitions"])
+        informative = lt["definition_reductions"][~lt["definition_reductions"]["definition"].isin(left_out)]
+        regret = fidelity[(fidelity["definition"] == "regret") & (fidelity["variation"] != "default")]
+        constants = set(sweep["arms"].loc[sweep["arms"]["family"] == "constant rho (R2)", "reward"])
+        against = sweep["dominance"][sweep["dominance"]["reward"].isin(constants)]
+        winner = against["dominates"]
+        won, lost = (winner == against["against"]).sum(), (winner == against["reward"]).sum()
+        medians = " and ".join(f"{r.text} with {r.capacity_ah:g} Ah" for r in lt["median_reduction"].itertuples())
+        days, rho_paper, claimed = paper.LEARNING_DAYS, ", ".join(f"{v:g}" for v in paper.RHO), paper.REDUCTION * 100
+        return (
+            f"We rebuilt both case studies of the paper from its text and from public component data, and judged each "
+            f"of its {len(s)} claims (one row each below; their statuses: {tally}) over {n_body} independent runs "
+            f"on the body node and {n_buoy} on the buoy, with 95 % bootstrap confidence intervals and a rule for each "
+            "verdict written in its check; the rules revised after their numbers were seen are listed with their "
+            'earlier verdicts (section "Rules revised after the numbers were seen"). A claim\'s status is in brackets. '
+            f"On the body sensor node: survival for a week ({s['fig3.all_survive_a_week']}), R3's flat consumption "
+            f"({s['fig3.r3_flat']}) and Table 5's energy ranking ({s['table5.energy_consumption']}); the central claim "
+            "that the beta-balanced rewards R1 and R2 raise consumption when more energy is harvested "
+            f"(R1 {s['fig3.r1_adapts']}, R2 {s['fig3.r2_adapts']}): both rewards are a term in the action plus a term "
+            "in the harvest, so their best action is the same in every activity, as the model's oracle confirms; R5, "
+            f"which couples the action to the wearer's motion, adapts ({s['fig3.r5_adapts']}). On the solar buoy the "
+            f"measurement frequency follows the battery level ({s['buoy.frequency_follows_battery']}: mean Spearman "
+            f"rho(B, Fs) {min(rho):.2f} to {max(rho):.2f} over Figures 4-8, against a threshold of {paper.TRACKING_RHO:g} "
+            f"set after the first of these numbers were published). The headline claim, that R7 learns in under "
+            f"{days['R7']:g} days where R6 needs more than {days['R6']:g} (a reduction of {claimed:.0f} %), is judged "
+            f"under {informative['definition'].nunique()} informative definitions of learning time ({len(left_out)} more "
+            f"hold from the start in most runs and are shown, not counted) ({s['learning_time.reduction_81']}); judged on "
+            f"the Kaplan-Meier fractions, R7 learnt by day {days['R7']:g} ({s['fig6.r7_learns_in_three_days']}) and R6 not "
+            f"learnt by day {days['R6']:g} ({s['fig4.r6_needs_two_weeks']}). In the {len(regret)} other cases of the "
+            "fidelity table (state spaces, discount factors, load assumptions, batteries) R7 is surely faster (regret "
+            f"definition) in {(regret['ci_low'] > 0).sum()} and reaches {claimed:.0f} % in "
+            f"{(regret['ci_high'] >= paper.REDUCTION).sum()}: "
+            "value iteration shows that R6 and R7 prescribe the same action wherever the battery usually is, so both "
+            f"learn the same thing at the same pace, and at most {informative['odds_paper_times'].max() * 100:.0f} % of pairs of "
+            f"runs on the same weather show the paper's pattern; the reduction of the censored median learning times "
+            f"is {medians}. A sweep of R6's rho tests the paper's ({rho_paper}) as its best ({s['fig4.rho_best']}), and R6 "
+            f"and R7 against a constant balance (R2 carried to the buoy) win {won} of {len(against)} comparisons and lose "
+            f"{lost} ({s['conclusion.r6_r7_better_than_r1_r2']}). Where the paper leaves a choice open, the deviation "
+            "table says which reading we took and which experiment tests its effect."
+        )
+    except KeyError:
+        return "(run `python -m replicate.all`: the abstract reads every experiment's results)"
+
+
 def blocks(results: dict, results_root: Path) -> dict[str, str]:
     """Every generated block of the report, from the results."""
+    evaluated = evaluate(results)  # once: the abstract and the claims table give the same measurements
     return {
-        "claims": claims_block(results),
+        "abstract": abstract_block(results, evaluated),
+        "claims": claims_block(results, evaluated),
         "revisions": revisions_block(),
         "parameters": parameters_block(),
         "table5": table5_block(results_root),

@@ -14,6 +14,7 @@ from replicate._lazy import pd
 from replicate.analysis.arms import make_arms
 from replicate.analysis.buoy import reduction_ci
 from replicate.censored import median_days, median_reduction
+from replicate.claims import CLAIMS
 from replicate.errors import ConfigError, check_in_range
 from replicate.experiments import ExperimentResult
 from replicate.experiments.buoy_runs import (
@@ -183,7 +184,10 @@ def run_learning_time(spec: RunSpec, options: LearningTimeOptions | None = None)
 
 
 def _fidelity_cases(spec: RunSpec, options: LearningTimeSensitivityOptions) -> list:
-    """(variation, node, agent, capacities) of every fidelity case, the default first."""
+    """(variation, node, agent, capacities, claimed) of every fidelity case, the default first;
+    ``claimed``: the claims are measured on it (:func:`claim_rows`): the default and the load
+    variations, which change the node's energy balance (the model-fidelity ones are left out:
+    the main job's time)."""
     if any(not isinstance(v, (list, tuple)) or len(v) != 2 or not isinstance(v[1], bool) for v in options.state_spaces):
         raise ConfigError(
             "options.state_spaces",
@@ -193,18 +197,77 @@ def _fidelity_cases(spec: RunSpec, options: LearningTimeSensitivityOptions) -> l
     for g in options.gammas:
         check_in_range("options.gammas", g, 0.0, 1.0)
     node, agent, caps = spec.node, spec.agent, list(options.capacities_ah)
-    cases = [("default", node, agent, caps)]
+    cases = [("default", node, agent, caps, True)]
     for bins, day_night in options.state_spaces:
         label = f"{bins} bins" + (" + day/night" if day_night else "")
-        cases.append((label, dataclasses.replace(node, n_battery_bins=bins, day_night_state=day_night), agent, caps))
+        cases.append(
+            (label, dataclasses.replace(node, n_battery_bins=bins, day_night_state=day_night), agent, caps, False)
+        )
     # the agent's gamma, and value iteration's with it (run_buoy)
-    cases += [(f"gamma={g:g}", node, dataclasses.replace(agent, gamma=g), caps) for g in options.gammas]
-    return cases + [(f"battery {cap:g} Ah", node, agent, [cap]) for cap in options.small_capacities_ah]
+    cases += [(f"gamma={g:g}", node, dataclasses.replace(agent, gamma=g), caps, False) for g in options.gammas]
+    fields = {f.name for f in dataclasses.fields(node)}
+    for pair in options.loads:
+        if not (isinstance(pair, (list, tuple)) and len(pair) == 2 and pair[0] in fields):
+            raise ConfigError(
+                "options.loads", listed(options.loads), "[buoy parameter, value] pairs, e.g. [[derate, 0.86]]"
+            )
+        try:
+            cases.append((f"{pair[0]}={pair[1]:g}", dataclasses.replace(node, **{pair[0]: pair[1]}), agent, caps, True))
+        except (ConfigError, TypeError, ValueError) as exc:  # the node's own check, or a value that is no number
+            allowed = exc.allowed if isinstance(exc, ConfigError) else "a number"
+            raise ConfigError("options.loads", listed(pair), f"node.{pair[0]}: {allowed}") from None
+    return cases + [(f"battery {cap:g} Ah", node, agent, [cap], False) for cap in options.small_capacities_ah]
+
+
+#: The figures whose runs a case of the learning-time sensitivity repeats: (figure, reward,
+#: battery), as conf/exp/fig4.yaml ... fig7.yaml set them.
+_BIG, _SMALL = paper.CAPACITIES_AH
+FIGURE_RUNS = (("fig4", "R6", _BIG), ("fig5", "R6", _SMALL), ("fig6", "R7", _BIG), ("fig7", "R7", _SMALL))
+
+
+def claim_rows(variation: str, runs_by_cap: dict, seed: int, tolerance: float, definitions, reductions) -> list:
+    """Every claim that Figures 4-7's and the learning time's tables decide, measured on one
+    case's runs of R6 and R7 (``definitions`` and ``reductions``: its tables of
+    :func:`replicate.experiments.learning_readings.definition_tables`): rows variation, claim,
+    status, recorded, evidence, as body_sensitivity's; none for a case without the figures' batteries."""
+    runs = {(r.arm.label, cap): r for cap, some in runs_by_cap.items() for r in some}
+    if any((reward, cap) not in runs for _, reward, cap in FIGURE_RUNS):
+        return []
+
+    def tables(r):
+        return {
+            "per_seed": per_seed_table(r),
+            "frequency_by_battery": frequency_by_battery(r),
+            "daily_rho": daily_rho_table(r),
+        }
+
+    results = {name: tables(runs[(reward, cap)]) for name, reward, cap in FIGURE_RUNS}
+    medians = median_reduction_table(runs_by_cap, seed, tolerance)
+    results["learning_time"] = {
+        "definitions": definitions,
+        "definition_reductions": reductions,
+        "median_reduction": medians,
+    }
+    measured = [(c, c.check(results)) for c in CLAIMS if set(c.experiments) <= set(results)]
+    return [
+        {"variation": variation, "claim": c.id, "status": m.status, "recorded": c.expected, "evidence": m.evidence}
+        for c, m in measured
+    ]
+
+
+def energy_balance(runs_by_cap: dict) -> dict:
+    """The buoy's mean daily harvest over the runs' weathers (the same for every battery and
+    reward) and its highest daily load (every decision at the highest frequency), in Wh/day."""
+    run = next(iter(runs_by_cap.values()))[0]
+    buoy, sim = run.node, run.sim
+    harvest = sim.log["harvest_wh"][: sim.n_seeds].sum(axis=1).mean() / buoy.days
+    load = float(buoy.load_wh(buoy.n_actions - 1, sim.env.dark_fraction[: buoy.n_steps]).sum() / buoy.days)
+    return {"mean_harvest_wh_per_day": harvest, "max_load_wh_per_day": load}
 
 
 def fidelity_tables(
     spec: RunSpec, cases, tolerance: float, default_runs: dict | None = None
-) -> tuple[pd.DataFrame, pd.DataFrame]:
+) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:
     """The learning-time claim under every fidelity variation and every learning-time definition.
 
     Args:
@@ -213,15 +276,16 @@ def fidelity_tables(
         default_runs: the default case's runs when already simulated (``{capacity: runs}``).
 
     Returns:
-        (fidelity, optimal_policies): per variation, battery and definition the restricted mean,
-        median and learned fraction of R6 and R7, the paired reduction with its CI, and whether
-        value iteration's optimal policies of R6 and R7 differ in any state; and those optimal
-        policies, one row per variation, battery, reward and state.
+        (fidelity, optimal_policies, claims): per variation, battery and definition the restricted
+        mean, median and learned fraction of R6 and R7, the paired reduction with its CI, whether
+        value iteration's optimal policies of R6 and R7 differ in any state, and the energy
+        balance (:func:`energy_balance`); those optimal policies, one row per variation, battery,
+        reward and state; and every buoy claim's status in each claimed case (:func:`claim_rows`).
     """
 
-    rows, policies = [], []
+    rows, policies, claims = [], [], []
     estimated = {}  # node -> the R6 and R7 models (p, r) of the cases run so far
-    for variation, buoy, agent, caps in progress.iterate(cases, desc="fidelity cases"):
+    for variation, buoy, agent, caps, claimed in progress.iterate(cases, desc="fidelity cases"):
         if variation == "default" and default_runs is not None and set(caps) <= set(default_runs):
             runs_by_cap = {cap: default_runs[cap] for cap in caps}
         else:
@@ -230,6 +294,9 @@ def fidelity_tables(
         for runs in runs_by_cap.values():
             estimated.setdefault(runs[0].node, [r.model for r in runs])
         _, by_reward, reductions = definition_tables(runs_by_cap, spec.seed, tolerance)
+        if claimed:
+            claims += claim_rows(variation, runs_by_cap, spec.seed, tolerance, by_reward, reductions)
+        energy = energy_balance(runs_by_cap)
         for cap, runs in runs_by_cap.items():
             optimal = {r.arm.label: r.optimal_policy for r in runs}
             differ = [int(s) for s in np.flatnonzero(optimal["R6"] != optimal["R7"])]
@@ -257,15 +324,17 @@ def fidelity_tables(
                     | {"reduction": red.reduction, "ci_low": red.ci_low, "ci_high": red.ci_high}
                     | {"optimal_policies_differ": bool(differ), "states_differing": " ".join(map(str, differ))}
                     | {"n_seeds": red.n_seeds, "window_days": red.window_days}
+                    | energy
                 )
-    return pd.DataFrame(rows), pd.DataFrame(policies)
+    return pd.DataFrame(rows), pd.DataFrame(policies), pd.DataFrame(claims)
 
 
 def run_sensitivity(spec: RunSpec, options: LearningTimeSensitivityOptions | None = None) -> ExperimentResult:
     """The learning-time claim across season, panel mounting and battery size
     (``sensitivity.csv``) and, at the node's own season and mounting, across the fidelity
-    variations of the model: state spaces, gamma and a smaller battery, under every
-    learning-time definition (``fidelity.csv``, ``optimal_policies.csv``)."""
+    variations of the model: state spaces, gamma, the buoy's load assumptions and a smaller
+    battery, under every learning-time definition (``fidelity.csv``, ``optimal_policies.csv``),
+    with every claim of Figures 4-7 and the learning time measured under each (``claims.csv``)."""
     from replicate.plots import plot_fidelity, plot_sensitivity
 
     options = options or LearningTimeSensitivityOptions()
@@ -281,10 +350,7 @@ def run_sensitivity(spec: RunSpec, options: LearningTimeSensitivityOptions | Non
         per_seed, summary, runs = learning_time_comparison(spec.replace(node=buoy), options.capacities_ah, tolerance)
         if buoy == node:  # the fidelity table's default case: the same runs
             default_runs = runs
-        sim = next(iter(runs.values()))[0].sim  # the weather is the same for every battery and reward
-        harvest = sim.log["harvest_wh"][: sim.n_seeds].sum(axis=1).mean() / buoy.days
-        load = float(buoy.load_wh(buoy.n_actions - 1, sim.env.dark_fraction[: buoy.n_steps]).sum() / buoy.days)
-        energy = {"mean_harvest_wh_per_day": harvest, "max_load_wh_per_day": load}
+        energy = energy_balance(runs)
         for r in summary.itertuples():
             g = per_seed[(per_seed["capacity_ah"] == r.capacity_ah) & (per_seed["reward"] == r.reward)]
             rows.append(
@@ -298,10 +364,10 @@ def run_sensitivity(spec: RunSpec, options: LearningTimeSensitivityOptions | Non
     fig = plot_sensitivity(table).figure
     red = table[table["reward"] == "reduction R7 vs R6"]
     holds = red[red["ci_low"] > 0]
-    fidelity, policies = fidelity_tables(spec, cases, tolerance, default_runs)
+    fidelity, policies, claims = fidelity_tables(spec, cases, tolerance, default_runs)
     regret = fidelity[fidelity["definition"] == "regret"]
     return ExperimentResult(
-        tables={"sensitivity": table, "fidelity": fidelity, "optimal_policies": policies},
+        tables={"sensitivity": table, "fidelity": fidelity, "optimal_policies": policies, "claims": claims},
         figures={"learning_time_sensitivity": fig, "learning_time_fidelity": plot_fidelity(fidelity).figure},
         summary={
             "scenarios": int(len(red)),

@@ -97,6 +97,24 @@ SENSITIVITY = (
     # (the report's deviation table derives them).
     ("node", "action_current_ma", ((1.57, 0.52, 0.20, 0.14, 0.126),)),
 )
+#: learning_time_sensitivity's one-at-a-time changes of the buoy's load assumptions, which set
+#: the highest daily load against the harvest: (node field, value), each one physically
+#: reasonable alternative to the default, its source or reason beside it, chosen before any run.
+LOADS = (
+    # 5 s barometer start-up and a 10 s sample, the one measuring time the paper gives (its body
+    # node's heart rate, "measured for 10 seconds"), in place of the assumed 60 s average
+    ("measurement_s", 15.0),
+    # 90 mA at 3.3 V, the upper end of the STM32F4-class datasheet's 40-90 mA running
+    ("mcu_w", 0.297),
+    # the HS model's power is not published: twice the standard WindMaster's 0.66 W, for a
+    # high-speed model that fires its transducers faster than the standard's 20 or 32 Hz
+    ("anemometer_w", 1.32),
+    # a 0.85 W lantern, half the assumed 1.7 W (a 2-NM all-round light needs only 4.3 cd,
+    # COLREGs Annex I), at the paper's 12.5 % duty
+    ("beacon_w", 0.10625),
+    # 14 % system losses, PVWatts' default (Dobos 2014, NREL/TP-6A20-62641), in place of 25 %
+    ("derate", 0.86),
+)
 #: rho_sweep's other rho vectors, each 1 >= rho1 > rho2 > rho3 > rho4 >= 0, chosen before any
 #: run: (rho, why).
 RHOS = (
@@ -208,6 +226,12 @@ class LearningTimeSensitivityOptions(BatteriesOptions):
         unit="Ah",
         doc="fidelity.csv: smaller batteries ([]: none)",
         source="assumption: half of 3.2 Ah, so that one decision moves the charge twice as much",
+    )
+    loads: List[Any] = _listed_field(
+        LOADS,
+        doc="fidelity.csv and claims.csv: one-at-a-time changes of the buoy's load assumptions, each "
+        "[node key, value], at the node's season and mounting on every battery ([]: none)",
+        source="assumption: one physically reasonable alternative per load assumption (spec.LOADS gives each reason)",
     )
 
 
