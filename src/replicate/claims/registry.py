@@ -48,7 +48,8 @@ class Claim:
         robustness: how far the verdict can be leaned on, assessed by hand, for a claim that no
             sensitivity experiment reruns: ``robust``, ``fragile: <why>`` or ``not assessed``.
             The body node's claims have none: the report computes theirs from
-            ``body_sensitivity`` (:func:`replicate.report.robustness`).
+            ``body_sensitivity``, and that of the claims ``learning_time_sensitivity`` reruns
+            from it, this assessment beside (:func:`replicate.report.robustness`).
         revised: when and why the rule was last changed after its numbers had been seen, with
             the verdict it gave before (empty: the rule is the one first written).
     """
