@@ -234,20 +234,10 @@ def claim_rows(variation: str, runs_by_cap: dict, seed: int, tolerance: float, d
     if any((reward, cap) not in runs for _, reward, cap in FIGURE_RUNS):
         return []
 
-    def tables(r):
-        return {
-            "per_seed": per_seed_table(r),
-            "frequency_by_battery": frequency_by_battery(r),
-            "daily_rho": daily_rho_table(r),
-        }
-
-    results = {name: tables(runs[(reward, cap)]) for name, reward, cap in FIGURE_RUNS}
+    made = {"per_seed": per_seed_table, "frequency_by_battery": frequency_by_battery, "daily_rho": daily_rho_table}
+    results = {name: {k: f(runs[(reward, cap)]) for k, f in made.items()} for name, reward, cap in FIGURE_RUNS}
     medians = median_reduction_table(runs_by_cap, seed, tolerance)
-    results["learning_time"] = {
-        "definitions": definitions,
-        "definition_reductions": reductions,
-        "median_reduction": medians,
-    }
+    results["learning_time"] = dict(definitions=definitions, definition_reductions=reductions, median_reduction=medians)
     measured = [(c, c.check(results)) for c in CLAIMS if set(c.experiments) <= set(results)]
     return [
         {"variation": variation, "claim": c.id, "status": m.status, "recorded": c.expected, "evidence": m.evidence}
