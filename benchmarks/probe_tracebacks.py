@@ -40,6 +40,12 @@ CASES = [
     ("progress=2", {}, [*RUN, "progress=2"], "progress='2' is invalid: allowed true or false"),
     ("fix_environment=2", {}, [*RUN, "fix_environment=2"], "fix_environment='2' is invalid"),
     ("clip_rewards=5", {}, [*RUN, "clip_rewards=5"], "clip_rewards='5' is invalid"),
+    (
+        "unknown node key in a variation",
+        {},
+        ["+exp=body_sensitivity", "n_seeds=2", "options.variations=[[node,foo,[1]]]"],
+        "options.variations='[node, foo, ...]' is invalid: allowed a key of node",
+    ),
 ]
 
 

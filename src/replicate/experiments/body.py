@@ -280,13 +280,19 @@ def table5_markdown(table: pd.DataFrame, n_seeds: int) -> str:
 
 
 # --- sensitivity of the body-node claims -----------------------------------------------------------
-def sensitivity_cases(variations) -> list[tuple]:
+def sensitivity_cases(variations, spec: RunSpec) -> list[tuple]:
     """The cases of :func:`run_body_sensitivity`: the default, then (section, key, value) of
-    each one-at-a-time variation."""
+    each one-at-a-time variation; a key that ``spec``'s agent or node lacks is refused before any run."""
     cases = [("default", "", None)]
     for section, key, values in variations:
         if section not in ("reward_params", "agent", "node"):
             raise ConfigError("options.variations", section, "reward_params, agent or node")
+        if section != "reward_params" and key not in (
+            keys := [f.name for f in dataclasses.fields(getattr(spec, section))]
+        ):
+            raise ConfigError(
+                "options.variations", f"[{section}, {key}, ...]", f"a key of {section}: {', '.join(keys)}"
+            )
         cases += [(section, key, v) for v in values]
     return cases
 
@@ -363,7 +369,7 @@ def run_body_sensitivity(
     (the count parts' returns) makes the result from them. The rows of a case do not depend on
     which cases share its part."""
     options = options or BodySensitivityOptions()
-    cases = sensitivity_cases(options.variations)
+    cases = sensitivity_cases(options.variations, spec)
     rows = shared(cases, lambda some: sensitivity_rows(spec, some, options), part, parts)
     if part is not None:
         return rows
