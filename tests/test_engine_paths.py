@@ -257,7 +257,7 @@ def test_a_log_the_node_does_not_have_is_a_config_error():
 
 def test_the_memory_estimate_bounds_the_traced_peak():
     node = BodyNode()
-    simulate(node, ["R1"], QLearning(), seed=0, n_seeds=2)  # warm-up: compile, caches
+    simulate(node, ["R1"], QLearning(), seed=0, n_seeds=2, engine="compiled")  # warm-up: numba loaded, caches
     tracemalloc.start()
     try:
         simulate(node, ["R1", "R2", "R3", "R4", "R5"], QLearning(), seed=0, n_seeds=400)

@@ -1,68 +1,22 @@
 """The memory preflight tells the truth (issue 23): the estimate of every experiment (every row of
 ``preflight.COSTS``; fig5-fig7 share fig4's) bounds the peak resident memory a small run adds to
-its process, by at most 1.5 times; a run that does not fit is refused in one line with a size
-that does fit; absurd sizes are one line naming the key."""
+its process, by at most 1.5 times (measured by ``benchmarks/bench_experiments.py``'s probe, which
+gives environment.md's table at the defaults); a run that does not fit is refused in one line
+with a size that does fit; absurd sizes are one line naming the key."""
 
-import json
-import subprocess
-import sys
-import textwrap
+import importlib.util
+from pathlib import Path
 
 import pytest
 
 from replicate.experiments import EXPERIMENTS
 
+_spec = importlib.util.spec_from_file_location("bench", Path(__file__).parents[1] / "benchmarks/bench_experiments.py")
+bench = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(bench)
+
 pytestmark = pytest.mark.xdist_group("memory")
 
-#: In a fresh process, for each (name, available, overrides, out) of the JSON list argv[1], in a child
-#: forked from it (two at a time; the libraries a run loads are the child's): validate, check and run
-#: the experiment as the command line does (its answer in the file ``out``); print a list of [the estimate, the peak resident memory
-#: added since the check, the check's error or None] for each.
-PROBE = textwrap.dedent(
-    """
-    import json, os, resource, sys
-    import psutil
-    from replicate import preflight, run
-    from replicate.compose import compose_experiment
-    from replicate.errors import ConfigError
-    from replicate.jobs import validate
-
-    def measure(name, available, overrides):
-        if available is not None:  # the memory the check sees
-            psutil.virtual_memory = lambda: type("M", (), {"available": available})
-        run.use_agg()
-        job = validate(compose_experiment(name, overrides))
-        n_arms = preflight.batch_arms(job.experiment.load(), job.rewards, job.reward_params, job.options)
-        need = preflight.estimate_bytes(name, job.node, n_arms, job.n_seeds)
-        try:
-            run.check_before_running(job)
-        except ConfigError as exc:
-            return [need, 0, str(exc)]
-        before = psutil.Process().memory_info().rss
-        run.write(job, *run.execute(job), {})
-        return [need, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024 - before, None]
-
-    found, running = [None] * len(json.loads(sys.argv[1])), {}
-    for i, (name, available, overrides, out) in enumerate(json.loads(sys.argv[1]) + [[None] * 4] * 2):
-        if running and (len(running) == 2 or name is None):
-            pid, status = os.wait()
-            done, out_done = running.pop(pid)
-            found[done] = json.loads(open(out_done).read()) if status == 0 else f"exit status {status}"
-        if name is None:
-            continue
-        pid = os.fork()
-        if pid == 0:
-            code = 1
-            try:
-                result = measure(name, available, overrides)
-                open(out, "w").write(json.dumps(result))
-                code = 0
-            finally:
-                os._exit(code)
-        running[pid] = (i, out)
-    print(json.dumps(found))
-    """
-)
 #: Small runs of each experiment: two seeds, a day or two, the sensitivities' fewest cases.
 SMALL = {"body": ["n_seeds=2", "node.days=1"], "buoy": ["n_seeds=2", "node.days=2"]}
 FEWER = {
@@ -74,24 +28,19 @@ FEWER = {
     ],
 }
 
-#: Runs where the seeds (the bootstrap) or the decisions (the simulation's arrays) weigh.
+#: Runs where the seeds (the bootstrap) or the decisions (the simulation's arrays, the oracle's
+#: replay) weigh; on the buoy, numba loaded by the second battery's batch.
 LARGER = [
     ("fig3", ["n_seeds=600", "node.days=1"]),
     ("fig3", ["n_seeds=5", "node.days=300"]),
+    ("rho_sweep", ["n_seeds=300", "node.days=2"]),
 ]
 
 
 def probe(tmp_path, runs) -> list:
-    """PROBE's answer for ``runs``, (name, available bytes or None, overrides) each."""
-    args = []
-    for i, (name, available, overrides) in enumerate(runs):
-        where = tmp_path / f"{i}"
-        where.mkdir(parents=True)
-        paths = [f"paths.results={where}/r", f"paths.figures={where}/f", f"paths.cache={where}/c"]
-        args.append((name, available, [*overrides, *paths, "skip_completed=false"], str(where / "probe.json")))
-    proc = subprocess.run([sys.executable, "-c", PROBE, json.dumps(args)], capture_output=True, text=True, timeout=300)
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    return json.loads(proc.stdout.splitlines()[-1])
+    """The benchmark's probe (``bench_experiments.py --memory``) of ``runs``, (name, available
+    bytes or None, overrides) each, two at a time."""
+    return bench.measure_memory(tmp_path, runs, at_once=2, timeout=300)
 
 
 def small(name) -> list:

@@ -79,15 +79,21 @@ def estimate_models(node, arms, seed: int, n_weathers: int = 20, n_charges: int 
     (``tests/test_engine_paths.py``)."""
     from replicate import compile_cost
 
-    n_bins = node.n_battery_bins
     env = node.sample_environment(seed, np.arange(10**6, 10**6 + n_weathers))
-    soc = (np.arange(n_bins)[:, None] + ((np.arange(n_charges) + 0.5) / n_charges)[None, :]) / n_bins  # (bins, C)
+    soc = charge_grid(node, n_charges)
     grid = n_weathers * node.n_steps * soc.size * node.n_actions * len(arms)
     estimated = (
         _estimate_compiled(node, arms, env, soc, n_weathers) if compile_cost.pays(grid, PLANNER_MIN_WORK) else None
     )
     p, rewards = estimated or _estimate_numpy(node, arms, env, soc, n_weathers)
     return [BinModel(p, r, value_iteration(p, r, gamma), gamma) for r in rewards]
+
+
+def charge_grid(node, n_charges: int = 4) -> np.ndarray:
+    """The states of charge the model steps from: ``n_charges`` fixed quantiles inside each
+    battery bin, shape (bins, C)."""
+    n_bins = node.n_battery_bins
+    return (np.arange(n_bins)[:, None] + ((np.arange(n_charges) + 0.5) / n_charges)[None, :]) / n_bins
 
 
 def _estimate_numpy(node, arms, env, soc, n_weathers: int) -> tuple[np.ndarray, list]:

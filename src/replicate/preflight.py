@@ -87,47 +87,133 @@ def check_disk(key: str, folder) -> None:
 
 
 #: The cost model of :func:`estimate_bytes`, per experiment function: (MiB of the libraries a run
-#: loads after the check, its tables and figures; times the simulation's arrays
-#: (:func:`replicate.engine.estimate_memory_bytes`: environment, exploration draws, logs, policies),
-#: for them and the analysis's copies of them; times one bootstrap matrix, N_RESAMPLES x n_seeds
-#: float64 (:func:`replicate.stats.resample_counts`: the one being built, the cached ones, scipy's
-#: BCa); KiB per decision, what does not grow with the seeds (a figure over the deployment)).
-#: Fitted to the peak resident memory of runs, on the safe side where runs grow (many seeds or
-#: decisions); tests/test_preflight.py checks every experiment against it.
+#: loads after the check (pandas, scipy, matplotlib, the experiment's modules), measured on small
+#: runs, where the arrays weigh nothing; on how many runs it computes the reward optimum
+#: (:func:`optimum_bytes`): ``"n_seeds"`` (Figure 3's oracle, on the simulation's runs),
+#: ``"default"`` (:data:`replicate.diagnosis.OPTIMA`'s), None (none); what it keeps to its end:
+#: None (its simulation), ``"capacities_ah"`` (the simulation of each battery), ``"tables"`` (the
+#: per-seed tables alone: the simulation is freed before the analysis), ``"variations"`` (the
+#: per-seed tables of each case)). tests/test_preflight.py checks every experiment.
 COSTS = {
-    "body:run_fig3": (130, 6.5, 3.6, 0),
-    "body:run_table5": (105, 5, 1.5, 0),
-    "body:run_body_sensitivity": (130, 13, 1.5, 0),
-    "coursework:run_diagnose": (135, 2, 2.7, 56),
-    "buoy:run_buoy_figure": (16, 2, 3.75, 230),
-    "buoy:run_learning_time": (40, 2, 8.6, 24),
-    "buoy:run_sensitivity": (44, 2, 8.6, 24),
-    "coursework:run_buoy_rewards": (42, 2, 3.5, 25),
-    "rho_sweep:run_rho_sweep": (42, 2, 12, 27),
-    "dqn:run_dqn": (330, 1, 4, 24),
+    "body:run_fig3": (125, "n_seeds", None),
+    "body:run_table5": (105, None, "tables"),
+    "body:run_body_sensitivity": (125, None, "variations"),
+    "coursework:run_diagnose": (130, "default", None),
+    "buoy:run_buoy_figure": (17, "default", None),
+    "buoy:run_learning_time": (16, "default", "capacities_ah"),
+    "buoy:run_sensitivity": (20, "default", "capacities_ah"),
+    "coursework:run_buoy_rewards": (18, "default", "capacities_ah"),
+    "rho_sweep:run_rho_sweep": (18, "default", "capacities_ah"),
+    "dqn:run_dqn": (330, "default", None),
 }
-#: MiB numba's compiler takes where the compiled engine runs (from AUTO_MIN_DECISIONS decisions x runs).
-NUMBA_MIB = 160
-#: Seeds at which the heap has grown to twice the bootstrap's arrays (glibc keeps the freed rows).
-HEAP_SEEDS = 10_000
+#: MiB numba takes where a compiled path runs: the kernels loaded from its cache, or compiled
+#: where :func:`replicate.precompile.done` says the cache is cold.
+NUMBA_MIB = {"loaded": 105, "compiled": 185}
+#: (N_RESAMPLES, n_seeds) arrays one bootstrap holds at once (:func:`replicate.stats.resample_counts`:
+#: the resample indices, the rows of counts, the stacked counts and their float copy).
+BOOTSTRAP_COPIES = 4
+#: Bytes of a row of a per-seed table (about 13 columns of 8 bytes and the labels), one per run,
+#: arm and state.
+ROW_BYTES = 200
 
 
-def estimate_bytes(experiment: str, node, n_arms: int, n_seeds: int) -> int:
+def _traced_peak(compute) -> int:
+    """Bytes ``compute()`` allocates at its peak above what it starts with (tracemalloc, which
+    numpy's buffers report to)."""
+    import tracemalloc
+
+    started = not tracemalloc.is_tracing()
+    if started:
+        tracemalloc.start()
+    tracemalloc.reset_peak()
+    start = tracemalloc.get_traced_memory()[0]
+    compute()
+    peak = tracemalloc.get_traced_memory()[1] - start
+    if started:
+        tracemalloc.stop()
+    return peak
+
+
+def optimum_bytes(node, arms, n_runs: int) -> int:
+    """Bytes the node's reward optimum allocates at its peak on ``n_runs`` environments: every
+    action replayed at every step of every run (``"immediate"``, runs x T x A, one arm at a time:
+    the node's step, which outweighs a reward's arrays) or the planner's grid (``"value_iteration"``,
+    weathers x T x charges x A, :func:`replicate.planning.estimate_models` with ``arms``, on numpy).
+    Measured on one and two environments of a day; every array is per environment and decision."""
+    from replicate import planning
+
+    day = dataclasses.replace(node, days=min(node.days, 1))
+
+    def peak(n: int) -> int:
+        if day.optimum == "immediate":
+            env, rows = day.sample_environment(0, np.arange(n)), np.arange(n)[:, None, None]
+            charge = np.broadcast_to(day.battery.initial_charge(n)[:, None, None], (n, day.n_steps, 1))
+            t, action = np.arange(day.n_steps)[None, :, None], np.arange(day.n_actions)[None, None, :]
+            return _traced_peak(lambda: day.step(env, t, action, charge, rows))
+        env, soc = day.sample_environment(0, np.arange(10**6, 10**6 + n)), planning.charge_grid(day)
+        return _traced_peak(lambda: planning._estimate_numpy(day, arms, env, soc, n))
+
+    one = peak(1)
+    return int(one + (n_runs * node.n_steps / day.n_steps - 1) * (peak(2) - one))
+
+
+def estimate_bytes(
+    experiment: str, node, n_arms: int, n_seeds: int, rewards=(), reward_params=None, options=None
+) -> int:
     """Bytes a run of ``experiment`` (a name of :data:`~replicate.experiments.EXPERIMENTS`) on
-    ``n_arms`` x ``n_seeds`` runs of ``node`` adds to this process at its peak (:data:`COSTS`)."""
-    from replicate import engine, stats
+    ``n_arms`` x ``n_seeds`` runs of ``node`` adds to this process at its peak, by :data:`COSTS`:
+    the libraries it loads (numba's where a compiled path runs); the simulation's arrays
+    (:func:`replicate.engine.estimate_memory_bytes`, kept through the analysis) and per-seed tables,
+    for every batch it keeps (``options``), with the learning time's regrets on a value-iteration
+    node; the larger of the reward optimum's arrays (:func:`optimum_bytes`, with the paper's
+    rewards among ``rewards``: no user code runs before the run) and one bootstrap's
+    (:data:`BOOTSTRAP_COPIES`)."""
+    import importlib.util
+
+    from replicate import diagnosis, engine, planning, precompile, stats
+    from replicate.analysis.arms import make_arms
     from replicate.experiments import EXPERIMENTS
     from replicate.models import solar_cache
+    from replicate.rewards import REWARDS
 
-    libraries, arrays, resamples, per_decision = COSTS[EXPERIMENTS[experiment].function]
-    with solar_cache.read_only():  # the estimate samples an environment: a stored trace is read, none written
-        sim = engine.estimate_memory_bytes(node, n_arms, n_seeds, record_policy=experiment.startswith("learning_time"))
-    compiled = n_arms * n_seeds * node.n_steps >= engine.AUTO_MIN_DECISIONS
-    fixed = (libraries + NUMBA_MIB * compiled) * 2**20 + per_decision * 1024 * node.n_steps
-    return int(fixed + arrays * sim + resamples * stats.N_RESAMPLES * 8 * n_seeds * (1 + n_seeds / HEAP_SEEDS))
+    libraries, optimum, kept = COSTS[EXPERIMENTS[experiment].function]
+    batches = 1
+    if kept in ("capacities_ah", "variations") and options is not None:
+        from replicate.experiments.body import sensitivity_cases
+
+        batches = len(sensitivity_cases(options.variations) if kept == "variations" else getattr(options, kept))
+    n_runs = {"n_seeds": n_seeds, "default": diagnosis.OPTIMA[node.optimum][1], None: 0}[optimum]
+    paper = [r for r in rewards if isinstance(r, str) and getattr(REWARDS.get(r.lower()), "equation", None)]
+    arms = make_arms(paper, reward_params or {}) if paper else []
+    # what each batch rents towards numba (compile_cost.pays): its simulation, and its planner's grid
+    rent = n_arms * n_seeds * node.n_steps / engine.AUTO_MIN_DECISIONS
+    if node.optimum == "value_iteration":
+        grid = n_runs * node.n_steps * node.n_actions * n_arms * planning.charge_grid(node).size  # estimate_models'
+        rent += grid / planning.PLANNER_MIN_WORK
+    has_numba = importlib.util.find_spec("numba") is not None
+    with solar_cache.read_only():  # the estimate samples environments: a stored trace is read, none written
+        sim = engine.estimate_memory_bytes(node, n_arms, n_seeds, record_policy=node.optimum == "value_iteration")
+        optimum = optimum_bytes(node, arms, n_runs) if n_runs else 0
+    tables = batches * n_arms * n_seeds * node.n_states * ROW_BYTES
+    analysis = BOOTSTRAP_COPIES * stats.N_RESAMPLES * 8 * n_seeds
+    if node.optimum == "value_iteration":  # the learning time: each run's regret kept, one arm's (B, T, S) losses
+        tables += batches * n_arms * n_seeds * node.n_steps * 8
+        analysis = max(analysis, 2 * n_seeds * node.n_steps * node.n_states * 8)
+    held = {None: 1, "capacities_ah": batches}.get(kept, 0)  # the simulations alive through the analysis
+
+    def peak(numba: bool) -> int:  # with numba loaded (its planner then compiled) or not
+        mib = libraries + (NUMBA_MIB["loaded" if precompile.done() else "compiled"] if numba else 0)
+        planner = 0 if numba and node.optimum == "value_iteration" else optimum
+        return int(mib * 2**20 + tables + max(sim, held * sim + max(analysis, planner)))
+
+    if not has_numba or batches * rent < 1:
+        return peak(False)
+    return peak(True) if rent >= 1 else max(peak(False), peak(True))  # numba from the first batch, or a later one
 
 
-def check_memory(experiment: str, node, n_arms: int, n_seeds: int, available: int | None = None) -> int:
+def check_memory(
+    experiment: str, node, n_arms: int, n_seeds: int, rewards=(), reward_params=None, options=None, available=None
+) -> int:
     """The run fits in memory (:func:`estimate_bytes` against ``available``, default psutil's), or
     one line suggesting the most ``n_seeds`` that fits; a run of over 1 GiB says what it needs.
 
@@ -140,7 +226,7 @@ def check_memory(experiment: str, node, n_arms: int, n_seeds: int, available: in
     """
     import psutil
 
-    need = estimate_bytes(experiment, node, n_arms, n_seeds)
+    need = estimate_bytes(experiment, node, n_arms, n_seeds, rewards, reward_params, options)
     available = int(psutil.virtual_memory().available) if available is None else available
     if need <= available:
         if need > GIB:
@@ -152,7 +238,8 @@ def check_memory(experiment: str, node, n_arms: int, n_seeds: int, available: in
     fit, above = 0, n_seeds  # the most seeds that fit, by bisection: fit fits (0 trivially), above does not
     while above - fit > 1:
         mid = (fit + above) // 2
-        fit, above = (mid, above) if estimate_bytes(experiment, node, n_arms, mid) <= available else (fit, mid)
+        fits = estimate_bytes(experiment, node, n_arms, mid, rewards, reward_params, options) <= available
+        fit, above = (mid, above) if fits else (fit, mid)
     hint = (
         f"use n_seeds<={fit} or sweep over seed (python -m replicate -m ... seed=0,1,2 n_seeds={fit})"
         if fit >= 1
@@ -235,7 +322,7 @@ def check_node_physics(node, rewards=(), reward_params=None, key: str = "node") 
     )
 
 
-def check_run(experiment: str, node, rewards, reward_params, n_arms: int, n_seeds: int, folders) -> int:
+def check_run(experiment: str, node, rewards, reward_params, n_arms: int, n_seeds: int, folders, options=None) -> int:
     """Every preflight check of one run, before its computation.
 
     Args:
@@ -250,9 +337,8 @@ def check_run(experiment: str, node, rewards, reward_params, n_arms: int, n_seed
     for key, folder, beside in folders:
         check_writable(key, folder, beside=beside)
     check_disk(*folders[0][:2])  # results first
-    need = check_memory(experiment, node, max(int(n_arms), 1), n_seeds)
-    check_node_physics(node, rewards, reward_params)
-    return need
+    check_node_physics(node, rewards, reward_params)  # before the estimate, which steps the node
+    return check_memory(experiment, node, max(int(n_arms), 1), n_seeds, rewards, reward_params, options)
 
 
 def batch_arms(experiment, rewards, reward_params, options) -> int:

@@ -101,7 +101,9 @@ def check_before_running(job: Job) -> None:
         folders.append(("paths.cache", Path(job.node.cache_dir), False))
     n_arms = preflight.batch_arms(job.experiment.load(), job.rewards, job.reward_params, job.options)
     # first: non-finite physics is the node's key, not the reward's fault
-    need = preflight.check_run(job.name, job.node, job.rewards, job.reward_params, n_arms, job.n_seeds, folders)
+    need = preflight.check_run(
+        job.name, job.node, job.rewards, job.reward_params, n_arms, job.n_seeds, folders, job.options
+    )
     if need > preflight.GIB and job.resolved.get("progress") is None:
         job.show_progress = True  # a run of over 1 GiB is long: its progress shows unless progress=false
     validate_rewards(job.node, job.rewards, job.reward_params, allow_out_of_range=job.clip_rewards)
