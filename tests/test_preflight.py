@@ -29,11 +29,12 @@ FEWER = {
 }
 
 #: Runs where the seeds (the bootstrap) or the decisions (the simulation's arrays, the oracle's
-#: replay) weigh; on the buoy, numba loaded by the second battery's batch.
+#: replay) weigh; on the buoy, numba loaded by the second battery's batch, and the diagnosis.
 LARGER = [
     ("fig3", ["n_seeds=600", "node.days=1"]),
     ("fig3", ["n_seeds=5", "node.days=300"]),
     ("rho_sweep", ["n_seeds=300", "node.days=2"]),
+    ("diagnose", ["node=buoy", "rewards=[R6,R7]", *SMALL["buoy"]]),
 ]
 
 

@@ -88,7 +88,8 @@ def check_disk(key: str, folder) -> None:
 
 #: The cost model of :func:`estimate_bytes`, per experiment function: (MiB of the libraries a run
 #: loads after the check (pandas, scipy, matplotlib, the experiment's modules), measured on small
-#: runs, where the arrays weigh nothing; on how many runs it computes the reward optimum
+#: runs, where the arrays weigh nothing (per node ``optimum`` where the node changes them: the
+#: buoy's check loads most of them); on how many runs it computes the reward optimum
 #: (:func:`optimum_bytes`): ``"n_seeds"`` (Figure 3's oracle, on the simulation's runs),
 #: ``"default"`` (:data:`replicate.diagnosis.OPTIMA`'s), None (none); what it keeps to its end:
 #: None (its simulation), ``"capacities_ah"`` (the simulation of each battery), ``"tables"`` (the
@@ -98,7 +99,7 @@ COSTS = {
     "body:run_fig3": (125, "n_seeds", None),
     "body:run_table5": (105, None, "tables"),
     "body:run_body_sensitivity": (125, None, "variations"),
-    "coursework:run_diagnose": (130, "default", None),
+    "coursework:run_diagnose": ({"immediate": 130, "value_iteration": 15}, "default", None),
     "buoy:run_buoy_figure": (17, "default", None),
     "buoy:run_learning_time": (16, "default", "capacities_ah"),
     "buoy:run_sensitivity": (20, "default", "capacities_ah"),
@@ -177,6 +178,7 @@ def estimate_bytes(
     from replicate.rewards import REWARDS
 
     libraries, optimum, kept = COSTS[EXPERIMENTS[experiment].function]
+    libraries = libraries[node.optimum] if isinstance(libraries, dict) else libraries  # by node, where they differ
     batches = 1
     if kept in ("capacities_ah", "variations") and options is not None:
         from replicate.experiments.body import sensitivity_cases
