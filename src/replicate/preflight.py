@@ -105,7 +105,7 @@ COSTS = {
     "buoy:run_sensitivity": (20, "default", "capacities_ah"),
     "coursework:run_buoy_rewards": (18, "default", "capacities_ah"),
     "rho_sweep:run_rho_sweep": (18, "default", "capacities_ah"),
-    "reward_zoo:run_reward_zoo": (20, "default", "capacities_ah"),
+    "reward_zoo:run_reward_zoo": (30, "default", None),
     "dqn:run_dqn": (330, "default", None),
 }
 #: MiB numba takes where a compiled path runs: the kernels loaded from its cache, or compiled

@@ -280,15 +280,17 @@ def table5_markdown(table: pd.DataFrame, n_seeds: int) -> str:
 
 
 # --- sensitivity of the body-node claims -----------------------------------------------------------
-def sensitivity_cases(variations, spec: RunSpec) -> list[tuple]:
+def sensitivity_cases(variations, spec: RunSpec | None = None) -> list[tuple]:
     """The cases of :func:`run_body_sensitivity`: the default, then (section, key, value) of
-    each one-at-a-time variation; a key that ``spec``'s agent or node lacks is refused before any run."""
+    each one-at-a-time variation; a key that ``spec``'s agent or node lacks (if given) is refused before any run."""
     cases = [("default", "", None)]
     for section, key, values in variations:
         if section not in ("reward_params", "agent", "node"):
             raise ConfigError("options.variations", section, "reward_params, agent or node")
-        if section != "reward_params" and key not in (
-            keys := [f.name for f in dataclasses.fields(getattr(spec, section))]
+        if (
+            spec is not None
+            and section != "reward_params"
+            and key not in (keys := [f.name for f in dataclasses.fields(getattr(spec, section))])
         ):
             raise ConfigError(
                 "options.variations", f"[{section}, {key}, ...]", f"a key of {section}: {', '.join(keys)}"

@@ -250,7 +250,8 @@ def claim_rows(variation: str, runs_by_cap: dict, seed: int, tolerance: float, d
 
     made = {"per_seed": per_seed_table, "frequency_by_battery": frequency_by_battery, "daily_rho": daily_rho_table}
     results = {name: {k: f(runs[(reward, cap)]) for k, f in made.items()} for name, reward, cap in FIGURE_RUNS}
-    medians = median_reduction_table(runs_by_cap, seed, tolerance)
+    per_seed = pd.concat([per_seed_table(r) for some in runs_by_cap.values() for r in some], ignore_index=True)
+    medians = median_reduction_table(per_seed, seed, tolerance)
     results["learning_time"] = dict(definitions=definitions, definition_reductions=reductions, median_reduction=medians)
     measured = [(c, c.check(results)) for c in CLAIMS if set(c.experiments) <= set(results)]
     return [
