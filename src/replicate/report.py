@@ -292,6 +292,16 @@ def abstract_block(results: dict, evaluated=None) -> str:
         winner = against["dominates"]
         won, lost = (winner == against["against"]).sum(), (winner == against["reward"]).sum()
         medians = " and ".join(f"{r.text} with {r.capacity_ah:g} Ah" for r in lt["median_reduction"].itertuples())
+        by_definition = informative.groupby("definition")
+        reach = (by_definition["ci_high"].min() >= paper.REDUCTION).sum()  # 81 % inside the CI on both batteries
+        faster = by_definition["ci_low"].min() > 0  # surely faster on both batteries
+        best = informative[informative["definition"].isin(faster[faster].index)]
+        best = best.loc[best["reduction"].idxmax()] if len(best) else None
+        best = (
+            f", by at most {best['reduction']:+.0%} [{best['ci_low']:+.0%}, {best['ci_high']:+.0%}]"
+            if best is not None
+            else ""
+        )
         days, rho_paper, claimed = paper.LEARNING_DAYS, ", ".join(f"{v:g}" for v in paper.RHO), paper.REDUCTION * 100
         return (
             f"We rebuilt both case studies of the paper from its text and from public component data, and judged each "
@@ -310,7 +320,9 @@ def abstract_block(results: dict, evaluated=None) -> str:
             f"set after the first of these numbers were published). The headline claim, that R7 learns in under "
             f"{days['R7']:g} days where R6 needs more than {days['R6']:g} (a reduction of {claimed:.0f} %), is judged "
             f"under {informative['definition'].nunique()} informative definitions of learning time ({len(left_out)} more "
-            f"hold from the start in most runs and are shown, not counted) ({s['learning_time.reduction_81']}); judged on "
+            f"hold from the start in most runs and are shown, not counted) ({s['learning_time.reduction_81']}): it reaches "
+            f"{claimed:.0f} % under {reach} of them, and R7 is surely faster on both batteries under {faster.sum()}{best}; "
+            "judged on "
             f"the Kaplan-Meier fractions, R7 learnt by day {days['R7']:g} ({s['fig6.r7_learns_in_three_days']}) and R6 not "
             f"learnt by day {days['R6']:g} ({s['fig4.r6_needs_two_weeks']}). In the {len(regret)} other cases of the "
             "fidelity table (state spaces, discount factors, load assumptions, batteries) R7 is surely faster (regret "
