@@ -136,7 +136,7 @@ def test_cli_runs_a_buoy_figure_and_its_own_configuration_writes_the_replication
     assert proc.returncode == 0, proc.stderr
     assert (tmp_path / "paper/figures/fig7.png").exists()
     per_seed = pd.read_csv(tmp_path / "data/results/fig7/per_seed.csv")
-    assert len(per_seed) == 100 and set(per_seed["reward"]) == {"R7"}
+    assert len(per_seed) == 200 and set(per_seed["reward"]) == {"R7"}
     assert list((tmp_path / "data/cache/solar").glob("*.npz"))
 
 
@@ -359,8 +359,12 @@ def test_the_unknown_reward_parameter_names_each_rewards_parameters(tmp_path, mo
 
 
 def test_default_reward_params_are_never_refused_and_a_changed_one_must_be_taken():
+    from replicate.analysis.arms import expand_zoo
+
     for name in EXPERIMENTS:  # every run carries the paper's beta, readings and rho by default
-        validation.check_reward_params(composed(name).rewards, dict(composed(name).reward_params))
+        cfg = composed(name)
+        rewards = expand_zoo(list(cfg.rewards), "buoy" if "buoy" in cfg.node._target_ else "body")
+        validation.check_reward_params(rewards, dict(cfg.reward_params))
     validation.check_reward_params(["R6"], {"beta": 0.3, "rho": [1, 0.6, 0.3, 0]})  # defaults, even unused
     with pytest.raises(ConfigError, match="reward_params.beta: no reward of this run takes it; R6 takes rho"):
         validation.check_reward_params(["R6"], {"beta": 0.5})

@@ -1,7 +1,8 @@
 """The reward zoo's leaderboard (``+exp=reward_zoo``) on small runs: its shape, ranks, Pareto front,
 normalisation anchors, the word ``zoo``, and a student's reward in a labelled folder.
 
-Two zoo-like rewards are registered here for the tests (one per node), and removed after."""
+Two zoo-like rewards are registered here for the tests (one per node, beside the zoo's own, which
+apply to both), and removed after."""
 
 from __future__ import annotations
 
@@ -37,9 +38,15 @@ def zoo():
         REWARDS.pop(name, None)
 
 
+def published(node: str) -> list[str]:
+    """The zoo's rewards for ``node``, in ZOO's order (the fixture's last)."""
+    return [name for name, entry in ZOO.items() if node in entry.nodes]
+
+
 def test_the_word_zoo_is_every_published_reward_for_the_node(zoo):
-    assert expand_zoo(["zoo", "my.py:r8"], "buoy") == ["R6", "R7", "zy", "my.py:r8"]
-    assert expand_zoo(["R2", "zoo"], "body") == ["R2", "R1", "R3", "R4", "R5", "zb"]
+    assert expand_zoo(["zoo", "my.py:r8"], "buoy") == ["R6", "R7", *published("buoy"), "my.py:r8"]
+    assert expand_zoo(["R2", "zoo"], "body") == ["R2", "R1", "R3", "R4", "R5", *published("body")]
+    assert "zy" in published("buoy") and "zy" not in published("body")
 
 
 def test_pareto_front_and_normalisation_anchors():
@@ -63,8 +70,10 @@ def test_the_leaderboard_ranks_every_reward_on_its_node(zoo, solar_cache):
     spec = RunSpec(node, QLearning(), ["zoo"], default_reward_params(), 0, 4)
     result = run_reward_zoo(spec, BuoyRewardsOptions(n_runs=2))
     board = result.tables["leaderboard"]
-    assert sorted(board[board["node"] == "body"]["reward"]) == ["R1", "R2", "R3", "R4", "R5", "zb"]
-    assert sorted(board[board["node"] == "buoy"]["reward"]) == ["R6", "R7", "zy"]
+    assert sorted(board[board["node"] == "body"]["reward"]) == sorted(
+        ["R1", "R2", "R3", "R4", "R5", *published("body")]
+    )
+    assert sorted(board[board["node"] == "buoy"]["reward"]) == sorted(["R6", "R7", *published("buoy")])
     for _, g in board.groupby("node"):
         assert g["rank"].min() == 1 and (g["rank_ci_low"] <= g["rank"]).all() and (g["rank"] <= g["rank_ci_high"]).all()
     assert set(board["source"]) == {"paper", "zoo"}
@@ -103,8 +112,9 @@ def test_the_word_zoo_reaches_every_experiment(zoo):
     from replicate.compose import compose_experiment
     from replicate.jobs import validate
 
-    assert validate(compose_experiment("diagnose", ["rewards=[zoo]"])).rewards == ["R1", "R2", "R3", "R4", "R5", "zb"]
-    assert validate(compose_experiment("buoy_rewards", ["rewards=[zoo]"])).rewards == ["R6", "R7", "zy"]
+    body = ["R1", "R2", "R3", "R4", "R5", *published("body")]
+    assert validate(compose_experiment("diagnose", ["rewards=[zoo]"])).rewards == body
+    assert validate(compose_experiment("buoy_rewards", ["rewards=[zoo]"])).rewards == ["R6", "R7", *published("buoy")]
 
 
 def test_a_students_reward_that_fits_one_node_only_is_one_line_before_any_run(tmp_path, main_in_process):
