@@ -30,11 +30,11 @@ FEWER = {
 }
 
 #: Runs where the seeds (the bootstrap) or the decisions (the simulation's arrays, the oracle's
-#: replay) weigh; on the buoy, numba loaded by the second battery's batch, and the diagnosis.
+#: replay) weigh, and the diagnosis on the buoy (its own libraries' row); the buoy's many-seed runs
+#: are the benchmark's (``bench_experiments.py --memory``, environment.md).
 LARGER = [
     ("fig3", ["n_seeds=600", "node.days=1"]),
     ("fig3", ["n_seeds=5", "node.days=300"]),
-    ("rho_sweep", ["n_seeds=300", "node.days=2"]),
     ("diagnose", ["node=buoy", "rewards=[R6,R7]", *SMALL["buoy"]]),
 ]
 
@@ -52,8 +52,8 @@ def small(name) -> list:
 
 @pytest.mark.schedule_first(45)  # every experiment in a fresh child, two at a time
 def test_the_estimate_of_every_experiment_bounds_the_peak_memory_of_a_small_run(tmp_path):
-    # fig5-fig7 are fig4's function on another battery or reward, the same arrays and cost row
-    names = [name for name, e in EXPERIMENTS.items() if e.available() and name not in ("fig5", "fig6", "fig7")]
+    # fig5-fig8 are fig4's function on another battery, reward or window, the same arrays and cost row
+    names = [name for name, e in EXPERIMENTS.items() if e.available() and name not in ("fig5", "fig6", "fig7", "fig8")]
     runs = [(name, small(name)) for name in names] + LARGER
     found = probe(tmp_path, [(name, None, overrides) for name, overrides in runs])
     assert all(isinstance(f, list) for f in found), found
