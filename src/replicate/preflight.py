@@ -114,6 +114,10 @@ NUMBA_MIB = {"loaded": 105, "compiled": 185}
 #: (N_RESAMPLES, n_seeds) arrays one bootstrap holds at once (:func:`replicate.stats.resample_counts`:
 #: the resample indices, the rows of counts, the stacked counts and their float copy).
 BOOTSTRAP_COPIES = 4
+#: (N_RESAMPLES, n_seeds) arrays the paired bootstrap of the Kaplan-Meier median reduction holds at
+#: once (:func:`replicate.censored.median_reduction`: four resampled arrays and the medians' work;
+#: 7.1 traced from 20 to 400 runs), on a value-iteration node, whose learning times it compares.
+KM_BOOTSTRAP_COPIES = 8
 #: Bytes of a row of a per-seed table (about 13 columns of 8 bytes and the labels), one per run,
 #: arm and state.
 ROW_BYTES = 200
@@ -199,9 +203,11 @@ def estimate_bytes(
         optimum = optimum_bytes(node, arms, n_runs) if n_runs else 0
     tables = batches * n_arms * n_seeds * node.n_states * ROW_BYTES
     analysis = BOOTSTRAP_COPIES * stats.N_RESAMPLES * 8 * n_seeds
-    if node.optimum == "value_iteration":  # the learning time: each run's regret kept, one arm's (B, T, S) losses
+    if node.optimum == "value_iteration":  # the learning time: each run's regret kept, one arm's (B, T, S)
+        # losses, and the paired bootstrap of the median reduction
         tables += batches * n_arms * n_seeds * node.n_steps * 8
         analysis = max(analysis, 2 * n_seeds * node.n_steps * node.n_states * 8)
+        analysis = max(analysis, KM_BOOTSTRAP_COPIES * stats.N_RESAMPLES * 8 * n_seeds)
     held = {None: 1, "capacities_ah": batches}.get(kept, 0)  # the simulations alive through the analysis
 
     def peak(numba: bool) -> int:  # with numba loaded (its planner then compiled) or not

@@ -225,7 +225,7 @@ def plot_fidelity(table, ax=None):
     ax.set_xticks(np.arange(len(cases)), [f"{v}, {c:g} Ah" for v, c in cases], rotation=60, ha="right", fontsize=7)
     ax.yaxis.set_major_formatter(plt.FuncFormatter(lambda y, _: f"{y:.0%}"))
     ax.set_ylabel("learning-time reduction, R7 vs R6")
-    ax.set_title("The learning-time claim under other state spaces, discounts and batteries")
+    ax.set_title("The learning-time claim under other state spaces, discounts, load assumptions and batteries")
     ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     return ax
 
