@@ -207,7 +207,7 @@ def check_fig4_relearns(results):
     experiments=("fig4", "fig5"),
     statement="Figure 5: with 3.2 Ah, R6 lowers Fs below 50 % charge more than with 5.2 Ah.",
     expected=INCONCLUSIVE,
-    why="The mean Fs below 50 % is lower with 3.2 Ah (0.45 against 0.51), but paired by seed over the runs whose "
+    why="The mean Fs below 50 % is lower with 3.2 Ah (0.46 against 0.51), but paired by seed over the runs whose "
     "5.2-Ah battery also fell below 50 % (about half) the CI includes 0. Between 25 % and 50 % R6's optimum is the "
     "most measurements with either battery (rho_3 = 0.3 of Fs outweighs a step's effect on B); only below 25 % does "
     "it measure least, and there the 3.2-Ah runs spend 3 % of their time.",
