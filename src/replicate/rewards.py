@@ -232,9 +232,11 @@ def get_reward(spec) -> Reward:
         importlib.import_module("replicate.zoo")  # registers the zoo's rewards (once: then cached)
     if isinstance(spec, str) and spec.lower() in REWARDS:
         return REWARDS[spec.lower()]
-    allowed = f"a registered reward ({', '.join(r.name for r in REWARDS.values())}) or path/to/file.py:function or module:function"
+    names = [r.name for r in REWARDS.values()]
+    allowed = f"a registered reward ({', '.join(names)}), zoo (every published one) or path/to/file.py:function or module:function"
     if not isinstance(spec, str) or ":" not in spec:
-        raise ConfigError("rewards", spec, allowed)
+        near = difflib.get_close_matches(str(spec), names, n=1) if isinstance(spec, str) else []
+        raise ConfigError("rewards", spec, allowed + (f" (did you mean {near[0]}?)" if near else ""))
     where, _, attr = spec.rpartition(":")
     module = _load_module(where, spec, allowed)
     fn = getattr(module, attr, None)

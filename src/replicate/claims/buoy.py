@@ -129,20 +129,25 @@ def check_frequency_rises(results):
     why="Rarely, not never: the time below 25 % is about 1 % of the deployment, less than with 3.2 Ah, but one run in "
     "seven or so dips below 25 % at least once, more than the 5 % of runs 'never' allows.",
     revised="Rule revised 2026-12-21 (issue 24, item 6) after the numbers were seen: 'never' judged on the runs "
-    "ever below 25 %; earlier rule (c0887ad) read 'never' as 'rarely' (time below 25 %); earlier verdict: replicated.",
+    "ever below 25 %; earlier rule (c0887ad) read 'never' as 'rarely' (time below 25 %); earlier verdict: replicated. "
+    "Revised again 2026-12-21 after the load variations' numbers were seen: 'never' no longer also needs less time "
+    "below 25 % than with 3.2 Ah, which fails where neither battery ever goes below 25 % (the 15 s measurement: "
+    "not replicated by the earlier rule, replicated by this one); the default verdict is unchanged.",
 )
 def check_r6_rarely_critical(results):
     """Rule: "never" holds if at most 1 - :data:`replicate.paper.MOST_RUNS_STRICT` of the
     5.2-Ah runs ever go below 25 % (the 5 % allowance for the tail of a distribution over
-    seeds that "all runs" gets elsewhere): replicated. Partly ("rarely") if not, but the time
-    below 25 % is surely under :data:`replicate.paper.RARELY_FRACTION` and less than with
-    3.2 Ah (the paper's reason for its second experiment); not replicated otherwise."""
+    seeds that "all runs" gets elsewhere) and the time below 25 % is surely under
+    :data:`replicate.paper.RARELY_FRACTION`: replicated. Partly ("rarely") if not, but that
+    time is surely under it and less than with 3.2 Ah (the paper's reason for its second
+    experiment); not replicated otherwise."""
     big, small = results["fig4"]["per_seed"], results["fig5"]["per_seed"]
     est = mean_ci(big["fraction_below_25"])
-    rarely = est.high < paper.RARELY_FRACTION and big["fraction_below_25"].mean() < small["fraction_below_25"].mean()
+    short = est.high < paper.RARELY_FRACTION
+    rarely = short and big["fraction_below_25"].mean() < small["fraction_below_25"].mean()
     never = big["reached_critical_band"].mean() <= 1 - paper.MOST_RUNS_STRICT
     return Measured(
-        graded(never and rarely, rarely),
+        graded(never and short, rarely),
         f"runs ever below 25 %: 5.2 Ah {odds_text(big['reached_critical_band'])} ('never' allows "
         f"{1 - paper.MOST_RUNS_STRICT:.0%}), 3.2 Ah {small['reached_critical_band'].mean():.0%}; time below 25 %: "
         f"5.2 Ah {ci_text(est)} (rarely: under {paper.RARELY_FRACTION:g}), 3.2 Ah {small['fraction_below_25'].mean():.3f}",
