@@ -54,11 +54,21 @@ def test_pareto_front_and_normalisation_anchors():
     assert normalise([0.3, 0.9], 0.3, 0.9).tolist() == [0.0, 1.0]
 
 
-def test_aggregates_are_rlaibles_with_ranks_and_intervals():
+def test_aggregates_are_rliables_with_ranks_and_intervals():
+    """The points are rliable's; the bootstrap's vectorised statistic must compute the same
+    numbers, or the intervals would be of another statistic."""
     from rliable import metrics
 
+    from replicate.analysis.leaderboard import _statistic
+
     rng = np.random.default_rng(0)
-    scores = {"a": rng.random((20, 2)), "b": rng.random((20, 2)) + 1}
+    scores = {"a": rng.random((20, 2)), "b": rng.random((20, 2)) * 1.5 - 0.2}
+    x = np.stack(list(scores.values()))
+    vectorised = _statistic(*(x[:, :, j] for j in range(x.shape[2])))
+    rl = [metrics.aggregate_iqm, metrics.aggregate_mean, metrics.aggregate_median, metrics.aggregate_optimality_gap]
+    for k, f in enumerate(rl):
+        assert vectorised[k] == pytest.approx([f(s) for s in scores.values()]), f.__name__
+    scores["b"] = scores["b"] + 1
     table = aggregates(scores, seed=0).set_index("reward")
     assert table.loc["a", "iqm"] == pytest.approx(metrics.aggregate_iqm(scores["a"]))
     assert table.loc[["b", "a"], "rank"].tolist() == [1, 2]
