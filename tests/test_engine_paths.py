@@ -336,7 +336,7 @@ def test_the_compiled_transition_model_is_the_numpy_one_bit_for_bit(buoy):
     for node in nodes:
         env = node.sample_environment(4, np.arange(10**6, 10**6 + 5))
         soc = (np.arange(node.n_battery_bins)[:, None] + (np.arange(3) + 0.5)[None, :] / 3) / node.n_battery_bins
-        p, rewards = planning._estimate_compiled(node, arms, env, soc, 5)
+        p, rewards = planning._estimate_compiled(node, arms, env, soc)
         p_ref, rewards_ref = planning._estimate_numpy(node, arms, env, soc, 5)
         np.testing.assert_array_equal(p, p_ref, strict=True)
         for r, r_ref in zip(rewards, rewards_ref):

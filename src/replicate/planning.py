@@ -82,9 +82,7 @@ def estimate_models(node, arms, seed: int, n_weathers: int = 20, n_charges: int 
     env = node.sample_environment(seed, np.arange(10**6, 10**6 + n_weathers))
     soc = charge_grid(node, n_charges)
     grid = n_weathers * node.n_steps * soc.size * node.n_actions * len(arms)
-    estimated = (
-        _estimate_compiled(node, arms, env, soc, n_weathers) if compile_cost.pays(grid, PLANNER_MIN_WORK) else None
-    )
+    estimated = _estimate_compiled(node, arms, env, soc) if compile_cost.pays(grid, PLANNER_MIN_WORK) else None
     p, rewards = estimated or _estimate_numpy(node, arms, env, soc, n_weathers)
     return [BinModel(p, r, value_iteration(p, r, gamma), gamma) for r in rewards]
 
@@ -97,7 +95,9 @@ def charge_grid(node, n_charges: int = 4) -> np.ndarray:
 
 
 def _estimate_numpy(node, arms, env, soc, n_weathers: int) -> tuple[np.ndarray, list]:
-    """(p, [r of each arm]) from the node's numpy step on the whole grid at once."""
+    """(p, [r of each arm]) from the node's numpy step on the whole grid at once, counting
+    (s, a, s') where they occur (the state at a decision is ``node.state_of``, so a day/night
+    state is counted by the decision's sun)."""
     S, A, T = node.n_states, node.n_actions, node.n_steps
     n_bins, n_charges = soc.shape
     charge = (soc * node.capacity)[None, None, :, :, None]  # (1, 1, bins, C, 1)
@@ -106,31 +106,23 @@ def _estimate_numpy(node, arms, env, soc, n_weathers: int) -> tuple[np.ndarray, 
     action = np.arange(A)[None, None, None, None, :]  # (1, 1, 1, 1, A)
     after, quantities, _ = node.step(env, t, action, charge, rows)
     shape = (n_weathers, T, n_bins, n_charges, A)
-    if n_bins == S:  # the state is the battery bin: the grid's bin axis is the state at every step
-        state = np.arange(S)[:, None, None]
-        next_state = node.bin_of(np.broadcast_to(after, shape) / node.capacity)
-    else:  # the state depends on the decision too (day/night): count (s, a, s') where they occur
-        dark = np.asarray(env.dark_fraction)
-        state = np.broadcast_to(node.state_of(soc[None, None, :, :, None], dark[t]), shape)
-        next_state = np.broadcast_to(node.state_of(np.broadcast_to(after, shape) / node.capacity, dark[t + 1]), shape)
+    dark = np.asarray(env.dark_fraction)
+    state = np.broadcast_to(node.state_of(soc[None, None, :, :, None], dark[t]), shape)
+    next_state = np.broadcast_to(node.state_of(np.broadcast_to(after, shape) / node.capacity, dark[t + 1]), shape)
     counts = np.bincount(((state * A + action) * S + next_state).ravel(), minlength=S * A * S).reshape(S, A, S)
-    rewards = []
-    for arm in arms:
+    pairs = (state * A + action).ravel()
+    sums = []
+    for arm in arms:  # the sums per (s, a), added in the grid's C order; the means are _met_pairs'
         reward = np.broadcast_to(arm.reward.evaluator(quantities.keys(), arm.params)(quantities), shape)
-        if n_bins == S:  # means over weathers, steps and charges, (S, A)
-            rewards.append(reward.mean(axis=(0, 1, 3)))
-        else:  # the sums per (s, a); the means are _met_pairs'
-            rewards.append(
-                np.bincount((state * A + action).ravel(), weights=reward.ravel(), minlength=S * A).reshape(S, A)
-            )
-    return (counts / (n_weathers * T * n_charges), rewards) if n_bins == S else _met_pairs(counts, rewards)
+        sums.append(np.bincount(pairs, weights=reward.ravel(), minlength=S * A).reshape(S, A))
+    return _met_pairs(counts, sums)
 
 
 def _met_pairs(counts, sums) -> tuple[np.ndarray, list]:
-    """(p, [r of each arm]) where the state depends on the decision (day/night), from the
-    counts of (s, a, s') where they occur (integers, S x A x S) and each arm's reward sums per
-    (s, a). A (state, action) never met in the window (none, with the sun rising and setting
-    every day) keeps p = 0 and r = 0: it adds nothing to the values of the states met."""
+    """(p, [r of each arm]) from the counts of (s, a, s') where they occur (integers, S x A x S)
+    and each arm's reward sums per (s, a). A (state, action) never met in the window (with a
+    day/night state, none where the sun rises and sets every day) keeps p = 0 and r = 0: it
+    adds nothing to the values of the states met."""
     met = counts.astype(float)
     total = met.sum(axis=2, keepdims=True)
     p = np.divide(met, total, out=np.zeros_like(met), where=total > 0)
@@ -138,7 +130,7 @@ def _met_pairs(counts, sums) -> tuple[np.ndarray, list]:
     return p, [np.divide(s, per_pair, out=np.zeros(per_pair.shape), where=per_pair > 0) for s in sums]
 
 
-def _estimate_compiled(node, arms, env, soc, n_weathers: int) -> tuple[np.ndarray, list] | None:
+def _estimate_compiled(node, arms, env, soc) -> tuple[np.ndarray, list] | None:
     """:func:`_estimate_numpy`'s numbers counted in one compiled pass over the grid, for a node
     that has it (the buoy) and rewards numba compiles; None otherwise, or when a reward leaves
     [-1, 1] (the numpy path then says so in its words)."""
@@ -149,7 +141,7 @@ def _estimate_compiled(node, arms, env, soc, n_weathers: int) -> tuple[np.ndarra
     compiled = [fused.compiled_reward(node, arm) for arm in arms]
     if any(c is None for c in compiled):
         return None
-    S, A, T = node.n_states, node.n_actions, node.n_steps
+    S, A = node.n_states, node.n_actions
     counts = np.zeros((S, A, S), dtype=np.int64)
     sums = np.zeros((len(arms), S, A))
     checks = np.array([np.inf, -np.inf, 0.0])
@@ -157,9 +149,6 @@ def _estimate_compiled(node, arms, env, soc, n_weathers: int) -> tuple[np.ndarra
         node.model_compiled(env, soc, reward, slots, counts if i == 0 else counts[:0], sums[i], checks)
     if fused.needs_reference(checks):
         return None
-    if soc.shape[0] == S:  # as _estimate_numpy: means over weathers, steps and charges
-        n = n_weathers * T * soc.shape[1]
-        return counts / n, [sums[i] / n for i in range(len(arms))]
     return _met_pairs(counts, list(sums))
 
 
