@@ -243,13 +243,8 @@ class _Batch:
     """
 
     def __init__(self, node, arms, agent, seed, runs, fix_environment, fields, log_keys, record_policy):
-        self.arms, self.n_seeds, self.seed, self.fields, self.record_policy = (
-            arms,
-            runs.size,
-            seed,
-            fields,
-            record_policy,
-        )
+        self.arms, self.n_seeds, self.seed = arms, runs.size, seed
+        self.fields, self.record_policy = fields, record_policy
         # fix_environment: every run sees run 0's environment (activity schedule or weather)
         self.env = seeding.sampled_environment(node, seed, np.zeros_like(runs) if fix_environment else runs)
         self.draws = ExplorationDraws.draw(seed, runs, node.n_steps, node.n_actions)
@@ -350,9 +345,6 @@ def _simulate_numpy(node, arms, agent, seed, runs, fix_environment, fields, log_
             if t == 0:
                 check_value(arm.label, value, (n_seeds,), allow_out_of_range=True)
             reward[sl] = value
-        if not np.isfinite(reward).all():  # one check per decision; name the reward
-            for arm, sl in zip(arms, slices):
-                check_value(arm.label, reward[sl], (n_seeds,), allow_out_of_range=True)
         next_state = node.observe(env, t + 1, charge, rows)
         learner.update(state, action, reward, next_state)
         for name, value in (("state", state), ("action", action), ("reward", reward), ("epsilon", eps)):

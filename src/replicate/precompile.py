@@ -17,7 +17,6 @@ this Python and this ``NUMBA_CACHE_DIR``, so that :func:`done` answers without i
 from __future__ import annotations
 
 import hashlib
-import importlib.util
 import os
 import sys
 from pathlib import Path
@@ -57,22 +56,19 @@ def _part_buoy() -> None:
 PARTS = {"body": _part_body, "buoy": _part_buoy}
 
 
-def _source() -> Path | None:
-    spec = importlib.util.find_spec("replicate.compiled")
-    return Path(spec.origin) if spec is not None and spec.origin else None
+def _source() -> Path:
+    return Path(__file__).with_name("compiled.py")
 
 
 def stamp(part: str) -> Path | None:
     """The stamp file of ``part`` for the kernels as they are now, or None where there is none to
     keep (numba not installed, or no writable ``__pycache__`` beside ``compiled.py``)."""
-    source = _source()
-    if source is None or importlib.util.find_spec("numba") is None:
-        return None
     from importlib.metadata import PackageNotFoundError, version
 
+    source = _source()
     try:
         numba_version = version("numba")
-    except PackageNotFoundError:  # importable but without metadata: nothing to key the stamp on
+    except PackageNotFoundError:  # numba not installed
         return None
     st = source.stat()
     key = f"{st.st_size} {st.st_mtime_ns} {numba_version} {sys.version} {os.environ.get('NUMBA_CACHE_DIR', '')}"
@@ -91,8 +87,6 @@ def done(parts=PARTS) -> bool:
 
 def compile_part(part: str) -> None:
     """Compile (or load) the kernels of ``part`` (one of :data:`PARTS`) in this process and record it."""
-    if part not in PARTS:
-        raise ValueError(f"part {part!r}: allowed {', '.join(PARTS)}")
     from replicate import compile_cost
 
     if compile_cost.available():  # else (numba broken) there is nothing to compile: recorded too
