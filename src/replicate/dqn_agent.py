@@ -33,7 +33,7 @@ import warnings
 
 import numpy as np
 
-from replicate.errors import ConfigError, check_int
+from replicate.errors import ConfigError, check_in_range, check_int, check_positive
 from replicate.models.buoy import Buoy
 
 #: Seed stream of the DQN of run k: SeedSequence(seed, spawn_key=(k, DQN_STREAM)); streams 0 and
@@ -104,10 +104,8 @@ def dqn_settings(dqn: dict | None, n_steps: int) -> dict:
         raise ConfigError("options.dqn.net_arch", arch, "a list of positive layer widths")
     settings["net_arch"] = list(arch)
     for key in ("exploration_fraction", "exploration_initial_eps", "exploration_final_eps"):
-        if not 0.0 <= float(settings[key]) <= 1.0:
-            raise ConfigError(f"options.dqn.{key}", settings[key], "a number in [0, 1]")
-    if not float(settings["learning_rate"]) > 0:
-        raise ConfigError("options.dqn.learning_rate", settings["learning_rate"], "a number > 0")
+        check_in_range(f"options.dqn.{key}", settings[key], 0, 1)
+    check_positive("options.dqn.learning_rate", settings["learning_rate"])
     return settings
 
 
