@@ -226,7 +226,7 @@ def simulate(
         if fast:  # numba is loaded now: "auto" takes the compiled path from here
             compile_cost.warm_up()
     parsed = (node, arms, agent, seed, runs, fix_environment, fields, log_keys, record_policy)
-    compiled = [fused.compiled_reward(node, arm) for arm in arms] if fast and fused.available(node) else [None]
+    compiled = [fused.compiled_reward(node, arm) for arm in arms] if fast and node.prepare_runs is not None else [None]
     sim = None if None in compiled else _simulate_whole_runs(node, arms, compiled, *parsed[2:])
     return _simulate_numpy(*parsed) if sim is None else sim
 

@@ -49,13 +49,6 @@ N_SLOTS = 8
 _COMPILED: dict = {}
 
 
-def available(node) -> bool:
-    """Whether ``node`` has a whole-run kernel (``prepare_runs``) and numba works."""
-    from replicate import compile_cost
-
-    return node.prepare_runs is not None and compile_cost.available()
-
-
 def _scalar_asarray(a, dtype=None):
     return a
 

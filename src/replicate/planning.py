@@ -132,11 +132,12 @@ def _met_pairs(counts, sums) -> tuple[np.ndarray, list]:
 
 def _estimate_compiled(node, arms, env, soc) -> tuple[np.ndarray, list] | None:
     """:func:`_estimate_numpy`'s numbers counted in one compiled pass over the grid, for a node
-    that has it (the buoy) and rewards numba compiles; None otherwise, or when a reward leaves
-    [-1, 1] (the numpy path then says so in its words)."""
+    that has it (the buoy) and rewards numba compiles, where numba works (the caller asks
+    :func:`replicate.compile_cost.pays`); None otherwise, or when a reward leaves [-1, 1] (the
+    numpy path then says so in its words)."""
     from replicate import fused
 
-    if node.model_compiled is None or not fused.available(node):
+    if node.model_compiled is None:
         return None
     compiled = [fused.compiled_reward(node, arm) for arm in arms]
     if any(c is None for c in compiled):
