@@ -420,11 +420,11 @@ def test_every_parameter_has_a_unit_slot_and_a_primary_source_written_once():
     assert "assumption" in {p.name: p.source for p in parameters(schema.Buoy)}["beacon_w"]
 
 
-def test_the_report_parameter_table_comes_from_the_schemas():
+def test_the_report_parameter_table_comes_from_the_schemas(tmp_path):
     from replicate import report
     from replicate.models.body_node import BodyNode
 
-    block = report.parameters_block()
+    block = report.blocks({}, tmp_path)["parameters"]
     assert block == schema.parameter_table()
     assert "| body node | `capacity_mah` | `100.0` | mAh |" in block
     assert block.count("\n") + 1 == 2 + sum(len(parameters_of(cls, skip)) for _, cls, skip in schema.REPORT_PARTS)

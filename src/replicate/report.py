@@ -30,7 +30,16 @@ import numpy as np
 
 from replicate.analysis.buoy import uninformative_definitions
 from replicate.claims import STATUSES, evaluate, load_results
-from replicate.claims.registry import block_statuses
+from replicate.claims.buoy import reduction_text
+from replicate.claims.registry import block_statuses, interval
+
+
+def table(head: str, rows) -> str:
+    """A Markdown table: the header ``head`` (its cells separated by ``|``), then a line per row
+    of cells, a ``|`` inside a cell escaped (``|Q_T - Q*|`` would end it)."""
+    lines = (" | ".join(str(cell).replace("|", "\\|") for cell in row) for row in rows)
+    rule = "|" + "---|" * (head.count("|") + 1)
+    return "\n".join([f"| {head} |", rule, *(f"| {line} |" for line in lines)])
 
 
 def claims_block(results: dict, evaluated=None) -> str:
@@ -40,39 +49,31 @@ def claims_block(results: dict, evaluated=None) -> str:
     revision, if any), and how far the verdict can be leaned on (:func:`robustness`; a claim
     whose blocks differ from each other or from the pooled runs is fragile); ``evaluated``:
     :func:`evaluate`'s, if already made."""
-    rows = [
-        "| claim | the paper says | we measure (95 % CI), pooled runs | status | seed blocks 1, 2 | why | robustness |",
-        "|---|---|---|---|---|---|---|",
-    ]
-
-    def cell(text) -> str:  # a "|" inside a cell (|Q_T - Q*|) would end it
-        return str(text).replace("|", "\\|")
-
     from replicate.experiments import from_runs
 
-    by_block = block_statuses(results, from_runs())
+    by_block, rows = block_statuses(results, from_runs()), []
     for claim, measured in evaluated or evaluate(results):
-        pooled = measured.status if measured else None
+        pooled, blocks = measured.status if measured else None, by_block[claim.id]
         if measured is None:
             found, status = "not run", f"{claim.expected} (recorded)"
         else:
             flag = "" if pooled == claim.expected else f" **(differs from the recorded {claim.expected})**"
-            found, status = cell(measured.evidence), f"**{pooled}**{flag}"
-        blocks = "; ".join(s or "not judged" for s in by_block[claim.id])
-        named = "; ".join(f"block {k} {s or 'not judged'}" for k, s in enumerate(by_block[claim.id], 1))
-        fragile = len({*by_block[claim.id], pooled} - {None}) > 1
-        fragile = f"fragile: the seed blocks and the pooled runs differ ({named}; pooled {pooled}); " * fragile
-        rows.append(
-            f"| `{claim.id}` | {cell(claim.statement)} | {found} | {status} | {blocks} | {cell(claim.why)}"
-            + (f" *{cell(claim.revised)}*" if claim.revised else "")
-            + f" | {cell(fragile + robustness(claim, results, pooled))} |"
+            found, status = measured.evidence, f"**{pooled}**{flag}"
+        named = "; ".join(f"block {k} {s or 'not judged'}" for k, s in enumerate(blocks, 1))
+        fragile = f"fragile: the seed blocks and the pooled runs differ ({named}; pooled {pooled}); " * (
+            len({*blocks, pooled} - {None}) > 1
         )
-    rows.append(
-        "\nSeed blocks: each experiment's runs split in two halves (block 1 the first, block 2 the second); run i "
+        why = claim.why + (f" *{claim.revised}*" if claim.revised else "")
+        judged = "; ".join(s or "not judged" for s in blocks)
+        rows.append(
+            [f"`{claim.id}`", claim.statement, found, status, judged, why, fragile + robustness(claim, results, pooled)]
+        )
+    head = "claim | the paper says | we measure (95 % CI), pooled runs | status | seed blocks 1, 2 | why | robustness"
+    return table(head, rows) + (
+        "\n\nSeed blocks: each experiment's runs split in two halves (block 1 the first, block 2 the second); run i "
         "draws its seeds from (seed, i) alone, so the blocks are independent and pooled they are the experiment's runs. "
         "A claim's status is its pooled runs'; a claim whose blocks differ, or differ from the pooled runs, is fragile."
     )
-    return "\n".join(rows)
 
 
 #: The sensitivity experiments that rerun claims: (experiment, table), a row per variation and
@@ -110,14 +111,6 @@ def robustness(claim, results: dict, pooled: str | None = None) -> str:
     )
 
 
-def parameters_block() -> str:
-    """Every model parameter and hyper-parameter with its default, unit and source, from the
-    schemas' field metadata (:func:`replicate.schema.parameter_table`)."""
-    from replicate.schema import parameter_table
-
-    return parameter_table()
-
-
 def table5_block(results_root: Path) -> str:
     path = Path(results_root) / "table5" / "table5.md"
     return path.read_text().strip() if path.exists() else "(run `python -m replicate +exp=table5`)"
@@ -137,30 +130,28 @@ def learning_definitions_block(results: dict) -> str:
     if "definition_reductions" not in lt:
         return "(run `python -m replicate +exp=learning_time`)"
     by_reward = lt["definitions"].set_index(["capacity_ah", "definition", "reward"])
-    tau = lt["definition_reductions"]["window_days"].max()
-    rows = [
-        "| definition | battery | R6 learnt, median days [95 % CI] | R7 learnt, median days [95 % CI] | "
-        f"reduction R7 vs R6, restricted mean (tau = {tau:g} d) [95 % CI] | pairs showing R6 > 14 d and R7 < 3 d | "
-        "pairs showing a reduction >= 81 % |",
-        "|---|---|---|---|---|---|---|",
-    ]
-    texts, left_out = {}, uninformative_definitions(lt["definitions"])
+    texts, left_out, rows = {}, uninformative_definitions(lt["definitions"]), []
     for r in lt["definition_reductions"].itertuples():
         texts.setdefault(r.definition, r.text)
         groups = (by_reward.loc[(r.capacity_ah, r.definition, reward)] for reward in ("R6", "R7"))
-        cells = [
+        learnt = [
             f"{g.learned_fraction:.0%}, {_days(g.median_days)} [{_days(g.median_ci_low)}, {_days(g.median_ci_high)}]"
             for g in groups
         ]
+        odds = [
+            interval(getattr(r, o), getattr(r, f"{o}_low"), getattr(r, f"{o}_high"), ".0%")
+            for o in ("odds_paper_times", "odds_reduction_81")
+        ]
         name = f"{r.definition} ({left_out[r.definition]})" if r.definition in left_out else r.definition
-        rows.append(
-            f"| {name} | {r.capacity_ah:g} Ah | {cells[0]} | {cells[1]} | {r.reduction:+.0%} "
-            f"[{r.ci_low:+.0%}, {r.ci_high:+.0%}] | {r.odds_paper_times:.0%} [{r.odds_paper_times_low:.0%}, "
-            f"{r.odds_paper_times_high:.0%}] | {r.odds_reduction_81:.0%} [{r.odds_reduction_81_low:.0%}, "
-            f"{r.odds_reduction_81_high:.0%}] |"
-        )
-    rows += ["", "Definitions:", ""] + [f"- **{name}**: {text}." for name, text in texts.items()]
-    return "\n".join(rows)
+        rows.append([name, f"{r.capacity_ah:g} Ah", *learnt, reduction_text(r), *odds])
+    head = (
+        "definition | battery | R6 learnt, median days [95 % CI] | R7 learnt, median days [95 % CI] | reduction R7 vs R6, "
+        f"restricted mean (tau = {lt['definition_reductions']['window_days'].max():g} d) [95 % CI] | pairs showing R6 > 14 d "
+        "and R7 < 3 d | pairs showing a reduction >= 81 %"
+    )
+    return "\n".join(
+        [table(head, rows), "", "Definitions:", ""] + [f"- **{name}**: {text}." for name, text in texts.items()]
+    )
 
 
 def fidelity_block(results: dict) -> str:
@@ -168,25 +159,23 @@ def fidelity_block(results: dict) -> str:
     battery), from ``learning_time_sensitivity/fidelity.csv``: per variation and battery the
     paired reduction under the regret definition, the largest under any informative definition, and
     whether the optimal policies of R6 and R7 differ anywhere."""
-    table = results.get("learning_time_sensitivity", {}).get("fidelity")
-    if table is None:
+    fidelity = results.get("learning_time_sensitivity", {}).get("fidelity")
+    if fidelity is None:
         return "(run `python -m replicate +exp=learning_time_sensitivity`)"
-    rows = [
-        "| variation | battery | states | gamma | reduction R7 vs R6, regret [95 % CI] | largest under any informative definition "
-        "[95 % CI] | optimal policies of R6 and R7 differ |",
-        "|---|---|---|---|---|---|---|",
-    ]
-    for (variation, cap), g in table.groupby(["variation", "capacity_ah"], sort=False):
+    rows = []
+    for (variation, cap), g in fidelity.groupby(["variation", "capacity_ah"], sort=False):
         regret = g[g["definition"] == "regret"].iloc[0]
-        left_out = uninformative_definitions(table[table["variation"] == variation])
-        informative = g[~g["definition"].isin(left_out)]
+        informative = g[~g["definition"].isin(uninformative_definitions(fidelity[fidelity["variation"] == variation]))]
         best = informative.loc[informative["reduction"].idxmax()]
+        cells = [variation, f"{cap:g} Ah", int(regret.n_states), f"{regret.gamma:g}", reduction_text(regret)]
         rows.append(
-            f"| {variation} | {cap:g} Ah | {int(regret.n_states)} | {regret.gamma:g} | {regret.reduction:+.0%} "
-            f"[{regret.ci_low:+.0%}, {regret.ci_high:+.0%}] | {best.reduction:+.0%} [{best.ci_low:+.0%}, "
-            f"{best.ci_high:+.0%}] ({best.definition}) | {'yes' if regret.optimal_policies_differ else 'no'} |"
+            [*cells, f"{reduction_text(best)} ({best.definition})", "yes" if regret.optimal_policies_differ else "no"]
         )
-    return "\n".join(rows)
+    head = (
+        "variation | battery | states | gamma | reduction R7 vs R6, regret [95 % CI] | largest under any informative "
+        "definition [95 % CI] | optimal policies of R6 and R7 differ"
+    )
+    return table(head, rows)
 
 
 def rho_sweep_block(results: dict) -> str:
@@ -196,21 +185,21 @@ def rho_sweep_block(results: dict) -> str:
     sweep = results.get("rho_sweep", {})
     if not {"comparison", "arms", "dominance"} <= set(sweep):
         return "(run `python -m replicate +exp=rho_sweep`)"
-    table = sweep["comparison"].set_index(["capacity_ah", "reward", "metric"])
+    by_metric = sweep["comparison"].set_index(["capacity_ah", "reward", "metric"])["text"]
     dominance = sweep["dominance"].set_index(["capacity_ah", "reward", "against"])["dominates"]
     metrics = ("mean_fs", "fraction_below_25", "emptied_fraction", "learned_fraction", "median_learning_days")
-    rows = [
-        "| battery | arm | rho | mean Fs | time below 25 % | runs emptying the battery | learnt | median learning "
-        "time (days) | dominance vs R6 | vs R7 |",
-        "|---|---|---|---|---|---|---|---|---|---|",
-    ]
+    rows = []
     for cap in sorted(sweep["comparison"]["capacity_ah"].unique(), reverse=True):
         for arm in sweep["arms"].itertuples():
             rho = "B" if arm.reward == "R7" else ", ".join(f"{getattr(arm, f'rho{i}'):g}" for i in range(1, 5))
-            cells = [table.loc[(cap, arm.reward, m), "text"] for m in metrics]
+            cells = [by_metric[(cap, arm.reward, m)] for m in metrics]
             against = [dominance.get((cap, arm.reward, ref), "") for ref in ("R6", "R7")]
-            rows.append(f"| {cap:g} Ah | {arm.reward} | {rho} | " + " | ".join([*cells, *against]) + " |")
-    return "\n".join(rows)
+            rows.append([f"{cap:g} Ah", arm.reward, rho, *cells, *against])
+    head = (
+        "battery | arm | rho | mean Fs | time below 25 % | runs emptying the battery | learnt | median learning time "
+        "(days) | dominance vs R6 | vs R7"
+    )
+    return table(head, rows)
 
 
 def reward_zoo_block(results: dict) -> str:
@@ -259,15 +248,15 @@ def revisions_block() -> str:
     from replicate.claims import CLAIMS
 
     revised = [c for c in CLAIMS if c.revised]
-    rows = ["| claim | status now | the revision, and the verdict before it |", "|---|---|---|"]
-    rows += [f"| `{c.id}` | {c.expected} | {c.revised} |" for c in revised]
     kept = len(CLAIMS) - len(revised)
-    rows.append(
-        f"\n{len(revised)} of {len(CLAIMS)} rules were written or revised after their numbers had been seen. The other {kept} keep the "
+    return table(
+        "claim | status now | the revision, and the verdict before it",
+        ([f"`{c.id}`", c.expected, c.revised] for c in revised),
+    ) + (
+        f"\n\n{len(revised)} of {len(CLAIMS)} rules were written or revised after their numbers had been seen. The other {kept} keep the "
         "rule they were first written with; the history does not show whether each was written before its numbers "
         "were first computed, so this report does not say so."
     )
-    return "\n".join(rows)
 
 
 def abstract_block(results: dict, evaluated=None) -> str:
@@ -275,7 +264,7 @@ def abstract_block(results: dict, evaluated=None) -> str:
     read from the results (``evaluated``: :func:`evaluate`'s, if already made); the reasons given
     are the claims' own arguments, which hold whatever the numbers."""
     from replicate import paper
-    from replicate.claims.buoy import BUOY_FIGURES
+    from replicate.claims.buoy import BUOY_FIGURES, reduction_verdicts
 
     s = {c.id: m.status for c, m in evaluated or evaluate(results) if m is not None}
     try:  # a claim's status (s[id]) or an experiment's table not in the results: KeyError
@@ -284,24 +273,15 @@ def abstract_block(results: dict, evaluated=None) -> str:
         lt, fidelity = results["learning_time"], results["learning_time_sensitivity"]["fidelity"]
         sweep = results["rho_sweep"]
         tally = ", ".join(f"{n} {v}" for v in STATUSES if (n := list(s.values()).count(v)))
-        left_out = uninformative_definitions(lt["definitions"])
-        informative = lt["definition_reductions"][~lt["definition_reductions"]["definition"].isin(left_out)]
         regret = fidelity[(fidelity["definition"] == "regret") & (fidelity["variation"] != "default")]
         constants = set(sweep["arms"].loc[sweep["arms"]["family"] == "constant rho (R2)", "reward"])
         against = sweep["dominance"][sweep["dominance"]["reward"].isin(constants)]
         winner = against["dominates"]
         won, lost = (winner == against["against"]).sum(), (winner == against["reward"]).sum()
         medians = " and ".join(f"{r.text} with {r.capacity_ah:g} Ah" for r in lt["median_reduction"].itertuples())
-        by_definition = informative.groupby("definition")
-        reach = (by_definition["ci_high"].min() >= paper.REDUCTION).sum()  # 81 % inside the CI on both batteries
-        faster = by_definition["ci_low"].min() > 0  # surely faster on both batteries
-        best = informative[informative["definition"].isin(faster[faster].index)]
-        best = best.loc[best["reduction"].idxmax()] if len(best) else None
-        best = (
-            f", by at most {best['reduction']:+.0%} [{best['ci_low']:+.0%}, {best['ci_high']:+.0%}]"
-            if best is not None
-            else ""
-        )
+        informative, left_out, reach, faster = reduction_verdicts(lt)
+        fastest = informative[informative["definition"].isin(faster)]
+        best = f", by at most {reduction_text(fastest.loc[fastest['reduction'].idxmax()])}" if len(fastest) else ""
         days, rho_paper, claimed = paper.LEARNING_DAYS, ", ".join(f"{v:g}" for v in paper.RHO), paper.REDUCTION * 100
         return (
             f"We rebuilt both case studies of the paper from its text and from public component data, and judged each "
@@ -321,7 +301,7 @@ def abstract_block(results: dict, evaluated=None) -> str:
             f"{days['R7']:g} days where R6 needs more than {days['R6']:g} (a reduction of {claimed:.0f} %), is judged "
             f"under {informative['definition'].nunique()} informative definitions of learning time ({len(left_out)} more "
             f"hold from the start in most runs and are shown, not counted) ({s['learning_time.reduction_81']}): it reaches "
-            f"{claimed:.0f} % under {reach} of them, and R7 is surely faster on both batteries under {faster.sum()}{best}; "
+            f"{claimed:.0f} % under {len(reach)} of them, and R7 is surely faster on both batteries under {len(faster)}{best}; "
             "judged on "
             f"the Kaplan-Meier fractions, R7 learnt by day {days['R7']:g} ({s['fig6.r7_learns_in_three_days']}) and R6 not "
             f"learnt by day {days['R6']:g} ({s['fig4.r6_needs_two_weeks']}). In the {len(regret)} other cases of the "
@@ -342,12 +322,14 @@ def abstract_block(results: dict, evaluated=None) -> str:
 
 def blocks(results: dict, results_root: Path) -> dict[str, str]:
     """Every generated block of the report, from the results."""
+    from replicate.schema import parameter_table
+
     evaluated = evaluate(results)  # once: the abstract and the claims table give the same measurements
     return {
         "abstract": abstract_block(results, evaluated),
         "claims": claims_block(results, evaluated),
         "revisions": revisions_block(),
-        "parameters": parameters_block(),
+        "parameters": parameter_table(),
         "table5": table5_block(results_root),
         "learning_definitions": learning_definitions_block(results),
         "fidelity": fidelity_block(results),

@@ -99,9 +99,7 @@ def check_all_alive(results):
     alive, lowest = by_reward["alive"].mean(), by_reward["min_soc"].min()
     text = ", ".join(f"{r} {a:.0%}" for r, a in alive.items())
     low = ", ".join(f"{r} {v:.2f}" for r, v in lowest.items())
-    return Measured(
-        REPLICATED if alive.min() == 1.0 else NOT_REPLICATED, f"runs alive all week: {text}; lowest charge {low}"
-    )
+    return Measured(graded(alive.min() == 1.0, False), f"runs alive all week: {text}; lowest charge {low}")
 
 
 def _adaptation_status(diffs) -> str:
@@ -303,11 +301,9 @@ def check_generic_as_good_as_specific(results):
     judged by :func:`replicate.claims.registry.equivalent` over R1 and R2. Baseline beside it: a random policy's rise (0)."""
     rise = {r: (lambda t: t["run"] - t["relax"])(_by_activity(results, r)) for r in ("R1", "R2", "R5")}
     diffs = {g: mean_ci((rise["R5"] - rise[g]).dropna()) for g in ("R1", "R2")}
+    rises = ", ".join(f"{r} {v.mean():+.3f}" for r, v in rise.items())
     return Measured(
         equivalent(diffs.values(), BODY_MARGIN),
-        "rise run - relax, paired R5 - generic: "
-        + _cis({f"R5 - {g}": d for g, d in diffs.items()})
-        + f" (same performance: within +-{BODY_MARGIN:.3f}); rises: "
-        + ", ".join(f"{r} {v.mean():+.3f}" for r, v in rise.items())
-        + "; a random policy's rise 0 (the oracles': fig3.r5_adapts)",
+        f"rise run - relax, paired R5 - generic: {_cis({f'R5 - {g}': d for g, d in diffs.items()})} (same performance: "
+        f"within +-{BODY_MARGIN:.3f}); rises: {rises}; a random policy's rise 0 (the oracles': fig3.r5_adapts)",
     )

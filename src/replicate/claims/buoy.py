@@ -8,6 +8,7 @@ The data are each figure's ``per_seed.csv`` (one row per run), ``frequency_by_ba
 
 from __future__ import annotations
 
+import itertools
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -26,6 +27,7 @@ from replicate.claims.registry import (
     ci_text,
     claim,
     graded,
+    interval,
     odds_text,
     sided,
 )
@@ -35,6 +37,9 @@ if TYPE_CHECKING:  # for annotations only; imported where used, for a fast start
     import pandas as pd
 
 BUOY_FIGURES = ("fig4", "fig5", "fig6", "fig7", "fig8")
+
+#: R6 and R7 over the same battery and days: (R6's figure, R7's figure, battery).
+PAIRS = (("fig4", "fig6", "5.2 Ah"), ("fig5", "fig7", "3.2 Ah"))
 
 
 def _fraction_status(pattern) -> str:
@@ -72,8 +77,7 @@ def _learnt_by(results, reward: str, figures, learnt: bool) -> Measured:
             f"{name} {reward}: {'learnt' if learnt else 'not learnt'} by day {days:g} in {odds_text(pattern)}; "
             f"restricted mean (tau = {tau:g} d) {ci_text(est, 1)} days"
         )
-    order = (NOT_REPLICATED, PARTLY, REPLICATED)
-    return Measured(min(statuses, key=order.index), "; ".join(parts))
+    return Measured(min(statuses, key=(NOT_REPLICATED, PARTLY, REPLICATED).index), "; ".join(parts))
 
 
 @claim(
@@ -111,12 +115,11 @@ def check_frequency_rises(results):
         parts.append(f"{name} {ci_text(est, 2)} (optimum's {optimum:.2f})")
     status = {r: graded(all(f for f, _ in v), all(a for _, a in v)) for r, v in by_reward.items()}
     overall = graded(set(status.values()) == {REPLICATED}, set(status.values()) != {NOT_REPLICATED})
+    per_reward = ", ".join(f"{r} {s}" for r, s in status.items())
     return Measured(
         overall,
-        f"Spearman rho(B, Fs), threshold {paper.TRACKING_RHO:g}, random policy 0: "
-        + "; ".join(parts)
-        + "; per reward: "
-        + ", ".join(f"{r} {s}" for r, s in status.items()),
+        f"Spearman rho(B, Fs), threshold {paper.TRACKING_RHO:g}, random policy 0: {'; '.join(parts)}; per reward: "
+        f"{per_reward}",
     )
 
 
@@ -197,7 +200,7 @@ def check_fig4_relearns(results):
         f"every day from {paper.FIG4_RELEARNT_DAY})"
     )
     sides = []
-    for r6, r7, cap in (("fig4", "fig6", "5.2 Ah"), ("fig5", "fig7", "3.2 Ah")):
+    for r6, r7, cap in PAIRS:
         a, b = (fig4_pattern(results[name]["daily_rho"]) for name in (r6, r7))
         diff = mean_ci((a.astype(float) - b.astype(float)).dropna())
         sides.append((beyond(diff, 0), a))
@@ -313,6 +316,26 @@ def check_r6_over_two_weeks(results):
     return _learnt_by(results, "R6", ("fig4", "fig5"), learnt=False)
 
 
+def reduction_text(row) -> str:
+    """A reduction R7 vs R6 with its CI (a row of ``definition_reductions`` or ``fidelity``), as
+    ``+12% [+3%, +20%]``."""
+    return interval(row.reduction, row.ci_low, row.ci_high, "+.0%")
+
+
+def reduction_verdicts(lt: dict) -> tuple[pd.DataFrame, dict, list, list]:
+    """``learning_time``'s reductions (``definition_reductions``) under the informative
+    definitions, the uninformative ones with their reasons
+    (:func:`replicate.analysis.buoy.uninformative_definitions`), and the definitions under which
+    the reduction's CI reaches :data:`replicate.paper.REDUCTION` on every battery, and under which
+    R7 is surely faster (CI above 0) on every battery."""
+    left_out = uninformative_definitions(lt["definitions"])
+    red = lt["definition_reductions"][~lt["definition_reductions"]["definition"].isin(left_out)]
+    by_definition = red.groupby("definition", sort=False)
+    holds = [name for name, g in by_definition if (g["ci_high"] >= paper.REDUCTION).all()]
+    faster = [name for name, g in by_definition if (g["ci_low"] > 0).all()]
+    return red, left_out, holds, faster
+
+
 @claim(
     "learning_time.reduction_81",
     statement="R7 reduces the learning time by 81 % compared with R6.",
@@ -341,24 +364,18 @@ def check_reduction(results):
     issue 24, after the numbers were seen; it can only move the verdict towards not replicated).
     The reduction of the censored medians, with its paired bootstrap CI (learning_time's
     median_reduction table), is given beside the verdict; it does not enter the rule."""
-    claimed, lt = paper.REDUCTION, results["learning_time"]
+    lt, claimed = results["learning_time"], paper.REDUCTION
+    red, left_out, holds, faster = reduction_verdicts(lt)
     implied = 1 - paper.LEARNING_DAYS["R7"] / paper.LEARNING_DAYS["R6"]
-    left_out = uninformative_definitions(lt["definitions"])
-    red = lt["definition_reductions"].rename(columns={"reduction": "value"})
-    red = red[~red["definition"].isin(left_out)]
-    by_def = {name: g for name, g in red.groupby("definition", sort=False)}
-    holds = [name for name, g in by_def.items() if (g["ci_high"] >= claimed).all()]
-    faster = [name for name, g in by_def.items() if (g["ci_low"] > 0).all()]
-    best = red.loc[red["value"].idxmax()]
-    regret = by_def.get("regret", red.iloc[:0])
+    best, regret = red.loc[red["reduction"].idxmax()], red[red["definition"] == "regret"]
     text = f"regret definition, restricted means (tau = {regret['window_days'].max():g} d): " + "; ".join(
-        f"{r.capacity_ah:g} Ah {r.value:+.0%} [{r.ci_low:+.0%}, {r.ci_high:+.0%}]" for r in regret.itertuples()
+        f"{r.capacity_ah:g} Ah {reduction_text(r)}" for r in regret.itertuples()
     )
     text += (
-        f"; reaching 81 % under {len(holds)} of {len(by_def)} informative definitions, R7 surely faster on both batteries "
-        f"under {len(faster)} ({', '.join(faster) or 'none'}); R7's largest advantage {best['value']:+.0%} "
-        f"[{best['ci_low']:+.0%}, {best['ci_high']:+.0%}] ({best['definition']}, {best['capacity_ah']:g} Ah)"
-        f" (paper: a reduction of {claimed:.0%}; its own 3 and 14 days imply {implied:.0%})"
+        f"; reaching 81 % under {len(holds)} of {red['definition'].nunique()} informative definitions, R7 surely "
+        f"faster on both batteries under {len(faster)} ({', '.join(faster) or 'none'}); R7's largest advantage "
+        f"{reduction_text(best)} ({best['definition']}, {best['capacity_ah']:g} Ah) (paper: a reduction of "
+        f"{claimed:.0%}; its own 3 and 14 days imply {implied:.0%})"
     )
     text += "".join(f"; {name} left out ({reason})" for name, reason in left_out.items())
     text += "; reduction of the censored medians (Kaplan-Meier, paired bootstrap): " + "; ".join(
@@ -547,20 +564,16 @@ def check_cross_case_conclusion(results):
     loss, partly otherwise."""
     comparison, arms = results["rho_sweep"]["comparison"], results["rho_sweep"]["arms"]
     constants = list(arms.loc[arms["family"] == "constant rho (R2)", "reward"])
-    kinds, parts = [], []
-    for cap in sorted(comparison["capacity_ah"].unique(), reverse=True):
-        for p in ("R6", "R7"):
-            rows = comparison[
-                (comparison["capacity_ah"] == cap) & comparison["metric"].isin(["mean_fs", "fraction_below_25"])
-            ]
-            for c in constants:
-                ci = rows[rows["reward"] == c][[f"minus_{p}_ci_low", f"minus_{p}_ci_high"]].to_numpy()
-                sure = bool(((ci[:, 0] > 0) | (ci[:, 1] < 0)).any())
-                kind = {"b": "win", "a": "loss"}.get(
-                    dominance(comparison, cap, c, p), "trade-off" if sure else "no sure difference"
-                )
-                kinds.append(kind)
-                parts.append(f"{cap:g} Ah {p} vs {c.split(' ', 1)[1]}: {kind}")
+    trade_off, kinds, parts = comparison[comparison["metric"].isin(["mean_fs", "fraction_below_25"])], [], []
+    capacities = sorted(comparison["capacity_ah"].unique(), reverse=True)
+    for cap, p, c in itertools.product(capacities, ("R6", "R7"), constants):
+        rows = trade_off[(trade_off["capacity_ah"] == cap) & (trade_off["reward"] == c)]
+        sure = bool(((rows[f"minus_{p}_ci_low"] > 0) | (rows[f"minus_{p}_ci_high"] < 0)).any())
+        kind = {"b": "win", "a": "loss"}.get(
+            dominance(comparison, cap, c, p), "trade-off" if sure else "no sure difference"
+        )
+        kinds.append(kind)
+        parts.append(f"{cap:g} Ah {p} vs {c.split(' ', 1)[1]}: {kind}")
     won, lost = kinds.count("win"), kinds.count("loss")
     return Measured(
         graded(won == len(kinds), won > 0 and not lost),

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from replicate import paper
-from replicate.claims.buoy import _paired
+from replicate.claims.buoy import PAIRS, _paired
 from replicate.claims.registry import (
     NOT_REPLICATED,
     REPLICATED,
@@ -31,9 +31,6 @@ from replicate.stats import mean_ci
 #: default action set): a mean Fs difference under it is smaller than moving every decision by
 #: one action.
 FS_STEP = float(np.diff(np.sort(Buoy().fs(np.arange(Buoy().n_actions)))).min())
-
-#: R6 and R7 over the same battery and days: (R6's figure, R7's figure, battery).
-PAIRS = (("fig4", "fig6", "5.2 Ah"), ("fig5", "fig7", "3.2 Ah"))
 
 ADDED = "Claim added 2026-12-21 (issue 24, item 7); its rule was written after the issue had published the numbers"
 

@@ -157,9 +157,14 @@ def block_statuses(results: dict, from_runs=None, n: int = 2) -> dict[str, list]
 
 
 # --- the rules and the evidence's formats the checks share ----------------------------------------
+def interval(value, low, high, spec: str) -> str:
+    """``value [low, high]``, each in the format ``spec`` (``".3f"``, ``"+.0%"``)."""
+    return f"{value:{spec}} [{low:{spec}}, {high:{spec}}]"
+
+
 def ci_text(est, digits=3) -> str:
     """``mean [low, high]`` of a :class:`replicate.stats.Estimate`."""
-    return f"{est.mean:.{digits}f} [{est.low:.{digits}f}, {est.high:.{digits}f}]"
+    return interval(est.mean, est.low, est.high, f".{digits}f")
 
 
 def odds_text(pattern) -> str:
