@@ -215,10 +215,10 @@ def reward_zoo_block(results: dict) -> str:
     lines = [f"- The score's anchors, QoS of the random policy to the QoS optimum: {spans}."]
     for node, g in board.groupby("node", sort=False):
         top = g.sort_values("rank").iloc[0]
+        iqm = interval(top.iqm, top.iqm_ci_low, top.iqm_ci_high, ".3f")
         lines.append(
-            f"- **{node} node**: first by the IQM of the normalised QoS: **{top.reward}** ({top.source}), "
-            f"{top.iqm:.3f} [{top.iqm_ci_low:.3f}, {top.iqm_ci_high:.3f}], rank CI [{top.rank_ci_low:.0f}, "
-            f"{top.rank_ci_high:.0f}] of {len(g)}."
+            f"- **{node} node**: first by the IQM of the normalised QoS: **{top.reward}** ({top.source}), {iqm}, "
+            f"rank CI [{top.rank_ci_low:.0f}, {top.rank_ci_high:.0f}] of {len(g)}."
         )
     for scenario, g in measures[measures["reward"] != RANDOM].groupby("scenario", sort=False):
         firsts = []
@@ -227,9 +227,7 @@ def reward_zoo_block(results: dict) -> str:
             if len(m):
                 best = m.loc[m["value"].idxmax() if better == "max" else m["value"].idxmin()]
                 firsts.append(f"{head}: {best.reward} ({best.text})")
-        lines.append(
-            f"- {scenario}, first by each measure (of tied rewards the first listed): " + "; ".join(firsts) + "."
-        )
+        lines.append(f"- {scenario}, first by each measure (of tied rewards the first listed): {'; '.join(firsts)}.")
     buoy = board[board["node"] == "buoy"]
     stand = [
         f"{r.reward} rank {r.rank:.0f} [{r.rank_ci_low:.0f}, {r.rank_ci_high:.0f}]"
@@ -276,8 +274,7 @@ def abstract_block(results: dict, evaluated=None) -> str:
         regret = fidelity[(fidelity["definition"] == "regret") & (fidelity["variation"] != "default")]
         constants = set(sweep["arms"].loc[sweep["arms"]["family"] == "constant rho (R2)", "reward"])
         against = sweep["dominance"][sweep["dominance"]["reward"].isin(constants)]
-        winner = against["dominates"]
-        won, lost = (winner == against["against"]).sum(), (winner == against["reward"]).sum()
+        won, lost = ((against["dominates"] == against[side]).sum() for side in ("against", "reward"))
         medians = " and ".join(f"{r.text} with {r.capacity_ah:g} Ah" for r in lt["median_reduction"].itertuples())
         informative, left_out, reach, faster = reduction_verdicts(lt)
         fastest = informative[informative["definition"].isin(faster)]

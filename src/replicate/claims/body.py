@@ -223,8 +223,7 @@ def check_r5_adapts(results):
             f"{activity} {values.mean():.3f} (oracle {'not computed' if np.isnan(o) else f'{o:.3f}'}; "
             f"beyond random towards it {ci_text(est)})"
         )
-    if status == REPLICATED and not all(away):
-        status = PARTLY
+    status = PARTLY if status == REPLICATED and not all(away) else status
     gap = oracle.get("run", np.nan) - oracle.get("relax", np.nan)
     gap_text = "" if np.isnan(gap) else f"; the oracle's run-relax {gap:+.3f}"
     return Measured(
