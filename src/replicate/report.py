@@ -145,9 +145,9 @@ def learning_definitions_block(results: dict) -> str:
         name = f"{r.definition} ({left_out[r.definition]})" if r.definition in left_out else r.definition
         rows.append([name, f"{r.capacity_ah:g} Ah", *learnt, reduction_text(r), *odds])
     head = (
-        "definition | battery | R6 learnt, median days [95 % CI] | R7 learnt, median days [95 % CI] | reduction R7 vs R6, "
-        f"restricted mean (tau = {lt['definition_reductions']['window_days'].max():g} d) [95 % CI] | pairs showing R6 > 14 d "
-        "and R7 < 3 d | pairs showing a reduction >= 81 %"
+        "definition | battery | R6 learnt, median days [95 % CI] | R7 learnt, median days [95 % CI] | reduction R7 "
+        f"vs R6, restricted mean (tau = {lt['definition_reductions']['window_days'].max():g} d) [95 % CI] | pairs "
+        "showing R6 > 14 d and R7 < 3 d | pairs showing a reduction >= 81 %"
     )
     return "\n".join(
         [table(head, rows), "", "Definitions:", ""] + [f"- **{name}**: {text}." for name, text in texts.items()]
@@ -246,14 +246,11 @@ def revisions_block() -> str:
     from replicate.claims import CLAIMS
 
     revised = [c for c in CLAIMS if c.revised]
-    kept = len(CLAIMS) - len(revised)
-    return table(
-        "claim | status now | the revision, and the verdict before it",
-        ([f"`{c.id}`", c.expected, c.revised] for c in revised),
-    ) + (
-        f"\n\n{len(revised)} of {len(CLAIMS)} rules were written or revised after their numbers had been seen. The other {kept} keep the "
-        "rule they were first written with; the history does not show whether each was written before its numbers "
-        "were first computed, so this report does not say so."
+    head = "claim | status now | the revision, and the verdict before it"
+    return table(head, ([f"`{c.id}`", c.expected, c.revised] for c in revised)) + (
+        f"\n\n{len(revised)} of {len(CLAIMS)} rules were written or revised after their numbers had been seen. The other "
+        f"{len(CLAIMS) - len(revised)} keep the rule they were first written with; the history does not show whether each was written "
+        "before its numbers were first computed, so this report does not say so."
     )
 
 

@@ -414,20 +414,19 @@ def check_rho_best(results):
     comparison, arms = results["rho_sweep"]["comparison"], results["rho_sweep"]["arms"]
     others = list(arms.loc[arms["family"] == "other rho", "reward"])
     below_25 = comparison[comparison["metric"] == "fraction_below_25"].set_index(["capacity_ah", "reward"])
+    r7 = {"a": "R7 dominates it", "b": "it dominates R7", "neither": "neither it nor R7 dominates"}
     dominated_on, dominates_all, parts = [], [], []
     for cap in sorted(comparison["capacity_ah"].unique(), reverse=True):
-        beats = [a for a in others if dominance(comparison, cap, a, "R6") == "a"]
+        against = {a: dominance(comparison, cap, a, "R6") for a in others}
+        beats, beaten = ([a for a in others if against[a] == side] for side in ("a", "b"))
         strict = [a for a in beats if below_25.loc[(cap, a), "minus_R6_ci_high"] <= 0]  # surely no more time
-        beaten = [a for a in others if dominance(comparison, cap, a, "R6") == "b"]
-        r7 = {"a": "R7 dominates it", "b": "it dominates R7", "neither": "neither it nor R7 dominates"}[
-            dominance(comparison, cap, "R7", "R6")
-        ]
         dominated_on.append(bool(beats))
         dominates_all.append(len(beaten) == len(others))
         parts.append(
             f"{cap:g} Ah: dominated by {', '.join(beats) or 'no other rho'} "
             f"(under the stricter energy reading by {', '.join(strict) or 'none'}); it dominates "
-            f"{len(beaten)} of {len(others)} ({', '.join(beaten) or 'none'}); {r7}"
+            f"{len(beaten)} of {len(others)} ({', '.join(beaten) or 'none'}); "
+            f"{r7[dominance(comparison, cap, 'R7', 'R6')]}"
         )
     return Measured(
         graded(all(dominates_all), not any(dominated_on)),
