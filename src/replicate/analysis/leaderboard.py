@@ -46,7 +46,7 @@ def _statistic(*scenarios, axis=-1):
     return np.stack([iqm, per_task.mean(axis=-1), np.median(per_task, axis=-1), gap, rank])
 
 
-def aggregates(scores: dict, seed: int, confidence: float = 0.95) -> pd.DataFrame:
+def aggregates(scores: dict, seed: int) -> pd.DataFrame:
     """One row per reward: each of :data:`AGGREGATES` with its 95 % interval (stratified bootstrap).
 
     Args:
@@ -68,7 +68,6 @@ def aggregates(scores: dict, seed: int, confidence: float = 0.95) -> pd.DataFram
             samples,
             _statistic,
             n_resamples=N_RESAMPLES,
-            confidence_level=confidence,
             method="percentile",
             vectorized=True,
             batch=500,

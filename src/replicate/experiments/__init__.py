@@ -44,6 +44,21 @@ def shared(items, compute, part: tuple[int, int] | None, parts: list | None) -> 
     return results if part is None else list(zip(indices, results))
 
 
+def claim_statuses(columns: dict, results: dict) -> list[dict]:
+    """The rows of a sensitivity table for one case: ``columns`` with the status of every claim
+    that ``results`` (tables by experiment name) decides, its recorded status and the evidence."""
+    from replicate.claims import CLAIMS
+
+    rows = []
+    for claim in CLAIMS:
+        if set(claim.experiments) <= set(results):
+            m = claim.check(results)
+            rows.append(
+                columns | {"claim": claim.id, "status": m.status, "recorded": claim.expected, "evidence": m.evidence}
+            )
+    return rows
+
+
 @dataclass
 class Experiment:
     """An experiment of the command line (``+exp=NAME``), an entry of :data:`EXPERIMENTS`.

@@ -10,11 +10,10 @@ from replicate import paper, progress
 from replicate._lazy import pd
 from replicate.agent import QLearning
 from replicate.analysis.body import flat_margin, masked_row_sums, policy_consumption, rate_rewards, weekly_consumption
-from replicate.claims import CLAIMS
 from replicate.diagnosis import expected_immediate_reward, oracle_policy, tied_best
 from replicate.engine import Arm, Simulation, sample_quantities
 from replicate.errors import ConfigError, check_in_range
-from replicate.experiments import ExperimentResult, shared
+from replicate.experiments import ExperimentResult, claim_statuses, shared
 from replicate.experiments.coursework import body_comparison, markdown_table
 from replicate.experiments.spec import BodySensitivityOptions, NoOptions, RunSpec, Table5Options
 from replicate.models.body_node import ACTIVITIES, BodyNode
@@ -299,15 +298,9 @@ def sensitivity_cases(variations, spec: RunSpec | None = None) -> list[tuple]:
     return cases
 
 
-def _body_claims() -> list:
-    """The claims Figure 3's and Table 5's tables decide."""
-    return [c for c in CLAIMS if set(c.experiments) <= {"fig3", "table5"}]
-
-
 def sensitivity_rows(spec: RunSpec, cases, options: Table5Options) -> list:
     """The rows of the sensitivity table, a list per case of ``cases``: every body-node claim
     measured on Figure 3's and Table 5's tables rerun under the case."""
-    body_claims = _body_claims()
     per_case = []
     cache: dict = {}  # each distinct arm is simulated once across the cases
     agent = spec.agent
@@ -327,34 +320,8 @@ def sensitivity_rows(spec: RunSpec, cases, options: Table5Options) -> list:
         case = spec.replace(node=n, agent=a, reward_params=p)
         results = body_results(case, options, oracle=False, cache=cache, sweep_table=False)
         label = "default" if section == "default" else f"{key}={value}"
-        case_columns = {"variation": label, "section": section, "key": key, "value": value}
-        measured = [(claim, claim.check(results)) for claim in body_claims]
-        per_case.append(
-            [
-                case_columns | {"claim": c.id, "status": m.status, "recorded": c.expected, "evidence": m.evidence}
-                for c, m in measured
-            ]
-        )
+        per_case.append(claim_statuses({"variation": label, "section": section, "key": key, "value": value}, results))
     return per_case
-
-
-def sensitivity_result(rows: list, n_cases: int) -> ExperimentResult:
-    """The sensitivity table, its figure and its summary from the rows of every case, in the
-    cases' order."""
-    from replicate.plots import plot_claim_statuses
-
-    table = pd.DataFrame(rows)
-    fig = plot_claim_statuses(table).figure
-    changed = table[table["status"] != table["recorded"]]
-    return ExperimentResult(
-        tables={"sensitivity": table},
-        figures={"body_sensitivity": fig},
-        summary={
-            "cases": n_cases,
-            "claims": len(_body_claims()),
-            "flips": {c: sorted(set(g["variation"])) for c, g in changed.groupby("claim")},
-        },
-    )
 
 
 def run_body_sensitivity(
@@ -370,12 +337,24 @@ def run_body_sensitivity(
     index + count, index + 2 count ... and returns their rows with their positions; ``parts``
     (the count parts' returns) makes the result from them. The rows of a case do not depend on
     which cases share its part."""
+    from replicate.plots import plot_claim_statuses
+
     options = options or BodySensitivityOptions()
     cases = sensitivity_cases(options.variations, spec)
     rows = shared(cases, lambda some: sensitivity_rows(spec, some, options), part, parts)
     if part is not None:
         return rows
-    return sensitivity_result([row for case in rows for row in case], len(cases))
+    table = pd.DataFrame([row for case in rows for row in case])
+    changed = table[table["status"] != table["recorded"]]
+    return ExperimentResult(
+        tables={"sensitivity": table},
+        figures={"body_sensitivity": plot_claim_statuses(table).figure},
+        summary={
+            "cases": len(cases),
+            "claims": table["claim"].nunique(),
+            "flips": {c: sorted(set(g["variation"])) for c, g in changed.groupby("claim")},
+        },
+    )
 
 
 run_body_sensitivity.batch_arms = beta_sweep_arms

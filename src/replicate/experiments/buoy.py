@@ -14,9 +14,8 @@ from replicate._lazy import pd
 from replicate.analysis.arms import make_arms
 from replicate.analysis.buoy import reduction_ci
 from replicate.censored import median_days, median_reduction
-from replicate.claims import CLAIMS
 from replicate.errors import ConfigError, check_in_range
-from replicate.experiments import ExperimentResult
+from replicate.experiments import ExperimentResult, claim_statuses
 from replicate.experiments.buoy_runs import (
     check_batteries,
     check_r6_r7,
@@ -76,7 +75,7 @@ def run_buoy_figure(spec: RunSpec, options: BuoyFigureOptions | None = None, fig
             "median_learning_days": median,
             "reached_critical_band_fraction": float(per_seed["reached_critical_band"].mean()),
             "min_soc_mean": float(per_seed["min_soc"].mean()),
-            "optimal_fs_per_bin": node.fs(run.optimal_policy).round(4).tolist(),
+            "optimal_fs_per_bin": node.fs(run.model.policy).round(4).tolist(),
         },
     )
 
@@ -248,16 +247,15 @@ def claim_rows(variation: str, runs_by_cap: dict, seed: int, tolerance: float, d
     if any((reward, cap) not in runs for _, reward, cap in FIGURE_RUNS):
         return []
 
-    made = {"per_seed": per_seed_table, "frequency_by_battery": frequency_by_battery, "daily_rho": daily_rho_table}
-    results = {name: {k: f(runs[(reward, cap)]) for k, f in made.items()} for name, reward, cap in FIGURE_RUNS}
-    per_seed = pd.concat([per_seed_table(r) for some in runs_by_cap.values() for r in some], ignore_index=True)
-    medians = median_reduction_table(per_seed, seed, tolerance)
+    per_seed = {key: per_seed_table(run) for key, run in runs.items()}
+    made = {"frequency_by_battery": frequency_by_battery, "daily_rho": daily_rho_table}
+    results = {
+        name: {"per_seed": per_seed[reward, cap]} | {k: f(runs[reward, cap]) for k, f in made.items()}
+        for name, reward, cap in FIGURE_RUNS
+    }
+    medians = median_reduction_table(pd.concat(per_seed.values(), ignore_index=True), seed, tolerance)
     results["learning_time"] = dict(definitions=definitions, definition_reductions=reductions, median_reduction=medians)
-    measured = [(c, c.check(results)) for c in CLAIMS if set(c.experiments) <= set(results)]
-    return [
-        {"variation": variation, "claim": c.id, "status": m.status, "recorded": c.expected, "evidence": m.evidence}
-        for c, m in measured
-    ]
+    return claim_statuses({"variation": variation}, results)
 
 
 def energy_balance(runs_by_cap: dict) -> dict:
@@ -291,8 +289,8 @@ def fidelity_tables(
     rows, policies, claims = [], [], []
     estimated = {}  # node -> the R6 and R7 models (p, r) of the cases run so far
     for variation, buoy, agent, caps, claimed in progress.iterate(cases, desc="fidelity cases"):
-        if variation == "default" and default_runs is not None and set(caps) <= set(default_runs):
-            runs_by_cap = {cap: default_runs[cap] for cap in caps}
+        if variation == "default" and default_runs is not None:  # the scenarios' runs at the node's own
+            runs_by_cap = default_runs
         else:
             arms = make_arms(["R6", "R7"], spec.reward_params)
             runs_by_cap = runs_by_capacity(spec.replace(node=buoy, agent=agent), arms, caps, tolerance, estimated)
@@ -303,11 +301,11 @@ def fidelity_tables(
             claims += claim_rows(variation, runs_by_cap, spec.seed, tolerance, by_reward, reductions)
         energy = energy_balance(runs_by_cap)
         for cap, runs in runs_by_cap.items():
-            optimal = {r.arm.label: r.optimal_policy for r in runs}
+            optimal = {r.arm.label: r.model.policy for r in runs}
             differ = [int(s) for s in np.flatnonzero(optimal["R6"] != optimal["R7"])]
             node = runs[0].node
             for r in runs:
-                for s, a in enumerate(r.optimal_policy):
+                for s, a in enumerate(r.model.policy):
                     policies.append(
                         {"variation": variation, "capacity_ah": cap, "reward": r.arm.label, "gamma": agent.gamma}
                         | {"state": s, "battery_bin": s % node.n_battery_bins}

@@ -42,11 +42,6 @@ class BuoyRun:
         return self.sim.arm_slice(self.index)
 
     @property
-    def optimal_policy(self) -> np.ndarray:
-        """Value iteration's policy, shape (S,)."""
-        return self.model.policy
-
-    @property
     def soc(self) -> np.ndarray:
         return self.sim.charge[self.sl] / self.node.capacity_wh
 
@@ -90,7 +85,7 @@ def frequency_by_battery(run: BuoyRun) -> pd.DataFrame:
         | ({"sun_down": s >= n_bins} if node.day_night_state else {})
         | {"soc_low": b / n_bins, "soc_high": (b + 1) / n_bins, "visits": visits[i, s]}
         | {"executed_fs": [fs[k][states[k] == j].mean() for k, j in zip(i, s)], "final_greedy_fs": greedy[i, s]}
-        | {"optimal_fs": node.fs(run.optimal_policy)[s]}
+        | {"optimal_fs": node.fs(run.model.policy)[s]}
     )
 
 
@@ -144,7 +139,7 @@ def per_seed_table(run: BuoyRun) -> pd.DataFrame:
     soc = run.soc
     unmet = run.sim.log["unmet_wh"][run.sl].sum(axis=1)
     states = run.sim.state[run.sl]
-    optimal_fs = run.node.fs(run.optimal_policy)[states]
+    optimal_fs = run.node.fs(run.model.policy)[states]
     return pd.DataFrame(
         {"reward": run.arm.label, "capacity_ah": run.node.capacity_ah, "days": run.node.days}
         | {"run": np.arange(len(soc)), "learning_time_days": run.learning_days, "learned": run.learned}

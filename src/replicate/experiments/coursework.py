@@ -260,20 +260,15 @@ def run_buoy_rewards(spec: RunSpec, options: BuoyRewardsOptions | None = None) -
     from replicate.plots import plot_reward_comparison
 
     options = options or BuoyRewardsOptions()
-    check_batteries(options)
     arms = spec.arms()  # R6 and R7 added as references where the list lacks them
     added = [Arm.make(name, spec.reward_params) for name in REFERENCES if name not in {a.label for a in arms}]
     arms, references = arms + added, {a.label for a in added}
-    per_seed, table, curves, diagnosis = compare_arms_on_buoy(spec, arms, references, options)
-    fig = plot_reward_comparison(curves, table, window_days=float(spec.node.days)).figure
+    tables = compare_arms_on_buoy(spec, arms, references, options)
+    table = tables["comparison"]
+    fig = plot_reward_comparison(tables["learned_by_day"], table, window_days=float(spec.node.days)).figure
     headline = table[table["metric"].isin(["learned_fraction", "median_learning_days"])]
     return ExperimentResult(
-        tables={
-            "per_seed": per_seed,
-            "comparison": table,
-            "learned_by_day": curves,
-            "diagnosis": diagnosis,
-        },
+        tables=tables,
         texts={"comparison.md": comparison_markdown(table, spec.n_seeds, options.tolerance)},
         figures={"buoy_rewards": fig},
         summary={
@@ -283,17 +278,16 @@ def run_buoy_rewards(spec: RunSpec, options: BuoyRewardsOptions | None = None) -
     )
 
 
-def compare_arms_on_buoy(
-    spec: RunSpec, arms: list[Arm], references: set, options: BuoyRewardsOptions
-) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame, pd.DataFrame]:
+def compare_arms_on_buoy(spec: RunSpec, arms: list[Arm], references: set, options: BuoyRewardsOptions) -> dict:
     """Every arm (R6 and R7 among them) on the spec's buoy with each battery of
-    ``options.capacities_ah``, on paired weathers: the per-seed table, the comparison table
-    (:func:`compare_rewards`), the learned-by-day curves and each arm's diagnosis (on
-    ``options.n_runs`` weathers) with its learned policy beside it.
+    ``options.capacities_ah``, on paired weathers: the tables ``per_seed``, ``comparison``
+    (:func:`compare_rewards`), ``learned_by_day`` and ``diagnosis`` (each arm's, on
+    ``options.n_runs`` weathers, with its learned policy beside it).
 
     Args:
         references: labels of the arms added only as references (marked in the tables).
     """
+    check_batteries(options)
     runs_by_cap = runs_by_capacity(spec, arms, options.capacities_ah, options.tolerance)
     diagnosis_tables = [
         beside_learned(runs[0].node, arms, runs[0].sim, spec, options.n_runs)[0].assign(capacity_ah=cap)
@@ -301,8 +295,12 @@ def compare_arms_on_buoy(
     ]
     per_seed = pd.concat([buoy_per_seed(r) for runs in runs_by_cap.values() for r in runs], ignore_index=True)
     per_seed["reference"] = per_seed["reward"].isin(references)
-    table = compare_rewards(per_seed, references, spec.seed)
-    return per_seed, table, learned_by_day_table(runs_by_cap), pd.concat(diagnosis_tables, ignore_index=True)
+    return {
+        "per_seed": per_seed,
+        "comparison": compare_rewards(per_seed, references, spec.seed),
+        "learned_by_day": learned_by_day_table(runs_by_cap),
+        "diagnosis": pd.concat(diagnosis_tables, ignore_index=True),
+    }
 
 
 def beside_learned(node, arms, sim, spec: RunSpec, n_runs: int | None = None) -> tuple[pd.DataFrame, list]:

@@ -74,8 +74,9 @@ def definition_summaries(per_seed: pd.DataFrame, windows: dict, seed: int) -> tu
             label: tuple(r.sort_values("run")[c].to_numpy() for c in ("learning_time_days", "learned"))
             for label, r in g.groupby("reward", sort=False)
         }
+        medians = {}
         for label, (days, learned) in by_reward.items():
-            med = median_days(days, learned)
+            medians[label] = med = median_days(days, learned)
             rows.append(
                 {"capacity_ah": cap, "definition": name, "kind": definition.kind, "reward": label}
                 | {"restricted_mean_days": restricted_mean(days, window), "median_days": med.value}
@@ -83,9 +84,7 @@ def definition_summaries(per_seed: pd.DataFrame, windows: dict, seed: int) -> tu
                 | {"learned_fraction": float(np.mean(learned))}
                 | {"window_days": window, "n_seeds": len(days)}
             )
-        if not {"R6", "R7"} <= set(by_reward):
-            continue
-        (l6, k6), (l7, k7) = by_reward["R6"], by_reward["R7"]
+        (l6, k6), (l7, k7) = by_reward["R6"], by_reward["R7"]  # the learning-time experiments run both
         with np.errstate(invalid="ignore", divide="ignore"):  # a resample of R6's times can be all 0 days
             point, low, high = reduction_ci(l6, l7, seed)
         # the paper's pattern in one pair of runs on the same weather: R6 over two weeks
@@ -94,7 +93,7 @@ def definition_summaries(per_seed: pd.DataFrame, windows: dict, seed: int) -> tu
         pair_reduction = np.where(l6 > 0, 1 - l7 / np.where(l6 > 0, l6, 1.0), 0.0)
         times_odds = single_run_odds(pattern)
         red_odds = single_run_odds(pair_reduction >= paper.REDUCTION)
-        m6, m7 = median_days(l6, k6).value, median_days(l7, k7).value
+        m6, m7 = medians["R6"].value, medians["R7"].value
         median_reduction = (1 - m7 / m6) if np.isfinite(m6) and np.isfinite(m7) and m6 > 0 else np.nan
         reductions.append(
             {"capacity_ah": cap, "definition": name, "kind": definition.kind, "text": definition.text}

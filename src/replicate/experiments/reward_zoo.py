@@ -43,7 +43,7 @@ from replicate.errors import ConfigError, RewardError
 from replicate.experiments import ExperimentResult
 from replicate.experiments.body import consumption_by_activity
 from replicate.experiments.buoy_runs import check_batteries, runs_by_capacity, spearman_rows
-from replicate.experiments.coursework import beside_learned, buoy_per_seed, markdown_table, metric_rows
+from replicate.experiments.coursework import beside_learned, markdown_table, metric_rows
 from replicate.experiments.spec import BuoyRewardsOptions, RunSpec
 from replicate.models.body_node import BodyNode
 from replicate.models.buoy import Buoy
@@ -180,9 +180,9 @@ def scenario_runs(spec: RunSpec, options: BuoyRewardsOptions) -> list[tuple]:
             cases = []
             for cap, runs in runs_by_cap.items():
                 measures = run_measures(runs[0].node, runs[0].sim)
-                for m, run in zip(measures, runs):
-                    per_seed = buoy_per_seed(run)
-                    m |= {k: per_seed[k].to_numpy(dtype=float) for k in ("learned", "restricted_learning_days")}
+                for m, run in zip(measures, runs):  # as buoy_rewards' per-seed table (coursework.buoy_per_seed)
+                    m |= {"learned": run.learned.astype(float)}
+                    m |= {"restricted_learning_days": np.minimum(run.learning_days, float(run.node.days))}
                 cases.append((f"buoy {cap:g} Ah", runs[0].node, runs[0].sim, measures, cap))
         for scenario, case_node, sim, measures, cap in cases:
             n_runs = options.n_runs if name == "buoy" else None

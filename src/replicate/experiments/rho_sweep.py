@@ -32,7 +32,7 @@ from replicate.analysis.trade_off import dominance
 from replicate.engine import Arm
 from replicate.errors import check_in_range
 from replicate.experiments import ExperimentResult
-from replicate.experiments.buoy_runs import check_batteries, check_r6_r7
+from replicate.experiments.buoy_runs import check_r6_r7
 from replicate.experiments.coursework import (
     METRICS,
     compare_arms_on_buoy,
@@ -108,21 +108,14 @@ def run_rho_sweep(spec: RunSpec, options: RhoSweepOptions | None = None) -> Expe
 
     options = options or RhoSweepOptions()
     check_r6_r7(spec.rewards)
-    check_batteries(options)
     arms, arm_table = sweep_arms(spec.reward_params, options)
-    per_seed, table, curves, diagnosis = compare_arms_on_buoy(spec, arms, set(), options)
+    tables = compare_arms_on_buoy(spec, arms, set(), options)
+    table = tables["comparison"]
     dominated = dominance_table(table, arm_table)
     fig = plot_rho_sweep(table, arm_table).figure
     text = comparison_markdown(table, spec.n_seeds, options.tolerance) + "\n" + dominance_markdown(dominated)
     return ExperimentResult(
-        tables={
-            "arms": arm_table,
-            "per_seed": per_seed,
-            "comparison": table,
-            "dominance": dominated,
-            "learned_by_day": curves,
-            "diagnosis": diagnosis,
-        },
+        tables={"arms": arm_table, **tables, "dominance": dominated},
         texts={"rho_sweep.md": text},
         figures={"rho_sweep": fig},
         summary={
