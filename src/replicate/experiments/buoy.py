@@ -17,7 +17,6 @@ from replicate.censored import median_days, median_reduction
 from replicate.errors import ConfigError, check_in_range
 from replicate.experiments import ExperimentResult, claim_statuses
 from replicate.experiments.buoy_runs import (
-    check_batteries,
     check_r6_r7,
     daily_rho_table,
     frequency_by_battery,
@@ -165,7 +164,6 @@ def run_learning_time(spec: RunSpec, options: LearningTimeOptions | None = None)
     options = options or LearningTimeOptions()
     seed, tolerance, tolerance_sweep = spec.seed, options.tolerance, options.tolerance_sweep
     check_r6_r7(spec.rewards)
-    check_batteries(options)
     for tol in tolerance_sweep:
         check_in_range("options.tolerance_sweep", tol, 0.0, 1.0)
     per_seed, summary, runs = learning_time_comparison(spec, options.capacities_ah, tolerance)
@@ -343,7 +341,6 @@ def run_sensitivity(spec: RunSpec, options: LearningTimeSensitivityOptions | Non
     options = options or LearningTimeSensitivityOptions()
     node, tolerance = spec.node, options.tolerance
     check_r6_r7(spec.rewards)
-    check_batteries(options)
     cases = _fidelity_cases(spec, options)
     rows = []
     default_runs = None

@@ -215,12 +215,10 @@ def check_r6_r7(rewards) -> None:
         raise ConfigError("rewards", list(rewards), "[R6, R7]: the learning-time experiments compare the paper's two")
 
 
-def check_batteries(options) -> None:
+def check_batteries(capacities_ah) -> None:
     """What the schema lets through: no battery (a tolerance outside [0, 1] is :func:`run_buoy`'s)."""
-    if not options.capacities_ah:
-        raise ConfigError(
-            "options.capacities_ah", options.capacities_ah, "a list of battery capacities in Ah, e.g. [5.2, 3.2]"
-        )
+    if not capacities_ah:
+        raise ConfigError("options.capacities_ah", capacities_ah, "a list of battery capacities in Ah, e.g. [5.2, 3.2]")
 
 
 def runs_by_capacity(spec: RunSpec, arms, capacities_ah, tolerance: float, known: dict | None = None) -> dict:
@@ -228,6 +226,7 @@ def runs_by_capacity(spec: RunSpec, arms, capacities_ah, tolerance: float, known
 
     ``known``: node -> the arms' models already estimated on it (p and r do not depend on gamma:
     they are solved again for the spec's agent)."""
+    check_batteries(capacities_ah)
     out = {}
     for cap in capacities_ah:
         node = dataclasses.replace(spec.node, capacity_ah=cap)

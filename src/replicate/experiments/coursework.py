@@ -29,7 +29,7 @@ from replicate.diagnosis import (
 from replicate.engine import Arm
 from replicate.errors import check_in_range
 from replicate.experiments import ExperimentResult
-from replicate.experiments.buoy_runs import check_batteries, learned_by_day_table, per_seed_table, runs_by_capacity
+from replicate.experiments.buoy_runs import learned_by_day_table, per_seed_table, runs_by_capacity
 from replicate.experiments.spec import BuoyRewardsOptions, DiagnoseOptions, RunSpec
 
 #: The paper's buoy rewards, against which every reward of ``buoy_rewards`` is compared.
@@ -287,7 +287,6 @@ def compare_arms_on_buoy(spec: RunSpec, arms: list[Arm], references: set, option
     Args:
         references: labels of the arms added only as references (marked in the tables).
     """
-    check_batteries(options)
     runs_by_cap = runs_by_capacity(spec, arms, options.capacities_ah, options.tolerance)
     diagnosis_tables = [
         beside_learned(runs[0].node, arms, runs[0].sim, spec, options.n_runs)[0].assign(capacity_ah=cap)

@@ -326,7 +326,7 @@ def run_reward_zoo(spec: RunSpec, options: BuoyRewardsOptions | None = None) -> 
     from replicate.plots import plot_leaderboard
 
     options = options or BuoyRewardsOptions()
-    check_batteries(options)
+    check_batteries(options.capacities_ah)  # before the body node's runs
     if spec.node.name not in OTHER_NODE:
         raise ConfigError(
             "node", spec.node.name, "node=buoy or node=body: the zoo runs on both, the other from defaults"
