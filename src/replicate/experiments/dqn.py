@@ -88,32 +88,29 @@ def run_dqn(
     from replicate.plots import plot_dqn_comparison
 
     options = options or DQNOptions()
-    node, agent, tolerance = spec.node, spec.agent, options.tolerance
-    if node.name != "buoy":
-        raise ConfigError("node", node.name, "buoy (the DQN baseline runs on the buoy)")
+    if spec.node.name != "buoy":
+        raise ConfigError("node", spec.node.name, "buoy (the DQN baseline runs on the buoy)")
     arms = spec.arms()
     if len(arms) != 1:
         raise ConfigError("rewards", list(spec.rewards), "exactly one buoy reward for the DQN baseline")
     if options.total_days is not None:
-        node = dataclasses.replace(node, days=check_int("options.total_days", options.total_days, minimum=1))
-    spec = spec.replace(node=node)
-    seed, n_seeds = spec.seed, spec.n_seeds
-    arm = arms[0]
+        days = check_int("options.total_days", options.total_days, minimum=1)
+        spec = spec.replace(node=dataclasses.replace(spec.node, days=days))
+    node, arm, seed, n_seeds, tolerance = spec.node, arms[0], spec.seed, spec.n_seeds, options.tolerance
     dqn = options.dqn  # DQNSettings from a config, or a dict of overrides from Python
     settings = dqn_settings(vars(dqn) if dataclasses.is_dataclass(dqn) else dqn, node.n_steps)
 
     def train(some_runs):  # here: every run, or those of this part
         require_sb3()
-        return [train_dqn(node, arm, seed, run, agent.gamma, settings, spec.fix_environment) for run in some_runs]
+        return [train_dqn(node, arm, seed, run, spec.agent.gamma, settings, spec.fix_environment) for run in some_runs]
 
     runs = shared(range(n_seeds), train, part, parts)
     if part is not None:
         return runs
     tab = run_buoy(spec, [arm], tolerance)[0]
     model = tab.model  # value iteration on the estimated MDP, the DQN's reference as the tabular agent's
-    policy = np.stack([r.policy for r in runs])  # (B, T, S)
     states = np.stack([r.state for r in runs])
-    regret = normalised_regret(policy, occupancy(states, node.n_states), model.q)
+    regret = normalised_regret(np.stack([r.policy for r in runs]), occupancy(states, node.n_states), model.q)
     steps, learned = learning_time_steps(regret, tolerance)
     soc, fs = np.stack([r.soc for r in runs]), node.fs(np.stack([r.action for r in runs]))
     measured = {  # method -> soc, fs, learning days, learned, regret
