@@ -82,6 +82,7 @@ def test_state_bins_put_edges_on_r6s_bands(buoy):
         ({"days": 0}, "node.days"),
         ({"cloud_ar1": 1.0}, "node.cloud_ar1"),
         ({"cloud_concentration": -1.0}, "node.cloud_concentration"),
+        ({"derate": 1.5}, "node.derate"),
     ],
 )
 def test_bad_buoy_parameters_name_their_key(kwargs, key):

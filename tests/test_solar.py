@@ -248,8 +248,6 @@ def test_sunshine_batch_per_day_mean_and_reproducible():
 def test_clear_sky_factor_range():
     f = solar_clouds.clear_sky_factor(np.array([0.0, 0.5, 1.0]))
     np.testing.assert_allclose(f, [1 / 3, 2 / 3, 1.0])
-    with pytest.raises(ConfigError, match="sun.sunshine_fraction"):
-        solar_clouds.clear_sky_factor(1.2)
 
 
 def test_harvest_power_batch():
@@ -261,10 +259,6 @@ def test_harvest_power_batch():
     np.testing.assert_allclose(p[0, 48:96], 0.375 * trace["power_w"][48:96])
     np.testing.assert_allclose(p[1], 0.3 * trace["power_w"])
     assert solar_clouds.harvest_power_w(trace, factor[0]).shape == (3 * 48,)
-    with pytest.raises(ConfigError, match="sun.factor_per_day"):
-        solar_clouds.harvest_power_w(trace, np.ones(2))
-    with pytest.raises(ConfigError, match="sun.derate"):
-        solar_clouds.harvest_power_w(trace, factor, derate=1.5)
 
 
 # ------------------------------------------------------------------ bad input

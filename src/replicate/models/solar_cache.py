@@ -17,7 +17,6 @@ from pathlib import Path
 
 import numpy as np
 
-from replicate.errors import ConfigError
 from replicate.models import solar_trace
 from replicate.outputs import atomic_write_bytes
 
@@ -39,20 +38,9 @@ def read_only():
         _READ_ONLY.reset(token)
 
 
-def _canonical_kwargs(kwargs: dict) -> dict:
-    """Every argument of :func:`~replicate.models.solar_trace.clear_sky_trace`, defaults filled
-    in, checked and normalised."""
-    try:
-        bound = solar_trace.TRACE_SIGNATURE.bind(**kwargs)
-    except TypeError as exc:
-        raise ConfigError("sun", sorted(kwargs), f"the arguments of clear_sky_trace ({exc})") from None
-    bound.apply_defaults()
-    return solar_trace.validate_trace_args(**bound.arguments)
-
-
 def cache_key(**kwargs) -> str:
     """First 16 hex digits of the SHA-256 of the canonical JSON of the (normalised) kwargs."""
-    text = json.dumps(_canonical_kwargs(kwargs), sort_keys=True, separators=(",", ":"))
+    text = json.dumps(solar_trace.validate_trace_args(**kwargs), sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
@@ -90,7 +78,7 @@ def cached_clear_sky_trace(cache_dir, **kwargs) -> dict[str, np.ndarray]:
     """
     from importlib.metadata import version  # the installed version, without importing pvlib
 
-    canonical = _canonical_kwargs(kwargs)
+    canonical = solar_trace.validate_trace_args(**kwargs)
     meta = {"kwargs": canonical, "pvlib_version": version("pvlib"), "format": CACHE_FORMAT}
     cache_dir, key = Path(cache_dir), cache_key(**canonical)  # canonical kwargs are their own canonical form
     npz_path, json_path = cache_dir / f"{key}.npz", cache_dir / f"{key}.json"

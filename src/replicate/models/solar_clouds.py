@@ -21,8 +21,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from replicate.errors import ConfigError, check_in_range, check_int, check_positive
-from replicate.models.solar_trace import validate_trace_args
+from replicate.errors import ConfigError, check_in_range, check_positive
 
 #: Normal monthly sunshine duration in hours, January..December, at Vannes-Séné (the nearest
 #: Météo-France station with published sunshine normals to Lorient): Météo-France's climate
@@ -72,21 +71,18 @@ def mean_sunshine_fraction(latitude_deg: float, longitude_deg: float, month: int
     Returns:
         The fraction, in (0, 1).
     """
-    lat = check_in_range("sun.latitude_deg", latitude_deg, -90.0, 90.0)
-    lon = check_in_range("sun.longitude_deg", longitude_deg, -180.0, 180.0)
-    month = check_int("sun.month", month, minimum=1)
-    if month > 12:
+    if not (isinstance(month, int) and 1 <= month <= 12):
         raise ConfigError("sun.month", month, "an integer in [1, 12]")
     n_days = calendar.monthrange(2021, month)[1]
-    possible_h = n_days * mean_day_length_h(lat, lon, month)
+    possible_h = n_days * mean_day_length_h(float(latitude_deg), float(longitude_deg), month)
     if possible_h <= 0:
         raise ConfigError("sun.latitude_deg", latitude_deg, "a site where the sun rises in this month")
     return min(SUNSHINE_HOURS_PER_MONTH[month - 1] / possible_h, 1.0)
 
 
 def daily_mean_sunshine_fraction(latitude_deg: float, longitude_deg: float, start_date: str, days: int) -> np.ndarray:
-    """:func:`mean_sunshine_fraction` of each day's month (a window may span two), shape (days,)."""
-    validate_trace_args(latitude_deg=latitude_deg, longitude_deg=longitude_deg, start_date=start_date, days=days)
+    """:func:`mean_sunshine_fraction` of each day's month (a window may span two), shape (days,);
+    the site and window as :class:`~replicate.models.buoy.Buoy` has checked them."""
     first = _dt.date.fromisoformat(start_date)
     months = [(first + _dt.timedelta(days=d)).month for d in range(days)]
     by_month = {m: mean_sunshine_fraction(latitude_deg, longitude_deg, m) for m in set(months)}
@@ -151,10 +147,7 @@ def clear_sky_factor(sunshine_fraction) -> np.ndarray:
         Array of the same shape as ``sunshine_fraction``.
     """
     a, b = ANGSTROM_A, ANGSTROM_B
-    s = np.asarray(sunshine_fraction, dtype=float)
-    if not np.all((s >= 0) & (s <= 1)):
-        raise ConfigError("sun.sunshine_fraction", "array", "numbers in [0, 1]")
-    return (a + b * s) / (a + b)
+    return (a + b * np.asarray(sunshine_fraction, dtype=float)) / (a + b)
 
 
 def harvest_power_w(trace: dict, factor_per_day, derate: float = 0.75) -> np.ndarray:
@@ -166,20 +159,10 @@ def harvest_power_w(trace: dict, factor_per_day, derate: float = 0.75) -> np.nda
         factor_per_day: shape (days,) or (R, days), values >= 0 (from :func:`clear_sky_factor`).
         derate: system derate in (0, 1] (0.75, an assumption: the losses of a small off-grid
             panel system in the charge controller, to temperature, soiling and mismatch
-            together, a quarter of the STC rating).
+            together, a quarter of the STC rating; ``node.derate``, checked by the buoy).
 
     Returns:
         Power in W, shape (n,) or (R, n).
     """
-    derate = check_positive("sun.derate", derate)
-    if derate > 1.0:
-        raise ConfigError("sun.derate", derate, "a number in (0, 1]")
     power = np.asarray(trace["power_w"], dtype=float)
-    day_index = np.asarray(trace["day_index"])
-    factor = np.asarray(factor_per_day, dtype=float)
-    n_days = int(day_index.max()) + 1
-    if factor.ndim not in (1, 2) or factor.shape[-1] != n_days:
-        raise ConfigError("sun.factor_per_day", factor.shape, f"shape (days,) or (R, days) with days={n_days}")
-    if np.any(factor < 0) or not np.all(np.isfinite(factor)):
-        raise ConfigError("sun.factor_per_day", "array", "finite numbers >= 0")
-    return power * derate * factor[..., day_index]
+    return power * derate * np.asarray(factor_per_day, dtype=float)[..., trace["day_index"]]

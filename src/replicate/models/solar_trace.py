@@ -80,31 +80,27 @@ _CHECKS = {
 
 
 def validate_trace_args(**kwargs) -> dict:
-    """Check arguments of :func:`clear_sky_trace`, given by keyword; return them normalised.
-
-    Any subset may be given (a caller that only fixes the site and the window checks those);
-    ``step_min`` is checked against ``substep_min``, or against its default when that is not
-    given. Normalising (floats as float) makes ``latitude_deg=47`` and ``47.0`` the same
-    cache key.
+    """Every argument of :func:`clear_sky_trace`, given by keyword with its defaults filled in,
+    checked and normalised: floats as float, so that ``latitude_deg=47`` and ``47.0`` are the
+    same cache key.
 
     Raises:
         ConfigError: on the first invalid argument (keys ``sun.latitude_deg``, ...), or a
-            keyword that is not an argument of :func:`clear_sky_trace` (key ``sun``).
+            keyword missing or not an argument of :func:`clear_sky_trace` (key ``sun``).
     """
-    unknown = sorted(set(kwargs) - set(_CHECKS))
-    if unknown:
-        raise ConfigError("sun", unknown, "arguments of clear_sky_trace: " + ", ".join(_CHECKS))
-    out = {}
-    for name, check in _CHECKS.items():
-        if name not in kwargs:
-            continue
-        out[name] = check(kwargs[name])
-        if name == "step_min":
-            sub = out.get("substep_min", TRACE_SIGNATURE.parameters["substep_min"].default)
-            if 1440 % out[name] or out[name] % sub:
-                raise ConfigError(
-                    "sun.step_min", kwargs[name], f"a divisor of 1440 that is a multiple of sun.substep_min={sub}"
-                )
+    defaults = {k: p.default for k, p in TRACE_SIGNATURE.parameters.items() if p.default is not p.empty}
+    given = {**defaults, **kwargs}
+    if given.keys() != _CHECKS.keys():
+        raise ConfigError(
+            "sun", sorted(given.keys() ^ _CHECKS.keys()), "the arguments of clear_sky_trace: " + ", ".join(_CHECKS)
+        )
+    out = {name: check(given[name]) for name, check in _CHECKS.items()}
+    if 1440 % out["step_min"] or out["step_min"] % out["substep_min"]:
+        raise ConfigError(
+            "sun.step_min",
+            given["step_min"],
+            f"a divisor of 1440 that is a multiple of sun.substep_min={out['substep_min']}",
+        )
     return out
 
 
@@ -186,21 +182,15 @@ def _compute_trace(key: tuple) -> dict[str, np.ndarray]:
     solpos = site.get_solarposition(times)
     # Linke turbidity from pvlib's bundled monthly climatology: no measured data
     clear = site.get_clearsky(times, model="ineichen", solar_position=solpos)
-    poa_sum = np.zeros(len(times))
-    for tilt_deg, azimuth_deg in MOUNTINGS[a["mounting"]]:
-        poa = pvlib.irradiance.get_total_irradiance(
-            surface_tilt=tilt_deg,
-            surface_azimuth=azimuth_deg,
-            solar_zenith=solpos["apparent_zenith"],
-            solar_azimuth=solpos["azimuth"],
-            dni=clear["dni"],
-            ghi=clear["ghi"],
-            dhi=clear["dhi"],
-            albedo=a["albedo"],
-            model="isotropic",
-        )
-        # night and sun behind the panel give 0 (pvlib clips the beam)
-        poa_sum += np.nan_to_num(poa["poa_global"].to_numpy(dtype=float), nan=0.0).clip(min=0.0)
+    panels = [
+        pvlib.pvsystem.Array(pvlib.pvsystem.FixedMount(tilt_deg, azimuth_deg), albedo=a["albedo"])
+        for tilt_deg, azimuth_deg in MOUNTINGS[a["mounting"]]
+    ]
+    poa = pvlib.pvsystem.PVSystem(arrays=panels).get_irradiance(
+        solpos["apparent_zenith"], solpos["azimuth"], clear["dni"], clear["ghi"], clear["dhi"], model="isotropic"
+    )
+    # night and sun behind the panel give 0 (pvlib clips the beam)
+    poa_sum = sum(np.nan_to_num(p["poa_global"].to_numpy(dtype=float), nan=0.0).clip(min=0.0) for p in poa)
     power = poa_sum / 1000.0 * a["panel_peak_w"]
     dark = (solpos["apparent_elevation"].to_numpy(dtype=float) < a["beacon_elevation_deg"]).astype(float)
     return {
