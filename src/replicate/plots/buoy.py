@@ -29,10 +29,8 @@ def plot_buoy_trajectory(band, rep, per_seed, title: str = "", axes=None, greedy
     Returns:
         The Axes of the top panel (its ``.figure`` holds all).
     """
-    if axes is None:
-        n = 2 if greedy_by_day is None else 3
-        ratios = {"height_ratios": (1, 1, 0.9)[:n]}
-        _, axes = plt.subplots(n, 1, figsize=(10, 2.8 * n), sharex=True, constrained_layout=True, gridspec_kw=ratios)
+    n = 2 if greedy_by_day is None else 3
+    axes = axes_or_new(axes, (10, 2.8 * n), n, 1, sharex=True, gridspec_kw={"height_ratios": (1, 1, 0.9)[:n]})
     top, bottom = axes[0], axes[1]
     day = band["day"].to_numpy()
     for ax in axes[:2]:
@@ -246,9 +244,7 @@ def plot_dqn_comparison(band, summary, title: str = "", axes=None):
     Returns:
         The Axes of the top panel (its ``.figure`` holds both).
     """
-    if axes is None:
-        _, axes = plt.subplots(2, 1, figsize=(10, 5.6), sharex=True, constrained_layout=True)
-    top, bottom = axes
+    top, bottom = axes = axes_or_new(axes, (10, 5.6), 2, 1, sharex=True)
     by = summary.set_index("method")
     methods = list(dict.fromkeys(band["method"]))
     for method in methods:

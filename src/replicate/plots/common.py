@@ -12,10 +12,11 @@ REWARD_COLOURS = ("#4c72b0", "#dd8452", "#55a868", "#c44e52", "#8172b3", "#93786
 CAPACITY_STYLES = ("-", "--", ":", "-.")
 
 
-def axes_or_new(ax, figsize):
-    """``ax``, or the Axes of a new figure of ``figsize`` (inches)."""
+def axes_or_new(ax, figsize, nrows: int = 1, ncols: int = 1, **subplots):
+    """``ax``, or the Axes of a new figure of ``figsize`` (inches), ``nrows`` x ``ncols`` panels
+    (``plt.subplots``' array of them, with its keywords ``subplots``)."""
     if ax is None:
-        _, ax = plt.subplots(figsize=figsize, constrained_layout=True)
+        _, ax = plt.subplots(nrows, ncols, figsize=figsize, constrained_layout=True, **subplots)
     return ax
 
 

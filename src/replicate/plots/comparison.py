@@ -118,9 +118,7 @@ def plot_rho_sweep(comparison, arms, axes=None):
     from matplotlib.ticker import PercentFormatter
 
     caps = sorted(comparison["capacity_ah"].unique(), reverse=True)
-    if axes is None:
-        _, axes = plt.subplots(1, len(caps), figsize=(6.4 * len(caps), 6.4), constrained_layout=True, squeeze=False)
-        axes = axes[0]
+    axes = np.ravel(axes_or_new(axes, (6.4 * len(caps), 6.4), 1, len(caps), squeeze=False))
     family = dict(zip(arms["reward"], arms["family"]))
     colours = reward_colours(arms["reward"], plt.get_cmap("tab10").colors)  # ten: the sweep has nine arms by default
     for ax, cap in zip(axes, caps):
@@ -161,10 +159,7 @@ def plot_diagnosis(table, axes=None):
         The first panel's Axes (its ``.figure`` holds all).
     """
     rewards = list(dict.fromkeys(table["reward"]))
-    if axes is None:
-        n = len(rewards)
-        _, axes = plt.subplots(1, n, figsize=(3.2 * n + 0.8, 3.4), squeeze=False, constrained_layout=True)
-        axes = axes[0]
+    axes = np.ravel(axes_or_new(axes, (3.2 * len(rewards) + 0.8, 3.4), 1, len(rewards), squeeze=False))
     prefix = "q_star_a" if any(c.startswith("q_star_a") for c in table.columns) else "expected_reward_a"
     columns = [c for c in table.columns if c.startswith(prefix)]
     actions = np.arange(1, len(columns) + 1)

@@ -2,10 +2,9 @@
 
 from __future__ import annotations
 
-import matplotlib.pyplot as plt
 import numpy as np
 
-from replicate.plots.common import CAPACITY_STYLES, ci_err, reward_colours
+from replicate.plots.common import CAPACITY_STYLES, axes_or_new, ci_err, reward_colours
 
 
 def plot_leaderboard(board, measures, axes=None):
@@ -18,8 +17,7 @@ def plot_leaderboard(board, measures, axes=None):
         measures: the measures table (columns node, scenario, reward, metric, value, pareto).
     """
     nodes = list(dict.fromkeys(board["node"]))
-    if axes is None:
-        _, axes = plt.subplots(len(nodes), 2, figsize=(11, 3.2 * len(nodes)), squeeze=False, constrained_layout=True)
+    axes = axes_or_new(axes, (11, 3.2 * len(nodes)), len(nodes), 2, squeeze=False)
     colours = reward_colours(list(dict.fromkeys(measures["reward"])))
     for (left, right), node in zip(axes, nodes):
         g = board[board["node"] == node].sort_values("rank", ascending=False)
