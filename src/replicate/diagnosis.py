@@ -63,10 +63,6 @@ class Diagnosis:
         return ~np.isnan(self.value).all(axis=1)
 
     @property
-    def _filled(self) -> np.ndarray:
-        return np.where(np.isnan(self.value), -np.inf, self.value)
-
-    @property
     def optimal_sets(self) -> np.ndarray:
         """Actions within the tolerance of each state's best value, shape (S, A) bool."""
         return tied_best(self.value, self.tie_tolerance)
@@ -74,12 +70,12 @@ class Diagnosis:
     @property
     def policy(self) -> np.ndarray:
         """The optimal action (0-based) per state, the first of ties; -1 if never sampled."""
-        return np.where(self.sampled, self._filled.argmax(axis=1), -1)
+        return oracle_policy(self.value)
 
     @property
     def gap(self) -> np.ndarray:
         """Best minus second-best value per state, shape (S,); 0 for a tie, NaN if never sampled."""
-        v = np.sort(self._filled, axis=1)
+        v = np.sort(np.where(np.isnan(self.value), -np.inf, self.value), axis=1)
         with np.errstate(invalid="ignore"):
             return np.where(self.sampled, v[:, -1] - v[:, -2], np.nan)
 

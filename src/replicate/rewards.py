@@ -50,6 +50,7 @@ from replicate.errors import (  # noqa: F401  (public here)
     describe_failure,
     leaves_range,
 )
+from replicate.models.node import numbers
 
 DRAIN = "max_step_drain"  # the default reading of B_r(t) - B_r(t-1)
 DELTA_B_READINGS = (DRAIN, "capacity_fraction")
@@ -317,10 +318,7 @@ def _check_paper_params(params):
 def check_rho(key: str, rho, allowed: str = "4 numbers with 1 >= rho1 > rho2 > rho3 > rho4 >= 0") -> tuple:
     """R6's balance vector (Eq. R6) as floats, or a ConfigError on ``key``: 4 numbers,
     1 >= rho1 > rho2 > rho3 > rho4 >= 0."""
-    numbers = isinstance(rho, (list, tuple)) and all(
-        isinstance(r, (int, float)) and not isinstance(r, bool) for r in rho
-    )
-    if not (numbers and len(rho) == 4 and 1 >= rho[0] > rho[1] > rho[2] > rho[3] >= 0):
+    if not (numbers(rho, 4) and 1 >= rho[0] > rho[1] > rho[2] > rho[3] >= 0):
         raise ConfigError(key, list(rho) if isinstance(rho, tuple) else rho, allowed)
     return tuple(float(r) for r in rho)
 
