@@ -6,7 +6,7 @@ import pytest
 from replicate.agent import QLearning
 from replicate.engine import simulate
 from replicate.errors import ConfigError
-from replicate.models.battery import battery_step
+from replicate.models.battery import Battery
 from replicate.models.body_node import BodyNode
 
 
@@ -14,13 +14,13 @@ def test_battery_stays_within_zero_and_capacity():
     rng = np.random.default_rng(1)
     charge = rng.uniform(0, 10, 1000)
     for _ in range(50):
-        out = battery_step(charge, rng.uniform(0, 4, 1000), rng.uniform(0, 4, 1000), capacity=10.0)
+        out = Battery(10.0).step(charge, rng.uniform(0, 4, 1000), rng.uniform(0, 4, 1000))
         assert (out.charge >= 0).all() and (out.charge <= 10.0).all()
         charge = out.charge
 
 
 def test_battery_records_wasted_harvest_and_unmet_demand():
-    out = battery_step(np.array([9.0, 1.0]), np.array([3.0, 0.0]), np.array([0.5, 2.5]), capacity=10.0)
+    out = Battery(10.0).step(np.array([9.0, 1.0]), np.array([3.0, 0.0]), np.array([0.5, 2.5]))
     np.testing.assert_allclose(out.charge, [9.5, 0.0])
     np.testing.assert_allclose(out.wasted, [2.0, 0.0])
     np.testing.assert_allclose(out.unmet, [0.0, 1.5])

@@ -31,24 +31,6 @@ class BatteryStep(NamedTuple):
     delivered: np.ndarray  #: load actually supplied (load - unmet)
 
 
-def battery_step(charge, harvest, load, capacity: float) -> BatteryStep:
-    """Advance the battery by one step.
-
-    Args:
-        charge: charge before the step, shape (B,), in [0, capacity].
-        harvest: harvested charge over the step, >= 0, broadcastable to (B,).
-        load: charge the node draws over the step, >= 0, broadcastable to (B,).
-        capacity: battery capacity, same unit as ``charge``.
-
-    Returns:
-        BatteryStep with the new charge and the wasted, unmet and delivered amounts.
-    """
-    raw = np.asarray(charge, dtype=float) + harvest
-    stored = np.minimum(raw, capacity)
-    delivered = np.minimum(load, stored)
-    return BatteryStep(stored - delivered, raw - stored, load - delivered, delivered)
-
-
 class Battery:
     """A battery of fixed capacity.
 
@@ -67,5 +49,17 @@ class Battery:
         return np.full(batch, self.initial_soc * self.capacity)
 
     def step(self, charge, harvest, load) -> BatteryStep:
-        """See :func:`battery_step`."""
-        return battery_step(charge, harvest, load, self.capacity)
+        """Advance the battery by one step.
+
+        Args:
+            charge: charge before the step, shape (B,), in [0, capacity].
+            harvest: harvested charge over the step, >= 0, broadcastable to (B,).
+            load: charge the node draws over the step, >= 0, broadcastable to (B,).
+
+        Returns:
+            BatteryStep with the new charge and the wasted, unmet and delivered amounts.
+        """
+        raw = np.asarray(charge, dtype=float) + harvest
+        stored = np.minimum(raw, self.capacity)
+        delivered = np.minimum(load, stored)
+        return BatteryStep(stored - delivered, raw - stored, load - delivered, delivered)
