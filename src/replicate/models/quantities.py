@@ -28,9 +28,6 @@ class Quantity:
     unit: str
     description: str
 
-    def __str__(self) -> str:
-        return f"{self.name} [{self.unit}]" if self.unit else self.name
-
 
 @dataclass(frozen=True)
 class StepQuantities:
@@ -67,7 +64,7 @@ class StepQuantities:
 
     def describe(self) -> str:
         """One line: every name with its unit, for error messages."""
-        return ", ".join(str(q) for q in self.quantities)
+        return ", ".join(f"{q.name} [{q.unit}]" if q.unit else q.name for q in self.quantities)
 
     def markdown(self) -> str:
         """A Markdown list: name, unit and description of each quantity."""
