@@ -21,7 +21,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from replicate.errors import ConfigError, check_in_range, check_positive
+from replicate.errors import ConfigError, check_in_range, check_int, check_positive
 
 #: Normal monthly sunshine duration in hours, January..December, at Vannes-Séné (the nearest
 #: Météo-France station with published sunshine normals to Lorient): Météo-France's climate
@@ -71,7 +71,7 @@ def mean_sunshine_fraction(latitude_deg: float, longitude_deg: float, month: int
     Returns:
         The fraction, in (0, 1).
     """
-    if not (isinstance(month, int) and 1 <= month <= 12):
+    if check_int("sun.month", month, minimum=1) > 12:
         raise ConfigError("sun.month", month, "an integer in [1, 12]")
     n_days = calendar.monthrange(2021, month)[1]
     possible_h = n_days * mean_day_length_h(float(latitude_deg), float(longitude_deg), month)
