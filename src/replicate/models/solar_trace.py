@@ -182,15 +182,12 @@ def _compute_trace(key: tuple) -> dict[str, np.ndarray]:
     solpos = site.get_solarposition(times)
     # Linke turbidity from pvlib's bundled monthly climatology: no measured data
     clear = site.get_clearsky(times, model="ineichen", solar_position=solpos)
-    panels = [
-        pvlib.pvsystem.Array(pvlib.pvsystem.FixedMount(tilt_deg, azimuth_deg), albedo=a["albedo"])
-        for tilt_deg, azimuth_deg in MOUNTINGS[a["mounting"]]
-    ]
-    poa = pvlib.pvsystem.PVSystem(arrays=panels).get_irradiance(
-        solpos["apparent_zenith"], solpos["azimuth"], clear["dni"], clear["ghi"], clear["dhi"], model="isotropic"
-    )
-    # night and sun behind the panel give 0 (pvlib clips the beam)
-    poa_sum = sum(np.nan_to_num(p["poa_global"].to_numpy(dtype=float), nan=0.0).clip(min=0.0) for p in poa)
+    sun = (solpos["apparent_zenith"], solpos["azimuth"], clear["dni"], clear["ghi"], clear["dhi"])
+    poa_sum = np.zeros(len(times))
+    for tilt_deg, azimuth_deg in MOUNTINGS[a["mounting"]]:
+        poa = pvlib.irradiance.get_total_irradiance(tilt_deg, azimuth_deg, *sun, albedo=a["albedo"], model="isotropic")
+        # night and sun behind the panel give 0 (pvlib clips the beam)
+        poa_sum += np.nan_to_num(poa["poa_global"].to_numpy(dtype=float), nan=0.0).clip(min=0.0)
     power = poa_sum / 1000.0 * a["panel_peak_w"]
     dark = (solpos["apparent_elevation"].to_numpy(dtype=float) < a["beacon_elevation_deg"]).astype(float)
     return {
