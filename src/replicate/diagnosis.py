@@ -239,11 +239,11 @@ def learned_outcomes(node, sim: Simulation, seed: int = 0) -> pd.DataFrame:
     ``fraction_below_25`` (decisions ending below 25 %) and ``emptied`` (the battery ran empty).
     """
     name, values = next(iter(node.describe_actions().items()), ("action", np.arange(1, node.n_actions + 1)))
-    metrics = []
-    for i in range(len(sim.arms)):
+    runs = {}
+    for i, arm in enumerate(sim.arms):
         sl = sim.arm_slice(i)
         soc = sim.charge[sl] / node.capacity
-        metrics.append(
+        runs[arm.label] = pd.DataFrame(
             {
                 f"mean_{name}": np.asarray(values, dtype=float)[sim.action[sl]].mean(axis=1),
                 "final_soc": soc[:, -1],
@@ -252,8 +252,7 @@ def learned_outcomes(node, sim: Simulation, seed: int = 0) -> pd.DataFrame:
                 "emptied": (soc.min(axis=1) <= 0).astype(float),
             }
         )
-    runs = {arm.label: pd.DataFrame(by_metric) for arm, by_metric in zip(sim.arms, metrics)}
-    columns, first = [(m, m, "mean") for m in metrics[0]], [sim.arms[0].label]
+    columns, first = [(m, m, "mean") for m in runs[sim.arms[0].label]], [sim.arms[0].label]
     rows = [metric_rows({"reward": label}, g, runs, columns, first, seed) for label, g in runs.items()]
     return pd.DataFrame(sum(rows, [])).drop(columns="text")
 

@@ -68,13 +68,9 @@ def plot_greedy_by_day(table, ax=None):
         table: :func:`replicate.experiments.buoy.greedy_by_day_table`.
     """
     ax = axes_or_new(ax, (10, 2.6))
-    days = np.sort(table["day"].unique())
-    bins = np.sort(table["bin"].unique())
-    grid = table.pivot(index="bin", columns="day", values="greedy_fs").reindex(index=bins, columns=days).to_numpy()
-    visited = table.pivot(index="bin", columns="day", values="visited_fraction").reindex(index=bins, columns=days)
-    grid = np.where(visited.to_numpy() > 0, grid, np.nan)
-    lows = table.groupby("bin")["soc_low"].first().reindex(bins).to_numpy()
-    highs = table.groupby("bin")["soc_high"].first().reindex(bins).to_numpy()
+    fs, visited = (table.pivot(index="bin", columns="day", values=v) for v in ("greedy_fs", "visited_fraction"))
+    days, grid = fs.columns.to_numpy(), np.where(visited.to_numpy() > 0, fs.to_numpy(), np.nan)  # bins x days, sorted
+    lows, highs = (table.groupby("bin")[v].first().to_numpy() for v in ("soc_low", "soc_high"))
     # day j's column spans (j - 1, j]: the policy at the end of day j
     edges = np.concatenate([[days[0] - 1], days]), np.concatenate([lows[:1], highs])
     mesh = ax.pcolormesh(*edges, grid, cmap="viridis", vmin=0, vmax=1, shading="flat")

@@ -91,8 +91,7 @@ def plot_reward_comparison(curves, comparison, window_days: float | None = None,
         ax.set_xticks(np.arange(len(rewards)), rewards, fontsize=7, rotation=30)
         ax.set_title(label, fontsize=8)
         ax.tick_params(axis="y", labelsize=7)
-    if bars:
-        bars[0].legend(fontsize=6, loc="upper right")
+    bars[0].legend(fontsize=6, loc="upper right")
     return left
 
 
