@@ -69,7 +69,8 @@ def plot_greedy_by_day(table, ax=None):
     """
     ax = axes_or_new(ax, (10, 2.6))
     fs, visited = (table.pivot(index="bin", columns="day", values=v) for v in ("greedy_fs", "visited_fraction"))
-    days, grid = fs.columns.to_numpy(), np.where(visited.to_numpy() > 0, fs.to_numpy(), np.nan)  # bins x days, sorted
+    days = fs.columns.to_numpy()  # pivot sorts the days and the bins
+    grid = np.where(visited.to_numpy() > 0, fs.to_numpy(), np.nan)
     lows, highs = (table.groupby("bin")[v].first().to_numpy() for v in ("soc_low", "soc_high"))
     # day j's column spans (j - 1, j]: the policy at the end of day j
     edges = np.concatenate([[days[0] - 1], days]), np.concatenate([lows[:1], highs])
