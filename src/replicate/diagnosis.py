@@ -63,10 +63,6 @@ class Diagnosis:
         return ~np.isnan(self.value).all(axis=1)
 
     @property
-    def _filled(self) -> np.ndarray:
-        return np.where(np.isnan(self.value), -np.inf, self.value)
-
-    @property
     def optimal_sets(self) -> np.ndarray:
         """Actions within the tolerance of each state's best value, shape (S, A) bool."""
         return tied_best(self.value, self.tie_tolerance)
@@ -74,12 +70,12 @@ class Diagnosis:
     @property
     def policy(self) -> np.ndarray:
         """The optimal action (0-based) per state, the first of ties; -1 if never sampled."""
-        return np.where(self.sampled, self._filled.argmax(axis=1), -1)
+        return oracle_policy(self.value)
 
     @property
     def gap(self) -> np.ndarray:
         """Best minus second-best value per state, shape (S,); 0 for a tie, NaN if never sampled."""
-        v = np.sort(self._filled, axis=1)
+        v = np.sort(np.where(np.isnan(self.value), -np.inf, self.value), axis=1)
         with np.errstate(invalid="ignore"):
             return np.where(self.sampled, v[:, -1] - v[:, -2], np.nan)
 
@@ -243,11 +239,11 @@ def learned_outcomes(node, sim: Simulation, seed: int = 0) -> pd.DataFrame:
     ``fraction_below_25`` (decisions ending below 25 %) and ``emptied`` (the battery ran empty).
     """
     name, values = next(iter(node.describe_actions().items()), ("action", np.arange(1, node.n_actions + 1)))
-    metrics = []
-    for i in range(len(sim.arms)):
+    runs = {}
+    for i, arm in enumerate(sim.arms):
         sl = sim.arm_slice(i)
         soc = sim.charge[sl] / node.capacity
-        metrics.append(
+        runs[arm.label] = pd.DataFrame(
             {
                 f"mean_{name}": np.asarray(values, dtype=float)[sim.action[sl]].mean(axis=1),
                 "final_soc": soc[:, -1],
@@ -256,8 +252,7 @@ def learned_outcomes(node, sim: Simulation, seed: int = 0) -> pd.DataFrame:
                 "emptied": (soc.min(axis=1) <= 0).astype(float),
             }
         )
-    runs = {arm.label: pd.DataFrame(by_metric) for arm, by_metric in zip(sim.arms, metrics)}
-    columns, first = [(m, m, "mean") for m in metrics[0]], [sim.arms[0].label]
+    columns, first = [(m, m, "mean") for m in runs[sim.arms[0].label]], [sim.arms[0].label]
     rows = [metric_rows({"reward": label}, g, runs, columns, first, seed) for label, g in runs.items()]
     return pd.DataFrame(sum(rows, [])).drop(columns="text")
 

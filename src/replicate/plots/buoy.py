@@ -29,10 +29,8 @@ def plot_buoy_trajectory(band, rep, per_seed, title: str = "", axes=None, greedy
     Returns:
         The Axes of the top panel (its ``.figure`` holds all).
     """
-    if axes is None:
-        n = 2 if greedy_by_day is None else 3
-        ratios = {"height_ratios": (1, 1, 0.9)[:n]}
-        _, axes = plt.subplots(n, 1, figsize=(10, 2.8 * n), sharex=True, constrained_layout=True, gridspec_kw=ratios)
+    n = 2 if greedy_by_day is None else 3
+    axes = axes_or_new(axes, (10, 2.8 * n), n, 1, sharex=True, gridspec_kw={"height_ratios": (1, 1, 0.9)[:n]})
     top, bottom = axes[0], axes[1]
     day = band["day"].to_numpy()
     for ax in axes[:2]:
@@ -70,13 +68,10 @@ def plot_greedy_by_day(table, ax=None):
         table: :func:`replicate.experiments.buoy.greedy_by_day_table`.
     """
     ax = axes_or_new(ax, (10, 2.6))
-    days = np.sort(table["day"].unique())
-    bins = np.sort(table["bin"].unique())
-    grid = table.pivot(index="bin", columns="day", values="greedy_fs").reindex(index=bins, columns=days).to_numpy()
-    visited = table.pivot(index="bin", columns="day", values="visited_fraction").reindex(index=bins, columns=days)
-    grid = np.where(visited.to_numpy() > 0, grid, np.nan)
-    lows = table.groupby("bin")["soc_low"].first().reindex(bins).to_numpy()
-    highs = table.groupby("bin")["soc_high"].first().reindex(bins).to_numpy()
+    fs, visited = (table.pivot(index="bin", columns="day", values=v) for v in ("greedy_fs", "visited_fraction"))
+    days = fs.columns.to_numpy()  # pivot sorts the days and the bins
+    grid = np.where(visited.to_numpy() > 0, fs.to_numpy(), np.nan)
+    lows, highs = (table.groupby("bin")[v].first().to_numpy() for v in ("soc_low", "soc_high"))
     # day j's column spans (j - 1, j]: the policy at the end of day j
     edges = np.concatenate([[days[0] - 1], days]), np.concatenate([lows[:1], highs])
     mesh = ax.pcolormesh(*edges, grid, cmap="viridis", vmin=0, vmax=1, shading="flat")
@@ -246,9 +241,7 @@ def plot_dqn_comparison(band, summary, title: str = "", axes=None):
     Returns:
         The Axes of the top panel (its ``.figure`` holds both).
     """
-    if axes is None:
-        _, axes = plt.subplots(2, 1, figsize=(10, 5.6), sharex=True, constrained_layout=True)
-    top, bottom = axes
+    top, bottom = axes = axes_or_new(axes, (10, 5.6), 2, 1, sharex=True)
     by = summary.set_index("method")
     methods = list(dict.fromkeys(band["method"]))
     for method in methods:
