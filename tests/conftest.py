@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
 
@@ -13,6 +14,7 @@ from replicate.experiments.body import body_results
 from replicate.experiments.buoy import run_buoy_figure, run_learning_time
 from replicate.experiments.rho_sweep import run_rho_sweep
 from replicate.experiments.spec import RunSpec
+from replicate.main_job import ONE_THREAD
 from replicate.models.body_node import BodyNode
 from replicate.models.buoy import Buoy
 
@@ -39,6 +41,11 @@ BUOY_FIGURES = {
 
 
 def pytest_configure(config):
+    # One thread per numerical library in the workers of pytest -n (one per core) and the tests'
+    # children, unless set: threads of processes sharing the cores waiting on one another cost
+    # more than they save (replicate.main_job.ONE_THREAD). Set before xdist starts its workers.
+    for key, value in ONE_THREAD.items():
+        os.environ.setdefault(key, value)
     config.addinivalue_line(
         "markers",
         "schedule_first(seconds): a long test (about SECONDS on a 2-core machine), started before the others "
