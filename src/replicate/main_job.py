@@ -103,17 +103,24 @@ def main_all(argv=None) -> None:
                     report_errors(run, cfg)
             else:
                 run_parallel(pool, longest_first(list(configs), results), configs, workers)
+            print(f"all {len(configs)} experiments in {time.perf_counter() - started:.0f} s ({jobs} worker(s))")
+            if Path("paper/README.md").exists() and results.resolve() == Path("data/results").resolve():
+                from replicate import report
+
+                # the seed blocks' statuses in the workers while the rest of the report is made here
+                blocks = [pool.submit(block_statuses_of, str(results), k) for k in range(2)] if pool is not None else []
+
+                def by_block() -> dict:
+                    return {claim: [b.result()[claim][0] for b in blocks] for claim in blocks[0].result()}
+
+                report.main(["paper/README.md", "data/results"], by_block if blocks else None)
+            if pool is not None:
                 pool.shutdown(wait=True)
                 pool = None
         finally:
             if pool is not None:  # a mistake, Ctrl-C, SIGTERM or a worker that died: stop the others now
                 stop_pool(pool)
             signal.signal(signal.SIGINT, previous_int)
-    print(f"all {len(configs)} experiments in {time.perf_counter() - started:.0f} s ({jobs} worker(s))")
-    from replicate import report
-
-    if Path("paper/README.md").exists() and results.resolve() == Path("data/results").resolve():
-        report.main(["paper/README.md", "data/results"])
 
 
 def longest_first(names: list[str], results: Path) -> list[str]:
@@ -128,6 +135,17 @@ def longest_first(names: list[str], results: Path) -> list[str]:
         return -1.0
 
     return sorted(names, key=lambda name: (-last_seconds(name), names.index(name)))
+
+
+def block_statuses_of(results: str, k: int) -> dict:
+    """The claims' statuses on seed block ``k`` of 2 of the results under ``results``
+    (:func:`replicate.claims.registry.block_statuses`), in a worker while the parent writes the
+    rest of the report."""
+    from replicate.claims import load_results
+    from replicate.claims.registry import block_statuses
+    from replicate.experiments import from_runs
+
+    return block_statuses(load_results(Path(results), list(EXPERIMENTS)), from_runs(), blocks=[k])
 
 
 def _worker_init() -> None:

@@ -42,16 +42,17 @@ def table(head: str, rows) -> str:
     return "\n".join([f"| {head} |", rule, *(f"| {line} |" for line in lines)])
 
 
-def claims_block(results: dict, evaluated=None) -> str:
+def claims_block(results: dict, evaluated=None, by_block=None) -> str:
     """The claims table: claim, the paper's statement, our measurement with its CI and its
     status on the pooled runs (flagged where it differs from the one recorded), its status on
     each seed block (:func:`replicate.claims.registry.block_statuses`), why (and the rule's
     revision, if any), and how far the verdict can be leaned on (:func:`robustness`; a claim
     whose blocks differ from each other or from the pooled runs is fragile); ``evaluated``:
-    :func:`evaluate`'s, if already made."""
+    :func:`evaluate`'s, if already made; ``by_block``: a callable giving the blocks' statuses
+    computed elsewhere (the main job's workers), if any."""
     from replicate.experiments import from_runs
 
-    by_block, rows = block_statuses(results, from_runs()), []
+    by_block, rows = by_block() if by_block else block_statuses(results, from_runs()), []
     for claim, measured in evaluated or evaluate(results):
         pooled, blocks = measured.status if measured else None, by_block[claim.id]
         if measured is None:
@@ -314,14 +315,14 @@ def abstract_block(results: dict, evaluated=None) -> str:
         return "(run `python -m replicate.all`: the abstract reads every experiment's results)"
 
 
-def blocks(results: dict, results_root: Path) -> dict[str, str]:
-    """Every generated block of the report, from the results."""
+def blocks(results: dict, results_root: Path, by_block=None) -> dict[str, str]:
+    """Every generated block of the report, from the results (``by_block``: :func:`claims_block`'s)."""
     from replicate.schema import parameter_table
 
     evaluated = evaluate(results)  # once: the abstract and the claims table give the same measurements
     return {
         "abstract": abstract_block(results, evaluated),
-        "claims": claims_block(results, evaluated),
+        "claims": claims_block(results, evaluated, by_block),
         "revisions": revisions_block(),
         "parameters": parameter_table(),
         "table5": table5_block(results_root),
@@ -342,7 +343,8 @@ def fill(text: str, contents: dict[str, str]) -> str:
     return text
 
 
-def main(argv=None) -> int:
+def main(argv=None, by_block=None) -> int:
+    """Regenerate the report (``argv``: [report, results folder]); ``by_block``: :func:`claims_block`'s."""
     argv = sys.argv[1:] if argv is None else argv
     report = Path(argv[0] if argv else "paper/README.md")
     results_root = Path(argv[1] if len(argv) > 1 else "data/results")
@@ -362,7 +364,7 @@ def main(argv=None) -> int:
     except ConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    text = fill(report.read_text(), blocks(results, results_root))
+    text = fill(report.read_text(), blocks(results, results_root, by_block))
     report.write_text(text)
     print(f"report: {report} regenerated from {results_root}")
     return 0

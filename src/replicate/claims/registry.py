@@ -148,11 +148,12 @@ def seed_block(results: dict, k: int, n: int = 2, from_runs=None) -> dict:
     return blocks
 
 
-def block_statuses(results: dict, from_runs=None, n: int = 2) -> dict[str, list]:
-    """Per claim id, its status on each of ``n`` seed blocks (:func:`seed_block`): None on a
-    block where it cannot be judged (its experiments did not run, or it reads a table over all
-    runs that ``from_runs`` does not recompute). A claim whose blocks differ is fragile."""
-    views = [seed_block(results, k, n, from_runs) for k in range(n)]
+def block_statuses(results: dict, from_runs=None, n: int = 2, blocks=None) -> dict[str, list]:
+    """Per claim id, its status on each of ``n`` seed blocks (:func:`seed_block`; those numbered
+    in ``blocks`` only, if given): None on a block where it cannot be judged (its experiments did
+    not run, or it reads a table over all runs that ``from_runs`` does not recompute). A claim
+    whose blocks differ is fragile."""
+    views = [seed_block(results, k, n, from_runs) for k in (range(n) if blocks is None else blocks)]
     return {c.id: [m.status if (m := _measure(c, view)) else None for view in views] for c in CLAIMS}
 
 
