@@ -111,6 +111,7 @@ def forgets_return(perf):
         (lambda perf: perf[:3], "returned shape (3,)"),
         (lambda perf: 0.1 + 2.8 * perf, "returned values in [0.1, 2.9]"),
         (lambda batery: batery, "asks for 'batery', which is neither a step quantity"),
+        (lambda battery_afer: battery_afer, "; did you mean battery_after?"),
         (batch_mean, "not float(np.mean(perf * battery_after))"),
         (batch_max, "is not elementwise"),
         (batch_rank, "is not elementwise"),

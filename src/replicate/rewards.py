@@ -122,10 +122,11 @@ class Reward:
             elif arg.name in params:
                 fixed[arg.name] = params[arg.name]
             elif arg.default is inspect.Parameter.empty:
+                near = difflib.get_close_matches(arg.name, [*quantity_names, *params], n=1)
                 raise RewardError(
                     f"reward {self.name} asks for {arg.name!r}, which is neither a step quantity "
                     f"({_describe(quantity_names)}) nor a parameter in reward_params "
-                    f"({', '.join(sorted(params)) or 'none'})"
+                    f"({', '.join(sorted(params)) or 'none'})" + (f"; did you mean {near[0]}?" if near else "")
                 )
         if not taken:  # tempfile:mkdtemp, pdb:set_trace ...: refused before it is ever called
             raise RewardError(f"reward {self.name} takes none of the step quantities ({_describe(quantity_names)})")
