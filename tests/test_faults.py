@@ -35,21 +35,6 @@ def sigint_as_a_terminal_gives_it() -> None:
     signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
-def run_cli(*args, cwd, env=None, **kwargs):
-    full = {k: v for k, v in os.environ.items() if k != "HYDRA_FULL_ERROR"}
-    full.update(env or {})
-    return subprocess.run(
-        [sys.executable, "-m", "replicate", *args],
-        cwd=cwd,
-        capture_output=True,
-        text=True,
-        env=full,
-        timeout=300,
-        preexec_fn=sigint_as_a_terminal_gives_it,
-        **kwargs,
-    )
-
-
 def snapshot(root: Path) -> dict:
     """Every file under ``root`` (lock files aside) -> its bytes."""
     return {
@@ -126,16 +111,62 @@ def write_clean(root: Path, version: str) -> None:
     namespace["write"](root, version)
 
 
-def write_version(root: Path, version: str, n: int = -1, how: str = "KILL", match: str = ""):
-    """WRITER's write of ``version`` in a new process, interrupted at its ``n``-th operation
+def forked(fn, *args, stderr: Path | None = None) -> int:
+    """Run ``fn(*args)`` in a child forked from this process, its stderr into the file
+    ``stderr`` if given, and wait for it: its exit code as :mod:`subprocess` gives it (``-N``:
+    killed by signal N; 1: an exception, KeyboardInterrupt included; a SystemExit's code). The
+    child is a process of its own, as one the command line starts, without the second or more
+    of imports a fresh interpreter pays (the package is already imported here)."""
+    return os.waitstatus_to_exitcode(os.waitpid(forked_async(fn, *args, stderr=stderr), 0)[1])
+
+
+def forked_async(fn, *args, stderr: Path | None = None, **kwargs) -> int:
+    """:func:`forked`'s child started, not waited for: its pid."""
+    pid = os.fork()
+    if pid == 0:  # the child: never back into pytest
+        code = 1
+        try:
+            if stderr is not None:
+                sys.stderr = open(stderr, "w", buffering=1)  # noqa: SIM115 -- closed by the exit
+            sigint_as_a_terminal_gives_it()
+            fn(*args, **kwargs)
+            code = 0
+        except SystemExit as exc:
+            code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
+        except BaseException:  # noqa: BLE001 -- as the interpreter would: a traceback, exit 1
+            import traceback
+
+            traceback.print_exc()
+        finally:
+            sys.stderr.flush()
+            os._exit(code)
+    return pid
+
+
+def faulty(n: int, how: str, match: str) -> dict:
+    """A namespace of :data:`FAULTS` whose ``fail_at(n, how, match)`` has patched this process's
+    file operations (call it in a forked child only)."""
+    namespace = {"__name__": "faults"}
+    exec(WRITER, namespace)
+    namespace["fail_at"](n, how, match)
+    return namespace
+
+
+class Written:
+    """A forked WRITER's ``returncode`` and ``stderr``, as :class:`subprocess.CompletedProcess` has them."""
+
+    def __init__(self, returncode: int, stderr: str):
+        self.returncode, self.stderr = returncode, stderr
+
+
+def write_version(root: Path, version: str, n: int = -1, how: str = "KILL", match: str = "") -> Written:
+    """WRITER's write of ``version`` in a forked child, interrupted at its ``n``-th operation
     (of those on a path containing ``match``)."""
-    return subprocess.run(
-        [sys.executable, "-c", WRITER, str(root), version, str(n), how, match],
-        capture_output=True,
-        text=True,
-        timeout=60,
-        preexec_fn=sigint_as_a_terminal_gives_it,
-    )
+    err = root.parent / f".{root.name}-{version}-{n}.stderr"
+    code = forked(lambda: faulty(n, how, match)["write"](root, version), stderr=err)
+    text = err.read_text()
+    err.unlink()
+    return Written(code, text)
 
 
 def expected(root: Path, version: str) -> dict:
@@ -233,16 +264,9 @@ def test_a_killed_cli_run_is_recovered_by_the_next_reader(tmp_path, main_in_proc
 
     assert main_in_process("+exp=fig3", *SMALL, cwd=tmp_path).returncode == 0  # the result there before
     # killed between the two renames of the swap: the old folder moved aside, the new not yet in place
-    kill = FAULTS + f"fail_at(0, 'KILL', '.{FIG3}.new.tmp')\nimport runpy\nsys.argv[0] = 'replicate'\n"
-    kill += "runpy.run_module('replicate', run_name='__main__')\n"
-    killed = subprocess.run(
-        # skip_completed=false changes no number (the same folder) and is recorded: the new write
-        [sys.executable, "-c", kill, "+exp=fig3", *SMALL, "skip_completed=false"],
-        cwd=tmp_path,
-        capture_output=True,
-        text=True,
-    )
-    assert killed.returncode == -signal.SIGKILL, killed.stderr
+    # skip_completed=false changes no number (the same folder) and is recorded: the new write
+    code = forked(cli_in, tmp_path, ["+exp=fig3", *SMALL, "skip_completed=false"], f".{FIG3}.new.tmp")
+    assert code == -signal.SIGKILL
     assert not (tmp_path / "data/results" / FIG3).exists()
     results = load_results(tmp_path / "data/results")  # a reader rolls the committed write forward
     assert set(results) == {FIG3} and leftovers(tmp_path) == []
@@ -253,60 +277,44 @@ def test_a_killed_cli_run_is_recovered_by_the_next_reader(tmp_path, main_in_proc
 
 # --- 2. concurrent writers ---------------------------------------------------------------------
 
-#: ``python -m replicate ARGS`` that holds the lock 2 s before it writes.
-SLOW_CLI = textwrap.dedent("""
-    import runpy, sys, time
-    from replicate import outputs
 
-    write = outputs._write
+def cli_in(folder: Path, argv: list, kill_at: str | None = None, slow_write_s: float = 0.0) -> None:
+    """``python -m replicate ARGV`` in ``folder``, in this process (call it in a :func:`forked`
+    child): SIGKILLed at the first file operation on a path containing ``kill_at``, or holding
+    the lock ``slow_write_s`` before it writes."""
+    from replicate import cli
 
-
-    def slow(*args):
-        time.sleep(2.0)
-        return write(*args)
-
-
-    outputs._write = slow
-    sys.argv[0] = "replicate"
-    runpy.run_module("replicate", run_name="__main__")
-""")
+    os.environ.pop("HYDRA_FULL_ERROR", None)
+    os.chdir(folder)
+    if kill_at is not None:
+        faulty(0, "KILL", kill_at)
+    if slow_write_s:
+        write = outputs._write
+        outputs._write = lambda *args: time.sleep(slow_write_s) or write(*args)
+    cli.main(argv)
 
 
-@pytest.mark.schedule_first(10)
 def test_two_concurrent_runs_end_with_one_consistent_result(tmp_path):
-    env = {k: v for k, v in os.environ.items() if k != "HYDRA_FULL_ERROR"}
     args = ["+exp=fig3", *SMALL]
-    # The first holds the lock 2 s once it has it, so the second surely has to wait for it.
-    first = subprocess.Popen(
-        [sys.executable, "-c", SLOW_CLI, *args],
-        cwd=tmp_path,
-        env=env,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    second = subprocess.Popen(
-        [sys.executable, "-m", "replicate", *args],
-        cwd=tmp_path,
-        env=env,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    out1, out2 = first.communicate(timeout=300), second.communicate(timeout=300)
-    assert first.returncode == 0, out1[1]
-    assert second.returncode == 0, out2[1]
+    # The slow one holds the lock 2 s once it has it, so the other surely has to wait for it.
+    children = []
+    for slow in (2.0, 0.0):
+        err = tmp_path.parent / f".{tmp_path.name}-{slow}.stderr"
+        children.append((forked_async(cli_in, tmp_path, args, slow_write_s=slow, stderr=err), err))
+    for pid, err in children:
+        code = os.waitstatus_to_exitcode(os.waitpid(pid, 0)[1])
+        assert code == 0, err.read_text()
     folder = tmp_path / "data/results" / FIG3
     assert outputs.verify_manifest(folder)  # tables, metadata and figure of one and the same run
     manifest = json.loads((folder / "manifest.json").read_text())["files"]
     assert "fig3.png" in manifest and leftovers(tmp_path) == []
 
 
-def test_a_second_writer_that_waits_too_long_stops_with_one_line(tmp_path):
+def test_a_second_writer_that_waits_too_long_stops_with_one_line(tmp_path, main_in_process):
     folder = tmp_path / "data/results" / FIG3
     folder.parent.mkdir(parents=True)
-    with outputs.lock(folder):
-        proc = run_cli("+exp=fig3", *SMALL, cwd=tmp_path, env={"REPLICATE_LOCK_TIMEOUT_S": "0.5"})
+    with outputs.lock(folder):  # another lock of the same file, even in this process, has to wait
+        proc = main_in_process("+exp=fig3", *SMALL, cwd=tmp_path, env={"REPLICATE_LOCK_TIMEOUT_S": "0.5"})
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1 and "another run" in proc.stderr
     assert not folder.exists() and leftovers(tmp_path) == []
