@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import sys
 from pathlib import Path
 
@@ -187,3 +188,60 @@ def in_process_runner(monkeypatch):
         return Ran(code, out.getvalue(), err.getvalue())
 
     return run
+
+
+@functools.cache
+def warm() -> None:
+    """Run ``python -m replicate +exp=fig3 n_seeds=2 node.days=1`` once in this process, in a
+    temporary folder: what the command line imports, and numba's kernels loaded from its cache,
+    are then already here for every child :func:`python_m` forks."""
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as where, pytest.MonkeyPatch.context() as mp:
+        ran = in_process_runner(mp)("+exp=fig3", "n_seeds=2", "node.days=1", cwd=where)
+    assert ran.returncode == 0, ran.stderr
+
+
+def python_m(module: str, *args, cwd, env=None) -> Ran:
+    """``python -m MODULE ARGS`` in folder ``cwd`` (with ``env`` added to the environment, Hydra's
+    full errors off) run in a child forked from this process, as :class:`Ran`: a process of its
+    own with the command line's own entry (``runpy``, ``sys.argv``, the folder first on ``sys.path``,
+    its exit code, its file descriptors 1 and 2), without the second or more of imports a fresh
+    interpreter pays for numpy, Hydra and numba (imported here once)."""
+    import os
+    import runpy
+    import tempfile
+
+    warm()
+    with tempfile.TemporaryDirectory() as where:
+        out, err = (os.path.join(where, name) for name in ("stdout", "stderr"))
+        pid = os.fork()
+        if pid == 0:  # the child: never back into pytest
+            code = 1
+            try:
+                for fd, path in ((1, out), (2, err)):
+                    os.dup2(os.open(path, os.O_WRONLY | os.O_CREAT, 0o644), fd)
+                sys.stdout, sys.stderr = open(1, "w", closefd=False), open(2, "w", closefd=False)  # noqa: SIM115
+                os.environ.pop("HYDRA_FULL_ERROR", None)
+                os.environ.update(env or {})
+                os.chdir(cwd)
+                sys.path.insert(0, str(cwd))  # as python -m puts the folder first
+                sys.argv = [module]
+                sys.argv.extend(args)
+                runpy.run_module(module, run_name="__main__", alter_sys=True)
+                code = 0
+            except SystemExit as exc:
+                code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
+                if not isinstance(exc.code, int | None):
+                    print(exc.code, file=sys.stderr)
+            except BaseException:  # noqa: BLE001 -- what the interpreter would print
+                import traceback
+
+                traceback.print_exc()
+            finally:
+                sys.stdout.flush()
+                sys.stderr.flush()
+                os._exit(code)
+        code = os.waitstatus_to_exitcode(os.waitpid(pid, 0)[1])
+        with open(out) as stdout, open(err) as stderr:
+            return Ran(code, stdout.read(), stderr.read())

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
+from conftest import python_m
 from omegaconf import OmegaConf
 
 from replicate import cli, main_job, schema, validation
@@ -34,13 +35,6 @@ def composed(name):
     cfg = compose_exp(name)
     OmegaConf.set_readonly(cfg, True)
     return cfg
-
-
-def run_cli(*args, cwd):
-    env = {k: v for k, v in os.environ.items() if k != "HYDRA_FULL_ERROR"}
-    return subprocess.run(
-        [sys.executable, "-m", "replicate", *args], cwd=cwd, capture_output=True, text=True, env=env, timeout=300
-    )
 
 
 def test_every_experiment_config_is_in_the_registry_and_its_function_loads():
@@ -333,7 +327,7 @@ def test_the_typo_cases_fail_the_same_through_a_real_command_line(tmp_path):
         (["+exp=fig3", "+reward_params.bta=0.9"], "R1 takes beta, delta_b_reading"),
         (["+exp=nope"], "table5"),
     ):
-        proc = run_cli(*args, cwd=tmp_path)
+        proc = python_m("replicate", *args, cwd=tmp_path)
         assert proc.returncode == 2, proc.stderr
         assert proc.stderr.count("\n") == 1 and says in proc.stderr, proc.stderr
         assert list(tmp_path.iterdir()) == []

@@ -1,6 +1,6 @@
-"""Issue 22's five cases as a student meets them: ``python -m replicate`` in a subprocess, from a
-temporary folder holding the student's own reward file and the helper module it imports, with
-every path pointing into a shallow clone of the repository. Each case gives its exit code and,
+"""Issue 22's five cases as a student meets them: ``python -m replicate`` in a process of its own
+(:func:`conftest.python_m`), from a temporary folder holding the student's own reward file and the
+helper module it imports, with every path pointing into a shallow clone of the repository. Each case gives its exit code and,
 for a mistake, one line; and no committed file of the clone changes (``git status``: a run of
 another configuration writes a new, labelled folder, never over the replication's results)."""
 
@@ -14,6 +14,7 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
+from conftest import python_m
 
 from replicate.notebook import PATHS
 
@@ -80,9 +81,7 @@ def committed_changes(clone: Path) -> str:
 def replicate(student: Path, clone: Path, *args, module="replicate"):
     """``python -m replicate ARGS`` from the student's folder, writing into the clone."""
     paths = [f"paths.{key}={clone}/{where}" for key, where in PATHS.items()] if module == "replicate" else []
-    return subprocess.run(
-        [sys.executable, "-m", module, *args, *paths], cwd=student, capture_output=True, text=True, timeout=300
-    )
+    return python_m(module, *args, *paths, cwd=student)
 
 
 def one_line(proc) -> str:

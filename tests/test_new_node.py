@@ -8,7 +8,6 @@ from __future__ import annotations
 import dataclasses
 import importlib.util
 import shutil
-import subprocess
 import sys
 from pathlib import Path
 
@@ -16,6 +15,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import yaml
+from conftest import python_m
 
 from replicate.models.body_node import BodyNode
 from replicate.models.buoy import Buoy
@@ -41,10 +41,10 @@ def student(tmp_path) -> Path:
     return tmp_path
 
 
-def replicate(folder: Path, *overrides: str) -> subprocess.CompletedProcess:
-    args = ["node=sine", "hydra.searchpath=[file://conf]", "progress=false", *overrides]
-    return subprocess.run(
-        [sys.executable, "-m", "replicate", *args], cwd=folder, capture_output=True, text=True, timeout=300
+def replicate(folder: Path, *overrides: str):
+    """``python -m replicate`` on the sine node from ``folder`` (:func:`conftest.python_m`)."""
+    return python_m(
+        "replicate", "node=sine", "hydra.searchpath=[file://conf]", "progress=false", *overrides, cwd=folder
     )
 
 
