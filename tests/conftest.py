@@ -3,7 +3,14 @@
 from __future__ import annotations
 
 import functools
+import os
+import runpy
+import shutil
+import signal
+import subprocess
 import sys
+import tempfile
+import time
 from pathlib import Path
 
 import pytest
@@ -204,44 +211,82 @@ def warm() -> None:
 
 def python_m(module: str, *args, cwd, env=None) -> Ran:
     """``python -m MODULE ARGS`` in folder ``cwd`` (with ``env`` added to the environment, Hydra's
-    full errors off) run in a child forked from this process, as :class:`Ran`: a process of its
-    own with the command line's own entry (``runpy``, ``sys.argv``, the folder first on ``sys.path``,
-    its exit code, its file descriptors 1 and 2), without the second or more of imports a fresh
-    interpreter pays for numpy, Hydra and numba (imported here once)."""
-    import os
-    import runpy
-    import tempfile
+    full errors off), run to its end in a child forked from this process (:class:`Forked`)."""
+    child = Forked(module, *args, cwd=cwd, env=env)
+    out, err = child.communicate()
+    return Ran(child.returncode, out, err)
 
-    warm()
-    with tempfile.TemporaryDirectory() as where:
-        out, err = (os.path.join(where, name) for name in ("stdout", "stderr"))
-        pid = os.fork()
-        if pid == 0:  # the child: never back into pytest
-            code = 1
-            try:
-                for fd, path in ((1, out), (2, err)):
-                    os.dup2(os.open(path, os.O_WRONLY | os.O_CREAT, 0o644), fd)
-                sys.stdout, sys.stderr = open(1, "w", closefd=False), open(2, "w", closefd=False)  # noqa: SIM115
-                os.environ.pop("HYDRA_FULL_ERROR", None)
-                os.environ.update(env or {})
-                os.chdir(cwd)
-                sys.path.insert(0, str(cwd))  # as python -m puts the folder first
-                sys.argv = [module]
-                sys.argv.extend(args)
-                runpy.run_module(module, run_name="__main__", alter_sys=True)
-                code = 0
-            except SystemExit as exc:
-                code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
-                if not isinstance(exc.code, int | None):
-                    print(exc.code, file=sys.stderr)
-            except BaseException:  # noqa: BLE001 -- what the interpreter would print
-                import traceback
 
-                traceback.print_exc()
-            finally:
-                sys.stdout.flush()
-                sys.stderr.flush()
-                os._exit(code)
-        code = os.waitstatus_to_exitcode(os.waitpid(pid, 0)[1])
-        with open(out) as stdout, open(err) as stderr:
-            return Ran(code, stdout.read(), stderr.read())
+class Forked:
+    """``python -m MODULE ARGS`` started in a child forked from this process, with the methods of
+    :class:`subprocess.Popen` the tests use: a process of its own with the command line's own
+    entry (``runpy``, ``sys.argv``, the folder first on ``sys.path``, its exit code, its file
+    descriptors 1 and 2 into files read by :meth:`communicate`), without the second or more of
+    imports a fresh interpreter pays for numpy, Hydra and numba (imported here once, :func:`warm`).
+    ``preexec_fn`` runs in the child first, as Popen's does."""
+
+    def __init__(self, module: str, *args, cwd, env=None, preexec_fn=None):
+        warm()
+        self._where = tempfile.mkdtemp(prefix="forked-")
+        self._out, self._err = (os.path.join(self._where, name) for name in ("stdout", "stderr"))
+        self.returncode = None
+        self.pid = os.fork()
+        if self.pid:
+            return
+        code = 1  # the child: never back into pytest
+        try:
+            for fd, path in ((1, self._out), (2, self._err)):
+                os.dup2(os.open(path, os.O_WRONLY | os.O_CREAT, 0o644), fd)
+            sys.stdout, sys.stderr = open(1, "w", closefd=False), open(2, "w", closefd=False)  # noqa: SIM115
+            if preexec_fn is not None:
+                preexec_fn()
+            os.environ.pop("HYDRA_FULL_ERROR", None)
+            os.environ.update(env or {})
+            os.chdir(cwd)
+            sys.path.insert(0, str(cwd))  # as python -m puts the folder first
+            sys.argv = [module, *args]
+            runpy.run_module(module, run_name="__main__", alter_sys=True)
+            code = 0
+        except SystemExit as exc:
+            code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
+            if not isinstance(exc.code, int | None):
+                print(exc.code, file=sys.stderr)
+        except BaseException:  # noqa: BLE001 -- what the interpreter would print
+            import traceback
+
+            traceback.print_exc()
+        finally:
+            sys.stdout.flush()
+            sys.stderr.flush()
+            os._exit(code)
+
+    def poll(self):
+        if self.returncode is None:
+            pid, status = os.waitpid(self.pid, os.WNOHANG)
+            if pid:
+                self.returncode = os.waitstatus_to_exitcode(status)
+        return self.returncode
+
+    def wait(self, timeout=None):
+        deadline = None if timeout is None else time.monotonic() + timeout
+        while self.poll() is None:
+            if deadline is not None and time.monotonic() > deadline:
+                raise subprocess.TimeoutExpired(f"python -m ({self.pid})", timeout)
+            time.sleep(0.01)
+        return self.returncode
+
+    def send_signal(self, signum) -> None:
+        if self.poll() is None:
+            os.kill(self.pid, signum)
+
+    def kill(self) -> None:
+        self.send_signal(signal.SIGKILL)
+
+    def communicate(self, timeout=None) -> tuple[str, str]:
+        """Wait for the end; (stdout, stderr) as text."""
+
+        self.wait(timeout)
+        with open(self._out) as out, open(self._err) as err:
+            found = out.read(), err.read()
+        shutil.rmtree(self._where, ignore_errors=True)
+        return found

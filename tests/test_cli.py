@@ -1,15 +1,13 @@
 """Configs compose, the command line runs, and bad input gets a clear error with nothing written."""
 
 import functools
-import os
-import subprocess
 import sys
 from importlib import resources
 from pathlib import Path
 
 import pandas as pd
 import pytest
-from conftest import python_m
+from conftest import Forked, python_m
 from omegaconf import OmegaConf
 
 from replicate import cli, main_job, schema, validation
@@ -574,15 +572,14 @@ def test_ctrl_c_or_sigterm_while_computing_is_one_line_and_leaves_nothing_half_w
     if "hydra/launcher=joblib" in launch:
         pytest.importorskip("hydra_plugins.hydra_joblib_launcher")
     (tmp_path / "mine.py").write_text(MARKS_COMPUTING)
-    env = {k: v for k, v in os.environ.items() if k != "HYDRA_FULL_ERROR"}
     shm_before = set(shm_entries())
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "replicate", *launch, "+exp=fig3", "rewards=[mine.py:r8]", "n_seeds=20"],
+    proc = Forked(
+        "replicate",
+        *launch,
+        "+exp=fig3",
+        "rewards=[mine.py:r8]",
+        "n_seeds=20",
         cwd=tmp_path,
-        env=env,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
-        text=True,
         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),  # as a terminal's Ctrl-C
     )
     for _ in range(3000):

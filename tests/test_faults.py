@@ -21,6 +21,7 @@ import time
 from pathlib import Path
 
 import pytest
+from conftest import Forked
 
 from replicate import outputs
 
@@ -545,25 +546,8 @@ def test_killing_a_joblib_sweep_leaves_no_worker_running(tmp_path):
     pytest.importorskip("hydra_plugins.hydra_joblib_launcher")
     import time
 
-    env = {k: v for k, v in os.environ.items() if k != "HYDRA_FULL_ERROR"}
-    parent = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "replicate",
-            "-m",
-            "+exp=fig3",
-            "n_seeds=300",
-            "node.days=7",
-            "seed=0,1,2,3",
-            "hydra/launcher=joblib",
-            "hydra.launcher.n_jobs=2",
-        ],
-        cwd=tmp_path,
-        env=env,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
+    sweep = ["-m", "+exp=fig3", "n_seeds=300", "node.days=7", "seed=0,1,2,3"]
+    parent = Forked("replicate", *sweep, "hydra/launcher=joblib", "hydra.launcher.n_jobs=2", cwd=tmp_path)
 
     def children():
         out = subprocess.run(["pgrep", "-P", str(parent.pid)], capture_output=True, text=True).stdout
@@ -652,16 +636,9 @@ def cmdline(pid: int) -> str:
         return ""
 
 
-def start_main_job(folder: Path, preexec_fn) -> subprocess.Popen:
-    """``python -m replicate.all --jobs 2 n_seeds=200`` started in ``folder``, its stderr piped."""
-    return subprocess.Popen(
-        [sys.executable, "-m", "replicate.all", "--jobs", "2", "n_seeds=200"],
-        cwd=folder,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
-        text=True,
-        preexec_fn=preexec_fn,
-    )
+def start_main_job(folder: Path, preexec_fn) -> Forked:
+    """``python -m replicate.all --jobs 2 n_seeds=200`` started in ``folder`` (:class:`conftest.Forked`)."""
+    return Forked("replicate.all", "--jobs", "2", "n_seeds=200", cwd=folder, preexec_fn=preexec_fn)
 
 
 def own_group_as_a_terminal() -> None:
