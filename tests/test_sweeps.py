@@ -129,22 +129,23 @@ def test_the_submitit_launcher_gives_the_serial_numbers_resumes_and_reports_a_fa
     tmp_path, main_in_process, serial_sweep
 ):
     """submitit_local runs the code path of submitit_slurm (pickled jobs in their own processes,
-    the sweep's parent here); two of :data:`SWEEP`'s jobs, which must give the serial tables."""
-    small = ["-m", "+exp=fig3", "n_seeds=3", "node.days=1", "reward_params.beta=0.1", "seed=0,1,-1"]
+    the sweep's parent here); one of :data:`SWEEP`'s jobs, which must give the serial tables (each
+    job is a process of its own: a second one would check nothing more), and a bad point."""
+    small = ["-m", "+exp=fig3", "n_seeds=3", "node.days=1", "reward_params.beta=0.1", "seed=1,-1"]
     b = main_in_process(*small, "hydra/launcher=submitit_local", cwd=tmp_path)
     assert b.returncode == 2  # a bad point is reported by its overrides
     assert "seed=-1" in b.stderr and "Traceback" not in b.stderr
-    expected = {k: v for k, v in serial_sweep.items() if "reward_params.beta=0.1__" in k}
-    assert len(expected) == 2 * 3 and job_files(tmp_path) == expected
+    expected = {k: v for k, v in serial_sweep.items() if "reward_params.beta=0.1__seed=1/" in k}
+    assert len(expected) == 3 and job_files(tmp_path) == expected
     # resumes: the finished jobs are skipped
     again = main_in_process(*small, "hydra/launcher=submitit_local", cwd=tmp_path)
     assert again.returncode == 2
     index = pd.read_csv(
-        tmp_path / "data/sweeps/fig3/n_seeds=3__node.days=1__reward_params.beta=0.1__seed=0,1,-1/index.csv"
+        tmp_path / "data/sweeps/fig3/n_seeds=3__node.days=1__reward_params.beta=0.1__seed=1,-1/index.csv"
     )
     index = index.set_index("folder")
     job = "n_seeds=3__node.days=1__reward_params.beta=0.1__seed="
     assert index.loc[job + "-1", "status"] == "failed"
     assert "seed=-1" in index.loc[job + "-1", "overrides"]
-    assert set(index.loc[[job + "0", job + "1"], "status"]) == {"skipped"}
+    assert index.loc[job + "1", "status"] == "skipped"
     assert job_files(tmp_path) == expected
