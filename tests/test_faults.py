@@ -466,16 +466,10 @@ def test_the_memory_check_counts_the_arms_each_experiment_simulates_in_one_batch
 # --- 5. sweeps: a bad point, a deleted file, workers end with the parent ------------------------
 
 
-@pytest.mark.parametrize(
-    "sweep, bad",
-    [
-        ("seed=0,-1,2", "seed=-1"),  # rejected by the package's checks, in the job
-        ("seed=0,abc,2", "seed=abc"),  # rejected by the schema, before any job (the sweeper)
-    ],
-)
-def test_a_sweep_with_one_bad_point_runs_the_others_and_exits_2(tmp_path, main_in_process, sweep, bad):
-    """One rule for every bad point: it fails alone, whatever rejects it."""
-    proc = main_in_process("-m", "+exp=fig3", *SMALL, sweep, cwd=tmp_path)
+def test_a_sweep_with_bad_points_runs_the_others_and_exits_2(tmp_path, main_in_process):
+    """One rule for every bad point: it fails alone, whatever rejects it: seed=-1 the package's
+    checks, in its job; seed=abc the schema, before any job (the sweeper)."""
+    proc = main_in_process("-m", "+exp=fig3", *SMALL, "seed=0,-1,abc,2", cwd=tmp_path)
     assert proc.returncode == 2, proc.stderr
     folder = tmp_path / "data/sweeps/fig3"
     (sweep_dir,) = folder.iterdir()
@@ -485,9 +479,11 @@ def test_a_sweep_with_one_bad_point_runs_the_others_and_exits_2(tmp_path, main_i
 
     index = pd.read_csv(sweep_dir / "index.csv")
     failed = index[index["status"] == "failed"]
-    assert len(failed) == 1 and bad in failed["overrides"].iloc[0] and "seed" in failed["message"].iloc[0]
-    assert set(index["status"]) == {"failed", "complete"}
-    assert bad in proc.stderr and "Traceback" not in proc.stderr
+    assert len(failed) == 2 and set(index["status"]) == {"failed", "complete"}
+    for bad in ("seed=-1", "seed=abc"):
+        [message] = failed.loc[failed["overrides"].str.contains(bad, regex=False), "message"]
+        assert "seed" in message and bad in proc.stderr, (bad, message, proc.stderr)
+    assert "Traceback" not in proc.stderr
 
 
 def test_a_sweep_whose_every_point_is_bad_is_refused_before_anything_runs(tmp_path, main_in_process):
