@@ -37,7 +37,11 @@ def serial_sweep(tmp_path_factory):
     return files
 
 
-@pytest.mark.schedule_first(25)
+#: The two parallel launchers' tests share one worker of pytest -n, so :func:`serial_sweep` runs once.
+PARALLEL = pytest.mark.xdist_group("parallel_sweeps")
+
+
+@PARALLEL
 @pytest.mark.skipif(
     importlib.util.find_spec("hydra_plugins.hydra_joblib_launcher") is None,
     reason="the [sweeps] extra (hydra-joblib-launcher) is not installed",
@@ -120,7 +124,7 @@ def test_a_sweep_job_keeps_its_overrides_and_the_sweep_an_index_and_one_tidy_tab
     pd.testing.assert_frame_equal(one, pd.read_csv(jobs[1] / "summary.csv"))
 
 
-@pytest.mark.schedule_first(22)
+@PARALLEL
 @pytest.mark.skipif(
     importlib.util.find_spec("hydra_plugins.hydra_submitit_launcher") is None,
     reason="the [sweeps] extra (hydra-submitit-launcher) is not installed",
