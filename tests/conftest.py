@@ -264,6 +264,9 @@ class Forked:
         if self.returncode is None:
             pid, status = os.waitpid(self.pid, os.WNOHANG)
             if pid:
+                with open(self._out) as out, open(self._err) as err:
+                    self._found = out.read(), err.read()
+                shutil.rmtree(self._where, ignore_errors=True)
                 self.returncode = os.waitstatus_to_exitcode(status)
         return self.returncode
 
@@ -284,9 +287,5 @@ class Forked:
 
     def communicate(self, timeout=None) -> tuple[str, str]:
         """Wait for the end; (stdout, stderr) as text."""
-
         self.wait(timeout)
-        with open(self._out) as out, open(self._err) as err:
-            found = out.read(), err.read()
-        shutil.rmtree(self._where, ignore_errors=True)
-        return found
+        return self._found

@@ -21,7 +21,7 @@ import time
 from pathlib import Path
 
 import pytest
-from conftest import Forked
+from conftest import Forked, warm
 
 from replicate import outputs
 
@@ -298,6 +298,7 @@ def cli_in(folder: Path, argv: list, kill_at: str | None = None, slow_write_s: f
 def test_two_concurrent_runs_end_with_one_consistent_result(tmp_path):
     args = ["+exp=fig3", *SMALL]
     # The slow one holds the lock 2 s once it has it, so the other surely has to wait for it.
+    warm()  # the command line's imports here, once, not in each child
     children = []
     for slow in (2.0, 0.0):
         err = tmp_path.parent / f".{tmp_path.name}-{slow}.stderr"

@@ -65,11 +65,18 @@ def test_the_estimate_of_every_experiment_bounds_the_peak_memory_of_a_small_run(
     assert not wrong, f"estimate, peak (MiB) outside [peak, 1.5 peak]: {wrong}"
 
 
-def test_a_run_that_does_not_fit_is_refused_with_a_size_that_fits(tmp_path):
+def test_a_run_that_does_not_fit_is_refused_with_a_size_that_fits(tmp_path, main_in_process, monkeypatch):
+    import psutil
+
     available = 300 * 2**20  # below what 2000 seeds of fig3 need
-    [[need, _, error]] = probe(tmp_path / "big", [("fig3", available, ["n_seeds=2000", "node.days=1"])])
-    assert need > available and "n_seeds<=" in error and "\n" not in error, error
+    # refused by the check, before any computation: the command line in this process
+    monkeypatch.setattr(psutil, "virtual_memory", lambda: type("M", (), {"available": available}))
+    refused = main_in_process("+exp=fig3", "n_seeds=2000", "node.days=1", cwd=tmp_path)
+    error = refused.stderr
+    assert refused.returncode == 2 and "n_seeds<=" in error and error.count("\n") == 1, error
+    assert not (tmp_path / "data").exists()
     fit = int(error.split("n_seeds<=")[1].split()[0])
+    # the size it suggests fits: the probe's fresh process measures its peak
     [[need, peak, error]] = probe(tmp_path / "fit", [("fig3", available, [f"n_seeds={fit}", "node.days=1"])])
     assert error is None and peak <= need <= available
 
