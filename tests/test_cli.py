@@ -1,14 +1,13 @@
 """Configs compose, the command line runs, and bad input gets a clear error with nothing written."""
 
 import functools
-import os
-import subprocess
 import sys
 from importlib import resources
 from pathlib import Path
 
 import pandas as pd
 import pytest
+from conftest import Forked, python_m
 from omegaconf import OmegaConf
 
 from replicate import cli, main_job, schema, validation
@@ -34,13 +33,6 @@ def composed(name):
     cfg = compose_exp(name)
     OmegaConf.set_readonly(cfg, True)
     return cfg
-
-
-def run_cli(*args, cwd):
-    env = {k: v for k, v in os.environ.items() if k != "HYDRA_FULL_ERROR"}
-    return subprocess.run(
-        [sys.executable, "-m", "replicate", *args], cwd=cwd, capture_output=True, text=True, env=env, timeout=300
-    )
 
 
 def test_every_experiment_config_is_in_the_registry_and_its_function_loads():
@@ -333,7 +325,7 @@ def test_the_typo_cases_fail_the_same_through_a_real_command_line(tmp_path):
         (["+exp=fig3", "+reward_params.bta=0.9"], "R1 takes beta, delta_b_reading"),
         (["+exp=nope"], "table5"),
     ):
-        proc = run_cli(*args, cwd=tmp_path)
+        proc = python_m("replicate", *args, cwd=tmp_path)
         assert proc.returncode == 2, proc.stderr
         assert proc.stderr.count("\n") == 1 and says in proc.stderr, proc.stderr
         assert list(tmp_path.iterdir()) == []
@@ -580,15 +572,14 @@ def test_ctrl_c_or_sigterm_while_computing_is_one_line_and_leaves_nothing_half_w
     if "hydra/launcher=joblib" in launch:
         pytest.importorskip("hydra_plugins.hydra_joblib_launcher")
     (tmp_path / "mine.py").write_text(MARKS_COMPUTING)
-    env = {k: v for k, v in os.environ.items() if k != "HYDRA_FULL_ERROR"}
     shm_before = set(shm_entries())
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "replicate", *launch, "+exp=fig3", "rewards=[mine.py:r8]", "n_seeds=20"],
+    proc = Forked(
+        "replicate",
+        *launch,
+        "+exp=fig3",
+        "rewards=[mine.py:r8]",
+        "n_seeds=20",
         cwd=tmp_path,
-        env=env,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
-        text=True,
         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),  # as a terminal's Ctrl-C
     )
     for _ in range(3000):
