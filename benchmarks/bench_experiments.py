@@ -101,8 +101,7 @@ PROBE = textwrap.dedent(
             psutil.virtual_memory = lambda: type("M", (), {"available": available})
         run.use_agg()
         job = validate(compose_experiment(name, overrides))
-        n_arms = preflight.batch_arms(job.experiment.load(), job.rewards, job.reward_params, job.options)
-        need = preflight.estimate_bytes(name, job.node, n_arms, job.n_seeds, job.rewards, job.reward_params, job.options)
+        need = preflight.estimate_bytes(job)
         try:
             run.check_before_running(job)
         except ConfigError as exc:

@@ -16,6 +16,7 @@ and what is needed (the command line prints it on one line and exits with code 2
 
 from __future__ import annotations
 
+import bisect
 import dataclasses
 import os
 import shutil
@@ -163,35 +164,34 @@ def optimum_bytes(node, arms, n_runs: int) -> int:
     return int(one + (n_runs * node.n_steps / day.n_steps - 1) * (peak(2) - one))
 
 
-def estimate_bytes(
-    experiment: str, node, n_arms: int, n_seeds: int, rewards=(), reward_params=None, options=None
-) -> int:
-    """Bytes a run of ``experiment`` (a name of :data:`~replicate.experiments.EXPERIMENTS`) on
-    ``n_arms`` x ``n_seeds`` runs of ``node`` adds to this process at its peak, by :data:`COSTS`:
-    the libraries it loads (numba's where a compiled path runs); the simulation's arrays
+def estimate_bytes(job, n_seeds: int | None = None) -> int:
+    """Bytes a run of ``job`` (a :class:`~replicate.jobs.Job`; with ``n_seeds`` instead of its
+    own if given) adds to this process at its peak, by :data:`COSTS`: the libraries it loads
+    (numba's where a compiled path runs); the simulation's arrays
     (:func:`replicate.engine.estimate_memory_bytes`, kept through the analysis) and per-seed tables,
-    for every batch it keeps (``options``), with the learning time's regrets on a value-iteration
+    for every batch it keeps (its options), with the learning time's regrets on a value-iteration
     node; the larger of the reward optimum's arrays (:func:`optimum_bytes`, with the paper's
-    rewards among ``rewards``: no user code runs before the run) and one bootstrap's
-    (:data:`BOOTSTRAP_COPIES`)."""
+    rewards among the job's: no user code runs before the run) and one bootstrap's
+    (:data:`BOOTSTRAP_COPIES`). The most arms of one batch are :func:`batch_arms`'."""
     import importlib.util
 
     from replicate import diagnosis, engine, planning, precompile, stats
     from replicate.analysis.arms import make_arms
-    from replicate.experiments import EXPERIMENTS
     from replicate.models import solar_cache
     from replicate.rewards import REWARDS
 
-    libraries, optimum, kept = COSTS[EXPERIMENTS[experiment].function]
+    node, options, n_seeds = job.node, job.options, job.n_seeds if n_seeds is None else n_seeds
+    n_arms = max(batch_arms(job.experiment.load(), job.rewards, job.reward_params, options), 1)
+    libraries, optimum, kept = COSTS[job.experiment.function]
     libraries = libraries[node.optimum] if isinstance(libraries, dict) else libraries  # by node, where they differ
     batches = 1
-    if kept in ("capacities_ah", "variations") and options is not None:
+    if kept in ("capacities_ah", "variations"):
         from replicate.experiments.body import sensitivity_cases
 
         batches = len(sensitivity_cases(options.variations) if kept == "variations" else getattr(options, kept))
     n_runs = {"n_seeds": n_seeds, "default": diagnosis.OPTIMA[node.optimum][1], None: 0}[optimum]
-    paper = [r for r in rewards if isinstance(r, str) and getattr(REWARDS.get(r.lower()), "equation", None)]
-    arms = make_arms(paper, reward_params or {}) if paper else []
+    paper = [r for r in job.rewards if isinstance(r, str) and getattr(REWARDS.get(r.lower()), "equation", None)]
+    arms = make_arms(paper, job.reward_params) if paper else []
     # what each batch rents towards numba (compile_cost.pays): its simulation, and its planner's grid
     rent = n_arms * n_seeds * node.n_steps / engine.AUTO_MIN_DECISIONS
     if node.optimum == "value_iteration":
@@ -220,11 +220,10 @@ def estimate_bytes(
     return peak(True) if rent >= 1 else max(peak(False), peak(True))  # numba from the first batch, or a later one
 
 
-def check_memory(
-    experiment: str, node, n_arms: int, n_seeds: int, rewards=(), reward_params=None, options=None, available=None
-) -> int:
-    """The run fits in memory (:func:`estimate_bytes` against ``available``, default psutil's), or
-    one line suggesting the most ``n_seeds`` that fits; a run of over 1 GiB says what it needs.
+def check_memory(job, available: int | None = None) -> int:
+    """The run of ``job`` fits in memory (:func:`estimate_bytes` against ``available``, default
+    psutil's), or one line suggesting the most ``n_seeds`` that fits; a run of over 1 GiB says
+    what it needs.
 
     Returns:
         The estimated bytes.
@@ -235,20 +234,17 @@ def check_memory(
     """
     import psutil
 
-    need = estimate_bytes(experiment, node, n_arms, n_seeds, rewards, reward_params, options)
+    n_seeds, need = job.n_seeds, estimate_bytes(job)
     available = int(psutil.virtual_memory().available) if available is None else available
     if need <= available:
         if need > GIB:
             print(
-                f"{experiment}: n_seeds={n_seeds} needs about {need / GIB:.1f} GiB of {available / GIB:.1f} GiB available",
+                f"{job.name}: n_seeds={n_seeds} needs about {need / GIB:.1f} GiB of {available / GIB:.1f} GiB available",
                 file=sys.stderr,
             )
         return need
-    fit, above = 0, n_seeds  # the most seeds that fit, by bisection: fit fits (0 trivially), above does not
-    while above - fit > 1:
-        mid = (fit + above) // 2
-        fits = estimate_bytes(experiment, node, n_arms, mid, rewards, reward_params, options) <= available
-        fit, above = (mid, above) if fits else (fit, mid)
+    # the most seeds that fit (the estimate grows with the seeds)
+    fit = bisect.bisect_left(range(1, n_seeds), True, key=lambda n: estimate_bytes(job, n) > available)
     hint = (
         f"use n_seeds<={fit} or sweep over seed (python -m replicate -m ... seed=0,1,2 n_seeds={fit})"
         if fit >= 1
@@ -287,7 +283,7 @@ def _problem(node, rewards, reward_params) -> str | None:
     return None
 
 
-def check_node_physics(node, rewards=(), reward_params=None, key: str = "node") -> None:
+def check_node_physics(node, rewards=(), reward_params=None) -> None:
     """The node's step quantities (and the rewards on them) are finite on its probe.
 
     If they are not, but are with the node's default parameters, the parameter whose default
@@ -319,35 +315,33 @@ def check_node_physics(node, rewards=(), reward_params=None, key: str = "node") 
     for name in changed:
         if finite_with(**{name: defaults[name]}):
             raise ConfigError(
-                f"{key}.{name}",
+                f"node.{name}",
                 getattr(node, name),
                 f"a value for which the node's physics stays finite ({problem}; the default is {defaults[name]!r})",
             )
-    names = ", ".join(f"{key}.{n}" for n in changed)
     raise ConfigError(
-        names or key,
+        ", ".join(f"node.{n}" for n in changed),
         [getattr(node, n) for n in changed],
         f"values for which the node's physics stays finite ({problem})",
     )
 
 
-def check_run(experiment: str, node, rewards, reward_params, n_arms: int, n_seeds: int, folders, options=None) -> int:
-    """Every preflight check of one run, before its computation.
-
-    Args:
-        experiment: the experiment's name (``learning_time*`` record the greedy policy).
-        node, rewards, reward_params, n_seeds: as the experiment receives them.
-        n_arms: the most arms the experiment simulates in one batch (:func:`batch_arms`).
-        folders: ``(key, path, beside)`` of every output folder: results, figures, cache.
+def check_run(job) -> int:
+    """Every preflight check of the run of ``job`` (a :class:`~replicate.jobs.Job`), before its
+    computation: its folders (results, figures, cache) writable, the disk, the node's physics
+    (before the estimate, which steps the node), the memory.
 
     Returns:
         The bytes the run needs (:func:`estimate_bytes`).
     """
-    for key, folder, beside in folders:
-        check_writable(key, folder, beside=beside)
-    check_disk(*folders[0][:2])  # results first
-    check_node_physics(node, rewards, reward_params)  # before the estimate, which steps the node
-    return check_memory(experiment, node, max(int(n_arms), 1), n_seeds, rewards, reward_params, options)
+    where = ("hydra.sweep.dir",) * 2 if job.sweep is not None else ("paths.results", "paths.figures")
+    check_writable(where[0], job.results_dir, beside=True)
+    check_writable(where[1], job.figures_dir)
+    if job.node.cache_dir is not None:
+        check_writable("paths.cache", job.node.cache_dir)
+    check_disk(where[0], job.results_dir)
+    check_node_physics(job.node, job.rewards, job.reward_params)
+    return check_memory(job)
 
 
 def batch_arms(experiment, rewards, reward_params, options) -> int:

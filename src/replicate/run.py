@@ -95,15 +95,7 @@ def check_before_running(job: Job) -> None:
     from replicate.validation import validate_rewards
 
     outputs.lock_timeout_s()  # a bad REPLICATE_LOCK_TIMEOUT_S is one line now, not after the compute
-    where = ("hydra.sweep.dir",) * 2 if job.sweep is not None else ("paths.results", "paths.figures")
-    folders = [(where[0], job.results_dir, True), (where[1], job.figures_dir, False)]
-    if job.node.cache_dir is not None:
-        folders.append(("paths.cache", Path(job.node.cache_dir), False))
-    n_arms = preflight.batch_arms(job.experiment.load(), job.rewards, job.reward_params, job.options)
-    # first: non-finite physics is the node's key, not the reward's fault
-    need = preflight.check_run(
-        job.name, job.node, job.rewards, job.reward_params, n_arms, job.n_seeds, folders, job.options
-    )
+    need = preflight.check_run(job)  # first: non-finite physics is the node's key, not the reward's fault
     if need > preflight.GIB and job.resolved.get("progress") is None:
         job.show_progress = True  # a run of over 1 GiB is long: its progress shows unless progress=false
     validate_rewards(job.node, job.rewards, job.reward_params, allow_out_of_range=job.clip_rewards)
