@@ -74,7 +74,8 @@ def validate(cfg: DictConfig) -> Job:
             raise ConfigError("experiment", name, "one of " + ", ".join(EXPERIMENTS) + " (choose with +exp=NAME)")
         seed = check_int("seed", cfg.seed, minimum=0)
         n_seeds = check_int("n_seeds", cfg.n_seeds, minimum=1)
-        node, agent, rewards = build_node(cfg), build(QLearning, cfg.agent, "agent"), _rewards(cfg)
+        rewards = _listed(_container(cfg.get("rewards"), []))  # rewards=R1 is [R1]
+        node, agent = build_node(cfg), build(QLearning, cfg.agent, "agent")
         if any(str(spec).lower() == "zoo" for spec in rewards):
             from replicate.analysis.arms import expand_zoo
 
@@ -122,22 +123,15 @@ def _container(value, default):
     return OmegaConf.to_container(value, resolve=True) if OmegaConf.is_config(value) else value
 
 
-def _rewards(cfg) -> list:
-    """The run's rewards, a list (``rewards=R1`` is ``[R1]``; ``zoo``: :func:`~replicate.analysis.arms.expand_zoo`)."""
-    return _listed(_container(cfg.get("rewards"), []))
-
-
 def _listed(value) -> list:
     return value if isinstance(value, list) else [value]
 
 
 def _flag(cfg, key: str, default: bool) -> bool:
+    """A boolean key (the schema types it: :func:`~replicate.compose.compose_overrides` refuses
+    anything but true, false or null), ``default`` for null."""
     value = cfg.get(key)
-    if value is None:
-        return default
-    if not isinstance(value, bool):
-        raise ConfigError(key, value, "true, false or null (automatic)")
-    return value
+    return default if value is None else value
 
 
 def build(cls, section, key: str):

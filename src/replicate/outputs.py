@@ -57,18 +57,10 @@ LOCK_TIMEOUT_S = 600.0
 _SIBLING = re.compile(r"\.(.+)\.(?:staging|new|old)\.tmp")
 
 
-class OutputError(ConfigError):
-    """A result could not be written (full disk, lock held too long): one line for the user,
-    shown and exited with code 2 like any :class:`~replicate.errors.ConfigError`.
-
-    Args:
-        key: the config key or path concerned, e.g. ``data/results/fig3``.
-        message: what happened and what is needed.
-    """
-
-    def __init__(self, key: str, message: str):
-        self.key, self.value, self.allowed = key, None, message
-        ValueError.__init__(self, f"{key}: {message}")
+def output_error(key: str, message: str) -> ConfigError:
+    """A result that could not be written (full disk, lock held too long): one line,
+    ``KEY: MESSAGE``, shown and exited with code 2 like any other ConfigError."""
+    return ConfigError(key, None, message, f"{key}: {message}")
 
 
 def environment_metadata() -> dict:
@@ -152,22 +144,21 @@ def lock_timeout_s() -> float:
 
 
 @contextlib.contextmanager
-def lock(results_dir: Path, timeout_s: float | None = None):
+def lock(results_dir: Path):
     """Hold the lock serialising the writers and readers of ``results_dir``.
 
     Raises:
-        OutputError: another run held it for ``timeout_s`` (default :func:`lock_timeout_s`).
+        ConfigError: another run held it for :func:`lock_timeout_s`, or that is not a number >= 0.
     """
     from filelock import FileLock, Timeout
 
-    results_dir = Path(results_dir)
-    timeout_s = lock_timeout_s() if timeout_s is None else timeout_s
+    results_dir, timeout_s = Path(results_dir), lock_timeout_s()
     path = results_dir.parent / f".{results_dir.name}.lock"
     file_lock = FileLock(str(path), mode=0o666 & ~_umask())
     try:
         held = file_lock.acquire(timeout=timeout_s)
     except Timeout:
-        raise OutputError(
+        raise output_error(
             str(results_dir),
             f"another run has been writing it for {timeout_s:.0f} s (lock {path}); wait for it to finish",
         ) from None
@@ -262,29 +253,25 @@ def recover(results_dir: Path) -> None:
         shutil.rmtree(old)
 
 
-def write_experiment(
-    results_dir: Path, files: dict[str, bytes | str], figures: dict[Path, bytes], timeout_s: float | None = None
-) -> list[Path]:
+def write_experiment(results_dir: Path, files: dict[str, bytes | str], figures: dict[Path, bytes]) -> list[Path]:
     """Replace ``results_dir`` with ``files`` and write each figure, all or nothing.
 
     Args:
         results_dir: e.g. ``data/results/fig3``; its old files not in ``files`` go.
         files: file name -> content (str is written as UTF-8).
         figures: destination path -> PNG bytes (in ``results_dir`` for a sweep job).
-        timeout_s: how long to wait for another writer (default :func:`lock_timeout_s`).
 
     Returns:
         The paths written (``manifest.json`` included).
 
     Raises:
-        OutputError: the lock was held too long, or the disk is full (old artefacts kept).
-        ConfigError: ``REPLICATE_LOCK_TIMEOUT_S`` is not a number >= 0.
+        ConfigError: the lock was held too long (or ``REPLICATE_LOCK_TIMEOUT_S`` is not a number
+            >= 0), or the disk is full (old artefacts kept).
     """
     results_dir = Path(results_dir)
-    timeout_s = lock_timeout_s() if timeout_s is None else timeout_s
     try:
         results_dir.parent.mkdir(parents=True, exist_ok=True)
-        with lock(results_dir, timeout_s):
+        with lock(results_dir):
             recover(results_dir)
             try:
                 return _write(results_dir, files, figures)
@@ -294,7 +281,7 @@ def write_experiment(
                 raise
     except OSError as exc:
         if exc.errno in (errno.ENOSPC, errno.EDQUOT):
-            raise OutputError(
+            raise output_error(
                 str(results_dir),
                 "no space left on the device; the previous results are kept (free some space and run again)",
             ) from None
@@ -304,21 +291,16 @@ def write_experiment(
 def _write(results_dir: Path, files: dict, figures: dict) -> list[Path]:
     """Steps 2-4 of the module's scheme (lock held, nothing to recover)."""
     here = Path(os.path.abspath(results_dir))
+    outside = {Path(dest): png for dest, png in figures.items() if Path(os.path.abspath(dest)).parent != here}
     contents = {name: (c.encode() if isinstance(c, str) else c) for name, c in files.items()}
-    outside = {}
-    for dest, png in figures.items():
-        if Path(os.path.abspath(dest)).parent == here:
-            contents[Path(dest).name] = png
-        else:
-            outside[Path(dest)] = png
-    listed = {name: hashlib.sha256(data).hexdigest() for name, data in contents.items()}
-    for dest, png in outside.items():
-        listed[os.path.relpath(os.path.abspath(dest), here).replace(os.sep, "/")] = hashlib.sha256(png).hexdigest()
+    contents |= {Path(dest).name: png for dest, png in figures.items() if Path(dest) not in outside}
+    relative = {os.path.relpath(os.path.abspath(dest), here).replace(os.sep, "/"): png for dest, png in outside.items()}
+    digests = {name: hashlib.sha256(data).hexdigest() for name, data in (contents | relative).items()}
     staging, new, _ = _siblings(results_dir)
     os.mkdir(staging)
     for name, data in contents.items():
         _write_file(staging / name, data)
-    _write_file(staging / MANIFEST, dumps_json({"files": listed}).encode())
+    _write_file(staging / MANIFEST, dumps_json({"files": digests}).encode())
     _fsync_dir(staging)
     for dest, png in outside.items():
         dest.parent.mkdir(parents=True, exist_ok=True)
