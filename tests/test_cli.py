@@ -470,7 +470,12 @@ def test_run_is_compose_validate_resume_check_run_write(tmp_path, monkeypatch):
 
     monkeypatch.chdir(tmp_path)
     job = validate(compose_experiment("fig3", ["n_seeds=2", "node.days=1", "rewards=[R1,R3]"]))
-    assert job.name == "fig3" and job.node.days == 1 and job.rewards == ["R1", "R3"] and job.options == NoOptions()
+    assert (
+        job.name == "fig3"
+        and job.spec.node.days == 1
+        and job.spec.rewards == ["R1", "R3"]
+        and job.options == NoOptions()
+    )
     environment = outputs.environment_metadata()
     assert not already_done(job, environment)
     result, elapsed = execute(job)

@@ -27,6 +27,7 @@ from replicate.agent import QLearning
 from replicate.compose import check_keys, explain, unknown_key
 from replicate.errors import ConfigError, check_int
 from replicate.experiments import EXPERIMENTS, Experiment
+from replicate.experiments.spec import RunSpec
 from replicate.models.node import check_node, node_class
 from replicate.rewards import get_reward
 
@@ -40,20 +41,15 @@ SITE = {"site-packages", "dist-packages"}
 class Job:
     """Everything a run needs, validated: what :func:`validate` builds from a config.
 
-    ``sweep`` is the job's overrides in a Hydra multirun, else None; ``comparable`` is
-    :func:`comparable_config`, with the SHA-256 of any user reward's code (:func:`reward_code`).
+    ``spec`` is what the experiment is run with (node, agent, rewards, seeds); ``sweep`` is the
+    job's overrides in a Hydra multirun, else None; ``comparable`` is :func:`comparable_config`,
+    with the SHA-256 of any user reward's code (:func:`reward_code`).
     """
 
     name: str
     experiment: Experiment
-    node: object
-    agent: object
-    rewards: list
-    reward_params: dict
+    spec: RunSpec
     options: object
-    seed: int
-    n_seeds: int
-    fix_environment: bool
     show_progress: bool
     results_dir: Path
     figures_dir: Path
@@ -72,8 +68,7 @@ def validate(cfg: DictConfig) -> Job:
         name = cfg.get("experiment")
         if name not in EXPERIMENTS:
             raise ConfigError("experiment", name, "one of " + ", ".join(EXPERIMENTS) + " (choose with +exp=NAME)")
-        seed = check_int("seed", cfg.seed, minimum=0)
-        n_seeds = check_int("n_seeds", cfg.n_seeds, minimum=1)
+        seed, n_seeds = check_int("seed", cfg.seed, minimum=0), check_int("n_seeds", cfg.n_seeds, minimum=1)
         rewards = _listed(_container(cfg.get("rewards"), []))  # rewards=R1 is [R1]
         node, agent = build_node(cfg), build(QLearning, cfg.agent, "agent")
         if any(str(spec).lower() == "zoo" for spec in rewards):
@@ -95,14 +90,8 @@ def validate(cfg: DictConfig) -> Job:
         return Job(
             name=name,
             experiment=EXPERIMENTS[name],
-            node=node,
-            agent=agent,
-            rewards=rewards,
-            reward_params=reward_params,
+            spec=RunSpec(node, agent, rewards, reward_params, seed, n_seeds, _flag(cfg, "fix_environment", False)),
             options=options,
-            seed=seed,
-            n_seeds=n_seeds,
-            fix_environment=_flag(cfg, "fix_environment", False),
             show_progress=_flag(cfg, "progress", sys.stderr.isatty()),
             results_dir=results_dir,
             figures_dir=figures_dir,

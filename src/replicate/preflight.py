@@ -180,8 +180,9 @@ def estimate_bytes(job, n_seeds: int | None = None) -> int:
     from replicate.models import solar_cache
     from replicate.rewards import REWARDS
 
-    node, options, n_seeds = job.node, job.options, job.n_seeds if n_seeds is None else n_seeds
-    n_arms = max(batch_arms(job.experiment.load(), job.rewards, job.reward_params, options), 1)
+    spec, options = job.spec, job.options
+    node, n_seeds = spec.node, spec.n_seeds if n_seeds is None else n_seeds
+    n_arms = max(batch_arms(job.experiment.load(), spec.rewards, spec.reward_params, options), 1)
     libraries, optimum, kept = COSTS[job.experiment.function]
     libraries = libraries[node.optimum] if isinstance(libraries, dict) else libraries  # by node, where they differ
     batches = 1
@@ -190,8 +191,8 @@ def estimate_bytes(job, n_seeds: int | None = None) -> int:
 
         batches = len(sensitivity_cases(options.variations) if kept == "variations" else getattr(options, kept))
     n_runs = {"n_seeds": n_seeds, "default": diagnosis.OPTIMA[node.optimum][1], None: 0}[optimum]
-    paper = [r for r in job.rewards if isinstance(r, str) and getattr(REWARDS.get(r.lower()), "equation", None)]
-    arms = make_arms(paper, job.reward_params) if paper else []
+    paper = [r for r in spec.rewards if isinstance(r, str) and getattr(REWARDS.get(r.lower()), "equation", None)]
+    arms = make_arms(paper, spec.reward_params) if paper else []
     # what each batch rents towards numba (compile_cost.pays): its simulation, and its planner's grid
     rent = n_arms * n_seeds * node.n_steps / engine.AUTO_MIN_DECISIONS
     if node.optimum == "value_iteration":
@@ -234,7 +235,7 @@ def check_memory(job, available: int | None = None) -> int:
     """
     import psutil
 
-    n_seeds, need = job.n_seeds, estimate_bytes(job)
+    n_seeds, need = job.spec.n_seeds, estimate_bytes(job)
     available = int(psutil.virtual_memory().available) if available is None else available
     if need <= available:
         if need > GIB:
@@ -337,10 +338,10 @@ def check_run(job) -> int:
     where = ("hydra.sweep.dir",) * 2 if job.sweep is not None else ("paths.results", "paths.figures")
     check_writable(where[0], job.results_dir, beside=True)
     check_writable(where[1], job.figures_dir)
-    if job.node.cache_dir is not None:
-        check_writable("paths.cache", job.node.cache_dir)
+    if job.spec.node.cache_dir is not None:
+        check_writable("paths.cache", job.spec.node.cache_dir)
     check_disk(where[0], job.results_dir)
-    check_node_physics(job.node, job.rewards, job.reward_params)
+    check_node_physics(job.spec.node, job.spec.rewards, job.spec.reward_params)
     return check_memory(job)
 
 

@@ -56,8 +56,8 @@ def received(job: Job) -> dict:
     every ``metadata.json``."""
     from replicate.rewards import get_reward
 
-    rewards = [get_reward(spec) for spec in job.rewards]
-    return {r.name: r.parameter_values(job.node.step_quantities, job.reward_params) for r in rewards}
+    quantities, params = job.spec.node.step_quantities, job.spec.reward_params
+    return {r.name: r.parameter_values(quantities, params) for r in map(get_reward, job.spec.rewards)}
 
 
 def use_agg() -> None:
@@ -98,20 +98,19 @@ def check_before_running(job: Job) -> None:
     need = preflight.check_run(job)  # first: non-finite physics is the node's key, not the reward's fault
     if need > preflight.GIB and job.resolved.get("progress") is None:
         job.show_progress = True  # a run of over 1 GiB is long: its progress shows unless progress=false
-    validate_rewards(job.node, job.rewards, job.reward_params, allow_out_of_range=job.clip_rewards)
+    spec = job.spec
+    validate_rewards(spec.node, spec.rewards, spec.reward_params, allow_out_of_range=job.clip_rewards)
 
 
 def execute(job: Job, **extra):
     """Run the job's experiment (with ``extra`` keyword arguments: ``part`` or ``parts``);
     returns (its ExperimentResult, compute seconds)."""
-    from replicate.experiments.spec import RunSpec
     from replicate.rewards import clipping
 
     start = time.perf_counter()
     experiment = job.experiment.load()
     with progress.enabled(job.show_progress), clipping(job.clip_rewards):
-        spec = RunSpec(job.node, job.agent, job.rewards, job.reward_params, job.seed, job.n_seeds, job.fix_environment)
-        result = experiment(spec, job.options, **job.experiment.keywords, **extra)
+        result = experiment(job.spec, job.options, **job.experiment.keywords, **extra)
     return result, time.perf_counter() - start
 
 
@@ -119,7 +118,8 @@ def write(job: Job, result, elapsed: float, environment: dict) -> list[Path]:
     """Write the job's tables, texts, metadata and figures, each folder replaced whole."""
     files = {f"{stem}.csv": table.to_csv(index=False, float_format="%.6g") for stem, table in result.tables.items()}
     files.update(result.texts)
-    seeds = {"seed": job.seed, "n_seeds": job.n_seeds, "fix_environment": job.fix_environment, "scheme": SEEDS}
+    spec = job.spec
+    seeds = {"seed": spec.seed, "n_seeds": spec.n_seeds, "fix_environment": spec.fix_environment, "scheme": SEEDS}
     files["metadata.json"] = outputs.dumps_json(
         {
             "experiment": job.name,
@@ -140,5 +140,5 @@ def write(job: Job, result, elapsed: float, environment: dict) -> list[Path]:
     where = f"{job.results_dir}/" + "".join(f", {p}" for p in figures)
     if job.sweep is None and labelled(job):
         where += f" (not {job.name}'s own configuration: {job.results_dir.parent / job.name}/ untouched)"
-    print(f"{job.name}: {job.n_seeds} seeds in {elapsed:.1f} s -> {where}")
+    print(f"{job.name}: {job.spec.n_seeds} seeds in {elapsed:.1f} s -> {where}")
     return written
