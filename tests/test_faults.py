@@ -409,8 +409,11 @@ def test_a_full_disk_during_the_write_keeps_the_old_results(tmp_path, main_in_pr
     assert snapshot(tmp_path) == before and leftovers(tmp_path) == []
 
 
-def test_too_little_free_disk_stops_before_the_computation(tmp_path, main_in_process):
-    proc = main_in_process("+exp=fig3", *SMALL, cwd=tmp_path, env={"REPLICATE_MIN_FREE_MB": "1e12"})
+def test_too_little_free_disk_stops_before_the_computation(tmp_path, main_in_process, monkeypatch):
+    from replicate import preflight
+
+    monkeypatch.setattr(preflight, "MIN_FREE_BYTES", 10**18)
+    proc = main_in_process("+exp=fig3", *SMALL, cwd=tmp_path)
     assert_one_line(proc, "paths.results")
     assert not (tmp_path / "data").exists()
 

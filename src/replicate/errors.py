@@ -106,25 +106,6 @@ def changed_key(obj, *names: str) -> str:
     return next((n for n in names if getattr(obj, n) != defaults.get(n)), names[-1])
 
 
-def env_number(name: str, default: float, allowed: str) -> float:
-    """The environment variable ``name`` as a number >= 0, or ``default`` where it is unset.
-
-    Raises:
-        ConfigError: it is set to anything else (``allowed`` says what is allowed).
-    """
-    import os
-
-    text = os.environ.get(name)
-    if text is None:
-        return default
-    try:
-        if float(text) >= 0:  # not NaN
-            return float(text)
-    except ValueError:
-        pass
-    raise ConfigError(name, text, allowed)
-
-
 def _is_number(value) -> bool:
     return not isinstance(value, bool) and isinstance(value, (int, float)) and math.isfinite(value)
 

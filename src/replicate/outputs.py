@@ -43,7 +43,7 @@ import subprocess
 from importlib import metadata as importlib_metadata
 from pathlib import Path
 
-from replicate.errors import ConfigError, env_number
+from replicate.errors import ConfigError
 
 #: The distributions whose versions ``metadata.json`` records (this package's own last).
 PACKAGES = ("numpy", "pandas", "scipy", "matplotlib", "hydra-core", "omegaconf", "pvlib", "gymnasium", "torch")
@@ -140,7 +140,13 @@ def lock_timeout_s() -> float:
     Raises:
         ConfigError: the variable is not a number >= 0.
     """
-    return env_number("REPLICATE_LOCK_TIMEOUT_S", LOCK_TIMEOUT_S, "a number of seconds >= 0")
+    text = os.environ.get("REPLICATE_LOCK_TIMEOUT_S")
+    if text is None:
+        return LOCK_TIMEOUT_S
+    with contextlib.suppress(ValueError):
+        if float(text) >= 0:  # not NaN
+            return float(text)
+    raise ConfigError("REPLICATE_LOCK_TIMEOUT_S", text, "a number of seconds >= 0")
 
 
 @contextlib.contextmanager

@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from replicate.errors import ConfigError, env_number
+from replicate.errors import ConfigError
 
 GIB = 1024**3
 #: Free disk space a run needs where it writes, at least (tables, metadata and a figure).
@@ -71,19 +71,17 @@ def check_writable(key: str, folder, beside: bool = False) -> None:
 
 
 def check_disk(key: str, folder) -> None:
-    """At least :data:`MIN_FREE_BYTES` (or ``REPLICATE_MIN_FREE_MB``) free on the file system of
-    ``folder``."""
-    need_bytes = int(env_number("REPLICATE_MIN_FREE_MB", MIN_FREE_BYTES / 1024**2, "a number of MB >= 0") * 1024**2)
+    """At least :data:`MIN_FREE_BYTES` free on the file system of ``folder``."""
     base = _nearest_existing(Path(folder))
     try:
         free = shutil.disk_usage(base).free
     except OSError:
         return
-    if free < need_bytes:
+    if free < MIN_FREE_BYTES:
         raise ConfigError(
             key,
             str(folder),
-            f"a folder with at least {need_bytes / 1024**2:.0f} MiB free ({free / 1024**2:.0f} MiB free on {base})",
+            f"a folder with at least {MIN_FREE_BYTES / 1024**2:.0f} MiB free ({free / 1024**2:.0f} MiB free on {base})",
         )
 
 

@@ -196,6 +196,5 @@ def check_reward_params(rewards, params: dict) -> None:
             )
             who = f"reward {section} does not take it" if section else "no reward of this run takes it"
             hint = f"{who}{f' (did you mean {near[0]}?)' if near else ''}; {said}"
-            error = ConfigError(f"reward_params.{key}" + (f".{inner}" if section else ""), v, hint)
-            error.args = (f"{error.key}: {hint}",)  # the key and the hint: one line, as an unknown key's
-            raise error
+            where = f"reward_params.{key}" + (f".{inner}" if section else "")
+            raise ConfigError(where, v, hint, f"{where}: {hint}")  # the key and the hint, as an unknown key's
