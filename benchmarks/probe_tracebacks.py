@@ -24,7 +24,6 @@ CASES = [
     ("symlink loop", {}, [*RUN, "paths.results=loop1/x"], "is a symbolic link to nowhere"),
     ("sweep dir is a file", {}, ["-m", *RUN, "seed=0,1", "hydra.sweep.dir=afile"], "hydra.sweep.dir="),
     ("lock timeout", {"REPLICATE_LOCK_TIMEOUT_S": "abc"}, RUN, "REPLICATE_LOCK_TIMEOUT_S='abc'"),
-    ("min free", {"REPLICATE_MIN_FREE_MB": "abc"}, RUN, "REPLICATE_MIN_FREE_MB='abc'"),
     ("built-in", {}, [*RUN, "rewards=[os:system]"], "a Python function (def)"),
     ("built-in eval", {}, [*RUN, "rewards=[builtins:eval]"], "a Python function (def)"),
     ("built-in exit", {}, [*RUN, "rewards=[builtins:exit]"], "a Python function (def)"),

@@ -146,9 +146,8 @@ def hydra_main(cfg: DictConfig) -> None:
     sweep goes on (:mod:`replicate.sweeps`)."""
     if (job := hydra_job()) is None:
         report_errors(run, cfg)
-    else:
-        sweep_dir, folder, overrides = job
-        sweeps.run_job(run, cfg, sweep_dir=sweep_dir, folder=folder, overrides=overrides)
+    else:  # (sweep folder, job folder, overrides)
+        sweeps.run_job(run, cfg, *job)
 
 
 class SweepCallback(Callback):

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import contextlib
 import csv
+import functools
 import hashlib
 import io
 import json
@@ -99,7 +100,7 @@ def record_job(sweep_dir: Path, folder: str, overrides, status: str, message: st
     outputs.atomic_write_bytes(path, outputs.dumps_json(entry | {"time": time.time()}).encode())
 
 
-def run_job(fn, cfg, *, sweep_dir: Path, folder: str, overrides) -> object:
+def run_job(fn, cfg, sweep_dir: Path, folder: str, overrides) -> object:
     """Run one sweep job ``fn(cfg)``, recording its outcome instead of stopping the sweep.
 
     A user error (:class:`ConfigError`, :class:`RewardError`) is printed as one line; another
@@ -197,9 +198,6 @@ def _parsed(value: str):
 # Workers end with their parent
 # --------------------------------------------------------------------------------------------
 
-_watching = False
-
-
 _launched: list[Path] = []  # the sweep folder this process launched (mark_parent)
 
 
@@ -231,6 +229,7 @@ def _alive(pid: int) -> bool:
     return True
 
 
+@functools.cache  # once per process
 def watch_parent() -> None:
     """In a worker of a sweep on this machine, end this process when the sweep's process ends.
 
@@ -239,11 +238,9 @@ def watch_parent() -> None:
     has gone (or if it already had when the worker started). An interrupted write is recovered
     by the next start (see :mod:`replicate.outputs`).
     """
-    global _watching
     host, _, pid = os.environ.get(PARENT_PID_ENV, "").rpartition(":")
-    if _watching or not pid.isdigit() or host != socket.gethostname() or int(pid) == os.getpid():
+    if not pid.isdigit() or host != socket.gethostname() or int(pid) == os.getpid():
         return
-    _watching = True
     parent = int(pid)
     direct = os.getppid() == parent
 
