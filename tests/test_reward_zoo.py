@@ -123,8 +123,12 @@ def test_the_word_zoo_reaches_every_experiment(zoo):
     from replicate.jobs import validate
 
     body = ["R1", "R2", "R3", "R4", "R5", *published("body")]
-    assert validate(compose_experiment("diagnose", ["rewards=[zoo]"])).rewards == body
-    assert validate(compose_experiment("buoy_rewards", ["rewards=[zoo]"])).rewards == ["R6", "R7", *published("buoy")]
+    assert validate(compose_experiment("diagnose", ["rewards=[zoo]"])).spec.rewards == body
+    assert validate(compose_experiment("buoy_rewards", ["rewards=[zoo]"])).spec.rewards == [
+        "R6",
+        "R7",
+        *published("buoy"),
+    ]
 
 
 def test_a_students_reward_that_fits_one_node_only_is_one_line_before_any_run(tmp_path, main_in_process):
