@@ -324,14 +324,10 @@ def _settled(results_dir: Path):
     locked (a read-only checkout: no writer there) is read as it is; nothing is created for a
     folder that does not exist."""
     with contextlib.ExitStack() as stack:
-        if any(p.exists() for p in (results_dir, *_siblings(results_dir))):
-            try:
+        with contextlib.suppress(OSError):  # not lockable, or not recoverable: read as it is
+            if any(p.exists() for p in (results_dir, *_siblings(results_dir))):
                 stack.enter_context(lock(results_dir))
-            except OSError:
-                pass
-            else:
-                with contextlib.suppress(OSError):  # left to the next write; the manifest check still holds
-                    recover(results_dir)
+                recover(results_dir)
         yield
 
 
