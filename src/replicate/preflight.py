@@ -219,9 +219,9 @@ def estimate_bytes(job, n_seeds: int | None = None) -> int:
     return peak(True) if rent >= 1 else max(peak(False), peak(True))  # numba from the first batch, or a later one
 
 
-def check_memory(job, available: int | None = None) -> int:
-    """The run of ``job`` fits in memory (:func:`estimate_bytes` against ``available``, default
-    psutil's), or one line suggesting the most ``n_seeds`` that fits; a run of over 1 GiB says
+def check_memory(job) -> int:
+    """The run of ``job`` fits in memory (:func:`estimate_bytes` against psutil's available
+    memory), or one line suggesting the most ``n_seeds`` that fits; a run of over 1 GiB says
     what it needs.
 
     Returns:
@@ -234,7 +234,7 @@ def check_memory(job, available: int | None = None) -> int:
     import psutil
 
     n_seeds, need = job.spec.n_seeds, estimate_bytes(job)
-    available = int(psutil.virtual_memory().available) if available is None else available
+    available = int(psutil.virtual_memory().available)
     if need <= available:
         if need > GIB:
             print(
