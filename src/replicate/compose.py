@@ -153,17 +153,14 @@ def explain(exc, overrides) -> ConfigError:
         allowed = "one of " + ", ".join(sorted(exc.options)) if exc.options else "an existing config"
         how = f" (choose with {'+exp' if group == 'exp' else group}=NAME)"
         return ConfigError(group or "config", choice, allowed + how)
-    m = re.match(r"Multiple values for (\S+?)\.", message)
-    if m:
+    if m := re.match(r"Multiple values for (\S+?)\.", message):
         given = [line.partition("=")[2] for line in overrides if line.lstrip("+~").partition("=")[0] == m[1]]
         how = f"one {m[1]} per run (given: {', '.join(given)}); run several with -m +{m[1]}=" + ",".join(given)
         return ConfigError(m[1], given[-1] if given else None, how)
-    m = re.match(r"Could not override '([^']+)'\. No match in the defaults list", message)
-    if m:  # exp=fig3: a group without a default is added, +exp=fig3
-        value = override_value(overrides, m[1])
+    if m := re.match(r"Could not override '([^']+)'\. No match in the defaults list", message):
+        value = override_value(overrides, m[1])  # exp=fig3: a group without a default is added, +exp=fig3
         return ConfigError(m[1], value, f"+{m[1]}={value} (a leading +: {m[1]} has no default to override)")
-    m = re.match(r"Ambiguous value for argument '([^=]+)=(.*)'", message)
-    if m:  # rewards=R1,R5
+    if m := re.match(r"Ambiguous value for argument '([^=]+)=(.*)'", message):  # rewards=R1,R5
         return ConfigError(m[1], m[2], f"a list {m[1]}=[{m[2]}], or one job each with -m {m[1]}={m[2]}")
     if isinstance(exc, OverrideParseException):
         for line in overrides:
