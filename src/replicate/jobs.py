@@ -160,10 +160,8 @@ def reward_code(rewards) -> dict:
     for spec in (spec for spec in rewards if isinstance(spec, str) and ":" in spec):
         where = spec.rpartition(":")[0]
         path = where if where.endswith(".py") else inspect.getsourcefile(inspect.getmodule(get_reward(spec).fn))
-        digest = hashlib.sha256()
-        for source in user_sources(Path(path).expanduser()):
-            digest.update(source.read_bytes())
-        out[spec] = digest.hexdigest()
+        sources = user_sources(Path(path).expanduser())
+        out[spec] = hashlib.sha256(b"".join(source.read_bytes() for source in sources)).hexdigest()
     return out
 
 
