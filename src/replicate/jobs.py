@@ -27,6 +27,7 @@ from replicate.agent import QLearning
 from replicate.compose import check_keys, explain, unknown_key
 from replicate.errors import ConfigError, check_int
 from replicate.experiments import EXPERIMENTS, Experiment
+from replicate.experiments.spec import RunSpec
 from replicate.models.node import check_node, node_class
 from replicate.rewards import get_reward
 
@@ -40,20 +41,15 @@ SITE = {"site-packages", "dist-packages"}
 class Job:
     """Everything a run needs, validated: what :func:`validate` builds from a config.
 
-    ``sweep`` is the job's overrides in a Hydra multirun, else None; ``comparable`` is
-    :func:`comparable_config`, with the SHA-256 of any user reward's code (:func:`reward_code`).
+    ``spec`` is what the experiment is run with (node, agent, rewards, seeds); ``sweep`` is the
+    job's overrides in a Hydra multirun, else None; ``comparable`` is :func:`comparable_config`,
+    with the SHA-256 of any user reward's code (:func:`reward_code`).
     """
 
     name: str
     experiment: Experiment
-    node: object
-    agent: object
-    rewards: list
-    reward_params: dict
+    spec: RunSpec
     options: object
-    seed: int
-    n_seeds: int
-    fix_environment: bool
     show_progress: bool
     results_dir: Path
     figures_dir: Path
@@ -72,9 +68,9 @@ def validate(cfg: DictConfig) -> Job:
         name = cfg.get("experiment")
         if name not in EXPERIMENTS:
             raise ConfigError("experiment", name, "one of " + ", ".join(EXPERIMENTS) + " (choose with +exp=NAME)")
-        seed = check_int("seed", cfg.seed, minimum=0)
-        n_seeds = check_int("n_seeds", cfg.n_seeds, minimum=1)
-        node, agent, rewards = build_node(cfg), build(QLearning, cfg.agent, "agent"), _rewards(cfg)
+        seed, n_seeds = check_int("seed", cfg.seed, minimum=0), check_int("n_seeds", cfg.n_seeds, minimum=1)
+        rewards = _listed(_container(cfg.get("rewards"), []))  # rewards=R1 is [R1]
+        node, agent = build_node(cfg), build(QLearning, cfg.agent, "agent")
         if any(str(spec).lower() == "zoo" for spec in rewards):
             from replicate.analysis.arms import expand_zoo
 
@@ -94,14 +90,8 @@ def validate(cfg: DictConfig) -> Job:
         return Job(
             name=name,
             experiment=EXPERIMENTS[name],
-            node=node,
-            agent=agent,
-            rewards=rewards,
-            reward_params=reward_params,
+            spec=RunSpec(node, agent, rewards, reward_params, seed, n_seeds, _flag(cfg, "fix_environment", False)),
             options=options,
-            seed=seed,
-            n_seeds=n_seeds,
-            fix_environment=_flag(cfg, "fix_environment", False),
             show_progress=_flag(cfg, "progress", sys.stderr.isatty()),
             results_dir=results_dir,
             figures_dir=figures_dir,
@@ -122,22 +112,15 @@ def _container(value, default):
     return OmegaConf.to_container(value, resolve=True) if OmegaConf.is_config(value) else value
 
 
-def _rewards(cfg) -> list:
-    """The run's rewards, a list (``rewards=R1`` is ``[R1]``; ``zoo``: :func:`~replicate.analysis.arms.expand_zoo`)."""
-    return _listed(_container(cfg.get("rewards"), []))
-
-
 def _listed(value) -> list:
     return value if isinstance(value, list) else [value]
 
 
 def _flag(cfg, key: str, default: bool) -> bool:
+    """A boolean key (the schema types it: :func:`~replicate.compose.compose_overrides` refuses
+    anything but true, false or null), ``default`` for null."""
     value = cfg.get(key)
-    if value is None:
-        return default
-    if not isinstance(value, bool):
-        raise ConfigError(key, value, "true, false or null (automatic)")
-    return value
+    return default if value is None else value
 
 
 def build(cls, section, key: str):
@@ -177,10 +160,8 @@ def reward_code(rewards) -> dict:
     for spec in (spec for spec in rewards if isinstance(spec, str) and ":" in spec):
         where = spec.rpartition(":")[0]
         path = where if where.endswith(".py") else inspect.getsourcefile(inspect.getmodule(get_reward(spec).fn))
-        digest = hashlib.sha256()
-        for source in user_sources(Path(path).expanduser()):
-            digest.update(source.read_bytes())
-        out[spec] = digest.hexdigest()
+        sources = user_sources(Path(path).expanduser())
+        out[spec] = hashlib.sha256(b"".join(source.read_bytes() for source in sources)).hexdigest()
     return out
 
 
