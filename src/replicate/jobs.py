@@ -7,7 +7,6 @@ import ast
 import collections
 import copy
 import dataclasses
-import functools
 import hashlib
 import importlib.util
 import inspect
@@ -233,13 +232,21 @@ def comparable_config(cfg) -> dict:
     return json.loads(json.dumps({k: v for k, v in resolved.items() if k not in VOLATILE_KEYS}, default=str))
 
 
-@functools.cache
-def own_config(name: str) -> dict:
+#: Each experiment's own configuration, once known (:func:`own_config`).
+_OWN: dict[str, dict] = {}
+
+
+def own_config(name: str, known: dict | None = None) -> dict:
     """The experiment's own configuration: :func:`comparable_config` of ``+exp=<name>`` composed
-    without overrides (the one configuration that writes ``data/results/<name>/``)."""
+    without overrides (the one configuration that writes ``data/results/<name>/``); ``known``:
+    it, where the caller has it (the main job's, which composes each experiment once)."""
     from replicate.compose import compose_experiment
 
-    return comparable_config(compose_experiment(name))
+    if known is not None:
+        _OWN.setdefault(name, known)
+    if name not in _OWN:
+        _OWN[name] = comparable_config(compose_experiment(name))
+    return _OWN[name]
 
 
 def _leaves(tree, prefix: str = "") -> dict:

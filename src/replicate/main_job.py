@@ -22,10 +22,10 @@ import time
 from pathlib import Path
 
 from replicate import outputs, sweeps
-from replicate.compose import compose_experiment
+from replicate.compose import compose_experiment, override_section
 from replicate.errors import ConfigError, RewardError, report_errors, stopping
 from replicate.experiments import EXPERIMENTS
-from replicate.jobs import validate
+from replicate.jobs import VOLATILE_KEYS, comparable_config, own_config, validate
 from replicate.run import already_done, check_before_running, execute, run, use_agg, write
 
 STOPPED = "the workers were stopped; an interrupted write is undone at the next start"
@@ -85,6 +85,8 @@ def main_all(argv=None) -> None:
                 deliver()
                 # one line per experiment: no progress bars from the workers, unless asked (progress=true)
                 configs[name] = report_errors(compose_experiment, name, ["progress=false", *overrides])
+                if all(override_section(o) in VOLATILE_KEYS for o in overrides):  # the experiment's own
+                    own_config(name, comparable_config(configs[name]))  # configuration: not composed again
                 report_errors(validate, configs[name])
             signal.signal(signal.SIGTERM, stop)
             signal.signal(signal.SIGINT, signal.default_int_handler)  # Ctrl-C: KeyboardInterrupt, below
@@ -95,6 +97,8 @@ def main_all(argv=None) -> None:
             if not configs:
                 return
             results = Path(str(next(iter(configs.values())).paths.results))
+            wants_report = Path("paper/README.md").exists() and results.resolve() == Path("data/results").resolve()
+            blocks = []  # the report's seed-block statuses, made in the workers while the parent makes the rest
             if pool is None:
                 from replicate import compile_cost
 
@@ -103,12 +107,11 @@ def main_all(argv=None) -> None:
                     report_errors(run, cfg)
             else:
                 run_parallel(pool, longest_first(list(configs), results), configs, workers)
+                blocks = [pool.submit(block_statuses_of, str(results), k) for k in range(2)] if wants_report else []
+                pool.shutdown(wait=False)  # the workers end once these are done, while the report is made
             print(f"all {len(configs)} experiments in {time.perf_counter() - started:.0f} s ({jobs} worker(s))")
-            if Path("paper/README.md").exists() and results.resolve() == Path("data/results").resolve():
+            if wants_report:
                 from replicate import report
-
-                # the seed blocks' statuses in the workers while the rest of the report is made here
-                blocks = [pool.submit(block_statuses_of, str(results), k) for k in range(2)] if pool is not None else []
 
                 def by_block() -> dict:
                     return {claim: [b.result()[claim][0] for b in blocks] for claim in blocks[0].result()}
@@ -214,10 +217,12 @@ def stop_pool(pool) -> None:
         manager.join(timeout=10)
 
 
-def _in_worker(cfg, part: tuple[int, int] | None):
-    """Run an experiment from its config (composed and checked by the parent) in a worker: the
-    whole of it (returns None), or its part ``(k, m)`` (returns (the part's rows, compute
-    seconds)); a user mistake comes back as its one line (a str)."""
+def _in_worker(cfg, part: tuple[int, int] | None, own: dict):
+    """Run an experiment from its config (composed and checked by the parent, which gives its
+    :func:`replicate.jobs.own_config` as ``own``) in a worker: the whole of it (returns None), or
+    its part ``(k, m)`` (returns (the part's rows, compute seconds)); a user mistake comes back
+    as its one line (a str)."""
+    own_config(cfg.experiment, own)
     try:
         if part is None:
             run(cfg)
@@ -248,7 +253,7 @@ def run_parallel(pool, names: list[str], configs: dict, workers: int) -> None:
     # experiments, so that on a fresh clone they do not compile the same kernels side by side
     tasks = [task for pair in zip(parts_of, whole) for task in pair]
     tasks += parts_of[len(tasks) // 2 :] + whole[len(tasks) // 2 :]
-    pending = [pool.submit(_in_worker, configs[name], part) for name, part in tasks]
+    pending = [pool.submit(_in_worker, configs[name], part, own_config(name)) for name, part in tasks]
     parts: dict = {}
     for (name, part), result in zip(tasks, pending):
         try:
