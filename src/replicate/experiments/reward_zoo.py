@@ -314,6 +314,8 @@ def leaderboard_markdown(board, measures, anchors, verdicts, n_seeds: int, toler
         ]
         lines += markdown_table(["reward", *(head for _, head in names)], rows)
         lines += ["", f"Pareto front of QoS against time below 25 %: {', '.join(front.index[front]) or 'none'}.", ""]
+        if same := [head for m, head in names if g.loc[g["metric"] == m, "text"].nunique() == 1]:
+            lines += [f"The same for every reward and the random policy, to the digits shown: {', '.join(same)}.", ""]
     lines += ["## Diagnosis: can each reward adapt before any learning?", ""]
     lines += [f"- {v.scenario}: {v.verdict}" for v in verdicts.itertuples()]
     return "\n".join(lines) + "\n"
