@@ -17,11 +17,11 @@ import pytest
 
 from replicate import paper
 from replicate.agent import QLearning
+from replicate.all import ONE_THREAD
 from replicate.experiments.body import body_results
 from replicate.experiments.buoy import run_buoy_figure, run_learning_time
 from replicate.experiments.rho_sweep import run_rho_sweep
 from replicate.experiments.spec import RunSpec
-from replicate.main_job import ONE_THREAD
 from replicate.models.body_node import BodyNode
 from replicate.models.buoy import Buoy
 
@@ -50,7 +50,7 @@ BUOY_FIGURES = {
 def pytest_configure(config):
     # One thread per numerical library in the workers of pytest -n (one per core) and the tests'
     # children, unless set: threads of processes sharing the cores waiting on one another cost
-    # more than they save (replicate.main_job.ONE_THREAD). Set before xdist starts its workers.
+    # more than they save (replicate.all.ONE_THREAD). Set before xdist starts its workers.
     for key, value in ONE_THREAD.items():
         os.environ.setdefault(key, value)
     config.addinivalue_line(

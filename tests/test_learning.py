@@ -1,5 +1,7 @@
 """Learning time, regret and value iteration, on cases computed by hand."""
 
+import warnings
+
 import numpy as np
 import pytest
 
@@ -53,6 +55,17 @@ def test_reduction_interval_contains_its_point_estimate():
     assert low <= point <= high
     assert point == pytest.approx(1 - l7.mean() / l6.mean())
     assert 0.7 < point < 0.9
+
+
+def test_a_reduction_between_identical_runs_is_exactly_zero_without_a_warning():
+    # R6 and R7 taking the same actions in every run (the 15 s measurement): every resample's
+    # reduction is 0, so is the interval; scipy's BCa alone would give NaN and a warning
+    l6 = np.random.default_rng(0).choice([0.5, 3.0, 21.0], 100)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert reduction_ci(l6, l6.copy(), seed=0) == (0.0, 0.0, 0.0)
+        point, low, high = reduction_ci(l6, 0.5 * l6, seed=0)  # proportional: the ratio is constant
+    assert point == low == high == pytest.approx(0.5)
 
 
 def test_mean_ci_contains_the_mean_and_handles_constant_data():

@@ -29,10 +29,6 @@ from replicate.jobs import VOLATILE_KEYS, comparable_config, own_config, validat
 from replicate.run import already_done, check_before_running, execute, run, use_agg, write
 
 STOPPED = "the workers were stopped; an interrupted write is undone at the next start"
-#: The workers' numerical libraries use one thread each (unless the user set their own): the
-#: workers are as many as the cores, and threads of processes sharing the cores waiting on one
-#: another (OpenBLAS's spin) cost more than they save. Their numbers do not depend on it.
-ONE_THREAD = dict.fromkeys(("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"), "1")
 
 
 def parse_jobs(argv: list[str]) -> tuple[int | None, list[str]]:
@@ -187,15 +183,11 @@ def start_pool(jobs: int):
     # tracker unblocks SIGINT when it starts, so it is started first.
     resource_tracker.ensure_running()
     before = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
-    added = {k: v for k, v in ONE_THREAD.items() if k not in os.environ}
-    os.environ.update(added)  # the workers' environment: they start in submit
     try:
         for _ in range(jobs):
             pool.submit(int)  # one task each: every worker starts (and runs its initializer) now
     finally:
         signal.pthread_sigmask(signal.SIG_SETMASK, before)
-        for key in added:
-            del os.environ[key]
     return pool
 
 

@@ -120,11 +120,13 @@ def _git_state() -> dict:
 
 
 def figure_png(fig, dpi: int = 150) -> bytes:
-    """Render a matplotlib figure to PNG bytes and close it."""
+    """Render a matplotlib figure to PNG bytes and close it. The package's figures lay
+    themselves out (constrained layout), so the figure is rendered once, at its own size: a tight
+    bounding box would draw it twice."""
     import matplotlib.pyplot as plt
 
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=dpi, bbox_inches="tight")
+    fig.savefig(buf, format="png", dpi=dpi)
     plt.close(fig)
     return buf.getvalue()
 

@@ -49,14 +49,16 @@ def band_table(node: Buoy, soc: np.ndarray, fs: np.ndarray) -> pd.DataFrame:
 
 def reduction_ci(l6: np.ndarray, l7: np.ndarray, seed: int) -> tuple[float, float, float]:
     """1 - mean(L7) / mean(L6), paired over runs (shape (n,) each), with a BCa bootstrap CI
-    seeded by ``seed`` (:func:`replicate.stats.bootstrap_rng`): (point, low, high)."""
+    seeded by ``seed`` (:func:`replicate.stats.bootstrap_rng`): (point, low, high). Where L7 is
+    proportional to L6 (identical runs: R6 and R7 took the same actions) every resample gives the
+    point, and so does the interval (BCa is undefined there)."""
     from scipy import stats
 
     def statistic(a, b, axis=-1):
         return 1 - b.mean(axis=axis) / a.mean(axis=axis)
 
     point = float(statistic(l6, l7))
-    if np.ptp(l6) == 0 and np.ptp(l7) == 0:
+    if np.allclose(l7 * l6.sum(), l6 * l7.sum(), rtol=1e-12, atol=0):
         return point, point, point
     res = stats.bootstrap(
         (l6, l7),
