@@ -127,7 +127,7 @@ def run_dqn(
         summary,
         title=f"DQN vs tabular Q-learning, {arm.label}, {node.capacity_ah:g} Ah, "
         f"{node.days} days from {node.start_date} ({n_seeds} seeds)\ntabular: the same runs as "
-        f"the buoy figure's seeds 0-{n_seeds - 1}; bands over {n_seeds} runs, not the figure's "
+        f"the buoy figure's seeds 0-{n_seeds - 1};\nbands over {n_seeds} runs, not the figure's "
         "100, hence their different look",
     ).figure
     by = summary.set_index("method")
