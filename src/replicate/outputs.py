@@ -120,18 +120,11 @@ def _git_state() -> dict:
 
 
 def figure_png(fig, dpi: int = 150) -> bytes:
-    """Render a matplotlib figure to PNG bytes and close it. The package's figures lay
-    themselves out (constrained layout), so a figure is rendered once, at its own size; one with
-    a text reaching past its edges (a title wider than the figure) is rendered again with a tight
-    bounding box, which takes the text whole (and draws the figure twice)."""
+    """Render a matplotlib figure to PNG bytes and close it."""
     import matplotlib.pyplot as plt
 
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=dpi)
-    drawn, edges = fig.get_tightbbox(fig.canvas.get_renderer()), fig.bbox_inches  # inches
-    if drawn.x0 < -0.01 or drawn.y0 < -0.01 or drawn.x1 > edges.x1 + 0.01 or drawn.y1 > edges.y1 + 0.01:
-        buf = io.BytesIO()
-        fig.savefig(buf, format="png", dpi=dpi, bbox_inches="tight")
+    fig.savefig(buf, format="png", dpi=dpi, bbox_inches="tight")
     plt.close(fig)
     return buf.getvalue()
 
