@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from scipy import stats as scipy_stats
 
+from replicate import stats
 from replicate.analysis.body import masked_row_sums
 from replicate.stats import BATCH, N_RESAMPLES, mean_ci, mean_cis
 
@@ -32,9 +33,20 @@ def test_an_interval_is_a_seeded_scipy_bootstrap_and_many_are_each_as_alone():
     rng = np.random.default_rng(4)
     # the samples of one length share a call; each sees the resamples it would see alone
     xs = [rng.normal(size=n) for n in (5, 1000, *[60] * 8)] + [np.zeros(3), [], [2.0], x]
-    together, alone = mean_cis(xs, seed=7), [mean_ci(v, seed=7) for v in xs]
+    together = mean_cis(xs, seed=7)
+    stats._DONE.clear()  # computed again, not recalled
+    alone = [mean_ci(v, seed=7) for v in xs]
     for t, a in zip(together, alone):
         np.testing.assert_allclose(tuple(t), tuple(a), rtol=1e-12, atol=1e-12)
+
+
+def test_a_sample_met_again_gets_its_interval_without_a_new_bootstrap(monkeypatch):
+    x = np.random.default_rng(5).normal(size=300)
+    first = mean_ci(x, seed=2)
+    monkeypatch.setattr(scipy_stats, "bootstrap", lambda *a, **k: pytest.fail("bootstrapped again"))
+    assert mean_cis([x.copy(), x], seed=2) == [first, first]
+    with pytest.raises(pytest.fail.Exception):  # another seed, another sample: bootstrapped
+        mean_ci(x, seed=3)
 
 
 def test_an_interval_contains_its_estimate_and_degenerate_samples_are_points():

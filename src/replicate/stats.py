@@ -51,17 +51,30 @@ def mean_ci(values, seed: int = 0, confidence: float = 0.95) -> Estimate:
     return mean_cis([values], seed, confidence)[0]
 
 
+#: The intervals computed so far in this process (up to 100,000), by seed, confidence and the
+#: sample's digest: a sensitivity study's cases repeat the samples of the rewards a variation
+#: leaves unchanged.
+_DONE: dict = {}
+
+
 def mean_cis(samples, seed: int = 0, confidence: float = 0.95) -> list[Estimate]:
     """:func:`mean_ci` of each sample of ``samples`` (1-D arrays): every sample sees the resamples
-    it would see alone, and the samples of one length share one call."""
+    it would see alone, the samples of one length share one call, and a sample met before in this
+    process gets its interval again."""
+    import hashlib
     from types import SimpleNamespace
 
     from scipy import stats
 
     xs = [np.asarray(v, dtype=float).ravel() for v in samples]
-    out: list = [None] * len(xs)
+    keys = [(seed, confidence, hashlib.blake2b(x.tobytes(), digest_size=16).digest()) for x in xs]
+    out: list = [_DONE.get(key) for key in keys]
     by_size: dict = {}
+    if len(_DONE) > 100_000:  # a long session's: kept small
+        _DONE.clear()
     for i, x in enumerate(xs):
+        if out[i] is not None:
+            continue
         m = float(x.mean()) if x.size else np.nan
         if x.size <= 1 or np.ptp(x) <= 1e-12 * max(1.0, abs(m)):  # empty: NaN, n = 0
             out[i] = Estimate(m, m, m, x.size)
@@ -83,7 +96,7 @@ def mean_cis(samples, seed: int = 0, confidence: float = 0.95) -> list[Estimate]
                 axis=-1,
             )
             for i, low, high in zip(chunk, res.confidence_interval.low, res.confidence_interval.high):
-                out[i] = Estimate(float(xs[i].mean()), float(low), float(high), n)
+                out[i] = _DONE[keys[i]] = Estimate(float(xs[i].mean()), float(low), float(high), n)
     return out
 
 
