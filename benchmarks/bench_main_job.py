@@ -15,8 +15,8 @@ are skipped by the main job itself and named in its output.
 loadgroup -q -p no:cacheprovider``, from the repository root.
 
 Prints ``main_job_wall_s[jobs=N]: X`` per setting and ``test_suite_wall_s: X``, one per line,
-plus the CPU seconds (user + system of the children). On a machine shared with other work, wall
-time is an upper bound.
+plus the CPU seconds (the machine's on Linux, see :func:`children_cpu_s`). On a machine shared
+with other work, both are upper bounds.
 
 **Side by side.** ``--against OTHER --repeat K`` runs the main job K times here and K times in
 the checkout OTHER (with its own ``.venv``), in turn, and prints both medians: on a machine
@@ -26,7 +26,9 @@ whose speed drifts by 20 % within minutes, only runs interleaved like this compa
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib.util
+import os
 import resource
 import shutil
 import statistics
@@ -40,6 +42,11 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def children_cpu_s() -> float:
+    """CPU seconds so far: on Linux the machine's (user + nice + system of ``/proc/stat``), since
+    the main job's workers are forked by a fork server that is nobody's waited-for child (on a
+    machine doing other work, theirs counts too); elsewhere this process's children's."""
+    with contextlib.suppress(OSError, ValueError):
+        return sum(map(int, Path("/proc/stat").read_text().split()[1:4])) / os.sysconf("SC_CLK_TCK")
     usage = resource.getrusage(resource.RUSAGE_CHILDREN)
     return usage.ru_utime + usage.ru_stime
 

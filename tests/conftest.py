@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import functools
+import multiprocessing.forkserver
 import os
 import runpy
 import shutil
@@ -24,6 +25,8 @@ from replicate.experiments.rho_sweep import run_rho_sweep
 from replicate.experiments.spec import RunSpec
 from replicate.models.body_node import BodyNode
 from replicate.models.buoy import Buoy
+
+sys.modules.pop("replicate.all")  # read, not run: python -m replicate.all in a forked child runs it afresh
 
 
 def n_seeds(experiment: str) -> int:
@@ -246,6 +249,7 @@ class Forked:
             sys.stdout, sys.stderr = open(1, "w", closefd=False), open(2, "w", closefd=False)  # noqa: SIM115
             if preexec_fn is not None:
                 preexec_fn()
+            multiprocessing.forkserver._forkserver.__init__()  # this process's fork server, if any, is not the child's
             os.environ.pop("HYDRA_FULL_ERROR", None)
             os.environ.update(env or {})
             os.chdir(cwd)

@@ -531,6 +531,19 @@ def assert_all_end(pids, within_s: float = 30.0) -> None:
     assert survivors == []
 
 
+def descendants(pid: int) -> list[int]:
+    """The processes below ``pid``: its children, theirs, and so on (from /proc)."""
+    parents = {}
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        with contextlib.suppress(OSError, ValueError, IndexError):
+            parents[int(stat.parent.name)] = int(stat.read_text().rpartition(")")[2].split()[1])
+    below, level = [], [pid]
+    while level:
+        level = [p for p, parent in parents.items() if parent in level]
+        below += level
+    return below
+
+
 def alive(pid: int) -> bool:
     """Whether process ``pid`` runs (a zombie, killed but not yet reaped, does not)."""
     try:
@@ -648,7 +661,7 @@ def own_group_as_a_terminal() -> None:
     sigint_as_a_terminal_gives_it()
 
 
-@pytest.mark.skipif(sys.platform != "linux" or shutil.which("pgrep") is None, reason="reads /proc, uses pgrep")
+@pytest.mark.skipif(sys.platform != "linux", reason="reads /proc")
 def test_ctrl_c_at_a_terminal_while_the_workers_start_gives_one_line(tmp_path):
     """A terminal's Ctrl-C goes to the whole foreground process group: the main job and its
     workers, even a worker that is still starting (importing, before its initializer). The
@@ -657,14 +670,14 @@ def test_ctrl_c_at_a_terminal_while_the_workers_start_gives_one_line(tmp_path):
 
     parent = start_main_job(tmp_path, preexec_fn=own_group_as_a_terminal)
     found = []
-    for _ in range(3000):  # the first worker (not multiprocessing's resource tracker), as soon as it exists
-        out = subprocess.run(["pgrep", "-P", str(parent.pid)], capture_output=True, text=True).stdout
-        found = [int(p) for p in out.split() if "spawn_main" in cmdline(int(p))]
+    for _ in range(3000):  # the workers' fork server (or a spawned worker), as soon as it exists: still importing
+        found = [p for p in descendants(parent.pid) if "forkserver" in cmdline(p) or "spawn_main" in cmdline(p)]
         if found or parent.poll() is not None:
             break
         time.sleep(0.01)
     assert found and parent.poll() is None, "the main job started no workers"
     os.killpg(parent.pid, signal.SIGINT)
+    found = descendants(parent.pid) or found
     err = parent.communicate(timeout=60)[1]
     assert_all_end(found)
     assert parent.returncode == 130 and "Traceback" not in err and len(err.splitlines()) == 1, err
@@ -716,20 +729,19 @@ def test_stopping_the_main_job_stops_its_workers_and_leaves_no_half_written_resu
 
     parent = start_main_job(tmp_path, preexec_fn=sigint_as_a_terminal_gives_it)
 
-    def workers():
-        out = subprocess.run(["pgrep", "-P", str(parent.pid)], capture_output=True, text=True).stdout
-        return [
-            int(p) for p in out.split() if "multiprocessing" in Path(f"/proc/{p}/cmdline").read_text(errors="ignore")
-        ]
+    def job_processes():  # the workers' fork server and the workers it forks
+        return [p for p in descendants(parent.pid) if "multiprocessing.forkserver" in cmdline(p)]
 
-    found = []
-    for _ in range(600):  # wait (bounded) until both workers run
-        found = workers()
-        if len(found) >= 2 or parent.poll() is not None:
+    # while composing the configs: the fork server exists; running: the two workers too
+    wanted, found = (1 if after_s == 0 else 3), []
+    for _ in range(600):  # wait (bounded) until they run
+        found = job_processes()
+        if len(found) >= wanted or parent.poll() is not None:
             break
         time.sleep(0.1)
-    assert len(found) >= 2 and parent.poll() is None, "the main job started no workers"
+    assert len(found) >= wanted and parent.poll() is None, "the main job started no workers"
     time.sleep(after_s)  # into the experiments, or still composing them
+    found = job_processes() or found
     parent.send_signal(getattr(signal, f"SIG{how}"))
     err = parent.communicate(timeout=60)[1]
     assert_all_end(found)

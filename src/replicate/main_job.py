@@ -149,10 +149,11 @@ def block_statuses_of(results: str, k: int) -> dict:
 
 def _worker_init() -> None:
     """A worker's start: Ctrl-C left to the parent, and the libraries every experiment uses
-    imported while the parent composes the configs; it ends when the parent does (even killed)."""
+    imported (a forked worker has all but pyplot from the fork server); it ends when the parent
+    does (even killed)."""
     sweeps.watch_parent()
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle: it stops the workers
-    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})  # spawned blocked (start_pool); one pending is dropped
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})  # started blocked (start_pool); one pending is dropped
     use_agg()
     import matplotlib.pyplot  # noqa: F401
     import pandas  # noqa: F401
@@ -163,29 +164,44 @@ def _worker_init() -> None:
     compile_cost.warm_up()  # a worker runs whole experiments: the compiled paths pay from the first
 
 
+#: What the workers' fork server imports once, for all of them (:func:`start_pool`).
+PRELOAD = ("replicate.main_job", "matplotlib", "pandas", "scipy.stats", "replicate.compiled", "replicate.experiments")
+
+
 def start_pool(jobs: int):
-    """``jobs`` fresh worker processes (spawned: fresh interpreters, whatever threads this one
-    has, numba's or BLAS's), started at once so that they import while the caller composes the
-    configs, and ending with this process even if it is killed
-    (:func:`replicate.sweeps.watch_parent`). A worker that dies makes the pending results
-    raise ``BrokenProcessPool`` instead of never arriving."""
+    """A pool of ``jobs`` worker processes that end with this process even if it is killed
+    (:func:`replicate.sweeps.watch_parent`); a worker that dies makes the pending results raise
+    ``BrokenProcessPool`` instead of never arriving.
+
+    The workers are forked from a fork server: a fresh interpreter (none of this one's threads,
+    numba's or BLAS's) that imports the libraries (:data:`PRELOAD`) once for all of them, while
+    the caller composes the configs; they fork at the first tasks. Where there is no fork server
+    (Windows) they are spawned, started at once, and each imports the libraries itself."""
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
-    from multiprocessing import resource_tracker
+    from multiprocessing import forkserver, resource_tracker
 
     sweeps.mark_parent()
-    pool = ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn"), initializer=_worker_init)
-    # A terminal's Ctrl-C reaches the whole process group: a worker still starting (the
-    # interpreter, its imports) would die of it with a traceback. The workers are spawned with
-    # SIGINT blocked, which they inherit; each ignores it, then unblocks it (_worker_init). Here
-    # a Ctrl-C arriving meanwhile waits for the spawns (a fraction of a second), then reaches
-    # main_all's handler, which defers it to the end of the step. multiprocessing's resource
-    # tracker unblocks SIGINT when it starts, so it is started first.
+    forks = "forkserver" in multiprocessing.get_all_start_methods()
+    context = multiprocessing.get_context("forkserver" if forks else "spawn")
+    if forks:
+        context.set_forkserver_preload(list(PRELOAD))
+    pool = ProcessPoolExecutor(jobs, mp_context=context, initializer=_worker_init)
+    # A terminal's Ctrl-C reaches the whole process group: a process still starting (the
+    # interpreter, its imports) would die of it with a traceback. The fork server (or each
+    # spawned worker) starts with SIGINT blocked, which the workers inherit; the server ignores
+    # it, and each worker ignores it, then unblocks it (_worker_init). Here a Ctrl-C arriving
+    # meanwhile waits (a fraction of a second), then reaches main_all's handler, which defers it
+    # to the end of the step. multiprocessing's resource tracker unblocks SIGINT when it starts,
+    # so it is started first.
     resource_tracker.ensure_running()
     before = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
     try:
-        for _ in range(jobs):
-            pool.submit(int)  # one task each: every worker starts (and runs its initializer) now
+        if forks:
+            forkserver.ensure_running()  # it imports while the caller composes the configs
+        else:
+            for _ in range(jobs):
+                pool.submit(int)  # one task each: every worker starts (and runs its initializer) now
     finally:
         signal.pthread_sigmask(signal.SIG_SETMASK, before)
     return pool
