@@ -15,7 +15,7 @@ are skipped by the main job itself and named in its output.
 loadgroup -q -p no:cacheprovider``, from the repository root.
 
 Prints ``main_job_wall_s[jobs=N]: X`` per setting and ``test_suite_wall_s: X``, one per line,
-plus the CPU seconds (the machine's on Linux, see :func:`children_cpu_s`). On a machine shared
+plus the CPU seconds (the machine's on Linux, see :func:`machine_cpu_s`). On a machine shared
 with other work, both are upper bounds.
 
 **Side by side.** ``--against OTHER --repeat K`` runs the main job K times here and K times in
@@ -41,7 +41,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def children_cpu_s() -> float:
+def machine_cpu_s() -> float:
     """CPU seconds so far: on Linux the machine's (user + nice + system of ``/proc/stat``), since
     the main job's workers are forked by a fork server that is nobody's waited-for child (on a
     machine doing other work, theirs counts too); elsewhere this process's children's."""
@@ -53,12 +53,12 @@ def children_cpu_s() -> float:
 
 def timed(args: list[str], cwd: Path, python: str = sys.executable) -> tuple[float, float, str]:
     """Wall and CPU seconds of ``python ARGS`` in ``cwd``, and its output's last lines."""
-    cpu, start = children_cpu_s(), time.perf_counter()
+    cpu, start = machine_cpu_s(), time.perf_counter()
     proc = subprocess.run([python, *args], cwd=cwd, capture_output=True, text=True)
     wall = time.perf_counter() - start
     if proc.returncode != 0:
         sys.exit(f"python {' '.join(args)} failed ({proc.returncode}):\n{proc.stderr[-3000:]}")
-    return wall, children_cpu_s() - cpu, "\n".join(proc.stdout.splitlines()[-3:])
+    return wall, machine_cpu_s() - cpu, "\n".join(proc.stdout.splitlines()[-3:])
 
 
 def main_job(jobs: int | None, root: Path = ROOT) -> tuple[float, float, str]:

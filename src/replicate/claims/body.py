@@ -45,12 +45,11 @@ def _by_activity(results, reward):
 def _steps(results, reward) -> dict:
     """``reward``'s paired activity differences with their CIs (:func:`activity_steps`): those the
     experiment passed with its tables (:func:`replicate.experiments.body.body_results`), else
-    bootstrapped from Figure 3's consumption table, every reward's at once and kept with it for
-    the other claims (each sample's interval is the one it has alone)."""
-    fig3 = results["fig3"]
-    if "activity_steps" not in fig3:
-        fig3["activity_steps"] = activity_steps(fig3["consumption"])
-    return fig3["activity_steps"][reward]
+    bootstrapped from Figure 3's consumption table (an interval met before is recalled,
+    :func:`replicate.stats.mean_cis`)."""
+    table = results["fig3"]["consumption"]
+    steps = results["fig3"].get("activity_steps") or activity_steps(table[table["reward"] == reward])
+    return steps[reward]
 
 
 def _cis(diffs: dict, sep=", ") -> str:
